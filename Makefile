@@ -1,0 +1,33 @@
+# pincode: the two commands are `make demo` and `make test` (README).
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+TORCH_VERSION ?= 2.13.0
+PYTEST_ARGS ?=
+
+.PHONY: setup test demo down clean
+
+# Create the virtual environment: torch first (the CPU build on this disk), then the project.
+$(VENV)/.installed: pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet torch==$(TORCH_VERSION)
+	$(PIP) install --quiet -e '.[test]'
+	touch $@
+
+setup: $(VENV)/.installed
+
+# The whole test suite. pytest exits 5 when it collects no test: that fails here, as it should.
+test: setup
+	$(VENV)/bin/pytest $(PYTEST_ARGS)
+
+# The main job, as far as it exists.
+demo: setup
+	bash infra/demo.sh
+
+down:
+	bash infra/services.sh stop 2>/dev/null || true
+
+clean:
+	rm -rf $(VENV) data .state

@@ -1,0 +1,5 @@
+"""``python -m pincode`` runs the CLI."""
+
+from pincode.cli import main
+
+main()

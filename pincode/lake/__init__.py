@@ -1,0 +1,1 @@
+"""The pose-log lake: ingest, validation, quarantine, atomic publishing, catalog and views."""
