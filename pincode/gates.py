@@ -1,0 +1,186 @@
+"""The ADE gate: should a freshly trained challenger replace the champion? (issue 7, DESIGN §6)
+
+A pure decision. Every input is a plain number taken from an evaluation on the *new month's
+validation windows*; nothing here talks to MLflow. The challenger is promoted only if all hold:
+
+1. its ADE at ``horizon_s`` is below ``max_ade_m`` (an absolute limit, metres);
+2. it beats the unicycle baseline on the same windows by ``unicycle_margin`` (a fraction):
+   ``ade < unicycle_ade * (1 - unicycle_margin)``;
+3. if a champion exists, it beats the champion *re-evaluated on the same windows* (same dataset
+   id) by ``champion_margin``: ``ade < champion_ade * (1 - champion_margin)``.
+
+Inequalities are strict, so a tie fails. Any NaN, infinity, negative or missing number, or a
+champion whose ADE comes from other windows, fails closed: the verdict is ``reject`` with a
+reason that says which check failed. :func:`decide` never raises on bad evidence.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal, Mapping
+
+from pincode.config import require
+
+Verdict = Literal["promote", "reject"]
+
+
+@dataclass(frozen=True)
+class GateConfig:
+    """Thresholds of the ADE gate (profile table ``[gates]``)."""
+
+    horizon_s: int = 60
+    """Horizon whose ADE is gated [s]; must be one of the evaluated horizons."""
+
+    max_ade_m: float = 5.0
+    """Absolute limit: the challenger's ADE at ``horizon_s`` must be below this [m]."""
+
+    unicycle_margin: float = 0.0
+    """Fraction by which the challenger must beat the unicycle baseline (0 = just below it)."""
+
+    champion_margin: float = 0.0
+    """Fraction by which the challenger must beat the re-evaluated champion (0 = just below it)."""
+
+    def __post_init__(self) -> None:
+        require(isinstance(self.horizon_s, int) and self.horizon_s > 0, f"gates.horizon_s must be a positive integer of seconds, got {self.horizon_s!r}")
+        require(_finite(self.max_ade_m) and self.max_ade_m > 0, f"gates.max_ade_m must be a positive number of metres, got {self.max_ade_m!r}")
+        for name in ("unicycle_margin", "champion_margin"):
+            value = getattr(self, name)
+            require(_finite(value) and 0.0 <= value < 1.0, f"gates.{name} must be a fraction in [0, 1), got {value!r}")
+
+
+@dataclass(frozen=True)
+class GateEvidence:
+    """What the gate looks at, all measured on one dataset's validation windows."""
+
+    dataset_id: str
+    """Dataset whose validation windows the challenger and unicycle were evaluated on."""
+
+    challenger_ade_m: float | None
+    """Challenger's ADE at the gated horizon [m]; None if the metric is missing."""
+
+    unicycle_ade_m: float | None
+    """Unicycle baseline's ADE at the gated horizon on the same windows [m]."""
+
+    champion_version: str | None = None
+    """Registry version of the current champion; None on the very first run."""
+
+    champion_ade_m: float | None = None
+    """Champion's ADE re-evaluated at the gated horizon [m]; None if missing or not re-evaluated."""
+
+    champion_dataset_id: str | None = None
+    """Dataset the champion was re-evaluated on; must equal ``dataset_id``."""
+
+
+@dataclass(frozen=True)
+class GateDecision:
+    """The verdict, a one-line human reason, and the numbers behind it (for registry tags)."""
+
+    verdict: Verdict
+    reason: str
+    checks: dict[str, bool] = field(default_factory=dict)
+    """Each check's outcome: ``absolute``, ``unicycle``, ``champion`` (only the ones that ran)."""
+
+    @property
+    def promote(self) -> bool:
+        return self.verdict == "promote"
+
+    def tags(self) -> dict[str, str]:
+        """Registry tags ``gate.verdict``, ``gate.reason`` and one ``gate.check.<name>`` per check."""
+        out = {"gate.verdict": self.verdict, "gate.reason": self.reason}
+        out.update({f"gate.check.{k}": str(v).lower() for k, v in self.checks.items()})
+        return out
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _bad_number(name: str, value: Any) -> str | None:
+    """Why ``value`` cannot be used as an ADE, or None if it can."""
+    if value is None:
+        return f"{name} is missing"
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return f"{name} is not a number ({value!r})"
+    if math.isnan(value):
+        return f"{name} is NaN"
+    if math.isinf(value):
+        return f"{name} is infinite"
+    if value < 0:
+        return f"{name} is negative ({value})"
+    return None
+
+
+def decide(evidence: GateEvidence, config: GateConfig) -> GateDecision:
+    """Gate a challenger: ``promote`` only if every check passes; otherwise ``reject`` (fail closed).
+
+    Returns a :class:`GateDecision` whose ``reason`` names the first failing check with the
+    numbers, or summarises all passed checks. Never raises for bad evidence.
+    """
+    h = config.horizon_s
+    checks: dict[str, bool] = {}
+    ade = evidence.challenger_ade_m
+    for name, value in (("challenger ADE", ade), ("unicycle ADE", evidence.unicycle_ade_m)):
+        problem = _bad_number(f"{name}@{h}s", value)
+        if problem:
+            return GateDecision("reject", f"fail closed: {problem}", checks)
+    assert ade is not None and evidence.unicycle_ade_m is not None
+
+    checks["absolute"] = ade < config.max_ade_m
+    if not checks["absolute"]:
+        return GateDecision("reject", f"ADE@{h}s {ade:.4f} m is not below the limit {config.max_ade_m:.4f} m", checks)
+
+    uni_bar = evidence.unicycle_ade_m * (1.0 - config.unicycle_margin)
+    checks["unicycle"] = ade < uni_bar
+    if not checks["unicycle"]:
+        return GateDecision(
+            "reject",
+            f"ADE@{h}s {ade:.4f} m is not below unicycle {evidence.unicycle_ade_m:.4f} m "
+            f"by margin {config.unicycle_margin:.0%} (bar {uni_bar:.4f} m)",
+            checks,
+        )
+
+    passed = f"ADE@{h}s {ade:.4f} m < limit {config.max_ade_m:.4f} m and < unicycle bar {uni_bar:.4f} m"
+    if evidence.champion_version is None:
+        return GateDecision("promote", f"first champion: {passed}", checks)
+
+    v = evidence.champion_version
+    problem = _bad_number(f"champion v{v} ADE@{h}s", evidence.champion_ade_m)
+    if problem:
+        return GateDecision("reject", f"fail closed: {problem}", checks)
+    if evidence.champion_dataset_id != evidence.dataset_id:
+        return GateDecision(
+            "reject",
+            f"fail closed: champion v{v} was evaluated on dataset {evidence.champion_dataset_id!r}, "
+            f"not on the challenger's {evidence.dataset_id!r}",
+            checks,
+        )
+    assert evidence.champion_ade_m is not None
+    champ_bar = evidence.champion_ade_m * (1.0 - config.champion_margin)
+    checks["champion"] = ade < champ_bar
+    if not checks["champion"]:
+        return GateDecision(
+            "reject",
+            f"ADE@{h}s {ade:.4f} m is not below champion v{v} {evidence.champion_ade_m:.4f} m "
+            f"by margin {config.champion_margin:.0%} (bar {champ_bar:.4f} m)",
+            checks,
+        )
+    return GateDecision("promote", f"beats champion v{v} ({evidence.champion_ade_m:.4f} m): {passed}", checks)
+
+
+def ade_at(report: Mapping[str, Any], model: str, horizon_s: int) -> float | None:
+    """ADE [m] of ``model`` at ``horizon_s`` from an evaluation JSON (DESIGN §6), or None if absent.
+
+    Tolerates a missing model, a missing horizon or a null value (the gate then fails closed);
+    a non-numeric value is returned as NaN so that :func:`decide` rejects it.
+    """
+    try:
+        value = report["models"][model]["ade_m"][str(horizon_s)]
+    except (KeyError, TypeError):
+        return None
+    if value is None:
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return math.nan
