@@ -1,0 +1,1 @@
+"""Training data: 1 Hz resampling, windowing, day split, datasets on disk and the torch loader."""

@@ -1,0 +1,67 @@
+"""The typed batch every model, baseline, loss and metric reads (trajdata-style).
+
+A window of ``W`` seconds holds ``W + 1`` samples at 1 Hz, ``t = 0 .. W``. A horizon prefix of
+``H`` seconds is ``t = 0 .. H``: the initial state at ``t = 0`` and ``H`` steps to forecast.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from pincode.channels import DT_S
+
+
+@dataclass(frozen=True)
+class WindowBatch:
+    """A batch of fleet windows.
+
+    Attributes:
+        poses: ``(batch, robot, time, 3)`` float32 ground-truth ``x, y, theta`` [m, m, rad] at 1 Hz,
+            ``time = horizon_s + 1``; ``poses[:, :, 0]`` is the initial state.
+        controls: ``(batch, robot, time, 2)`` float32 reference ``v, omega`` [m/s, rad/s] at the
+            same instants (the logged odometry, as a proxy for MPC references).
+        window_id: ``(batch,)`` int64 ids into the dataset's window index.
+        dt_s: sample spacing in seconds (1.0).
+    """
+
+    poses: torch.Tensor
+    controls: torch.Tensor
+    window_id: torch.Tensor
+    dt_s: float = DT_S
+
+    def __post_init__(self) -> None:
+        if self.poses.ndim != 4 or self.poses.shape[-1] != 3:
+            raise ValueError(f"poses must be (batch, robot, time, 3), got {tuple(self.poses.shape)}")
+        if self.controls.shape[:3] != self.poses.shape[:3] or self.controls.shape[-1] != 2:
+            raise ValueError(
+                f"controls must be (batch, robot, time, 2) matching poses {tuple(self.poses.shape[:3])}, "
+                f"got {tuple(self.controls.shape)}"
+            )
+
+    @property
+    def initial_pose(self) -> torch.Tensor:
+        """``(batch, robot, 3)`` pose at ``t = 0``."""
+        return self.poses[:, :, 0]
+
+    @property
+    def horizon_s(self) -> int:
+        """Seconds forecast beyond the initial state."""
+        return self.poses.shape[2] - 1
+
+    def prefix(self, horizon_s: int) -> "WindowBatch":
+        """The first ``horizon_s`` seconds (``horizon_s + 1`` samples); refuses a longer horizon."""
+        if horizon_s > self.horizon_s:
+            raise ValueError(f"horizon {horizon_s} s is longer than the batch's {self.horizon_s} s")
+        n = horizon_s + 1
+        return WindowBatch(self.poses[:, :, :n], self.controls[:, :, :n], self.window_id, self.dt_s)
+
+    def to(self, device: torch.device | str, dtype: torch.dtype | None = None) -> "WindowBatch":
+        """The same batch on ``device`` (and float dtype, if given)."""
+        return WindowBatch(
+            self.poses.to(device=device, dtype=dtype or self.poses.dtype),
+            self.controls.to(device=device, dtype=dtype or self.controls.dtype),
+            self.window_id.to(device),
+            self.dt_s,
+        )
