@@ -1,0 +1,111 @@
+"""``pincode registry status | promote VERSION | rollback``: the MLflow registry for people.
+
+``status`` lists the versions of ``pincode-forecaster`` with their aliases, ADE at the gated
+horizon, the unicycle's ADE on the same windows, the dataset and the gate verdict with its reason.
+``promote`` and ``rollback`` move ``champion`` by hand and record why (tags ``alias.reason``,
+``alias.by``). The tracking server comes from ``--tracking-uri`` or ``$MLFLOW_TRACKING_URI``.
+"""
+
+from __future__ import annotations
+
+import getpass
+import json
+
+import click
+
+
+def _tracker(tracking_uri: str | None, model: str | None):
+    from pincode.tracking import Tracker, TrackingConfig
+
+    kwargs = {"tracking_uri": tracking_uri or ""}
+    if model:
+        kwargs["model_name"] = model
+    return Tracker(TrackingConfig(**kwargs))
+
+
+_uri = click.option("--tracking-uri", envvar="MLFLOW_TRACKING_URI", help="MLflow tracking URI [env MLFLOW_TRACKING_URI].")
+_model = click.option("--model", default=None, help="Registered model name [default: pincode-forecaster].")
+
+
+@click.group(name="registry")
+def command() -> None:
+    """Show and move model versions in the MLflow registry (aliases champion/challenger/previous-champion)."""
+
+
+@command.command()
+@_uri
+@_model
+@click.option("--horizon", "horizon_s", default=60, show_default=True, help="Horizon [s] whose ADE is shown.")
+@click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON instead of a table.")
+def status(tracking_uri: str | None, model: str | None, horizon_s: int, as_json: bool) -> None:
+    """List versions (newest first) with aliases, ADEs, dataset and gate verdict."""
+    tracker = _tracker(tracking_uri, model)
+    versions = tracker.versions()
+    rows = [
+        {
+            "version": v.version,
+            "aliases": list(v.aliases),
+            f"ade_m_{horizon_s}s": v.ade(horizon_s),
+            f"unicycle_ade_m_{horizon_s}s": _float(v.tags.get(f"unicycle_ade_m.{horizon_s}s")),
+            "dataset_id": v.tags.get("dataset_id"),
+            "git_commit": v.tags.get("git_commit"),
+            "verdict": v.tags.get("gate.verdict"),
+            "reason": v.tags.get("alias.reason") or v.tags.get("gate.reason"),
+            "run_id": v.run_id,
+        }
+        for v in versions
+    ]
+    if as_json:
+        click.echo(json.dumps({"model": tracker.config.model_name, "aliases": tracker.aliases(), "versions": rows}, indent=2))
+        return
+    click.echo(f"{tracker.config.model_name} at {tracker.uri}: {len(rows)} version(s); aliases {tracker.aliases() or 'none'}")
+    if not rows:
+        return
+    click.echo(f"{'ver':>4}  {'aliases':<28} {'ADE@' + str(horizon_s) + 's':>9} {'unicycle':>9}  {'dataset':<14} {'verdict':<8} reason")
+    for r in rows:
+        ade, uni = r[f"ade_m_{horizon_s}s"], r[f"unicycle_ade_m_{horizon_s}s"]
+        click.echo(
+            f"{r['version']:>4}  {','.join(r['aliases']) or '-':<28} {_fmt(ade):>9} {_fmt(uni):>9}  "
+            f"{(r['dataset_id'] or '-')[:14]:<14} {r['verdict'] or '-':<8} {r['reason'] or ''}"
+        )
+
+
+@command.command()
+@_uri
+@_model
+@click.argument("version")
+@click.option("--reason", required=True, help="Why (stored as tag alias.reason on the version).")
+def promote(tracking_uri: str | None, model: str | None, version: str, reason: str) -> None:
+    """Point champion at VERSION by hand; the old champion becomes previous-champion."""
+    tracker = _tracker(tracking_uri, model)
+    old = tracker.promote(version, reason, by=_who())
+    click.echo(f"champion: v{version} (was {('v' + old) if old else 'none'}); previous-champion: {('v' + old) if old and old != version else 'unchanged'}")
+
+
+@command.command()
+@_uri
+@_model
+@click.option("--reason", required=True, help="Why (stored as tag alias.reason on the restored version).")
+def rollback(tracking_uri: str | None, model: str | None, reason: str) -> None:
+    """Swap champion and previous-champion (a second rollback undoes the first)."""
+    tracker = _tracker(tracking_uri, model)
+    new, old = tracker.rollback(reason, by=_who())
+    click.echo(f"champion: v{new} (was v{old}); previous-champion: v{old}")
+
+
+def _who() -> str:
+    try:
+        return getpass.getuser()
+    except (KeyError, OSError):
+        return "unknown"
+
+
+def _float(value: str | None) -> float | None:
+    try:
+        return float(value) if value not in (None, "") else None
+    except ValueError:
+        return None
+
+
+def _fmt(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f}"

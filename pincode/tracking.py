@@ -1,0 +1,402 @@
+"""The one module that talks to MLflow: runs, metrics, the model, the registry (DESIGN §6, issue 7).
+
+Everything goes through a :class:`Tracker` built from a :class:`TrackingConfig`; runs are addressed
+by id through ``MlflowClient`` (no reliance on a thread-local active run), so Prefect tasks in any
+thread or process can log to the same run. Nothing happens at import: the tracking URI is read when
+a ``Tracker`` is made (``TrackingConfig.tracking_uri``, else ``$MLFLOW_TRACKING_URI``).
+
+Registry conventions (aliases, never stages):
+- every training run registers a version of ``pincode-forecaster`` and points ``challenger`` at it;
+- the gate (``pincode.gates``) moves ``champion``; the champion it replaces becomes
+  ``previous-champion``, so a rollback is one alias swap;
+- version tags: ``ade_m.<h>s`` per horizon, ``unicycle_ade_m.<h>s``, ``champion_ade_m.<h>s``
+  (the champion re-evaluated on the same windows), ``dataset_id``, ``git_commit``,
+  ``gate.verdict``, ``gate.reason``, ``gate.*margin``; a hand move adds ``alias.reason``, ``alias.by``.
+
+The model is logged as a pyfunc "model from code" whose only artifact is our model folder
+(safetensors + config.json, loaded with ``pincode.model.artifact.load_artifact``; never pickled),
+so ``mlflow models serve -m models:/pincode-forecaster@champion --env-manager local`` serves it.
+Its request/response frames are described in :func:`forecast_frame`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import tempfile
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Iterable, Mapping
+
+import mlflow
+import mlflow.pyfunc
+import numpy as np
+import pandas as pd
+
+from pincode.config import require
+from pincode.errors import ConfigError, PincodeError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from mlflow.tracking import MlflowClient
+
+CHAMPION = "champion"
+CHALLENGER = "challenger"
+PREVIOUS = "previous-champion"
+ALIASES = (CHAMPION, CHALLENGER, PREVIOUS)
+#: artifact key (and folder name inside the logged model) of our model folder
+MODEL_ARTIFACT = "forecaster"
+INPUT_COLUMNS = ("window_id", "robot", "step", "v", "omega", "x0", "y0", "theta0")
+OUTPUT_COLUMNS = ("window_id", "robot", "step", "x", "y", "theta")
+
+
+@dataclass(frozen=True)
+class TrackingConfig:
+    """Where runs and versions go (profile table ``[tracking]``; the URI usually from the environment)."""
+
+    tracking_uri: str = ""
+    """MLflow tracking URI (``http://127.0.0.1:5000``, ``sqlite:///…/mlflow.db``); empty: ``$MLFLOW_TRACKING_URI``."""
+
+    experiment: str = "pincode"
+    """Experiment that holds every training run."""
+
+    model_name: str = "pincode-forecaster"
+    """Registered model name (DESIGN §6)."""
+
+    artifact_location: str = ""
+    """Artifact root for a newly created experiment (empty: the server's default)."""
+
+    def __post_init__(self) -> None:
+        require(bool(self.experiment.strip()), "tracking.experiment must not be empty")
+        require(bool(self.model_name.strip()), "tracking.model_name must not be empty")
+
+
+@dataclass(frozen=True)
+class VersionInfo:
+    """One registered version as people see it in ``pincode registry status``."""
+
+    version: str
+    run_id: str | None
+    aliases: tuple[str, ...]
+    tags: dict[str, str]
+    created_ms: int
+
+    def ade(self, horizon_s: int) -> float | None:
+        value = self.tags.get(f"ade_m.{horizon_s}s")
+        return float(value) if value not in (None, "") else None
+
+
+def git_commit(repo: Path | None = None) -> str:
+    """The checkout's commit (``+dirty`` when tracked files changed), or ``unknown`` outside git."""
+    where = str(repo or Path(__file__).resolve().parent.parent)
+    try:
+        sha = subprocess.run(["git", "-C", where, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", where, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return sha + ("+dirty" if dirty else "")
+
+
+def flatten(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested mappings as dotted keys (``{"model": {"hidden": 64}}`` -> ``{"model.hidden": 64}``)."""
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+class MlflowLogger:
+    """``pincode.train.logger.Logger`` that writes to one MLflow run; keys get ``prefix`` (``ae/``)."""
+
+    def __init__(self, client: "MlflowClient", run_id: str, prefix: str = "") -> None:
+        self.client, self.run_id, self.prefix = client, run_id, prefix
+
+    def log_metrics(self, metrics: Mapping[str, float], step: int) -> None:
+        from mlflow.entities import Metric
+        import time
+
+        now = int(time.time() * 1000)
+        batch = [Metric(f"{self.prefix}{k}", float(v), now, int(step)) for k, v in metrics.items()]
+        if batch:
+            self.client.log_batch(self.run_id, metrics=batch)
+
+    def log_params(self, params: Mapping[str, Any]) -> None:
+        from mlflow.entities import Param
+
+        flat = flatten(params)
+        batch = [Param(f"{self.prefix}{k}", str(v)[:6000]) for k, v in flat.items()]
+        for start in range(0, len(batch), 100):  # MLflow caps a batch at 100 params
+            self.client.log_batch(self.run_id, params=batch[start : start + 100])
+
+
+class Tracker:
+    """Runs, the model and the registry on one MLflow tracking server."""
+
+    def __init__(self, config: TrackingConfig | None = None) -> None:
+        self.config = config or TrackingConfig()
+        self.uri = self.config.tracking_uri or os.environ.get("MLFLOW_TRACKING_URI", "")
+        if not self.uri:
+            raise ConfigError("tracking: no MLflow tracking URI; set MLFLOW_TRACKING_URI (e.g. http://127.0.0.1:5000) or tracking.tracking_uri")
+        from mlflow.tracking import MlflowClient
+
+        self.client = MlflowClient(tracking_uri=self.uri, registry_uri=self.uri)
+        self._experiment_id: str | None = None
+
+    # ---- runs -------------------------------------------------------------------------------------
+    @property
+    def experiment_id(self) -> str:
+        """Id of ``config.experiment``, created on first use."""
+        if self._experiment_id is None:
+            exp = self.client.get_experiment_by_name(self.config.experiment)
+            if exp is None:
+                self._experiment_id = self.client.create_experiment(self.config.experiment, artifact_location=self.config.artifact_location or None)
+            else:
+                self._experiment_id = exp.experiment_id
+        return self._experiment_id
+
+    def start_run(self, run_name: str, config: Mapping[str, Any], tags: Mapping[str, str] | None = None) -> str:
+        """Create a run holding the whole ``config`` (params + ``config.json``) and the git commit; its id."""
+        run_tags = {"git_commit": git_commit(), "mlflow.runName": run_name, **(tags or {})}
+        run = self.client.create_run(self.experiment_id, run_name=run_name, tags=run_tags)
+        run_id = run.info.run_id
+        MlflowLogger(self.client, run_id).log_params(config)
+        self.client.log_dict(run_id, dict(config), "config.json")
+        return run_id
+
+    def logger(self, run_id: str, prefix: str = "") -> MlflowLogger:
+        """A ``Logger`` for per-step metrics of one training stage (``prefix`` like ``cde/``)."""
+        return MlflowLogger(self.client, run_id, prefix)
+
+    def end_run(self, run_id: str, ok: bool = True) -> None:
+        self.client.set_terminated(run_id, "FINISHED" if ok else "FAILED")
+
+    def log_dataset(self, run_id: str, dataset_id: str, path: Path | str, manifest: Mapping[str, Any] | None = None) -> None:
+        """Record the dataset as the run's input (name and digest = the dataset id) and as a tag."""
+        from mlflow.entities import Dataset, DatasetInput, InputTag
+
+        profile = json.dumps({k: manifest[k] for k in ("counts", "config") if k in manifest}, default=str) if manifest else None
+        entity = Dataset(name=dataset_id, digest=dataset_id[:36], source_type="local", source=json.dumps({"uri": str(path)}), profile=profile)
+        self.client.log_inputs(run_id, datasets=[DatasetInput(entity, tags=[InputTag("mlflow.data.context", "training")])])
+        self.client.set_tag(run_id, "dataset_id", dataset_id)
+
+    def log_evaluation(self, run_id: str, report: Mapping[str, Any], files: Iterable[Path | str] = ()) -> None:
+        """Log an evaluation JSON (DESIGN §6) as ``evaluation.json`` plus metrics ``<model>.ade_m.<h>s``."""
+        from mlflow.entities import Metric
+        import time
+
+        now = int(time.time() * 1000)
+        metrics = []
+        for model, per in (report.get("models") or {}).items():
+            for kind in ("ade_m", "fde_m"):
+                for h, value in (per.get(kind) or {}).items():
+                    if isinstance(value, (int, float)) and np.isfinite(value):
+                        metrics.append(Metric(f"{model}.{kind}.{h}s", float(value), now, 0))
+        for start in range(0, len(metrics), 1000):
+            self.client.log_batch(run_id, metrics=metrics[start : start + 1000])
+        self.client.log_dict(run_id, dict(report), "evaluation/evaluation.json")
+        for f in files:
+            p = Path(f)
+            if p.is_dir():
+                self.client.log_artifacts(run_id, str(p), f"evaluation/{p.name}")
+            elif p.is_file():
+                self.client.log_artifact(run_id, str(p), "evaluation")
+
+    def log_forecaster(self, run_id: str, model_folder: Path | str) -> str:
+        """Log ``model_folder`` as the run's pyfunc model; returns its ``models:/m-…`` URI."""
+        folder = Path(model_folder)
+        if not (folder / "config.json").is_file():
+            raise PincodeError(f"tracking: {folder} is not a model folder (no config.json)")
+        mlflow.set_tracking_uri(self.uri)
+        mlflow.set_registry_uri(self.uri)
+        with tempfile.TemporaryDirectory() as tmp:
+            code = Path(tmp) / "pincode_forecaster_pyfunc.py"
+            code.write_text("import mlflow\nfrom pincode.tracking import ForecasterPyfunc\n\nmlflow.models.set_model(ForecasterPyfunc())\n")
+            with mlflow.start_run(run_id=run_id, nested=bool(mlflow.active_run())), warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message=".*input example was not provided.*")
+                info = mlflow.pyfunc.log_model(
+                    name="forecaster",
+                    python_model=str(code),
+                    artifacts={MODEL_ARTIFACT: str(folder)},
+                    signature=pyfunc_signature(),
+                    pip_requirements=_requirements(),
+                )
+            self.client.update_run(run_id, status="RUNNING")
+        return info.model_uri
+
+    # ---- registry ---------------------------------------------------------------------------------
+    def register(self, model_uri: str, run_id: str, tags: Mapping[str, Any] | None = None) -> str:
+        """Register ``model_uri`` as a new version, tag it, point ``challenger`` at it; its version."""
+        from mlflow.exceptions import MlflowException
+
+        name = self.config.model_name
+        try:
+            self.client.create_registered_model(name, description="PINCoDE fleet forecaster (DESIGN §6)")
+        except MlflowException as exc:
+            if "RESOURCE_ALREADY_EXISTS" not in str(exc.error_code):
+                raise
+        model_id = model_uri.split("/", 1)[1] if model_uri.startswith("models:/m-") else None
+        mv = self.client.create_model_version(name, source=model_uri, run_id=run_id, tags={k: str(v) for k, v in (tags or {}).items()}, model_id=model_id)
+        self.client.set_registered_model_alias(name, CHALLENGER, mv.version)
+        return str(mv.version)
+
+    def tag_version(self, version: str, tags: Mapping[str, Any]) -> None:
+        for key, value in tags.items():
+            self.client.set_model_version_tag(self.config.model_name, str(version), key, str(value))
+
+    def aliases(self) -> dict[str, str]:
+        """Alias -> version of the registered model ({} if it does not exist yet)."""
+        from mlflow.exceptions import MlflowException
+
+        try:
+            return {k: str(v) for k, v in self.client.get_registered_model(self.config.model_name).aliases.items()}
+        except MlflowException as exc:
+            if "RESOURCE_DOES_NOT_EXIST" in str(exc.error_code):
+                return {}
+            raise
+
+    def version(self, version: str) -> VersionInfo:
+        from mlflow.exceptions import MlflowException
+
+        try:
+            mv = self.client.get_model_version(self.config.model_name, str(version))
+        except MlflowException as exc:
+            raise PincodeError(f"registry: {self.config.model_name} has no version {version!r}") from exc
+        by_version: dict[str, list[str]] = {}
+        for alias, v in self.aliases().items():
+            by_version.setdefault(v, []).append(alias)
+        return VersionInfo(str(mv.version), mv.run_id, tuple(sorted(by_version.get(str(mv.version), []))), dict(mv.tags or {}), int(mv.creation_timestamp or 0))
+
+    def champion(self) -> VersionInfo | None:
+        """The version under ``champion``, or None before the first promotion."""
+        v = self.aliases().get(CHAMPION)
+        return self.version(v) if v else None
+
+    def versions(self) -> list[VersionInfo]:
+        """Every version, newest first, with its aliases (from the model, since search omits them)."""
+        by_version: dict[str, list[str]] = {}
+        for alias, v in self.aliases().items():
+            by_version.setdefault(v, []).append(alias)
+        found = self.client.search_model_versions(f"name = '{self.config.model_name}'")
+        out = [VersionInfo(str(m.version), m.run_id, tuple(sorted(by_version.get(str(m.version), []))), dict(m.tags or {}), int(m.creation_timestamp or 0)) for m in found]
+        return sorted(out, key=lambda v: int(v.version), reverse=True)
+
+    def promote(self, version: str, reason: str, by: str = "gate") -> str | None:
+        """Point ``champion`` at ``version``; the old champion becomes ``previous-champion``. Returns it.
+
+        Tags the version with ``alias.reason``/``alias.by``. Promoting the current champion is a no-op.
+        """
+        version = self.version(version).version  # raises a clear error for an unknown version
+        name = self.config.model_name
+        old = self.aliases().get(CHAMPION)
+        if old == version:
+            return old
+        if old is not None:
+            self.client.set_registered_model_alias(name, PREVIOUS, old)
+        self.client.set_registered_model_alias(name, CHAMPION, version)
+        self.tag_version(version, {"alias.reason": reason, "alias.by": by})
+        return old
+
+    def rollback(self, reason: str, by: str = "cli") -> tuple[str, str]:
+        """Swap ``champion`` and ``previous-champion``; returns (new champion, old champion)."""
+        al = self.aliases()
+        if CHAMPION not in al or PREVIOUS not in al:
+            raise PincodeError(f"registry: rollback needs both '{CHAMPION}' and '{PREVIOUS}' aliases on {self.config.model_name}; found {sorted(al) or 'none'}")
+        new, old = al[PREVIOUS], al[CHAMPION]
+        name = self.config.model_name
+        self.client.set_registered_model_alias(name, CHAMPION, new)
+        self.client.set_registered_model_alias(name, PREVIOUS, old)
+        self.tag_version(new, {"alias.reason": f"rollback: {reason}", "alias.by": by})
+        return new, old
+
+    def download_forecaster(self, version: str, dst: Path | str) -> Path:
+        """Download ``version``'s model folder (safetensors + config.json) under ``dst``; its path."""
+        import mlflow.artifacts
+
+        local = mlflow.artifacts.download_artifacts(
+            artifact_uri=f"models:/{self.config.model_name}/{version}", dst_path=str(dst), tracking_uri=self.uri, registry_uri=self.uri
+        )
+        from mlflow.models import Model
+
+        flavor = Model.load(str(Path(local) / "MLmodel")).flavors.get("python_function", {})
+        rel = (flavor.get("artifacts", {}).get(MODEL_ARTIFACT) or {}).get("path", f"artifacts/{MODEL_ARTIFACT}")
+        folder = Path(local) / rel
+        if not (folder / "config.json").is_file():
+            raise PincodeError(f"registry: version {version} has no {MODEL_ARTIFACT} model folder (looked in {folder})")
+        return folder
+
+
+# ---- the pyfunc served by `mlflow models serve` ------------------------------------------------------
+def _requirements() -> list[str]:
+    import importlib.metadata as md
+
+    pins = []
+    for pkg in ("torch", "torchcde", "safetensors", "numpy", "pandas", "mlflow"):
+        try:
+            pins.append(f"{pkg}=={md.version(pkg)}")
+        except md.PackageNotFoundError:
+            pins.append(pkg)
+    return pins
+
+
+def pyfunc_signature():
+    """Request: long frame of :data:`INPUT_COLUMNS`; response: :data:`OUTPUT_COLUMNS`; param ``dt_s``."""
+    from mlflow.models import ModelSignature
+    from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
+
+    types = {"window_id": "long", "robot": "long", "step": "long"}
+    inputs = Schema([ColSpec(types.get(c, "double"), c) for c in INPUT_COLUMNS])
+    outputs = Schema([ColSpec(types.get(c, "double"), c) for c in OUTPUT_COLUMNS])
+    return ModelSignature(inputs=inputs, outputs=outputs, params=ParamSchema([ParamSpec("dt_s", "double", 1.0)]))
+
+
+def forecast_frame(model: Any, frame: pd.DataFrame, dt_s: float = 1.0) -> pd.DataFrame:
+    """Run a ``Forecaster`` on a long request frame; the long response frame.
+
+    Request: one row per (``window_id``, ``robot``, ``step``) with the reference controls ``v`` [m/s],
+    ``omega`` [rad/s] at that step and the robot's initial pose ``x0, y0`` [m], ``theta0`` [rad]
+    (read at ``step`` 0). Every window must hold the same robots and steps ``0 .. T-1``.
+    Response: ``window_id, robot, step, x, y, theta``, the forecast pose at each step
+    (``step`` 0 is the initial pose as the model reconstructs it).
+    """
+    import torch
+
+    missing = [c for c in INPUT_COLUMNS if c not in frame.columns]
+    if missing:
+        raise PincodeError(f"forecast request: missing column(s) {', '.join(missing)}; expected {', '.join(INPUT_COLUMNS)}")
+    df = frame.sort_values(["window_id", "robot", "step"]).reset_index(drop=True)
+    windows = np.unique(df["window_id"].to_numpy())
+    robots = np.unique(df["robot"].to_numpy())
+    steps = np.unique(df["step"].to_numpy())
+    B, R, T = len(windows), len(robots), len(steps)
+    if len(df) != B * R * T or not np.array_equal(steps, np.arange(T)):
+        raise PincodeError(f"forecast request: need every (window_id, robot, step) once with steps 0..T-1; got {len(df)} rows for {B} windows x {R} robots x {T} steps")
+    controls = df[["v", "omega"]].to_numpy(np.float32).reshape(B, R, T, 2)
+    init = df[["x0", "y0", "theta0"]].to_numpy(np.float32).reshape(B, R, T, 3)[:, :, 0]
+    if not (np.isfinite(controls).all() and np.isfinite(init).all()):
+        raise PincodeError("forecast request: controls and initial poses must be finite numbers")
+    with torch.no_grad():
+        poses = model.forecast(torch.from_numpy(init), torch.from_numpy(controls), float(dt_s))
+    poses = poses.detach().cpu().numpy().reshape(B * R * T, 3)
+    return pd.DataFrame(
+        {"window_id": df["window_id"].to_numpy(np.int64), "robot": df["robot"].to_numpy(np.int64), "step": df["step"].to_numpy(np.int64),
+         "x": poses[:, 0].astype(np.float64), "y": poses[:, 1].astype(np.float64), "theta": poses[:, 2].astype(np.float64)}
+    )
+
+
+class ForecasterPyfunc(mlflow.pyfunc.PythonModel):
+    """MLflow pyfunc: loads our model folder with ``load_artifact`` and answers long frames."""
+
+    def load_context(self, context: Any) -> None:
+        from pincode.model.artifact import load_artifact
+
+        self.model = load_artifact(Path(context.artifacts[MODEL_ARTIFACT]))
+        if hasattr(self.model, "eval"):
+            self.model.eval()
+
+    def predict(self, context: Any, model_input: pd.DataFrame, params: dict[str, Any] | None = None) -> pd.DataFrame:
+        return forecast_frame(self.model, model_input, float((params or {}).get("dt_s", 1.0)))
