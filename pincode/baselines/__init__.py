@@ -1,0 +1,14 @@
+"""Baselines behind the ``Forecaster`` interface: analytical (``unicycle``, ``constant_velocity``)
+and learned discrete-time residual forecasters (``gru``, ``lstm``, ``tcn``, ``transformer``).
+
+Public API (imported lazily by name; no work at import):
+
+- :func:`pincode.baselines.unicycle.integrate_unicycle`, :class:`~pincode.baselines.unicycle.UnicycleForecaster`
+- :class:`~pincode.baselines.constant_velocity.ConstantVelocityForecaster`
+- :data:`~pincode.baselines.registry.BASELINES`, :func:`~pincode.baselines.registry.parse_baselines`,
+  :func:`~pincode.baselines.registry.analytic_baseline`, :func:`~pincode.baselines.registry.build_learned`
+- :class:`~pincode.baselines.spec.NetSpec`, :class:`~pincode.baselines.config.BaselineConfig`
+- :func:`~pincode.baselines.sizing.count_parameters`, :func:`~pincode.baselines.sizing.match_width`
+- :func:`~pincode.baselines.artifact.save_baseline`, :func:`~pincode.baselines.artifact.load_baseline`
+- :func:`~pincode.baselines.train.train_baseline`
+"""

@@ -1,0 +1,112 @@
+"""Baseline ``transformer``: attends to the whole control sequence, then decodes autoregressively.
+
+Encoder: the ``T - 1`` step control features (plus sinusoidal positions) through ``layers``
+pre-norm self-attention layers, no mask: every step sees every control of the horizon. Decoder:
+``layers`` pre-norm layers with causal self-attention over its own past tokens (cached keys and
+values, so decoding is ``O(T)`` layer passes) and cross-attention to the encoded controls. Token
+``k`` is the embedding of the initial state (``k = 0``) or of the residual emitted at step
+``k - 1``, plus the step-``k`` control features and position; its output is step ``k``'s
+residual. Sinusoidal positions let it run at any horizon; it is not causal in the controls, so a
+shorter horizon is evaluated by reading the prefix of the longest forecast.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from pincode.baselines.residual import ResidualForecaster, zero_head
+from pincode.baselines.spec import NetSpec
+
+
+def sinusoidal_positions(steps: int, width: int, device: torch.device, dtype: torch.dtype) -> torch.Tensor:
+    """``(steps, width)`` the usual sine/cosine position codes (``width`` even or odd)."""
+    pos = torch.arange(steps, device=device, dtype=dtype)[:, None]
+    freq = torch.exp(torch.arange(0, width, 2, device=device, dtype=dtype) * (-math.log(10000.0) / width))
+    table = torch.zeros(steps, width, device=device, dtype=dtype)
+    table[:, 0::2] = torch.sin(pos * freq)
+    table[:, 1::2] = torch.cos(pos * freq)[:, : width // 2]
+    return table
+
+
+class _DecoderLayer(nn.Module):
+    """Pre-norm decoder layer: cached causal self-attention, cross-attention, feed-forward."""
+
+    def __init__(self, width: int, heads: int, ff_width: int) -> None:
+        super().__init__()
+        self.heads = heads
+        self.norm1, self.norm2, self.norm3 = nn.LayerNorm(width), nn.LayerNorm(width), nn.LayerNorm(width)
+        self.qkv = nn.Linear(width, 3 * width)
+        self.self_out = nn.Linear(width, width)
+        self.q_cross = nn.Linear(width, width)
+        self.kv_cross = nn.Linear(width, 2 * width)
+        self.cross_out = nn.Linear(width, width)
+        self.ff = nn.Sequential(nn.Linear(width, ff_width), nn.GELU(), nn.Linear(ff_width, width))
+
+    def _split(self, x: torch.Tensor) -> torch.Tensor:
+        """``(S, L, W) -> (S, heads, L, W / heads)``."""
+        s, length, width = x.shape
+        return x.view(s, length, self.heads, width // self.heads).transpose(1, 2)
+
+    def _merge(self, x: torch.Tensor) -> torch.Tensor:
+        """``(S, heads, L, d) -> (S, L, heads * d)``."""
+        s, _, length, _ = x.shape
+        return x.transpose(1, 2).reshape(s, length, -1)
+
+    def memory_kv(self, memory: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Cross-attention keys and values of the encoded controls, computed once per forecast."""
+        k, v = self.kv_cross(memory).chunk(2, dim=-1)
+        return self._split(k), self._split(v)
+
+    def forward(self, x: torch.Tensor, cache: list[torch.Tensor], memory_kv: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+        """One new token ``x (S, 1, W)``; ``cache`` holds past keys and values and is extended in place."""
+        q, k, v = self.qkv(self.norm1(x)).chunk(3, dim=-1)
+        q, k, v = self._split(q), self._split(k), self._split(v)
+        if cache:
+            k, v = torch.cat((cache[0], k), dim=2), torch.cat((cache[1], v), dim=2)
+        cache[:] = [k, v]
+        x = x + self.self_out(self._merge(F.scaled_dot_product_attention(q, k, v)))  # past only: causal
+        q = self._split(self.q_cross(self.norm2(x)))
+        x = x + self.cross_out(self._merge(F.scaled_dot_product_attention(q, *memory_kv)))
+        return x + self.ff(self.norm3(x))
+
+
+class TransformerForecaster(ResidualForecaster):
+    """Encoder over the whole control sequence, autoregressive decoder of per-step residuals."""
+
+    def __init__(self, spec: NetSpec) -> None:
+        super().__init__(spec)
+        w = spec.width
+        ff = spec.ff_width or 2 * w
+        self.embed_controls = nn.Linear(spec.step_features, w)
+        layer = nn.TransformerEncoderLayer(w, spec.heads, dim_feedforward=ff, dropout=0.0,
+                                           batch_first=True, norm_first=True, activation="gelu")
+        self.encoder = nn.TransformerEncoder(layer, spec.layers, enable_nested_tensor=False)
+        self.embed_init = nn.Linear(spec.init_features, w)
+        self.embed_residual = nn.Linear(spec.out_features, w)
+        self.embed_step = nn.Linear(spec.step_features, w)
+        self.decoder = nn.ModuleList(_DecoderLayer(w, spec.heads, ff) for _ in range(spec.layers))
+        self.norm = nn.LayerNorm(w)
+        self.head = zero_head(w, spec.out_features)
+
+    def core(self, init: torch.Tensor, steps: torch.Tensor) -> torch.Tensor:
+        """``init (S, F0)``, ``steps (S, T-1, Fs)`` -> ``(S, T-1, out_features)``, decoded one step at a time."""
+        n = steps.shape[1]
+        pos = sinusoidal_positions(n, self.spec.width, steps.device, steps.dtype)  # (T-1, W)
+        memory = self.encoder(self.embed_controls(steps) + pos)
+        memory_kv = [layer.memory_kv(memory) for layer in self.decoder]
+        caches: list[list[torch.Tensor]] = [[] for _ in self.decoder]
+        step_tokens = self.embed_step(steps) + pos  # (S, T-1, W)
+        token = self.embed_init(init)[:, None]  # (S, 1, W)
+        outputs = []
+        for k in range(n):
+            x = token + step_tokens[:, k : k + 1]
+            for layer, cache, kv in zip(self.decoder, caches, memory_kv):
+                x = layer(x, cache, kv)
+            residual = self.head(self.norm(x))  # (S, 1, out)
+            outputs.append(residual)
+            token = self.embed_residual(residual)
+        return torch.cat(outputs, dim=1)
