@@ -1,0 +1,51 @@
+"""``pincode dataset build``: resample the lake to 1 Hz, select windows, split, write a dataset."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+
+from pincode.config import load_section
+from pincode.progress import Progress
+
+
+@click.group("dataset")
+def command() -> None:
+    """Build training datasets (1 Hz resampling, windows, split)."""
+
+
+@command.command("build")
+@click.option("--lake", "lake", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Lake root (holds poses/date=*/ from `pincode ingest`).")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Datasets root; the dataset goes to OUT/<id>.")
+@click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
+@click.option("--top-n", type=int, default=None, help="Robots per window (profile default: 10).")
+@click.option("--window", "window_s", type=int, default=None, help="Window length [s] (profile default: 240).")
+@click.option("--slide", "slide_s", type=int, default=None, help="Seconds between window starts (default: 10).")
+@click.option("--max-gap", "max_gap_s", type=float, default=None, help="Longest raw gap a spline bridges [s] (default 5).")
+@click.option("--start", default=None, help="First day YYYY-MM-DD to use (inclusive).")
+@click.option("--end", default=None, help="Last day YYYY-MM-DD to use (inclusive).")
+@click.option("--train-fraction", type=float, default=None, help="Share of days that train (default 0.8).")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the summary as JSON to this file ('-' for stdout).")
+@click.option("--quiet", is_flag=True, help="No progress lines.")
+def build(lake: Path, out: Path, profile: str, top_n: int | None, window_s: int | None, slide_s: int | None,
+          max_gap_s: float | None, start: str | None, end: str | None, train_fraction: float | None,
+          json_path: Path | None, quiet: bool) -> None:
+    """Build the dataset of LAKE under OUT (a no-op when that dataset id already exists)."""
+    from pincode.data.build import build_dataset
+    from pincode.data.config import DatasetConfig
+
+    config = load_section(profile, "dataset", DatasetConfig, top_n=top_n, window_s=window_s, slide_s=slide_s,
+                          max_gap_s=max_gap_s, start=start, end=end, train_fraction=train_fraction)
+    progress = Progress("dataset days", unit="days", enabled=not quiet)
+    info = build_dataset(lake, out, config, progress=progress)
+    if json_path is not None and str(json_path) == "-":
+        click.echo(json.dumps(info.to_dict(), indent=1))
+        return
+    click.echo(info.summary())
+    if json_path is not None:
+        json_path.write_text(json.dumps(info.to_dict(), indent=1) + "\n", encoding="utf-8")

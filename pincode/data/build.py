@@ -1,0 +1,231 @@
+"""Build a training dataset from a lake (DESIGN §4): resample, select windows, split, write.
+
+Stages (each timed): ``resample`` (:func:`pincode.data.resample.resample_lake`, skips unchanged
+days), ``select`` (top-N SQL per day, :mod:`pincode.data.windows`), ``series`` (the shared
+float32 series, :mod:`pincode.data.series`), ``write`` (offsets, index, stats, manifest).
+
+The dataset id is a hash of the lake snapshot (each ``poses_1hz`` partition's file name, size and
+SHA-256, as recorded by the resampler and checked against the file size) and the config; a
+folder ``OUT/<id>`` with a manifest means that build is done and is returned at once. A build is
+staged in ``OUT/.tmp-<id>.*`` and swapped in atomically.
+
+Layout of ``OUT/<id>`` (docs/architecture.md): ``manifest.json``, ``series.npy`` float32
+``(rows, 5)``, ``windows_<split>.npy`` int64 ``(n_windows, N)`` row offsets, ``index.parquet``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import json
+import resource
+import shutil
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pincode.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
+from pincode.data.config import DatasetConfig
+from pincode.data.partitions import digest, in_range, list_days, sha256_file
+from pincode.data.resample import PART, SIDECAR, resample_lake
+from pincode.data.series import plan_runs, write_series
+from pincode.data.split import SPLITS, split_days
+from pincode.data.stats import stats_from_rows
+from pincode.data.windows import select_windows
+from pincode.errors import DataError
+from pincode.lake.duck import connect
+from pincode.progress import Progress
+from schemas.window_index import validate_window_index
+
+FORMAT = "pincode-dataset/1"
+MANIFEST = "manifest.json"
+
+
+@dataclass(frozen=True)
+class DatasetInfo:
+    """A built dataset (or one found already built).
+
+    Attributes:
+        id: the dataset id (hash of lake snapshot and config).
+        path: its folder ``OUT/<id>``.
+        built: True when this call built it, False when it already existed.
+        windows: split -> number of windows.
+        robots: distinct robots in any window.
+        skipped: window starts skipped, by reason.
+        bytes: bytes on disk of the dataset folder.
+        seconds: stage -> wall-clock seconds of this call.
+        peak_rss_mb: the process's peak resident memory after the build [MiB].
+    """
+
+    id: str
+    path: Path
+    built: bool
+    windows: dict[str, int]
+    robots: int
+    skipped: dict[str, int]
+    bytes: int
+    seconds: dict[str, float] = field(default_factory=dict)
+    peak_rss_mb: float = 0.0
+
+    def to_dict(self) -> dict:
+        """JSON-able dict (``path`` as a string)."""
+        out = dataclasses.asdict(self)
+        out["path"] = str(self.path)
+        return out
+
+    def summary(self) -> str:
+        """A few human-readable lines."""
+        per_split = ", ".join(f"{k} {v}" for k, v in self.windows.items())
+        skipped = ", ".join(f"{k} {v}" for k, v in self.skipped.items())
+        stages = ", ".join(f"{k} {v:.2f}s" for k, v in self.seconds.items())
+        state = "built" if self.built else "already built (no-op)"
+        return (f"dataset {self.id} {state} at {self.path}\n"
+                f"  windows: {per_split}; robots {self.robots}\n"
+                f"  skipped starts: {skipped}\n"
+                f"  bytes on disk: {self.bytes:,}; stages: {stages}; peak RSS {self.peak_rss_mb:.0f} MiB")
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _folder_bytes(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.iterdir() if p.is_file())
+
+
+def lake_snapshot(days: dict[dt.date, list[Path]]) -> list[list]:
+    """``[[day, file, size, sha256], ...]`` of the ``poses_1hz`` partitions in ``days``."""
+    out = []
+    for day, files in days.items():
+        try:
+            side = json.loads((files[0].parent / SIDECAR).read_text(encoding="utf-8")).get("output", {})
+        except (OSError, ValueError):
+            side = {}
+        for path in files:
+            size = path.stat().st_size
+            sha = side.get("sha256") if side.get("file") == path.name and side.get("size") == size else None
+            out.append([day.isoformat(), path.name, size, sha or sha256_file(path)])
+    return out
+
+
+def dataset_id(snapshot: list[list], config: DatasetConfig) -> str:
+    """16 hex digits identifying (lake snapshot, config, format)."""
+    return digest({"format": FORMAT, "snapshot": snapshot, "config": dataclasses.asdict(config)})
+
+
+def _rows_of(files: list[Path]) -> int:
+    try:
+        side = json.loads((files[0].parent / SIDECAR).read_text(encoding="utf-8"))
+        return int(side["rows"])
+    except (OSError, ValueError, KeyError):
+        return sum(pq.ParquetFile(p).metadata.num_rows for p in files)
+
+
+def _info_from_manifest(path: Path, built: bool, seconds: dict[str, float]) -> DatasetInfo:
+    m = json.loads((path / MANIFEST).read_text(encoding="utf-8"))
+    return DatasetInfo(id=m["id"], path=path, built=built,
+                       windows={k: v["windows"] for k, v in m["splits"].items()},
+                       robots=m["robots"], skipped=m["skipped"], bytes=m["bytes"],
+                       seconds=seconds, peak_rss_mb=_peak_rss_mb())
+
+
+def build_dataset(lake: str | Path, out_root: str | Path, config: DatasetConfig,
+                  progress: Progress | None = None) -> DatasetInfo:
+    """Build (or find) the dataset of ``lake`` under ``config`` in ``out_root/<id>``.
+
+    Raises:
+        DataError: no data in the range, too few days to split, ``top_n`` larger than the fleet,
+            no window with ``top_n`` eligible robots, or no train window.
+    """
+    lake, out_root = Path(lake), Path(out_root)
+    seconds: dict[str, float] = {}
+    t0 = time.monotonic()
+    resampled = resample_lake(lake, config, progress=progress)
+    seconds["resample"] = time.monotonic() - t0
+
+    days = {d: f for d, f in in_range(list_days(lake, "poses_1hz"), *config.day_range).items() if _rows_of(f) > 0}
+    if not days:
+        raise DataError(f"lake {lake}: resampling left no 1 Hz samples in the range (every segment a single record?)")
+    snapshot = lake_snapshot(days)
+    ds_id = dataset_id(snapshot, config)
+    final = out_root / ds_id
+    if (final / MANIFEST).is_file():
+        return _info_from_manifest(final, built=False, seconds=seconds)
+
+    splits = split_days(list(days), config)
+    con = connect(threads=2)
+    stage = out_root / f"{TMP_PREFIX}{ds_id}.{uuid.uuid4().hex[:8]}"
+    try:
+        t0 = time.monotonic()
+        sel = select_windows(con, days, splits, config, progress=progress)
+        seconds["select"] = time.monotonic() - t0
+        if sel.n == 0:
+            raise DataError(f"lake {lake}: no window of {config.window_s} s has {config.top_n} robots with a complete "
+                            f"segment (skipped starts: {sel.skipped}); lower --top-n or --window")
+        rank = {s: i for i, s in enumerate(SPLITS)}
+        order = np.lexsort((sel.start_s, np.array([rank[s] for s in sel.split])))
+        start_s, split = sel.start_s[order], sel.split[order]
+        robot_ids, distance, segment_ids = sel.robot_ids[order], sel.distance_m[order], sel.segment_ids[order]
+        counts = {s: int((split == s).sum()) for s in SPLITS if (split == s).any()}
+        if "train" not in counts:
+            raise DataError(f"lake {lake}: no train window (windows per split: {counts}); add training days")
+
+        t0 = time.monotonic()
+        stage.mkdir(parents=True)
+        runs = plan_runs(start_s, split, robot_ids, segment_ids, config.window_s, SPLITS)
+        write_series(con, stage / "series.npy", runs, days)
+        seconds["series"] = time.monotonic() - t0
+
+        t0 = time.monotonic()
+        series = np.load(stage / "series.npy", mmap_mode="r")
+        a, b = runs.split_rows["train"]
+        stats = stats_from_rows(series[a:b])
+        del series
+        first_id, split_meta = 0, {}
+        for name in SPLITS:
+            if name not in counts:
+                continue
+            mask = split == name
+            np.save(stage / f"windows_{name}.npy", runs.slot_offset[mask])
+            split_meta[name] = {"windows": counts[name], "first_window_id": first_id,
+                                "days": sorted(d.isoformat() for d, s in splits.items() if s == name),
+                                "series_rows": list(runs.split_rows[name])}
+            first_id += counts[name]
+        index = pd.DataFrame({
+            "window_id": np.arange(start_s.shape[0], dtype=np.int64),
+            "split": pd.Series(split.astype(str), dtype=str),
+            "start_ts": pd.to_datetime(start_s, unit="s", utc=True).as_unit("us"),
+            "robot_ids": [list(map(str, r)) for r in robot_ids],
+            "distance_m": [list(map(float, d)) for d in distance],
+            "segment_ids": [list(map(int, s)) for s in segment_ids],
+        })
+        validate_window_index(index, top_n=config.top_n, slide_s=config.slide_s)
+        pq.write_table(pa.Table.from_pandas(index, preserve_index=False), stage / "index.parquet")
+        manifest = {
+            "format": FORMAT, "id": ds_id, "created_utc": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "lake": str(lake), "lake_snapshot": digest(snapshot), "partitions": snapshot,
+            "config": dataclasses.asdict(config),
+            "window_s": config.window_s, "slide_s": config.slide_s, "top_n": config.top_n,
+            "channels": ["x", "y", "theta", "v", "omega"], "series_rows": runs.rows, "runs": int(runs.start_s.shape[0]),
+            "splits": split_meta, "robots": int(np.unique(robot_ids.astype(str)).shape[0]),
+            "skipped": sel.skipped, "stats": stats.to_dict(), "resample": resampled.to_dict(),
+        }
+        seconds["write"] = time.monotonic() - t0
+        manifest["seconds"] = seconds
+        manifest["peak_rss_mb"] = _peak_rss_mb()
+        manifest["bytes"] = _folder_bytes(stage)
+        write_text_atomic(stage / MANIFEST, json.dumps(manifest, indent=1))
+        manifest["bytes"] = _folder_bytes(stage)  # the manifest counts itself (within a few bytes)
+        write_text_atomic(stage / MANIFEST, json.dumps(manifest, indent=1))
+        replace_dir_atomic(stage, final)
+    finally:
+        con.close()
+        if stage.exists():
+            shutil.rmtree(stage, ignore_errors=True)
+    return _info_from_manifest(final, built=True, seconds=seconds)

@@ -1,0 +1,61 @@
+"""Tiny lakes for the dataset tests, written directly as Parquet in the lake layout (DESIGN §3)."""
+
+from __future__ import annotations
+
+import datetime as dt
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+RAW_SCHEMA = pa.schema([
+    ("robot_id", pa.string()), ("ts", pa.timestamp("us", tz="UTC")),
+    ("x", pa.float64()), ("y", pa.float64()), ("theta", pa.float64()),
+    ("v", pa.float64()), ("omega", pa.float64()), ("source_file", pa.string()),
+])
+
+DAY0 = dt.date(2025, 1, 6)
+"""First day of the fixture lakes (a Monday)."""
+
+
+def epoch_s(day: dt.date, seconds: float = 0.0) -> float:
+    """Epoch seconds of ``seconds`` after ``day``'s UTC midnight."""
+    return dt.datetime(day.year, day.month, day.day, tzinfo=dt.timezone.utc).timestamp() + seconds
+
+
+def write_raw_lake(lake: Path, records: dict[str, dict[str, np.ndarray]]) -> Path:
+    """Write robots' raw records (``{robot: {"t": epoch s, "x", "y", "theta", ["v", "omega"]}}``)
+    as ``lake/poses/date=*/part-0.parquet``, sorted by ``robot_id, ts``; absent v/omega -> null."""
+    rows = []
+    for robot, rec in records.items():
+        t = np.asarray(rec["t"], dtype=np.float64)
+        us = np.round(t * 1e6).astype(np.int64)
+        n = t.shape[0]
+        v = rec.get("v")
+        omega = rec.get("omega")
+        rows.append(pa.table({
+            "robot_id": [robot] * n,
+            "ts": pa.array(us, type=pa.timestamp("us", tz="UTC")),
+            "x": np.asarray(rec["x"], float), "y": np.asarray(rec["y"], float), "theta": np.asarray(rec["theta"], float),
+            "v": pa.array(None if v is None else np.asarray(v, float), type=pa.float64()) if v is not None else pa.nulls(n, pa.float64()),
+            "omega": pa.array(np.asarray(omega, float)) if omega is not None else pa.nulls(n, pa.float64()),
+            "source_file": ["fixture"] * n,
+        }, schema=RAW_SCHEMA))
+    table = pa.concat_tables(rows).sort_by([("robot_id", "ascending"), ("ts", "ascending")])
+    days = np.floor(pa.compute.cast(table["ts"], pa.int64()).to_numpy() / 86_400e6).astype(np.int64)
+    for d in np.unique(days):
+        day = dt.date(1970, 1, 1) + dt.timedelta(days=int(d))
+        folder = lake / "poses" / f"date={day.isoformat()}"
+        folder.mkdir(parents=True, exist_ok=True)
+        pq.write_table(table.filter(pa.array(days == d)), folder / "part-0.parquet")
+    return lake
+
+
+@pytest.fixture
+def raw_lake(tmp_path):
+    """A function writing records into a fresh lake under tmp_path; returns the lake root."""
+    def make(records, name="lake"):
+        return write_raw_lake(tmp_path / name, records)
+    return make
