@@ -1,0 +1,64 @@
+"""``pincode ingest SOURCE --lake LAKE [--month YYYY-MM | --from DATE --to DATE]`` (DESIGN §2, §3).
+
+Progress (files, rows, ETA) goes to stderr with one log line per notable file (quarantined,
+extra columns, duplicate content); the end summary (days published, rows kept, quarantined by
+rule) goes to stdout, or as JSON with ``--json``.
+"""
+
+from __future__ import annotations
+
+import calendar
+import datetime as dt
+import json
+import logging
+import sys
+
+import click
+
+from pincode.errors import PincodeError
+
+
+def month_range(month: str) -> tuple[dt.date, dt.date]:
+    """``YYYY-MM`` to its first and last day."""
+    try:
+        first = dt.date.fromisoformat(f"{month}-01")
+    except ValueError as exc:
+        raise PincodeError(f"--month: expected YYYY-MM, got {month!r}") from exc
+    return first, first.replace(day=calendar.monthrange(first.year, first.month)[1])
+
+
+@click.command(name="ingest")
+@click.argument("source")
+@click.option("--lake", default="data/lake", show_default=True, help="Lake root folder.")
+@click.option("--month", default=None, help="Only this UTC month, YYYY-MM.")
+@click.option("--from", "start", default=None, help="First UTC day, YYYY-MM-DD (inclusive).")
+@click.option("--to", "end", default=None, help="Last UTC day, YYYY-MM-DD (inclusive).")
+@click.option("--profile", default="demo", show_default=True, help="Profile whose [ingest] table configures the rules.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
+@click.option("--quiet", is_flag=True, help="No progress line; warnings only.")
+def command(source: str, lake: str, month: str | None, start: str | None, end: str | None, profile: str,
+            as_json: bool, quiet: bool) -> None:
+    """Ingest pose logs (Parquet, CSV, CSV.gz) from SOURCE (folder, file or glob) into the lake."""
+    from pincode.config import load_section
+    from pincode.lake.config import IngestConfig
+    from pincode.lake.ingest import ingest
+    from pincode.progress import Progress
+
+    if month and (start or end):
+        raise PincodeError("give either --month or --from/--to, not both")
+    if month:
+        start_d, end_d = month_range(month)
+        start, end = start_d.isoformat(), end_d.isoformat()
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(message)s"))
+    logger = logging.getLogger("pincode.lake")
+    logger.addHandler(handler)
+    logger.setLevel(logging.WARNING if quiet else logging.INFO)
+    config = load_section(profile, "ingest", IngestConfig)
+    progress = Progress("ingest", unit="files+days", enabled=not quiet)
+    summary = ingest(source, lake, config, start=start, end=end, progress=progress)
+    if as_json:
+        click.echo(json.dumps(summary.to_dict(), indent=2, default=str))
+    else:
+        for line in summary.lines():
+            click.echo(line)

@@ -1,0 +1,224 @@
+"""Landing one source file: read it in chunks, apply the row rules, write its rows per day.
+
+Every row of the file ends up in exactly one place: a per-day *landed fragment* (rows that passed
+the row rules have ``rule`` null; rows that broke one carry it), or the file's *undated
+quarantine* (rows whose timestamp is unusable, so their day is unknown). Key rules (duplicates)
+need all of a day's files and are applied when the day is published (:mod:`pincode.lake.publish`).
+A file that cannot be read is rejected whole (:class:`~pincode.lake.read.FileRejected`), and any
+fragment already written for it is discarded with its staging folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import logging
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pandera.pandas as pandera
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pincode.lake.config import IngestConfig
+from pincode.lake.parse import parse_chunk, raw_text
+from pincode.lake.read import FileRejected, open_source
+from pincode.lake.sources import SourceFile
+from schemas.quarantine import LANDED_SCHEMA, SCHEMA as QUARANTINE_SCHEMA
+from schemas.raw_log import ROW_RULES, TS_RULES, raw_log_schema
+
+log = logging.getLogger("pincode.lake")
+
+_PRIORITY = {name: i for i, name in enumerate(ROW_RULES)}
+_NULL_RULE = {"robot_id": "missing_robot_id", "ts": "ts_unparseable"}
+
+
+@dataclasses.dataclass
+class Landed:
+    """What landing one file produced (fragments are in ``folder`` until committed)."""
+
+    src: SourceFile
+    sha256: str
+    folder: Path
+    """Staging folder: ``date=YYYY-MM-DD.parquet`` per day, ``undated.parquet`` if any."""
+    rows_in: int = 0
+    day_rows: dict[dt.date, int] = dataclasses.field(default_factory=dict)
+    """Rows landed per day (passed or not)."""
+    undated_rows: int = 0
+    rules: Counter = dataclasses.field(default_factory=Counter)
+    """Row-rule counts (and the file rule, with count 1 row, when rejected whole)."""
+    rejected: tuple[str, str] | None = None
+    """``(rule, detail)`` when the whole file was rejected."""
+    extra_columns: tuple[str, ...] = ()
+    first_ts: dt.datetime | None = None
+    last_ts: dt.datetime | None = None
+    seconds: dict[str, float] = dataclasses.field(default_factory=lambda: {"read": 0.0, "validate": 0.0, "land": 0.0})
+
+    @property
+    def rows_quarantined(self) -> int:
+        """Rows broken by a row rule (0 for a file rejected whole: its rows were never counted)."""
+        return 0 if self.rejected else sum(self.rules.values())
+
+
+def accepted_range(src: SourceFile, run: tuple[dt.datetime | None, dt.datetime | None],
+                   slack_s: float) -> tuple[dt.datetime, dt.datetime] | None:
+    """The ``[start, end)`` a file's rows must fall in: its declared range, else the run's, widened by the slack."""
+    declared = src.declared
+    if declared is None and run[0] is not None and run[1] is not None:
+        declared = (run[0], run[1])
+    if declared is None:
+        return None
+    slack = dt.timedelta(seconds=slack_s)
+    return declared[0] - slack, declared[1] + slack
+
+
+def row_rules(frame: pd.DataFrame, schema: pandera.DataFrameSchema, rule: np.ndarray, detail: np.ndarray) -> None:
+    """Validate ``frame`` against ``schema`` and mark each failing row's highest-priority rule in place."""
+    try:
+        schema.validate(frame, lazy=True)
+        return
+    except pandera.errors.SchemaErrors as exc:
+        cases = exc.failure_cases
+    cases = cases[cases["index"].notna()]
+    if len(cases) == 0:
+        raise RuntimeError(f"raw log schema failed without row failures: {exc.failure_cases.head()}")
+    checks = cases["check"].astype(str)
+    columns = cases["column"].astype(str)
+    names = np.where(checks == "not_nullable", columns.map(lambda c: _NULL_RULE.get(c, "not_finite")), checks)
+    value = cases["failure_case"].astype(str)
+    text = np.where(checks == "not_nullable", columns + " is null or NaN", columns + "=" + value + " (" + names + ")")
+    found = pd.DataFrame({"index": cases["index"].astype(np.int64).to_numpy(), "rule": names, "detail": text})
+    existing = pd.Series(rule).map(_PRIORITY)
+    found["priority"] = found["rule"].map(_PRIORITY).fillna(len(_PRIORITY))
+    best = found.sort_values(["index", "priority"], kind="stable").drop_duplicates("index")
+    idx = best["index"].to_numpy()
+    better = existing.iloc[idx].isna().to_numpy() | (best["priority"].to_numpy() < existing.iloc[idx].to_numpy())
+    rule[idx[better]] = best["rule"].to_numpy()[better]
+    detail[idx[better]] = best["detail"].to_numpy()[better]
+
+
+def _table(frame: pd.DataFrame, rule: np.ndarray, detail: np.ndarray, raw: pa.Array, src: SourceFile,
+           sha256: str, run_id: str) -> pa.Table:
+    n = len(frame)
+    return pa.table({
+        "rule": pa.array(rule, type=pa.string()), "detail": pa.array(detail, type=pa.string()),
+        "source_file": pa.array(np.full(n, str(src.path), dtype=object), type=pa.string()),
+        "sha256": pa.array(np.full(n, sha256, dtype=object), type=pa.string()),
+        "run_id": pa.array(np.full(n, run_id, dtype=object), type=pa.string()),
+        "file_row": pa.array(frame["file_row"].to_numpy(), type=pa.int64()),
+        "robot_id": pa.array(frame["robot_id"], type=pa.string(), from_pandas=True),
+        "ts": pa.array(frame["ts"], type=pa.timestamp("us", tz="UTC"), from_pandas=True),
+        **{c: pa.array(frame[c].to_numpy(), type=pa.float64(), from_pandas=True) for c in ("x", "y", "theta", "v", "omega")},
+        "raw": raw,
+    }, schema=LANDED_SCHEMA)
+
+
+def land_file(src: SourceFile, sha256: str, config: IngestConfig, run_id: str, folder: Path,
+              run_range: tuple[dt.datetime | None, dt.datetime | None], now: dt.datetime) -> Landed:
+    """Read, type and row-validate ``src``, writing its rows per day into ``folder``.
+
+    Never raises for bad data: a rejected file comes back with ``rejected`` set and an
+    ``undated.parquet`` holding one quarantine row naming the rule.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    result = Landed(src=src, sha256=sha256, folder=folder)
+    accepted = accepted_range(src, run_range, config.declared_range_slack_s)
+    schema = raw_log_schema(site_bounds_m=config.site_bounds_m, max_abs_v_mps=config.max_abs_v_mps,
+                            max_abs_omega_radps=config.max_abs_omega_radps, ts_min=config.min_timestamp,
+                            ts_future=now + dt.timedelta(seconds=config.future_slack_s), declared=accepted)
+    writers: dict[dt.date, pq.ParquetWriter] = {}
+    undated: list[pa.Table] = []
+    try:
+        clock = time.perf_counter()
+        opened = open_source(src, config.chunk_rows)
+        result.extra_columns = opened.extra
+        for table in opened.chunks:
+            parsed = parse_chunk(table, result.rows_in)
+            result.rows_in += table.num_rows
+            now_t = time.perf_counter()
+            result.seconds["read"] += now_t - clock
+            clock = now_t
+            frame, rule, detail = parsed.frame, parsed.rule, parsed.detail
+            row_rules(frame, schema, rule, detail)
+            now_t = time.perf_counter()
+            result.seconds["validate"] += now_t - clock
+            clock = now_t
+            _write_chunk(result, table, frame, rule, detail, writers, undated, run_id)
+            now_t = time.perf_counter()
+            result.seconds["land"] += now_t - clock
+            clock = now_t
+        if result.rows_in == 0:
+            raise FileRejected("file_empty", "the file has no data rows")
+    except FileRejected as exc:
+        for writer in writers.values():
+            writer.close()
+        for path in folder.glob("*.parquet"):
+            path.unlink()
+        writers.clear()
+        result.day_rows.clear()
+        result.rules.clear()
+        result.undated_rows = 1
+        result.rejected = (exc.rule, exc.detail)
+        result.rules[exc.rule] = 1
+        result.rows_in = 0  # nothing of a rejected file is ingested; its row count is unknown
+        result.first_ts = result.last_ts = None
+        undated = [_file_row(src, sha256, run_id, exc.rule, exc.detail)]
+    finally:
+        for writer in writers.values():
+            writer.close()
+    if undated:
+        table = pa.concat_tables(undated)
+        pq.write_table(table, folder / "undated.parquet", compression="zstd")
+    return result
+
+
+def _write_chunk(result: Landed, table: pa.Table, frame: pd.DataFrame, rule: np.ndarray, detail: np.ndarray,
+                 writers: dict[dt.date, pq.ParquetWriter], undated: list[pa.Table], run_id: str) -> None:
+    bad = ~pd.isna(rule)
+    if bad.any():
+        result.rules.update(pd.Series(rule[bad]).value_counts().to_dict())
+    raw = pa.nulls(len(frame), pa.string())
+    if bad.any():
+        rows = np.flatnonzero(bad)
+        values = raw_text(table, rows).to_numpy(zero_copy_only=False)
+        full = np.full(len(frame), None, dtype=object)
+        full[rows] = values
+        raw = pa.array(full, type=pa.string())
+    landed = _table(frame, rule, detail, raw, result.src, result.sha256, run_id)
+    no_day = np.isin(rule.astype(str), list(TS_RULES)) | frame["ts"].isna().to_numpy()
+    if no_day.any():
+        undated.append(landed.filter(pa.array(no_day)))
+        result.undated_rows += int(no_day.sum())
+    dated = ~no_day
+    if not dated.any():
+        return
+    ts = frame["ts"][dated]
+    result.first_ts = min(filter(None, [result.first_ts, ts.min().to_pydatetime()]))
+    result.last_ts = max(filter(None, [result.last_ts, ts.max().to_pydatetime()]))
+    days = ts.dt.floor("D").dt.date.to_numpy()
+    dated_table = landed.filter(pa.array(dated))
+    for day in np.unique(days):
+        piece = dated_table.filter(pa.array(days == day))
+        if day not in writers:
+            writers[day] = pq.ParquetWriter(result.folder / f"date={day.isoformat()}.parquet", LANDED_SCHEMA,
+                                            compression="zstd")
+        writers[day].write_table(piece)
+        result.day_rows[day] = result.day_rows.get(day, 0) + piece.num_rows
+
+
+def _file_row(src: SourceFile, sha256: str, run_id: str, rule: str, detail: str) -> pa.Table:
+    """The one undated row that records a file rejected whole (schema: the landed fragment's)."""
+    row = {name: [None] for name in LANDED_SCHEMA.names}
+    row.update(rule=[rule], detail=[detail], source_file=[str(src.path)], sha256=[sha256], run_id=[run_id])
+    return pa.table(row, schema=LANDED_SCHEMA)
+
+
+def undated_quarantine(landed_undated: pa.Table) -> pa.Table:
+    """A landed-schema table of undated rows as quarantine rows (``date`` null, ``action`` quarantined)."""
+    n = landed_undated.num_rows
+    columns = {"date": pa.nulls(n, pa.date32()), "action": pa.array(["quarantined"] * n, type=pa.string())}
+    columns.update({name: landed_undated[name] for name in LANDED_SCHEMA.names})
+    return pa.table(columns, schema=QUARANTINE_SCHEMA)

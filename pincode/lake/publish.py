@@ -1,0 +1,147 @@
+"""Publishing one day: classify its landed rows, stage the partition, verify it, swap it in.
+
+The steps, for day ``D`` (DESIGN §3):
+
+1. *classify* every landed row of ``D`` from all live file versions (``sql/publish_classify.sql``):
+   one row per ``(robot_id, ts)`` is kept, exact duplicates are dropped and counted, a key whose
+   rows disagree is quarantined whole (``conflicting_duplicate``), row-rule failures stay quarantined;
+2. *stage* ``poses/date=D/part-0.parquet`` and ``quarantine/date=D/part-0.parquet`` under
+   ``LAKE/.staging``;
+3. *verify* the staged files: the pandera models (``schemas.poses``, ``schemas.quarantine``) on the
+   tables, then the files' row counts and schemas read back from disk;
+4. *swap* each staged folder into place with :func:`pincode.atomic.replace_dir_atomic` (an
+   atomic exchange: readers see the old day or the new one, never a mix or a gap);
+5. the caller records the partition and the per-file counts in the catalog in one transaction.
+
+The output depends only on the set of landed fragments, so re-publishing a day is byte-for-byte
+idempotent, and a crash anywhere before step 5 is repaired by publishing again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as dt
+import hashlib
+import shutil
+import uuid
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from pincode.atomic import remove_dir_atomic, replace_dir_atomic
+from pincode.errors import DataError
+from pincode.lake import layout
+from pincode.lake.duck import connect
+from pincode.sqlfiles import load_sql
+from schemas.poses import SCHEMA as POSES_SCHEMA, Poses
+from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA, Quarantine
+
+
+@dataclasses.dataclass(frozen=True)
+class DayResult:
+    """What publishing one day wrote."""
+
+    day: dt.date
+    rows: int
+    """Rows in the published poses partition."""
+    robots: int
+    rows_quarantined: int
+    rows_duplicate: int
+    rows_conflicting: int
+    bytes: int
+    content_sha256: str
+    counts: tuple[tuple[str, int, int, int, int], ...]
+    """Per source file version: ``(sha256, rows_in, rows_kept, rows_duplicate, rows_quarantined)``."""
+    quarantined_by_rule: dict[str, int]
+    removed: bool = False
+    """True when the day has no rows left and its partitions were removed."""
+
+
+def before_swap(day: dt.date, staged: Path) -> None:
+    """Hook between verification and the swap (tests inject crashes here); does nothing."""
+
+
+def _write(table: pa.Table, path: Path, row_group_rows: int) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(table, path, compression="zstd", row_group_size=row_group_rows, write_statistics=True)
+
+
+def _verify(path: Path, schema: pa.Schema, rows: int) -> None:
+    meta = pq.read_metadata(path)
+    if meta.num_rows != rows:
+        raise DataError(f"staged partition {path}: {meta.num_rows} rows on disk, {rows} expected")
+    if not pq.read_schema(path).remove_metadata().equals(schema):
+        raise DataError(f"staged partition {path}: schema on disk differs from the contract")
+
+
+def sha256_of(path: Path) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while block := handle.read(1 << 20):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_group_rows: int = 1_000_000,
+                threads: int = 2) -> DayResult:
+    """Publish day ``day`` from the landed fragments of the file versions ``shas``.
+
+    With no fragments the day's partitions are removed (the last file that held it was replaced).
+    """
+    lake = Path(lake)
+    final_poses = layout.day_dir(lake, layout.POSES, day)
+    final_quarantine = layout.day_dir(lake, layout.QUARANTINE, day)
+    fragments = [layout.landed_fragment(lake, day, sha) for sha in shas]
+    missing = [str(p) for p in fragments if not p.is_file()]
+    if missing:
+        raise DataError(f"day {day}: landed fragment(s) missing: {', '.join(missing)}; re-ingest the source")
+    staging = layout.staging_root(lake) / f"publish-{day.isoformat()}-{uuid.uuid4().hex[:8]}"
+    if not fragments:
+        staging.mkdir(parents=True, exist_ok=True)
+        remove_dir_atomic(final_poses, staging)
+        remove_dir_atomic(final_quarantine, staging)
+        staging.rmdir()
+        return DayResult(day, 0, 0, 0, 0, 0, 0, "", (), {}, removed=True)
+    con = connect(threads=threads)
+    try:
+        con.execute("create temp table classified as " + load_sql("publish_classify"),
+                    {"files": [str(p) for p in fragments]})
+        poses = con.sql(load_sql("publish_poses")).to_arrow_table().cast(POSES_SCHEMA)
+        quarantine = con.sql(load_sql("publish_quarantine"), params={"day": day, "run_id": run_id}).to_arrow_table()
+        quarantine = quarantine.cast(QUARANTINE_SCHEMA)
+        counts = con.sql(load_sql("publish_counts")).fetchall()
+    finally:
+        con.close()
+    rejected = quarantine.filter(pc.equal(quarantine["action"], "quarantined"))
+    by_rule = {row["rule"]: row["rule_count"] for row in rejected.group_by("rule").aggregate([("rule", "count")]).to_pylist()}
+    Poses.validate(poses)
+    Quarantine.validate(quarantine)
+    staged_poses = staging / "poses" / layout.day_name(day)
+    staged_quarantine = staging / "quarantine" / layout.day_name(day)
+    _write(poses, staged_poses / layout.PART, row_group_rows)
+    _verify(staged_poses / layout.PART, POSES_SCHEMA, poses.num_rows)
+    if quarantine.num_rows:
+        _write(quarantine, staged_quarantine / layout.PART, row_group_rows)
+        _verify(staged_quarantine / layout.PART, QUARANTINE_SCHEMA, quarantine.num_rows)
+    before_swap(day, staging)
+    if poses.num_rows:
+        replace_dir_atomic(staged_poses, final_poses)
+    else:
+        remove_dir_atomic(final_poses, staging)
+    if quarantine.num_rows:
+        replace_dir_atomic(staged_quarantine, final_quarantine)
+    else:
+        remove_dir_atomic(final_quarantine, staging)
+    shutil.rmtree(staging, ignore_errors=True)
+    part = final_poses / layout.PART
+    robots = len(set(poses["robot_id"].unique().to_pylist())) if poses.num_rows else 0
+    return DayResult(
+        day=day, rows=poses.num_rows, robots=robots,
+        rows_quarantined=sum(c[4] for c in counts), rows_duplicate=sum(c[3] for c in counts),
+        rows_conflicting=sum(c[5] for c in counts),
+        bytes=part.stat().st_size if poses.num_rows else 0,
+        content_sha256=sha256_of(part) if poses.num_rows else "",
+        counts=tuple((c[0], c[1], c[2], c[3], c[4]) for c in counts), quarantined_by_rule=by_rule)

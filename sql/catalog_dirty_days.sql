@@ -1,0 +1,2 @@
+-- Days waiting to be (re-)published.
+select date from dirty_days order by date
