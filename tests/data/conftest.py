@@ -59,3 +59,45 @@ def raw_lake(tmp_path):
     def make(records, name="lake"):
         return write_raw_lake(tmp_path / name, records)
     return make
+
+
+def straight(t, speeds, heading=0.0, logged=True):
+    """Records at times ``t`` of a robot driving along ``heading`` at piecewise speeds.
+
+    ``speeds`` is a callable of the time since start (s) giving speed [m/s] per interval; records
+    at whole seconds make the resampled series equal the records, so distances are exact.
+    """
+    t = np.asarray(t, dtype=float)
+    v = speeds(t - t[0])
+    d = np.concatenate([[0.0], np.cumsum(v[:-1] * np.diff(t))])
+    rec = {"t": t, "x": d * np.cos(heading), "y": d * np.sin(heading), "theta": np.full_like(t, heading)}
+    if logged:
+        rec["v"], rec["omega"] = v, np.zeros_like(t)
+    return rec
+
+
+def movers(t0: float):
+    """Four robots over 1500 s from ``t0`` (a multiple of 10 s) with hand-computable top-2 movers.
+
+    Distances over a 240 s window starting ``r`` s after t0 (r = 0 .. 1260):
+    a: 240 m always; b: 0.5 m/s then 1.5 m/s from r = 1000, so 120 (r + 240 <= 1000), r - 640
+    (between), 360 (r >= 1000); c: 0 (parked); d: 480 m, but its segment ends at r = 600, so it
+    is eligible only for r <= 360. Top-2: r <= 360 -> [d, a]; 360 < r < 880 -> [a, b];
+    r = 880 -> a tie at 240 m broken by id -> [a, b]; r > 880 -> [b, a].
+    """
+    t = t0 + np.arange(0, 1501.0)
+    return {
+        "a": straight(t, lambda r: np.full_like(r, 1.0), heading=0.3),
+        "b": straight(t, lambda r: np.where(r < 1000, 0.5, 1.5), heading=1.2),
+        "c": straight(t, lambda r: np.zeros_like(r), heading=-2.0),
+        "d": straight(t[:601], lambda r: np.full_like(r, 2.0), heading=3.0),
+    }
+
+
+def expected_top2(r: int) -> list[str]:
+    """The hand-computed top-2 of :func:`movers` for a window starting r s after t0."""
+    if r <= 360:
+        return ["d", "a"]
+    if r <= 880:
+        return ["a", "b"]
+    return ["b", "a"]
