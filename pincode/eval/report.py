@@ -1,0 +1,181 @@
+"""The evaluation report: the paper's tables as Markdown and its figures as PNG, in one folder.
+
+``REPORT/``::
+
+    report.md                 everything below, with the figures inline
+    table_baselines.md        Table I: every model's ADE at 5/10/60 s, FDE at 60 s, parameters
+    table_ablation.md         Table II: goal controls x physics (pincode, pincode_no_physics, node_no_controls)
+    table_curriculum.md       PINCoDE vs the unicycle at every horizon (ratio, gain)
+    table_moving.md           ADE of moving vs standing robots, heading error
+    table_distribution.md     per-trajectory ADE quantiles
+    trajectories.png          a few validation windows: truth, PINCoDE, unicycle, heading arrows
+    ade_vs_horizon.png        ADE against horizon for each model
+    error_histogram.png       per-trajectory ADE distribution
+    evaluation.json           the evaluation JSON (DESIGN §6)
+
+A table has one row per model evaluated (models absent from a table's scope are left out).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pincode.atomic import write_text_atomic
+from pincode.eval.evaluate import EvalResult
+from pincode.eval.plots import plot_ade_vs_horizon, plot_error_histogram, plot_trajectories
+
+ABLATION = {  # name -> (goal controls, physics)
+    "node_no_controls": (False, True),
+    "pincode_no_physics": (True, False),
+}
+TABLE_HORIZONS = (5, 10, 60)
+
+
+def main_model(result: EvalResult) -> str | None:
+    """The model the report calls PINCoDE: the ``pincode`` alias, else the first full PINCoDE model."""
+    if "pincode" in result.aliases and result.aliases["pincode"] in result.models:
+        return result.aliases["pincode"]
+    if "pincode" in result.models:
+        return "pincode"
+    for name in result.models:
+        if name.startswith("pincode_") and name not in ABLATION:
+            return name
+    return None
+
+
+def _m(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f} m"
+
+
+def _params(n: int | None) -> str:
+    if n is None:
+        return "-"
+    return f"{n / 1e6:.2f}M" if n >= 1e6 else f"{n / 1e3:.1f}k"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _table_horizons(result: EvalResult) -> tuple[int, ...]:
+    shown = tuple(h for h in TABLE_HORIZONS if h in result.horizons_s)
+    return shown or result.horizons_s[: min(3, len(result.horizons_s))]
+
+
+def baselines_table(result: EvalResult) -> str:
+    """Table I: ADE per table horizon, FDE at the longest of them, parameters, ratio to PINCoDE."""
+    hs = _table_horizons(result)
+    last = hs[-1]
+    main = main_model(result)
+    ref = result.models[main].metrics[last].ade_m if main else None
+    header = ["model"] + [f"ADE ({h} s)" for h in hs] + [f"FDE ({last} s)", "#params", f"ADE {last} s / PINCoDE"]
+    rows = []
+    for name, res in result.models.items():
+        ratio = "-" if not ref else f"{res.metrics[last].ade_m / ref:.2f}x"
+        label = f"**{name}**" if name == main else name
+        rows.append([label] + [_m(res.metrics[h].ade_m) for h in hs] + [_m(res.metrics[last].fde_m),
+                                                                         _params(res.params), ratio])
+    return _table(header, rows)
+
+
+def ablation_table(result: EvalResult) -> str:
+    """Table II: goal controls x physics for the PINCoDE variants present."""
+    hs = _table_horizons(result)
+    main = main_model(result)
+    variants = [(n, *ABLATION[n]) for n in ABLATION if n in result.models]
+    if main:
+        variants.append((main, True, True))
+    rows = [[name, "yes" if c else "no", "yes" if p else "no"] + [_m(result.models[name].metrics[h].ade_m) for h in hs]
+            for name, c, p in variants]
+    return _table(["model", "goal controls", "physics"] + [f"ADE ({h} s)" for h in hs], rows)
+
+
+def curriculum_table(result: EvalResult) -> str:
+    """PINCoDE against the unicycle at every horizon: ADE, unicycle / PINCoDE and the gain in percent."""
+    main = main_model(result)
+    if main is None or "unicycle" not in result.models:
+        return "PINCoDE and the unicycle are both needed for this table.\n"
+    rows = []
+    for h in result.horizons_s:
+        a, u = result.models[main].metrics[h].ade_m, result.models["unicycle"].metrics[h].ade_m
+        rows.append([f"{h} s", _m(a), _m(u), f"{u / a:.2f}x" if a > 0 else "-", f"{100 * (u - a) / u:.1f}%" if u > 0 else "-"])
+    return _table(["horizon", f"{main} ADE", "unicycle ADE", "unicycle / PINCoDE", "gain"], rows)
+
+
+def moving_table(result: EvalResult, horizon_s: int) -> str:
+    """ADE of moving and standing robots and the heading error at ``horizon_s``, per model."""
+    rows = []
+    for name, res in result.models.items():
+        m = res.metrics[horizon_s]
+        rows.append([name, _m(m.ade_m), _m(m.ade_moving_m), _m(m.ade_standing_m), f"{m.moving}/{m.moving + m.standing}",
+                     f"{m.heading_rad:.3f} rad"])
+    return _table(["model", f"ADE ({horizon_s} s)", "moving", "standing", "moving trajectories", "heading error"], rows)
+
+
+def distribution_table(result: EvalResult, horizon_s: int) -> str:
+    """Per-trajectory ADE quantiles at ``horizon_s``, per model."""
+    rows = []
+    for name, res in result.models.items():
+        q = res.metrics[horizon_s].quantiles()
+        rows.append([name] + [_m(q.get(k)) for k in ("p50", "p90", "p99", "max")])
+    return _table(["model", "median", "p90", "p99", "max"], rows)
+
+
+def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: int = 60) -> dict[str, Path]:
+    """Write the report folder; returns ``{file name: path}`` of everything written."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    hist_h = histogram_horizon_s if histogram_horizon_s in result.horizons_s else max(result.horizons_s)
+    main = main_model(result)
+    tables = {
+        "table_baselines.md": ("Baselines (paper Table I)", baselines_table(result)),
+        "table_ablation.md": ("Ablation (paper Table II)", ablation_table(result)),
+        "table_curriculum.md": ("PINCoDE vs unicycle over the horizon (paper Fig. curriculum)", curriculum_table(result)),
+        "table_moving.md": (f"Moving vs standing robots at {hist_h} s", moving_table(result, hist_h)),
+        "table_distribution.md": (f"Per-trajectory ADE at {hist_h} s", distribution_table(result, hist_h)),
+    }
+    written: dict[str, Path] = {}
+    for fname, (_, text) in tables.items():
+        written[fname] = out / fname
+        write_text_atomic(out / fname, text)
+
+    figures: dict[str, str] = {}
+    ade_by_model = {n: {h: m.ade_m for h, m in r.metrics.items()} for n, r in result.models.items()}
+    written["ade_vs_horizon.png"] = plot_ade_vs_horizon(ade_by_model, out / "ade_vs_horizon.png")
+    figures["ade_vs_horizon.png"] = "ADE against horizon"
+    drawn = [n for n in (main, "unicycle") if n is not None and n in result.models]
+    if not drawn:
+        drawn = list(result.models)[:2]
+    errors = {n: result.models[n].metrics[hist_h].trajectory_ade_m for n in drawn}
+    written["error_histogram.png"] = plot_error_histogram(errors, hist_h, out / "error_histogram.png")
+    figures["error_histogram.png"] = f"Per-trajectory ADE at {hist_h} s"
+    ex = result.examples
+    if ex is not None and ex.truth.shape[0] > 0:
+        preds = {n: ex.predictions[n] for n in drawn if n in ex.predictions}
+        written["trajectories.png"] = plot_trajectories(ex.truth, preds, out / "trajectories.png", ex.window_id,
+                                                        dt_s=result.dt_s)
+        figures["trajectories.png"] = f"Validation windows over {max(result.horizons_s)} s: ground truth, " + ", ".join(preds)
+
+    doc = result.to_json()
+    write_text_atomic(out / "evaluation.json", json.dumps(doc, indent=2) + "\n")
+    written["evaluation.json"] = out / "evaluation.json"
+    lines = [
+        "# Evaluation report",
+        "",
+        f"Dataset `{result.dataset}`, split `{result.split}`: {result.windows} windows x {result.robots} robots "
+        f"(the same windows, horizons and controls for every model). Horizons: "
+        f"{', '.join(f'{h} s' for h in result.horizons_s)}. PINCoDE here is `{main or 'absent'}`. "
+        "ADE averages the position error over t = 1..H; FDE is the error at t = H; shorter horizons read "
+        "the prefix of the longest forecast.",
+        "",
+    ]
+    for fname, (title, text) in tables.items():
+        lines += [f"## {title}", "", text]
+    for fname, caption in figures.items():
+        lines += [f"## {caption}", "", f"![{caption}]({fname})", ""]
+    write_text_atomic(out / "report.md", "\n".join(lines))
+    written["report.md"] = out / "report.md"
+    return written
