@@ -136,3 +136,19 @@ def test_split_days_rules():
     with pytest.raises(DataError, match="at least 2 days"):
         split_days(days[:1], DatasetConfig())
     assert split_days(days[:1], DatasetConfig(train_fraction=1.0)) == {days[0]: "train"}
+
+
+def test_lake_windows_view_reproduces_the_top_n_choice(three_days, tmp_path):
+    from pincode.lake.views import open_lake
+
+    info = build_dataset(three_days, tmp_path / "ds", DatasetConfig(top_n=2))
+    index = index_of(info)
+    con = open_lake(three_days)
+    view = con.sql("""select epoch_us(start_ts) // 1000000 as start, list(robot_id order by rank) as robots
+                      from windows where rank <= 2 and n_eligible >= 2 group by start order by start""").df()
+    assert con.sql("select count(distinct date) from poses_1hz").fetchall() == [(3,)]
+    con.close()
+    ours = dict(zip(starts(index), index["robot_ids"].map(list)))
+    theirs = dict(zip(view["start"], view["robots"].map(list)))
+    assert len(theirs) == len(ours) + info.skipped["crosses_split"]
+    assert all(theirs[s] == robots for s, robots in ours.items())
