@@ -1,0 +1,48 @@
+"""The PINCoDE model: pose autoencoder, latent neural CDE (joint and per_robot), losses, artifact.
+
+Public API::
+
+    ModelConfig, ModelStats, model_stats      configuration and normalisation
+    PINCoDE                                    the forecaster (``forecast(initial_pose, controls, dt_s)``)
+    PoseAutoencoder, VectorField               its parts
+    LatentSolver, TorchcdeRK4                  the solver interface and its torchcde backend
+    control_path, ControlPath                  the CDE's driving path
+    LossWeights, forecast_losses, prediction_loss, unicycle_loss, unicycle_residual, acceleration_loss
+    save_artifact, load_artifact               (import from ``pincode.model.artifact``)
+
+Submodules are imported on first attribute access (no torch import for ``import pincode.model``).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "ModelConfig": "pincode.model.config",
+    "ModelStats": "pincode.model.stats",
+    "model_stats": "pincode.model.stats",
+    "PINCoDE": "pincode.model.pincode_model",
+    "PoseAutoencoder": "pincode.model.autoencoder",
+    "VectorField": "pincode.model.vector_field",
+    "LatentSolver": "pincode.model.solver",
+    "TorchcdeRK4": "pincode.model.solver",
+    "control_path": "pincode.model.control_path",
+    "ControlPath": "pincode.model.control_path",
+    "LossWeights": "pincode.model.losses",
+    "forecast_losses": "pincode.model.losses",
+    "prediction_loss": "pincode.model.losses",
+    "unicycle_loss": "pincode.model.losses",
+    "unicycle_residual": "pincode.model.losses",
+    "acceleration_loss": "pincode.model.losses",
+    "save_artifact": "pincode.model.artifact",
+    "load_artifact": "pincode.model.artifact",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'pincode.model' has no attribute {name!r}")

@@ -1,0 +1,67 @@
+"""The pose autoencoder: 5-layer MLPs between poses and the latent the CDE integrates.
+
+Heading enters as ``(cos, sin)`` and is decoded with atan2; positions are normalised. Two layouts:
+
+- ``joint``: one code for the fleet. ``encode`` maps ``(..., R, 3)`` site-frame poses to ``(..., 3N)``
+  (positions normalised by the train split's mean and ``pos_std``); ``decode`` is the inverse.
+- ``per_robot``: one code per robot with shared weights. ``encode`` maps ``(..., 3)`` poses in the
+  robot's initial frame (positions divided by ``pos_std``) to ``(..., latent_per_robot)``.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from pincode.model.config import ModelConfig
+from pincode.model.geometry import features_to_pose, pose_features
+from pincode.model.mlp import mlp
+from pincode.model.stats import ModelStats
+
+FEATURES_PER_POSE = 4
+"""``(x, y, cos theta, sin theta)``."""
+
+
+class PoseAutoencoder(nn.Module):
+    """Encoder and decoder MLPs of ``config.ae_layers`` linear layers, hidden ``config.ae_hidden``."""
+
+    def __init__(self, config: ModelConfig, stats: ModelStats) -> None:
+        super().__init__()
+        self.joint = config.layout == "joint"
+        self.n_robots = config.n_robots
+        n_in = FEATURES_PER_POSE * (config.n_robots if self.joint else 1)
+        self.encoder = mlp(n_in, config.ae_hidden, config.latent_size, config.ae_layers)
+        self.decoder = mlp(config.latent_size, config.ae_hidden, n_in, config.ae_layers)
+        # per_robot poses are in each robot's initial frame: no offset, only the scale.
+        self.x0 = stats.x_mean if self.joint else 0.0
+        self.y0 = stats.y_mean if self.joint else 0.0
+        self.scale = stats.pos_std
+
+    def encode(self, poses: torch.Tensor) -> torch.Tensor:
+        """Poses -> latent: joint ``(..., R, 3) -> (..., 3N)``; per_robot ``(..., 3) -> (..., L)``."""
+        features = pose_features(poses, self.x0, self.y0, self.scale)
+        if self.joint:
+            if poses.shape[-2] != self.n_robots:
+                raise ValueError(f"joint autoencoder expects {self.n_robots} robots, got poses {tuple(poses.shape)}")
+            features = features.flatten(-2)
+        return self.encoder(features)
+
+    def decode(self, latent: torch.Tensor) -> torch.Tensor:
+        """Latent -> poses (inverse shapes of :meth:`encode`); headings wrapped to (-pi, pi]."""
+        features = self.decoder(latent).float()
+        if self.joint:
+            features = features.unflatten(-1, (self.n_robots, FEATURES_PER_POSE))
+        return features_to_pose(features, self.x0, self.y0, self.scale)
+
+    def forward(self, poses: torch.Tensor) -> torch.Tensor:
+        """Reconstructed poses, same shape as ``poses``."""
+        return self.decode(self.encode(poses))
+
+    def feature_error(self, poses: torch.Tensor) -> torch.Tensor:
+        """Reconstruction MSE in feature space (normalised positions and cos/sin): the AE's training loss."""
+        target = pose_features(poses, self.x0, self.y0, self.scale)
+        latent = self.encode(poses)
+        out = self.decoder(latent).float()
+        if self.joint:
+            out = out.unflatten(-1, (self.n_robots, FEATURES_PER_POSE))
+        return torch.mean((out - target) ** 2)

@@ -1,0 +1,95 @@
+"""``ModelConfig``: the PINCoDE architecture, both layouts and the ablation switches (profile ``[model]``).
+
+One config key, ``layout``, selects between the paper's ``joint`` model (one autoencoder and one
+latent CDE over the whole fleet of ``n_robots``) and ``per_robot`` (the same encoder / CDE / decoder
+applied to every robot with shared weights, any number of robots). The ablations of DESIGN §6 are
+switches here too: ``controls = false`` is ``node_no_controls`` (a neural ODE on the latent, time
+as the only path channel) and ``w_uni = w_acc = 0`` is ``pincode_no_physics``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pincode.config import require
+
+LAYOUTS = ("joint", "per_robot")
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Architecture and loss weights of a PINCoDE model."""
+
+    layout: str = "per_robot"
+    """``"joint"`` (the paper: latent over the fleet's joint pose) or ``"per_robot"`` (shared weights)."""
+    n_robots: int = 10
+    """Robots per window N; fixes the joint layout's widths (the per_robot layout accepts any N)."""
+    latent_per_robot: int = 3
+    """Latent size per robot: the joint latent is ``latent_per_robot * n_robots`` (3N = 30 in the paper);
+    the per_robot latent is ``latent_per_robot`` for each robot."""
+    ae_hidden: int = 512
+    """Width of the hidden layers of the encoder and of the decoder."""
+    ae_layers: int = 5
+    """Linear layers in each of the encoder and decoder MLPs (5 in the paper)."""
+    field_hidden: int = 512
+    """Width of the vector field's hidden layers."""
+    field_hidden_layers: int = 4
+    """Hidden layers of the vector field MLP (4 in the paper)."""
+    step_s: float = 1.0
+    """Fixed RK4 step of the latent CDE solver [s]."""
+    time_scale_s: float = 60.0
+    """Time normalisation of the control path: the time channel is ``t / time_scale_s`` and the
+    cumulative controls are divided by it too, so the path grows by about 1 per ``time_scale_s``."""
+    controls: bool = True
+    """Drive the CDE by the controls; ``False`` is the ``node_no_controls`` ablation (time channel only)."""
+    zero_init_field: bool = False
+    """Zero-initialise the vector field's last layer (the latent starts constant; DESIGN §5 hint)."""
+    interaction: bool = False
+    """per_robot only: add pooled features of nearby robots' latents to each robot's vector field input."""
+    interaction_radius_m: float = 10.0
+    """Distance scale of the interaction weights ``exp(-d / radius)`` between robots at t = 0 [m]."""
+    interaction_features: int = 8
+    """Width of the per-neighbour message pooled by the interaction term."""
+    w_pred: float = 1.0
+    """Weight of L_pred (position MSE plus wrapped heading error)."""
+    w_uni: float = 10.0
+    """Weight of L_uni (unicycle residual of the predicted trajectory against the reference controls)."""
+    w_acc: float = 10.0
+    """Weight of L_acc (squared change of predicted speed between steps)."""
+
+    def __post_init__(self) -> None:
+        require(self.layout in LAYOUTS, f"layout: {self.layout!r} is not one of {', '.join(LAYOUTS)}")
+        require(self.n_robots >= 1, f"n_robots: must be >= 1, got {self.n_robots}")
+        require(self.latent_per_robot >= 1, f"latent_per_robot: must be >= 1, got {self.latent_per_robot}")
+        require(self.ae_hidden >= 1, f"ae_hidden: must be >= 1, got {self.ae_hidden}")
+        require(self.ae_layers >= 2, f"ae_layers: must be >= 2 (input and output layer), got {self.ae_layers}")
+        require(self.field_hidden >= 1, f"field_hidden: must be >= 1, got {self.field_hidden}")
+        require(self.field_hidden_layers >= 1, f"field_hidden_layers: must be >= 1, got {self.field_hidden_layers}")
+        require(0 < self.step_s <= 10, f"step_s: must be in (0, 10] seconds, got {self.step_s}")
+        require(self.time_scale_s > 0, f"time_scale_s: must be > 0 seconds, got {self.time_scale_s}")
+        require(self.interaction_radius_m > 0, f"interaction_radius_m: must be > 0, got {self.interaction_radius_m}")
+        require(self.interaction_features >= 1, f"interaction_features: must be >= 1, got {self.interaction_features}")
+        require(not (self.interaction and self.layout == "joint"),
+                "interaction: only the per_robot layout has an interaction term (the joint latent already mixes robots)")
+        for name in ("w_pred", "w_uni", "w_acc"):
+            require(getattr(self, name) >= 0, f"{name}: must be >= 0, got {getattr(self, name)}")
+        require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")
+
+    @property
+    def latent_size(self) -> int:
+        """Size of the latent state the CDE integrates (per robot for per_robot, for the fleet for joint)."""
+        return self.latent_per_robot * (self.n_robots if self.layout == "joint" else 1)
+
+    @property
+    def physics(self) -> bool:
+        """Whether any physics term is on (``False`` is the ``pincode_no_physics`` ablation)."""
+        return self.w_uni > 0 or self.w_acc > 0
+
+    @property
+    def name(self) -> str:
+        """The forecaster name used in evaluation JSON (DESIGN §6)."""
+        if not self.controls:
+            return "node_no_controls"
+        if not self.physics:
+            return "pincode_no_physics"
+        return f"pincode_{self.layout}"

@@ -1,0 +1,74 @@
+"""The control path that drives the latent CDE: ``X(t) = [t, cumsum(v dt), cumsum(omega dt)]``.
+
+Controls are normalised by the train split's ``v_std`` / ``omega_std``; time and the cumulative
+controls are divided by ``time_scale_s`` so that the path grows by O(1) per ``time_scale_s`` whatever
+the horizon (with raw seconds the latent grows with the horizon; see the torchcde notes).
+The cumulative sums are exclusive: ``X_0 = 0`` and ``X_k - X_{k-1} = c_{k-1} dt``, so the control
+held over ``[t_{k-1}, t_k]`` is the one logged at ``t_{k-1}``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from pincode.model.stats import ModelStats
+
+
+@dataclass(frozen=True)
+class ControlPath:
+    """Knots of a control path.
+
+    Attributes:
+        values: ``(*batch, T, C)`` path values at the knots (dimensionless).
+        times: ``(T,)`` knot times [s], ``0, dt, 2 dt, ...``; the solver evaluates the latent there.
+    """
+
+    values: torch.Tensor
+    times: torch.Tensor
+
+
+def control_path(controls: torch.Tensor, dt_s: float, stats: ModelStats, time_scale_s: float,
+                 joint: bool, use_controls: bool = True) -> ControlPath:
+    """Build the control path from reference controls.
+
+    Args:
+        controls: ``(B, R, T, 2)`` reference ``v, omega`` [m/s, rad/s] at spacing ``dt_s``.
+        dt_s: sample spacing [s].
+        stats: train-split statistics (``v_std``, ``omega_std``).
+        time_scale_s: time normalisation [s].
+        joint: ``True``: one path for the fleet, ``(B, T, 1 + 2R)`` channels
+            ``[t, cv_1, comega_1, ..., cv_R, comega_R]``; ``False``: one per robot, ``(B, R, T, 3)``.
+        use_controls: ``False`` keeps only the time channel (the ``node_no_controls`` ablation).
+
+    Returns:
+        The :class:`ControlPath` (knots at ``t = 0, dt, ..., (T-1) dt``).
+    """
+    if controls.ndim != 4 or controls.shape[-1] != 2:
+        raise ValueError(f"controls must be (batch, robot, time, 2), got {tuple(controls.shape)}")
+    b, r, t, _ = controls.shape
+    if t < 2:
+        raise ValueError(f"controls need at least 2 time samples to build a path, got {t}")
+    controls = controls.float()
+    times = torch.arange(t, dtype=torch.float32, device=controls.device) * dt_s
+    scale = torch.tensor([stats.v_std, stats.omega_std], dtype=torch.float32, device=controls.device)
+    steps = controls[:, :, :-1] / scale * (dt_s / time_scale_s)
+    cum = torch.cat((torch.zeros_like(controls[:, :, :1]), torch.cumsum(steps, dim=2)), dim=2)  # (B, R, T, 2)
+    time_channel = (times / time_scale_s).expand(b, r, t).unsqueeze(-1)
+    if joint:
+        time_channel = time_channel[:, 0]  # (B, T, 1)
+        if not use_controls:
+            return ControlPath(time_channel.contiguous(), times)
+        fleet = cum.permute(0, 2, 1, 3).reshape(b, t, 2 * r)
+        return ControlPath(torch.cat((time_channel, fleet), dim=-1), times)
+    if not use_controls:
+        return ControlPath(time_channel.contiguous(), times)
+    return ControlPath(torch.cat((time_channel, cum), dim=-1), times)
+
+
+def path_channels(n_robots: int, joint: bool, use_controls: bool) -> int:
+    """Number of path channels: 1 without controls, else 1 + 2N (joint) or 3 (per robot)."""
+    if not use_controls:
+        return 1
+    return 1 + 2 * n_robots if joint else 3

@@ -1,0 +1,60 @@
+"""Pose geometry shared by the model and the losses: angle wrapping, frames, pose features.
+
+Poses are ``(..., 3)`` tensors ``x, y, theta`` [m, m, rad]. The autoencoder sees a pose as four
+features ``((x - x0) / s, (y - y0) / s, cos theta, sin theta)`` and decodes heading with atan2.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+
+def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
+    """Angles wrapped to (-pi, pi] (elementwise, differentiable almost everywhere)."""
+    return torch.atan2(torch.sin(angle), torch.cos(angle))
+
+
+def to_local(poses: torch.Tensor, origin: torch.Tensor) -> torch.Tensor:
+    """Poses expressed in the frame of ``origin``.
+
+    Args:
+        poses: ``(B, R, T, 3)`` site-frame poses.
+        origin: ``(B, R, 3)`` one frame per robot (usually its pose at t = 0).
+
+    Returns:
+        ``(B, R, T, 3)``: position rotated by ``-theta0`` about ``(x0, y0)``, heading ``theta - theta0``.
+    """
+    o = origin.unsqueeze(2)
+    dx, dy = poses[..., 0] - o[..., 0], poses[..., 1] - o[..., 1]
+    c, s = torch.cos(o[..., 2]), torch.sin(o[..., 2])
+    return torch.stack((c * dx + s * dy, -s * dx + c * dy, wrap_angle(poses[..., 2] - o[..., 2])), dim=-1)
+
+
+def to_site(local: torch.Tensor, origin: torch.Tensor) -> torch.Tensor:
+    """Inverse of :func:`to_local`: ``(B, R, T, 3)`` local poses back to the site frame."""
+    o = origin.unsqueeze(2)
+    c, s = torch.cos(o[..., 2]), torch.sin(o[..., 2])
+    x = o[..., 0] + c * local[..., 0] - s * local[..., 1]
+    y = o[..., 1] + s * local[..., 0] + c * local[..., 1]
+    return torch.stack((x, y, wrap_angle(local[..., 2] + o[..., 2])), dim=-1)
+
+
+def pose_features(poses: torch.Tensor, x0: float, y0: float, scale: float) -> torch.Tensor:
+    """``(..., 3)`` poses -> ``(..., 4)`` features ``((x-x0)/scale, (y-y0)/scale, cos, sin)``."""
+    return torch.stack(
+        ((poses[..., 0] - x0) / scale, (poses[..., 1] - y0) / scale, torch.cos(poses[..., 2]), torch.sin(poses[..., 2])),
+        dim=-1,
+    )
+
+
+def features_to_pose(features: torch.Tensor, x0: float, y0: float, scale: float) -> torch.Tensor:
+    """``(..., 4)`` features -> ``(..., 3)`` poses; heading by atan2 (no need for a unit cos/sin)."""
+    return torch.stack(
+        (features[..., 0] * scale + x0, features[..., 1] * scale + y0, torch.atan2(features[..., 3], features[..., 2])),
+        dim=-1,
+    )
+
+
+PI = math.pi

@@ -1,0 +1,93 @@
+"""The physics-informed forecasting loss ``W_pred L_pred + W_uni L_uni + W_acc L_acc``.
+
+All terms are means (so they do not grow with the horizon or the fleet) in SI units:
+
+- ``L_pred``: over ``t >= 1``, squared position error [m^2] plus squared wrapped heading error [rad^2];
+- ``L_uni``: forward differences of the predicted trajectory against the unicycle model driven by
+  the reference controls, ``((x_{t+1}-x_t)/dt - v_t cos th_t)^2 + (... sin ...)^2 + (wrap(th_{t+1}-th_t)/dt - w_t)^2``
+  with the *predicted* heading ``th_t`` [(m/s)^2, (rad/s)^2];
+- ``L_acc``: squared change of predicted speed ``|p_{t+1}-p_t| / dt`` between steps, divided by dt [(m/s^2)^2].
+
+Used by PINCoDE and by every trainable baseline (anything with ``forecast``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from pincode.model.geometry import wrap_angle
+
+SPEED_EPS = 1e-6
+"""Added under the square root of the speed so its gradient stays finite at standstill [m^2/s^2]."""
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    """Weights of the three terms (1, 10, 10 in the paper)."""
+
+    pred: float = 1.0
+    """Weight of L_pred."""
+    uni: float = 10.0
+    """Weight of L_uni."""
+    acc: float = 10.0
+    """Weight of L_acc."""
+
+
+def prediction_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """L_pred of ``(B, R, T, 3)`` poses over ``t >= 1`` (t = 0 is given)."""
+    p, q = pred[:, :, 1:], target[:, :, 1:]
+    position = ((p[..., :2] - q[..., :2]) ** 2).sum(-1)
+    heading = wrap_angle(p[..., 2] - q[..., 2]) ** 2
+    return (position + heading).mean()
+
+
+def unicycle_residual(poses: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
+    """``(B, R, T-1, 3)`` residual of the forward differences of ``poses`` against the unicycle.
+
+    ``poses``: ``(B, R, T, 3)``; ``controls``: ``(B, R, T, 2)`` reference ``v, omega``. Zero on a
+    trajectory integrated exactly by forward Euler from those controls.
+    """
+    x, y, th = poses[..., 0], poses[..., 1], poses[..., 2]
+    v, w = controls[..., :-1, 0], controls[..., :-1, 1]
+    th0 = th[..., :-1]
+    rx = (x[..., 1:] - x[..., :-1]) / dt_s - v * torch.cos(th0)
+    ry = (y[..., 1:] - y[..., :-1]) / dt_s - v * torch.sin(th0)
+    rth = wrap_angle(th[..., 1:] - th0) / dt_s - w
+    return torch.stack((rx, ry, rth), dim=-1)
+
+
+def unicycle_loss(poses: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
+    """L_uni: mean squared :func:`unicycle_residual`, summed over the three channels."""
+    return (unicycle_residual(poses, controls, dt_s) ** 2).sum(-1).mean()
+
+
+def acceleration_loss(poses: torch.Tensor, dt_s: float) -> torch.Tensor:
+    """L_acc of ``(B, R, T, 3)`` poses (needs T >= 3; 0 otherwise)."""
+    if poses.shape[2] < 3:
+        return poses.new_zeros(())
+    step = poses[:, :, 1:, :2] - poses[:, :, :-1, :2]
+    speed = torch.sqrt((step ** 2).sum(-1) + SPEED_EPS) / dt_s
+    return (((speed[..., 1:] - speed[..., :-1]) / dt_s) ** 2).mean()
+
+
+def forecast_losses(pred: torch.Tensor, target: torch.Tensor, controls: torch.Tensor, dt_s: float,
+                    weights: LossWeights) -> dict[str, torch.Tensor]:
+    """Every term and the weighted total: ``{"loss", "pred", "uni", "acc"}`` (scalars, fp32).
+
+    The terms are returned detached (for logging); a term with weight 0 is left out of the total.
+    """
+    pred = pred.float()
+    terms = {
+        "pred": prediction_loss(pred, target.float()),
+        "uni": unicycle_loss(pred, controls.float(), dt_s),
+        "acc": acceleration_loss(pred, dt_s),
+    }
+    total = sum(w * terms[k] for k, w in (("pred", weights.pred), ("uni", weights.uni), ("acc", weights.acc)) if w > 0)
+    return {"loss": total, **{k: v.detach() for k, v in terms.items()}}
+
+
+def weights_of(config) -> LossWeights:
+    """The :class:`LossWeights` of a ``ModelConfig`` (``w_pred``, ``w_uni``, ``w_acc``)."""
+    return LossWeights(config.w_pred, config.w_uni, config.w_acc)

@@ -1,0 +1,108 @@
+"""PINCoDE: an autoencoder and a latent neural CDE driven by the reference controls.
+
+``forecast(initial_pose, controls, dt_s) -> poses`` (the :class:`~pincode.forecaster.Forecaster`
+contract). Both layouts run the same steps:
+
+1. encode the initial state: joint ``z0 = E(S_0)`` ``(B, 3N)``; per_robot ``z0_i = E(s_i0)`` in
+   robot i's initial frame ``(B, R, L)`` (robots are a batch dimension, never a Python loop);
+2. build the control path (joint ``(B, T, 1 + 2N)``, per_robot ``(B, R, T, 3)``) and integrate
+   ``dz = f(z) dX`` with the solver, the latent at every sample;
+3. decode every latent to poses (per_robot: back from each robot's initial frame to the site).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from pincode.errors import DataError
+from pincode.model.autoencoder import PoseAutoencoder
+from pincode.model.config import ModelConfig
+from pincode.model.control_path import control_path, path_channels
+from pincode.model.geometry import to_local, to_site
+from pincode.model.solver import LatentSolver, TorchcdeRK4
+from pincode.model.stats import ModelStats, model_stats
+from pincode.model.vector_field import BoundField, VectorField, neighbourhood
+
+
+class PINCoDE(nn.Module):
+    """The PINCoDE forecaster (both layouts and the ablations), built from a :class:`ModelConfig`.
+
+    Args:
+        config: the architecture.
+        stats: train-split normalisation stats (a ``NormStats``, ``ModelStats`` or mapping).
+        solver: the CDE backend (default :class:`TorchcdeRK4` at ``config.step_s``).
+    """
+
+    def __init__(self, config: ModelConfig, stats, solver: LatentSolver | None = None) -> None:
+        super().__init__()
+        self.config = config
+        self.stats: ModelStats = model_stats(stats)
+        self.name = config.name
+        self.joint = config.layout == "joint"
+        self.autoencoder = PoseAutoencoder(config, self.stats)
+        self.vector_field = VectorField(
+            config.latent_size,
+            path_channels(config.n_robots, self.joint, config.controls),
+            config.field_hidden,
+            config.field_hidden_layers,
+            zero_init=config.zero_init_field,
+            interaction_features=config.interaction_features if config.interaction else 0,
+        )
+        self.solver: LatentSolver = solver or TorchcdeRK4(config.step_s)
+
+    def freeze_autoencoder(self, frozen: bool = True) -> None:
+        """Freeze (or unfreeze) the autoencoder's weights (it is pretrained, then frozen)."""
+        for p in self.autoencoder.parameters():
+            p.requires_grad_(not frozen)
+
+    def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
+        """Poses over the horizon.
+
+        Args:
+            initial_pose: ``(B, R, 3)`` poses at t = 0 [m, m, rad]; joint needs ``R == n_robots``.
+            controls: ``(B, R, T, 2)`` reference ``v, omega`` [m/s, rad/s], ``T >= 2``.
+            dt_s: sample spacing [s].
+
+        Returns:
+            ``(B, R, T, 3)`` predicted poses; ``[:, :, 0]`` is the decoded initial state.
+        """
+        if initial_pose.ndim != 3 or initial_pose.shape[-1] != 3:
+            raise DataError(f"initial_pose must be (batch, robot, 3), got {tuple(initial_pose.shape)}")
+        if controls.shape[:2] != initial_pose.shape[:2]:
+            raise DataError(f"controls {tuple(controls.shape)} do not match initial_pose {tuple(initial_pose.shape)}")
+        if self.joint and initial_pose.shape[1] != self.config.n_robots:
+            raise DataError(f"the joint model was built for {self.config.n_robots} robots, got {initial_pose.shape[1]}"
+                            " (use the per_robot layout for other fleet sizes)")
+        initial_pose = initial_pose.float()
+        path = control_path(controls, dt_s, self.stats, self.config.time_scale_s, self.joint, self.config.controls)
+        if self.joint:
+            z0 = self.autoencoder.encode(initial_pose)  # (B, L)
+            z = self.solver.integrate(BoundField(self.vector_field, None), z0, path)  # (B, T, L)
+            return self.autoencoder.decode(z).permute(0, 2, 1, 3)  # (B, T, R, 3) -> (B, R, T, 3)
+        local0 = to_local(initial_pose.unsqueeze(2), initial_pose)[:, :, 0]  # (B, R, 3), zeros up to rounding
+        z0 = self.autoencoder.encode(local0)  # (B, R, L)
+        context = None
+        if self.config.interaction:
+            context = neighbourhood(initial_pose, self.config.interaction_radius_m, self.stats.pos_std)
+        z = self.solver.integrate(BoundField(self.vector_field, context), z0, path)  # (B, R, T, L)
+        return to_site(self.autoencoder.decode(z), initial_pose)
+
+    def forward(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
+        """Same as :meth:`forecast`."""
+        return self.forecast(initial_pose, controls, dt_s)
+
+    def autoencoder_poses(self, poses: torch.Tensor) -> torch.Tensor:
+        """The poses the autoencoder is trained on, from ``(B, R, T, 3)`` window poses.
+
+        joint: every sample's fleet pose ``(B*T, R, 3)``; per_robot: every sample in its robot's
+        initial frame ``(B*R*T, 3)`` (the poses the decoder must produce along a forecast).
+        """
+        if self.joint:
+            return poses.permute(0, 2, 1, 3).reshape(-1, poses.shape[1], 3)
+        return to_local(poses, poses[:, :, 0]).reshape(-1, 3)
+
+    def n_parameters(self, part: str = "all") -> int:
+        """Parameter count of ``"all"``, ``"autoencoder"`` or ``"vector_field"``."""
+        module = {"all": self, "autoencoder": self.autoencoder, "vector_field": self.vector_field}[part]
+        return sum(p.numel() for p in module.parameters())

@@ -1,0 +1,89 @@
+"""The CDE vector field ``f(z) -> dz/dX``: an MLP with a final tanh shaped ``(latent, channels)``.
+
+With the per_robot layout an optional interaction term lets each robot's field see its
+neighbours: messages ``g(z_j, rel_ij)`` from every other robot ``j`` (``rel_ij``: robot j's initial
+pose in robot i's initial frame) pooled with weights ``exp(-d_ij / radius)`` of the distance at
+t = 0, normalised over ``j``. The weights are fixed over the horizon; the messages follow the latents.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from pincode.model.geometry import pose_features, to_local
+from pincode.model.mlp import mlp, zero_last
+
+
+@dataclass(frozen=True)
+class Neighbourhood:
+    """Who sees whom, computed once from the initial poses.
+
+    Attributes:
+        weights: ``(B, R, R)`` pooling weights of robot j for robot i; zero diagonal, rows sum to 1
+            (or 0 for a robot alone).
+        relative: ``(B, R, R, 4)`` features of robot j's initial pose in robot i's initial frame.
+    """
+
+    weights: torch.Tensor
+    relative: torch.Tensor
+
+
+def neighbourhood(initial_pose: torch.Tensor, radius_m: float, scale_m: float) -> Neighbourhood:
+    """The :class:`Neighbourhood` of ``(B, R, 3)`` initial poses."""
+    b, r, _ = initial_pose.shape
+    # rel[b, i, j] = pose of j in frame of i
+    others = initial_pose.unsqueeze(1).expand(b, r, r, 3)  # [b, i, j] = pose j
+    rel = to_local(others, initial_pose)  # origin per (b, i), time axis = j
+    dist = torch.linalg.vector_norm(rel[..., :2], dim=-1)
+    weights = torch.exp(-dist / radius_m) * (1 - torch.eye(r, device=initial_pose.device))
+    weights = weights / weights.sum(-1, keepdim=True).clamp_min(1e-12)
+    return Neighbourhood(weights, pose_features(rel, 0.0, 0.0, scale_m))
+
+
+class VectorField(nn.Module):
+    """``f(t, z) -> (*batch, latent, channels)``, bounded by a final tanh.
+
+    Args:
+        latent: latent size L.
+        channels: control path channels C.
+        hidden: hidden width.
+        hidden_layers: number of hidden layers.
+        zero_init: zero the last linear layer (f = 0 at start: the latent stays at z0).
+        interaction_features: width F of the interaction message; 0 disables the term.
+    """
+
+    def __init__(self, latent: int, channels: int, hidden: int, hidden_layers: int, zero_init: bool = False,
+                 interaction_features: int = 0) -> None:
+        super().__init__()
+        self.latent, self.channels = latent, channels
+        self.net = mlp(latent + interaction_features, hidden, latent * channels, hidden_layers + 1, final=nn.Tanh())
+        if zero_init:
+            zero_last(self.net)
+        self.message = mlp(latent + 4, hidden, interaction_features, 2) if interaction_features else None
+
+    def forward(self, t: torch.Tensor, z: torch.Tensor, context: Neighbourhood | None = None) -> torch.Tensor:
+        """``z``: ``(*batch, L)`` (``(B, R, L)`` when interacting) -> ``(*batch, L, C)``."""
+        inputs = z
+        if self.message is not None:
+            if context is None:
+                raise ValueError("the interaction term needs the neighbourhood context")
+            b, r, latent = z.shape
+            pairs = torch.cat((z.unsqueeze(1).expand(b, r, r, latent), context.relative.to(z.dtype)), dim=-1)
+            pooled = torch.einsum("bij,bijf->bif", context.weights.to(z.dtype), self.message(pairs))
+            inputs = torch.cat((z, pooled.to(z.dtype)), dim=-1)
+        return self.net(inputs).view(*z.shape[:-1], self.latent, self.channels)
+
+
+class BoundField(nn.Module):
+    """A :class:`VectorField` with its context fixed, as the solver calls it: ``f(t, z)``."""
+
+    def __init__(self, field: VectorField, context: Neighbourhood | None) -> None:
+        super().__init__()
+        self.field = field
+        self.context = context
+
+    def forward(self, t: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        return self.field(t, z, self.context)

@@ -1,0 +1,323 @@
+"""The training stages as library functions: autoencoder, CDE at 60 s, curriculum 120 -> 180 -> 240 s.
+
+Each stage reads a dataset folder, writes into its own folder under ``out_dir`` and returns a
+:class:`StageResult`::
+
+    OUT/
+      ae/             checkpoint.pt, metrics.json, model/ (artifact: the trained autoencoder)
+      cde_60/         checkpoint.pt, metrics.json, model/
+      curriculum_120/ ... curriculum_180/ ... curriculum_240/ ...
+      model/          the latest trained forecaster (artifact), replaced after each CDE stage
+
+``train_cde`` needs ``OUT/ae/model`` and freezes the autoencoder; the first curriculum stage starts
+from ``OUT/cde_60/model`` and each further one from the previous. ``resume=True`` continues a
+stage from its checkpoint and skips a stage whose ``metrics.json`` is already written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from pincode.atomic import write_text_atomic
+from pincode.config import as_dict, load_section
+from pincode.errors import DataError
+from pincode.model.artifact import load_artifact, save_artifact
+from pincode.model.config import ModelConfig
+from pincode.model.losses import weights_of
+from pincode.model.pincode_model import PINCoDE
+from pincode.progress import Progress
+from pincode.train.config import LoopSettings, TrainConfig
+from pincode.train.data import DatasetSource
+from pincode.train.distributed import DistInfo, init_distributed
+from pincode.train.logger import Logger, NullLogger, PrefixLogger
+from pincode.train.loop import train_loop
+from pincode.train.metrics import DEFAULT_HORIZONS_S, ade_by_horizon, limited, unicycle_forecast
+from pincode.train.objectives import AutoencoderObjective, ForecastObjective
+
+CHECKPOINT = "checkpoint.pt"
+METRICS = "metrics.json"
+MODEL = "model"
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    """Everything a stage needs: the model and the training configs."""
+
+    model: ModelConfig = field(default_factory=ModelConfig)
+    """Architecture (profile ``[model]``)."""
+    train: TrainConfig = field(default_factory=TrainConfig)
+    """Optimisation and stages (profile ``[train]``)."""
+
+
+def load_stage_config(profile: str | Path, model_overrides: dict[str, Any] | None = None,
+                      train_overrides: dict[str, Any] | None = None) -> StageConfig:
+    """The ``[model]`` and ``[train]`` tables of a profile, with overrides (None values ignored)."""
+    return StageConfig(load_section(profile, "model", ModelConfig, **(model_overrides or {})),
+                       load_section(profile, "train", TrainConfig, **(train_overrides or {})))
+
+
+@dataclass
+class StageResult:
+    """What a stage produced."""
+
+    stage: str
+    """``"ae"``, ``"cde_60"``, ``"curriculum_240"``, ...; for ``train_curriculum`` the last stage."""
+    folder: Path
+    """The stage's folder (checkpoint, metrics.json, model/)."""
+    artifact: Path
+    """The model artifact the stage wrote."""
+    steps: int
+    """Optimisation steps of the stage."""
+    metrics: dict[str, float]
+    """Final validation metrics (``recon_m``; ``ade_m@H``, ``unicycle_ade_m@H``, loss terms)."""
+    windows_per_s: float
+    """Training throughput of this session [windows/s]."""
+    seconds: float
+    """Wall time of the stage in this session [s]."""
+    stopped_early: bool = False
+    """The stage met its target before its budget (autoencoder)."""
+    stages: list["StageResult"] = field(default_factory=list)
+    """``train_curriculum``: the result of each curriculum stage."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (what ``metrics.json`` and ``pincode train --json`` hold)."""
+        return {
+            "stage": self.stage, "folder": str(self.folder), "artifact": str(self.artifact), "steps": self.steps,
+            "metrics": self.metrics, "windows_per_s": self.windows_per_s, "seconds": self.seconds,
+            "stopped_early": self.stopped_early, "stages": [s.to_dict() for s in self.stages],
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "StageResult":
+        """Inverse of :meth:`to_dict`."""
+        return cls(data["stage"], Path(data["folder"]), Path(data["artifact"]), int(data["steps"]),
+                   dict(data["metrics"]), float(data["windows_per_s"]), float(data["seconds"]),
+                   bool(data["stopped_early"]), [cls.from_dict(s) for s in data.get("stages", [])])
+
+
+def _open(dataset_path: str | Path):
+    from pincode.data.loader import open_dataset  # dataset area; opened per stage
+
+    return open_dataset(dataset_path)
+
+
+def _fit_model_config(config: ModelConfig, dataset) -> ModelConfig:
+    """The model config with ``n_robots`` set to the dataset's robots per window."""
+    n = int(getattr(dataset, "top_n", config.n_robots))
+    return config if n == config.n_robots else dataclasses.replace(config, n_robots=n)
+
+
+def _check_horizon(dataset, horizon_s: int, what: str) -> None:
+    window = int(getattr(dataset, "window_s", horizon_s))
+    if horizon_s > window:
+        raise DataError(f"{what}: horizon {horizon_s} s is longer than the dataset's {window} s windows")
+
+
+def _val_batches(dataset, horizon_s: int, config: TrainConfig):
+    return limited(dataset.batches("val", horizon_s, config.batch_size, shuffle=False), config.eval_windows)
+
+
+def _forecast_evaluator(dataset, horizon_s: int, config: TrainConfig):
+    """Validation ADE per horizon (and the unicycle's, computed once) plus mean loss terms."""
+    horizons = [h for h in DEFAULT_HORIZONS_S if h <= horizon_s] + ([horizon_s] if horizon_s not in DEFAULT_HORIZONS_S else [])
+    if dataset.n_windows("val") == 0:
+        return None
+    try:
+        reference = ade_by_horizon(unicycle_forecast, _val_batches(dataset, horizon_s, config), horizons)
+    except ImportError:
+        reference = {}
+
+    def evaluate(objective: ForecastObjective) -> dict[str, float]:
+        model = objective.model
+        out = {f"ade_m@{h}": v for h, v in ade_by_horizon(model.forecast, _val_batches(dataset, horizon_s, config),
+                                                          horizons).items()}
+        out.update({f"unicycle_ade_m@{h}": v for h, v in reference.items()})
+        sums: dict[str, float] = {}
+        n = 0
+        for batch in _val_batches(dataset, horizon_s, config):
+            for k, v in objective(batch.poses, batch.controls, batch.dt_s).items():
+                sums[k] = sums.get(k, 0.0) + float(v) * batch.poses.shape[0]
+            n += batch.poses.shape[0]
+        out.update({k: v / max(n, 1) for k, v in sums.items()})
+        return out
+
+    return evaluate
+
+
+def _autoencoder_evaluator(dataset, horizon_s: int, config: TrainConfig):
+    if dataset.n_windows("val") == 0:
+        return None
+
+    def evaluate(objective: AutoencoderObjective) -> dict[str, float]:
+        sums, n = {"loss": 0.0, "recon_m": 0.0}, 0
+        for batch in _val_batches(dataset, horizon_s, config):
+            terms = objective(batch.poses, batch.controls, batch.dt_s)
+            for k in sums:
+                sums[k] += float(terms[k]) * batch.poses.shape[0]
+            n += batch.poses.shape[0]
+        return {k: v / max(n, 1) for k, v in sums.items()}
+
+    return evaluate
+
+
+def _finish(stage: str, folder: Path, model: PINCoDE, loop_result, started: float, dataset,
+            config: StageConfig, extra_artifact: Path | None = None) -> StageResult:
+    artifact = save_artifact(model, folder / MODEL, extra={"stage": stage, "dataset": getattr(dataset, "id", ""),
+                                                            "metrics": loop_result.last_eval,
+                                                            "train": as_dict(config.train)})
+    if extra_artifact is not None:
+        save_artifact(model, extra_artifact, extra={"stage": stage, "dataset": getattr(dataset, "id", ""),
+                                                    "metrics": loop_result.last_eval})
+    result = StageResult(stage, folder, artifact, loop_result.steps, loop_result.last_eval,
+                         loop_result.windows_per_s, time.monotonic() - started, loop_result.stopped_early)
+    write_text_atomic(folder / METRICS, json.dumps(result.to_dict(), indent=2, sort_keys=True) + "\n")
+    return result
+
+
+def _done(folder: Path, resume: bool) -> StageResult | None:
+    path = folder / METRICS
+    if resume and path.is_file() and (folder / MODEL).is_dir():
+        return StageResult.from_dict(json.loads(path.read_text(encoding="utf-8")))
+    return None
+
+
+def _fresh(folder: Path, resume: bool) -> None:
+    """Without resume a stage starts from scratch: its old folder is removed."""
+    if not resume and folder.exists():
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+
+
+def _setup(config: StageConfig, logger: Logger | None, stage: str, info: DistInfo) -> Logger:
+    torch.set_num_threads(config.train.threads)
+    inner = logger if (logger is not None and info.is_main) else NullLogger()
+    log = PrefixLogger(inner, f"{stage}/")
+    log.log_params({"model": as_dict(config.model), "train": as_dict(config.train)})
+    return log
+
+
+def _progress(label: str, steps: int, show: bool) -> Progress | None:
+    return Progress(label, total=steps, unit="steps", interval_s=10.0) if show else None
+
+
+def train_autoencoder(dataset_path: str | Path, config: StageConfig, out_dir: str | Path, logger: Logger | None = None,
+                      resume: bool = False, progress: bool = False) -> StageResult:
+    """Train the pose autoencoder until its mean validation reconstruction error is below
+    ``train.ae_target_m`` or its budget (``ae_epochs`` / ``ae_max_steps``) is spent.
+
+    Writes ``OUT/ae/`` and returns its :class:`StageResult` (``metrics["recon_m"]`` [m]).
+    """
+    info = init_distributed()
+    stage, folder = "ae", Path(out_dir) / "ae"
+    if (done := _done(folder, resume)) is not None:
+        return done
+    _fresh(folder, resume)
+    started = time.monotonic()
+    log = _setup(config, logger, stage, info)
+    dataset = _open(dataset_path)
+    tc = config.train
+    horizon = min(tc.ae_horizon_s, int(getattr(dataset, "window_s", tc.ae_horizon_s)))
+    torch.manual_seed(tc.seed)
+    model = PINCoDE(_fit_model_config(config.model, dataset), dataset.stats)
+    for p in model.vector_field.parameters():
+        p.requires_grad_(False)
+    objective = AutoencoderObjective(model)
+    source = DatasetSource(dataset, "train", horizon, tc.ae_batch_size, seed=tc.seed)
+    settings = LoopSettings(lr=tc.ae_lr, lr_min=min(tc.lr_min, tc.ae_lr), epochs=tc.ae_epochs, max_steps=tc.ae_max_steps,
+                            clip_norm=tc.clip_norm, precision=tc.precision, eval_every=tc.eval_every, seed=tc.seed)
+    evaluate = _autoencoder_evaluator(dataset, horizon, tc)
+    from pincode.train.loop import total_steps
+
+    result = train_loop(objective, source, settings, checkpoint_path=folder / CHECKPOINT, logger=log,
+                        evaluate=evaluate, stop_when=lambda m: m.get("recon_m", float("inf")) < tc.ae_target_m,
+                        resume=resume, progress=_progress("train ae", total_steps(settings, source), info.is_main and progress),
+                        dist_info=info)
+    if not info.is_main:
+        return StageResult(stage, folder, folder / MODEL, result.steps, result.last_eval, result.windows_per_s,
+                           time.monotonic() - started, result.stopped_early)
+    return _finish(stage, folder, model, result, started, dataset, config)
+
+
+def _forecast_stage(stage: str, dataset_path, config: StageConfig, out_dir: Path, init: Path, horizon_s: int,
+                    lr: float, epochs: int, max_steps: int, logger, resume: bool, progress: bool,
+                    from_autoencoder: bool) -> StageResult:
+    info = init_distributed()
+    folder = out_dir / stage
+    if (done := _done(folder, resume)) is not None:
+        return done
+    if not (init / "config.json").is_file():
+        need = "run `pincode train ae` first" if from_autoencoder else "train the previous stage first"
+        raise DataError(f"{stage}: no model at {init} ({need})")
+    _fresh(folder, resume)
+    started = time.monotonic()
+    log = _setup(config, logger, stage, info)
+    dataset = _open(dataset_path)
+    _check_horizon(dataset, horizon_s, stage)
+    tc = config.train
+    previous = load_artifact(init)
+    torch.manual_seed(tc.seed)
+    model = PINCoDE(_fit_model_config(config.model, dataset), dataset.stats)
+    try:
+        if from_autoencoder:
+            model.autoencoder.load_state_dict(previous.autoencoder.state_dict())
+        else:
+            model.load_state_dict(previous.state_dict())
+    except RuntimeError as exc:
+        raise DataError(f"{stage}: the model at {init} does not fit the profile's [model] config: {exc}") from exc
+    model.freeze_autoencoder()
+    model.train()
+    objective = ForecastObjective(model, weights_of(model.config))
+    source = DatasetSource(dataset, "train", horizon_s, tc.batch_size, seed=tc.seed)
+    settings = LoopSettings(lr=lr, lr_min=min(tc.lr_min, lr), epochs=epochs, max_steps=max_steps, clip_norm=tc.clip_norm,
+                            precision=tc.precision, eval_every=tc.eval_every, seed=tc.seed)
+    from pincode.train.loop import total_steps
+
+    result = train_loop(objective, source, settings, checkpoint_path=folder / CHECKPOINT, logger=log,
+                        evaluate=_forecast_evaluator(dataset, horizon_s, tc), resume=resume,
+                        progress=_progress(f"train {stage}", total_steps(settings, source), info.is_main and progress),
+                        dist_info=info)
+    if not info.is_main:
+        return StageResult(stage, folder, folder / MODEL, result.steps, result.last_eval, result.windows_per_s,
+                           time.monotonic() - started)
+    return _finish(stage, folder, model, result, started, dataset, config, extra_artifact=out_dir / MODEL)
+
+
+def train_cde(dataset_path: str | Path, config: StageConfig, out_dir: str | Path, logger: Logger | None = None,
+              resume: bool = False, progress: bool = False) -> StageResult:
+    """Train the latent CDE at ``train.horizon_s`` (60 s) on the frozen autoencoder of ``OUT/ae``.
+
+    Writes ``OUT/cde_<H>/`` and ``OUT/model``; ``metrics`` hold validation ``ade_m@h`` beside
+    ``unicycle_ade_m@h`` for h in 5, 10, 60 s and the loss terms.
+    """
+    out_dir, tc = Path(out_dir), config.train
+    return _forecast_stage(f"cde_{tc.horizon_s}", dataset_path, config, out_dir, out_dir / "ae" / MODEL, tc.horizon_s,
+                           tc.lr, tc.epochs, tc.max_steps, logger, resume, progress, from_autoencoder=True)
+
+
+def train_curriculum(dataset_path: str | Path, config: StageConfig, out_dir: str | Path, logger: Logger | None = None,
+                     resume: bool = False, progress: bool = False) -> StageResult:
+    """Fine-tune the CDE stage by stage over ``train.curriculum_horizons_s`` (120 -> 180 -> 240 s).
+
+    Each stage starts from the previous one's model (the first from ``OUT/cde_<H>``), has its own
+    folder, checkpoint and metrics; returns the last stage's result with every stage in ``stages``.
+    """
+    out_dir, tc = Path(out_dir), config.train
+    init = out_dir / f"cde_{tc.horizon_s}" / MODEL
+    results: list[StageResult] = []
+    for horizon in tc.curriculum_horizons_s:
+        stage = f"curriculum_{horizon}"
+        result = _forecast_stage(stage, dataset_path, config, out_dir, init, horizon, tc.curriculum_lr,
+                                 tc.curriculum_epochs, tc.curriculum_max_steps, logger, resume, progress,
+                                 from_autoencoder=False)
+        results.append(result)
+        init = out_dir / stage / MODEL
+    last = results[-1]
+    return dataclasses.replace(last, stages=results)

@@ -1,0 +1,66 @@
+"""The latent CDE and its solver against exact solutions; gradients reach every parameter."""
+
+import pytest
+import torch
+from torch import nn
+
+from pincode.model.config import ModelConfig
+from pincode.model.control_path import ControlPath
+from pincode.model.pincode_model import PINCoDE
+from pincode.model.solver import TorchcdeRK4
+from pincode.model.stats import ModelStats
+from pincode.model.vector_field import BoundField, VectorField
+
+STATS = ModelStats(x_mean=10.0, y_mean=5.0, pos_std=8.0, v_std=0.5, omega_std=0.2)
+
+
+def test_zero_vector_field_keeps_the_state():
+    field = VectorField(latent=4, channels=3, hidden=8, hidden_layers=2, zero_init=True)
+    z0 = torch.randn(2, 5, 4)
+    path = ControlPath(torch.randn(2, 5, 7, 3).cumsum(2), torch.arange(7.0))
+    z = TorchcdeRK4(1.0).integrate(BoundField(field, None), z0, path)
+    assert z.shape == (2, 5, 7, 4)
+    assert torch.equal(z, z0.unsqueeze(2).expand_as(z))
+
+
+class Identity(nn.Module):
+    """dz = dX (latent size = channels): the exact solution is z(t) = z0 + X(t) - X(0)."""
+
+    def forward(self, t, z):
+        return torch.eye(z.shape[-1]).expand(*z.shape, z.shape[-1])
+
+
+@pytest.mark.parametrize("step_s", [1.0, 0.5])
+def test_rk4_on_the_spline_is_exact_for_dz_equal_dx(step_s):
+    # The Hermite spline is cubic in t on each piece and RK4 integrates cubics exactly.
+    values = torch.randn(3, 9, 2).cumsum(1)
+    times = torch.arange(9.0) * 2.0
+    z0 = torch.randn(3, 2)
+    z = TorchcdeRK4(step_s).integrate(Identity(), z0, ControlPath(values, times))
+    assert torch.allclose(z, z0.unsqueeze(1) + values - values[:, :1], atol=1e-5)
+
+
+def test_zero_field_model_forecasts_a_standing_robot_at_its_decoded_initial_pose():
+    model = PINCoDE(ModelConfig(ae_hidden=8, field_hidden=8, zero_init_field=True), STATS)
+    initial = torch.randn(2, 3, 3)
+    out = model.forecast(initial, torch.rand(2, 3, 6, 2), 1.0)
+    assert torch.allclose(out, out[:, :, :1].expand_as(out))
+
+
+@pytest.mark.parametrize("kw", [{"layout": "joint", "n_robots": 3}, {"layout": "per_robot", "interaction": True}])
+def test_gradients_reach_every_parameter(kw):
+    torch.manual_seed(0)
+    model = PINCoDE(ModelConfig(ae_hidden=8, field_hidden=8, ae_layers=3, field_hidden_layers=2, **kw), STATS)
+    out = model.forecast(torch.randn(2, 3, 3) * 5, torch.rand(2, 3, 6, 2), 1.0)
+    out[..., :2].pow(2).mean().backward()
+    for name, p in model.named_parameters():
+        assert p.grad is not None, name
+        assert p.grad.abs().sum() > 0, name
+
+
+def test_frozen_autoencoder_gets_no_gradient():
+    model = PINCoDE(ModelConfig(ae_hidden=8, field_hidden=8), STATS)
+    model.freeze_autoencoder()
+    model.forecast(torch.randn(2, 3, 3), torch.rand(2, 3, 4, 2), 1.0).sum().backward()
+    assert all(p.grad is None for p in model.autoencoder.parameters())
+    assert all(p.grad is not None for p in model.vector_field.parameters())
