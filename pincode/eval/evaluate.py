@@ -258,7 +258,9 @@ def evaluate(
 
 
 def dataset_window_s(dataset: Any) -> int:
-    """The window length [s] of an opened dataset (from its manifest's config)."""
+    """The window length [s] of an opened dataset (``Dataset.window_s``, else its manifest)."""
+    if isinstance(getattr(dataset, "window_s", None), int):
+        return dataset.window_s
     manifest = dataset.manifest
     for where in (manifest.get("config", {}), manifest):
         for key in ("window_s", "window_length_s", "window_seconds"):

@@ -41,3 +41,41 @@ class Oracle:
         self.calls += 1
         assert torch.equal(poses[:, :, 0], initial_pose)
         return poses.clone()
+
+
+def write_fake_dataset(root, train_batches, val_batches, dataset_id="fake-ds"):
+    """A dataset folder in the documented layout (manifest.json, series.npy, windows_<split>.npy) from batches.
+
+    Each robot slot of each window gets its own ``W + 1`` rows in ``series.npy``.
+    """
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from pincode.data.build import FORMAT
+
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    rows, offsets, splits, first = [], {}, {}, 0
+    for split, batches in (("train", train_batches), ("val", val_batches)):
+        poses = torch.cat([b.poses for b in batches])
+        controls = torch.cat([b.controls for b in batches])
+        n, robots, steps, _ = poses.shape
+        block = torch.cat((poses, controls), dim=-1).reshape(n * robots * steps, 5).numpy().astype(np.float32)
+        start = sum(r.shape[0] for r in rows)
+        rows.append(block)
+        offsets[split] = (start + np.arange(n * robots, dtype=np.int64) * steps).reshape(n, robots)
+        splits[split] = {"windows": n, "first_window_id": first}
+        first += n
+    series = np.concatenate(rows)
+    np.save(root / "series.npy", series)
+    for split, off in offsets.items():
+        np.save(root / f"windows_{split}.npy", off)
+    stats = {"x_mean": float(series[:, 0].mean()), "y_mean": float(series[:, 1].mean()),
+             "pos_std": float(series[:, :2].std()), "v_std": float(series[:, 3].std()) or 1.0,
+             "omega_std": float(series[:, 4].std()) or 1.0}
+    manifest = {"format": FORMAT, "id": dataset_id, "window_s": steps - 1, "top_n": robots, "splits": splits,
+                "stats": stats}
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    return root

@@ -1,0 +1,147 @@
+"""Train a learned baseline with the SAME dataset, loss, schedule and loop as PINCoDE.
+
+:func:`train_baseline` builds the baseline sized to the CDE's active parameters (the vector field of
+the PINCoDE model the profile's ``[model]`` table describes, on this dataset), wraps it in the
+training area's :class:`~pincode.train.objectives.ForecastObjective` with the model config's loss
+weights (``W_pred, W_uni, W_acc``), and runs :func:`pincode.train.loop.train_loop` on the train
+split at ``[train] horizon_s`` with ``[train]``'s learning rate, cosine schedule, epochs, step cap,
+batch size, clipping and seed. Output ``OUT/<name>/``: ``checkpoint.pt`` (resumable), ``metrics.json``,
+``model/`` (safetensors artifact).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from pincode.atomic import write_text_atomic
+from pincode.baselines.artifact import save_baseline
+from pincode.baselines.config import BaselineConfig
+from pincode.baselines.registry import LEARNED, build_learned
+from pincode.baselines.sizing import count_parameters, match_width
+from pincode.baselines.spec import NetSpec, NormScales
+from pincode.config import as_dict, load_section
+from pincode.errors import ConfigError, DataError
+
+MODEL = "model"
+CHECKPOINT = "checkpoint.pt"
+METRICS = "metrics.json"
+
+
+@dataclass(frozen=True)
+class BaselineTraining:
+    """Everything :func:`train_baseline` needs: the PINCoDE configs it mirrors and the baseline architecture."""
+
+    model: Any = None
+    """The ``[model]`` config (``ModelConfig``): loss weights and the CDE whose parameters are matched."""
+    train: Any = None
+    """The ``[train]`` config (``TrainConfig``): the same schedule, batch size and horizon as PINCoDE."""
+    learned: BaselineConfig = field(default_factory=BaselineConfig)
+    """How the learned baselines are built (``[evaluate.learned]``)."""
+
+
+def load_baseline_training(profile: str | Path, **train_overrides: Any) -> BaselineTraining:
+    """The ``[model]``, ``[train]`` and ``[evaluate.learned]`` tables of a profile (train overrides win)."""
+    from pincode.eval.config import EvalConfig
+    from pincode.model.config import ModelConfig
+    from pincode.train.config import TrainConfig
+
+    return BaselineTraining(load_section(profile, "model", ModelConfig),
+                            load_section(profile, "train", TrainConfig, **train_overrides),
+                            load_section(profile, "evaluate", EvalConfig).learned)
+
+
+def cde_active_parameters(model_config: Any, robots: int, stats: Any) -> int:
+    """Trainable parameters of the CDE vector field of the PINCoDE model ``model_config`` describes."""
+    from pincode.model.pincode_model import PINCoDE
+
+    config = dataclasses.replace(model_config, n_robots=robots) if model_config.n_robots != robots else model_config
+    with torch.device("meta"):
+        return PINCoDE(config, stats).n_parameters("vector_field")
+
+
+def baseline_spec(name: str, learned: BaselineConfig, robots: int, scales: NormScales, target: int) -> NetSpec:
+    """The spec of baseline ``name`` sized to ``target`` parameters (``learned.width`` when target is 0)."""
+    if name not in LEARNED:
+        raise ConfigError(f"train_baseline: {name!r} is not a learned baseline; choose one of {', '.join(LEARNED)}")
+    spec = NetSpec(name=name, width=max(learned.width, learned.heads) // learned.heads * learned.heads
+                   if name == "transformer" else learned.width,
+                   layers=learned.tcn_layers if name == "tcn" else learned.layers, layout=learned.layout,
+                   residual=learned.residual, robots=robots if learned.layout == "joint" else 0,
+                   kernel_size=learned.kernel_size, heads=learned.heads, scales=scales)
+    return match_width(spec, target, learned.param_tolerance) if target > 0 else spec
+
+
+def train_baseline(name: str, dataset_path: str | Path, config: BaselineTraining, out_dir: str | Path,
+                   logger: Any = None, resume: bool = False, progress: bool = False) -> dict[str, Any]:
+    """Train baseline ``name`` on the dataset's train split; returns the ``metrics.json`` content.
+
+    ``metrics.json``: ``{"name", "folder", "artifact", "params", "target_params", "width", "steps",
+    "metrics" (last validation), "windows_per_s", "seconds"}``.
+    """
+    from pincode.data.loader import open_dataset
+    from pincode.model.losses import weights_of
+    from pincode.progress import Progress
+    from pincode.train.config import LoopSettings
+    from pincode.train.data import DatasetSource
+    from pincode.train.logger import NullLogger, PrefixLogger
+    from pincode.train.loop import total_steps, train_loop
+    from pincode.train.metrics import ade_by_horizon, limited
+    from pincode.train.objectives import ForecastObjective
+
+    if config.model is None or config.train is None:
+        raise ConfigError("train_baseline: config needs the [model] and [train] configs (load_baseline_training)")
+    tc, mc, learned = config.train, config.model, config.learned
+    folder = Path(out_dir) / name
+    if resume and (folder / METRICS).is_file() and (folder / MODEL).is_dir():
+        return json.loads((folder / METRICS).read_text(encoding="utf-8"))
+    if not resume and folder.exists():
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    started = time.monotonic()
+    torch.set_num_threads(tc.threads)
+    dataset = open_dataset(dataset_path)
+    if tc.horizon_s > dataset.window_s:
+        raise DataError(f"train_baseline {name}: horizon {tc.horizon_s} s is longer than the dataset's "
+                        f"{dataset.window_s} s windows")
+    st = dataset.stats
+    scales = NormScales(x_mean=st.x_mean, y_mean=st.y_mean, pos_std=st.pos_std, v_std=st.v_std, omega_std=st.omega_std)
+    target = learned.target_params or cde_active_parameters(mc, dataset.top_n, st)
+    torch.manual_seed(tc.seed)
+    spec = baseline_spec(name, learned, dataset.top_n, scales, target)
+    model = build_learned(spec)
+    objective = ForecastObjective(model, weights_of(mc))
+    source = DatasetSource(dataset, "train", tc.horizon_s, tc.batch_size, seed=tc.seed)
+    settings = LoopSettings(lr=tc.lr, lr_min=tc.lr_min, epochs=tc.epochs, max_steps=tc.max_steps, clip_norm=tc.clip_norm,
+                            precision=tc.precision, eval_every=tc.eval_every, seed=tc.seed)
+    horizons = sorted({h for h in (5, 10, 60) if h <= tc.horizon_s} | {tc.horizon_s})
+
+    def evaluate(obj: ForecastObjective) -> dict[str, float]:
+        val = limited(dataset.batches("val", tc.horizon_s, tc.batch_size, shuffle=False), tc.eval_windows)
+        return {f"ade_m@{h}": v for h, v in ade_by_horizon(obj.model.forecast, val, horizons).items()}
+
+    log = PrefixLogger(logger or NullLogger(), f"baseline_{name}/")
+    log.log_params({"baseline": spec.to_dict(), "train": as_dict(tc), "target_params": target})
+    steps = total_steps(settings, source)
+    result = train_loop(objective, source, settings, checkpoint_path=folder / CHECKPOINT, logger=log,
+                        evaluate=evaluate if dataset.n_windows("val") else None, resume=resume,
+                        progress=Progress(f"train {name}", total=steps, unit="steps", interval_s=10.0) if progress else None)
+    model.eval()
+    params = count_parameters(model)
+    summary = {
+        "name": name, "folder": str(folder), "artifact": str(folder / MODEL), "params": params, "target_params": target,
+        "width": spec.width, "steps": result.steps, "metrics": result.last_eval, "windows_per_s": result.windows_per_s,
+        "seconds": time.monotonic() - started,
+    }
+    save_baseline(model, folder / MODEL, trained={"dataset": dataset.id, "horizon_s": tc.horizon_s, "steps": result.steps,
+                                                  "target_params": target, "metrics": result.last_eval,
+                                                  "train": as_dict(tc)})
+    write_text_atomic(folder / METRICS, json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    return summary

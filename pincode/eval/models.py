@@ -1,0 +1,182 @@
+"""Find and load the models to evaluate: one artifact folder, a tree of them, or a registry URI.
+
+``--model`` accepts:
+
+- an artifact folder (``config.json`` + ``weights.safetensors``): a PINCoDE model (kind ``pincode``,
+  loaded by :func:`pincode.model.artifact.load_artifact`) or a learned baseline (kind ``baseline``,
+  :func:`pincode.baselines.artifact.load_baseline`);
+- any folder above artifacts, searched recursively (hidden folders skipped): a training output
+  (``OUT/ae``, ``OUT/cde_60/model``, ``OUT/curriculum_*/model``, ``OUT/model``), several of them
+  (per layout, per ablation) and trained baselines (``OUT/baselines/<name>/model``);
+- ``models:/<registered name>/<version>`` or ``models:/<registered name>@<alias>``: downloaded through
+  :mod:`pincode.tracking` (the one module that talks to MLflow).
+
+Naming (DESIGN §6): a PINCoDE artifact is named by its config (``pincode_per_robot``,
+``pincode_joint``, ``node_no_controls``, ``pincode_no_physics``), a baseline by its kind (``gru``, ...).
+Autoencoder-only stages (``stage == "ae"``) are skipped; copies with identical weights (``OUT/model``
+is a copy of the last stage) are loaded once. When several artifacts share a name, the one trained to
+the longest horizon (``cde_60`` < ``curriculum_120`` < ... < ``curriculum_240``) keeps the plain name
+and the others are named ``<name>@<stage or folder>``. ``pincode`` is an alias of the profile's
+layout (``pincode_<[model] layout>``) when present, else of the only PINCoDE layout found.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pincode.errors import DataError, PincodeError
+
+MAX_DEPTH = 4
+ABLATIONS = ("node_no_controls", "pincode_no_physics")
+
+
+@dataclass
+class Candidate:
+    """One artifact found under ``--model``."""
+
+    folder: Path
+    """The artifact folder."""
+    kind: str
+    """``pincode`` or ``baseline``."""
+    name: str
+    """Evaluation name from its config."""
+    stage: str
+    """Training stage (``cde_60``, ``curriculum_240``, ...) or ``""``."""
+    horizon_s: int
+    """Horizon the artifact was trained to (0 when unknown)."""
+    digest: str
+    """Weights SHA-256 (or the folder path when not recorded)."""
+    info: dict[str, Any] = field(default_factory=dict)
+    """Provenance for the evaluation JSON."""
+
+
+def _stage_horizon(stage: str) -> int:
+    m = re.search(r"(\d+)$", stage or "")
+    return int(m.group(1)) if m else 0
+
+
+def _candidate(folder: Path, root: Path) -> Candidate | None:
+    path = folder / "config.json"
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise DataError(f"{path}: cannot read the artifact config: {exc}") from exc
+    if not isinstance(doc, dict):
+        return None
+    rel = str(folder.relative_to(root)) if folder != root else folder.name
+    kind = doc.get("kind")
+    if kind == "pincode":
+        extra = doc.get("extra") or {}
+        stage = str(extra.get("stage", ""))
+        if stage == "ae":
+            return None
+        name = str(doc.get("name") or "")
+        if not name:
+            raise DataError(f"{path}: the artifact names no model (key 'name')")
+        return Candidate(folder, "pincode", name, stage, _stage_horizon(stage), str(doc.get("weights_sha256") or folder),
+                         {"folder": str(folder), "stage": stage, "trained_on": extra.get("dataset", ""),
+                          "layout": (doc.get("model") or {}).get("layout", "")})
+    if kind == "baseline":
+        trained = doc.get("trained") or {}
+        return Candidate(folder, "baseline", str(doc.get("name")), "", int(trained.get("horizon_s", 0) or 0),
+                         f"baseline:{folder.resolve()}",
+                         {"folder": str(folder), "trained_on": trained.get("dataset", ""), "relative": rel})
+    return None
+
+
+def discover(path: str | Path) -> list[Candidate]:
+    """Every loadable artifact at or under ``path`` (deduplicated by weights), in path order."""
+    root = Path(path)
+    if not root.exists():
+        raise DataError(f"--model: {root} does not exist")
+    if (root / "config.json").is_file():
+        found = [_candidate(root, root)]
+    else:
+        found = []
+        for cfg in sorted(root.rglob("config.json")):
+            rel = cfg.parent.relative_to(root)
+            if len(rel.parts) > MAX_DEPTH or any(p.startswith(".") for p in rel.parts):
+                continue
+            found.append(_candidate(cfg.parent, root))
+    out, seen = [], set()
+    for cand in found:
+        if cand is None or cand.digest in seen:
+            continue
+        seen.add(cand.digest)
+        out.append(cand)
+    if not out:
+        raise DataError(f"--model: no model artifact (config.json with kind pincode or baseline) at or under {root}")
+    return out
+
+
+def name_candidates(cands: list[Candidate]) -> dict[str, Candidate]:
+    """Evaluation names: the longest-trained artifact of a name keeps it, the others get ``@stage``."""
+    by_name: dict[str, list[Candidate]] = {}
+    for c in cands:
+        by_name.setdefault(c.name, []).append(c)
+    named: dict[str, Candidate] = {}
+    for name, group in by_name.items():
+        group = sorted(group, key=lambda c: (c.horizon_s, str(c.folder)), reverse=True)
+        named[name] = group[0]
+        for c in group[1:]:
+            folder_tag = c.folder.parent.name if c.folder.name == "model" else c.folder.name
+            tag = c.stage or folder_tag
+            key = f"{name}@{tag}"
+            i = 2
+            while key in named:
+                key, i = f"{name}@{tag}-{i}", i + 1
+            named[key] = c
+    return named
+
+
+def pincode_alias(names: list[str], layout: str | None) -> dict[str, str]:
+    """``{"pincode": "pincode_<layout>"}`` for the profile's layout, else the only PINCoDE layout found."""
+    layouts = [n for n in names if n in ("pincode_joint", "pincode_per_robot")]
+    if layout and f"pincode_{layout}" in names:
+        return {"pincode": f"pincode_{layout}"}
+    if len(layouts) == 1:
+        return {"pincode": layouts[0]}
+    return {}
+
+
+def resolve_uri(uri: str, download_dir: Path, profile: str) -> Path:
+    """A local folder for ``models:/name/version`` or ``models:/name@alias`` (downloaded via tracking)."""
+    m = re.fullmatch(r"models:/([^/@]+)(?:/(\d+)|@([\w-]+))", uri)
+    if not m:
+        raise PincodeError(f"--model: {uri!r} is neither a folder nor models:/NAME/VERSION or models:/NAME@ALIAS")
+    from pincode.config import load_section
+    from pincode.tracking import Tracker, TrackingConfig
+
+    config = load_section(profile, "tracking", TrackingConfig)
+    if m.group(1) != config.model_name:
+        raise PincodeError(f"--model: registered model {m.group(1)!r} is not this profile's {config.model_name!r}")
+    tracker = Tracker(config)
+    version = m.group(2)
+    if version is None:
+        aliases = tracker.aliases()
+        if m.group(3) not in aliases:
+            raise PincodeError(f"--model: {config.model_name} has no alias {m.group(3)!r} (has {sorted(aliases) or 'none'})")
+        version = aliases[m.group(3)]
+    return tracker.download_forecaster(version, download_dir / f"v{version}")
+
+
+def load_models(path: str | Path, layout: str | None = None, device: str = "cpu"
+                ) -> tuple[dict[str, Any], dict[str, str], dict[str, dict[str, Any]]]:
+    """Load everything under ``path``: ``(name -> model, aliases, name -> provenance)``."""
+    from pincode.baselines.artifact import load_baseline
+    from pincode.model.artifact import load_artifact
+
+    models: dict[str, Any] = {}
+    info: dict[str, dict[str, Any]] = {}
+    for name, cand in name_candidates(discover(path)).items():
+        if cand.kind == "pincode":
+            model = load_artifact(cand.folder).to(device).eval()
+        else:
+            model = load_baseline(cand.folder, device)
+        models[name] = model
+        info[name] = cand.info
+    return models, pincode_alias(list(models), layout), info

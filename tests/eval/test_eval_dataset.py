@@ -1,0 +1,89 @@
+"""``evaluate`` on a dataset folder, model discovery and naming, and ``train_baseline`` through the shared loop."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+import torch
+
+from eval_fleet import synthetic_batches, write_fake_dataset
+from pincode.baselines.artifact import save_baseline
+from pincode.baselines.config import BaselineConfig
+from pincode.baselines.registry import analytic_baseline, build_learned
+from pincode.baselines.spec import NetSpec
+from pincode.baselines.train import BaselineTraining, train_baseline
+from pincode.errors import DataError
+from pincode.eval.evaluate import evaluate
+from pincode.eval.models import discover, load_models, name_candidates
+from pincode.model.config import ModelConfig
+from pincode.train.config import TrainConfig
+
+
+@pytest.fixture
+def dataset(tmp_path):
+    return write_fake_dataset(tmp_path / "ds", synthetic_batches(n_windows=16, seed=1),
+                              synthetic_batches(n_windows=10, seed=2))
+
+
+def test_evaluate_reads_the_dataset_and_refuses_long_horizons(dataset):
+    models = {n: analytic_baseline(n) for n in ("unicycle", "constant_velocity")}
+    res = evaluate(models, dataset, (5, 10, 30))
+    assert (res.dataset, res.split, res.windows, res.robots) == ("fake-ds", "val", 10, 3)
+    assert res.models["unicycle"].metrics[30].ade_m < res.models["constant_velocity"].metrics[30].ade_m
+    with pytest.raises(DataError, match="horizon\\(s\\) 60 s are longer than the dataset's 30 s windows"):
+        evaluate(models, dataset, (5, 60))
+    assert evaluate(models, dataset, (5,), split="train").windows == 16
+
+
+def test_train_baseline_uses_the_shared_loop_and_writes_a_loadable_artifact(dataset, tmp_path):
+    config = BaselineTraining(
+        model=ModelConfig(field_hidden=16, field_hidden_layers=1, ae_hidden=8, ae_layers=2),
+        train=TrainConfig(batch_size=4, epochs=1, max_steps=3, eval_every=2, horizon_s=10, eval_windows=4),
+        learned=BaselineConfig(layers=1, tcn_layers=2))
+    summary = train_baseline("gru", dataset, config, tmp_path / "baselines")
+    assert summary["steps"] == 3 and "ade_m@10" in summary["metrics"]
+    assert abs(summary["params"] - summary["target_params"]) <= 0.05 * summary["target_params"]
+    meta = json.loads((tmp_path / "baselines" / "gru" / "model" / "config.json").read_text())
+    assert meta["trained"]["dataset"] == "fake-ds" and meta["trained"]["horizon_s"] == 10
+    models, aliases, info = load_models(tmp_path / "baselines")
+    assert list(models) == ["gru"] and aliases == {}
+    assert evaluate(models, dataset, (5, 10)).models["gru"].params == summary["params"]
+
+
+def _pincode_artifact(folder, stage, seed, **model):
+    from pincode.model.artifact import save_artifact
+    from pincode.model.pincode_model import PINCoDE
+
+    torch.manual_seed(seed)
+    m = PINCoDE(ModelConfig(ae_hidden=8, ae_layers=2, field_hidden=8, field_hidden_layers=1, n_robots=3, **model),
+                {"x_mean": 0.0, "y_mean": 0.0, "pos_std": 10.0, "v_std": 1.0, "omega_std": 0.2})
+    return save_artifact(m, folder, extra={"stage": stage})
+
+
+def test_a_training_tree_is_discovered_named_and_deduplicated(tmp_path, dataset):
+    out = tmp_path / "runs"
+    _pincode_artifact(out / "main" / "ae" / "model", "ae", 0)
+    _pincode_artifact(out / "main" / "cde_60" / "model", "cde_60", 1)
+    _pincode_artifact(out / "main" / "curriculum_120" / "model", "curriculum_120", 2)
+    _pincode_artifact(out / "main" / "model", "curriculum_120", 2)  # copy of the last stage
+    _pincode_artifact(out / "ablation" / "cde_60" / "model", "cde_60", 3, w_uni=0.0, w_acc=0.0)
+    save_baseline(build_learned(NetSpec(name="tcn", width=4)), out / "baselines" / "tcn" / "model")
+    named = name_candidates(discover(out))
+    assert sorted(named) == ["pincode_no_physics", "pincode_per_robot", "pincode_per_robot@cde_60", "tcn"]
+    assert named["pincode_per_robot"].stage == "curriculum_120"
+    models, aliases, info = load_models(out, layout="per_robot")
+    assert aliases == {"pincode": "pincode_per_robot"}
+    assert info["pincode_per_robot@cde_60"]["stage"] == "cde_60"
+    doc = evaluate({**models, "unicycle": analytic_baseline("unicycle")}, dataset, (5, 30), aliases=aliases).to_json()
+    assert doc["models"]["pincode"]["alias_of"] == "pincode_per_robot"
+    assert doc["models"]["pincode_per_robot"]["params"] == models["pincode_per_robot"].n_parameters("vector_field")
+
+
+def test_a_folder_without_artifacts_is_a_clear_error(tmp_path):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(DataError, match="no model artifact"):
+        discover(tmp_path / "empty")
+    with pytest.raises(DataError, match="does not exist"):
+        discover(tmp_path / "nope")
