@@ -1,6 +1,7 @@
 -- Every landed row of one day, classified: kept (one per key), dropped (exact duplicate of the
 -- kept row) or quarantined (its row rule, or a key whose rows disagree). Deterministic: the kept
--- row of a key is the first by (source_file, file_row).
+-- row of a key is the first by (run_id, source_file, file_row): the earliest ingested copy stays,
+-- so a late file never re-attributes a row that is already published.
 select
     *,
     case
@@ -26,6 +27,6 @@ from (
         or (count(v) over k not in (0, count(*) over k))
         or (count(omega) over k not in (0, count(*) over k)) as conflict
     from read_parquet($files)
-    window k as (partition by robot_id, ts, (rule is null) order by source_file, file_row
+    window k as (partition by robot_id, ts, (rule is null) order by run_id, source_file, file_row
                  rows between unbounded preceding and unbounded following)
 )

@@ -4,7 +4,8 @@ Runs one statement over the lake's views (``poses``, ``quarantine``, ``poses_1hz
 an in-memory DuckDB (:func:`pincode.lake.views.open_lake`): it never opens ``catalog.duckdb``, so
 it works while an ingest runs and never blocks one. ``--name`` runs ``sql/<NAME>.sql`` (``--list``
 shows the analyst queries). Values go in as parameters: ``--param robot="o'brien"`` binds
-``$robot``; every ``$name`` in the statement needs one.
+``$robot``; every ``$name`` in the statement needs one, unless a ``-- defaults: name=value, ...``
+comment in the statement gives it a default.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import click
 
 from pincode.errors import PincodeError
 
-ANALYST_PREFIXES = ("quality_", "activity_", "distance_", "top_movers", "window_")
+ANALYST_PREFIXES = ("quality_", "activity_", "distance_", "top_movers")
 _PARAM = re.compile(r"(?<![\w$:])\$([A-Za-z_]\w*)")
 
 
@@ -30,6 +31,17 @@ def statement_params(text: str) -> list[str]:
     stripped = re.sub(r"--[^\n]*", "", text)
     stripped = re.sub(r"'(?:[^']|'')*'", "''", stripped)
     return sorted(set(_PARAM.findall(stripped)))
+
+
+_DEFAULTS = re.compile(r"^--\s*defaults:\s*(.+)$", re.MULTILINE)
+
+
+def statement_defaults(text: str) -> dict[str, str]:
+    """Default parameter values from a ``-- defaults: name=value, ...`` comment line."""
+    match = _DEFAULTS.search(text)
+    if not match:
+        return {}
+    return parse_params(tuple(p.strip() for p in match.group(1).split(",") if p.strip()))
 
 
 def parse_params(pairs: tuple[str, ...]) -> dict[str, str]:
@@ -94,6 +106,7 @@ def run_query(lake: str | Path, text: str, params: dict[str, str]) -> tuple[list
     from pincode.lake.views import open_lake
 
     needed = statement_params(text)
+    params = {**statement_defaults(text), **params}
     missing = [n for n in needed if n not in params]
     if missing:
         raise PincodeError("the query needs " + ", ".join(f"--param {n}=..." for n in missing))

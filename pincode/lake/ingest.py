@@ -137,6 +137,13 @@ def recover(lake: Path, con) -> None:
             path.unlink()
 
 
+def _remove_if_empty(folder: Path) -> None:
+    try:
+        folder.rmdir()
+    except OSError:
+        pass
+
+
 def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: str | dt.date | None = None,
            end: str | dt.date | None = None, progress: Progress | None = None) -> IngestSummary:
     """Ingest the pose logs of ``source`` into ``lake`` (see the module docstring for the phases).
@@ -191,6 +198,7 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
         t_pub = time.perf_counter()
         results = _publish_dirty(lake, con, run_id, config, progress)
         seconds["publish"] += time.perf_counter() - t_pub
+        _remove_if_empty(layout.staging_root(lake))
         con.execute(load_sql("catalog_update_file_counts"))
         con.execute(load_sql("catalog_mark_ingested"))
         summary = _summary(con, run_id, lake, files, plan, landed, results, warnings, seconds, t_total)

@@ -36,7 +36,8 @@ class ParsedChunk:
 
 def wrap_angle(theta: np.ndarray) -> np.ndarray:
     """Wrap radians to (-pi, pi]: ``pi`` stays ``pi``, ``-pi`` becomes ``pi``."""
-    return math.pi - np.mod(math.pi - theta, 2 * math.pi)
+    with np.errstate(invalid="ignore"):  # NaN and inf stay NaN; the row rules quarantine them
+        return math.pi - np.mod(math.pi - theta, 2 * math.pi)
 
 
 def _mark(rule: np.ndarray, detail: np.ndarray, mask: np.ndarray, name: str, text: str) -> None:
