@@ -1,0 +1,133 @@
+"""``pincode evaluate``: a model (or a tree of models) against the baselines; JSON (DESIGN §6) and a report."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+
+import click
+
+from pincode.config import load_section
+from pincode.errors import PincodeError
+from pincode.progress import Progress
+
+
+def _horizons(text: str | None) -> tuple[int, ...] | None:
+    if text is None:
+        return None
+    try:
+        return tuple(int(h) for h in text.split(",") if h.strip())
+    except ValueError as exc:
+        raise PincodeError(f"--horizons: expected comma-separated whole seconds, got {text!r}") from exc
+
+
+@click.command("evaluate")
+@click.option("--model", "model", default=None,
+              help="An artifact folder, a folder above artifacts (training output), or models:/NAME/VERSION | models:/NAME@ALIAS.")
+@click.option("--dataset", "dataset", type=click.Path(file_okay=False, exists=True, path_type=Path), required=True,
+              help="Dataset folder (from `pincode dataset build`).")
+@click.option("--baselines", "baselines", default=None,
+              help="all, none, or a comma list of unicycle, constant_velocity (cv), gru, lstm, tcn, transformer "
+                   "(profile default: all).")
+@click.option("--baselines-dir", "baselines_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder of trained learned baselines (OUT/<name>/model); with --train-missing they are trained there.")
+@click.option("--train-missing", is_flag=True,
+              help="Train requested learned baselines missing from --model/--baselines-dir (same loss and schedule as PINCoDE).")
+@click.option("--horizons", "horizons", default=None,
+              help="Comma-separated horizons [s] (default: the profile's, curriculum ones when the windows are long enough).")
+@click.option("--split", default=None, help="Split to evaluate (profile default: val).")
+@click.option("--max-windows", type=int, default=None, help="Evaluate only the first N windows (default: all).")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the evaluation JSON here ('-' for stdout).")
+@click.option("--report", "report_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write the report (Markdown tables, PNG figures) into this folder.")
+@click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
+@click.option("--quiet", is_flag=True, help="No progress lines.")
+def command(model: str | None, dataset: Path, baselines: str | None, baselines_dir: Path | None, train_missing: bool,
+            horizons: str | None, split: str | None, max_windows: int | None, json_path: Path | None,
+            report_dir: Path | None, profile: str, quiet: bool) -> None:
+    """Evaluate models and baselines on the same windows, horizons and controls of DATASET."""
+    from pincode.baselines.registry import ANALYTIC, LEARNED, analytic_baseline, parse_baselines
+    from pincode.data.loader import open_dataset
+    from pincode.eval.config import EvalConfig
+    from pincode.eval.evaluate import check_horizons, dataset_window_s, evaluate
+    from pincode.eval.models import load_models, resolve_uri
+    from pincode.eval.report import write_report
+    from pincode.model.config import ModelConfig
+
+    config = load_section(profile, "evaluate", EvalConfig, split=split, max_windows=max_windows)
+    layout = load_section(profile, "model", ModelConfig).layout
+    wanted = parse_baselines(baselines if baselines is not None else config.baselines)
+    explicit = baselines not in (None, "all")
+    if model is None and not wanted:
+        raise PincodeError("nothing to evaluate: give --model and/or --baselines")
+
+    ds = open_dataset(dataset)
+    window_s = dataset_window_s(ds)
+    if horizons is not None:
+        hs = check_horizons(_horizons(horizons), window_s)
+    else:
+        hs = check_horizons(config.horizons_s, window_s) + tuple(h for h in config.curriculum_horizons_s if h <= window_s)
+
+    models: dict = {}
+    aliases: dict[str, str] = {}
+    info: dict = {}
+    with tempfile.TemporaryDirectory(prefix="pincode-eval-") as tmp:
+        if model is not None:
+            path = resolve_uri(model, Path(tmp), profile) if model.startswith("models:/") else Path(model)
+            models, aliases, info = load_models(path, layout, config.device)
+            for name in [n for n in models if n in LEARNED and n not in wanted]:
+                del models[name], info[name]  # learned baselines not asked for
+        if baselines_dir is not None and baselines_dir.exists():
+            found, _, found_info = load_models(baselines_dir, None, config.device)
+            for name, m in found.items():
+                if name in LEARNED and name in wanted and name not in models:
+                    models[name], info[name] = m, found_info[name]
+        for name in wanted:
+            if name in ANALYTIC:
+                models[name] = analytic_baseline(name)
+        missing = [n for n in wanted if n in LEARNED and n not in models]
+        if missing and train_missing:
+            if baselines_dir is None:
+                raise PincodeError("--train-missing needs --baselines-dir (where the trained baselines go)")
+            from pincode.baselines.train import load_baseline_training, train_baseline
+
+            training = load_baseline_training(profile)
+            for name in missing:
+                summary = train_baseline(name, dataset, training, baselines_dir, progress=not quiet)
+                click.echo(f"trained {name}: {summary['params']} parameters (target {summary['target_params']}), "
+                           f"{summary['steps']} steps, {summary['seconds']:.0f} s", err=True)
+            found, _, found_info = load_models(baselines_dir, None, config.device)
+            for name in missing:
+                models[name], info[name] = found[name], found_info[name]
+        elif missing:
+            if explicit:
+                raise PincodeError(f"no trained {', '.join(missing)} under --model or --baselines-dir "
+                                   "(train them with --train-missing)")
+            click.echo(f"warning: skipping untrained learned baselines {', '.join(missing)} "
+                       "(give --baselines-dir, or --train-missing to train them)", err=True)
+        progress = Progress("evaluate windows", total=min(ds.n_windows(config.split), config.max_windows or 10**12),
+                            unit="windows", enabled=not quiet)
+        result = evaluate(models, dataset, hs, split=config.split, config=config, aliases=aliases, info=info,
+                          progress=progress.update)
+    doc = result.to_json()
+    if json_path is not None and str(json_path) == "-":
+        click.echo(json.dumps(doc, indent=2))
+    elif json_path is not None:
+        result.save_json(json_path)
+    if report_dir is not None:
+        write_report(result, report_dir, config.histogram_horizon_s)
+    if json_path is None or str(json_path) != "-":
+        click.echo(summary_table(doc))
+
+
+def summary_table(doc: dict) -> str:
+    """A plain-text ADE table of an evaluation JSON (one line per model)."""
+    hs = [str(h) for h in doc["horizons_s"]]
+    lines = [f"dataset {doc['dataset']} split {doc['split']}: {doc['windows']} windows x {doc['robots']} robots",
+             f"{'model':<28}" + "".join(f"{'ADE@' + h + 's':>11}" for h in hs) + f"{'params':>10}"]
+    for name, m in doc["models"].items():
+        params = "-" if m.get("params") is None else str(m["params"])
+        lines.append(f"{name:<28}" + "".join(f"{m['ade_m'][h]:>11.3f}" for h in hs) + f"{params:>10}")
+    return "\n".join(lines)
