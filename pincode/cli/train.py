@@ -1,0 +1,83 @@
+"""``pincode train ae|cde|curriculum``: the training stages from the command line.
+
+Runs under ``torchrun`` unchanged (``torchrun --nproc_per_node 2 -m pincode train cde ...``): each
+process trains on its shard of every batch and rank 0 writes checkpoints, artifacts and output.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import click
+
+STAGES = {"ae": "train_autoencoder", "cde": "train_cde", "curriculum": "train_curriculum"}
+
+
+@click.group("train")
+def command() -> None:
+    """Train the autoencoder, the latent CDE (60 s) and the curriculum stages (120/180/240 s)."""
+
+
+def _options(func):
+    options = [
+        click.option("--dataset", "dataset", type=click.Path(file_okay=False, exists=True, path_type=Path), required=True,
+                     help="Dataset folder (from `pincode dataset build`)."),
+        click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
+                     help="Training folder: OUT/ae, OUT/cde_60, OUT/curriculum_*, OUT/model."),
+        click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path."),
+        click.option("--resume", is_flag=True, help="Continue from the stage's checkpoint (skip finished stages)."),
+        click.option("--precision", type=click.Choice(["fp32", "bf16"]), default=None,
+                     help="Arithmetic of the forward pass (profile default: fp32)."),
+        click.option("--layout", type=click.Choice(["joint", "per_robot"]), default=None,
+                     help="Model layout (profile default)."),
+        click.option("--max-steps", type=int, default=None, help="Cap the stage's steps (ae: ae_max_steps)."),
+        click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+                     help="Write the stage result as JSON to this file ('-' for stdout)."),
+        click.option("--quiet", is_flag=True, help="No progress line."),
+    ]
+    for option in reversed(options):
+        func = option(func)
+    return func
+
+
+def _run(stage: str, dataset: Path, out: Path, profile: str, resume: bool, precision: str | None, layout: str | None,
+         max_steps: int | None, json_path: Path | None, quiet: bool) -> None:
+    from pincode.train import stages
+
+    steps_key = {"ae": "ae_max_steps", "cde": "max_steps", "curriculum": "curriculum_max_steps"}[stage]
+    config = stages.load_stage_config(profile, {"layout": layout}, {"precision": precision, steps_key: max_steps})
+    result = getattr(stages, STAGES[stage])(dataset, config, out, resume=resume, progress=not quiet)
+    if int(os.environ.get("RANK", "0")) != 0:
+        return
+    document = json.dumps(result.to_dict(), indent=1, sort_keys=True)
+    if json_path is not None and str(json_path) == "-":
+        click.echo(document)
+        return
+    metrics = " ".join(f"{k}={v:.4g}" for k, v in sorted(result.metrics.items()))
+    click.echo(f"{result.stage}: {result.steps} steps, {result.windows_per_s:.1f} windows/s, {result.seconds:.0f} s; "
+               f"{metrics}; model {result.artifact}")
+    if json_path is not None:
+        json_path.write_text(document + "\n", encoding="utf-8")
+
+
+@command.command("ae")
+@_options
+def ae(**kwargs) -> None:
+    """Pretrain the pose autoencoder until its reconstruction error is below the target."""
+    _run("ae", **kwargs)
+
+
+@command.command("cde")
+@_options
+def cde(**kwargs) -> None:
+    """Train the latent CDE at 60 s on the frozen autoencoder (needs `pincode train ae`)."""
+    _run("cde", **kwargs)
+
+
+@command.command("curriculum")
+@_options
+def curriculum(**kwargs) -> None:
+    """Fine-tune the CDE at 120, 180 and 240 s, each stage from the previous one."""
+    _run("curriculum", **kwargs)

@@ -1,0 +1,92 @@
+"""The stages end to end on a tiny synthetic dataset folder, through the library and the CLI."""
+
+import json
+
+import pytest
+import torch
+from click.testing import CliRunner
+
+from pincode.cli.train import command
+from pincode.errors import DataError
+from pincode.model.artifact import load_artifact
+from pincode.train.logger import MemoryLogger
+from pincode.train.stages import load_stage_config, train_autoencoder, train_cde, train_curriculum
+from tests.model.synthetic import write_dataset
+
+PROFILE = """
+[model]
+layout = "{layout}"
+latent_per_robot = 4
+ae_hidden = 16
+ae_layers = 3
+field_hidden = 16
+field_hidden_layers = 2
+zero_init_field = true
+time_scale_s = 20.0
+
+[train]
+batch_size = 8
+epochs = 2
+eval_every = 3
+eval_windows = 8
+horizon_s = 10
+curriculum_horizons_s = [20, 40]
+curriculum_epochs = 1
+ae_epochs = 3
+ae_batch_size = 8
+ae_horizon_s = 40
+ae_lr = 3e-3
+"""
+
+
+@pytest.fixture()
+def setup(tmp_path):
+    dataset = write_dataset(tmp_path / "ds", n_train=16, n_val=8, n_robots=3, window_s=40)
+    (tmp_path / "tiny.toml").write_text(PROFILE.format(layout="per_robot"))
+    return dataset, tmp_path / "tiny.toml", tmp_path / "run"
+
+
+def test_stages_write_their_folders_metrics_and_artifacts(setup):
+    dataset, profile, out = setup
+    config = load_stage_config(profile)
+    logger = MemoryLogger()
+    ae = train_autoencoder(dataset, config, out, logger=logger)
+    assert ae.stage == "ae" and ae.steps > 0 and "recon_m" in ae.metrics
+    assert (out / "ae/checkpoint.pt").is_file() and (out / "ae/metrics.json").is_file()
+    cde = train_cde(dataset, config, out, logger=logger)
+    assert cde.stage == "cde_10" and cde.steps == 4
+    assert {"ade_m@5", "ade_m@10", "unicycle_ade_m@10", "pred", "uni", "acc"} <= set(cde.metrics)
+    model = load_artifact(out / "model")
+    assert model.config.layout == "per_robot" and model.config.n_robots == 3
+    # the CDE stage kept the autoencoder it was given
+    ae_model = load_artifact(out / "ae/model")
+    for (k, a), b in zip(model.autoencoder.state_dict().items(), ae_model.autoencoder.state_dict().values()):
+        assert torch.equal(a, b), k
+    cur = train_curriculum(dataset, config, out, logger=logger)
+    assert [s.stage for s in cur.stages] == ["curriculum_20", "curriculum_40"]
+    assert "ade_m@40" in cur.metrics
+    assert any(k.startswith("curriculum_40/") for _, m in logger.metrics for k in m)
+    assert "cde_10/model" in logger.params
+    # resume skips finished stages and returns their results
+    again = train_cde(dataset, config, out, resume=True)
+    assert again.steps == cde.steps and again.metrics == cde.metrics
+
+
+def test_cde_without_autoencoder_is_a_clear_error(setup):
+    dataset, profile, out = setup
+    with pytest.raises(DataError, match="pincode train ae"):
+        train_cde(dataset, load_stage_config(profile), out)
+
+
+def test_cli_trains_both_layouts_with_json_output(setup, tmp_path):
+    dataset, profile, out = setup
+    runner = CliRunner()
+    for layout in ("joint", "per_robot"):
+        target = tmp_path / layout
+        for stage in ("ae", "cde"):
+            done = runner.invoke(command, [stage, "--dataset", str(dataset), "--profile", str(profile), "--out", str(target),
+                                           "--layout", layout, "--max-steps", "2", "--json", "-", "--quiet"])
+            assert done.exit_code == 0, done.output
+            result = json.loads(done.output)
+            assert result["steps"] == 2
+        assert load_artifact(target / "model").config.layout == layout
