@@ -1,1 +1,37 @@
-"""Training data: 1 Hz resampling, windowing, day split, datasets on disk and the torch loader."""
+"""Training data: 1 Hz resampling, windowing, day split, datasets on disk and the torch loader.
+
+Public API (imported lazily, so ``import pincode.data`` loads neither torch nor DuckDB):
+
+- :class:`~pincode.data.config.DatasetConfig` — the ``[dataset]`` profile table;
+- :func:`~pincode.data.resample.resample_lake` -> :class:`~pincode.data.resample.ResampleSummary`;
+- :func:`~pincode.data.build.build_dataset` -> :class:`~pincode.data.build.DatasetInfo`;
+- :func:`~pincode.data.loader.open_dataset` -> :class:`~pincode.data.loader.Dataset`;
+- :class:`~pincode.data.stats.NormStats`, :class:`~pincode.data.batch.WindowBatch`.
+
+See ``docs/dataset.md``.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "DatasetConfig": "pincode.data.config",
+    "resample_lake": "pincode.data.resample",
+    "ResampleSummary": "pincode.data.resample",
+    "build_dataset": "pincode.data.build",
+    "DatasetInfo": "pincode.data.build",
+    "open_dataset": "pincode.data.loader",
+    "Dataset": "pincode.data.loader",
+    "collate_windows": "pincode.data.loader",
+    "NormStats": "pincode.data.stats",
+    "WindowBatch": "pincode.data.batch",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'pincode.data' has no attribute {name!r}")
