@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import tempfile
 import warnings
@@ -110,6 +111,11 @@ def flatten(values: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+def metric_name(name: str) -> str:
+    """A name MLflow accepts: ``ade_m@60`` -> ``ade_m_at60``; other odd characters become ``_``."""
+    return re.sub(r"[^\w\-. :/]", "_", name.replace("@", "_at"))
+
+
 class MlflowLogger:
     """``pincode.train.logger.Logger`` that writes to one MLflow run; keys get ``prefix`` (``ae/``)."""
 
@@ -121,7 +127,8 @@ class MlflowLogger:
         import time
 
         now = int(time.time() * 1000)
-        batch = [Metric(f"{self.prefix}{k}", float(v), now, int(step)) for k, v in metrics.items()]
+        batch = [Metric(metric_name(f"{self.prefix}{k}"), float(v), now, int(step)) for k, v in metrics.items()
+                 if isinstance(v, (int, float)) and np.isfinite(v)]
         if batch:
             self.client.log_batch(self.run_id, metrics=batch)
 
@@ -179,7 +186,7 @@ class Tracker:
         """Record the dataset as the run's input (name and digest = the dataset id) and as a tag."""
         from mlflow.entities import Dataset, DatasetInput, InputTag
 
-        profile = json.dumps({k: manifest[k] for k in ("counts", "config") if k in manifest}, default=str) if manifest else None
+        profile = json.dumps({k: manifest[k] for k in ("splits", "counts", "window_s", "top_n") if k in manifest}, default=str) if manifest else None
         entity = Dataset(name=dataset_id, digest=dataset_id[:36], source_type="local", source=json.dumps({"uri": str(path)}), profile=profile)
         self.client.log_inputs(run_id, datasets=[DatasetInput(entity, tags=[InputTag("mlflow.data.context", "training")])])
         self.client.set_tag(run_id, "dataset_id", dataset_id)

@@ -96,8 +96,14 @@ def test_ade_at_reads_design_json_and_tolerates_gaps():
 
 
 @pytest.mark.parametrize("kw", [{"horizon_s": 0}, {"max_ade_m": math.nan}, {"max_ade_m": -1.0},
-                                {"unicycle_margin": 1.0}, {"champion_margin": -0.1}])
+                                {"unicycle_margin": 1.0}, {"unicycle_margin": math.inf}, {"champion_margin": -0.1}])
 def test_config_validation_names_the_field(kw):
     with pytest.raises(ConfigError) as err:
         GateConfig(**kw)
     assert list(kw)[0] in str(err.value)
+
+
+def test_negative_unicycle_margin_is_a_tolerance():
+    cfg = GateConfig(horizon_s=60, max_ade_m=10.0, unicycle_margin=-1.0)
+    assert decide(ev(2.9, uni=1.5), cfg).verdict == "promote"   # bar 3.0
+    assert decide(ev(3.0, uni=1.5), cfg).verdict == "reject"    # still strict at the bar

@@ -1,0 +1,234 @@
+"""Flow ``evaluate-and-register``: evaluate, log to MLflow, register, gate, report.
+
+1. ``evaluate-challenger``: the new model and the analytic baselines (unicycle, constant
+   velocity) on the dataset's validation windows (``pincode.eval.evaluate``), report folder
+   written by ``pincode.eval.report.write_report``; cached on (dataset, model, config, code).
+2. ``evaluate-champion``: the current ``champion`` (if any) downloaded from the registry and
+   re-evaluated on the *same* windows. Never cached: the champion moves.
+3. ``register-challenger``: log the evaluation JSON, report and model to the run; register a
+   version of ``pincode-forecaster`` (alias ``challenger``) tagged with the ADEs and provenance.
+4. ``gate``: ``pincode.gates.decide`` (fail closed); tags the verdict and reason; moves
+   ``champion`` only on ``promote`` (the old one becomes ``previous-champion``).
+5. a Markdown artifact ``retrain-report`` with the ADE table and the verdict, linked to the run.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from prefect import flow, get_run_logger, task
+from prefect.cache_policies import NO_CACHE
+
+from flows.caching import output_checked_key, retry_transient
+from flows.train_forecaster import artifact_digest
+
+EVAL_CODE = ("pincode/eval", "pincode/baselines", "pincode/model", "pincode/data/loader.py")
+ANALYTIC = ("unicycle", "constant_velocity")
+
+
+def _tracker(profile: str):
+    from pincode.config import load_section
+    from pincode.tracking import Tracker, TrackingConfig
+
+    return Tracker(load_section(profile, "tracking", TrackingConfig))
+
+
+def _eval_config(profile: str):
+    from pincode.config import load_section
+    from pincode.eval.config import EvalConfig
+
+    return load_section(profile, "evaluate", EvalConfig)
+
+
+def gate_config(profile: str):
+    from pincode.config import load_section
+    from pincode.gates import GateConfig
+
+    return load_section(profile, "gates", GateConfig)
+
+
+def horizons(profile: str) -> list[int]:
+    cfg = _eval_config(profile)
+    return sorted(set(cfg.horizons_s) | set(cfg.curriculum_horizons_s) | {gate_config(profile).horizon_s})
+
+
+def _evaluate(models: dict[str, Any], dataset_path: str, profile: str, aliases: dict[str, str] | None = None):
+    from pincode.eval.evaluate import dataset_window_s, evaluate
+    from pincode.data.loader import open_dataset
+
+    window_s = dataset_window_s(open_dataset(dataset_path))
+    hs = [h for h in horizons(profile) if h <= window_s]
+    cfg = _eval_config(profile)
+    return evaluate(models, dataset_path, hs, split=cfg.split, config=cfg, aliases=aliases)
+
+
+def _baselines() -> dict[str, Any]:
+    from pincode.baselines.registry import analytic_baseline
+
+    return {name: analytic_baseline(name) for name in ANALYTIC}
+
+
+def _challenger_parts(p: dict[str, Any]) -> Any:
+    return p["dataset_id"], artifact_digest(p["model_dir"]), str(Path(p["out_dir"]).resolve()), _eval_config(p["profile"]), horizons(p["profile"])
+
+
+@task(name="evaluate-challenger", cache_key_fn=output_checked_key(_challenger_parts, *EVAL_CODE), persist_result=True,
+      retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
+def evaluate_challenger(dataset_path: str, dataset_id: str, model_dir: str, out_dir: str, profile: str) -> dict[str, Any]:
+    """Evaluate the new model beside the analytic baselines; writes ``out_dir`` (report + JSON)."""
+    from pincode.eval.report import write_report
+    from pincode.model.artifact import load_artifact
+
+    model = load_artifact(model_dir)
+    name = f"pincode_{model.config.layout}"
+    result = _evaluate({name: model, **_baselines()}, dataset_path, profile, aliases={"pincode": name})
+    written = write_report(result, out_dir, _eval_config(profile).histogram_horizon_s)
+    return {"json": str(written["evaluation.json"]), "report_dir": out_dir, "outputs": [str(written["evaluation.json"])]}
+
+
+@task(name="evaluate-champion", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
+def evaluate_champion(dataset_path: str, out_dir: str, profile: str) -> dict[str, Any] | None:
+    """Re-evaluate the registry's ``champion`` on the same windows; None before the first champion."""
+    from pincode.model.artifact import load_artifact
+
+    tracker = _tracker(profile)
+    champ = tracker.champion()
+    if champ is None:
+        return None
+    folder = tracker.download_forecaster(champ.version, Path(out_dir) / f"champion-v{champ.version}")
+    result = _evaluate({"champion": load_artifact(folder)}, dataset_path, profile)
+    path = result.save_json(Path(out_dir) / f"champion-v{champ.version}.json")
+    return {"version": champ.version, "json": str(path), "dataset_id": result.dataset}
+
+
+def version_tags(report: dict[str, Any], champion: dict[str, Any] | None, gate_h: int) -> dict[str, str]:
+    """Registry tags: ADE per horizon of ``pincode``, the unicycle's, the champion's, the dataset id."""
+    tags: dict[str, str] = {"dataset_id": str(report.get("dataset")), "windows": str(report.get("windows"))}
+    models = report.get("models", {})
+    for name, prefix in (("pincode", "ade_m"), ("unicycle", "unicycle_ade_m")):
+        for h, v in (models.get(name, {}).get("ade_m") or {}).items():
+            tags[f"{prefix}.{h}s"] = str(v)
+    if champion is not None:
+        cj = json.loads(Path(champion["json"]).read_text())
+        for h, v in (cj["models"]["champion"].get("ade_m") or {}).items():
+            tags[f"champion_ade_m.{h}s"] = str(v)
+        tags["champion_version"] = champion["version"]
+    return tags
+
+
+@task(name="register-challenger", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
+def register_challenger(run_id: str, model_dir: str, evaluation: dict[str, Any], champion: dict[str, Any] | None,
+                        dataset_id: str, profile: str) -> str:
+    """Log evaluation and model to run ``run_id``, register a version (alias ``challenger``); its number."""
+    from pincode.tracking import git_commit
+
+    tracker = _tracker(profile)
+    report = json.loads(Path(evaluation["json"]).read_text())
+    files = [p for p in Path(evaluation["report_dir"]).iterdir() if p.is_file() and p.name != "evaluation.json"]
+    tracker.log_evaluation(run_id, report, files)
+    uri = tracker.log_forecaster(run_id, model_dir)
+    tags = version_tags(report, champion, gate_config(profile).horizon_s)
+    tags.update({"git_commit": git_commit(), "dataset_id": dataset_id, "run_id": run_id})
+    return tracker.register(uri, run_id, tags)
+
+
+@task(name="gate", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
+def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | None, profile: str) -> dict[str, Any]:
+    """Decide with ``pincode.gates.decide``; tag the version; promote on ``promote``. Fails closed."""
+    from pincode.gates import GateEvidence, ade_at, decide
+
+    cfg = gate_config(profile)
+    h = cfg.horizon_s
+    report = json.loads(Path(evaluation["json"]).read_text())
+    champ_ade = champ_ds = None
+    if champion is not None:
+        cj = json.loads(Path(champion["json"]).read_text())
+        champ_ade, champ_ds = ade_at(cj, "champion", h), champion["dataset_id"]
+    evidence = GateEvidence(dataset_id=str(report.get("dataset")), challenger_ade_m=ade_at(report, "pincode", h),
+                            unicycle_ade_m=ade_at(report, "unicycle", h),
+                            champion_version=champion["version"] if champion else None,
+                            champion_ade_m=champ_ade, champion_dataset_id=champ_ds)
+    decision = decide(evidence, cfg)
+    tracker = _tracker(profile)
+    tags = decision.tags()
+    tags.update({"gate.horizon_s": str(h), "gate.max_ade_m": str(cfg.max_ade_m),
+                 "gate.unicycle_margin": str(cfg.unicycle_margin), "gate.champion_margin": str(cfg.champion_margin)})
+    tracker.tag_version(version, tags)
+    previous = tracker.promote(version, decision.reason, by="gate") if decision.promote else None
+    champion_now = tracker.aliases().get("champion")
+    run_id = tracker.version(version).run_id
+    if run_id:
+        for k, v in tags.items():
+            tracker.client.set_tag(run_id, k, v)
+    return {"verdict": decision.verdict, "reason": decision.reason, "version": version, "champion": champion_now,
+            "previous_champion": previous, "challenger_ade_m": evidence.challenger_ade_m,
+            "unicycle_ade_m": evidence.unicycle_ade_m, "champion_ade_m": champ_ade}
+
+
+def ade_table(report: dict[str, Any], champion: dict[str, Any] | None) -> tuple[list[int], dict[str, dict[str, float]]]:
+    """Horizons and ``model -> {horizon: ADE}`` for the report (champion included when re-evaluated)."""
+    hs = [int(h) for h in report.get("horizons_s", [])]
+    rows = {name: {str(h): m.get("ade_m", {}).get(str(h)) for h in hs} for name, m in report.get("models", {}).items()
+            if not m.get("alias_of")}
+    if champion is not None:
+        cj = json.loads(Path(champion["json"]).read_text())
+        rows[f"champion v{champion['version']}"] = {str(h): cj["models"]["champion"]["ade_m"].get(str(h)) for h in hs}
+    return hs, rows
+
+
+def markdown_report(month: str | None, report: dict[str, Any], champion: dict[str, Any] | None, decision: dict[str, Any],
+                    run_url: str | None) -> str:
+    """The Markdown shown as the Prefect artifact and printed by ``make demo``."""
+    hs, rows = ade_table(report, champion)
+    head = "| model | " + " | ".join(f"ADE@{h}s [m]" for h in hs) + " |"
+    lines = [f"# Monthly retrain {month or ''}".rstrip(), "",
+             f"Dataset `{report.get('dataset')}`, {report.get('windows')} validation windows.", "", head,
+             "|" + "---|" * (len(hs) + 1)]
+    for name, per in rows.items():
+        cells = [("-" if per.get(str(h)) is None else f"{per[str(h)]:.3f}") for h in hs]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", f"**Verdict: {decision['verdict']}** for version {decision['version']}: {decision['reason']}", "",
+              f"Champion now: version {decision['champion'] or 'none'}."]
+    if run_url:
+        lines += ["", f"MLflow run: [{run_url}]({run_url})"]
+    return "\n".join(lines) + "\n"
+
+
+@task(name="retrain-report", cache_policy=NO_CACHE)
+def publish_report(markdown: str, out_dir: str) -> str:
+    """Create the ``retrain-report`` Markdown artifact and write it to ``out_dir/retrain_report.md``."""
+    from prefect.artifacts import create_markdown_artifact
+
+    from pincode.atomic import write_text_atomic
+
+    path = Path(out_dir) / "retrain_report.md"
+    write_text_atomic(path, markdown)
+    create_markdown_artifact(key="retrain-report", markdown=markdown, description="ADE table and gate verdict")
+    return str(path)
+
+
+def run_url(profile: str, run_id: str) -> str | None:
+    tracker = _tracker(profile)
+    if not tracker.uri.startswith("http"):
+        return None
+    return f"{tracker.uri.rstrip('/')}/#/experiments/{tracker.experiment_id}/runs/{run_id}"
+
+
+@flow(name="evaluate-and-register", log_prints=True)
+def evaluate_and_register(run_id: str, dataset_path: str, dataset_id: str, model_dir: str, out_dir: str,
+                          profile: str = "demo", month: str | None = None) -> dict[str, Any]:
+    """Evaluate the new model, register it as ``challenger`` and gate it; returns the decision and report."""
+    logger = get_run_logger()
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    evaluation = evaluate_challenger(dataset_path, dataset_id, model_dir, str(Path(out_dir) / "report"), profile)
+    champion = evaluate_champion(dataset_path, out_dir, profile)
+    version = register_challenger(run_id, model_dir, evaluation, champion, dataset_id, profile)
+    decision = gate(version, evaluation, champion, profile)
+    report = json.loads(Path(evaluation["json"]).read_text())
+    markdown = markdown_report(month, report, champion, decision, run_url(profile, run_id))
+    path = publish_report(markdown, out_dir)
+    _tracker(profile).client.log_artifact(run_id, path, "evaluation")
+    logger.info("gate: %s (%s); champion now %s", decision["verdict"], decision["reason"], decision["champion"])
+    return {**decision, "report": path, "markdown": markdown, "run_id": run_id}

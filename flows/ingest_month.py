@@ -1,0 +1,149 @@
+"""Flow ``ingest-month``: one month of pose logs into the lake, then resampled to 1 Hz.
+
+``ingest`` lands the month (one task: the library is the lake's single writer), ``check-day`` runs
+per day as mapped tasks (read-only, in parallel on a Dask runner), ``resample-day`` per day in date
+order. Cached tasks are keyed on the fingerprints of what they read (source files of the month,
+the raw partitions around a day), their config and their code; a rerun after a crash reuses the
+finished days and a changed day recomputes only what reads it.
+"""
+
+from __future__ import annotations
+
+import calendar
+import dataclasses
+import datetime as dt
+from pathlib import Path
+from typing import Any
+
+from prefect import flow, get_run_logger, task
+from prefect.cache_policies import NO_CACHE
+
+from flows.caching import files_fingerprint, lake_snapshot, output_checked_key, retry_transient
+from flows.runners import make_task_runner
+from pincode.errors import ConfigError, DataError
+
+LAKE_CODE = ("pincode/lake", "schemas", "sql")
+RESAMPLE_CODE = ("pincode/data", "sql")
+
+
+def month_days(month: str) -> list[str]:
+    """``YYYY-MM`` -> every day ``YYYY-MM-DD`` of that month; ConfigError naming the bad value."""
+    try:
+        year, mon = (int(p) for p in month.split("-"))
+        days = calendar.monthrange(year, mon)[1]
+    except (ValueError, calendar.IllegalMonthError) as exc:
+        raise ConfigError(f"month: expected YYYY-MM, got {month!r}") from exc
+    return [dt.date(year, mon, d).isoformat() for d in range(1, days + 1)]
+
+
+def _summary(value: Any) -> dict[str, Any]:
+    if hasattr(value, "to_dict"):
+        return value.to_dict()
+    if dataclasses.is_dataclass(value):
+        return dataclasses.asdict(value)
+    return {"summary": str(value)}
+
+
+def source_files_for(source: str, first: str, last: str) -> list[Path]:
+    """Source files that may hold records of days ``first..last`` (by the range their name declares)."""
+    from pincode.lake.ingest import run_range
+    from pincode.lake.sources import discover, overlaps
+
+    lo, hi = run_range(dt.date.fromisoformat(first), dt.date.fromisoformat(last))
+    return [Path(s.path) for s in discover(source) if overlaps(s.declared, lo, hi)]
+
+
+def _ingest_parts(p: dict[str, Any]) -> Any:
+    from pincode.config import load_section
+    from pincode.lake.config import IngestConfig
+
+    cfg = load_section(p["profile"], "ingest", IngestConfig)
+    return files_fingerprint(source_files_for(p["source"], p["first"], p["last"])), str(Path(p["lake"]).resolve()), p["first"], p["last"], cfg
+
+
+@task(name="ingest", cache_key_fn=output_checked_key(_ingest_parts, *LAKE_CODE), persist_result=True,
+      retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
+def ingest_range(source: str, lake: str, first: str, last: str, profile: str) -> dict[str, Any]:
+    """``pincode.lake.ingest.ingest`` of days ``first..last``: the lake's single writer (it locks the catalog)."""
+    from pincode.config import load_section
+    from pincode.lake.config import IngestConfig
+    from pincode.lake.ingest import ingest
+
+    cfg = load_section(profile, "ingest", IngestConfig)
+    summary = ingest(source, lake, cfg, start=dt.date.fromisoformat(first), end=dt.date.fromisoformat(last))
+    parts = [Path(lake) / "poses" / f"date={d}" for d in month_days(first[:7]) if first <= d <= last]
+    return {"summary": _summary(summary), "outputs": [str(p) for p in parts if p.exists()]}
+
+
+@task(name="check-day", cache_policy=NO_CACHE)
+def check_day(lake: str, day: str) -> dict[str, Any]:
+    """Read-only check of one published day: rows and files of ``poses`` and ``quarantine`` (Parquet footers)."""
+    import pyarrow.parquet as pq
+
+    out: dict[str, Any] = {"day": day}
+    for table in ("poses", "quarantine"):
+        files = [f for f in (Path(lake) / table / f"date={day}").glob("*.parquet") if not f.name.startswith(".")]
+        out[f"{table}_rows"] = sum(pq.read_metadata(f).num_rows for f in files)
+    return out
+
+
+def _resample_parts(p: dict[str, Any]) -> Any:
+    from pincode.config import load_section
+    from pincode.data.config import DatasetConfig
+
+    cfg = load_section(p["profile"], "dataset", DatasetConfig, start=p["day"], end=p["day"])
+    # the day and its neighbours: splines cross midnight and segments carry into the next day
+    d = dt.date.fromisoformat(p["day"])
+    near = [(d + dt.timedelta(days=k)).isoformat() for k in (-1, 0, 1)]
+    return lake_snapshot(p["lake"], "poses", near), str(Path(p["lake"]).resolve()), p["day"], cfg.max_gap_s, cfg.edge_pad_s
+
+
+@task(name="resample-day", cache_key_fn=output_checked_key(_resample_parts, *RESAMPLE_CODE), persist_result=True,
+      retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
+def resample_day(lake: str, day: str, profile: str) -> dict[str, Any]:
+    """``pincode.data.resample.resample_lake`` of one day (unchanged days are skipped by the library)."""
+    from pincode.config import load_section
+    from pincode.data.config import DatasetConfig
+    from pincode.data.resample import resample_lake
+
+    cfg = load_section(profile, "dataset", DatasetConfig, start=day, end=day)
+    summary = resample_lake(lake, cfg)
+    part = Path(lake) / "poses_1hz" / f"date={day}"
+    return {"day": day, "summary": _summary(summary), "outputs": [str(part)] if part.exists() else []}
+
+
+@flow(name="ingest-month", log_prints=True)
+def ingest_month(month: str, source: str = "data/source/poses", lake: str = "data/lake", profile: str = "demo") -> dict[str, Any]:
+    """Ingest ``month`` (``YYYY-MM``) of ``source`` into ``lake``, check each day, resample each day.
+
+    ``ingest`` is one task (the library holds a lock on the lake's catalog while it writes);
+    ``check-day`` runs per day in parallel (read-only); ``resample-day`` runs per day in date
+    order, each waiting for the day before (its segments carry over midnight).
+    Returns ``{"days": [days with data], "lake", "snapshot": fingerprint of poses_1hz,
+    "ingest_cached": whether the ingest task was a cache hit, "ingest_run_id": the lake's run id}``.
+    """
+    logger = get_run_logger()
+    days = month_days(month)
+    state = ingest_range(source, lake, days[0], days[-1], profile, return_state=True)
+    ingested = state.result()
+    logger.info("ingest (%s): %s", state.name, ingested["summary"])
+    checks = [f.result() for f in check_day.map(lake, days)]
+    with_data = [c["day"] for c in checks if c["poses_rows"] > 0]
+    if not with_data:
+        raise DataError(f"ingest-month: no pose records for {month} in {source}")
+    logger.info("%d day(s) of %s with data; rows per day: %s", len(with_data), month,
+                {c["day"]: c["poses_rows"] for c in checks if c["poses_rows"]})
+    previous = None
+    futures = []
+    for day in with_data:
+        previous = resample_day.submit(lake, day, profile, wait_for=[previous] if previous else None)
+        futures.append(previous)
+    resampled = [f.result() for f in futures]
+    logger.info("resampled %d day(s)", sum(1 for r in resampled if r["outputs"]))
+    return {"days": with_data, "lake": lake, "snapshot": lake_snapshot(lake, "poses_1hz", with_data),
+            "ingest_cached": state.name == "Cached", "ingest_run_id": ingested["summary"].get("run_id")}
+
+
+def run_with(task_runner: str):
+    """``ingest_month`` on the task runner named by ``task_runner`` (see ``flows.runners``)."""
+    return ingest_month.with_options(task_runner=make_task_runner(task_runner))

@@ -1,0 +1,129 @@
+"""Flow ``monthly-retrain`` (deployment ``monthly``): last month's logs -> a gated new model.
+
+ingest-month -> build-dataset -> train-forecaster -> evaluate-and-register, as sub-flows, all
+logging into one MLflow run of experiment ``pincode``. ``month`` defaults to the month before
+the run's *scheduled* start (so a run scheduled for 03:00 on 1 December retrains on November,
+even if it starts late). Paths are relative to the working directory (the checkout, set by
+``prefect.yaml``'s pull step) unless given absolute.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from pathlib import Path
+from typing import Any
+
+from prefect import flow, get_run_logger, task
+from prefect.cache_policies import NO_CACHE
+
+from flows.build_dataset import build_dataset_flow
+from flows.caching import retry_transient
+from flows.evaluate_register import evaluate_and_register
+from flows.ingest_month import ingest_month, month_days
+from flows.runners import make_task_runner
+from flows.train_forecaster import train_forecaster
+
+
+def previous_month(when: dt.datetime) -> str:
+    """``YYYY-MM`` of the month before ``when`` (UTC)."""
+    when = when.astimezone(dt.timezone.utc) if when.tzinfo else when
+    first = when.date().replace(day=1)
+    last = first - dt.timedelta(days=1)
+    return f"{last.year:04d}-{last.month:02d}"
+
+
+def default_month() -> str:
+    """The month before this flow run's scheduled start (now, outside a scheduled run)."""
+    from prefect.runtime import flow_run
+
+    scheduled = flow_run.scheduled_start_time
+    when = scheduled if isinstance(scheduled, dt.datetime) else dt.datetime.now(dt.timezone.utc)
+    return previous_month(when)
+
+
+def whole_config(profile: str) -> dict[str, Any]:
+    """Every config of the profile as nested plain data (logged whole with the run)."""
+    from pincode.config import as_dict, load_section
+    from pincode.data.config import DatasetConfig
+    from pincode.eval.config import EvalConfig
+    from pincode.gates import GateConfig
+    from pincode.lake.config import IngestConfig
+    from pincode.train.stages import load_stage_config
+
+    stage = load_stage_config(profile)
+    return {"profile": str(profile), "ingest": as_dict(load_section(profile, "ingest", IngestConfig)),
+            "dataset": as_dict(load_section(profile, "dataset", DatasetConfig)), "model": as_dict(stage.model),
+            "train": as_dict(stage.train), "evaluate": as_dict(load_section(profile, "evaluate", EvalConfig)),
+            "gates": as_dict(load_section(profile, "gates", GateConfig))}
+
+
+@task(name="start-mlflow-run", cache_policy=NO_CACHE, retries=3, retry_delay_seconds=[2, 5, 15], retry_condition_fn=retry_transient)
+def start_mlflow_run(month: str, profile: str, source: str) -> str:
+    """Create the MLflow run of this retrain (whole config, git commit, Prefect flow-run id); its id."""
+    from prefect.runtime import flow_run
+
+    from pincode.config import load_section
+    from pincode.tracking import Tracker, TrackingConfig
+
+    tracker = Tracker(load_section(profile, "tracking", TrackingConfig))
+    config = {**whole_config(profile), "month": month, "source": source}
+    return tracker.start_run(f"retrain-{month}", config, {"month": month, "prefect_flow_run_id": str(flow_run.id or "")})
+
+
+@task(name="end-mlflow-run", cache_policy=NO_CACHE, retries=3, retry_delay_seconds=[2, 5, 15], retry_condition_fn=retry_transient)
+def end_mlflow_run(run_id: str, profile: str, ok: bool) -> None:
+    from pincode.config import load_section
+    from pincode.tracking import Tracker, TrackingConfig
+
+    Tracker(load_section(profile, "tracking", TrackingConfig)).end_run(run_id, ok)
+
+
+@flow(name="monthly-retrain", log_prints=True)
+def monthly_retrain(month: str | None = None, source: str = "data/source/poses", profile: str = "demo",
+                    data_root: str = "data", task_runner: str = "local") -> dict[str, Any]:
+    """Retrain on ``month`` (``YYYY-MM``; default: the month before the scheduled start) of ``source``.
+
+    ``profile`` names the configs (``demo``, ``bench``, ``paper`` or a TOML path); ``data_root``
+    holds ``lake/``, ``datasets/``, ``runs/`` and ``retrains/``; ``task_runner`` is ``local``,
+    ``threads:N``, ``dask[:N]`` or ``tcp://scheduler:8786`` for the per-day work.
+    Returns the gate decision (verdict, reason, version, champion) and the report path.
+    """
+    logger = get_run_logger()
+    month = month or default_month()
+    days = month_days(month)
+    root = Path(data_root)
+    lake = str(root / "lake")
+    logger.info("monthly retrain of %s from %s (profile %s)", month, source, profile)
+    ingested = ingest_month.with_options(task_runner=make_task_runner(task_runner))(month, source, lake, profile)
+    dataset = build_dataset_flow(lake, str(root / "datasets"), profile, start=days[0], end=days[-1])
+    run_id = start_mlflow_run(month, profile, source)
+    ok = False
+    try:
+        _log_dataset(run_id, dataset, profile)
+        trained = train_forecaster(dataset["path"], dataset["id"], str(root / "runs"), profile, run_id)
+        out_dir = str(root / "retrains" / f"{month}-{run_id[:8]}")
+        result = evaluate_and_register(run_id, dataset["path"], dataset["id"], trained["model_dir"], out_dir, profile, month)
+        ok = True
+    finally:
+        end_mlflow_run(run_id, profile, ok)
+    print(result["markdown"])
+    return {"month": month, "days": ingested["days"], "dataset": dataset["id"], "run_id": run_id,
+            "cached": {"ingest": ingested["ingest_cached"], "dataset": dataset["cached"]},
+            **{k: result[k] for k in ("verdict", "reason", "version", "champion", "previous_champion", "report")}}
+
+
+def _log_dataset(run_id: str, dataset: dict[str, Any], profile: str) -> None:
+    import json
+
+    from pincode.config import load_section
+    from pincode.tracking import Tracker, TrackingConfig
+
+    manifest_path = Path(dataset["path"]) / "manifest.json"
+    manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
+    Tracker(load_section(profile, "tracking", TrackingConfig)).log_dataset(run_id, dataset["id"], dataset["path"], manifest)
+
+
+if __name__ == "__main__":  # pragma: no cover - `python flows/monthly_retrain.py 2026-01`
+    import sys
+
+    print(monthly_retrain(month=sys.argv[1] if len(sys.argv) > 1 else None))

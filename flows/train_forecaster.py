@@ -1,0 +1,115 @@
+"""Flow ``train-forecaster``: autoencoder -> CDE at 60 s -> each curriculum stage, one task each.
+
+Each task calls one stage function of ``pincode.train.stages`` on the dataset folder and writes
+into one training folder (``runs_root/<key>``, the key a hash of the dataset id, the stage config
+and the model/training code), with ``resume=True`` so a crashed stage restarts from its last
+checkpoint. A stage's cache key also holds the fingerprint of the model it starts from, so
+retraining the autoencoder retrains everything after it, and nothing else. Per-step metrics go to
+the MLflow run ``run_id`` under the stage's prefix (``ae/``, ``cde_60/``, ``curriculum_120/``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from prefect import flow, get_run_logger, task
+
+from flows.caching import digest, files_fingerprint, output_checked_key, retry_transient
+
+TRAIN_CODE = ("pincode/model", "pincode/train", "pincode/data/loader.py", "pincode/baselines")
+
+
+def stage_config(profile: str, curriculum: tuple[int, ...] | None = None):
+    """The profile's ``StageConfig``; ``curriculum`` replaces ``train.curriculum_horizons_s``."""
+    from pincode.train.stages import load_stage_config
+
+    cfg = load_stage_config(profile)
+    if curriculum is not None:
+        cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, curriculum_horizons_s=tuple(curriculum)))
+    return cfg
+
+
+def artifact_digest(folder: str | Path | None) -> str:
+    """Fingerprint of a model folder (its files' names, sizes and mtimes); ``"none"`` without one."""
+    if folder is None:
+        return "none"
+    return files_fingerprint(p for p in Path(folder).rglob("*") if p.is_file())
+
+
+def _logger(run_id: str | None, profile: str):
+    if not run_id:
+        return None
+    from pincode.config import load_section
+    from pincode.tracking import Tracker, TrackingConfig
+
+    return Tracker(load_section(profile, "tracking", TrackingConfig)).logger(run_id)
+
+
+def _result(res: Any) -> dict[str, Any]:
+    out = res.to_dict()
+    out["outputs"] = [str(res.artifact)]
+    return out
+
+
+def _parts(p: dict[str, Any]) -> Any:
+    return p["dataset_id"], str(Path(p["out_dir"]).resolve()), stage_config(p["profile"], p.get("curriculum")), p.get("init_digest", "none")
+
+
+_TASK = dict(cache_key_fn=output_checked_key(_parts, *TRAIN_CODE), persist_result=True,
+             retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
+
+
+@task(name="train-autoencoder", **_TASK)
+def train_autoencoder_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, run_id: str | None = None,
+                           init_digest: str = "none") -> dict[str, Any]:
+    """``train_autoencoder`` into ``out_dir/ae``; the stage result (``metrics["recon_m"]``)."""
+    from pincode.train.stages import train_autoencoder
+
+    return _result(train_autoencoder(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True))
+
+
+@task(name="train-cde", **_TASK)
+def train_cde_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, run_id: str | None = None,
+                   init_digest: str = "none") -> dict[str, Any]:
+    """``train_cde`` (60 s) on the frozen autoencoder of ``out_dir/ae``."""
+    from pincode.train.stages import train_cde
+
+    return _result(train_cde(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True))
+
+
+@task(name="train-curriculum-stage", **_TASK)
+def train_curriculum_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, curriculum: list[int],
+                          run_id: str | None = None, init_digest: str = "none") -> dict[str, Any]:
+    """The last curriculum stage of ``curriculum`` (earlier ones are already done and reused)."""
+    from pincode.train.stages import train_curriculum
+
+    cfg = stage_config(profile, tuple(curriculum))
+    return _result(train_curriculum(dataset_path, cfg, out_dir, logger=_logger(run_id, profile), resume=True))
+
+
+def training_folder(runs_root: str, dataset_id: str, profile: str) -> str:
+    """``runs_root/<hash of dataset id, stage config, training code>``: one folder per distinct training."""
+    from flows.caching import code_version
+
+    return str(Path(runs_root) / digest(dataset_id, stage_config(profile), code_version(*TRAIN_CODE))[:16])
+
+
+@flow(name="train-forecaster", log_prints=True)
+def train_forecaster(dataset_path: str, dataset_id: str, runs_root: str = "data/runs", profile: str = "demo",
+                     run_id: str | None = None) -> dict[str, Any]:
+    """Train every stage in order; returns ``{"model_dir", "folder", "stages": [stage results]}``."""
+    logger = get_run_logger()
+    out_dir = training_folder(runs_root, dataset_id, profile)
+    common = dict(dataset_path=dataset_path, dataset_id=dataset_id, out_dir=out_dir, profile=profile, run_id=run_id)
+    stages = [train_autoencoder_task(**common)]
+    logger.info("autoencoder: %s", stages[-1]["metrics"])
+    stages.append(train_cde_task(**common, init_digest=artifact_digest(stages[-1]["artifact"])))
+    logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
+    horizons = list(stage_config(profile).train.curriculum_horizons_s)
+    for i in range(len(horizons)):
+        stage_task = train_curriculum_task.with_options(task_run_name=f"train-curriculum-{horizons[i]}")
+        stages.append(stage_task(**common, curriculum=horizons[: i + 1], init_digest=artifact_digest(stages[-1]["artifact"])))
+        logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
+    return {"model_dir": stages[-1]["artifact"], "folder": out_dir, "stages": stages}

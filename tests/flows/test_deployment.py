@@ -1,0 +1,41 @@
+"""prefect.yaml: deployment `monthly` of flow `monthly-retrain`, monthly cron, one run at a time."""
+
+import datetime as dt
+import inspect
+from pathlib import Path
+
+import yaml
+
+from flows.monthly_retrain import previous_month
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def load():
+    return yaml.safe_load((ROOT / "prefect.yaml").read_text())
+
+
+def test_deployment_names_the_flow_schedule_pool_and_limit():
+    from prefect.flows import load_flow_from_entrypoint
+
+    doc = load()
+    (dep,) = [d for d in doc["deployments"] if d["name"] == "monthly"]
+    path, func = dep["entrypoint"].split(":")
+    flow = load_flow_from_entrypoint(str(ROOT / path) + ":" + func)
+    assert flow.name == "monthly-retrain"
+    (sched,) = dep["schedules"]
+    assert sched["cron"] == "0 3 1 * *" and sched["timezone"] == "UTC" and sched["active"] is True
+    assert dep["work_pool"]["name"] == "pincode-process"
+    assert dep["concurrency_limit"]["limit"] == 1 and dep["concurrency_limit"]["collision_strategy"] in ("ENQUEUE", "CANCEL_NEW")
+    params = inspect.signature(flow.fn).parameters
+    assert set(dep["parameters"]) <= set(params) and params["month"].default is None
+    step = doc["pull"][0]["prefect.deployments.steps.set_working_directory"]
+    assert step["directory"] == "{{ $PINCODE_ROOT }}"
+
+
+def test_month_defaults_to_the_month_before_the_scheduled_start():
+    utc = dt.timezone.utc
+    assert previous_month(dt.datetime(2026, 12, 1, 3, 0, tzinfo=utc)) == "2026-11"
+    assert previous_month(dt.datetime(2027, 1, 1, 3, 0, tzinfo=utc)) == "2026-12"
+    # 00:30 on 1 March in UTC+2 is still February in UTC
+    assert previous_month(dt.datetime(2026, 3, 1, 0, 30, tzinfo=dt.timezone(dt.timedelta(hours=2)))) == "2026-01"

@@ -1,0 +1,98 @@
+"""Tiny pose logs (DESIGN §2 format, one Parquet file per day) and a tiny profile for the flow tests.
+
+Robots drive smooth unicycle paths (varying v, omega) at about 1 Hz with a little jitter, so the
+whole pipeline (ingest, resample, windows, training, evaluation) has real work to do in seconds.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+MONTH = "2026-01"
+DAYS = ("2026-01-05", "2026-01-06", "2026-01-07")
+
+
+def write_source(folder: Path, robots: int = 3, minutes: int = 12, seed: int = 0, days=DAYS) -> Path:
+    """``folder/poses_YYYY-MM-DD.parquet`` for each day: ``robots`` robots, ``minutes`` of driving from 08:00."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    n = minutes * 60
+    for day in days:
+        t0 = dt.datetime.fromisoformat(day).replace(hour=8, tzinfo=dt.timezone.utc).timestamp()
+        cols = {k: [] for k in ("robot_id", "ts", "x", "y", "theta", "v", "omega")}
+        for r in range(robots):
+            t = t0 + np.arange(n) + rng.uniform(0.0, 0.2, n) + r * 0.37
+            v = 0.8 + 0.4 * np.sin(np.arange(n) / (40 + 7 * r) + r)
+            omega = 0.25 * np.sin(np.arange(n) / (25 + 5 * r) + 2 * r)
+            theta = np.cumsum(omega) + r
+            x = 5.0 * r + np.cumsum(v * np.cos(theta))
+            y = np.cumsum(v * np.sin(theta))
+            cols["robot_id"] += [f"r{r:02d}"] * n
+            cols["ts"].append(np.round(t * 1e6).astype(np.int64))
+            for k, a in (("x", x), ("y", y), ("theta", np.angle(np.exp(1j * theta))), ("v", v), ("omega", omega)):
+                cols[k].append(a)
+        table = pa.table({
+            "robot_id": cols["robot_id"],
+            "ts": pa.array(np.concatenate(cols["ts"]), type=pa.timestamp("us", tz="UTC")),
+            **{k: np.concatenate(cols[k]) for k in ("x", "y", "theta", "v", "omega")},
+        })
+        pq.write_table(table, folder / f"poses_{day}.parquet")
+    return folder
+
+
+PROFILE = """
+[ingest]
+
+[dataset]
+window_s = 60
+slide_s = 30
+top_n = 2
+train_fraction = 0.6
+
+[model]
+n_robots = 2
+latent_per_robot = 2
+ae_hidden = 16
+ae_layers = 2
+field_hidden = 16
+field_hidden_layers = 1
+
+[train]
+batch_size = 8
+ae_batch_size = 8
+epochs = 1
+max_steps = 2
+ae_epochs = 1
+ae_max_steps = 2
+ae_horizon_s = 60
+horizon_s = 20
+curriculum_horizons_s = [40, 60]
+curriculum_epochs = 1
+curriculum_max_steps = 1
+eval_every = 50
+eval_windows = 8
+
+[evaluate]
+horizons_s = [5, 10, 20]
+curriculum_horizons_s = [40, 60]
+batch_size = 32
+histogram_horizon_s = 20
+examples = 1
+
+[gates]
+horizon_s = 20
+max_ade_m = 1000.0
+unicycle_margin = 0.0
+champion_margin = 0.0
+"""
+
+
+def write_profile(path: Path, extra: str = "") -> Path:
+    """The tiny profile above (plus ``extra`` TOML lines appended) at ``path``."""
+    path.write_text(PROFILE + extra)
+    return path
