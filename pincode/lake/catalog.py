@@ -74,6 +74,11 @@ def days_of(con: duckdb.DuckDBPyConnection, sha256: str) -> list[dt.date]:
     return [row[0] for row in con.execute(load_sql("catalog_days_of_file"), {"sha256": sha256}).fetchall()]
 
 
+def last_run_id(con: duckdb.DuckDBPyConnection) -> str | None:
+    """The greatest run id recorded, or None for a new lake."""
+    return con.execute(load_sql("catalog_last_run")).fetchall()[0][0]
+
+
 def partition_hashes(con: duckdb.DuckDBPyConnection) -> dict[dt.date, str]:
     """Published days and the SHA-256 of each day's part file."""
     return dict(con.execute(load_sql("catalog_partition_hashes")).fetchall())

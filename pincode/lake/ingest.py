@@ -118,9 +118,18 @@ def run_range(start: dt.date | None, end: dt.date | None) -> tuple[dt.datetime |
     return lo, hi
 
 
-def new_run_id(now: dt.datetime) -> str:
-    """``YYYYMMDDTHHMMSSZ-xxxxxx``."""
-    return now.strftime("%Y%m%dT%H%M%SZ") + "-" + uuid.uuid4().hex[:6]
+def new_run_id(now: dt.datetime, previous: str | None = None) -> str:
+    """``YYYYMMDDTHHMMSS.ffffffZ-xxxxxx``, sorting after ``previous`` (the latest run id) even if the
+    clock went back: the publish step keeps the copy of a row from the earliest run, by this order."""
+    stamp = now
+    if previous:
+        try:
+            last = dt.datetime.strptime(previous.split("-")[0], "%Y%m%dT%H%M%S.%fZ").replace(tzinfo=UTC)
+        except ValueError:
+            last = None
+        if last is not None and stamp <= last:
+            stamp = last + dt.timedelta(microseconds=1)
+    return stamp.strftime("%Y%m%dT%H%M%S.%fZ") + "-" + uuid.uuid4().hex[:6]
 
 
 def recover(lake: Path, con) -> None:
@@ -171,7 +180,7 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
     now = dt.datetime.now(UTC)
     lake.mkdir(parents=True, exist_ok=True)
     con = catalog.open_catalog(lake)
-    run_id = new_run_id(now)
+    run_id = new_run_id(now, catalog.last_run_id(con))
     seconds = Counter()
     try:
         con.execute(load_sql("catalog_insert_run"), {"run_id": run_id, "started_at": now, "source": str(source),
