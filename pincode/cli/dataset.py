@@ -41,8 +41,9 @@ def build(lake: Path, out: Path, profile: str, top_n: int | None, window_s: int 
 
     config = load_section(profile, "dataset", DatasetConfig, top_n=top_n, window_s=window_s, slide_s=slide_s,
                           max_gap_s=max_gap_s, start=start, end=end, train_fraction=train_fraction)
-    progress = Progress("dataset days", unit="days", enabled=not quiet)
+    progress = Progress("dataset build", unit="day steps (resample, then windows)", enabled=not quiet)
     info = build_dataset(lake, out, config, progress=progress)
+    progress.close()
     if json_path is not None and str(json_path) == "-":
         click.echo(json.dumps(info.to_dict(), indent=1))
         return

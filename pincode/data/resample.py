@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import datetime as dt
 import json
+import shutil
 import time
+import uuid
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -200,10 +202,7 @@ def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.d
                                         {"files": files, "t0_us": t0_us, "t1_us": t1_us}).fetchall()]
     carry = _carry(con, lake, day)
     final = day_folder(lake, "poses_1hz", day)
-    stage = final.with_name(f"{TMP_PREFIX}{final.name}.{fingerprint[:8]}")
-    if stage.exists():
-        import shutil
-        shutil.rmtree(stage)
+    stage = final.with_name(f"{TMP_PREFIX}{final.name}.{uuid.uuid4().hex[:8]}")
     stage.mkdir(parents=True)
     counts = _DayCounts()
     try:
@@ -242,7 +241,6 @@ def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.d
         replace_dir_atomic(stage, final)
     finally:
         if stage.exists():
-            import shutil
             shutil.rmtree(stage, ignore_errors=True)
     return counts
 
@@ -262,6 +260,8 @@ def resample_lake(lake: str | Path, config: DatasetConfig, progress: Progress | 
     if not todo:
         where = f" between {config.start or 'the start'} and {config.end or 'the end'}" if (config.start or config.end) else ""
         raise DataError(f"lake {lake}: no raw poses under {lake / 'poses'}/date=*/{where}; ingest first")
+    if progress is not None and progress.total is None:
+        progress.total = len(todo)
     totals = _DayCounts()
     written = unchanged = 0
     con = connect(threads=2)

@@ -82,6 +82,8 @@ def select_windows(con, days: dict[dt.date, list[Path]], splits: dict[dt.date, s
         raise DataError(f"top_n = {config.top_n} robots per window, but the lake has only {fleet} robot(s) with "
                         f"1 Hz data in {min(splits)} .. {max(splits)}; lower --top-n")
     W, N = config.window_s, config.top_n
+    if progress is not None:
+        progress.total = (progress.total or 0) + len(splits)
     parts: list[pa.Table] = []
     part_split: list[np.ndarray] = []
     skipped = {r: 0 for r in SKIP_REASONS}
