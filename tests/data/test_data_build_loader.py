@@ -150,3 +150,19 @@ def test_cli_build_prints_summary_and_errors_cleanly(two_day_lake, tmp_path, cap
         main(["dataset", "build", "--lake", str(two_day_lake), "--out", str(out), "--top-n", "9", "--quiet"])
     assert exit_info.value.code == 2
     assert "error: top_n = 9" in capsys.readouterr().err
+
+
+def test_a_changed_lake_day_gives_a_new_dataset_id(two_day_lake, built, tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    part = next((two_day_lake / "poses" / f"date={DAY0.isoformat()}").glob("part-*.parquet"))
+    table = pq.read_table(part)
+    shifted = table.set_column(table.schema.get_field_index("x"), "x",
+                               pa.compute.add(table["x"], pa.scalar(1.5)))
+    pq.write_table(shifted, part)
+    again = build_dataset(two_day_lake, tmp_path / "ds", DatasetConfig(top_n=2))
+    assert again.built and again.id != built.id
+    manifest = json.loads((again.path / "manifest.json").read_text())
+    assert manifest["resample"]["days_written"] == 2, "the changed day and the day after it are recomputed"
+    assert manifest["stats"]["x_mean"] != pytest.approx(open_dataset(built.path).stats.x_mean)

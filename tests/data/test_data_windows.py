@@ -152,3 +152,14 @@ def test_lake_windows_view_reproduces_the_top_n_choice(three_days, tmp_path):
     theirs = dict(zip(view["start"], view["robots"].map(list)))
     assert len(theirs) == len(ours) + info.skipped["crosses_split"]
     assert all(theirs[s] == robots for s, robots in ours.items())
+
+
+def test_held_out_test_range_gets_its_own_split(three_days, tmp_path):
+    last = (DAY0 + dt.timedelta(days=2)).isoformat()
+    info = build_dataset(three_days, tmp_path / "ds", DatasetConfig(top_n=2, test_start=last, test_end=last))
+    assert set(info.windows) == {"train", "val", "test"}
+    assert (info.path / "windows_test.npy").is_file()
+    index = index_of(info)
+    assert list(dict.fromkeys(index["split"])) == ["train", "val", "test"]
+    s = starts(index)
+    assert (s[index["split"] == "test"] >= epoch_s(DAY0 + dt.timedelta(days=2))).all()
