@@ -62,7 +62,7 @@ class WindowIndex(pa.DataFrameModel):
 
     @pa.dataframe_check(error="windows are ordered by split (train, val, test) then start_ts")
     def ordered(cls, df: pd.DataFrame) -> bool:
-        rank = df["split"].map({s: i for i, s in enumerate(SPLIT_NAMES)}).to_numpy()
+        rank = df["split"].map({s: i for i, s in enumerate(SPLIT_NAMES)}).fillna(len(SPLIT_NAMES)).to_numpy()
         key = rank.astype(np.int64) * (1 << 40) + _epoch_us(df["start_ts"]) // 1_000_000
         return bool((np.diff(key) > 0).all())
 

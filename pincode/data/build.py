@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pandera.errors
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -205,7 +206,11 @@ def build_dataset(lake: str | Path, out_root: str | Path, config: DatasetConfig,
             "distance_m": [list(map(float, d)) for d in distance],
             "segment_ids": [list(map(int, s)) for s in segment_ids],
         })
-        validate_window_index(index, top_n=config.top_n, slide_s=config.slide_s)
+        try:
+            validate_window_index(index, top_n=config.top_n, slide_s=config.slide_s)
+        except pandera.errors.SchemaErrors as exc:
+            raise DataError(f"dataset {ds_id}: the window index breaks its schema (a bug; nothing was published): "
+                            f"{exc.failure_cases[['check', 'failure_case']].head(5).to_dict('records')}") from exc
         pq.write_table(pa.Table.from_pandas(index, preserve_index=False), stage / "index.parquet")
         manifest = {
             "format": FORMAT, "id": ds_id, "created_utc": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),

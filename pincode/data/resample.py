@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandera.errors
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -227,7 +228,11 @@ def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.d
                         counts.robots.add(name)
                 table = _chunk_table(names, pieces)
                 if table.num_rows:
-                    Poses1Hz.validate(table, lazy=True)
+                    try:
+                        Poses1Hz.validate(table, lazy=True)
+                    except pandera.errors.SchemaErrors as exc:
+                        raise DataError(f"poses_1hz date={day}: robots {chunk[0]} .. {chunk[-1]} break the schema "
+                                        f"(nothing published): {exc}") from exc
                     writer.write_table(table)
                     counts.output_rows += table.num_rows
         out = stage / PART
