@@ -173,7 +173,7 @@ def evaluate_batches(
     accs: dict[str, MetricAccumulator] = {}
     seconds = dict.fromkeys(models, 0.0)
     windows, robots, dt_s = 0, 0, 1.0
-    kept: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]] | None = None
+    candidates: list[tuple[float, np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
     for batch in batches:
         if window_s is None and not accs:
             horizons = check_horizons(horizons, batch.horizon_s, batch.dt_s)
@@ -202,8 +202,8 @@ def evaluate_batches(
                 raise DataError(f"model {name} returned non-finite poses")
             accs[name].update(pred, batch.poses)
             predictions[name] = pred
-        if kept is None and config.examples:
-            kept = _pick_examples(batch, predictions, config.examples)
+        if config.examples:
+            candidates.append(_most_moving(batch, predictions))
         windows += batch.poses.shape[0]
         if progress is not None:
             progress(batch.poses.shape[0])
@@ -214,19 +214,26 @@ def evaluate_batches(
         name: ModelResult(name, accs[name].result(), parameters_of(model), seconds[name], dict(info.get(name, {})))
         for name, model in models.items()
     }
-    examples = Examples(*kept) if kept is not None else None
+    examples = _examples(candidates, config.examples) if candidates else None
     return EvalResult(dataset_id, split, windows, robots, horizons, results, dt_s, config.moving_threshold_m,
                       dict(aliases or {}), examples)
 
 
-def _pick_examples(batch: WindowBatch, predictions: dict[str, torch.Tensor], k: int):
-    """The ``k`` windows of ``batch`` whose robots travel the most (ids, truth, predictions as numpy)."""
+def _most_moving(batch: WindowBatch, predictions: dict[str, torch.Tensor]):
+    """The window of ``batch`` whose robots travel the most: (distance, id, truth, predictions) as numpy."""
     travelled = torch.linalg.vector_norm(torch.diff(batch.poses[..., :2], dim=2), dim=-1).sum(dim=(1, 2))
-    order = torch.argsort(travelled, descending=True)[:k]
-    return (
-        batch.window_id[order].cpu().numpy(),
-        batch.poses[order].cpu().numpy(),
-        {name: p[order].detach().cpu().numpy() for name, p in predictions.items()},
+    i = int(torch.argmax(travelled))
+    return (float(travelled[i]), batch.window_id[i : i + 1].cpu().numpy(), batch.poses[i : i + 1].cpu().numpy(),
+            {name: p[i : i + 1].detach().cpu().numpy() for name, p in predictions.items()})
+
+
+def _examples(candidates: list, k: int) -> Examples:
+    """The ``k`` most-moving of the per-batch candidates (one per batch, so they are far apart in time)."""
+    chosen = sorted(sorted(candidates, key=lambda c: -c[0])[:k], key=lambda c: int(c[1][0]))
+    return Examples(
+        np.concatenate([c[1] for c in chosen]),
+        np.concatenate([c[2] for c in chosen]),
+        {name: np.concatenate([c[3][name] for c in chosen]) for name in chosen[0][3]},
     )
 
 

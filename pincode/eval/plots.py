@@ -48,6 +48,8 @@ def plot_trajectories(truth: np.ndarray, predictions: dict[str, np.ndarray], pat
     """One panel per window: every robot's path for the truth and each model in ``predictions``.
 
     ``truth``: ``(k, R, T, 3)``; ``predictions``: name -> ``(k, R, T, 3)`` (draw two or three models).
+    Arrows every ``arrow_every_s`` seconds point along the heading; their length is the distance
+    covered in the next half interval (proportional to the speed, as in the paper; none at standstill).
     """
     k = truth.shape[0]
     fig = _figure(5.0 * max(k, 1), 5.0)
@@ -61,9 +63,15 @@ def plot_trajectories(truth: np.ndarray, predictions: dict[str, np.ndarray], pat
                 xy = poses[i, r, :, :2]
                 ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=2.6 if key == "truth" else 1.2, alpha=0.9,
                         label=label if r == 0 else None)
-                sel = poses[i, r, ::every]
-                ax.quiver(sel[:, 0], sel[:, 1], np.cos(sel[:, 2]), np.sin(sel[:, 2]), color=colour,
-                          angles="xy", scale_units="width", scale=25, width=0.004, alpha=0.8)
+                step = np.linalg.norm(np.diff(xy, axis=0), axis=-1)  # (T-1,) metres per sample
+                at = np.arange(0, step.shape[0], every)
+                length = 0.5 * every * step[at]
+                sel = poses[i, r, at]
+                moving = length > 1e-3
+                if moving.any():
+                    ax.quiver(sel[moving, 0], sel[moving, 1], length[moving] * np.cos(sel[moving, 2]),
+                              length[moving] * np.sin(sel[moving, 2]), color=colour, angles="xy",
+                              scale_units="xy", scale=1.0, width=0.004, alpha=0.8)
             ax.plot(poses[i, :, 0, 0], poses[i, :, 0, 1], "o", color="k", ms=3)
         title = f"window {int(window_ids[i])}" if window_ids is not None else f"example {i}"
         ax.set_title(f"{title}, {(truth.shape[2] - 1) * dt_s:g} s")

@@ -59,6 +59,7 @@ def test_max_windows_and_examples(batches):
                            config=EvalConfig(max_windows=7, examples=2))
     assert res.windows == 7
     assert res.examples.truth.shape == (2, 3, 6, 3) and res.examples.predictions["unicycle"].shape == (2, 3, 6, 3)
+    assert len(set(res.examples.window_id.tolist())) == 2
 
 
 def test_a_model_returning_the_wrong_shape_is_named(batches):
