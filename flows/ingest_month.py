@@ -127,7 +127,8 @@ def ingest_month(month: str, source: str = "data/source/poses", lake: str = "dat
     state = ingest_range(source, lake, days[0], days[-1], profile, return_state=True)
     ingested = state.result()
     logger.info("ingest (%s): %s", state.name, ingested["summary"])
-    checks = [f.result() for f in check_day.map(lake, days)]
+    published = [d for d in days if (Path(lake) / "poses" / f"date={d}").is_dir()]
+    checks = [f.result() for f in check_day.map(lake, published)]
     with_data = [c["day"] for c in checks if c["poses_rows"] > 0]
     if not with_data:
         raise DataError(f"ingest-month: no pose records for {month} in {source}")

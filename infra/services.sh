@@ -100,24 +100,27 @@ start() {
   log "MLflow UI   $MLFLOW_TRACKING_URI"
 }
 
-stop_one() {  # stop_one NAME SIGNAL: signal the process group, wait, then kill
-  local name="$1" sig="$2" f pid
-  f="$(pidfile "$name")"
+signal_one() {  # signal_one NAME SIGNAL: signal the recorded process group (if running)
+  local f; f="$(pidfile "$1")"
   [[ -f "$f" ]] || return 0
-  pid="$(cat "$f")"
-  if kill -0 "$pid" 2>/dev/null; then
-    kill "-$sig" -- "-$pid" 2>/dev/null || kill "-$sig" "$pid" 2>/dev/null || true
-    for _ in $(seq 1 30); do kill -0 "$pid" 2>/dev/null || break; sleep 0.5; done
-    if kill -0 "$pid" 2>/dev/null; then kill -KILL -- "-$pid" 2>/dev/null || true; fi
-    log "$name stopped (pid $pid)"
-  fi
-  rm -f "$f"
+  kill "-$2" -- "-$(cat "$f")" 2>/dev/null || kill "-$2" "$(cat "$f")" 2>/dev/null || true
 }
 
 stop() {
-  stop_one worker INT   # a process worker stops cleanly on SIGINT (SIGTERM can leave it lingering)
-  stop_one mlflow TERM
-  stop_one prefect TERM
+  # The worker first (a process worker stops cleanly on SIGINT; SIGTERM can leave it lingering),
+  # then both servers together; whatever is still up after 15 s is killed.
+  signal_one worker INT
+  for _ in $(seq 1 20); do alive worker || break; sleep 0.5; done
+  signal_one mlflow TERM
+  signal_one prefect TERM
+  for name in worker mlflow prefect; do
+    local f; f="$(pidfile "$name")"
+    [[ -f "$f" ]] || continue
+    for _ in $(seq 1 30); do alive "$name" || break; sleep 0.5; done
+    if alive "$name"; then signal_one "$name" KILL; fi
+    log "$name stopped (pid $(cat "$f"))"
+    rm -f "$f"
+  done
 }
 
 status() {

@@ -65,16 +65,16 @@ field_hidden_layers = 1
 [train]
 batch_size = 8
 ae_batch_size = 8
-epochs = 1
-max_steps = 2
-ae_epochs = 1
-ae_max_steps = 2
+epochs = 50
+max_steps = {steps}
+ae_epochs = 50
+ae_max_steps = {ae_steps}
 ae_horizon_s = 60
-horizon_s = 20
+horizon_s = {horizon_s}
 curriculum_horizons_s = [40, 60]
 curriculum_epochs = 1
 curriculum_max_steps = 1
-eval_every = 50
+eval_every = 1000
 eval_windows = 8
 
 [evaluate]
@@ -87,12 +87,19 @@ examples = 1
 [gates]
 horizon_s = 20
 max_ade_m = 1000.0
-unicycle_margin = 0.0
+unicycle_margin = {unicycle_margin}
 champion_margin = 0.0
 """
 
 
-def write_profile(path: Path, extra: str = "") -> Path:
-    """The tiny profile above (plus ``extra`` TOML lines appended) at ``path``."""
-    path.write_text(PROFILE + extra)
+def write_profile(path: Path, steps: int = 2, ae_steps: int = 2, horizon_s: int = 20, unicycle_margin: float = -100.0,
+                  model_name: str = "pincode-forecaster") -> Path:
+    """A tiny profile at ``path``: ``steps`` CDE steps, ``ae_steps`` autoencoder steps.
+
+    ``horizon_s`` longer than the 60 s windows makes the CDE stage fail with a DataError (after the
+    autoencoder trained); the negative ``unicycle_margin`` lets an undertrained model through the
+    unicycle check, so the gate's champion logic is what the tests exercise.
+    """
+    text = PROFILE.format(steps=steps, ae_steps=ae_steps, horizon_s=horizon_s, unicycle_margin=unicycle_margin)
+    path.write_text(text + f'\n[tracking]\nmodel_name = "{model_name}"\n')
     return path

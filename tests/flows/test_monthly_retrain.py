@@ -1,0 +1,77 @@
+"""The monthly retrain end to end on tiny data, against a real Prefect server and a real MLflow server.
+
+One story, in order: a run whose training fails (a data error, not retried) -> a rerun that
+reuses the cached ingest and dataset and promotes the first champion -> a run with a deliberately
+worse (barely trained) model that is registered as challenger but leaves ``champion`` in place.
+"""
+
+import asyncio
+
+import pytest
+
+from flows.monthly_retrain import monthly_retrain
+from pincode.tracking import Tracker, TrackingConfig
+from tests.flows.tiny import MONTH, write_profile, write_source
+
+MODEL = "pincode-forecaster-e2e"
+
+
+def retrain(root, profile):
+    return monthly_retrain(month=MONTH, source=str(root / "source"), profile=str(profile), data_root=str(root / "data"))
+
+
+def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_path):
+    write_source(tmp_path / "source")
+    failing = write_profile(tmp_path / "failing.toml", horizon_s=90, model_name=MODEL)   # CDE horizon > 60 s windows
+    good = write_profile(tmp_path / "good.toml", steps=40, ae_steps=60, model_name=MODEL)
+    worse = write_profile(tmp_path / "worse.toml", steps=1, ae_steps=1, model_name=MODEL)
+    tracker = Tracker(TrackingConfig(model_name=MODEL))
+
+    with pytest.raises(Exception, match="horizon"):
+        retrain(tmp_path, failing)
+    failed_runs = tracker.client.search_runs([tracker.experiment_id], "attributes.status = 'FAILED'")
+    assert failed_runs and failed_runs[0].data.tags["month"] == MONTH
+
+    first = retrain(tmp_path, good)
+    assert first["cached"] == {"ingest": True, "dataset": True}   # reused after the failed run
+    assert first["verdict"] == "promote" and first["champion"] == first["version"]
+    v1 = tracker.version(first["version"])
+    assert v1.tags["gate.verdict"] == "promote" and "first champion" in v1.tags["gate.reason"]
+    for key in ("ade_m.20s", "ade_m.60s", "unicycle_ade_m.20s", "dataset_id", "git_commit"):
+        assert v1.tags.get(key), key
+    assert v1.tags["dataset_id"] == first["dataset"]
+    run = tracker.client.get_run(first["run_id"])
+    assert run.info.status == "FINISHED" and run.data.params["train.max_steps"] == "40"
+    assert tracker.client.get_metric_history(first["run_id"], "ae/train_loss") or \
+        any(k.startswith("ae/") for k in run.data.metrics)
+    assert run.inputs.dataset_inputs[0].dataset.name == first["dataset"]
+    artifacts = {a.path for a in tracker.client.list_artifacts(first["run_id"], "evaluation")}
+    assert {"evaluation/evaluation.json", "evaluation/retrain_report.md"} <= artifacts
+
+    second = retrain(tmp_path, worse)
+    assert second["cached"] == {"ingest": True, "dataset": True}
+    assert second["verdict"] == "reject" and f"champion v{first['version']}" in second["reason"]
+    aliases = tracker.aliases()
+    assert aliases["champion"] == first["version"] and aliases["challenger"] == second["version"]
+    v2 = tracker.version(second["version"])
+    assert v2.tags["gate.verdict"] == "reject"
+    assert float(v2.tags["champion_ade_m.20s"]) < float(v2.tags["ade_m.20s"])   # champion re-evaluated on the same windows
+    assert v2.tags["champion_version"] == first["version"]
+
+    report = asyncio.run(_artifact("retrain-report"))
+    assert report is not None and "Verdict: reject" in report.data and "ADE@20s" in report.data
+
+
+async def _artifact(key):
+    from prefect.client.orchestration import get_client
+
+    async with get_client() as client:
+        return await _latest(client, key)
+
+
+async def _latest(client, key):
+    from prefect.client.schemas.filters import ArtifactFilter, ArtifactFilterKey
+
+    found = await client.read_artifacts(artifact_filter=ArtifactFilter(key=ArtifactFilterKey(any_=[key])), limit=1,
+                                        sort="CREATED_DESC")
+    return found[0] if found else None
