@@ -16,7 +16,6 @@ import math
 
 import torch
 from torch import nn
-from torch.nn import functional as F
 
 from pincode.baselines.residual import ResidualForecaster, zero_head
 from pincode.baselines.spec import NetSpec
@@ -30,6 +29,20 @@ def sinusoidal_positions(steps: int, width: int, device: torch.device, dtype: to
     table[:, 0::2] = torch.sin(pos * freq)
     table[:, 1::2] = torch.cos(pos * freq)[:, : width // 2]
     return table
+
+
+def attend(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, causal: bool = False) -> torch.Tensor:
+    """Scaled dot-product attention ``(S, h, Lq, d) x (S, h, Lk, d) -> (S, h, Lq, d)`` with plain matmuls.
+
+    (On the CPU, torch's fused kernel costs milliseconds per call for one-token queries; this is
+    tens of microseconds.) ``causal`` masks key ``j > i`` for query ``i`` (``Lq == Lk``).
+    """
+    scores = torch.matmul(q, k.transpose(-1, -2)) * (q.shape[-1] ** -0.5)
+    if causal:
+        n = q.shape[-2]
+        mask = torch.ones(n, n, dtype=torch.bool, device=q.device).triu(1)
+        scores = scores.masked_fill(mask, float("-inf"))
+    return torch.matmul(torch.softmax(scores, dim=-1), v)
 
 
 class _DecoderLayer(nn.Module):
@@ -61,16 +74,20 @@ class _DecoderLayer(nn.Module):
         k, v = self.kv_cross(memory).chunk(2, dim=-1)
         return self._split(k), self._split(v)
 
-    def forward(self, x: torch.Tensor, cache: list[torch.Tensor], memory_kv: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
-        """One new token ``x (S, 1, W)``; ``cache`` holds past keys and values and is extended in place."""
+    def forward(self, x: torch.Tensor, cache: list[torch.Tensor] | None,
+                memory_kv: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
+        """``x (S, L, W)``: one new token (``L = 1``) with ``cache`` holding the past keys and values
+        (extended in place), or a whole sequence (``cache=None``) under a causal mask."""
         q, k, v = self.qkv(self.norm1(x)).chunk(3, dim=-1)
         q, k, v = self._split(q), self._split(k), self._split(v)
-        if cache:
-            k, v = torch.cat((cache[0], k), dim=2), torch.cat((cache[1], v), dim=2)
-        cache[:] = [k, v]
-        x = x + self.self_out(self._merge(F.scaled_dot_product_attention(q, k, v)))  # past only: causal
+        if cache is not None:
+            if cache:
+                k, v = torch.cat((cache[0], k), dim=2), torch.cat((cache[1], v), dim=2)
+            cache[:] = [k, v]
+        attn = attend(q, k, v, causal=cache is None)  # past only: causal
+        x = x + self.self_out(self._merge(attn))
         q = self._split(self.q_cross(self.norm2(x)))
-        x = x + self.cross_out(self._merge(F.scaled_dot_product_attention(q, *memory_kv)))
+        x = x + self.cross_out(self._merge(attend(q, *memory_kv)))
         return x + self.ff(self.norm3(x))
 
 
@@ -93,16 +110,33 @@ class TransformerForecaster(ResidualForecaster):
         self.head = zero_head(w, spec.out_features)
 
     def core(self, init: torch.Tensor, steps: torch.Tensor) -> torch.Tensor:
-        """``init (S, F0)``, ``steps (S, T-1, Fs)`` -> ``(S, T-1, out_features)``, decoded one step at a time."""
+        """``init (S, F0)``, ``steps (S, T-1, Fs)`` -> ``(S, T-1, out_features)``, decoded autoregressively.
+
+        With gradients on, the autoregressive decode runs without autograd and a second, parallel
+        causal pass over the same fed-back residuals carries the gradient: its output is the same
+        forecast (same weights, causal mask), but backpropagation does not flow through the fed-back
+        inputs (like truncated BPTT), which makes training about ``T`` times fewer layer passes.
+        """
         n = steps.shape[1]
         pos = sinusoidal_positions(n, self.spec.width, steps.device, steps.dtype)  # (T-1, W)
         memory = self.encoder(self.embed_controls(steps) + pos)
         memory_kv = [layer.memory_kv(memory) for layer in self.decoder]
-        caches: list[list[torch.Tensor]] = [[] for _ in self.decoder]
         step_tokens = self.embed_step(steps) + pos  # (S, T-1, W)
-        token = self.embed_init(init)[:, None]  # (S, 1, W)
-        outputs = []
-        for k in range(n):
+        start = self.embed_init(init)[:, None]  # (S, 1, W)
+        if not torch.is_grad_enabled():
+            return self._decode(start, step_tokens, memory_kv)
+        with torch.no_grad():
+            fed_back = self._decode(start, step_tokens, memory_kv)
+        x = torch.cat((start, self.embed_residual(fed_back[:, :-1])), dim=1) + step_tokens
+        for layer, kv in zip(self.decoder, memory_kv):
+            x = layer(x, None, kv)
+        return self.head(self.norm(x))
+
+    def _decode(self, start: torch.Tensor, step_tokens: torch.Tensor, memory_kv: list) -> torch.Tensor:
+        """Autoregressive decoding with cached keys and values: ``(S, T-1, out_features)``."""
+        caches: list[list[torch.Tensor]] = [[] for _ in self.decoder]
+        token, outputs = start, []
+        for k in range(step_tokens.shape[1]):
             x = token + step_tokens[:, k : k + 1]
             for layer, cache, kv in zip(self.decoder, caches, memory_kv):
                 x = layer(x, cache, kv)

@@ -141,3 +141,13 @@ def test_a_few_steps_of_training_reduce_the_error_on_circles(name):
         opt.step()
         losses.append(loss.item())
     assert losses[-1] < 0.3 * losses[0]
+
+
+def test_transformer_training_pass_gives_the_autoregressive_forecast():
+    model = _perturb(build_learned(_spec("transformer")))
+    init, controls = _inputs()
+    with torch.no_grad():
+        decoded = model.forecast(init, controls, 1.0)
+    parallel = model.forecast(init, controls, 1.0)  # gradients on: parallel causal pass
+    assert parallel.requires_grad
+    assert torch.allclose(decoded, parallel, atol=1e-5)
