@@ -15,7 +15,7 @@ from torch import nn
 
 from pincode.model.config import ModelConfig
 from pincode.model.geometry import features_to_pose, pose_features
-from pincode.model.mlp import mlp
+from pincode.model.mlp import SkipMLP, mlp
 from pincode.model.stats import ModelStats
 
 FEATURES_PER_POSE = 4
@@ -30,8 +30,9 @@ class PoseAutoencoder(nn.Module):
         self.joint = config.layout == "joint"
         self.n_robots = config.n_robots
         n_in = FEATURES_PER_POSE * (config.n_robots if self.joint else 1)
-        self.encoder = mlp(n_in, config.ae_hidden, config.latent_size, config.ae_layers)
-        self.decoder = mlp(config.latent_size, config.ae_hidden, n_in, config.ae_layers)
+        build = SkipMLP if config.ae_skip else mlp
+        self.encoder = build(n_in, config.ae_hidden, config.latent_size, config.ae_layers)
+        self.decoder = build(config.latent_size, config.ae_hidden, n_in, config.ae_layers)
         # per_robot poses are in each robot's initial frame: no offset, only the scale.
         self.x0 = stats.x_mean if self.joint else 0.0
         self.y0 = stats.y_mean if self.joint else 0.0

@@ -31,6 +31,10 @@ class ModelConfig:
     """Width of the hidden layers of the encoder and of the decoder."""
     ae_layers: int = 5
     """Linear layers in each of the encoder and decoder MLPs (5 in the paper)."""
+    ae_skip: bool = False
+    """Add a linear shortcut to the encoder and to the decoder (``MLP(x) + A x``), initialised to the
+    identity on the leading dimensions with the MLP's last layer zeroed: with a latent as large as the
+    pose features (``latent_per_robot = 4``) the autoencoder starts as an exact pass-through."""
     field_hidden: int = 512
     """Width of the vector field's hidden layers."""
     field_hidden_layers: int = 4
@@ -38,8 +42,9 @@ class ModelConfig:
     step_s: float = 1.0
     """Fixed RK4 step of the latent CDE solver [s]."""
     time_scale_s: float = 60.0
-    """Time normalisation of the control path: the time channel is ``t / time_scale_s`` and the
-    cumulative controls are divided by it too, so the path grows by about 1 per ``time_scale_s``."""
+    """Time normalisation of the control path: the time channel is ``t / time_scale_s``."""
+    field_scale: float = 1.0
+    """The vector field is ``field_scale * tanh(MLP(z))``: bounds its entries by ``field_scale``."""
     controls: bool = True
     """Drive the CDE by the controls; ``False`` is the ``node_no_controls`` ablation (time channel only)."""
     zero_init_field: bool = False
@@ -66,6 +71,7 @@ class ModelConfig:
         require(self.field_hidden >= 1, f"field_hidden: must be >= 1, got {self.field_hidden}")
         require(self.field_hidden_layers >= 1, f"field_hidden_layers: must be >= 1, got {self.field_hidden_layers}")
         require(0 < self.step_s <= 10, f"step_s: must be in (0, 10] seconds, got {self.step_s}")
+        require(self.field_scale > 0, f"field_scale: must be > 0, got {self.field_scale}")
         require(self.time_scale_s > 0, f"time_scale_s: must be > 0 seconds, got {self.time_scale_s}")
         require(self.interaction_radius_m > 0, f"interaction_radius_m: must be > 0, got {self.interaction_radius_m}")
         require(self.interaction_features >= 1, f"interaction_features: must be >= 1, got {self.interaction_features}")

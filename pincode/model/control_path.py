@@ -1,10 +1,14 @@
 """The control path that drives the latent CDE: ``X(t) = [t, cumsum(v dt), cumsum(omega dt)]``.
 
-Controls are normalised by the train split's ``v_std`` / ``omega_std``; time and the cumulative
-controls are divided by ``time_scale_s`` so that the path grows by O(1) per ``time_scale_s`` whatever
-the horizon (with raw seconds the latent grows with the horizon; see the torchcde notes).
-The cumulative sums are exclusive: ``X_0 = 0`` and ``X_k - X_{k-1} = c_{k-1} dt``, so the control
-held over ``[t_{k-1}, t_k]`` is the one logged at ``t_{k-1}``.
+Normalisation puts the path in the units of the autoencoder's pose features, so that the unicycle
+is representable by a tanh-bounded vector field: the distance channel is divided by ``pos_std``
+(the scale of the normalised positions, so ``d(x / pos_std) / dX_v = cos(theta)``) and the
+heading channel stays in radians (``d cos(theta) / dX_omega = -sin(theta)``); every entry of the
+ideal field is then within [-1, 1]. (Dividing by ``v_std`` / ``omega_std`` and a time scale instead
+asks for entries of ``omega_std * time_scale`` ~ 8, beyond the tanh.) Time is ``t / time_scale_s``
+so the path grows by O(1) per ``time_scale_s`` at every horizon. The cumulative sums are
+exclusive: ``X_0 = 0`` and ``X_k - X_{k-1} = c_{k-1} dt``, so the control held over
+``[t_{k-1}, t_k]`` is the one logged at ``t_{k-1}``.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ def control_path(controls: torch.Tensor, dt_s: float, stats: ModelStats, time_sc
     Args:
         controls: ``(B, R, T, 2)`` reference ``v, omega`` [m/s, rad/s] at spacing ``dt_s``.
         dt_s: sample spacing [s].
-        stats: train-split statistics (``v_std``, ``omega_std``).
+        stats: train-split statistics (``pos_std``).
         time_scale_s: time normalisation [s].
         joint: ``True``: one path for the fleet, ``(B, T, 1 + 2R)`` channels
             ``[t, cv_1, comega_1, ..., cv_R, comega_R]``; ``False``: one per robot, ``(B, R, T, 3)``.
@@ -52,8 +56,8 @@ def control_path(controls: torch.Tensor, dt_s: float, stats: ModelStats, time_sc
         raise ValueError(f"controls need at least 2 time samples to build a path, got {t}")
     controls = controls.float()
     times = torch.arange(t, dtype=torch.float32, device=controls.device) * dt_s
-    scale = torch.tensor([stats.v_std, stats.omega_std], dtype=torch.float32, device=controls.device)
-    steps = controls[:, :, :-1] / scale * (dt_s / time_scale_s)
+    scale = torch.tensor([stats.pos_std, 1.0], dtype=torch.float32, device=controls.device)
+    steps = controls[:, :, :-1] / scale * dt_s
     cum = torch.cat((torch.zeros_like(controls[:, :, :1]), torch.cumsum(steps, dim=2)), dim=2)  # (B, R, T, 2)
     time_channel = (times / time_scale_s).expand(b, r, t).unsqueeze(-1)
     if joint:

@@ -38,3 +38,22 @@ def zero_last(net: nn.Sequential) -> None:
     with torch.no_grad():
         layer.weight.zero_()
         layer.bias.zero_()
+
+
+class SkipMLP(nn.Module):
+    """``mlp(x) + A x``: an MLP with a linear shortcut ``A`` (no bias).
+
+    ``A`` starts as the identity on the leading ``min(n_in, n_out)`` dimensions and the MLP's last
+    layer at zero, so the module starts as (a truncation of) the identity.
+    """
+
+    def __init__(self, n_in: int, hidden: int, n_out: int, layers: int) -> None:
+        super().__init__()
+        self.net = mlp(n_in, hidden, n_out, layers)
+        zero_last(self.net)
+        self.skip = nn.Linear(n_in, n_out, bias=False)
+        with torch.no_grad():
+            self.skip.weight.copy_(torch.eye(n_out, n_in))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x) + self.skip(x)

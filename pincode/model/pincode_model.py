@@ -48,6 +48,7 @@ class PINCoDE(nn.Module):
             config.field_hidden_layers,
             zero_init=config.zero_init_field,
             interaction_features=config.interaction_features if config.interaction else 0,
+            scale=config.field_scale,
         )
         self.solver: LatentSolver = solver or TorchcdeRK4(config.step_s)
 

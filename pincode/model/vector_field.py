@@ -53,12 +53,13 @@ class VectorField(nn.Module):
         hidden_layers: number of hidden layers.
         zero_init: zero the last linear layer (f = 0 at start: the latent stays at z0).
         interaction_features: width F of the interaction message; 0 disables the term.
+        scale: the output is ``scale * tanh(...)``.
     """
 
     def __init__(self, latent: int, channels: int, hidden: int, hidden_layers: int, zero_init: bool = False,
-                 interaction_features: int = 0) -> None:
+                 interaction_features: int = 0, scale: float = 1.0) -> None:
         super().__init__()
-        self.latent, self.channels = latent, channels
+        self.latent, self.channels, self.scale = latent, channels, scale
         self.net = mlp(latent + interaction_features, hidden, latent * channels, hidden_layers + 1, final=nn.Tanh())
         if zero_init:
             zero_last(self.net)
@@ -74,7 +75,8 @@ class VectorField(nn.Module):
             pairs = torch.cat((z.unsqueeze(1).expand(b, r, r, latent), context.relative.to(z.dtype)), dim=-1)
             pooled = torch.einsum("bij,bijf->bif", context.weights.to(z.dtype), self.message(pairs))
             inputs = torch.cat((z, pooled.to(z.dtype)), dim=-1)
-        return self.net(inputs).view(*z.shape[:-1], self.latent, self.channels)
+        out = self.net(inputs).view(*z.shape[:-1], self.latent, self.channels)
+        return out * self.scale if self.scale != 1.0 else out
 
 
 class BoundField(nn.Module):
