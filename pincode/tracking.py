@@ -387,7 +387,7 @@ def forecast_frame(model: Any, frame: pd.DataFrame, dt_s: float = 1.0) -> pd.Dat
     if not (np.isfinite(controls).all() and np.isfinite(init).all()):
         raise PincodeError("forecast request: controls and initial poses must be finite numbers")
     with torch.no_grad():
-        poses = model.forecast(torch.from_numpy(init), torch.from_numpy(controls), float(dt_s))
+        poses = model.forecast(torch.from_numpy(init.copy()), torch.from_numpy(controls.copy()), float(dt_s))
     poses = poses.detach().cpu().numpy().reshape(B * R * T, 3)
     return pd.DataFrame(
         {"window_id": df["window_id"].to_numpy(np.int64), "robot": df["robot"].to_numpy(np.int64), "step": df["step"].to_numpy(np.int64),
