@@ -1,5 +1,14 @@
--- The kept rows of a classified day, in the poses partition's column order and sort order.
+-- The day's poses partition: valid rows of unrepeated keys plus the kept copy of each agreeing
+-- repeated key, in the partition's column order, sorted by (robot_id, ts).
 select robot_id, ts, x, y, theta, v, omega, source_file
-from classified
-where action = 'kept'
+from (
+    select robot_id, ts, x, y, theta, v, omega, source_file
+    from read_parquet($files) f
+    anti join dup_keys d on f.robot_id = d.robot_id and f.ts = d.ts
+    where f.rule is null
+    union all
+    select robot_id, ts, x, y, theta, v, omega, source_file
+    from dup_rows
+    where action = 'kept'
+)
 order by robot_id, ts

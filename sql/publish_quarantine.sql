@@ -1,12 +1,19 @@
--- The rows of a classified day that were not kept, in the quarantine schema's column order.
-select
-    $day::date as date, action, final_rule as rule,
-    case when final_rule = 'conflicting_duplicate' then 'rows with this (robot_id, ts) disagree on x, y, theta, v or omega'
-         when final_rule = 'duplicate_exact' then 'exact duplicate of the kept row'
-         else detail end as detail,
-    source_file, sha256,
-    case when final_rule = 'conflicting_duplicate' then $run_id else run_id end as run_id,
-    file_row, robot_id, ts, x, y, theta, v, omega, raw
-from classified
-where action <> 'kept'
+-- The day's rows that were not kept, in the quarantine schema's column order: row-rule failures
+-- from landing, and the dropped / conflicting copies of repeated keys.
+select * from (
+    select $day::date as date, 'quarantined' as action, rule, detail, source_file, sha256, run_id, file_row,
+           robot_id, ts, x, y, theta, v, omega, raw
+    from read_parquet($files)
+    where rule is not null
+    union all
+    select $day::date as date, action,
+           case when action = 'quarantined' then 'conflicting_duplicate' else 'duplicate_exact' end as rule,
+           case when action = 'quarantined' then 'rows with this (robot_id, ts) disagree on x, y, theta, v or omega'
+                else 'exact duplicate of the kept row' end as detail,
+           source_file, sha256,
+           case when action = 'quarantined' then $run_id else run_id end as run_id,
+           file_row, robot_id, ts, x, y, theta, v, omega, raw
+    from dup_rows
+    where action <> 'kept'
+)
 order by source_file, file_row

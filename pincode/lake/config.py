@@ -40,11 +40,14 @@ class IngestConfig:
     """Rows per Parquet row group in published partitions."""
     threads: int = 2
     """DuckDB threads used while publishing a day."""
+    publish_memory_mb: int = 1024
+    """DuckDB memory limit while publishing a day [MiB]; a larger day's sort spills to ``LAKE/.staging``."""
 
     def __post_init__(self) -> None:
         require(self.chunk_rows >= 1, f"chunk_rows must be >= 1, got {self.chunk_rows}")
         require(self.row_group_rows >= 1, f"row_group_rows must be >= 1, got {self.row_group_rows}")
         require(self.threads >= 1, f"threads must be >= 1, got {self.threads}")
+        require(self.publish_memory_mb >= 64, f"publish_memory_mb must be >= 64, got {self.publish_memory_mb}")
         require(len(self.site_bounds_m) in (0, 4),
                 f"site_bounds_m must be empty or (x_min, y_min, x_max, y_max), got {self.site_bounds_m}")
         if self.site_bounds_m:

@@ -378,7 +378,8 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
     results = []
     for day in catalog.dirty_days(con):
         shas = catalog.live_fragments(con, day)
-        result = publish_day(lake, day, shas, run_id, row_group_rows=config.row_group_rows, threads=config.threads)
+        result = publish_day(lake, day, shas, run_id, row_group_rows=config.row_group_rows, threads=config.threads,
+                             memory_mb=config.publish_memory_mb)
         with catalog.transaction(con):
             for sha, rows_in, kept, dup, quar in result.counts:
                 con.execute(load_sql("catalog_set_day_counts"), {"sha256": sha, "date": day, "rows_in": rows_in,

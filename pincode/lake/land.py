@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 import pandera.pandas as pandera
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from pincode.lake.config import IngestConfig
@@ -105,9 +106,9 @@ def _table(frame: pd.DataFrame, rule: np.ndarray, detail: np.ndarray, raw: pa.Ar
     n = len(frame)
     return pa.table({
         "rule": pa.array(rule, type=pa.string()), "detail": pa.array(detail, type=pa.string()),
-        "source_file": pa.array(np.full(n, str(src.path), dtype=object), type=pa.string()),
-        "sha256": pa.array(np.full(n, sha256, dtype=object), type=pa.string()),
-        "run_id": pa.array(np.full(n, run_id, dtype=object), type=pa.string()),
+        "source_file": pa.repeat(pa.scalar(str(src.path), pa.string()), n),
+        "sha256": pa.repeat(pa.scalar(sha256, pa.string()), n),
+        "run_id": pa.repeat(pa.scalar(run_id, pa.string()), n),
         "file_row": pa.array(frame["file_row"].to_numpy(), type=pa.int64()),
         "robot_id": pa.array(frame["robot_id"], type=pa.string(), from_pandas=True),
         "ts": pa.array(frame["ts"], type=pa.timestamp("us", tz="UTC"), from_pandas=True),
@@ -175,36 +176,39 @@ def land_file(src: SourceFile, sha256: str, config: IngestConfig, run_id: str, f
     return result
 
 
+US_PER_DAY = 86_400_000_000
+
+
 def _write_chunk(result: Landed, table: pa.Table, frame: pd.DataFrame, rule: np.ndarray, detail: np.ndarray,
                  writers: dict[dt.date, pq.ParquetWriter], undated: list[pa.Table], run_id: str) -> None:
-    bad = ~pd.isna(rule)
-    if bad.any():
-        result.rules.update(pd.Series(rule[bad]).value_counts().to_dict())
+    """Append one validated chunk to the per-day fragments (and its undated rows to ``undated``)."""
+    bad_rows = np.flatnonzero(~pd.isna(rule))
     raw = pa.nulls(len(frame), pa.string())
-    if bad.any():
-        rows = np.flatnonzero(bad)
-        values = raw_text(table, rows).to_numpy(zero_copy_only=False)
+    no_day = frame["ts"].isna().to_numpy().copy()
+    if len(bad_rows):
+        result.rules.update(Counter(rule[bad_rows].tolist()))
         full = np.full(len(frame), None, dtype=object)
-        full[rows] = values
+        full[bad_rows] = raw_text(table, bad_rows).to_numpy(zero_copy_only=False)
         raw = pa.array(full, type=pa.string())
+        no_day[bad_rows[np.array([r in TS_RULES for r in rule[bad_rows]], dtype=bool)]] = True
     landed = _table(frame, rule, detail, raw, result.src, result.sha256, run_id)
-    no_day = np.isin(rule.astype(str), list(TS_RULES)) | frame["ts"].isna().to_numpy()
     if no_day.any():
         undated.append(landed.filter(pa.array(no_day)))
         result.undated_rows += int(no_day.sum())
-    dated = ~no_day
-    if not dated.any():
+        landed = landed.filter(pa.array(~no_day))
+    if landed.num_rows == 0:
         return
-    ts = frame["ts"][dated]
-    result.first_ts = min(filter(None, [result.first_ts, ts.min().to_pydatetime()]))
-    result.last_ts = max(filter(None, [result.last_ts, ts.max().to_pydatetime()]))
-    days = ts.dt.floor("D").dt.date.to_numpy()
-    dated_table = landed.filter(pa.array(dated))
-    for day in np.unique(days):
-        piece = dated_table.filter(pa.array(days == day))
+    micros = pc.cast(landed["ts"], pa.int64()).to_numpy()
+    lo, hi = landed["ts"][int(np.argmin(micros))].as_py(), landed["ts"][int(np.argmax(micros))].as_py()
+    result.first_ts = min(filter(None, [result.first_ts, lo]))
+    result.last_ts = max(filter(None, [result.last_ts, hi]))
+    day_index = micros // US_PER_DAY
+    for index in np.unique(day_index):
+        day = dt.date(1970, 1, 1) + dt.timedelta(days=int(index))
+        piece = landed.filter(pa.array(day_index == index)) if len(day_index) and day_index.min() != day_index.max() else landed
         if day not in writers:
             writers[day] = pq.ParquetWriter(result.folder / f"date={day.isoformat()}.parquet", LANDED_SCHEMA,
-                                            compression="zstd")
+                                            compression="lz4")  # internal and re-read once: speed over size
         writers[day].write_table(piece)
         result.day_rows[day] = result.day_rows.get(day, 0) + piece.num_rows
 

@@ -2,13 +2,16 @@
 
 The steps, for day ``D`` (DESIGN §3):
 
-1. *classify* every landed row of ``D`` from all live file versions (``sql/publish_classify.sql``):
-   one row per ``(robot_id, ts)`` is kept, exact duplicates are dropped and counted, a key whose
-   rows disagree is quarantined whole (``conflicting_duplicate``), row-rule failures stay quarantined;
-2. *stage* ``poses/date=D/part-0.parquet`` and ``quarantine/date=D/part-0.parquet`` under
-   ``LAKE/.staging``;
-3. *verify* the staged files: the pandera models (``schemas.poses``, ``schemas.quarantine``) on the
-   tables, then the files' row counts and schemas read back from disk;
+1. *classify* the landed rows of ``D`` from all live file versions: keys held by more than one
+   valid row are found with a hash aggregate (``sql/publish_dup_keys.sql``) and only those rows
+   are ranked (``sql/publish_dup_rows.sql``): the earliest ingested copy is kept, agreeing copies
+   are dropped and counted, a key whose copies disagree is quarantined whole
+   (``conflicting_duplicate``); row-rule failures stay quarantined;
+2. *stage* ``poses/date=D/part-0.parquet`` (DuckDB ``COPY``, sorted by ``robot_id, ts``; memory is
+   DuckDB's sort of one day) and ``quarantine/date=D/part-0.parquet`` under ``LAKE/.staging``;
+3. *verify* the staged files read back from disk: schema, the pandera model
+   (``schemas.poses.Poses``) batch by batch with the sort order checked across batches, and the
+   row count against the per-file accounting; ``schemas.quarantine.Quarantine`` on the quarantine;
 4. *swap* each staged folder into place with :func:`pincode.atomic.replace_dir_atomic` (an
    atomic exchange: readers see the old day or the new one, never a mix or a gap);
 5. the caller records the partition and the per-file counts in the catalog in one transaction.
@@ -26,6 +29,7 @@ import shutil
 import uuid
 from pathlib import Path
 
+import pandera.errors
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
@@ -34,7 +38,7 @@ from pincode.atomic import remove_dir_atomic, replace_dir_atomic
 from pincode.errors import DataError
 from pincode.lake import layout
 from pincode.lake.duck import connect
-from pincode.sqlfiles import load_sql
+from pincode.sqlfiles import load_sql, sql_string_literal
 from schemas.poses import SCHEMA as POSES_SCHEMA, Poses
 from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA, Quarantine
 
@@ -76,6 +80,39 @@ def _verify(path: Path, schema: pa.Schema, rows: int) -> None:
         raise DataError(f"staged partition {path}: schema on disk differs from the contract")
 
 
+def _nullable(schema: pa.Schema) -> pa.Schema:
+    """``schema`` without metadata and with every field nullable (DuckDB marks some NOT NULL)."""
+    return pa.schema([field.with_nullable(True) for field in schema.remove_metadata()])
+
+
+def verify_poses(path: Path, batch_rows: int) -> tuple[int, int]:
+    """Check a staged poses file against :class:`schemas.poses.Poses`, one batch at a time.
+
+    Memory stays at one batch: each batch is validated alone and the sort order is checked across
+    batch boundaries. Returns ``(rows, robots)``; raises :class:`DataError` on a broken rule.
+    """
+    parquet = pq.ParquetFile(path)
+    if not _nullable(parquet.schema_arrow).equals(POSES_SCHEMA):
+        raise DataError(f"staged partition {path}: schema {parquet.schema_arrow} differs from the contract")
+    rows, robots, last = 0, set(), None
+    try:
+        for batch in parquet.iter_batches(batch_size=batch_rows):
+            table = pa.Table.from_batches([batch])
+            try:
+                Poses.validate(table)
+            except pandera.errors.SchemaError as exc:
+                raise DataError(f"staged partition {path}: {exc}") from exc
+            first = (table["robot_id"][0].as_py(), table["ts"][0].value)
+            if last is not None and not last < first:
+                raise DataError(f"staged partition {path}: rows not sorted by (robot_id, ts) at row {rows}")
+            last = (table["robot_id"][-1].as_py(), table["ts"][-1].value)
+            robots.update(pc.unique(table["robot_id"]).to_pylist())
+            rows += table.num_rows
+    finally:
+        parquet.close()
+    return rows, len(robots)
+
+
 def sha256_of(path: Path) -> str:
     """SHA-256 (hex) of a file's bytes."""
     digest = hashlib.sha256()
@@ -86,7 +123,7 @@ def sha256_of(path: Path) -> str:
 
 
 def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_group_rows: int = 1_000_000,
-                threads: int = 2) -> DayResult:
+                threads: int = 2, memory_mb: int = 1024) -> DayResult:
     """Publish day ``day`` from the landed fragments of the file versions ``shas``.
 
     With no fragments the day's partitions are removed (the last file that held it was replaced).
@@ -105,29 +142,35 @@ def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_g
         remove_dir_atomic(final_quarantine, staging)
         staging.rmdir()
         return DayResult(day, 0, 0, 0, 0, 0, 0, "", (), {}, removed=True)
-    con = connect(threads=threads)
-    try:
-        con.execute("create temp table classified as " + load_sql("publish_classify"),
-                    {"files": [str(p) for p in fragments]})
-        poses = con.sql(load_sql("publish_poses")).to_arrow_table().cast(POSES_SCHEMA)
-        quarantine = con.sql(load_sql("publish_quarantine"), params={"day": day, "run_id": run_id}).to_arrow_table()
-        quarantine = quarantine.cast(QUARANTINE_SCHEMA)
-        counts = con.sql(load_sql("publish_counts")).fetchall()
-    finally:
-        con.close()
-    rejected = quarantine.filter(pc.equal(quarantine["action"], "quarantined"))
-    by_rule = {row["rule"]: row["rule_count"] for row in rejected.group_by("rule").aggregate([("rule", "count")]).to_pylist()}
-    Poses.validate(poses)
-    Quarantine.validate(quarantine)
     staged_poses = staging / "poses" / layout.day_name(day)
     staged_quarantine = staging / "quarantine" / layout.day_name(day)
-    _write(poses, staged_poses / layout.PART, row_group_rows)
-    _verify(staged_poses / layout.PART, POSES_SCHEMA, poses.num_rows)
+    staged_poses.mkdir(parents=True)
+    params = {"files": [str(p) for p in fragments]}
+    con = connect(threads=threads)
+    try:
+        con.execute(f"set memory_limit = '{int(memory_mb)}MB'")
+        con.execute(f"set temp_directory = {sql_string_literal(staging / 'spill')}")
+        con.execute("create temp table dup_keys as " + load_sql("publish_dup_keys"), params)
+        con.execute("create temp table dup_rows as " + load_sql("publish_dup_rows"), params)
+        con.execute(f"copy ({load_sql('publish_poses')}) to {sql_string_literal(staged_poses / layout.PART)} "
+                    f"(format parquet, compression zstd, row_group_size {int(row_group_rows)})", params)
+        quarantine = con.sql(load_sql("publish_quarantine"), params={**params, "day": day, "run_id": run_id})
+        quarantine = quarantine.to_arrow_table().cast(QUARANTINE_SCHEMA)
+        counts = con.execute(load_sql("publish_counts"), params).fetchall()
+    finally:
+        con.close()
+    rows, robots = verify_poses(staged_poses / layout.PART, row_group_rows)
+    expected = sum(c[2] for c in counts)
+    if rows != expected:
+        raise DataError(f"staged partition {staged_poses / layout.PART}: {rows} rows on disk, {expected} expected")
+    rejected = quarantine.filter(pc.equal(quarantine["action"], "quarantined"))
+    by_rule = {row["rule"]: row["rule_count"] for row in rejected.group_by("rule").aggregate([("rule", "count")]).to_pylist()}
     if quarantine.num_rows:
+        Quarantine.validate(quarantine)
         _write(quarantine, staged_quarantine / layout.PART, row_group_rows)
         _verify(staged_quarantine / layout.PART, QUARANTINE_SCHEMA, quarantine.num_rows)
     before_swap(day, staging)
-    if poses.num_rows:
+    if rows:
         replace_dir_atomic(staged_poses, final_poses)
     else:
         remove_dir_atomic(final_poses, staging)
@@ -137,11 +180,10 @@ def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_g
         remove_dir_atomic(final_quarantine, staging)
     shutil.rmtree(staging, ignore_errors=True)
     part = final_poses / layout.PART
-    robots = len(set(poses["robot_id"].unique().to_pylist())) if poses.num_rows else 0
     return DayResult(
-        day=day, rows=poses.num_rows, robots=robots,
+        day=day, rows=rows, robots=robots,
         rows_quarantined=sum(c[4] for c in counts), rows_duplicate=sum(c[3] for c in counts),
         rows_conflicting=sum(c[5] for c in counts),
-        bytes=part.stat().st_size if poses.num_rows else 0,
-        content_sha256=sha256_of(part) if poses.num_rows else "",
+        bytes=part.stat().st_size if rows else 0,
+        content_sha256=sha256_of(part) if rows else "",
         counts=tuple((c[0], c[1], c[2], c[3], c[4]) for c in counts), quarantined_by_rule=by_rule)
