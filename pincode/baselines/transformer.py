@@ -37,6 +37,9 @@ def attend(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, causal: bool = Fal
     (On the CPU, torch's fused kernel costs milliseconds per call for one-token queries; this is
     tens of microseconds.) ``causal`` masks key ``j > i`` for query ``i`` (``Lq == Lk``).
     """
+    if q.shape[-2] == 1 and not causal:  # one query: broadcasting beats thousands of tiny matmuls
+        weights = torch.softmax((q * k).sum(-1) * (q.shape[-1] ** -0.5), dim=-1)  # (S, h, Lk)
+        return (weights.unsqueeze(-1) * v).sum(-2, keepdim=True)
     scores = torch.matmul(q, k.transpose(-1, -2)) * (q.shape[-1] ** -0.5)
     if causal:
         n = q.shape[-2]
@@ -74,16 +77,17 @@ class _DecoderLayer(nn.Module):
         k, v = self.kv_cross(memory).chunk(2, dim=-1)
         return self._split(k), self._split(v)
 
-    def forward(self, x: torch.Tensor, cache: list[torch.Tensor] | None,
-                memory_kv: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
-        """``x (S, L, W)``: one new token (``L = 1``) with ``cache`` holding the past keys and values
-        (extended in place), or a whole sequence (``cache=None``) under a causal mask."""
+    def forward(self, x: torch.Tensor, cache: dict[str, torch.Tensor] | None,
+                memory_kv: tuple[torch.Tensor, torch.Tensor], position: int = 0) -> torch.Tensor:
+        """``x (S, L, W)``: a whole sequence under a causal mask (``cache=None``), or, without autograd,
+        the one token at ``position`` with ``cache`` holding preallocated key/value buffers
+        ``(S, heads, T, d)`` that it fills in place."""
         q, k, v = self.qkv(self.norm1(x)).chunk(3, dim=-1)
         q, k, v = self._split(q), self._split(k), self._split(v)
         if cache is not None:
-            if cache:
-                k, v = torch.cat((cache[0], k), dim=2), torch.cat((cache[1], v), dim=2)
-            cache[:] = [k, v]
+            cache["k"][:, :, position : position + 1] = k
+            cache["v"][:, :, position : position + 1] = v
+            k, v = cache["k"][:, :, : position + 1], cache["v"][:, :, : position + 1]
         attn = attend(q, k, v, causal=cache is None)  # past only: causal
         x = x + self.self_out(self._merge(attn))
         q = self._split(self.q_cross(self.norm2(x)))
@@ -123,7 +127,7 @@ class TransformerForecaster(ResidualForecaster):
         memory_kv = [layer.memory_kv(memory) for layer in self.decoder]
         step_tokens = self.embed_step(steps) + pos  # (S, T-1, W)
         start = self.embed_init(init)[:, None]  # (S, 1, W)
-        if not torch.is_grad_enabled():
+        if not torch.is_grad_enabled():  # inference: decode step by step
             return self._decode(start, step_tokens, memory_kv)
         with torch.no_grad():
             fed_back = self._decode(start, step_tokens, memory_kv)
@@ -133,13 +137,16 @@ class TransformerForecaster(ResidualForecaster):
         return self.head(self.norm(x))
 
     def _decode(self, start: torch.Tensor, step_tokens: torch.Tensor, memory_kv: list) -> torch.Tensor:
-        """Autoregressive decoding with cached keys and values: ``(S, T-1, out_features)``."""
-        caches: list[list[torch.Tensor]] = [[] for _ in self.decoder]
+        """Autoregressive decoding (no autograd) with in-place key/value buffers: ``(S, T-1, out_features)``."""
+        s, n, w = step_tokens.shape
+        heads = self.spec.heads
+        caches = [{"k": step_tokens.new_empty(s, heads, n, w // heads), "v": step_tokens.new_empty(s, heads, n, w // heads)}
+                  for _ in self.decoder]
         token, outputs = start, []
-        for k in range(step_tokens.shape[1]):
+        for k in range(n):
             x = token + step_tokens[:, k : k + 1]
             for layer, cache, kv in zip(self.decoder, caches, memory_kv):
-                x = layer(x, cache, kv)
+                x = layer(x, cache, kv, position=k)
             residual = self.head(self.norm(x))  # (S, 1, out)
             outputs.append(residual)
             token = self.embed_residual(residual)
