@@ -47,6 +47,10 @@ def test_evaluate_refuses_long_horizons_and_missing_baselines(dataset, tmp_path,
     assert code == 2 and "no trained tcn" in err
     code, _, err = _run(["evaluate", "--dataset", str(dataset), "--baselines", "rnn"], capsys)
     assert code == 2 and "unknown baseline 'rnn'" in err
+    code, _, err = _run(["evaluate", "--dataset", str(dataset), "--model", "models:/x", "--horizons", "5"], capsys)
+    assert code == 2 and "neither a folder nor models:/NAME/VERSION" in err
+    code, _, err = _run(["evaluate", "--dataset", str(dataset), "--model", str(tmp_path / "none"), "--horizons", "5"], capsys)
+    assert code == 2 and "does not exist" in err
 
 
 def test_default_horizons_need_the_profile_horizons_to_fit(dataset, capsys):
