@@ -337,6 +337,11 @@ def _commit(lake: Path, con, plan: _Plan, landed: list[Landed], run_id: str, now
             pq.write_table(table, sink, compression="zstd")
             write_bytes_atomic(target, sink.getvalue().to_pybytes())
     dirty: set[dt.date] = set()
+    rejected = {item.sha256 for item in landed if item.rejected}
+    for path, old, new in plan.superseded:
+        if new in rejected:
+            log.warning("%s: the new content is rejected; the previous version %s stays in the lake", path, old[:12])
+    plan.superseded = [entry for entry in plan.superseded if entry[2] not in rejected]
     with catalog.transaction(con):
         for path, old, new in plan.superseded:
             dirty.update(catalog.days_of(con, old))

@@ -90,6 +90,19 @@ def test_changed_file_replaces_that_day_only(tmp_path, config):
     assert [s[0] for s in statuses] == ["superseded", "ingested"]
 
 
+def test_changed_file_that_is_rejected_keeps_the_previous_version(tmp_path, config):
+    src = tmp_path / "src"
+    path = write(poses_frame("2025-01-01"), src / "poses_2025-01-01.parquet")
+    ingest(src, tmp_path / "lake", config)
+    before = lake_bytes(tmp_path / "lake")
+    path.write_bytes(path.read_bytes()[:100])                    # re-delivered truncated
+    summary = ingest(src, tmp_path / "lake", config)
+    assert summary.files_quarantined == 1 and summary.files_changed == 0 and summary.days_published == ()
+    assert {k: v for k, v in lake_bytes(tmp_path / "lake").items() if k.startswith("poses/")} == before
+    statuses = _catalog(tmp_path / "lake", "select status from files order by ingested_at")
+    assert [s[0] for s in statuses] == ["ingested", "quarantined"]
+
+
 def test_changed_file_moving_to_another_day_removes_the_old_day(tmp_path, config):
     src = tmp_path / "src"
     write(poses_frame("2025-01-01"), src / "fleet.csv")
