@@ -36,7 +36,7 @@ from pincode.model.pincode_model import PINCoDE
 from pincode.progress import Progress
 from pincode.train.config import LoopSettings, TrainConfig
 from pincode.train.data import DatasetSource
-from pincode.train.distributed import DistInfo, init_distributed
+from pincode.train.distributed import DistInfo, barrier, init_distributed
 from pincode.train.logger import Logger, NullLogger, PrefixLogger
 from pincode.train.loop import train_loop
 from pincode.train.metrics import DEFAULT_HORIZONS_S, ade_by_horizon, limited, unicycle_forecast
@@ -189,11 +189,13 @@ def _done(folder: Path, resume: bool) -> StageResult | None:
     return None
 
 
-def _fresh(folder: Path, resume: bool) -> None:
-    """Without resume a stage starts from scratch: its old folder is removed."""
-    if not resume and folder.exists():
-        shutil.rmtree(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+def _fresh(folder: Path, resume: bool, info: DistInfo) -> None:
+    """Without resume a stage starts from scratch: its old folder is removed (by rank 0)."""
+    if info.is_main:
+        if not resume and folder.exists():
+            shutil.rmtree(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+    barrier(info)
 
 
 def _setup(config: StageConfig, logger: Logger | None, stage: str, info: DistInfo) -> Logger:
@@ -219,7 +221,7 @@ def train_autoencoder(dataset_path: str | Path, config: StageConfig, out_dir: st
     stage, folder = "ae", Path(out_dir) / "ae"
     if (done := _done(folder, resume)) is not None:
         return done
-    _fresh(folder, resume)
+    _fresh(folder, resume, info)
     started = time.monotonic()
     log = _setup(config, logger, stage, info)
     dataset = _open(dataset_path)
@@ -256,7 +258,7 @@ def _forecast_stage(stage: str, dataset_path, config: StageConfig, out_dir: Path
     if not (init / "config.json").is_file():
         need = "run `pincode train ae` first" if from_autoencoder else "train the previous stage first"
         raise DataError(f"{stage}: no model at {init} ({need})")
-    _fresh(folder, resume)
+    _fresh(folder, resume, info)
     started = time.monotonic()
     log = _setup(config, logger, stage, info)
     dataset = _open(dataset_path)

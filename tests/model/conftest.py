@@ -1,0 +1,12 @@
+"""One torch thread: these tiny models are fastest single-threaded on the shared 2-core machine."""
+
+import pytest
+import torch
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
