@@ -131,3 +131,20 @@ def test_sql_runs_while_an_ingest_holds_the_catalog(tiny_lake):
         con.close()
     assert out.returncode == 0, out.stderr
     assert out.stdout.splitlines() == ["n", "23"]
+
+
+def test_readme_sql_examples_run_with_the_shown_columns(tiny_lake):
+    import shlex
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Querying the lake", 1)[1]
+    lines = section.splitlines()
+    examples = [(i, ln[2:]) for i, ln in enumerate(lines) if ln.startswith("$ pincode sql")]
+    assert len(examples) >= 3
+    for i, cmd in examples:
+        argv = shlex.split(cmd)[2:]
+        argv[argv.index("--lake") + 1] = str(tiny_lake)
+        result = CliRunner().invoke(sql_command, argv)
+        assert result.exit_code == 0, (cmd, result.output)
+        assert result.output.splitlines()[0].split() == lines[i + 1].split(), cmd
