@@ -1,0 +1,55 @@
+"""Output files: DESIGN §2 schema, one file per day, determinism, CSV, atomic names."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pyarrow as pa
+import pyarrow.csv as pacsv
+import pyarrow.parquet as pq
+
+from pincode.sim import SimConfig, simulate
+
+
+def test_pose_file_has_the_design_schema(small_run):
+    files = small_run.pose_files()
+    assert [f.name for f in files] == ["poses_2026-01-05.parquet"]
+    table = pq.read_table(files[0])
+    assert table.schema.names == ["robot_id", "ts", "x", "y", "theta", "v", "omega"]
+    assert table.schema.field("robot_id").type == pa.string()
+    assert table.schema.field("ts").type == pa.timestamp("us", tz="UTC")
+    for c in ("x", "y", "theta", "v", "omega"):
+        assert table.schema.field(c).type == pa.float64()
+    assert table.num_rows == small_run.rows
+    assert sorted(set(table.column("robot_id").to_pylist())) == [f"R{r:03d}" for r in range(8)]
+    # one day, about 86400 records per robot (drops and duplicates change it by ~1 %)
+    assert 0.95 * 8 * 86400 < table.num_rows < 8 * 86400
+    ts = table.column("ts").cast("int64").to_numpy()
+    assert ts.min() >= 1767571200 * 10**6 and ts.max() < (1767571200 + 86400) * 10**6
+
+
+def test_plans_have_waypoints_with_kinds(small_run):
+    plans = pq.read_table(small_run.out_dir / "plans" / "plans_2026-01-05.parquet")
+    assert plans.schema.names == ["robot_id", "task_id", "waypoint", "x", "y", "theta", "planned_ts", "kind"]
+    kinds = set(plans.column("kind").to_pylist())
+    assert {"fetch", "carry", "dwell", "return", "park"} <= kinds
+    assert plans.num_rows == small_run.plan_rows > 100
+
+
+def test_same_seed_gives_identical_bytes_and_other_seed_differs(tmp_path, small_config, small_run):
+    again = simulate(dataclasses.replace(small_config, workers=2), tmp_path / "again")
+    for sub, name in (("poses", "poses_2026-01-05.parquet"), ("plans", "plans_2026-01-05.parquet")):
+        assert (again.out_dir / sub / name).read_bytes() == (small_run.out_dir / sub / name).read_bytes()
+    other = simulate(SimConfig(robots=2, days=1, seed=4, workers=1), tmp_path / "other")
+    first = simulate(SimConfig(robots=2, days=1, seed=3, workers=1), tmp_path / "first")
+    assert (other.pose_files()[0].read_bytes() != first.pose_files()[0].read_bytes())
+    assert not list(tmp_path.rglob(".tmp-*"))
+
+
+def test_csv_format_writes_iso_timestamps(tmp_path):
+    run = simulate(SimConfig(robots=2, days=2, seed=1, workers=1, format="csv", start="2026-02-27"), tmp_path)
+    assert [f.name for f in run.pose_files()] == ["poses_2026-02-27.csv", "poses_2026-02-28.csv"]
+    table = pacsv.read_csv(run.pose_files()[0], convert_options=pacsv.ConvertOptions(column_types={"ts": pa.string()}))
+    assert table.schema.names == ["robot_id", "ts", "x", "y", "theta", "v", "omega"]
+    first = table.column("ts")[0].as_py()
+    assert first.startswith("2026-02-27T00:00:") and first.endswith("Z")
