@@ -39,3 +39,29 @@ def test_month_defaults_to_the_month_before_the_scheduled_start():
     assert previous_month(dt.datetime(2027, 1, 1, 3, 0, tzinfo=utc)) == "2026-12"
     # 00:30 on 1 March in UTC+2 is still February in UTC
     assert previous_month(dt.datetime(2026, 3, 1, 0, 30, tzinfo=dt.timezone(dt.timedelta(hours=2)))) == "2026-01"
+
+
+def test_prefect_deploy_registers_monthly_on_the_server(services):
+    import asyncio
+    import subprocess
+
+    env = {**services.env, "PREFECT_API_URL": services.api_url, "PREFECT_HOME": str(services.state / "prefect")}
+    out = subprocess.run([str(ROOT / ".venv" / "bin" / "prefect"), "--no-prompt", "deploy", "--all"], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+    async def read():
+        from prefect.client.orchestration import get_client
+        from prefect.settings import PREFECT_API_URL, temporary_settings
+
+        with temporary_settings(updates={PREFECT_API_URL: services.api_url}):
+            async with get_client() as client:
+                return await client.read_deployment_by_name("monthly-retrain/monthly")
+
+    dep = asyncio.run(read())
+    assert dep.work_pool_name == "pincode-process" and dep.entrypoint == "flows/monthly_retrain.py:monthly_retrain"
+    (sched,) = dep.schedules
+    assert sched.schedule.cron == "0 3 1 * *" and sched.schedule.timezone == "UTC" and sched.active
+    assert dep.global_concurrency_limit is not None and dep.global_concurrency_limit.limit == 1
+    assert str(dep.concurrency_options.collision_strategy).endswith("ENQUEUE")
+    assert dep.pull_steps[0]["prefect.deployments.steps.set_working_directory"]["directory"] == "{{ $PINCODE_ROOT }}"
