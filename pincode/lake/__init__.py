@@ -1,1 +1,19 @@
-"""The pose-log lake: ingest, validation, quarantine, atomic publishing, catalog and views."""
+"""The pose-log lake: ingest, validation, quarantine, atomic publishing, catalog and views (docs/lake.md).
+
+Public API (import from the modules; nothing is imported here, so ``import pincode.lake`` is free):
+
+- :func:`pincode.lake.ingest.ingest` ``(source, lake, config, start=None, end=None, progress=None)
+  -> IngestSummary``: pose-log files into the lake (``pincode ingest``).
+- :class:`pincode.lake.config.IngestConfig`: rules and thresholds (profile table ``[ingest]``).
+- :func:`pincode.lake.views.open_lake` ``(lake_root) -> duckdb connection``: in-memory DuckDB with
+  every ``sql/views_<name>.sql`` over the lake (``pincode sql``).
+- :func:`pincode.lake.publish.publish_day`: staging, verification and atomic swap of one day.
+- :mod:`pincode.lake.catalog`: the ``catalog.duckdb`` tables (files, file_days, partitions, runs).
+- :func:`pincode.lake.bench.bench_ingest` / :func:`~pincode.lake.bench.bench_case`: timing and peak
+  memory of an ingest, for ``pincode bench``.
+- :mod:`pincode.lake.layout`: where everything lives under a lake root.
+
+Internals: :mod:`~pincode.lake.sources` (finding and hashing files), :mod:`~pincode.lake.read`
+(chunked reading, file rules), :mod:`~pincode.lake.parse` (typing), :mod:`~pincode.lake.land`
+(row rules, per-day fragments), :mod:`~pincode.lake.duck` (the one place that opens DuckDB).
+"""

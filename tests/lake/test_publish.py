@@ -204,3 +204,18 @@ def test_month_range_selects_files_and_bounds_undated_names(tmp_path, config):
     assert summary.files_seen == 2
     assert summary.days_published == ("2025-02-01", "2025-02-02")
     assert summary.quarantined_by_rule == {"ts_outside_declared_range": 20}
+
+
+def test_small_chunks_give_the_same_lake(tmp_path):
+    """Reading 7 rows at a time (days split across chunks, a file spanning midnight) changes nothing."""
+    src = tmp_path / "src"
+    frame = pd.concat([poses_frame("2025-01-01", start_s=86_390), poses_frame("2025-01-03")], ignore_index=True)
+    frame.loc[frame.index[5], "x"] = np.nan
+    write(frame, src / "fleet.csv")
+    big = ingest(src, tmp_path / "big", IngestConfig(quarantine_error_fraction=1.0))
+    small = ingest(src, tmp_path / "small", IngestConfig(quarantine_error_fraction=1.0, chunk_rows=7))
+    assert big.days_published == small.days_published == ("2025-01-01", "2025-01-02", "2025-01-03")
+    query = "select robot_id, ts, x, y, theta, v, omega from poses order by all"
+    assert open_lake(tmp_path / "big").sql(query).fetchall() == open_lake(tmp_path / "small").sql(query).fetchall()
+    rows = open_lake(tmp_path / "small").sql("select file_row from quarantine").fetchall()
+    assert rows == [(5,)]
