@@ -14,7 +14,9 @@ One run, in visible phases:
 5. *commit*: fragments move into ``LAKE/landed``, then one catalog transaction records the files,
    their days, and marks those days dirty;
 6. *publish* every dirty day (:func:`pincode.lake.publish.publish_day`: staging, verify, atomic
-   swap), each followed by one catalog transaction (partition, per-file counts, day clean).
+   swap), each followed by one catalog transaction (partition, per-file counts, day clean);
+7. *views*: the ``sql/views_*.sql`` views are (re)created inside ``catalog.duckdb`` too, for
+   whoever opens that file while no ingest runs (``pincode sql`` does not: it never blocks).
 
 A crash at any point leaves every published day readable (old or new) and the next run converges:
 uncommitted landings are redone, dirty days are re-published (byte-identical output). Memory is
@@ -43,6 +45,7 @@ from pincode.lake.config import IngestConfig
 from pincode.lake.land import Landed, land_file, undated_quarantine
 from pincode.lake.publish import DayResult, publish_day
 from pincode.lake.sources import SourceFile, discover, overlaps, sha256_file
+from pincode.lake.views import create_view, view_names
 from pincode.progress import Progress
 from pincode.sqlfiles import load_sql
 
@@ -210,6 +213,8 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
         _remove_if_empty(layout.staging_root(lake))
         con.execute(load_sql("catalog_update_file_counts"))
         con.execute(load_sql("catalog_mark_ingested"))
+        for name in view_names():  # DESIGN §3: the catalog also carries the views, for readers of the file
+            create_view(con, name, lake)
         summary = _summary(con, run_id, lake, files, plan, landed, results, warnings, seconds, t_total)
         con.execute(load_sql("catalog_finish_run"), {
             "run_id": run_id, "finished_at": dt.datetime.now(UTC), "status": "succeeded", "message": None,

@@ -148,3 +148,14 @@ def test_readme_sql_examples_run_with_the_shown_columns(tiny_lake):
         result = CliRunner().invoke(sql_command, argv)
         assert result.exit_code == 0, (cmd, result.output)
         assert result.output.splitlines()[0].split() == lines[i + 1].split(), cmd
+
+
+def test_catalog_file_carries_the_views(tiny_lake):
+    from pincode.lake.duck import connect
+
+    con = connect(tiny_lake / "catalog.duckdb", read_only=True)
+    try:
+        assert con.sql("select count(*) from poses").fetchall() == [(23,)]
+        assert con.sql("select count(*) from files where status = 'ingested'").fetchall() == [(2,)]
+    finally:
+        con.close()
