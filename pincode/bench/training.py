@@ -1,0 +1,91 @@
+"""Training benchmark (DESIGN §8): windows per second of optimisation steps, fp32 and bf16, 1 and 2 processes.
+
+The model is the profile's (``bench`` by default: the CPU yardstick); the data are synthetic
+unicycle windows (speed does not depend on values). Each case runs the real loop,
+:func:`pincode.train.loop.train_loop`, for a few steps and divides the windows it trained on by the
+seconds of its forward/backward/step phases. DDP runs the same loop under ``torchrun`` with 2
+processes (gloo on the CPU), each process its shard of the global batch.
+
+By hand (one DDP worker): ``torchrun --nproc_per_node 2 -m pincode.bench.training PROFILE HORIZON STEPS BATCH``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from dataclasses import replace
+
+import torch
+
+from pincode.bench.inference import synthetic_inputs
+from pincode.config import load_section
+from pincode.model.config import ModelConfig
+from pincode.model.losses import weights_of
+from pincode.model.pincode_model import PINCoDE
+from pincode.train.config import LoopSettings
+from pincode.train.data import TensorSource
+from pincode.train.distributed import init_distributed
+from pincode.train.loop import train_loop
+from pincode.train.objectives import ForecastObjective
+
+BENCH_STATS = {"x_mean": 50.0, "y_mean": 30.0, "pos_std": 20.0, "v_std": 0.6, "omega_std": 0.4}
+
+
+def windows_per_s(profile: str, horizon_s: int, precision: str, steps: int, batch: int, quick: bool = False) -> float:
+    """Windows per second over ``steps`` optimisation steps of the profile's model (this process's group)."""
+    info = init_distributed()
+    config = load_section(profile, "model", ModelConfig)
+    if quick:
+        config = replace(config, ae_hidden=16, field_hidden=16)
+    torch.manual_seed(0)
+    model = PINCoDE(config, BENCH_STATS)
+    model.freeze_autoencoder()
+    pose0, controls, truth = synthetic_inputs(batch * (steps + 1), config.n_robots, horizon_s)
+    source = TensorSource(truth, controls, batch_size=batch, shuffle=False)
+    settings = LoopSettings(epochs=1, max_steps=steps + 1, precision=precision, eval_every=10**6)
+    # the first step warms the allocator and thread pool; the loop's own seconds then cover all steps
+    result = train_loop(ForecastObjective(model, weights_of(config)), source, settings, dist_info=info, log_every=10**6)
+    return result.windows / result.seconds
+
+
+def run_training_bench(profile: str = "bench", horizons_s: tuple[int, ...] = (60, 240), steps: int = 3,
+                       batch: int = 64, quick: bool = False, repeats: int = 1) -> dict:
+    """The ``training`` object of the benchmark JSON: windows/s per horizon and precision, and DDP with 2 processes."""
+    if quick:
+        horizons_s, steps, batch = (10,), 1, 4
+    per_horizon: dict[str, dict[str, float]] = {}
+    for horizon in horizons_s:
+        per_horizon[str(horizon)] = {
+            precision: max(windows_per_s(profile, horizon, precision, steps, batch, quick) for _ in range(repeats))
+            for precision in ("fp32", "bf16")
+        }
+    first = str(horizons_s[0])
+    ddp = ddp_windows_per_s(profile, horizons_s[0], steps, batch, quick)
+    return {"profile": profile, "batch": batch, "steps": steps, "by_horizon_s": per_horizon,
+            "windows_per_s": {"fp32": per_horizon[first]["fp32"], "bf16": per_horizon[first]["bf16"], "ddp2": ddp},
+            "windows_per_s_horizon_s": horizons_s[0]}
+
+
+def ddp_windows_per_s(profile: str, horizon_s: int, steps: int, batch: int, quick: bool = False) -> float:
+    """Windows/s of the same loop under ``torchrun --nproc_per_node 2`` (1 thread per process)."""
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
+           "-m", "pincode.bench.training", profile, str(horizon_s), str(steps), str(batch), "1" if quick else "0"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"DDP benchmark failed (exit {done.returncode}): {done.stderr.strip()[-2000:]}")
+    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
+    return float(json.loads(lines[-1])["windows_per_s"])
+
+
+def _main(argv: list[str]) -> None:
+    profile, horizon, steps, batch, quick = argv[0], int(argv[1]), int(argv[2]), int(argv[3]), argv[4] == "1"
+    rate = windows_per_s(profile, horizon, "fp32", steps, batch, quick)
+    if int(os.environ.get("RANK", "0")) == 0:
+        print(json.dumps({"windows_per_s": rate}))
+
+
+if __name__ == "__main__":
+    _main(sys.argv[1:])

@@ -1,0 +1,80 @@
+"""``pincode bench inference | pipeline | training | all [--json FILE]``: figures for this machine.
+
+Each prints a table and, with ``--json``, writes DESIGN §8's JSON with the machine beside the figures.
+``--quick`` shrinks every case to seconds (for the test suite and a first look), never for reporting.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+
+import click
+
+from pincode.errors import PincodeError
+
+KINDS = ("inference", "pipeline", "training", "all")
+
+
+@click.command(name="bench")
+@click.argument("kind", type=click.Choice(KINDS))
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the figures as JSON here.")
+@click.option("--quick", is_flag=True, help="Tiny cases that run in seconds (checks that the bench works; not figures to report).")
+@click.option("--batch", type=int, default=None, help="inference: sequences per forward pass (default 2048).")
+@click.option("--repeats", type=int, default=None, help="Timed repeats after one warm-up (default 3).")
+@click.option("--threads", type=int, default=None, help="torch intra-op threads (default: torch's choice).")
+@click.option("--workdir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="pipeline: where the simulated lakes are written (default a temporary folder).")
+@click.option("--days", "days_list", default=None, help="pipeline: comma-separated day counts (default 1,3,7).")
+@click.option("--robots", "robots_list", default=None, help="pipeline: comma-separated fleet sizes (default 10,100).")
+def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, repeats: int | None,
+            threads: int | None, workdir: Path | None, days_list: str | None, robots_list: str | None) -> None:
+    """Benchmark KIND on this machine (DESIGN §8) and print a table."""
+    import torch
+
+    from pincode.bench.machine import machine_info
+    from pincode.bench.report import format_tables
+
+    if threads is not None:
+        if threads < 1:
+            raise PincodeError(f"--threads: must be >= 1, got {threads}")
+        torch.set_num_threads(threads)
+    out: dict = {"machine": machine_info()}
+    if kind in ("inference", "all"):
+        from pincode.bench.inference import InferenceCase, run_inference_bench
+
+        case = InferenceCase(batch=16, horizon_s=10, repeats=1, peak_n=256) if quick else InferenceCase()
+        case = InferenceCase(batch=case.batch if batch is None else batch, robots=case.robots, horizon_s=case.horizon_s,
+                             repeats=repeats or case.repeats, peak_n=case.peak_n)
+        if case.batch < 1:
+            raise PincodeError(f"--batch: must be >= 1, got {case.batch}")
+        out["inference"] = run_inference_bench(case, quick=quick)
+    if kind in ("pipeline", "all"):
+        from pincode.bench.pipeline import run_pipeline_bench
+
+        days = _int_list(days_list, "--days") or ([1, 2] if quick else [1, 3, 7])
+        robots = _int_list(robots_list, "--robots") or ([4] if quick else [10, 100])
+        with tempfile.TemporaryDirectory(prefix="pincode-bench-") as tmp:
+            out["pipeline"] = run_pipeline_bench(days, robots, workdir or Path(tmp), quick=quick)
+    if kind in ("training", "all"):
+        from pincode.bench.training import run_training_bench
+
+        out["training"] = run_training_bench(quick=quick, repeats=repeats or (1 if quick else 3))
+    click.echo(format_tables(out))
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(out, indent=2) + "\n")
+        click.echo(f"wrote {json_path}")
+
+
+def _int_list(text: str | None, option: str) -> list[int]:
+    if text is None:
+        return []
+    try:
+        values = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError as exc:
+        raise PincodeError(f"{option}: expected comma-separated integers, got {text!r}") from exc
+    if not values or min(values) < 1:
+        raise PincodeError(f"{option}: values must be >= 1, got {text!r}")
+    return values
