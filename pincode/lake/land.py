@@ -88,7 +88,7 @@ def row_rules(frame: pd.DataFrame, schema: pandera.DataFrameSchema, rule: np.nda
         raise RuntimeError(f"raw log schema failed without row failures: {exc.failure_cases.head()}")
     checks = cases["check"].astype(str)
     columns = cases["column"].astype(str)
-    names = np.where(checks == "not_nullable", columns.map(lambda c: _NULL_RULE.get(c, "not_finite")), checks)
+    names = np.where(checks == "not_nullable", columns.map(_NULL_RULE).fillna("not_finite"), checks)
     value = cases["failure_case"].astype(str)
     text = np.where(checks == "not_nullable", columns + " is null or NaN", columns + "=" + value + " (" + names + ")")
     found = pd.DataFrame({"index": cases["index"].astype(np.int64).to_numpy(), "rule": names, "detail": text})
@@ -190,7 +190,7 @@ def _write_chunk(result: Landed, table: pa.Table, frame: pd.DataFrame, rule: np.
         full = np.full(len(frame), None, dtype=object)
         full[bad_rows] = raw_text(table, bad_rows).to_numpy(zero_copy_only=False)
         raw = pa.array(full, type=pa.string())
-        no_day[bad_rows[np.array([r in TS_RULES for r in rule[bad_rows]], dtype=bool)]] = True
+        no_day[bad_rows[np.isin(rule[bad_rows].astype(str), sorted(TS_RULES))]] = True
     landed = _table(frame, rule, detail, raw, result.src, result.sha256, run_id)
     if no_day.any():
         undated.append(landed.filter(pa.array(no_day)))

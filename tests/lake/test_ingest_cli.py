@@ -46,3 +46,20 @@ def test_ingest_cli_user_errors_exit_2(tmp_path, capsys):
             raise AssertionError(f"{argv} did not fail")
     err = capsys.readouterr().err
     assert "error: source" in err and "error: --month: expected YYYY-MM" in err and "either --month or --from" in err
+
+
+def test_a_second_ingest_is_refused_while_one_holds_the_lake(tmp_path):
+    import subprocess
+    import sys
+
+    from pincode.lake.catalog import open_catalog
+
+    write(poses_frame("2025-01-03"), tmp_path / "src" / "poses_2025-01-03.parquet")
+    con = open_catalog(tmp_path / "lake")          # what a running ingest holds
+    try:
+        out = subprocess.run([sys.executable, "-m", "pincode", "ingest", str(tmp_path / "src"), "--lake",
+                              str(tmp_path / "lake")], capture_output=True, text=True, timeout=60)
+    finally:
+        con.close()
+    assert out.returncode == 2
+    assert "another ingest is running" in out.stderr
