@@ -180,6 +180,8 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
         raise DataError(f"--from {start_d} is after --to {end_d}")
     lo, hi = run_range(start_d, end_d)
     files = [f for f in discover(source) if overlaps(f.declared, lo, hi)]
+    if not files:
+        log.warning("%s: no pose-log files (.parquet, .csv, .csv.gz) in the requested range", source)
     now = dt.datetime.now(UTC)
     lake.mkdir(parents=True, exist_ok=True)
     con = catalog.open_catalog(lake)
@@ -214,7 +216,10 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
         con.execute(load_sql("catalog_update_file_counts"))
         con.execute(load_sql("catalog_mark_ingested"))
         for name in view_names():  # DESIGN §3: the catalog also carries the views, for readers of the file
-            create_view(con, name, lake)
+            try:
+                create_view(con, name, lake)
+            except DataError as exc:  # a broken view file must not fail an ingest that has published
+                log.warning("catalog view %s not created: %s", name, exc)
         summary = _summary(con, run_id, lake, files, plan, landed, results, warnings, seconds, t_total)
         con.execute(load_sql("catalog_finish_run"), {
             "run_id": run_id, "finished_at": dt.datetime.now(UTC), "status": "succeeded", "message": None,
