@@ -3,10 +3,13 @@
 Tasks arrive as a Poisson process whose rate follows an hourly demand profile (two shifts, a
 lunch dip, a quiet night) scaled by the weekday. A task names a pod (popularity is skewed: a few
 pods are wanted often) and is given to the idle robot nearest to it, or to a robot that has just
-finished a task (chaining, as real fleets do). A task is planned whole when it starts:
+finished a task (chaining, as real fleets do). A task is planned in two parts, each when it starts:
 
-``fetch`` (drive to the pod) -> lift -> ``carry`` (to the least busy station; stops in its queue
+``fetch`` (drive to the pod) -> lift; then, from under the pod, ``carry`` (to the station whose
+queue clears first; the robot waits under the pod while that queue is long; stops in the queue
 lane are ``queue`` waypoints) -> ``dwell`` (picking) -> ``return`` (back to the pod) -> drop.
+A part that cannot be planned is retried a little later from where the robot waits (a bay or
+under its pod, cells nobody else uses).
 
 After a task a robot with a low battery goes to a free charger (``charge``); with nothing to do it
 drives to its home bay (``park``) and idles. After ``last_task_h`` no task starts and everyone
@@ -74,6 +77,9 @@ class _Robot:
     charger: int = -1
     backoff: float = 2.0
     retry_task: tuple[float, int] | None = None
+    deferred: int = 0
+    task_id: int = -1
+    next_waypoint: int = 0
     prims: list = dataclasses.field(default_factory=list)
 
 
@@ -136,6 +142,8 @@ class _Day:
             if kind == "task":
                 self.pending.append((t, -1))
                 self.dispatch(t)
+            elif kind == "carry":
+                self.plan(self.robots[who], t, "carry", None)
             else:
                 self.free(self.robots[who], t)
         robots = []
@@ -201,22 +209,31 @@ class _Day:
         state = rb.cell * 4 + rb.d
         theta = rb.theta
         try:
-            if what == "task":
+            if what == "task":                      # fetch: drive to the pod and lift it
                 pod = arg[1] if arg[1] >= 0 and not self.pod_busy[arg[1]] else self.pick_pod()
                 arg = (arg[0], pod)
                 pod_cell = int(layout.pods[pod])
                 route = router.route(state, pod_cell)
                 t1, theta = b.drive(route, t, theta, False, "fetch")
                 b.hold(pod_cell, t1, t1 + cfg.lift_s)
-                t1 += cfg.lift_s
+                t_end, end_state, end_cell = t1 + cfg.lift_s, route[-1], pod_cell
+            elif what == "carry":                   # carry, queue, dwell, return, drop
+                pod_cell = rb.cell
                 st = int(np.argmin(self.station_free + 1e-3 * np.arange(len(self.station_free))))
                 station = int(layout.stations[st])
-                route = router.route(route[-1], station)
-                estimate = 1.0 * len(route)
-                start = max(t1, self.station_free[st] - estimate - float(self.rng.uniform(0, 15)))
-                if start > t1:
-                    b.hold(pod_cell, t1, start)
-                t2, theta = b.drive(route, start, theta, True, "carry")
+                route = router.route(state, station)
+                start = self.station_free[st] - b.estimate(route, True) - float(self.rng.uniform(0, 10))
+                if start > t + 1.0 and rb.deferred < 6:   # that queue is long: wait under the pod
+                    rb.deferred += 1
+                    self.res.park(start_cell, rb.index, t)
+                    self.push(start, "carry", rb.index)
+                    return
+                # first come, first served: the station is closed to this robot until it is free
+                fifo = self.res.commit((station,), (t,), (max(t, self.station_free[st]),), -2)
+                try:
+                    t2, theta = b.drive(route, t, theta, True, "carry")
+                finally:
+                    self.res.rollback([fifo])
                 b.waypoints[-1] = b.waypoints[-1][:3] + ("dwell",)
                 dwell = cfg.dwell_median_s * float(np.exp(0.45 * self.rng.standard_normal()))
                 b.hold(station, t2, t2 + dwell)
@@ -235,33 +252,39 @@ class _Day:
             b.rollback()
             self.res.park(start_cell, rb.index, t)
             self.failed += 1
-            rb.status = "retry"
             if what == "task":
                 rb.retry_task = arg
-            self.push(t + rb.backoff, "free", rb.index)
+            self.push(t + rb.backoff, "carry" if what == "carry" else "free", rb.index)
             rb.backoff = min(rb.backoff * 2.0, 30.0)
+            rb.status = "retry"
             return
         # success: release what the robot held, commit the plan
         rb.backoff = 2.0
-        if rb.pod >= 0:
-            self.pod_busy[rb.pod] = False
-            rb.pod = -1
-        if rb.charger >= 0:
-            self.charger_busy[rb.charger] = False
-            rb.charger = -1
-        task_id = self.day_index * 1_000_000 + self.task_counter
-        self.task_counter += 1
+        if what != "carry":
+            if rb.pod >= 0:
+                self.pod_busy[rb.pod] = False
+                rb.pod = -1
+            if rb.charger >= 0:
+                self.charger_busy[rb.charger] = False
+                rb.charger = -1
+            rb.task_id = self.day_index * 1_000_000 + self.task_counter
+            rb.next_waypoint = 0
+            self.task_counter += 1
         for k, (tw, cell, th, kind) in enumerate(b.waypoints):
-            self.waypoints.append((rb.index, task_id, k, tw, cell, th, kind))
+            self.waypoints.append((rb.index, rb.task_id, rb.next_waypoint + k, tw, cell, th, kind))
+        rb.next_waypoint += len(b.waypoints)
         rb.prims.extend(b.prims)
         rb.battery -= b.moving_s / (cfg.battery_motion_h * 3600.0) + (t_end - t) / (IDLE_DRAIN_H * 3600.0)
         rb.cell, rb.d, rb.theta = end_cell, end_state % 4, theta
         self.res.park(end_cell, rb.index, t_end)
         rb.status = "busy"
         if what == "task":
-            self.tasks += 1
             rb.pod = arg[1]
             self.pod_busy[rb.pod] = True
+            rb.deferred = 0
+            self.push(t_end, "carry", rb.index)
+        elif what == "carry":
+            self.tasks += 1
             self.push(t_end, "free", rb.index)
         elif what == "charge":
             rb.charger = arg

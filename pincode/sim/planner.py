@@ -37,7 +37,7 @@ LOOKAHEAD_CELLS = 3
 """Cells of the next run that must be free before a robot stops to turn into it."""
 MAX_WAIT_S = 30.0
 """Longest single wait before the way ahead is checked again [s]."""
-SLOW_SPEEDS = (0.7, 0.5, 0.35)
+SLOW_SPEEDS = (0.6, 0.35)
 """Cruise fractions tried, before stopping, to follow a slower robot ahead."""
 PRIVATE = (POD, BAY)
 """Cell kinds only one robot ever uses: waiting there never blocks anyone."""
@@ -106,6 +106,24 @@ class PlanBuilder:
             else:
                 t, theta = self._rotate(op[1], op[2], op[3], t, theta, factor)
         return t, theta
+
+    def estimate(self, states: list[int], loaded: bool) -> float:
+        """Free-flow duration [s] of route ``states`` (no waiting), for timing decisions."""
+        factor = self.limits["loaded"] if loaded else 1.0
+        v, a = self.limits["v"] * factor, self.limits["a"] * factor
+        total, run, prev = 0.0, 0, states[0]
+        for s in states[1:]:
+            if s // 4 == prev // 4:
+                if run:
+                    total += trapezoid(run * self.layout.cell_m, v, a)[0] + self.settle_s
+                    run = 0
+                total += self._rotation_time(prev % 4, s % 4, factor) + ROT_SETTLE_S
+            else:
+                run += 1
+            prev = s
+        if run:
+            total += trapezoid(run * self.layout.cell_m, v, a)[0] + self.settle_s
+        return total
 
     def _dry_run(self, cells: list[int], delay: float, factor: float) -> tuple[list[int], list[float], list[float]]:
         """Cells and hold intervals (relative to the stop) of driving ``cells`` at full speed

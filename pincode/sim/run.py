@@ -113,10 +113,10 @@ def simulate_day(config: SimConfig, day_index: int, out_dir: Path) -> DayResult:
         for key, val in rec.items():
             parts[key].append(val)
     cols = {k: np.concatenate(v) for k, v in parts.items()}
+    del parts
     ts_us = day_start_us + np.round(cols.pop("t_s") * 1e6).astype(np.int64)
-    order = np.argsort(ts_us, kind="stable")
     names = robot_names(config.robots)
-    table = pose_table(cols["robot"][order], ts_us[order], {k: v[order] for k, v in cols.items() if k != "robot"}, names)
+    table = pose_table(cols.pop("robot"), ts_us, cols, names)     # by robot, then time
     write_poses(table, pose_path(out_dir, date, config.format), config.format)
     plans = plan_table(plan.waypoints, names, day_start_us, layout.centre)
     write_plans(plans, plan_path(out_dir, date))
