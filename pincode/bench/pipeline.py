@@ -56,7 +56,7 @@ def growth_exponent(rows: list[int], seconds: list[float]) -> float | None:
 def run_pipeline_bench(days_list: list[int], robots_list: list[int], workdir: Path, quick: bool = False) -> dict:
     """The ``pipeline`` object of the benchmark JSON (DESIGN §8)."""
     workdir = Path(workdir)
-    dataset_config = DatasetConfig(window_s=60, slide_s=10, top_n=2) if quick else DatasetConfig()
+    dataset_config = DatasetConfig(window_s=60, slide_s=10, top_n=2, train_fraction=1.0) if quick else DatasetConfig()
     cases = []
     for robots in robots_list:
         for days in days_list:

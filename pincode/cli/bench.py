@@ -54,7 +54,7 @@ def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, r
         from pincode.bench.pipeline import run_pipeline_bench
 
         days = _int_list(days_list, "--days") or ([1, 2] if quick else [1, 3, 7])
-        robots = _int_list(robots_list, "--robots") or ([4] if quick else [10, 100])
+        robots = _int_list(robots_list, "--robots") or ([2] if quick else [10, 100])
         with tempfile.TemporaryDirectory(prefix="pincode-bench-") as tmp:
             out["pipeline"] = run_pipeline_bench(days, robots, workdir or Path(tmp), quick=quick)
     if kind in ("training", "all"):

@@ -68,3 +68,16 @@ def test_bad_option_is_one_line_error():
     done = _run("inference", "--quick", "--batch", "0")
     assert done.returncode == 2
     assert done.stderr.strip() == "error: --batch: must be >= 1, got 0"
+
+
+def test_pipeline_bench_runs_simulate_ingest_and_build(tmp_path):
+    out = tmp_path / "pipe.json"
+    done = _run("pipeline", "--quick", "--json", str(out), "--workdir", str(tmp_path / "work"))
+    assert done.returncode == 0, done.stderr
+    pipe = json.loads(out.read_text())["pipeline"]
+    assert [(c["days"], c["robots"]) for c in pipe["cases"]] == [(1, 2), (2, 2)]
+    for case in pipe["cases"]:
+        assert case["rows"] > 0 and case["peak_rss_mb"] > 0
+        assert {"ingest_read", "dataset_resample"} <= set(case["seconds"])
+    assert pipe["cases"][1]["rows"] > pipe["cases"][0]["rows"]
+    assert isinstance(pipe["growth_exponent"], float)
