@@ -80,12 +80,13 @@ def end_mlflow_run(run_id: str, profile: str, ok: bool) -> None:
 
 @flow(name="monthly-retrain", log_prints=True)
 def monthly_retrain(month: str | None = None, source: str = "data/source/poses", profile: str = "demo",
-                    data_root: str = "data", task_runner: str = "local") -> dict[str, Any]:
+                    data_root: str = "data", task_runner: str = "local", train_launcher: str = "") -> dict[str, Any]:
     """Retrain on ``month`` (``YYYY-MM``; default: the month before the scheduled start) of ``source``.
 
     ``profile`` names the configs (``demo``, ``bench``, ``paper`` or a TOML path); ``data_root``
     holds ``lake/``, ``datasets/``, ``runs/`` and ``retrains/``; ``task_runner`` is ``local``,
-    ``threads:N``, ``dask[:N]`` or ``tcp://scheduler:8786`` for the per-day work.
+    ``threads:N``, ``dask[:N]`` or ``tcp://scheduler:8786`` for the per-day work; ``train_launcher``
+    (e.g. ``torchrun --standalone --nproc_per_node 4``) runs each training stage under that launcher.
     Returns the gate decision (verdict, reason, version, champion) and the report path.
     """
     logger = get_run_logger()
@@ -100,7 +101,7 @@ def monthly_retrain(month: str | None = None, source: str = "data/source/poses",
     ok = False
     try:
         _log_dataset(run_id, dataset, profile)
-        trained = train_forecaster(dataset["path"], dataset["id"], str(root / "runs"), profile, run_id)
+        trained = train_forecaster(dataset["path"], dataset["id"], str(root / "runs"), profile, run_id, train_launcher)
         out_dir = str(root / "retrains" / f"{month}-{run_id[:8]}")
         result = evaluate_and_register(run_id, dataset["path"], dataset["id"], trained["model_dir"], out_dir, profile, month)
         ok = True

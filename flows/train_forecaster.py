@@ -53,6 +53,38 @@ def _result(res: Any) -> dict[str, Any]:
     return out
 
 
+def launch_stage(launcher: str, stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None) -> dict[str, Any]:
+    """Run ``pincode train STAGE`` under ``launcher`` (e.g. ``torchrun --nproc_per_node 8``); its result.
+
+    The stage's final metrics go to the MLflow run (per-step metrics stay in the stage folder).
+    A ``PincodeError`` in the child (exit status 2, or its ``error:`` line under torchrun) becomes a
+    ``DataError``, which is not retried.
+    """
+    import json
+    import shlex
+    import subprocess
+    import tempfile
+
+    from pincode.errors import DataError
+
+    with tempfile.TemporaryDirectory() as tmp:
+        doc = Path(tmp) / "result.json"
+        cmd = [*shlex.split(launcher), "-m", "pincode", "train", stage, "--dataset", dataset_path, "--out", out_dir,
+               "--profile", profile, "--resume", "--quiet", "--json", str(doc)]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            tail = (proc.stderr or proc.stdout)[-2000:]
+            user_error = proc.returncode == 2 or any(line.startswith("error: ") for line in proc.stderr.splitlines())
+            error = DataError if user_error else RuntimeError
+            raise error(f"train {stage} under {launcher!r} failed with exit status {proc.returncode}: {tail}")
+        result = json.loads(doc.read_text())
+    logger = _logger(run_id, profile)
+    if logger is not None:
+        logger.log_metrics({f"{result['stage']}/final_{k}": v for k, v in result["metrics"].items()}, step=int(result["steps"]))
+    result["outputs"] = [result["artifact"]]
+    return result
+
+
 def _parts(p: dict[str, Any]) -> Any:
     return p["dataset_id"], str(Path(p["out_dir"]).resolve()), stage_config(p["profile"], p.get("curriculum")), p.get("init_digest", "none")
 
@@ -63,28 +95,37 @@ _TASK = dict(cache_key_fn=output_checked_key(_parts, *TRAIN_CODE), persist_resul
 
 @task(name="train-autoencoder", **_TASK)
 def train_autoencoder_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, run_id: str | None = None,
-                           init_digest: str = "none") -> dict[str, Any]:
+                           init_digest: str = "none", launcher: str = "") -> dict[str, Any]:
     """``train_autoencoder`` into ``out_dir/ae``; the stage result (``metrics["recon_m"]``)."""
     from pincode.train.stages import train_autoencoder
 
+    if launcher:
+        return launch_stage(launcher, "ae", dataset_path, out_dir, profile, run_id)
     return _result(train_autoencoder(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True))
 
 
 @task(name="train-cde", **_TASK)
 def train_cde_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, run_id: str | None = None,
-                   init_digest: str = "none") -> dict[str, Any]:
+                   init_digest: str = "none", launcher: str = "") -> dict[str, Any]:
     """``train_cde`` (60 s) on the frozen autoencoder of ``out_dir/ae``."""
     from pincode.train.stages import train_cde
 
+    if launcher:
+        return launch_stage(launcher, "cde", dataset_path, out_dir, profile, run_id)
     return _result(train_cde(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True))
 
 
 @task(name="train-curriculum-stage", **_TASK)
-def train_curriculum_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, curriculum: list[int],
-                          run_id: str | None = None, init_digest: str = "none") -> dict[str, Any]:
-    """The last curriculum stage of ``curriculum`` (earlier ones are already done and reused)."""
+def train_curriculum_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, curriculum: list[int] | None,
+                          run_id: str | None = None, init_digest: str = "none", launcher: str = "") -> dict[str, Any]:
+    """The last curriculum stage of ``curriculum`` (earlier ones are already done and reused).
+
+    With a ``launcher``, ``curriculum`` must be None: the CLI trains every stage of the profile.
+    """
     from pincode.train.stages import train_curriculum
 
+    if launcher:
+        return launch_stage(launcher, "curriculum", dataset_path, out_dir, profile, run_id)
     cfg = stage_config(profile, tuple(curriculum))
     return _result(train_curriculum(dataset_path, cfg, out_dir, logger=_logger(run_id, profile), resume=True))
 
@@ -98,16 +139,26 @@ def training_folder(runs_root: str, dataset_id: str, profile: str) -> str:
 
 @flow(name="train-forecaster", log_prints=True)
 def train_forecaster(dataset_path: str, dataset_id: str, runs_root: str = "data/runs", profile: str = "demo",
-                     run_id: str | None = None) -> dict[str, Any]:
-    """Train every stage in order; returns ``{"model_dir", "folder", "stages": [stage results]}``."""
+                     run_id: str | None = None, launcher: str = "") -> dict[str, Any]:
+    """Train every stage in order; returns ``{"model_dir", "folder", "stages": [stage results]}``.
+
+    ``launcher`` empty: each stage runs in the task's process. Otherwise each stage runs as
+    ``<launcher> -m pincode train STAGE ...`` (e.g. ``torchrun --standalone --nproc_per_node 4`` on a
+    GPU worker: DDP, see docs/training.md), and the curriculum is one task.
+    """
     logger = get_run_logger()
     out_dir = training_folder(runs_root, dataset_id, profile)
-    common = dict(dataset_path=dataset_path, dataset_id=dataset_id, out_dir=out_dir, profile=profile, run_id=run_id)
+    common = dict(dataset_path=dataset_path, dataset_id=dataset_id, out_dir=out_dir, profile=profile, run_id=run_id,
+                  launcher=launcher)
     stages = [train_autoencoder_task(**common)]
     logger.info("autoencoder: %s", stages[-1]["metrics"])
     stages.append(train_cde_task(**common, init_digest=artifact_digest(stages[-1]["artifact"])))
     logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
     horizons = list(stage_config(profile).train.curriculum_horizons_s)
+    if launcher:
+        stages.append(train_curriculum_task(**common, curriculum=None, init_digest=artifact_digest(stages[-1]["artifact"])))
+        logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
+        return {"model_dir": stages[-1]["artifact"], "folder": out_dir, "stages": stages}
     for i in range(len(horizons)):
         stage_task = train_curriculum_task.with_options(task_run_name=f"train-curriculum-{horizons[i]}")
         stages.append(stage_task(**common, curriculum=horizons[: i + 1], init_digest=artifact_digest(stages[-1]["artifact"])))
