@@ -47,6 +47,10 @@ class ModelConfig:
     """The vector field is ``field_scale * tanh(MLP(z))``: bounds its entries by ``field_scale``."""
     controls: bool = True
     """Drive the CDE by the controls; ``False`` is the ``node_no_controls`` ablation (time channel only)."""
+    unicycle_prior: bool = False
+    """per_robot with a 4-d latent read as the pose features ``(x, y, cos, sin)`` of the robot's initial
+    frame: add the exact unicycle field ``dx = cos dD, dy = sin dD, dcos = -sin dTheta, dsin = cos dTheta``
+    to the learnt one, which then models the deviation from the unicycle (needs ``ae_skip``)."""
     zero_init_field: bool = False
     """Zero-initialise the vector field's last layer (the latent starts constant; DESIGN §5 hint)."""
     interaction: bool = False
@@ -77,6 +81,9 @@ class ModelConfig:
         require(self.interaction_features >= 1, f"interaction_features: must be >= 1, got {self.interaction_features}")
         require(not (self.interaction and self.layout == "joint"),
                 "interaction: only the per_robot layout has an interaction term (the joint latent already mixes robots)")
+        require(not self.unicycle_prior or (self.layout == "per_robot" and self.latent_per_robot == 4 and self.controls
+                                            and self.ae_skip),
+                "unicycle_prior: needs layout per_robot, latent_per_robot = 4, controls = true and ae_skip = true")
         for name in ("w_pred", "w_uni", "w_acc"):
             require(getattr(self, name) >= 0, f"{name}: must be >= 0, got {getattr(self, name)}")
         require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")

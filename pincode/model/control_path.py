@@ -7,8 +7,8 @@ heading channel stays in radians (``d cos(theta) / dX_omega = -sin(theta)``); ev
 ideal field is then within [-1, 1]. (Dividing by ``v_std`` / ``omega_std`` and a time scale instead
 asks for entries of ``omega_std * time_scale`` ~ 8, beyond the tanh.) Time is ``t / time_scale_s``
 so the path grows by O(1) per ``time_scale_s`` at every horizon. The cumulative sums are
-exclusive: ``X_0 = 0`` and ``X_k - X_{k-1} = c_{k-1} dt``, so the control held over
-``[t_{k-1}, t_k]`` is the one logged at ``t_{k-1}``.
+trapezoidal: ``X_0 = 0`` and ``X_k - X_{k-1} = (c_{k-1} + c_k) dt / 2`` (the logged controls are
+instantaneous samples; the unicycle baseline interpolates them linearly in the same way).
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def control_path(controls: torch.Tensor, dt_s: float, stats: ModelStats, time_sc
     controls = controls.float()
     times = torch.arange(t, dtype=torch.float32, device=controls.device) * dt_s
     scale = torch.tensor([stats.pos_std, 1.0], dtype=torch.float32, device=controls.device)
-    steps = controls[:, :, :-1] / scale * dt_s
+    steps = (controls[:, :, :-1] + controls[:, :, 1:]) * (0.5 * dt_s) / scale  # trapezoid: samples are instantaneous
     cum = torch.cat((torch.zeros_like(controls[:, :, :1]), torch.cumsum(steps, dim=2)), dim=2)  # (B, R, T, 2)
     time_channel = (times / time_scale_s).expand(b, r, t).unsqueeze(-1)
     if joint:

@@ -43,6 +43,20 @@ def neighbourhood(initial_pose: torch.Tensor, radius_m: float, scale_m: float) -
     return Neighbourhood(weights, pose_features(rel, 0.0, 0.0, scale_m))
 
 
+def unicycle_field(z: torch.Tensor) -> torch.Tensor:
+    """The unicycle as a CDE field on pose features: ``(..., 4) -> (..., 4, 3)``.
+
+    ``z = (x / s, y / s, cos theta, sin theta)`` driven by the path ``(t, D / s, Theta)`` (distance
+    and heading integrals): ``d(x/s) = cos dD/s``, ``d(y/s) = sin dD/s``, ``dcos = -sin dTheta``,
+    ``dsin = cos dTheta``.
+    """
+    c, s = z[..., 2], z[..., 3]
+    zero = torch.zeros_like(c)
+    rows = (torch.stack((zero, c, zero), -1), torch.stack((zero, s, zero), -1),
+            torch.stack((zero, zero, -s), -1), torch.stack((zero, zero, c), -1))
+    return torch.stack(rows, dim=-2)
+
+
 class VectorField(nn.Module):
     """``f(t, z) -> (*batch, latent, channels)``, bounded by a final tanh.
 
@@ -54,12 +68,16 @@ class VectorField(nn.Module):
         zero_init: zero the last linear layer (f = 0 at start: the latent stays at z0).
         interaction_features: width F of the interaction message; 0 disables the term.
         scale: the output is ``scale * tanh(...)``.
+        unicycle_prior: add :func:`unicycle_field` (the MLP then learns the deviation from it).
     """
 
     def __init__(self, latent: int, channels: int, hidden: int, hidden_layers: int, zero_init: bool = False,
-                 interaction_features: int = 0, scale: float = 1.0) -> None:
+                 interaction_features: int = 0, scale: float = 1.0, unicycle_prior: bool = False) -> None:
         super().__init__()
         self.latent, self.channels, self.scale = latent, channels, scale
+        self.unicycle_prior = unicycle_prior
+        if unicycle_prior and (latent, channels) != (4, 3):
+            raise ValueError(f"the unicycle prior needs latent 4 and 3 channels, got {latent} and {channels}")
         self.net = mlp(latent + interaction_features, hidden, latent * channels, hidden_layers + 1, final=nn.Tanh())
         if zero_init:
             zero_last(self.net)
@@ -76,7 +94,8 @@ class VectorField(nn.Module):
             pooled = torch.einsum("bij,bijf->bif", context.weights.to(z.dtype), self.message(pairs))
             inputs = torch.cat((z, pooled.to(z.dtype)), dim=-1)
         out = self.net(inputs).view(*z.shape[:-1], self.latent, self.channels)
-        return out * self.scale if self.scale != 1.0 else out
+        out = out * self.scale if self.scale != 1.0 else out
+        return out + unicycle_field(z) if self.unicycle_prior else out
 
 
 class BoundField(nn.Module):

@@ -125,6 +125,8 @@ def train_loop(objective: nn.Module, source: BatchSource, settings: LoopSettings
         finished, last_eval = bool(state["finished"]), dict(state["last_eval"])
         torch.set_rng_state(state["rng"])
     result = LoopResult(steps=step, stopped_early=finished and step < steps_total, last_eval=last_eval)
+    if progress is not None:
+        progress.done = step  # a resumed run counts from where it stopped
     if finished:
         return result
     evaluated_at = step if resume and step > 0 else -1  # the checkpoint we resumed from holds that evaluation

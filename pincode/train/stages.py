@@ -121,8 +121,15 @@ def _check_horizon(dataset, horizon_s: int, what: str) -> None:
         raise DataError(f"{what}: horizon {horizon_s} s is longer than the dataset's {window} s windows")
 
 
+VAL_SEED = 20240917
+"""Seed of the fixed random subset of validation windows scored during training (the first windows
+of a split are the night's idle fleet, not a fair sample)."""
+
+
 def _val_batches(dataset, horizon_s: int, config: TrainConfig):
-    return limited(dataset.batches("val", horizon_s, config.batch_size, shuffle=False), config.eval_windows)
+    shuffle = bool(config.eval_windows) and config.eval_windows < dataset.n_windows("val")
+    return limited(dataset.batches("val", horizon_s, config.batch_size, shuffle=shuffle, seed=VAL_SEED),
+                   config.eval_windows)
 
 
 def _forecast_evaluator(dataset, horizon_s: int, config: TrainConfig):

@@ -64,3 +64,23 @@ def test_frozen_autoencoder_gets_no_gradient():
     model.forecast(torch.randn(2, 3, 3), torch.rand(2, 3, 4, 2), 1.0).sum().backward()
     assert all(p.grad is None for p in model.autoencoder.parameters())
     assert all(p.grad is not None for p in model.vector_field.parameters())
+
+
+def test_unicycle_prior_with_zero_residual_is_the_unicycle():
+    from pincode.baselines.unicycle import integrate_unicycle
+
+    model = PINCoDE(ModelConfig(ae_hidden=8, field_hidden=8, latent_per_robot=4, ae_skip=True, zero_init_field=True,
+                                unicycle_prior=True, step_s=0.25), STATS)
+    initial = torch.tensor([[[3.0, 4.0, 0.5], [-2.0, 1.0, -3.0]]])
+    controls = torch.tensor([1.0, 0.3]).expand(1, 2, 21, 2)  # constant: an exact arc
+    out = model.forecast(initial, controls, 1.0)
+    assert torch.allclose(out, integrate_unicycle(initial, controls, 1.0), atol=1e-4)
+
+
+def test_unicycle_prior_needs_the_feature_latent():
+    from pincode.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="unicycle_prior"):
+        ModelConfig(unicycle_prior=True, latent_per_robot=3, ae_skip=True)
+    with pytest.raises(ConfigError, match="unicycle_prior"):
+        ModelConfig(unicycle_prior=True, latent_per_robot=4, ae_skip=False)

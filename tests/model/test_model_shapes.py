@@ -51,8 +51,8 @@ def test_control_path_channels_and_values():
     per = control_path(controls, 2.0, STATS, time_scale_s=4.0, joint=False)
     assert per.values.shape == (1, 1, 3, 3)
     assert torch.allclose(per.times, torch.tensor([0.0, 2.0, 4.0]))
-    # t / 4; cumsum(v dt) / pos_std (exclusive: X_0 = 0); cumsum(omega dt) in rad
-    expected = torch.tensor([[0.0, 0.0, 0.0], [0.5, 2.0 / 8.0, 0.4], [1.0, 3.0 / 8.0, 0.4]])
+    # t / 4; trapezoidal cumsum(v dt) / pos_std (X_0 = 0); cumsum(omega dt) in rad
+    expected = torch.tensor([[0.0, 0.0, 0.0], [0.5, 1.5 / 8.0, 0.2], [1.0, 2.0 / 8.0, 0.0]])
     assert torch.allclose(per.values[0, 0], expected)
     joint = control_path(controls.expand(1, 2, 3, 2), 2.0, STATS, 4.0, joint=True)
     assert joint.values.shape == (1, 3, 5)
