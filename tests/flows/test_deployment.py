@@ -4,6 +4,7 @@ import datetime as dt
 import inspect
 from pathlib import Path
 
+import pytest
 import yaml
 
 from flows.monthly_retrain import previous_month
@@ -41,6 +42,7 @@ def test_month_defaults_to_the_month_before_the_scheduled_start():
     assert previous_month(dt.datetime(2026, 3, 1, 0, 30, tzinfo=dt.timezone(dt.timedelta(hours=2)))) == "2026-01"
 
 
+@pytest.mark.slow
 def test_prefect_deploy_registers_monthly_on_the_server(services):
     import asyncio
     import subprocess

@@ -1,8 +1,12 @@
 """The ingest sub-flow on a local 2-worker Dask cluster writes the same lake as the default runner."""
 
+import pytest
+
 from flows.caching import content_hash, partition_files
 from flows.ingest_month import run_with
 from tests.flows.tiny import DAYS, MONTH, write_profile, write_source
+
+pytestmark = pytest.mark.slow
 
 
 def test_dask_runner_gives_the_same_lake_content(on_services, tmp_path):
@@ -16,8 +20,6 @@ def test_dask_runner_gives_the_same_lake_content(on_services, tmp_path):
 
 
 def test_runner_spec_errors_are_config_errors():
-    import pytest
-
     from flows.runners import make_task_runner
     from pincode.errors import ConfigError
 

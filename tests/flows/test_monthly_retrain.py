@@ -13,6 +13,8 @@ from flows.monthly_retrain import monthly_retrain
 from pincode.tracking import Tracker, TrackingConfig
 from tests.flows.tiny import MONTH, write_profile, write_source
 
+pytestmark = pytest.mark.slow
+
 MODEL = "pincode-forecaster-e2e"
 
 

@@ -12,6 +12,8 @@ from pincode.config import load_section
 from pincode.errors import DataError
 from tests.flows.tiny import DAYS, write_profile, write_source
 
+pytestmark = pytest.mark.slow
+
 TORCHRUN = f"{Path(sys.executable).parent / 'torchrun'} --standalone --nproc_per_node 2"
 
 

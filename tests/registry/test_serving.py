@@ -84,6 +84,7 @@ def test_forecast_frame_matches_the_model(model_dir):
         forecast_frame(model, df.iloc[:-1])
 
 
+@pytest.mark.slow
 def test_champion_is_served_by_mlflow_models_serve(model_dir, mlflow_server, tmp_path):
     tracker = Tracker(TrackingConfig(tracking_uri=mlflow_server, model_name="pincode-forecaster-serve"))
     run_id = tracker.start_run("serve", {"n": 1})

@@ -1,0 +1,46 @@
+"""Cache keys (hashed, input- and code-sensitive) and the transient-only retry rule."""
+
+import dataclasses
+import re
+
+from flows.caching import content_hash, digest, files_fingerprint, is_transient, lake_snapshot
+from pincode.errors import ConfigError, DataError
+
+
+@dataclasses.dataclass(frozen=True)
+class Cfg:
+    a: int = 1
+
+
+def test_digest_is_a_path_safe_hash_of_canonical_inputs(tmp_path):
+    key = digest("ingest", tmp_path / "x/y", Cfg())
+    assert re.fullmatch(r"[0-9a-f]{64}", key)
+    assert key == digest("ingest", tmp_path / "x/y", Cfg(a=1))
+    assert key != digest("ingest", tmp_path / "x/y", Cfg(a=2))
+    assert digest({"b": 1, "a": 2}) == digest({"a": 2, "b": 1})
+
+
+def test_fingerprints_follow_the_files(tmp_path):
+    part = tmp_path / "lake" / "poses" / "date=2026-01-05"
+    part.mkdir(parents=True)
+    (part / "part-0.parquet").write_bytes(b"one")
+    (part / ".tmp-part.parquet").write_bytes(b"staging is ignored")
+    snap, content = lake_snapshot(tmp_path / "lake", "poses"), content_hash(tmp_path / "lake", ["poses"])
+    assert lake_snapshot(tmp_path / "lake", "poses", ["2026-01-06"]) != snap   # other day: no files
+    (part / "part-0.parquet").write_bytes(b"two!")
+    assert lake_snapshot(tmp_path / "lake", "poses") != snap
+    assert content_hash(tmp_path / "lake", ["poses"]) != content
+    assert files_fingerprint([]) == files_fingerprint([])
+
+
+def test_only_transient_errors_are_retried():
+    assert is_transient(ConnectionError("reset")) and is_transient(TimeoutError())
+    assert is_transient(OSError(5, "I/O error"))
+    for exc in (DataError("bad row"), ConfigError("bad field"), FileNotFoundError("x"), PermissionError("x"),
+                ValueError("bug"), KeyError("bug"), None):
+        assert not is_transient(exc)
+    from mlflow.exceptions import MlflowException, RestException
+
+    assert is_transient(RestException({"error_code": "INTERNAL_ERROR", "message": "db down"}))
+    assert not is_transient(RestException({"error_code": "INVALID_PARAMETER_VALUE", "message": "bad name"}))
+    assert not is_transient(MlflowException("nope"))
