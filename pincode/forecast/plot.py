@@ -1,0 +1,35 @@
+"""A PNG of a floor's forecast: every robot's path, its start and its pose at the horizon."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+def plot_floor(forecast: pd.DataFrame, path: str | Path) -> None:
+    """Draw ``forecast`` (``robot_id, step, x, y, theta``) to ``path`` (PNG, written atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pincode.atomic import atomic_path
+
+    fig, ax = plt.subplots(figsize=(9, 6), dpi=110)
+    for _, track in forecast.sort_values("step").groupby("robot_id", sort=False):
+        xy = track[["x", "y"]].to_numpy()
+        line, = ax.plot(xy[:, 0], xy[:, 1], lw=1.2, alpha=0.8)
+        ax.plot(*xy[0], "o", ms=3, color=line.get_color())
+        end = track.iloc[-1]
+        ax.arrow(end.x, end.y, 0.8 * np.cos(end.theta), 0.8 * np.sin(end.theta), width=0.08,
+                 color=line.get_color(), length_includes_head=True)
+    horizon = int(forecast["step"].max())
+    ax.set(title=f"forecast of {forecast['robot_id'].nunique()} robots over {horizon} s (dot: start, arrow: heading at {horizon} s)",
+           xlabel="x [m]", ylabel="y [m]", aspect="equal")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)

@@ -1,0 +1,193 @@
+"""The forecast interface for the floor: ``Forecaster.load(uri).predict(initial, controls | waypoints, horizon_s)``.
+
+One implementation behind three doors (Python here, ``pincode forecast``, the MLflow pyfunc). Tables
+use DESIGN §2's column names:
+
+- ``initial``: one row per robot: ``robot_id, x, y, theta`` [m, m, rad] (``ts`` optional: the
+  forecast's start time, UTC; without it steps count from 0);
+- ``controls``: ``robot_id, step, v, omega`` [m/s, rad/s] (or ``ts`` instead of ``step``, on whole
+  seconds from the start), steps ``0 .. horizon_s`` for every robot;
+- ``waypoints``: ``robot_id, x, y, theta, ts`` (planned arrival, UTC or seconds from the start),
+  turned into 1 Hz reference controls by :func:`pincode.forecast.plans.controls_from_waypoints`.
+
+The answer: ``robot_id, step, x, y, theta`` (plus ``ts`` when the start time is known) for steps
+``0 .. horizon_s``, the robots in the order of ``initial``.
+
+Any number of robots: a ``per_robot`` model takes them in one call; a ``joint`` model of N robots
+gets them in balanced spatial groups of N (:mod:`pincode.forecast.grouping`), all groups in one
+batched call, each group's robots in ``robot_id`` order so the forecast does not depend on the
+order of the input rows.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+
+from pincode.errors import PincodeError
+from pincode.forecast.grouping import balanced_groups
+from pincode.forecast.plans import controls_from_waypoints
+
+
+class Forecaster:
+    """A loaded model that forecasts a floor of robots.
+
+    Args:
+        model: anything with ``forecast(initial_pose (B,R,3), controls (B,R,T,2), dt_s)``; a PINCoDE
+            model's ``config`` tells whether it is ``joint`` (fixed N) or ``per_robot``.
+        source: where it was loaded from (for messages).
+    """
+
+    def __init__(self, model: Any, source: str = "") -> None:
+        self.model = model
+        self.source = source
+        config = getattr(model, "config", None)
+        self.joint = getattr(config, "layout", "per_robot") == "joint"
+        self.group_size = int(getattr(config, "n_robots", 1)) if self.joint else None
+
+    @classmethod
+    def load(cls, uri: str | Path, profile: str = "demo", download_dir: str | Path | None = None) -> "Forecaster":
+        """Load ``models:/NAME@ALIAS``, ``models:/NAME/VERSION``, a model folder or a training output folder."""
+        from pincode.eval.models import load_models, resolve_uri
+
+        text = str(uri)
+        if text.startswith("models:/"):
+            import tempfile
+
+            folder = resolve_uri(text, Path(download_dir or tempfile.mkdtemp(prefix="pincode-model-")), profile)
+        else:
+            folder = Path(text)
+            if not folder.exists():
+                raise PincodeError(f"--model: {folder} does not exist (a model folder or models:/NAME@ALIAS)")
+        models, aliases, _ = load_models(folder)
+        pincode_models = {name: m for name, m in models.items() if name.startswith("pincode")}
+        name = aliases.get("pincode") or (next(iter(pincode_models)) if len(pincode_models) == 1 else None)
+        if name is None:
+            found = ", ".join(sorted(models)) or "none"
+            raise PincodeError(f"--model: {uri} holds no single PINCoDE model to forecast with (found: {found})")
+        return cls(models[name], source=f"{uri} ({name})")
+
+    def predict(self, initial: pd.DataFrame, controls: pd.DataFrame | None = None,
+                waypoints: pd.DataFrame | None = None, horizon_s: int = 60, dt_s: float = 1.0) -> pd.DataFrame:
+        """Forecast every robot of ``initial`` for ``horizon_s`` seconds; see the module docstring for tables."""
+        if (controls is None) == (waypoints is None):
+            raise PincodeError("give exactly one of controls or waypoints")
+        if horizon_s < 1:
+            raise PincodeError(f"horizon_s: must be >= 1, got {horizon_s}")
+        robot_ids, pose0, start = _initial_poses(initial)
+        if controls is not None:
+            ctrl = _controls_table(controls, robot_ids, horizon_s, start)
+        else:
+            ctrl = _controls_from_plan(waypoints, robot_ids, horizon_s, start)
+        # robot_id order inside the model, input order outside: the answer does not depend on row order
+        order = np.argsort(robot_ids, kind="stable")
+        poses = self.forecast_array(pose0[order], ctrl[order], dt_s)[np.argsort(order)]
+        steps = np.arange(horizon_s + 1)
+        out = pd.DataFrame({
+            "robot_id": np.repeat(robot_ids, len(steps)),
+            "step": np.tile(steps, len(robot_ids)),
+            "x": poses[:, :, 0].ravel(), "y": poses[:, :, 1].ravel(), "theta": poses[:, :, 2].ravel(),
+        })
+        if start is not None:
+            out.insert(2, "ts", start + pd.to_timedelta(out["step"], unit="s"))
+        return out
+
+    def forecast_array(self, pose0: np.ndarray, controls: np.ndarray, dt_s: float = 1.0) -> np.ndarray:
+        """``(R, 3)`` initial poses and ``(R, T, 2)`` controls -> ``(R, T, 3)`` forecast poses."""
+        pose0_t = torch.as_tensor(pose0, dtype=torch.float32)
+        controls_t = torch.as_tensor(controls, dtype=torch.float32)
+        with torch.no_grad():
+            if not self.joint:
+                return self.model.forecast(pose0_t[None], controls_t[None], dt_s)[0].numpy().astype(np.float64)
+            n = self.group_size
+            if pose0.shape[0] < n:
+                raise PincodeError(f"the joint model forecasts groups of {n} robots; got only {pose0.shape[0]} "
+                                   "(use a per_robot model for smaller fleets)")
+            grouping = balanced_groups(pose0[:, :2], n)
+            members = torch.as_tensor(grouping.members)
+            grouped = self.model.forecast(pose0_t[members], controls_t[members], dt_s).numpy()  # (G, N, T, 3)
+            return grouping.scatter(grouped).astype(np.float64)
+
+
+def _initial_poses(initial: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, pd.Timestamp | None]:
+    _require_columns(initial, ("robot_id", "x", "y", "theta"), "initial poses")
+    if initial["robot_id"].duplicated().any():
+        dup = initial.loc[initial["robot_id"].duplicated(), "robot_id"].iloc[0]
+        raise PincodeError(f"initial poses: robot {dup!r} appears more than once")
+    pose0 = initial[["x", "y", "theta"]].to_numpy(np.float64)
+    _require_finite(pose0, initial["robot_id"].to_numpy(), "initial poses")
+    start = None
+    if "ts" in initial.columns:
+        ts = pd.to_datetime(initial["ts"], utc=True)
+        if ts.nunique() != 1:
+            raise PincodeError("initial poses: every robot's ts must be the same forecast start time")
+        start = ts.iloc[0]
+    return initial["robot_id"].astype(str).to_numpy(), pose0, start
+
+
+def _controls_table(controls: pd.DataFrame, robot_ids: np.ndarray, horizon_s: int, start) -> np.ndarray:
+    _require_columns(controls, ("robot_id", "v", "omega"), "controls")
+    frame = controls.assign(robot_id=controls["robot_id"].astype(str))
+    if "step" not in frame.columns:
+        if "ts" not in frame.columns or start is None:
+            raise PincodeError("controls: need a 'step' column, or 'ts' together with a 'ts' in the initial poses")
+        offset = (pd.to_datetime(frame["ts"], utc=True) - start).dt.total_seconds().to_numpy()
+        if not np.allclose(offset, np.round(offset)):
+            raise PincodeError("controls: ts must be on whole seconds from the forecast start")
+        frame = frame.assign(step=np.round(offset).astype(np.int64))
+    frame = frame[(frame["step"] >= 0) & (frame["step"] <= horizon_s)]
+    missing = sorted(set(robot_ids) - set(frame["robot_id"]))
+    if missing:
+        raise PincodeError(f"controls: no controls for robot(s) {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}")
+    pivot = frame.set_index(["robot_id", "step"])[["v", "omega"]]
+    if pivot.index.duplicated().any():
+        robot, step = pivot.index[pivot.index.duplicated()][0]
+        raise PincodeError(f"controls: robot {robot!r} has step {step} more than once")
+    full = pd.MultiIndex.from_product([robot_ids, np.arange(horizon_s + 1)], names=["robot_id", "step"])
+    values = pivot.reindex(full)
+    if values.isna().any(axis=None):
+        robot, step = values.index[values.isna().any(axis=1)][0]
+        raise PincodeError(f"controls: robot {robot!r} has no finite (v, omega) at step {step}; "
+                           f"the horizon of {horizon_s} s needs steps 0..{horizon_s}")
+    array = values.to_numpy(np.float64).reshape(len(robot_ids), horizon_s + 1, 2)
+    _require_finite(array, robot_ids, "controls")
+    return array
+
+
+def _controls_from_plan(waypoints: pd.DataFrame, robot_ids: np.ndarray, horizon_s: int, start) -> np.ndarray:
+    _require_columns(waypoints, ("robot_id", "x", "y", "theta", "ts"), "waypoints")
+    frame = waypoints.assign(robot_id=waypoints["robot_id"].astype(str))
+    if pd.api.types.is_numeric_dtype(frame["ts"]):
+        seconds = frame["ts"].to_numpy(np.float64)
+    else:
+        if start is None:
+            raise PincodeError("waypoints: timestamps need a 'ts' (start time) in the initial poses")
+        seconds = (pd.to_datetime(frame["ts"], utc=True) - start).dt.total_seconds().to_numpy()
+    frame = frame.assign(_s=seconds).sort_values(["robot_id", "_s"], kind="stable")
+    out = np.zeros((len(robot_ids), horizon_s + 1, 2))
+    groups = dict(tuple(frame.groupby("robot_id", sort=False)))
+    for i, robot in enumerate(robot_ids):
+        plan = groups.get(robot)
+        if plan is None:
+            continue  # no plan: the robot stands
+        try:
+            out[i] = controls_from_waypoints(plan[["x", "y", "theta"]].to_numpy(np.float64), plan["_s"].to_numpy(), 0.0, horizon_s)
+        except ValueError as exc:
+            raise PincodeError(f"waypoints of robot {robot!r}: {exc}") from exc
+    return out
+
+
+def _require_columns(frame: pd.DataFrame, columns: tuple[str, ...], what: str) -> None:
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise PincodeError(f"{what}: missing column(s) {', '.join(missing)} (have {', '.join(map(str, frame.columns))})")
+
+
+def _require_finite(values: np.ndarray, robot_ids: np.ndarray, what: str) -> None:
+    bad = ~np.isfinite(values.reshape(len(robot_ids), -1)).all(axis=1)
+    if bad.any():
+        raise PincodeError(f"{what}: NaN or infinite values for robot {robot_ids[np.flatnonzero(bad)[0]]!r}")
