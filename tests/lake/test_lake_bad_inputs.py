@@ -216,3 +216,13 @@ def test_gzip_truncated_csv(tmp_path, good_day, config):
     assert [r[0] for r in _quarantine(tmp_path / "lake")] in (["file_truncated"], ["file_unreadable"])
     assert _count(tmp_path / "lake", where="date = DATE '2025-01-03'") == 0
     _assert_good_day_kept(tmp_path / "lake")
+
+
+def test_same_content_twice_in_one_delivery(tmp_path, good_day, config):
+    path = write(poses_frame("2025-01-03"), good_day / "a" / "poses_2025-01-03.parquet")
+    (good_day / "b").mkdir()
+    (good_day / "b" / "poses_2025-01-03.parquet").write_bytes(path.read_bytes())
+    summary = ingest(good_day, tmp_path / "lake", config)
+    assert (summary.files_new, summary.files_duplicate, summary.rows_duplicate) == (2, 1, 0)
+    assert _count(tmp_path / "lake", where="date = DATE '2025-01-03'") == 40
+    assert _quarantine(tmp_path / "lake") == []
