@@ -50,7 +50,8 @@ class ModelConfig:
     unicycle_prior: bool = False
     """per_robot with a 4-d latent read as the pose features ``(x, y, cos, sin)`` of the robot's initial
     frame: add the exact unicycle field ``dx = cos dD, dy = sin dD, dcos = -sin dTheta, dsin = cos dTheta``
-    to the learnt one, which then models the deviation from the unicycle (needs ``ae_skip``)."""
+    to the learnt one, which then models the deviation from the unicycle (needs ``ae_skip``).
+    Ignored by the joint layout and by ``controls = false`` (so one profile serves every layout)."""
     zero_init_field: bool = False
     """Zero-initialise the vector field's last layer (the latent starts constant; DESIGN §5 hint)."""
     interaction: bool = False
@@ -81,9 +82,8 @@ class ModelConfig:
         require(self.interaction_features >= 1, f"interaction_features: must be >= 1, got {self.interaction_features}")
         require(not (self.interaction and self.layout == "joint"),
                 "interaction: only the per_robot layout has an interaction term (the joint latent already mixes robots)")
-        require(not self.unicycle_prior or (self.layout == "per_robot" and self.latent_per_robot == 4 and self.controls
-                                            and self.ae_skip),
-                "unicycle_prior: needs layout per_robot, latent_per_robot = 4, controls = true and ae_skip = true")
+        require(not self.uses_unicycle_prior or (self.latent_per_robot == 4 and self.ae_skip),
+                "unicycle_prior: needs latent_per_robot = 4 and ae_skip = true (the latent read as pose features)")
         for name in ("w_pred", "w_uni", "w_acc"):
             require(getattr(self, name) >= 0, f"{name}: must be >= 0, got {getattr(self, name)}")
         require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")
@@ -92,6 +92,11 @@ class ModelConfig:
     def latent_size(self) -> int:
         """Size of the latent state the CDE integrates (per robot for per_robot, for the fleet for joint)."""
         return self.latent_per_robot * (self.n_robots if self.layout == "joint" else 1)
+
+    @property
+    def uses_unicycle_prior(self) -> bool:
+        """Whether the vector field includes the unicycle prior (per_robot with controls only)."""
+        return self.unicycle_prior and self.layout == "per_robot" and self.controls
 
     @property
     def physics(self) -> bool:

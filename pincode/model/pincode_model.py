@@ -49,7 +49,7 @@ class PINCoDE(nn.Module):
             zero_init=config.zero_init_field,
             interaction_features=config.interaction_features if config.interaction else 0,
             scale=config.field_scale,
-            unicycle_prior=config.unicycle_prior,
+            unicycle_prior=config.uses_unicycle_prior,
         )
         self.solver: LatentSolver = solver or TorchcdeRK4(config.step_s)
 

@@ -164,7 +164,8 @@ def train_loop(objective: nn.Module, source: BatchSource, settings: LoopSettings
             # 1. lr: set by the scheduler (stepped after each optimizer step)
             lr = optimizer.param_groups[0]["lr"]
             # 2. eval & checkpoint
-            if step % settings.eval_every == 0 and step != evaluated_at and step > 0:
+            # (a run with a target is also checked before its first step: it may be met already)
+            if step != evaluated_at and (step % settings.eval_every == 0) and (step > 0 or stop_when is not None):
                 if eval_and_checkpoint(False):
                     result.stopped_early = True
                     result.steps, result.last_eval = step, last_eval

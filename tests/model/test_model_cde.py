@@ -84,3 +84,6 @@ def test_unicycle_prior_needs_the_feature_latent():
         ModelConfig(unicycle_prior=True, latent_per_robot=3, ae_skip=True)
     with pytest.raises(ConfigError, match="unicycle_prior"):
         ModelConfig(unicycle_prior=True, latent_per_robot=4, ae_skip=False)
+    # one profile serves every layout and ablation: the prior is simply off where it does not apply
+    assert not ModelConfig(layout="joint", unicycle_prior=True, latent_per_robot=4, ae_skip=True).uses_unicycle_prior
+    assert not ModelConfig(controls=False, unicycle_prior=True, latent_per_robot=4, ae_skip=True).uses_unicycle_prior

@@ -115,8 +115,8 @@ def test_bf16_trains_and_logs_every_term(tmp_path):
 def test_stop_when_ends_the_run_and_is_remembered(tmp_path):
     calls = []
     result = train_loop(make_objective(), source(), LoopSettings(epochs=3, eval_every=2), evaluate=evaluate,
-                        stop_when=lambda m: calls.append(m) or True, checkpoint_path=tmp_path / "c.pt")
-    assert result.stopped_early and result.steps == 2 and len(calls) == 1
+                        stop_when=lambda m: calls.append(m) or len(calls) == 2, checkpoint_path=tmp_path / "c.pt")
+    assert result.stopped_early and result.steps == 2 and len(calls) == 2  # checked before step 0 and at step 2
     again = train_loop(make_objective(), source(), LoopSettings(epochs=3, eval_every=2), checkpoint_path=tmp_path / "c.pt",
                        resume=True)
     assert again.steps == 2 and again.stopped_early
