@@ -35,7 +35,7 @@ ROT_SETTLE_S = 0.4
 MAX_ITER = 400
 LOOKAHEAD_CELLS = 3
 """Cells of the next run that must be free before a robot stops to turn into it."""
-MAX_WAIT_S = 30.0
+MAX_WAIT_S = 90.0
 """Longest single wait before the way ahead is checked again [s]."""
 SLOW_SPEEDS = (0.6, 0.35)
 """Cruise fractions tried, before stopping, to follow a slower robot ahead."""
@@ -158,6 +158,7 @@ class PlanBuilder:
         L = self.layout.cell_m
         v, a = self.limits["v"] * factor, self.limits["a"] * factor
         leave = trapezoid(L, v, a)[0]
+        leave2 = trapezoid(2 * L, v, a)[0] + self.settle_s   # holding a cell when starting from rest
         n = len(cells) - 1
         pos = 0
         kinds = self.layout.kind
@@ -189,7 +190,7 @@ class PlanBuilder:
                 enter, need, cell = stop + look[1][j], look[2][j] - look[1][j], look[0][j]
                 first = m
             else:
-                enter, need, cell = t_in[first], t_out[first] - t_in[first], seg[first]
+                enter, need, cell = t_in[first], max(t_out[first] - t_in[first], leave2), seg[first]
             return first, res.free_after(cell, enter, need, me), enter
 
         for _ in range(MAX_ITER):
