@@ -47,7 +47,7 @@ class SimConfig:
     """Length of each station's queue lane (cells before the station cell)."""
 
     # --- tasks and fleet behaviour ----------------------------------------------------------------
-    peak_tasks_per_robot_h: float = 9.0
+    peak_tasks_per_robot_h: float = 6.0
     """Task arrival rate at the busiest hour, per robot and hour (the hourly profile scales it)."""
     dwell_median_s: float = 22.0
     """Median pick time at a station (log-normal, sigma 0.45)."""
@@ -88,11 +88,13 @@ class SimConfig:
     # --- sensors ---------------------------------------------------------------------------------
     odo_scale_sd: float = 0.03
     """Per-robot odometry scale bias (v and omega), standard deviation (fraction)."""
+    odo_window_s: float = 0.3
+    """Odometry reports the mean velocity over this trailing window [s] (the drive's estimator)."""
     v_noise_sd: float = 0.02
     """Odometry speed noise [m/s] while moving."""
     omega_noise_sd: float = 0.015
     """Odometry angular-rate noise [rad/s] while moving."""
-    gyro_bias_sd: float = 0.004
+    gyro_bias_sd: float = 0.0015
     """Per-robot constant angular-rate bias [rad/s]."""
     slip_accel: float = 0.04
     """Wheel slip at full acceleration (fraction); slip grows with |a| / a_max."""
@@ -157,6 +159,7 @@ class SimConfig:
         for name in ("drop_prob", "duplicate_prob", "corrupt_prob", "slip_patch_frac"):
             value = getattr(self, name)
             require(0 <= value < 0.5, f"{name} must be in [0, 0.5), got {value}")
+        require(0.1 <= self.odo_window_s <= 1.0, f"odo_window_s must be in [0.1, 1] s, got {self.odo_window_s}")
         require(0 <= self.jitter_sd_s <= 0.3, f"jitter_sd_s must be in [0, 0.3] s, got {self.jitter_sd_s}")
 
     @property

@@ -3,7 +3,7 @@
 For each robot-day, records are taken at about 1 Hz: ``t_k = k + phase + jitter_k`` seconds
 (per-robot phase, jitter clipped at +-0.45 s so records stay ordered), then
 
-- ``v, omega``: odometry. Wheel slip makes the wheels turn faster than the body moves (more
+- ``v, omega``: odometry, the mean velocity over the last ``odo_window_s`` (0.3 s). Wheel slip makes the wheels turn faster than the body moves (more
   under hard acceleration, on slippery floor cells, and in in-place rotation); a per-robot scale
   bias, a constant gyro bias and white noise while moving are added.
 - ``x, y, theta``: localisation. White noise plus occasional *jumps*: a wrong fix of
@@ -81,13 +81,17 @@ def record_robot_day(traj: TrueTrajectory, params: RobotParams, config: SimConfi
     y = traj.y[i] + f * (traj.y[i + 1] - traj.y[i])
     th = traj.theta[i] + f * (traj.theta[i + 1] - traj.theta[i])
 
-    def forward(j: np.ndarray) -> np.ndarray:
-        mid = 0.5 * (traj.theta[j] + traj.theta[j + 1])
-        return ((traj.x[j + 1] - traj.x[j]) * np.cos(mid) + (traj.y[j + 1] - traj.y[j]) * np.sin(mid)) / dt
+    def forward(j: np.ndarray, back: int) -> np.ndarray:
+        """Mean forward speed over ticks ``j - back .. j``."""
+        lo = np.maximum(j - back, 0)
+        mid = 0.5 * (traj.theta[j] + traj.theta[lo])
+        return ((traj.x[j] - traj.x[lo]) * np.cos(mid) + (traj.y[j] - traj.y[lo]) * np.sin(mid)) / (back * dt)
 
-    v_true = forward(i)
-    acc = (v_true - forward(i - 1)) / dt
-    w_true = (traj.theta[i + 1] - traj.theta[i]) / dt
+    win = max(1, int(round(config.odo_window_s / dt)))
+    j = i + 1
+    v_true = forward(j, win)                               # what the drive's estimator reports
+    acc = (forward(j, 1) - forward(j - 1, 1)) / dt
+    w_true = (traj.theta[j] - traj.theta[np.maximum(j - win, 0)]) / (win * dt)
     moving = (np.abs(v_true) > 5e-3) | (np.abs(w_true) > 5e-3)
     cell = layout.cell_of(x, y)
     patch = slippery[np.maximum(cell, 0)] & (cell >= 0) & moving

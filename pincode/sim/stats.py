@@ -4,7 +4,7 @@
 and exact duplicates are dropped first, as ingest would.
 
 - *unicycle drift at H s*: from a logged pose, integrate the logged ``(v, omega)`` with a
-  unicycle (each record's controls held until the next record) and compare with the logged pose
+  unicycle (each record's controls held until the next record; also with the trapezoid rule) and compare with the logged pose
   about ``H`` s later; mean metres over start records every 10 s (windows with a gap > 3 s are
   skipped), for all windows and for windows in which the robot travels more than 1 m (by odometry).
 - *mobile fraction per minute*: share of the fleet with any record of ``|v| > 0.05`` m/s or
@@ -58,8 +58,13 @@ def load_poses(path: str | Path) -> dict[str, np.ndarray]:
     return {k: v[keep] for k, v in out.items()}
 
 
-def unicycle_drift(rec: dict[str, np.ndarray], horizons_s=(10, 60), every: int = 10) -> dict[str, dict[str, float]]:
-    """Mean drift [m] of unicycle-integrated logged controls at each horizon (see module doc)."""
+def unicycle_drift(rec: dict[str, np.ndarray], horizons_s=(10, 60), every: int = 10,
+                   scheme: str = "hold") -> dict[str, dict[str, float]]:
+    """Mean drift [m] of unicycle-integrated logged controls at each horizon (see module doc).
+
+    ``scheme``: ``hold`` (each record's controls held until the next record, forward Euler) or
+    ``trapezoid`` (the mean of two consecutive records' controls over the interval between them).
+    """
     result: dict[str, dict[str, float]] = {}
     robots = np.unique(rec["robot"])
     for h in horizons_s:
@@ -73,10 +78,16 @@ def unicycle_drift(rec: dict[str, np.ndarray], horizons_s=(10, 60), every: int =
             starts = np.arange(0, len(t) - k, every)
             idx = starts[:, None] + np.arange(k + 1)[None, :]
             dt = np.diff(t[idx], axis=1)                          # (S, k)
-            heading = th[starts][:, None] + np.concatenate(
-                [np.zeros((len(starts), 1)), np.cumsum(w[idx[:, :-1]] * dt, axis=1)], axis=1)[:, :-1]
-            px = x[starts][:, None] + np.cumsum(v[idx[:, :-1]] * np.cos(heading) * dt, axis=1)
-            py = y[starts][:, None] + np.cumsum(v[idx[:, :-1]] * np.sin(heading) * dt, axis=1)
+            if scheme == "hold":
+                vs, ws = v[idx[:, :-1]], w[idx[:, :-1]]
+            else:
+                vs, ws = 0.5 * (v[idx[:, :-1]] + v[idx[:, 1:]]), 0.5 * (w[idx[:, :-1]] + w[idx[:, 1:]])
+            turned = np.cumsum(ws * dt, axis=1)
+            heading = th[starts][:, None] + np.concatenate([np.zeros((len(starts), 1)), turned], axis=1)[:, :-1]
+            if scheme != "hold":
+                heading = heading + 0.5 * ws * dt                 # mid-interval heading
+            px = x[starts][:, None] + np.cumsum(vs * np.cos(heading) * dt, axis=1)
+            py = y[starts][:, None] + np.cumsum(vs * np.sin(heading) * dt, axis=1)
             elapsed = t[idx[:, 1:]] - t[starts][:, None]
             j = np.argmin(np.abs(elapsed - h), axis=1)             # record closest to t0 + h
             rows = np.arange(len(starts))
@@ -121,7 +132,8 @@ def record_intervals(rec: dict[str, np.ndarray]) -> dict[str, object]:
 def summarise(path: str | Path) -> dict[str, object]:
     """All three figures for a pose file or folder."""
     rec = load_poses(path)
-    return {"unicycle_drift": unicycle_drift(rec), "mobile_fraction_per_minute": mobile_fraction(rec),
+    return {"unicycle_drift": unicycle_drift(rec), "unicycle_drift_trapezoid": unicycle_drift(rec, scheme="trapezoid"),
+            "mobile_fraction_per_minute": mobile_fraction(rec),
             "record_intervals": record_intervals(rec)}
 
 
