@@ -53,3 +53,17 @@ def test_csv_format_writes_iso_timestamps(tmp_path):
     assert table.schema.names == ["robot_id", "ts", "x", "y", "theta", "v", "omega"]
     first = table.column("ts")[0].as_py()
     assert first.startswith("2026-02-27T00:00:") and first.endswith("Z")
+
+
+def test_a_crash_while_writing_leaves_no_complete_looking_file(tmp_path, monkeypatch):
+    import pincode.sim.writer as writer
+
+    def boom(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(writer.pq, "write_table", boom)
+    try:
+        simulate(SimConfig(robots=1, days=1, workers=1), tmp_path)
+    except OSError:
+        pass
+    assert not [p for p in tmp_path.rglob("*") if p.is_file()]

@@ -60,3 +60,23 @@ def test_no_two_robots_ever_share_a_cell(day):
     d = np.hypot(x[:, None, ::50] - x[None, :, ::50], y[:, None, ::50] - y[None, :, ::50])
     d[np.arange(len(trajs)), np.arange(len(trajs))] = np.inf
     assert d.min() < 2.5 * layout.cell_m
+
+
+def test_fleet_is_parked_at_midnight_so_days_join_up(day):
+    _, layout, plan, trajs = day
+    for rd, tr in zip(plan.robots, trajs):
+        hx, hy = layout.centre(rd.home_cell)
+        for k in (0, -1):
+            assert abs(tr.x[k] - hx) < 1e-6 and abs(tr.y[k] - hy) < 1e-6
+            assert abs(np.remainder(tr.theta[k] - rd.home_theta + np.pi, 2 * np.pi) - np.pi) < 1e-6
+
+
+def test_plan_waypoints_are_reached_at_their_planned_times(day):
+    _, layout, plan, trajs = day
+    rows = plan.waypoints[::7]
+    assert {"fetch", "carry", "dwell", "return"} <= {r[6] for r in plan.waypoints}
+    for robot, _, _, t_s, cell, _, _ in rows:
+        tr = trajs[robot]
+        k = int(round((t_s + 0.5) / tr.dt_s))        # half a second after arrival: the lag has settled
+        cx, cy = layout.centre(cell)
+        assert np.hypot(tr.x[k] - cx, tr.y[k] - cy) < 0.15
