@@ -151,7 +151,7 @@ def _forecast_evaluator(dataset, horizon_s: int, config: TrainConfig):
         n = 0
         for batch in _val_batches(dataset, horizon_s, config):
             for k, v in objective(batch.poses, batch.controls, batch.dt_s).items():
-                sums[k] = sums.get(k, 0.0) + float(v) * batch.poses.shape[0]
+                sums[k] = sums.get(k, 0.0) + float(v.detach()) * batch.poses.shape[0]
             n += batch.poses.shape[0]
         out.update({k: v / max(n, 1) for k, v in sums.items()})
         return out
