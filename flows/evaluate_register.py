@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -90,17 +91,34 @@ def evaluate_challenger(dataset_path: str, dataset_id: str, model_dir: str, out_
 
 @task(name="evaluate-champion", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
 def evaluate_champion(dataset_path: str, out_dir: str, profile: str) -> dict[str, Any] | None:
-    """Re-evaluate the registry's ``champion`` on the same windows; None before the first champion."""
+    """Re-evaluate the registry's ``champion`` on the same windows; None before the first champion.
+
+    A champion that cannot be loaded or evaluated (other layout, corrupt artifact) is reported with
+    ``"error"`` and no numbers, so the gate fails closed; transient errors are raised (and retried).
+    """
+    from flows.caching import is_transient
     from pincode.model.artifact import load_artifact
 
     tracker = _tracker(profile)
     champ = tracker.champion()
     if champ is None:
         return None
-    folder = tracker.download_forecaster(champ.version, Path(out_dir) / f"champion-v{champ.version}")
-    result = _evaluate({"champion": load_artifact(folder)}, dataset_path, profile)
+    try:
+        folder = tracker.download_forecaster(champ.version, Path(out_dir) / f"champion-v{champ.version}")
+        result = _evaluate({"champion": load_artifact(folder)}, dataset_path, profile)
+    except Exception as exc:  # noqa: BLE001 - any failure to re-evaluate must fail the gate closed
+        if is_transient(exc):
+            raise
+        get_run_logger().warning("champion v%s could not be re-evaluated: %s", champ.version, exc)
+        return {"version": champ.version, "json": None, "dataset_id": None, "error": f"{type(exc).__name__}: {exc}"[:500]}
     path = result.save_json(Path(out_dir) / f"champion-v{champ.version}.json")
     return {"version": champ.version, "json": str(path), "dataset_id": result.dataset}
+
+
+def _champion_report(champion: dict[str, Any] | None) -> dict[str, Any] | None:
+    if champion is None or not champion.get("json"):
+        return None
+    return json.loads(Path(champion["json"]).read_text())
 
 
 def version_tags(report: dict[str, Any], champion: dict[str, Any] | None, gate_h: int) -> dict[str, str]:
@@ -111,10 +129,12 @@ def version_tags(report: dict[str, Any], champion: dict[str, Any] | None, gate_h
         for h, v in (models.get(name, {}).get("ade_m") or {}).items():
             tags[f"{prefix}.{h}s"] = str(v)
     if champion is not None:
-        cj = json.loads(Path(champion["json"]).read_text())
-        for h, v in (cj["models"]["champion"].get("ade_m") or {}).items():
+        cj = _champion_report(champion)
+        for h, v in ((cj or {}).get("models", {}).get("champion", {}).get("ade_m") or {}).items():
             tags[f"champion_ade_m.{h}s"] = str(v)
         tags["champion_version"] = champion["version"]
+        if champion.get("error"):
+            tags["champion_error"] = champion["error"]
     return tags
 
 
@@ -143,14 +163,16 @@ def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | No
     h = cfg.horizon_s
     report = json.loads(Path(evaluation["json"]).read_text())
     champ_ade = champ_ds = None
-    if champion is not None:
-        cj = json.loads(Path(champion["json"]).read_text())
+    cj = _champion_report(champion)
+    if champion is not None and cj is not None:
         champ_ade, champ_ds = ade_at(cj, "champion", h), champion["dataset_id"]
     evidence = GateEvidence(dataset_id=str(report.get("dataset")), challenger_ade_m=ade_at(report, "pincode", h),
                             unicycle_ade_m=ade_at(report, "unicycle", h),
                             champion_version=champion["version"] if champion else None,
                             champion_ade_m=champ_ade, champion_dataset_id=champ_ds)
     decision = decide(evidence, cfg)
+    if champion is not None and champion.get("error") and not decision.promote:
+        decision = dataclasses.replace(decision, reason=f"{decision.reason} (re-evaluation failed: {champion['error']})")
     tracker = _tracker(profile)
     tags = decision.tags()
     tags.update({"gate.horizon_s": str(h), "gate.max_ade_m": str(cfg.max_ade_m),
@@ -172,8 +194,8 @@ def ade_table(report: dict[str, Any], champion: dict[str, Any] | None) -> tuple[
     hs = [int(h) for h in report.get("horizons_s", [])]
     rows = {name: {str(h): m.get("ade_m", {}).get(str(h)) for h in hs} for name, m in report.get("models", {}).items()
             if not m.get("alias_of")}
-    if champion is not None:
-        cj = json.loads(Path(champion["json"]).read_text())
+    cj = _champion_report(champion)
+    if champion is not None and cj is not None:
         rows[f"champion v{champion['version']}"] = {str(h): cj["models"]["champion"]["ade_m"].get(str(h)) for h in hs}
     return hs, rows
 
