@@ -31,6 +31,15 @@ class DatasetConfig:
     max_gap_s: float = 5.0
     """Longest gap between two raw records [s] that a spline may bridge; a longer gap ends a segment."""
 
+    max_speed_mps: float = 5.0
+    """Fastest plausible motion between two records [m/s]. A record implying more with both of its
+    neighbours (while they agree with each other) is an outlier: dropped and counted. A faster step
+    that persists (a teleport) ends the segment like a gap."""
+
+    min_dt_s: float = 0.05
+    """Records closer than this to the previous record [s] are near-duplicates: dropped and counted
+    (two knots a millisecond apart would turn position noise into huge spline slopes)."""
+
     window_s: int = 240
     """Window length W [s]; a window holds W + 1 samples at 1 Hz (t = 0 .. W)."""
 
@@ -60,6 +69,8 @@ class DatasetConfig:
 
     def __post_init__(self) -> None:
         require(1.0 <= self.max_gap_s <= 3600.0, f"max_gap_s must be in [1, 3600] s, got {self.max_gap_s}")
+        require(0.1 <= self.max_speed_mps <= 100.0, f"max_speed_mps must be in [0.1, 100] m/s, got {self.max_speed_mps}")
+        require(0.0 <= self.min_dt_s < 1.0, f"min_dt_s must be in [0, 1) s, got {self.min_dt_s}")
         require(isinstance(self.window_s, int) and 2 <= self.window_s <= 3600,
                 f"window_s must be an integer in [2, 3600] s, got {self.window_s!r}")
         require(isinstance(self.slide_s, int) and 1 <= self.slide_s <= 86400 and 86400 % self.slide_s == 0,

@@ -33,14 +33,14 @@ import pyarrow.parquet as pq
 from pincode.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
 from pincode.data.config import DatasetConfig
 from pincode.data.partitions import day_folder, digest, file_stat_fingerprint, in_range, list_days, sha256_file
-from pincode.data.spline import dedupe_sorted, resample_segment, segment_bounds
+from pincode.data.spline import dedupe_sorted, resample_segment, segment_bounds, spikes, step_speed
 from pincode.errors import DataError
 from pincode.lake.duck import connect
 from pincode.progress import Progress
 from pincode.sqlfiles import load_sql
 from schemas.poses_1hz import SCHEMA, Poses1Hz
 
-RESAMPLE_VERSION = 1
+RESAMPLE_VERSION = 2
 """Bumped when the resampling maths change, so every day is recomputed."""
 SIDECAR = "_source.json"
 PART = "part-0.parquet"
@@ -48,6 +48,8 @@ ROBOTS_PER_CHUNK = 16
 """Robots splined per DuckDB read: bounds memory to ~16 robot-days of records."""
 DAY_S = 86400
 US = 1_000_000
+SKIP_COUNTERS = ("nonfinite_rows", "duplicate_timestamps", "near_duplicate_timestamps", "outlier_rows",
+                 "jump_splits", "single_record_segments")
 
 
 @dataclass(frozen=True)
@@ -61,9 +63,11 @@ class ResampleSummary:
         input_rows: raw records read for the written days (own day only).
         output_rows: 1 Hz samples written.
         segments: segment pieces written (a segment crossing midnight counts once per day).
-        derived_segments: pieces whose ``v, omega`` were derived from the pose splines.
-        skipped: counted anomalies: ``duplicate_timestamps`` (dropped), ``nonfinite_rows``
-            (dropped), ``single_record_segments`` (a record with no neighbour within the gap limit).
+        derived_rows: samples whose ``v, omega`` were derived from the pose splines.
+        skipped: counted anomalies (own-day records): dropped ``nonfinite_rows``,
+            ``duplicate_timestamps`` (exact), ``near_duplicate_timestamps`` (within ``min_dt_s``),
+            ``outlier_rows`` (position spikes); ``jump_splits`` (segments ended by a teleport);
+            ``single_record_segments`` (a record with no neighbour within the gap limit, dropped).
         seconds: wall-clock time.
     """
 
@@ -73,7 +77,7 @@ class ResampleSummary:
     input_rows: int = 0
     output_rows: int = 0
     segments: int = 0
-    derived_segments: int = 0
+    derived_rows: int = 0
     skipped: dict[str, int] = field(default_factory=dict)
     seconds: float = 0.0
 
@@ -87,9 +91,12 @@ class _DayCounts:
     input_rows: int = 0
     output_rows: int = 0
     segments: int = 0
-    derived_segments: int = 0
-    duplicate_timestamps: int = 0
+    derived_rows: int = 0
     nonfinite_rows: int = 0
+    duplicate_timestamps: int = 0
+    near_duplicate_timestamps: int = 0
+    outlier_rows: int = 0
+    jump_splits: int = 0
     single_record_segments: int = 0
     robots: set[str] = field(default_factory=set)
 
@@ -117,6 +124,8 @@ def _fingerprint(lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.date, 
     return digest({
         "version": RESAMPLE_VERSION,
         "max_gap_s": config.max_gap_s,
+        "max_speed_mps": config.max_speed_mps,
+        "min_dt_s": config.min_dt_s,
         "edge_pad_s": config.edge_pad_s,
         "inputs": file_stat_fingerprint(_neighbour_files(raw_days, day)),
         "previous_output": (previous or {}).get("output", {}).get("sha256"),
@@ -135,32 +144,37 @@ def _carry(con, lake: Path, day: dt.date) -> dict[str, tuple[int, int]]:
 
 def _resample_robot(ts_us: np.ndarray, pose: np.ndarray, controls: np.ndarray, day0_us: int,
                     config: DatasetConfig, carry: tuple[int, int] | None, counts: _DayCounts):
-    """One robot's records (sorted by time) -> list of (grid epoch-s, series (n,5), segment_id, derived)."""
-    finite = np.isfinite(pose).all(axis=1)
+    """One robot's records (sorted by time) -> list of (grid epoch-s, series (n,5), segment_id, derived (n,))."""
     own_day = (ts_us >= day0_us) & (ts_us < day0_us + DAY_S * US)
     counts.input_rows += int(own_day.sum())
-    counts.nonfinite_rows += int((~finite & own_day).sum())
-    ts_us, pose, controls, own_day = ts_us[finite], pose[finite], controls[finite], own_day[finite]
-    keep = dedupe_sorted(ts_us)
-    counts.duplicate_timestamps += int((~keep & own_day).sum())
-    ts_us, pose, controls, own_day = ts_us[keep], pose[keep], controls[keep], own_day[keep]
+
+    def drop(keep: np.ndarray, counter: str):
+        nonlocal ts_us, pose, controls, own_day
+        setattr(counts, counter, getattr(counts, counter) + int((~keep & own_day).sum()))
+        ts_us, pose, controls, own_day = ts_us[keep], pose[keep], controls[keep], own_day[keep]
+
+    drop(np.isfinite(pose).all(axis=1), "nonfinite_rows")
+    drop(dedupe_sorted(ts_us), "duplicate_timestamps")
+    drop(dedupe_sorted(ts_us, int(config.min_dt_s * US)), "near_duplicate_timestamps")
     t = (ts_us - day0_us) / US                           # seconds since the day's midnight
+    drop(~spikes(t, pose[:, :2], config.max_speed_mps), "outlier_rows")
+    t = (ts_us - day0_us) / US
+    jumps = step_speed(t, pose[:, :2]) > config.max_speed_mps if t.shape[0] > 1 else np.zeros(0, dtype=bool)
+    counts.jump_splits += int((jumps & own_day[1:]).sum())
     pieces = []
-    for i0, i1 in segment_bounds(t, config.max_gap_s):
+    for i0, i1 in segment_bounds(t, config.max_gap_s, breaks=jumps):
         if i1 - i0 < 2:
             counts.single_record_segments += int(own_day[i0])
             continue
-        seg_controls = controls[i0:i1]
-        logged = bool(np.isfinite(seg_controls).all())
-        res = resample_segment(t[i0:i1], pose[i0:i1], seg_controls if logged else None, lo=0, hi=DAY_S)
+        res = resample_segment(t[i0:i1], pose[i0:i1], controls[i0:i1], lo=0, hi=DAY_S, max_gap_s=config.max_gap_s)
         if res.t.shape[0] == 0:
             continue
         segment_id = day0_us // US + int(np.ceil(t[i0]))
         if carry is not None and ts_us[i0] <= carry[0] <= ts_us[i1 - 1]:
             segment_id = carry[1]
-        pieces.append((res.t + day0_us // US, res.series, segment_id, res.derived_controls))
+        pieces.append((res.t + day0_us // US, res.series, segment_id, res.derived))
         counts.segments += 1
-        counts.derived_segments += int(res.derived_controls)
+        counts.derived_rows += int(res.derived.sum())
     return pieces
 
 
@@ -174,7 +188,7 @@ def _chunk_table(robots: list[str], pieces_per_robot: list[list]) -> pa.Table:
             secs.append(grid_s)
             series.append(values)
             seg_ids.append(np.full(n, segment_id, dtype=np.int64))
-            derived.append(np.full(n, is_derived, dtype=bool))
+            derived.append(is_derived)
 
     if not codes:
         return SCHEMA.empty_table()
@@ -240,7 +254,7 @@ def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.d
             "fingerprint": fingerprint, "day": day.isoformat(),
             "output": {"file": PART, "size": out.stat().st_size, "sha256": sha256_file(out)},
             "rows": counts.output_rows, "robots": len(counts.robots), "segments": counts.segments,
-            "derived_segments": counts.derived_segments,
+            "derived_rows": counts.derived_rows,
         }
         write_text_atomic(stage / SIDECAR, json.dumps(sidecar, indent=1, sort_keys=True))
         replace_dir_atomic(stage, final)
@@ -280,8 +294,7 @@ def resample_lake(lake: str | Path, config: DatasetConfig, progress: Progress | 
             else:
                 counts = resample_day(con, lake, raw_days, day, config, fingerprint)
                 written += 1
-                for name in ("input_rows", "output_rows", "segments", "derived_segments", "duplicate_timestamps",
-                             "nonfinite_rows", "single_record_segments"):
+                for name in ("input_rows", "output_rows", "segments", "derived_rows") + SKIP_COUNTERS:
                     setattr(totals, name, getattr(totals, name) + getattr(counts, name))
                 totals.robots |= counts.robots
             if progress is not None:
@@ -291,7 +304,6 @@ def resample_lake(lake: str | Path, config: DatasetConfig, progress: Progress | 
     return ResampleSummary(
         days_written=written, days_unchanged=unchanged, robots=len(totals.robots),
         input_rows=totals.input_rows, output_rows=totals.output_rows, segments=totals.segments,
-        derived_segments=totals.derived_segments,
-        skipped={"duplicate_timestamps": totals.duplicate_timestamps, "nonfinite_rows": totals.nonfinite_rows,
-                 "single_record_segments": totals.single_record_segments},
+        derived_rows=totals.derived_rows,
+        skipped={name: getattr(totals, name) for name in SKIP_COUNTERS},
         seconds=time.monotonic() - started)

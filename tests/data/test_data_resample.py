@@ -145,3 +145,21 @@ def test_poses_1hz_schema_rejects_each_broken_rule(column, values):
     bad = table.set_column(table.schema.get_field_index(column), column, values)
     with pytest.raises(pandera.errors.SchemaErrors):
         Poses1Hz.validate(bad, lazy=True)
+
+
+def test_corrupt_fix_is_dropped_and_a_teleport_splits_the_segment(raw_lake):
+    base = epoch_s(DAY0, 2000)
+    rec = line(base + np.arange(0, 200.0) + 0.3, speed=1.0)
+    rec["x"][50] = 1.0e6                                # a corrupt row that got past ingest
+    rec["x"][120:] += 60.0                              # relocalised 60 m away, for good
+    rec["v"][80:90] = np.nan                            # ten records without odometry
+    lake = raw_lake({"r1": rec})
+    summary = resample_lake(lake, DatasetConfig())
+    assert summary.skipped["outlier_rows"] == 1 and summary.skipped["jump_splits"] == 1
+    df = read_1hz(lake)
+    assert df["segment_id"].nunique() == 2
+    assert df["x"].abs().max() < 300 and df["v"].abs().max() < 1.5
+    first = df[df.segment_id == df.segment_id.min()]
+    secs = first["ts"].astype("int64").to_numpy() // 1_000_000 - int(base)
+    derived = first["derived_controls"].to_numpy()
+    assert derived[(secs > 80) & (secs < 89)].all() and not derived[(secs < 75)].any()

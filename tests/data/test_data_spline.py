@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pincode.data.spline import dedupe_sorted, resample_segment, segment_bounds, wrap_angle
+from pincode.data.spline import dedupe_sorted, resample_segment, segment_bounds, spikes, step_speed, wrap_angle
 
 
 def circle(t, radius=10.0, rate=0.05, phase=0.3):
@@ -36,14 +36,14 @@ def test_circle_resampled_within_tolerance_of_analytic_pose():
     assert np.abs(res.series[:, :2] - truth[:, :2]).max() < 1e-4
     assert np.abs(wrap_angle(res.series[:, 2] - truth[:, 2])).max() < 1e-5
     assert np.abs(res.series[:, 3:] - truth_controls).max() < 1e-9   # logged constants stay constant
-    assert not res.derived_controls
+    assert not res.derived.any()
 
 
 def test_derived_controls_of_known_trajectory_match_truth():
     t = irregular_times(400, seed=1)
     pose, controls = circle(t, radius=6.0, rate=-0.12)
     res = resample_segment(t, pose, None)
-    assert res.derived_controls
+    assert res.derived.all()
     inner = slice(3, -3)          # the not-a-knot ends are less exact
     # heading a + pi/2 while the angle decreases: the robot reverses round the circle, v = R * rate < 0
     assert np.abs(res.series[inner, 3] - 6.0 * -0.12).max() < 2e-3
@@ -100,3 +100,33 @@ def test_segment_bounds_lo_hi_and_too_short():
         resample_segment(t[:1], pose[:1], None)
     empty = resample_segment(np.array([0.2, 0.8]), pose[:2], None)
     assert empty.t.shape == (0,) and empty.series.shape == (0, 5)
+
+
+def test_near_duplicates_are_dropped():
+    t = np.array([0.0, 0.01, 1.0, 2.0, 2.0, 3.0])
+    assert dedupe_sorted(t, 0.05).tolist() == [True, False, True, True, False, True]
+
+
+def test_a_position_spike_is_found_and_a_persistent_jump_is_not_a_spike():
+    t = np.arange(10.0)
+    xy = np.column_stack([0.5 * t, np.zeros(10)])
+    xy[4, 0] = 1.0e6                                    # a corrupt fix
+    assert np.flatnonzero(spikes(t, xy, 5.0)).tolist() == [4]
+    moved = np.column_stack([0.5 * t, np.zeros(10)])
+    moved[6:, 0] += 40.0                                # relocalised 40 m away and stays there
+    assert not spikes(t, moved, 5.0).any()
+    assert np.flatnonzero(step_speed(t, moved) > 5.0).tolist() == [5]
+    assert segment_bounds(t, 5.0, breaks=step_speed(t, moved) > 5.0).tolist() == [[0, 6], [6, 10]]
+
+
+def test_missing_logged_controls_are_derived_only_where_missing():
+    t = irregular_times(120, seed=5)
+    pose, controls = circle(t)
+    controls = controls.copy()
+    controls[40:60] = np.nan                            # ~20 s of null odometry
+    res = resample_segment(t, pose, controls)
+    g = res.t.astype(float)
+    hole = (g > t[39]) & (g < t[60])
+    assert res.derived[hole].all() and not res.derived[~hole].any()
+    _, truth = circle(g)
+    assert np.abs(res.series[:, 3:] - truth).max() < 1e-3      # derived values agree with the logged ones
