@@ -4,7 +4,8 @@ The ranking itself is ``sql/window_top_n.sql`` run by DuckDB one start day at a 
 partition plus the next day's, for windows ending after midnight), so memory holds a day. This
 module applies the split rules and counts every start it skips, by reason:
 
-- ``crosses_split``: the window's last sample lies on a day of another split (or outside the range);
+- ``crosses_split``: the window's last sample lies on a day of another split;
+- ``ends_outside_range``: the window's last sample lies on a day without data or outside the range;
 - ``no_eligible_robot``: some robot logged at the start, none with a complete segment over the window;
 - ``fewer_than_n_eligible``: between 1 and N - 1 robots had a complete segment.
 """
@@ -24,7 +25,7 @@ from pincode.errors import DataError
 from pincode.progress import Progress
 from pincode.sqlfiles import load_sql
 
-SKIP_REASONS = ("crosses_split", "no_eligible_robot", "fewer_than_n_eligible")
+SKIP_REASONS = ("crosses_split", "ends_outside_range", "no_eligible_robot", "fewer_than_n_eligible")
 
 
 @dataclass
@@ -95,9 +96,11 @@ def select_windows(con, days: dict[dt.date, list[Path]], splits: dict[dt.date, s
             "files": files, "day_start": start, "day_end": end, "window_s": W, "slide_s": config.slide_s,
             "top_n": N}).to_arrow_table()
         start_s = table["start_s"].to_numpy()
-        end_day_ok = (start_s + W < end) | (splits.get(nxt) == split)
+        same_day = start_s + W < end
+        end_day_ok = same_day | (splits.get(nxt) == split)
         n_eligible = table["n_eligible"].to_numpy()
-        skipped["crosses_split"] += int((~end_day_ok).sum())
+        crossing = int((~end_day_ok).sum())
+        skipped["crosses_split" if nxt in splits else "ends_outside_range"] += crossing
         skipped["no_eligible_robot"] += int((end_day_ok & (n_eligible == 0)).sum())
         skipped["fewer_than_n_eligible"] += int((end_day_ok & (n_eligible > 0) & (n_eligible < N)).sum())
         keep = end_day_ok & (n_eligible >= N)

@@ -51,7 +51,8 @@ def test_top_n_order_matches_hand_computation(raw_lake, tmp_path):
         if 360 < r < 1000 - W:
             assert dist[0] == pytest.approx(240.0) and dist[1] == pytest.approx(120.0)
     # starts at +1270 .. +1500 s: robots still log there, but no segment lasts the whole window
-    assert info.skipped == {"crosses_split": 0, "no_eligible_robot": 24, "fewer_than_n_eligible": 0}
+    assert info.skipped == {"crosses_split": 0, "ends_outside_range": 0, "no_eligible_robot": 24,
+                            "fewer_than_n_eligible": 0}
 
 
 def test_fewer_than_n_eligible_are_skipped_and_counted(raw_lake, tmp_path):
