@@ -47,7 +47,7 @@ class SimConfig:
     """Length of each station's queue lane (cells before the station cell)."""
 
     # --- tasks and fleet behaviour ----------------------------------------------------------------
-    peak_tasks_per_robot_h: float = 6.0
+    peak_tasks_per_robot_h: float = 5.0
     """Task arrival rate at the busiest hour, per robot and hour (the hourly profile scales it)."""
     dwell_median_s: float = 22.0
     """Median pick time at a station (log-normal, sigma 0.45)."""

@@ -7,9 +7,12 @@ the centre of ``c[k-1]`` until it passes the centre of ``c[k+1]`` (and until the
 it stops there). A robot whose true position lags the reference by less than half a cell is
 therefore always inside cells it holds, so two robots are never in one cell at once.
 
-When a run would enter a cell that another robot holds, the robot stops at the last free cell
-before it (or waits where it is) and tries again: queues form behind stopped robots, and robots
-yield at intersections to those planned earlier. A plan that cannot be completed raises
+When a run would enter a cell that another robot holds, the robot first tries to follow more
+slowly (``SLOW_SPEEDS``); else, if it is in a bay or under a pod, it waits there until the cell is
+free; else it stops at the last free cell before the conflict, keeping that cell until the way is
+free (or waits where it is): queues form behind stopped robots, and robots yield at intersections
+to those that reserved first. Before stopping to turn into a lane it checks that the first cells
+of the next run will be free (merging). A plan that cannot be completed raises
 :class:`~pincode.sim.reservations.PlanFailed`; the caller rolls it back and retries later.
 """
 
@@ -33,6 +36,7 @@ WAIT_S = 1.0
 ROT_SETTLE_S = 0.4
 """Pause after an in-place rotation before driving."""
 MAX_ITER = 400
+"""Attempts per straight run before the plan is given up."""
 LOOKAHEAD_CELLS = 3
 """Cells of the next run that must be free before a robot stops to turn into it."""
 MAX_WAIT_S = 90.0
@@ -52,7 +56,7 @@ class PlanBuilder:
         self.limits, self.settle_s, self.wobble_m = limits, settle_s, wobble_m
         self.prims: list[tuple[float, ...]] = []
         self.waypoints: list[tuple[float, int, float, str]] = []   # (t, cell, theta, kind)
-        self.tokens: list[tuple[np.ndarray, np.ndarray]] = []
+        self.tokens: list[list] = []
         self.moving_s = 0.0
 
     # -- reservations ---------------------------------------------------------------------

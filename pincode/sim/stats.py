@@ -8,7 +8,7 @@ and exact duplicates are dropped first, as ingest would.
   about ``H`` s later; mean metres over start records every 10 s (windows with a gap > 3 s are
   skipped), for all windows and for windows in which the robot travels more than 1 m (by odometry).
 - *mobile fraction per minute*: share of the fleet with any record of ``|v| > 0.05`` m/s or
-  ``|omega| > 0.05`` rad/s in that minute.
+  ``|omega| > 0.05`` rad/s in that minute (and, stricter, with a mean speed over 0.1 m/s).
 - *record intervals*: percentiles of the time between consecutive records of a robot, the share of
   timestamps that are not whole seconds, and the spread of per-robot phases.
 """
@@ -113,7 +113,12 @@ def mobile_fraction(rec: dict[str, np.ndarray], v_min: float = 0.05, omega_min: 
     moving = np.zeros((minute.max() - lo + 1) * n_robots, dtype=bool)
     moving[key[mv]] = True
     frac = moving.reshape(-1, n_robots).mean(axis=1)
-    return {"mean": float(frac.mean()), "p50": float(np.median(frac)), "p95": float(np.percentile(frac, 95)),
+    # stricter: the robot's mean odometry speed over the minute exceeds 0.1 m/s
+    speed_sum = np.bincount(key, weights=np.abs(rec["v"]), minlength=moving.size)
+    count = np.bincount(key, minlength=moving.size)
+    fast = (speed_sum / np.maximum(count, 1)).reshape(-1, n_robots) > 0.1
+    return {"mean": float(frac.mean()), "mean_speed_over_0.1_mean": float(fast.mean(axis=1).mean()),
+            "mean_speed_over_0.1_busiest_hour": float(max(fast[i:i + 60].mean() for i in range(0, len(frac), 60))), "p50": float(np.median(frac)), "p95": float(np.percentile(frac, 95)),
             "max": float(frac.max()), "minutes": int(len(frac)),
             "busiest_hour_mean": float(max(frac[i:i + 60].mean() for i in range(0, len(frac), 60)))}
 

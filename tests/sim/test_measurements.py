@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pyarrow.parquet as pq
 
 from pincode.sim.stats import load_poses, mobile_fraction, record_intervals, unicycle_drift
