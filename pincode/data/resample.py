@@ -208,8 +208,6 @@ def _chunk_table(robots: list[str], pieces_per_robot: list[list]) -> pa.Table:
 def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.date,
                  config: DatasetConfig, fingerprint: str) -> _DayCounts:
     """Resample one day and publish ``poses_1hz/date=day`` atomically; returns its counts."""
-
-
     day0_us = _day_start_us(day)
     files = [str(p) for p in _neighbour_files(raw_days, day)]
     t0_us, t1_us = day0_us - config.edge_pad_s * US, day0_us + (DAY_S + config.edge_pad_s) * US
