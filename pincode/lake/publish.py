@@ -7,11 +7,13 @@ The steps, for day ``D`` (DESIGN §3):
    are ranked (``sql/publish_dup_rows.sql``): the earliest ingested copy is kept, agreeing copies
    are dropped and counted, a key whose copies disagree is quarantined whole
    (``conflicting_duplicate``); row-rule failures stay quarantined;
-2. *stage* ``poses/date=D/part-0.parquet`` (DuckDB ``COPY``, sorted by ``robot_id, ts``; memory is
-   DuckDB's sort of one day) and ``quarantine/date=D/part-0.parquet`` under ``LAKE/.staging``;
-3. *verify* the staged files read back from disk: schema, the pandera model
-   (``schemas.poses.Poses``) batch by batch with the sort order checked across batches, and the
-   row count against the per-file accounting; ``schemas.quarantine.Quarantine`` on the quarantine;
+2. *stage* ``poses/date=D/part-0.parquet`` under ``LAKE/.staging``: DuckDB sorts by
+   ``robot_id, ts`` (capped at ``memory_mb``, spilling beyond it) and the result is streamed into
+   the file one row group at a time, each checked against ``schemas.poses.Poses`` and the sort
+   order across groups before it is written; the day's quarantine is checked against
+   ``schemas.quarantine.Quarantine`` and staged beside it;
+3. *verify* the staged files read back from disk: schema and row count against the per-file
+   accounting;
 4. *swap* each staged folder into place with :func:`pincode.atomic.replace_dir_atomic` (an
    atomic exchange: readers see the old day or the new one, never a mix or a gap);
 5. the caller records the partition and the per-file counts in the catalog in one transaction.
@@ -80,36 +82,53 @@ def _verify(path: Path, schema: pa.Schema, rows: int) -> None:
         raise DataError(f"staged partition {path}: schema on disk differs from the contract")
 
 
-def _nullable(schema: pa.Schema) -> pa.Schema:
-    """``schema`` without metadata and with every field nullable (DuckDB marks some NOT NULL)."""
-    return pa.schema([field.with_nullable(True) for field in schema.remove_metadata()])
-
-
-def verify_poses(path: Path, batch_rows: int) -> tuple[int, int]:
-    """Check a staged poses file against :class:`schemas.poses.Poses`, one batch at a time.
-
-    Memory stays at one batch: each batch is validated alone and the sort order is checked across
-    batch boundaries. Returns ``(rows, robots)``; raises :class:`DataError` on a broken rule.
-    """
-    parquet = pq.ParquetFile(path)
-    if not _nullable(parquet.schema_arrow).equals(POSES_SCHEMA):
-        raise DataError(f"staged partition {path}: schema {parquet.schema_arrow} differs from the contract")
-    rows, robots, last = 0, set(), None
+def _check(table: pa.Table, path: Path, rows_before: int, last: tuple | None) -> tuple:
+    """Validate one row group of a staged poses file; returns its last key."""
     try:
-        for batch in parquet.iter_batches(batch_size=batch_rows):
-            table = pa.Table.from_batches([batch])
-            try:
-                Poses.validate(table)
-            except pandera.errors.SchemaError as exc:
-                raise DataError(f"staged partition {path}: {exc}") from exc
-            first = (table["robot_id"][0].as_py(), table["ts"][0].value)
-            if last is not None and not last < first:
-                raise DataError(f"staged partition {path}: rows not sorted by (robot_id, ts) at row {rows}")
-            last = (table["robot_id"][-1].as_py(), table["ts"][-1].value)
-            robots.update(pc.unique(table["robot_id"]).to_pylist())
-            rows += table.num_rows
+        Poses.validate(table)
+    except pandera.errors.SchemaError as exc:
+        raise DataError(f"staged partition {path}: {exc}") from exc
+    first = (table["robot_id"][0].as_py(), table["ts"][0].value)
+    if last is not None and not last < first:
+        raise DataError(f"staged partition {path}: rows not sorted by (robot_id, ts) at row {rows_before}")
+    return table["robot_id"][-1].as_py(), table["ts"][-1].value
+
+
+def write_poses(con, params: dict, path: Path, row_group_rows: int) -> tuple[int, int]:
+    """Stream ``sql/publish_poses.sql`` (sorted by DuckDB, which spills past its memory limit) into
+    ``path``, one row group of ``row_group_rows`` at a time, each checked against
+    :class:`schemas.poses.Poses` and the sort order across groups before it is written.
+
+    Memory is DuckDB's capped sort plus one row group. Returns ``(rows, robots)``.
+    """
+    rows, robots, last = 0, set(), None
+    pending: list[pa.RecordBatch] = []
+    pending_rows = 0
+    writer = pq.ParquetWriter(path, POSES_SCHEMA, compression="zstd", write_statistics=True)
+
+    def flush() -> None:
+        nonlocal rows, last, pending, pending_rows
+        table = pa.Table.from_batches(pending).cast(POSES_SCHEMA)
+        last = _check(table, path, rows, last)
+        robots.update(pc.unique(table["robot_id"]).to_pylist())
+        writer.write_table(table, row_group_size=row_group_rows)
+        rows += table.num_rows
+        pending, pending_rows = [], 0
+
+    try:
+        with con.sql(load_sql("publish_poses"), params=params).to_arrow_reader(batch_size=row_group_rows) as reader:
+            for batch in reader:
+                while batch.num_rows:
+                    take = min(batch.num_rows, row_group_rows - pending_rows)
+                    pending.append(batch.slice(0, take))
+                    pending_rows += take
+                    batch = batch.slice(take)
+                    if pending_rows == row_group_rows:
+                        flush()
+        if pending_rows:
+            flush()
     finally:
-        parquet.close()
+        writer.close()
     return rows, len(robots)
 
 
@@ -152,17 +171,16 @@ def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_g
         con.execute(f"set temp_directory = {sql_string_literal(staging / 'spill')}")
         con.execute("create temp table dup_keys as " + load_sql("publish_dup_keys"), params)
         con.execute("create temp table dup_rows as " + load_sql("publish_dup_rows"), params)
-        con.execute(f"copy ({load_sql('publish_poses')}) to {sql_string_literal(staged_poses / layout.PART)} "
-                    f"(format parquet, compression zstd, row_group_size {int(row_group_rows)})", params)
+        rows, robots = write_poses(con, params, staged_poses / layout.PART, row_group_rows)
         quarantine = con.sql(load_sql("publish_quarantine"), params={**params, "day": day, "run_id": run_id})
         quarantine = quarantine.to_arrow_table().cast(QUARANTINE_SCHEMA)
         counts = con.execute(load_sql("publish_counts"), params).fetchall()
     finally:
         con.close()
-    rows, robots = verify_poses(staged_poses / layout.PART, row_group_rows)
     expected = sum(c[2] for c in counts)
+    _verify(staged_poses / layout.PART, POSES_SCHEMA, expected)
     if rows != expected:
-        raise DataError(f"staged partition {staged_poses / layout.PART}: {rows} rows on disk, {expected} expected")
+        raise DataError(f"staged partition {staged_poses / layout.PART}: {rows} rows written, {expected} expected")
     rejected = quarantine.filter(pc.equal(quarantine["action"], "quarantined"))
     by_rule = {row["rule"]: row["rule_count"] for row in rejected.group_by("rule").aggregate([("rule", "count")]).to_pylist()}
     if quarantine.num_rows:
