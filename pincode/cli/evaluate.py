@@ -57,6 +57,10 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
     from pincode.model.config import ModelConfig
 
     config = load_section(profile, "evaluate", EvalConfig, split=split, max_windows=max_windows)
+    if config.threads:
+        import torch
+
+        torch.set_num_threads(config.threads)
     layout = load_section(profile, "model", ModelConfig).layout
     wanted = parse_baselines(baselines if baselines is not None else config.baselines)
     explicit = baselines not in (None, "all")

@@ -32,6 +32,8 @@ class EvalConfig:
     """Horizon of the per-trajectory error histogram [s] (the longest scored one if not scored)."""
     device: str = "cpu"
     """Torch device for the forecasts."""
+    threads: int = 1
+    """torch intra-op threads of ``pincode evaluate`` (1 is fastest on a shared 2-core CPU; 0 keeps torch's default)."""
     learned: BaselineConfig = field(default_factory=BaselineConfig)
     """How the learned baselines are built and sized (table ``[evaluate.learned]``)."""
 
@@ -45,4 +47,5 @@ class EvalConfig:
         require(self.max_windows >= 0, f"max_windows must be >= 0, got {self.max_windows}")
         require(self.moving_threshold_m >= 0, f"moving_threshold_m must be >= 0, got {self.moving_threshold_m}")
         require(self.examples >= 0, f"examples must be >= 0, got {self.examples}")
+        require(self.threads >= 0, f"threads must be >= 0, got {self.threads}")
         require(self.histogram_horizon_s >= 1, f"histogram_horizon_s must be >= 1, got {self.histogram_horizon_s}")

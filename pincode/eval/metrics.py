@@ -126,10 +126,10 @@ class MetricAccumulator:
         if truth.shape[2] - 1 < longest:
             raise DataError(f"ground truth covers {(truth.shape[2] - 1) * self.dt_s:g} s, shorter than the "
                             f"longest horizon {max(self.horizons_s)} s")
-        pred, truth = pred[:, :, : longest + 1].detach().double(), truth[:, :, : longest + 1].double()
-        err = position_error(pred, truth)  # (B, R, T)
-        head = heading_error(pred, truth)
-        steps_d = torch.linalg.vector_norm(torch.diff(truth[..., :2], dim=2), dim=-1)  # (B, R, T-1)
+        pred, truth = pred[:, :, : longest + 1].detach(), truth[:, :, : longest + 1].to(pred.dtype)
+        err = position_error(pred, truth).double()  # (B, R, T); differences in the input precision
+        head = heading_error(pred, truth).double()
+        steps_d = torch.linalg.vector_norm(torch.diff(truth[..., :2], dim=2), dim=-1).double()  # (B, R, T-1)
         travelled = torch.cumsum(steps_d, dim=2)  # travelled[..., n-1] = path length over 0..n
         cum_err = torch.cumsum(err[:, :, 1:], dim=2)
         for h, n in self.steps.items():
