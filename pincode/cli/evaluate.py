@@ -38,6 +38,7 @@ def _horizons(text: str | None) -> tuple[int, ...] | None:
               help="Comma-separated horizons [s] (default: the profile's, curriculum ones when the windows are long enough).")
 @click.option("--split", default=None, help="Split to evaluate (profile default: val).")
 @click.option("--max-windows", type=int, default=None, help="Evaluate only the first N windows (default: all).")
+@click.option("--stride", type=int, default=None, help="Evaluate every K-th window (windows overlap; default 1: all).")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the evaluation JSON here ('-' for stdout).")
 @click.option("--report", "report_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -45,7 +46,7 @@ def _horizons(text: str | None) -> tuple[int, ...] | None:
 @click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
 @click.option("--quiet", is_flag=True, help="No progress lines.")
 def command(model: str | None, dataset: Path, baselines: str | None, baselines_dir: Path | None, train_missing: bool,
-            horizons: str | None, split: str | None, max_windows: int | None, json_path: Path | None,
+            horizons: str | None, split: str | None, max_windows: int | None, stride: int | None, json_path: Path | None,
             report_dir: Path | None, profile: str, quiet: bool) -> None:
     """Evaluate models and baselines on the same windows, horizons and controls of DATASET."""
     from pincode.baselines.registry import ANALYTIC, LEARNED, analytic_baseline, parse_baselines
@@ -56,7 +57,7 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
     from pincode.eval.report import write_report
     from pincode.model.config import ModelConfig
 
-    config = load_section(profile, "evaluate", EvalConfig, split=split, max_windows=max_windows)
+    config = load_section(profile, "evaluate", EvalConfig, split=split, max_windows=max_windows, stride=stride)
     if config.threads:
         import torch
 
@@ -111,7 +112,8 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
                                    "(train them with --train-missing)")
             click.echo(f"warning: skipping untrained learned baselines {', '.join(missing)} "
                        "(give --baselines-dir, or --train-missing to train them)", err=True)
-        progress = Progress("evaluate windows", total=min(ds.n_windows(config.split), config.max_windows or 10**12),
+        n_eval = -(-ds.n_windows(config.split) // config.stride)
+        progress = Progress("evaluate windows", total=min(n_eval, config.max_windows or 10**12),
                             unit="windows", enabled=not quiet)
         result = evaluate(models, dataset, hs, split=config.split, config=config, aliases=aliases, info=info,
                           progress=progress.update)

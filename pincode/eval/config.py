@@ -22,6 +22,9 @@ class EvalConfig:
     """Windows per evaluation batch."""
     max_windows: int = 0
     """Evaluate at most this many windows (the first ones, in index order); 0 means all."""
+    stride: int = 1
+    """Evaluate every ``stride``-th window of the split (windows overlap: 240 s windows slide by 10 s);
+    1 evaluates all. Applied before ``max_windows``."""
     moving_threshold_m: float = 0.5
     """A robot is moving in a window when its true path length over the horizon exceeds this [m]."""
     baselines: str = "all"
@@ -44,6 +47,7 @@ class EvalConfig:
                 f"curriculum_horizons_s must be positive seconds, got {self.curriculum_horizons_s}")
         require(self.split in ("train", "val"), f"split must be train or val, got {self.split!r}")
         require(self.batch_size >= 1, f"batch_size must be >= 1, got {self.batch_size}")
+        require(self.stride >= 1, f"stride must be >= 1, got {self.stride}")
         require(self.max_windows >= 0, f"max_windows must be >= 0, got {self.max_windows}")
         require(self.moving_threshold_m >= 0, f"moving_threshold_m must be >= 0, got {self.moving_threshold_m}")
         require(self.examples >= 0, f"examples must be >= 0, got {self.examples}")

@@ -259,9 +259,19 @@ def evaluate(
     dataset = open_dataset(dataset_path)
     window_s = dataset_window_s(dataset)
     horizons = check_horizons(horizons_s, window_s)
-    batches = dataset.batches(split, max(horizons), config.batch_size, shuffle=False)
+    if config.stride > 1:
+        batches = _strided(dataset, split, max(horizons), config.batch_size, config.stride)
+    else:
+        batches = dataset.batches(split, max(horizons), config.batch_size, shuffle=False)
     return evaluate_batches(models, batches, horizons, dataset_id=dataset.id, split=split, window_s=window_s,
                             config=config, aliases=aliases, info=info, progress=progress)
+
+
+def _strided(dataset: Any, split: str, horizon_s: int, batch_size: int, stride: int):
+    """Batches of every ``stride``-th window of ``split`` (in index order)."""
+    idx = np.arange(0, dataset.n_windows(split), stride)
+    for start in range(0, idx.shape[0], batch_size):
+        yield dataset.take(split, idx[start : start + batch_size], horizon_s)
 
 
 def dataset_window_s(dataset: Any) -> int:

@@ -15,6 +15,7 @@ from pincode.baselines.registry import analytic_baseline, build_learned
 from pincode.baselines.spec import NetSpec
 from pincode.baselines.train import BaselineTraining, train_baseline
 from pincode.errors import DataError
+from pincode.eval.config import EvalConfig
 from pincode.eval.evaluate import evaluate
 from pincode.eval.models import discover, load_models, name_candidates
 from pincode.model.config import ModelConfig
@@ -35,6 +36,8 @@ def test_evaluate_reads_the_dataset_and_refuses_long_horizons(dataset):
     with pytest.raises(DataError, match="horizon\\(s\\) 60 s are longer than the dataset's 30 s windows"):
         evaluate(models, dataset, (5, 60))
     assert evaluate(models, dataset, (5,), split="train").windows == 16
+    strided = evaluate(models, dataset, (5,), split="train", config=EvalConfig(stride=3, examples=0))
+    assert strided.windows == 6  # windows 0, 3, ..., 15
 
 
 def test_train_baseline_uses_the_shared_loop_and_writes_a_loadable_artifact(dataset, tmp_path):
