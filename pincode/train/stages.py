@@ -109,6 +109,19 @@ def _open(dataset_path: str | Path):
     return open_dataset(dataset_path)
 
 
+MAX_PLAUSIBLE_V_STD = 10.0
+"""A robot fleet whose speeds spread by more than this [m/s] is a data defect, not a fleet."""
+
+
+def _check_stats(dataset) -> None:
+    """Refuse to train on a dataset whose train statistics are physically implausible."""
+    stats = dataset.stats
+    if not stats.v_std < MAX_PLAUSIBLE_V_STD:
+        raise DataError(f"dataset {getattr(dataset, 'id', '?')}: train v_std = {stats.v_std:.4g} m/s is not a robot "
+                        f"fleet's (limit {MAX_PLAUSIBLE_V_STD} m/s; pos_std = {stats.pos_std:.4g} m): the series holds "
+                        "non-physical rows (check the resampling); refusing to train on it")
+
+
 def _fit_model_config(config: ModelConfig, dataset) -> ModelConfig:
     """The model config with ``n_robots`` set to the dataset's robots per window."""
     n = int(getattr(dataset, "top_n", config.n_robots))
@@ -232,6 +245,7 @@ def train_autoencoder(dataset_path: str | Path, config: StageConfig, out_dir: st
     started = time.monotonic()
     log = _setup(config, logger, stage, info)
     dataset = _open(dataset_path)
+    _check_stats(dataset)
     tc = config.train
     horizon = min(tc.ae_horizon_s, int(getattr(dataset, "window_s", tc.ae_horizon_s)))
     torch.manual_seed(tc.seed)
@@ -269,6 +283,7 @@ def _forecast_stage(stage: str, dataset_path, config: StageConfig, out_dir: Path
     started = time.monotonic()
     log = _setup(config, logger, stage, info)
     dataset = _open(dataset_path)
+    _check_stats(dataset)
     _check_horizon(dataset, horizon_s, stage)
     tc = config.train
     previous = load_artifact(init)

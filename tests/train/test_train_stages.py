@@ -90,3 +90,12 @@ def test_cli_trains_both_layouts_with_json_output(setup, tmp_path):
             result = json.loads(done.output)
             assert result["steps"] == 2
         assert load_artifact(target / "model").config.layout == layout
+
+
+def test_implausible_dataset_stats_are_refused(setup):
+    dataset, profile, out = setup
+    manifest = json.loads((dataset / "manifest.json").read_text())
+    manifest["stats"]["v_std"] = 5805.0  # what an exploding resampling spline produced
+    (dataset / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(DataError, match="v_std = 5805 m/s"):
+        train_autoencoder(dataset, load_stage_config(profile), out)
