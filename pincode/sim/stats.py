@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
@@ -39,7 +40,7 @@ def load_poses(path: str | Path) -> dict[str, np.ndarray]:
         else:
             table = pq.read_table(f)
             ts = table.column("ts")
-        cols["t"].append(ts.cast("int64").to_numpy() / 1e6)
+        cols["t"].append(ts.cast(pa.timestamp("us", tz="UTC")).cast(pa.int64()).to_numpy() / 1e6)
         cols["robot_id"].append(np.asarray(table.column("robot_id").to_numpy(zero_copy_only=False)))
         for c in ("x", "y", "theta", "v", "omega"):
             cols[c].append(table.column(c).to_numpy(zero_copy_only=False).astype(np.float64))

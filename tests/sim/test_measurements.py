@@ -38,3 +38,13 @@ def test_at_most_about_half_the_fleet_moves_in_a_minute(small_run):
     frac = mobile_fraction(rec)
     assert 0.1 < frac["mean"] <= 0.55
     assert frac["max"] > 0.5                          # busy moments exist
+
+
+def test_stats_read_csv_and_parquet_alike(tmp_path):
+    from pincode.sim import SimConfig, simulate
+
+    pq_run = simulate(SimConfig(robots=1, days=1, seed=2, workers=1), tmp_path / "pq")
+    csv_run = simulate(SimConfig(robots=1, days=1, seed=2, workers=1, format="csv"), tmp_path / "csv")
+    a, b = load_poses(pq_run.out_dir / "poses"), load_poses(csv_run.out_dir / "poses")
+    assert len(a["t"]) == len(b["t"]) > 80000
+    assert abs(a["t"] - b["t"]).max() < 1e-5 and abs(a["x"] - b["x"]).max() < 1e-9
