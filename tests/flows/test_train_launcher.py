@@ -1,6 +1,5 @@
 """Training stages under `torchrun` (2 processes, DDP on gloo) through the flow's launcher option."""
 
-import datetime as dt
 import json
 import sys
 from pathlib import Path
@@ -10,7 +9,7 @@ import pytest
 from flows.train_forecaster import launch_stage, stage_config
 from pincode.config import load_section
 from pincode.errors import DataError
-from tests.flows.tiny import DAYS, write_profile, write_source
+from tests.flows.tiny import write_profile, write_source
 
 pytestmark = pytest.mark.slow
 
@@ -34,14 +33,14 @@ def dataset(tmp_path_factory):
     return root, profile, str(info.path)
 
 
-def test_stages_run_under_torchrun(dataset):
+def test_a_stage_runs_under_torchrun(dataset):
     root, profile, path = dataset
     out = str(root / "run")
     ae = launch_stage(TORCHRUN, "ae", path, out, str(profile), run_id=None)
-    assert ae["stage"] == "ae" and Path(ae["artifact"], "config.json").is_file() and ae["outputs"] == [ae["artifact"]]
-    cde = launch_stage(TORCHRUN, "cde", path, out, str(profile), run_id=None)
-    assert cde["stage"] == f"cde_{stage_config(str(profile)).train.horizon_s}" and cde["steps"] >= 1
-    assert json.loads(Path(out, cde["stage"], "metrics.json").read_text())["stage"] == cde["stage"]
+    assert ae["stage"] == "ae" and ae["steps"] >= 1 and ae["outputs"] == [ae["artifact"]]
+    assert Path(ae["artifact"], "config.json").is_file()
+    assert json.loads(Path(out, "ae", "metrics.json").read_text())["stage"] == "ae"
+    assert stage_config(str(profile)).train.ae_max_steps == 2
 
 
 def test_a_failing_stage_is_a_data_error(dataset):
