@@ -40,8 +40,9 @@ class IngestConfig:
     """Rows per Parquet row group in published partitions."""
     threads: int = 2
     """DuckDB threads used while publishing a day."""
-    publish_memory_mb: int = 1024
-    """DuckDB memory limit while publishing a day [MiB]; a larger day's sort spills to ``LAKE/.staging``."""
+    publish_memory_mb: int = 2048
+    """DuckDB memory limit while publishing a day [MiB]; a larger day's sort spills to ``LAKE/.staging``
+    (if DuckDB still runs out, the day is retried once with twice the limit and one thread)."""
 
     def __post_init__(self) -> None:
         require(self.chunk_rows >= 1, f"chunk_rows must be >= 1, got {self.chunk_rows}")

@@ -27,10 +27,12 @@ from __future__ import annotations
 import dataclasses
 import datetime as dt
 import hashlib
+import logging
 import shutil
 import uuid
 from pathlib import Path
 
+import duckdb
 import pandera.errors
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -63,6 +65,9 @@ class DayResult:
     quarantined_by_rule: dict[str, int]
     removed: bool = False
     """True when the day has no rows left and its partitions were removed."""
+
+
+log = logging.getLogger("pincode.lake")
 
 
 def before_swap(day: dt.date, staged: Path) -> None:
@@ -141,8 +146,30 @@ def sha256_of(path: Path) -> str:
     return digest.hexdigest()
 
 
+def _classify(params: dict, poses_path: Path, staging: Path, day: dt.date, run_id: str, row_group_rows: int,
+              threads: int, memory_mb: int) -> tuple[int, int, pa.Table, list[tuple]]:
+    """Run the day's SQL in a fresh in-memory DuckDB; writes the staged poses file.
+
+    Returns ``(rows, robots, quarantine table, per-file counts)``.
+    """
+    poses_path.unlink(missing_ok=True)
+    con = connect(threads=threads)
+    try:
+        con.execute(f"set memory_limit = '{int(memory_mb)}MB'")
+        con.execute(f"set temp_directory = {sql_string_literal(staging / 'spill')}")
+        con.execute("create temp table dup_keys as " + load_sql("publish_dup_keys"), params)
+        con.execute("create temp table dup_rows as " + load_sql("publish_dup_rows"), params)
+        rows, robots = write_poses(con, params, poses_path, row_group_rows)
+        quarantine = con.sql(load_sql("publish_quarantine"), params={**params, "day": day, "run_id": run_id})
+        quarantine = quarantine.to_arrow_table().cast(QUARANTINE_SCHEMA)
+        counts = con.execute(load_sql("publish_counts"), params).fetchall()
+    finally:
+        con.close()
+    return rows, robots, quarantine, counts
+
+
 def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_group_rows: int = 1_000_000,
-                threads: int = 2, memory_mb: int = 1024) -> DayResult:
+                threads: int = 2, memory_mb: int = 2048) -> DayResult:
     """Publish day ``day`` from the landed fragments of the file versions ``shas``.
 
     With no fragments the day's partitions are removed (the last file that held it was replaced).
@@ -165,18 +192,13 @@ def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_g
     staged_quarantine = staging / "quarantine" / layout.day_name(day)
     staged_poses.mkdir(parents=True)
     params = {"files": [str(p) for p in fragments]}
-    con = connect(threads=threads)
     try:
-        con.execute(f"set memory_limit = '{int(memory_mb)}MB'")
-        con.execute(f"set temp_directory = {sql_string_literal(staging / 'spill')}")
-        con.execute("create temp table dup_keys as " + load_sql("publish_dup_keys"), params)
-        con.execute("create temp table dup_rows as " + load_sql("publish_dup_rows"), params)
-        rows, robots = write_poses(con, params, staged_poses / layout.PART, row_group_rows)
-        quarantine = con.sql(load_sql("publish_quarantine"), params={**params, "day": day, "run_id": run_id})
-        quarantine = quarantine.to_arrow_table().cast(QUARANTINE_SCHEMA)
-        counts = con.execute(load_sql("publish_counts"), params).fetchall()
-    finally:
-        con.close()
+        rows, robots, quarantine, counts = _classify(params, staged_poses / layout.PART, staging, day, run_id,
+                                                     row_group_rows, threads, memory_mb)
+    except duckdb.OutOfMemoryException as exc:  # DuckDB could not spill enough: once more with room
+        log.warning("day %s: %s; retrying with %d MiB and 1 thread", day, str(exc).splitlines()[0], 2 * memory_mb)
+        rows, robots, quarantine, counts = _classify(params, staged_poses / layout.PART, staging, day, run_id,
+                                                     row_group_rows, 1, 2 * memory_mb)
     expected = sum(c[2] for c in counts)
     _verify(staged_poses / layout.PART, POSES_SCHEMA, expected)
     if rows != expected:

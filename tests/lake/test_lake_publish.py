@@ -219,3 +219,23 @@ def test_small_chunks_give_the_same_lake(tmp_path):
     assert open_lake(tmp_path / "big").sql(query).fetchall() == open_lake(tmp_path / "small").sql(query).fetchall()
     rows = open_lake(tmp_path / "small").sql("select file_row from quarantine").fetchall()
     assert rows == [(5,)]
+
+
+def test_publish_retries_once_when_duckdb_runs_out_of_memory(tmp_path, config, monkeypatch, caplog):
+    import duckdb
+
+    real = publish._classify
+    calls = []
+
+    def first_fails(*args):
+        calls.append(args[-2:])
+        if len(calls) == 1:
+            raise duckdb.OutOfMemoryException("Out of Memory Error: could not allocate block")
+        return real(*args)
+
+    monkeypatch.setattr(publish, "_classify", first_fails)
+    write(poses_frame("2025-01-01"), tmp_path / "src" / "poses_2025-01-01.parquet")
+    summary = ingest(tmp_path / "src", tmp_path / "lake", config)
+    assert summary.rows_kept == 40
+    assert calls == [(2, 2048), (1, 4096)]
+    assert "retrying with 4096 MiB and 1 thread" in caplog.text
