@@ -215,6 +215,8 @@ def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.d
                                         {"files": files, "t0_us": t0_us, "t1_us": t1_us}).fetchall()]
     carry = _carry(con, lake, day)
     final = day_folder(lake, "poses_1hz", day)
+    for stale in final.parent.glob(f"{TMP_PREFIX}{final.name}.*"):   # left by a killed run (one writer per lake)
+        shutil.rmtree(stale, ignore_errors=True)
     stage = final.with_name(f"{TMP_PREFIX}{final.name}.{uuid.uuid4().hex[:8]}")
     stage.mkdir(parents=True)
     counts = _DayCounts()

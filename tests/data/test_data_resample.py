@@ -163,3 +163,17 @@ def test_corrupt_fix_is_dropped_and_a_teleport_splits_the_segment(raw_lake):
     secs = first["ts"].astype("int64").to_numpy() // 1_000_000 - int(base)
     derived = first["derived_controls"].to_numpy()
     assert derived[(secs > 80) & (secs < 89)].all() and not derived[(secs < 75)].any()
+
+
+def test_a_killed_run_leaves_no_visible_partition_and_its_staging_is_cleared(raw_lake):
+    lake = raw_lake({"r1": line(epoch_s(DAY0, 500) + np.arange(0, 100.0))})
+    stale = lake / "poses_1hz" / f".tmp-date={DAY0.isoformat()}.deadbeef"
+    stale.mkdir(parents=True)
+    (stale / "part-0.parquet").write_bytes(b"half-written")
+    from pincode.lake.views import open_lake
+    con = open_lake(lake)
+    assert con.sql("select count(*) from poses_1hz").fetchall() == [(0,)], "readers skip staging folders"
+    con.close()
+    resample_lake(lake, DatasetConfig())
+    assert not stale.exists()
+    assert len(read_1hz(lake)) == 100
