@@ -157,6 +157,9 @@ def _classify(params: dict, poses_path: Path, staging: Path, day: dt.date, run_i
     try:
         con.execute(f"set memory_limit = '{int(memory_mb)}MB'")
         con.execute(f"set temp_directory = {sql_string_literal(staging / 'spill')}")
+        # read_parquet's row estimate after `rule is null` can be ~1 row, and DuckDB then builds the
+        # semi/anti join hash table on the whole day instead of the few repeated keys: out of memory.
+        con.execute("set disabled_optimizers = 'build_side_probe_side'")
         con.execute("create temp table dup_keys as " + load_sql("publish_dup_keys"), params)
         con.execute("create temp table dup_rows as " + load_sql("publish_dup_rows"), params)
         rows, robots = write_poses(con, params, poses_path, row_group_rows)
