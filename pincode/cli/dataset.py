@@ -50,3 +50,24 @@ def build(lake: Path, out: Path, profile: str, top_n: int | None, window_s: int 
     click.echo(info.summary())
     if json_path is not None:
         json_path.write_text(json.dumps(info.to_dict(), indent=1) + "\n", encoding="utf-8")
+
+
+@command.command("verify")
+@click.option("--lake", "lake", type=click.Path(file_okay=False, path_type=Path), required=True, help="Lake root.")
+@click.option("--dataset", "dataset", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="A dataset folder OUT/<id> built from that lake.")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
+def verify(lake: Path, dataset: Path, as_json: bool) -> None:
+    """Recompute the windows of DATASET with an independent SQL query over LAKE's poses_1hz."""
+    from pincode.data.verify import verify_dataset
+    from pincode.errors import DataError
+
+    result = verify_dataset(lake, dataset)
+    if as_json:
+        click.echo(json.dumps(result.to_dict(), indent=1))
+    else:
+        click.echo(f"windows per split: dataset {result.windows}, independent query {result.expected}; "
+                   f"only in dataset {result.only_in_dataset}, only in query {result.only_in_query}, "
+                   f"top-N mismatches {result.top_n_mismatches}")
+    if not result.ok:
+        raise DataError(f"dataset {dataset} is not reproduced by an independent query over {lake}/poses_1hz")

@@ -150,6 +150,8 @@ def test_cli_build_prints_summary_and_errors_cleanly(two_day_lake, tmp_path, cap
         main(["dataset", "build", "--lake", str(two_day_lake), "--out", str(out), "--top-n", "9", "--quiet"])
     assert exit_info.value.code == 2
     assert "error: top_n = 9" in capsys.readouterr().err
+    main(["dataset", "verify", "--lake", str(two_day_lake), "--dataset", str(out / summary["id"])])
+    assert "top-N mismatches 0" in capsys.readouterr().out
 
 
 def test_a_changed_lake_day_gives_a_new_dataset_id(two_day_lake, built, tmp_path):

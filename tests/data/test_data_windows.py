@@ -164,3 +164,20 @@ def test_held_out_test_range_gets_its_own_split(three_days, tmp_path):
     assert list(dict.fromkeys(index["split"])) == ["train", "val", "test"]
     s = starts(index)
     assert (s[index["split"] == "test"] >= epoch_s(DAY0 + dt.timedelta(days=2))).all()
+
+
+def test_verify_dataset_reproduces_a_build_and_catches_a_tampered_index(three_days, tmp_path):
+    import pyarrow.parquet as pq
+
+    from pincode.data.verify import verify_dataset
+
+    info = build_dataset(three_days, tmp_path / "ds", DatasetConfig(top_n=2))
+    result = verify_dataset(three_days, info.path)
+    assert result.ok, result
+    assert result.windows == info.windows
+    index = index_of(info)
+    index.loc[3, "robot_ids"] = list(reversed(index.loc[3, "robot_ids"]))
+    index = index.drop(index=7)
+    pq.write_table(__import__("pyarrow").Table.from_pandas(index, preserve_index=False), info.path / "index.parquet")
+    bad = verify_dataset(three_days, info.path)
+    assert not bad.ok and bad.top_n_mismatches == 1 and bad.only_in_query == 1
