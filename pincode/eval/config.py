@@ -26,7 +26,8 @@ class EvalConfig:
     """Evaluate every ``stride``-th window of the split (windows overlap: 240 s windows slide by 10 s);
     1 evaluates all. Applied before ``max_windows``."""
     moving_threshold_m: float = 0.5
-    """A robot is moving in a window when its true path length over the horizon exceeds this [m]."""
+    """A robot is moving in a window when its true position gets farther than this from its start
+    within the horizon [m] (displacement, not path length: localisation noise inflates the latter)."""
     baselines: str = "all"
     """Baselines evaluated beside the model: ``all``, ``none`` or a comma list."""
     examples: int = 3

@@ -73,7 +73,7 @@ class EvalResult:
     dt_s: float = 1.0
     """Sample spacing [s]."""
     moving_threshold_m: float = 0.5
-    """Path length above which a robot counted as moving [m]."""
+    """Displacement from the start above which a robot counted as moving [m]."""
     aliases: dict[str, str] = field(default_factory=dict)
     """Alias -> model name (``pincode`` -> the profile's layout); aliases are repeated in the JSON."""
     examples: Examples | None = None

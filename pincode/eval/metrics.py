@@ -5,8 +5,9 @@ Definitions (positions in metres, ``H`` a horizon in seconds, ``n = H / dt`` ste
 - ``ADE@H`` = mean of ``e`` over windows, robots and ``t = 1 .. n`` (``t = 0`` is the given initial
   state and is not scored); ``FDE@H`` = mean of ``e`` at ``t = n``;
 - heading error = mean of ``|wrap(theta_hat - theta)|`` over ``t = 1 .. n`` [rad];
-- a robot is *moving* in a window at horizon ``H`` when its ground-truth path length over
-  ``t = 0 .. n`` exceeds the threshold [m], else *standing*;
+- a robot is *moving* in a window at horizon ``H`` when its ground-truth position gets farther than
+  the threshold [m] from where it started within ``t = 0 .. n``, else *standing* (the largest
+  displacement, not the path length, which localisation noise inflates for parked robots);
 - a trajectory is one robot in one window; its ADE is the mean of ``e`` over ``t = 1 .. n``.
 A model's forecast at the longest horizon serves every shorter one: a shorter horizon reads the
 prefix, as in the paper. Everything is vectorised; :class:`MetricAccumulator` streams over batches.
@@ -107,7 +108,7 @@ class MetricAccumulator:
     Args:
         horizons_s: horizons to score [s]; forecasts must cover the longest.
         dt_s: sample spacing [s].
-        moving_threshold_m: path length above which a robot counts as moving [m].
+        moving_threshold_m: displacement from the start above which a robot counts as moving [m].
     """
 
     def __init__(self, horizons_s: tuple[int, ...], dt_s: float = 1.0, moving_threshold_m: float = 0.5) -> None:
@@ -129,13 +130,13 @@ class MetricAccumulator:
         pred, truth = pred[:, :, : longest + 1].detach(), truth[:, :, : longest + 1].to(pred.dtype)
         err = position_error(pred, truth).double()  # (B, R, T); differences in the input precision
         head = heading_error(pred, truth).double()
-        steps_d = torch.linalg.vector_norm(torch.diff(truth[..., :2], dim=2), dim=-1).double()  # (B, R, T-1)
-        travelled = torch.cumsum(steps_d, dim=2)  # travelled[..., n-1] = path length over 0..n
+        away = torch.linalg.vector_norm(truth[:, :, 1:, :2] - truth[:, :, :1, :2], dim=-1)  # (B, R, T-1)
+        reach = torch.cummax(away, dim=2).values  # reach[..., n-1] = largest displacement over 0..n
         cum_err = torch.cumsum(err[:, :, 1:], dim=2)
         for h, n in self.steps.items():
             traj = cum_err[:, :, n - 1] / n  # (B, R)
             self._traj[h].append(traj.reshape(-1).cpu().numpy())
-            self._moving[h].append((travelled[:, :, n - 1] > self.threshold).reshape(-1).cpu().numpy())
+            self._moving[h].append((reach[:, :, n - 1] > self.threshold).reshape(-1).cpu().numpy())
             self._sums[h]["fde"] += err[:, :, n].sum().item()
             self._sums[h]["heading"] += head[:, :, 1 : n + 1].mean(dim=2).sum().item()
         self.trajectories += err.shape[0] * err.shape[1]

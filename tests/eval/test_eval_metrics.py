@@ -53,6 +53,14 @@ def test_accumulator_matches_hand_values_and_splits_moving_from_standing():
     assert res[4].quantiles()["max"] == pytest.approx(5.0)
 
 
+def test_jitter_of_a_parked_robot_does_not_count_as_moving():
+    truth = torch.zeros(1, 1, 61, 3)
+    truth[0, 0, 1::2, 0] = 0.1  # 0.1 m localisation jitter every other second: 6 m of "path"
+    acc = MetricAccumulator((60,), moving_threshold_m=0.5)
+    acc.update(truth.clone(), truth)
+    assert acc.result()[60].standing == 1
+
+
 def test_moving_split_uses_the_path_over_the_horizon():
     truth = torch.zeros(1, 1, 11, 3)
     truth[0, 0, 6:, 0] = torch.arange(1.0, 6.0)  # starts moving after t = 5
