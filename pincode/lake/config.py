@@ -15,8 +15,10 @@ class IngestConfig:
 
     chunk_rows: int = 1_000_000
     """Rows read from a source file at a time; bounds memory for files of any size."""
-    site_bounds_m: tuple[float, ...] = ()
-    """Site rectangle ``(x_min, y_min, x_max, y_max)`` in metres; empty: no coordinate bounds check."""
+    site_bounds_m: tuple[float, ...] = (-10_000.0, -10_000.0, 10_000.0, 10_000.0)
+    """Site rectangle ``(x_min, y_min, x_max, y_max)`` in metres. The default, 10 km either way of the
+    origin, is larger than any warehouse and catches sentinel and unit-error coordinates (``x = 1e6``);
+    set the real site's rectangle for a tight check, or ``[]`` for none."""
     max_abs_v_mps: float = 3.0
     """Largest physically possible ``|v|`` in m/s; faster rows are quarantined (``v_above_limit``)."""
     max_abs_omega_radps: float = 6.0

@@ -226,3 +226,15 @@ def test_same_content_twice_in_one_delivery(tmp_path, good_day, config):
     assert (summary.files_new, summary.files_duplicate, summary.rows_duplicate) == (2, 1, 0)
     assert _count(tmp_path / "lake", where="date = DATE '2025-01-03'") == 40
     assert _quarantine(tmp_path / "lake") == []
+
+
+def test_sentinel_coordinates_are_outside_the_default_site_bounds(tmp_path, good_day, config):
+    """The simulator's corrupt rows (x = 1e6) must not reach the lake with default settings."""
+    frame = poses_frame("2025-01-03")
+    frame.loc[3, "x"] = 1.0e6
+    frame.loc[9, "y"] = -2.0e4
+    write(frame, good_day / "poses_2025-01-03.parquet")
+    ingest(good_day, tmp_path / "lake", config)
+    assert [(r[0], r[2]) for r in _quarantine(tmp_path / "lake", "rule = 'outside_site_bounds'")] == [
+        ("outside_site_bounds", 3), ("outside_site_bounds", 9)]
+    assert _count(tmp_path / "lake", where="date = DATE '2025-01-03'") == 38
