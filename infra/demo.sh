@@ -3,7 +3,8 @@
 # deployment on the worker, follow it, print the ADE table, verdict, champion and UI addresses.
 #
 # Settings (environment): PINCODE_DEMO_PROFILE (demo), PINCODE_DATA (data), PINCODE_DEMO_SERVE
-# (1: also serve the champion with `mlflow models serve` and ask it for a forecast), plus those of
+# (1: also serve the champion with `mlflow models serve` and ask it for a forecast), PINCODE_DEMO_TIMEOUT
+# (seconds to follow the retrain, 3600), plus those of
 # infra/services.sh (ports, state folder). `make down` stops the services.
 set -euo pipefail
 
@@ -53,7 +54,7 @@ stage "deploy"
 say "prefect deployment run 'monthly-retrain/monthly' -p month=$MONTH (followed until it finishes)"
 set +e
 prefect deployment run 'monthly-retrain/monthly' -p "month=$MONTH" -p "profile=$PROFILE" -p "data_root=$DATA" \
-  -p "source=$DATA/source/poses" --watch --watch-interval 10 --watch-timeout 1500 2>&1 | tee "$STATE/retrain.log"
+  -p "source=$DATA/source/poses" --watch --watch-interval 10 --watch-timeout "${PINCODE_DEMO_TIMEOUT:-3600}" 2>&1 | tee "$STATE/retrain.log"
 run_rc=${PIPESTATUS[0]}
 set -e
 stage "monthly retrain"
