@@ -19,7 +19,7 @@ from dataclasses import replace
 
 import torch
 
-from pincode.bench.inference import synthetic_inputs
+from pincode.bench.inference import BENCH_STATS, synthetic_inputs
 from pincode.config import load_section
 from pincode.model.config import ModelConfig
 from pincode.model.losses import weights_of
@@ -29,8 +29,6 @@ from pincode.train.data import TensorSource
 from pincode.train.distributed import init_distributed
 from pincode.train.loop import train_loop
 from pincode.train.objectives import ForecastObjective
-
-BENCH_STATS = {"x_mean": 50.0, "y_mean": 30.0, "pos_std": 20.0, "v_std": 0.6, "omega_std": 0.4}
 
 
 def windows_per_s(profile: str, horizon_s: int, precision: str, steps: int, batch: int, quick: bool = False) -> float:
