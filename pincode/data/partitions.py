@@ -12,6 +12,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from pincode.checksums import sha256_file
+
 DATE_PREFIX = "date="
 
 
@@ -54,15 +56,6 @@ def file_stat_fingerprint(files: list[Path]) -> list[list[Any]]:
         st = path.stat()
         out.append([path.parent.name + "/" + path.name, st.st_size, st.st_mtime_ns])
     return out
-
-
-def sha256_file(path: Path, chunk: int = 1 << 20) -> str:
-    """SHA-256 of a file's bytes, read in 1 MiB chunks."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        while block := handle.read(chunk):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def digest(value: Any, length: int = 16) -> str:

@@ -11,10 +11,10 @@ from __future__ import annotations
 import dataclasses
 import datetime as dt
 import glob
-import hashlib
 import re
 from pathlib import Path
 
+from pincode.checksums import sha256_file
 from pincode.errors import DataError
 
 SUFFIXES = (".parquet", ".csv", ".csv.gz")
@@ -90,15 +90,6 @@ def discover(source: str | Path) -> list[SourceFile]:
     if not files and root.is_file():
         raise DataError(f"source {text}: not a pose log (expected {', '.join(SUFFIXES)})")
     return files
-
-
-def sha256_file(path: Path, chunk: int = 1 << 20) -> str:
-    """SHA-256 (hex) of a file's bytes, read 1 MiB at a time."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        while block := handle.read(chunk):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def overlaps(declared: tuple[dt.datetime, dt.datetime] | None, start: dt.datetime | None, end: dt.datetime | None) -> bool:

@@ -16,7 +16,6 @@ unpickled. The folder is written under a temporary name and swapped in whole.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import shutil
 import subprocess
@@ -28,6 +27,7 @@ from safetensors.torch import load_file, save_file
 
 import pincode
 from pincode.atomic import replace_dir_atomic, temporary_sibling
+from pincode.checksums import sha256_file
 from pincode.config import from_mapping
 from pincode.errors import DataError
 from pincode.model.config import ModelConfig
@@ -53,15 +53,6 @@ def code_version() -> dict[str, str]:
     except (OSError, subprocess.SubprocessError):
         pass
     return info
-
-
-def sha256_file(path: Path) -> str:
-    """Hex SHA-256 of a file."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def save_artifact(model: PINCoDE, folder: str | Path, extra: dict[str, Any] | None = None) -> Path:
