@@ -9,30 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from pincode.config import require
+from pincode.model.stats import ModelStats
 
 LAYOUTS = ("per_robot", "joint")
 RESIDUALS = ("increments", "unicycle")
-
-
-@dataclass(frozen=True)
-class NormScales:
-    """Scales that bring inputs and outputs of a learned baseline to order one (train-split stats)."""
-
-    x_mean: float = 0.0
-    """Mean site-frame x of the train split [m]."""
-    y_mean: float = 0.0
-    """Mean site-frame y of the train split [m]."""
-    pos_std: float = 1.0
-    """Standard deviation of positions [m]."""
-    v_std: float = 1.0
-    """Standard deviation of the linear velocity [m/s]; a step's position residual is in units of ``v_std * dt``."""
-    omega_std: float = 1.0
-    """Standard deviation of the angular velocity [rad/s]; a step's heading residual is in units of ``omega_std * dt``."""
-
-    def __post_init__(self) -> None:
-        for name in ("pos_std", "v_std", "omega_std"):
-            value = getattr(self, name)
-            require(value > 0, f"scales.{name} must be > 0, got {value}")
 
 
 @dataclass(frozen=True)
@@ -64,7 +44,7 @@ class NetSpec:
     """Transformer attention heads (``width`` must be a multiple)."""
     ff_width: int = 0
     """Transformer feed-forward hidden width; 0 means ``2 * width`` (tuned to match parameter counts)."""
-    scales: NormScales = NormScales()
+    scales: ModelStats = ModelStats()
     """Input and output scales (train-split stats)."""
 
     def __post_init__(self) -> None:
@@ -111,5 +91,5 @@ class NetSpec:
     def from_dict(cls, data: dict) -> "NetSpec":
         """Inverse of :meth:`to_dict`."""
         data = dict(data)
-        data["scales"] = NormScales(**data.get("scales", {}))
+        data["scales"] = ModelStats(**data.get("scales", {}))
         return cls(**data)

@@ -26,7 +26,8 @@ from pincode.baselines.artifact import save_baseline
 from pincode.baselines.config import BaselineConfig
 from pincode.baselines.registry import LEARNED, build_learned
 from pincode.baselines.sizing import count_parameters, match_width
-from pincode.baselines.spec import NetSpec, NormScales
+from pincode.baselines.spec import NetSpec
+from pincode.model.stats import ModelStats, model_stats
 from pincode.config import as_dict, load_section
 from pincode.errors import ConfigError, DataError
 
@@ -67,7 +68,7 @@ def cde_active_parameters(model_config: Any, robots: int, stats: Any) -> int:
         return PINCoDE(config, stats).n_parameters("vector_field")
 
 
-def baseline_spec(name: str, learned: BaselineConfig, robots: int, scales: NormScales, target: int) -> NetSpec:
+def baseline_spec(name: str, learned: BaselineConfig, robots: int, scales: ModelStats, target: int) -> NetSpec:
     """The spec of baseline ``name`` sized to ``target`` parameters (``learned.width`` when target is 0)."""
     if name not in LEARNED:
         raise ConfigError(f"train_baseline: {name!r} is not a learned baseline; choose one of {', '.join(LEARNED)}")
@@ -112,7 +113,7 @@ def train_baseline(name: str, dataset_path: str | Path, config: BaselineTraining
         raise DataError(f"train_baseline {name}: horizon {tc.horizon_s} s is longer than the dataset's "
                         f"{dataset.window_s} s windows")
     st = dataset.stats
-    scales = NormScales(x_mean=st.x_mean, y_mean=st.y_mean, pos_std=st.pos_std, v_std=st.v_std, omega_std=st.omega_std)
+    scales = model_stats(st)
     target = learned.target_params or cde_active_parameters(mc, dataset.top_n, st)
     torch.manual_seed(tc.seed)
     spec = baseline_spec(name, learned, dataset.top_n, scales, target)
