@@ -45,7 +45,7 @@ def format_tables(out: dict) -> str:
     if "training" in out:
         tr = out["training"]
         rows = [[h, v["fp32"], v["bf16"]] for h, v in tr["by_horizon_s"].items()]
-        parts.append(f"\ntraining windows/s (profile {tr['profile']}, batch {tr['batch']})\n"
+        parts.append(f"\ntraining windows/s (profile {tr['profile']}, layout {tr.get('layout', '?')}, batch {tr['batch']})\n"
                      + table(["horizon s", "fp32", "bf16"], rows)
                      + f"\nDDP 2 processes at {tr['windows_per_s_horizon_s']} s: {_fmt(tr['windows_per_s']['ddp2'])} windows/s")
     return "\n".join(parts)

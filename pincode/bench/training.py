@@ -6,7 +6,7 @@ unicycle windows (speed does not depend on values). Each case runs the real loop
 seconds of its forward/backward/step phases. DDP runs the same loop under ``torchrun`` with 2
 processes (gloo on the CPU), each process its shard of the global batch.
 
-By hand (one DDP worker): ``torchrun --nproc_per_node 2 -m pincode.bench.training PROFILE HORIZON STEPS BATCH``.
+By hand (one DDP worker): ``torchrun --nproc_per_node 2 -m pincode.bench.training PROFILE HORIZON STEPS BATCH QUICK [LAYOUT]``.
 """
 
 from __future__ import annotations
@@ -31,10 +31,14 @@ from pincode.train.loop import train_loop
 from pincode.train.objectives import ForecastObjective
 
 
-def windows_per_s(profile: str, horizon_s: int, precision: str, steps: int, batch: int, quick: bool = False) -> float:
-    """Windows per second over ``steps`` optimisation steps of the profile's model (this process's group)."""
+def windows_per_s(profile: str, horizon_s: int, precision: str, steps: int, batch: int, quick: bool = False,
+                  layout: str | None = None) -> float:
+    """Windows per second over ``steps`` optimisation steps of the profile's model (this process's group).
+
+    ``layout`` (``joint`` or ``per_robot``) replaces the profile's ``model.layout`` when given.
+    """
     info = init_distributed()
-    config = load_section(profile, "model", ModelConfig)
+    config = load_section(profile, "model", ModelConfig, layout=layout)
     if quick:
         config = replace(config, ae_hidden=16, field_hidden=16)
     torch.manual_seed(0)
@@ -49,27 +53,33 @@ def windows_per_s(profile: str, horizon_s: int, precision: str, steps: int, batc
 
 
 def run_training_bench(profile: str = "bench", horizons_s: tuple[int, ...] = (60, 240), steps: int = 3,
-                       batch: int = 64, quick: bool = False, repeats: int = 1) -> dict:
-    """The ``training`` object of the benchmark JSON: windows/s per horizon and precision, and DDP with 2 processes."""
+                       batch: int = 64, quick: bool = False, repeats: int = 1, layout: str | None = None) -> dict:
+    """The ``training`` object of the benchmark JSON: windows/s per horizon and precision, and DDP with 2 processes.
+
+    ``layout`` replaces the profile's ``model.layout`` (None: the profile's).
+    """
     if quick:
         horizons_s, steps, batch = (10,), 1, 4
     per_horizon: dict[str, dict[str, float]] = {}
     for horizon in horizons_s:
         per_horizon[str(horizon)] = {
-            precision: max(windows_per_s(profile, horizon, precision, steps, batch, quick) for _ in range(repeats))
+            precision: max(windows_per_s(profile, horizon, precision, steps, batch, quick, layout) for _ in range(repeats))
             for precision in ("fp32", "bf16")
         }
     first = str(horizons_s[0])
-    ddp = ddp_windows_per_s(profile, horizons_s[0], steps, batch, quick)
-    return {"profile": profile, "batch": batch, "steps": steps, "by_horizon_s": per_horizon,
+    ddp = ddp_windows_per_s(profile, horizons_s[0], steps, batch, quick, layout)
+    used = layout or load_section(profile, "model", ModelConfig).layout
+    return {"profile": profile, "layout": used, "batch": batch, "steps": steps, "by_horizon_s": per_horizon,
             "windows_per_s": {"fp32": per_horizon[first]["fp32"], "bf16": per_horizon[first]["bf16"], "ddp2": ddp},
             "windows_per_s_horizon_s": horizons_s[0]}
 
 
-def ddp_windows_per_s(profile: str, horizon_s: int, steps: int, batch: int, quick: bool = False) -> float:
+def ddp_windows_per_s(profile: str, horizon_s: int, steps: int, batch: int, quick: bool = False,
+                      layout: str | None = None) -> float:
     """Windows/s of the same loop under ``torchrun --nproc_per_node 2`` (1 thread per process)."""
     cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
-           "-m", "pincode.bench.training", profile, str(horizon_s), str(steps), str(batch), "1" if quick else "0"]
+           "-m", "pincode.bench.training", profile, str(horizon_s), str(steps), str(batch), "1" if quick else "0",
+           layout or ""]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800, check=False)
     if done.returncode != 0:
@@ -80,7 +90,8 @@ def ddp_windows_per_s(profile: str, horizon_s: int, steps: int, batch: int, quic
 
 def _main(argv: list[str]) -> None:
     profile, horizon, steps, batch, quick = argv[0], int(argv[1]), int(argv[2]), int(argv[3]), argv[4] == "1"
-    rate = windows_per_s(profile, horizon, "fp32", steps, batch, quick)
+    layout = argv[5] if len(argv) > 5 and argv[5] else None
+    rate = windows_per_s(profile, horizon, "fp32", steps, batch, quick, layout)
     if int(os.environ.get("RANK", "0")) == 0:
         print(json.dumps({"windows_per_s": rate}))
 

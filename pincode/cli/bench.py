@@ -28,8 +28,12 @@ KINDS = ("inference", "pipeline", "training", "all")
               help="pipeline: where the simulated lakes are written (default a temporary folder).")
 @click.option("--days", "days_list", default=None, help="pipeline: comma-separated day counts (default 1,3,7).")
 @click.option("--robots", "robots_list", default=None, help="pipeline: comma-separated fleet sizes (default 10,100).")
+@click.option("--profile", default="bench", show_default=True, help="training: the profile whose [model] is trained.")
+@click.option("--layout", type=click.Choice(["joint", "per_robot"]), default=None,
+              help="training: model layout (default: the profile's).")
 def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, repeats: int | None,
-            threads: int | None, workdir: Path | None, days_list: str | None, robots_list: str | None) -> None:
+            threads: int | None, workdir: Path | None, days_list: str | None, robots_list: str | None,
+            profile: str, layout: str | None) -> None:
     """Benchmark KIND on this machine (DESIGN §8) and print a table."""
     import torch
 
@@ -60,7 +64,7 @@ def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, r
     if kind in ("training", "all"):
         from pincode.bench.training import run_training_bench
 
-        out["training"] = run_training_bench(quick=quick, repeats=repeats or (1 if quick else 3))
+        out["training"] = run_training_bench(profile, quick=quick, repeats=repeats or (1 if quick else 3), layout=layout)
     click.echo(format_tables(out))
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)

@@ -39,13 +39,17 @@ def test_bf16_forecast_stays_within_tolerance_of_fp32():
     assert result["bf16"]["ade_change"] < 0.01
 
 
-def test_training_bench_reports_fp32_bf16_and_ddp(tmp_path):
+@pytest.mark.parametrize("layout", ["per_robot", "joint"])
+def test_training_bench_reports_fp32_bf16_and_ddp(tmp_path, layout):
     out = tmp_path / "train.json"
-    done = _run("training", "--quick", "--json", str(out))
+    done = _run("training", "--quick", "--layout", layout, "--json", str(out))
     assert done.returncode == 0, done.stderr
-    rates = json.loads(out.read_text())["training"]["windows_per_s"]
+    training = json.loads(out.read_text())["training"]
+    assert training["layout"] == layout
+    rates = training["windows_per_s"]
     assert set(rates) == {"fp32", "bf16", "ddp2"}
     assert all(rate > 0 for rate in rates.values())
+    assert f"layout {layout}" in done.stdout
 
 
 def test_synthetic_truth_is_a_unicycle_integration():
