@@ -1,17 +1,88 @@
 """Reference controls from plans: waypoints with planned arrival times -> ``(v, omega)`` at 1 Hz.
 
-Between two consecutive waypoints ``k`` and ``k+1`` a robot is assumed to move at constant speed
-``v = |p_{k+1} - p_k| / (t_{k+1} - t_k)`` and constant turn rate
-``omega = wrap(theta_{k+1} - theta_k) / (t_{k+1} - t_k)``: a straight leg gives ``omega = 0``, a turn in
-place ``v = 0``. The piecewise-constant reference is then averaged over each 1 s sample interval
-``[t, t + 1)`` (exactly, by integrating the pieces), which is what a logged 1 Hz odometry would show.
-Outside the plan the robot stands still.
+Two readings of a leg from waypoint ``k`` to ``k+1`` (planned arrival times ``t_k < t_{k+1}``):
+
+- ``kinematics=None`` (constant rates): the robot moves the whole leg at constant speed
+  ``v = |p_{k+1} - p_k| / (t_{k+1} - t_k)`` and turn rate ``omega = wrap(theta_{k+1} - theta_k) / (t_{k+1} - t_k)``;
+  a straight leg gives ``omega = 0``, a turn in place ``v = 0``. A leg that both turns and drives
+  becomes an arc, so it does not end on the waypoint.
+- ``kinematics=PlanKinematics(...)`` (rest to rest, how the simulator's planner and most AMR
+  planners move): the robot waits at waypoint ``k``, rotates in place to ``theta_{k+1}`` (a trapezoidal
+  rate profile), then drives straight along ``theta_{k+1}`` (trapezoidal speed profile; backwards when
+  the displacement points against it) and comes to rest on ``p_{k+1}`` exactly at ``t_{k+1}``. A leg too
+  short for the limits is run at proportionally higher rates. The plan's waypoints are where it
+  rests (a turn, a queue slot, a station), so its headings are the headings of arrival.
+
+Either continuous reference is averaged over each 1 s sample interval ``[t, t + 1)`` exactly (the
+difference of the covered distance and angle at the interval's ends), which is what a logged 1 Hz
+odometry would show. Outside the plan the robot stands still.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from pincode.config import require
+
+
+@dataclass(frozen=True)
+class PlanKinematics:
+    """Rate limits of the rest-to-rest reading of a plan (defaults: the simulator's planned profiles,
+    90 % of its drive limits ``v_max = 1.5``, ``a_max = 1.0``, ``omega_max = 1.5``, ``alpha_max = 2.5``)."""
+
+    v_mps: float = 1.35
+    """Cruise speed [m/s]."""
+    a_mps2: float = 0.9
+    """Linear acceleration and deceleration [m/s^2]."""
+    omega_radps: float = 1.35
+    """Cruise turn rate of an in-place rotation [rad/s]."""
+    alpha_radps2: float = 2.25
+    """Angular acceleration and deceleration [rad/s^2]."""
+
+    def __post_init__(self) -> None:
+        for name in ("v_mps", "a_mps2", "omega_radps", "alpha_radps2"):
+            value = getattr(self, name)
+            require(np.isfinite(value) and value > 0, f"{name} must be a positive number, got {value!r}")
+
+
+def _trapezoid(distance: np.ndarray, rate: float, accel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest-to-rest moves of ``distance`` (>= 0): duration ``T`` [s], ramp time ``ta`` [s], peak rate ``vp``."""
+    triangular = distance < rate * rate / accel
+    peak = np.where(triangular, np.sqrt(accel * distance), rate)
+    ramp = peak / accel
+    duration = np.where(triangular, 2.0 * ramp, distance / rate + rate / accel)
+    return duration, ramp, peak
+
+
+def _progress(tau: np.ndarray, distance: np.ndarray, duration: np.ndarray, ramp: np.ndarray, peak: np.ndarray,
+              accel: float) -> np.ndarray:
+    """Distance covered at local times ``tau`` [s] of a trapezoidal move (clipped to ``[0, duration]``)."""
+    tau = np.clip(tau, 0.0, duration)
+    up = 0.5 * accel * tau * tau
+    cruise = 0.5 * accel * ramp * ramp + peak * (tau - ramp)
+    down = distance - 0.5 * accel * (duration - tau) ** 2
+    return np.where(tau < ramp, up, np.where(tau < duration - ramp, cruise, down))
+
+
+def _rest_to_rest(waypoints: np.ndarray, arrival_s: np.ndarray, boundaries: np.ndarray,
+                  kin: PlanKinematics) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance [m] and angle [rad] covered by ``boundaries`` [s] (wait, rotate, drive per leg)."""
+    turn = wrap_angle(np.diff(waypoints[:, 2]))  # (legs,) rotation at the start of each leg
+    heading = waypoints[1:, 2]
+    step = np.diff(waypoints[:, :2], axis=0)
+    drive = step[:, 0] * np.cos(heading) + step[:, 1] * np.sin(heading)  # signed, along the arrival heading
+    t_rot, ta_rot, vp_rot = _trapezoid(np.abs(turn), kin.omega_radps, kin.alpha_radps2)
+    t_drv, ta_drv, vp_drv = _trapezoid(np.abs(drive), kin.v_mps, kin.a_mps2)
+    available = np.diff(arrival_s)
+    need = t_rot + t_drv
+    squeeze = np.maximum(need / available, 1.0)  # > 1: the leg is run faster to arrive on time
+    begin = arrival_s[1:] - need / squeeze  # after the wait
+    local = (boundaries[:, None] - begin[None, :]) * squeeze[None, :]  # (samples, legs) profile time [s]
+    angle = np.sign(turn) * _progress(local, np.abs(turn), t_rot, ta_rot, vp_rot, kin.alpha_radps2)
+    dist = np.sign(drive) * _progress(local - t_rot, np.abs(drive), t_drv, ta_drv, vp_drv, kin.a_mps2)
+    return dist.sum(axis=1), angle.sum(axis=1)
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
     """Angles wrapped to (-pi, pi] [rad]."""
@@ -19,7 +90,8 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
     return np.where(wrapped == -np.pi, np.pi, wrapped)
 
 
-def controls_from_waypoints(waypoints: np.ndarray, arrival_s: np.ndarray, start_s: float, horizon_s: int) -> np.ndarray:
+def controls_from_waypoints(waypoints: np.ndarray, arrival_s: np.ndarray, start_s: float, horizon_s: int,
+                            kinematics: PlanKinematics | None = None) -> np.ndarray:
     """Reference controls for one robot from its plan.
 
     Args:
@@ -27,6 +99,7 @@ def controls_from_waypoints(waypoints: np.ndarray, arrival_s: np.ndarray, start_
         arrival_s: ``(K,)`` planned arrival times [s], strictly increasing.
         start_s: time of the forecast's initial state [s] (same clock as ``arrival_s``).
         horizon_s: seconds to forecast; returns ``horizon_s + 1`` samples.
+        kinematics: None reads each leg at constant rates; limits read it rest to rest (module docstring).
 
     Returns:
         ``(horizon_s + 1, 2)`` float64 ``v, omega`` [m/s, rad/s]; sample ``i`` is the mean over
@@ -52,6 +125,10 @@ def controls_from_waypoints(waypoints: np.ndarray, arrival_s: np.ndarray, start_
     if (durations <= 0).any():
         bad = int(np.flatnonzero(durations <= 0)[0]) + 1
         raise ValueError(f"arrival times must strictly increase; waypoint {bad} does not")
+    if kinematics is not None:
+        dist, angle = _rest_to_rest(waypoints, arrival_s, start_s + np.arange(horizon_s + 2, dtype=np.float64), kinematics)
+        out[:, 0], out[:, 1] = np.diff(dist), np.diff(angle)
+        return out
     speed = np.linalg.norm(np.diff(waypoints[:, :2], axis=0), axis=1) / durations
     turn = wrap_angle(np.diff(waypoints[:, 2])) / durations
     # exact mean of the piecewise-constant signals over each [t, t+1): overlap lengths of intervals

@@ -100,17 +100,43 @@ class Forecaster:
         """``(R, 3)`` initial poses and ``(R, T, 2)`` controls -> ``(R, T, 3)`` forecast poses."""
         pose0_t = torch.as_tensor(pose0, dtype=torch.float32)
         controls_t = torch.as_tensor(controls, dtype=torch.float32)
+        return self.forecast(pose0_t[None], controls_t[None], dt_s)[0].numpy().astype(np.float64)
+
+    def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float = 1.0) -> torch.Tensor:
+        """The :class:`pincode.forecaster.Forecaster` contract for floors of any size.
+
+        Args:
+            initial_pose: ``(B, R, 3)`` poses at t = 0 [m, m, rad] of ``B`` floors of ``R`` robots.
+            controls: ``(B, R, T, 2)`` reference ``v, omega`` [m/s, rad/s].
+            dt_s: sample spacing [s].
+
+        Returns:
+            ``(B, R, T, 3)`` forecast poses. A ``per_robot`` model takes the floors as they are; a
+            ``joint`` model of N robots gets each floor in balanced spatial groups of N on the initial
+            positions (:func:`pincode.forecast.grouping.balanced_groups`), the groups of every floor in
+            one batched call, each robot's answer from its primary slot.
+        """
+        initial_pose = torch.as_tensor(initial_pose, dtype=torch.float32)
+        controls = torch.as_tensor(controls, dtype=torch.float32)
         with torch.no_grad():
             if not self.joint:
-                return self.model.forecast(pose0_t[None], controls_t[None], dt_s)[0].numpy().astype(np.float64)
-            n = self.group_size
-            if pose0.shape[0] < n:
-                raise PincodeError(f"the joint model forecasts groups of {n} robots; got only {pose0.shape[0]} "
+                return self.model.forecast(initial_pose, controls, dt_s)
+            n, (n_floors, n_robots) = self.group_size, initial_pose.shape[:2]
+            if n_robots < n:
+                raise PincodeError(f"the joint model forecasts groups of {n} robots; got only {n_robots} "
                                    "(use a per_robot model for smaller fleets)")
-            grouping = balanced_groups(pose0[:, :2], n)
-            members = torch.as_tensor(grouping.members)
-            grouped = self.model.forecast(pose0_t[members], controls_t[members], dt_s).numpy()  # (G, N, T, 3)
-            return grouping.scatter(grouped).astype(np.float64)
+            if n_robots == n:
+                return self.model.forecast(initial_pose, controls, dt_s)
+            positions = initial_pose[..., :2].cpu().numpy()
+            groupings = [balanced_groups(positions[b], n) for b in range(n_floors)]
+            floor = torch.cat([torch.full((g.n_groups,), b, dtype=torch.int64) for b, g in enumerate(groupings)])
+            members = torch.as_tensor(np.concatenate([g.members for g in groupings]))  # (sum G, N)
+            grouped = self.model.forecast(initial_pose[floor[:, None], members], controls[floor[:, None], members], dt_s)
+            primary = torch.as_tensor(np.concatenate([g.primary for g in groupings]))
+            out = torch.empty(initial_pose.shape[:2] + grouped.shape[2:], dtype=grouped.dtype)
+            rows = floor[:, None].expand_as(members)
+            out[rows[primary], members[primary]] = grouped[primary]
+            return out
 
 
 def _initial_poses(initial: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, pd.Timestamp | None]:

@@ -39,3 +39,60 @@ def test_integrated_plan_controls_reach_the_waypoint():
 def test_non_increasing_times_name_the_waypoint():
     with pytest.raises(ValueError, match="waypoint 2 does not"):
         controls_from_waypoints(np.zeros((3, 3)), np.array([0.0, 1.0, 1.0]), 0.0, 5)
+
+
+# ---- rest to rest (PlanKinematics): wait, rotate in place, drive straight, arrive on time --------------------
+from pincode.forecast.plans import PlanKinematics  # noqa: E402
+
+
+def _integrate(controls, pose):
+    """Exact unicycle over 0.01 s sub-steps of piecewise-constant 1 s controls."""
+    x, y, th = pose
+    for v, w in controls:
+        for _ in range(100):
+            th += w * 0.01 / 2
+            x, y = x + v * 0.01 * np.cos(th), y + v * 0.01 * np.sin(th)
+            th += w * 0.01 / 2
+    return np.array([x, y, th])
+
+
+def test_rest_to_rest_straight_line_covers_the_leg_and_rests_on_time():
+    kin = PlanKinematics()
+    controls = controls_from_waypoints(np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), np.array([0.0, 10.0]), 0.0, 12, kin)
+    assert controls[:, 0].sum() == pytest.approx(10.0)
+    assert np.allclose(controls[:, 1], 0.0)
+    assert np.allclose(controls[10:, 0], 0.0)  # at rest on arrival
+    assert controls[:, 0].max() <= kin.v_mps + 1e-9  # the leg has time to spare: within the limits
+    assert controls[0, 0] == pytest.approx(0.0)  # 10 / 1.35 + 1.5 = 8.9 s of motion: waits first, 1.1 s
+
+
+def test_rest_to_rest_turn_in_place():
+    controls = controls_from_waypoints(np.array([[2.0, 3.0, 0.0], [2.0, 3.0, np.pi / 2]]), np.array([5.0, 8.0]), 5.0, 4,
+                                       PlanKinematics())
+    assert np.allclose(controls[:, 0], 0.0)
+    assert controls[:, 1].sum() == pytest.approx(np.pi / 2)
+    assert controls[3:, 1] == pytest.approx([0.0, 0.0])
+
+
+def test_rest_to_rest_turn_then_drive_ends_on_the_waypoint():
+    # south, then turn left to face east and drive 6 m: the constant-rate reading draws an arc instead
+    waypoints = np.array([[7.8, 3.0, -np.pi / 2], [7.8, 1.8, -np.pi / 2], [13.8, 1.8, 0.0]])
+    arrival = np.array([0.0, 3.0, 12.0])
+    rest = controls_from_waypoints(waypoints, arrival, 0.0, 14, PlanKinematics())
+    end = _integrate(rest, waypoints[0])
+    assert np.linalg.norm(end[:2] - waypoints[-1, :2]) < 0.15  # turn and drive share at most one 1 s sample
+    assert end[2] == pytest.approx(0.0, abs=1e-9)
+    arc = _integrate(controls_from_waypoints(waypoints, arrival, 0.0, 14), waypoints[0])
+    assert np.linalg.norm(arc[:2] - waypoints[-1, :2]) > 1.0
+
+
+def test_rest_to_rest_short_leg_runs_faster_to_arrive_on_time():
+    controls = controls_from_waypoints(np.array([[0.0, 0.0, 0.0], [6.0, 0.0, 0.0]]), np.array([0.0, 3.0]), 0.0, 4,
+                                       PlanKinematics())
+    assert controls[:, 0].sum() == pytest.approx(6.0)
+    assert np.allclose(controls[3:, 0], 0.0)
+
+
+def test_plan_kinematics_validates_its_fields():
+    with pytest.raises(Exception, match="v_mps"):
+        PlanKinematics(v_mps=0.0)
