@@ -16,6 +16,8 @@ import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
+from pincode.faults import fault_point
+
 TMP_PREFIX = ".tmp-"
 
 
@@ -44,6 +46,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     tmp = temporary_sibling(final)
     try:
         yield tmp
+        fault_point("atomic.file.before_replace")
         with open(tmp, "rb+") as handle:
             os.fsync(handle.fileno())
         os.replace(tmp, final)
@@ -116,6 +119,7 @@ def replace_dir_atomic(staged: Path, final: Path) -> None:
     """
     staged, final = Path(staged), Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
+    fault_point("atomic.dir.before_swap")
     if final.exists():
         if exchange_paths(staged, final):
             fsync_dir(final.parent)

@@ -22,6 +22,7 @@ from pathlib import Path
 import duckdb
 
 from pincode.errors import DataError
+from pincode.faults import fault_point
 from pincode.lake import layout
 from pincode.lake.duck import connect
 from pincode.sqlfiles import load_sql
@@ -98,4 +99,5 @@ class _Transaction:
         return self.con
 
     def __exit__(self, exc_type, exc, tb) -> None:
+        fault_point("lake.catalog.before_commit")
         self.con.execute("rollback" if exc_type else "commit")

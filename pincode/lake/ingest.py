@@ -40,6 +40,7 @@ import pyarrow.parquet as pq
 
 from pincode.atomic import write_bytes_atomic
 from pincode.errors import DataError
+from pincode.faults import fault_point
 from pincode.lake import catalog, layout
 from pincode.lake.config import IngestConfig
 from pincode.lake.land import Landed, land_file, undated_quarantine
@@ -191,7 +192,9 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
         con.execute(load_sql("catalog_insert_run"), {"run_id": run_id, "started_at": now, "source": str(source),
                                                      "range_start": start_d, "range_end": end_d})
         recover(lake, con)
+        fault_point("lake.ingest.recovered")
         plan = _plan(con, files, seconds)
+        fault_point("lake.ingest.planned")
         staging = layout.staging_root(lake) / f"run-{run_id}"
         if progress is not None and progress.total is None:
             progress.total = len(plan.new)
@@ -199,6 +202,7 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
         for src, sha in plan.new:
             item = land_file(src, sha, config, run_id, staging / sha, (lo, hi), now)
             _log_landed(item)
+            fault_point("lake.ingest.landed")
             for phase, value in item.seconds.items():
                 seconds[phase] += value
             landed.append(item)
@@ -206,6 +210,7 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
                 progress.update(1, note=f"{sum(x.rows_in for x in landed)} rows")
         warnings = _gate(landed, config)
         _commit(lake, con, plan, landed, run_id, now)
+        fault_point("lake.ingest.committed")
         shutil.rmtree(staging, ignore_errors=True)
         if progress is not None and progress.total is not None:
             progress.total += len(catalog.dirty_days(con))
@@ -213,14 +218,17 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
         results = _publish_dirty(lake, con, run_id, config, progress)
         seconds["publish"] += time.perf_counter() - t_pub
         _remove_if_empty(layout.staging_root(lake))
+        fault_point("lake.ingest.published")
         con.execute(load_sql("catalog_update_file_counts"))
         con.execute(load_sql("catalog_mark_ingested"))
+        fault_point("lake.ingest.marked")
         for name in view_names():  # DESIGN §3: the catalog also carries the views, for readers of the file
             try:
                 create_view(con, name, lake)
             except DataError as exc:  # a broken view file must not fail an ingest that has published
                 log.warning("catalog view %s not created: %s", name, exc)
         summary = _summary(con, run_id, lake, files, plan, landed, results, warnings, seconds, t_total)
+        fault_point("lake.ingest.before_finish")
         con.execute(load_sql("catalog_finish_run"), {
             "run_id": run_id, "finished_at": dt.datetime.now(UTC), "status": "succeeded", "message": None,
             "files_seen": summary.files_seen, "files_new": summary.files_new,
@@ -337,6 +345,7 @@ def _commit(lake: Path, con, plan: _Plan, landed: list[Landed], run_id: str, now
         for day in item.day_rows:
             target = layout.landed_fragment(lake, day, item.sha256)
             target.parent.mkdir(parents=True, exist_ok=True)
+            fault_point("lake.commit.move_fragment")
             os.replace(item.folder / f"date={day.isoformat()}.parquet", target)
         undated = item.folder / "undated.parquet"
         if undated.exists():
@@ -352,6 +361,7 @@ def _commit(lake: Path, con, plan: _Plan, landed: list[Landed], run_id: str, now
         if new in rejected:
             log.warning("%s: the new content is rejected; the previous version %s stays in the lake", path, old[:12])
     plan.superseded = [entry for entry in plan.superseded if entry[2] not in rejected]
+    fault_point("lake.commit.before_catalog")
     with catalog.transaction(con):
         for path, old, new in plan.superseded:
             dirty.update(catalog.days_of(con, old))
@@ -382,6 +392,7 @@ def _commit(lake: Path, con, plan: _Plan, landed: list[Landed], run_id: str, now
                 "rows_quarantined": 0, "first_ts": None, "last_ts": None, "run_id": run_id, "ingested_at": now})
         for day in sorted(dirty):
             con.execute(load_sql("catalog_mark_dirty"), {"date": day})
+    fault_point("lake.commit.after_catalog")
     for _, old, _ in plan.superseded:
         for path in (lake / layout.LANDED).glob(f"date=*/{old}.parquet"):
             path.unlink()
@@ -395,6 +406,7 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
         shas = catalog.live_fragments(con, day)
         result = publish_day(lake, day, shas, run_id, row_group_rows=config.row_group_rows, threads=config.threads,
                              memory_mb=config.publish_memory_mb)
+        fault_point("lake.publish.before_catalog")
         with catalog.transaction(con):
             for sha, rows_in, kept, dup, quar in result.counts:
                 con.execute(load_sql("catalog_set_day_counts"), {"sha256": sha, "date": day, "rows_in": rows_in,
@@ -409,6 +421,7 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
             else:
                 con.execute(load_sql("catalog_delete_partition"), {"date": day})
             con.execute(load_sql("catalog_clean_day"), {"date": day})
+        fault_point("lake.publish.recorded")
         log.info("published %s: %d rows, %d robots, %d duplicates dropped, %d quarantined", day, result.rows,
                  result.robots, result.rows_duplicate, result.rows_quarantined)
         if progress is not None:

@@ -24,6 +24,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from pincode.faults import fault_point
 from pincode.lake.config import IngestConfig
 from pincode.lake.parse import parse_chunk, raw_text
 from pincode.lake.read import FileRejected, open_source
@@ -139,15 +140,18 @@ def land_file(src: SourceFile, sha256: str, config: IngestConfig, run_id: str, f
         for table in opened.chunks:
             parsed = parse_chunk(table, result.rows_in)
             result.rows_in += table.num_rows
+            fault_point("lake.land.read")
             now_t = time.perf_counter()
             result.seconds["read"] += now_t - clock
             clock = now_t
             frame, rule, detail = parsed.frame, parsed.rule, parsed.detail
             row_rules(frame, schema, rule, detail)
+            fault_point("lake.land.validate")
             now_t = time.perf_counter()
             result.seconds["validate"] += now_t - clock
             clock = now_t
             _write_chunk(result, table, frame, rule, detail, writers, undated, run_id)
+            fault_point("lake.land.write")
             now_t = time.perf_counter()
             result.seconds["land"] += now_t - clock
             clock = now_t
@@ -173,6 +177,7 @@ def land_file(src: SourceFile, sha256: str, config: IngestConfig, run_id: str, f
     if undated:
         table = pa.concat_tables(undated)
         pq.write_table(table, folder / "undated.parquet", compression="zstd")
+        fault_point("lake.land.undated")
     return result
 
 

@@ -40,6 +40,7 @@ import pyarrow.parquet as pq
 
 from pincode.atomic import remove_dir_atomic, replace_dir_atomic
 from pincode.errors import DataError
+from pincode.faults import fault_point
 from pincode.lake import layout
 from pincode.lake.duck import connect
 from pincode.sqlfiles import load_sql, sql_string_literal
@@ -71,7 +72,8 @@ log = logging.getLogger("pincode.lake")
 
 
 def before_swap(day: dt.date, staged: Path) -> None:
-    """Hook between verification and the swap (tests inject crashes here); does nothing."""
+    """Hook between verification and the swap (tests inject crashes here); a fault point."""
+    fault_point("lake.publish.before_swap")
 
 
 def _write(table: pa.Table, path: Path, row_group_rows: int) -> None:
@@ -117,6 +119,7 @@ def write_poses(con, params: dict, path: Path, row_group_rows: int) -> tuple[int
         last = _check(table, path, rows, last)
         robots.update(pc.unique(table["robot_id"]).to_pylist())
         writer.write_table(table, row_group_size=row_group_rows)
+        fault_point("lake.publish.write_group")
         rows += table.num_rows
         pending, pending_rows = [], 0
 
@@ -202,6 +205,7 @@ def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_g
         log.warning("day %s: %s; retrying with %d MiB and 1 thread", day, str(exc).splitlines()[0], 2 * memory_mb)
         rows, robots, quarantine, counts = _classify(params, staged_poses / layout.PART, staging, day, run_id,
                                                      row_group_rows, 1, 2 * memory_mb)
+    fault_point("lake.publish.staged")
     expected = sum(c[2] for c in counts)
     _verify(staged_poses / layout.PART, POSES_SCHEMA, expected)
     if rows != expected:
@@ -217,11 +221,13 @@ def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_g
         replace_dir_atomic(staged_poses, final_poses)
     else:
         remove_dir_atomic(final_poses, staging)
+    fault_point("lake.publish.between_swaps")
     if quarantine.num_rows:
         replace_dir_atomic(staged_quarantine, final_quarantine)
     else:
         remove_dir_atomic(final_quarantine, staging)
     shutil.rmtree(staging, ignore_errors=True)
+    fault_point("lake.publish.swapped")
     part = final_poses / layout.PART
     return DayResult(
         day=day, rows=rows, robots=robots,

@@ -16,6 +16,7 @@ from torch import nn
 
 from pincode.atomic import atomic_path
 from pincode.errors import DataError
+from pincode.faults import fault_point
 
 
 class NonFiniteError(DataError):
@@ -35,6 +36,7 @@ def save_checkpoint(path: str | Path, state: dict[str, Any], module: nn.Module) 
         raise NonFiniteError(f"refusing to write checkpoint {path}: non-finite weights in {', '.join(bad[:5])}")
     with atomic_path(path) as tmp:
         torch.save(state, tmp)
+        fault_point("train.checkpoint.write")
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
