@@ -201,13 +201,18 @@ def ade_table(report: dict[str, Any], champion: dict[str, Any] | None) -> tuple[
 
 
 def markdown_report(month: str | None, report: dict[str, Any], champion: dict[str, Any] | None, decision: dict[str, Any],
-                    run_url: str | None) -> str:
-    """The Markdown shown as the Prefect artifact and printed by ``make demo``."""
+                    run_url: str | None, selection: str | None = None) -> str:
+    """The Markdown shown as the Prefect artifact and printed by ``make demo``.
+
+    ``selection``: why this stage is the run's model (``pincode.train.selection``), when known.
+    """
     hs, rows = ade_table(report, champion)
     head = "| model | " + " | ".join(f"ADE@{h}s [m]" for h in hs) + " |"
     lines = [f"# Monthly retrain {month or ''}".rstrip(), "",
-             f"Dataset `{report.get('dataset')}`, {report.get('windows')} validation windows.", "", head,
-             "|" + "---|" * (len(hs) + 1)]
+             f"Dataset `{report.get('dataset')}`, {report.get('windows')} validation windows."]
+    if selection:
+        lines += ["", f"Model of this run: {selection}."]
+    lines += ["", head, "|" + "---|" * (len(hs) + 1)]
     for name, per in rows.items():
         cells = [("-" if per.get(str(h)) is None else f"{per[str(h)]:.3f}") for h in hs]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
@@ -240,8 +245,11 @@ def run_url(profile: str, run_id: str) -> str | None:
 
 @flow(name="evaluate-and-register", log_prints=True)
 def evaluate_and_register(run_id: str, dataset_path: str, dataset_id: str, model_dir: str, out_dir: str,
-                          profile: str = "demo", month: str | None = None) -> dict[str, Any]:
-    """Evaluate the new model, register it as ``challenger`` and gate it; returns the decision and report."""
+                          profile: str = "demo", month: str | None = None, selection: str | None = None) -> dict[str, Any]:
+    """Evaluate the new model, register it as ``challenger`` and gate it; returns the decision and report.
+
+    ``selection`` (why this training stage is the model) goes into the report.
+    """
     logger = get_run_logger()
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     evaluation = evaluate_challenger(dataset_path, dataset_id, model_dir, str(Path(out_dir) / "report"), profile)
@@ -249,7 +257,7 @@ def evaluate_and_register(run_id: str, dataset_path: str, dataset_id: str, model
     version = register_challenger(run_id, model_dir, evaluation, champion, dataset_id, profile)
     decision = gate(version, evaluation, champion, profile)
     report = json.loads(Path(evaluation["json"]).read_text())
-    markdown = markdown_report(month, report, champion, decision, run_url(profile, run_id))
+    markdown = markdown_report(month, report, champion, decision, run_url(profile, run_id), selection)
     path = publish_report(markdown, out_dir)
     _tracker(profile).client.log_artifact(run_id, path, "evaluation")
     logger.info("gate: %s (%s); champion now %s", decision["verdict"], decision["reason"], decision["champion"])

@@ -103,12 +103,15 @@ def monthly_retrain(month: str | None = None, source: str = "data/source/poses",
         _log_dataset(run_id, dataset, profile)
         trained = train_forecaster(dataset["path"], dataset["id"], str(root / "runs"), profile, run_id, train_launcher)
         out_dir = str(root / "retrains" / f"{month}-{run_id[:8]}")
-        result = evaluate_and_register(run_id, dataset["path"], dataset["id"], trained["model_dir"], out_dir, profile, month)
+        selection = (trained.get("selection") or {}).get("reason")
+        result = evaluate_and_register(run_id, dataset["path"], dataset["id"], trained["model_dir"], out_dir, profile, month,
+                                       selection)
         ok = True
     finally:
         end_mlflow_run(run_id, profile, ok)
     print(result["markdown"])
     return {"month": month, "days": ingested["days"], "dataset": dataset["id"], "run_id": run_id,
+            "selected_stage": trained.get("selected_stage"),
             "cached": {"ingest": ingested["ingest_cached"], "dataset": dataset["cached"]},
             **{k: result[k] for k in ("verdict", "reason", "version", "champion", "previous_champion", "report")}}
 

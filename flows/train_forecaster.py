@@ -156,11 +156,28 @@ def train_forecaster(dataset_path: str, dataset_id: str, runs_root: str = "data/
     logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
     horizons = list(stage_config(profile).train.curriculum_horizons_s)
     if launcher:
-        stages.append(train_curriculum_task(**common, curriculum=None, init_digest=artifact_digest(stages[-1]["artifact"])))
+        last = train_curriculum_task(**common, curriculum=None, init_digest=artifact_digest(stages[-1]["artifact"]))
+        stages.extend(last.get("stages") or [last])
         logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
-        return {"model_dir": stages[-1]["artifact"], "folder": out_dir, "stages": stages}
-    for i in range(len(horizons)):
-        stage_task = train_curriculum_task.with_options(task_run_name=f"train-curriculum-{horizons[i]}")
-        stages.append(stage_task(**common, curriculum=horizons[: i + 1], init_digest=artifact_digest(stages[-1]["artifact"])))
-        logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
-    return {"model_dir": stages[-1]["artifact"], "folder": out_dir, "stages": stages}
+    else:
+        for i in range(len(horizons)):
+            stage_task = train_curriculum_task.with_options(task_run_name=f"train-curriculum-{horizons[i]}")
+            stages.append(stage_task(**common, curriculum=horizons[: i + 1], init_digest=artifact_digest(stages[-1]["artifact"])))
+            logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
+    chosen = choose_model(stages, profile, run_id)
+    logger.info("model of this run: %s", chosen["reason"])
+    return {"model_dir": chosen["artifact"], "selected_stage": chosen["stage"], "selection": chosen, "folder": out_dir,
+            "stages": stages}
+
+
+def choose_model(stages: list[dict[str, Any]], profile: str, run_id: str | None) -> dict[str, Any]:
+    """``pincode.train.selection.select_stage`` by the profile's rule; tagged on the MLflow run."""
+    from pincode.train.selection import select_stage
+
+    tc = stage_config(profile).train
+    chosen = dataclasses.asdict(select_stage(stages, tc.selection_horizon_s, tc.select_stage))
+    mlflow_logger = _logger(run_id, profile)
+    if mlflow_logger is not None:
+        for key, value in (("selected_stage", chosen["stage"]), ("selected_stage.reason", chosen["reason"][:5000])):
+            mlflow_logger.client.set_tag(mlflow_logger.run_id, key, value)
+    return chosen

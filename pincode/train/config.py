@@ -57,6 +57,12 @@ class TrainConfig:
     """Window length whose poses the autoencoder learns from [s] (per_robot: the longest curriculum horizon)."""
     ae_batch_size: int = 64
     """Windows per autoencoder step."""
+    select_stage: str = "best"
+    """Which forecasting stage is the run's model (``pincode.train.selection``): ``best`` (lowest
+    validation ADE at ``select_horizon_s``) or ``last`` (the longest curriculum stage, as the paper)."""
+    select_horizon_s: int = 0
+    """Horizon at which ``best`` compares the stages [s] (set it to the registry gate's horizon;
+    0: ``horizon_s``, the CDE stage's, which every stage reports)."""
 
     def __post_init__(self) -> None:
         require(self.lr > 0, f"lr: must be > 0, got {self.lr}")
@@ -83,6 +89,15 @@ class TrainConfig:
         require(self.ae_target_m > 0, f"ae_target_m: must be > 0 m, got {self.ae_target_m}")
         require(self.ae_horizon_s >= 1, f"ae_horizon_s: must be >= 1 s, got {self.ae_horizon_s}")
         require(self.ae_batch_size >= 1, f"ae_batch_size: must be >= 1, got {self.ae_batch_size}")
+        require(self.select_stage in ("best", "last"), f"select_stage: {self.select_stage!r} is not one of best, last")
+        require(0 <= self.select_horizon_s <= self.horizon_s,
+                f"select_horizon_s: must be in [0, horizon_s={self.horizon_s}] s (every stage reports it; 0: horizon_s), "
+                f"got {self.select_horizon_s}")
+
+    @property
+    def selection_horizon_s(self) -> int:
+        """The horizon the stages are compared at [s]: ``select_horizon_s``, or ``horizon_s`` when 0."""
+        return self.select_horizon_s or self.horizon_s
 
 
 @dataclass(frozen=True)

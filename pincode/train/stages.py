@@ -147,7 +147,9 @@ def _val_batches(dataset, horizon_s: int, config: TrainConfig):
 
 def _forecast_evaluator(dataset, horizon_s: int, config: TrainConfig):
     """Validation ADE per horizon (and the unicycle's, computed once) plus mean loss terms."""
-    horizons = [h for h in DEFAULT_HORIZONS_S if h <= horizon_s] + ([horizon_s] if horizon_s not in DEFAULT_HORIZONS_S else [])
+    # every stage reports the selection horizon, so pincode.train.selection can compare them
+    wanted = {h for h in DEFAULT_HORIZONS_S if h <= horizon_s} | {horizon_s, min(config.selection_horizon_s, horizon_s)}
+    horizons = sorted(wanted)
     if dataset.n_windows("val") == 0:
         return None
     try:

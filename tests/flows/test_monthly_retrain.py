@@ -49,6 +49,10 @@ def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_pat
     assert run.inputs.dataset_inputs[0].dataset.name == first["dataset"]
     artifacts = {a.path for a in tracker.client.list_artifacts(first["run_id"], "evaluation")}
     assert {"evaluation/evaluation.json", "evaluation/retrain_report.md"} <= artifacts
+    # the run's model is the training stage best at the selection horizon, tagged with why
+    assert first["selected_stage"] in {"cde_20", "curriculum_40", "curriculum_60"}
+    assert run.data.tags["selected_stage"] == first["selected_stage"]
+    assert f"{first['selected_stage']} has the lowest validation ADE at 20 s" in run.data.tags["selected_stage.reason"]
 
     second = retrain(tmp_path, worse)
     assert second["cached"] == {"ingest": True, "dataset": True}
@@ -62,6 +66,7 @@ def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_pat
 
     report = asyncio.run(_artifact("retrain-report"))
     assert report is not None and "Verdict: reject" in report.data and "ADE@20s" in report.data
+    assert "Model of this run: " in report.data
 
 
 async def _artifact(key):

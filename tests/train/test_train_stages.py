@@ -10,6 +10,7 @@ from pincode.cli.train import command
 from pincode.errors import DataError
 from pincode.model.artifact import load_artifact
 from pincode.train.logger import MemoryLogger
+from pincode.train.selection import select_stage
 from pincode.train.stages import load_stage_config, train_autoencoder, train_cde, train_curriculum
 from tests.model.synthetic import write_dataset
 
@@ -65,6 +66,11 @@ def test_stages_write_their_folders_metrics_and_artifacts(setup):
     cur = train_curriculum(dataset, config, out, logger=logger)
     assert [s.stage for s in cur.stages] == ["curriculum_20", "curriculum_40"]
     assert "ade_m@40" in cur.metrics
+    # every forecasting stage reports the selection horizon (the CDE stage's 10 s here), so they compare
+    assert all("ade_m@10" in s.metrics for s in (cde, *cur.stages))
+    chosen = select_stage([cde.to_dict(), *(s.to_dict() for s in cur.stages)], config.train.selection_horizon_s)
+    best = min((cde, *cur.stages), key=lambda s: s.metrics["ade_m@10"])
+    assert chosen.stage == best.stage and chosen.artifact == str(best.artifact)
     assert any(k.startswith("curriculum_40/") for _, m in logger.metrics for k in m)
     assert "cde_10/model" in logger.params
     # resume skips finished stages and returns their results
