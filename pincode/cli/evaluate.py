@@ -43,12 +43,25 @@ def _horizons(text: str | None) -> tuple[int, ...] | None:
               help="Write the evaluation JSON here ('-' for stdout).")
 @click.option("--report", "report_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write the report (Markdown tables, PNG figures) into this folder.")
+@click.option("--fleet-dataset", "fleet_dataset", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
+              help="Also evaluate the PINCoDE models on this fleet dataset (--top-n 100): paper Table III.")
+@click.option("--finetuned", "finetuned", multiple=True, type=click.Path(file_okay=False, exists=True, path_type=Path),
+              help="Fine-tuned model(s) for the fleet table (`pincode train finetune` output or artifact); repeatable.")
+@click.option("--plans", "plans_dir", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
+              help="Simulator plans folder (OUT/plans) of the fleet dataset: forecasts from planned vs logged controls.")
+@click.option("--fleet-stride", type=int, default=None, help="Every K-th fleet window (default: --stride).")
 @click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
 @click.option("--quiet", is_flag=True, help="No progress lines.")
 def command(model: str | None, dataset: Path, baselines: str | None, baselines_dir: Path | None, train_missing: bool,
             horizons: str | None, split: str | None, max_windows: int | None, stride: int | None, json_path: Path | None,
-            report_dir: Path | None, profile: str, quiet: bool) -> None:
-    """Evaluate models and baselines on the same windows, horizons and controls of DATASET."""
+            report_dir: Path | None, fleet_dataset: Path | None, finetuned: tuple[Path, ...], plans_dir: Path | None,
+            fleet_stride: int | None, profile: str, quiet: bool) -> None:
+    """Evaluate models and baselines on the same windows, horizons and controls of DATASET.
+
+    With --fleet-dataset the PINCoDE models (joint in spatial groups, per_robot on all robots at once),
+    the --finetuned ones and the unicycle are also scored on the fleet's windows (paper Table III), and
+    with --plans from the simulator's plans as well.
+    """
     from pincode.baselines.registry import ANALYTIC, LEARNED, analytic_baseline, parse_baselines
     from pincode.data.loader import open_dataset
     from pincode.eval.config import EvalConfig
@@ -117,15 +130,28 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
                             unit="windows", enabled=not quiet)
         result = evaluate(models, dataset, hs, split=config.split, config=config, aliases=aliases, info=info,
                           progress=progress.update)
+        fleet = None
+        if fleet_dataset is not None:
+            from pincode.eval.fleet import run_fleet
+
+            fleet = run_fleet(models, finetuned, fleet_dataset, config, plans_dir, fleet_stride, quiet)
     doc = result.to_json()
+    if fleet is not None:
+        doc["fleet"] = fleet.to_json()
     if json_path is not None and str(json_path) == "-":
         click.echo(json.dumps(doc, indent=2))
     elif json_path is not None:
-        result.save_json(json_path)
+        from pincode.atomic import write_text_atomic
+
+        write_text_atomic(json_path, json.dumps(doc, indent=2) + "\n")
     if report_dir is not None:
-        write_report(result, report_dir, config.histogram_horizon_s)
+        write_report(result, report_dir, config.histogram_horizon_s, fleet=fleet)
     if json_path is None or str(json_path) != "-":
         click.echo(summary_table(doc))
+        if fleet is not None:
+            from pincode.eval.report import fleet_table
+
+            click.echo(fleet_table(fleet, result))
 
 
 def summary_table(doc: dict) -> str:

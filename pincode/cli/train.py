@@ -1,4 +1,4 @@
-"""``pincode train ae|cde|curriculum``: the training stages from the command line.
+"""``pincode train ae|cde|curriculum|finetune``: the training stages from the command line.
 
 Runs under ``torchrun`` unchanged (``torchrun --nproc_per_node 2 -m pincode train cde ...``): each
 process trains on its shard of every batch and rank 0 writes checkpoints, artifacts and output.
@@ -51,6 +51,10 @@ def _run(stage: str, dataset: Path, out: Path, profile: str, resume: bool, preci
     result = getattr(stages, STAGES[stage])(dataset, config, out, resume=resume, progress=not quiet)
     if int(os.environ.get("RANK", "0")) != 0:
         return
+    _report(result, json_path)
+
+
+def _report(result, json_path: Path | None) -> None:
     document = json.dumps(result.to_dict(), indent=1, sort_keys=True)
     if json_path is not None and str(json_path) == "-":
         click.echo(document)
@@ -81,3 +85,31 @@ def cde(**kwargs) -> None:
 def curriculum(**kwargs) -> None:
     """Fine-tune the CDE at 120, 180 and 240 s, each stage from the previous one."""
     _run("curriculum", **kwargs)
+
+
+@command.command("finetune")
+@click.option("--dataset", "dataset", type=click.Path(file_okay=False, exists=True, path_type=Path), required=True,
+              help="Fleet dataset folder (built with --top-n R, e.g. 100).")
+@click.option("--init", "init", type=click.Path(file_okay=False, exists=True, path_type=Path), required=True,
+              help="The N-robot model artifact to start from (e.g. RUN/cde_60/model).")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Output folder: OUT/finetune_<H>/{checkpoint.pt, metrics.json, model/}.")
+@click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
+@click.option("--horizon", "horizon", type=int, default=None, help="Training horizon [s] (profile [train] horizon_s).")
+@click.option("--max-steps", type=int, default=None, help="Cap the stage's steps (profile [train] max_steps).")
+@click.option("--precision", type=click.Choice(["fp32", "bf16"]), default=None, help="Forward-pass arithmetic.")
+@click.option("--resume", is_flag=True, help="Continue from the stage's checkpoint.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the stage result as JSON to this file ('-' for stdout).")
+@click.option("--quiet", is_flag=True, help="No progress line.")
+def finetune(dataset: Path, init: Path, out: Path, profile: str, horizon: int | None, max_steps: int | None,
+             precision: str | None, resume: bool, json_path: Path | None, quiet: bool) -> None:
+    """Fine-tune an N-robot model on N-robot spatial chunks (groups at t = 0) of a fleet dataset's windows."""
+    from pincode.train import stages
+    from pincode.train.finetune import finetune_fleet
+
+    config = stages.load_stage_config(profile, None, {"precision": precision, "max_steps": max_steps})
+    result = finetune_fleet(dataset, init, config, out, horizon_s=horizon, resume=resume, progress=not quiet)
+    if int(os.environ.get("RANK", "0")) != 0:
+        return
+    _report(result, json_path)

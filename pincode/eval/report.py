@@ -11,7 +11,9 @@
     trajectories.png          a few validation windows: truth, PINCoDE, unicycle, heading arrows
     ade_vs_horizon.png        ADE against horizon for each model
     error_histogram.png       per-trajectory ADE distribution
-    evaluation.json           the evaluation JSON (DESIGN §6)
+    evaluation.json           the evaluation JSON (DESIGN §6; with a fleet evaluation its "fleet" key)
+    table_fleet.md            with a fleet evaluation: paper Table III (10 robots, 100 zero-shot, 100 fine-tuned)
+    table_plans.md            with plans: forecasts from planned vs logged controls on the fleet windows
 
 A table has one row per model evaluated (models absent from a table's scope are left out).
 """
@@ -23,6 +25,7 @@ from pathlib import Path
 
 from pincode.atomic import write_text_atomic
 from pincode.eval.evaluate import EvalResult
+from pincode.eval.fleet import FINETUNED, FleetResult, moving_fraction
 from pincode.eval.plots import plot_ade_vs_horizon, plot_error_histogram, plot_trajectories
 
 ABLATION = {  # name -> (goal controls, physics)
@@ -124,8 +127,73 @@ def distribution_table(result: EvalResult, horizon_s: int) -> str:
     return _table(["model", "median", "p90", "p99", "max"], rows)
 
 
-def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: int = 60) -> dict[str, Path]:
-    """Write the report folder; returns ``{file name: path}`` of everything written."""
+def _pct(fractions: dict[str, float]) -> str:
+    return ", ".join(f"{h} s {100 * f:.0f} %" for h, f in fractions.items())
+
+
+def fleet_table(fleet: FleetResult, ten: EvalResult | None = None) -> str:
+    """Paper Table III: ADE at 5/10/60 s of each layout on 10-robot windows (``ten``), zero-shot and
+    fine-tuned on the fleet's windows, and the unicycle on the same windows; the moving share stated."""
+    logged = fleet.logged
+    hs = [h for h in TABLE_HORIZONS if h in logged.horizons_s] or list(logged.horizons_s)
+    ten_hs = [h for h in hs if ten is not None and h in ten.horizons_s]
+    bases = [n for n in logged.models if not n.endswith(FINETUNED)]
+    header = ["model"] + [f"{ten.robots if ten else 10} robots @{h}s" for h in ten_hs] + \
+        [f"{logged.robots} zero-shot @{h}s" for h in hs] + [f"{logged.robots} fine-tuned @{h}s" for h in hs] + \
+        [f"{logged.robots} moving only @{hs[-1]}s"]
+    rows = []
+    for name in bases:
+        row = [name]
+        row += [_m(ten.models[name].metrics[h].ade_m) if name in ten.models else "-" for h in ten_hs]
+        row += [_m(logged.models[name].metrics[h].ade_m) for h in hs]
+        tuned = logged.models.get(name + FINETUNED)
+        row += [_m(tuned.metrics[h].ade_m) if tuned else "-" for h in hs]
+        best = tuned or logged.models[name]
+        row.append(_m(best.metrics[hs[-1]].ade_moving_m))
+        rows.append(row)
+    text = _table(header, rows)
+    text += (f"\nFleet windows: {logged.windows} x {logged.robots} robots (dataset `{logged.dataset}`, split "
+             f"`{logged.split}`); moving robots (farther than {logged.moving_threshold_m} m from the start): "
+             f"{_pct(moving_fraction(logged))}.")
+    if ten is not None:
+        text += f" 10-robot windows: {ten.windows} x {ten.robots} robots, moving {_pct(moving_fraction(ten))}."
+    if fleet.group_size:
+        text += (f" The joint model runs each window in {fleet.groups_per_window} balanced spatial groups of "
+                 f"{fleet.group_size} robots (initial positions); per_robot takes all {logged.robots} robots in one "
+                 "call. 'moving only' is the fine-tuned model where there is one.")
+    seconds = {n: r.seconds / max(logged.windows, 1) for n, r in logged.models.items() if n != "unicycle"}
+    if seconds:
+        text += " Forecast time per fleet window (batched): " + ", ".join(f"{n} {s * 1e3:.0f} ms" for n, s in seconds.items()) + "."
+    return text + "\n"
+
+
+def plans_table(fleet: FleetResult) -> str:
+    """ADE of forecasts from the logged controls against forecasts from plan-derived ones (same windows, truth)."""
+    if not fleet.planned:
+        return ""
+    logged = fleet.logged
+    hs = [h for h in TABLE_HORIZONS if h in logged.horizons_s] or list(logged.horizons_s)
+    header = ["model", "controls"] + [f"ADE@{h}s" for h in hs] + [f"moving ADE@{hs[-1]}s"]
+    rows = []
+    for name in next(iter(fleet.planned.values())).models:
+        for label, res in [("logged", logged)] + list(fleet.planned.items()):
+            m = res.models[name].metrics
+            rows.append([name, label] + [_m(m[h].ade_m) for h in hs] + [_m(m[hs[-1]].ade_moving_m)])
+    cover = "" if fleet.plan_coverage is None else (
+        f" The plans move {100 * fleet.plan_coverage:.0f} % of the (window, robot) pairs within "
+        f"{hs[-1]} s; the others stand in their plan.")
+    return (_table(header, rows) + "\n`plan_rest`: each leg waits, rotates in place and drives rest to rest "
+            "(trapezoidal profiles, `PlanKinematics`); `plan_constant`: constant speed and turn rate over each leg. "
+            "Truth and initial poses are the logged ones." + cover + "\n")
+
+
+def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: int = 60,
+                 fleet: FleetResult | None = None) -> dict[str, Path]:
+    """Write the report folder; returns ``{file name: path}`` of everything written.
+
+    With ``fleet`` (:func:`pincode.eval.fleet.evaluate_fleet`) it adds Table III and, when plans were
+    evaluated, the planned-vs-logged table, and the JSON gets a ``fleet`` key.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     hist_h = histogram_horizon_s if histogram_horizon_s in result.horizons_s else max(result.horizons_s)
@@ -137,6 +205,12 @@ def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: i
         "table_moving.md": (f"Moving vs standing robots at {hist_h} s", moving_table(result, hist_h)),
         "table_distribution.md": (f"Per-trajectory ADE at {hist_h} s", distribution_table(result, hist_h)),
     }
+    if fleet is not None:
+        tables["table_fleet.md"] = (f"{fleet.logged.robots} robots: zero-shot and fine-tuned (paper Table III)",
+                                    fleet_table(fleet, result))
+        if fleet.planned:
+            tables["table_plans.md"] = (f"Planned vs logged controls ({fleet.logged.robots}-robot windows)",
+                                        plans_table(fleet))
     written: dict[str, Path] = {}
     for fname, (_, text) in tables.items():
         written[fname] = out / fname
@@ -160,6 +234,8 @@ def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: i
         figures["trajectories.png"] = f"Validation windows over {max(result.horizons_s)} s: ground truth, " + ", ".join(preds)
 
     doc = result.to_json()
+    if fleet is not None:
+        doc["fleet"] = fleet.to_json()
     write_text_atomic(out / "evaluation.json", json.dumps(doc, indent=2) + "\n")
     written["evaluation.json"] = out / "evaluation.json"
     lines = [

@@ -9,13 +9,18 @@ Two readings of a leg from waypoint ``k`` to ``k+1`` (planned arrival times ``t_
 - ``kinematics=PlanKinematics(...)`` (rest to rest, how the simulator's planner and most AMR
   planners move): the robot waits at waypoint ``k``, rotates in place to ``theta_{k+1}`` (a trapezoidal
   rate profile), then drives straight along ``theta_{k+1}`` (trapezoidal speed profile; backwards when
-  the displacement points against it) and comes to rest on ``p_{k+1}`` exactly at ``t_{k+1}``. A leg too
-  short for the limits is run at proportionally higher rates. The plan's waypoints are where it
+  the displacement points against it) and comes to rest on ``p_{k+1}`` exactly at ``t_{k+1}``. The
+  profile at the limits is stretched in time to fill the leg, up to ``max_stretch`` (a loaded, slower
+  robot); a leg with more time than that waits first for the rest; one with less than the limits
+  need runs proportionally faster. The plan's waypoints are where it
   rests (a turn, a queue slot, a station), so its headings are the headings of arrival.
 
-Either continuous reference is averaged over each 1 s sample interval ``[t, t + 1)`` exactly (the
-difference of the covered distance and angle at the interval's ends), which is what a logged 1 Hz
-odometry would show. Outside the plan the robot stands still.
+Either continuous reference is averaged exactly over the 1 s interval centred on each sample,
+``[t - 0.5, t + 0.5)`` (the difference of the covered distance and angle at the interval's ends): to
+second order the rate at ``t``, which is what the logged 1 Hz odometry (resampled to whole seconds)
+holds and what the models integrate with the controls interpolated between samples. An interval
+``[t, t + 1)`` would put every plan half a second early. The samples' sum is the plan's distance and
+turn exactly. Outside the plan the robot stands still.
 """
 
 from __future__ import annotations
@@ -40,8 +45,14 @@ class PlanKinematics:
     """Cruise turn rate of an in-place rotation [rad/s]."""
     alpha_radps2: float = 2.25
     """Angular acceleration and deceleration [rad/s^2]."""
+    max_stretch: float = 1.0 / 0.7
+    """Slowest plausible run of a leg, as a multiple of its duration at the limits: a leg with more
+    time than that waits first for the excess (a queue, a dwell), one with less runs its profile
+    stretched to fill the time (slower). The simulator runs loaded robots at 0.7 of the limits: 1/0.7."""
 
     def __post_init__(self) -> None:
+        require(np.isfinite(self.max_stretch) and self.max_stretch >= 1.0,
+                f"max_stretch must be a number >= 1, got {self.max_stretch!r}")
         for name in ("v_mps", "a_mps2", "omega_radps", "alpha_radps2"):
             value = getattr(self, name)
             require(np.isfinite(value) and value > 0, f"{name} must be a positive number, got {value!r}")
@@ -77,9 +88,10 @@ def _rest_to_rest(waypoints: np.ndarray, arrival_s: np.ndarray, boundaries: np.n
     t_drv, ta_drv, vp_drv = _trapezoid(np.abs(drive), kin.v_mps, kin.a_mps2)
     available = np.diff(arrival_s)
     need = t_rot + t_drv
-    squeeze = np.maximum(need / available, 1.0)  # > 1: the leg is run faster to arrive on time
-    begin = arrival_s[1:] - need / squeeze  # after the wait
-    local = (boundaries[:, None] - begin[None, :]) * squeeze[None, :]  # (samples, legs) profile time [s]
+    # time factor of the profile: < 1 runs faster to arrive on time, up to max_stretch runs slower, beyond waits
+    stretch = np.where(need > 0, np.minimum(available / np.where(need > 0, need, 1.0), kin.max_stretch), 1.0)
+    begin = arrival_s[1:] - need * stretch  # after the wait
+    local = (boundaries[:, None] - begin[None, :]) / stretch[None, :]  # (samples, legs) profile time [s]
     angle = np.sign(turn) * _progress(local, np.abs(turn), t_rot, ta_rot, vp_rot, kin.alpha_radps2)
     dist = np.sign(drive) * _progress(local - t_rot, np.abs(drive), t_drv, ta_drv, vp_drv, kin.a_mps2)
     return dist.sum(axis=1), angle.sum(axis=1)
@@ -103,7 +115,7 @@ def controls_from_waypoints(waypoints: np.ndarray, arrival_s: np.ndarray, start_
 
     Returns:
         ``(horizon_s + 1, 2)`` float64 ``v, omega`` [m/s, rad/s]; sample ``i`` is the mean over
-        ``[start_s + i, start_s + i + 1)``.
+        ``[start_s + i - 0.5, start_s + i + 0.5)``.
 
     Raises:
         ValueError: on shape mismatches, non-finite values or times that do not increase.
@@ -126,13 +138,14 @@ def controls_from_waypoints(waypoints: np.ndarray, arrival_s: np.ndarray, start_
         bad = int(np.flatnonzero(durations <= 0)[0]) + 1
         raise ValueError(f"arrival times must strictly increase; waypoint {bad} does not")
     if kinematics is not None:
-        dist, angle = _rest_to_rest(waypoints, arrival_s, start_s + np.arange(horizon_s + 2, dtype=np.float64), kinematics)
+        boundaries = start_s - 0.5 + np.arange(horizon_s + 2, dtype=np.float64)
+        dist, angle = _rest_to_rest(waypoints, arrival_s, boundaries, kinematics)
         out[:, 0], out[:, 1] = np.diff(dist), np.diff(angle)
         return out
     speed = np.linalg.norm(np.diff(waypoints[:, :2], axis=0), axis=1) / durations
     turn = wrap_angle(np.diff(waypoints[:, 2])) / durations
     # exact mean of the piecewise-constant signals over each [t, t+1): overlap lengths of intervals
-    sample_lo = start_s + np.arange(horizon_s + 1, dtype=np.float64)
+    sample_lo = start_s - 0.5 + np.arange(horizon_s + 1, dtype=np.float64)
     overlap = np.clip(
         np.minimum(sample_lo[:, None] + 1.0, arrival_s[None, 1:]) - np.maximum(sample_lo[:, None], arrival_s[None, :-1]),
         0.0, None,

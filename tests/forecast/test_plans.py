@@ -1,4 +1,4 @@
-"""Controls from plans: straight legs, turns in place, the exact 1 s averaging."""
+"""Controls from plans: straight legs, turns in place, the exact 1 s averaging centred on each sample."""
 
 import numpy as np
 import pytest
@@ -9,8 +9,10 @@ from pincode.forecast.plans import controls_from_waypoints
 def test_straight_line_plan_gives_constant_speed_and_no_turn():
     waypoints = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]])
     controls = controls_from_waypoints(waypoints, np.array([0.0, 10.0]), start_s=0.0, horizon_s=12)
-    assert np.allclose(controls[:10, 0], 1.0)
-    assert np.allclose(controls[10:, 0], 0.0)
+    assert controls[0, 0] == pytest.approx(0.5)  # [-0.5, 0.5): half of it before the plan starts
+    assert np.allclose(controls[1:10, 0], 1.0)
+    assert controls[10, 0] == pytest.approx(0.5)
+    assert np.allclose(controls[11:, 0], 0.0)
     assert np.allclose(controls[:, 1], 0.0)
 
 
@@ -18,13 +20,13 @@ def test_turn_in_place_gives_turn_rate_and_no_speed():
     waypoints = np.array([[2.0, 3.0, 0.0], [2.0, 3.0, np.pi / 2]])
     controls = controls_from_waypoints(waypoints, np.array([5.0, 7.0]), start_s=5.0, horizon_s=3)
     assert np.allclose(controls[:, 0], 0.0)
-    assert np.allclose(controls[:2, 1], np.pi / 4)
-    assert np.allclose(controls[2:, 1], 0.0)
+    assert np.allclose(controls[:, 1], [np.pi / 8, np.pi / 4, np.pi / 8, 0.0])
+    assert controls[:, 1].sum() == pytest.approx(np.pi / 2)
 
 
 def test_turn_across_pi_takes_the_short_way():
     waypoints = np.array([[0, 0, np.pi - 0.1], [0, 0, -np.pi + 0.1]])
-    controls = controls_from_waypoints(waypoints, np.array([0.0, 1.0]), start_s=0.0, horizon_s=0)
+    controls = controls_from_waypoints(waypoints, np.array([0.0, 1.0]), start_s=0.5, horizon_s=0)
     assert controls[0, 1] == pytest.approx(0.2)
 
 
@@ -61,9 +63,20 @@ def test_rest_to_rest_straight_line_covers_the_leg_and_rests_on_time():
     controls = controls_from_waypoints(np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), np.array([0.0, 10.0]), 0.0, 12, kin)
     assert controls[:, 0].sum() == pytest.approx(10.0)
     assert np.allclose(controls[:, 1], 0.0)
-    assert np.allclose(controls[10:, 0], 0.0)  # at rest on arrival
+    assert np.allclose(controls[11:, 0], 0.0) and controls[10, 0] < 0.1  # at rest on arrival
     assert controls[:, 0].max() <= kin.v_mps + 1e-9  # the leg has time to spare: within the limits
-    assert controls[0, 0] == pytest.approx(0.0)  # 10 / 1.35 + 1.5 = 8.9 s of motion: waits first, 1.1 s
+    assert controls[0, 0] > 0.0  # 10 / 1.35 + 1.5 = 8.9 s at the limits, stretched to 10 s: no wait
+    waiting = controls_from_waypoints(np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), np.array([0.0, 10.0]), 0.0, 12,
+                                      PlanKinematics(max_stretch=1.0))
+    assert waiting[0, 0] == pytest.approx(0.0) and waiting[:, 0].sum() == pytest.approx(10.0)  # waits 1.1 s first
+
+
+def test_rest_to_rest_long_dwell_waits_then_moves():
+    # 1.2 m in 30 s (a station dwell): stand, then the move at the slowest plausible profile, arriving on time
+    controls = controls_from_waypoints(np.array([[0.0, 0.0, 0.0], [1.2, 0.0, 0.0]]), np.array([0.0, 30.0]), 0.0, 31,
+                                       PlanKinematics())
+    assert np.allclose(controls[:25, 0], 0.0) and controls[:, 0].sum() == pytest.approx(1.2)
+    assert np.allclose(controls[31:, 0], 0.0) and controls[30, 0] < 0.1
 
 
 def test_rest_to_rest_turn_in_place():
@@ -71,7 +84,7 @@ def test_rest_to_rest_turn_in_place():
                                        PlanKinematics())
     assert np.allclose(controls[:, 0], 0.0)
     assert controls[:, 1].sum() == pytest.approx(np.pi / 2)
-    assert controls[3:, 1] == pytest.approx([0.0, 0.0])
+    assert controls[4:, 1] == pytest.approx([0.0])
 
 
 def test_rest_to_rest_turn_then_drive_ends_on_the_waypoint():
@@ -90,7 +103,7 @@ def test_rest_to_rest_short_leg_runs_faster_to_arrive_on_time():
     controls = controls_from_waypoints(np.array([[0.0, 0.0, 0.0], [6.0, 0.0, 0.0]]), np.array([0.0, 3.0]), 0.0, 4,
                                        PlanKinematics())
     assert controls[:, 0].sum() == pytest.approx(6.0)
-    assert np.allclose(controls[3:, 0], 0.0)
+    assert np.allclose(controls[4:, 0], 0.0) and controls[:, 0].max() > PlanKinematics().v_mps  # faster than the limit
 
 
 def test_plan_kinematics_validates_its_fields():
