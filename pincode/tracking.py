@@ -16,7 +16,8 @@ Registry conventions (aliases, never stages):
 The model is logged as a pyfunc "model from code" whose only artifact is our model folder
 (safetensors + config.json, loaded with ``pincode.model.artifact.load_artifact``; never pickled),
 so ``mlflow models serve -m models:/pincode-forecaster@champion --env-manager local`` serves it.
-Its request/response frames are described in :func:`forecast_frame`.
+Its request/response frames are described in :func:`forecast_frame`, which hands them to the one
+forecast implementation, :mod:`pincode.forecast.service` (also behind ``pincode forecast``).
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ PREVIOUS = "previous-champion"
 ALIASES = (CHAMPION, CHALLENGER, PREVIOUS)
 #: artifact key (and folder name inside the logged model) of our model folder
 MODEL_ARTIFACT = "forecaster"
+#: the window request frame and its answer (also defined, and answered, in pincode.forecast.service)
 INPUT_COLUMNS = ("window_id", "robot", "step", "v", "omega", "x0", "y0", "theta0")
 OUTPUT_COLUMNS = ("window_id", "robot", "step", "x", "y", "theta")
 
@@ -351,59 +353,53 @@ def _requirements() -> list[str]:
 
 
 def pyfunc_signature():
-    """Request: long frame of :data:`INPUT_COLUMNS`; response: :data:`OUTPUT_COLUMNS`; param ``dt_s``."""
+    """Request: the columns of both request frames of :meth:`pincode.forecast.service.Forecaster.predict_frame`
+    (every column optional: stacked DESIGN §2 tables with ``table``, or :data:`INPUT_COLUMNS`); params
+    ``dt_s`` [s] and ``horizon_s`` [s] (0: the controls' last step). No output schema: the answer's
+    columns follow the request (``robot_id, step, [ts,] x, y, theta`` or :data:`OUTPUT_COLUMNS`)."""
     from mlflow.models import ModelSignature
     from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 
-    types = {"window_id": "long", "robot": "long", "step": "long"}
-    inputs = Schema([ColSpec(types.get(c, "double"), c) for c in INPUT_COLUMNS])
-    outputs = Schema([ColSpec(types.get(c, "double"), c) for c in OUTPUT_COLUMNS])
-    return ModelSignature(inputs=inputs, outputs=outputs, params=ParamSchema([ParamSpec("dt_s", "double", 1.0)]))
+    types = {"table": "string", "robot_id": "string", "ts": "string", "window_id": "long", "robot": "long"}
+    columns = ("table", "robot_id", "ts", "step", "x", "y", "theta", "v", "omega") + \
+        tuple(c for c in INPUT_COLUMNS if c not in ("step", "v", "omega"))
+    inputs = Schema([ColSpec(types.get(c, "double"), c, required=False) for c in columns])
+    params = ParamSchema([ParamSpec("dt_s", "double", 1.0), ParamSpec("horizon_s", "long", 0)])
+    return ModelSignature(inputs=inputs, params=params)
 
 
-def forecast_frame(model: Any, frame: pd.DataFrame, dt_s: float = 1.0) -> pd.DataFrame:
-    """Run a ``Forecaster`` on a long request frame; the long response frame.
+def forecast_frame(model: Any, frame: pd.DataFrame, dt_s: float = 1.0, horizon_s: int | None = None) -> pd.DataFrame:
+    """Answer one request frame with ``model`` through the one forecast implementation,
+    :meth:`pincode.forecast.service.Forecaster.predict_frame` (the CLI's and Python's too).
 
-    Request: one row per (``window_id``, ``robot``, ``step``) with the reference controls ``v`` [m/s],
-    ``omega`` [rad/s] at that step and the robot's initial pose ``x0, y0`` [m], ``theta0`` [rad]
-    (read at ``step`` 0). Every window must hold the same robots and steps ``0 .. T-1``.
-    Response: ``window_id, robot, step, x, y, theta``, the forecast pose at each step
-    (``step`` 0 is the initial pose as the model reconstructs it).
+    Request, either: the DESIGN §2 tables of ``pincode forecast`` stacked with a column ``table``
+    (``initial`` rows ``robot_id, x, y, theta[, ts]``; ``controls`` rows ``robot_id, step|ts, v, omega``
+    or ``waypoints`` rows ``robot_id, x, y, theta, ts|step``), answered with ``robot_id, step[, ts], x, y, theta``
+    for any number of robots (a joint model in spatial groups); or the window frame of
+    :data:`INPUT_COLUMNS` (one row per ``window_id, robot, step`` with ``v, omega`` and the initial pose
+    ``x0, y0, theta0`` read at step 0; every window the same robots and steps ``0 .. T-1``), answered with
+    :data:`OUTPUT_COLUMNS`.
     """
-    import torch
+    from pincode.forecast.service import Forecaster
 
-    missing = [c for c in INPUT_COLUMNS if c not in frame.columns]
-    if missing:
-        raise PincodeError(f"forecast request: missing column(s) {', '.join(missing)}; expected {', '.join(INPUT_COLUMNS)}")
-    df = frame.sort_values(["window_id", "robot", "step"]).reset_index(drop=True)
-    windows = np.unique(df["window_id"].to_numpy())
-    robots = np.unique(df["robot"].to_numpy())
-    steps = np.unique(df["step"].to_numpy())
-    B, R, T = len(windows), len(robots), len(steps)
-    if len(df) != B * R * T or not np.array_equal(steps, np.arange(T)):
-        raise PincodeError(f"forecast request: need every (window_id, robot, step) once with steps 0..T-1; got {len(df)} rows for {B} windows x {R} robots x {T} steps")
-    controls = df[["v", "omega"]].to_numpy(np.float32).reshape(B, R, T, 2)
-    init = df[["x0", "y0", "theta0"]].to_numpy(np.float32).reshape(B, R, T, 3)[:, :, 0]
-    if not (np.isfinite(controls).all() and np.isfinite(init).all()):
-        raise PincodeError("forecast request: controls and initial poses must be finite numbers")
-    with torch.no_grad():
-        poses = model.forecast(torch.from_numpy(init.copy()), torch.from_numpy(controls.copy()), float(dt_s))
-    poses = poses.detach().cpu().numpy().reshape(B * R * T, 3)
-    return pd.DataFrame(
-        {"window_id": df["window_id"].to_numpy(np.int64), "robot": df["robot"].to_numpy(np.int64), "step": df["step"].to_numpy(np.int64),
-         "x": poses[:, 0].astype(np.float64), "y": poses[:, 1].astype(np.float64), "theta": poses[:, 2].astype(np.float64)}
-    )
+    forecaster = model if isinstance(model, Forecaster) else Forecaster(model)
+    return forecaster.predict_frame(frame, horizon_s=horizon_s, dt_s=dt_s)
 
 
 class ForecasterPyfunc(mlflow.pyfunc.PythonModel):
-    """MLflow pyfunc: loads our model folder with ``load_artifact`` and answers long frames."""
+    """MLflow pyfunc: loads our model folder with ``load_artifact`` and answers :func:`forecast_frame` requests."""
 
     def load_context(self, context: Any) -> None:
         from pincode.model.artifact import load_artifact
 
-        self.model = load_artifact(Path(context.artifacts[MODEL_ARTIFACT]))
-        if hasattr(self.model, "eval"):
-            self.model.eval()
+        from pincode.forecast.service import Forecaster
+
+        model = load_artifact(Path(context.artifacts[MODEL_ARTIFACT]))
+        if hasattr(model, "eval"):
+            model.eval()
+        self.forecaster = Forecaster(model, source=str(context.artifacts[MODEL_ARTIFACT]))
 
     def predict(self, context: Any, model_input: pd.DataFrame, params: dict[str, Any] | None = None) -> pd.DataFrame:
-        return forecast_frame(self.model, model_input, float((params or {}).get("dt_s", 1.0)))
+        params = params or {}
+        horizon = int(params.get("horizon_s", 0) or 0)
+        return forecast_frame(self.forecaster, model_input, float(params.get("dt_s", 1.0)), horizon or None)

@@ -50,23 +50,27 @@ def write_table(frame, path: Path) -> None:
 @click.option("--waypoints", "waypoints_path", type=click.Path(path_type=Path),
               help="Plans: robot_id, x, y, theta, ts (planned arrival).")
 @click.option("--horizon", "horizon_s", type=int, default=60, show_default=True, help="Seconds to forecast.")
+@click.option("--plan-reading", type=click.Choice(["rest", "constant"]), default="rest", show_default=True,
+              help="How waypoints become controls: rest to rest (wait, rotate, drive; trapezoidal profiles) "
+                   "or constant speed and turn rate per leg.")
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Forecast poses: robot_id, step[, ts], x, y, theta (.parquet/.csv).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), help="Also draw the floor's forecast as a PNG.")
 @click.option("--profile", default="demo", show_default=True, help="Profile naming the tracking server for models:/ URIs.")
 def command(model_uri: str, initial_path: Path, controls_path: Path | None, waypoints_path: Path | None,
-            horizon_s: int, out_path: Path, plot_path: Path | None, profile: str) -> None:
+            horizon_s: int, plan_reading: str, out_path: Path, plot_path: Path | None, profile: str) -> None:
     """Forecast every robot of --initial for --horizon seconds from --controls or --waypoints."""
     if (controls_path is None) == (waypoints_path is None):
         raise PincodeError("give exactly one of --controls or --waypoints")
-    from pincode.forecast.service import Forecaster
+    from pincode.forecast.service import REST_TO_REST, Forecaster
 
     initial = read_table(initial_path, "initial")
     controls = read_table(controls_path, "controls") if controls_path else None
     waypoints = read_table(waypoints_path, "waypoints") if waypoints_path else None
     forecaster = Forecaster.load(model_uri, profile=profile)
     started = time.perf_counter()
-    result = forecaster.predict(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s)
+    result = forecaster.predict(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s,
+                                plan=REST_TO_REST if plan_reading == "rest" else None)
     seconds = time.perf_counter() - started
     write_table(result, out_path)
     click.echo(f"forecast {initial.shape[0]} robots x {horizon_s} s with {forecaster.source} in {seconds:.3f} s -> {out_path}")

@@ -7,11 +7,17 @@ use DESIGN §2's column names:
   forecast's start time, UTC; without it steps count from 0);
 - ``controls``: ``robot_id, step, v, omega`` [m/s, rad/s] (or ``ts`` instead of ``step``, on whole
   seconds from the start), steps ``0 .. horizon_s`` for every robot;
-- ``waypoints``: ``robot_id, x, y, theta, ts`` (planned arrival, UTC or seconds from the start),
-  turned into 1 Hz reference controls by :func:`pincode.forecast.plans.controls_from_waypoints`.
+- ``waypoints``: ``robot_id, x, y, theta, ts`` (planned arrival, UTC or seconds from the start; or
+  ``step``: seconds from the start), turned into 1 Hz reference controls by
+  :func:`pincode.forecast.plans.controls_from_waypoints`, read rest to rest (``plan=PlanKinematics()``,
+  the default) or at constant rates per leg (``plan=None``).
 
 The answer: ``robot_id, step, x, y, theta`` (plus ``ts`` when the start time is known) for steps
 ``0 .. horizon_s``, the robots in the order of ``initial``.
+
+The serving door (:meth:`Forecaster.predict_frame`, what the MLflow pyfunc calls) takes the same
+tables stacked in one frame with a column ``table`` (``initial``, ``controls`` or ``waypoints``), or
+the window frame of :data:`WINDOW_COLUMNS` (many windows of a fixed fleet at once).
 
 Any number of robots: a ``per_robot`` model takes them in one call; a ``joint`` model of N robots
 gets them in balanced spatial groups of N (:mod:`pincode.forecast.grouping`), all groups in one
@@ -30,7 +36,15 @@ import torch
 
 from pincode.errors import PincodeError
 from pincode.forecast.grouping import balanced_groups
-from pincode.forecast.plans import controls_from_waypoints
+from pincode.forecast.plans import PlanKinematics, controls_from_waypoints
+
+TABLES = ("initial", "controls", "waypoints")
+"""Values of the ``table`` column of a stacked request frame."""
+WINDOW_COLUMNS = ("window_id", "robot", "step", "v", "omega", "x0", "y0", "theta0")
+"""The window request frame: one row per (window, robot, step); the initial pose read at step 0."""
+WINDOW_OUTPUT_COLUMNS = ("window_id", "robot", "step", "x", "y", "theta")
+"""Its answer: the forecast pose of every row (step 0: the initial pose as the model reconstructs it)."""
+REST_TO_REST = PlanKinematics()
 
 
 class Forecaster:
@@ -72,8 +86,13 @@ class Forecaster:
         return cls(models[name], source=f"{uri} ({name})")
 
     def predict(self, initial: pd.DataFrame, controls: pd.DataFrame | None = None,
-                waypoints: pd.DataFrame | None = None, horizon_s: int = 60, dt_s: float = 1.0) -> pd.DataFrame:
-        """Forecast every robot of ``initial`` for ``horizon_s`` seconds; see the module docstring for tables."""
+                waypoints: pd.DataFrame | None = None, horizon_s: int = 60, dt_s: float = 1.0,
+                plan: PlanKinematics | None = REST_TO_REST) -> pd.DataFrame:
+        """Forecast every robot of ``initial`` for ``horizon_s`` seconds; see the module docstring for tables.
+
+        ``plan`` is how waypoints are read (:mod:`pincode.forecast.plans`): rest to rest with these
+        limits, or None for constant rates per leg.
+        """
         if (controls is None) == (waypoints is None):
             raise PincodeError("give exactly one of controls or waypoints")
         if horizon_s < 1:
@@ -82,7 +101,7 @@ class Forecaster:
         if controls is not None:
             ctrl = _controls_table(controls, robot_ids, horizon_s, start)
         else:
-            ctrl = _controls_from_plan(waypoints, robot_ids, horizon_s, start)
+            ctrl = _controls_from_plan(waypoints, robot_ids, horizon_s, start, plan)
         # robot_id order inside the model, input order outside: the answer does not depend on row order
         order = np.argsort(robot_ids, kind="stable")
         poses = self.forecast_array(pose0[order], ctrl[order], dt_s)[np.argsort(order)]
@@ -95,6 +114,63 @@ class Forecaster:
         if start is not None:
             out.insert(2, "ts", start + pd.to_timedelta(out["step"], unit="s"))
         return out
+
+    def predict_frame(self, frame: pd.DataFrame, horizon_s: int | None = None, dt_s: float = 1.0,
+                      plan: PlanKinematics | None = REST_TO_REST) -> pd.DataFrame:
+        """The serving door: one request frame in, one answer frame out.
+
+        - Stacked tables (a ``table`` column): the rows of ``initial`` and of ``controls`` or
+          ``waypoints``, each with that table's columns (others empty); answered as :meth:`predict`,
+          ``ts`` as ISO-8601 text. ``horizon_s`` defaults to the controls' last step (required with waypoints).
+        - The window frame (:data:`WINDOW_COLUMNS`, no ``table`` column): ``B`` windows of the same ``R``
+          robots and steps ``0 .. T-1``, forecast in one batched call; answered with
+          :data:`WINDOW_OUTPUT_COLUMNS` sorted by ``window_id, robot, step``.
+        """
+        if "table" not in frame.columns:
+            return self._predict_windows(frame, dt_s)
+        kinds = frame["table"].astype(str)
+        unknown = sorted(set(kinds) - set(TABLES))
+        if unknown:
+            raise PincodeError(f"request: unknown table(s) {', '.join(unknown)}; expected {', '.join(TABLES)}")
+        parts = {k: frame[kinds == k].drop(columns="table").dropna(axis=1, how="all").reset_index(drop=True) for k in TABLES}
+        if parts["initial"].empty:
+            raise PincodeError("request: no 'initial' rows (one per robot: robot_id, x, y, theta)")
+        controls = parts["controls"] if not parts["controls"].empty else None
+        waypoints = parts["waypoints"] if not parts["waypoints"].empty else None
+        if horizon_s is None or horizon_s <= 0:
+            if controls is None or "step" not in controls.columns:
+                raise PincodeError("request: give the horizon_s parameter (it defaults to the controls' last step)")
+            horizon_s = int(controls["step"].max())
+        if controls is not None and "step" in controls.columns:
+            step = controls["step"].to_numpy(np.float64)
+            if not np.allclose(step, np.round(step)):
+                raise PincodeError("request: controls' step must be whole seconds")
+            controls = controls.assign(step=np.round(step).astype(np.int64))
+        out = self.predict(parts["initial"], controls=controls, waypoints=waypoints, horizon_s=int(horizon_s),
+                           dt_s=dt_s, plan=plan)
+        if "ts" in out.columns:
+            out["ts"] = out["ts"].dt.strftime("%Y-%m-%dT%H:%M:%SZ")
+        return out
+
+    def _predict_windows(self, frame: pd.DataFrame, dt_s: float) -> pd.DataFrame:
+        missing = [c for c in WINDOW_COLUMNS if c not in frame.columns]
+        if missing:
+            raise PincodeError(f"request: missing column(s) {', '.join(missing)}; expected {', '.join(WINDOW_COLUMNS)} "
+                               "or stacked tables with a 'table' column")
+        df = frame.sort_values(["window_id", "robot", "step"]).reset_index(drop=True)
+        B, R, T = (df[c].nunique() for c in ("window_id", "robot", "step"))
+        steps = np.unique(df["step"].to_numpy())
+        if len(df) != B * R * T or not np.array_equal(steps, np.arange(T)):
+            raise PincodeError(f"request: need every (window_id, robot, step) once with steps 0..T-1; got {len(df)} rows "
+                               f"for {B} windows x {R} robots x {T} steps")
+        controls = df[["v", "omega"]].to_numpy(np.float32).reshape(B, R, T, 2)
+        init = df[["x0", "y0", "theta0"]].to_numpy(np.float32).reshape(B, R, T, 3)[:, :, 0]
+        if not (np.isfinite(controls).all() and np.isfinite(init).all()):
+            raise PincodeError("request: controls and initial poses must be finite numbers")
+        poses = self.forecast(torch.from_numpy(init.copy()), torch.from_numpy(controls.copy()), float(dt_s))
+        poses = poses.detach().cpu().numpy().reshape(B * R * T, 3).astype(np.float64)
+        return pd.DataFrame({"window_id": df["window_id"].to_numpy(np.int64), "robot": df["robot"].to_numpy(np.int64),
+                             "step": df["step"].to_numpy(np.int64), "x": poses[:, 0], "y": poses[:, 1], "theta": poses[:, 2]})
 
     def forecast_array(self, pose0: np.ndarray, controls: np.ndarray, dt_s: float = 1.0) -> np.ndarray:
         """``(R, 3)`` initial poses and ``(R, T, 2)`` controls -> ``(R, T, 3)`` forecast poses."""
@@ -184,7 +260,10 @@ def _controls_table(controls: pd.DataFrame, robot_ids: np.ndarray, horizon_s: in
     return array
 
 
-def _controls_from_plan(waypoints: pd.DataFrame, robot_ids: np.ndarray, horizon_s: int, start) -> np.ndarray:
+def _controls_from_plan(waypoints: pd.DataFrame, robot_ids: np.ndarray, horizon_s: int, start,
+                        plan: PlanKinematics | None) -> np.ndarray:
+    if "ts" not in waypoints.columns and "step" in waypoints.columns:
+        waypoints = waypoints.assign(ts=waypoints["step"].astype(np.float64))
     _require_columns(waypoints, ("robot_id", "x", "y", "theta", "ts"), "waypoints")
     frame = waypoints.assign(robot_id=waypoints["robot_id"].astype(str))
     if pd.api.types.is_numeric_dtype(frame["ts"]):
@@ -197,11 +276,12 @@ def _controls_from_plan(waypoints: pd.DataFrame, robot_ids: np.ndarray, horizon_
     out = np.zeros((len(robot_ids), horizon_s + 1, 2))
     groups = dict(tuple(frame.groupby("robot_id", sort=False)))
     for i, robot in enumerate(robot_ids):
-        plan = groups.get(robot)
-        if plan is None:
+        legs = groups.get(robot)
+        if legs is None:
             continue  # no plan: the robot stands
         try:
-            out[i] = controls_from_waypoints(plan[["x", "y", "theta"]].to_numpy(np.float64), plan["_s"].to_numpy(), 0.0, horizon_s)
+            out[i] = controls_from_waypoints(legs[["x", "y", "theta"]].to_numpy(np.float64), legs["_s"].to_numpy(), 0.0,
+                                             horizon_s, plan)
         except ValueError as exc:
             raise PincodeError(f"waypoints of robot {robot!r}: {exc}") from exc
     return out

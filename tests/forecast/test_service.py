@@ -61,7 +61,7 @@ def test_waypoints_give_the_same_forecast_as_their_controls(tmp_path):
     controls = pd.DataFrame({"robot_id": ["a"] * 7 + ["b"] * 7, "step": list(range(7)) * 2,
                              "v": [0.5] + [1.0] * 5 + [0.5] + [0.0] * 7,
                              "omega": [0.0] * 7 + [0.25, 0.5, 0.25] + [0.0] * 4})
-    from_plan = forecaster.predict(initial, waypoints=waypoints, horizon_s=6)
+    from_plan = forecaster.predict(initial, waypoints=waypoints, horizon_s=6, plan=None)
     from_controls = forecaster.predict(initial, controls=controls, horizon_s=6)
     np.testing.assert_allclose(from_plan[["x", "y", "theta"]].to_numpy(), from_controls[["x", "y", "theta"]].to_numpy(), atol=1e-6)
 
