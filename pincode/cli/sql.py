@@ -103,7 +103,7 @@ def run_query(lake: str | Path, text: str, params: dict[str, str]) -> tuple[list
     """Run ``text`` over the lake's views with ``params``; returns ``(columns, rows)``."""
     import duckdb
 
-    from pincode.lake.views import open_lake
+    from pincode.lake.views import fetch_consistent, open_lake
 
     needed = statement_params(text)
     params = {**statement_defaults(text), **params}
@@ -115,10 +115,7 @@ def run_query(lake: str | Path, text: str, params: dict[str, str]) -> tuple[list
         raise PincodeError(f"--param {', '.join(unused)}: not used by the query (it takes: {', '.join(needed) or 'none'})")
     con = open_lake(lake)
     try:
-        relation = con.sql(text, params=params or None)
-        if relation is None:
-            return [], []
-        return list(relation.columns), relation.fetchall()
+        return fetch_consistent(con, text, params)
     except duckdb.Error as exc:
         raise PincodeError(f"SQL error: {exc}") from exc
     finally:

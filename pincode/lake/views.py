@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import logging
 import re
+import time
 from pathlib import Path
 
 import duckdb
@@ -81,6 +82,35 @@ def create_view(con: duckdb.DuckDBPyConnection, name: str, lake: Path) -> bool:
         return False
     con.execute(empty_view_sql(name, columns))
     return False
+
+
+SWAP_ERRORS = (duckdb.IOException, duckdb.InvalidInputException)
+"""Error types (besides plain ``duckdb.Error``) that a day swapped in during a read can cause."""
+
+
+def fetch_consistent(con: duckdb.DuckDBPyConnection, text: str, params: dict | None = None,
+                     attempts: int = 5) -> tuple[list[str], list[tuple]]:
+    """``(columns, rows)`` of a read statement over the views, rerun if an ingest swapped a day in during it.
+
+    DuckDB opens a Parquet file more than once per query (its footer at bind time, its data at scan
+    time), so a day folder exchanged in between fails the read ("Prefetch registered for bytes
+    outside file", a thrift "don't know what type" or "Invalid data"). The exchange is atomic, so
+    the statement is run again, up to ``attempts`` times 20-100 ms apart; each attempt sees whole
+    days. Parser, binder and other errors are raised at once.
+    """
+    attempt = 1
+    while True:
+        try:
+            relation = con.sql(text, params=params or None)
+            if relation is None:
+                return [], []
+            return list(relation.columns), relation.fetchall()
+        except duckdb.Error as exc:
+            if attempt >= attempts or not (type(exc) is duckdb.Error or isinstance(exc, SWAP_ERRORS)):
+                raise
+            log.debug("read failed (%s); a day was probably swapped in during it, retrying", str(exc)[:120])
+            time.sleep(0.02 * attempt)
+            attempt += 1
 
 
 def open_lake(lake_root: str | Path, read_only: bool = True) -> duckdb.DuckDBPyConnection:
