@@ -38,7 +38,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pincode.atomic import write_bytes_atomic
+from pincode.atomic import TMP_PREFIX, write_bytes_atomic
 from pincode.errors import DataError
 from pincode.faults import fault_point
 from pincode.lake import catalog, layout
@@ -137,7 +137,7 @@ def new_run_id(now: dt.datetime, previous: str | None = None) -> str:
 
 
 def recover(lake: Path, con) -> None:
-    """Remove staging left by a crashed run and landed files no live catalog row owns."""
+    """Remove staging and ``.tmp-*`` leftovers of a crashed run, and landed files no live catalog row owns."""
     shutil.rmtree(layout.staging_root(lake), ignore_errors=True)
     records = catalog.file_records(con)
     live = {r.sha256 for r in records if r.status in LIVE}
@@ -148,6 +148,12 @@ def recover(lake: Path, con) -> None:
     for path in (lake / layout.QUARANTINE / layout.UNDATED).glob("part-*.parquet"):
         if path.stem.removeprefix("part-") not in owned:
             path.unlink()
+    for table in (layout.POSES, layout.QUARANTINE):  # a killed atomic write or rename-aside leaves .tmp-*
+        for path in [*(lake / table).glob(f"{TMP_PREFIX}*"), *(lake / table).glob(f"*/{TMP_PREFIX}*")]:
+            if path.is_dir():
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                path.unlink(missing_ok=True)
 
 
 def _remove_if_empty(folder: Path) -> None:
