@@ -114,7 +114,10 @@ def load_artifact(folder: str | Path) -> PINCoDE:
     config = from_mapping(ModelConfig, document["model"], f"model artifact {folder / CONFIG} [model]")
     stats = from_mapping(ModelStats, document["stats"], f"model artifact {folder / CONFIG} [stats]")
     model = PINCoDE(config, stats)
-    state = load_file(str(weights))
+    try:
+        state = load_file(str(weights))
+    except Exception as exc:  # noqa: BLE001 - SafetensorError and OS errors alike
+        raise DataError(f"model artifact {folder}: {WEIGHTS} is not a readable safetensors file: {exc}") from exc
     missing, unexpected = set(model.state_dict()) - set(state), set(state) - set(model.state_dict())
     if missing or unexpected:
         raise DataError(f"model artifact {folder}: weights do not fit the config "
