@@ -150,6 +150,8 @@ def _resample_robot(ts_us: np.ndarray, pose: np.ndarray, controls: np.ndarray, d
 
     def drop(keep: np.ndarray, counter: str):
         nonlocal ts_us, pose, controls, own_day
+        if keep.all():  # the common case: no copies
+            return
         setattr(counts, counter, getattr(counts, counter) + int((~keep & own_day).sum()))
         ts_us, pose, controls, own_day = ts_us[keep], pose[keep], controls[keep], own_day[keep]
 
@@ -205,6 +207,21 @@ def _chunk_table(robots: list[str], pieces_per_robot: list[list]) -> pa.Table:
     ], schema=SCHEMA)
 
 
+def _sorted_records(data: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``sql/resample_read_poses.sql`` columns -> ``(robot code (n,), ts_us (n,), pose (n, 3), controls (n, 2))``
+    sorted by (robot code, ts_us); absent controls are NaN."""
+    code = np.asarray(data["robot"], dtype=np.int64)
+    ts_us = np.asarray(data["ts_us"], dtype=np.int64)
+    order = np.lexsort((ts_us, code))
+    pose = np.empty((order.shape[0], 3))
+    controls = np.empty((order.shape[0], 2))
+    for k, c in enumerate(("x", "y", "theta")):
+        pose[:, k] = np.asarray(data[c], dtype=np.float64)[order]
+    for k, c in enumerate(("v", "omega")):
+        controls[:, k] = np.ma.filled(np.ma.asarray(data[c], dtype=np.float64), np.nan)[order]
+    return code[order], ts_us[order], pose, controls
+
+
 def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.date,
                  config: DatasetConfig, fingerprint: str) -> _DayCounts:
     """Resample one day and publish ``poses_1hz/date=day`` atomically; returns its counts."""
@@ -225,16 +242,13 @@ def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.d
             for c0 in range(0, len(robots), ROBOTS_PER_CHUNK):
                 chunk = robots[c0:c0 + ROBOTS_PER_CHUNK]
                 data = con.sql(load_sql("resample_read_poses"), params={
-                    "files": files, "t0_us": t0_us, "t1_us": t1_us, "r0": chunk[0], "r1": chunk[-1]}).fetchnumpy()
-                rid = np.asarray(data["robot_id"], dtype=object)
-                ts_us = np.asarray(data["ts_us"], dtype=np.int64)
-                pose = np.column_stack([np.asarray(data[c], dtype=np.float64) for c in ("x", "y", "theta")])
-                controls = np.column_stack([np.ma.filled(np.ma.asarray(data[c], dtype=np.float64), np.nan)
-                                            for c in ("v", "omega")])
-                bounds = np.flatnonzero(np.r_[True, rid[1:] != rid[:-1], True]) if rid.size else np.array([0])
+                    "files": files, "t0_us": t0_us, "t1_us": t1_us, "robots": chunk,
+                    "r0": chunk[0], "r1": chunk[-1]}).fetchnumpy()
+                code, ts_us, pose, controls = _sorted_records(data)
+                bounds = np.flatnonzero(np.r_[True, code[1:] != code[:-1], True]) if code.size else np.array([0])
                 names, pieces = [], []
                 for a, b in zip(bounds[:-1], bounds[1:]):
-                    name = str(rid[a])
+                    name = chunk[int(code[a])]
                     names.append(name)
                     pieces.append(_resample_robot(ts_us[a:b], pose[a:b], controls[a:b], day0_us, config,
                                                   carry.get(name), counts))
