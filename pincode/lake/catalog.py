@@ -99,5 +99,15 @@ class _Transaction:
         return self.con
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        fault_point("lake.catalog.before_commit")
-        self.con.execute("rollback" if exc_type else "commit")
+        if exc_type:
+            self.con.execute("rollback")
+            return
+        try:
+            fault_point("lake.catalog.before_commit")
+            self.con.execute("commit")
+        except BaseException:  # a failed commit (disk full) must not leave the transaction open
+            try:
+                self.con.execute("rollback")
+            except duckdb.Error:  # DuckDB may have ended it already
+                pass
+            raise

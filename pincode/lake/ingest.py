@@ -246,6 +246,10 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
     except BaseException as exc:
         shutil.rmtree(layout.staging_root(lake), ignore_errors=True)
         try:
+            recover(lake, con)  # what this run wrote without a committed catalog row goes (undated quarantine)
+        except Exception:  # the catalog itself may be what failed; the next run's recover retries
+            pass
+        try:
             con.execute(load_sql("catalog_finish_run"), {
                 "run_id": run_id, "finished_at": dt.datetime.now(UTC), "status": "failed", "message": str(exc)[:2000],
                 "files_seen": len(files), "files_new": None, "days_published": None, "rows_in": None,
