@@ -19,7 +19,7 @@ DAYS = ("2026-01-05", "2026-01-06", "2026-01-07")
 PROFILE = """
 [ingest]
 chunk_rows = 150
-row_group_rows = 200
+row_group_rows = 1000
 threads = 1
 publish_memory_mb = 256
 quarantine_error_fraction = 0.5
