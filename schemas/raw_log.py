@@ -78,3 +78,41 @@ def raw_log_schema(*, site_bounds_m: tuple[float, ...], max_abs_v_mps: float, ma
     extra["omega"].append(pa.Check(lambda s: s.abs() <= max_abs_omega_radps, name="omega_above_limit"))
     return schema.update_columns({col: {"checks": schema.columns[col].checks + checks}
                                   for col, checks in extra.items() if checks})
+
+
+#: Rows always validated by pandera besides the suspects (dtypes, strictness and column set are
+#: properties of the whole frame, so a sample checks them).
+SAMPLE_ROWS = 64
+
+
+def raw_log_suspects(frame: pd.DataFrame, *, site_bounds_m: tuple[float, ...], max_abs_v_mps: float,
+                     max_abs_omega_radps: float, ts_min: dt.datetime, ts_future: dt.datetime,
+                     declared: tuple[dt.datetime, dt.datetime] | None) -> np.ndarray:
+    """``(n,)`` bool: the rows of ``frame`` that may break a rule of :func:`raw_log_schema` (same arguments).
+
+    A vectorised superset of the schema's failures: a row outside it passes every check, so the
+    schema only has to run on the suspects (plus :data:`SAMPLE_ROWS` rows for the frame-level
+    checks) to give each failing row exactly the failure cases it gives on the whole frame.
+    Comparisons with NaN are False, so ``~(value <= limit)`` also catches NaN and infinities.
+    """
+    ts_us = frame["ts"].to_numpy(dtype="datetime64[us]", na_value=np.datetime64("NaT"))
+    bad = np.isnat(ts_us) | (frame["file_row"].to_numpy() < 0)
+    with np.errstate(invalid="ignore"):
+        lo = np.datetime64(pd.Timestamp(ts_min).tz_convert("UTC").tz_localize(None), "us")
+        hi = np.datetime64(pd.Timestamp(ts_future).tz_convert("UTC").tz_localize(None), "us")
+        bad |= ~np.isnat(ts_us) & ((ts_us < lo) | (ts_us > hi))
+        if declared is not None:
+            d0 = np.datetime64(pd.Timestamp(declared[0]).tz_convert("UTC").tz_localize(None), "us")
+            d1 = np.datetime64(pd.Timestamp(declared[1]).tz_convert("UTC").tz_localize(None), "us")
+            bad |= ~np.isnat(ts_us) & ((ts_us < d0) | (ts_us >= d1))
+        rid = frame["robot_id"]
+        bad |= (rid.isna() | (rid.str.len() == 0)).to_numpy(dtype=bool, na_value=True)
+        x, y, theta = (frame[c].to_numpy(dtype=np.float64) for c in ("x", "y", "theta"))
+        bad |= ~np.isfinite(x) | ~np.isfinite(y) | ~np.isfinite(theta)
+        if site_bounds_m:
+            x0, y0, x1, y1 = site_bounds_m
+            bad |= ~((x >= x0) & (x <= x1) & (y >= y0) & (y <= y1))
+        v, omega = (frame[c].to_numpy(dtype=np.float64) for c in ("v", "omega"))
+        bad |= ~np.isnan(v) & ~(np.abs(v) <= max_abs_v_mps)
+        bad |= ~np.isnan(omega) & ~(np.abs(omega) <= max_abs_omega_radps)
+    return bad

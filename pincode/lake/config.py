@@ -46,10 +46,16 @@ class IngestConfig:
     """DuckDB memory limit while publishing a day [MiB]; a larger day's sort spills to ``LAKE/.staging``
     (if DuckDB still runs out, the day is retried once with twice the limit and one thread)."""
 
+    memory_sort_rows: int = 16_000_000
+    """Days keeping at most this many rows are sorted in memory while publishing (Arrow/numpy, about
+    250 bytes a row at the peak: ~2 GB for a day of 100 robots at 1 Hz); larger days are sorted by
+    DuckDB under ``publish_memory_mb``, spilling to disk (slower, bounded memory)."""
+
     def __post_init__(self) -> None:
         require(self.chunk_rows >= 1, f"chunk_rows must be >= 1, got {self.chunk_rows}")
         require(self.row_group_rows >= 1, f"row_group_rows must be >= 1, got {self.row_group_rows}")
         require(self.threads >= 1, f"threads must be >= 1, got {self.threads}")
+        require(self.memory_sort_rows >= 0, f"memory_sort_rows must be >= 0, got {self.memory_sort_rows}")
         require(self.publish_memory_mb >= 64, f"publish_memory_mb must be >= 64, got {self.publish_memory_mb}")
         require(len(self.site_bounds_m) in (0, 4),
                 f"site_bounds_m must be empty or (x_min, y_min, x_max, y_max), got {self.site_bounds_m}")

@@ -415,7 +415,7 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
     for day in catalog.dirty_days(con):
         shas = catalog.live_fragments(con, day)
         result = publish_day(lake, day, shas, run_id, row_group_rows=config.row_group_rows, threads=config.threads,
-                             memory_mb=config.publish_memory_mb)
+                             memory_mb=config.publish_memory_mb, memory_sort_rows=config.memory_sort_rows)
         fault_point("lake.publish.before_catalog")
         with catalog.transaction(con):
             for sha, rows_in, kept, dup, quar in result.counts:

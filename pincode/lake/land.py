@@ -30,7 +30,7 @@ from pincode.lake.parse import parse_chunk, raw_text
 from pincode.lake.read import FileRejected, open_source
 from pincode.lake.sources import SourceFile
 from schemas.quarantine import LANDED_SCHEMA, SCHEMA as QUARANTINE_SCHEMA
-from schemas.raw_log import ROW_RULES, TS_RULES, raw_log_schema
+from schemas.raw_log import ROW_RULES, SAMPLE_ROWS, TS_RULES, raw_log_schema, raw_log_suspects
 
 log = logging.getLogger("pincode.lake")
 
@@ -77,16 +77,26 @@ def accepted_range(src: SourceFile, run: tuple[dt.datetime | None, dt.datetime |
     return declared[0] - slack, declared[1] + slack
 
 
-def row_rules(frame: pd.DataFrame, schema: pandera.DataFrameSchema, rule: np.ndarray, detail: np.ndarray) -> None:
-    """Validate ``frame`` against ``schema`` and mark each failing row's highest-priority rule in place."""
+def row_rules(frame: pd.DataFrame, schema: pandera.DataFrameSchema, rule: np.ndarray, detail: np.ndarray,
+              suspects: np.ndarray | None = None) -> None:
+    """Validate ``frame`` against ``schema`` and mark each failing row's highest-priority rule in place.
+
+    ``suspects`` (``(n,)`` bool, from :func:`schemas.raw_log.raw_log_suspects`): only those rows and a
+    sample of :data:`schemas.raw_log.SAMPLE_ROWS` are given to pandera; every other row passes every
+    check, so the marks are the same as validating the whole frame, at a fraction of the cost.
+    """
+    if suspects is not None:
+        sample = np.zeros(len(frame), dtype=bool)
+        sample[:SAMPLE_ROWS] = True
+        frame = frame.iloc[np.flatnonzero(suspects | sample)]
     try:
         schema.validate(frame, lazy=True)
         return
     except pandera.errors.SchemaErrors as exc:
-        cases = exc.failure_cases
-    cases = cases[cases["index"].notna()]
-    if len(cases) == 0:
-        raise RuntimeError(f"raw log schema failed without row failures: {exc.failure_cases.head()}")
+        every_case = exc.failure_cases
+    cases = every_case[every_case["index"].notna()]
+    if len(cases) == 0:  # a frame-level failure (a dtype): a parsing bug, not bad data
+        raise RuntimeError(f"raw log schema failed without row failures: {every_case.head()}")
     checks = cases["check"].astype(str)
     columns = cases["column"].astype(str)
     names = np.where(checks == "not_nullable", columns.map(_NULL_RULE).fillna("not_finite"), checks)
@@ -128,9 +138,10 @@ def land_file(src: SourceFile, sha256: str, config: IngestConfig, run_id: str, f
     folder.mkdir(parents=True, exist_ok=True)
     result = Landed(src=src, sha256=sha256, folder=folder)
     accepted = accepted_range(src, run_range, config.declared_range_slack_s)
-    schema = raw_log_schema(site_bounds_m=config.site_bounds_m, max_abs_v_mps=config.max_abs_v_mps,
-                            max_abs_omega_radps=config.max_abs_omega_radps, ts_min=config.min_timestamp,
-                            ts_future=now + dt.timedelta(seconds=config.future_slack_s), declared=accepted)
+    limits = dict(site_bounds_m=config.site_bounds_m, max_abs_v_mps=config.max_abs_v_mps,
+                  max_abs_omega_radps=config.max_abs_omega_radps, ts_min=config.min_timestamp,
+                  ts_future=now + dt.timedelta(seconds=config.future_slack_s), declared=accepted)
+    schema = raw_log_schema(**limits)
     writers: dict[dt.date, pq.ParquetWriter] = {}
     undated: list[pa.Table] = []
     try:
@@ -145,7 +156,7 @@ def land_file(src: SourceFile, sha256: str, config: IngestConfig, run_id: str, f
             result.seconds["read"] += now_t - clock
             clock = now_t
             frame, rule, detail = parsed.frame, parsed.rule, parsed.detail
-            row_rules(frame, schema, rule, detail)
+            row_rules(frame, schema, rule, detail, raw_log_suspects(frame, **limits))
             fault_point("lake.land.validate")
             now_t = time.perf_counter()
             result.seconds["validate"] += now_t - clock

@@ -7,11 +7,12 @@ The steps, for day ``D`` (DESIGN §3):
    are ranked (``sql/publish_dup_rows.sql``): the earliest ingested copy is kept, agreeing copies
    are dropped and counted, a key whose copies disagree is quarantined whole
    (``conflicting_duplicate``); row-rule failures stay quarantined;
-2. *stage* ``poses/date=D/part-0.parquet`` under ``LAKE/.staging``: DuckDB sorts by
-   ``robot_id, ts`` (capped at ``memory_mb``, spilling beyond it) and the result is streamed into
-   the file one row group at a time, each checked against ``schemas.poses.Poses`` and the sort
-   order across groups before it is written; the day's quarantine is checked against
-   ``schemas.quarantine.Quarantine`` and staged beside it;
+2. *stage* ``poses/date=D/part-0.parquet`` under ``LAKE/.staging``: the kept rows are sorted by
+   ``robot_id, ts`` in Arrow/numpy (:func:`sort_day`; a day of up to ``memory_sort_rows`` rows,
+   several times faster than DuckDB's sort of the strings), or for a larger day by DuckDB
+   (capped at ``memory_mb``, spilling beyond it), and written one row group at a time, each
+   checked against ``schemas.poses.Poses`` and the sort order across groups before it is written;
+   the day's quarantine is checked against ``schemas.quarantine.Quarantine`` and staged beside it;
 3. *verify* the staged files read back from disk: schema and row count against the per-file
    accounting;
 4. *swap* each staged folder into place with :func:`pincode.atomic.replace_dir_atomic` (an
@@ -30,9 +31,11 @@ import hashlib
 import logging
 import shutil
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 
 import duckdb
+import numpy as np
 import pandera.errors
 import pyarrow as pa
 import pyarrow.compute as pc
@@ -101,40 +104,80 @@ def _check(table: pa.Table, path: Path, rows_before: int, last: tuple | None) ->
     return table["robot_id"][-1].as_py(), table["ts"][-1].value
 
 
-def write_poses(con, params: dict, path: Path, row_group_rows: int) -> tuple[int, int]:
-    """Stream ``sql/publish_poses.sql`` (sorted by DuckDB, which spills past its memory limit) into
-    ``path``, one row group of ``row_group_rows`` at a time, each checked against
-    :class:`schemas.poses.Poses` and the sort order across groups before it is written.
+def sort_day(table: pa.Table) -> pa.Table:
+    """``table`` (the poses columns, any row order, unique ``(robot_id, ts)``) sorted by ``(robot_id, ts)``.
 
-    Memory is DuckDB's capped sort plus one row group. Returns ``(rows, robots)``.
+    In Arrow and numpy, not DuckDB: the strings never move through a sort. ``robot_id`` and
+    ``source_file`` are dictionary-encoded (a day has ~100 robots and a few files), the order is one
+    ``lexsort`` of (robot rank, ts in microseconds), and the fixed-width columns are taken once.
+    Robot ids compare as UTF-8 bytes, as DuckDB's ``order by robot_id`` does.
     """
-    rows, robots, last = 0, set(), None
+    if table.num_rows == 0:
+        return table.cast(POSES_SCHEMA)
+    robots = pc.dictionary_encode(table["robot_id"]).combine_chunks()
+    names = robots.dictionary
+    by_name = pc.sort_indices(names).to_numpy()
+    rank = np.empty(len(names), dtype=np.int64)
+    rank[by_name] = np.arange(len(names))
+    code = rank[robots.indices.to_numpy()]
+    micros = pc.cast(table["ts"], pa.int64()).to_numpy()
+    order = np.lexsort((micros, code))
+    files = pc.dictionary_encode(table["source_file"]).combine_chunks()
+    taken = pa.array(order)
+    columns = {
+        "robot_id": pc.take(names, pa.array(by_name[code[order]])),
+        "ts": pc.take(table["ts"], taken),
+        **{c: pc.take(table[c], taken) for c in ("x", "y", "theta", "v", "omega")},
+        "source_file": pc.take(files.dictionary, pc.take(files.indices, taken)),
+    }
+    return pa.table(columns).cast(POSES_SCHEMA)
+
+
+def _row_groups(con, params: dict, row_group_rows: int, in_memory: bool) -> Iterator[pa.Table]:
+    """The day's poses sorted by ``(robot_id, ts)``, in tables of ``row_group_rows`` rows (the last shorter).
+
+    ``in_memory``: fetch the unsorted rows and :func:`sort_day` them (fast; holds the day). Otherwise
+    DuckDB sorts (capped at its memory limit, spilling to disk) and the result is streamed.
+    """
+    if in_memory:
+        table = sort_day(con.sql(load_sql("publish_poses"), params=params).to_arrow_table())
+        for offset in range(0, table.num_rows, row_group_rows):
+            yield table.slice(offset, row_group_rows).combine_chunks()
+        return
     pending: list[pa.RecordBatch] = []
     pending_rows = 0
+    sql = f"select * from ({load_sql('publish_poses')}) order by robot_id, ts"
+    with con.sql(sql, params=params).to_arrow_reader(batch_size=row_group_rows) as reader:
+        for batch in reader:
+            while batch.num_rows:
+                take = min(batch.num_rows, row_group_rows - pending_rows)
+                pending.append(batch.slice(0, take))
+                pending_rows += take
+                batch = batch.slice(take)
+                if pending_rows == row_group_rows:
+                    yield pa.Table.from_batches(pending).cast(POSES_SCHEMA)
+                    pending, pending_rows = [], 0
+    if pending_rows:
+        yield pa.Table.from_batches(pending).cast(POSES_SCHEMA)
+
+
+def write_poses(con, params: dict, path: Path, row_group_rows: int, in_memory: bool = True) -> tuple[int, int]:
+    """Write the day's poses (``sql/publish_poses.sql``, sorted by ``(robot_id, ts)``: see
+    :func:`_row_groups`) into ``path`` one row group of ``row_group_rows`` at a time, each checked
+    against :class:`schemas.poses.Poses` and the sort order across groups before it is written.
+
+    Memory: the day's rows when ``in_memory``, else DuckDB's capped sort plus one row group.
+    Returns ``(rows, robots)``.
+    """
+    rows, robots, last = 0, set(), None
     writer = pq.ParquetWriter(path, POSES_SCHEMA, compression="zstd", write_statistics=True)
-
-    def flush() -> None:
-        nonlocal rows, last, pending, pending_rows
-        table = pa.Table.from_batches(pending).cast(POSES_SCHEMA)
-        last = _check(table, path, rows, last)
-        robots.update(pc.unique(table["robot_id"]).to_pylist())
-        writer.write_table(table, row_group_size=row_group_rows)
-        fault_point("lake.publish.write_group")
-        rows += table.num_rows
-        pending, pending_rows = [], 0
-
     try:
-        with con.sql(load_sql("publish_poses"), params=params).to_arrow_reader(batch_size=row_group_rows) as reader:
-            for batch in reader:
-                while batch.num_rows:
-                    take = min(batch.num_rows, row_group_rows - pending_rows)
-                    pending.append(batch.slice(0, take))
-                    pending_rows += take
-                    batch = batch.slice(take)
-                    if pending_rows == row_group_rows:
-                        flush()
-        if pending_rows:
-            flush()
+        for table in _row_groups(con, params, row_group_rows, in_memory):
+            last = _check(table, path, rows, last)
+            robots.update(pc.unique(table["robot_id"]).to_pylist())
+            writer.write_table(table, row_group_size=row_group_rows)
+            fault_point("lake.publish.write_group")
+            rows += table.num_rows
     finally:
         writer.close()
     return rows, len(robots)
@@ -150,8 +193,9 @@ def sha256_of(path: Path) -> str:
 
 
 def _classify(params: dict, poses_path: Path, staging: Path, day: dt.date, run_id: str, row_group_rows: int,
-              threads: int, memory_mb: int) -> tuple[int, int, pa.Table, list[tuple]]:
-    """Run the day's SQL in a fresh in-memory DuckDB; writes the staged poses file.
+              memory_sort_rows: int, threads: int, memory_mb: int) -> tuple[int, int, pa.Table, list[tuple]]:
+    """Run the day's SQL in a fresh in-memory DuckDB; writes the staged poses file (sorted in memory
+    when the day keeps at most ``memory_sort_rows`` rows, else by DuckDB, spilling).
 
     Returns ``(rows, robots, quarantine table, per-file counts)``.
     """
@@ -165,18 +209,22 @@ def _classify(params: dict, poses_path: Path, staging: Path, day: dt.date, run_i
         con.execute("set disabled_optimizers = 'build_side_probe_side'")
         con.execute("create temp table dup_keys as " + load_sql("publish_dup_keys"), params)
         con.execute("create temp table dup_rows as " + load_sql("publish_dup_rows"), params)
-        rows, robots = write_poses(con, params, poses_path, row_group_rows)
+        counts = con.execute(load_sql("publish_counts"), params).fetchall()
+        in_memory = sum(c[2] for c in counts) <= memory_sort_rows
+        rows, robots = write_poses(con, params, poses_path, row_group_rows, in_memory=in_memory)
         quarantine = con.sql(load_sql("publish_quarantine"), params={**params, "day": day, "run_id": run_id})
         quarantine = quarantine.to_arrow_table().cast(QUARANTINE_SCHEMA)
-        counts = con.execute(load_sql("publish_counts"), params).fetchall()
     finally:
         con.close()
     return rows, robots, quarantine, counts
 
 
 def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_group_rows: int = 1_000_000,
-                threads: int = 2, memory_mb: int = 2048) -> DayResult:
+                threads: int = 2, memory_mb: int = 2048, memory_sort_rows: int = 16_000_000) -> DayResult:
     """Publish day ``day`` from the landed fragments of the file versions ``shas``.
+
+    ``memory_sort_rows``: a day keeping at most this many rows is sorted in memory (:func:`sort_day`),
+    a larger one by DuckDB under ``memory_mb`` (spilling to ``LAKE/.staging``).
 
     With no fragments the day's partitions are removed (the last file that held it was replaced).
     """
@@ -200,11 +248,11 @@ def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_g
     params = {"files": [str(p) for p in fragments]}
     try:
         rows, robots, quarantine, counts = _classify(params, staged_poses / layout.PART, staging, day, run_id,
-                                                     row_group_rows, threads, memory_mb)
+                                                     row_group_rows, memory_sort_rows, threads, memory_mb)
     except duckdb.OutOfMemoryException as exc:  # DuckDB could not spill enough: once more with room
         log.warning("day %s: %s; retrying with %d MiB and 1 thread", day, str(exc).splitlines()[0], 2 * memory_mb)
         rows, robots, quarantine, counts = _classify(params, staged_poses / layout.PART, staging, day, run_id,
-                                                     row_group_rows, 1, 2 * memory_mb)
+                                                     row_group_rows, memory_sort_rows, 1, 2 * memory_mb)
     fault_point("lake.publish.staged")
     expected = sum(c[2] for c in counts)
     _verify(staged_poses / layout.PART, POSES_SCHEMA, expected)
