@@ -55,8 +55,9 @@ class FleetResult:
     """Spatial groups a joint model splits each window into (0: no joint model)."""
     group_size: int = 0
     """Robots per group of the joint model."""
-    plan_coverage: float | None = None
-    """Share of (window, robot) pairs whose plan moves the robot within the horizon (non-zero controls)."""
+    plan_coverage: dict[str, float] = field(default_factory=dict)
+    """Plan reading -> share of (window, robot) pairs whose plan moves the robot within the horizon
+    (non-zero controls; the constant reading also crawls through long idle legs)."""
 
     def to_json(self) -> dict[str, Any]:
         """``{"dataset", "split", "windows", "robots", "moving_fraction": {H: f}, "models": {...},
@@ -124,7 +125,7 @@ def evaluate_fleet(
     logged = evaluate_batches(wrapped, _batches(dataset, split, max(horizons), config), horizons, dataset_id=dataset.id,
                               split=split, window_s=dataset.window_s, config=config, progress=progress)
     planned: dict[str, EvalResult] = {}
-    coverage = None
+    coverage: dict[str, float] = {}
     if plans_dir is not None:
         plans = read_plans(plans_dir)
         index = _split_index(dataset, split)
@@ -135,7 +136,7 @@ def evaluate_fleet(
             batches = _planned_batches(_batches(dataset, split, max(horizons), config), index, plans, kin, stats)
             planned[reading] = evaluate_batches(chosen, batches, horizons, dataset_id=dataset.id, split=split,
                                                 window_s=dataset.window_s, config=config, progress=progress)
-            coverage = stats["covered"] / max(stats["pairs"], 1)
+            coverage[reading] = stats["covered"] / max(stats["pairs"], 1)
     groups = -(-dataset.top_n // group_size) if group_size else 0
     return FleetResult(logged, planned, groups, group_size, coverage)
 

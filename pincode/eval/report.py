@@ -140,6 +140,7 @@ def fleet_table(fleet: FleetResult, ten: EvalResult | None = None) -> str:
     bases = [n for n in logged.models if not n.endswith(FINETUNED)]
     header = ["model"] + [f"{ten.robots if ten else 10} robots @{h}s" for h in ten_hs] + \
         [f"{logged.robots} zero-shot @{h}s" for h in hs] + [f"{logged.robots} fine-tuned @{h}s" for h in hs] + \
+        ([f"{ten.robots} moving only @{hs[-1]}s"] if hs[-1] in ten_hs else []) + \
         [f"{logged.robots} moving only @{hs[-1]}s"]
     rows = []
     for name in bases:
@@ -148,6 +149,8 @@ def fleet_table(fleet: FleetResult, ten: EvalResult | None = None) -> str:
         row += [_m(logged.models[name].metrics[h].ade_m) for h in hs]
         tuned = logged.models.get(name + FINETUNED)
         row += [_m(tuned.metrics[h].ade_m) if tuned else "-" for h in hs]
+        if hs[-1] in ten_hs:
+            row.append(_m(ten.models[name].metrics[hs[-1]].ade_moving_m) if name in ten.models else "-")
         best = tuned or logged.models[name]
         row.append(_m(best.metrics[hs[-1]].ade_moving_m))
         rows.append(row)
@@ -160,7 +163,7 @@ def fleet_table(fleet: FleetResult, ten: EvalResult | None = None) -> str:
     if fleet.group_size:
         text += (f" The joint model runs each window in {fleet.groups_per_window} balanced spatial groups of "
                  f"{fleet.group_size} robots (initial positions); per_robot takes all {logged.robots} robots in one "
-                 "call. 'moving only' is the fine-tuned model where there is one.")
+                 "call. '100 moving only' is the fine-tuned model where there is one.")
     seconds = {n: r.seconds / max(logged.windows, 1) for n, r in logged.models.items() if n != "unicycle"}
     if seconds:
         text += " Forecast time per fleet window (batched): " + ", ".join(f"{n} {s * 1e3:.0f} ms" for n, s in seconds.items()) + "."
@@ -179,9 +182,10 @@ def plans_table(fleet: FleetResult) -> str:
         for label, res in [("logged", logged)] + list(fleet.planned.items()):
             m = res.models[name].metrics
             rows.append([name, label] + [_m(m[h].ade_m) for h in hs] + [_m(m[hs[-1]].ade_moving_m)])
-    cover = "" if fleet.plan_coverage is None else (
-        f" The plans move {100 * fleet.plan_coverage:.0f} % of the (window, robot) pairs within "
-        f"{hs[-1]} s; the others stand in their plan.")
+    cover = "" if not fleet.plan_coverage else (
+        " Share of (window, robot) pairs the plan moves within the horizon: "
+        + ", ".join(f"{r} {100 * c:.0f} %" for r, c in fleet.plan_coverage.items())
+        + " (a robot without a plan leg there stands; the constant reading also crawls through long idle legs).")
     return (_table(header, rows) + "\n`plan_rest`: each leg waits, rotates in place and drives rest to rest "
             "(trapezoidal profiles, `PlanKinematics`); `plan_constant`: constant speed and turn rate over each leg. "
             "Truth and initial poses are the logged ones." + cover + "\n")

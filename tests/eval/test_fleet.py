@@ -100,7 +100,9 @@ def test_fleet_evaluation_groups_joint_models_and_maps_windows_to_plans(tmp_path
     assert result.planned["plan_constant"].models["unicycle"].metrics[WINDOW].ade_m < 1e-3
     rest = result.planned["plan_rest"].models["unicycle"].metrics[WINDOW]
     assert 1e-3 < rest.ade_m < 5.0  # rest to rest ramps up and down: a different speed profile
-    assert result.plan_coverage == pytest.approx(float((val.controls[..., 0, 0] > 0).float().mean()))
+    moving = float((val.controls[..., 0, 0] > 0).float().mean())
+    assert result.plan_coverage["plan_constant"] == pytest.approx(moving)
+    assert 0 < result.plan_coverage["plan_rest"] <= moving  # slow legs: rest to rest waits, then moves after the window
     doc = result.to_json()
     moving = logged.models["unicycle"].metrics[5].moving
     assert doc["moving_fraction"]["5"] == pytest.approx(moving / (5 * ROBOTS))
@@ -112,7 +114,7 @@ def test_a_window_without_plans_stands(tmp_path):
     pd.DataFrame({"robot_id": ["nobody", "nobody"], "x": [0.0, 1.0], "y": [0.0, 0.0], "theta": [0.0, 0.0],
                   "planned_ts": [START, START + pd.Timedelta(seconds=5)]}).to_parquet(plans / "plans_2026-01-05.parquet")
     result = evaluate_fleet({"unicycle": analytic_baseline("unicycle")}, root, (WINDOW,), plans_dir=plans)
-    assert result.plan_coverage == 0.0
+    assert result.plan_coverage == {"plan_rest": 0.0, "plan_constant": 0.0}
     standing = result.planned["plan_constant"].models["unicycle"].metrics[WINDOW]
     truth = _straight_batches(5, 2)[0].poses
     stand_still = (truth[:, :, 1:, :2] - truth[:, :, :1, :2]).norm(dim=-1).mean().item()
