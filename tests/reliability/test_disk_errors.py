@@ -26,7 +26,7 @@ LAKE_FAULTS = [
     ("lake.land.write@2", "enospc", "all"),             # landing a chunk
     ("atomic.file.before_replace@1", "eacces", "all"),  # the undated-quarantine file
     ("lake.catalog.before_commit@1", "enospc", "all"),  # the commit transaction of the files
-    ("lake.publish.write_group@2", "enospc", "days"),   # the staged partition of day 1
+    ("lake.publish.write_group@1", "enospc", "days"),   # the staged partition of day 1
     ("atomic.dir.before_swap@3", "enospc", "old-or-new"),  # day 2's swap: day 1 is already published
 ]
 
