@@ -56,13 +56,20 @@ def write_table(frame, path: Path) -> None:
 @click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False, path_type=Path),
               help="Forecast poses: robot_id, step[, ts], x, y, theta (.parquet/.csv).")
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), help="Also draw the floor's forecast as a PNG.")
+@click.option("--threads", type=int, default=1, show_default=True,
+              help="Torch threads (0: torch's default). On a shared machine more threads than free cores are much slower.")
 @click.option("--profile", default="demo", show_default=True, help="Profile naming the tracking server for models:/ URIs.")
 def command(model_uri: str, initial_path: Path, controls_path: Path | None, waypoints_path: Path | None,
-            horizon_s: int, plan_reading: str, out_path: Path, plot_path: Path | None, profile: str) -> None:
+            horizon_s: int, plan_reading: str, out_path: Path, plot_path: Path | None, threads: int, profile: str) -> None:
     """Forecast every robot of --initial for --horizon seconds from --controls or --waypoints."""
     if (controls_path is None) == (waypoints_path is None):
         raise PincodeError("give exactly one of --controls or --waypoints")
+    import torch
+
     from pincode.forecast.service import REST_TO_REST, Forecaster
+
+    if threads > 0:
+        torch.set_num_threads(threads)
 
     initial = read_table(initial_path, "initial")
     controls = read_table(controls_path, "controls") if controls_path else None

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from pincode.data.batch import WindowBatch
 from pincode.data.loader import Dataset, _gather
@@ -79,8 +80,6 @@ class SpatialChunks(Dataset):
             else np.zeros((0, self.group_size), dtype=np.int64)
         offsets = np.take_along_axis(base, slots, axis=1)  # (B, N)
         poses, controls = _gather(self.series, offsets, horizon_s)
-        import torch
-
         return WindowBatch(poses=poses, controls=controls, window_id=torch.from_numpy(windows + self.first_window_id(split)))
 
 
