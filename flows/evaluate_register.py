@@ -65,26 +65,35 @@ def _evaluate(models: dict[str, Any], dataset_path: str, profile: str, aliases: 
     return evaluate(models, dataset_path, hs, split=cfg.split, config=cfg, aliases=aliases)
 
 
-def _baselines() -> dict[str, Any]:
+def _baselines(learned: dict[str, str] | None = None) -> dict[str, Any]:
+    """The analytic baselines, and the learned ones loaded from their artifact folders."""
+    from pincode.baselines.artifact import load_baseline
     from pincode.baselines.registry import analytic_baseline
 
-    return {name: analytic_baseline(name) for name in ANALYTIC}
+    models: dict[str, Any] = {name: analytic_baseline(name) for name in ANALYTIC}
+    for name, folder in sorted((learned or {}).items()):
+        models[name] = load_baseline(folder)
+    return models
 
 
 def _challenger_parts(p: dict[str, Any]) -> Any:
-    return p["dataset_id"], artifact_digest(p["model_dir"]), str(Path(p["out_dir"]).resolve()), _eval_config(p["profile"]), horizons(p["profile"])
+    learned = {name: artifact_digest(folder) for name, folder in sorted((p.get("learned") or {}).items())}
+    return (p["dataset_id"], artifact_digest(p["model_dir"]), str(Path(p["out_dir"]).resolve()), _eval_config(p["profile"]),
+            horizons(p["profile"]), learned)
 
 
 @task(name="evaluate-challenger", cache_key_fn=output_checked_key(_challenger_parts, *EVAL_CODE), persist_result=True,
       retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
-def evaluate_challenger(dataset_path: str, dataset_id: str, model_dir: str, out_dir: str, profile: str) -> dict[str, Any]:
-    """Evaluate the new model beside the analytic baselines; writes ``out_dir`` (report + JSON)."""
+def evaluate_challenger(dataset_path: str, dataset_id: str, model_dir: str, out_dir: str, profile: str,
+                        learned: dict[str, str] | None = None) -> dict[str, Any]:
+    """Evaluate the new model beside the analytic baselines and the ``learned`` ones (name -> artifact
+    folder); writes ``out_dir`` (report + JSON)."""
     from pincode.eval.report import write_report
     from pincode.model.artifact import load_artifact
 
     model = load_artifact(model_dir)
     name = f"pincode_{model.config.layout}"
-    result = _evaluate({name: model, **_baselines()}, dataset_path, profile, aliases={"pincode": name})
+    result = _evaluate({name: model, **_baselines(learned)}, dataset_path, profile, aliases={"pincode": name})
     written = write_report(result, out_dir, _eval_config(profile).histogram_horizon_s)
     return {"json": str(written["evaluation.json"]), "report_dir": out_dir, "outputs": [str(written["evaluation.json"])]}
 
@@ -245,14 +254,16 @@ def run_url(profile: str, run_id: str) -> str | None:
 
 @flow(name="evaluate-and-register", log_prints=True)
 def evaluate_and_register(run_id: str, dataset_path: str, dataset_id: str, model_dir: str, out_dir: str,
-                          profile: str = "demo", month: str | None = None, selection: str | None = None) -> dict[str, Any]:
+                          profile: str = "demo", month: str | None = None, selection: str | None = None,
+                          learned: dict[str, str] | None = None) -> dict[str, Any]:
     """Evaluate the new model, register it as ``challenger`` and gate it; returns the decision and report.
 
-    ``selection`` (why this training stage is the model) goes into the report.
+    ``selection`` (why this training stage is the model) goes into the report; ``learned``
+    (baseline name -> artifact folder) are evaluated beside the analytic baselines.
     """
     logger = get_run_logger()
     Path(out_dir).mkdir(parents=True, exist_ok=True)
-    evaluation = evaluate_challenger(dataset_path, dataset_id, model_dir, str(Path(out_dir) / "report"), profile)
+    evaluation = evaluate_challenger(dataset_path, dataset_id, model_dir, str(Path(out_dir) / "report"), profile, learned)
     champion = evaluate_champion(dataset_path, out_dir, profile)
     version = register_challenger(run_id, model_dir, evaluation, champion, dataset_id, profile)
     decision = gate(version, evaluation, champion, profile)

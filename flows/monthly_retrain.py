@@ -80,16 +80,23 @@ def end_mlflow_run(run_id: str, profile: str, ok: bool) -> None:
 
 @flow(name="monthly-retrain", log_prints=True)
 def monthly_retrain(month: str | None = None, source: str = "data/source/poses", profile: str = "demo",
-                    data_root: str = "data", task_runner: str = "local", train_launcher: str = "") -> dict[str, Any]:
+                    data_root: str = "data", task_runner: str = "local", train_launcher: str = "",
+                    baselines: str = "unicycle,constant_velocity") -> dict[str, Any]:
     """Retrain on ``month`` (``YYYY-MM``; default: the month before the scheduled start) of ``source``.
 
     ``profile`` names the configs (``demo``, ``bench``, ``paper`` or a TOML path); ``data_root``
     holds ``lake/``, ``datasets/``, ``runs/`` and ``retrains/``; ``task_runner`` is ``local``,
     ``threads:N``, ``dask[:N]`` or ``tcp://scheduler:8786`` for the per-day work; ``train_launcher``
-    (e.g. ``torchrun --standalone --nproc_per_node 4``) runs each training stage under that launcher.
+    (e.g. ``torchrun --standalone --nproc_per_node 4``) runs each training stage under that launcher;
+    ``baselines`` (``all`` or a comma list, as ``pincode evaluate --baselines``) names what the new
+    model is evaluated beside: the analytic ones always, the learned ones (gru, lstm, tcn,
+    transformer) trained in this run with PINCoDE's loss and schedule.
     Returns the gate decision (verdict, reason, version, champion) and the report path.
     """
+    from pincode.baselines.registry import LEARNED, parse_baselines
+
     logger = get_run_logger()
+    learned = [name for name in parse_baselines(baselines) if name in LEARNED]
     month = month or default_month()
     days = month_days(month)
     root = Path(data_root)
@@ -101,11 +108,12 @@ def monthly_retrain(month: str | None = None, source: str = "data/source/poses",
     ok = False
     try:
         _log_dataset(run_id, dataset, profile)
-        trained = train_forecaster(dataset["path"], dataset["id"], str(root / "runs"), profile, run_id, train_launcher)
+        trained = train_forecaster(dataset["path"], dataset["id"], str(root / "runs"), profile, run_id, train_launcher,
+                                   learned)
         out_dir = str(root / "retrains" / f"{month}-{run_id[:8]}")
         selection = (trained.get("selection") or {}).get("reason")
         result = evaluate_and_register(run_id, dataset["path"], dataset["id"], trained["model_dir"], out_dir, profile, month,
-                                       selection)
+                                       selection, trained.get("baselines"))
         ok = True
     finally:
         end_mlflow_run(run_id, profile, ok)

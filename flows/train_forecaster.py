@@ -130,6 +130,24 @@ def train_curriculum_task(dataset_path: str, dataset_id: str, out_dir: str, prof
     return _result(train_curriculum(dataset_path, cfg, out_dir, logger=_logger(run_id, profile), resume=True))
 
 
+def _baseline_parts(p: dict[str, Any]) -> Any:
+    from pincode.baselines.train import load_baseline_training
+
+    return p["name"], p["dataset_id"], str(Path(p["out_dir"]).resolve()), load_baseline_training(p["profile"])
+
+
+@task(name="train-baseline", cache_key_fn=output_checked_key(_baseline_parts, *TRAIN_CODE), persist_result=True,
+      retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
+def train_baseline_task(name: str, dataset_path: str, dataset_id: str, out_dir: str, profile: str) -> dict[str, Any]:
+    """Train learned baseline ``name`` (GRU, LSTM, TCN, transformer) into ``out_dir/baselines/<name>``,
+    with PINCoDE's loss, schedule and parameter budget (``pincode.baselines.train``); its summary."""
+    from pincode.baselines.train import load_baseline_training, train_baseline
+
+    summary = train_baseline(name, dataset_path, load_baseline_training(profile), Path(out_dir) / "baselines", resume=True)
+    summary["outputs"] = [str(summary["artifact"])]
+    return summary
+
+
 def training_folder(runs_root: str, dataset_id: str, profile: str) -> str:
     """``runs_root/<hash of dataset id, stage config, training code>``: one folder per distinct training."""
     from flows.caching import code_version
@@ -139,8 +157,12 @@ def training_folder(runs_root: str, dataset_id: str, profile: str) -> str:
 
 @flow(name="train-forecaster", log_prints=True)
 def train_forecaster(dataset_path: str, dataset_id: str, runs_root: str = "data/runs", profile: str = "demo",
-                     run_id: str | None = None, launcher: str = "") -> dict[str, Any]:
-    """Train every stage in order; returns ``{"model_dir", "folder", "stages": [stage results]}``.
+                     run_id: str | None = None, launcher: str = "", learned_baselines: list[str] | None = None) -> dict[str, Any]:
+    """Train every stage in order; returns ``{"model_dir", "selected_stage", "folder", "stages",
+    "baselines": {name: artifact}}``.
+
+    ``learned_baselines`` (names among gru, lstm, tcn, transformer) are trained after the stages,
+    one task each, into ``folder/baselines/<name>`` (cached like the stages).
 
     ``launcher`` empty: each stage runs in the task's process. Otherwise each stage runs as
     ``<launcher> -m pincode train STAGE ...`` (e.g. ``torchrun --standalone --nproc_per_node 4`` on a
@@ -166,8 +188,14 @@ def train_forecaster(dataset_path: str, dataset_id: str, runs_root: str = "data/
             logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
     chosen = choose_model(stages, profile, run_id)
     logger.info("model of this run: %s", chosen["reason"])
+    baselines = {}
+    for name in learned_baselines or []:
+        summary = train_baseline_task.with_options(task_run_name=f"train-baseline-{name}")(
+            name, dataset_path, dataset_id, out_dir, profile)
+        logger.info("baseline %s: %s parameters, %s", name, summary["params"], summary["metrics"])
+        baselines[name] = str(summary["artifact"])
     return {"model_dir": chosen["artifact"], "selected_stage": chosen["stage"], "selection": chosen, "folder": out_dir,
-            "stages": stages}
+            "stages": stages, "baselines": baselines}
 
 
 def choose_model(stages: list[dict[str, Any]], profile: str, run_id: str | None) -> dict[str, Any]:

@@ -6,6 +6,7 @@ worse (barely trained) model that is registered as challenger but leaves ``champ
 """
 
 import asyncio
+import json
 
 import pytest
 
@@ -18,8 +19,9 @@ pytestmark = pytest.mark.slow
 MODEL = "pincode-forecaster-e2e"
 
 
-def retrain(root, profile):
-    return monthly_retrain(month=MONTH, source=str(root / "source"), profile=str(profile), data_root=str(root / "data"))
+def retrain(root, profile, baselines="unicycle,constant_velocity"):
+    return monthly_retrain(month=MONTH, source=str(root / "source"), profile=str(profile), data_root=str(root / "data"),
+                           baselines=baselines)
 
 
 def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_path):
@@ -34,7 +36,7 @@ def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_pat
     failed_runs = tracker.client.search_runs([tracker.experiment_id], "attributes.status = 'FAILED'")
     assert failed_runs and failed_runs[0].data.tags["month"] == MONTH
 
-    first = retrain(tmp_path, good)
+    first = retrain(tmp_path, good, baselines="unicycle,cv,gru")   # a learned baseline trained beside the model
     assert first["cached"] == {"ingest": True, "dataset": True}   # reused after the failed run
     assert first["verdict"] == "promote" and first["champion"] == first["version"]
     v1 = tracker.version(first["version"])
@@ -49,6 +51,10 @@ def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_pat
     assert run.inputs.dataset_inputs[0].dataset.name == first["dataset"]
     artifacts = {a.path for a in tracker.client.list_artifacts(first["run_id"], "evaluation")}
     assert {"evaluation/evaluation.json", "evaluation/retrain_report.md"} <= artifacts
+    evaluation = tracker.client.download_artifacts(first["run_id"], "evaluation/evaluation.json", str(tmp_path))
+    models = json.loads(open(evaluation).read())["models"]
+    assert {"pincode", "unicycle", "constant_velocity", "gru"} <= set(models)
+    assert models["gru"]["ade_m"]["20"] > 0   # trained and scored on the same windows
     # the run's model is the training stage best at the selection horizon, tagged with why
     assert first["selected_stage"] in {"cde_20", "curriculum_40", "curriculum_60"}
     assert run.data.tags["selected_stage"] == first["selected_stage"]

@@ -84,6 +84,12 @@ batch_size = 32
 histogram_horizon_s = 20
 examples = 1
 
+[evaluate.learned]
+# the tiny CDE has too few parameters to size a GRU to; a fixed small budget instead
+target_params = 2000
+param_tolerance = 0.3
+layers = 1
+
 [gates]
 horizon_s = 20
 max_ade_m = 1000.0
