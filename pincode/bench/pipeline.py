@@ -137,6 +137,7 @@ def run_case(days: int, robots: int, workdir: Path, dataset_config: DatasetConfi
     rows = int(ingest["rows_in"])
     return {
         "days": days, "robots": robots, "rows": rows, "seconds": seconds, "stage_s": stages, "total_s": total,
+        "cpu_s": {"ingest": ingest.get("cpu_s"), "dataset": build.get("cpu_s")},
         "rows_per_s": rows / total if total > 0 else math.nan,
         "peak_rss_mb": max(ingest["peak_rss_mb"], build["peak_rss_mb"]),
         "peak_rss_mb_by_step": {"ingest": ingest["peak_rss_mb"], "dataset": build["peak_rss_mb"]},

@@ -27,7 +27,8 @@ def time_build(lake: str | Path, out_root: str | Path, config: DatasetConfig | N
 
     Returns:
         ``{"rows": raw records resampled, "windows": {split: n}, "bytes": dataset bytes,
-        "seconds": {"resample", "select", "series", "write", "total"}, "peak_rss_mb": float,
+        "seconds": {"resample", "select", "series", "write", "total"}, "cpu_s": user + system seconds,
+        "peak_rss_mb": float,
         "id": dataset id, "built": bool}``.
     """
     config = config or DatasetConfig()
@@ -68,10 +69,11 @@ def _main(argv: list[str]) -> None:
     manifest = json.loads((info.path / "manifest.json").read_text(encoding="utf-8"))
     seconds = dict(info.seconds)
     seconds["total"] = time.monotonic() - started
+    usage = resource.getrusage(resource.RUSAGE_SELF)
     print(json.dumps({
         "id": info.id, "built": info.built, "rows": manifest["resample"]["input_rows"] if info.built else None,
-        "windows": info.windows, "bytes": info.bytes, "seconds": seconds,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))
+        "windows": info.windows, "bytes": info.bytes, "seconds": seconds, "cpu_s": usage.ru_utime + usage.ru_stime,
+        "peak_rss_mb": usage.ru_maxrss / 1024.0}))
 
 
 if __name__ == "__main__":

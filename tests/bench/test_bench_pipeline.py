@@ -58,5 +58,6 @@ def test_synthetic_pipeline_bench_times_every_stage(tmp_path):
     assert case["rows"] >= 2 * 86400  # 86400 records per robot-day plus duplicates
     assert {"ingest_publish", "dataset_resample", "dataset_select"} <= set(case["seconds"])
     assert case["total_s"] == pytest.approx(sum(case["stage_s"].values()))
+    assert case["cpu_s"]["ingest"] > 0 and case["cpu_s"]["dataset"] > 0
     assert case["windows"]["train"] > 0
     assert pipe["growth_exponent"] is None
