@@ -10,7 +10,9 @@ a child process, so peak memory is its own) into a fresh lake and builds the dat
 Beside each case, the raw scan speed of the same Parquet bytes with DuckDB (``count(*)`` and
 ``sum`` over every column) is the floor for a scan-bound stage. The growth exponent is the slope
 of ``log(seconds)`` against ``log(rows)`` over all cases (1.0 is linear), and separately over
-days at each fleet size and over fleet sizes at each day count (``growth_exponents``).
+days at each fleet size and over fleet sizes at each day count (``growth_exponents``); the same
+fits of CPU seconds (``cpu_growth_exponents``) are the honest ones on a shared machine, where wall
+seconds mostly measure the wait for a core.
 """
 
 from __future__ import annotations
@@ -103,18 +105,25 @@ def growth_exponent(rows: list[int], seconds: list[float]) -> float | None:
     return float(slope)
 
 
-def growth_exponents(cases: list[dict]) -> dict:
-    """Exponents of ``total_s`` vs rows: ``{"all", "days": {robots: e}, "robots": {days: e}}``.
+def _cpu_total(case: dict) -> float | None:
+    cpu = case.get("cpu_s") or {}
+    values = list(cpu.values())
+    return float(sum(values)) if values and all(v is not None for v in values) else None
+
+
+def growth_exponents(cases: list[dict], cost=lambda case: case["total_s"]) -> dict:
+    """Exponents of ``cost(case)`` (default wall ``total_s``) vs rows: ``{"all", "days": {robots: e},
+    "robots": {days: e}}``.
 
     ``days`` fits the cases of one fleet size (time vs days), ``robots`` those of one day count;
     groups with fewer than two sizes are left out.
     """
-    out: dict = {"all": growth_exponent([c["rows"] for c in cases], [c["total_s"] for c in cases]),
+    out: dict = {"all": growth_exponent([c["rows"] for c in cases], [cost(c) for c in cases]),
                  "days": {}, "robots": {}}
     for key, other in (("days", "robots"), ("robots", "days")):
         for value in sorted({c[other] for c in cases}):
             group = [c for c in cases if c[other] == value]
-            exponent = growth_exponent([c["rows"] for c in group], [c["total_s"] for c in group])
+            exponent = growth_exponent([c["rows"] for c in group], [cost(c) for c in group])
             if exponent is not None:
                 out[key][str(value)] = exponent
     return out
@@ -156,8 +165,10 @@ def run_pipeline_bench(days_list: list[int], robots_list: list[int], workdir: Pa
         dataset_config = DatasetConfig(train_fraction=1.0)
     cases = [run_case(days, robots, workdir, dataset_config, source) for robots in robots_list for days in days_list]
     exponents = growth_exponents(cases)
-    return {"cases": cases, "growth_exponent": exponents["all"], "growth_exponents": exponents, "quick": quick,
-            "source": source}
+    with_cpu = [c for c in cases if _cpu_total(c) is not None]
+    cpu_exponents = growth_exponents(with_cpu, _cpu_total) if len(with_cpu) == len(cases) and cases else None
+    return {"cases": cases, "growth_exponent": exponents["all"], "growth_exponents": exponents,
+            "cpu_growth_exponents": cpu_exponents, "quick": quick, "source": source}
 
 
 def _main(argv: list[str] | None = None) -> None:

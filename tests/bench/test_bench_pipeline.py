@@ -22,6 +22,12 @@ def test_growth_exponents_fit_days_and_robots_separately():
     assert 1.0 < out["all"] < 2.0
 
 
+def test_growth_exponents_of_cpu_seconds():
+    cases = [dict(_case(d, 10, 99.0), cpu_s={"ingest": 2.0 * d, "dataset": 1.0 * d}) for d in (1, 3, 7)]
+    out = growth_exponents(cases, lambda c: sum(c["cpu_s"].values()))
+    assert out["all"] == pytest.approx(1.0) and out["days"] == {"10": pytest.approx(1.0)}
+
+
 def test_growth_exponents_leave_out_single_size_groups():
     out = growth_exponents([_case(1, 10, 1.0), _case(3, 10, 3.0)])
     assert out["days"] == {"10": pytest.approx(1.0)}
@@ -61,3 +67,4 @@ def test_synthetic_pipeline_bench_times_every_stage(tmp_path):
     assert case["cpu_s"]["ingest"] > 0 and case["cpu_s"]["dataset"] > 0
     assert case["windows"]["train"] > 0
     assert pipe["growth_exponent"] is None
+    assert pipe["cpu_growth_exponents"] == {"all": None, "days": {}, "robots": {}}
