@@ -37,6 +37,7 @@ import mlflow.pyfunc
 import numpy as np
 import pandas as pd
 
+from pincode.checksums import sha256_file
 from pincode.config import require
 from pincode.errors import ConfigError, PincodeError
 
@@ -49,6 +50,9 @@ PREVIOUS = "previous-champion"
 ALIASES = (CHAMPION, CHALLENGER, PREVIOUS)
 #: artifact key (and folder name inside the logged model) of our model folder
 MODEL_ARTIFACT = "forecaster"
+WEIGHTS_TAG = "weights_sha256"
+"""Version tag (and run tag ``pincode.weights_sha256``): SHA-256 of the registered weights.safetensors;
+a downloaded version whose weights differ is refused before anything loads them."""
 #: the window request frame and its answer (also defined, and answered, in pincode.forecast.service)
 INPUT_COLUMNS = ("window_id", "robot", "step", "v", "omega", "x0", "y0", "theta0")
 OUTPUT_COLUMNS = ("window_id", "robot", "step", "x", "y", "theta")
@@ -160,10 +164,17 @@ class Tracker:
     @property
     def experiment_id(self) -> str:
         """Id of ``config.experiment``, created on first use."""
+        from mlflow.exceptions import MlflowException
+
         if self._experiment_id is None:
             exp = self.client.get_experiment_by_name(self.config.experiment)
             if exp is None:
-                self._experiment_id = self.client.create_experiment(self.config.experiment, artifact_location=self.config.artifact_location or None)
+                try:
+                    self._experiment_id = self.client.create_experiment(self.config.experiment, artifact_location=self.config.artifact_location or None)
+                except MlflowException as exc:  # another process created it first
+                    if "RESOURCE_ALREADY_EXISTS" not in str(exc.error_code):
+                        raise
+                    self._experiment_id = self.client.get_experiment_by_name(self.config.experiment).experiment_id
             else:
                 self._experiment_id = exp.experiment_id
         return self._experiment_id
@@ -235,6 +246,8 @@ class Tracker:
                     pip_requirements=_requirements(),
                 )
             self.client.update_run(run_id, status="RUNNING")
+        if (folder / "weights.safetensors").is_file():
+            self.client.set_tag(run_id, f"pincode.{WEIGHTS_TAG}", sha256_file(folder / "weights.safetensors"))
         return info.model_uri
 
     # ---- registry ---------------------------------------------------------------------------------
@@ -249,7 +262,11 @@ class Tracker:
             if "RESOURCE_ALREADY_EXISTS" not in str(exc.error_code):
                 raise
         model_id = model_uri.split("/", 1)[1] if model_uri.startswith("models:/m-") else None
-        mv = self.client.create_model_version(name, source=model_uri, run_id=run_id, tags={k: str(v) for k, v in (tags or {}).items()}, model_id=model_id)
+        tags = {k: str(v) for k, v in (tags or {}).items()}
+        weights = self.client.get_run(run_id).data.tags.get(f"pincode.{WEIGHTS_TAG}")
+        if weights and WEIGHTS_TAG not in tags:  # from log_forecaster: the registry keeps the hash apart from the files
+            tags[WEIGHTS_TAG] = weights
+        mv = self.client.create_model_version(name, source=model_uri, run_id=run_id, tags=tags, model_id=model_id)
         self.client.set_registered_model_alias(name, CHALLENGER, mv.version)
         return str(mv.version)
 
@@ -336,6 +353,10 @@ class Tracker:
         folder = Path(local) / rel
         if not (folder / "config.json").is_file():
             raise PincodeError(f"registry: version {version} has no {MODEL_ARTIFACT} model folder (looked in {folder})")
+        expected = self.version(version).tags.get(WEIGHTS_TAG)
+        if expected is not None and sha256_file(folder / "weights.safetensors") != expected:
+            raise PincodeError(f"registry: version {version}: downloaded weights.safetensors does not match the "
+                               f"version's {WEIGHTS_TAG} tag (tampered or corrupt artifact store); refusing to load it")
         return folder
 
 
