@@ -1,6 +1,9 @@
-"""Shared test settings: small thread counts so the suite behaves on a 2-core machine."""
+"""Shared test settings: small thread counts so the suite behaves on a 2-core machine; the one
+real MLflow server of a session (tests/registry serving, tests/reliability registry concurrency)."""
 
 import os
+
+import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("OMP_NUM_THREADS", "2")
@@ -9,3 +12,36 @@ os.environ.setdefault("OMP_NUM_THREADS", "2")
 def pytest_addoption(parser):
     """``--count N``: kill points for tests/reliability (default 24; also env PINCODE_KILL_COUNT)."""
     parser.addoption("--count", type=int, default=None, help="kill points drawn by tests/reliability (default 24)")
+
+
+@pytest.fixture(scope="session")
+def mlflow_server(tmp_path_factory):
+    """A real ``mlflow server`` on a free loopback port (SQLite store, local artifacts); its URI."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+    from pathlib import Path
+
+    from tests.flows.conftest import free_port
+
+    root = tmp_path_factory.mktemp("mlflow-server")
+    port = free_port()
+    proc = subprocess.Popen([str(Path(sys.executable).parent / "mlflow"), "server", "--backend-store-uri",
+                             f"sqlite:///{root}/mlflow.db", "--artifacts-destination", str(root / "artifacts"),
+                             "--host", "127.0.0.1", "--port", str(port), "--workers", "1"],
+                            stdout=open(root / "server.log", "wb"), stderr=subprocess.STDOUT, start_new_session=True)
+    uri = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(240):
+            try:
+                with urllib.request.urlopen(f"{uri}/health", timeout=2):
+                    break
+            except OSError:
+                assert proc.poll() is None, (root / "server.log").read_text()[-2000:]
+                time.sleep(0.5)
+        yield uri
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=30)

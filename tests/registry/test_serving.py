@@ -6,11 +6,8 @@ registry round trip and the scoring server reproduce exactly what the model fore
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
-import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -24,10 +21,8 @@ from pincode.model.pincode_model import PINCoDE
 from pincode.model.stats import ModelStats
 from pincode.errors import PincodeError
 from pincode.tracking import INPUT_COLUMNS, Tracker, TrackingConfig, forecast_frame
-from tests.flows.conftest import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
-BIN = Path(sys.executable).parent
 
 
 @pytest.fixture(scope="module")
@@ -37,29 +32,6 @@ def model_dir(tmp_path_factory):
     folder = tmp_path_factory.mktemp("artifact") / "model"
     save_artifact(PINCoDE(cfg, ModelStats(x_mean=1.0, y_mean=2.0, pos_std=3.0)), folder)
     return folder
-
-
-@pytest.fixture(scope="module")
-def mlflow_server(tmp_path_factory):
-    root = tmp_path_factory.mktemp("mlflow-server")
-    port = free_port()
-    proc = subprocess.Popen([str(BIN / "mlflow"), "server", "--backend-store-uri", f"sqlite:///{root}/mlflow.db",
-                             "--artifacts-destination", str(root / "artifacts"), "--host", "127.0.0.1", "--port", str(port),
-                             "--workers", "1"], stdout=open(root / "server.log", "wb"), stderr=subprocess.STDOUT,
-                            start_new_session=True)
-    uri = f"http://127.0.0.1:{port}"
-    try:
-        for _ in range(240):
-            try:
-                with urllib.request.urlopen(f"{uri}/health", timeout=2):
-                    break
-            except OSError:
-                assert proc.poll() is None, (root / "server.log").read_text()[-2000:]
-                time.sleep(0.5)
-        yield uri
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        proc.wait(timeout=30)
 
 
 def frame(robots=2, steps=6):
