@@ -79,11 +79,14 @@ def moving_fraction(result: EvalResult) -> dict[str, float]:
 
 
 def fleet_models(models: Mapping[str, Any]) -> dict[str, Any]:
-    """PINCoDE models wrapped in the floor :class:`~pincode.forecast.service.Forecaster`; others as they are."""
+    """PINCoDE models (they have a ``vector_field`` and a ``config.layout``) wrapped in the floor
+    :class:`~pincode.forecast.service.Forecaster`; others (baselines, already wrapped models) as they are."""
     from pincode.forecast.service import Forecaster
 
-    return {name: Forecaster(m, source=name) if getattr(getattr(m, "config", None), "layout", None) else m
-            for name, m in models.items()}
+    def is_pincode(m: Any) -> bool:
+        return hasattr(m, "vector_field") and getattr(getattr(m, "config", None), "layout", None) is not None
+
+    return {name: Forecaster(m, source=name) if is_pincode(m) else m for name, m in models.items()}
 
 
 def evaluate_fleet(
@@ -244,10 +247,10 @@ def run_fleet(models: Mapping[str, Any], finetuned: Iterable[str | Path], datase
     from pincode.eval.models import load_models
     from pincode.progress import Progress
 
-    chosen = {n: m for n, m in models.items() if n.startswith("pincode") and "@" not in n and hasattr(m, "config")}
+    chosen = {n: m for n, m in models.items() if n.startswith("pincode") and "@" not in n and hasattr(m, "vector_field")}
     for path in finetuned:
         found, _, _ = load_models(path, None, config.device)
-        pincode_found = {n: m for n, m in found.items() if n.startswith("pincode") and hasattr(m, "config")}
+        pincode_found = {n: m for n, m in found.items() if n.startswith("pincode") and hasattr(m, "vector_field")}
         if not pincode_found:
             raise DataError(f"--finetuned: no PINCoDE model under {path}")
         for name, m in pincode_found.items():
