@@ -52,6 +52,12 @@ class ModelConfig:
     frame: add the exact unicycle field ``dx = cos dD, dy = sin dD, dcos = -sin dTheta, dsin = cos dTheta``
     to the learnt one, which then models the deviation from the unicycle (needs ``ae_skip``).
     Ignored by the joint layout and by ``controls = false`` (so one profile serves every layout)."""
+    joint_unicycle_prior: bool = False
+    """joint with a latent of 4 per robot read as every robot's pose features ``(x, y, cos, sin)``
+    (site frame, normalised): add the unicycle field of each robot, driven by its own distance and
+    heading channels, as a block-diagonal ``(4N, 1 + 2N)`` field; the learnt MLP, which sees the whole
+    fleet's latent, models the deviation (needs ``ae_skip``). Off by default: the paper's joint
+    model has no prior. Ignored by per_robot and by ``controls = false``."""
     zero_init_field: bool = False
     """Zero-initialise the vector field's last layer (the latent starts constant; DESIGN §5 hint)."""
     interaction: bool = False
@@ -84,6 +90,8 @@ class ModelConfig:
                 "interaction: only the per_robot layout has an interaction term (the joint latent already mixes robots)")
         require(not self.uses_unicycle_prior or (self.latent_per_robot == 4 and self.ae_skip),
                 "unicycle_prior: needs latent_per_robot = 4 and ae_skip = true (the latent read as pose features)")
+        require(not self.uses_joint_unicycle_prior or (self.latent_per_robot == 4 and self.ae_skip),
+                "joint_unicycle_prior: needs latent_per_robot = 4 and ae_skip = true (the latent read as pose features)")
         for name in ("w_pred", "w_uni", "w_acc"):
             require(getattr(self, name) >= 0, f"{name}: must be >= 0, got {getattr(self, name)}")
         require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")
@@ -97,6 +105,11 @@ class ModelConfig:
     def uses_unicycle_prior(self) -> bool:
         """Whether the vector field includes the unicycle prior (per_robot with controls only)."""
         return self.unicycle_prior and self.layout == "per_robot" and self.controls
+
+    @property
+    def uses_joint_unicycle_prior(self) -> bool:
+        """Whether the joint vector field includes the fleet's block-diagonal unicycle prior."""
+        return self.joint_unicycle_prior and self.layout == "joint" and self.controls
 
     @property
     def physics(self) -> bool:

@@ -50,6 +50,7 @@ class PINCoDE(nn.Module):
             interaction_features=config.interaction_features if config.interaction else 0,
             scale=config.field_scale,
             unicycle_prior=config.uses_unicycle_prior,
+            fleet_prior_robots=config.n_robots if config.uses_joint_unicycle_prior else 0,
         )
         self.solver: LatentSolver = solver or TorchcdeRK4(config.step_s)
 

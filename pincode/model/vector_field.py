@@ -57,6 +57,20 @@ def unicycle_field(z: torch.Tensor) -> torch.Tensor:
     return torch.stack(rows, dim=-2)
 
 
+def fleet_unicycle_field(z: torch.Tensor, n_robots: int) -> torch.Tensor:
+    """The unicycle of every robot as one joint CDE field: ``(..., 4N) -> (..., 4N, 1 + 2N)``.
+
+    ``z`` holds robot i's pose features at ``4i .. 4i+3``; the joint path's channels are
+    ``[t, D_1/s, Theta_1, ..., D_N/s, Theta_N]`` (:func:`pincode.model.control_path.control_path`).
+    Robot i's rows see only its own two channels: block ``i`` is :func:`unicycle_field` of ``z_i``.
+    """
+    u = unicycle_field(z.unflatten(-1, (n_robots, 4)))  # (..., N, 4, 3); its time column is zero
+    eye = torch.eye(n_robots, dtype=z.dtype, device=z.device)
+    blocks = torch.einsum("...iak,ij->...iajk", u[..., 1:], eye)  # (..., N, 4, N, 2)
+    blocks = blocks.flatten(-2).flatten(-3, -2)  # (..., 4N, 2N), column 2j + k = channel k of robot j
+    return torch.cat((torch.zeros_like(blocks[..., :1]), blocks), dim=-1)
+
+
 class VectorField(nn.Module):
     """``f(t, z) -> (*batch, latent, channels)``, bounded by a final tanh.
 
@@ -69,15 +83,22 @@ class VectorField(nn.Module):
         interaction_features: width F of the interaction message; 0 disables the term.
         scale: the output is ``scale * tanh(...)``.
         unicycle_prior: add :func:`unicycle_field` (the MLP then learns the deviation from it).
+        fleet_prior_robots: N > 0 adds :func:`fleet_unicycle_field` for N robots instead (joint layout:
+            latent 4N, 1 + 2N channels).
     """
 
     def __init__(self, latent: int, channels: int, hidden: int, hidden_layers: int, zero_init: bool = False,
-                 interaction_features: int = 0, scale: float = 1.0, unicycle_prior: bool = False) -> None:
+                 interaction_features: int = 0, scale: float = 1.0, unicycle_prior: bool = False,
+                 fleet_prior_robots: int = 0) -> None:
         super().__init__()
         self.latent, self.channels, self.scale = latent, channels, scale
         self.unicycle_prior = unicycle_prior
+        self.fleet_prior_robots = fleet_prior_robots
         if unicycle_prior and (latent, channels) != (4, 3):
             raise ValueError(f"the unicycle prior needs latent 4 and 3 channels, got {latent} and {channels}")
+        if fleet_prior_robots and (latent, channels) != (4 * fleet_prior_robots, 1 + 2 * fleet_prior_robots):
+            raise ValueError(f"the fleet unicycle prior for {fleet_prior_robots} robots needs latent "
+                             f"{4 * fleet_prior_robots} and {1 + 2 * fleet_prior_robots} channels, got {latent} and {channels}")
         self.net = mlp(latent + interaction_features, hidden, latent * channels, hidden_layers + 1, final=nn.Tanh())
         if zero_init:
             zero_last(self.net)
@@ -95,7 +116,11 @@ class VectorField(nn.Module):
             inputs = torch.cat((z, pooled.to(z.dtype)), dim=-1)
         out = self.net(inputs).view(*z.shape[:-1], self.latent, self.channels)
         out = out * self.scale if self.scale != 1.0 else out
-        return out + unicycle_field(z) if self.unicycle_prior else out
+        if self.unicycle_prior:
+            return out + unicycle_field(z)
+        if self.fleet_prior_robots:
+            return out + fleet_unicycle_field(z, self.fleet_prior_robots)
+        return out
 
 
 class BoundField(nn.Module):

@@ -77,6 +77,32 @@ def test_unicycle_prior_with_zero_residual_is_the_unicycle():
     assert torch.allclose(out, integrate_unicycle(initial, controls, 1.0), atol=1e-4)
 
 
+def test_joint_fleet_prior_with_zero_residual_is_every_robots_unicycle():
+    from pincode.baselines.unicycle import integrate_unicycle
+
+    model = PINCoDE(ModelConfig(layout="joint", n_robots=3, ae_hidden=8, field_hidden=8, latent_per_robot=4, ae_skip=True,
+                                zero_init_field=True, joint_unicycle_prior=True, step_s=0.25), STATS)
+    initial = torch.tensor([[[3.0, 4.0, 0.5], [-2.0, 1.0, -3.0], [12.0, 7.0, 1.5]]])
+    # each robot its own arc: robot i must follow its own channels only (the block-diagonal prior)
+    controls = torch.tensor([[1.0, 0.3], [0.5, -0.6], [0.0, 0.4]]).view(1, 3, 1, 2).expand(1, 3, 21, 2)
+    out = model.forecast(initial, controls, 1.0)
+    assert torch.allclose(out, integrate_unicycle(initial, controls, 1.0), atol=1e-4)
+
+
+def test_fleet_unicycle_field_is_block_diagonal_in_the_joint_channel_order():
+    from pincode.model.vector_field import fleet_unicycle_field, unicycle_field
+
+    z = torch.randn(5, 3 * 4)
+    field = fleet_unicycle_field(z, 3)
+    assert field.shape == (5, 12, 7)
+    for i in range(3):
+        block = unicycle_field(z[:, 4 * i:4 * i + 4])  # (5, 4, 3) over (t, D_i/s, Theta_i)
+        rows = field[:, 4 * i:4 * i + 4]
+        assert torch.equal(rows[..., [0, 1 + 2 * i, 2 + 2 * i]], block)
+        others = [c for c in range(7) if c not in (0, 1 + 2 * i, 2 + 2 * i)]
+        assert torch.count_nonzero(rows[..., others]) == 0
+
+
 def test_unicycle_prior_needs_the_feature_latent():
     from pincode.errors import ConfigError
 
@@ -87,3 +113,7 @@ def test_unicycle_prior_needs_the_feature_latent():
     # one profile serves every layout and ablation: the prior is simply off where it does not apply
     assert not ModelConfig(layout="joint", unicycle_prior=True, latent_per_robot=4, ae_skip=True).uses_unicycle_prior
     assert not ModelConfig(controls=False, unicycle_prior=True, latent_per_robot=4, ae_skip=True).uses_unicycle_prior
+    with pytest.raises(ConfigError, match="joint_unicycle_prior"):
+        ModelConfig(layout="joint", joint_unicycle_prior=True, latent_per_robot=3, ae_skip=True)
+    assert not ModelConfig(layout="per_robot", joint_unicycle_prior=True, latent_per_robot=4, ae_skip=True).uses_joint_unicycle_prior
+    assert ModelConfig(layout="joint", joint_unicycle_prior=True, latent_per_robot=4, ae_skip=True).uses_joint_unicycle_prior
