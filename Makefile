@@ -26,6 +26,7 @@ test: setup
 demo: setup
 	bash infra/demo.sh
 
+audit: setup ; $(PIP) install --quiet pip-audit && $(VENV)/bin/pip-audit --vulnerability-service pypi --progress-spinner off
 down:
 	bash infra/services.sh stop 2>/dev/null || true
 

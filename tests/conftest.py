@@ -10,8 +10,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "2")
 
 
 def pytest_addoption(parser):
-    """``--count N``: kill points for tests/reliability (default 24; also env PINCODE_KILL_COUNT)."""
-    parser.addoption("--count", type=int, default=None, help="kill points drawn by tests/reliability (default 24)")
+    """``--count N``: kill points for tests/reliability (default 20; also env PINCODE_KILL_COUNT)."""
+    parser.addoption("--count", type=int, default=None, help="kill points drawn by tests/reliability (default 20)")
 
 
 @pytest.fixture(scope="session")

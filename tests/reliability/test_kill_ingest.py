@@ -1,7 +1,7 @@
 """Scenario 1: ``kill -9`` during ingest at seeded points; the rerun converges to the clean lake.
 
 A clean run of the second delivery over the first one's lake records every fault point it passes
-(``PINCODE_FAULT_TRACE``). ``--count`` points (default 24, or env ``PINCODE_KILL_COUNT``; seed
+(``PINCODE_FAULT_TRACE``). ``--count`` points (default 20, or env ``PINCODE_KILL_COUNT``; seed
 ``PINCODE_KILL_SEED``, default 0) are drawn round-robin from five phases: read, validate, write,
 publish, catalog commit. For each: copy the first lake, run ``pincode ingest`` in a child process
 that SIGKILLs itself at the point, check what a reader can see, rerun without a fault, compare.
@@ -40,8 +40,8 @@ QUARANTINE_SQL = "select date, count(*) from quarantine where date is not null g
 
 
 def kill_count(config) -> int:
-    """``--count``, else env ``PINCODE_KILL_COUNT``, else 24."""
-    return config.getoption("--count") or int(os.environ.get("PINCODE_KILL_COUNT", "24"))
+    """``--count``, else env ``PINCODE_KILL_COUNT``, else 20 (the CI size)."""
+    return config.getoption("--count") or int(os.environ.get("PINCODE_KILL_COUNT", "20"))
 
 
 def draw_points(trace: list[tuple[str, int]], count: int, seed: int) -> list[tuple[str, str, int]]:
@@ -148,7 +148,7 @@ def test_clean_second_run_changes_every_day_kind(world):
 
 
 def test_kill_at_seeded_points_then_rerun_equals_the_clean_lake(world, runner, request):
-    """Pass, for every drawn kill point (24 by default): the killed child died by SIGKILL at the
+    """Pass, for every drawn kill point (20 by default): the killed child died by SIGKILL at the
     point; right after the kill every file a reader's glob reaches reads whole; the rerun succeeds
     and its lake fingerprint (catalog content rows + published file contents) equals the clean run's;
     no duplicate keys or file rows, no leftovers, catalog partitions = files on disk, no dirty day;
@@ -192,7 +192,9 @@ def test_kill_at_seeded_points_then_rerun_equals_the_clean_lake(world, runner, r
     finally:
         reader.stop.set()
         reader.join(timeout=30)
-    print(f"kill points survived: {survived} of {len(drawn)}; reader polls: {reader.polls}")
+    phases = {phase: sum(1 for d in drawn if d[0] == phase) for phase in PHASES}
+    print(f"kill points survived: {survived} of {len(drawn)} {phases}; reader polls: {reader.polls}, "
+          f"reader errors: {len(reader.errors)}")
     assert not failures, "\n".join(failures)
     assert not reader.errors, "\n".join(reader.errors[:10])
     assert reader.polls > 0

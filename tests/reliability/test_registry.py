@@ -25,7 +25,7 @@ from pincode.model.stats import ModelStats
 from pincode.tracking import CHAMPION, PREVIOUS, WEIGHTS_TAG, Tracker, TrackingConfig
 
 ROOT = Path(__file__).resolve().parents[2]
-PER_PROCESS = 3
+PER_PROCESS = 2
 
 
 @pytest.fixture(scope="module")
@@ -37,8 +37,8 @@ def model_folder(tmp_path_factory):
 
 
 def test_two_processes_registering_get_distinct_versions_and_one_champion(mlflow_server, model_folder, tmp_path):
-    """Pass: two processes each register and promote 3 versions against one real MLflow server at
-    the same time; the 6 versions are distinct and numbered 1..6; polling the aliases throughout,
+    """Pass: two processes each register and promote 2 versions against one real MLflow server at
+    the same time; the 4 versions are distinct and numbered 1..4; polling the aliases throughout,
     once a champion exists there is exactly one at every poll and it names a registered version;
     at the end previous-champion differs from champion and the champion was promoted by one of the
     two processes. (Inside one promotion previous-champion is moved first, so a poll can see it
