@@ -44,4 +44,8 @@ def mlflow_server(tmp_path_factory):
         yield uri
     finally:
         os.killpg(proc.pid, signal.SIGTERM)
-        proc.wait(timeout=30)
+        try:
+            proc.wait(timeout=3)
+        except subprocess.TimeoutExpired:  # its graceful shutdown can take 10+ s; the store is a temp dir
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
