@@ -20,6 +20,7 @@ from pincode.baselines.registry import build_learned
 from pincode.baselines.residual import ResidualForecaster
 from pincode.baselines.sizing import count_parameters
 from pincode.baselines.spec import NetSpec
+from pincode.checksums import sha256_file
 from pincode.errors import DataError
 
 KIND = "baseline"
@@ -47,7 +48,8 @@ def save_baseline(model: ResidualForecaster, folder: str | Path, trained: dict[s
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
     save_file(state, str(staged / WEIGHTS))
     meta = {"kind": KIND, "name": model.spec.name, "spec": model.spec.to_dict(),
-            "params": count_parameters(model), "trained": trained or {}}
+            "params": count_parameters(model), "trained": trained or {},
+            "weights_sha256": sha256_file(staged / WEIGHTS)}
     (staged / CONFIG).write_text(json.dumps(meta, indent=2, sort_keys=True))
     replace_dir_atomic(staged, final)
     return final
@@ -78,6 +80,8 @@ def load_baseline(folder: str | Path, device: str | torch.device = "cpu") -> Res
     weights = Path(folder) / WEIGHTS
     if not weights.is_file():
         raise DataError(f"{weights}: missing weights file")
+    if "weights_sha256" in meta and sha256_file(weights) != meta["weights_sha256"]:  # older artifacts lack it
+        raise DataError(f"{weights}: does not match the SHA-256 recorded in {CONFIG}; refusing to load it")
     try:
         model.load_state_dict(load_file(str(weights)))
     except RuntimeError as exc:

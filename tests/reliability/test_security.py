@@ -235,3 +235,24 @@ def test_robot_id_with_quotes_goes_through_ingest_views_and_sql_as_a_value(tmp_p
     finally:
         con.close()
     assert ids == sorted(evil)
+
+
+def test_tampered_baseline_weights_are_refused(tmp_path, monkeypatch):
+    """Pass: a learned-baseline artifact records its weights' SHA-256; one flipped byte makes
+    ``load_baseline`` raise DataError before the safetensors reader is called."""
+    from pincode.baselines import artifact as baseline_artifact
+    from pincode.baselines.registry import build_learned
+    from pincode.baselines.spec import NetSpec
+
+    spec = NetSpec(name="gru", width=16, layers=2, heads=4, scales=STATS)
+    folder = baseline_artifact.save_baseline(build_learned(spec), tmp_path / "gru")
+    baseline_artifact.load_baseline(folder)
+    weights = folder / baseline_artifact.WEIGHTS
+    data = bytearray(weights.read_bytes())
+    data[len(data) // 2] ^= 0x04
+    weights.write_bytes(bytes(data))
+    calls = []
+    monkeypatch.setattr(baseline_artifact, "load_file", lambda *a, **k: calls.append(a))
+    with pytest.raises(DataError, match="SHA-256"):
+        baseline_artifact.load_baseline(folder)
+    assert calls == []
