@@ -198,3 +198,29 @@ def test_kill_at_seeded_points_then_rerun_equals_the_clean_lake(world, runner, r
     assert not failures, "\n".join(failures)
     assert not reader.errors, "\n".join(reader.errors[:10])
     assert reader.polls > 0
+
+
+def test_a_second_kill_during_recovery_still_converges(world, runner):
+    """Pass: for 3 seeded pairs of points, the ingest is killed at the first, its rerun is killed
+    again at the second (where the recovering run reaches it), and a third run gives the clean
+    lake's fingerprint with every invariant holding."""
+    rng = random.Random(int(os.environ.get("PINCODE_KILL_SEED", "0")) + 1)
+    later = [(n, h) for n, h in world["points"] if n in PHASES["publish"] + PHASES["catalog"]]
+    failures, reached = [], 0
+    for k in range(3):
+        first, second = rng.choice(world["points"]), rng.choice(later)
+        lake = world["root"] / f"lake-double-{k}"
+        shutil.copytree(world["first"], lake)
+        log = world["root"] / f"double-{k}.log"
+        where = f"pair {k} ({first[0]}@{first[1]} then {second[0]}@{second[1]})"
+        statuses = [runner.ingest(world["source"], lake, world["profile"], log, PINCODE_FAULT=f"{n}@{h}:kill")
+                    for n, h in (first, second)]
+        statuses.append(runner.ingest(world["source"], lake, world["profile"], log))
+        reached += statuses[1] == -9
+        problems = invariants(lake) if statuses[0] == -9 and statuses[1] in (0, -9) and statuses[2] == 0 else [statuses]
+        if not problems and lake_fingerprint(lake) != world["fingerprint"]:
+            problems.append("lake fingerprint differs from the clean run")
+        if problems:
+            failures.append(f"{where}: {problems} {log.read_text()[-500:]}")
+    print(f"double kills: 3 pairs, second point reached in {reached}")
+    assert not failures, "\n".join(failures)
