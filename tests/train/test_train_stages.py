@@ -96,6 +96,12 @@ def test_cli_trains_both_layouts_with_json_output(setup, tmp_path):
             result = json.loads(done.output)
             assert result["steps"] == 2
         assert load_artifact(target / "model").config.layout == layout
+    # the curriculum command says which stage the profile's rule makes the run's model
+    done = runner.invoke(command, ["curriculum", "--dataset", str(dataset), "--profile", str(profile), "--out",
+                                   str(tmp_path / "per_robot"), "--max-steps", "1", "--quiet"])
+    assert done.exit_code == 0, done.output
+    line = next(x for x in done.output.splitlines() if x.startswith("model of this run: "))
+    assert "has the lowest validation ADE at 10 s" in line and "cde_10" in line and "curriculum_40" in line
 
 
 def test_implausible_dataset_stats_are_refused(setup):
