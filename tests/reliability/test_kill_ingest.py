@@ -110,7 +110,7 @@ class Reader(threading.Thread):
             for day, rows in quarantine.items():
                 if rows not in self.allowed_quarantine.get(day, ()):
                     self.errors.append(f"{lake.name}: quarantine of {day} is mixed: {rows} rows")
-            time.sleep(0.05)  # leave the CPU to the ingest under test
+            time.sleep(0.15)  # leave the CPU to the ingest under test (a poll costs ~20 ms of CPU)
         if con is not None:
             con.close()
 
