@@ -173,7 +173,7 @@ def run_pipeline_bench(days_list: list[int], robots_list: list[int], workdir: Pa
 
 def _main(argv: list[str] | None = None) -> None:
     """``python -m pincode.bench.pipeline --source synthetic --days 1,3,7 --robots 10,100 --workdir W --json F``:
-    the pipeline bench with a choice of log source (``pincode bench pipeline`` always simulates)."""
+    the pipeline bench with a choice of log source (the same as ``pincode bench pipeline --source``)."""
     import argparse
 
     from pincode.bench.machine import machine_info

@@ -28,12 +28,14 @@ KINDS = ("inference", "pipeline", "training", "all")
               help="pipeline: where the simulated lakes are written (default a temporary folder).")
 @click.option("--days", "days_list", default=None, help="pipeline: comma-separated day counts (default 1,3,7).")
 @click.option("--robots", "robots_list", default=None, help="pipeline: comma-separated fleet sizes (default 10,100).")
+@click.option("--source", type=click.Choice(["simulate", "synthetic"]), default="simulate", show_default=True,
+              help="pipeline: pose logs from `pincode simulate` or the fast synthetic writer (large fleets).")
 @click.option("--profile", default="bench", show_default=True, help="training: the profile whose [model] is trained.")
 @click.option("--layout", type=click.Choice(["joint", "per_robot"]), default=None,
               help="training: model layout (default: the profile's).")
 def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, repeats: int | None,
             threads: int | None, workdir: Path | None, days_list: str | None, robots_list: str | None,
-            profile: str, layout: str | None) -> None:
+            source: str, profile: str, layout: str | None) -> None:
     """Benchmark KIND on this machine (DESIGN §8) and print a table."""
     import torch
 
@@ -60,7 +62,7 @@ def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, r
         days = _int_list(days_list, "--days") or ([1, 2] if quick else [1, 3, 7])
         robots = _int_list(robots_list, "--robots") or ([2] if quick else [10, 100])
         with tempfile.TemporaryDirectory(prefix="pincode-bench-") as tmp:
-            out["pipeline"] = run_pipeline_bench(days, robots, workdir or Path(tmp), quick=quick)
+            out["pipeline"] = run_pipeline_bench(days, robots, workdir or Path(tmp), quick=quick, source=source)
     if kind in ("training", "all"):
         from pincode.bench.training import run_training_bench
 

@@ -85,3 +85,13 @@ def test_pipeline_bench_runs_simulate_ingest_and_build(tmp_path):
         assert {"ingest_read", "dataset_resample"} <= set(case["seconds"])
     assert pipe["cases"][1]["rows"] > pipe["cases"][0]["rows"]
     assert isinstance(pipe["growth_exponent"], float)
+
+
+def test_pipeline_bench_takes_the_synthetic_source(tmp_path):
+    out = tmp_path / "pipe.json"
+    done = _run("pipeline", "--quick", "--source", "synthetic", "--days", "1", "--json", str(out),
+                "--workdir", str(tmp_path / "work"))
+    assert done.returncode == 0, done.stderr
+    pipe = json.loads(out.read_text())["pipeline"]
+    assert pipe["source"] == "synthetic" and pipe["cases"][0]["source"] == "synthetic"
+    assert pipe["cases"][0]["rows"] > 0
