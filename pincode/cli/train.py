@@ -126,16 +126,3 @@ def finetune(dataset: Path, init: Path, out: Path, profile: str, horizon: int | 
     if int(os.environ.get("RANK", "0")) != 0:
         return
     _report(result, json_path)
-    if stage == "curriculum" and (json_path is None or str(json_path) != "-"):
-        _report_selection(result, out, config.train)
-
-
-def _report_selection(result, out: Path, train_config) -> None:
-    """Which stage the profile's rule makes the run's model (what the monthly flow registers)."""
-    from pincode.train.selection import select_stage
-
-    cde_metrics = out / f"cde_{train_config.horizon_s}" / "metrics.json"
-    stages = ([json.loads(cde_metrics.read_text(encoding="utf-8"))] if cde_metrics.is_file() else [])
-    stages += [s.to_dict() for s in result.stages]
-    chosen = select_stage(stages, train_config.selection_horizon_s, train_config.select_stage)
-    click.echo(f"model of this run: {chosen.reason}; artifact {chosen.artifact}")

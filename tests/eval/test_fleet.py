@@ -171,3 +171,22 @@ def _profile(tmp_path):
     path = tmp_path / "tiny.toml"
     path.write_text('[model]\nlayout = "joint"\n[evaluate]\nhorizons_s = [5, 10]\ncurriculum_horizons_s = []\nthreads = 1\n')
     return path
+
+
+def test_train_finetune_cli_writes_its_stage_and_json(tmp_path):
+    from click.testing import CliRunner
+
+    from pincode.cli.train import command
+
+    root, _ = _fleet_dataset(tmp_path)
+    init = save_artifact(_model("joint"), tmp_path / "run" / "cde_60" / "model")
+    profile = tmp_path / "tiny.toml"
+    profile.write_text("[train]\nbatch_size = 4\nepochs = 1\neval_every = 2\neval_windows = 6\nthreads = 1\n")
+    done = CliRunner().invoke(command, ["finetune", "--dataset", str(root), "--init", str(init), "--out", str(tmp_path / "ft"),
+                                        "--profile", str(profile), "--horizon", "10", "--max-steps", "2", "--quiet",
+                                        "--json", str(tmp_path / "ft.json")])
+    assert done.exit_code == 0, done.output
+    result = json.loads((tmp_path / "ft.json").read_text())
+    assert result["stage"] == "finetune_10" and result["steps"] == 2
+    assert load_artifact(result["artifact"]).config.layout == "joint"
+    assert "finetune_10: 2 steps" in done.output
