@@ -176,13 +176,17 @@ def test_malicious_pickle_in_a_model_folder_does_not_execute(model_folder, tmp_p
     assert not marker.exists()
 
 
+def flip_middle_byte(path: Path, mask: int) -> None:
+    """Tamper with a file in place: XOR its middle byte with ``mask``."""
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= mask
+    path.write_bytes(bytes(data))
+
+
 def test_tampered_weight_byte_is_refused_before_deserialising(model_folder, monkeypatch):
     """Pass: one flipped byte in weights.safetensors fails the SHA-256 check with DataError, and the
     safetensors reader is never called (refused before deserialising)."""
-    weights = model_folder / artifact.WEIGHTS
-    data = bytearray(weights.read_bytes())
-    data[len(data) // 2] ^= 0x01
-    weights.write_bytes(bytes(data))
+    flip_middle_byte(model_folder / artifact.WEIGHTS, 0x01)
     calls = []
     monkeypatch.setattr(artifact, "load_file", lambda *a, **k: calls.append(a))
     with pytest.raises(DataError, match="SHA-256"):
@@ -247,10 +251,7 @@ def test_tampered_baseline_weights_are_refused(tmp_path, monkeypatch):
     spec = NetSpec(name="gru", width=16, layers=2, heads=4, scales=STATS)
     folder = baseline_artifact.save_baseline(build_learned(spec), tmp_path / "gru")
     baseline_artifact.load_baseline(folder)
-    weights = folder / baseline_artifact.WEIGHTS
-    data = bytearray(weights.read_bytes())
-    data[len(data) // 2] ^= 0x04
-    weights.write_bytes(bytes(data))
+    flip_middle_byte(folder / baseline_artifact.WEIGHTS, 0x04)
     calls = []
     monkeypatch.setattr(baseline_artifact, "load_file", lambda *a, **k: calls.append(a))
     with pytest.raises(DataError, match="SHA-256"):
