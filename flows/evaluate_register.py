@@ -26,7 +26,7 @@ from flows.caching import output_checked_key, retry_transient
 from flows.train_forecaster import artifact_digest
 
 EVAL_CODE = ("pincode/eval", "pincode/baselines", "pincode/model", "pincode/data/loader.py")
-ANALYTIC = ("unicycle", "constant_velocity")
+ANALYTIC = ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity")
 
 
 def _tracker(profile: str):
@@ -65,14 +65,20 @@ def _evaluate(models: dict[str, Any], dataset_path: str, profile: str, aliases: 
     return evaluate(models, dataset_path, hs, split=cfg.split, config=cfg, aliases=aliases)
 
 
-def _baselines(learned: dict[str, str] | None = None) -> dict[str, Any]:
-    """The analytic baselines, and the learned ones loaded from their artifact folders."""
+def _baselines(dataset_path: str, learned: dict[str, str] | None = None) -> dict[str, Any]:
+    """The analytic baselines (the calibrated ones fitted on the dataset's train days), and the learned
+    ones loaded from their artifact folders (scored up to the horizon each was trained for)."""
     from pincode.baselines.artifact import load_baseline
     from pincode.baselines.registry import analytic_baseline
+    from pincode.data.loader import open_dataset
 
-    models: dict[str, Any] = {name: analytic_baseline(name) for name in ANALYTIC}
+    dataset = open_dataset(dataset_path)
+    models: dict[str, Any] = {name: analytic_baseline(name, dataset=dataset) for name in ANALYTIC}
     for name, folder in sorted((learned or {}).items()):
         models[name] = load_baseline(folder)
+        trained = json.loads((Path(folder) / "config.json").read_text(encoding="utf-8")).get("trained") or {}
+        if trained.get("horizon_s"):
+            models[name].trained_horizon_s = int(trained["horizon_s"])
     return models
 
 
@@ -93,7 +99,7 @@ def evaluate_challenger(dataset_path: str, dataset_id: str, model_dir: str, out_
 
     model = load_artifact(model_dir)
     name = f"pincode_{model.config.layout}"
-    result = _evaluate({name: model, **_baselines(learned)}, dataset_path, profile, aliases={"pincode": name})
+    result = _evaluate({name: model, **_baselines(dataset_path, learned)}, dataset_path, profile, aliases={"pincode": name})
     written = write_report(result, out_dir, _eval_config(profile).histogram_horizon_s)
     return {"json": str(written["evaluation.json"]), "report_dir": out_dir, "outputs": [str(written["evaluation.json"])]}
 
@@ -134,9 +140,17 @@ def version_tags(report: dict[str, Any], champion: dict[str, Any] | None, gate_h
     """Registry tags: ADE per horizon of ``pincode``, the unicycle's, the champion's, the dataset id."""
     tags: dict[str, str] = {"dataset_id": str(report.get("dataset")), "windows": str(report.get("windows"))}
     models = report.get("models", {})
-    for name, prefix in (("pincode", "ade_m"), ("unicycle", "unicycle_ade_m")):
+    tags["split"] = str(report.get("split"))
+    tags["split_days"] = ",".join(report.get("split_days") or [])
+    for name, prefix in (("pincode", "ade_m"), ("unicycle", "unicycle_ade_m"),
+                         ("calibrated_unicycle", "calibrated_unicycle_ade_m"),
+                         ("calibrated_unicycle_per_robot", "calibrated_unicycle_per_robot_ade_m")):
         for h, v in (models.get(name, {}).get("ade_m") or {}).items():
             tags[f"{prefix}.{h}s"] = str(v)
+        for h, (lo, hi) in (models.get(name, {}).get("ade_ci_m") or {}).items():
+            tags[f"{prefix}_ci.{h}s"] = f"{lo:.4f},{hi:.4f}"
+    for h, r in (models.get("pincode", {}).get("ratio_to_reference") or {}).items():
+        tags[f"ratio_to_unicycle.{h}s"] = str(r)
     if champion is not None:
         cj = _champion_report(champion)
         for h, v in ((cj or {}).get("models", {}).get("champion", {}).get("ade_m") or {}).items():
@@ -166,7 +180,7 @@ def register_challenger(run_id: str, model_dir: str, evaluation: dict[str, Any],
 @task(name="gate", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
 def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | None, profile: str) -> dict[str, Any]:
     """Decide with ``pincode.gates.decide``; tag the version; promote on ``promote``. Fails closed."""
-    from pincode.gates import GateEvidence, ade_at, decide
+    from pincode.gates import GateEvidence, ade_at, decide, reference_ade
 
     cfg = gate_config(profile)
     h = cfg.horizon_s
@@ -175,8 +189,9 @@ def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | No
     cj = _champion_report(champion)
     if champion is not None and cj is not None:
         champ_ade, champ_ds = ade_at(cj, "champion", h), champion["dataset_id"]
+    ref_name, ref_ade = reference_ade(report, cfg)
     evidence = GateEvidence(dataset_id=str(report.get("dataset")), challenger_ade_m=ade_at(report, "pincode", h),
-                            unicycle_ade_m=ade_at(report, "unicycle", h),
+                            unicycle_ade_m=ref_ade, reference=ref_name,
                             champion_version=champion["version"] if champion else None,
                             champion_ade_m=champ_ade, champion_dataset_id=champ_ds)
     decision = decide(evidence, cfg)
@@ -185,7 +200,8 @@ def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | No
     tracker = _tracker(profile)
     tags = decision.tags()
     tags.update({"gate.horizon_s": str(h), "gate.max_ade_m": str(cfg.max_ade_m),
-                 "gate.unicycle_margin": str(cfg.unicycle_margin), "gate.champion_margin": str(cfg.champion_margin)})
+                 "gate.unicycle_margin": str(cfg.unicycle_margin), "gate.champion_margin": str(cfg.champion_margin),
+                 "gate.reference": ref_name, "gate.split": str(report.get("split"))})
     tracker.tag_version(version, tags)
     previous = tracker.promote(version, decision.reason, by="gate") if decision.promote else None
     champion_now = tracker.aliases().get("champion")
@@ -203,6 +219,10 @@ def ade_table(report: dict[str, Any], champion: dict[str, Any] | None) -> tuple[
     hs = [int(h) for h in report.get("horizons_s", [])]
     rows = {name: {str(h): m.get("ade_m", {}).get(str(h)) for h in hs} for name, m in report.get("models", {}).items()
             if not m.get("alias_of")}
+    for name, m in report.get("models", {}).items():
+        for h, ci in (m.get("ade_ci_m") or {}).items():
+            if name in rows:
+                rows[name][f"{h}_ci"] = ci
     cj = _champion_report(champion)
     if champion is not None and cj is not None:
         rows[f"champion v{champion['version']}"] = {str(h): cj["models"]["champion"]["ade_m"].get(str(h)) for h in hs}
@@ -218,12 +238,19 @@ def markdown_report(month: str | None, report: dict[str, Any], champion: dict[st
     hs, rows = ade_table(report, champion)
     head = "| model | " + " | ".join(f"ADE@{h}s [m]" for h in hs) + " |"
     lines = [f"# Monthly retrain {month or ''}".rstrip(), "",
-             f"Dataset `{report.get('dataset')}`, {report.get('windows')} validation windows."]
+             f"Dataset `{report.get('dataset')}`, {report.get('windows')} windows of the `{report.get('split')}` "
+             f"split (days {', '.join(report.get('split_days') or []) or 'n/a'}; held out from training and from "
+             "every choice when `test`)."]
+    unc = report.get("uncertainty")
+    if unc:
+        lines += ["", f"Brackets: {unc['level']:.0%} interval, {unc['method']} over {unc['n_blocks']} {unc['blocks']} "
+                      f"blocks."]
     if selection:
         lines += ["", f"Model of this run: {selection}."]
     lines += ["", head, "|" + "---|" * (len(hs) + 1)]
     for name, per in rows.items():
-        cells = [("-" if per.get(str(h)) is None else f"{per[str(h)]:.3f}") for h in hs]
+        cells = [("-" if per.get(str(h)) is None else f"{per[str(h)]:.3f}"
+                  + (f" [{per[f'{h}_ci'][0]:.3f}, {per[f'{h}_ci'][1]:.3f}]" if per.get(f"{h}_ci") else "")) for h in hs]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines += ["", f"**Verdict: {decision['verdict']}** for version {decision['version']}: {decision['reason']}", "",
               f"Champion now: version {decision['champion'] or 'none'}."]

@@ -23,6 +23,8 @@ from typing import Any, Literal, Mapping
 from pincode.config import require
 
 Verdict = Literal["promote", "reject"]
+REFERENCES = ("unicycle", "calibrated_unicycle")
+CALIBRATED = ("calibrated_unicycle", "calibrated_unicycle_per_robot")
 
 
 @dataclass(frozen=True)
@@ -42,11 +44,17 @@ class GateConfig:
     champion_margin: float = 0.0
     """Fraction by which the challenger must beat the re-evaluated champion (0 = just below it)."""
 
+    reference: str = "unicycle"
+    """The baseline of check 2: ``unicycle`` (raw odometry) or ``calibrated_unicycle`` (the stronger of
+    ``calibrated_unicycle`` and ``calibrated_unicycle_per_robot`` on the same windows: the bar a
+    fleet engineer gets in seconds, :func:`reference_ade`)."""
+
     def __post_init__(self) -> None:
         require(isinstance(self.horizon_s, int) and self.horizon_s > 0, f"gates.horizon_s must be a positive integer of seconds, got {self.horizon_s!r}")
         require(_finite(self.max_ade_m) and self.max_ade_m > 0, f"gates.max_ade_m must be a positive number of metres, got {self.max_ade_m!r}")
         require(_finite(self.unicycle_margin) and self.unicycle_margin < 1.0,
                 f"gates.unicycle_margin must be a fraction below 1 (negative: a tolerance), got {self.unicycle_margin!r}")
+        require(self.reference in REFERENCES, f"gates.reference must be one of {', '.join(REFERENCES)}, got {self.reference!r}")
         require(_finite(self.champion_margin) and 0.0 <= self.champion_margin < 1.0,
                 f"gates.champion_margin must be a fraction in [0, 1), got {self.champion_margin!r}")
 
@@ -72,6 +80,9 @@ class GateEvidence:
 
     champion_dataset_id: str | None = None
     """Dataset the champion was re-evaluated on; must equal ``dataset_id``."""
+
+    reference: str = "unicycle"
+    """Name of the baseline whose ADE is ``unicycle_ade_m`` (for the reason line)."""
 
 
 @dataclass(frozen=True)
@@ -122,7 +133,8 @@ def decide(evidence: GateEvidence, config: GateConfig) -> GateDecision:
     h = config.horizon_s
     checks: dict[str, bool] = {}
     ade = evidence.challenger_ade_m
-    for name, value in (("challenger ADE", ade), ("unicycle ADE", evidence.unicycle_ade_m)):
+    ref = evidence.reference
+    for name, value in (("challenger ADE", ade), (f"{ref} ADE", evidence.unicycle_ade_m)):
         problem = _bad_number(f"{name}@{h}s", value)
         if problem:
             return GateDecision("reject", f"fail closed: {problem}", checks)
@@ -137,12 +149,12 @@ def decide(evidence: GateEvidence, config: GateConfig) -> GateDecision:
     if not checks["unicycle"]:
         return GateDecision(
             "reject",
-            f"ADE@{h}s {ade:.4f} m is not below unicycle {evidence.unicycle_ade_m:.4f} m "
+            f"ADE@{h}s {ade:.4f} m is not below {ref} {evidence.unicycle_ade_m:.4f} m "
             f"by margin {config.unicycle_margin:.0%} (bar {uni_bar:.4f} m)",
             checks,
         )
 
-    passed = f"ADE@{h}s {ade:.4f} m < limit {config.max_ade_m:.4f} m and < unicycle bar {uni_bar:.4f} m"
+    passed = f"ADE@{h}s {ade:.4f} m < limit {config.max_ade_m:.4f} m and < {ref} bar {uni_bar:.4f} m"
     if evidence.champion_version is None:
         return GateDecision("promote", f"first champion: {passed}", checks)
 
@@ -186,3 +198,18 @@ def ade_at(report: Mapping[str, Any], model: str, horizon_s: int) -> float | Non
         return float(value)
     except (TypeError, ValueError):
         return math.nan
+
+
+def reference_ade(report: Mapping[str, Any], config: GateConfig) -> tuple[str, float | None]:
+    """``(name, ADE [m])`` of the gate's reference baseline at ``config.horizon_s`` in an evaluation JSON.
+
+    ``reference = "calibrated_unicycle"``: the lower of the two calibrated rows present; when neither
+    was evaluated, ``(calibrated_unicycle, None)`` so the gate fails closed rather than fall back.
+    """
+    if config.reference == "unicycle":
+        return "unicycle", ade_at(report, "unicycle", config.horizon_s)
+    found = [(v, n) for n in CALIBRATED if (v := ade_at(report, n, config.horizon_s)) is not None]
+    if not found:
+        return "calibrated_unicycle", None
+    value, name = min(found)
+    return name, value

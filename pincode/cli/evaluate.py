@@ -36,13 +36,20 @@ def _horizons(text: str | None) -> tuple[int, ...] | None:
               help="Train requested learned baselines missing from --model/--baselines-dir (same loss and schedule as PINCoDE).")
 @click.option("--horizons", "horizons", default=None,
               help="Comma-separated horizons [s] (default: the profile's, curriculum ones when the windows are long enough).")
-@click.option("--split", default=None, help="Split to evaluate (profile default: val).")
+@click.option("--split", default=None,
+              help="Split to evaluate: test (the profiles' default: days no choice was made on), val, train.")
 @click.option("--max-windows", type=int, default=None, help="Evaluate only the first N windows (default: all).")
 @click.option("--stride", type=int, default=None, help="Evaluate every K-th window (windows overlap; default 1: all).")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the evaluation JSON here ('-' for stdout).")
 @click.option("--report", "report_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Write the report (Markdown tables, PNG figures) into this folder.")
+@click.option("--train-ablations", is_flag=True,
+              help="Train the ablations (pincode_no_physics, pincode_no_prior, node_no_controls) into MODEL/ablations "
+                   "with the run's data, budget and schedule, when missing; --model must be a training run folder.")
+@click.option("--tables", "tables_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the paper's tables (I, II, curriculum, III, moving/standing) with intervals into this "
+                   "Markdown file (docs/results.md), replacing this profile's section only.")
 @click.option("--fleet-dataset", "fleet_dataset", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
               help="Also evaluate the PINCoDE models on this fleet dataset (--top-n 100): paper Table III.")
 @click.option("--finetuned", "finetuned", multiple=True, type=click.Path(file_okay=False, exists=True, path_type=Path),
@@ -54,7 +61,7 @@ def _horizons(text: str | None) -> tuple[int, ...] | None:
 @click.option("--quiet", is_flag=True, help="No progress lines.")
 def command(model: str | None, dataset: Path, baselines: str | None, baselines_dir: Path | None, train_missing: bool,
             horizons: str | None, split: str | None, max_windows: int | None, stride: int | None, json_path: Path | None,
-            report_dir: Path | None, fleet_dataset: Path | None, finetuned: tuple[Path, ...], plans_dir: Path | None,
+            report_dir: Path | None, train_ablations: bool, tables_path: Path | None, fleet_dataset: Path | None, finetuned: tuple[Path, ...], plans_dir: Path | None,
             fleet_stride: int | None, profile: str, quiet: bool) -> None:
     """Evaluate models and baselines on the same windows, horizons and controls of DATASET.
 
@@ -69,6 +76,7 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
     from pincode.eval.models import load_models, resolve_uri
     from pincode.eval.report import write_report
     from pincode.model.config import ModelConfig
+    from pincode.train.config import TrainConfig
 
     config = load_section(profile, "evaluate", EvalConfig, split=split, max_windows=max_windows, stride=stride)
     if config.threads:
@@ -82,7 +90,11 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
         raise PincodeError("nothing to evaluate: give --model and/or --baselines")
 
     ds = open_dataset(dataset)
+    if config.split not in ds.splits:
+        raise PincodeError(f"dataset {ds.id} has no {config.split!r} split (it has {', '.join(ds.splits)}); rebuild it "
+                           f"with [dataset] test_fraction > 0 (or test_start/test_end), or pass --split val")
     window_s = dataset_window_s(ds)
+    train_config = load_section(profile, "train", TrainConfig)
     if horizons is not None:
         hs = check_horizons(_horizons(horizons), window_s)
     else:
@@ -94,7 +106,9 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
     with tempfile.TemporaryDirectory(prefix="pincode-eval-") as tmp:
         if model is not None:
             path = resolve_uri(model, Path(tmp), profile) if model.startswith("models:/") else Path(model)
-            models, aliases, info = load_models(path, layout, config.device)
+            if train_ablations:
+                _train_ablations(path, dataset, profile, quiet)
+            models, aliases, info = load_models(path, layout, config.device, train_config=train_config)
             for name in [n for n in models if n in LEARNED and n not in wanted]:
                 del models[name], info[name]  # learned baselines not asked for
         if baselines_dir is not None and baselines_dir.exists():
@@ -104,7 +118,7 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
                     models[name], info[name] = m, found_info[name]
         for name in wanted:
             if name in ANALYTIC:
-                models[name] = analytic_baseline(name)
+                models[name] = analytic_baseline(name, dataset=ds)
         missing = [n for n in wanted if n in LEARNED and n not in models]
         if missing and train_missing:
             if baselines_dir is None:
@@ -146,6 +160,8 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
         write_text_atomic(json_path, json.dumps(doc, indent=2) + "\n")
     if report_dir is not None:
         write_report(result, report_dir, config.histogram_horizon_s, fleet=fleet)
+    if tables_path is not None:
+        _write_tables(doc, tables_path, profile)
     if json_path is None or str(json_path) != "-":
         click.echo(summary_table(doc))
         if fleet is not None:
@@ -154,12 +170,66 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
             click.echo(fleet_table(fleet, result))
 
 
+def _train_ablations(run: Path, dataset: Path, profile: str, quiet: bool) -> None:
+    """Train the ablations missing under ``run/ablations`` (resume skips the finished ones)."""
+    from pincode.train.ablations import train_ablations
+    from pincode.train.stages import load_stage_config
+
+    if not (run / "ae" / "model").is_dir():
+        raise PincodeError(f"--train-ablations: {run} is not a training run folder (no ae/model); "
+                           "give the folder `pincode train` wrote")
+    for name, result in train_ablations(dataset, load_stage_config(profile), run, resume=True,
+                                        progress=not quiet).items():
+        click.echo(f"ablation {name}: {result.steps} steps, {result.seconds:.0f} s", err=True)
+
+
+def _write_tables(doc: dict, path: Path, profile: str) -> None:
+    """This profile's section of the results file, with the command line and the machine."""
+    import shlex
+    import sys
+
+    from pincode.bench.machine import machine_info
+    from pincode.eval.results_doc import render_results, write_results
+
+    command = "pincode " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    info = machine_info()
+    machine = f"{info['cpu']}, {info['cores']} cores, torch {info['torch']}, {cpu_flags_note()}"
+    name = Path(profile).stem
+    write_results(path, name, render_results(doc, profile=name, command=command, machine=machine))
+    click.echo(f"tables: {path} (section {name})", err=True)
+
+
+def cpu_flags_note() -> str:
+    """Which of the precision-relevant CPU flags this machine has (avx2, avx512f, avx512_bf16, amx_bf16)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text(errors="replace")
+    except OSError:
+        return "CPU flags unknown"
+    flags = set(next((ln.split(":", 1)[1].split() for ln in text.splitlines() if ln.startswith("flags")), []))
+    have = [f for f in ("avx2", "avx512f", "avx512_bf16", "amx_bf16") if f in flags]
+    return "flags " + (" ".join(have) if have else "none of avx2/avx512/amx")
+
+
 def summary_table(doc: dict) -> str:
-    """A plain-text ADE table of an evaluation JSON (one line per model)."""
+    """A plain-text ADE table of an evaluation JSON (one line per model; ``± half-width`` of the 95 % interval)."""
     hs = [str(h) for h in doc["horizons_s"]]
-    lines = [f"dataset {doc['dataset']} split {doc['split']}: {doc['windows']} windows x {doc['robots']} robots",
-             f"{'model':<28}" + "".join(f"{'ADE@' + h + 's':>11}" for h in hs) + f"{'params':>10}"]
+    unc = doc.get("uncertainty")
+    lines = [f"dataset {doc['dataset']} split {doc['split']} ({', '.join(doc.get('split_days', [])) or 'days n/a'}): "
+             f"{doc['windows']} windows x {doc['robots']} robots",
+             f"{'model':<32}" + "".join(f"{'ADE@' + h + 's':>16}" for h in hs) + f"{'params':>10}"]
     for name, m in doc["models"].items():
         params = "-" if m.get("params") is None else str(m["params"])
-        lines.append(f"{name:<28}" + "".join(f"{m['ade_m'][h]:>11.3f}" for h in hs) + f"{params:>10}")
+        cells = []
+        for h in hs:
+            if h not in m["ade_m"]:
+                cells.append(f"{'-':>16}")
+            elif h in m.get("ade_ci_m", {}):
+                lo, hi = m["ade_ci_m"][h]
+                cells.append(f"{m['ade_m'][h]:>9.3f} ±{(hi - lo) / 2:.3f}")
+            else:
+                cells.append(f"{m['ade_m'][h]:>16.3f}")
+        lines.append(f"{name:<32}" + "".join(cells) + f"{params:>10}")
+    if unc:
+        lines.append(f"± : half-width of the {unc['level']:.0%} interval, {unc['method']} over {unc['n_blocks']} "
+                     f"{unc['blocks']} blocks ({unc['draws']} draws)")
     return "\n".join(lines)

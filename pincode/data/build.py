@@ -233,4 +233,16 @@ def build_dataset(lake: str | Path, out_root: str | Path, config: DatasetConfig,
         con.close()
         if stage.exists():
             shutil.rmtree(stage, ignore_errors=True)
+    _store_calibration(final)
     return _info_from_manifest(final, built=True, seconds=seconds)
+
+
+def _store_calibration(folder: Path) -> None:
+    """Fit the odometry calibration on the train days and store it beside the stats (``calibration.json``).
+
+    Derived data, like the stats: the calibrated-unicycle baselines read it instead of refitting.
+    """
+    from pincode.data.calibration import load_or_fit_calibration
+    from pincode.data.loader import open_dataset
+
+    load_or_fit_calibration(open_dataset(folder))

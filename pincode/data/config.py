@@ -52,6 +52,11 @@ class DatasetConfig:
     train_fraction: float = 0.8
     """Share of (non-test) days used for training; the earliest days train, the later ones validate."""
 
+    test_fraction: float = 0.0
+    """Share of the days held out as ``test`` (the last ``max(1, floor(test_fraction * n))`` days; 0: none).
+    Test days serve only the reported and gated figures, never a choice (DESIGN §4). Exclusive with
+    ``test_start``/``test_end``."""
+
     start: str | None = None
     """First day ``YYYY-MM-DD`` of the lake to use (inclusive); None: the lake's first day."""
 
@@ -78,6 +83,9 @@ class DatasetConfig:
         require(isinstance(self.top_n, int) and 1 <= self.top_n <= 10000,
                 f"top_n must be an integer in [1, 10000], got {self.top_n!r}")
         require(0.0 < self.train_fraction <= 1.0, f"train_fraction must be in (0, 1], got {self.train_fraction}")
+        require(0.0 <= self.test_fraction < 1.0, f"test_fraction must be in [0, 1), got {self.test_fraction}")
+        require(not (self.test_fraction > 0 and self.test_start is not None),
+                "give either test_fraction or test_start/test_end for the test split, not both")
         require(isinstance(self.edge_pad_s, int) and 10 <= self.edge_pad_s <= 3600,
                 f"edge_pad_s must be an integer in [10, 3600] s, got {self.edge_pad_s!r}")
         start, end = parse_day(self.start, "start"), parse_day(self.end, "end")

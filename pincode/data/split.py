@@ -1,6 +1,8 @@
 """The day-based split: whole days to ``train``, ``val`` or ``test`` (DESIGN §4).
 
-Days of an optional held-out test range go to ``test``; of the remaining days in order, the first
+Days of an optional held-out test range (``test_start .. test_end``), or the last
+``max(1, floor(test_fraction * n))`` days when ``test_fraction > 0``, go to ``test``; of the
+remaining days in order, the first
 ``floor(train_fraction * n)`` train and the later ones validate (at least one of each when
 ``train_fraction < 1``). A window belongs to the split of its first sample's day and is dropped
 when its last sample falls on a day of another split, so no two splits share a day or a second.
@@ -29,6 +31,12 @@ def split_days(days: list[dt.date], config: DatasetConfig) -> dict[dt.date, str]
         raise DataError("no days with 1 Hz data to split")
     test = config.test_range
     test_days = [d for d in days if test is not None and test[0] <= d <= test[1]]
+    if config.test_fraction > 0:
+        if len(days) < 3:
+            raise DataError(f"test_fraction = {config.test_fraction} needs at least 3 days with data (train, val and "
+                            f"test), got {len(days)} ({days[0]} .. {days[-1]})")
+        n_test = max(1, math.floor(config.test_fraction * len(days) + 1e-9))
+        test_days = days[-n_test:]
     rest = [d for d in days if d not in set(test_days)]
     if not rest:
         raise DataError(f"every day with data ({days[0]} .. {days[-1]}) is in the test range; nothing to train on")

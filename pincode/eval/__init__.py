@@ -6,4 +6,7 @@ the report (Markdown tables, PNG figures). Public API by module; nothing runs at
 - :mod:`pincode.eval.models`: ``load_models`` (artifact folders -> named forecasters)
 - :mod:`pincode.eval.report`: ``write_report``; :mod:`pincode.eval.plots`: the figures
 - :mod:`pincode.eval.config`: ``EvalConfig`` (profile table ``[evaluate]``)
+- :mod:`pincode.eval.uncertainty`: ``block_labels``, ``bootstrap``, ``compare``, ``BootstrapResult``, ``Interval``
+  (paired block-bootstrap intervals over days or hours)
+- :mod:`pincode.eval.results_doc`: ``render_results``, ``write_results`` (``docs/results.md``, ``pincode evaluate --tables``)
 """

@@ -17,7 +17,8 @@ class EvalConfig:
     curriculum_horizons_s: tuple[int, ...] = (120, 180, 240)
     """Longer horizons for curriculum models [s]; scored for every model when the windows are long enough."""
     split: str = "val"
-    """Dataset split evaluated."""
+    """Dataset split evaluated: ``test`` for every reported or gated figure (the profiles), ``val`` for
+    choices (stage, layout, hyperparameters), ``train`` for diagnostics."""
     batch_size: int = 256
     """Windows per evaluation batch."""
     max_windows: int = 0
@@ -38,6 +39,14 @@ class EvalConfig:
     """Torch device for the forecasts."""
     threads: int = 1
     """torch intra-op threads of ``pincode evaluate`` (1 is fastest on a shared 2-core CPU; 0 keeps torch's default)."""
+    interval_draws: int = 1000
+    """Bootstrap draws of the 95 % intervals (:mod:`pincode.eval.uncertainty`); 0 turns intervals off."""
+    interval_level: float = 0.95
+    """Coverage of the intervals."""
+    interval_min_days: int = 5
+    """Resample whole days when the split has at least this many, else blocks of ``interval_block_s``."""
+    interval_block_s: int = 3600
+    """Block length [s] of window start times when there are too few days (1 h: 15 disjoint 240 s windows)."""
     learned: BaselineConfig = field(default_factory=BaselineConfig)
     """How the learned baselines are built and sized (table ``[evaluate.learned]``)."""
 
@@ -46,7 +55,12 @@ class EvalConfig:
                 f"horizons_s must be positive seconds, got {self.horizons_s}")
         require(all(h >= 1 for h in self.curriculum_horizons_s),
                 f"curriculum_horizons_s must be positive seconds, got {self.curriculum_horizons_s}")
-        require(self.split in ("train", "val"), f"split must be train or val, got {self.split!r}")
+        require(self.split in ("train", "val", "test"), f"split must be train, val or test, got {self.split!r}")
+        require(self.interval_draws == 0 or self.interval_draws >= 100,
+                f"interval_draws must be 0 (off) or >= 100, got {self.interval_draws}")
+        require(0.5 <= self.interval_level < 1.0, f"interval_level must be in [0.5, 1), got {self.interval_level}")
+        require(self.interval_min_days >= 2, f"interval_min_days must be >= 2, got {self.interval_min_days}")
+        require(self.interval_block_s >= 60, f"interval_block_s must be >= 60 s, got {self.interval_block_s}")
         require(self.batch_size >= 1, f"batch_size must be >= 1, got {self.batch_size}")
         require(self.stride >= 1, f"stride must be >= 1, got {self.stride}")
         require(self.max_windows >= 0, f"max_windows must be >= 0, got {self.max_windows}")

@@ -9,6 +9,7 @@ the evaluation JSON of DESIGN §6. :func:`evaluate_batches` is the same over any
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -78,6 +79,16 @@ class EvalResult:
     """Alias -> model name (``pincode`` -> the profile's layout); aliases are repeated in the JSON."""
     examples: Examples | None = None
     """Windows kept for the trajectory figure (not in the JSON)."""
+    window_ids: np.ndarray | None = None
+    """``(windows,)`` int64 ids of the windows scored, in scoring order (rows of ``index.parquet``)."""
+    uncertainty: dict[str, Any] | None = None
+    """The intervals (:meth:`pincode.eval.uncertainty.BootstrapResult.to_json`), None when off."""
+    split_days: list[str] = field(default_factory=list)
+    """Days (``YYYY-MM-DD``) of the split, from the dataset manifest."""
+
+    def window_errors(self, name: str, horizon_s: int) -> np.ndarray:
+        """``(windows,)`` per-window ADE@``horizon_s`` [m] of model ``name`` (mean over the window's robots)."""
+        return self.models[name].metrics[horizon_s].trajectory_ade_m.reshape(self.windows, self.robots).mean(axis=1)
 
     def to_json(self) -> dict[str, Any]:
         """DESIGN §6: ``{"dataset", "split", "windows", "horizons_s", "models": {NAME: {"ade_m", "fde_m", ...}}}``.
@@ -101,12 +112,15 @@ class EvalResult:
                 "seconds": res.seconds,
                 "info": res.info,
             }
+            if self.uncertainty is not None and name in self.uncertainty["models"]:
+                models[name].update(self.uncertainty["models"][name])
         for alias, target in self.aliases.items():
             if target in models and alias not in models:
                 models[alias] = dict(models[target], alias_of=target)
-        return {
+        doc = {
             "dataset": self.dataset,
             "split": self.split,
+            "split_days": list(self.split_days),
             "windows": self.windows,
             "robots": self.robots,
             "trajectories": self.windows * self.robots,
@@ -115,11 +129,24 @@ class EvalResult:
             "moving_threshold_m": self.moving_threshold_m,
             "models": models,
         }
+        if self.uncertainty is not None:
+            doc["uncertainty"] = {k: v for k, v in self.uncertainty.items() if k != "models"}
+        return doc
 
     def save_json(self, path: str | Path) -> Path:
         """Write :meth:`to_json` to ``path`` atomically."""
         write_text_atomic(path, json.dumps(self.to_json(), indent=2, sort_keys=False) + "\n")
         return Path(path)
+
+
+def scored_horizons(model: Any, horizons: tuple[int, ...]) -> tuple[int, ...]:
+    """The ``horizons`` a model is scored at: all, or for a model trained to ``trained_horizon_s``
+    (the learned baselines) only those up to it, forecast at that length (a transformer's early
+    steps depend on how long the decoded sequence is). At least the shortest horizon."""
+    limit = getattr(model, "trained_horizon_s", None)
+    if not limit:
+        return horizons
+    return tuple(h for h in horizons if h <= limit) or horizons[:1]
 
 
 def parameters_of(model: Any) -> int | None:
@@ -173,6 +200,7 @@ def evaluate_batches(
     accs: dict[str, MetricAccumulator] = {}
     seconds = dict.fromkeys(models, 0.0)
     windows, robots, dt_s = 0, 0, 1.0
+    window_ids: list[np.ndarray] = []
     candidates: list[tuple[float, np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
     for batch in batches:
         if window_s is None and not accs:
@@ -180,7 +208,8 @@ def evaluate_batches(
             longest = max(horizons)
         if not accs:
             dt_s, robots = batch.dt_s, batch.poses.shape[1]
-            accs = {name: MetricAccumulator(horizons, dt_s, config.moving_threshold_m) for name in models}
+            scored = {name: scored_horizons(model, horizons) for name, model in models.items()}
+            accs = {name: MetricAccumulator(scored[name], dt_s, config.moving_threshold_m) for name in models}
         if config.max_windows and windows >= config.max_windows:
             break
         if config.max_windows:
@@ -192,19 +221,25 @@ def evaluate_batches(
         batch = batch.prefix(longest).to(config.device)
         predictions = {}
         for name, model in models.items():
+            own = batch.prefix(max(scored[name])) if max(scored[name]) < longest else batch
             started = time.perf_counter()
             with torch.no_grad():
-                pred = model.forecast(batch.initial_pose, batch.controls, batch.dt_s)
+                if hasattr(model, "forecast_windows"):  # needs the windows' robot ids (per-robot calibration)
+                    pred = model.forecast_windows(own.initial_pose, own.controls, own.dt_s, own.window_id)
+                else:
+                    pred = model.forecast(own.initial_pose, own.controls, own.dt_s)
             seconds[name] += time.perf_counter() - started
-            if tuple(pred.shape) != tuple(batch.poses.shape):
-                raise DataError(f"model {name} returned poses {tuple(pred.shape)}, expected {tuple(batch.poses.shape)}")
+            if tuple(pred.shape) != tuple(own.poses.shape):
+                raise DataError(f"model {name} returned poses {tuple(pred.shape)}, expected {tuple(own.poses.shape)}")
             if not torch.isfinite(pred).all():
                 raise DataError(f"model {name} returned non-finite poses")
-            accs[name].update(pred, batch.poses)
-            predictions[name] = pred
+            accs[name].update(pred, own.poses)
+            if own is batch:
+                predictions[name] = pred
         if config.examples:
             candidates.append(_most_moving(batch, predictions))
         windows += batch.poses.shape[0]
+        window_ids.append(batch.window_id.cpu().numpy().astype(np.int64))
         if progress is not None:
             progress(batch.poses.shape[0])
     if windows == 0:
@@ -216,7 +251,7 @@ def evaluate_batches(
     }
     examples = _examples(candidates, config.examples) if candidates else None
     return EvalResult(dataset_id, split, windows, robots, horizons, results, dt_s, config.moving_threshold_m,
-                      dict(aliases or {}), examples)
+                      dict(aliases or {}), examples, np.concatenate(window_ids))
 
 
 def _most_moving(batch: WindowBatch, predictions: dict[str, torch.Tensor]):
@@ -263,8 +298,75 @@ def evaluate(
         batches = _strided(dataset, split, max(horizons), config.batch_size, config.stride)
     else:
         batches = dataset.batches(split, max(horizons), config.batch_size, shuffle=False)
-    return evaluate_batches(models, batches, horizons, dataset_id=dataset.id, split=split, window_s=window_s,
-                            config=config, aliases=aliases, info=info, progress=progress)
+    result = evaluate_batches(models, batches, horizons, dataset_id=dataset.id, split=split, window_s=window_s,
+                              config=config, aliases=aliases, info=info, progress=progress)
+    days = list(dataset.manifest["splits"].get(split, {}).get("days", []))
+    return with_intervals(dataclasses.replace(result, split_days=days), window_start_s(dataset, result.window_ids),
+                          config)
+
+
+def window_start_s(dataset: Any, window_ids: np.ndarray) -> np.ndarray | None:
+    """``(windows,)`` start times [s since the epoch, UTC] of ``window_ids`` from the dataset's
+    ``index.parquet`` (None for a folder without one: no intervals then)."""
+    import pyarrow.parquet as pq
+
+    path = Path(dataset.path) / "index.parquet"
+    if not path.is_file():
+        return None
+    table = pq.read_table(path, columns=["window_id", "start_ts"])
+    ids = table.column("window_id").to_numpy()
+    starts = table.column("start_ts").cast("int64").to_numpy() / 1e6  # timestamp[us] -> s
+    order = np.argsort(ids)
+    pos = np.searchsorted(ids[order], window_ids)
+    if np.any(pos >= ids.shape[0]) or np.any(ids[order][np.minimum(pos, ids.shape[0] - 1)] != window_ids):
+        raise DataError(f"dataset {dataset.id}: index.parquet lacks some of the evaluated window ids")
+    return starts[order][pos]
+
+
+def with_intervals(result: EvalResult, start_s: np.ndarray | None, config: EvalConfig,
+                   reference: str = "unicycle") -> EvalResult:
+    """``result`` with paired block-bootstrap intervals on every ADE and ratio to ``reference``.
+
+    Blocks are whole days when the windows span at least ``config.interval_min_days`` days, else
+    ``config.interval_block_s`` blocks of start time. With one block, or intervals off
+    (``interval_draws = 0``), the result is returned unchanged (``uncertainty`` None).
+    """
+    from pincode.eval.uncertainty import block_labels, bootstrap, compare
+
+    if config.interval_draws == 0 or result.window_ids is None or start_s is None:
+        return result
+    labels, kind, n_blocks = block_labels(start_s, min_days=config.interval_min_days, block_s=config.interval_block_s)
+    if n_blocks < 2:
+        return result
+    doc: dict[str, Any] = {"models": {}}
+    for h in result.horizons_s:  # per horizon: a learned baseline is not scored beyond its training horizon
+        errors = {name: result.window_errors(name, h)[:, None] for name, r in result.models.items() if h in r.metrics}
+        ref = reference if reference in errors else None
+        boot = bootstrap(errors, labels, reference=ref, draws=config.interval_draws, level=config.interval_level,
+                         seed=0, kind=kind).to_json([h])
+        for name, fields in boot.pop("models").items():
+            for key, value in fields.items():
+                doc["models"].setdefault(name, {}).setdefault(key, {}).update(value)
+        doc.update(boot)
+    main = result.aliases.get("pincode")
+    if main in result.models:  # the chosen model against every other one, paired (e.g. the strongest baseline)
+        paired: dict[str, Any] = {}
+        for other, res in result.models.items():
+            hs = [h for h in result.horizons_s if h in res.metrics and h in result.models[main].metrics]
+            if other == main or not hs:
+                continue
+            a = np.stack([result.window_errors(main, h) for h in hs], axis=1)
+            b = np.stack([result.window_errors(other, h) for h in hs], axis=1)
+            cmp = compare(a, b, labels, draws=config.interval_draws, level=config.interval_level, seed=0)
+            paired[other] = {
+                "diff_m": {str(h): float(cmp.diff[j]) for j, h in enumerate(hs)},
+                "diff_ci_m": {str(h): [float(v) for v in cmp.diff_ci[j]] for j, h in enumerate(hs)},
+                "ratio": {str(h): float(cmp.ratio[j]) for j, h in enumerate(hs)},
+                "ratio_ci": {str(h): [float(v) for v in cmp.ratio_ci[j]] for j, h in enumerate(hs)},
+                "significant": {str(h): bool(cmp.significant[j]) for j, h in enumerate(hs)},
+            }
+        doc["models"].setdefault(main, {})["paired"] = paired
+    return dataclasses.replace(result, uncertainty=doc)
 
 
 def _strided(dataset: Any, split: str, horizon_s: int, batch_size: int, stride: int):

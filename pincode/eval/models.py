@@ -16,7 +16,9 @@ Naming (DESIGN §6): a PINCoDE artifact is named by its config (``pincode_per_ro
 Autoencoder-only stages (``stage == "ae"``) are skipped; copies with identical weights (``OUT/model``
 is a copy of the last stage) are loaded once. When several artifacts share a name, the one trained to
 the longest horizon (``cde_60`` < ``curriculum_120`` < ... < ``curriculum_240``) keeps the plain name
-and the others are named ``<name>@<stage or folder>``. ``pincode`` is an alias of the profile's
+and the others are named ``<name>@<stage or folder>``, except in a training run folder, where the stage
+the run selected (:func:`run_selection`: the profile's ``select_stage`` rule on the stages'
+``metrics.json``, the model the retrain registers) keeps the plain name. ``pincode`` is an alias of the profile's
 layout (``pincode_<[model] layout>``) when present, else of the only PINCoDE layout found.
 """
 
@@ -31,7 +33,7 @@ from typing import Any
 from pincode.errors import DataError, PincodeError
 
 MAX_DEPTH = 4
-ABLATIONS = ("node_no_controls", "pincode_no_physics")
+ABLATIONS = ("node_no_controls", "pincode_no_physics", "pincode_no_prior")
 
 
 @dataclass
@@ -79,7 +81,9 @@ def _candidate(folder: Path, root: Path) -> Candidate | None:
             raise DataError(f"{path}: the artifact names no model (key 'name')")
         return Candidate(folder, "pincode", name, stage, _stage_horizon(stage), str(doc.get("weights_sha256") or folder),
                          {"folder": str(folder), "stage": stage, "trained_on": extra.get("dataset", ""),
-                          "layout": (doc.get("model") or {}).get("layout", "")})
+                          "layout": (doc.get("model") or {}).get("layout", ""),
+                          "unicycle_prior": bool((doc.get("model") or {}).get("unicycle_prior")
+                                                 or (doc.get("model") or {}).get("joint_unicycle_prior"))})
     if kind == "baseline":
         trained = doc.get("trained") or {}
         return Candidate(folder, "baseline", str(doc.get("name")), "", int(trained.get("horizon_s", 0) or 0),
@@ -113,14 +117,38 @@ def discover(path: str | Path) -> list[Candidate]:
     return out
 
 
-def name_candidates(cands: list[Candidate]) -> dict[str, Candidate]:
-    """Evaluation names: the longest-trained artifact of a name keeps it, the others get ``@stage``."""
+def run_selection(root: str | Path, train_config: Any) -> Path | None:
+    """The artifact folder of the stage the training run at ``root`` selected, or None (not a run folder).
+
+    The same rule the retrain applies before registering (``pincode.train.selection.select_stage`` with
+    ``[train] select_stage`` and ``selection_horizon_s`` on ``root/cde_<H>`` and ``root/curriculum_*``).
+    """
+    from pincode.train.selection import select_stage
+
+    root = Path(root)
+    stages = []
+    for path in [root / f"cde_{train_config.horizon_s}" / "metrics.json",
+                 *(root / f"curriculum_{h}" / "metrics.json" for h in train_config.curriculum_horizons_s)]:
+        if path.is_file():
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            doc["artifact"] = str(path.parent / "model")
+            stages.append(doc)
+    if not stages:
+        return None
+    chosen = select_stage(stages, train_config.selection_horizon_s, train_config.select_stage)
+    return Path(chosen.artifact)
+
+
+def name_candidates(cands: list[Candidate], selected: Path | None = None) -> dict[str, Candidate]:
+    """Evaluation names: the ``selected`` artifact, else the longest-trained one of a name keeps it;
+    the others get ``@stage``."""
     by_name: dict[str, list[Candidate]] = {}
     for c in cands:
         by_name.setdefault(c.name, []).append(c)
     named: dict[str, Candidate] = {}
+    chosen = selected.resolve() if selected is not None else None
     for name, group in by_name.items():
-        group = sorted(group, key=lambda c: (c.horizon_s, str(c.folder)), reverse=True)
+        group = sorted(group, key=lambda c: (c.folder.resolve() == chosen, c.horizon_s, str(c.folder)), reverse=True)
         named[name] = group[0]
         for c in group[1:]:
             folder_tag = c.folder.parent.name if c.folder.name == "model" else c.folder.name
@@ -164,19 +192,26 @@ def resolve_uri(uri: str, download_dir: Path, profile: str) -> Path:
     return tracker.download_forecaster(version, download_dir / f"v{version}")
 
 
-def load_models(path: str | Path, layout: str | None = None, device: str = "cpu"
+def load_models(path: str | Path, layout: str | None = None, device: str = "cpu", train_config: Any = None
                 ) -> tuple[dict[str, Any], dict[str, str], dict[str, dict[str, Any]]]:
-    """Load everything under ``path``: ``(name -> model, aliases, name -> provenance)``."""
+    """Load everything under ``path``: ``(name -> model, aliases, name -> provenance)``.
+
+    With ``train_config`` (the profile's ``TrainConfig``) and ``path`` a training run folder, the
+    stage the run selected is named plainly (and aliased ``pincode``), as in the retrain's report.
+    """
     from pincode.baselines.artifact import load_baseline
     from pincode.model.artifact import load_artifact
 
     models: dict[str, Any] = {}
     info: dict[str, dict[str, Any]] = {}
-    for name, cand in name_candidates(discover(path)).items():
+    selected = run_selection(path, train_config) if train_config is not None and Path(path).is_dir() else None
+    for name, cand in name_candidates(discover(path), selected).items():
         if cand.kind == "pincode":
             model = load_artifact(cand.folder).to(device).eval()
         else:
             model = load_baseline(cand.folder, device)
+            if cand.horizon_s:
+                model.trained_horizon_s = cand.horizon_s  # scored up to the horizon it was trained for
         models[name] = model
         info[name] = cand.info
     return models, pincode_alias(list(models), layout), info

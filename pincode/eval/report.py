@@ -77,10 +77,11 @@ def baselines_table(result: EvalResult) -> str:
     header = ["model"] + [f"ADE ({h} s)" for h in hs] + [f"FDE ({last} s)", "#params", f"ADE {last} s / PINCoDE"]
     rows = []
     for name, res in result.models.items():
-        ratio = "-" if not ref else f"{res.metrics[last].ade_m / ref:.2f}x"
+        scored = last in res.metrics  # a learned baseline is scored only up to its training horizon
+        ratio = "-" if not ref or not scored else f"{res.metrics[last].ade_m / ref:.2f}x"
         label = f"**{name}**" if name == main else name
-        rows.append([label] + [_m(res.metrics[h].ade_m) for h in hs] + [_m(res.metrics[last].fde_m),
-                                                                         _params(res.params), ratio])
+        rows.append([label] + [_m(res.metrics[h].ade_m if h in res.metrics else None) for h in hs]
+                    + [_m(res.metrics[last].fde_m if scored else None), _params(res.params), ratio])
     return _table(header, rows)
 
 
@@ -112,6 +113,8 @@ def moving_table(result: EvalResult, horizon_s: int) -> str:
     """ADE of moving and standing robots and the heading error at ``horizon_s``, per model."""
     rows = []
     for name, res in result.models.items():
+        if horizon_s not in res.metrics:
+            continue
         m = res.metrics[horizon_s]
         rows.append([name, _m(m.ade_m), _m(m.ade_moving_m), _m(m.ade_standing_m), f"{m.moving}/{m.moving + m.standing}",
                      f"{m.heading_rad:.3f} rad"])
@@ -122,6 +125,8 @@ def distribution_table(result: EvalResult, horizon_s: int) -> str:
     """Per-trajectory ADE quantiles at ``horizon_s``, per model."""
     rows = []
     for name, res in result.models.items():
+        if horizon_s not in res.metrics:
+            continue
         q = res.metrics[horizon_s].quantiles()
         rows.append([name] + [_m(q.get(k)) for k in ("p50", "p90", "p99", "max")])
     return _table(["model", "median", "p90", "p99", "max"], rows)
@@ -227,7 +232,7 @@ def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: i
     drawn = [n for n in (main, "unicycle") if n is not None and n in result.models]
     if not drawn:
         drawn = list(result.models)[:2]
-    errors = {n: result.models[n].metrics[hist_h].trajectory_ade_m for n in drawn}
+    errors = {n: result.models[n].metrics[hist_h].trajectory_ade_m for n in drawn if hist_h in result.models[n].metrics}
     written["error_histogram.png"] = plot_error_histogram(errors, hist_h, out / "error_histogram.png")
     figures["error_histogram.png"] = f"Per-trajectory ADE at {hist_h} s"
     ex = result.examples

@@ -3,8 +3,11 @@
 One config key, ``layout``, selects between the paper's ``joint`` model (one autoencoder and one
 latent CDE over the whole fleet of ``n_robots``) and ``per_robot`` (the same encoder / CDE / decoder
 applied to every robot with shared weights, any number of robots). The ablations of DESIGN §6 are
-switches here too: ``controls = false`` is ``node_no_controls`` (a neural ODE on the latent, time
-as the only path channel) and ``w_uni = w_acc = 0`` is ``pincode_no_physics``.
+switches here too, named by ``ablation`` (:mod:`pincode.model.ablations` builds each from the model
+it ablates): ``no_controls`` is ``node_no_controls`` (a neural ODE on the latent, time as the only
+path channel), ``no_physics`` is ``pincode_no_physics`` (``w_uni = w_acc = 0`` and no unicycle
+prior: the paper's "without physics"), ``no_prior`` is ``pincode_no_prior`` (the physics losses,
+no prior).
 """
 
 from __future__ import annotations
@@ -14,6 +17,11 @@ from dataclasses import dataclass
 from pincode.config import require
 
 LAYOUTS = ("joint", "per_robot")
+FIELD_INPUTS = ("latent", "latent_controls")
+PRED_LOSSES = ("mse", "distance")
+PHYSICS_RULES = ("euler", "trapezoid")
+ABLATIONS = {"no_physics": "pincode_no_physics", "no_prior": "pincode_no_prior", "no_controls": "node_no_controls"}
+"""Ablation switch -> the evaluation name of the model it gives (DESIGN §6)."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +66,19 @@ class ModelConfig:
     heading channels, as a block-diagonal ``(4N, 1 + 2N)`` field; the learnt MLP, which sees the whole
     fleet's latent, models the deviation (needs ``ae_skip``). Off by default: the paper's joint
     model has no prior. Ignored by per_robot and by ``controls = false``."""
+    field_inputs: str = "latent"
+    """What the vector field's MLP sees: ``latent`` (the paper: ``f(z)``) or
+    ``latent_controls`` (per_robot only: also the current controls ``X'(t)`` read from the path's
+    spline, scaled by their train stds, and the robot's site-frame heading as ``cos, sin`` of
+    ``theta`` and ``4 theta``: a CDE is linear in ``dX``, so ``f(z)`` alone cannot express slip only
+    while turning, or a rest that snaps; the site heading lets it learn grid-aligned aisles)."""
+    pred_loss: str = "mse"
+    """L_pred: ``mse`` (the paper: squared position + heading error, dominated by the late steps) or
+    ``distance`` (Euclidean position error + absolute heading error, the quantity ADE averages)."""
+    physics_rule: str = "euler"
+    """Discretisation of L_uni: ``euler`` (the paper: forward differences against ``v_t cos th_t``) or
+    ``trapezoid`` (the chord of each step against the trapezoid-averaged controls at the mid heading,
+    as the control path and the unicycle baseline integrate: zero on exact constant-control arcs)."""
     zero_init_field: bool = False
     """Zero-initialise the vector field's last layer (the latent starts constant; DESIGN §5 hint)."""
     interaction: bool = False
@@ -72,6 +93,9 @@ class ModelConfig:
     """Weight of L_uni (unicycle residual of the predicted trajectory against the reference controls)."""
     w_acc: float = 10.0
     """Weight of L_acc (squared change of predicted speed between steps)."""
+    ablation: str = ""
+    """``""`` (the model itself) or the ablation this config is: ``no_physics``, ``no_prior`` or
+    ``no_controls``; checked against the switches it names (:func:`pincode.model.ablations.ablate`)."""
 
     def __post_init__(self) -> None:
         require(self.layout in LAYOUTS, f"layout: {self.layout!r} is not one of {', '.join(LAYOUTS)}")
@@ -95,6 +119,21 @@ class ModelConfig:
         for name in ("w_pred", "w_uni", "w_acc"):
             require(getattr(self, name) >= 0, f"{name}: must be >= 0, got {getattr(self, name)}")
         require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")
+        require(self.field_inputs in FIELD_INPUTS, f"field_inputs: {self.field_inputs!r} is not one of {', '.join(FIELD_INPUTS)}")
+        require(self.field_inputs == "latent" or (self.layout == "per_robot" and self.controls
+                                                   and self.latent_per_robot == 4 and self.ae_skip),
+                "field_inputs = latent_controls: needs the per_robot layout with controls, latent_per_robot = 4 and "
+                "ae_skip = true (the heading is read from the latent's pose features)")
+        require(self.pred_loss in PRED_LOSSES, f"pred_loss: {self.pred_loss!r} is not one of {', '.join(PRED_LOSSES)}")
+        require(self.physics_rule in PHYSICS_RULES,
+                f"physics_rule: {self.physics_rule!r} is not one of {', '.join(PHYSICS_RULES)}")
+        require(self.ablation in ("", *ABLATIONS), f"ablation: {self.ablation!r} is not one of '', {', '.join(ABLATIONS)}")
+        prior = self.uses_unicycle_prior or self.uses_joint_unicycle_prior
+        require(self.ablation != "no_physics" or (not self.physics and not prior),
+                "ablation no_physics: needs w_uni = w_acc = 0 and no unicycle prior")
+        require(self.ablation != "no_prior" or (self.physics and not prior),
+                "ablation no_prior: needs the physics losses (w_uni or w_acc > 0) and no unicycle prior")
+        require(self.ablation != "no_controls" or not self.controls, "ablation no_controls: needs controls = false")
 
     @property
     def latent_size(self) -> int:
@@ -119,6 +158,8 @@ class ModelConfig:
     @property
     def name(self) -> str:
         """The forecaster name used in evaluation JSON (DESIGN §6)."""
+        if self.ablation:
+            return ABLATIONS[self.ablation]
         if not self.controls:
             return "node_no_controls"
         if not self.physics:

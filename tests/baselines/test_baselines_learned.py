@@ -121,7 +121,7 @@ def test_artifact_with_mismatched_weights_is_refused(tmp_path):
 
 
 def test_parse_baselines():
-    assert parse_baselines("all")[:2] == ("unicycle", "constant_velocity")
+    assert parse_baselines("all")[:4] == ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity")
     assert parse_baselines("tcn,cv") == ("constant_velocity", "tcn")
     with pytest.raises(ConfigError, match="unknown baseline 'rnn'"):
         parse_baselines("gru,rnn")

@@ -36,11 +36,14 @@ def built(two_day_lake, tmp_path):
 
 def test_layout_manifest_and_second_build_is_a_noop(built, two_day_lake, tmp_path):
     names = sorted(p.name for p in built.path.iterdir())
-    assert names == ["index.parquet", "manifest.json", "series.npy", "windows_train.npy", "windows_val.npy"]
+    assert names == ["calibration.json", "index.parquet", "manifest.json", "series.npy", "windows_train.npy",
+                     "windows_val.npy"]
     manifest = json.loads((built.path / "manifest.json").read_text())
     assert manifest["id"] == built.id and built.built
     assert built.windows == {"train": 127, "val": 127}
-    assert manifest["bytes"] == pytest.approx(sum(p.stat().st_size for p in built.path.iterdir()), abs=8)
+    # the calibration is fitted after the atomic swap (derived data, refitted if missing): not in "bytes"
+    built_files = [p for p in built.path.iterdir() if p.name != "calibration.json"]
+    assert manifest["bytes"] == pytest.approx(sum(p.stat().st_size for p in built_files), abs=8)
     series = np.load(built.path / "series.npy", mmap_mode="r")
     assert series.dtype == np.float32 and series.shape[1] == 5
     assert series.shape[0] < 2 * 127 * (W + 1) / 4, "overlapping windows share their samples"
@@ -141,13 +144,14 @@ def test_torch_dataset_and_dataloader_give_window_batches(built):
 def test_cli_build_prints_summary_and_errors_cleanly(two_day_lake, tmp_path, capsys):
     out = tmp_path / "cli"
     main(["dataset", "build", "--lake", str(two_day_lake), "--out", str(out), "--top-n", "2", "--quiet",
-          "--json", str(tmp_path / "s.json")])
+          "--test-fraction", "0", "--json", str(tmp_path / "s.json")])
     text = capsys.readouterr().out
     assert "windows: train 127, val 127" in text
     summary = json.loads((tmp_path / "s.json").read_text())
     assert summary["windows"] == {"train": 127, "val": 127} and summary["bytes"] > 0
     with pytest.raises(SystemExit) as exit_info:
-        main(["dataset", "build", "--lake", str(two_day_lake), "--out", str(out), "--top-n", "9", "--quiet"])
+        main(["dataset", "build", "--lake", str(two_day_lake), "--out", str(out), "--top-n", "9", "--quiet",
+              "--test-fraction", "0"])
     assert exit_info.value.code == 2
     assert "error: top_n = 9" in capsys.readouterr().err
     main(["dataset", "verify", "--lake", str(two_day_lake), "--dataset", str(out / summary["id"])])

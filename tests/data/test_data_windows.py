@@ -10,7 +10,7 @@ from conftest import DAY0, epoch_s, expected_top2, movers, straight
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.split import split_days
-from pincode.errors import DataError
+from pincode.errors import ConfigError, DataError
 from pincode.lake.duck import connect
 
 W = 240
@@ -181,3 +181,39 @@ def test_verify_dataset_reproduces_a_build_and_catches_a_tampered_index(three_da
     pq.write_table(__import__("pyarrow").Table.from_pandas(index, preserve_index=False), info.path / "index.parquet")
     bad = verify_dataset(three_days, info.path)
     assert not bad.ok and bad.top_n_mismatches == 1 and bad.only_in_query == 1
+
+
+def test_split_days_test_fraction_holds_out_the_last_days():
+    days = [DAY0 + dt.timedelta(days=i) for i in range(10)]
+    s = split_days(days, DatasetConfig(test_fraction=0.2))
+    assert [s[d] for d in days[-2:]] == ["test", "test"]
+    assert [s[d] for d in days[:6]] == ["train"] * 6 and [s[d] for d in days[6:8]] == ["val", "val"]
+    assert split_days(days[:3], DatasetConfig(test_fraction=0.1)) == {days[0]: "train", days[1]: "val", days[2]: "test"}
+    with pytest.raises(DataError, match="at least 3 days"):
+        split_days(days[:2], DatasetConfig(test_fraction=0.3))
+    with pytest.raises(ConfigError, match="either test_fraction or test_start"):
+        DatasetConfig(test_fraction=0.2, test_start=days[0].isoformat(), test_end=days[0].isoformat())
+
+
+def test_a_test_day_never_reaches_training_or_selection(three_days, tmp_path):
+    """Manifest day lists are disjoint, and every train/val window's samples lie outside the test day."""
+    import json
+
+    from pincode.data.loader import open_dataset
+
+    info = build_dataset(three_days, tmp_path / "ds", DatasetConfig(top_n=2, test_fraction=0.34))
+    manifest = json.loads((info.path / "manifest.json").read_text())
+    days = {name: set(meta["days"]) for name, meta in manifest["splits"].items()}
+    assert days["test"] == {(DAY0 + dt.timedelta(days=2)).isoformat()}
+    assert not (days["test"] & days["train"]) and not (days["test"] & days["val"]) and not (days["train"] & days["val"])
+    index = index_of(info)
+    s = starts(index)
+    test_day0 = epoch_s(DAY0 + dt.timedelta(days=2))
+    for name in ("train", "val"):
+        assert (s[index["split"] == name] + W < test_day0).all(), f"a {name} window reaches into the test day"
+    assert (s[index["split"] == "test"] >= test_day0).all()
+    # the series rows of the test split are disjoint from the rows the other splits read
+    ds = open_dataset(info.path)
+    rows = {name: set((np.asarray(ds.offsets(name))[:, :, None] + np.arange(W + 1)).ravel().tolist())
+            for name in ds.splits}
+    assert not (rows["test"] & rows["train"]) and not (rows["test"] & rows["val"])

@@ -29,7 +29,7 @@ def _run(argv, capsys):
 def test_evaluate_writes_json_and_report(dataset, tmp_path, capsys):
     save_baseline(build_learned(NetSpec(name="lstm", width=4)), tmp_path / "runs" / "lstm" / "model")
     save_baseline(build_learned(NetSpec(name="gru", width=4)), tmp_path / "runs" / "gru" / "model")
-    code, out, err = _run(["evaluate", "--model", str(tmp_path / "runs"), "--dataset", str(dataset),
+    code, out, err = _run(["evaluate", "--split", "val", "--stride", "1", "--model", str(tmp_path / "runs"), "--dataset", str(dataset),
                            "--baselines", "unicycle,cv,lstm", "--horizons", "5,10,30", "--json", str(tmp_path / "e.json"),
                            "--report", str(tmp_path / "rep"), "--quiet"], capsys)
     assert code == 0, err
@@ -41,18 +41,23 @@ def test_evaluate_writes_json_and_report(dataset, tmp_path, capsys):
 
 
 def test_evaluate_refuses_long_horizons_and_missing_baselines(dataset, tmp_path, capsys):
-    code, _, err = _run(["evaluate", "--dataset", str(dataset), "--baselines", "unicycle", "--horizons", "5,60"], capsys)
+    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "unicycle", "--horizons", "5,60"], capsys)
     assert code == 2 and "error: horizon(s) 60 s are longer than the dataset's 30 s windows" in err
-    code, _, err = _run(["evaluate", "--dataset", str(dataset), "--baselines", "tcn", "--horizons", "5"], capsys)
+    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "tcn", "--horizons", "5"], capsys)
     assert code == 2 and "no trained tcn" in err
-    code, _, err = _run(["evaluate", "--dataset", str(dataset), "--baselines", "rnn"], capsys)
+    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "rnn"], capsys)
     assert code == 2 and "unknown baseline 'rnn'" in err
-    code, _, err = _run(["evaluate", "--dataset", str(dataset), "--model", "models:/x", "--horizons", "5"], capsys)
+    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--model", "models:/x", "--horizons", "5"], capsys)
     assert code == 2 and "neither a folder nor models:/NAME/VERSION" in err
-    code, _, err = _run(["evaluate", "--dataset", str(dataset), "--model", str(tmp_path / "none"), "--horizons", "5"], capsys)
+    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--model", str(tmp_path / "none"), "--horizons", "5"], capsys)
     assert code == 2 and "does not exist" in err
 
 
 def test_default_horizons_need_the_profile_horizons_to_fit(dataset, capsys):
-    code, _, err = _run(["evaluate", "--dataset", str(dataset), "--baselines", "unicycle", "--quiet"], capsys)
+    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "unicycle", "--quiet"], capsys)
     assert code == 2 and "60 s are longer than the dataset's 30 s windows" in err
+
+
+def test_evaluate_refuses_a_missing_test_split_by_name(dataset, capsys):
+    code, _, err = _run(["evaluate", "--dataset", str(dataset), "--baselines", "unicycle", "--horizons", "5"], capsys)
+    assert code == 2 and "no 'test' split" in err and "test_fraction" in err

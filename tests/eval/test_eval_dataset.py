@@ -90,3 +90,31 @@ def test_a_folder_without_artifacts_is_a_clear_error(tmp_path):
         discover(tmp_path / "empty")
     with pytest.raises(DataError, match="does not exist"):
         discover(tmp_path / "nope")
+
+
+def test_a_run_folder_names_the_stage_it_selected_pincode(tmp_path, dataset):
+    """The stage the run registers (best validation ADE at the selection horizon) is ``pincode``, not the last."""
+    run = tmp_path / "run"
+    _pincode_artifact(run / "ae" / "model", "ae", 0)
+    for i, (stage, ade) in enumerate((("cde_60", 0.87), ("curriculum_120", 0.91), ("curriculum_240", 1.03))):
+        folder = _pincode_artifact(run / stage / "model", stage, i + 1)
+        (folder.parent / "metrics.json").write_text(json.dumps({"stage": stage, "metrics": {"ade_m@60": ade}}))
+    train = TrainConfig(horizon_s=60, curriculum_horizons_s=(120, 240), select_stage="best", select_horizon_s=60)
+    models, aliases, info = load_models(run, layout="per_robot", train_config=train)
+    assert aliases == {"pincode": "pincode_per_robot"}
+    assert info["pincode_per_robot"]["stage"] == "cde_60"
+    assert {info[n]["stage"] for n in ("pincode_per_robot@curriculum_120", "pincode_per_robot@curriculum_240")} == {
+        "curriculum_120", "curriculum_240"}
+    # without the profile's rule the longest-trained stage keeps the plain name (a tree of many runs)
+    _, _, plain = load_models(run, layout="per_robot")
+    assert plain["pincode_per_robot"]["stage"] == "curriculum_240"
+    last = dataclasses.replace(train, select_stage="last")
+    assert load_models(run, layout="per_robot", train_config=last)[2]["pincode_per_robot"]["stage"] == "curriculum_240"
+
+
+def test_learned_baselines_are_scored_only_up_to_their_training_horizon(dataset):
+    model = build_learned(NetSpec(name="transformer", width=8, heads=2))
+    model.trained_horizon_s = 5
+    doc = evaluate({"transformer": model, "unicycle": analytic_baseline("unicycle")}, dataset, (5, 30)).to_json()
+    assert list(doc["models"]["transformer"]["ade_m"]) == ["5"]
+    assert list(doc["models"]["unicycle"]["ade_m"]) == ["5", "30"]

@@ -150,7 +150,7 @@ def test_finetune_trains_the_shared_weights_on_chunks_and_the_cli_reports_table_
 
     ten = write_fake_dataset(tmp_path / "ten", _straight_batches(4, 3, 3), _straight_batches(3, 4, 3), dataset_id="ten-ds")
     with pytest.raises(SystemExit) as exc:
-        main(["evaluate", "--model", str(tmp_path / "run"), "--dataset", str(ten), "--baselines", "unicycle",
+        main(["evaluate", "--split", "val", "--model", str(tmp_path / "run"), "--dataset", str(ten), "--baselines", "unicycle",
               "--horizons", "5,10", "--fleet-dataset", str(root), "--finetuned", str(tmp_path / "ft"), "--plans", str(plans),
               "--profile", str(_profile(tmp_path)), "--json", str(tmp_path / "e.json"), "--report", str(tmp_path / "rep"),
               "--quiet"])

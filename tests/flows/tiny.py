@@ -53,6 +53,7 @@ window_s = 60
 slide_s = 30
 top_n = 2
 train_fraction = 0.6
+test_fraction = 0.34
 
 [model]
 n_robots = 2
@@ -78,6 +79,9 @@ eval_every = 1000
 eval_windows = 8
 
 [evaluate]
+split = "test"
+stride = 1
+interval_block_s = 60
 horizons_s = [5, 10, 20]
 curriculum_horizons_s = [40, 60]
 batch_size = 32

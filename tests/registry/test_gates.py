@@ -107,3 +107,24 @@ def test_negative_unicycle_margin_is_a_tolerance():
     cfg = GateConfig(horizon_s=60, max_ade_m=10.0, unicycle_margin=-1.0)
     assert decide(ev(2.9, uni=1.5), cfg).verdict == "promote"   # bar 3.0
     assert decide(ev(3.0, uni=1.5), cfg).verdict == "reject"    # still strict at the bar
+
+
+def test_calibrated_reference_takes_the_stronger_calibrated_row_and_fails_closed_without_one():
+    from pincode.gates import reference_ade
+
+    report = {"models": {"unicycle": {"ade_m": {"60": 1.0}}, "calibrated_unicycle": {"ade_m": {"60": 0.92}},
+                         "calibrated_unicycle_per_robot": {"ade_m": {"60": 0.85}}}}
+    cal = GateConfig(horizon_s=60, max_ade_m=2.0, unicycle_margin=0.05, reference="calibrated_unicycle")
+    assert reference_ade(report, cal) == ("calibrated_unicycle_per_robot", 0.85)
+    assert reference_ade(report, CFG) == ("unicycle", 1.0)
+    # 0.85 beats the raw unicycle by 15 % but not the per-robot calibration by 5 %
+    name, ade = reference_ade(report, cal)
+    d = decide(GateEvidence("d1", 0.84, ade, reference=name), cal)
+    assert d.verdict == "reject" and "calibrated_unicycle_per_robot" in d.reason
+    assert decide(GateEvidence("d1", 0.80, ade, reference=name), cal).verdict == "promote"
+    del report["models"]["calibrated_unicycle"], report["models"]["calibrated_unicycle_per_robot"]
+    name, ade = reference_ade(report, cal)
+    d = decide(GateEvidence("d1", 0.5, ade, reference=name), cal)
+    assert ade is None and d.verdict == "reject" and "calibrated_unicycle ADE@60s is missing" in d.reason
+    with pytest.raises(ConfigError, match="gates.reference"):
+        GateConfig(reference="kalman")
