@@ -33,23 +33,50 @@ class LossWeights:
     """Weight of L_uni."""
     acc: float = 10.0
     """Weight of L_acc."""
+    pred_loss: str = "mse"
+    """``mse`` or ``distance`` (:func:`prediction_loss`)."""
+    physics_rule: str = "euler"
+    """``euler`` or ``trapezoid`` (:func:`unicycle_residual`)."""
 
 
-def prediction_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """L_pred of ``(B, R, T, 3)`` poses over ``t >= 1`` (t = 0 is given)."""
+DISTANCE_EPS = 1e-6
+"""Added under the square root of the position error of ``pred_loss = "distance"`` [m^2]."""
+
+
+def prediction_loss(pred: torch.Tensor, target: torch.Tensor, kind: str = "mse") -> torch.Tensor:
+    """L_pred of ``(B, R, T, 3)`` poses over ``t >= 1`` (t = 0 is given).
+
+    ``mse``: squared position error [m^2] + squared wrapped heading error [rad^2];
+    ``distance``: Euclidean position error [m] + absolute wrapped heading error [rad] (what ADE averages;
+    every second weighs alike instead of the last ones dominating).
+    """
     p, q = pred[:, :, 1:], target[:, :, 1:]
     position = ((p[..., :2] - q[..., :2]) ** 2).sum(-1)
-    heading = wrap_angle(p[..., 2] - q[..., 2]) ** 2
-    return (position + heading).mean()
+    heading = wrap_angle(p[..., 2] - q[..., 2])
+    if kind == "distance":
+        return (torch.sqrt(position + DISTANCE_EPS) + heading.abs()).mean()
+    return (position + heading ** 2).mean()
 
 
-def unicycle_residual(poses: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
-    """``(B, R, T-1, 3)`` residual of the forward differences of ``poses`` against the unicycle.
+def unicycle_residual(poses: torch.Tensor, controls: torch.Tensor, dt_s: float, rule: str = "euler") -> torch.Tensor:
+    """``(B, R, T-1, 3)`` residual of the steps of ``poses`` against the unicycle [m/s, m/s, rad/s].
 
-    ``poses``: ``(B, R, T, 3)``; ``controls``: ``(B, R, T, 2)`` reference ``v, omega``. Zero on a
-    trajectory integrated exactly by forward Euler from those controls.
+    ``poses``: ``(B, R, T, 3)``; ``controls``: ``(B, R, T, 2)`` reference ``v, omega``.
+    ``euler``: forward differences against ``v_t cos th_t``; zero on a trajectory integrated by
+    forward Euler. ``trapezoid``: each step's chord against the trapezoid-averaged controls
+    ``(u_t + u_{t+1}) / 2`` along the mid heading, shortened by ``sinc(dth / 2)`` (an arc's chord):
+    zero on the exact unicycle with constant controls in each step, as the control path integrates.
     """
     x, y, th = poses[..., 0], poses[..., 1], poses[..., 2]
+    if rule == "trapezoid":
+        v = 0.5 * (controls[..., :-1, 0] + controls[..., 1:, 0])
+        w = 0.5 * (controls[..., :-1, 1] + controls[..., 1:, 1])
+        dth = wrap_angle(th[..., 1:] - th[..., :-1])
+        mid = th[..., :-1] + 0.5 * dth
+        chord = v * torch.special.sinc(dth / (2 * torch.pi))  # torch's sinc is sin(pi x) / (pi x)
+        rx = (x[..., 1:] - x[..., :-1]) / dt_s - chord * torch.cos(mid)
+        ry = (y[..., 1:] - y[..., :-1]) / dt_s - chord * torch.sin(mid)
+        return torch.stack((rx, ry, dth / dt_s - w), dim=-1)
     v, w = controls[..., :-1, 0], controls[..., :-1, 1]
     th0 = th[..., :-1]
     rx = (x[..., 1:] - x[..., :-1]) / dt_s - v * torch.cos(th0)
@@ -58,9 +85,9 @@ def unicycle_residual(poses: torch.Tensor, controls: torch.Tensor, dt_s: float) 
     return torch.stack((rx, ry, rth), dim=-1)
 
 
-def unicycle_loss(poses: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
+def unicycle_loss(poses: torch.Tensor, controls: torch.Tensor, dt_s: float, rule: str = "euler") -> torch.Tensor:
     """L_uni: mean squared :func:`unicycle_residual`, summed over the three channels."""
-    return (unicycle_residual(poses, controls, dt_s) ** 2).sum(-1).mean()
+    return (unicycle_residual(poses, controls, dt_s, rule) ** 2).sum(-1).mean()
 
 
 def acceleration_loss(poses: torch.Tensor, dt_s: float) -> torch.Tensor:
@@ -80,8 +107,8 @@ def forecast_losses(pred: torch.Tensor, target: torch.Tensor, controls: torch.Te
     """
     pred = pred.float()
     terms = {
-        "pred": prediction_loss(pred, target.float()),
-        "uni": unicycle_loss(pred, controls.float(), dt_s),
+        "pred": prediction_loss(pred, target.float(), weights.pred_loss),
+        "uni": unicycle_loss(pred, controls.float(), dt_s, weights.physics_rule),
         "acc": acceleration_loss(pred, dt_s),
     }
     total = sum(w * terms[k] for k, w in (("pred", weights.pred), ("uni", weights.uni), ("acc", weights.acc)) if w > 0)
@@ -90,4 +117,5 @@ def forecast_losses(pred: torch.Tensor, target: torch.Tensor, controls: torch.Te
 
 def weights_of(config) -> LossWeights:
     """The :class:`LossWeights` of a ``ModelConfig`` (``w_pred``, ``w_uni``, ``w_acc``)."""
-    return LossWeights(config.w_pred, config.w_uni, config.w_acc)
+    return LossWeights(config.w_pred, config.w_uni, config.w_acc, getattr(config, "pred_loss", "mse"),
+                       getattr(config, "physics_rule", "euler"))

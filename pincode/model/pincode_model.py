@@ -22,7 +22,7 @@ from pincode.model.control_path import control_path, path_channels
 from pincode.model.geometry import to_local, to_site
 from pincode.model.solver import LatentSolver, TorchcdeRK4
 from pincode.model.stats import ModelStats, model_stats
-from pincode.model.vector_field import BoundField, VectorField, neighbourhood
+from pincode.model.vector_field import PATH_FEATURES, BoundField, PathFeatures, VectorField, neighbourhood
 
 
 class PINCoDE(nn.Module):
@@ -51,6 +51,7 @@ class PINCoDE(nn.Module):
             scale=config.field_scale,
             unicycle_prior=config.uses_unicycle_prior,
             fleet_prior_robots=config.n_robots if config.uses_joint_unicycle_prior else 0,
+            extra_features=PATH_FEATURES if config.field_inputs == "latent_controls" else 0,
         )
         self.solver: LatentSolver = solver or TorchcdeRK4(config.step_s)
 
@@ -88,7 +89,10 @@ class PINCoDE(nn.Module):
         context = None
         if self.config.interaction:
             context = neighbourhood(initial_pose, self.config.interaction_radius_m, self.stats.pos_std)
-        z = self.solver.integrate(BoundField(self.vector_field, context), z0, path)  # (B, R, T, L)
+        features = None
+        if self.config.field_inputs == "latent_controls":
+            features = PathFeatures(initial_pose[..., 2], self.stats.pos_std, self.stats.v_std, self.stats.omega_std)
+        z = self.solver.integrate(BoundField(self.vector_field, context, features), z0, path)  # (B, R, T, L)
         return to_site(self.autoencoder.decode(z), initial_pose)
 
     def forward(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:

@@ -50,5 +50,8 @@ class TorchcdeRK4:
         # The spline must be built and evaluated with the same t (else it silently uses [0, T-1]).
         coeffs = torchcde.hermite_cubic_coefficients_with_backward_differences(path.values, t=path.times)
         spline = torchcde.CubicSpline(coeffs, t=path.times)
+        bind = getattr(field, "bind_spline", None)
+        if bind is not None:  # a field that reads the current controls X'(t) (field_inputs = latent_controls)
+            bind(spline)
         return torchcde.cdeint(X=spline, func=field, z0=z0, t=path.times, adjoint=False,
                                method="rk4", options={"step_size": self.step_s})

@@ -85,13 +85,15 @@ class VectorField(nn.Module):
         unicycle_prior: add :func:`unicycle_field` (the MLP then learns the deviation from it).
         fleet_prior_robots: N > 0 adds :func:`fleet_unicycle_field` for N robots instead (joint layout:
             latent 4N, 1 + 2N channels).
+        extra_features: width E of per-time input features beside ``z`` (:class:`PathFeatures`); 0: none.
     """
 
     def __init__(self, latent: int, channels: int, hidden: int, hidden_layers: int, zero_init: bool = False,
                  interaction_features: int = 0, scale: float = 1.0, unicycle_prior: bool = False,
-                 fleet_prior_robots: int = 0) -> None:
+                 fleet_prior_robots: int = 0, extra_features: int = 0) -> None:
         super().__init__()
         self.latent, self.channels, self.scale = latent, channels, scale
+        self.extra_features = extra_features
         self.unicycle_prior = unicycle_prior
         self.fleet_prior_robots = fleet_prior_robots
         if unicycle_prior and (latent, channels) != (4, 3):
@@ -99,13 +101,15 @@ class VectorField(nn.Module):
         if fleet_prior_robots and (latent, channels) != (4 * fleet_prior_robots, 1 + 2 * fleet_prior_robots):
             raise ValueError(f"the fleet unicycle prior for {fleet_prior_robots} robots needs latent "
                              f"{4 * fleet_prior_robots} and {1 + 2 * fleet_prior_robots} channels, got {latent} and {channels}")
-        self.net = mlp(latent + interaction_features, hidden, latent * channels, hidden_layers + 1, final=nn.Tanh())
+        self.net = mlp(latent + interaction_features + extra_features, hidden, latent * channels, hidden_layers + 1,
+                       final=nn.Tanh())
         if zero_init:
             zero_last(self.net)
         self.message = mlp(latent + 4, hidden, interaction_features, 2) if interaction_features else None
 
-    def forward(self, t: torch.Tensor, z: torch.Tensor, context: Neighbourhood | None = None) -> torch.Tensor:
-        """``z``: ``(*batch, L)`` (``(B, R, L)`` when interacting) -> ``(*batch, L, C)``."""
+    def forward(self, t: torch.Tensor, z: torch.Tensor, context: Neighbourhood | None = None,
+                extra: torch.Tensor | None = None) -> torch.Tensor:
+        """``z``: ``(*batch, L)`` (``(B, R, L)`` when interacting), ``extra`` ``(*batch, E)`` -> ``(*batch, L, C)``."""
         inputs = z
         if self.message is not None:
             if context is None:
@@ -114,6 +118,10 @@ class VectorField(nn.Module):
             pairs = torch.cat((z.unsqueeze(1).expand(b, r, r, latent), context.relative.to(z.dtype)), dim=-1)
             pooled = torch.einsum("bij,bijf->bif", context.weights.to(z.dtype), self.message(pairs))
             inputs = torch.cat((z, pooled.to(z.dtype)), dim=-1)
+        if self.extra_features:
+            if extra is None:
+                raise ValueError("this vector field reads path features (field_inputs = latent_controls); none given")
+            inputs = torch.cat((inputs, extra.to(inputs.dtype)), dim=-1)
         out = self.net(inputs).view(*z.shape[:-1], self.latent, self.channels)
         out = out * self.scale if self.scale != 1.0 else out
         if self.unicycle_prior:
@@ -123,13 +131,61 @@ class VectorField(nn.Module):
         return out
 
 
-class BoundField(nn.Module):
-    """A :class:`VectorField` with its context fixed, as the solver calls it: ``f(t, z)``."""
+PATH_FEATURES = 6
+"""Width of :class:`PathFeatures`' output."""
 
-    def __init__(self, field: VectorField, context: Neighbourhood | None) -> None:
+
+class PathFeatures:
+    """Per-time inputs of a per_robot field (``field_inputs = latent_controls``), from the path's spline.
+
+    At time ``t``: the current controls ``X'(t)`` back in units of their train stds
+    (``v / v_std``, ``omega / omega_std``; the path's distance channel is ``v / pos_std``), and the
+    robot's site-frame heading ``theta = theta0 + atan2(z_sin, z_cos)`` as ``cos, sin`` of ``theta``
+    and of ``4 theta`` (the four aisle directions of a grid site are one value of ``4 theta``).
+
+    Args:
+        theta0: ``(B, R)`` initial site headings [rad].
+        pos_std, v_std, omega_std: the train stats [m, m/s, rad/s].
+    """
+
+    def __init__(self, theta0: torch.Tensor, pos_std: float, v_std: float, omega_std: float) -> None:
+        self.c0, self.s0 = torch.cos(theta0), torch.sin(theta0)
+        self.v_gain, self.w_gain = pos_std / v_std, 1.0 / omega_std
+        self.spline = None
+
+    def __call__(self, t: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """``(B, R, 6)`` features at ``t`` for latents ``z`` ``(B, R, 4+)``; needs a bound spline."""
+        if self.spline is None:
+            raise ValueError("PathFeatures: no spline bound (the solver binds the control path's spline)")
+        dx = self.spline.derivative(t)  # (B, R, 3): [1 / time_scale, v / pos_std, omega]
+        zc, zs = z[..., 2], z[..., 3]
+        norm = torch.sqrt(zc * zc + zs * zs + 1e-12)
+        zc, zs = zc / norm, zs / norm
+        c = self.c0 * zc - self.s0 * zs
+        s = self.s0 * zc + self.c0 * zs
+        c2, s2 = c * c - s * s, 2 * c * s
+        c4, s4 = c2 * c2 - s2 * s2, 2 * c2 * s2
+        return torch.stack((dx[..., 1] * self.v_gain, dx[..., 2] * self.w_gain, c, s, c4, s4), dim=-1)
+
+
+class BoundField(nn.Module):
+    """A :class:`VectorField` with its context fixed, as the solver calls it: ``f(t, z)``.
+
+    With ``features`` (:class:`PathFeatures`) the solver binds the control path's spline through
+    :meth:`bind_spline` before integrating, and the field sees the features at every evaluation.
+    """
+
+    def __init__(self, field: VectorField, context: Neighbourhood | None, features: PathFeatures | None = None) -> None:
         super().__init__()
         self.field = field
         self.context = context
+        self.features = features
+
+    def bind_spline(self, spline) -> None:
+        """Called by the solver with the interpolated control path (``torchcde.CubicSpline``)."""
+        if self.features is not None:
+            self.features.spline = spline
 
     def forward(self, t: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        return self.field(t, z, self.context)
+        extra = self.features(t, z) if self.features is not None else None
+        return self.field(t, z, self.context, extra)
