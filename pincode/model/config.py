@@ -18,7 +18,7 @@ from pincode.config import require
 
 LAYOUTS = ("joint", "per_robot")
 FIELD_INPUTS = ("latent", "latent_controls")
-PRED_LOSSES = ("mse", "distance")
+PRED_LOSSES = ("mse", "distance", "relative")
 PHYSICS_RULES = ("euler", "trapezoid")
 ABLATIONS = {"no_physics": "pincode_no_physics", "no_prior": "pincode_no_prior", "no_controls": "node_no_controls"}
 """Ablation switch -> the evaluation name of the model it gives (DESIGN §6)."""
@@ -74,7 +74,8 @@ class ModelConfig:
     while turning, or a rest that snaps; the site heading lets it learn grid-aligned aisles)."""
     pred_loss: str = "mse"
     """L_pred: ``mse`` (the paper: squared position + heading error, dominated by the late steps) or
-    ``distance`` (Euclidean position error + absolute heading error, the quantity ADE averages)."""
+    ``distance`` (Euclidean position error + absolute heading error, the quantity ADE averages) or
+    ``relative`` (each step's errors divided by the unicycle's at that step: every horizon counts alike)."""
     physics_rule: str = "euler"
     """Discretisation of L_uni: ``euler`` (the paper: forward differences against ``v_t cos th_t``) or
     ``trapezoid`` (the chord of each step against the trapezoid-averaged controls at the mid heading,

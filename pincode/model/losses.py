@@ -43,16 +43,36 @@ DISTANCE_EPS = 1e-6
 """Added under the square root of the position error of ``pred_loss = "distance"`` [m^2]."""
 
 
-def prediction_loss(pred: torch.Tensor, target: torch.Tensor, kind: str = "mse") -> torch.Tensor:
+RELATIVE_FLOOR_M = 1e-2
+"""Smallest per-step unicycle error a ``relative`` loss divides by [m] (and [rad] for the heading)."""
+
+
+def prediction_loss(pred: torch.Tensor, target: torch.Tensor, kind: str = "mse",
+                    controls: torch.Tensor | None = None, dt_s: float = 1.0) -> torch.Tensor:
     """L_pred of ``(B, R, T, 3)`` poses over ``t >= 1`` (t = 0 is given).
 
     ``mse``: squared position error [m^2] + squared wrapped heading error [rad^2];
     ``distance``: Euclidean position error [m] + absolute wrapped heading error [rad] (what ADE averages;
-    every second weighs alike instead of the last ones dominating).
+    every second weighs alike instead of the last ones dominating);
+    ``relative`` (needs ``controls`` ``(B, R, T, 2)``): each step's mean position and heading error
+    divided by the unicycle's on the same batch at that step (detached), averaged over the steps, so
+    that 5 s counts as much as 60 s and a ratio of 1 means "as good as the unicycle" [dimensionless].
     """
     p, q = pred[:, :, 1:], target[:, :, 1:]
     position = ((p[..., :2] - q[..., :2]) ** 2).sum(-1)
     heading = wrap_angle(p[..., 2] - q[..., 2])
+    if kind == "relative":
+        from pincode.baselines.unicycle import integrate_unicycle  # the reference the errors are scaled by
+
+        if controls is None:
+            raise ValueError("pred_loss = relative needs the controls (the unicycle's error scales each step)")
+        with torch.no_grad():
+            uni = integrate_unicycle(target[:, :, 0], controls, dt_s)[:, :, 1:]
+            uni_pos = torch.linalg.vector_norm(uni[..., :2] - q[..., :2], dim=-1).mean(dim=(0, 1))
+            uni_head = wrap_angle(uni[..., 2] - q[..., 2]).abs().mean(dim=(0, 1))
+        dist = torch.sqrt(position + DISTANCE_EPS).mean(dim=(0, 1))  # (T-1,)
+        head = heading.abs().mean(dim=(0, 1))
+        return (dist / uni_pos.clamp_min(RELATIVE_FLOOR_M) + head / uni_head.clamp_min(RELATIVE_FLOOR_M)).mean()
     if kind == "distance":
         return (torch.sqrt(position + DISTANCE_EPS) + heading.abs()).mean()
     return (position + heading ** 2).mean()
@@ -107,7 +127,7 @@ def forecast_losses(pred: torch.Tensor, target: torch.Tensor, controls: torch.Te
     """
     pred = pred.float()
     terms = {
-        "pred": prediction_loss(pred, target.float(), weights.pred_loss),
+        "pred": prediction_loss(pred, target.float(), weights.pred_loss, controls.float(), dt_s),
         "uni": unicycle_loss(pred, controls.float(), dt_s, weights.physics_rule),
         "acc": acceleration_loss(pred, dt_s),
     }

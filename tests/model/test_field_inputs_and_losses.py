@@ -83,3 +83,20 @@ def test_latent_controls_needs_the_per_robot_pose_latent():
         dataclasses.replace(BASE, layout="joint", unicycle_prior=False, joint_unicycle_prior=False)
     with pytest.raises(Exception, match="latent_controls"):
         dataclasses.replace(BASE, latent_per_robot=3, unicycle_prior=False)
+
+
+def test_relative_loss_is_one_for_the_unicycle_itself_and_weighs_every_step_alike():
+    from pincode.baselines.unicycle import integrate_unicycle
+
+    torch.manual_seed(0)
+    target = torch.cumsum(torch.randn(4, 3, 11, 3) * 0.3, dim=2)
+    controls = torch.rand(4, 3, 11, 2)
+    uni = integrate_unicycle(target[:, :, 0], controls, 1.0)
+    assert prediction_loss(uni, target, "relative", controls, 1.0).item() == pytest.approx(2.0, rel=1e-4)
+    # halving the error at every step halves the loss, whatever the step's size
+    half = target + 0.5 * (uni - target)
+    half = torch.cat((half[..., :2], target[..., 2:] + 0.5 * torch.remainder(uni[..., 2:] - target[..., 2:] + math.pi,
+                                                                               2 * math.pi) - 0.5 * math.pi), -1)
+    assert prediction_loss(half, target, "relative", controls, 1.0).item() == pytest.approx(1.0, rel=1e-3)
+    with pytest.raises(ValueError, match="needs the controls"):
+        prediction_loss(uni, target, "relative")
