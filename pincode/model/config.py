@@ -68,7 +68,8 @@ class ModelConfig:
     model has no prior. Ignored by per_robot and by ``controls = false``."""
     field_inputs: str = "latent"
     """What the vector field's MLP sees: ``latent`` (the paper: ``f(z)``) or
-    ``latent_controls`` (per_robot only: also the current controls ``X'(t)`` read from the path's
+    ``latent_controls`` (per_robot with controls; ignored by joint and ``controls = false``, so one
+    profile serves every layout: also the current controls ``X'(t)`` read from the path's
     spline, scaled by their train stds, and the robot's site-frame heading as ``cos, sin`` of
     ``theta`` and ``4 theta``: a CDE is linear in ``dX``, so ``f(z)`` alone cannot express slip only
     while turning, or a rest that snaps; the site heading lets it learn grid-aligned aisles)."""
@@ -121,10 +122,9 @@ class ModelConfig:
             require(getattr(self, name) >= 0, f"{name}: must be >= 0, got {getattr(self, name)}")
         require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")
         require(self.field_inputs in FIELD_INPUTS, f"field_inputs: {self.field_inputs!r} is not one of {', '.join(FIELD_INPUTS)}")
-        require(self.field_inputs == "latent" or (self.layout == "per_robot" and self.controls
-                                                   and self.latent_per_robot == 4 and self.ae_skip),
-                "field_inputs = latent_controls: needs the per_robot layout with controls, latent_per_robot = 4 and "
-                "ae_skip = true (the heading is read from the latent's pose features)")
+        require(not self.uses_path_features or (self.latent_per_robot == 4 and self.ae_skip),
+                "field_inputs = latent_controls: needs latent_per_robot = 4 and ae_skip = true (the heading is read "
+                "from the latent's pose features)")
         require(self.pred_loss in PRED_LOSSES, f"pred_loss: {self.pred_loss!r} is not one of {', '.join(PRED_LOSSES)}")
         require(self.physics_rule in PHYSICS_RULES,
                 f"physics_rule: {self.physics_rule!r} is not one of {', '.join(PHYSICS_RULES)}")
@@ -150,6 +150,11 @@ class ModelConfig:
     def uses_joint_unicycle_prior(self) -> bool:
         """Whether the joint vector field includes the fleet's block-diagonal unicycle prior."""
         return self.joint_unicycle_prior and self.layout == "joint" and self.controls
+
+    @property
+    def uses_path_features(self) -> bool:
+        """Whether the field reads ``X'(t)`` and the site heading (per_robot with controls only)."""
+        return self.field_inputs == "latent_controls" and self.layout == "per_robot" and self.controls
 
     @property
     def physics(self) -> bool:

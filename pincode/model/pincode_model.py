@@ -51,7 +51,7 @@ class PINCoDE(nn.Module):
             scale=config.field_scale,
             unicycle_prior=config.uses_unicycle_prior,
             fleet_prior_robots=config.n_robots if config.uses_joint_unicycle_prior else 0,
-            extra_features=PATH_FEATURES if config.field_inputs == "latent_controls" else 0,
+            extra_features=PATH_FEATURES if config.uses_path_features else 0,
         )
         self.solver: LatentSolver = solver or TorchcdeRK4(config.step_s)
 
@@ -90,7 +90,7 @@ class PINCoDE(nn.Module):
         if self.config.interaction:
             context = neighbourhood(initial_pose, self.config.interaction_radius_m, self.stats.pos_std)
         features = None
-        if self.config.field_inputs == "latent_controls":
+        if self.config.uses_path_features:
             features = PathFeatures(initial_pose[..., 2], self.stats.pos_std, self.stats.v_std, self.stats.omega_std)
         z = self.solver.integrate(BoundField(self.vector_field, context, features), z0, path)  # (B, R, T, L)
         return to_site(self.autoencoder.decode(z), initial_pose)

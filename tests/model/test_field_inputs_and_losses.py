@@ -78,9 +78,9 @@ def test_a_field_that_reads_the_controls_changes_with_them_and_only_from_then_on
     assert PINCoDE(plain, ModelStats()).vector_field.extra_features == 0
 
 
-def test_latent_controls_needs_the_per_robot_pose_latent():
-    with pytest.raises(Exception, match="latent_controls"):
-        dataclasses.replace(BASE, layout="joint", unicycle_prior=False, joint_unicycle_prior=False)
+def test_latent_controls_needs_the_per_robot_pose_latent_and_is_ignored_by_joint():
+    joint = dataclasses.replace(BASE, layout="joint", unicycle_prior=False, joint_unicycle_prior=False)
+    assert not joint.uses_path_features and PINCoDE(joint, ModelStats()).vector_field.extra_features == 0
     with pytest.raises(Exception, match="latent_controls"):
         dataclasses.replace(BASE, latent_per_robot=3, unicycle_prior=False)
 
