@@ -51,13 +51,15 @@ def _m(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f} m"
 
 
-def _params(n: int | None) -> str:
+def params_label(n: int | None) -> str:
+    """``1.13M`` / ``13.6k`` / ``-``: a parameter count for a table cell."""
     if n is None:
         return "-"
     return f"{n / 1e6:.2f}M" if n >= 1e6 else f"{n / 1e3:.1f}k"
 
 
-def _table(header: list[str], rows: list[list[str]]) -> str:
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table (header row, separator, one row per list of cells)."""
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines) + "\n"
@@ -81,8 +83,8 @@ def baselines_table(result: EvalResult) -> str:
         ratio = "-" if not ref or not scored else f"{res.metrics[last].ade_m / ref:.2f}x"
         label = f"**{name}**" if name == main else name
         rows.append([label] + [_m(res.metrics[h].ade_m if h in res.metrics else None) for h in hs]
-                    + [_m(res.metrics[last].fde_m if scored else None), _params(res.params), ratio])
-    return _table(header, rows)
+                    + [_m(res.metrics[last].fde_m if scored else None), params_label(res.params), ratio])
+    return markdown_table(header, rows)
 
 
 def ablation_table(result: EvalResult) -> str:
@@ -94,7 +96,7 @@ def ablation_table(result: EvalResult) -> str:
         variants.append((main, True, True))
     rows = [[name, "yes" if c else "no", "yes" if p else "no"] + [_m(result.models[name].metrics[h].ade_m) for h in hs]
             for name, c, p in variants]
-    return _table(["model", "goal controls", "physics"] + [f"ADE ({h} s)" for h in hs], rows)
+    return markdown_table(["model", "goal controls", "physics"] + [f"ADE ({h} s)" for h in hs], rows)
 
 
 def curriculum_table(result: EvalResult) -> str:
@@ -106,7 +108,7 @@ def curriculum_table(result: EvalResult) -> str:
     for h in result.horizons_s:
         a, u = result.models[main].metrics[h].ade_m, result.models["unicycle"].metrics[h].ade_m
         rows.append([f"{h} s", _m(a), _m(u), f"{u / a:.2f}x" if a > 0 else "-", f"{100 * (u - a) / u:.1f}%" if u > 0 else "-"])
-    return _table(["horizon", f"{main} ADE", "unicycle ADE", "unicycle / PINCoDE", "gain"], rows)
+    return markdown_table(["horizon", f"{main} ADE", "unicycle ADE", "unicycle / PINCoDE", "gain"], rows)
 
 
 def moving_table(result: EvalResult, horizon_s: int) -> str:
@@ -118,7 +120,7 @@ def moving_table(result: EvalResult, horizon_s: int) -> str:
         m = res.metrics[horizon_s]
         rows.append([name, _m(m.ade_m), _m(m.ade_moving_m), _m(m.ade_standing_m), f"{m.moving}/{m.moving + m.standing}",
                      f"{m.heading_rad:.3f} rad"])
-    return _table(["model", f"ADE ({horizon_s} s)", "moving", "standing", "moving trajectories", "heading error"], rows)
+    return markdown_table(["model", f"ADE ({horizon_s} s)", "moving", "standing", "moving trajectories", "heading error"], rows)
 
 
 def distribution_table(result: EvalResult, horizon_s: int) -> str:
@@ -129,7 +131,7 @@ def distribution_table(result: EvalResult, horizon_s: int) -> str:
             continue
         q = res.metrics[horizon_s].quantiles()
         rows.append([name] + [_m(q.get(k)) for k in ("p50", "p90", "p99", "max")])
-    return _table(["model", "median", "p90", "p99", "max"], rows)
+    return markdown_table(["model", "median", "p90", "p99", "max"], rows)
 
 
 def _pct(fractions: dict[str, float]) -> str:
@@ -159,7 +161,7 @@ def fleet_table(fleet: FleetResult, ten: EvalResult | None = None) -> str:
         best = tuned or logged.models[name]
         row.append(_m(best.metrics[hs[-1]].ade_moving_m))
         rows.append(row)
-    text = _table(header, rows)
+    text = markdown_table(header, rows)
     text += (f"\nFleet windows: {logged.windows} x {logged.robots} robots (dataset `{logged.dataset}`, split "
              f"`{logged.split}`); moving robots (farther than {logged.moving_threshold_m} m from the start): "
              f"{_pct(moving_fraction(logged))}.")
@@ -191,7 +193,7 @@ def plans_table(fleet: FleetResult) -> str:
         " Share of (window, robot) pairs the plan moves within the horizon: "
         + ", ".join(f"{r} {100 * c:.0f} %" for r, c in fleet.plan_coverage.items())
         + " (a robot without a plan leg there stands; the constant reading also crawls through long idle legs).")
-    return (_table(header, rows) + "\n`plan_rest`: each leg waits, rotates in place and drives rest to rest "
+    return (markdown_table(header, rows) + "\n`plan_rest`: each leg waits, rotates in place and drives rest to rest "
             "(trapezoidal profiles, `PlanKinematics`); `plan_constant`: constant speed and turn rate over each leg. "
             "Truth and initial poses are the logged ones." + cover + "\n")
 

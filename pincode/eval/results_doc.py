@@ -34,6 +34,7 @@ from typing import Any
 
 from pincode.atomic import write_text_atomic
 from pincode.errors import DataError
+from pincode.eval.report import markdown_table, params_label
 from pincode.model.config import ABLATIONS
 
 TABLE_HORIZONS = (5, 10, 60)
@@ -271,18 +272,6 @@ def fmt_ratio(value: float | None, interval: Any = None, significant: bool = Fal
     return text + (f" {MARK}" if significant else "")
 
 
-def _params(n: int | None) -> str:
-    if n is None:
-        return "-"
-    return f"{n / 1e6:.2f}M" if n >= 1e6 else f"{n / 1e3:.1f}k"
-
-
-def _table(header: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
-
-
 def _cell(doc: Mapping, name: str, horizon_s: int, models: Mapping | None = None) -> str:
     entry = (models or doc["models"])[name]
     return fmt_m(_get(entry, "ade_m", horizon_s), _get(entry, "ade_ci_m", horizon_s))
@@ -391,8 +380,8 @@ def baselines_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
         else:
             p60, pratio, pparams = "-", "-", "-"
         rows.append([_label(doc, name)] + [_cell(doc, name, h) for h in hs]
-                    + [ratio_cell(doc, name, head), _params(entry.get("params")), p60, pratio, pparams])
-    text = "### Table I: PINCoDE against the baselines\n\n" + _table(header, rows)
+                    + [ratio_cell(doc, name, head), params_label(entry.get("params")), p60, pratio, pparams])
+    text = "### Table I: PINCoDE against the baselines\n\n" + markdown_table(header, rows)
     text += ("\nPaper columns: the paper's Table I (10 robots), its PINCoDE (the joint layout) beside the chosen "
              "row. The paper's Table I has no unicycle row: its unicycle at 60 s, "
              f"{_paper_m(paper.unicycle_ade_m.get(60))} m, is from its Curriculum Learning text (marked \"text\"), "
@@ -479,7 +468,7 @@ def ablation_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
                         + [_cell(doc, name, h) for h in hs] + [prow.text() if prow else "- (no such row)"])
     if (False, False) in paper.table2:
         rows.append(["(not run here)", "no", "no", "no"] + ["-" for _ in hs] + [paper.table2[(False, False)].text()])
-    text = "### Table II: ablations\n\n" + _table(header, rows)
+    text = "### Table II: ablations\n\n" + markdown_table(header, rows)
     missing = [n for n in SWITCHES if n not in doc["models"]]
     if missing:
         text += (f"\nNot evaluated: {', '.join(f'`{n}`' for n in missing)} (`pincode evaluate --train-ablations` "
@@ -513,7 +502,7 @@ def curriculum_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
         p, u = paper.pincode_ade_m.get(h), paper.unicycle_ade_m.get(h)
         row.append(f"{fmt_ratio(p / u)} ({_paper_m(p)} / {_paper_m(u)} m)" if p is not None and u else "-")
         rows.append(row)
-    text = title + _table(header, rows)
+    text = title + markdown_table(header, rows)
     missing = [label for label, name in columns[:2] if name is None]
     if missing:
         text += f"\nNot evaluated: the {' and the '.join(missing)} (no model with that `info.stage`).\n"
@@ -552,7 +541,7 @@ def fleet_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
         row(name + FINETUNED, fmodels, robots, "fine-tuned", paper.table3.get("finetuned") if own else None)
     row(REFERENCE, doc["models"], ten, "-", None)
     row(REFERENCE, fmodels, robots, "-", None)
-    text = f"### Table III: from 10 to {robots} robots\n\n" + _table(header, rows)
+    text = f"### Table III: from 10 to {robots} robots\n\n" + markdown_table(header, rows)
     share = _get(fleet, "moving_fraction", head) if isinstance(fleet.get("moving_fraction"), Mapping) else None
     text += (f"\nFleet windows: {fleet.get('windows', '?')} x {robots} robots (dataset `{fleet.get('dataset', '?')}`, "
              f"split `{fleet.get('split', '?')}`)")
@@ -583,7 +572,7 @@ def moving_section(doc: Mapping) -> str:
         rows.append([_label(doc, name), _cell(doc, name, head), fmt_m(_get(e, "ade_moving_m", head)),
                      fmt_m(_get(e, "ade_standing_m", head)), count])
     threshold = doc.get("moving_threshold_m", 0.5)
-    return (f"### Moving and standing robots at {head} s\n\n" + _table(header, rows)
+    return (f"### Moving and standing robots at {head} s\n\n" + markdown_table(header, rows)
             + f"\nA robot is moving when its true position gets farther than {threshold} m from its start within "
               "the horizon; the moving and standing ADEs are point estimates (no intervals).\n")
 
