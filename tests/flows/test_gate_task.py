@@ -57,3 +57,22 @@ def test_first_promote_then_champion_error_fails_closed(setup, tmp_path):
     md = markdown_report("2026-01", json.loads((tmp_path / "r3.json").read_text()),
                          {"version": v1, "json": champ["json"]}, d3, None)
     assert "| champion v1 | 0.400 |" in md and "**Verdict: promote**" in md
+
+
+def test_tags_and_report_carry_the_test_split_the_calibrated_unicycles_and_the_intervals():
+    doc = {"dataset": "ds1", "split": "test", "split_days": ["2026-01-10", "2026-01-11"], "windows": 4,
+           "horizons_s": [60],
+           "uncertainty": {"method": "paired block bootstrap", "blocks": "hour", "n_blocks": 48, "draws": 1000,
+                           "level": 0.95, "reference": "unicycle"},
+           "models": {"pincode": {"ade_m": {"60": 0.8}, "ade_ci_m": {"60": [0.7, 0.9]},
+                                  "ratio_to_reference": {"60": 0.8}, "alias_of": "pincode_per_robot"},
+                      "pincode_per_robot": {"ade_m": {"60": 0.8}, "ade_ci_m": {"60": [0.7, 0.9]}},
+                      "unicycle": {"ade_m": {"60": 1.0}, "ade_ci_m": {"60": [0.85, 1.15]}},
+                      "calibrated_unicycle_per_robot": {"ade_m": {"60": 0.9}, "ade_ci_m": {"60": [0.8, 1.0]}}}}
+    tags = version_tags(doc, None, 60)
+    assert tags["split"] == "test" and tags["split_days"] == "2026-01-10,2026-01-11"
+    assert tags["calibrated_unicycle_per_robot_ade_m.60s"] == "0.9"
+    assert tags["ade_m_ci.60s"] == "0.7000,0.9000" and tags["ratio_to_unicycle.60s"] == "0.8"
+    md = markdown_report("2026-01", doc, None, {"verdict": "promote", "version": "1", "reason": "r", "champion": "1"}, None)
+    assert "`test` split (days 2026-01-10, 2026-01-11" in md
+    assert "| pincode_per_robot | 0.800 [0.700, 0.900] |" in md and "48 hour blocks" in md
