@@ -25,7 +25,7 @@ from prefect.cache_policies import NO_CACHE
 from flows.caching import output_checked_key, retry_transient
 from flows.train_forecaster import artifact_digest
 
-EVAL_CODE = ("pincode/eval", "pincode/baselines", "pincode/model", "pincode/data/loader.py")
+EVAL_CODE = ("pincode/eval", "pincode/baselines", "pincode/model", "pincode/data/loader.py", "pincode/data/calibration.py")
 ANALYTIC = ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity")
 
 
