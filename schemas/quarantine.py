@@ -4,9 +4,10 @@
 (re-published with the day); ``LAKE/quarantine/undated/part-<sha256>.parquet`` holds a source
 file's rows without a usable timestamp, or one row for a file rejected whole (``file_row`` null).
 
-``action`` says what happened: ``dropped`` (an exact duplicate of a kept row: same key and same
-values, counted as a duplicate, not an error) or ``quarantined`` (the row broke ``rule``). So the
-landing files' rows are exactly the ``poses`` view plus this table.
+``action`` says what happened: ``dropped`` (a copy of a kept row, counted as a duplicate, not an
+error: ``duplicate_exact``, same key and same values, or ``duplicate_merged``, same key and values
+except where one copy has a null, whose values were merged into the kept row) or ``quarantined``
+(the row broke ``rule``). So the landing files' rows are exactly the ``poses`` view plus this table.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from pandera.api.pyarrow.types import PyArrowData
 #: Rules for files rejected whole (DESIGN §2 file rules).
 FILE_RULES = ("file_empty", "file_wrong_format", "file_truncated", "file_unreadable", "file_missing_columns")
 #: Rules decided per day across all of the day's files.
-KEY_RULES = ("duplicate_exact", "conflicting_duplicate")
+KEY_RULES = ("duplicate_exact", "duplicate_merged", "conflicting_duplicate")
 ACTIONS = ("dropped", "quarantined")
 
 
@@ -28,7 +29,7 @@ class Quarantine(pa.DataFrameModel):
 
     date: pa_.date32() = pa.Field(nullable=True, description="UTC day of the row; null: no usable timestamp or a whole file")
     action: pa_.string() = pa.Field(nullable=False, isin=list(ACTIONS),
-                                    description="dropped (exact duplicate) or quarantined")
+                                    description="dropped (exact or merged duplicate) or quarantined")
     rule: pa_.string() = pa.Field(nullable=False, description="the rule broken, e.g. not_finite, file_truncated")
     detail: pa_.string() = pa.Field(nullable=True, description="human-readable reason (column, value, limit)")
     source_file: pa_.string() = pa.Field(nullable=False, description="path of the source file")

@@ -1,9 +1,12 @@
 """``pincode sql [QUERY | -f FILE | --name NAME] --lake LAKE [--format table|csv|json] [--param k=v ...]``.
 
-Runs one statement over the lake's views (``poses``, ``quarantine``, ``poses_1hz``, ``windows``) in
-an in-memory DuckDB (:func:`pincode.lake.views.open_lake`): it never opens ``catalog.duckdb``, so
-it works while an ingest runs and never blocks one. ``--name`` runs ``sql/<NAME>.sql`` (``--list``
-shows the analyst queries). Values go in as parameters: ``--param robot="o'brien"`` binds
+Runs one read statement over the lake's views (``poses``, ``quarantine``, ``poses_1hz``, ``windows``)
+in an in-memory DuckDB (:func:`pincode.lake.views.open_lake`): it never opens ``catalog.duckdb``, so
+it works while an ingest runs and never blocks one. It is read-only for real
+(:mod:`pincode.lake.readonly`): only ``SELECT`` (and ``EXPLAIN`` of one) runs, and the connection
+can read no file outside the lake, attach nothing, load no extension and change no setting. There
+is no ``--write`` flag (the lake is written only by ``pincode ingest``). ``--name`` runs
+``sql/<NAME>.sql`` (``--list`` shows the analyst queries). Values go in as parameters: ``--param robot="o'brien"`` binds
 ``$robot``; every ``$name`` in the statement needs one, unless a ``-- defaults: name=value, ...``
 comment in the statement gives it a default.
 """
@@ -100,9 +103,16 @@ def format_json(columns: list[str], rows: list[tuple]) -> str:
 
 
 def run_query(lake: str | Path, text: str, params: dict[str, str]) -> tuple[list[str], list[tuple]]:
-    """Run ``text`` over the lake's views with ``params``; returns ``(columns, rows)``."""
+    """Run the one read statement ``text`` over the lake's views with ``params``; returns ``(columns, rows)``.
+
+    Read-only for real (:mod:`pincode.lake.readonly`): the connection may read only files under
+    ``lake`` and its settings are locked, and anything but ``SELECT`` (or ``EXPLAIN`` of one) is
+    refused before it runs. Raises :class:`PincodeError` naming the refused statement type, the
+    file outside the lake, a missing ``--param``, or DuckDB's error.
+    """
     import duckdb
 
+    from pincode.lake.readonly import check_read_statement, lock_read_only
     from pincode.lake.views import fetch_consistent, open_lake
 
     needed = statement_params(text)
@@ -115,7 +125,12 @@ def run_query(lake: str | Path, text: str, params: dict[str, str]) -> tuple[list
         raise PincodeError(f"--param {', '.join(unused)}: not used by the query (it takes: {', '.join(needed) or 'none'})")
     con = open_lake(lake)
     try:
+        lock_read_only(con, lake)
+        check_read_statement(con, text)
         return fetch_consistent(con, text, params)
+    except duckdb.PermissionException as exc:  # the engine lock: a file outside the lake, an extension
+        first = str(exc).splitlines()[0]
+        raise PincodeError(f"pincode sql is read-only and reads only the lake {Path(lake).resolve()}: {first}") from exc
     except duckdb.Error as exc:
         raise PincodeError(f"SQL error: {exc}") from exc
     finally:
@@ -132,7 +147,7 @@ def run_query(lake: str | Path, text: str, params: dict[str, str]) -> tuple[list
 @click.option("--param", "params", multiple=True, help="Bind $NAME: --param NAME=VALUE (repeatable).")
 def command(query: str | None, file: str | None, name: str | None, list_queries: bool, lake: str, fmt: str,
             params: tuple[str, ...]) -> None:
-    """Run one SQL statement over the lake's views (read-only; never blocks an ingest)."""
+    """Run one SQL statement over the lake's views (read-only: SELECT only, no file outside the lake)."""
     from pincode.sqlfiles import SQL_DIR, load_sql
 
     if list_queries:

@@ -7,6 +7,9 @@ Public API (import from the modules; nothing is imported here, so ``import pinco
 - :class:`pincode.lake.config.IngestConfig`: rules and thresholds (profile table ``[ingest]``).
 - :func:`pincode.lake.views.open_lake` ``(lake_root) -> duckdb connection``: in-memory DuckDB with
   every ``sql/views_<name>.sql`` over the lake (``pincode sql``).
+- :func:`pincode.lake.readonly.lock_read_only` ``(con, lake_root)`` and
+  :func:`~pincode.lake.readonly.check_read_statement` ``(con, text)``: what makes ``pincode sql``
+  read-only (an engine lock to the lake's files, and SELECT / EXPLAIN-of-SELECT only).
 - :func:`pincode.lake.publish.publish_day`: staging, verification and atomic swap of one day.
 - :mod:`pincode.lake.catalog`: the ``catalog.duckdb`` tables (files, file_days, partitions, runs).
 - :func:`pincode.lake.bench.bench_ingest` / :func:`~pincode.lake.bench.bench_case`: timing and peak

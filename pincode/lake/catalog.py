@@ -5,7 +5,8 @@ readers never open it (``pincode sql`` queries the Parquet through in-memory vie
 (``sql/catalog_table_*.sql``):
 
 - ``files``: one row per source file version ``(path, sha256)`` with status, reason and
-  ``rows_in = rows_kept + rows_duplicate + rows_quarantined``;
+  ``rows_in = rows_kept + rows_duplicate + rows_quarantined`` (``rows_duplicate``: copies dropped for a
+  kept copy of their key, exact or merged, see :mod:`pincode.lake.publish`);
 - ``file_days``: the same accounting per file version and UTC day (null day: rows without a usable
   timestamp, or a file rejected whole);
 - ``partitions``: the published days (rows, robots, bytes, SHA-256 of the part file);

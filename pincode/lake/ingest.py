@@ -76,6 +76,8 @@ class IngestSummary:
     rows_in: int
     rows_kept: int
     rows_duplicate: int
+    """Copies dropped because another copy of their key was kept (``duplicate_exact`` and
+    ``duplicate_merged``): ``rows_in = rows_kept + rows_duplicate + rows_quarantined``."""
     rows_quarantined: int
     quarantined_by_rule: dict[str, int]
     """Row rules -> rows, file rules -> files."""
@@ -84,6 +86,9 @@ class IngestSummary:
     warnings: tuple[str, ...]
     seconds: dict[str, float]
     """Wall time per phase: hash, read, validate, land, publish, total."""
+    rows_merged: int = 0
+    """Of ``rows_duplicate``: copies that differed from the kept row only where one had a null, and
+    whose values were merged into it (``duplicate_merged``)."""
 
     def to_dict(self) -> dict:
         """JSON-able form."""
@@ -94,8 +99,9 @@ class IngestSummary:
         out = [
             f"run {self.run_id}: {self.files_seen} files seen, {self.files_new} new, {self.files_unchanged} unchanged, "
             f"{self.files_duplicate} duplicate content, {self.files_changed} changed, {self.files_quarantined} quarantined",
-            f"rows: {self.rows_in} in, {self.rows_kept} kept, {self.rows_duplicate} duplicates dropped, "
-            f"{self.rows_quarantined} quarantined",
+            f"rows: {self.rows_in} in, {self.rows_kept} kept, {self.rows_duplicate} duplicates dropped"
+            + (f" ({self.rows_merged} of them merged into the kept row)" if self.rows_merged else "")
+            + f", {self.rows_quarantined} quarantined",
             f"days published: {len(self.days_published)}"
             + (f" ({self.days_published[0]} .. {self.days_published[-1]})" if self.days_published else "")
             + (f"; removed: {', '.join(self.days_removed)}" if self.days_removed else ""),
@@ -418,7 +424,7 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
                              memory_mb=config.publish_memory_mb, memory_sort_rows=config.memory_sort_rows)
         fault_point("lake.publish.before_catalog")
         with catalog.transaction(con):
-            for sha, rows_in, kept, dup, quar in result.counts:
+            for sha, rows_in, kept, dup, quar, _merged in result.counts:
                 con.execute(load_sql("catalog_set_day_counts"), {"sha256": sha, "date": day, "rows_in": rows_in,
                                                                  "rows_kept": kept, "rows_duplicate": dup,
                                                                  "rows_quarantined": quar})
@@ -432,8 +438,8 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
                 con.execute(load_sql("catalog_delete_partition"), {"date": day})
             con.execute(load_sql("catalog_clean_day"), {"date": day})
         fault_point("lake.publish.recorded")
-        log.info("published %s: %d rows, %d robots, %d duplicates dropped, %d quarantined", day, result.rows,
-                 result.robots, result.rows_duplicate, result.rows_quarantined)
+        log.info("published %s: %d rows, %d robots, %d duplicates dropped (%d merged), %d quarantined", day,
+                 result.rows, result.robots, result.rows_duplicate, result.rows_merged, result.rows_quarantined)
         if progress is not None:
             progress.update(1, note=f"published {day}: {result.rows} rows")
         results.append(result)
@@ -449,12 +455,15 @@ def _summary(con, run_id: str, lake: Path, files: list[SourceFile], plan: _Plan,
     for result in results:
         if "conflicting_duplicate" in result.quarantined_by_rule:
             by_rule["conflicting_duplicate"] += result.quarantined_by_rule["conflicting_duplicate"]
+    ours = {item.sha256 for item in landed}  # the file versions the run totals above cover
+    merged = sum(c[5] for result in results for c in result.counts if c[0] in ours)
     seconds["total"] = time.perf_counter() - t_total
     return IngestSummary(
         run_id=run_id, lake=str(lake), files_seen=len(files), files_new=len(plan.new), files_unchanged=plan.unchanged,
         files_duplicate=len(plan.duplicates), files_changed=len({p for p, _, _ in plan.superseded}),
         files_quarantined=sum(1 for x in landed if x.rejected), rows_in=int(rows_in), rows_kept=int(kept),
-        rows_duplicate=int(dup), rows_quarantined=int(quar), quarantined_by_rule=dict(sorted(by_rule.items())),
+        rows_duplicate=int(dup), rows_merged=int(merged), rows_quarantined=int(quar),
+        quarantined_by_rule=dict(sorted(by_rule.items())),
         days_published=tuple(r.day.isoformat() for r in results if not r.removed and r.rows),
         days_removed=tuple(r.day.isoformat() for r in results if r.removed or not r.rows),
         warnings=tuple(warnings), seconds={k: round(v, 3) for k, v in seconds.items()})

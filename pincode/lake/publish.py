@@ -5,8 +5,11 @@ The steps, for day ``D`` (DESIGN §3):
 1. *classify* the landed rows of ``D`` from all live file versions: keys held by more than one
    valid row are found with a hash aggregate (``sql/publish_dup_keys.sql``) and only those rows
    are ranked (``sql/publish_dup_rows.sql``): the earliest ingested copy is kept, agreeing copies
-   are dropped and counted, a key whose copies disagree is quarantined whole
-   (``conflicting_duplicate``); row-rule failures stay quarantined;
+   are dropped and counted (``duplicate_exact``), copies that differ only where one has a null
+   (an odometry sample missing from one delivery) are merged into the kept row, which takes the
+   non-null value of each column, and dropped and counted (``duplicate_merged``); a key whose
+   copies disagree on a non-null value is quarantined whole (``conflicting_duplicate``); row-rule
+   failures stay quarantined;
 2. *stage* ``poses/date=D/part-0.parquet`` under ``LAKE/.staging``: the kept rows are sorted by
    ``robot_id, ts`` in Arrow/numpy (:func:`sort_day`; a day of up to ``memory_sort_rows`` rows,
    several times faster than DuckDB's sort of the strings), or for a larger day by DuckDB
@@ -61,14 +64,19 @@ class DayResult:
     robots: int
     rows_quarantined: int
     rows_duplicate: int
+    """Copies dropped because another copy of their key was kept: exact and merged copies."""
     rows_conflicting: int
     bytes: int
     content_sha256: str
-    counts: tuple[tuple[str, int, int, int, int], ...]
-    """Per source file version: ``(sha256, rows_in, rows_kept, rows_duplicate, rows_quarantined)``."""
+    counts: tuple[tuple[str, int, int, int, int, int], ...]
+    """Per source file version: ``(sha256, rows_in, rows_kept, rows_duplicate, rows_quarantined,
+    rows_merged)``, with ``rows_in = rows_kept + rows_duplicate + rows_quarantined``."""
     quarantined_by_rule: dict[str, int]
     removed: bool = False
     """True when the day has no rows left and its partitions were removed."""
+    rows_merged: int = 0
+    """Of ``rows_duplicate``: copies that differed from the kept row only by nulls and were merged
+    into it (``duplicate_merged``)."""
 
 
 log = logging.getLogger("pincode.lake")
@@ -280,7 +288,7 @@ def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_g
     return DayResult(
         day=day, rows=rows, robots=robots,
         rows_quarantined=sum(c[4] for c in counts), rows_duplicate=sum(c[3] for c in counts),
-        rows_conflicting=sum(c[5] for c in counts),
+        rows_conflicting=sum(c[5] for c in counts), rows_merged=sum(c[6] for c in counts),
         bytes=part.stat().st_size if rows else 0,
         content_sha256=sha256_of(part) if rows else "",
-        counts=tuple((c[0], c[1], c[2], c[3], c[4]) for c in counts), quarantined_by_rule=by_rule)
+        counts=tuple((c[0], c[1], c[2], c[3], c[4], c[6]) for c in counts), quarantined_by_rule=by_rule)
