@@ -1,7 +1,10 @@
-# Prefect deployments of pincode (issue 7). `prefect --no-prompt deploy --all` from the repo root
-# (infra/demo.sh does it) registers deployment `monthly` of flow `monthly-retrain`, so that
-#   prefect deployment run 'monthly-retrain/monthly' [-p month=2026-11]
-# runs the whole retrain on a worker of the process pool (infra/services.sh starts one).
+# Prefect deployments of pincode. `prefect --no-prompt deploy --all` from the repo root registers two
+# deployments of flow `monthly-retrain`, each run on a worker of the process pool (infra/services.sh):
+#   monthly       the production retrain: profile `production` (the bench model, a gate with real
+#                 margins: 5 % below the calibrated unicycle, 2 % below the champion), scheduled monthly;
+#                 prefect deployment run 'monthly-retrain/monthly' [-p month=2026-11]
+#   monthly-demo  what `make demo` runs: profile `demo` (minutes on a 2-core CPU, a relaxed gate, its own
+#                 registered model `pincode-forecaster-demo`), never scheduled.
 name: pincode
 prefect-version: 3.9.4
 
@@ -22,7 +25,7 @@ deployments:
       name: pincode-process
     parameters:
       source: data/source/poses
-      profile: demo
+      profile: production
       data_root: data
       task_runner: local
     schedules:
@@ -35,3 +38,21 @@ deployments:
       limit: 1
       collision_strategy: ENQUEUE
     tags: [retrain, pincode]
+
+  - name: monthly-demo
+    description: "The demo retrain (make demo): the demo profile's small model and relaxed gate; not scheduled."
+    entrypoint: flows/monthly_retrain.py:monthly_retrain
+    work_pool:
+      name: pincode-process
+    parameters:
+      source: data/source/poses
+      profile: demo
+      data_root: data
+      task_runner: local
+    schedules: []
+    # Never two retrains at once: a trigger that arrives while one runs waits for it (ENQUEUE);
+    # CANCEL_NEW would drop it instead.
+    concurrency_limit:
+      limit: 1
+      collision_strategy: ENQUEUE
+    tags: [retrain, pincode, demo]

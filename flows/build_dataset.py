@@ -30,7 +30,7 @@ def _parts(p: dict[str, Any]) -> Any:
     return lake_snapshot(p["lake"], "poses_1hz"), str(Path(p["lake"]).resolve()), str(Path(p["out_root"]).resolve()), cfg
 
 
-@task(name="build-dataset", cache_key_fn=output_checked_key(_parts, *DATASET_CODE), persist_result=True,
+@task(name="build-dataset", cache_key_fn=output_checked_key(_parts, *DATASET_CODE), persist_result=True, result_serializer="json",
       retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
 def build_dataset_task(lake: str, out_root: str, profile: str, start: str | None = None, end: str | None = None) -> dict[str, Any]:
     """``build_dataset`` for days ``start..end`` of ``lake``; returns id, path and manifest counts."""

@@ -88,7 +88,7 @@ def _challenger_parts(p: dict[str, Any]) -> Any:
             horizons(p["profile"]), learned)
 
 
-@task(name="evaluate-challenger", cache_key_fn=output_checked_key(_challenger_parts, *EVAL_CODE), persist_result=True,
+@task(name="evaluate-challenger", cache_key_fn=output_checked_key(_challenger_parts, *EVAL_CODE), persist_result=True, result_serializer="json",
       retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
 def evaluate_challenger(dataset_path: str, dataset_id: str, model_dir: str, out_dir: str, profile: str,
                         learned: dict[str, str] | None = None) -> dict[str, Any]:

@@ -61,7 +61,7 @@ def _ingest_parts(p: dict[str, Any]) -> Any:
     return files_fingerprint(source_files_for(p["source"], p["first"], p["last"])), str(Path(p["lake"]).resolve()), p["first"], p["last"], cfg
 
 
-@task(name="ingest", cache_key_fn=output_checked_key(_ingest_parts, *LAKE_CODE), persist_result=True,
+@task(name="ingest", cache_key_fn=output_checked_key(_ingest_parts, *LAKE_CODE), persist_result=True, result_serializer="json",
       retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
 def ingest_range(source: str, lake: str, first: str, last: str, profile: str) -> dict[str, Any]:
     """``pincode.lake.ingest.ingest`` of days ``first..last``: the lake's single writer (it locks the catalog)."""
@@ -98,7 +98,7 @@ def _resample_parts(p: dict[str, Any]) -> Any:
     return lake_snapshot(p["lake"], "poses", near), str(Path(p["lake"]).resolve()), p["day"], cfg.max_gap_s, cfg.edge_pad_s
 
 
-@task(name="resample-day", cache_key_fn=output_checked_key(_resample_parts, *RESAMPLE_CODE), persist_result=True,
+@task(name="resample-day", cache_key_fn=output_checked_key(_resample_parts, *RESAMPLE_CODE), persist_result=True, result_serializer="json",
       retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
 def resample_day(lake: str, day: str, profile: str) -> dict[str, Any]:
     """``pincode.data.resample.resample_lake`` of one day (unchanged days are skipped by the library)."""

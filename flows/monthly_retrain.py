@@ -80,21 +80,24 @@ def end_mlflow_run(run_id: str, profile: str, ok: bool) -> None:
 
 @flow(name="monthly-retrain", log_prints=True)
 def monthly_retrain(month: str | None = None, source: str = "data/source/poses", profile: str = "demo",
-                    data_root: str = "data", task_runner: str = "local", train_launcher: str = "",
+                    data_root: str = "data", task_runner: str = "local", train_launcher: str = "local",
                     baselines: str = "unicycle,constant_velocity") -> dict[str, Any]:
     """Retrain on ``month`` (``YYYY-MM``; default: the month before the scheduled start) of ``source``.
 
     ``profile`` names the configs (``demo``, ``bench``, ``paper`` or a TOML path); ``data_root``
-    holds ``lake/``, ``datasets/``, ``runs/`` and ``retrains/``; ``task_runner`` is ``local``,
-    ``threads:N``, ``dask[:N]`` or ``tcp://scheduler:8786`` for the per-day work; ``train_launcher``
-    (e.g. ``torchrun --standalone --nproc_per_node 4``) runs each training stage under that launcher;
+    holds ``lake/``, ``datasets/``, ``runs/`` and ``retrains/``; ``task_runner`` names the runner of
+    the per-day work (``local``, ``threads:N``, ``dask-local``, ``dask:N``, ``dask-cluster``) and
+    ``train_launcher`` how each training stage runs (``local``, ``subprocess``, ``torchrun-N``): names
+    from the allowlists of ``flows.runners``, checked before any work (never a command or an address);
     ``baselines`` (``all`` or a comma list, as ``pincode evaluate --baselines``) names what the new
     model is evaluated beside: the analytic ones always, the learned ones (gru, lstm, tcn,
     transformer) trained in this run with PINCoDE's loss and schedule.
     Returns the gate decision (verdict, reason, version, champion) and the report path.
     """
+    from flows.runners import check_launcher, check_task_runner
     from pincode.baselines.registry import LEARNED, parse_baselines
 
+    task_runner, train_launcher = check_task_runner(task_runner), check_launcher(train_launcher)
     logger = get_run_logger()
     learned = [name for name in parse_baselines(baselines) if name in LEARNED]
     month = month or default_month()

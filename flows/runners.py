@@ -1,46 +1,109 @@
-"""The task-runner setting of the flows: the default local runner, or Dask (prefect-dask).
+"""The two flow parameters that choose code: ``task_runner`` and ``train_launcher``, by name only.
 
-``"local"``            Prefect's thread-pool runner with its default size.
-``"threads:N"``        a thread pool of N workers.
-``"dask"``/``"dask:N"``  a temporary local ``distributed`` cluster of N worker processes (default 2).
-``"tcp://host:8786"``  an existing ``distributed`` scheduler (workers on other machines).
+Anyone who can create a flow run on the Prefect API sets these, so neither is ever a command line
+or an address. Each is a name from a fixed allowlist; what a name runs is decided here, and the one
+address involved (an existing Dask scheduler) comes from the worker's environment, set by whoever
+started the worker. An unknown value fails before any work, with one line naming the parameter.
+
+``task_runner`` (the per-day work of ``ingest-month``):
+
+``local``                  Prefect's thread-pool runner with its default size.
+``threads:N``              a thread pool of N workers (1..64).
+``dask-local``, ``dask:N`` a temporary local ``distributed`` cluster of N worker processes (default 2;
+                           ``dask`` is the same as ``dask-local``).
+``dask-cluster``           the existing ``distributed`` scheduler at ``$PINCODE_DASK_SCHEDULER``
+                           (e.g. ``tcp://sched:8786``), set in the worker's environment.
+
+``train_launcher`` (how each training stage runs):
+
+``local`` (or empty)       in the task's own process.
+``subprocess``             ``python -m pincode train STAGE ...`` in a child process of this interpreter.
+``torchrun-N``             the same under ``torch.distributed.run --standalone --nproc_per_node N``
+                           (1..64): DDP on one host (docs/training.md).
 """
 
 from __future__ import annotations
 
+import os
+import re
+import sys
 from typing import Any
 
 from pincode.errors import ConfigError
 
+SCHEDULER_ENV = "PINCODE_DASK_SCHEDULER"
+MAX_WORKERS = 64
+TASK_RUNNER_NAMES = "local, threads:N, dask-local, dask:N or dask-cluster (address from $" + SCHEDULER_ENV + ")"
+LAUNCHER_NAMES = "local, subprocess or torchrun-N"
+
+_THREADS = re.compile(r"threads:(\d+)")
+_DASK = re.compile(r"dask:(\d+)")
+_TORCHRUN = re.compile(r"torchrun-(\d+)")
+
+
+def _count(match: re.Match[str] | None, parameter: str, spec: str) -> int:
+    n = int(match.group(1)) if match else 0
+    if not 1 <= n <= MAX_WORKERS:
+        raise ConfigError(f"{parameter} {spec!r}: the count must be between 1 and {MAX_WORKERS}")
+    return n
+
+
+def check_task_runner(spec: str) -> str:
+    """``spec`` normalised (empty means ``local``) if it is an allowed task-runner name; ConfigError otherwise."""
+    spec = (spec or "local").strip()
+    if spec in ("local", "dask", "dask-local", "dask-cluster"):
+        return spec
+    if spec.startswith("threads:"):
+        _count(_THREADS.fullmatch(spec), "task_runner", spec)
+        return spec
+    if spec.startswith("dask:"):
+        _count(_DASK.fullmatch(spec), "task_runner", spec)
+        return spec
+    if "://" in spec:
+        raise ConfigError(f"task_runner {spec!r}: a scheduler address is not a run parameter; set ${SCHEDULER_ENV} "
+                          f"on the worker and pass task_runner=dask-cluster")
+    raise ConfigError(f"task_runner {spec!r}: not an allowed name; use {TASK_RUNNER_NAMES}")
+
 
 def make_task_runner(spec: str = "local") -> Any:
-    """A Prefect task runner for ``spec`` (see the module docstring); ConfigError for anything else."""
-    spec = (spec or "local").strip()
-    if spec == "local":
+    """A Prefect task runner for the allowed name ``spec`` (module docstring); ConfigError for anything else."""
+    spec = check_task_runner(spec)
+    if spec == "local" or spec.startswith("threads:"):
         from prefect.task_runners import ThreadPoolTaskRunner
 
-        return ThreadPoolTaskRunner()
-    if spec.startswith("threads:"):
-        from prefect.task_runners import ThreadPoolTaskRunner
-
-        return ThreadPoolTaskRunner(max_workers=_count(spec, "threads"))
-    if spec == "dask" or spec.startswith("dask:") or spec.startswith("tcp://"):
-        try:
-            from prefect_dask import DaskTaskRunner
-        except ImportError as exc:
-            raise ConfigError(f"task_runner {spec!r} needs prefect-dask and distributed: pip install prefect-dask") from exc
-        if spec.startswith("tcp://"):
-            return DaskTaskRunner(address=spec)
-        workers = 2 if spec == "dask" else _count(spec, "dask")
-        return DaskTaskRunner(cluster_kwargs={"n_workers": workers, "threads_per_worker": 1, "processes": True, "dashboard_address": None})
-    raise ConfigError(f"task_runner {spec!r}: use local, threads:N, dask, dask:N or tcp://HOST:PORT")
-
-
-def _count(spec: str, kind: str) -> int:
+        if spec == "local":
+            return ThreadPoolTaskRunner()
+        return ThreadPoolTaskRunner(max_workers=_count(_THREADS.fullmatch(spec), "task_runner", spec))
     try:
-        n = int(spec.split(":", 1)[1])
-    except ValueError:
-        n = 0
-    if n < 1:
-        raise ConfigError(f"task_runner {spec!r}: {kind}:N needs a positive worker count")
-    return n
+        from prefect_dask import DaskTaskRunner
+    except ImportError as exc:
+        raise ConfigError(f"task_runner {spec!r} needs prefect-dask and distributed: pip install prefect-dask") from exc
+    if spec == "dask-cluster":
+        address = os.environ.get(SCHEDULER_ENV, "").strip()
+        if not address:
+            raise ConfigError(f"task_runner 'dask-cluster': ${SCHEDULER_ENV} is not set on this worker")
+        return DaskTaskRunner(address=address)
+    workers = 2 if spec in ("dask", "dask-local") else _count(_DASK.fullmatch(spec), "task_runner", spec)
+    return DaskTaskRunner(cluster_kwargs={"n_workers": workers, "threads_per_worker": 1, "processes": True, "dashboard_address": None})
+
+
+def check_launcher(name: str) -> str:
+    """``name`` normalised (empty means ``local``) if it is an allowed launcher name; ConfigError otherwise."""
+    name = (name or "local").strip()
+    if name in ("local", "subprocess"):
+        return name
+    if name.startswith("torchrun-"):
+        _count(_TORCHRUN.fullmatch(name), "train_launcher", name)
+        return name
+    raise ConfigError(f"train_launcher {name!r}: not an allowed name; use {LAUNCHER_NAMES}")
+
+
+def launcher_argv(name: str) -> list[str]:
+    """The interpreter prefix of a stage run under launcher ``name`` (``-m pincode ...`` follows); [] for ``local``."""
+    name = check_launcher(name)
+    if name == "local":
+        return []
+    if name == "subprocess":
+        return [sys.executable]
+    n = _count(_TORCHRUN.fullmatch(name), "train_launcher", name)
+    return [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", str(n)]

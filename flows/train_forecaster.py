@@ -54,22 +54,26 @@ def _result(res: Any) -> dict[str, Any]:
 
 
 def launch_stage(launcher: str, stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None) -> dict[str, Any]:
-    """Run ``pincode train STAGE`` under ``launcher`` (e.g. ``torchrun --nproc_per_node 8``); its result.
+    """Run ``pincode train STAGE`` under the launcher named ``launcher`` (``subprocess``, ``torchrun-N``:
+    ``flows.runners``); its result.
 
     The stage's final metrics go to the MLflow run (per-step metrics stay in the stage folder).
     A ``PincodeError`` in the child (exit status 2, or its ``error:`` line under torchrun) becomes a
     ``DataError``, which is not retried.
     """
     import json
-    import shlex
     import subprocess
     import tempfile
 
+    from flows.runners import launcher_argv
     from pincode.errors import DataError
 
+    prefix = launcher_argv(launcher)
+    if not prefix:
+        raise ValueError("launch_stage needs a launcher that starts a process (subprocess or torchrun-N), not 'local'")
     with tempfile.TemporaryDirectory() as tmp:
         doc = Path(tmp) / "result.json"
-        cmd = [*shlex.split(launcher), "-m", "pincode", "train", stage, "--dataset", dataset_path, "--out", out_dir,
+        cmd = [*prefix, "-m", "pincode", "train", stage, "--dataset", dataset_path, "--out", out_dir,
                "--profile", profile, "--resume", "--quiet", "--json", str(doc)]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
@@ -85,11 +89,15 @@ def launch_stage(launcher: str, stage: str, dataset_path: str, out_dir: str, pro
     return result
 
 
+def _launched(launcher: str) -> bool:
+    return (launcher or "local") != "local"
+
+
 def _parts(p: dict[str, Any]) -> Any:
     return p["dataset_id"], str(Path(p["out_dir"]).resolve()), stage_config(p["profile"], p.get("curriculum")), p.get("init_digest", "none")
 
 
-_TASK = dict(cache_key_fn=output_checked_key(_parts, *TRAIN_CODE), persist_result=True,
+_TASK = dict(cache_key_fn=output_checked_key(_parts, *TRAIN_CODE), persist_result=True, result_serializer="json",
              retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
 
 
@@ -99,7 +107,7 @@ def train_autoencoder_task(dataset_path: str, dataset_id: str, out_dir: str, pro
     """``train_autoencoder`` into ``out_dir/ae``; the stage result (``metrics["recon_m"]``)."""
     from pincode.train.stages import train_autoencoder
 
-    if launcher:
+    if _launched(launcher):
         return launch_stage(launcher, "ae", dataset_path, out_dir, profile, run_id)
     return _result(train_autoencoder(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True))
 
@@ -110,7 +118,7 @@ def train_cde_task(dataset_path: str, dataset_id: str, out_dir: str, profile: st
     """``train_cde`` (60 s) on the frozen autoencoder of ``out_dir/ae``."""
     from pincode.train.stages import train_cde
 
-    if launcher:
+    if _launched(launcher):
         return launch_stage(launcher, "cde", dataset_path, out_dir, profile, run_id)
     return _result(train_cde(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True))
 
@@ -124,7 +132,7 @@ def train_curriculum_task(dataset_path: str, dataset_id: str, out_dir: str, prof
     """
     from pincode.train.stages import train_curriculum
 
-    if launcher:
+    if _launched(launcher):
         return launch_stage(launcher, "curriculum", dataset_path, out_dir, profile, run_id)
     cfg = stage_config(profile, tuple(curriculum))
     return _result(train_curriculum(dataset_path, cfg, out_dir, logger=_logger(run_id, profile), resume=True))
@@ -136,7 +144,7 @@ def _baseline_parts(p: dict[str, Any]) -> Any:
     return p["name"], p["dataset_id"], str(Path(p["out_dir"]).resolve()), load_baseline_training(p["profile"])
 
 
-@task(name="train-baseline", cache_key_fn=output_checked_key(_baseline_parts, *TRAIN_CODE), persist_result=True,
+@task(name="train-baseline", cache_key_fn=output_checked_key(_baseline_parts, *TRAIN_CODE), persist_result=True, result_serializer="json",
       retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
 def train_baseline_task(name: str, dataset_path: str, dataset_id: str, out_dir: str, profile: str) -> dict[str, Any]:
     """Train learned baseline ``name`` (GRU, LSTM, TCN, transformer) into ``out_dir/baselines/<name>``,
@@ -164,10 +172,14 @@ def train_forecaster(dataset_path: str, dataset_id: str, runs_root: str = "data/
     ``learned_baselines`` (names among gru, lstm, tcn, transformer) are trained after the stages,
     one task each, into ``folder/baselines/<name>`` (cached like the stages).
 
-    ``launcher`` empty: each stage runs in the task's process. Otherwise each stage runs as
-    ``<launcher> -m pincode train STAGE ...`` (e.g. ``torchrun --standalone --nproc_per_node 4`` on a
-    GPU worker: DDP, see docs/training.md), and the curriculum is one task.
+    ``launcher`` is a name (``flows.runners``): ``local`` (or empty) runs each stage in the task's
+    process; ``subprocess`` or ``torchrun-N`` (DDP on N processes, docs/training.md) runs each as
+    ``python [-m torch.distributed.run ...] -m pincode train STAGE ...``, and the curriculum is one task.
+    An unknown name fails before any work.
     """
+    from flows.runners import check_launcher
+
+    launcher = check_launcher(launcher)
     logger = get_run_logger()
     out_dir = training_folder(runs_root, dataset_id, profile)
     common = dict(dataset_path=dataset_path, dataset_id=dataset_id, out_dir=out_dir, profile=profile, run_id=run_id,
@@ -177,7 +189,7 @@ def train_forecaster(dataset_path: str, dataset_id: str, runs_root: str = "data/
     stages.append(train_cde_task(**common, init_digest=artifact_digest(stages[-1]["artifact"])))
     logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
     horizons = list(stage_config(profile).train.curriculum_horizons_s)
-    if launcher:
+    if _launched(launcher):
         last = train_curriculum_task(**common, curriculum=None, init_digest=artifact_digest(stages[-1]["artifact"]))
         stages.extend(last.get("stages") or [last])
         logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])

@@ -37,6 +37,10 @@ MONTH="$("$PY" -c "
 from pincode.config import load_section
 from pincode.sim.config import SimConfig
 print(load_section('$PROFILE', 'simulate', SimConfig).start[:7])")"
+MODEL="$("$PY" -c "
+from pincode.config import load_section
+from pincode.tracking import TrackingConfig
+print(load_section('$PROFILE', 'tracking', TrackingConfig).model_name)")"
 
 say "simulate the $PROFILE profile's fleet ($MONTH)"
 if compgen -G "$DATA/source/poses/*" >/dev/null; then
@@ -46,14 +50,15 @@ else
 fi
 stage "simulate"
 
-say "deploy (prefect.yaml: monthly-retrain/monthly on pool pincode-process)"
+say "deploy (prefect.yaml: monthly-retrain/monthly and monthly-retrain/monthly-demo on pool pincode-process)"
 prefect --no-prompt deploy --all >"$STATE/deploy.log" 2>&1 || { cat "$STATE/deploy.log"; exit 1; }
 grep -E "Deployment '.*' successfully" "$STATE/deploy.log" || true
 stage "deploy"
 
-say "prefect deployment run 'monthly-retrain/monthly' -p month=$MONTH (followed until it finishes)"
+say "prefect deployment run 'monthly-retrain/monthly-demo' -p month=$MONTH -p profile=$PROFILE (followed until it finishes)"
+echo "(the demo deployment: profile $PROFILE, registered model $MODEL; production's 'monthly' runs profile production)"
 set +e
-prefect deployment run 'monthly-retrain/monthly' -p "month=$MONTH" -p "profile=$PROFILE" -p "data_root=$DATA" \
+prefect deployment run 'monthly-retrain/monthly-demo' -p "month=$MONTH" -p "profile=$PROFILE" -p "data_root=$DATA" \
   -p "source=$DATA/source/poses" --watch --watch-interval 10 --watch-timeout "${PINCODE_DEMO_TIMEOUT:-3600}" 2>&1 | tee "$STATE/retrain.log"
 run_rc=${PIPESTATUS[0]}
 set -e
@@ -77,12 +82,12 @@ fi
 say "result"
 REPORT="$(ls -t "$DATA"/retrains/"$MONTH"-*/retrain_report.md 2>/dev/null | head -1 || true)"
 [[ -n "$REPORT" ]] && cat "$REPORT"
-"$ROOT/.venv/bin/pincode" registry status
+"$ROOT/.venv/bin/pincode" registry status --model "$MODEL"
 
 if [[ "$SERVE" == "1" ]]; then
-  say "mlflow models serve -m models:/pincode-forecaster@champion (one forecast request)"
-  if "$ROOT/.venv/bin/pincode" registry status --json | "$PY" -c "import json,sys; sys.exit(0 if 'champion' in json.load(sys.stdin)['aliases'] else 1)"; then
-    "$PY" infra/serve_check.py --model-uri "models:/pincode-forecaster@champion" --log "$STATE/serve.log"
+  say "mlflow models serve -m models:/$MODEL@champion (one forecast request)"
+  if "$ROOT/.venv/bin/pincode" registry status --model "$MODEL" --json | "$PY" -c "import json,sys; sys.exit(0 if 'champion' in json.load(sys.stdin)['aliases'] else 1)"; then
+    "$PY" infra/serve_check.py --model-uri "models:/$MODEL@champion" --log "$STATE/serve.log"
   else
     echo "no champion yet (the gate rejected this version), nothing to serve"
   fi
@@ -91,7 +96,7 @@ fi
 
 say "where to look"
 echo "Prefect UI   http://${PINCODE_HOST:-127.0.0.1}:${PREFECT_PORT:-4200}/runs/flow-run/$FLOW_RUN_ID"
-echo "MLflow UI    $MLFLOW_TRACKING_URI/#/models/pincode-forecaster"
+echo "MLflow UI    $MLFLOW_TRACKING_URI/#/models/$MODEL"
 echo "report       $REPORT"
 echo "stop with    make down"
 echo

@@ -33,6 +33,8 @@ export PREFECT_API_URL="http://$HOST:$PREFECT_PORT/api"
 export MLFLOW_TRACKING_URI="http://$HOST:$MLFLOW_PORT"
 export PREFECT_SERVER_ANALYTICS_ENABLED=false
 export PREFECT_RESULTS_LOCAL_STORAGE_PATH="$STATE/prefect-results"
+# results are JSON by default too (every persisting task also says so; flows/caching.py never decodes another kind)
+export PREFECT_RESULTS_DEFAULT_SERIALIZER=json
 export PREFECT_LOGGING_EXTRA_LOGGERS=pincode
 export PATH="$VENV/bin:$PATH"
 # The security middleware of MLflow allows only localhost; keep it that way unless documented otherwise.
@@ -146,6 +148,7 @@ export PREFECT_API_URL="$PREFECT_API_URL"
 export MLFLOW_TRACKING_URI="$MLFLOW_TRACKING_URI"
 export PREFECT_SERVER_ANALYTICS_ENABLED=false
 export PREFECT_RESULTS_LOCAL_STORAGE_PATH="$PREFECT_RESULTS_LOCAL_STORAGE_PATH"
+export PREFECT_RESULTS_DEFAULT_SERIALIZER=json
 export PREFECT_LOGGING_EXTRA_LOGGERS=pincode
 export PATH="$VENV/bin:\$PATH"
 EOF

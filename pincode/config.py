@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 from pincode.errors import ConfigError
 
 PROFILE_DIR = Path(__file__).parent / "profiles"
-PROFILES = ("demo", "bench", "paper")
+PROFILES = ("demo", "bench", "paper", "production")
 
 C = TypeVar("C")
 
@@ -35,14 +35,35 @@ def profile_path(profile: str | Path) -> Path:
     return PROFILE_DIR / f"{profile}.toml"
 
 
-def load_profile(profile: str | Path) -> dict[str, dict[str, Any]]:
-    """The raw tables of a profile file, keyed by section name."""
+def load_profile(profile: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, dict[str, Any]]:
+    """The raw tables of a profile file, keyed by section name.
+
+    A top-level ``extends = "bench"`` (a profile name or a path relative to the file) starts from that
+    profile's tables; each table of this file then overrides the base table key by key (nested tables
+    such as ``[evaluate.learned]`` likewise).
+    """
     path = profile_path(profile)
     try:
         with path.open("rb") as handle:
-            return tomllib.load(handle)
+            doc = tomllib.load(handle)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"profile {path}: invalid TOML: {exc}") from exc
+    base_name = doc.pop("extends", None)
+    if base_name is None:
+        return doc
+    if not isinstance(base_name, str):
+        raise ConfigError(f"profile {path}: extends must be a profile name or a .toml path, got {base_name!r}")
+    base_ref: str | Path = base_name if base_name in PROFILES else path.parent / base_name
+    if profile_path(base_ref).resolve() in (*_seen, path.resolve()):
+        raise ConfigError(f"profile {path}: extends {base_name!r} makes a cycle")
+    return _merge(load_profile(base_ref, (*_seen, path.resolve())), doc)
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
 
 
 def from_mapping(cls: type[C], values: dict[str, Any], where: str) -> C:

@@ -38,8 +38,8 @@ class GateConfig:
     """Absolute limit: the challenger's ADE at ``horizon_s`` must be below this [m]."""
 
     unicycle_margin: float = 0.0
-    """Fraction by which the challenger must beat the unicycle baseline (0 = just below it; a negative
-    value is a tolerance, e.g. -0.5 accepts up to 1.5x the unicycle's ADE: for smoke tests only)."""
+    """Fraction in [0, 1) by which the challenger must beat the reference baseline (0 = just below it).
+    Never negative: a gate that accepts a model worse than the unicycle is not a gate."""
 
     champion_margin: float = 0.0
     """Fraction by which the challenger must beat the re-evaluated champion (0 = just below it)."""
@@ -52,8 +52,8 @@ class GateConfig:
     def __post_init__(self) -> None:
         require(isinstance(self.horizon_s, int) and self.horizon_s > 0, f"gates.horizon_s must be a positive integer of seconds, got {self.horizon_s!r}")
         require(_finite(self.max_ade_m) and self.max_ade_m > 0, f"gates.max_ade_m must be a positive number of metres, got {self.max_ade_m!r}")
-        require(_finite(self.unicycle_margin) and self.unicycle_margin < 1.0,
-                f"gates.unicycle_margin must be a fraction below 1 (negative: a tolerance), got {self.unicycle_margin!r}")
+        require(_finite(self.unicycle_margin) and 0.0 <= self.unicycle_margin < 1.0,
+                f"gates.unicycle_margin must be a fraction in [0, 1), got {self.unicycle_margin!r}")
         require(self.reference in REFERENCES, f"gates.reference must be one of {', '.join(REFERENCES)}, got {self.reference!r}")
         require(_finite(self.champion_margin) and 0.0 <= self.champion_margin < 1.0,
                 f"gates.champion_margin must be a fraction in [0, 1), got {self.champion_margin!r}")

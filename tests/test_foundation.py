@@ -88,3 +88,16 @@ def test_window_batch_prefix_and_shape_checks():
 def test_cli_help_runs():
     out = subprocess.run([sys.executable, "-m", "pincode", "--help"], capture_output=True, text=True, check=True)
     assert "pincode" in out.stdout
+
+
+def test_a_profile_extends_another_key_by_key(tmp_path):
+    child = tmp_path / "child.toml"
+    child.write_text('extends = "demo"\n[gates]\nmax_ade_m = 0.5\n[evaluate.learned]\nlayers = 3\n')
+    base, doc = load_profile("demo"), load_profile(child)
+    assert doc["gates"] == {**base["gates"], "max_ade_m": 0.5} and doc["model"] == base["model"]
+    assert doc["evaluate"]["learned"]["layers"] == 3 and doc["evaluate"]["horizons_s"] == base["evaluate"]["horizons_s"]
+    assert "extends" not in doc
+    loop = tmp_path / "loop.toml"
+    loop.write_text('extends = "loop.toml"\n')
+    with pytest.raises(ConfigError, match="makes a cycle"):
+        load_profile(loop)

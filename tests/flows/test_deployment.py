@@ -1,4 +1,5 @@
-"""prefect.yaml: deployment `monthly` of flow `monthly-retrain`, monthly cron, one run at a time."""
+"""prefect.yaml: deployment `monthly` of flow `monthly-retrain` (profile production), monthly cron, one
+run at a time; deployment `monthly-demo` (profile demo, unscheduled) for `make demo`."""
 
 import datetime as dt
 import inspect
@@ -34,6 +35,20 @@ def test_deployment_names_the_flow_schedule_pool_and_limit():
     assert step["directory"] == "{{ $PINCODE_ROOT }}"
 
 
+def test_production_runs_the_production_profile_and_the_demo_its_own():
+    from pincode.config import load_section
+    from pincode.gates import GateConfig
+    from pincode.tracking import TrackingConfig
+
+    deps = {d["name"]: d for d in load()["deployments"]}
+    assert deps["monthly"]["parameters"]["profile"] == "production"
+    assert deps["monthly-demo"]["parameters"]["profile"] == "demo" and not deps["monthly-demo"]["schedules"]
+    assert load_section("production", "gates", GateConfig).unicycle_margin >= 0.05
+    names = {p: load_section(p, "tracking", TrackingConfig).model_name for p in ("production", "demo")}
+    assert names["production"] != names["demo"]   # demo versions never become production's champion
+    assert "monthly-demo" in (ROOT / "infra" / "demo.sh").read_text()
+
+
 def test_month_defaults_to_the_month_before_the_scheduled_start():
     utc = dt.timezone.utc
     assert previous_month(dt.datetime(2026, 12, 1, 3, 0, tzinfo=utc)) == "2026-11"
@@ -58,9 +73,10 @@ def test_prefect_deploy_registers_monthly_on_the_server(services):
 
         with temporary_settings(updates={PREFECT_API_URL: services.api_url}):
             async with get_client() as client:
-                return await client.read_deployment_by_name("monthly-retrain/monthly")
+                return [await client.read_deployment_by_name(f"monthly-retrain/{n}") for n in ("monthly", "monthly-demo")]
 
-    dep = asyncio.run(read())
+    dep, demo = asyncio.run(read())
+    assert dep.parameters["profile"] == "production" and demo.parameters["profile"] == "demo" and not demo.schedules
     assert dep.work_pool_name == "pincode-process" and dep.entrypoint == "flows/monthly_retrain.py:monthly_retrain"
     (sched,) = dep.schedules
     assert sched.schedule.cron == "0 3 1 * *" and sched.schedule.timezone == "UTC" and sched.active

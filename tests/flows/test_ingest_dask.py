@@ -23,8 +23,9 @@ def test_runner_spec_errors_are_config_errors():
     from flows.runners import make_task_runner
     from pincode.errors import ConfigError
 
-    with pytest.raises(ConfigError, match="threads:N"):
+    with pytest.raises(ConfigError, match="between 1 and 64"):
         make_task_runner("threads:0")
-    with pytest.raises(ConfigError, match="use local"):
+    with pytest.raises(ConfigError, match="not an allowed name"):
         make_task_runner("spark")
     assert type(make_task_runner("dask:3")).__name__ == "DaskTaskRunner"
+    assert type(make_task_runner("dask-local")).__name__ == "DaskTaskRunner"

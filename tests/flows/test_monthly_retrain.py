@@ -1,8 +1,11 @@
 """The monthly retrain end to end on tiny data, against a real Prefect server and a real MLflow server.
 
 One story, in order: a run whose training fails (a data error, not retried) -> a rerun that
-reuses the cached ingest and dataset and promotes the first champion -> a run with a deliberately
-worse (barely trained) model that is registered as challenger but leaves ``champion`` in place.
+reuses the cached ingest and dataset, registers its undertrained model and is **rejected** by a gate
+with a real margin (5 % below the unicycle): no champion alias, the report says why -> an operator
+promotes that version by hand (``pincode registry promote``) -> a run with a deliberately worse
+(barely trained) model that is registered as challenger, is evaluated beside the re-evaluated
+champion and leaves ``champion`` in place.
 """
 
 import asyncio
@@ -38,9 +41,14 @@ def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_pat
 
     first = retrain(tmp_path, good, baselines="unicycle,cv,gru")   # a learned baseline trained beside the model
     assert first["cached"] == {"ingest": True, "dataset": True}   # reused after the failed run
-    assert first["verdict"] == "promote" and first["champion"] == first["version"]
+    assert first["verdict"] == "reject" and first["champion"] is None
+    assert "is not below unicycle" in first["reason"] and "by margin 5%" in first["reason"]
+    assert "champion" not in tracker.aliases() and tracker.aliases()["challenger"] == first["version"]
     v1 = tracker.version(first["version"])
-    assert v1.tags["gate.verdict"] == "promote" and "first champion" in v1.tags["gate.reason"]
+    assert v1.tags["gate.verdict"] == "reject" and v1.tags["gate.check.unicycle"] == "false"
+    assert float(v1.tags["ade_m.20s"]) >= 0.95 * float(v1.tags["unicycle_ade_m.20s"])
+    rejected = asyncio.run(_artifact("retrain-report"))
+    assert "Verdict: reject" in rejected.data and first["reason"] in rejected.data
     for key in ("ade_m.20s", "ade_m.60s", "unicycle_ade_m.20s", "dataset_id", "git_commit"):
         assert v1.tags.get(key), key
     assert v1.tags["dataset_id"] == first["dataset"]
@@ -60,9 +68,10 @@ def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_pat
     assert run.data.tags["selected_stage"] == first["selected_stage"]
     assert f"{first['selected_stage']} has the lowest validation ADE at 20 s" in run.data.tags["selected_stage.reason"]
 
+    tracker.promote(first["version"], "e2e: promoted by hand to exercise the champion re-evaluation", by="test")
     second = retrain(tmp_path, worse)
     assert second["cached"] == {"ingest": True, "dataset": True}
-    assert second["verdict"] == "reject" and f"champion v{first['version']}" in second["reason"]
+    assert second["verdict"] == "reject" and second["champion"] == first["version"]
     aliases = tracker.aliases()
     assert aliases["champion"] == first["version"] and aliases["challenger"] == second["version"]
     v2 = tracker.version(second["version"])

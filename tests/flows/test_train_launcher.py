@@ -1,7 +1,6 @@
 """Training stages under `torchrun` (2 processes, DDP on gloo) through the flow's launcher option."""
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
@@ -13,7 +12,7 @@ from tests.flows.tiny import write_profile, write_source
 
 pytestmark = pytest.mark.slow
 
-TORCHRUN = f"{Path(sys.executable).parent / 'torchrun'} --standalone --nproc_per_node 2"
+TORCHRUN = "torchrun-2"
 
 
 @pytest.fixture(scope="module")
@@ -46,4 +45,4 @@ def test_a_stage_runs_under_torchrun(dataset):
 def test_a_failing_stage_is_a_data_error(dataset):
     root, profile, path = dataset
     with pytest.raises(DataError, match="curriculum"):   # no CDE stage in this run folder yet
-        launch_stage(sys.executable, "curriculum", path, str(root / "empty-run"), str(profile), run_id=None)
+        launch_stage("subprocess", "curriculum", path, str(root / "empty-run"), str(profile), run_id=None)

@@ -17,8 +17,12 @@ MONTH = "2026-01"
 DAYS = ("2026-01-05", "2026-01-06", "2026-01-07")
 
 
-def write_source(folder: Path, robots: int = 3, minutes: int = 12, seed: int = 0, days=DAYS) -> Path:
-    """``folder/poses_YYYY-MM-DD.parquet`` for each day: ``robots`` robots, ``minutes`` of driving from 08:00."""
+def write_source(folder: Path, robots: int = 3, minutes: int = 12, seed: int = 0, days=DAYS, v_scale: float = 1.0,
+                 omega_bias: float = 0.0) -> Path:
+    """``folder/poses_YYYY-MM-DD.parquet`` for each day: ``robots`` robots, ``minutes`` of driving from 08:00.
+
+    The logged odometry is ``v_scale * v`` and ``omega + omega_bias`` [rad/s] (a wheel-radius error and a
+    gyro bias, as in the simulator), so a model can learn what the raw unicycle gets wrong."""
     rng = np.random.default_rng(seed)
     folder.mkdir(parents=True, exist_ok=True)
     n = minutes * 60
@@ -34,7 +38,8 @@ def write_source(folder: Path, robots: int = 3, minutes: int = 12, seed: int = 0
             y = np.cumsum(v * np.sin(theta))
             cols["robot_id"] += [f"r{r:02d}"] * n
             cols["ts"].append(np.round(t * 1e6).astype(np.int64))
-            for k, a in (("x", x), ("y", y), ("theta", np.angle(np.exp(1j * theta))), ("v", v), ("omega", omega)):
+            for k, a in (("x", x), ("y", y), ("theta", np.angle(np.exp(1j * theta))), ("v", v_scale * v),
+                         ("omega", omega + omega_bias)):
                 cols[k].append(a)
         table = pa.table({
             "robot_id": cols["robot_id"],
@@ -102,13 +107,13 @@ champion_margin = 0.0
 """
 
 
-def write_profile(path: Path, steps: int = 2, ae_steps: int = 2, horizon_s: int = 20, unicycle_margin: float = -100.0,
+def write_profile(path: Path, steps: int = 2, ae_steps: int = 2, horizon_s: int = 20, unicycle_margin: float = 0.05,
                   model_name: str = "pincode-forecaster") -> Path:
     """A tiny profile at ``path``: ``steps`` CDE steps, ``ae_steps`` autoencoder steps.
 
     ``horizon_s`` longer than the 60 s windows makes the CDE stage fail with a DataError (after the
-    autoencoder trained); the negative ``unicycle_margin`` lets an undertrained model through the
-    unicycle check, so the gate's champion logic is what the tests exercise.
+    autoencoder trained). The gate has a real margin (``unicycle_margin``, default 5 %), so the tiny,
+    undertrained model is rejected on quality, as a production gate would reject it.
     """
     text = PROFILE.format(steps=steps, ae_steps=ae_steps, horizon_s=horizon_s, unicycle_margin=unicycle_margin)
     path.write_text(text + f'\n[tracking]\nmodel_name = "{model_name}"\n')

@@ -96,17 +96,27 @@ def test_ade_at_reads_design_json_and_tolerates_gaps():
 
 
 @pytest.mark.parametrize("kw", [{"horizon_s": 0}, {"max_ade_m": math.nan}, {"max_ade_m": -1.0},
-                                {"unicycle_margin": 1.0}, {"unicycle_margin": math.inf}, {"champion_margin": -0.1}])
+                                {"unicycle_margin": 1.0}, {"unicycle_margin": math.inf}, {"unicycle_margin": -0.01},
+                                {"unicycle_margin": -100.0}, {"champion_margin": -0.1}])
 def test_config_validation_names_the_field(kw):
     with pytest.raises(ConfigError) as err:
         GateConfig(**kw)
     assert list(kw)[0] in str(err.value)
 
 
-def test_negative_unicycle_margin_is_a_tolerance():
-    cfg = GateConfig(horizon_s=60, max_ade_m=10.0, unicycle_margin=-1.0)
-    assert decide(ev(2.9, uni=1.5), cfg).verdict == "promote"   # bar 3.0
-    assert decide(ev(3.0, uni=1.5), cfg).verdict == "reject"    # still strict at the bar
+def test_a_zero_margin_is_strict_at_the_bar():
+    cfg = GateConfig(horizon_s=60, max_ade_m=10.0, unicycle_margin=0.0)
+    assert decide(ev(1.49, uni=1.5), cfg).verdict == "promote"
+    assert decide(ev(1.5, uni=1.5), cfg).verdict == "reject"
+
+
+def test_the_production_profile_gates_for_real():
+    from pincode.config import load_section
+
+    cfg = load_section("production", "gates", GateConfig)
+    assert cfg.unicycle_margin >= 0.05 and cfg.champion_margin > 0 and cfg.reference == "calibrated_unicycle"
+    assert cfg.max_ade_m <= 1.0   # from the data: the raw unicycle's 60 s interval on the demo test days
+    assert decide(ev(0.96, uni=1.0), cfg).verdict == "reject"   # 4 % better is not enough
 
 
 def test_calibrated_reference_takes_the_stronger_calibrated_row_and_fails_closed_without_one():
