@@ -37,8 +37,11 @@ def build_dataset_task(lake: str, out_root: str, profile: str, start: str | None
     import json
 
     from pincode.data.build import build_dataset
+    from pincode.progress import Progress
 
-    info = build_dataset(lake, out_root, _config(profile, start, end))
+    progress = Progress("dataset build", unit="day steps (resample, then windows)")
+    info = build_dataset(lake, out_root, _config(profile, start, end), progress=progress)
+    progress.close()
     manifest_file = Path(info.path) / "manifest.json"
     manifest = json.loads(manifest_file.read_text()) if manifest_file.is_file() else {}
     return {"id": info.id, "path": str(info.path), "counts": manifest.get("splits", manifest.get("counts", {})), "outputs": [str(info.path)]}

@@ -55,14 +55,22 @@ def horizons(profile: str) -> list[int]:
     return sorted(set(cfg.horizons_s) | set(cfg.curriculum_horizons_s) | {gate_config(profile).horizon_s})
 
 
-def _evaluate(models: dict[str, Any], dataset_path: str, profile: str, aliases: dict[str, str] | None = None):
+def _evaluate(models: dict[str, Any], dataset_path: str, profile: str, aliases: dict[str, str] | None = None,
+              label: str = "evaluate windows"):
+    """``pincode.eval.evaluate`` of ``models`` at the profile's horizons, with a progress line (windows, ETA)."""
     from pincode.eval.evaluate import dataset_window_s, evaluate
     from pincode.data.loader import open_dataset
+    from pincode.progress import Progress
 
-    window_s = dataset_window_s(open_dataset(dataset_path))
+    dataset = open_dataset(dataset_path)
+    window_s = dataset_window_s(dataset)
     hs = [h for h in horizons(profile) if h <= window_s]
     cfg = _eval_config(profile)
-    return evaluate(models, dataset_path, hs, split=cfg.split, config=cfg, aliases=aliases)
+    n_eval = -(-dataset.n_windows(cfg.split) // cfg.stride)
+    progress = Progress(label, total=min(n_eval, cfg.max_windows or n_eval), unit="windows")
+    result = evaluate(models, dataset_path, hs, split=cfg.split, config=cfg, aliases=aliases, progress=progress.update)
+    progress.close(f"{len(models)} model(s)")
+    return result
 
 
 def _baselines(dataset_path: str, learned: dict[str, str] | None = None) -> dict[str, Any]:
@@ -99,7 +107,8 @@ def evaluate_challenger(dataset_path: str, dataset_id: str, model_dir: str, out_
 
     model = load_artifact(model_dir)
     name = f"pincode_{model.config.layout}"
-    result = _evaluate({name: model, **_baselines(dataset_path, learned)}, dataset_path, profile, aliases={"pincode": name})
+    result = _evaluate({name: model, **_baselines(dataset_path, learned)}, dataset_path, profile, aliases={"pincode": name},
+                       label="evaluate challenger")
     written = write_report(result, out_dir, _eval_config(profile).histogram_horizon_s)
     return {"json": str(written["evaluation.json"]), "report_dir": out_dir, "outputs": [str(written["evaluation.json"])]}
 
@@ -120,7 +129,7 @@ def evaluate_champion(dataset_path: str, out_dir: str, profile: str) -> dict[str
         return None
     try:
         folder = tracker.download_forecaster(champ.version, Path(out_dir) / f"champion-v{champ.version}")
-        result = _evaluate({"champion": load_artifact(folder)}, dataset_path, profile)
+        result = _evaluate({"champion": load_artifact(folder)}, dataset_path, profile, label="evaluate champion")
     except Exception as exc:  # noqa: BLE001 - any failure to re-evaluate must fail the gate closed
         if is_transient(exc):
             raise

@@ -68,9 +68,11 @@ def ingest_range(source: str, lake: str, first: str, last: str, profile: str) ->
     from pincode.config import load_section
     from pincode.lake.config import IngestConfig
     from pincode.lake.ingest import ingest
+    from pincode.progress import Progress
 
     cfg = load_section(profile, "ingest", IngestConfig)
-    summary = ingest(source, lake, cfg, start=dt.date.fromisoformat(first), end=dt.date.fromisoformat(last))
+    summary = ingest(source, lake, cfg, start=dt.date.fromisoformat(first), end=dt.date.fromisoformat(last),
+                     progress=Progress("ingest", unit="files+days"))
     parts = [Path(lake) / "poses" / f"date={d}" for d in month_days(first[:7]) if first <= d <= last]
     return {"summary": _summary(summary), "outputs": [str(p) for p in parts if p.exists()]}
 

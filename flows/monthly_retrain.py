@@ -9,7 +9,9 @@ even if it starts late). Paths are relative to the working directory (the checko
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -55,6 +57,26 @@ def whole_config(profile: str) -> dict[str, Any]:
             "dataset": as_dict(load_section(profile, "dataset", DatasetConfig)), "model": as_dict(stage.model),
             "train": as_dict(stage.train), "evaluate": as_dict(load_section(profile, "evaluate", EvalConfig)),
             "gates": as_dict(load_section(profile, "gates", GateConfig))}
+
+
+@contextlib.contextmanager
+def library_logs(level: int = logging.INFO):
+    """Let the library's records at ``level`` and above (the stages' progress and ETA lines of
+    ``pincode.progress``) reach this run's logs while the block runs.
+
+    Prefect attaches its API handler to the ``pincode`` logger (``PREFECT_LOGGING_EXTRA_LOGGERS``,
+    set by ``infra/services.sh``) but leaves its level unset, so it inherits the root's WARNING and
+    drops INFO. A level someone set is kept; the unset one is restored afterwards (a test process
+    runs many flows).
+    """
+    lib = logging.getLogger("pincode")
+    before = lib.level
+    if before == logging.NOTSET:
+        lib.setLevel(level)
+    try:
+        yield
+    finally:
+        lib.setLevel(before)
 
 
 @task(name="start-mlflow-run", cache_policy=NO_CACHE, retries=3, retry_delay_seconds=[2, 5, 15], retry_condition_fn=retry_transient)
@@ -104,27 +126,28 @@ def monthly_retrain(month: str | None = None, source: str = "data/source/poses",
     days = month_days(month)
     root = Path(data_root)
     lake = str(root / "lake")
-    logger.info("monthly retrain of %s from %s (profile %s)", month, source, profile)
-    ingested = ingest_month.with_options(task_runner=make_task_runner(task_runner))(month, source, lake, profile)
-    dataset = build_dataset_flow(lake, str(root / "datasets"), profile, start=days[0], end=days[-1])
-    run_id = start_mlflow_run(month, profile, source)
-    ok = False
-    try:
-        _log_dataset(run_id, dataset, profile)
-        trained = train_forecaster(dataset["path"], dataset["id"], str(root / "runs"), profile, run_id, train_launcher,
-                                   learned)
-        out_dir = str(root / "retrains" / f"{month}-{run_id[:8]}")
-        selection = (trained.get("selection") or {}).get("reason")
-        result = evaluate_and_register(run_id, dataset["path"], dataset["id"], trained["model_dir"], out_dir, profile, month,
-                                       selection, trained.get("baselines"))
-        ok = True
-    finally:
-        end_mlflow_run(run_id, profile, ok)
-    print(result["markdown"])
-    return {"month": month, "days": ingested["days"], "dataset": dataset["id"], "run_id": run_id,
-            "selected_stage": trained.get("selected_stage"),
-            "cached": {"ingest": ingested["ingest_cached"], "dataset": dataset["cached"]},
-            **{k: result[k] for k in ("verdict", "reason", "version", "champion", "previous_champion", "report")}}
+    with library_logs():
+        logger.info("monthly retrain of %s from %s (profile %s)", month, source, profile)
+        ingested = ingest_month.with_options(task_runner=make_task_runner(task_runner))(month, source, lake, profile)
+        dataset = build_dataset_flow(lake, str(root / "datasets"), profile, start=days[0], end=days[-1])
+        run_id = start_mlflow_run(month, profile, source)
+        ok = False
+        try:
+            _log_dataset(run_id, dataset, profile)
+            trained = train_forecaster(dataset["path"], dataset["id"], str(root / "runs"), profile, run_id, train_launcher,
+                                       learned)
+            out_dir = str(root / "retrains" / f"{month}-{run_id[:8]}")
+            selection = (trained.get("selection") or {}).get("reason")
+            result = evaluate_and_register(run_id, dataset["path"], dataset["id"], trained["model_dir"], out_dir, profile, month,
+                                           selection, trained.get("baselines"))
+            ok = True
+        finally:
+            end_mlflow_run(run_id, profile, ok)
+        print(result["markdown"])
+        return {"month": month, "days": ingested["days"], "dataset": dataset["id"], "run_id": run_id,
+                "selected_stage": trained.get("selected_stage"),
+                "cached": {"ingest": ingested["ingest_cached"], "dataset": dataset["cached"]},
+                **{k: result[k] for k in ("verdict", "reason", "version", "champion", "previous_champion", "report")}}
 
 
 def _log_dataset(run_id: str, dataset: dict[str, Any], profile: str) -> None:

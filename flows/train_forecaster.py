@@ -5,7 +5,8 @@ into one training folder (``runs_root/<key>``, the key a hash of the dataset id,
 and the model/training code), with ``resume=True`` so a crashed stage restarts from its last
 checkpoint. A stage's cache key also holds the fingerprint of the model it starts from, so
 retraining the autoencoder retrains everything after it, and nothing else. Per-step metrics go to
-the MLflow run ``run_id`` under the stage's prefix (``ae/``, ``cde_60/``, ``curriculum_120/``).
+the MLflow run ``run_id`` under the stage's prefix (``ae/``, ``cde_60/``, ``curriculum_120/``); each
+stage's progress line (step, losses, windows/s, ETA: ``pincode.progress``) goes to the run's logs.
 """
 
 from __future__ import annotations
@@ -109,7 +110,8 @@ def train_autoencoder_task(dataset_path: str, dataset_id: str, out_dir: str, pro
 
     if _launched(launcher):
         return launch_stage(launcher, "ae", dataset_path, out_dir, profile, run_id)
-    return _result(train_autoencoder(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True))
+    return _result(train_autoencoder(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True,
+                                     progress=True))
 
 
 @task(name="train-cde", **_TASK)
@@ -120,7 +122,8 @@ def train_cde_task(dataset_path: str, dataset_id: str, out_dir: str, profile: st
 
     if _launched(launcher):
         return launch_stage(launcher, "cde", dataset_path, out_dir, profile, run_id)
-    return _result(train_cde(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True))
+    return _result(train_cde(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True,
+                             progress=True))
 
 
 @task(name="train-curriculum-stage", **_TASK)
@@ -135,7 +138,7 @@ def train_curriculum_task(dataset_path: str, dataset_id: str, out_dir: str, prof
     if _launched(launcher):
         return launch_stage(launcher, "curriculum", dataset_path, out_dir, profile, run_id)
     cfg = stage_config(profile, tuple(curriculum))
-    return _result(train_curriculum(dataset_path, cfg, out_dir, logger=_logger(run_id, profile), resume=True))
+    return _result(train_curriculum(dataset_path, cfg, out_dir, logger=_logger(run_id, profile), resume=True, progress=True))
 
 
 def _baseline_parts(p: dict[str, Any]) -> Any:
@@ -151,7 +154,8 @@ def train_baseline_task(name: str, dataset_path: str, dataset_id: str, out_dir: 
     with PINCoDE's loss, schedule and parameter budget (``pincode.baselines.train``); its summary."""
     from pincode.baselines.train import load_baseline_training, train_baseline
 
-    summary = train_baseline(name, dataset_path, load_baseline_training(profile), Path(out_dir) / "baselines", resume=True)
+    summary = train_baseline(name, dataset_path, load_baseline_training(profile), Path(out_dir) / "baselines", resume=True,
+                             progress=True)
     summary["outputs"] = [str(summary["artifact"])]
     return summary
 

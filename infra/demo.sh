@@ -59,11 +59,21 @@ say "prefect deployment run 'monthly-retrain/monthly-demo' -p month=$MONTH -p pr
 echo "(the demo deployment: profile $PROFILE, registered model $MODEL; production's 'monthly' runs profile production)"
 set +e
 prefect deployment run 'monthly-retrain/monthly-demo' -p "month=$MONTH" -p "profile=$PROFILE" -p "data_root=$DATA" \
-  -p "source=$DATA/source/poses" --watch --watch-interval 10 --watch-timeout "${PINCODE_DEMO_TIMEOUT:-3600}" 2>&1 | tee "$STATE/retrain.log"
+  -p "source=$DATA/source/poses" 2>&1 | tee "$STATE/retrain.log"
+trigger_rc=${PIPESTATUS[0]}
+FLOW_RUN_ID="$(grep -oE 'UUID: [0-9a-f-]{36}' "$STATE/retrain.log" | head -1 | cut -d' ' -f2 || true)"
+if [[ $trigger_rc -ne 0 || -z "$FLOW_RUN_ID" ]]; then
+  echo "prefect deployment run did not start a flow run (exit $trigger_rc); see above" >&2
+  exit 1
+fi
+# The follower prints each stage's state changes and the run's log lines worth reading (the stages'
+# progress and ETA, their summaries, warnings), never heartbeats; the same lines are the run's logs in
+# the Prefect UI. Exit status 0 when the run Completed, 1 otherwise, 3 when PINCODE_DEMO_TIMEOUT passed.
+echo "following flow run $FLOW_RUN_ID (python -m flows.follow): stage, progress and ETA from its logs"
+"$PY" -m flows.follow "$FLOW_RUN_ID" --timeout "${PINCODE_DEMO_TIMEOUT:-3600}" 2>&1 | tee -a "$STATE/retrain.log"
 run_rc=${PIPESTATUS[0]}
 set -e
 stage "monthly retrain"
-FLOW_RUN_ID="$(grep -oE 'UUID: [0-9a-f-]{36}' "$STATE/retrain.log" | head -1 | cut -d' ' -f2 || true)"
 STATE_NAME="$("$PY" - "$FLOW_RUN_ID" <<'EOF'
 import asyncio, sys
 from prefect.client.orchestration import get_client
