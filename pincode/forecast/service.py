@@ -3,8 +3,11 @@
 One implementation behind three doors (Python here, ``pincode forecast``, the MLflow pyfunc). Tables
 use DESIGN §2's column names:
 
-- ``initial``: one row per robot: ``robot_id, x, y, theta`` [m, m, rad] (``ts`` optional: the
-  forecast's start time, UTC; without it steps count from 0);
+- ``initial``: one row per robot: ``robot_id, x, y, theta`` [m, m, rad], optionally ``ts`` (the
+  record's time, UTC; without it steps count from 0) and ``v, omega`` (its logged odometry). The
+  records may be a few hundred ms apart, as a fleet database returns each robot's latest pose:
+  every robot within ``start_tolerance_s`` of the start (``start``, default the newest ``ts``) is
+  brought to it on its own odometry (:mod:`pincode.forecast.start`); one farther is refused;
 - ``controls``: ``robot_id, step, v, omega`` [m/s, rad/s] (or ``ts`` instead of ``step``, on whole
   seconds from the start), steps ``0 .. horizon_s`` for every robot;
 - ``waypoints``: ``robot_id, x, y, theta, ts`` (planned arrival, UTC or seconds from the start; or
@@ -27,6 +30,7 @@ order of the input rows.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +41,7 @@ import torch
 from pincode.errors import PincodeError
 from pincode.forecast.grouping import balanced_groups
 from pincode.forecast.plans import PlanKinematics, controls_from_waypoints
+from pincode.forecast.start import DEFAULT_TOLERANCE_S, StartAlignment, align_starts, common_start, format_ts, to_utc
 
 TABLES = ("initial", "controls", "waypoints")
 """Values of the ``table`` column of a stacked request frame."""
@@ -45,6 +50,53 @@ WINDOW_COLUMNS = ("window_id", "robot", "step", "v", "omega", "x0", "y0", "theta
 WINDOW_OUTPUT_COLUMNS = ("window_id", "robot", "step", "x", "y", "theta")
 """Its answer: the forecast pose of every row (step 0: the initial pose as the model reconstructs it)."""
 REST_TO_REST = PlanKinematics()
+
+
+@dataclass(frozen=True)
+class FloorRequest:
+    """A checked request: every robot at one start, controls on its 1 Hz steps.
+
+    Attributes:
+        robot_ids: ``(R,)`` str, in the order of the ``initial`` rows.
+        pose0: ``(R, 3)`` ``x, y, theta`` at the start [m, m, rad].
+        controls: ``(R, horizon_s + 1, 2)`` ``v, omega`` [m/s, rad/s] at steps ``0 .. horizon_s``.
+        alignment: how each robot's record was brought to the start.
+    """
+
+    robot_ids: np.ndarray
+    pose0: np.ndarray
+    controls: np.ndarray
+    alignment: StartAlignment
+
+    @property
+    def horizon_s(self) -> int:
+        return int(self.controls.shape[1] - 1)
+
+    @property
+    def start(self) -> pd.Timestamp | None:
+        return self.alignment.start
+
+
+def prepare_request(initial: pd.DataFrame, controls: pd.DataFrame | None = None, waypoints: pd.DataFrame | None = None,
+                    horizon_s: int = 60, plan: PlanKinematics | None = REST_TO_REST, start=None,
+                    start_tolerance_s: float = DEFAULT_TOLERANCE_S) -> FloorRequest:
+    """Check the tables of a request (module docstring) and bring every robot to one start.
+
+    Raises:
+        PincodeError: naming the table, robot and value at fault.
+    """
+    if (controls is None) == (waypoints is None):
+        raise PincodeError("give exactly one of controls or waypoints")
+    if horizon_s < 1:
+        raise PincodeError(f"horizon_s: must be >= 1, got {horizon_s}")
+    robot_ids = _initial_rows(initial)
+    t0 = common_start(initial["ts"] if "ts" in initial.columns and initial["ts"].notna().all() else None, start)
+    if controls is not None:
+        ctrl = _controls_table(controls, robot_ids, horizon_s, t0)
+    else:
+        ctrl = _controls_from_plan(waypoints, robot_ids, horizon_s, t0, plan)
+    alignment = align_starts(initial, start_tolerance_s, start=t0, fallback_rates=ctrl[:, 0])
+    return FloorRequest(robot_ids=robot_ids, pose0=alignment.pose, controls=ctrl, alignment=alignment)
 
 
 class Forecaster:
@@ -87,33 +139,27 @@ class Forecaster:
 
     def predict(self, initial: pd.DataFrame, controls: pd.DataFrame | None = None,
                 waypoints: pd.DataFrame | None = None, horizon_s: int = 60, dt_s: float = 1.0,
-                plan: PlanKinematics | None = REST_TO_REST) -> pd.DataFrame:
+                plan: PlanKinematics | None = REST_TO_REST, start=None,
+                start_tolerance_s: float = DEFAULT_TOLERANCE_S) -> pd.DataFrame:
         """Forecast every robot of ``initial`` for ``horizon_s`` seconds; see the module docstring for tables.
 
         ``plan`` is how waypoints are read (:mod:`pincode.forecast.plans`): rest to rest with these
-        limits, or None for constant rates per leg.
+        limits, or None for constant rates per leg. ``start`` is the forecast's start time (default:
+        the newest ``ts`` of ``initial``); records within ``start_tolerance_s`` [s] of it are brought to it.
         """
-        if (controls is None) == (waypoints is None):
-            raise PincodeError("give exactly one of controls or waypoints")
-        if horizon_s < 1:
-            raise PincodeError(f"horizon_s: must be >= 1, got {horizon_s}")
-        robot_ids, pose0, start = _initial_poses(initial)
-        if controls is not None:
-            ctrl = _controls_table(controls, robot_ids, horizon_s, start)
-        else:
-            ctrl = _controls_from_plan(waypoints, robot_ids, horizon_s, start, plan)
+        request = prepare_request(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s, plan=plan,
+                                  start=start, start_tolerance_s=start_tolerance_s)
+        return self.predict_request(request, dt_s)
+
+    def predict_request(self, request: FloorRequest, dt_s: float = 1.0) -> pd.DataFrame:
+        """The answer table of a :class:`FloorRequest`: ``robot_id, step[, ts], x, y, theta``."""
+        return forecast_table(request.robot_ids, self.forecast_request(request, dt_s), request.start)
+
+    def forecast_request(self, request: FloorRequest, dt_s: float = 1.0) -> np.ndarray:
+        """``(R, horizon_s + 1, 3)`` forecast poses of a :class:`FloorRequest`, in its robots' order."""
         # robot_id order inside the model, input order outside: the answer does not depend on row order
-        order = np.argsort(robot_ids, kind="stable")
-        poses = self.forecast_array(pose0[order], ctrl[order], dt_s)[np.argsort(order)]
-        steps = np.arange(horizon_s + 1)
-        out = pd.DataFrame({
-            "robot_id": np.repeat(robot_ids, len(steps)),
-            "step": np.tile(steps, len(robot_ids)),
-            "x": poses[:, :, 0].ravel(), "y": poses[:, :, 1].ravel(), "theta": poses[:, :, 2].ravel(),
-        })
-        if start is not None:
-            out.insert(2, "ts", start + pd.to_timedelta(out["step"], unit="s"))
-        return out
+        order = np.argsort(request.robot_ids, kind="stable")
+        return self.forecast_array(request.pose0[order], request.controls[order], dt_s)[np.argsort(order)]
 
     def predict_frame(self, frame: pd.DataFrame, horizon_s: int | None = None, dt_s: float = 1.0,
                       plan: PlanKinematics | None = REST_TO_REST) -> pd.DataFrame:
@@ -149,7 +195,10 @@ class Forecaster:
         out = self.predict(parts["initial"], controls=controls, waypoints=waypoints, horizon_s=int(horizon_s),
                            dt_s=dt_s, plan=plan)
         if "ts" in out.columns:
-            out["ts"] = out["ts"].dt.strftime("%Y-%m-%dT%H:%M:%SZ")
+            whole = (out["ts"].dt.microsecond == 0).all()  # a start between seconds keeps its milliseconds
+            out["ts"] = out["ts"].dt.strftime("%Y-%m-%dT%H:%M:%SZ" if whole else "%Y-%m-%dT%H:%M:%S.%fZ")
+            if not whole:
+                out["ts"] = out["ts"].str.replace(r"(\.\d{3})\d{3}Z$", r"\1Z", regex=True)
         return out
 
     def _predict_windows(self, frame: pd.DataFrame, dt_s: float) -> pd.DataFrame:
@@ -215,20 +264,28 @@ class Forecaster:
             return out
 
 
-def _initial_poses(initial: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, pd.Timestamp | None]:
+def forecast_table(robot_ids: np.ndarray, poses: np.ndarray, start: pd.Timestamp | None) -> pd.DataFrame:
+    """``(R, T, 3)`` poses as the answer table ``robot_id, step[, ts], x, y, theta`` (steps ``0 .. T-1``)."""
+    steps = np.arange(poses.shape[1])
+    out = pd.DataFrame({
+        "robot_id": np.repeat(robot_ids, len(steps)),
+        "step": np.tile(steps, len(robot_ids)),
+        "x": poses[:, :, 0].ravel(), "y": poses[:, :, 1].ravel(), "theta": poses[:, :, 2].ravel(),
+    })
+    if start is not None:
+        out.insert(2, "ts", start + pd.to_timedelta(out["step"], unit="s"))
+    return out
+
+
+def _initial_rows(initial: pd.DataFrame) -> np.ndarray:
+    """The robot ids of the ``initial`` rows, after checking columns, duplicates and finite poses."""
     _require_columns(initial, ("robot_id", "x", "y", "theta"), "initial poses")
     if initial["robot_id"].duplicated().any():
         dup = initial.loc[initial["robot_id"].duplicated(), "robot_id"].iloc[0]
         raise PincodeError(f"initial poses: robot {dup!r} appears more than once")
-    pose0 = initial[["x", "y", "theta"]].to_numpy(np.float64)
-    _require_finite(pose0, initial["robot_id"].to_numpy(), "initial poses")
-    start = None
-    if "ts" in initial.columns:
-        ts = pd.to_datetime(initial["ts"], utc=True)
-        if ts.nunique() != 1:
-            raise PincodeError("initial poses: every robot's ts must be the same forecast start time")
-        start = ts.iloc[0]
-    return initial["robot_id"].astype(str).to_numpy(), pose0, start
+    robot_ids = initial["robot_id"].astype(str).to_numpy()
+    _require_finite(initial[["x", "y", "theta"]].to_numpy(np.float64), robot_ids, "initial poses")
+    return robot_ids
 
 
 def _controls_table(controls: pd.DataFrame, robot_ids: np.ndarray, horizon_s: int, start) -> np.ndarray:
@@ -237,9 +294,10 @@ def _controls_table(controls: pd.DataFrame, robot_ids: np.ndarray, horizon_s: in
     if "step" not in frame.columns:
         if "ts" not in frame.columns or start is None:
             raise PincodeError("controls: need a 'step' column, or 'ts' together with a 'ts' in the initial poses")
-        offset = (pd.to_datetime(frame["ts"], utc=True) - start).dt.total_seconds().to_numpy()
+        offset = (to_utc(frame["ts"], "controls") - start).dt.total_seconds().to_numpy()
         if not np.allclose(offset, np.round(offset)):
-            raise PincodeError("controls: ts must be on whole seconds from the forecast start")
+            raise PincodeError(f"controls: ts must be on whole seconds from the forecast start {format_ts(start)} "
+                               "(give the start on the controls' grid: --at / start=, or controls by step)")
         frame = frame.assign(step=np.round(offset).astype(np.int64))
     frame = frame[(frame["step"] >= 0) & (frame["step"] <= horizon_s)]
     missing = sorted(set(robot_ids) - set(frame["robot_id"]))
@@ -271,7 +329,7 @@ def _controls_from_plan(waypoints: pd.DataFrame, robot_ids: np.ndarray, horizon_
     else:
         if start is None:
             raise PincodeError("waypoints: timestamps need a 'ts' (start time) in the initial poses")
-        seconds = (pd.to_datetime(frame["ts"], utc=True) - start).dt.total_seconds().to_numpy()
+        seconds = (to_utc(frame["ts"], "waypoints") - start).dt.total_seconds().to_numpy()
     frame = frame.assign(_s=seconds).sort_values(["robot_id", "_s"], kind="stable")
     out = np.zeros((len(robot_ids), horizon_s + 1, 2))
     groups = dict(tuple(frame.groupby("robot_id", sort=False)))
