@@ -24,6 +24,9 @@ ABLATIONS = {"no_physics": "pincode_no_physics", "no_prior": "pincode_no_prior",
 """Ablation switch -> the evaluation name of the model it gives (DESIGN §6)."""
 
 
+SOLVERS = ("torchcde", "fixed_rk4")
+
+
 @dataclass(frozen=True)
 class ModelConfig:
     """Architecture and loss weights of a PINCoDE model."""
@@ -49,6 +52,10 @@ class ModelConfig:
     """Hidden layers of the vector field MLP (4 in the paper)."""
     step_s: float = 1.0
     """Fixed RK4 step of the latent CDE solver [s]."""
+    solver: str = "torchcde"
+    """The CDE backend, same numbers either way (float rounding): ``"torchcde"`` (torchcde's ``cdeint``,
+    :class:`~pincode.model.solver.TorchcdeRK4`) or ``"fixed_rk4"`` (:class:`~pincode.model.fixed_rk4.FixedRK4`:
+    the control derivatives of every step evaluated in one call; needs ``step_s`` to divide the 1 s spacing)."""
     time_scale_s: float = 60.0
     """Time normalisation of the control path: the time channel is ``t / time_scale_s``."""
     field_scale: float = 1.0
@@ -108,6 +115,7 @@ class ModelConfig:
         require(self.field_hidden >= 1, f"field_hidden: must be >= 1, got {self.field_hidden}")
         require(self.field_hidden_layers >= 1, f"field_hidden_layers: must be >= 1, got {self.field_hidden_layers}")
         require(0 < self.step_s <= 10, f"step_s: must be in (0, 10] seconds, got {self.step_s}")
+        require(self.solver in SOLVERS, f"solver: {self.solver!r} is not one of {', '.join(SOLVERS)}")
         require(self.field_scale > 0, f"field_scale: must be > 0, got {self.field_scale}")
         require(self.time_scale_s > 0, f"time_scale_s: must be > 0 seconds, got {self.time_scale_s}")
         require(self.interaction_radius_m > 0, f"interaction_radius_m: must be > 0, got {self.interaction_radius_m}")

@@ -25,13 +25,22 @@ from pincode.model.stats import ModelStats, model_stats
 from pincode.model.vector_field import PATH_FEATURES, BoundField, PathFeatures, VectorField, neighbourhood
 
 
+def make_solver(config: ModelConfig) -> LatentSolver:
+    """The backend named by ``config.solver`` at ``config.step_s``."""
+    if config.solver == "fixed_rk4":
+        from pincode.model.fixed_rk4 import FixedRK4
+
+        return FixedRK4(config.step_s)
+    return TorchcdeRK4(config.step_s)
+
+
 class PINCoDE(nn.Module):
     """The PINCoDE forecaster (both layouts and the ablations), built from a :class:`ModelConfig`.
 
     Args:
         config: the architecture.
         stats: train-split normalisation stats (a ``NormStats``, ``ModelStats`` or mapping).
-        solver: the CDE backend (default :class:`TorchcdeRK4` at ``config.step_s``).
+        solver: the CDE backend (default: ``config.solver`` at ``config.step_s``, :func:`make_solver`).
     """
 
     def __init__(self, config: ModelConfig, stats, solver: LatentSolver | None = None) -> None:
@@ -53,7 +62,7 @@ class PINCoDE(nn.Module):
             fleet_prior_robots=config.n_robots if config.uses_joint_unicycle_prior else 0,
             extra_features=PATH_FEATURES if config.uses_path_features else 0,
         )
-        self.solver: LatentSolver = solver or TorchcdeRK4(config.step_s)
+        self.solver: LatentSolver = solver or make_solver(config)
 
     def freeze_autoencoder(self, frozen: bool = True) -> None:
         """Freeze (or unfreeze) the autoencoder's weights (it is pretrained, then frozen)."""

@@ -1,8 +1,9 @@
 """The one interface through which the model integrates its latent CDE, and its torchcde backend.
 
 ``LatentSolver.integrate(field, z0, path) -> z``: solve ``dz = field(z) dX(t)`` from ``z0`` along the
-control path, returning the latent at every knot of the path. Only this file imports torchcde, so
-another backend (e.g. a hand-written RK4 or a compiled solver) can replace it.
+control path, returning the latent at every knot of the path. Backends: this file's
+:class:`TorchcdeRK4` (torchcde's ``cdeint``) and :class:`pincode.model.fixed_rk4.FixedRK4` (the same
+numbers by hand, fewer kernels), chosen by ``ModelConfig.solver``.
 """
 
 from __future__ import annotations

@@ -157,7 +157,11 @@ class PathFeatures:
         """``(B, R, 6)`` features at ``t`` for latents ``z`` ``(B, R, 4+)``; needs a bound spline."""
         if self.spline is None:
             raise ValueError("PathFeatures: no spline bound (the solver binds the control path's spline)")
-        dx = self.spline.derivative(t)  # (B, R, 3): [1 / time_scale, v / pos_std, omega]
+        return self.at_controls(self.spline.derivative(t), z)
+
+    def at_controls(self, dx: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        """The features for path derivative ``dx`` ``(B, R, 3)`` = ``[1 / time_scale, v / pos_std, omega]``
+        at the current time (a solver that evaluated ``X'(t)`` already passes it here)."""
         zc, zs = z[..., 2], z[..., 3]
         norm = torch.sqrt(zc * zc + zs * zs + 1e-12)
         zc, zs = zc / norm, zs / norm
@@ -188,4 +192,9 @@ class BoundField(nn.Module):
 
     def forward(self, t: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         extra = self.features(t, z) if self.features is not None else None
+        return self.field(t, z, self.context, extra)
+
+    def at_controls(self, t: torch.Tensor, z: torch.Tensor, dx: torch.Tensor) -> torch.Tensor:
+        """:meth:`forward` with the path derivative ``dx = X'(t)`` given (no spline evaluation)."""
+        extra = self.features.at_controls(dx, z) if self.features is not None else None
         return self.field(t, z, self.context, extra)
