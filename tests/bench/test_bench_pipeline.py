@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import time
 
+import pyarrow.parquet as pq
 import pytest
 
 from pincode.bench.pipeline import cached_source, growth_exponents, run_pipeline_bench
@@ -36,8 +39,9 @@ def test_growth_exponents_leave_out_single_size_groups():
 
 def test_synthetic_source_is_written_once_and_reused(tmp_path):
     logs = tmp_path / "logs"
+    started = time.monotonic()
     seconds, reused = cached_source(logs, 1, 2, source="synthetic")
-    assert not reused and seconds >= 0
+    assert not reused and 0 < seconds <= time.monotonic() - started
     files = sorted(p.name for p in (logs / "poses").iterdir())
     assert files == ["poses_2026-01-05.parquet"]
     stamp = (logs / "poses" / files[0]).stat().st_mtime_ns
@@ -57,14 +61,25 @@ def test_unknown_source_is_refused(tmp_path):
 
 
 def test_synthetic_pipeline_bench_times_every_stage(tmp_path):
+    """Pass: the one case's rows are the rows of its log files (86400 per robot-day plus 0.4 %
+    duplicates); its stage seconds add up to a total below the call's wall time, and each stage's
+    CPU seconds lie between 0 and wall time x usable cores; one window of 2 robots per 10 s start
+    of the day (60 s windows; a few starts lost near midnight or gaps at most)."""
+    started = time.monotonic()
     pipe = run_pipeline_bench([1], [2], tmp_path, quick=True, source="synthetic")
+    wall_s = time.monotonic() - started
     assert pipe["source"] == "synthetic"
     (case,) = pipe["cases"]
     assert (case["days"], case["robots"], case["source"]) == (1, 2, "synthetic")
-    assert case["rows"] >= 2 * 86400  # 86400 records per robot-day plus duplicates
+    logs = tmp_path / "pipeline-synthetic-1d-2r" / "logs" / "poses"
+    assert case["rows"] == sum(pq.ParquetFile(path).metadata.num_rows for path in logs.rglob("*.parquet"))
+    assert 2 * 86400 < case["rows"] < 2 * 86400 * 1.01
     assert {"ingest_publish", "dataset_resample", "dataset_select"} <= set(case["seconds"])
     assert case["total_s"] == pytest.approx(sum(case["stage_s"].values()))
-    assert case["cpu_s"]["ingest"] > 0 and case["cpu_s"]["dataset"] > 0
-    assert case["windows"]["train"] > 0
+    assert 0 < case["total_s"] < wall_s
+    cores = len(os.sched_getaffinity(0))
+    assert all(0 < case["cpu_s"][stage] < wall_s * cores for stage in ("ingest", "dataset")), case["cpu_s"]
+    starts = 86400 // 10
+    assert 0.95 * starts < case["windows"]["train"] <= starts
     assert pipe["growth_exponent"] is None
     assert pipe["cpu_growth_exponents"] == {"all": None, "days": {}, "robots": {}}

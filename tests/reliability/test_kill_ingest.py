@@ -74,7 +74,12 @@ def signatures(lake: Path, con=None) -> tuple[dict, dict]:
 
 
 class Reader(threading.Thread):
-    """Polls the views of the lake under test; records failures and days that match no version."""
+    """Polls the views of the lake under test; records failures and days that match no version.
+
+    ``polls_by_lake[name]`` counts the answered polls of each lake; ``last_started[name]`` is the
+    sequence number (``started`` at its start) of the latest answered poll of that lake, so
+    :meth:`wait_for_poll_after` can tell a poll that began after a given moment.
+    """
 
     def __init__(self, allowed_poses: dict, allowed_quarantine: dict) -> None:
         super().__init__(daemon=True)
@@ -83,6 +88,18 @@ class Reader(threading.Thread):
         self.stop = threading.Event()
         self.errors: list[str] = []
         self.polls = 0
+        self.polls_by_lake: dict[str, int] = {}
+        self.started = 0
+        self.last_started: dict[str, int] = {}
+
+    def wait_for_poll_after(self, lake: Path, mark: int, timeout_s: float = 10.0) -> bool:
+        """Wait until a poll of ``lake`` that started after sequence number ``mark`` has answered."""
+        end = time.monotonic() + timeout_s
+        while self.last_started.get(lake.name, -1) <= mark:
+            if time.monotonic() > end or not self.is_alive():
+                return False
+            time.sleep(0.01)
+        return True
 
     def run(self) -> None:
         con, opened = None, None
@@ -91,6 +108,8 @@ class Reader(threading.Thread):
             if lake is None:
                 time.sleep(0.005)
                 continue
+            self.started += 1
+            seq = self.started
             try:
                 if opened != lake:
                     if con is not None:
@@ -101,6 +120,8 @@ class Reader(threading.Thread):
                 self.errors.append(f"{lake.name}: reader failed: {exc}")
                 continue
             self.polls += 1
+            self.polls_by_lake[lake.name] = self.polls_by_lake.get(lake.name, 0) + 1
+            self.last_started[lake.name] = seq
             for day, sig in poses.items():
                 if sig not in self.allowed_poses.get(day, ()):
                     self.errors.append(f"{lake.name}: day {day} is mixed: {sig} is neither version")
@@ -153,14 +174,16 @@ def test_kill_at_seeded_points_then_rerun_equals_the_clean_lake(world, runner, r
     and its lake fingerprint (catalog content rows + published file contents) equals the clean run's;
     no duplicate keys or file rows, no leftovers, catalog partitions = files on disk, no dirty day;
     the killed run is never recorded as succeeded. A reader polling the views through all kills
-    and reruns never fails and never sees a day that is neither its old nor its new version."""
+    and reruns never fails and never sees a day that is neither its old nor its new version, and
+    it answers at least one poll of every killed lake that began after the kill (so each killed
+    state was seen by a reader, not only the reruns)."""
     count = kill_count(request.config)
     seed = int(os.environ.get("PINCODE_KILL_SEED", "0"))
     drawn = draw_points(world["points"], count, seed)
     assert len(drawn) == min(count, len(world["points"]))
     reader = Reader(*world["allowed"])
     reader.start()
-    failures, survived = [], 0
+    failures, survived, unseen = [], 0, []
     try:
         for k, (phase, name, hit) in enumerate(drawn):
             lake = world["root"] / f"lake-kill-{k:03d}"
@@ -172,6 +195,8 @@ def test_kill_at_seeded_points_then_rerun_equals_the_clean_lake(world, runner, r
             if status != -9:
                 failures.append(f"{where}: exit {status}, not SIGKILL: {log.read_text()[-500:]}")
                 continue
+            if not reader.wait_for_poll_after(lake, reader.started):
+                unseen.append(where)
             partial = readable_everywhere(lake)
             status = runner.ingest(world["source"], lake, world["profile"], log)
             if status != 0:
@@ -193,34 +218,52 @@ def test_kill_at_seeded_points_then_rerun_equals_the_clean_lake(world, runner, r
         reader.stop.set()
         reader.join(timeout=30)
     phases = {phase: sum(1 for d in drawn if d[0] == phase) for phase in PHASES}
-    print(f"kill points survived: {survived} of {len(drawn)} {phases}; reader polls: {reader.polls}, "
-          f"reader errors: {len(reader.errors)}")
+    fewest = min((reader.polls_by_lake.get(f"lake-kill-{k:03d}", 0) for k in range(len(drawn))), default=0)
+    print(f"kill points survived: {survived} of {len(drawn)} {phases}; reader polls: {reader.polls} "
+          f"(fewest in one kill round: {fewest}), reader errors: {len(reader.errors)}")
     assert not failures, "\n".join(failures)
     assert not reader.errors, "\n".join(reader.errors[:10])
-    assert reader.polls > 0
+    assert unseen == [], f"no reader poll began after these kills: {unseen}"
 
 
 def test_a_second_kill_during_recovery_still_converges(world, runner):
     """Pass: for 3 seeded pairs of points, the ingest is killed at the first, its rerun is killed
-    again at the second (where the recovering run reaches it), and a third run gives the clean
-    lake's fingerprint with every invariant holding."""
+    again at the second, and a third run gives the clean lake's fingerprint with every invariant
+    holding. The second point is drawn from the publish and catalog points that a rerun of the
+    killed lake passes (traced on a copy), so in every pair both kills fire: the first and the
+    second run each die by SIGKILL."""
     rng = random.Random(int(os.environ.get("PINCODE_KILL_SEED", "0")) + 1)
-    later = [(n, h) for n, h in world["points"] if n in PHASES["publish"] + PHASES["catalog"]]
-    failures, reached = [], 0
+    later = PHASES["publish"] + PHASES["catalog"]
+    root, failures = world["root"], []
+
+    def ingest(lake: Path, log: Path, **env: str) -> int:
+        return runner.ingest(world["source"], lake, world["profile"], log, **env)
+
     for k in range(3):
-        first, second = rng.choice(world["points"]), rng.choice(later)
-        lake = world["root"] / f"lake-double-{k}"
+        first = rng.choice(world["points"])
+        lake, log = root / f"lake-double-{k}", root / f"double-{k}.log"
         shutil.copytree(world["first"], lake)
-        log = world["root"] / f"double-{k}.log"
+        status = ingest(lake, log, PINCODE_FAULT=f"{first[0]}@{first[1]}:kill")
+        if status != -9:
+            failures.append(f"pair {k}: first run ({first}) exit {status}, not SIGKILL: {log.read_text()[-500:]}")
+            continue
+        probe, trace = root / f"lake-double-{k}-probe", root / f"double-{k}.trace"
+        shutil.copytree(lake, probe)
+        status = ingest(probe, log, PINCODE_FAULT_TRACE=str(trace))
+        recovery = [(n, int(h)) for n, h in (line.split() for line in trace.read_text().splitlines()) if n in later]
+        if status != 0 or not recovery:
+            failures.append(f"pair {k}: traced rerun exit {status}, {len(recovery)} publish/catalog points")
+            continue
+        second = rng.choice(recovery)
         where = f"pair {k} ({first[0]}@{first[1]} then {second[0]}@{second[1]})"
-        statuses = [runner.ingest(world["source"], lake, world["profile"], log, PINCODE_FAULT=f"{n}@{h}:kill")
-                    for n, h in (first, second)]
-        statuses.append(runner.ingest(world["source"], lake, world["profile"], log))
-        reached += statuses[1] == -9
-        problems = invariants(lake) if statuses[0] == -9 and statuses[1] in (0, -9) and statuses[2] == 0 else [statuses]
-        if not problems and lake_fingerprint(lake) != world["fingerprint"]:
+        statuses = [ingest(lake, log, PINCODE_FAULT=f"{second[0]}@{second[1]}:kill"), ingest(lake, log)]
+        if statuses != [-9, 0]:
+            failures.append(f"{where}: second, third run exit {statuses}, expected [-9, 0]: {log.read_text()[-500:]}")
+            continue
+        problems = invariants(lake)
+        if lake_fingerprint(lake) != world["fingerprint"]:
             problems.append("lake fingerprint differs from the clean run")
         if problems:
             failures.append(f"{where}: {problems} {log.read_text()[-500:]}")
-    print(f"double kills: 3 pairs, second point reached in {reached}")
+    print(f"double kills: 3 pairs, {3 - len(failures)} killed twice and converged")
     assert not failures, "\n".join(failures)

@@ -11,6 +11,7 @@ import ast
 import json
 import os
 import pickle
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -36,9 +37,9 @@ SCANNED = ("pincode", "flows", "infra", "schemas")
 STATS = ModelStats(x_mean=1.0, y_mean=2.0, pos_std=3.0, v_std=0.5, omega_std=0.2)
 
 
-def _python_files():
+def _python_files(root: Path = ROOT):
     for folder in SCANNED:
-        yield from sorted((ROOT / folder).rglob("*.py"))
+        yield from sorted((root / folder).rglob("*.py"))
 
 
 def _dotted(node: ast.AST) -> str:
@@ -62,12 +63,13 @@ UNSAFE_CALLS = {"pickle.load", "pickle.loads", "cPickle.load", "cPickle.loads", 
 UNSAFE_MODULES = {"pickle", "cPickle", "dill", "cloudpickle", "joblib", "marshal", "shelve", "jsonpickle"}
 
 
-def unsafe_calls(path: Path) -> list[str]:
-    """Deserialisation or code-execution calls in one source file (by AST, so comments don't count)."""
+def unsafe_calls(path: Path, root: Path = ROOT) -> list[str]:
+    """Deserialisation or code-execution calls in one source file under ``root`` (by AST, so
+    comments don't count); each finding starts with the file's path relative to ``root``."""
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     found = []
     for node in ast.walk(tree):
-        where = f"{path.relative_to(ROOT)}:{getattr(node, 'lineno', '?')}"
+        where = f"{path.relative_to(root)}:{getattr(node, 'lineno', '?')}"
         if isinstance(node, (ast.Import, ast.ImportFrom)):
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
             found += [f"{where}: imports {n}" for n in names if n.split(".")[0] in UNSAFE_MODULES]
@@ -99,17 +101,22 @@ def test_no_unpickling_or_eval_in_any_load_path():
 
 
 def test_the_scan_catches_what_it_looks_for(tmp_path):
-    """Pass: the scanner flags each forbidden form in a planted file (so an empty result means something)."""
-    bad = ROOT / "pincode" / "_reliability_scan_probe.py"
-    bad.write_text("import pickle\nimport torch, numpy as np\n"
-                   "a = pickle.loads(b'')\nb = torch.load('x')\nc = torch.load('x', weights_only=False)\n"
-                   "d = eval('1')\nexec('x = 1')\ne = np.load('f', allow_pickle=True)\n"
-                   "ok = torch.load('x', weights_only=True)\n# pickle.load(f) in a comment is fine\n")
-    try:
-        found = unsafe_calls(bad)
-    finally:
-        bad.unlink()
-    assert len(found) == 7, found
+    """Pass: in a copy of the scanned folders (under ``tmp_path``; the source tree is never
+    written), a file planted in ``pincode/`` is found by the same walk as the real scan, and each
+    of its 7 forbidden forms is flagged at its line, the safe ``torch.load`` and the comment not
+    (so an empty result of the real scan means something)."""
+    copy = tmp_path / "tree"
+    for folder in SCANNED:
+        shutil.copytree(ROOT / folder, copy / folder, ignore=shutil.ignore_patterns("__pycache__"))
+    probe = Path("pincode") / "_reliability_scan_probe.py"
+    (copy / probe).write_text("import pickle\nimport torch, numpy as np\n"
+                              "a = pickle.loads(b'')\nb = torch.load('x')\nc = torch.load('x', weights_only=False)\n"
+                              "d = eval('1')\nexec('x = 1')\ne = np.load('f', allow_pickle=True)\n"
+                              "ok = torch.load('x', weights_only=True)\n# pickle.load(f) in a comment is fine\n")
+    found = [p for path in _python_files(copy) for p in unsafe_calls(path, copy) if p.startswith(f"{probe}:")]
+    lines = sorted(int(p.split(": ", 1)[0].rpartition(":")[2]) for p in found)
+    assert lines == [1, 3, 4, 5, 6, 7, 8], found  # pickle import, loads, 2 unsafe torch.load, eval, exec, np.load
+    assert not (ROOT / probe).exists()
 
 
 class Payload:

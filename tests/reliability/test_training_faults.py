@@ -24,6 +24,7 @@ from pincode.model.stats import ModelStats
 from pincode.train.checkpoint import NonFiniteError, load_checkpoint
 from pincode.train.config import LoopSettings
 from pincode.train.data import TensorSource
+from pincode.train.logger import MemoryLogger
 from pincode.train.loop import train_loop
 from pincode.train.objectives import ForecastObjective
 from tests.model.synthetic import fleet
@@ -104,12 +105,17 @@ def test_nan_window_stops_the_stage_at_its_step(tmp_path):
 
 
 def test_exploding_learning_rate_stops_within_one_step(tmp_path):
-    """Pass: with lr = 1e30 the first optimizer step blows the weights up; the next step's loss is
-    non-finite and training stops there with NonFiniteError (step 1), and no checkpoint with
-    non-finite weights exists (the step-1 checkpoint is refused; only step 0's would be finite)."""
+    """Pass: with lr = 1e30 the first optimizer step blows the weights up to about 1e30 (still
+    finite, so the step-1 checkpoint is written); the next forward pass is non-finite and training
+    stops there with NonFiniteError at step 1 (epoch 0, batch 1), naming that checkpoint; only the
+    first step was logged, and the one checkpoint on disk is that finite step-1 one."""
     poses, controls = fleet(8, 2, 6, seed=1)
-    objective = _objective()
-    with pytest.raises(NonFiniteError, match=r"step 1 |non-finite weights"):
+    objective, logger = _objective(), MemoryLogger()
+    with pytest.raises(NonFiniteError, match=r"^step 1 \(epoch 0, batch 1\): non-finite loss") as stop:
         train_loop(objective, TensorSource(poses, controls, batch_size=2, seed=0),
-                   LoopSettings(lr=1e30, lr_min=0.0, epochs=3, eval_every=1), checkpoint_path=tmp_path / "c.pt")
-    assert all(step <= 1 for step in _finite_checkpoints(tmp_path))
+                   LoopSettings(lr=1e30, lr_min=0.0, epochs=3, eval_every=1), checkpoint_path=tmp_path / "c.pt",
+                   logger=logger, log_every=1)
+    assert str(stop.value).endswith("the last checkpoint is from step 1")
+    assert [step for step, _ in logger.series("loss")] == [1]
+    assert max(float(p.detach().abs().max()) for p in objective.parameters()) > 1e20
+    assert _finite_checkpoints(tmp_path) == [1]
