@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pincode.bench.progress import BenchProgress
 from pincode.data.bench import time_build
 from pincode.data.config import DatasetConfig
 from pincode.lake.bench import bench_ingest
@@ -156,14 +157,26 @@ def run_case(days: int, robots: int, workdir: Path, dataset_config: DatasetConfi
 
 
 def run_pipeline_bench(days_list: list[int], robots_list: list[int], workdir: Path, quick: bool = False,
-                       source: str = "simulate") -> dict:
-    """The ``pipeline`` object of the benchmark JSON (DESIGN §8); ``source`` is one of :data:`SOURCES`."""
+                       source: str = "simulate", progress: BenchProgress | None = None) -> dict:
+    """The ``pipeline`` object of the benchmark JSON (DESIGN §8); ``source`` is one of :data:`SOURCES`.
+
+    ``progress`` gets a line per case (its seconds and the ETA, estimated from robot-days).
+    """
     workdir = Path(workdir)
     if quick:
         dataset_config = DatasetConfig(window_s=60, slide_s=10, top_n=2, train_fraction=1.0)
     else:
         dataset_config = DatasetConfig(train_fraction=1.0)
-    cases = [run_case(days, robots, workdir, dataset_config, source) for robots in robots_list for days in days_list]
+    plan = [(days, robots) for robots in robots_list for days in days_list]
+    progress = progress or BenchProgress("bench pipeline", enabled=False)
+    for days, robots in plan:
+        progress.plan(f"{days} d x {robots} robots", 1, work=days * robots)
+    cases = []
+    for days, robots in plan:
+        started = time.perf_counter()
+        cases.append(run_case(days, robots, workdir, dataset_config, source))
+        progress.done(f"{days} d x {robots} robots", time.perf_counter() - started,
+                      note=f"({cases[-1]['rows']:,} rows)")
     exponents = growth_exponents(cases)
     with_cpu = [c for c in cases if _cpu_total(c) is not None]
     cpu_exponents = growth_exponents(with_cpu, _cpu_total) if len(with_cpu) == len(cases) and cases else None

@@ -15,11 +15,13 @@ import json
 import os
 import subprocess
 import sys
+import time
 from dataclasses import replace
 
 import torch
 
 from pincode.bench.inference import BENCH_STATS, synthetic_inputs
+from pincode.bench.progress import BenchProgress
 from pincode.config import load_section
 from pincode.model.config import ModelConfig
 from pincode.model.losses import weights_of
@@ -53,21 +55,35 @@ def windows_per_s(profile: str, horizon_s: int, precision: str, steps: int, batc
 
 
 def run_training_bench(profile: str = "bench", horizons_s: tuple[int, ...] = (60, 240), steps: int = 3,
-                       batch: int = 64, quick: bool = False, repeats: int = 1, layout: str | None = None) -> dict:
+                       batch: int = 64, quick: bool = False, repeats: int = 1, layout: str | None = None,
+                       progress: BenchProgress | None = None) -> dict:
     """The ``training`` object of the benchmark JSON: windows/s per horizon and precision, and DDP with 2 processes.
 
-    ``layout`` replaces the profile's ``model.layout`` (None: the profile's).
+    ``layout`` replaces the profile's ``model.layout`` (None: the profile's). ``progress`` gets a
+    line per run (horizon, precision, repeat, ETA; work estimated as horizon x windows).
     """
     if quick:
         horizons_s, steps, batch = (10,), 1, 4
+    progress = progress or BenchProgress("bench training", enabled=False)
+    for horizon in horizons_s:
+        for precision in ("fp32", "bf16"):
+            progress.plan(f"{horizon} s {precision}", repeats, work=horizon * (steps + 1) * batch)
+    progress.plan(f"{horizons_s[0]} s DDP 2 processes", 1, work=horizons_s[0] * (steps + 1) * batch)
     per_horizon: dict[str, dict[str, float]] = {}
     for horizon in horizons_s:
-        per_horizon[str(horizon)] = {
-            precision: max(windows_per_s(profile, horizon, precision, steps, batch, quick, layout) for _ in range(repeats))
-            for precision in ("fp32", "bf16")
-        }
+        per_horizon[str(horizon)] = {}
+        for precision in ("fp32", "bf16"):
+            rates = []
+            for repeat in range(1, repeats + 1):
+                started = time.perf_counter()
+                rates.append(windows_per_s(profile, horizon, precision, steps, batch, quick, layout))
+                progress.done(f"{horizon} s {precision}", time.perf_counter() - started, repeat, repeats,
+                              note=f"{rates[-1]:.3g} windows/s")
+            per_horizon[str(horizon)][precision] = max(rates)
     first = str(horizons_s[0])
+    started = time.perf_counter()
     ddp = ddp_windows_per_s(profile, horizons_s[0], steps, batch, quick, layout)
+    progress.done(f"{horizons_s[0]} s DDP 2 processes", time.perf_counter() - started, note=f"{ddp:.3g} windows/s")
     used = layout or load_section(profile, "model", ModelConfig).layout
     return {"profile": profile, "layout": used, "batch": batch, "steps": steps, "by_horizon_s": per_horizon,
             "windows_per_s": {"fp32": per_horizon[first]["fp32"], "bf16": per_horizon[first]["bf16"], "ddp2": ddp},

@@ -1,6 +1,7 @@
 """``pincode bench inference | pipeline | training | all [--json FILE]``: figures for this machine.
 
-Each prints a table and, with ``--json``, writes DESIGN §8's JSON with the machine beside the figures.
+Each prints a table and, with ``--json``, writes DESIGN §8's JSON with the machine beside the figures;
+while it runs, a progress line per timed run (step, repeat, ETA) goes to stderr.
 ``--quick`` shrinks every case to seconds (for the test suite and a first look), never for reporting.
 """
 
@@ -22,6 +23,13 @@ KINDS = ("inference", "pipeline", "training", "all")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the figures as JSON here.")
 @click.option("--quick", is_flag=True, help="Tiny cases that run in seconds (checks that the bench works; not figures to report).")
 @click.option("--batch", type=int, default=None, help="inference: sequences per forward pass (default 2048).")
+@click.option("--horizon", "horizon_s", type=int, default=None, help="inference: seconds forecast (default 60).")
+@click.option("--model", "model_dir", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
+              help="inference: a trained model folder (e.g. the demo's champion) for the bf16 ADE change; "
+                   "a per_robot one is also the champion timed.")
+@click.option("--train-seconds", type=float, default=None,
+              help="inference: without --model, seconds to train a model here for the bf16 ADE change "
+                   "(default 20; 0: none). Only where the CPU has native bf16.")
 @click.option("--repeats", type=int, default=None, help="Timed repeats after one warm-up (default 3).")
 @click.option("--threads", type=int, default=None, help="torch intra-op threads (default: torch's choice).")
 @click.option("--workdir", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -33,13 +41,15 @@ KINDS = ("inference", "pipeline", "training", "all")
 @click.option("--profile", default="bench", show_default=True, help="training: the profile whose [model] is trained.")
 @click.option("--layout", type=click.Choice(["joint", "per_robot"]), default=None,
               help="training: model layout (default: the profile's).")
-def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, repeats: int | None,
-            threads: int | None, workdir: Path | None, days_list: str | None, robots_list: str | None,
-            source: str, profile: str, layout: str | None) -> None:
+def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, horizon_s: int | None,
+            model_dir: Path | None, train_seconds: float | None, repeats: int | None, threads: int | None,
+            workdir: Path | None, days_list: str | None, robots_list: str | None, source: str, profile: str,
+            layout: str | None) -> None:
     """Benchmark KIND on this machine (DESIGN §8) and print a table."""
     import torch
 
     from pincode.bench.machine import machine_info
+    from pincode.bench.progress import BenchProgress
     from pincode.bench.report import format_tables
 
     if threads is not None:
@@ -50,23 +60,34 @@ def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, r
     if kind in ("inference", "all"):
         from pincode.bench.inference import InferenceCase, run_inference_bench
 
-        case = InferenceCase(batch=16, horizon_s=10, repeats=1, peak_n=256) if quick else InferenceCase()
-        case = InferenceCase(batch=case.batch if batch is None else batch, robots=case.robots, horizon_s=case.horizon_s,
-                             repeats=repeats or case.repeats, peak_n=case.peak_n)
-        if case.batch < 1:
-            raise PincodeError(f"--batch: must be >= 1, got {case.batch}")
-        out["inference"] = run_inference_bench(case, quick=quick)
+        quick_case = dict(batch=16, horizon_s=10, repeats=1, peak_n=256, train_s=2.0, ade_batch=16) if quick else {}
+        given = {"batch": batch, "horizon_s": horizon_s, "repeats": repeats, "train_s": train_seconds}
+        for option, value in (("--batch", batch), ("--horizon", horizon_s), ("--repeats", repeats)):
+            if value is not None and value < 1:
+                raise PincodeError(f"{option}: must be >= 1, got {value}")
+        if train_seconds is not None and train_seconds < 0:
+            raise PincodeError(f"--train-seconds: must be >= 0, got {train_seconds}")
+        case = InferenceCase(**{**quick_case, **{k: v for k, v in given.items() if v is not None}})
+        trained = None
+        if model_dir is not None:
+            from pincode.model.artifact import load_artifact
+
+            trained = load_artifact(model_dir)
+        out["inference"] = run_inference_bench(case, quick=quick, trained=trained,
+                                               progress=BenchProgress("bench inference"))
     if kind in ("pipeline", "all"):
         from pincode.bench.pipeline import run_pipeline_bench
 
         days = _int_list(days_list, "--days") or ([1, 2] if quick else [1, 3, 7])
         robots = _int_list(robots_list, "--robots") or ([2] if quick else [10, 100])
         with tempfile.TemporaryDirectory(prefix="pincode-bench-") as tmp:
-            out["pipeline"] = run_pipeline_bench(days, robots, workdir or Path(tmp), quick=quick, source=source)
+            out["pipeline"] = run_pipeline_bench(days, robots, workdir or Path(tmp), quick=quick, source=source,
+                                                 progress=BenchProgress("bench pipeline"))
     if kind in ("training", "all"):
         from pincode.bench.training import run_training_bench
 
-        out["training"] = run_training_bench(profile, quick=quick, repeats=repeats or (1 if quick else 3), layout=layout)
+        out["training"] = run_training_bench(profile, quick=quick, repeats=repeats or (1 if quick else 3), layout=layout,
+                                             progress=BenchProgress("bench training"))
     click.echo(format_tables(out))
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
