@@ -17,10 +17,10 @@ forecasts, losses and gradients within 1e-5).
 from __future__ import annotations
 
 import torch
-import torchcde
 from torch import nn
 
 from pincode.model.control_path import ControlPath
+from pincode.model.solver import path_spline
 
 _ONE_THIRD = 1 / 3
 _TWO_THIRDS = 2 / 3
@@ -56,10 +56,7 @@ class FixedRK4:
 
     def integrate(self, field: nn.Module, z0: torch.Tensor, path: ControlPath) -> torch.Tensor:
         """``(*batch, T, latent)``: the latent at every knot (see ``LatentSolver.integrate``)."""
-        if path.values.shape[:-2] != z0.shape[:-1]:
-            raise ValueError(f"path batch dims {tuple(path.values.shape[:-2])} do not match z0 {tuple(z0.shape)}")
-        coeffs = torchcde.hermite_cubic_coefficients_with_backward_differences(path.values, t=path.times)
-        spline = torchcde.CubicSpline(coeffs, t=path.times)
+        spline = path_spline(field, z0, path)
         grid = rk4_grid(path.times, self.step_s)
         knot_step = _knot_steps(grid, path.times)
         times = stage_times(grid)  # (S, 4)

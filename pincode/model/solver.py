@@ -34,6 +34,15 @@ class LatentSolver(Protocol):
         ...
 
 
+def path_spline(field: nn.Module, z0: torch.Tensor, path: ControlPath) -> torchcde.CubicSpline:
+    """The Hermite cubic spline (backward differences) of ``path``, after checking it fits ``z0``."""
+    if path.values.shape[:-2] != z0.shape[:-1]:
+        raise ValueError(f"path batch dims {tuple(path.values.shape[:-2])} do not match z0 {tuple(z0.shape)}")
+    # The spline must be built and evaluated with the same t (else it silently uses [0, T-1]).
+    coeffs = torchcde.hermite_cubic_coefficients_with_backward_differences(path.values, t=path.times)
+    return torchcde.CubicSpline(coeffs, t=path.times)
+
+
 class TorchcdeRK4:
     """torchcde backend: Hermite cubic spline with backward differences, fixed-step RK4, no adjoint.
 
@@ -46,11 +55,7 @@ class TorchcdeRK4:
         self.step_s = step_s
 
     def integrate(self, field: nn.Module, z0: torch.Tensor, path: ControlPath) -> torch.Tensor:
-        if path.values.shape[:-2] != z0.shape[:-1]:
-            raise ValueError(f"path batch dims {tuple(path.values.shape[:-2])} do not match z0 {tuple(z0.shape)}")
-        # The spline must be built and evaluated with the same t (else it silently uses [0, T-1]).
-        coeffs = torchcde.hermite_cubic_coefficients_with_backward_differences(path.values, t=path.times)
-        spline = torchcde.CubicSpline(coeffs, t=path.times)
+        spline = path_spline(field, z0, path)
         bind = getattr(field, "bind_spline", None)
         if bind is not None:  # a field that reads the current controls X'(t) (field_inputs = latent_controls)
             bind(spline)
