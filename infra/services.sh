@@ -90,7 +90,8 @@ start() {
   launch mlflow "$VENV/bin/mlflow" server \
     --backend-store-uri "sqlite:///$STATE/mlflow/mlflow.db" \
     --artifacts-destination "$STATE/mlflow/artifacts" \
-    --host "$HOST" --port "$MLFLOW_PORT" --workers 1
+    --host "$HOST" --port "$MLFLOW_PORT" --workers 1 \
+    --uvicorn-opts "--timeout-keep-alive 120"   # uvicorn's 5 s default races a client's kept-alive create call
   wait_healthy prefect
   "$VENV/bin/prefect" work-pool inspect "$POOL" >/dev/null 2>&1 \
     || "$VENV/bin/prefect" work-pool create "$POOL" --type process >/dev/null

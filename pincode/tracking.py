@@ -8,10 +8,13 @@ a ``Tracker`` is made (``TrackingConfig.tracking_uri``, else ``$MLFLOW_TRACKING_
 Registry conventions (aliases, never stages):
 - every training run registers a version of ``pincode-forecaster`` and points ``challenger`` at it;
 - the gate (``pincode.gates``) moves ``champion``; the champion it replaces becomes
-  ``previous-champion``, so a rollback is one alias swap;
+  ``previous-champion``, so a rollback is one command. Both aliases are a view of the champion
+  history: every promoted version carries a ``champion.since_ms`` stamp; ``champion`` is the newest,
+  ``previous-champion`` the next (:meth:`Tracker.promote` says why, with concurrent promotions);
 - version tags: ``ade_m.<h>s`` per horizon, ``unicycle_ade_m.<h>s``, ``champion_ade_m.<h>s``
   (the champion re-evaluated on the same windows), ``dataset_id``, ``git_commit``,
-  ``gate.verdict``, ``gate.reason``, ``gate.*margin``; a hand move adds ``alias.reason``, ``alias.by``.
+  ``gate.verdict``, ``gate.reason``, ``gate.*margin``; every move of ``champion`` adds ``alias.reason``,
+  ``alias.by`` and ``champion.since_ms``.
 
 The model is logged as a pyfunc "model from code" whose only artifact is our model folder
 (safetensors + config.json, loaded with ``pincode.model.artifact.load_artifact``; never pickled),
@@ -50,6 +53,10 @@ PREVIOUS = "previous-champion"
 ALIASES = (CHAMPION, CHALLENGER, PREVIOUS)
 #: artifact key (and folder name inside the logged model) of our model folder
 MODEL_ARTIFACT = "forecaster"
+SINCE_TAG = "champion.since_ms"
+"""Version tag: stamp of the version's latest promotion [ms since the epoch, raised above the newest
+stamp already there so promotions one after another stay in order whatever the clocks say]. The
+stamped versions, newest first, are the champion history (:meth:`Tracker.history`)."""
 WEIGHTS_TAG = "weights_sha256"
 """Version tag (and run tag ``pincode.weights_sha256``): SHA-256 of the registered weights.safetensors;
 a downloaded version whose weights differ is refused before anything loads them."""
@@ -267,12 +274,35 @@ class Tracker:
         if weights and WEIGHTS_TAG not in tags:  # from log_forecaster: the registry keeps the hash apart from the files
             tags[WEIGHTS_TAG] = weights
         mv = self.client.create_model_version(name, source=model_uri, run_id=run_id, tags=tags, model_id=model_id)
-        self.client.set_registered_model_alias(name, CHALLENGER, mv.version)
+        self._write(self.client.set_registered_model_alias, name, CHALLENGER, mv.version)
         return str(mv.version)
 
     def tag_version(self, version: str, tags: Mapping[str, Any]) -> None:
         for key, value in tags.items():
-            self.client.set_model_version_tag(self.config.model_name, str(version), key, str(value))
+            self._write(self.client.set_model_version_tag, self.config.model_name, str(version), key, str(value))
+
+    def _write(self, call: Any, *args: Any, attempts: int = 4) -> None:
+        """Make one idempotent registry write (set or delete an alias, set a version tag), again when
+        a concurrent write of the same row made it fail.
+
+        MLflow's SQL store writes these as SELECT then INSERT (or DELETE): two processes setting one
+        alias (or tag) that does not exist yet both INSERT, and the later one fails with a UNIQUE
+        violation, which the server answers 400 BAD_REQUEST and the client does not retry (this broke
+        two processes registering at once: both set ``challenger`` for the first time). Written again,
+        the write finds the other's row and updates (or skips) it.
+        """
+        import time
+
+        from mlflow.exceptions import MlflowException
+
+        for attempt in range(1, attempts + 1):
+            try:
+                call(*args)
+                return
+            except MlflowException as exc:
+                if exc.error_code != "BAD_REQUEST" or attempt == attempts:
+                    raise
+                time.sleep(0.05 * attempt)
 
     def aliases(self) -> dict[str, str]:
         """Alias -> version of the registered model ({} if it does not exist yet)."""
@@ -311,32 +341,121 @@ class Tracker:
         out = [VersionInfo(str(m.version), m.run_id, tuple(sorted(by_version.get(str(m.version), []))), dict(m.tags or {}), int(m.creation_timestamp or 0)) for m in found]
         return sorted(out, key=lambda v: int(v.version), reverse=True)
 
-    def promote(self, version: str, reason: str, by: str = "gate") -> str | None:
-        """Point ``champion`` at ``version``; the old champion becomes ``previous-champion``. Returns it.
+    # ---- champion history -------------------------------------------------------------------------
+    # MLflow has no compare-and-set and no multi-alias write, and the server may be shared by
+    # machines, so no lock can serialise promotions. Instead each promotion writes only its own
+    # version's ``champion.since_ms`` tag (a row no other promotion writes, so none is lost), and the
+    # two aliases are a view of that history, re-derived and re-checked until they agree with it.
+    def history(self) -> list[str]:
+        """Every version ever promoted (by :meth:`promote` or :meth:`rollback`), the champion first.
 
-        Tags the version with ``alias.reason``/``alias.by``. Promoting the current champion is a no-op.
+        The rollback history: versions carrying :data:`SINCE_TAG`, ordered by (stamp, version number),
+        newest first. ``champion`` names its first entry and ``previous-champion`` its second once a
+        promotion has finished; a version replaced by a concurrent promotion stays in the list.
+        """
+        return [v for _, v in self._stamps()]
+
+    def _stamps(self) -> list[tuple[int, str]]:
+        found = self.client.search_model_versions(f"name = '{self.config.model_name}'")
+        stamped = []
+        for mv in found:
+            value = (mv.tags or {}).get(SINCE_TAG)
+            if value in (None, ""):
+                continue
+            try:
+                stamped.append((int(value), str(mv.version)))
+            except ValueError:
+                raise PincodeError(f"registry: version {mv.version} of {self.config.model_name} has {SINCE_TAG} = {value!r}, "
+                                   "not an integer stamp; fix or delete that tag") from None
+        return sorted(stamped, key=lambda sv: (sv[0], int(sv[1])), reverse=True)
+
+    def _adopt_aliases(self) -> None:
+        """Put a champion set without a stamp (before the history existed, or by hand in the MLflow
+        UI) into the history: ``previous-champion`` first, then ``champion`` on top. Deterministic
+        (the next stamps after the newest), so two processes adopting at once write the same tags."""
+        al, stamps = self.aliases(), self._stamps()
+        stamped = {v for _, v in stamps}
+        top = stamps[0][0] if stamps else 0
+        champion, previous = al.get(CHAMPION), al.get(PREVIOUS)
+        if champion is None or champion in stamped:
+            return
+        if previous is not None and previous != champion and previous not in stamped:
+            top += 1
+            self.tag_version(previous, {SINCE_TAG: top})
+        self.tag_version(champion, {SINCE_TAG: top + 1})
+
+    def _stamp(self, version: str) -> None:
+        """Put ``version`` on top of the history: now [ms], or just above the newest stamp when an
+        earlier promotion's clock was ahead (so promotions one after another stay in order)."""
+        import time
+
+        stamps = self._stamps()
+        stamp = max(int(time.time() * 1000), (stamps[0][0] + 1) if stamps else 0)
+        self.tag_version(version, {SINCE_TAG: stamp})
+
+    def _settle(self, rounds: int = 20) -> list[str]:
+        """Move the aliases until they agree with the history; the history it agreed with.
+
+        ``champion`` moves first; ``previous-champion`` is deleted beforehand when it names the new
+        champion (a swap), so no state between two writes has both aliases on one version. A
+        concurrent promotion can overwrite a write made here with its own stale view; the loop reads
+        again after every write, and the last process to write reads last, so the final aliases
+        always match the full history."""
+        name = self.config.model_name
+        for _ in range(rounds):
+            al, hist = self.aliases(), self.history()
+            if not hist:
+                return hist
+            champion, previous = al.get(CHAMPION), al.get(PREVIOUS)
+            want_champion, want_previous = hist[0], (hist[1] if len(hist) > 1 else None)
+            if (champion, previous) == (want_champion, want_previous):
+                return hist
+            if champion != want_champion:
+                if previous == want_champion:
+                    self._write(self.client.delete_registered_model_alias, name, PREVIOUS)
+                    previous = None
+                self._write(self.client.set_registered_model_alias, name, CHAMPION, want_champion)
+            if previous != want_previous:
+                if want_previous is None:
+                    self._write(self.client.delete_registered_model_alias, name, PREVIOUS)
+                else:
+                    self._write(self.client.set_registered_model_alias, name, PREVIOUS, want_previous)
+        raise PincodeError(f"registry: the aliases of {name} did not settle after {rounds} rounds "
+                           "(promotions running without pause?); run `pincode registry status` and promote again")
+
+    def promote(self, version: str, reason: str, by: str = "gate") -> str | None:
+        """Point ``champion`` at ``version``; the old champion becomes ``previous-champion``. Returns
+        the version it replaced (None for the first champion; ``version`` itself when it already is
+        the champion, a no-op).
+
+        Order of writes: tags ``alias.reason``/``alias.by``, then the stamp :data:`SINCE_TAG` that
+        adds ``version`` to :meth:`history`, then ``champion``, then ``previous-champion`` (see
+        :meth:`_settle`). Two promotions at once, from any machines: both versions stay in the
+        history, the one stamped later ends as champion and the other as previous-champion, whatever
+        order their alias writes interleave in; while they overlap an alias can briefly show a stale
+        value. A promotion killed after its stamp is finished by the next ``promote`` or ``rollback``.
         """
         version = self.version(version).version  # raises a clear error for an unknown version
-        name = self.config.model_name
-        old = self.aliases().get(CHAMPION)
-        if old == version:
-            return old
-        if old is not None:
-            self.client.set_registered_model_alias(name, PREVIOUS, old)
-        self.client.set_registered_model_alias(name, CHAMPION, version)
+        self._adopt_aliases()
+        hist = self._settle()
+        if hist and hist[0] == version:
+            return version
         self.tag_version(version, {"alias.reason": reason, "alias.by": by})
-        return old
+        self._stamp(version)
+        hist = self._settle()
+        below = hist[hist.index(version) + 1 :] if version in hist else []
+        return below[0] if below else None
 
     def rollback(self, reason: str, by: str = "cli") -> tuple[str, str]:
-        """Swap ``champion`` and ``previous-champion``; returns (new champion, old champion)."""
-        al = self.aliases()
-        if CHAMPION not in al or PREVIOUS not in al:
-            raise PincodeError(f"registry: rollback needs both '{CHAMPION}' and '{PREVIOUS}' aliases on {self.config.model_name}; found {sorted(al) or 'none'}")
-        new, old = al[PREVIOUS], al[CHAMPION]
-        name = self.config.model_name
-        self.client.set_registered_model_alias(name, CHAMPION, new)
-        self.client.set_registered_model_alias(name, PREVIOUS, old)
-        self.tag_version(new, {"alias.reason": f"rollback: {reason}", "alias.by": by})
+        """Make ``previous-champion`` (the second entry of :meth:`history`) the champion again, by
+        promoting it; returns (new champion, old champion). A second rollback undoes the first."""
+        self._adopt_aliases()
+        hist = self._settle()
+        if len(hist) < 2:
+            raise PincodeError(f"registry: rollback needs both '{CHAMPION}' and '{PREVIOUS}' aliases on {self.config.model_name}; "
+                               f"found {sorted(self.aliases()) or 'none'}")
+        new, old = hist[1], hist[0]
+        self.promote(new, f"rollback: {reason}", by=by)
         return new, old
 
     def download_forecaster(self, version: str, dst: Path | str) -> Path:

@@ -26,6 +26,7 @@ from pincode.tracking import CHAMPION, PREVIOUS, WEIGHTS_TAG, Tracker, TrackingC
 
 ROOT = Path(__file__).resolve().parents[2]
 PER_PROCESS = 2
+PROMOTIONS = 10
 
 
 @pytest.fixture(scope="module")
@@ -39,10 +40,12 @@ def model_folder(tmp_path_factory):
 def test_two_processes_registering_get_distinct_versions_and_one_champion(mlflow_server, model_folder, tmp_path):
     """Pass: two processes each register and promote 2 versions against one real MLflow server at
     the same time; the 4 versions are distinct and numbered 1..4; polling the aliases throughout,
-    once a champion exists there is exactly one at every poll and it names a registered version;
-    at the end previous-champion differs from champion and the champion was promoted by one of the
-    two processes. (Inside one promotion previous-champion is moved first, so a poll can see it
-    equal to champion for a moment; counted and printed.)"""
+    once a champion exists it never disappears, names a registered version, and previous-champion
+    never exists without it; at the end previous-champion differs from champion and the champion is
+    the last version of the process that promoted it (a champion left on an earlier version, by a
+    promotion lost or overwritten, fails). (A promotion moves champion before previous-champion, but
+    while two overlap one can write from a stale view, so a poll can see both aliases on one version
+    for a moment; counted and printed.)"""
     name = "pincode-forecaster-concurrency"
     procs = [subprocess.Popen([sys.executable, str(Path(__file__).with_name("registry_worker.py")), mlflow_server, name,
                                str(model_folder), str(PER_PROCESS), who, str(tmp_path / f"{who}.json")], cwd=ROOT,
@@ -64,16 +67,67 @@ def test_two_processes_registering_get_distinct_versions_and_one_champion(mlflow
     for aliases in snapshots:
         if CHAMPION not in aliases:
             assert not seen_champion, f"the champion disappeared: {aliases}"
+            assert PREVIOUS not in aliases, f"previous-champion without a champion: {aliases}"
             continue
         seen_champion = True
         assert aliases[CHAMPION] in versions
-        transient += aliases.get(PREVIOUS) == aliases[CHAMPION]  # inside promote: previous set, champion next
+        transient += aliases.get(PREVIOUS) == aliases[CHAMPION]  # two promotions overlapping, one from a stale view
     assert seen_champion
     assert snapshots[-1][PREVIOUS] != snapshots[-1][CHAMPION]
     champion = tracker.champion()
     assert champion.tags["alias.by"] in ("alice", "bob")
+    assert champion.version == got[champion.tags["alias.by"]][-1], f"champion {champion.version}, promoted {got}"
     print(f"registry: {len(versions)} versions from 2 processes, {len(snapshots)} alias polls, "
           f"{transient} polls inside a promotion (previous-champion = champion)")
+
+
+def test_two_processes_promoting_at_once_lose_no_version_from_the_rollback_history(mlflow_server, model_folder, tmp_path):
+    """Pass: two processes promote versions of their own (``PROMOTIONS`` each, in order) against one
+    real MLflow server, starting at the same instant; afterwards every version either promoted is
+    in ``history()`` (none lost), in each process's order; champion is the last version of one of
+    the two and names the history's first entry; previous-champion names its second, differs from
+    champion, and one rollback makes it champion. (While promotions overlap, a poll can see a stale
+    alias, even both on one version; counted and printed, not asserted.)"""
+    name = "pincode-forecaster-promotions"
+    tracker = Tracker(TrackingConfig(tracking_uri=mlflow_server, model_name=name))
+    run_id = tracker.start_run("promotions", {"promotions": PROMOTIONS})
+    uri = tracker.log_forecaster(run_id, model_folder)
+    base = tracker.register(uri, run_id, {})
+    tracker.promote(base, "base champion", by="test")
+    mine = {who: [tracker.register(uri, run_id, {"who": who}) for _ in range(PROMOTIONS)] for who in ("alice", "bob")}
+    tracker.end_run(run_id)
+    go = tmp_path / "go"
+    procs = [subprocess.Popen([sys.executable, str(Path(__file__).with_name("registry_worker.py")), "promote", mlflow_server, name,
+                               who, str(tmp_path / f"{who}.json"), str(go), *mine[who]], cwd=ROOT,
+                              stderr=open(tmp_path / f"{who}.log", "wb"))
+             for who in ("alice", "bob")]
+    deadline = time.monotonic() + 300
+    while not all((tmp_path / f"{who}.json.ready").exists() for who in mine):
+        assert all(p.poll() is None for p in procs) and time.monotonic() < deadline, "a worker died before starting"
+        time.sleep(0.05)
+    go.touch()
+    polls = both = 0
+    while any(p.poll() is None for p in procs) and time.monotonic() < deadline:
+        aliases = tracker.aliases()
+        polls += 1
+        both += aliases.get(PREVIOUS) == aliases.get(CHAMPION)
+        time.sleep(0.05)
+    for who, proc in zip(mine, procs):
+        assert proc.wait(timeout=60) == 0, (tmp_path / f"{who}.log").read_text()[-3000:]
+        assert json.loads((tmp_path / f"{who}.json").read_text()) == mine[who]
+
+    history = tracker.history()
+    promoted = [base] + mine["alice"] + mine["bob"]
+    assert set(history) == set(promoted), f"lost from the rollback history: {sorted(set(promoted) - set(history), key=int)}"
+    for who, versions in mine.items():
+        places = [history.index(v) for v in versions]
+        assert places == sorted(places, reverse=True), f"{who}'s promotions out of order in {history}"
+    aliases = tracker.aliases()
+    assert aliases[CHAMPION] == history[0] and aliases[CHAMPION] in (mine["alice"][-1], mine["bob"][-1])
+    assert aliases[PREVIOUS] == history[1] != aliases[CHAMPION]
+    assert tracker.rollback("undo the last promotion") == (history[1], history[0])
+    assert tracker.aliases()[CHAMPION] == history[1]
+    print(f"registry: 2 x {PROMOTIONS} concurrent promotions, {polls} alias polls, {both} with both aliases on one version")
 
 
 def test_downloaded_weights_are_checked_against_the_version_tag(model_folder, tmp_path):
