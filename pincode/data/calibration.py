@@ -58,6 +58,7 @@ import numpy as np
 import torch
 
 from pincode.atomic import write_text_atomic
+from pincode.data.spline import wrap_angle
 from pincode.errors import DataError
 
 if TYPE_CHECKING:
@@ -204,10 +205,6 @@ class StepTerms:
         return int(self.dtheta.shape[0])
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return np.pi - np.mod(np.pi - angle, 2 * np.pi)
-
-
 def step_terms(poses: np.ndarray, controls: np.ndarray, dt_s: float, robot_index: np.ndarray) -> StepTerms:
     """Regressors and observations of every step of ``N`` trajectories, after the gross gates.
 
@@ -229,7 +226,7 @@ def step_terms(poses: np.ndarray, controls: np.ndarray, dt_s: float, robot_index
         raise DataError(f"robot_index must be (N,) = ({poses.shape[0]},), got {robot_index.shape}")
     if not dt_s > 0:
         raise DataError(f"dt_s must be > 0, got {dt_s}")
-    dtheta = _wrap(poses[:, 1:, 2] - poses[:, :-1, 2])                  # (N, T-1)
+    dtheta = wrap_angle(poses[:, 1:, 2] - poses[:, :-1, 2])                  # (N, T-1)
     mid = poses[:, :-1, 2] + 0.5 * dtheta
     dx, dy = poses[:, 1:, 0] - poses[:, :-1, 0], poses[:, 1:, 1] - poses[:, :-1, 1]
     ds = dx * np.cos(mid) + dy * np.sin(mid)
@@ -239,7 +236,7 @@ def step_terms(poses: np.ndarray, controls: np.ndarray, dt_s: float, robot_index
     v_max = np.maximum(np.abs(controls[:, 1:, 0]), np.abs(controls[:, :-1, 0]))
     with np.errstate(invalid="ignore"):
         ok = (np.isfinite(dtheta) & np.isfinite(ds) & np.isfinite(omega_dt) & np.isfinite(v_dt)
-              & (np.abs(_wrap(dtheta - omega_dt)) <= HEADING_GATE_RAD)
+              & (np.abs(wrap_angle(dtheta - omega_dt)) <= HEADING_GATE_RAD)
               & (np.hypot(dx, dy) <= LENGTH_GATE_FACTOR * v_max * dt_s + LENGTH_GATE_M))
     moving = (np.abs(avg[..., 0]) > MOVING_V) | (np.abs(avg[..., 1]) > MOVING_OMEGA)
     robot = np.broadcast_to(robot_index.astype(np.int32)[:, None], ok.shape)

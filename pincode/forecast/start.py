@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from pincode.errors import PincodeError
+from pincode.forecast.plans import wrap_angle
 
 DEFAULT_TOLERANCE_S = 1.0
 """Largest ``|t_r - t0|`` [s] accepted by default for a robot's start record."""
@@ -128,13 +129,8 @@ def propagate(pose: np.ndarray, rates: np.ndarray, dt_s: np.ndarray) -> np.ndarr
     half = 0.5 * turn
     chord = v * dt * np.where(np.abs(half) > 1e-9, np.sin(half) / np.where(half == 0, 1.0, half), 1.0 - half * half / 6.0)
     mid = theta + half
-    out = np.stack([pose[:, 0] + chord * np.cos(mid), pose[:, 1] + chord * np.sin(mid), _wrap(theta + turn)], axis=1)
+    out = np.stack([pose[:, 0] + chord * np.cos(mid), pose[:, 1] + chord * np.sin(mid), wrap_angle(theta + turn)], axis=1)
     return np.where((dt == 0)[:, None], pose, out)
-
-
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    wrapped = np.mod(angle + np.pi, 2 * np.pi) - np.pi
-    return np.where(wrapped == -np.pi, np.pi, wrapped)
 
 
 def common_start(ts: pd.Series | None, start=None) -> pd.Timestamp | None:
