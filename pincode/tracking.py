@@ -514,7 +514,8 @@ def forecast_frame(model: Any, frame: pd.DataFrame, dt_s: float = 1.0, horizon_s
 
     Request, either: the DESIGN §2 tables of ``pincode forecast`` stacked with a column ``table``
     (``initial`` rows ``robot_id, x, y, theta[, ts]``; ``controls`` rows ``robot_id, step|ts, v, omega``
-    or ``waypoints`` rows ``robot_id, x, y, theta, ts|step``), answered with ``robot_id, step[, ts], x, y, theta``
+    or ``waypoints`` rows ``robot_id, x, y, theta, ts|step``; for a model with a history encoder also
+    ``history`` rows ``robot_id, step (negative)|ts, x, y, theta, v, omega``), answered with ``robot_id, step[, ts], x, y, theta``
     for any number of robots (a joint model in spatial groups); or the window frame of
     :data:`INPUT_COLUMNS` (one row per ``window_id, robot, step`` with ``v, omega`` and the initial pose
     ``x0, y0, theta0`` read at step 0; every window the same robots and steps ``0 .. T-1``), answered with

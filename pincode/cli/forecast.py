@@ -62,6 +62,9 @@ def _robot_list(values: tuple[str, ...]) -> list[str] | None:
               help="Reference controls: robot_id, step (or ts), v, omega at 1 Hz.")
 @click.option("--waypoints", "waypoints_path", type=click.Path(path_type=Path),
               help="Plans: robot_id, x, y, theta, ts (planned arrival).")
+@click.option("--history", "history_path", type=click.Path(path_type=Path),
+              help="With --initial, for a model that reads the robots' past ([model] history_s): robot_id, step "
+                   "(negative seconds) or ts, x, y, theta, v, omega. --lake reads it from the lake.")
 @click.option("--horizon", "horizon_s", type=int, default=60, show_default=True, help="Seconds to forecast.")
 @click.option("--start-tolerance", "start_tolerance_s", type=float, default=1.0, show_default=True,
               help="Largest distance [s] of a robot's start record from the start.")
@@ -80,7 +83,7 @@ def _robot_list(values: tuple[str, ...]) -> list[str] | None:
               help="Torch threads (0: torch's default). On a shared machine more threads than free cores are much slower.")
 @click.option("--profile", default="demo", show_default=True, help="Profile naming the tracking server for models:/ URIs.")
 def command(model_uri: str, initial_path: Path | None, lake_path: Path | None, at: str | None, robots: tuple[str, ...],
-            controls_path: Path | None, waypoints_path: Path | None, horizon_s: int, start_tolerance_s: float,
+            controls_path: Path | None, waypoints_path: Path | None, history_path: Path | None, horizon_s: int, start_tolerance_s: float,
             backtest: bool | None, plan_reading: str, out_path: Path, plot_path: Path | None, json_path: Path | None,
             threads: int, profile: str) -> None:
     """Forecast every robot of --initial (or of --lake at --at) for --horizon seconds.
@@ -97,6 +100,8 @@ def command(model_uri: str, initial_path: Path | None, lake_path: Path | None, a
         for name, value in (("--robots", robots), ("--backtest", backtest), ("--json", json_path)):
             if value:
                 raise PincodeError(f"{name} goes with --lake")
+    elif history_path is not None:
+        raise PincodeError("--history goes with --initial (from the lake, the robots' history is read from it)")
     else:
         if at is None:
             raise PincodeError("--lake needs --at TIMESTAMP (the forecast start, UTC)")
@@ -115,8 +120,11 @@ def command(model_uri: str, initial_path: Path | None, lake_path: Path | None, a
     truth = None
     if lake_path is None:
         initial = read_table(initial_path, "initial")
+        history = read_table(history_path, "history") if history_path else None
+        forecaster.check_history(history)
         request = prepare_request(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s, plan=plan,
-                                  start=at, start_tolerance_s=start_tolerance_s)
+                                  start=at, start_tolerance_s=start_tolerance_s, history=history,
+                                  history_s=forecaster.history_s)
         if request.alignment.moved_on.tolist().count("record") < len(request.robot_ids):
             click.echo(request.alignment.summary(), err=True)
         started = time.perf_counter()

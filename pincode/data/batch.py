@@ -24,12 +24,16 @@ class WindowBatch:
             same instants (the logged odometry, as a proxy for MPC references).
         window_id: ``(batch,)`` int64 ids into the dataset's window index.
         dt_s: sample spacing in seconds (1.0).
+        history: ``(batch, robot, history_s, 5)`` float32 or None: each robot's logged
+            ``x, y, theta, v, omega`` at ``t = -history_s .. -1`` (the recent past before the window;
+            NaN where the log has no sample). Only batches read for a model with a history encoder carry it.
     """
 
     poses: torch.Tensor
     controls: torch.Tensor
     window_id: torch.Tensor
     dt_s: float = DT_S
+    history: torch.Tensor | None = None
 
     def __post_init__(self) -> None:
         if self.poses.ndim != 4 or self.poses.shape[-1] != 3:
@@ -39,6 +43,10 @@ class WindowBatch:
                 f"controls must be (batch, robot, time, 2) matching poses {tuple(self.poses.shape[:3])}, "
                 f"got {tuple(self.controls.shape)}"
             )
+        if self.history is not None and (self.history.ndim != 4 or self.history.shape[:2] != self.poses.shape[:2]
+                                         or self.history.shape[-1] != 5):
+            raise ValueError(f"history must be (batch, robot, history_s, 5) matching poses {tuple(self.poses.shape[:2])}, "
+                             f"got {tuple(self.history.shape)}")
 
     @property
     def initial_pose(self) -> torch.Tensor:
@@ -55,7 +63,12 @@ class WindowBatch:
         if horizon_s > self.horizon_s:
             raise ValueError(f"horizon {horizon_s} s is longer than the batch's {self.horizon_s} s")
         n = horizon_s + 1
-        return WindowBatch(self.poses[:, :, :n], self.controls[:, :, :n], self.window_id, self.dt_s)
+        return WindowBatch(self.poses[:, :, :n], self.controls[:, :, :n], self.window_id, self.dt_s, self.history)
+
+    def windows(self, index) -> "WindowBatch":
+        """The windows ``index`` (a slice or index tensor over the batch axis), history included."""
+        history = self.history[index] if self.history is not None else None
+        return WindowBatch(self.poses[index], self.controls[index], self.window_id[index], self.dt_s, history)
 
     def to(self, device: torch.device | str, dtype: torch.dtype | None = None) -> "WindowBatch":
         """The same batch on ``device`` (and float dtype, if given)."""
@@ -64,4 +77,5 @@ class WindowBatch:
             self.controls.to(device=device, dtype=dtype or self.controls.dtype),
             self.window_id.to(device),
             self.dt_s,
+            None if self.history is None else self.history.to(device=device, dtype=dtype or self.history.dtype),
         )

@@ -116,8 +116,14 @@ def lake_snapshot(days: dict[dt.date, list[Path]]) -> list[list]:
 
 
 def dataset_id(snapshot: list[list], config: DatasetConfig) -> str:
-    """16 hex digits identifying (lake snapshot, config, format)."""
-    return digest({"format": FORMAT, "snapshot": snapshot, "config": dataclasses.asdict(config)})
+    """16 hex digits identifying (lake snapshot, config, format).
+
+    ``history_s = 0`` is left out of the hash, so datasets built before history existed keep their id.
+    """
+    settings = dataclasses.asdict(config)
+    if not settings["history_s"]:
+        del settings["history_s"]
+    return digest({"format": FORMAT, "snapshot": snapshot, "config": settings})
 
 
 def _rows_of(files: list[Path]) -> int:
@@ -179,14 +185,15 @@ def build_dataset(lake: str | Path, out_root: str | Path, config: DatasetConfig,
 
         t0 = time.monotonic()
         stage.mkdir(parents=True)
-        runs = plan_runs(start_s, split, robot_ids, segment_ids, config.window_s, SPLITS)
+        runs = plan_runs(start_s, split, robot_ids, segment_ids, config.window_s, SPLITS, config.history_s)
         write_series(con, stage / "series.npy", runs, days)
         seconds["series"] = time.monotonic() - t0
 
         t0 = time.monotonic()
         series = np.load(stage / "series.npy", mmap_mode="r")
         a, b = runs.split_rows["train"]
-        stats = stats_from_rows(series[a:b])
+        # history rows (possibly NaN) are left out: the stats are those of the train windows' samples
+        stats = stats_from_rows(np.asarray(series[a:b])[runs.window_rows()[a:b]] if config.history_s else series[a:b])
         del series
         first_id, split_meta = 0, {}
         for name in SPLITS:
@@ -217,7 +224,7 @@ def build_dataset(lake: str | Path, out_root: str | Path, config: DatasetConfig,
             "lake": str(lake), "lake_snapshot": digest(snapshot), "partitions": snapshot,
             "config": dataclasses.asdict(config),
             "window_s": config.window_s, "slide_s": config.slide_s, "top_n": config.top_n,
-            "channels": ["x", "y", "theta", "v", "omega"], "series_rows": runs.rows, "runs": int(runs.start_s.shape[0]),
+            "history_s": config.history_s, "channels": ["x", "y", "theta", "v", "omega"], "series_rows": runs.rows, "runs": int(runs.start_s.shape[0]),
             "splits": split_meta, "robots": int(np.unique(robot_ids.astype(str)).shape[0]),
             "skipped": sel.skipped, "stats": stats.to_dict(), "resample": resampled.to_dict(),
         }

@@ -72,6 +72,11 @@ class DatasetConfig:
     edge_pad_s: int = 120
     """Seconds of the neighbouring days read at each midnight, so that splines cross it unbroken."""
 
+    history_s: int = 0
+    """Seconds of each robot's recent past stored before every window's start (the input of the
+    model's history encoder, ``[model] history_s``); 0: none, the paper's setting. History seconds
+    the robot's segment does not have are stored as NaN and masked."""
+
     def __post_init__(self) -> None:
         require(1.0 <= self.max_gap_s <= 3600.0, f"max_gap_s must be in [1, 3600] s, got {self.max_gap_s}")
         require(0.1 <= self.max_speed_mps <= 100.0, f"max_speed_mps must be in [0.1, 100] m/s, got {self.max_speed_mps}")
@@ -88,6 +93,8 @@ class DatasetConfig:
                 "give either test_fraction or test_start/test_end for the test split, not both")
         require(isinstance(self.edge_pad_s, int) and 10 <= self.edge_pad_s <= 3600,
                 f"edge_pad_s must be an integer in [10, 3600] s, got {self.edge_pad_s!r}")
+        require(isinstance(self.history_s, int) and 0 <= self.history_s <= 3600,
+                f"history_s must be an integer in [0, 3600] s, got {self.history_s!r}")
         start, end = parse_day(self.start, "start"), parse_day(self.end, "end")
         require(start is None or end is None or start <= end, f"start {self.start} is after end {self.end}")
         t0, t1 = parse_day(self.test_start, "test_start"), parse_day(self.test_end, "test_end")

@@ -29,6 +29,12 @@ def _gather(series: np.ndarray, offsets: np.ndarray, horizon_s: int) -> tuple[to
     return block[..., :3].contiguous(), block[..., 3:].contiguous()
 
 
+def _gather_history(series: np.ndarray, offsets: np.ndarray, history_s: int) -> torch.Tensor:
+    """``offsets (B, N)`` -> ``(B, N, history_s, 5)`` float32: the rows ``t = -history_s .. -1`` (NaN: no sample)."""
+    rows = offsets[:, :, None] + np.arange(-history_s, 0, dtype=np.int64)
+    return torch.from_numpy(np.ascontiguousarray(series[rows], dtype=np.float32))
+
+
 class Dataset:
     """A dataset folder opened read-only (see docs/architecture.md for the layout).
 
@@ -38,6 +44,7 @@ class Dataset:
         id: the dataset id.
         stats: train-split :class:`NormStats`.
         window_s, top_n: window length [s] and robots per window.
+        history_s: seconds of history stored before each window (0: none; ``[dataset] history_s``).
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -52,6 +59,7 @@ class Dataset:
         self.stats = NormStats.from_dict(self.manifest["stats"])
         self.window_s: int = int(self.manifest["window_s"])
         self.top_n: int = int(self.manifest["top_n"])
+        self.history_s: int = int(self.manifest.get("history_s", 0))
         self._series: np.ndarray | None = None
         self._offsets: dict[str, np.ndarray] = {}
 
@@ -92,17 +100,29 @@ class Dataset:
             raise ValueError(f"horizon_s must be an integer in [1, {self.window_s}] (the window), got {horizon_s!r}")
         return int(horizon_s)
 
-    def window(self, split: str, i: int, horizon_s: int | None = None) -> WindowBatch:
-        """Window ``i`` of ``split`` as a batch of one."""
-        return self.take(split, np.array([i]), horizon_s or self.window_s)
+    def _check_history(self, history_s: int) -> int:
+        if not isinstance(history_s, (int, np.integer)) or not 0 <= history_s <= self.history_s:
+            raise DataError(f"dataset {self.id} stores {self.history_s} s of history before each window, "
+                            f"{history_s!r} s were asked for; rebuild it with `[dataset] history_s = {history_s}`")
+        return int(history_s)
 
-    def take(self, split: str, idx: np.ndarray, horizon_s: int) -> WindowBatch:
-        """Windows ``idx`` (positions within ``split``) as one :class:`WindowBatch`."""
+    def window(self, split: str, i: int, horizon_s: int | None = None, history_s: int = 0) -> WindowBatch:
+        """Window ``i`` of ``split`` as a batch of one."""
+        return self.take(split, np.array([i]), horizon_s or self.window_s, history_s)
+
+    def take(self, split: str, idx: np.ndarray, horizon_s: int, history_s: int = 0) -> WindowBatch:
+        """Windows ``idx`` (positions within ``split``) as one :class:`WindowBatch`.
+
+        ``history_s > 0`` adds the ``history_s`` seconds before each window (``WindowBatch.history``).
+        """
         horizon_s = self._check_horizon(horizon_s)
+        history_s = self._check_history(history_s)
         idx = np.asarray(idx, dtype=np.int64)
-        poses, controls = _gather(self.series, np.asarray(self.offsets(split)[idx]), horizon_s)
+        offsets = np.asarray(self.offsets(split)[idx])
+        poses, controls = _gather(self.series, offsets, horizon_s)
+        history = _gather_history(self.series, offsets, history_s) if history_s else None
         window_id = torch.from_numpy(idx + self.first_window_id(split))
-        return WindowBatch(poses=poses, controls=controls, window_id=window_id)
+        return WindowBatch(poses=poses, controls=controls, window_id=window_id, history=history)
 
     def order(self, split: str, shuffle: bool = False, seed: int = 0) -> np.ndarray:
         """The epoch's window order: ``arange(n)`` or a permutation fixed by ``seed``."""
@@ -115,19 +135,21 @@ class Dataset:
         return n // batch_size if drop_last else -(-n // batch_size)
 
     def batches(self, split: str, horizon_s: int, batch_size: int, shuffle: bool = False, seed: int = 0,
-                start_batch: int = 0, drop_last: bool = False) -> Iterator[WindowBatch]:
+                start_batch: int = 0, drop_last: bool = False, history_s: int = 0) -> Iterator[WindowBatch]:
         """One epoch of ``split`` as :class:`WindowBatch` es of prefix ``horizon_s``.
 
         Batch ``k`` of a given ``(shuffle, seed, batch_size)`` is always the same windows;
         ``start_batch = k`` resumes the epoch at batch ``k``. The last batch is partial unless
-        ``drop_last``.
+        ``drop_last``. ``history_s > 0``: each batch carries that much history (:meth:`take`).
         """
         horizon_s = self._check_horizon(horizon_s)
+        self._check_history(history_s)
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         order = self.order(split, shuffle, seed)
         for k in range(start_batch, self.n_batches(split, batch_size, drop_last)):
-            yield self.take(split, order[k * batch_size:(k + 1) * batch_size], horizon_s)
+            idx = order[k * batch_size:(k + 1) * batch_size]
+            yield self.take(split, idx, horizon_s, history_s) if history_s else self.take(split, idx, horizon_s)
 
     def torch_dataset(self, split: str, horizon_s: int) -> "WindowDataset":
         """A ``torch.utils.data.Dataset`` of single windows of ``split`` (use with :func:`collate_windows`)."""

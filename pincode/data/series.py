@@ -6,6 +6,12 @@ consecutive seconds; runs are stored back to back in ``series.npy`` (float32 ``(
 theta, v, omega), train runs first. A slot's offset is the row of its ``t = 0`` sample, so window
 ``i`` is ``series[offsets[i, :, None] + arange(W + 1)]``. A sample shared by overlapping windows
 is stored once (windows every 10 s overlap by 230 of 241 samples).
+
+With ``history_s = Hh > 0`` each slot also covers the ``Hh`` seconds before its start,
+``[s - Hh, s + W]``, so that ``series[offset - Hh : offset]`` is the robot's recent past (the input
+of the model's history encoder). A history second the robot's segment does not have (the segment
+began less than ``Hh`` s before the window, or the day before is outside the build) stays NaN: the
+window rows are always complete, history rows may be missing and are masked by their readers.
 """
 
 from __future__ import annotations
@@ -33,6 +39,8 @@ class Runs:
         slot_offset: ``(n_windows, N)`` int64 row of each slot's ``t = 0`` sample.
         split_rows: split -> ``(first_row, end_row)`` of its runs in ``series.npy``.
         rows: total rows.
+        window_s: the window length W [s].
+        history_s: seconds of history stored before each slot's start (0: none).
     """
 
     robot_id: np.ndarray
@@ -43,11 +51,24 @@ class Runs:
     slot_offset: np.ndarray
     split_rows: dict[str, tuple[int, int]]
     rows: int
+    window_s: int = 0
+    history_s: int = 0
+
+    def window_rows(self) -> np.ndarray:
+        """``(rows,)`` bool: the rows some slot's window ``[t = 0, t = W]`` covers (the rows that must be complete)."""
+        edges = np.zeros(self.rows + 1, dtype=np.int32)
+        flat = self.slot_offset.reshape(-1)
+        np.add.at(edges, flat, 1)
+        np.add.at(edges, flat + self.window_s + 1, -1)
+        return np.cumsum(edges[:-1]) > 0
 
 
 def plan_runs(start_s: np.ndarray, split: np.ndarray, robot_ids: np.ndarray, segment_ids: np.ndarray,
-              window_s: int, split_order: tuple[str, ...]) -> Runs:
-    """Merge the slots of windows ``(n,)`` x robots ``(n, N)`` into runs, split by split."""
+              window_s: int, split_order: tuple[str, ...], history_s: int = 0) -> Runs:
+    """Merge the slots of windows ``(n,)`` x robots ``(n, N)`` into runs, split by split.
+
+    Each slot covers ``[s - history_s, s + window_s]``; its offset is the row of ``s`` (``t = 0``).
+    """
     n, width = robot_ids.shape
     names, codes = np.unique(robot_ids.reshape(-1).astype(str), return_inverse=True)
     codes = codes.reshape(n, width).astype(np.int64)
@@ -65,11 +86,11 @@ def plan_runs(start_s: np.ndarray, split: np.ndarray, robot_ids: np.ndarray, seg
         order = np.lexsort((s, seg, code))
         code_o, seg_o, s_o = code[order], seg[order], s[order]
         new_run = np.ones(order.shape[0], dtype=bool)
-        new_run[1:] = (code_o[1:] != code_o[:-1]) | (seg_o[1:] != seg_o[:-1]) | (s_o[1:] > s_o[:-1] + window_s + 1)
+        new_run[1:] = (code_o[1:] != code_o[:-1]) | (seg_o[1:] != seg_o[:-1]) | (s_o[1:] > s_o[:-1] + window_s + history_s + 1)
         run_of = np.cumsum(new_run) - 1
         first = np.flatnonzero(new_run)
         last = np.r_[first[1:], order.shape[0]] - 1
-        run_a, run_b = s_o[first], s_o[last] + window_s
+        run_a, run_b = s_o[first] - history_s, s_o[last] + window_s
         lengths = run_b - run_a + 1
         offsets = next_row + np.r_[0, np.cumsum(lengths)[:-1]]
         slot = np.empty(order.shape[0], dtype=np.int64)
@@ -85,14 +106,15 @@ def plan_runs(start_s: np.ndarray, split: np.ndarray, robot_ids: np.ndarray, seg
     cat = {k: (np.concatenate(v) if v else np.zeros(0, np.int64)) for k, v in cols.items()}
     return Runs(robot_id=names[cat["code"]].astype(object), segment_id=cat["seg"], start_s=cat["a"],
                 end_s=cat["b"], row_offset=cat["off"].astype(np.int64), slot_offset=slot_offset, split_rows=split_rows,
-                rows=next_row)
+                rows=next_row, window_s=window_s, history_s=history_s)
 
 
 def write_series(con, path: Path, runs: Runs, days: dict[dt.date, list[Path]], chunk_rows: int = 1 << 20) -> None:
     """Fill ``path`` (``series.npy``, float32 ``(rows, 5)``) from the day partitions, day by day.
 
-    Every row starts as NaN; after the fill each row must hold finite values, which proves every
-    run was filled completely and nothing non-finite was written.
+    Every row starts as NaN; after the fill each window row must hold finite values, which proves
+    every window was filled completely and nothing non-finite was written. History rows
+    (``runs.history_s > 0``) the lake does not have stay NaN.
 
     Raises:
         DataError: a stored row is missing or non-finite (the 1 Hz data changed under the build?).
@@ -113,9 +135,12 @@ def write_series(con, path: Path, runs: Runs, days: dict[dt.date, list[Path]], c
                                                 for c in ("x", "y", "theta", "v", "omega")])
     finally:
         con.unregister("runs")
+    required = runs.window_rows() if runs.history_s else None
     for a in range(0, runs.rows, chunk_rows):
         block = series[a:a + chunk_rows]
         bad = ~np.isfinite(block).all(axis=1)
+        if required is not None:
+            bad &= required[a:a + chunk_rows]
         if bad.any():
             row = a + int(np.flatnonzero(bad)[0])
             raise DataError(f"series.npy row {row} is missing or non-finite after the fill "

@@ -25,6 +25,7 @@ from pincode.data.batch import WindowBatch
 from pincode.errors import DataError
 from pincode.eval.config import EvalConfig
 from pincode.eval.metrics import HorizonMetrics, MetricAccumulator, horizon_steps
+from pincode.model.history import history_needed_s
 
 
 @dataclass(frozen=True)
@@ -215,7 +216,7 @@ def evaluate_batches(
         if config.max_windows:
             keep = config.max_windows - windows
             if batch.poses.shape[0] > keep:
-                batch = WindowBatch(batch.poses[:keep], batch.controls[:keep], batch.window_id[:keep], batch.dt_s)
+                batch = batch.windows(slice(0, keep))
         if batch.horizon_s < longest:
             raise DataError(f"a batch covers {batch.horizon_s} s, shorter than the longest horizon {longest} s")
         batch = batch.prefix(longest).to(config.device)
@@ -226,6 +227,11 @@ def evaluate_batches(
             with torch.no_grad():
                 if hasattr(model, "forecast_windows"):  # needs the windows' robot ids (per-robot calibration)
                     pred = model.forecast_windows(own.initial_pose, own.controls, own.dt_s, own.window_id)
+                elif history_needed_s(model):  # reads each robot's past (a history encoder)
+                    if own.history is None:
+                        raise DataError(f"model {name} needs {history_needed_s(model)} s of history before each "
+                                        "window; these batches carry none")
+                    pred = model.forecast(own.initial_pose, own.controls, own.dt_s, history=own.history)
                 else:
                     pred = model.forecast(own.initial_pose, own.controls, own.dt_s)
             seconds[name] += time.perf_counter() - started
@@ -294,10 +300,12 @@ def evaluate(
     dataset = open_dataset(dataset_path)
     window_s = dataset_window_s(dataset)
     horizons = check_horizons(horizons_s, window_s)
+    history_s = max((history_needed_s(m) for m in models.values()), default=0)
+    extra = {"history_s": history_s} if history_s else {}
     if config.stride > 1:
-        batches = _strided(dataset, split, max(horizons), config.batch_size, config.stride)
+        batches = _strided(dataset, split, max(horizons), config.batch_size, config.stride, history_s)
     else:
-        batches = dataset.batches(split, max(horizons), config.batch_size, shuffle=False)
+        batches = dataset.batches(split, max(horizons), config.batch_size, shuffle=False, **extra)
     result = evaluate_batches(models, batches, horizons, dataset_id=dataset.id, split=split, window_s=window_s,
                               config=config, aliases=aliases, info=info, progress=progress)
     days = list(dataset.manifest["splits"].get(split, {}).get("days", []))
@@ -369,11 +377,12 @@ def with_intervals(result: EvalResult, start_s: np.ndarray | None, config: EvalC
     return dataclasses.replace(result, uncertainty=doc)
 
 
-def _strided(dataset: Any, split: str, horizon_s: int, batch_size: int, stride: int):
-    """Batches of every ``stride``-th window of ``split`` (in index order)."""
+def _strided(dataset: Any, split: str, horizon_s: int, batch_size: int, stride: int, history_s: int = 0):
+    """Batches of every ``stride``-th window of ``split`` (in index order), with ``history_s`` of history."""
     idx = np.arange(0, dataset.n_windows(split), stride)
+    extra = {"history_s": history_s} if history_s else {}
     for start in range(0, idx.shape[0], batch_size):
-        yield dataset.take(split, idx[start : start + batch_size], horizon_s)
+        yield dataset.take(split, idx[start : start + batch_size], horizon_s, **extra)
 
 
 def dataset_window_s(dataset: Any) -> int:

@@ -8,6 +8,9 @@
    tolerance of ``at``; by default the floor is every present robot, ``robots`` names it instead.
 2. *The controls*: a given table (``controls`` or ``waypoints``), or else the controls the lake
    logged over ``[at, at + horizon_s]`` (``poses_1hz``'s ``v, omega``, one segment, no gap).
+   For a model that reads each robot's past (``[model] history_s``), its ``poses_1hz`` rows over
+   ``[at - history_s, at - 1]`` of the segment it is in at ``at`` are the request's ``history`` table,
+   as a dataset stores them before each window (a robot that just started logging has less).
 3. *The back-test*: the forecast scored against the poses logged over the same seconds (ADE/FDE per
    horizon, :mod:`pincode.eval.metrics`), beside the unicycle on the same initial poses and controls.
    Always when the controls are the logged ones; with given controls when asked, or automatically
@@ -210,6 +213,27 @@ def _series(con, at: pd.Timestamp, follow_s: int) -> pd.DataFrame:
     return _frame(con, "forecast_series_1hz", {"at_us": _us(at), "end_us": _us(end), "d0": d0, "d1": d1})
 
 
+def read_history(con, at: pd.Timestamp, robots: list[str], history_s: int, series: pd.DataFrame) -> pd.DataFrame:
+    """The ``history`` table (:mod:`pincode.forecast.history`) of ``robots`` before ``at``, from ``poses_1hz``.
+
+    Only the rows of the segment each robot is in at ``at`` (its step-0 row in ``series``) are kept,
+    or, for a robot without a 1 Hz row at ``at``, those of its latest segment before it.
+    """
+    lo, hi = at - pd.Timedelta(seconds=history_s), at - pd.Timedelta(seconds=1)
+    d0, d1 = _days(lo, hi)
+    rows = _frame(con, "forecast_history_1hz", {"at_us": _us(at), "lo_us": _us(lo), "hi_us": _us(hi), "d0": d0, "d1": d1})
+    rows = rows[rows["robot_id"].isin(set(robots))]
+    if rows.empty:
+        return rows.drop(columns="segment_id")
+    now = series[series["step"] == 0].set_index("robot_id")["segment_id"] if len(series) else pd.Series(dtype=object)
+    latest = rows.groupby("robot_id")["segment_id"].last()
+    segment = rows["robot_id"].map(lambda r: now.get(r, latest.get(r)))
+    kept = rows[rows["segment_id"].to_numpy() == segment.to_numpy()].drop(columns="segment_id")
+    for column in ("x", "y", "theta", "v", "omega"):
+        kept[column] = pd.to_numeric(kept[column], errors="coerce").astype(np.float64)
+    return kept.reset_index(drop=True)
+
+
 def _is_whole_second(ts: pd.Timestamp) -> bool:
     return ts.value % 1_000_000_000 == 0
 
@@ -376,8 +400,11 @@ def forecast_from_lake(forecaster: Forecaster, lake: str | Path, at, horizon_s: 
     use_logged = controls is None and waypoints is None
     want_score = backtest is not False
     con = open_lake(lake)
+    history = None
     try:
         floor = read_floor(con, lake, at, robots, start_tolerance_s, follow_s=horizon_s if use_logged or want_score else 0)
+        if forecaster.history_s:
+            history = read_history(con, at, list(floor.initial["robot_id"]), forecaster.history_s, floor.series)
     finally:
         con.close()
     by = floor.initial["source"].value_counts()
@@ -424,7 +451,11 @@ def forecast_from_lake(forecaster: Forecaster, lake: str | Path, at, horizon_s: 
         controls = logged.controls_table(keep)
     initial = initial[keep].reset_index(drop=True)
     request = prepare_request(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s, plan=plan, start=at,
-                              start_tolerance_s=start_tolerance_s)
+                              start_tolerance_s=start_tolerance_s, history=history, history_s=forecaster.history_s)
+    if request.history is not None:
+        seconds = np.isfinite(request.history).all(axis=-1).sum(axis=1)
+        say(f"history: the last {forecaster.history_s} s of each robot from poses_1hz ({int((seconds == forecaster.history_s).sum())} "
+            f"of {len(seconds)} robots complete, {int((seconds == 0).sum())} without any)")
     say(f"forecasting {len(request.robot_ids)} robots x {horizon_s} s on {'logged' if use_logged else 'given'} controls "
         f"({request.alignment.summary()})")
     t = time.perf_counter()

@@ -15,6 +15,11 @@ use DESIGN §2's column names:
   :func:`pincode.forecast.plans.controls_from_waypoints`, read rest to rest (``plan=PlanKinematics()``,
   the default) or at constant rates per leg (``plan=None``).
 
+- ``history`` (only for a model with a history encoder, ``[model] history_s > 0``): each robot's
+  logged ``x, y, theta, v, omega`` over the ``history_s`` seconds before the start, with ``step``
+  ``-history_s .. -1`` or ``ts`` (:mod:`pincode.forecast.history`); ``pincode forecast --lake --at``
+  reads it from the lake.
+
 The answer: ``robot_id, step, x, y, theta`` (plus ``ts`` when the start time is known) for steps
 ``0 .. horizon_s``, the robots in the order of ``initial``.
 
@@ -40,10 +45,12 @@ import torch
 
 from pincode.errors import PincodeError
 from pincode.forecast.grouping import balanced_groups
+from pincode.forecast.history import history_array
+from pincode.model.history import history_needed_s
 from pincode.forecast.plans import PlanKinematics, controls_from_waypoints
 from pincode.forecast.start import DEFAULT_TOLERANCE_S, StartAlignment, align_starts, common_start, format_ts, to_utc
 
-TABLES = ("initial", "controls", "waypoints")
+TABLES = ("initial", "controls", "waypoints", "history")
 """Values of the ``table`` column of a stacked request frame."""
 WINDOW_COLUMNS = ("window_id", "robot", "step", "v", "omega", "x0", "y0", "theta0")
 """The window request frame: one row per (window, robot, step); the initial pose read at step 0."""
@@ -61,12 +68,14 @@ class FloorRequest:
         pose0: ``(R, 3)`` ``x, y, theta`` at the start [m, m, rad].
         controls: ``(R, horizon_s + 1, 2)`` ``v, omega`` [m/s, rad/s] at steps ``0 .. horizon_s``.
         alignment: how each robot's record was brought to the start.
+        history: ``(R, history_s, 5)`` each robot's past before the start (NaN: not logged), or None.
     """
 
     robot_ids: np.ndarray
     pose0: np.ndarray
     controls: np.ndarray
     alignment: StartAlignment
+    history: np.ndarray | None = None
 
     @property
     def horizon_s(self) -> int:
@@ -79,8 +88,11 @@ class FloorRequest:
 
 def prepare_request(initial: pd.DataFrame, controls: pd.DataFrame | None = None, waypoints: pd.DataFrame | None = None,
                     horizon_s: int = 60, plan: PlanKinematics | None = REST_TO_REST, start=None,
-                    start_tolerance_s: float = DEFAULT_TOLERANCE_S) -> FloorRequest:
+                    start_tolerance_s: float = DEFAULT_TOLERANCE_S, history: pd.DataFrame | None = None,
+                    history_s: int = 0) -> FloorRequest:
     """Check the tables of a request (module docstring) and bring every robot to one start.
+
+    ``history_s > 0`` (the model's): the ``history`` table becomes ``FloorRequest.history``.
 
     Raises:
         PincodeError: naming the table, robot and value at fault.
@@ -96,7 +108,8 @@ def prepare_request(initial: pd.DataFrame, controls: pd.DataFrame | None = None,
     else:
         ctrl = _controls_from_plan(waypoints, robot_ids, horizon_s, t0, plan)
     alignment = align_starts(initial, start_tolerance_s, start=t0, fallback_rates=ctrl[:, 0])
-    return FloorRequest(robot_ids=robot_ids, pose0=alignment.pose, controls=ctrl, alignment=alignment)
+    past = history_array(history, robot_ids, history_s, alignment.start) if history_s else None
+    return FloorRequest(robot_ids=robot_ids, pose0=alignment.pose, controls=ctrl, alignment=alignment, history=past)
 
 
 class Forecaster:
@@ -114,6 +127,8 @@ class Forecaster:
         config = getattr(model, "config", None)
         self.joint = getattr(config, "layout", "per_robot") == "joint"
         self.group_size = int(getattr(config, "n_robots", 1)) if self.joint else None
+        self.history_s = history_needed_s(model)
+        """Seconds of each robot's past the model reads (0: none; then a history table is ignored)."""
 
     @classmethod
     def load(cls, uri: str | Path, profile: str = "demo", download_dir: str | Path | None = None) -> "Forecaster":
@@ -140,26 +155,40 @@ class Forecaster:
     def predict(self, initial: pd.DataFrame, controls: pd.DataFrame | None = None,
                 waypoints: pd.DataFrame | None = None, horizon_s: int = 60, dt_s: float = 1.0,
                 plan: PlanKinematics | None = REST_TO_REST, start=None,
-                start_tolerance_s: float = DEFAULT_TOLERANCE_S) -> pd.DataFrame:
+                start_tolerance_s: float = DEFAULT_TOLERANCE_S, history: pd.DataFrame | None = None) -> pd.DataFrame:
         """Forecast every robot of ``initial`` for ``horizon_s`` seconds; see the module docstring for tables.
 
         ``plan`` is how waypoints are read (:mod:`pincode.forecast.plans`): rest to rest with these
         limits, or None for constant rates per leg. ``start`` is the forecast's start time (default:
         the newest ``ts`` of ``initial``); records within ``start_tolerance_s`` [s] of it are brought to it.
+        ``history``: the robots' past (module docstring), required by a model with ``history_s > 0``.
         """
+        self.check_history(history)
         request = prepare_request(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s, plan=plan,
-                                  start=start, start_tolerance_s=start_tolerance_s)
+                                  start=start, start_tolerance_s=start_tolerance_s, history=history,
+                                  history_s=self.history_s)
         return self.predict_request(request, dt_s)
 
     def predict_request(self, request: FloorRequest, dt_s: float = 1.0) -> pd.DataFrame:
         """The answer table of a :class:`FloorRequest`: ``robot_id, step[, ts], x, y, theta``."""
         return forecast_table(request.robot_ids, self.forecast_request(request, dt_s), request.start)
 
+    def check_history(self, history: pd.DataFrame | None) -> None:
+        """Refuse a missing history for a model that reads one (the message says how to give it)."""
+        if self.history_s and history is None:
+            raise PincodeError(
+                f"{self.source or 'this model'} reads each robot's last {self.history_s} s before the start: give a "
+                f"history table (robot_id, step -{self.history_s}..-1 or ts, x, y, theta, v, omega; "
+                "`pincode forecast --history FILE`), or forecast from the lake (`--lake LAKE --at T`), which reads it")
+
     def forecast_request(self, request: FloorRequest, dt_s: float = 1.0) -> np.ndarray:
         """``(R, horizon_s + 1, 3)`` forecast poses of a :class:`FloorRequest`, in its robots' order."""
         # robot_id order inside the model, input order outside: the answer does not depend on row order
         order = np.argsort(request.robot_ids, kind="stable")
-        return self.forecast_array(request.pose0[order], request.controls[order], dt_s)[np.argsort(order)]
+        if self.history_s and request.history is None:
+            self.check_history(None)
+        history = request.history[order] if request.history is not None else None
+        return self.forecast_array(request.pose0[order], request.controls[order], dt_s, history)[np.argsort(order)]
 
     def predict_frame(self, frame: pd.DataFrame, horizon_s: int | None = None, dt_s: float = 1.0,
                       plan: PlanKinematics | None = REST_TO_REST) -> pd.DataFrame:
@@ -183,6 +212,8 @@ class Forecaster:
             raise PincodeError("request: no 'initial' rows (one per robot: robot_id, x, y, theta)")
         controls = parts["controls"] if not parts["controls"].empty else None
         waypoints = parts["waypoints"] if not parts["waypoints"].empty else None
+        # an empty history table is a history of nothing (robots that just started), not a missing one
+        history = parts["history"] if (kinds == "history").any() or not self.history_s else None
         if horizon_s is None or horizon_s <= 0:
             if controls is None or "step" not in controls.columns:
                 raise PincodeError("request: give the horizon_s parameter (it defaults to the controls' last step)")
@@ -193,7 +224,7 @@ class Forecaster:
                 raise PincodeError("request: controls' step must be whole seconds")
             controls = controls.assign(step=np.round(step).astype(np.int64))
         out = self.predict(parts["initial"], controls=controls, waypoints=waypoints, horizon_s=int(horizon_s),
-                           dt_s=dt_s, plan=plan)
+                           dt_s=dt_s, plan=plan, history=history)
         if "ts" in out.columns:
             whole = (out["ts"].dt.microsecond == 0).all()  # a start between seconds keeps its milliseconds
             out["ts"] = out["ts"].dt.strftime("%Y-%m-%dT%H:%M:%SZ" if whole else "%Y-%m-%dT%H:%M:%S.%fZ")
@@ -206,6 +237,9 @@ class Forecaster:
         if missing:
             raise PincodeError(f"request: missing column(s) {', '.join(missing)}; expected {', '.join(WINDOW_COLUMNS)} "
                                "or stacked tables with a 'table' column")
+        if self.history_s:
+            raise PincodeError(f"request: the window frame carries no history and this model reads each robot's last "
+                               f"{self.history_s} s; send stacked tables with a 'history' table instead")
         df = frame.sort_values(["window_id", "robot", "step"]).reset_index(drop=True)
         B, R, T = (df[c].nunique() for c in ("window_id", "robot", "step"))
         steps = np.unique(df["step"].to_numpy())
@@ -221,19 +255,23 @@ class Forecaster:
         return pd.DataFrame({"window_id": df["window_id"].to_numpy(np.int64), "robot": df["robot"].to_numpy(np.int64),
                              "step": df["step"].to_numpy(np.int64), "x": poses[:, 0], "y": poses[:, 1], "theta": poses[:, 2]})
 
-    def forecast_array(self, pose0: np.ndarray, controls: np.ndarray, dt_s: float = 1.0) -> np.ndarray:
-        """``(R, 3)`` initial poses and ``(R, T, 2)`` controls -> ``(R, T, 3)`` forecast poses."""
+    def forecast_array(self, pose0: np.ndarray, controls: np.ndarray, dt_s: float = 1.0,
+                       history: np.ndarray | None = None) -> np.ndarray:
+        """``(R, 3)`` initial poses and ``(R, T, 2)`` controls (and ``(R, Hh, 5)`` history) -> ``(R, T, 3)`` poses."""
         pose0_t = torch.as_tensor(pose0, dtype=torch.float32)
         controls_t = torch.as_tensor(controls, dtype=torch.float32)
-        return self.forecast(pose0_t[None], controls_t[None], dt_s)[0].numpy().astype(np.float64)
+        history_t = None if history is None else torch.as_tensor(history, dtype=torch.float32)[None]
+        return self.forecast(pose0_t[None], controls_t[None], dt_s, history_t)[0].numpy().astype(np.float64)
 
-    def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float = 1.0) -> torch.Tensor:
+    def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float = 1.0,
+                 history: torch.Tensor | None = None) -> torch.Tensor:
         """The :class:`pincode.forecaster.Forecaster` contract for floors of any size.
 
         Args:
             initial_pose: ``(B, R, 3)`` poses at t = 0 [m, m, rad] of ``B`` floors of ``R`` robots.
             controls: ``(B, R, T, 2)`` reference ``v, omega`` [m/s, rad/s].
             dt_s: sample spacing [s].
+            history: ``(B, R, Hh, 5)`` the robots' past, for a model with a history encoder (per_robot).
 
         Returns:
             ``(B, R, T, 3)`` forecast poses. A ``per_robot`` model takes the floors as they are; a
@@ -245,6 +283,10 @@ class Forecaster:
         controls = torch.as_tensor(controls, dtype=torch.float32)
         with torch.no_grad():
             if not self.joint:
+                if self.history_s:
+                    if history is None:
+                        self.check_history(None)
+                    return self.model.forecast(initial_pose, controls, dt_s, history=history)
                 return self.model.forecast(initial_pose, controls, dt_s)
             n, (n_floors, n_robots) = self.group_size, initial_pose.shape[:2]
             if n_robots < n:

@@ -96,6 +96,16 @@ class ModelConfig:
     """Distance scale of the interaction weights ``exp(-d / radius)`` between robots at t = 0 [m]."""
     interaction_features: int = 8
     """Width of the per-neighbour message pooled by the interaction term."""
+    history_s: int = 0
+    """per_robot: seconds of each robot's logged past before the window (poses and odometry) that a
+    history encoder (:mod:`pincode.model.history`) turns into a context the vector field sees, so
+    the model can tell a robot's own odometry scale and bias; 0: none (the paper's setting). Needs a
+    dataset built with ``[dataset] history_s`` at least this long, and every forecast then needs the
+    robots' history."""
+    history_hidden: int = 32
+    """Width of the history encoder's MLPs."""
+    history_features: int = 8
+    """Width K of the history context."""
     w_pred: float = 1.0
     """Weight of L_pred (position MSE plus wrapped heading error)."""
     w_uni: float = 10.0
@@ -126,6 +136,12 @@ class ModelConfig:
                 "unicycle_prior: needs latent_per_robot = 4 and ae_skip = true (the latent read as pose features)")
         require(not self.uses_joint_unicycle_prior or (self.latent_per_robot == 4 and self.ae_skip),
                 "joint_unicycle_prior: needs latent_per_robot = 4 and ae_skip = true (the latent read as pose features)")
+        require(isinstance(self.history_s, int) and 0 <= self.history_s <= 3600,
+                f"history_s: must be an integer in [0, 3600] seconds, got {self.history_s!r}")
+        require(not (self.history_s and self.layout == "joint"),
+                "history_s: only the per_robot layout has a history encoder so far (set history_s = 0 for joint)")
+        require(self.history_hidden >= 1 and self.history_features >= 1,
+                f"history_hidden, history_features: must be >= 1, got {self.history_hidden}, {self.history_features}")
         for name in ("w_pred", "w_uni", "w_acc"):
             require(getattr(self, name) >= 0, f"{name}: must be >= 0, got {getattr(self, name)}")
         require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")
@@ -163,6 +179,11 @@ class ModelConfig:
     def uses_path_features(self) -> bool:
         """Whether the field reads ``X'(t)`` and the site heading (per_robot with controls only)."""
         return self.field_inputs == "latent_controls" and self.layout == "per_robot" and self.controls
+
+    @property
+    def uses_history(self) -> bool:
+        """Whether the model reads each robot's history before the window (per_robot, ``history_s > 0``)."""
+        return self.history_s > 0 and self.layout == "per_robot"
 
     @property
     def physics(self) -> bool:

@@ -20,6 +20,7 @@ from pincode.model.autoencoder import PoseAutoencoder
 from pincode.model.config import ModelConfig
 from pincode.model.control_path import control_path, path_channels
 from pincode.model.geometry import to_local, to_site
+from pincode.model.history import HistoryEncoder
 from pincode.model.solver import LatentSolver, TorchcdeRK4
 from pincode.model.stats import ModelStats, model_stats
 from pincode.model.vector_field import PATH_FEATURES, BoundField, PathFeatures, VectorField, neighbourhood
@@ -60,8 +61,12 @@ class PINCoDE(nn.Module):
             scale=config.field_scale,
             unicycle_prior=config.uses_unicycle_prior,
             fleet_prior_robots=config.n_robots if config.uses_joint_unicycle_prior else 0,
-            extra_features=PATH_FEATURES if config.uses_path_features else 0,
+            extra_features=(PATH_FEATURES if config.uses_path_features else 0)
+            + (config.history_features if config.uses_history else 0),
         )
+        self.history_encoder = (HistoryEncoder(config.history_s, config.history_hidden, config.history_features,
+                                               self.stats.v_std, self.stats.omega_std)
+                                if config.uses_history else None)
         self.solver: LatentSolver = solver or make_solver(config)
 
     def freeze_autoencoder(self, frozen: bool = True) -> None:
@@ -69,13 +74,21 @@ class PINCoDE(nn.Module):
         for p in self.autoencoder.parameters():
             p.requires_grad_(not frozen)
 
-    def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
+    @property
+    def history_s(self) -> int:
+        """Seconds of history :meth:`forecast` needs before ``t = 0`` (0: none)."""
+        return self.config.history_s if self.config.uses_history else 0
+
+    def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float,
+                 history: torch.Tensor | None = None) -> torch.Tensor:
         """Poses over the horizon.
 
         Args:
             initial_pose: ``(B, R, 3)`` poses at t = 0 [m, m, rad]; joint needs ``R == n_robots``.
             controls: ``(B, R, T, 2)`` reference ``v, omega`` [m/s, rad/s], ``T >= 2``.
             dt_s: sample spacing [s].
+            history: ``(B, R, Hh, 5)`` logged ``x, y, theta, v, omega`` at ``t = -Hh .. -1`` (NaN where
+                not logged), ``Hh >= history_s``; required when :attr:`history_s` > 0, ignored otherwise.
 
         Returns:
             ``(B, R, T, 3)`` predicted poses; ``[:, :, 0]`` is the decoded initial state.
@@ -101,12 +114,29 @@ class PINCoDE(nn.Module):
         features = None
         if self.config.uses_path_features:
             features = PathFeatures(initial_pose[..., 2], self.stats.pos_std, self.stats.v_std, self.stats.omega_std)
-        z = self.solver.integrate(BoundField(self.vector_field, context, features), z0, path)  # (B, R, T, L)
+        past = self._history_context(history, initial_pose, controls, dt_s)
+        z = self.solver.integrate(BoundField(self.vector_field, context, features, past), z0, path)  # (B, R, T, L)
         return to_site(self.autoencoder.decode(z), initial_pose)
 
-    def forward(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
+    def _history_context(self, history: torch.Tensor | None, initial_pose: torch.Tensor, controls: torch.Tensor,
+                         dt_s: float) -> torch.Tensor | None:
+        """``(B, R, K)`` history context, or None for a model without history."""
+        if self.history_encoder is None:
+            return None
+        need = self.history_encoder.history_s
+        if history is None:
+            raise DataError(f"this model reads each robot's last {need} s before the forecast start (history_s = {need}); "
+                            f"pass history (batch, robot, >= {need}, 5) of logged x, y, theta, v, omega, NaN where missing")
+        if history.ndim != 4 or history.shape[:2] != initial_pose.shape[:2] or history.shape[-1] != 5 \
+                or history.shape[2] < need:
+            raise DataError(f"history must be (batch, robot, >= {need}, 5) matching initial_pose "
+                            f"{tuple(initial_pose.shape[:2])}, got {tuple(history.shape)}")
+        return self.history_encoder(history.float(), initial_pose, controls[:, :, 0].float(), dt_s)
+
+    def forward(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float,
+                history: torch.Tensor | None = None) -> torch.Tensor:
         """Same as :meth:`forecast`."""
-        return self.forecast(initial_pose, controls, dt_s)
+        return self.forecast(initial_pose, controls, dt_s, history)
 
     def autoencoder_poses(self, poses: torch.Tensor) -> torch.Tensor:
         """The poses the autoencoder is trained on, from ``(B, R, T, 3)`` window poses.

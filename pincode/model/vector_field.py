@@ -177,13 +177,22 @@ class BoundField(nn.Module):
 
     With ``features`` (:class:`PathFeatures`) the solver binds the control path's spline through
     :meth:`bind_spline` before integrating, and the field sees the features at every evaluation.
+    ``constant`` ``(B, R, K)`` (the history context) is appended to them, the same at every time.
     """
 
-    def __init__(self, field: VectorField, context: Neighbourhood | None, features: PathFeatures | None = None) -> None:
+    def __init__(self, field: VectorField, context: Neighbourhood | None, features: PathFeatures | None = None,
+                 constant: torch.Tensor | None = None) -> None:
         super().__init__()
         self.field = field
         self.context = context
         self.features = features
+        self.constant = constant
+
+    def _extra(self, timed: torch.Tensor | None, z: torch.Tensor) -> torch.Tensor | None:
+        if self.constant is None:
+            return timed
+        constant = self.constant.to(z.dtype).expand(*z.shape[:-1], self.constant.shape[-1])
+        return constant if timed is None else torch.cat((timed, constant), dim=-1)
 
     def bind_spline(self, spline) -> None:
         """Called by the solver with the interpolated control path (``torchcde.CubicSpline``)."""
@@ -192,9 +201,9 @@ class BoundField(nn.Module):
 
     def forward(self, t: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         extra = self.features(t, z) if self.features is not None else None
-        return self.field(t, z, self.context, extra)
+        return self.field(t, z, self.context, self._extra(extra, z))
 
     def at_controls(self, t: torch.Tensor, z: torch.Tensor, dx: torch.Tensor) -> torch.Tensor:
         """:meth:`forward` with the path derivative ``dx = X'(t)`` given (no spline evaluation)."""
         extra = self.features.at_controls(dx, z) if self.features is not None else None
-        return self.field(t, z, self.context, extra)
+        return self.field(t, z, self.context, self._extra(extra, z))

@@ -62,11 +62,12 @@ class DatasetSource:
     Args:
         dataset: an opened dataset (``.batches``, ``.n_windows``).
         split: ``"train"`` or ``"val"``; horizon_s: prefix length [s]; batch_size: windows per batch.
+        history_s: seconds of history each batch carries (0: none; a model with a history encoder).
     """
 
     def __init__(self, dataset: Any, split: str, horizon_s: int, batch_size: int, seed: int = 0,
-                 shuffle: bool = True) -> None:
-        self.dataset, self.split, self.horizon_s = dataset, split, horizon_s
+                 shuffle: bool = True, history_s: int = 0) -> None:
+        self.dataset, self.split, self.horizon_s, self.history_s = dataset, split, horizon_s, history_s
         self.batch_size, self.seed, self.shuffle = batch_size, seed, shuffle
 
     @property
@@ -81,4 +82,5 @@ class DatasetSource:
     def epoch(self, epoch: int, start_batch: int = 0) -> Iterator[WindowBatch]:
         return self.dataset.batches(self.split, self.horizon_s, self.batch_size, shuffle=self.shuffle,
                                     seed=self.seed * 1_000_003 + epoch, start_batch=start_batch,
-                                    drop_last=self.drop_last)
+                                    drop_last=self.drop_last,
+                                    **({"history_s": self.history_s} if self.history_s else {}))

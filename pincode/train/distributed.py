@@ -51,7 +51,7 @@ def shard(batch: WindowBatch, info: DistInfo) -> WindowBatch:
         return batch
     n = batch.poses.shape[0]
     lo, hi = info.rank * n // info.world, (info.rank + 1) * n // info.world
-    return WindowBatch(batch.poses[lo:hi], batch.controls[lo:hi], batch.window_id[lo:hi], batch.dt_s)
+    return batch.windows(slice(lo, hi))
 
 
 def all_true(flag: bool, info: DistInfo) -> bool:

@@ -71,7 +71,10 @@ class SpatialChunks(Dataset):
             self._members[key] = balanced_groups(start, self.group_size).members
         return self._members[key]
 
-    def take(self, split: str, idx: np.ndarray, horizon_s: int) -> WindowBatch:
+    def take(self, split: str, idx: np.ndarray, horizon_s: int, history_s: int = 0) -> WindowBatch:
+        if history_s:
+            raise DataError("finetune on spatial chunks does not carry the robots' history yet; fine-tune a model "
+                            "with [model] history_s = 0")
         horizon_s = self._check_horizon(horizon_s)
         idx = np.asarray(idx, dtype=np.int64)
         windows, group = idx // self.groups, idx % self.groups

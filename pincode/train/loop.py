@@ -29,6 +29,7 @@ import torch
 from torch import nn
 from torch.nn.parallel import DistributedDataParallel
 
+from pincode.model.history import history_kwargs
 from pincode.progress import Progress
 from pincode.train.checkpoint import NonFiniteError, load_checkpoint, save_checkpoint
 from pincode.train.config import LoopSettings
@@ -177,7 +178,7 @@ def train_loop(objective: nn.Module, source: BatchSource, settings: LoopSettings
             started = time.perf_counter()
             local = shard(batch, info).to(info.device)
             with torch.autocast(device_type, dtype=torch.bfloat16, enabled=autocast):
-                terms = model(local.poses, local.controls, local.dt_s)
+                terms = model(local.poses, local.controls, local.dt_s, **history_kwargs(local))
             loss = terms["loss"].float()
             optimizer.zero_grad(set_to_none=True)
             loss.backward()

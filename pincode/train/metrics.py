@@ -12,6 +12,7 @@ from collections.abc import Iterable, Iterator
 import torch
 
 from pincode.data.batch import WindowBatch
+from pincode.model.history import history_kwargs
 
 DEFAULT_HORIZONS_S = (5, 10, 60, 120, 180, 240)
 
@@ -29,18 +30,22 @@ def limited(batches: Iterable[WindowBatch], max_windows: int) -> Iterator[Window
             return
         take = batch.poses.shape[0] if not max_windows else min(batch.poses.shape[0], max_windows - seen)
         if take < batch.poses.shape[0]:
-            batch = WindowBatch(batch.poses[:take], batch.controls[:take], batch.window_id[:take], batch.dt_s)
+            batch = batch.windows(slice(0, take))
         seen += take
         yield batch
 
 
 def ade_by_horizon(forecast, batches: Iterable[WindowBatch], horizons_s: Iterable[int]) -> dict[int, float]:
-    """``{h: ADE@h [m]}`` of ``forecast(initial_pose, controls, dt_s)`` over ``batches`` (for ``h <= H``)."""
+    """``{h: ADE@h [m]}`` of ``forecast(initial_pose, controls, dt_s)`` over ``batches`` (for ``h <= H``).
+
+    A batch that carries history passes it as ``history=`` (only batches read for such a model do).
+    """
     sums: dict[int, float] = {}
     count = 0
     with torch.no_grad():
         for batch in batches:
-            err = displacement(forecast(batch.initial_pose, batch.controls, batch.dt_s), batch.poses)
+            err = displacement(forecast(batch.initial_pose, batch.controls, batch.dt_s, **history_kwargs(batch)),
+                               batch.poses)
             for h in horizons_s:
                 if h <= batch.horizon_s:
                     sums[h] = sums.get(h, 0.0) + float(err[:, :, 1:h + 1].mean(dim=(1, 2)).sum())

@@ -31,6 +31,7 @@ from pincode.config import as_dict, load_section
 from pincode.errors import DataError
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
+from pincode.model.history import history_kwargs, history_needed_s
 from pincode.model.losses import weights_of
 from pincode.model.pincode_model import PINCoDE
 from pincode.progress import Progress
@@ -139,9 +140,10 @@ VAL_SEED = 20240917
 of a split are the night's idle fleet, not a fair sample)."""
 
 
-def _val_batches(dataset, horizon_s: int, config: TrainConfig):
+def _val_batches(dataset, horizon_s: int, config: TrainConfig, history_s: int = 0):
     shuffle = bool(config.eval_windows) and config.eval_windows < dataset.n_windows("val")
-    return limited(dataset.batches("val", horizon_s, config.batch_size, shuffle=shuffle, seed=VAL_SEED),
+    extra = {"history_s": history_s} if history_s else {}
+    return limited(dataset.batches("val", horizon_s, config.batch_size, shuffle=shuffle, seed=VAL_SEED, **extra),
                    config.eval_windows)
 
 
@@ -159,13 +161,14 @@ def _forecast_evaluator(dataset, horizon_s: int, config: TrainConfig):
 
     def evaluate(objective: ForecastObjective) -> dict[str, float]:
         model = objective.model
-        out = {f"ade_m@{h}": v for h, v in ade_by_horizon(model.forecast, _val_batches(dataset, horizon_s, config),
-                                                          horizons).items()}
+        history_s = history_needed_s(model)
+        out = {f"ade_m@{h}": v for h, v in ade_by_horizon(
+            model.forecast, _val_batches(dataset, horizon_s, config, history_s), horizons).items()}
         out.update({f"unicycle_ade_m@{h}": v for h, v in reference.items()})
         sums: dict[str, float] = {}
         n = 0
-        for batch in _val_batches(dataset, horizon_s, config):
-            for k, v in objective(batch.poses, batch.controls, batch.dt_s).items():
+        for batch in _val_batches(dataset, horizon_s, config, history_s):
+            for k, v in objective(batch.poses, batch.controls, batch.dt_s, **history_kwargs(batch)).items():
                 sums[k] = sums.get(k, 0.0) + float(v.detach()) * batch.poses.shape[0]
             n += batch.poses.shape[0]
         out.update({k: v / max(n, 1) for k, v in sums.items()})
@@ -301,7 +304,7 @@ def _forecast_stage(stage: str, dataset_path, config: StageConfig, out_dir: Path
     model.freeze_autoencoder()
     model.train()
     objective = ForecastObjective(model, weights_of(model.config))
-    source = DatasetSource(dataset, "train", horizon_s, tc.batch_size, seed=tc.seed)
+    source = DatasetSource(dataset, "train", horizon_s, tc.batch_size, seed=tc.seed, history_s=model.history_s)
     settings = LoopSettings(lr=lr, lr_min=min(tc.lr_min, lr), epochs=epochs, max_steps=max_steps, clip_norm=tc.clip_norm,
                             precision=tc.precision, eval_every=tc.eval_every, seed=tc.seed)
     from pincode.train.loop import total_steps

@@ -1,0 +1,99 @@
+"""The history encoder: a robot's recent past as a context vector its vector field sees.
+
+An initial pose says nothing about a robot's own odometry (its speed scale, its gyro bias, how it
+slips); its last minute of logged poses beside its logged odometry does. The encoder reads the
+``history_s`` seconds before the window plus the initial state (``t = -Hh .. 0``) and, for each
+one-second step between two logged samples, compares what the robot did with what its odometry
+said:
+
+- the step's motion in the frame of its first pose, ``(dx, dy, dtheta)``, scaled by the train
+  stds ``v_std`` and ``omega_std`` (at 1 Hz a displacement per step is a speed);
+- the odometry's trapezoid mean over the step, ``(v, omega)``, and the residuals
+  ``dx - v dt`` and ``dtheta - omega dt`` (scale and bias errors are the residuals' correlation with
+  the odometry, which the per-step MLP can form);
+
+a per-step MLP, a mean over the steps whose two samples were both logged (a robot whose segment
+began recently has fewer; none gives a zero context and a zero "coverage" input), and a second MLP
+give ``(B, R, K)``. Only samples before ``t = 0`` and the initial state itself are read, never the
+window's future (tested by shifting the future).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from pincode.model.geometry import wrap_angle
+from pincode.model.mlp import mlp
+
+STEP_FEATURES = 7
+"""Per-step inputs: ``dx, dy, dtheta, v, omega, dx - v dt, dtheta - omega dt`` (scaled)."""
+
+
+def history_steps(history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor, dt_s: float,
+                  v_std: float, omega_std: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-step features and their validity.
+
+    Args:
+        history: ``(B, R, Hh, 5)`` logged ``x, y, theta, v, omega`` at ``t = -Hh .. -1`` (NaN: not logged).
+        initial_pose: ``(B, R, 3)`` at ``t = 0``; initial_controls: ``(B, R, 2)`` at ``t = 0``.
+        dt_s: sample spacing [s]; v_std, omega_std: train stds [m/s, rad/s].
+
+    Returns:
+        ``(B, R, Hh, STEP_FEATURES)`` features (zero where invalid) and ``(B, R, Hh)`` bool validity.
+    """
+    now = torch.cat((initial_pose, initial_controls), dim=-1).unsqueeze(2).to(history.dtype)
+    seq = torch.cat((history, now), dim=2)  # (B, R, Hh + 1, 5)
+    a, b = seq[:, :, :-1], seq[:, :, 1:]
+    valid = torch.isfinite(a).all(-1) & torch.isfinite(b).all(-1)
+    a = torch.where(valid.unsqueeze(-1), a, torch.zeros_like(a))
+    b = torch.where(valid.unsqueeze(-1), b, torch.zeros_like(b))
+    dxs, dys = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    c, s = torch.cos(a[..., 2]), torch.sin(a[..., 2])
+    dx, dy = c * dxs + s * dys, -s * dxs + c * dys
+    dth = wrap_angle(b[..., 2] - a[..., 2])
+    v = 0.5 * (a[..., 3] + b[..., 3])
+    w = 0.5 * (a[..., 4] + b[..., 4])
+    sv, sw = v_std * dt_s, omega_std * dt_s
+    feats = torch.stack((dx / sv, dy / sv, dth / sw, v * dt_s / sv, w * dt_s / sw,
+                         (dx - v * dt_s) / sv, (dth - w * dt_s) / sw), dim=-1)
+    feats = torch.where(valid.unsqueeze(-1), feats, torch.zeros_like(feats))
+    return feats, valid
+
+
+class HistoryEncoder(nn.Module):
+    """``(history, initial state) -> (B, R, K)`` context (see the module docstring).
+
+    Args:
+        history_s: seconds of history read (the last ``history_s`` of what is given).
+        hidden: width of both MLPs; features: K, the context width.
+        v_std, omega_std: train stds [m/s, rad/s] that scale the inputs.
+    """
+
+    def __init__(self, history_s: int, hidden: int, features: int, v_std: float, omega_std: float) -> None:
+        super().__init__()
+        self.history_s, self.features = history_s, features
+        self.v_std, self.omega_std = float(v_std), float(omega_std)
+        self.step = mlp(STEP_FEATURES, hidden, hidden, 2)
+        self.head = mlp(hidden + 1, hidden, features, 2, final=nn.Tanh())
+
+    def forward(self, history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor,
+                dt_s: float) -> torch.Tensor:
+        """``history (B, R, >= history_s, 5)`` -> ``(B, R, K)`` (uses its last ``history_s`` samples)."""
+        history = history[:, :, history.shape[2] - self.history_s:]
+        feats, valid = history_steps(history, initial_pose, initial_controls, dt_s, self.v_std, self.omega_std)
+        weight = valid.to(feats.dtype).unsqueeze(-1)
+        count = weight.sum(dim=2)
+        pooled = (self.step(feats) * weight).sum(dim=2) / count.clamp_min(1.0)
+        coverage = count / self.history_s
+        return self.head(torch.cat((pooled, coverage), dim=-1))
+
+
+def history_needed_s(model) -> int:
+    """Seconds of history ``model.forecast`` needs (0 for every model without a history encoder)."""
+    return int(getattr(model, "history_s", 0) or 0)
+
+
+def history_kwargs(batch) -> dict[str, torch.Tensor]:
+    """``{"history": batch.history}`` for a batch that carries history, else ``{}`` (keyword for ``forecast``)."""
+    return {} if batch.history is None else {"history": batch.history}

@@ -1,0 +1,115 @@
+"""The history encoder: reads only the past, is wired into the field, and can identify a robot's odometry scale."""
+
+import dataclasses
+import math
+
+import pytest
+import torch
+
+from pincode.data.stats import NormStats
+from pincode.errors import ConfigError, DataError
+from pincode.model.config import ModelConfig
+from pincode.model.history import HistoryEncoder, history_steps
+from pincode.model.pincode_model import PINCoDE
+
+STATS = NormStats(x_mean=0.0, y_mean=0.0, pos_std=5.0, v_std=0.5, omega_std=0.3)
+H = 20
+
+
+def _config(**kw) -> ModelConfig:
+    base = dict(layout="per_robot", latent_per_robot=4, ae_hidden=16, ae_layers=2, ae_skip=True, field_hidden=16,
+                field_hidden_layers=1, unicycle_prior=True, field_inputs="latent_controls", history_s=H,
+                history_hidden=16, history_features=4, zero_init_field=False)
+    base.update(kw)
+    return ModelConfig(**base)
+
+
+def _drive(gain: torch.Tensor, steps: int, heading: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Robots ``(B, R)`` driving straight at 0.6 m/s true speed, logging ``v = true / gain``:
+    ``(B, R, steps + 1, 5)`` samples at 1 Hz ending at t = 0."""
+    t = torch.arange(steps + 1, dtype=torch.float32) - steps
+    d = 0.6 * t
+    x = d * torch.cos(heading)[..., None]
+    y = d * torch.sin(heading)[..., None]
+    th = heading[..., None].expand_as(x)
+    v = (0.6 / gain)[..., None].expand_as(x)
+    return torch.stack((x, y, th, v, torch.zeros_like(x)), dim=-1), t
+
+
+def test_steps_see_the_odometry_error_and_mask_missing_samples():
+    gain = torch.tensor([[0.8, 1.25]])
+    seq, _ = _drive(gain, H, torch.tensor([[0.3, -2.0]]))
+    history = seq[:, :, :-1].clone()
+    history[0, 1, :5] = float("nan")  # robot 1's log starts late
+    feats, valid = history_steps(history, seq[:, :, -1, :3], seq[:, :, -1, 3:], 1.0, STATS.v_std, STATS.omega_std)
+    assert feats.shape == (1, 2, H, 7)
+    assert valid[0, 0].all() and valid[0, 1].sum() == H - 5 and not valid[0, 1, :5].any()
+    # forward motion in the step's own frame equals the true speed whatever the heading; the residual is the error
+    assert feats[0, 0, :, 0] * STATS.v_std == pytest.approx(torch.full((H,), 0.6), abs=1e-5)
+    assert feats[0, :, -1, 5] * STATS.v_std == pytest.approx(torch.tensor([0.6 - 0.75, 0.6 - 0.48]), abs=1e-5)
+    assert torch.isfinite(feats).all() and (feats[0, 1, :5] == 0).all()
+
+
+def test_forecast_needs_history_and_uses_only_the_past():
+    torch.manual_seed(0)
+    model = PINCoDE(_config(), STATS).eval()
+    b, r, t = 2, 3, 31
+    pose0 = torch.randn(b, r, 3)
+    controls = 0.5 * torch.rand(b, r, t, 2)
+    history = torch.randn(b, r, H + 5, 5)
+    history[0, 0, :7] = float("nan")
+    with pytest.raises(DataError, match=f"last {H} s"):
+        model.forecast(pose0, controls, 1.0)
+    with pytest.raises(DataError, match=f">= {H}"):
+        model.forecast(pose0, controls, 1.0, history=history[:, :, :H - 1])
+    with torch.no_grad():
+        base = model.forecast(pose0, controls, 1.0, history=history)
+        # only the last H samples are read: older ones change nothing
+        older = history.clone()
+        older[:, :, :5] = 123.0
+        assert torch.equal(model.forecast(pose0, controls, 1.0, history=older), base)
+        # the context depends on t <= 0 only: shifting the future controls leaves it unchanged
+        shifted = controls.clone()
+        shifted[:, :, 1:] += 0.3
+        ctx = model._history_context(history, pose0, controls, 1.0)
+        assert torch.equal(model._history_context(history, pose0, shifted, 1.0), ctx)
+        # and the field does read it
+        other = history.clone()
+        other[..., 3] += 0.5
+        assert not torch.allclose(model.forecast(pose0, controls, 1.0, history=other), base)
+        # a robot with no logged history at all still gets a finite forecast
+        empty = torch.full_like(history, float("nan"))
+        assert torch.isfinite(model.forecast(pose0, controls, 1.0, history=empty)).all()
+
+
+def test_history_is_per_robot_only_and_off_by_default():
+    assert ModelConfig().history_s == 0 and not ModelConfig().uses_history
+    assert PINCoDE(dataclasses.replace(_config(), history_s=0), STATS).history_encoder is None
+    with pytest.raises(ConfigError, match="only the per_robot layout"):
+        ModelConfig(layout="joint", history_s=30)
+
+
+def test_encoder_identifies_each_robots_speed_scale():
+    torch.manual_seed(0)
+    encoder = HistoryEncoder(H, 32, 8, STATS.v_std, STATS.omega_std)
+    head = torch.nn.Linear(8, 1)
+    opt = torch.optim.Adam([*encoder.parameters(), *head.parameters()], lr=3e-3)
+
+    def sample(n):
+        gain = 0.7 + 0.6 * torch.rand(n, 4)
+        seq, _ = _drive(gain, H, 2 * math.pi * torch.rand(n, 4))
+        seq = seq + 0.01 * torch.randn_like(seq)
+        return seq, gain
+
+    for _ in range(300):
+        seq, gain = sample(64)
+        pred = head(encoder(seq[:, :, :-1], seq[:, :, -1, :3], seq[:, :, -1, 3:], 1.0)).squeeze(-1)
+        loss = ((pred - gain) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    seq, gain = sample(256)
+    with torch.no_grad():
+        pred = head(encoder(seq[:, :, :-1], seq[:, :, -1, :3], seq[:, :, -1, 3:], 1.0)).squeeze(-1)
+    r2 = 1 - ((pred - gain) ** 2).mean() / gain.var()
+    assert r2 > 0.9, f"the encoder explains only {float(r2):.2f} of the robots' speed-scale variance"
