@@ -106,6 +106,13 @@ class ModelConfig:
     """Width of the history encoder's MLPs."""
     history_features: int = 8
     """Width K of the history context."""
+    history_correction: bool = False
+    """With ``history_s``: the encoder also corrects each robot's controls (speed scale, turn-rate scale
+    and bias, starting at none) before the control path is built (:mod:`pincode.model.history`)."""
+    history_calibration: bool = False
+    """With ``history_s``: correct each robot's controls by its odometry calibration fitted on its own
+    history (a ridge fit toward the fleet's train-day calibration, :mod:`pincode.model.online_calibration`)
+    before the learnt parts see them."""
     w_pred: float = 1.0
     """Weight of L_pred (position MSE plus wrapped heading error)."""
     w_uni: float = 10.0

@@ -14,7 +14,14 @@ said:
 
 a per-step MLP, a mean over the steps whose two samples were both logged (a robot whose segment
 began recently has fewer; none gives a zero context and a zero "coverage" input), and a second MLP
-give ``(B, R, K)``. Only samples before ``t = 0`` and the initial state itself are read, never the
+give ``(B, R, K)``. With ``correction`` a third MLP, zero at initialisation, also gives each robot
+an odometry correction ``(v scale, omega scale, omega bias)`` that the model applies to the
+window's controls before it builds the control path: the calibration a robot's history reveals,
+learnt end to end (a model with it starts exactly as the one without). With ``calibrate`` the
+controls are first corrected by each robot's odometry calibration fitted on the same history
+(:mod:`pincode.model.online_calibration`, a ridge fit toward the fleet's calibration of the train
+days, which the encoder stores as ``prior``); the fit's deviation from the prior and its evidence
+are inputs of the MLPs too, and a learnt correction refines it. Only samples before ``t = 0`` and the initial state itself are read, never the
 window's future (tested by shifting the future).
 """
 
@@ -24,7 +31,8 @@ import torch
 from torch import nn
 
 from pincode.model.geometry import wrap_angle
-from pincode.model.mlp import mlp
+from pincode.model.mlp import mlp, zero_last
+from pincode.model.online_calibration import fit_recent
 
 STEP_FEATURES = 7
 """Per-step inputs: ``dx, dy, dtheta, v, omega, dx - v dt, dtheta - omega dt`` (scaled)."""
@@ -61,32 +69,88 @@ def history_steps(history: torch.Tensor, initial_pose: torch.Tensor, initial_con
     return feats, valid
 
 
+MAX_LOG_SCALE = 0.5
+"""The correction's speed and turn-rate scales lie in ``exp(+-0.5)`` (0.61 .. 1.65)."""
+MAX_BIAS_STDS = 0.5
+"""The correction's turn-rate bias lies within ``+-0.5 omega_std``."""
+
+
 class HistoryEncoder(nn.Module):
     """``(history, initial state) -> (B, R, K)`` context (see the module docstring).
 
     Args:
         history_s: seconds of history read (the last ``history_s`` of what is given).
-        hidden: width of both MLPs; features: K, the context width.
+        hidden: width of the MLPs; features: K, the context width.
         v_std, omega_std: train stds [m/s, rad/s] that scale the inputs.
+        correction: also learn the per-robot odometry correction (:meth:`correct`).
+        calibrate: first correct the controls by the robot's calibration fitted on its history.
     """
 
-    def __init__(self, history_s: int, hidden: int, features: int, v_std: float, omega_std: float) -> None:
+    def __init__(self, history_s: int, hidden: int, features: int, v_std: float, omega_std: float,
+                 correction: bool = False, calibrate: bool = False) -> None:
         super().__init__()
         self.history_s, self.features = history_s, features
         self.v_std, self.omega_std = float(v_std), float(omega_std)
+        self.calibrate = calibrate
+        width = hidden + 1 + (4 if calibrate else 0)
         self.step = mlp(STEP_FEATURES, hidden, hidden, 2)
-        self.head = mlp(hidden + 1, hidden, features, 2, final=nn.Tanh())
+        self.head = mlp(width, hidden, features, 2, final=nn.Tanh())
+        self.correction = mlp(width, hidden, 3, 2, final=nn.Tanh()) if correction else None
+        if self.correction is not None:
+            zero_last(self.correction)
+        self.register_buffer("prior", torch.tensor([1.0, 1.0, 0.0]))
+        """``(3,)`` the fleet's ``(v scale, omega scale, gyro bias [rad/s])`` the online fit shrinks toward."""
 
-    def forward(self, history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor,
-                dt_s: float) -> torch.Tensor:
-        """``history (B, R, >= history_s, 5)`` -> ``(B, R, K)`` (uses its last ``history_s`` samples)."""
+    def set_prior(self, v_scale: float, omega_scale: float, gyro_bias_radps: float) -> None:
+        """Store the fleet calibration of the train days (``pincode.data.calibration``) as the prior."""
+        with torch.no_grad():
+            self.prior.copy_(torch.tensor([v_scale, omega_scale, gyro_bias_radps], dtype=self.prior.dtype))
+
+    def summary(self, history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor,
+                dt_s: float) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The per-robot summary the MLPs read, and the online calibration (None without ``calibrate``).
+
+        Returns:
+            ``(B, R, hidden + 1 [+ 4])``: the pooled step features, the share of seconds logged and,
+            with ``calibrate``, the fit's deviation from the prior (in scale units and ``omega_std``)
+            and ``log1p`` of its moving steps; and the ``(B, R, 3)`` fit ``(a, b, c)``.
+        """
         history = history[:, :, history.shape[2] - self.history_s:]
         feats, valid = history_steps(history, initial_pose, initial_controls, dt_s, self.v_std, self.omega_std)
         weight = valid.to(feats.dtype).unsqueeze(-1)
         count = weight.sum(dim=2)
         pooled = (self.step(feats) * weight).sum(dim=2) / count.clamp_min(1.0)
-        coverage = count / self.history_s
-        return self.head(torch.cat((pooled, coverage), dim=-1))
+        parts = [pooled, count / self.history_s]
+        fit = None
+        if self.calibrate:
+            now = torch.cat((initial_pose, initial_controls), dim=-1).unsqueeze(2).to(history.dtype)
+            fit, moving = fit_recent(torch.cat((history, now), dim=2), self.prior, dt_s)
+            fit = fit.detach()
+            parts += [(fit[..., :2] - self.prior[:2]), ((fit[..., 2] - self.prior[2]) / self.omega_std).unsqueeze(-1),
+                      torch.log1p(moving.to(pooled.dtype)).unsqueeze(-1) / 5.0]
+        return torch.cat(parts, dim=-1), fit
+
+    def forward(self, history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor,
+                dt_s: float) -> torch.Tensor:
+        """``history (B, R, >= history_s, 5)`` -> ``(B, R, K)`` (uses its last ``history_s`` samples)."""
+        return self.head(self.summary(history, initial_pose, initial_controls, dt_s)[0])
+
+    def correct(self, summary: torch.Tensor, fit: torch.Tensor | None, controls: torch.Tensor) -> torch.Tensor:
+        """``controls (B, R, T, 2)`` corrected for each robot's odometry error.
+
+        First by the online ``fit`` (``v a``, ``omega b + c``; none without ``calibrate``), then by the
+        learnt correction (identity at initialisation): ``v' = v exp(s_v)``, ``omega' = omega exp(s_w) + b``
+        with ``|s| <= MAX_LOG_SCALE`` and ``|b| <= MAX_BIAS_STDS * omega_std``, per robot.
+        """
+        v, w = controls[..., 0], controls[..., 1]
+        if fit is not None:
+            v = v * fit[..., 0:1]
+            w = w * fit[..., 1:2] + fit[..., 2:3]
+        if self.correction is not None:
+            c = self.correction(summary)  # (B, R, 3) in (-1, 1)
+            v = v * torch.exp(MAX_LOG_SCALE * c[..., 0:1])
+            w = w * torch.exp(MAX_LOG_SCALE * c[..., 1:2]) + MAX_BIAS_STDS * self.omega_std * c[..., 2:3]
+        return torch.stack((v, w), dim=-1)
 
 
 def history_needed_s(model) -> int:

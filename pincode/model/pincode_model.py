@@ -65,7 +65,8 @@ class PINCoDE(nn.Module):
             + (config.history_features if config.uses_history else 0),
         )
         self.history_encoder = (HistoryEncoder(config.history_s, config.history_hidden, config.history_features,
-                                               self.stats.v_std, self.stats.omega_std)
+                                               self.stats.v_std, self.stats.omega_std, config.history_correction,
+                                               config.history_calibration)
                                 if config.uses_history else None)
         self.solver: LatentSolver = solver or make_solver(config)
 
@@ -101,6 +102,11 @@ class PINCoDE(nn.Module):
             raise DataError(f"the joint model was built for {self.config.n_robots} robots, got {initial_pose.shape[1]}"
                             " (use the per_robot layout for other fleet sizes)")
         initial_pose = initial_pose.float()
+        past = None
+        if self.history_encoder is not None:
+            summary, fit = self._history_summary(history, initial_pose, controls, dt_s)
+            past = self.history_encoder.head(summary)
+            controls = self.history_encoder.correct(summary, fit, controls.float())
         path = control_path(controls, dt_s, self.stats, self.config.time_scale_s, self.joint, self.config.controls)
         if self.joint:
             z0 = self.autoencoder.encode(initial_pose)  # (B, L)
@@ -114,15 +120,12 @@ class PINCoDE(nn.Module):
         features = None
         if self.config.uses_path_features:
             features = PathFeatures(initial_pose[..., 2], self.stats.pos_std, self.stats.v_std, self.stats.omega_std)
-        past = self._history_context(history, initial_pose, controls, dt_s)
         z = self.solver.integrate(BoundField(self.vector_field, context, features, past), z0, path)  # (B, R, T, L)
         return to_site(self.autoencoder.decode(z), initial_pose)
 
-    def _history_context(self, history: torch.Tensor | None, initial_pose: torch.Tensor, controls: torch.Tensor,
-                         dt_s: float) -> torch.Tensor | None:
-        """``(B, R, K)`` history context, or None for a model without history."""
-        if self.history_encoder is None:
-            return None
+    def _history_summary(self, history: torch.Tensor | None, initial_pose: torch.Tensor, controls: torch.Tensor,
+                         dt_s: float) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The history encoder's per-robot summary (:meth:`HistoryEncoder.summary`), after checking ``history``."""
         need = self.history_encoder.history_s
         if history is None:
             raise DataError(f"this model reads each robot's last {need} s before the forecast start (history_s = {need}); "
@@ -131,7 +134,7 @@ class PINCoDE(nn.Module):
                 or history.shape[2] < need:
             raise DataError(f"history must be (batch, robot, >= {need}, 5) matching initial_pose "
                             f"{tuple(initial_pose.shape[:2])}, got {tuple(history.shape)}")
-        return self.history_encoder(history.float(), initial_pose, controls[:, :, 0].float(), dt_s)
+        return self.history_encoder.summary(history.float(), initial_pose, controls[:, :, 0].float(), dt_s)
 
     def forward(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float,
                 history: torch.Tensor | None = None) -> torch.Tensor:

@@ -301,6 +301,11 @@ def _forecast_stage(stage: str, dataset_path, config: StageConfig, out_dir: Path
             model.load_state_dict(previous.state_dict())
     except RuntimeError as exc:
         raise DataError(f"{stage}: the model at {init} does not fit the profile's [model] config: {exc}") from exc
+    if from_autoencoder and model.history_encoder is not None and model.history_encoder.calibrate:
+        from pincode.data.calibration import load_or_fit_calibration
+
+        # the online calibration shrinks toward the fleet's train-day fit; later stages inherit it
+        model.history_encoder.set_prior(*load_or_fit_calibration(dataset).fleet.as_tuple())
     model.freeze_autoencoder()
     model.train()
     objective = ForecastObjective(model, weights_of(model.config))

@@ -71,8 +71,8 @@ def test_forecast_needs_history_and_uses_only_the_past():
         # the context depends on t <= 0 only: shifting the future controls leaves it unchanged
         shifted = controls.clone()
         shifted[:, :, 1:] += 0.3
-        ctx = model._history_context(history, pose0, controls, 1.0)
-        assert torch.equal(model._history_context(history, pose0, shifted, 1.0), ctx)
+        ctx, _ = model._history_summary(history, pose0, controls, 1.0)
+        assert torch.equal(model._history_summary(history, pose0, shifted, 1.0)[0], ctx)
         # and the field does read it
         other = history.clone()
         other[..., 3] += 0.5
@@ -80,6 +80,27 @@ def test_forecast_needs_history_and_uses_only_the_past():
         # a robot with no logged history at all still gets a finite forecast
         empty = torch.full_like(history, float("nan"))
         assert torch.isfinite(model.forecast(pose0, controls, 1.0, history=empty)).all()
+
+
+def test_the_odometry_correction_starts_as_none_and_scales_the_controls():
+    torch.manual_seed(0)
+    plain = PINCoDE(_config(), STATS).eval()
+    corrected = PINCoDE(_config(history_correction=True), STATS).eval()
+    missing, unexpected = corrected.load_state_dict(plain.state_dict(), strict=False)
+    assert not unexpected and all(k.startswith("history_encoder.correction.") for k in missing)
+    pose0, controls = torch.randn(2, 3, 3), 0.5 * torch.rand(2, 3, 11, 2)
+    history = torch.randn(2, 3, H, 5)
+    with torch.no_grad():
+        assert torch.equal(corrected.forecast(pose0, controls, 1.0, history=history),
+                           plain.forecast(pose0, controls, 1.0, history=history))
+        last = corrected.history_encoder.correction[-2]  # the zeroed linear layer before the tanh
+        last.bias.copy_(torch.tensor([0.2, -0.1, 0.3]))
+        summary, fit = corrected._history_summary(history, pose0, controls, 1.0)
+        assert fit is None
+        out = corrected.history_encoder.correct(summary, fit, controls)
+    s_v, s_w, b = (float(torch.tanh(torch.tensor(x))) for x in (0.2, -0.1, 0.3))
+    assert torch.allclose(out[..., 0], controls[..., 0] * math.exp(0.5 * s_v))
+    assert torch.allclose(out[..., 1], controls[..., 1] * math.exp(0.5 * s_w) + 0.5 * STATS.omega_std * b)
 
 
 def test_history_is_per_robot_only_and_off_by_default():
@@ -113,3 +134,30 @@ def test_encoder_identifies_each_robots_speed_scale():
         pred = head(encoder(seq[:, :, :-1], seq[:, :, -1, :3], seq[:, :, -1, 3:], 1.0)).squeeze(-1)
     r2 = 1 - ((pred - gain) ** 2).mean() / gain.var()
     assert r2 > 0.9, f"the encoder explains only {float(r2):.2f} of the robots' speed-scale variance"
+
+
+def test_online_calibration_recovers_a_robots_odometry_error_and_falls_back_to_the_prior():
+    from pincode.baselines.unicycle import integrate_unicycle
+    from pincode.model.online_calibration import fit_recent
+
+    torch.manual_seed(1)
+    steps = 8000  # long enough that the ridge prior (PRIOR_STEPS) barely pulls
+    true = torch.stack((0.5 + 0.3 * torch.sin(torch.arange(steps + 1) / 17.0),
+                        0.4 * torch.sin(torch.arange(steps + 1) / 9.0)), -1)[None, None]  # (1, 1, T, 2)
+    poses = integrate_unicycle(torch.zeros(1, 1, 3), true, 1.0)
+    a, b, c = 0.9, 1.1, 0.02  # the robot moves a * v_logged and turns b * omega_logged + c
+    logged = torch.stack((true[..., 0] / a, (true[..., 1] - c) / b), -1)
+    seq = torch.cat((poses, logged), -1).double()
+    fit, moving = fit_recent(seq, torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64), 1.0)
+    assert int(moving) == steps
+    assert fit[0, 0].tolist() == pytest.approx([a, b, c], abs=0.01)
+    # no history at all: the prior itself
+    empty = torch.full_like(seq, float("nan"))
+    prior = torch.tensor([0.95, 1.05, 0.01], dtype=torch.float64)
+    fit, moving = fit_recent(empty, prior, 1.0)
+    assert int(moving) == 0 and fit[0, 0].tolist() == pytest.approx(prior.tolist())
+    # a localisation jump in the log is gated out, not fitted
+    jumped = seq.clone()
+    jumped[0, 0, 4000:, 0] += 5.0
+    assert fit_recent(jumped, torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64), 1.0)[0][0, 0, 0] == \
+        pytest.approx(a, abs=0.01)
