@@ -13,12 +13,23 @@ of ``log(seconds)`` against ``log(rows)`` over all cases (1.0 is linear), and se
 days at each fleet size and over fleet sizes at each day count (``growth_exponents``); the same
 fits of CPU seconds (``cpu_growth_exponents``) are the honest ones on a shared machine, where wall
 seconds mostly measure the wait for a core.
+
+With ``workers > 1`` (default 2) each case is run a second time, into a fresh lake and datasets
+folder, with ``IngestConfig.workers`` and ``DatasetConfig.workers`` set (days published and robot
+chunks resampled in worker processes): the case's ``parallel`` object has the same timings, CPU
+seconds of the process tree (the step's process and its workers), the speed-up over the serial
+run, and whether the two lakes have the same content hash (the bytes of every ``poses`` and
+``poses_1hz`` partition) and the two builds the same dataset id. The serial figures stay where
+DESIGN §8 reads them.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import math
+import resource
 import shutil
 import time
 from pathlib import Path
@@ -29,6 +40,7 @@ from pincode.bench.progress import BenchProgress
 from pincode.data.bench import time_build
 from pincode.data.config import DatasetConfig
 from pincode.lake.bench import bench_ingest
+from pincode.lake.config import IngestConfig
 from pincode.lake.duck import connect
 from pincode.sqlfiles import sql_string_literal
 
@@ -130,38 +142,102 @@ def growth_exponents(cases: list[dict], cost=lambda case: case["total_s"]) -> di
     return out
 
 
-def run_case(days: int, robots: int, workdir: Path, dataset_config: DatasetConfig, source: str = "simulate") -> dict:
-    """One ``pipeline.cases`` entry: generate (or reuse) the logs, scan, ingest and build ``days x robots``."""
-    root = Path(workdir) / f"pipeline-{days}d-{robots}r" if source == "simulate" else \
-        Path(workdir) / f"pipeline-{source}-{days}d-{robots}r"
-    simulate_s, reused = cached_source(root / "logs", days, robots, source=source)
-    for stale in (root / "lake", root / "datasets"):
+def lake_content_hash(lake: Path, tables: tuple[str, ...] = ("poses", "poses_1hz")) -> str:
+    """SHA-256 (hex) of the relative path and bytes of every published Parquet file of ``tables``
+    (hidden staging names skipped; the quarantine is left out: its rows name the run)."""
+    digest = hashlib.sha256()
+    for table in tables:
+        for path in sorted((Path(lake) / table).glob("date=*/*.parquet")):
+            if path.name.startswith(".") or path.parent.name.startswith("."):
+                continue
+            digest.update(str(path.relative_to(lake)).encode())
+            with open(path, "rb") as handle:
+                while block := handle.read(1 << 22):
+                    digest.update(block)
+    return digest.hexdigest()
+
+
+def _tree_cpu_s() -> float:
+    """User + system seconds of this process's finished children and theirs (the steps' workers)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _steps(logs: Path, lake: Path, datasets: Path, ingest_config: IngestConfig, dataset_config: DatasetConfig) -> dict:
+    """Ingest ``logs`` into a fresh ``lake`` and build into a fresh ``datasets``, each in a child process."""
+    for stale in (lake, datasets):
         shutil.rmtree(stale, ignore_errors=True)
-    scan_s = raw_scan_seconds(root / "logs" / "poses")
-    ingest = bench_ingest(root / "logs" / "poses", root / "lake")
-    build = time_build(root / "lake", root / "datasets", dataset_config)
+    cpu0 = _tree_cpu_s()
+    ingest = bench_ingest(logs, lake, ingest_config)
+    cpu1 = _tree_cpu_s()
+    build = time_build(lake, datasets, dataset_config)
+    cpu2 = _tree_cpu_s()
     seconds = {f"ingest_{k}": v for k, v in ingest["seconds"].items() if k != "total"}
     seconds.update({f"dataset_{k}": v for k, v in build["seconds"].items() if k != "total"})
     stages = {"ingest": ingest["seconds"]["total"], "dataset": build["seconds"]["total"]}
-    total = sum(stages.values())
+    return {"ingest": ingest, "build": build, "seconds": seconds, "stage_s": stages, "total_s": sum(stages.values()),
+            "tree_cpu_s": {"ingest": cpu1 - cpu0, "dataset": cpu2 - cpu1}}
+
+
+def run_case(days: int, robots: int, workdir: Path, dataset_config: DatasetConfig, source: str = "simulate",
+             workers: int = 2) -> dict:
+    """One ``pipeline.cases`` entry: generate (or reuse) the logs, scan, ingest and build ``days x robots``;
+    with ``workers > 1`` the same again with that many worker processes (the entry's ``parallel``)."""
+    root = Path(workdir) / f"pipeline-{days}d-{robots}r" if source == "simulate" else \
+        Path(workdir) / f"pipeline-{source}-{days}d-{robots}r"
+    simulate_s, reused = cached_source(root / "logs", days, robots, source=source)
+    scan_s = raw_scan_seconds(root / "logs" / "poses")
+    run = _steps(root / "logs" / "poses", root / "lake", root / "datasets", IngestConfig(), dataset_config)
+    ingest, build, total = run["ingest"], run["build"], run["total_s"]
     rows = int(ingest["rows_in"])
-    return {
-        "days": days, "robots": robots, "rows": rows, "seconds": seconds, "stage_s": stages, "total_s": total,
-        "cpu_s": {"ingest": ingest.get("cpu_s"), "dataset": build.get("cpu_s")},
+    case = {
+        "days": days, "robots": robots, "rows": rows, "seconds": run["seconds"], "stage_s": run["stage_s"],
+        "total_s": total, "cpu_s": {"ingest": ingest.get("cpu_s"), "dataset": build.get("cpu_s")},
         "rows_per_s": rows / total if total > 0 else math.nan,
         "peak_rss_mb": max(ingest["peak_rss_mb"], build["peak_rss_mb"]),
         "peak_rss_mb_by_step": {"ingest": ingest["peak_rss_mb"], "dataset": build["peak_rss_mb"]},
         "raw_scan_s": scan_s, "raw_scan_rows_per_s": rows / scan_s if scan_s > 0 else math.nan,
         "source": source, "simulate_s": simulate_s, "simulate_reused": reused, "windows": build["windows"],
     }
+    if workers > 1:
+        case["parallel"] = parallel_case(root, dataset_config, workers, run, lake_content_hash(root / "lake"))
+    return case
+
+
+def parallel_case(root: Path, dataset_config: DatasetConfig, workers: int, serial: dict, serial_hash: str) -> dict:
+    """The case's ``parallel`` object: ingest and build of ``root/logs`` with ``workers`` worker
+    processes, into ``root/lake`` and ``root/datasets`` again (the serial run's are removed first:
+    a month's lake is tens of GB), against ``serial`` (:func:`_steps` of the serial run) and the
+    serial lake's :func:`lake_content_hash` ``serial_hash``.
+
+    Returns ``{"workers", "seconds": {STAGE: s}, "stage_s", "total_s", "cpu_s": {step: s of the
+    process tree}, "peak_rss_mb_by_step" (the steps' own processes; ingest workers' largest in
+    ``ingest_workers_peak_rss_mb``), "speedup" (serial total / parallel total), "same_content_hash",
+    "same_dataset_id", "dataset_id"}``.
+    """
+    run = _steps(root / "logs" / "poses", root / "lake", root / "datasets",
+                 IngestConfig(workers=workers), dataclasses.replace(dataset_config, workers=workers))
+    ingest, build = run["ingest"], run["build"]
+    return {
+        "workers": workers, "seconds": run["seconds"], "stage_s": run["stage_s"], "total_s": run["total_s"],
+        "cpu_s": run["tree_cpu_s"],
+        "peak_rss_mb_by_step": {"ingest": ingest["peak_rss_mb"], "dataset": build["peak_rss_mb"]},
+        "ingest_workers_peak_rss_mb": ingest.get("workers_peak_rss_mb"),
+        "speedup": serial["total_s"] / run["total_s"] if run["total_s"] > 0 else math.nan,
+        "same_content_hash": lake_content_hash(root / "lake") == serial_hash,
+        "same_dataset_id": build["id"] == serial["build"]["id"], "dataset_id": build["id"],
+    }
 
 
 def run_pipeline_bench(days_list: list[int], robots_list: list[int], workdir: Path, quick: bool = False,
-                       source: str = "simulate", progress: BenchProgress | None = None) -> dict:
+                       source: str = "simulate", progress: BenchProgress | None = None, workers: int = 2) -> dict:
     """The ``pipeline`` object of the benchmark JSON (DESIGN §8); ``source`` is one of :data:`SOURCES`.
 
-    ``progress`` gets a line per case (its seconds and the ETA, estimated from robot-days).
+    ``workers > 1``: each case also runs with that many worker processes (its ``parallel`` object);
+    1: serial only. ``progress`` gets a line per case (its seconds and the ETA, estimated from robot-days).
     """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a whole number >= 1 (1: serial only), got {workers!r}")
     workdir = Path(workdir)
     if quick:
         dataset_config = DatasetConfig(window_s=60, slide_s=10, top_n=2, train_fraction=1.0)
@@ -174,19 +250,22 @@ def run_pipeline_bench(days_list: list[int], robots_list: list[int], workdir: Pa
     cases = []
     for days, robots in plan:
         started = time.perf_counter()
-        cases.append(run_case(days, robots, workdir, dataset_config, source))
-        progress.done(f"{days} d x {robots} robots", time.perf_counter() - started,
-                      note=f"({cases[-1]['rows']:,} rows)")
+        cases.append(run_case(days, robots, workdir, dataset_config, source, workers=workers))
+        parallel = cases[-1].get("parallel")
+        note = f"({cases[-1]['rows']:,} rows" + (f"; serial {cases[-1]['total_s']:.1f} s, {workers} workers "
+                                                 f"{parallel['total_s']:.1f} s)" if parallel else ")")
+        progress.done(f"{days} d x {robots} robots", time.perf_counter() - started, note=note)
     exponents = growth_exponents(cases)
     with_cpu = [c for c in cases if _cpu_total(c) is not None]
     cpu_exponents = growth_exponents(with_cpu, _cpu_total) if len(with_cpu) == len(cases) and cases else None
     return {"cases": cases, "growth_exponent": exponents["all"], "growth_exponents": exponents,
-            "cpu_growth_exponents": cpu_exponents, "quick": quick, "source": source}
+            "cpu_growth_exponents": cpu_exponents, "quick": quick, "source": source, "workers": workers}
 
 
 def _main(argv: list[str] | None = None) -> None:
-    """``python -m pincode.bench.pipeline --source synthetic --days 1,3,7 --robots 10,100 --workdir W --json F``:
-    the pipeline bench with a choice of log source (the same as ``pincode bench pipeline --source``)."""
+    """``python -m pincode.bench.pipeline --source synthetic --days 1,3,7 --robots 10,100 --workdir W --json F
+    [--workers 2]``: the pipeline bench with a choice of log source (the same as ``pincode bench pipeline
+    --source``) and of the parallel run's worker count."""
     import argparse
 
     from pincode.bench.machine import machine_info
@@ -198,10 +277,11 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--robots", default="10,100")
     parser.add_argument("--workdir", type=Path, required=True)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--workers", type=int, default=2, help="worker processes of the parallel run (1: serial only)")
     args = parser.parse_args(argv)
     out = {"machine": machine_info(), "pipeline": run_pipeline_bench(
         [int(d) for d in args.days.split(",")], [int(r) for r in args.robots.split(",")], args.workdir,
-        source=args.source)}
+        source=args.source, workers=args.workers, progress=BenchProgress("bench pipeline"))}
     print(format_tables(out))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -31,19 +31,22 @@ def command() -> None:
 @click.option("--train-fraction", type=float, default=None, help="Share of the non-test days that train (default 0.8).")
 @click.option("--test-fraction", type=float, default=None,
               help="Share of the days held out as test, the last ones (profile default; 0: no test split).")
+@click.option("--workers", type=int, default=None,
+              help="Worker processes resampling robot chunks (profile [dataset] workers, default 1: none); "
+                   "the partitions and the dataset id do not depend on it.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the summary as JSON to this file ('-' for stdout).")
 @click.option("--quiet", is_flag=True, help="No progress lines.")
 def build(lake: Path, out: Path, profile: str, top_n: int | None, window_s: int | None, slide_s: int | None,
           max_gap_s: float | None, start: str | None, end: str | None, train_fraction: float | None,
-          test_fraction: float | None, json_path: Path | None, quiet: bool) -> None:
+          test_fraction: float | None, workers: int | None, json_path: Path | None, quiet: bool) -> None:
     """Build the dataset of LAKE under OUT (a no-op when that dataset id already exists)."""
     from pincode.data.build import build_dataset
     from pincode.data.config import DatasetConfig
 
     config = load_section(profile, "dataset", DatasetConfig, top_n=top_n, window_s=window_s, slide_s=slide_s,
                           max_gap_s=max_gap_s, start=start, end=end, train_fraction=train_fraction,
-                          test_fraction=test_fraction)
+                          test_fraction=test_fraction, workers=workers)
     progress = Progress("dataset build", unit="day steps (resample, then windows)", enabled=not quiet)
     info = build_dataset(lake, out, config, progress=progress)
     progress.close()

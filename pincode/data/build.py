@@ -118,9 +118,11 @@ def lake_snapshot(days: dict[dt.date, list[Path]]) -> list[list]:
 def dataset_id(snapshot: list[list], config: DatasetConfig) -> str:
     """16 hex digits identifying (lake snapshot, config, format).
 
-    ``history_s = 0`` is left out of the hash, so datasets built before history existed keep their id.
+    ``history_s = 0`` is left out of the hash, so datasets built before history existed keep their id;
+    ``workers`` always is (the resampler's partitions do not depend on it).
     """
     settings = dataclasses.asdict(config)
+    del settings["workers"]
     if not settings["history_s"]:
         del settings["history_s"]
     return digest({"format": FORMAT, "snapshot": snapshot, "config": settings})

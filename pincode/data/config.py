@@ -2,7 +2,8 @@
 
 Resampling (1 Hz cubic splines, gap rule), windowing (length, slide, top-N) and the day-based
 split are all configured here, so one frozen value names a dataset: its id hashes this config
-together with the lake snapshot.
+together with the lake snapshot (all but ``workers``, which says how the work runs, not what it
+makes).
 """
 
 from __future__ import annotations
@@ -77,6 +78,12 @@ class DatasetConfig:
     model's history encoder, ``[model] history_s``); 0: none, the paper's setting. History seconds
     the robot's segment does not have are stored as NaN and masked."""
 
+    workers: int = 1
+    """Worker processes resampling robot chunks (``pincode.data.resample_pool``); 1: all in this
+    process, as before. The partitions are byte-identical for any value, so it is left out of the
+    dataset id. Each worker holds one 16-robot chunk of a day (~90 MB at 1 Hz) and starts its own
+    Python (a second or two); this process still writes every partition."""
+
     def __post_init__(self) -> None:
         require(1.0 <= self.max_gap_s <= 3600.0, f"max_gap_s must be in [1, 3600] s, got {self.max_gap_s}")
         require(0.1 <= self.max_speed_mps <= 100.0, f"max_speed_mps must be in [0.1, 100] m/s, got {self.max_speed_mps}")
@@ -95,6 +102,8 @@ class DatasetConfig:
                 f"edge_pad_s must be an integer in [10, 3600] s, got {self.edge_pad_s!r}")
         require(isinstance(self.history_s, int) and 0 <= self.history_s <= 3600,
                 f"history_s must be an integer in [0, 3600] s, got {self.history_s!r}")
+        require(isinstance(self.workers, int) and not isinstance(self.workers, bool) and self.workers >= 1,
+                f"workers must be a whole number of worker processes >= 1 (1: no workers), got {self.workers!r}")
         start, end = parse_day(self.start, "start"), parse_day(self.end, "end")
         require(start is None or end is None or start <= end, f"start {self.start} is after end {self.end}")
         t0, t1 = parse_day(self.test_start, "test_start"), parse_day(self.test_end, "test_end")

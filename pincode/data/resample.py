@@ -13,15 +13,25 @@ A day is validated (:class:`schemas.poses_1hz.Poses1Hz`), staged in a hidden ``.
 swapped in atomically with a ``_source.json`` sidecar holding the fingerprint of its inputs (the
 raw files of D-1, D, D+1, the config, the previous day's output) and the SHA-256 of its output.
 A day whose fingerprint is unchanged is skipped, so re-running is cheap and idempotent.
+
+What a day takes from the day before is therefore small: the segment ids of the segments that
+cross midnight (the previous partition's last sample per robot) and, in its fingerprint, the
+previous partition's SHA-256. Everything else of a robot chunk (read, clean, spline, validate)
+depends only on the raw files, which is what ``workers > 1`` runs in worker processes
+(:mod:`pincode.data.resample_pool`).
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import json
+import logging
+import multiprocessing
 import shutil
 import time
 import uuid
+from collections.abc import Iterable, Iterator
+from contextlib import closing
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -48,6 +58,7 @@ ROBOTS_PER_CHUNK = 16
 """Robots splined per DuckDB read: bounds memory to ~16 robot-days of records."""
 DAY_S = 86400
 US = 1_000_000
+log = logging.getLogger("pincode.data")
 SKIP_COUNTERS = ("nonfinite_rows", "duplicate_timestamps", "near_duplicate_timestamps", "outlier_rows",
                  "jump_splits", "single_record_segments")
 
@@ -87,7 +98,9 @@ class ResampleSummary:
 
 
 @dataclass
-class _DayCounts:
+class DayCounts:
+    """One day's (or one robot chunk's) counts; the fields of :class:`ResampleSummary`."""
+
     input_rows: int = 0
     output_rows: int = 0
     segments: int = 0
@@ -99,6 +112,12 @@ class _DayCounts:
     jump_splits: int = 0
     single_record_segments: int = 0
     robots: set[str] = field(default_factory=set)
+
+    def add(self, other: DayCounts) -> None:
+        """Add ``other``'s counts to these (robots: the union)."""
+        for name in ("input_rows", "output_rows", "segments", "derived_rows") + SKIP_COUNTERS:
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+        self.robots |= other.robots
 
 
 def _day_start_us(day: dt.date) -> int:
@@ -143,8 +162,15 @@ def _carry(con, lake: Path, day: dt.date) -> dict[str, tuple[int, int]]:
 
 
 def _resample_robot(ts_us: np.ndarray, pose: np.ndarray, controls: np.ndarray, day0_us: int,
-                    config: DatasetConfig, carry: tuple[int, int] | None, counts: _DayCounts):
-    """One robot's records (sorted by time) -> list of (grid epoch-s, series (n,5), segment_id, derived (n,))."""
+                    config: DatasetConfig, carry: tuple[int, int] | None, counts: DayCounts):
+    """One robot's records (sorted by time) -> list of pieces ``(grid epoch-s (n,), series (n, 5),
+    segment_id, derived (n,), first record epoch-us, last record epoch-us)``, in time order.
+
+    ``carry``: the robot's (last sample epoch-us, segment_id) in the previous day's partition, or None.
+    The two record times bound the segment the piece was splined from: the carry rule (a segment
+    holding the previous day's last sample takes that sample's ``segment_id``) reads them, here or,
+    with ``carry = None``, later in :func:`pincode.data.resample_pool.apply_carry`.
+    """
     own_day = (ts_us >= day0_us) & (ts_us < day0_us + DAY_S * US)
     counts.input_rows += int(own_day.sum())
 
@@ -174,7 +200,7 @@ def _resample_robot(ts_us: np.ndarray, pose: np.ndarray, controls: np.ndarray, d
         segment_id = day0_us // US + int(np.ceil(t[i0]))
         if carry is not None and ts_us[i0] <= carry[0] <= ts_us[i1 - 1]:
             segment_id = carry[1]
-        pieces.append((res.t + day0_us // US, res.series, segment_id, res.derived))
+        pieces.append((res.t + day0_us // US, res.series, segment_id, res.derived, int(ts_us[i0]), int(ts_us[i1 - 1])))
         counts.segments += 1
         counts.derived_rows += int(res.derived.sum())
     return pieces
@@ -184,7 +210,7 @@ def _chunk_table(robots: list[str], pieces_per_robot: list[list]) -> pa.Table:
     """Arrow table of one robot chunk's pieces, in robot then time order."""
     codes, secs, series, seg_ids, derived = [], [], [], [], []
     for code, pieces in enumerate(pieces_per_robot):
-        for grid_s, values, segment_id, is_derived in pieces:
+        for grid_s, values, segment_id, is_derived, *_ in pieces:
             n = grid_s.shape[0]
             codes.append(np.full(n, code, dtype=np.int32))
             secs.append(grid_s)
@@ -222,47 +248,114 @@ def _sorted_records(data: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     return code[order], ts_us[order], pose, controls
 
 
-def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.date,
-                 config: DatasetConfig, fingerprint: str) -> _DayCounts:
-    """Resample one day and publish ``poses_1hz/date=day`` atomically; returns its counts."""
+@dataclass(frozen=True)
+class DaySpec:
+    """What resampling day ``day`` reads: the raw files of D-1, D and D+1, the padded window
+    ``[t0_us, t1_us)`` (epoch microseconds) and the robots with records in it (sorted)."""
+
+    day: dt.date
+    files: tuple[str, ...]
+    t0_us: int
+    t1_us: int
+    robots: tuple[str, ...]
+
+    @property
+    def day0_us(self) -> int:
+        """The day's UTC midnight [epoch microseconds]."""
+        return _day_start_us(self.day)
+
+    def chunks(self) -> list[tuple[str, ...]]:
+        """The robots in reads of :data:`ROBOTS_PER_CHUNK`, in order."""
+        return [self.robots[c0:c0 + ROBOTS_PER_CHUNK] for c0 in range(0, len(self.robots), ROBOTS_PER_CHUNK)]
+
+
+def day_spec(con, raw_days: dict[dt.date, list[Path]], day: dt.date, config: DatasetConfig) -> DaySpec:
+    """The :class:`DaySpec` of ``day`` (one DuckDB query for its robots)."""
     day0_us = _day_start_us(day)
     files = [str(p) for p in _neighbour_files(raw_days, day)]
     t0_us, t1_us = day0_us - config.edge_pad_s * US, day0_us + (DAY_S + config.edge_pad_s) * US
     robots = [r[0] for r in con.execute(load_sql("resample_robots"),
                                         {"files": files, "t0_us": t0_us, "t1_us": t1_us}).fetchall()]
-    carry = _carry(con, lake, day)
+    return DaySpec(day, tuple(files), t0_us, t1_us, tuple(robots))
+
+
+@dataclass
+class ChunkResult:
+    """One robot chunk of a day, resampled and validated, ready to be written.
+
+    Attributes:
+        table: the chunk's rows (:data:`schemas.poses_1hz.SCHEMA`), sorted by ``robot_id, ts``.
+        counts: the chunk's counts (``output_rows`` is left to the writer).
+        pieces: per piece of ``table``, in row order: ``(robot, first row, rows, first record
+            epoch-us, last record epoch-us)``; the record times bound the segment the piece was
+            splined from (what the carry rule reads).
+    """
+
+    table: pa.Table
+    counts: DayCounts
+    pieces: list[tuple[str, int, int, int, int]]
+
+
+def resample_chunk(con, spec: DaySpec, chunk: tuple[str, ...], config: DatasetConfig,
+                   carry: dict[str, tuple[int, int]]) -> ChunkResult:
+    """Read, resample and validate the robots ``chunk`` of ``spec.day``.
+
+    ``carry``: robot -> (last sample epoch-us, segment_id) of the previous day (:func:`_carry`);
+    an empty dict gives every segment its own id (the worker processes' case, whose ids the
+    writer then carries with :func:`pincode.data.resample_pool.apply_carry`).
+
+    Raises:
+        DataError: the chunk breaks :class:`schemas.poses_1hz.Poses1Hz` (nothing is published).
+    """
+    data = con.sql(load_sql("resample_read_poses"), params={
+        "files": list(spec.files), "t0_us": spec.t0_us, "t1_us": spec.t1_us, "robots": list(chunk),
+        "r0": chunk[0], "r1": chunk[-1]}).fetchnumpy()
+    code, ts_us, pose, controls = _sorted_records(data)
+    bounds = np.flatnonzero(np.r_[True, code[1:] != code[:-1], True]) if code.size else np.array([0])
+    counts = DayCounts()
+    names, pieces = [], []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        name = chunk[int(code[a])]
+        names.append(name)
+        pieces.append(_resample_robot(ts_us[a:b], pose[a:b], controls[a:b], spec.day0_us, config,
+                                      carry.get(name), counts))
+        if pieces[-1]:
+            counts.robots.add(name)
+    table = _chunk_table(names, pieces)
+    if table.num_rows:
+        try:
+            Poses1Hz.validate(table, lazy=True)
+        except pandera.errors.SchemaErrors as exc:
+            raise DataError(f"poses_1hz date={spec.day}: robots {chunk[0]} .. {chunk[-1]} break the schema "
+                            f"(nothing published): {exc}") from exc
+    layout, row = [], 0
+    for name, robot_pieces in zip(names, pieces):
+        for grid_s, _values, _segment_id, _derived, first_us, last_us in robot_pieces:
+            layout.append((name, row, int(grid_s.shape[0]), first_us, last_us))
+            row += int(grid_s.shape[0])
+    return ChunkResult(table, counts, layout)
+
+
+def write_day(lake: Path, day: dt.date, fingerprint: str, results: Iterable[ChunkResult]) -> DayCounts:
+    """Write the chunks ``results`` (in order, one Parquet write each) as ``poses_1hz/date=day``:
+    staged in a hidden folder, with the ``_source.json`` sidecar, swapped in atomically.
+
+    ``results`` is consumed lazily, so a generator that resamples each chunk keeps one chunk in
+    memory. Returns the day's counts.
+    """
     final = day_folder(lake, "poses_1hz", day)
     for stale in final.parent.glob(f"{TMP_PREFIX}{final.name}.*"):   # left by a killed run (one writer per lake)
         shutil.rmtree(stale, ignore_errors=True)
     stage = final.with_name(f"{TMP_PREFIX}{final.name}.{uuid.uuid4().hex[:8]}")
     stage.mkdir(parents=True)
-    counts = _DayCounts()
+    counts = DayCounts()
     try:
         with pq.ParquetWriter(stage / PART, SCHEMA, compression="zstd") as writer:
-            for c0 in range(0, len(robots), ROBOTS_PER_CHUNK):
-                chunk = robots[c0:c0 + ROBOTS_PER_CHUNK]
-                data = con.sql(load_sql("resample_read_poses"), params={
-                    "files": files, "t0_us": t0_us, "t1_us": t1_us, "robots": chunk,
-                    "r0": chunk[0], "r1": chunk[-1]}).fetchnumpy()
-                code, ts_us, pose, controls = _sorted_records(data)
-                bounds = np.flatnonzero(np.r_[True, code[1:] != code[:-1], True]) if code.size else np.array([0])
-                names, pieces = [], []
-                for a, b in zip(bounds[:-1], bounds[1:]):
-                    name = chunk[int(code[a])]
-                    names.append(name)
-                    pieces.append(_resample_robot(ts_us[a:b], pose[a:b], controls[a:b], day0_us, config,
-                                                  carry.get(name), counts))
-                    if pieces[-1]:
-                        counts.robots.add(name)
-                table = _chunk_table(names, pieces)
-                if table.num_rows:
-                    try:
-                        Poses1Hz.validate(table, lazy=True)
-                    except pandera.errors.SchemaErrors as exc:
-                        raise DataError(f"poses_1hz date={day}: robots {chunk[0]} .. {chunk[-1]} break the schema "
-                                        f"(nothing published): {exc}") from exc
-                    writer.write_table(table)
-                    counts.output_rows += table.num_rows
+            for result in results:
+                counts.add(result.counts)
+                if result.table.num_rows:
+                    writer.write_table(result.table)
+                    counts.output_rows += result.table.num_rows
         out = stage / PART
         sidecar = {
             "fingerprint": fingerprint, "day": day.isoformat(),
@@ -278,10 +371,42 @@ def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.d
     return counts
 
 
+def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.date,
+                 config: DatasetConfig, fingerprint: str) -> DayCounts:
+    """Resample one day in this process and publish ``poses_1hz/date=day`` atomically; returns its counts."""
+    spec = day_spec(con, raw_days, day, config)
+    carry = _carry(con, lake, day)
+    chunks = (resample_chunk(con, spec, chunk, config, carry) for chunk in spec.chunks())   # one at a time
+    return write_day(lake, day, fingerprint, chunks)
+
+
+def is_unchanged(lake: Path, day: dt.date, fingerprint: str) -> bool:
+    """Whether ``poses_1hz/date=day`` is published with inputs of this ``fingerprint`` (skip it)."""
+    folder = day_folder(lake, "poses_1hz", day)
+    existing = _read_sidecar(folder)
+    return existing is not None and existing.get("fingerprint") == fingerprint and (folder / PART).is_file()
+
+
+def _serial_days(con, lake: Path, raw_days: dict[dt.date, list[Path]], todo: Iterable[dt.date],
+                 config: DatasetConfig) -> Iterator[tuple[dt.date, DayCounts | None]]:
+    """Each day of ``todo`` in order, resampled here: ``(day, counts)``, ``counts`` None when unchanged."""
+    for day in todo:
+        fingerprint = _fingerprint(lake, raw_days, day, config)
+        if is_unchanged(lake, day, fingerprint):
+            yield day, None
+        else:
+            yield day, resample_day(con, lake, raw_days, day, config, fingerprint)
+
+
 def resample_lake(lake: str | Path, config: DatasetConfig, progress: Progress | None = None) -> ResampleSummary:
     """Resample every raw day of ``LAKE/poses`` in the config's range to ``LAKE/poses_1hz``.
 
-    Days are processed in order (the segment carry flows forward); unchanged days are skipped.
+    Days are published in order (the segment carry flows forward); unchanged days are skipped.
+    With ``config.workers`` > 1 the robot chunks of the days are resampled in that many worker
+    processes (:mod:`pincode.data.resample_pool`) while this process carries the segment ids
+    and writes: the partitions, their sidecars and the summary are those of the serial run
+    (``workers = 1``), byte for byte; in a daemonic process (a Dask worker), which may not start
+    processes, it runs serially with a warning. ``progress`` gets one update per day either way.
 
     Raises:
         DataError: the lake has no raw poses in the requested range.
@@ -295,24 +420,30 @@ def resample_lake(lake: str | Path, config: DatasetConfig, progress: Progress | 
         raise DataError(f"lake {lake}: no raw poses under {lake / 'poses'}/date=*/{where}; ingest first")
     if progress is not None and progress.total is None:
         progress.total = len(todo)
-    totals = _DayCounts()
+    totals = DayCounts()
     written = unchanged = 0
+    serial = config.workers == 1
+    if not serial and multiprocessing.current_process().daemon:
+        log.warning("workers = %d ignored: this process is a daemon (a Dask or multiprocessing worker), which may "
+                    "not start processes; resampling here instead (the same bytes)", config.workers)
+        serial = True
     con = connect(threads=2)
     try:
-        for day in todo:
-            fingerprint = _fingerprint(lake, raw_days, day, config)
-            existing = _read_sidecar(day_folder(lake, "poses_1hz", day))
-            if existing is not None and existing.get("fingerprint") == fingerprint \
-                    and (day_folder(lake, "poses_1hz", day) / PART).is_file():
-                unchanged += 1
-            else:
-                counts = resample_day(con, lake, raw_days, day, config, fingerprint)
-                written += 1
-                for name in ("input_rows", "output_rows", "segments", "derived_rows") + SKIP_COUNTERS:
-                    setattr(totals, name, getattr(totals, name) + getattr(counts, name))
-                totals.robots |= counts.robots
-            if progress is not None:
-                progress.update(1, note=day.isoformat())
+        if serial:
+            days = _serial_days(con, lake, raw_days, todo, config)
+        else:
+            from pincode.data.resample_pool import parallel_days
+
+            days = parallel_days(con, lake, raw_days, list(todo), config)
+        with closing(days):   # a failure here stops the worker processes before the connection closes
+            for day, counts in days:
+                if counts is None:
+                    unchanged += 1
+                else:
+                    written += 1
+                    totals.add(counts)
+                if progress is not None:
+                    progress.update(1, note=day.isoformat())
     finally:
         con.close()
     return ResampleSummary(

@@ -10,7 +10,9 @@ Public API (import from the modules; nothing is imported here, so ``import pinco
 - :func:`pincode.lake.readonly.lock_read_only` ``(con, lake_root)`` and
   :func:`~pincode.lake.readonly.check_read_statement` ``(con, text)``: what makes ``pincode sql``
   read-only (an engine lock to the lake's files, and SELECT / EXPLAIN-of-SELECT only).
-- :func:`pincode.lake.publish.publish_day`: staging, verification and atomic swap of one day.
+- :func:`pincode.lake.publish.publish_day`: staging, verification and atomic swap of one day;
+  :func:`pincode.lake.publish_pool.publish_days`: several days at once in worker processes
+  (``IngestConfig.workers > 1``), results in day order.
 - :mod:`pincode.lake.catalog`: the ``catalog.duckdb`` tables (files, file_days, partitions, runs).
 - :func:`pincode.lake.bench.bench_ingest` / :func:`~pincode.lake.bench.bench_case`: timing and peak
   memory of an ingest, for ``pincode bench``.

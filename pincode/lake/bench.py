@@ -73,9 +73,11 @@ def bench_ingest(source: str | Path, lake: str | Path, config: IngestConfig | No
 
     Returns:
         ``{"rows_in", "rows_kept", "days", "seconds": {hash, read, validate, land, publish, total},
-        "rows_per_s": {read, validate, land, publish, total}, "cpu_s", "peak_rss_mb"}`` (``cpu_s``: user +
-        system seconds of the child, DuckDB's threads included; wall seconds on a loaded machine
-        mostly measure the wait for a core).
+        "rows_per_s": {read, validate, land, publish, total}, "cpu_s", "peak_rss_mb", "workers_cpu_s",
+        "workers_peak_rss_mb"}`` (``cpu_s``: user + system seconds of the child, DuckDB's threads
+        included; wall seconds on a loaded machine mostly measure the wait for a core; ``workers_*``:
+        the child's publish workers with ``config.workers > 1``, their sum of CPU seconds and the
+        largest one's peak memory, 0 without workers).
     """
     config = config or IngestConfig()
     cmd = [sys.executable, "-m", "pincode.lake.bench", str(source), str(lake), json.dumps(dataclasses.asdict(config))]
@@ -111,9 +113,12 @@ def _main(argv: list[str]) -> None:
     rows = summary.rows_in
     rates = {k: (rows / s if s > 0 else None) for k, s in seconds.items() if k != "hash"}
     usage = resource.getrusage(resource.RUSAGE_SELF)
+    workers = resource.getrusage(resource.RUSAGE_CHILDREN)   # the publish workers, once they are joined
     print(json.dumps({"rows_in": rows, "rows_kept": summary.rows_kept, "days": len(summary.days_published),
                       "seconds": seconds, "rows_per_s": rates, "cpu_s": usage.ru_utime + usage.ru_stime,
-                      "peak_rss_mb": usage.ru_maxrss / 1024.0}))
+                      "peak_rss_mb": usage.ru_maxrss / 1024.0,
+                      "workers_cpu_s": workers.ru_utime + workers.ru_stime,
+                      "workers_peak_rss_mb": workers.ru_maxrss / 1024.0}))
 
 
 if __name__ == "__main__":

@@ -41,7 +41,12 @@ class IngestConfig:
     row_group_rows: int = 1_000_000
     """Rows per Parquet row group in published partitions."""
     threads: int = 2
-    """DuckDB threads used while publishing a day."""
+    """DuckDB threads used while publishing a day (in each worker when ``workers`` > 1)."""
+    workers: int = 1
+    """Worker processes publishing dirty days side by side (:mod:`pincode.lake.publish_pool`); 1: one
+    day after the other in the ingesting process, as before. The published bytes, the catalog and
+    the summary do not depend on it. Each worker holds one day (up to ~3 GB for 100 robots at 1 Hz,
+    sorted in memory), runs ``threads`` DuckDB threads and starts its own Python (a second or two)."""
     publish_memory_mb: int = 2048
     """DuckDB memory limit while publishing a day [MiB]; a larger day's sort spills to ``LAKE/.staging``
     (if DuckDB still runs out, the day is retried once with twice the limit and one thread)."""
@@ -55,6 +60,8 @@ class IngestConfig:
         require(self.chunk_rows >= 1, f"chunk_rows must be >= 1, got {self.chunk_rows}")
         require(self.row_group_rows >= 1, f"row_group_rows must be >= 1, got {self.row_group_rows}")
         require(self.threads >= 1, f"threads must be >= 1, got {self.threads}")
+        require(isinstance(self.workers, int) and not isinstance(self.workers, bool) and self.workers >= 1,
+                f"workers must be a whole number of worker processes >= 1 (1: no workers), got {self.workers!r}")
         require(self.memory_sort_rows >= 0, f"memory_sort_rows must be >= 0, got {self.memory_sort_rows}")
         require(self.publish_memory_mb >= 64, f"publish_memory_mb must be >= 64, got {self.publish_memory_mb}")
         require(len(self.site_bounds_m) in (0, 4),

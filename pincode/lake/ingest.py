@@ -14,7 +14,9 @@ One run, in visible phases:
 5. *commit*: fragments move into ``LAKE/landed``, then one catalog transaction records the files,
    their days, and marks those days dirty;
 6. *publish* every dirty day (:func:`pincode.lake.publish.publish_day`: staging, verify, atomic
-   swap), each followed by one catalog transaction (partition, per-file counts, day clean);
+   swap), each followed by one catalog transaction (partition, per-file counts, day clean); with
+   ``IngestConfig.workers > 1``, several days at once in worker processes
+   (:mod:`pincode.lake.publish_pool`), recorded here in day order (the same bytes and catalog);
 7. *views*: the ``sql/views_*.sql`` views are (re)created inside ``catalog.duckdb`` too, for
    whoever opens that file while no ingest runs (``pincode sql`` does not: it never blocks).
 
@@ -28,11 +30,13 @@ from __future__ import annotations
 import dataclasses
 import datetime as dt
 import logging
+import multiprocessing
 import os
 import shutil
 import time
 import uuid
 from collections import Counter
+from contextlib import closing
 from pathlib import Path
 
 import pyarrow as pa
@@ -416,34 +420,65 @@ def _commit(lake: Path, con, plan: _Plan, landed: list[Landed], run_id: str, now
 
 
 def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress: Progress | None) -> list[DayResult]:
-    """Publish every dirty day, each recorded in the catalog in one transaction right after its swap."""
+    """Publish every dirty day, each recorded in the catalog in one transaction right after its swap.
+
+    With ``config.workers > 1`` and several dirty days, the days are published in worker processes
+    (:func:`pincode.lake.publish_pool.publish_days`) and recorded here in day order as each is done
+    (in a daemonic process, which may not start processes, here, with a warning).
+    """
+    options = {"row_group_rows": config.row_group_rows, "threads": config.threads,
+               "memory_mb": config.publish_memory_mb, "memory_sort_rows": config.memory_sort_rows}
+    days = catalog.dirty_days(con)
     results = []
-    for day in catalog.dirty_days(con):
+    if config.workers > 1 and len(days) > 1 and _may_start_workers(config.workers):
+        from pincode.lake.publish_pool import publish_days
+
+        jobs = [(day, catalog.live_fragments(con, day)) for day in days]
+        with closing(publish_days(lake, jobs, run_id, config.workers, **options)) as published:
+            for result in published:   # an error here stops the workers before the caller cleans up
+                fault_point("lake.publish.before_catalog")
+                results.append(_record(con, result, run_id, progress))
+        return results
+    for day in days:
         shas = catalog.live_fragments(con, day)
-        result = publish_day(lake, day, shas, run_id, row_group_rows=config.row_group_rows, threads=config.threads,
-                             memory_mb=config.publish_memory_mb, memory_sort_rows=config.memory_sort_rows)
+        result = publish_day(lake, day, shas, run_id, **options)
         fault_point("lake.publish.before_catalog")
-        with catalog.transaction(con):
-            for sha, rows_in, kept, dup, quar, _merged in result.counts:
-                con.execute(load_sql("catalog_set_day_counts"), {"sha256": sha, "date": day, "rows_in": rows_in,
-                                                                 "rows_kept": kept, "rows_duplicate": dup,
-                                                                 "rows_quarantined": quar})
-            if result.rows:
-                con.execute(load_sql("catalog_upsert_partition"), {
-                    "date": day, "rows": result.rows, "robots": result.robots,
-                    "rows_quarantined": result.rows_quarantined, "rows_duplicate": result.rows_duplicate,
-                    "bytes": result.bytes, "content_sha256": result.content_sha256, "files": len(result.counts),
-                    "run_id": run_id, "published_at": dt.datetime.now(UTC)})
-            else:
-                con.execute(load_sql("catalog_delete_partition"), {"date": day})
-            con.execute(load_sql("catalog_clean_day"), {"date": day})
-        fault_point("lake.publish.recorded")
-        log.info("published %s: %d rows, %d robots, %d duplicates dropped (%d merged), %d quarantined", day,
-                 result.rows, result.robots, result.rows_duplicate, result.rows_merged, result.rows_quarantined)
-        if progress is not None:
-            progress.update(1, note=f"published {day}: {result.rows} rows")
-        results.append(result)
+        results.append(_record(con, result, run_id, progress))
     return results
+
+
+def _may_start_workers(workers: int) -> bool:
+    """False, with a warning, in a daemonic process (a Dask or multiprocessing worker): it may not start processes."""
+    if multiprocessing.current_process().daemon:
+        log.warning("workers = %d ignored: this process is a daemon (a Dask or multiprocessing worker), which may "
+                    "not start processes; publishing here instead (the same bytes)", workers)
+        return False
+    return True
+
+
+def _record(con, result: DayResult, run_id: str, progress: Progress | None) -> DayResult:
+    """One catalog transaction for a published day: per-file counts, the partition, the day clean."""
+    day = result.day
+    with catalog.transaction(con):
+        for sha, rows_in, kept, dup, quar, _merged in result.counts:
+            con.execute(load_sql("catalog_set_day_counts"), {"sha256": sha, "date": day, "rows_in": rows_in,
+                                                             "rows_kept": kept, "rows_duplicate": dup,
+                                                             "rows_quarantined": quar})
+        if result.rows:
+            con.execute(load_sql("catalog_upsert_partition"), {
+                "date": day, "rows": result.rows, "robots": result.robots,
+                "rows_quarantined": result.rows_quarantined, "rows_duplicate": result.rows_duplicate,
+                "bytes": result.bytes, "content_sha256": result.content_sha256, "files": len(result.counts),
+                "run_id": run_id, "published_at": dt.datetime.now(UTC)})
+        else:
+            con.execute(load_sql("catalog_delete_partition"), {"date": day})
+        con.execute(load_sql("catalog_clean_day"), {"date": day})
+    fault_point("lake.publish.recorded")
+    log.info("published %s: %d rows, %d robots, %d duplicates dropped (%d merged), %d quarantined", day,
+             result.rows, result.robots, result.rows_duplicate, result.rows_merged, result.rows_quarantined)
+    if progress is not None:
+        progress.update(1, note=f"published {day}: {result.rows} rows")
+    return result
 
 
 def _summary(con, run_id: str, lake: Path, files: list[SourceFile], plan: _Plan, landed: list[Landed],
