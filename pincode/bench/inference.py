@@ -128,7 +128,7 @@ def forward_flops(model, pose0: torch.Tensor, controls: torch.Tensor) -> int:
     torch.set_num_threads(1)
     try:
         with torch.no_grad(), FlopCounterMode(display=False) as counter:
-            model.forecast(pose0[:sub], controls[:sub], 1.0)
+            model.forecast(pose0[:sub], controls[:sub], 1.0, **standing_history(model, pose0[:sub]))
     finally:
         torch.set_num_threads(threads)
     return int(counter.get_total_flops() * pose0.shape[0] / sub)
@@ -188,10 +188,24 @@ def other_solvers(config: ModelConfig) -> dict:
     return out
 
 
+def standing_history(model, pose0: torch.Tensor) -> dict[str, torch.Tensor]:
+    """``{"history": ...}`` for a model that reads the robots' past (``history_s > 0``), else ``{}``:
+    each robot standing at its initial pose for ``history_s`` s (the timing's stand-in for a logged past;
+    the encoder's cost does not depend on the values)."""
+    need = int(getattr(model, "history_s", 0) or 0)
+    if not need:
+        return {}
+    b, r, _ = pose0.shape
+    still = torch.cat((pose0, torch.zeros(b, r, 2, dtype=pose0.dtype)), dim=-1)
+    return {"history": still.unsqueeze(2).expand(b, r, need, 5).contiguous()}
+
+
 def _forecast_fn(model, pose0: torch.Tensor, controls: torch.Tensor, bf16: bool, keep: dict, key: str):
+    extra = standing_history(model, pose0)
+
     def run() -> None:
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
-            keep[key] = model.forecast(pose0, controls, 1.0)
+            keep[key] = model.forecast(pose0, controls, 1.0, **extra)
     return run
 
 
@@ -219,6 +233,7 @@ def train_briefly(config: ModelConfig, seconds: float, robots: int = 10, horizon
     from pincode.train.objectives import ForecastObjective
 
     torch.manual_seed(seed)
+    config = replace(config, history_s=0)  # the synthetic windows have no past to read
     model = PINCoDE(config, BENCH_STATS)
     _, controls, truth = synthetic_inputs(16 * batch, robots, horizon_s, seed + 7)
     source = TensorSource(truth, controls, batch_size=batch, seed=seed)
@@ -479,7 +494,7 @@ def bf16_ade_change(trained: PINCoDE | None, case: InferenceCase, seed: int = 0,
     preds = {}
     for precision in ("fp32", "bf16"):
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16"):
-            preds[precision] = model.forecast(pose0, controls, 1.0).float()
+            preds[precision] = model.forecast(pose0, controls, 1.0, **standing_history(model, pose0)).float()
     ade32, ade16 = ade(preds["fp32"], truth), ade(preds["bf16"], truth)
     return {"ade_fp32_m": ade32, "ade_bf16_m": ade16, "ade_change": abs(ade16 - ade32) / ade32 if ade32 > 0 else 0.0,
             "ade_model": described, "ade_windows": f"{case.ade_batch} synthetic unicycle windows of {case.horizon_s} s"}

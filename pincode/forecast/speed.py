@@ -32,11 +32,15 @@ def _inputs(batch: int, robots: int, horizon_s: int, seed: int = 0) -> tuple[tor
 def time_floors(forecaster: Forecaster, batch: int, robots: int, horizon_s: int, repeats: int) -> float:
     """Median seconds of one ``forecast`` call on ``batch`` floors of ``robots`` robots over ``horizon_s``."""
     pose0, controls = _inputs(batch, robots, horizon_s)
-    forecaster.forecast(pose0, controls, 1.0)  # warm-up
+    history = None
+    if forecaster.history_s:  # each robot standing at its start for the model's history (the encoder's cost)
+        still = torch.cat((pose0, torch.zeros(batch, robots, 2)), dim=-1)
+        history = still.unsqueeze(2).expand(batch, robots, forecaster.history_s, 5).contiguous()
+    forecaster.forecast(pose0, controls, 1.0, history)  # warm-up
     times = []
     for _ in range(repeats):
         started = time.perf_counter()
-        forecaster.forecast(pose0, controls, 1.0)
+        forecaster.forecast(pose0, controls, 1.0, history)
         times.append(time.perf_counter() - started)
     return statistics.median(times)
 
