@@ -15,8 +15,8 @@ seconds of bias-only evidence and about 16 moving seconds of scale evidence (a m
 from its standing seconds, which is where the bias shows. Measured on the demo's val day (every
 24th window, unicycle on the corrected controls, ADE@5 / ADE@60 s): no correction 0.0638 / 1.103 m;
 the fleet calibration 0.0633 / 1.005; this fit on 60 s of history 0.0585 / 0.983, on 300 s 0.0578 /
-0.972, on 600 s 0.0576 / 0.969; the per-robot calibration of the train days 0.057 / 0.939
-(``/work/exp/online_cal.py``-style sweep of ``PRIOR_STEPS`` in 20, 100, 400: 400 best at every length).
+0.972, on 600 s 0.0576 / 0.969; the per-robot calibration of the train days 0.057 / 0.939; of the prior strengths 20, 100 and 400,
+400 was best at every length (``python -m pincode.bench.history_calibration --dataset DS``).
 """
 
 from __future__ import annotations
@@ -33,13 +33,15 @@ LENGTH_GATE_FACTOR, LENGTH_GATE_M = 3.0, 0.5
 off its odometry, or longer than ``3 max|v| dt + 0.5 m``, is a localisation jump, not evidence."""
 
 
-def fit_recent(seq: torch.Tensor, prior: torch.Tensor, dt_s: float) -> tuple[torch.Tensor, torch.Tensor]:
+def fit_recent(seq: torch.Tensor, prior: torch.Tensor, dt_s: float,
+               prior_steps: float = PRIOR_STEPS) -> tuple[torch.Tensor, torch.Tensor]:
     """Ridge fit of ``(a, b, c)`` per robot on its recent samples.
 
     Args:
         seq: ``(B, R, S, 5)`` ``x, y, theta, v, omega`` at 1 Hz ending at the start (NaN: not logged).
         prior: ``(3,)`` the prior ``(a0, b0, c0)`` [-, -, rad/s].
         dt_s: sample spacing [s].
+        prior_steps: strength of the prior (:data:`PRIOR_STEPS`).
 
     Returns:
         ``(B, R, 3)`` the fit, and ``(B, R)`` the number of usable moving steps (evidence for the scales).
@@ -64,7 +66,7 @@ def fit_recent(seq: torch.Tensor, prior: torch.Tensor, dt_s: float) -> tuple[tor
     w = ok.to(seq.dtype)
     moving = (((v_avg.abs() > 0.05) | (w_avg.abs() > 0.05)) & ok).sum(-1)
     a0, b0, c0 = prior[0], prior[1], prior[2]
-    la, lb, lc = 0.01 * PRIOR_STEPS, 0.01 * PRIOR_STEPS, PRIOR_STEPS
+    la, lb, lc = 0.01 * prior_steps, 0.01 * prior_steps, prior_steps
     a = ((w * ds * v_dt).sum(-1) + la * a0) / ((w * v_dt * v_dt).sum(-1) + la)
     # heading: [[sxx + lb, sx], [sx, n dt^2 + lc]] [b, c dt]^T... solved with c in rad/s (regressor dt)
     sxx = (w * omega_dt * omega_dt).sum(-1) + lb

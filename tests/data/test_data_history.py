@@ -78,3 +78,17 @@ def test_asking_for_more_history_than_stored_names_the_fix(pair):
         open_dataset(plain.path).take("train", np.arange(2), 60, history_s=10)
     with pytest.raises(DataError, match=f"stores {H} s"):
         next(open_dataset(hist.path).batches("train", 60, 4, history_s=H + 1))
+
+
+def test_history_calibration_sweep_runs_on_a_dataset_and_a_huge_prior_is_the_fleet_fit(pair):
+    from pincode.bench.history_calibration import sweep
+
+    _, hist = pair
+    rows = sweep(str(hist.path), split="val", stride=4, histories=(10, H), priors=(1e12, 1.0))
+    cases = [(r["case"], r.get("history_s"), r.get("prior_steps")) for r in rows]
+    assert cases == [("unicycle", None, None), ("fleet calibration", None, None), ("online calibration", 10, 1e12),
+                     ("online calibration", 10, 1.0), ("online calibration", H, 1e12), ("online calibration", H, 1.0)]
+    fleet = rows[1]
+    for r in rows[2::2]:  # an overwhelming prior leaves the fleet's calibration
+        assert r["ade60_m"] == pytest.approx(fleet["ade60_m"], rel=1e-6)
+    assert all(np.isfinite([r["ade5_m"], r["ade60_m"]]).all() for r in rows)
