@@ -3,8 +3,8 @@
     python infra/serve_check.py --model-uri models:/pincode-forecaster@champion [--robots 10] [--steps 61]
 
 Starts ``mlflow models serve --env-manager local`` on a free loopback port (the venv's ``bin`` on
-``PATH``: the scoring server shells out to ``uvicorn``), waits for ``/ping``, POSTs a request frame
-(``pincode.tracking.INPUT_COLUMNS``: one window, robots driving at constant ``v``, ``omega``),
+``PATH``: the scoring server shells out to ``uvicorn``), waits for ``/ping``, POSTs a request of stacked
+tables (``initial``, ``controls`` and ``history`` rows: robots driving at constant ``v``, ``omega``),
 prints a one-line summary, optionally writes the request and response to ``--out``, and stops the
 server. The tracking server comes from ``$MLFLOW_TRACKING_URI``. Exit status 0 on a good answer.
 """
@@ -31,10 +31,24 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+HISTORY_S = 300
+"""Seconds of each robot's past in the request (a model with ``[model] history_s`` reads up to this; others ignore it)."""
+
+
 def request_frame(robots: int, steps: int) -> dict:
-    """A ``dataframe_split`` request: robot r starts at (3r, 0) heading +y, v = 0.5 + 0.1 r, omega = 0.05."""
-    columns = ["window_id", "robot", "step", "v", "omega", "x0", "y0", "theta0"]
-    rows = [[0, r, k, 0.5 + 0.1 * r, 0.05, 3.0 * r, 0.0, math.pi / 2] for r in range(robots) for k in range(steps)]
+    """A ``dataframe_split`` request of stacked tables (the operator's door, DESIGN §2 names).
+
+    Robot ``r`` (``robot_id`` ``r<r>``) starts at (3r, 0) heading +y with ``v = 0.5 + 0.1 r`` m/s and
+    ``omega = 0.05`` rad/s over ``steps`` 1 Hz steps; its ``history`` is the ``HISTORY_S`` seconds
+    before the start driving straight up to it at the same ``v``.
+    """
+    columns = ["table", "robot_id", "step", "x", "y", "theta", "v", "omega"]
+    rows = []
+    for r in range(robots):
+        v = 0.5 + 0.1 * r
+        rows.append(["initial", f"r{r}", None, 3.0 * r, 0.0, math.pi / 2, None, None])
+        rows += [["controls", f"r{r}", k, None, None, None, v, 0.05] for k in range(steps)]
+        rows += [["history", f"r{r}", k, 3.0 * r, v * k, math.pi / 2, v, 0.0] for k in range(-HISTORY_S, 0)]
     return {"dataframe_split": {"columns": columns, "data": rows}, "params": {"dt_s": 1.0}}
 
 
