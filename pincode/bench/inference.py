@@ -45,6 +45,7 @@ from pincode.bench.torchcde_reference import TorchcdeReference
 from pincode.config import load_section, require
 from pincode.forecast.grouping import balanced_groups
 from pincode.model.config import ModelConfig
+from pincode.model.history import standing_history
 from pincode.model.pincode_model import PINCoDE
 
 PAPER_MODEL = ModelConfig(layout="joint", n_robots=10, latent_per_robot=3, ae_hidden=512, ae_layers=5,
@@ -186,18 +187,6 @@ def other_solvers(config: ModelConfig) -> dict:
         except (ValueError, TypeError):  # e.g. a step that does not divide the 1 s spacing
             continue
     return out
-
-
-def standing_history(model, pose0: torch.Tensor) -> dict[str, torch.Tensor]:
-    """``{"history": ...}`` for a model that reads the robots' past (``history_s > 0``), else ``{}``:
-    each robot standing at its initial pose for ``history_s`` s (the timing's stand-in for a logged past;
-    the encoder's cost does not depend on the values)."""
-    need = int(getattr(model, "history_s", 0) or 0)
-    if not need:
-        return {}
-    b, r, _ = pose0.shape
-    still = torch.cat((pose0, torch.zeros(b, r, 2, dtype=pose0.dtype)), dim=-1)
-    return {"history": still.unsqueeze(2).expand(b, r, need, 5).contiguous()}
 
 
 def _forecast_fn(model, pose0: torch.Tensor, controls: torch.Tensor, bf16: bool, keep: dict, key: str):

@@ -121,7 +121,6 @@ def command(model_uri: str, initial_path: Path | None, lake_path: Path | None, a
     if lake_path is None:
         initial = read_table(initial_path, "initial")
         history = read_table(history_path, "history") if history_path else None
-        forecaster.check_history(history)
         request = prepare_request(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s, plan=plan,
                                   start=at, start_tolerance_s=start_tolerance_s, history=history,
                                   history_s=forecaster.history_s)

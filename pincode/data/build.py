@@ -195,7 +195,7 @@ def build_dataset(lake: str | Path, out_root: str | Path, config: DatasetConfig,
         series = np.load(stage / "series.npy", mmap_mode="r")
         a, b = runs.split_rows["train"]
         # history rows (possibly NaN) are left out: the stats are those of the train windows' samples
-        stats = stats_from_rows(np.asarray(series[a:b])[runs.window_rows()[a:b]] if config.history_s else series[a:b])
+        stats = stats_from_rows(np.asarray(series[a:b])[runs.window_rows[a:b]] if config.history_s else series[a:b])
         del series
         first_id, split_meta = 0, {}
         for name in SPLITS:

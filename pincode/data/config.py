@@ -12,6 +12,7 @@ import datetime as dt
 from dataclasses import dataclass
 
 from pincode.config import require
+from pincode.workers import require_workers
 
 
 def parse_day(value: str | None, field: str) -> dt.date | None:
@@ -102,8 +103,7 @@ class DatasetConfig:
                 f"edge_pad_s must be an integer in [10, 3600] s, got {self.edge_pad_s!r}")
         require(isinstance(self.history_s, int) and 0 <= self.history_s <= 3600,
                 f"history_s must be an integer in [0, 3600] s, got {self.history_s!r}")
-        require(isinstance(self.workers, int) and not isinstance(self.workers, bool) and self.workers >= 1,
-                f"workers must be a whole number of worker processes >= 1 (1: no workers), got {self.workers!r}")
+        require_workers(self.workers)
         start, end = parse_day(self.start, "start"), parse_day(self.end, "end")
         require(start is None or end is None or start <= end, f"start {self.start} is after end {self.end}")
         t0, t1 = parse_day(self.test_start, "test_start"), parse_day(self.test_end, "test_end")

@@ -148,8 +148,7 @@ class Dataset:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         order = self.order(split, shuffle, seed)
         for k in range(start_batch, self.n_batches(split, batch_size, drop_last)):
-            idx = order[k * batch_size:(k + 1) * batch_size]
-            yield self.take(split, idx, horizon_s, history_s) if history_s else self.take(split, idx, horizon_s)
+            yield self.take(split, order[k * batch_size:(k + 1) * batch_size], horizon_s, history_s)
 
     def torch_dataset(self, split: str, horizon_s: int) -> "WindowDataset":
         """A ``torch.utils.data.Dataset`` of single windows of ``split`` (use with :func:`collate_windows`)."""

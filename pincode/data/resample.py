@@ -26,7 +26,6 @@ from __future__ import annotations
 import datetime as dt
 import json
 import logging
-import multiprocessing
 import shutil
 import time
 import uuid
@@ -48,6 +47,7 @@ from pincode.errors import DataError
 from pincode.lake.duck import connect
 from pincode.progress import Progress
 from pincode.sqlfiles import load_sql
+from pincode.workers import may_start_workers
 from schemas.poses_1hz import SCHEMA, Poses1Hz
 
 RESAMPLE_VERSION = 2
@@ -423,9 +423,7 @@ def resample_lake(lake: str | Path, config: DatasetConfig, progress: Progress | 
     totals = DayCounts()
     written = unchanged = 0
     serial = config.workers == 1
-    if not serial and multiprocessing.current_process().daemon:
-        log.warning("workers = %d ignored: this process is a daemon (a Dask or multiprocessing worker), which may "
-                    "not start processes; resampling here instead (the same bytes)", config.workers)
+    if not serial and not may_start_workers(config.workers, log, "resampling"):
         serial = True
     con = connect(threads=2)
     try:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import datetime as dt
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +55,7 @@ class Runs:
     window_s: int = 0
     history_s: int = 0
 
+    @cached_property
     def window_rows(self) -> np.ndarray:
         """``(rows,)`` bool: the rows some slot's window ``[t = 0, t = W]`` covers (the rows that must be complete)."""
         edges = np.zeros(self.rows + 1, dtype=np.int32)
@@ -135,7 +137,7 @@ def write_series(con, path: Path, runs: Runs, days: dict[dt.date, list[Path]], c
                                                 for c in ("x", "y", "theta", "v", "omega")])
     finally:
         con.unregister("runs")
-    required = runs.window_rows() if runs.history_s else None
+    required = runs.window_rows if runs.history_s else None
     for a in range(0, runs.rows, chunk_rows):
         block = series[a:a + chunk_rows]
         bad = ~np.isfinite(block).all(axis=1)

@@ -227,10 +227,7 @@ def evaluate_batches(
             with torch.no_grad():
                 if hasattr(model, "forecast_windows"):  # needs the windows' robot ids (per-robot calibration)
                     pred = model.forecast_windows(own.initial_pose, own.controls, own.dt_s, own.window_id)
-                elif history_needed_s(model):  # reads each robot's past (a history encoder)
-                    if own.history is None:
-                        raise DataError(f"model {name} needs {history_needed_s(model)} s of history before each "
-                                        "window; these batches carry none")
+                elif history_needed_s(model):  # reads each robot's past (a history encoder; it refuses None)
                     pred = model.forecast(own.initial_pose, own.controls, own.dt_s, history=own.history)
                 else:
                     pred = model.forecast(own.initial_pose, own.controls, own.dt_s)

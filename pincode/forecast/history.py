@@ -23,6 +23,15 @@ HISTORY_VALUES = ("x", "y", "theta", "v", "omega")
 """The value columns of a history row, in the order the model reads them."""
 
 
+def require_history(history, history_s: int, source: str = "") -> None:
+    """Refuse a missing history (None) for a model that reads ``history_s`` s of it; the message says how to give it."""
+    if history_s and history is None:
+        raise PincodeError(
+            f"{source or 'this model'} reads each robot's last {history_s} s before the start: give a "
+            f"history table (robot_id, step -{history_s}..-1 or ts, x, y, theta, v, omega; "
+            "`pincode forecast --history FILE`), or forecast from the lake (`--lake LAKE --at T`), which reads it")
+
+
 def history_steps(table: pd.DataFrame, start: pd.Timestamp | None) -> np.ndarray:
     """``(rows,)`` int64 seconds relative to the start of every row (``step``, or ``ts - start``).
 

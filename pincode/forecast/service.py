@@ -45,7 +45,7 @@ import torch
 
 from pincode.errors import PincodeError
 from pincode.forecast.grouping import balanced_groups
-from pincode.forecast.history import history_array
+from pincode.forecast.history import history_array, require_history
 from pincode.model.history import history_needed_s
 from pincode.forecast.plans import PlanKinematics, controls_from_waypoints
 from pincode.forecast.start import DEFAULT_TOLERANCE_S, StartAlignment, align_starts, common_start, format_ts, to_utc
@@ -107,6 +107,7 @@ def prepare_request(initial: pd.DataFrame, controls: pd.DataFrame | None = None,
         ctrl = _controls_table(controls, robot_ids, horizon_s, t0)
     else:
         ctrl = _controls_from_plan(waypoints, robot_ids, horizon_s, t0, plan)
+    require_history(history, history_s)
     alignment = align_starts(initial, start_tolerance_s, start=t0, fallback_rates=ctrl[:, 0])
     past = history_array(history, robot_ids, history_s, alignment.start) if history_s else None
     return FloorRequest(robot_ids=robot_ids, pose0=alignment.pose, controls=ctrl, alignment=alignment, history=past)
@@ -127,8 +128,7 @@ class Forecaster:
         config = getattr(model, "config", None)
         self.joint = getattr(config, "layout", "per_robot") == "joint"
         self.group_size = int(getattr(config, "n_robots", 1)) if self.joint else None
-        self.history_s = history_needed_s(model)
-        """Seconds of each robot's past the model reads (0: none; then a history table is ignored)."""
+        self.history_s = history_needed_s(model)  # seconds of each robot's past it reads (0: a history is ignored)
 
     @classmethod
     def load(cls, uri: str | Path, profile: str = "demo", download_dir: str | Path | None = None) -> "Forecaster":
@@ -163,7 +163,6 @@ class Forecaster:
         the newest ``ts`` of ``initial``); records within ``start_tolerance_s`` [s] of it are brought to it.
         ``history``: the robots' past (module docstring), required by a model with ``history_s > 0``.
         """
-        self.check_history(history)
         request = prepare_request(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s, plan=plan,
                                   start=start, start_tolerance_s=start_tolerance_s, history=history,
                                   history_s=self.history_s)
@@ -173,20 +172,10 @@ class Forecaster:
         """The answer table of a :class:`FloorRequest`: ``robot_id, step[, ts], x, y, theta``."""
         return forecast_table(request.robot_ids, self.forecast_request(request, dt_s), request.start)
 
-    def check_history(self, history: pd.DataFrame | None) -> None:
-        """Refuse a missing history for a model that reads one (the message says how to give it)."""
-        if self.history_s and history is None:
-            raise PincodeError(
-                f"{self.source or 'this model'} reads each robot's last {self.history_s} s before the start: give a "
-                f"history table (robot_id, step -{self.history_s}..-1 or ts, x, y, theta, v, omega; "
-                "`pincode forecast --history FILE`), or forecast from the lake (`--lake LAKE --at T`), which reads it")
-
     def forecast_request(self, request: FloorRequest, dt_s: float = 1.0) -> np.ndarray:
         """``(R, horizon_s + 1, 3)`` forecast poses of a :class:`FloorRequest`, in its robots' order."""
         # robot_id order inside the model, input order outside: the answer does not depend on row order
         order = np.argsort(request.robot_ids, kind="stable")
-        if self.history_s and request.history is None:
-            self.check_history(None)
         history = request.history[order] if request.history is not None else None
         return self.forecast_array(request.pose0[order], request.controls[order], dt_s, history)[np.argsort(order)]
 
@@ -213,7 +202,7 @@ class Forecaster:
         controls = parts["controls"] if not parts["controls"].empty else None
         waypoints = parts["waypoints"] if not parts["waypoints"].empty else None
         # an empty history table is a history of nothing (robots that just started), not a missing one
-        history = parts["history"] if (kinds == "history").any() or not self.history_s else None
+        history = parts["history"] if (kinds == "history").any() else None
         if horizon_s is None or horizon_s <= 0:
             if controls is None or "step" not in controls.columns:
                 raise PincodeError("request: give the horizon_s parameter (it defaults to the controls' last step)")
@@ -284,8 +273,7 @@ class Forecaster:
         with torch.no_grad():
             if not self.joint:
                 if self.history_s:
-                    if history is None:
-                        self.check_history(None)
+                    require_history(history, self.history_s, self.source)
                     return self.model.forecast(initial_pose, controls, dt_s, history=history)
                 return self.model.forecast(initial_pose, controls, dt_s)
             n, (n_floors, n_robots) = self.group_size, initial_pose.shape[:2]

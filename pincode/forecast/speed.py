@@ -20,6 +20,7 @@ from typing import Any
 import torch
 
 from pincode.forecast.service import Forecaster
+from pincode.model.history import standing_history
 
 
 def _inputs(batch: int, robots: int, horizon_s: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
@@ -32,10 +33,7 @@ def _inputs(batch: int, robots: int, horizon_s: int, seed: int = 0) -> tuple[tor
 def time_floors(forecaster: Forecaster, batch: int, robots: int, horizon_s: int, repeats: int) -> float:
     """Median seconds of one ``forecast`` call on ``batch`` floors of ``robots`` robots over ``horizon_s``."""
     pose0, controls = _inputs(batch, robots, horizon_s)
-    history = None
-    if forecaster.history_s:  # each robot standing at its start for the model's history (the encoder's cost)
-        still = torch.cat((pose0, torch.zeros(batch, robots, 2)), dim=-1)
-        history = still.unsqueeze(2).expand(batch, robots, forecaster.history_s, 5).contiguous()
+    history = standing_history(forecaster, pose0).get("history")  # a history model's stand-in past
     forecaster.forecast(pose0, controls, 1.0, history)  # warm-up
     times = []
     for _ in range(repeats):

@@ -7,6 +7,7 @@ import datetime as dt
 import math
 
 from pincode.config import require
+from pincode.workers import require_workers
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,8 +61,7 @@ class IngestConfig:
         require(self.chunk_rows >= 1, f"chunk_rows must be >= 1, got {self.chunk_rows}")
         require(self.row_group_rows >= 1, f"row_group_rows must be >= 1, got {self.row_group_rows}")
         require(self.threads >= 1, f"threads must be >= 1, got {self.threads}")
-        require(isinstance(self.workers, int) and not isinstance(self.workers, bool) and self.workers >= 1,
-                f"workers must be a whole number of worker processes >= 1 (1: no workers), got {self.workers!r}")
+        require_workers(self.workers)
         require(self.memory_sort_rows >= 0, f"memory_sort_rows must be >= 0, got {self.memory_sort_rows}")
         require(self.publish_memory_mb >= 64, f"publish_memory_mb must be >= 64, got {self.publish_memory_mb}")
         require(len(self.site_bounds_m) in (0, 4),

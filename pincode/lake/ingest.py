@@ -30,7 +30,6 @@ from __future__ import annotations
 import dataclasses
 import datetime as dt
 import logging
-import multiprocessing
 import os
 import shutil
 import time
@@ -53,6 +52,7 @@ from pincode.lake.sources import SourceFile, discover, overlaps, sha256_file
 from pincode.lake.views import create_view, view_names
 from pincode.progress import Progress
 from pincode.sqlfiles import load_sql
+from pincode.workers import may_start_workers
 
 log = logging.getLogger("pincode.lake")
 UTC = dt.timezone.utc
@@ -430,7 +430,7 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
                "memory_mb": config.publish_memory_mb, "memory_sort_rows": config.memory_sort_rows}
     days = catalog.dirty_days(con)
     results = []
-    if config.workers > 1 and len(days) > 1 and _may_start_workers(config.workers):
+    if config.workers > 1 and len(days) > 1 and may_start_workers(config.workers, log, "publishing"):
         from pincode.lake.publish_pool import publish_days
 
         jobs = [(day, catalog.live_fragments(con, day)) for day in days]
@@ -445,15 +445,6 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
         fault_point("lake.publish.before_catalog")
         results.append(_record(con, result, run_id, progress))
     return results
-
-
-def _may_start_workers(workers: int) -> bool:
-    """False, with a warning, in a daemonic process (a Dask or multiprocessing worker): it may not start processes."""
-    if multiprocessing.current_process().daemon:
-        log.warning("workers = %d ignored: this process is a daemon (a Dask or multiprocessing worker), which may "
-                    "not start processes; publishing here instead (the same bytes)", workers)
-        return False
-    return True
 
 
 def _record(con, result: DayResult, run_id: str, progress: Progress | None) -> DayResult:

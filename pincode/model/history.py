@@ -32,10 +32,17 @@ from torch import nn
 
 from pincode.model.geometry import wrap_angle
 from pincode.model.mlp import mlp, zero_last
-from pincode.model.online_calibration import fit_recent
+from pincode.model.online_calibration import fit_recent, step_pairs
 
 STEP_FEATURES = 7
 """Per-step inputs: ``dx, dy, dtheta, v, omega, dx - v dt, dtheta - omega dt`` (scaled)."""
+
+
+def recent(history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor) -> torch.Tensor:
+    """``(B, R, Hh + 1, 5)``: ``history (B, R, Hh, 5)`` followed by the initial state (``(B, R, 3)`` pose and
+    ``(B, R, 2)`` controls at ``t = 0``)."""
+    now = torch.cat((initial_pose, initial_controls), dim=-1).unsqueeze(2).to(history.dtype)
+    return torch.cat((history, now), dim=2)
 
 
 def history_steps(history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor, dt_s: float,
@@ -50,12 +57,11 @@ def history_steps(history: torch.Tensor, initial_pose: torch.Tensor, initial_con
     Returns:
         ``(B, R, Hh, STEP_FEATURES)`` features (zero where invalid) and ``(B, R, Hh)`` bool validity.
     """
-    now = torch.cat((initial_pose, initial_controls), dim=-1).unsqueeze(2).to(history.dtype)
-    seq = torch.cat((history, now), dim=2)  # (B, R, Hh + 1, 5)
-    a, b = seq[:, :, :-1], seq[:, :, 1:]
-    valid = torch.isfinite(a).all(-1) & torch.isfinite(b).all(-1)
-    a = torch.where(valid.unsqueeze(-1), a, torch.zeros_like(a))
-    b = torch.where(valid.unsqueeze(-1), b, torch.zeros_like(b))
+    return _step_features(recent(history, initial_pose, initial_controls), dt_s, v_std, omega_std)
+
+
+def _step_features(seq: torch.Tensor, dt_s: float, v_std: float, omega_std: float) -> tuple[torch.Tensor, torch.Tensor]:
+    a, b, valid = step_pairs(seq)
     dxs, dys = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
     c, s = torch.cos(a[..., 2]), torch.sin(a[..., 2])
     dx, dy = c * dxs + s * dys, -s * dxs + c * dys
@@ -115,16 +121,15 @@ class HistoryEncoder(nn.Module):
             with ``calibrate``, the fit's deviation from the prior (in scale units and ``omega_std``)
             and ``log1p`` of its moving steps; and the ``(B, R, 3)`` fit ``(a, b, c)``.
         """
-        history = history[:, :, history.shape[2] - self.history_s:]
-        feats, valid = history_steps(history, initial_pose, initial_controls, dt_s, self.v_std, self.omega_std)
+        seq = recent(history[:, :, history.shape[2] - self.history_s:], initial_pose, initial_controls)
+        feats, valid = _step_features(seq, dt_s, self.v_std, self.omega_std)
         weight = valid.to(feats.dtype).unsqueeze(-1)
         count = weight.sum(dim=2)
         pooled = (self.step(feats) * weight).sum(dim=2) / count.clamp_min(1.0)
         parts = [pooled, count / self.history_s]
         fit = None
         if self.calibrate:
-            now = torch.cat((initial_pose, initial_controls), dim=-1).unsqueeze(2).to(history.dtype)
-            fit, moving = fit_recent(torch.cat((history, now), dim=2), self.prior, dt_s)
+            fit, moving = fit_recent(seq, self.prior, dt_s)
             fit = fit.detach()
             parts += [(fit[..., :2] - self.prior[:2]), ((fit[..., 2] - self.prior[2]) / self.omega_std).unsqueeze(-1),
                       torch.log1p(moving.to(pooled.dtype)).unsqueeze(-1) / 5.0]
@@ -156,6 +161,18 @@ class HistoryEncoder(nn.Module):
 def history_needed_s(model) -> int:
     """Seconds of history ``model.forecast`` needs (0 for every model without a history encoder)."""
     return int(getattr(model, "history_s", 0) or 0)
+
+
+def standing_history(model, pose0: torch.Tensor) -> dict[str, torch.Tensor]:
+    """``{"history": ...}`` for a model that reads the robots' past (``history_s > 0``), else ``{}``:
+    each robot standing at its initial pose ``(B, R, 3)`` for ``history_s`` s (the benches' stand-in for
+    a logged past; the encoder's cost does not depend on the values)."""
+    need = history_needed_s(model)
+    if not need:
+        return {}
+    b, r, _ = pose0.shape
+    still = torch.cat((pose0, torch.zeros(b, r, 2, dtype=pose0.dtype)), dim=-1)
+    return {"history": still.unsqueeze(2).expand(b, r, need, 5).contiguous()}
 
 
 def history_kwargs(batch) -> dict[str, torch.Tensor]:

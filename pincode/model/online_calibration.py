@@ -23,14 +23,20 @@ from __future__ import annotations
 
 import torch
 
+from pincode.data.calibration import HEADING_GATE_RAD, LENGTH_GATE_FACTOR, LENGTH_GATE_M, MOVING_OMEGA, MOVING_V
 from pincode.model.geometry import wrap_angle
 
 PRIOR_STEPS = 400.0
 """Strength of the ridge prior (see the module docstring)."""
-HEADING_GATE_RAD = 1.0
-LENGTH_GATE_FACTOR, LENGTH_GATE_M = 3.0, 0.5
-"""Gross gates, as :mod:`pincode.data.calibration`: a step whose heading change is more than 1 rad
-off its odometry, or longer than ``3 max|v| dt + 0.5 m``, is a localisation jump, not evidence."""
+
+
+def step_pairs(seq: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The one-second steps of ``seq (B, R, S, 5)``: ``(first, second, valid)``, ``(B, R, S - 1, 5)`` twice
+    (zero where a sample is not logged) and ``(B, R, S - 1)`` bool, both samples logged."""
+    a, b = seq[:, :, :-1], seq[:, :, 1:]
+    valid = torch.isfinite(a).all(-1) & torch.isfinite(b).all(-1)
+    keep = valid.unsqueeze(-1)
+    return torch.where(keep, a, torch.zeros_like(a)), torch.where(keep, b, torch.zeros_like(b)), valid
 
 
 def fit_recent(seq: torch.Tensor, prior: torch.Tensor, dt_s: float,
@@ -46,25 +52,19 @@ def fit_recent(seq: torch.Tensor, prior: torch.Tensor, dt_s: float,
     Returns:
         ``(B, R, 3)`` the fit, and ``(B, R)`` the number of usable moving steps (evidence for the scales).
     """
-    a_, b_ = seq[:, :, :-1], seq[:, :, 1:]
-    ok = torch.isfinite(a_).all(-1) & torch.isfinite(b_).all(-1)
-    a_ = torch.where(ok.unsqueeze(-1), a_, torch.zeros_like(a_))
-    b_ = torch.where(ok.unsqueeze(-1), b_, torch.zeros_like(b_))
+    a_, b_, ok = step_pairs(seq)
     dtheta = wrap_angle(b_[..., 2] - a_[..., 2])
     mid = a_[..., 2] + 0.5 * dtheta
     dx, dy = b_[..., 0] - a_[..., 0], b_[..., 1] - a_[..., 1]
     ds = dx * torch.cos(mid) + dy * torch.sin(mid)
     v_avg, w_avg = 0.5 * (a_[..., 3] + b_[..., 3]), 0.5 * (a_[..., 4] + b_[..., 4])
     omega_dt = w_avg * dt_s
-    half = 0.5 * dtheta
-    sinc = torch.where(half.abs() > 1e-6, torch.sin(half) / torch.where(half.abs() > 1e-6, half, torch.ones_like(half)),
-                       torch.ones_like(half))
-    v_dt = v_avg * dt_s * sinc
+    v_dt = v_avg * dt_s * torch.sinc(dtheta / (2 * torch.pi))  # torch.sinc(x) = sin(pi x) / (pi x)
     v_max = torch.maximum(a_[..., 3].abs(), b_[..., 3].abs())
     ok = ok & (wrap_angle(dtheta - omega_dt).abs() <= HEADING_GATE_RAD) \
         & (torch.hypot(dx, dy) <= LENGTH_GATE_FACTOR * v_max * dt_s + LENGTH_GATE_M)
     w = ok.to(seq.dtype)
-    moving = (((v_avg.abs() > 0.05) | (w_avg.abs() > 0.05)) & ok).sum(-1)
+    moving = (((v_avg.abs() > MOVING_V) | (w_avg.abs() > MOVING_OMEGA)) & ok).sum(-1)
     a0, b0, c0 = prior[0], prior[1], prior[2]
     la, lb, lc = 0.01 * prior_steps, 0.01 * prior_steps, prior_steps
     a = ((w * ds * v_dt).sum(-1) + la * a0) / ((w * v_dt * v_dt).sum(-1) + la)

@@ -101,3 +101,23 @@ def expected_top2(r: int) -> list[str]:
     if r <= 880:
         return ["a", "b"]
     return ["b", "a"]
+
+
+def lake_1hz_rows(lake: Path):
+    """The lake's ``poses_1hz`` rows as a DataFrame indexed by ``(robot_id, t)`` [epoch s], sorted."""
+    from pincode.lake.duck import connect
+
+    con = connect()
+    rows = con.execute(f"select robot_id, segment_id, epoch_us(ts) // 1000000 as t, x, y, theta, v, omega "
+                       f"from read_parquet('{lake}/poses_1hz/date=*/part-*.parquet')").df()
+    con.close()
+    return rows.set_index(["robot_id", "t"]).sort_index()
+
+
+@pytest.fixture
+def two_day_lake(raw_lake):
+    """The four hand-computed movers on day 0 and again (shifted) on day 1: one train, one val day."""
+    first = movers(epoch_s(DAY0, 3600))
+    second = movers(epoch_s(DAY0, 86400 + 7200))
+    records = {k: {c: np.concatenate([first[k][c], second[k][c]]) for c in first[k]} for k in first}
+    return raw_lake(records)

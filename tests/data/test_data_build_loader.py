@@ -8,25 +8,15 @@ import pandas as pd
 import pytest
 import torch
 
-from conftest import DAY0, epoch_s, movers
+from conftest import DAY0, lake_1hz_rows
 from pincode.cli import main
 from pincode.data.batch import WindowBatch
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.loader import collate_windows, open_dataset
 from pincode.data.stats import NormStats
-from pincode.lake.duck import connect
 
 W = 240
-
-
-@pytest.fixture
-def two_day_lake(raw_lake):
-    """The four hand-computed movers on day 0 and again (shifted) on day 1: one train, one val day."""
-    first = movers(epoch_s(DAY0, 3600))
-    second = movers(epoch_s(DAY0, 86400 + 7200))
-    records = {k: {c: np.concatenate([first[k][c], second[k][c]]) for c in first[k]} for k in first}
-    return raw_lake(records)
 
 
 @pytest.fixture
@@ -60,11 +50,7 @@ def test_layout_manifest_and_second_build_is_a_noop(built, two_day_lake, tmp_pat
 def test_window_tensors_equal_the_1hz_rows_of_the_indexed_robots(built, two_day_lake):
     ds = open_dataset(built.path)
     index = pd.read_parquet(built.path / "index.parquet")
-    con = connect()
-    rows = con.execute(f"select robot_id, epoch_us(ts) // 1000000 as t, x, y, theta, v, omega "
-                       f"from read_parquet('{two_day_lake}/poses_1hz/date=*/part-*.parquet')").df()
-    con.close()
-    lookup = rows.set_index(["robot_id", "t"]).sort_index()
+    lookup = lake_1hz_rows(two_day_lake)
     for split in ("train", "val"):
         for i in (0, ds.n_windows(split) // 2, ds.n_windows(split) - 1):
             batch = ds.window(split, i)

@@ -5,21 +5,13 @@ import pandas as pd
 import pytest
 import torch
 
-from conftest import DAY0, epoch_s, movers
+from conftest import lake_1hz_rows
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.loader import open_dataset
 from pincode.errors import DataError
-from pincode.lake.duck import connect
 
 H = 30
-
-
-@pytest.fixture
-def two_day_lake(raw_lake):
-    first = movers(epoch_s(DAY0, 3600))
-    second = movers(epoch_s(DAY0, 86400 + 7200))
-    return raw_lake({k: {c: np.concatenate([first[k][c], second[k][c]]) for c in first[k]} for k in first})
 
 
 @pytest.fixture
@@ -47,11 +39,7 @@ def test_history_rows_are_the_lake_rows_before_the_start_or_nan(pair, two_day_la
     _, hist = pair
     ds = open_dataset(hist.path)
     index = pd.read_parquet(hist.path / "index.parquet")
-    con = connect()
-    rows = con.execute(f"select robot_id, segment_id, epoch_us(ts) // 1000000 as t, x, y, theta, v, omega "
-                       f"from read_parquet('{two_day_lake}/poses_1hz/date=*/part-*.parquet')").df()
-    con.close()
-    lookup = rows.set_index(["robot_id", "t"]).sort_index()
+    lookup = lake_1hz_rows(two_day_lake)
     seen_nan = seen_full = 0
     for split in ("train", "val"):
         for i in range(ds.n_windows(split)):
