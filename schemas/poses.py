@@ -13,6 +13,8 @@ import pyarrow as pa_
 import pyarrow.compute as pc
 from pandera.api.pyarrow.types import PyArrowData
 
+from pincode.core.channels import SERIES
+
 
 def _finite(table: pa_.Table, column: str) -> bool:
     """Every non-null value of ``column`` is finite."""
@@ -35,7 +37,7 @@ class Poses(pa.DataFrameModel):
 
     @pa.dataframe_check(error="x, y, theta, v, omega are finite")
     def all_finite(cls, data: PyArrowData) -> bool:
-        return all(_finite(data.table, c) for c in ("x", "y", "theta", "v", "omega"))
+        return all(_finite(data.table, c) for c in SERIES)
 
     @pa.dataframe_check(error="theta > -pi (the wrap is (-pi, pi])")
     def theta_open_below(cls, data: PyArrowData) -> bool:

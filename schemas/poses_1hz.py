@@ -13,6 +13,8 @@ import pyarrow as pa_
 import pyarrow.compute as pc
 from pandera.api.pyarrow.types import PyArrowData
 
+from pincode.core.channels import SERIES
+
 FINITE = {"min_value": -1e7, "max_value": 1e7}
 
 
@@ -39,7 +41,7 @@ class Poses1Hz(pa.DataFrameModel):
 
     @pa.dataframe_check(error="every value of x, y, theta, v, omega is finite")
     def all_finite(cls, data: PyArrowData) -> bool:
-        return all(_finite(data.table, c) for c in ("x", "y", "theta", "v", "omega"))
+        return all(_finite(data.table, c) for c in SERIES)
 
     @pa.dataframe_check(error="ts is on whole seconds")
     def whole_seconds(cls, data: PyArrowData) -> bool:

@@ -16,6 +16,8 @@ import pandas as pd
 import pandera.pandas as pa
 from pandera.typing.pandas import Series
 
+from pincode.core.channels import POSE, SERIES
+
 #: Row rules in priority order: a row that breaks several is quarantined under the first.
 ROW_RULES = (
     "ts_unparseable", "ts_too_early", "ts_in_future", "ts_outside_declared_range",
@@ -43,7 +45,7 @@ class RawLog(pa.DataFrameModel):
     def robot_id_not_empty(cls, s: Series[str]) -> Series[bool]:
         return s.str.len() > 0
 
-    @pa.check("x", "y", "theta", "v", "omega", name="not_finite")
+    @pa.check(*SERIES, name="not_finite")
     def finite(cls, s: Series[float]) -> Series[bool]:
         return pd.Series(np.isfinite(s.to_numpy()), index=s.index)
 
@@ -107,7 +109,7 @@ def raw_log_suspects(frame: pd.DataFrame, *, site_bounds_m: tuple[float, ...], m
             bad |= ~np.isnat(ts_us) & ((ts_us < d0) | (ts_us >= d1))
         rid = frame["robot_id"]
         bad |= (rid.isna() | (rid.str.len() == 0)).to_numpy(dtype=bool, na_value=True)
-        x, y, theta = (frame[c].to_numpy(dtype=np.float64) for c in ("x", "y", "theta"))
+        x, y, theta = (frame[c].to_numpy(dtype=np.float64) for c in POSE)
         bad |= ~np.isfinite(x) | ~np.isfinite(y) | ~np.isfinite(theta)
         if site_bounds_m:
             x0, y0, x1, y1 = site_bounds_m

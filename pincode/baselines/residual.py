@@ -21,7 +21,8 @@ import torch
 from torch import nn
 
 from pincode.baselines.spec import NetSpec
-from pincode.baselines.unicycle import check_forecast_inputs, integrate_unicycle, wrap_angle
+from pincode.baselines.unicycle import check_forecast_inputs, integrate_unicycle
+from pincode.core.angles import wrap_angle
 from pincode.errors import DataError
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from pincode.config import require
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 
 LAYOUTS = ("per_robot", "joint")
 RESIDUALS = ("increments", "unicycle")
@@ -44,7 +44,7 @@ class NetSpec:
     """Transformer attention heads (``width`` must be a multiple)."""
     ff_width: int = 0
     """Transformer feed-forward hidden width; 0 means ``2 * width`` (tuned to match parameter counts)."""
-    scales: ModelStats = ModelStats()
+    scales: NormStats = NormStats()
     """Input and output scales (train-split stats)."""
 
     def __post_init__(self) -> None:
@@ -91,5 +91,5 @@ class NetSpec:
     def from_dict(cls, data: dict) -> "NetSpec":
         """Inverse of :meth:`to_dict`."""
         data = dict(data)
-        data["scales"] = ModelStats(**data.get("scales", {}))
+        data["scales"] = NormStats(**data.get("scales", {}))
         return cls(**data)

@@ -27,7 +27,7 @@ from pincode.baselines.config import BaselineConfig
 from pincode.baselines.registry import LEARNED, build_learned
 from pincode.baselines.sizing import count_parameters, match_width
 from pincode.baselines.spec import NetSpec
-from pincode.model.stats import ModelStats, model_stats
+from pincode.core.stats import NormStats
 from pincode.config import as_dict, load_section
 from pincode.errors import ConfigError, DataError
 
@@ -68,7 +68,7 @@ def cde_active_parameters(model_config: Any, robots: int, stats: Any) -> int:
         return PINCoDE(config, stats).n_parameters("vector_field")
 
 
-def baseline_spec(name: str, learned: BaselineConfig, robots: int, scales: ModelStats, target: int) -> NetSpec:
+def baseline_spec(name: str, learned: BaselineConfig, robots: int, scales: NormStats, target: int) -> NetSpec:
     """The spec of baseline ``name`` sized to ``target`` parameters (``learned.width`` when target is 0)."""
     if name not in LEARNED:
         raise ConfigError(f"train_baseline: {name!r} is not a learned baseline; choose one of {', '.join(LEARNED)}")
@@ -113,7 +113,7 @@ def train_baseline(name: str, dataset_path: str | Path, config: BaselineTraining
         raise DataError(f"train_baseline {name}: horizon {tc.horizon_s} s is longer than the dataset's "
                         f"{dataset.window_s} s windows")
     st = dataset.stats
-    scales = model_stats(st)
+    scales = NormStats.coerce(st)
     target = learned.target_params or cde_active_parameters(mc, dataset.top_n, st)
     torch.manual_seed(tc.seed)
     spec = baseline_spec(name, learned, dataset.top_n, scales, target)

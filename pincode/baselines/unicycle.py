@@ -9,16 +9,11 @@ time.
 
 from __future__ import annotations
 
-import math
 
 import torch
 
 from pincode.errors import DataError
-
-
-def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
-    """Angles [rad] wrapped to ``(-pi, pi]`` (any shape)."""
-    return math.pi - torch.remainder(math.pi - angle, 2 * math.pi)
+from pincode.core.angles import wrap_angle
 
 
 def check_forecast_inputs(initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> None:

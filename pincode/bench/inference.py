@@ -40,6 +40,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from pincode.bench import machine
 from pincode.bench.peak import matmul_flops_per_s
 from pincode.bench.progress import BenchProgress
+from pincode.core.stats import NormStats
 from pincode.bench.timing import median_seconds, timed_runs
 from pincode.bench.torchcde_reference import TorchcdeReference
 from pincode.config import load_section, require
@@ -55,7 +56,7 @@ PAPER_MODEL = ModelConfig(layout="joint", n_robots=10, latent_per_robot=3, ae_hi
 CHAMPION_PROFILE = "demo"
 """The profile whose ``[model]`` is the champion layout the demo trains and promotes (per_robot)."""
 
-BENCH_STATS = {"x_mean": 50.0, "y_mean": 30.0, "pos_std": 20.0, "v_std": 0.6, "omega_std": 0.4}
+BENCH_STATS = NormStats(x_mean=50.0, y_mean=30.0, pos_std=20.0, v_std=0.6, omega_std=0.4)
 """Normalisation stats of a warehouse floor of about 100 x 60 m (only scales matter for speed)."""
 
 TARGET_X_TORCHCDE = 1.0

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import torch
 
-from pincode.channels import DT_S
+from pincode.core.channels import DT_S
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pincode.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
+from pincode.core.channels import SERIES
 from pincode.data.config import DatasetConfig
 from pincode.data.partitions import digest, in_range, list_days, sha256_file
 from pincode.data.resample import PART, SIDECAR, resample_lake
@@ -226,7 +227,7 @@ def build_dataset(lake: str | Path, out_root: str | Path, config: DatasetConfig,
             "lake": str(lake), "lake_snapshot": digest(snapshot), "partitions": snapshot,
             "config": dataclasses.asdict(config),
             "window_s": config.window_s, "slide_s": config.slide_s, "top_n": config.top_n,
-            "history_s": config.history_s, "channels": ["x", "y", "theta", "v", "omega"], "series_rows": runs.rows, "runs": int(runs.start_s.shape[0]),
+            "history_s": config.history_s, "channels": list(SERIES), "series_rows": runs.rows, "runs": int(runs.start_s.shape[0]),
             "splits": split_meta, "robots": int(np.unique(robot_ids.astype(str)).shape[0]),
             "skipped": sel.skipped, "stats": stats.to_dict(), "resample": resampled.to_dict(),
         }

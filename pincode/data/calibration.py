@@ -58,7 +58,7 @@ import numpy as np
 import torch
 
 from pincode.atomic import write_text_atomic
-from pincode.data.spline import wrap_angle
+from pincode.core.angles import wrap_angle
 from pincode.errors import DataError
 
 if TYPE_CHECKING:
@@ -448,7 +448,7 @@ def fit_calibration(dataset: "Dataset", min_steps: int = 600, progress: "Progres
     Raises:
         DataError: no train split, or no usable step.
     """
-    from pincode.channels import DT_S
+    from pincode.core.channels import DT_S
 
     if min_steps < 1:
         raise ValueError(f"min_steps must be >= 1, got {min_steps}")

@@ -18,7 +18,7 @@ import torch
 
 from pincode.data.batch import WindowBatch
 from pincode.data.build import FORMAT, MANIFEST
-from pincode.data.stats import NormStats
+from pincode.core.stats import NormStats
 from pincode.errors import DataError
 
 

@@ -40,6 +40,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pincode.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
+from pincode.core.channels import POSE
 from pincode.data.config import DatasetConfig
 from pincode.data.partitions import day_folder, digest, file_stat_fingerprint, in_range, list_days, sha256_file
 from pincode.data.spline import dedupe_sorted, resample_segment, segment_bounds, spikes, step_speed
@@ -241,7 +242,7 @@ def _sorted_records(data: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     order = np.lexsort((ts_us, code))
     pose = np.empty((order.shape[0], 3))
     controls = np.empty((order.shape[0], 2))
-    for k, c in enumerate(("x", "y", "theta")):
+    for k, c in enumerate(POSE):
         pose[:, k] = np.asarray(data[c], dtype=np.float64)[order]
     for k, c in enumerate(("v", "omega")):
         controls[:, k] = np.ma.filled(np.ma.asarray(data[c], dtype=np.float64), np.nan)[order]

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
+from pincode.core.channels import SERIES
 from pincode.errors import DataError
 from pincode.sqlfiles import load_sql
 
@@ -134,7 +135,7 @@ def write_series(con, path: Path, runs: Runs, days: dict[dt.date, list[Path]], c
             dest = np.asarray(got["dest"], dtype=np.int64)
             if dest.size:
                 series[dest] = np.column_stack([np.asarray(got[c], dtype=np.float32)
-                                                for c in ("x", "y", "theta", "v", "omega")])
+                                                for c in SERIES])
     finally:
         con.unregister("runs")
     required = runs.window_rows if runs.history_s else None

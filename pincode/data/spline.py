@@ -22,10 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-
-def wrap_angle(theta: np.ndarray) -> np.ndarray:
-    """Angles [rad] wrapped to (-pi, pi] (``-pi`` maps to ``pi``)."""
-    return np.pi - np.mod(np.pi - theta, 2.0 * np.pi)
+from pincode.core.angles import wrap_angle
 
 
 def dedupe_sorted(t: np.ndarray, min_dt: float = 0.0) -> np.ndarray:

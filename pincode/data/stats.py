@@ -1,49 +1,10 @@
-"""Normalisation statistics of a dataset, computed on the train split only."""
+"""Normalisation statistics of a dataset, computed on the train split only (:class:`pincode.core.stats.NormStats`)."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import numpy as np
 
-
-@dataclass(frozen=True)
-class NormStats:
-    """Means and spreads of the train split's samples (SI units).
-
-    Attributes:
-        x_mean: mean x [m].
-        y_mean: mean y [m].
-        pos_std: pooled standard deviation of x and y about their means [m].
-        v_std: standard deviation of v [m/s].
-        omega_std: standard deviation of omega [rad/s].
-    """
-
-    x_mean: float
-    y_mean: float
-    pos_std: float
-    v_std: float
-    omega_std: float
-
-    def __post_init__(self) -> None:
-        for name, value in asdict(self).items():
-            if not np.isfinite(value):
-                raise ValueError(f"NormStats.{name} must be finite, got {value}")
-        for name in ("pos_std", "v_std", "omega_std"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"NormStats.{name} must be > 0, got {getattr(self, name)}")
-
-    def to_dict(self) -> dict[str, float]:
-        """``{field: float}``."""
-        return {k: float(v) for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, values: dict[str, float]) -> "NormStats":
-        """Inverse of :meth:`to_dict`; unknown or missing keys are an error."""
-        expected = set(cls.__dataclass_fields__)
-        if set(values) != expected:
-            raise ValueError(f"NormStats keys must be {sorted(expected)}, got {sorted(values)}")
-        return cls(**{k: float(values[k]) for k in expected})
+from pincode.core.stats import NormStats
 
 
 MIN_STD = 1e-6

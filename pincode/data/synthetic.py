@@ -15,8 +15,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from pincode.core.channels import SERIES
 from pincode.data.partitions import day_folder
-from pincode.data.spline import wrap_angle
+from pincode.core.angles import wrap_angle
 
 RAW_SCHEMA = pa.schema([
     ("robot_id", pa.string()), ("ts", pa.timestamp("us", tz="UTC")),
@@ -60,7 +61,7 @@ def write_synthetic_lake(lake: str | Path, days: int, robots: int, seed: int = 0
             tables.append(pa.table({
                 "robot_id": pa.array([name] * n, pa.string()),
                 "ts": pa.array(np.round(rec["t"][inside] * 1e6).astype(np.int64), pa.timestamp("us", tz="UTC")),
-                **{c: rec[c][inside] for c in ("x", "y", "theta", "v", "omega")},
+                **{c: rec[c][inside] for c in SERIES},
                 "source_file": pa.array(["synthetic"] * n, pa.string()),
             }, schema=RAW_SCHEMA))
             total += n

@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from pincode.core.channels import POSE
 from pincode.data.batch import WindowBatch
 from pincode.errors import DataError
 from pincode.eval.config import EvalConfig
@@ -175,7 +176,7 @@ def read_plans(plans_dir: str | Path) -> Plans:
     seconds = (pd.to_datetime(plans["planned_ts"], utc=True) - EPOCH).dt.total_seconds().to_numpy()
     plans = plans.assign(_s=seconds).sort_values(["robot_id", "_s"], kind="stable")
     plans = plans.drop_duplicates(["robot_id", "_s"], keep="last")
-    by_robot = {str(robot): (g[["x", "y", "theta"]].to_numpy(np.float64), g["_s"].to_numpy(np.float64))
+    by_robot = {str(robot): (g[list(POSE)].to_numpy(np.float64), g["_s"].to_numpy(np.float64))
                 for robot, g in plans.groupby("robot_id", sort=False)}
     return Plans(by_robot)
 

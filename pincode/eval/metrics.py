@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from pincode.baselines.unicycle import wrap_angle
+from pincode.core.angles import wrap_angle
 from pincode.errors import DataError
 
 QUANTILES = (0.5, 0.9, 0.99)

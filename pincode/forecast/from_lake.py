@@ -37,6 +37,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from pincode.core.channels import SERIES
 from pincode.errors import DataError, PincodeError
 from pincode.forecast.plans import PlanKinematics
 from pincode.forecast.service import REST_TO_REST, FloorRequest, Forecaster, forecast_table, prepare_request
@@ -229,7 +230,7 @@ def read_history(con, at: pd.Timestamp, robots: list[str], history_s: int, serie
     latest = rows.groupby("robot_id")["segment_id"].last()
     segment = rows["robot_id"].map(lambda r: now.get(r, latest.get(r)))
     kept = rows[rows["segment_id"].to_numpy() == segment.to_numpy()].drop(columns="segment_id")
-    for column in ("x", "y", "theta", "v", "omega"):
+    for column in SERIES:
         kept[column] = pd.to_numeric(kept[column], errors="coerce").astype(np.float64)
     return kept.reset_index(drop=True)
 
@@ -296,7 +297,7 @@ def read_floor(con, lake: Path, at, robots: list[str] | None = None,
             r = near.loc[robot]
             rows.append((robot, pd.Timestamp(int(r.ts_us), unit="us", tz="UTC"), r.x, r.y, r.theta, r.v, r.omega, "poses"))
     initial = pd.DataFrame(rows, columns=["robot_id", "ts", "x", "y", "theta", "v", "omega", "source"])
-    for column in ("x", "y", "theta", "v", "omega"):
+    for column in SERIES:
         initial[column] = pd.to_numeric(initial[column], errors="coerce").astype(np.float64)
     return LakeFloor(at=at, initial=initial, lake_range=(first, last), absent=absent,
                      series=series[series["robot_id"].isin(set(wanted))].reset_index(drop=True))
@@ -325,7 +326,7 @@ def logged_series(series: pd.DataFrame, robot_ids: np.ndarray, horizon_s: int) -
         step = series["step"].to_numpy(np.int64)
         keep = (rows.notna() & (step >= 0) & (step <= horizon_s)).to_numpy()
         r, k = rows[keep].to_numpy(np.int64), step[keep]
-        values[r, k] = series.loc[keep, ["x", "y", "theta", "v", "omega"]].to_numpy(np.float64)
+        values[r, k] = series.loc[keep, list(SERIES)].to_numpy(np.float64)
         segment[r, k] = series["segment_id"].to_numpy(np.int64)[keep]
     whole = (segment == segment[:, :1]) & (segment[:, :1] >= 0) & np.isfinite(values).all(axis=2)
     broken = ~whole

@@ -17,9 +17,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from pincode.core.channels import SERIES
 from pincode.errors import PincodeError
 
-HISTORY_VALUES = ("x", "y", "theta", "v", "omega")
+HISTORY_VALUES = SERIES
 """The value columns of a history row, in the order the model reads them."""
 
 

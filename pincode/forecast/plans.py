@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pincode.config import require
+from pincode.core.angles import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -95,11 +96,6 @@ def _rest_to_rest(waypoints: np.ndarray, arrival_s: np.ndarray, boundaries: np.n
     angle = np.sign(turn) * _progress(local, np.abs(turn), t_rot, ta_rot, vp_rot, kin.alpha_radps2)
     dist = np.sign(drive) * _progress(local - t_rot, np.abs(drive), t_drv, ta_drv, vp_drv, kin.a_mps2)
     return dist.sum(axis=1), angle.sum(axis=1)
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Angles wrapped to (-pi, pi] [rad]."""
-    wrapped = np.mod(np.asarray(angle) + np.pi, 2 * np.pi) - np.pi
-    return np.where(wrapped == -np.pi, np.pi, wrapped)
 
 
 def controls_from_waypoints(waypoints: np.ndarray, arrival_s: np.ndarray, start_s: float, horizon_s: int,

@@ -43,6 +43,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from pincode.core.channels import POSE
 from pincode.errors import PincodeError
 from pincode.forecast.grouping import balanced_groups
 from pincode.forecast.history import history_array, require_history
@@ -314,7 +315,7 @@ def _initial_rows(initial: pd.DataFrame) -> np.ndarray:
         dup = initial.loc[initial["robot_id"].duplicated(), "robot_id"].iloc[0]
         raise PincodeError(f"initial poses: robot {dup!r} appears more than once")
     robot_ids = initial["robot_id"].astype(str).to_numpy()
-    _require_finite(initial[["x", "y", "theta"]].to_numpy(np.float64), robot_ids, "initial poses")
+    _require_finite(initial[list(POSE)].to_numpy(np.float64), robot_ids, "initial poses")
     return robot_ids
 
 
@@ -368,7 +369,7 @@ def _controls_from_plan(waypoints: pd.DataFrame, robot_ids: np.ndarray, horizon_
         if legs is None:
             continue  # no plan: the robot stands
         try:
-            out[i] = controls_from_waypoints(legs[["x", "y", "theta"]].to_numpy(np.float64), legs["_s"].to_numpy(), 0.0,
+            out[i] = controls_from_waypoints(legs[list(POSE)].to_numpy(np.float64), legs["_s"].to_numpy(), 0.0,
                                              horizon_s, plan)
         except ValueError as exc:
             raise PincodeError(f"waypoints of robot {robot!r}: {exc}") from exc

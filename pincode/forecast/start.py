@@ -27,8 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from pincode.core.channels import POSE
 from pincode.errors import PincodeError
-from pincode.forecast.plans import wrap_angle
+from pincode.core.angles import wrap_angle
 
 DEFAULT_TOLERANCE_S = 1.0
 """Largest ``|t_r - t0|`` [s] accepted by default for a robot's start record."""
@@ -163,7 +164,7 @@ def align_starts(initial: pd.DataFrame, tolerance_s: float = DEFAULT_TOLERANCE_S
     """
     if not (np.isfinite(tolerance_s) and tolerance_s >= 0):
         raise PincodeError(f"start tolerance: must be a number of seconds >= 0, got {tolerance_s!r}")
-    pose = np.array(initial[["x", "y", "theta"]].to_numpy(np.float64))
+    pose = np.array(initial[list(POSE)].to_numpy(np.float64))
     n = len(initial)
     has_ts = "ts" in initial.columns and initial["ts"].notna().all()
     if "ts" in initial.columns and not has_ts and initial["ts"].notna().any():

@@ -24,6 +24,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from pincode.core.channels import SERIES
 from pincode.faults import fault_point
 from pincode.lake.config import IngestConfig
 from pincode.lake.parse import parse_chunk, raw_text
@@ -123,7 +124,7 @@ def _table(frame: pd.DataFrame, rule: np.ndarray, detail: np.ndarray, raw: pa.Ar
         "file_row": pa.array(frame["file_row"].to_numpy(), type=pa.int64()),
         "robot_id": pa.array(frame["robot_id"], type=pa.string(), from_pandas=True),
         "ts": pa.array(frame["ts"], type=pa.timestamp("us", tz="UTC"), from_pandas=True),
-        **{c: pa.array(frame[c].to_numpy(), type=pa.float64(), from_pandas=True) for c in ("x", "y", "theta", "v", "omega")},
+        **{c: pa.array(frame[c].to_numpy(), type=pa.float64(), from_pandas=True) for c in SERIES},
         "raw": raw,
     }, schema=LANDED_SCHEMA)
 

@@ -10,14 +10,16 @@ timestamps (naive ones are taken as UTC), ISO-8601 text, and epoch seconds (numb
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.compute as pc
 
-NUMERIC = ("x", "y", "theta", "v", "omega")
+from pincode.core.angles import wrap_angle
+from pincode.core.channels import SERIES
+
+NUMERIC = SERIES
 #: |epoch seconds| beyond this cannot be a timestamp in microseconds (int64 overflow, year ~292000).
 MAX_EPOCH_S = 9.0e12
 
@@ -32,12 +34,6 @@ class ParsedChunk:
     """Object array: the parse rule each row broke, or None."""
     detail: np.ndarray
     """Object array: a reason for each marked row, or None."""
-
-
-def wrap_angle(theta: np.ndarray) -> np.ndarray:
-    """Wrap radians to (-pi, pi]: ``pi`` stays ``pi``, ``-pi`` becomes ``pi``."""
-    with np.errstate(invalid="ignore"):  # NaN and inf stay NaN; the row rules quarantine them
-        return math.pi - np.mod(math.pi - theta, 2 * math.pi)
 
 
 def _mark(rule: np.ndarray, detail: np.ndarray, mask: np.ndarray, name: str, text: str) -> None:

@@ -45,6 +45,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from pincode.atomic import remove_dir_atomic, replace_dir_atomic
+from pincode.core.channels import SERIES
 from pincode.errors import DataError
 from pincode.faults import fault_point
 from pincode.lake import layout
@@ -135,7 +136,7 @@ def sort_day(table: pa.Table) -> pa.Table:
     columns = {
         "robot_id": pc.take(names, pa.array(by_name[code[order]])),
         "ts": pc.take(table["ts"], taken),
-        **{c: pc.take(table[c], taken) for c in ("x", "y", "theta", "v", "omega")},
+        **{c: pc.take(table[c], taken) for c in SERIES},
         "source_file": pc.take(files.dictionary, pc.take(files.indices, taken)),
     }
     return pa.table(columns).cast(POSES_SCHEMA)

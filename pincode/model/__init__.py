@@ -2,7 +2,7 @@
 
 Public API::
 
-    ModelConfig, ModelStats, model_stats      configuration and normalisation
+    ModelConfig                                configuration (stats: ``pincode.core.NormStats``)
     PINCoDE                                    the forecaster (``forecast(initial_pose, controls, dt_s)``)
     PoseAutoencoder, VectorField               its parts
     LatentSolver, TorchcdeRK4                  the solver interface and its torchcde backend
@@ -20,8 +20,6 @@ from typing import Any
 
 _EXPORTS = {
     "ModelConfig": "pincode.model.config",
-    "ModelStats": "pincode.model.stats",
-    "model_stats": "pincode.model.stats",
     "PINCoDE": "pincode.model.pincode_model",
     "PoseAutoencoder": "pincode.model.autoencoder",
     "VectorField": "pincode.model.vector_field",

@@ -5,7 +5,7 @@ A folder::
     MODEL/
       weights.safetensors   every parameter, by its state_dict name (fp32)
       config.json           {"format": 1, "kind": "pincode", "model": {ModelConfig},
-                             "stats": {ModelStats}, "code_version": {...},
+                             "stats": {NormStats}, "code_version": {...},
                              "weights_sha256": "<hex of weights.safetensors>"}
 
 :func:`load_artifact` rebuilds the model from our own code (``ModelConfig`` -> ``PINCoDE``), checks
@@ -32,7 +32,7 @@ from pincode.config import from_mapping
 from pincode.errors import DataError
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 
 FORMAT = 1
 WEIGHTS = "weights.safetensors"
@@ -112,7 +112,7 @@ def load_artifact(folder: str | Path) -> PINCoDE:
     if sha256_file(weights) != document.get("weights_sha256"):
         raise DataError(f"model artifact {folder}: {WEIGHTS} does not match the SHA-256 recorded in {CONFIG}")
     config = from_mapping(ModelConfig, document["model"], f"model artifact {folder / CONFIG} [model]")
-    stats = from_mapping(ModelStats, document["stats"], f"model artifact {folder / CONFIG} [stats]")
+    stats = from_mapping(NormStats, document["stats"], f"model artifact {folder / CONFIG} [stats]")
     model = PINCoDE(config, stats)
     try:
         state = load_file(str(weights))

@@ -16,7 +16,7 @@ from torch import nn
 from pincode.model.config import ModelConfig
 from pincode.model.geometry import features_to_pose, pose_features
 from pincode.model.mlp import SkipMLP, mlp
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 
 FEATURES_PER_POSE = 4
 """``(x, y, cos theta, sin theta)``."""
@@ -25,7 +25,7 @@ FEATURES_PER_POSE = 4
 class PoseAutoencoder(nn.Module):
     """Encoder and decoder MLPs of ``config.ae_layers`` linear layers, hidden ``config.ae_hidden``."""
 
-    def __init__(self, config: ModelConfig, stats: ModelStats) -> None:
+    def __init__(self, config: ModelConfig, stats: NormStats) -> None:
         super().__init__()
         self.joint = config.layout == "joint"
         self.n_robots = config.n_robots

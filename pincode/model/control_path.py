@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import torch
 
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ class ControlPath:
     times: torch.Tensor
 
 
-def control_path(controls: torch.Tensor, dt_s: float, stats: ModelStats, time_scale_s: float,
+def control_path(controls: torch.Tensor, dt_s: float, stats: NormStats, time_scale_s: float,
                  joint: bool, use_controls: bool = True) -> ControlPath:
     """Build the control path from reference controls.
 

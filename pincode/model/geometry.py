@@ -10,10 +10,7 @@ import math
 
 import torch
 
-
-def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
-    """Angles wrapped to (-pi, pi] (elementwise, differentiable almost everywhere)."""
-    return torch.atan2(torch.sin(angle), torch.cos(angle))
+from pincode.core.angles import wrap_angle
 
 
 def to_local(poses: torch.Tensor, origin: torch.Tensor) -> torch.Tensor:

@@ -30,7 +30,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from pincode.model.geometry import wrap_angle
+from pincode.core.angles import wrap_angle
 from pincode.model.mlp import mlp, zero_last
 from pincode.model.online_calibration import fit_recent, step_pairs
 

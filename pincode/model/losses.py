@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import torch
 
-from pincode.model.geometry import wrap_angle
+from pincode.core.angles import wrap_angle
 
 SPEED_EPS = 1e-6
 """Added under the square root of the speed so its gradient stays finite at standstill [m^2/s^2]."""

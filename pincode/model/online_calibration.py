@@ -24,7 +24,7 @@ from __future__ import annotations
 import torch
 
 from pincode.data.calibration import HEADING_GATE_RAD, LENGTH_GATE_FACTOR, LENGTH_GATE_M, MOVING_OMEGA, MOVING_V
-from pincode.model.geometry import wrap_angle
+from pincode.core.angles import wrap_angle
 
 PRIOR_STEPS = 400.0
 """Strength of the ridge prior (see the module docstring)."""

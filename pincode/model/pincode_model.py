@@ -22,7 +22,7 @@ from pincode.model.control_path import control_path, path_channels
 from pincode.model.geometry import to_local, to_site
 from pincode.model.history import HistoryEncoder
 from pincode.model.solver import LatentSolver, TorchcdeRK4
-from pincode.model.stats import ModelStats, model_stats
+from pincode.core.stats import NormStats
 from pincode.model.vector_field import PATH_FEATURES, BoundField, PathFeatures, VectorField, neighbourhood
 
 
@@ -40,14 +40,14 @@ class PINCoDE(nn.Module):
 
     Args:
         config: the architecture.
-        stats: train-split normalisation stats (a ``NormStats``, ``ModelStats`` or mapping).
+        stats: train-split normalisation stats (a ``NormStats``, ``NormStats`` or mapping).
         solver: the CDE backend (default: ``config.solver`` at ``config.step_s``, :func:`make_solver`).
     """
 
     def __init__(self, config: ModelConfig, stats, solver: LatentSolver | None = None) -> None:
         super().__init__()
         self.config = config
-        self.stats: ModelStats = model_stats(stats)
+        self.stats: NormStats = NormStats.coerce(stats)
         self.name = config.name
         self.joint = config.layout == "joint"
         self.autoencoder = PoseAutoencoder(config, self.stats)

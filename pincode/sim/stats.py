@@ -25,6 +25,8 @@ import pyarrow.compute as pc
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
+from pincode.core.channels import SERIES
+
 PERCENTILES = (1, 5, 25, 50, 75, 95, 99)
 
 
@@ -42,13 +44,13 @@ def load_poses(path: str | Path) -> dict[str, np.ndarray]:
             ts = table.column("ts")
         cols["t"].append(ts.cast(pa.timestamp("us", tz="UTC")).cast(pa.int64()).to_numpy() / 1e6)
         cols["robot_id"].append(np.asarray(table.column("robot_id").to_numpy(zero_copy_only=False)))
-        for c in ("x", "y", "theta", "v", "omega"):
+        for c in SERIES:
             cols[c].append(table.column(c).to_numpy(zero_copy_only=False).astype(np.float64))
     out = {k: np.concatenate(v) for k, v in cols.items()}
     names, robot = np.unique(out.pop("robot_id"), return_inverse=True)
     out["robot"] = robot
     ok = np.ones(len(robot), dtype=bool)
-    for c in ("x", "y", "theta", "v", "omega"):
+    for c in SERIES:
         ok &= np.isfinite(out[c])
     ok &= (np.abs(out["x"]) < 1e4) & (np.abs(out["y"]) < 1e4) & (np.abs(out["v"]) < 5) & (np.abs(out["omega"]) < 10)
     out = {k: v[ok] for k, v in out.items()}

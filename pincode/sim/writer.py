@@ -16,6 +16,7 @@ import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
 from pincode.atomic import atomic_path
+from pincode.core.channels import SERIES
 
 TS = pa.timestamp("us", tz="UTC")
 POSE_SCHEMA = pa.schema([("robot_id", pa.string()), ("ts", TS), ("x", pa.float64()), ("y", pa.float64()),
@@ -38,7 +39,7 @@ def _strings(codes: np.ndarray, names: list[str]) -> pa.Array:
 def pose_table(robot: np.ndarray, ts_us: np.ndarray, cols: dict[str, np.ndarray], names: list[str]) -> pa.Table:
     """A DESIGN §2 table from robot codes, timestamps [us since epoch] and the float columns."""
     arrays = [_strings(robot, names), pa.array(ts_us, pa.int64()).cast(TS)]
-    arrays += [pa.array(cols[c], pa.float64()) for c in ("x", "y", "theta", "v", "omega")]
+    arrays += [pa.array(cols[c], pa.float64()) for c in SERIES]
     return pa.Table.from_arrays(arrays, schema=POSE_SCHEMA)
 
 

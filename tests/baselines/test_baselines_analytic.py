@@ -8,7 +8,8 @@ import pytest
 import torch
 
 from pincode.baselines.constant_velocity import ConstantVelocityForecaster
-from pincode.baselines.unicycle import UnicycleForecaster, integrate_unicycle, wrap_angle
+from pincode.baselines.unicycle import UnicycleForecaster, integrate_unicycle
+from pincode.core.angles import wrap_angle
 from pincode.errors import DataError
 
 
@@ -62,14 +63,6 @@ def test_constant_velocity_holds_the_initial_velocity_and_ignores_future_control
     assert torch.allclose(poses[0, 0, :, 0], expect_x, atol=1e-5)
     assert torch.allclose(poses[0, 0, :, 1], expect_x, atol=1e-5)
     assert torch.allclose(poses[0, 0, :, 2], torch.full((6,), math.pi / 4))
-
-
-def test_wrap_angle_is_half_open_at_minus_pi():
-    a = torch.tensor([math.pi, -math.pi, 3 * math.pi, 0.5, -7.0])
-    w = wrap_angle(a)
-    assert torch.all(w > -math.pi) and torch.all(w <= math.pi)
-    assert torch.allclose(w[:2], torch.tensor([math.pi, math.pi]))
-    assert torch.allclose(torch.cos(w), torch.cos(a), atol=1e-6)
 
 
 @pytest.mark.parametrize("forecaster", [UnicycleForecaster(), ConstantVelocityForecaster()])

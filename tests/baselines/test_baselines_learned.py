@@ -12,7 +12,7 @@ from pincode.baselines.artifact import is_baseline_artifact, load_baseline, save
 from pincode.baselines.registry import LEARNED, build_learned, parse_baselines
 from pincode.baselines.sizing import count_parameters, match_width
 from pincode.baselines.spec import NetSpec
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 from pincode.baselines.unicycle import integrate_unicycle
 from pincode.errors import ConfigError, DataError
 
@@ -26,7 +26,7 @@ def _inputs(batch=3, robots=4, steps=13, seed=0):
 
 def _spec(name, **kw):
     base = dict(name=name, width=16, layers=3 if name == "tcn" else 2, heads=4,
-                scales=ModelStats(x_mean=1.0, y_mean=-2.0, pos_std=10.0, v_std=0.7, omega_std=0.3))
+                scales=NormStats(x_mean=1.0, y_mean=-2.0, pos_std=10.0, v_std=0.7, omega_std=0.3))
     base.update(kw)
     return NetSpec(**base)
 
@@ -130,7 +130,7 @@ def test_parse_baselines():
 @pytest.mark.parametrize("name", LEARNED)
 def test_a_few_steps_of_training_reduce_the_error_on_circles(name):
     torch.manual_seed(0)
-    model = build_learned(dataclasses.replace(_spec(name), scales=ModelStats(v_std=1.0, omega_std=0.2)))
+    model = build_learned(dataclasses.replace(_spec(name), scales=NormStats(v_std=1.0, omega_std=0.2)))
     init, controls = _inputs(batch=8, robots=2, steps=9, seed=3)
     truth = integrate_unicycle(init, controls, 1.0)
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)

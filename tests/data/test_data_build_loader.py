@@ -9,12 +9,13 @@ import pytest
 import torch
 
 from conftest import DAY0, lake_1hz_rows
+from pincode.core.stats import NormStats
 from pincode.cli import main
 from pincode.data.batch import WindowBatch
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.loader import collate_windows, open_dataset
-from pincode.data.stats import NormStats
+from pincode.errors import DataError
 
 W = 240
 
@@ -83,7 +84,7 @@ def test_stats_are_train_only_and_round_trip(built):
     pos_std = np.sqrt((values[:, 0].var() + values[:, 1].var()) / 2)
     assert pos_std == pytest.approx(ds.stats.pos_std, rel=1e-4)
     assert values[:, 3].std() == pytest.approx(ds.stats.v_std, rel=1e-4)
-    with pytest.raises(ValueError, match="keys"):
+    with pytest.raises(DataError, match="keys"):
         NormStats.from_dict({"x_mean": 1.0})
 
 

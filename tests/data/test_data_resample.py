@@ -11,7 +11,7 @@ import pytest
 from conftest import DAY0, epoch_s
 from pincode.data.config import DatasetConfig
 from pincode.data.resample import resample_lake
-from pincode.data.spline import wrap_angle
+from pincode.core.angles import wrap_angle
 from pincode.errors import DataError
 from schemas.poses_1hz import SCHEMA, Poses1Hz
 

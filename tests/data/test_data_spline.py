@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from pincode.data.spline import dedupe_sorted, resample_segment, segment_bounds, spikes, step_speed, wrap_angle
+from pincode.core.angles import wrap_angle
+from pincode.data.spline import dedupe_sorted, resample_segment, segment_bounds, spikes, step_speed
 
 
 def circle(t, radius=10.0, rate=0.05, phase=0.3):
@@ -16,14 +17,6 @@ def circle(t, radius=10.0, rate=0.05, phase=0.3):
 
 def irregular_times(n, seed=0, start=0.37):
     return start + np.cumsum(np.random.default_rng(seed).uniform(0.7, 1.3, n))
-
-
-def test_wrap_angle_range_and_pi():
-    a = np.array([-np.pi, np.pi, 3 * np.pi, -3 * np.pi + 1e-9, 0.0, 7.0])
-    w = wrap_angle(a)
-    assert np.all(w > -np.pi) and np.all(w <= np.pi)
-    assert w[0] == pytest.approx(np.pi) and w[1] == pytest.approx(np.pi)
-    assert np.allclose(np.exp(1j * w), np.exp(1j * a))
 
 
 def test_circle_resampled_within_tolerance_of_analytic_pose():

@@ -25,7 +25,7 @@ from pincode.data import resample
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.resample import resample_lake
-from pincode.data.spline import wrap_angle
+from pincode.core.angles import wrap_angle
 from pincode.errors import ConfigError, DataError
 from pincode.progress import Progress
 

@@ -8,13 +8,7 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from pincode.lake.parse import parse_chunk, raw_text, wrap_angle
-
-
-def test_wrap_angle_is_half_open_at_minus_pi():
-    out = wrap_angle(np.array([math.pi, -math.pi, 3 * math.pi, 0.5, -0.5 - 4 * math.pi, 7.0]))
-    np.testing.assert_allclose(out, [math.pi, math.pi, math.pi, 0.5, -0.5, 7.0 - 2 * math.pi], atol=1e-12)
-    assert np.all(out > -math.pi) and np.all(out <= math.pi)
+from pincode.lake.parse import parse_chunk, raw_text
 
 
 def test_timestamps_iso_epoch_and_parquet_agree():

@@ -10,7 +10,7 @@ from pincode.errors import ConfigError
 from pincode.model.ablations import ablate, applicable_ablations, uses_prior
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 
 BASE = ModelConfig(layout="per_robot", latent_per_robot=4, ae_skip=True, ae_hidden=8, ae_layers=2, field_hidden=8,
                    field_hidden_layers=1, unicycle_prior=True, w_uni=10.0, w_acc=10.0)
@@ -29,7 +29,7 @@ def test_no_prior_keeps_the_losses_and_removes_the_prior_from_the_built_model():
     cfg = ablate(BASE, "no_prior")
     assert (cfg.w_uni, cfg.w_acc) == (BASE.w_uni, BASE.w_acc) and not uses_prior(cfg)
     assert cfg.name == "pincode_no_prior"
-    stats = ModelStats()
+    stats = NormStats()
     with_prior, without = PINCoDE(BASE, stats), PINCoDE(cfg, stats)
     assert with_prior.config.uses_unicycle_prior and not without.config.uses_unicycle_prior
     # with a zeroed learnt field the model with the prior still turns with omega; the ablation does not move

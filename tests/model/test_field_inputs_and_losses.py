@@ -9,7 +9,7 @@ import torch
 from pincode.model.config import ModelConfig
 from pincode.model.losses import LossWeights, forecast_losses, prediction_loss, unicycle_residual
 from pincode.model.pincode_model import PINCoDE
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 
 
 def arc_poses(v: torch.Tensor, w: torch.Tensor, dt: float) -> torch.Tensor:
@@ -63,7 +63,7 @@ BASE = ModelConfig(layout="per_robot", latent_per_robot=4, ae_skip=True, ae_hidd
 
 def test_a_field_that_reads_the_controls_changes_with_them_and_only_from_then_on():
     torch.manual_seed(0)
-    model = PINCoDE(BASE, ModelStats(pos_std=5.0, v_std=0.5, omega_std=0.4)).eval()
+    model = PINCoDE(BASE, NormStats(pos_std=5.0, v_std=0.5, omega_std=0.4)).eval()
     assert model.vector_field.extra_features == 6
     pose = torch.tensor([[[1.0, 2.0, 0.7]]])
     a = torch.full((1, 1, 21, 2), 0.4)
@@ -75,12 +75,12 @@ def test_a_field_that_reads_the_controls_changes_with_them_and_only_from_then_on
     assert (pa[:, :, -1, :2] - pb[:, :, -1, :2]).norm() > 0.5
     # the learned part sees the controls: the same latents with other controls give another field
     plain = dataclasses.replace(BASE, field_inputs="latent")
-    assert PINCoDE(plain, ModelStats()).vector_field.extra_features == 0
+    assert PINCoDE(plain, NormStats()).vector_field.extra_features == 0
 
 
 def test_latent_controls_needs_the_per_robot_pose_latent_and_is_ignored_by_joint():
     joint = dataclasses.replace(BASE, layout="joint", unicycle_prior=False, joint_unicycle_prior=False)
-    assert not joint.uses_path_features and PINCoDE(joint, ModelStats()).vector_field.extra_features == 0
+    assert not joint.uses_path_features and PINCoDE(joint, NormStats()).vector_field.extra_features == 0
     with pytest.raises(Exception, match="latent_controls"):
         dataclasses.replace(BASE, latent_per_robot=3, unicycle_prior=False)
 

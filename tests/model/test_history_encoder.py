@@ -6,7 +6,7 @@ import math
 import pytest
 import torch
 
-from pincode.data.stats import NormStats
+from pincode.core.stats import NormStats
 from pincode.errors import ConfigError, DataError
 from pincode.model.config import ModelConfig
 from pincode.model.history import HistoryEncoder, history_steps

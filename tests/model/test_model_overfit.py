@@ -5,7 +5,7 @@ import torch
 from pincode.model.config import ModelConfig
 from pincode.model.losses import LossWeights
 from pincode.model.pincode_model import PINCoDE
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 from pincode.train.config import LoopSettings
 from pincode.train.data import TensorSource
 from pincode.train.loop import train_loop
@@ -16,7 +16,7 @@ from tests.model.synthetic import fleet
 def test_overfitting_four_windows_drives_the_loss_near_zero():
     torch.manual_seed(0)
     poses, controls = fleet(4, 2, 10, seed=3)
-    stats = ModelStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
+    stats = NormStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
     model = PINCoDE(ModelConfig(latent_per_robot=4, ae_hidden=32, field_hidden=32, ae_layers=3,
                                 field_hidden_layers=2, zero_init_field=True, time_scale_s=10.0), stats)
     objective = ForecastObjective(model, LossWeights(1.0, 0.0, 0.0))

@@ -18,7 +18,7 @@ import torch
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 from pincode.errors import PincodeError
 from pincode.tracking import INPUT_COLUMNS, Tracker, TrackingConfig, forecast_frame
 
@@ -30,7 +30,7 @@ def model_dir(tmp_path_factory):
     torch.manual_seed(0)
     cfg = ModelConfig(n_robots=2, latent_per_robot=2, ae_hidden=8, ae_layers=2, field_hidden=8, field_hidden_layers=1)
     folder = tmp_path_factory.mktemp("artifact") / "model"
-    save_artifact(PINCoDE(cfg, ModelStats(x_mean=1.0, y_mean=2.0, pos_std=3.0)), folder)
+    save_artifact(PINCoDE(cfg, NormStats(x_mean=1.0, y_mean=2.0, pos_std=3.0)), folder)
     return folder
 
 

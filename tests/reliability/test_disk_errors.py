@@ -137,7 +137,7 @@ def test_training_stops_on_a_failing_checkpoint_save(tmp_path, monkeypatch):
     from pincode.model.config import ModelConfig
     from pincode.model.losses import LossWeights
     from pincode.model.pincode_model import PINCoDE
-    from pincode.model.stats import ModelStats
+    from pincode.core.stats import NormStats
     from pincode.train.checkpoint import load_checkpoint
     from pincode.train.config import LoopSettings
     from pincode.train.data import TensorSource
@@ -146,7 +146,7 @@ def test_training_stops_on_a_failing_checkpoint_save(tmp_path, monkeypatch):
     from tests.model.synthetic import fleet as synthetic
 
     torch.manual_seed(0)
-    stats = ModelStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
+    stats = NormStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
     objective = ForecastObjective(PINCoDE(ModelConfig(ae_hidden=8, field_hidden=8), stats), LossWeights())
     poses, controls = synthetic(8, 2, 6, seed=1)
     monkeypatch.setenv(faults.ENV, "train.checkpoint.write@2:enospc")
@@ -165,9 +165,9 @@ def test_model_artifact_save_error_keeps_the_previous_artifact(tmp_path, monkeyp
     from pincode.model.artifact import load_artifact, save_artifact
     from pincode.model.config import ModelConfig
     from pincode.model.pincode_model import PINCoDE
-    from pincode.model.stats import ModelStats
+    from pincode.core.stats import NormStats
 
-    stats = ModelStats(x_mean=1.0, y_mean=2.0, pos_std=3.0, v_std=0.5, omega_std=0.2)
+    stats = NormStats(x_mean=1.0, y_mean=2.0, pos_std=3.0, v_std=0.5, omega_std=0.2)
     torch.manual_seed(0)
     old = PINCoDE(ModelConfig(ae_hidden=8, field_hidden=8), stats)
     save_artifact(old, tmp_path / "model")

@@ -21,7 +21,7 @@ from pincode.errors import PincodeError
 from pincode.model.artifact import read_artifact_config, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 from pincode.tracking import CHAMPION, PREVIOUS, WEIGHTS_TAG, Tracker, TrackingConfig
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -32,7 +32,7 @@ PROMOTIONS = 10
 @pytest.fixture(scope="module")
 def model_folder(tmp_path_factory):
     torch.manual_seed(0)
-    stats = ModelStats(x_mean=1.0, y_mean=2.0, pos_std=3.0, v_std=0.5, omega_std=0.2)
+    stats = NormStats(x_mean=1.0, y_mean=2.0, pos_std=3.0, v_std=0.5, omega_std=0.2)
     return save_artifact(PINCoDE(ModelConfig(n_robots=2, ae_hidden=8, field_hidden=8), stats),
                          tmp_path_factory.mktemp("reg") / "model")
 

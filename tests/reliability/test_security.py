@@ -28,13 +28,13 @@ from pincode.model import artifact
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 from pincode.train.checkpoint import load_checkpoint
 from tests.reliability import fleet
 
 ROOT = Path(__file__).resolve().parents[2]
 SCANNED = ("pincode", "flows", "infra", "schemas")
-STATS = ModelStats(x_mean=1.0, y_mean=2.0, pos_std=3.0, v_std=0.5, omega_std=0.2)
+STATS = NormStats(x_mean=1.0, y_mean=2.0, pos_std=3.0, v_std=0.5, omega_std=0.2)
 
 
 def _python_files(root: Path = ROOT):

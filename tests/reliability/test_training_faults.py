@@ -20,7 +20,7 @@ from safetensors.torch import load_file
 from pincode.model.config import ModelConfig
 from pincode.model.losses import LossWeights
 from pincode.model.pincode_model import PINCoDE
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 from pincode.train.checkpoint import NonFiniteError, load_checkpoint
 from pincode.train.config import LoopSettings
 from pincode.train.data import TensorSource
@@ -73,7 +73,7 @@ def test_sigkill_then_resume_equals_the_uninterrupted_run(runs, killed, resumed,
     assert load_checkpoint(out / f"{killed}.pt")["finished"]
 
 
-STATS = ModelStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
+STATS = NormStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
 
 
 def _objective():

@@ -27,7 +27,7 @@ def _run(out: Path, name: str, checkpoint: str, resume: bool, kill_at_step: int 
     from pincode.model.config import ModelConfig
     from pincode.model.losses import LossWeights
     from pincode.model.pincode_model import PINCoDE
-    from pincode.model.stats import ModelStats
+    from pincode.core.stats import NormStats
     from pincode.train.config import LoopSettings
     from pincode.train.data import TensorSource
     from pincode.train.logger import MemoryLogger
@@ -39,7 +39,7 @@ def _run(out: Path, name: str, checkpoint: str, resume: bool, kill_at_step: int 
     if fault:
         os.environ["PINCODE_FAULT"] = fault
     torch.manual_seed(123 if resume else 0)  # a resumed run must get everything from the checkpoint
-    stats = ModelStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
+    stats = NormStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
     model = PINCoDE(ModelConfig(ae_hidden=8, field_hidden=8, ae_layers=2, field_hidden_layers=1), stats)
     objective = ForecastObjective(model, LossWeights())
     poses, controls = fleet(12, 3, 8, seed=1)

@@ -12,7 +12,7 @@ from safetensors.torch import save_file
 from pincode.model.config import ModelConfig
 from pincode.model.losses import LossWeights
 from pincode.model.pincode_model import PINCoDE
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 from pincode.train.config import LoopSettings
 from pincode.train.data import TensorSource
 from pincode.train.distributed import init_distributed
@@ -25,7 +25,7 @@ def main(out: Path) -> None:
     torch.set_num_threads(1)
     info = init_distributed()
     torch.manual_seed(0)
-    stats = ModelStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
+    stats = NormStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
     model = PINCoDE(ModelConfig(ae_hidden=8, field_hidden=16, ae_layers=3, field_hidden_layers=2), stats)
     objective = ForecastObjective(model, LossWeights())
     initial = {k: v.clone() for k, v in objective.state_dict().items()}

@@ -7,7 +7,7 @@ from torch import nn
 from pincode.model.config import ModelConfig
 from pincode.model.losses import LossWeights
 from pincode.model.pincode_model import PINCoDE
-from pincode.model.stats import ModelStats
+from pincode.core.stats import NormStats
 from pincode.train.checkpoint import NonFiniteError, load_checkpoint
 from pincode.train.config import LoopSettings
 from pincode.train.data import TensorSource
@@ -16,7 +16,7 @@ from pincode.train.loop import train_loop
 from pincode.train.objectives import ForecastObjective
 from tests.model.synthetic import fleet
 
-STATS = ModelStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
+STATS = NormStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0.15)
 
 
 def make_objective(seed=0):
