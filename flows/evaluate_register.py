@@ -174,13 +174,14 @@ def version_tags(report: dict[str, Any], champion: dict[str, Any] | None, gate_h
 def register_challenger(run_id: str, model_dir: str, evaluation: dict[str, Any], champion: dict[str, Any] | None,
                         dataset_id: str, profile: str) -> str:
     """Log evaluation and model to run ``run_id``, register a version (alias ``challenger``); its number."""
+    from pincode.forecast.pyfunc import log_forecaster
     from pincode.tracking import git_commit
 
     tracker = _tracker(profile)
     report = json.loads(Path(evaluation["json"]).read_text())
     files = [p for p in Path(evaluation["report_dir"]).iterdir() if p.is_file() and p.name != "evaluation.json"]
     tracker.log_evaluation(run_id, report, files)
-    uri = tracker.log_forecaster(run_id, model_dir)
+    uri = log_forecaster(tracker, run_id, model_dir)
     tags = version_tags(report, champion, gate_config(profile).horizon_s)
     tags.update({"git_commit": git_commit(), "dataset_id": dataset_id, "run_id": run_id})
     return tracker.register(uri, run_id, tags)
@@ -216,8 +217,7 @@ def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | No
     champion_now = tracker.aliases().get("champion")
     run_id = tracker.version(version).run_id
     if run_id:
-        for k, v in tags.items():
-            tracker.client.set_tag(run_id, k, v)
+        tracker.set_run_tags(run_id, tags)
     return {"verdict": decision.verdict, "reason": decision.reason, "version": version, "champion": champion_now,
             "previous_champion": previous, "challenger_ade_m": evidence.challenger_ade_m,
             "unicycle_ade_m": evidence.unicycle_ade_m, "champion_ade_m": champ_ade}
@@ -306,6 +306,6 @@ def evaluate_and_register(run_id: str, dataset_path: str, dataset_id: str, model
     report = json.loads(Path(evaluation["json"]).read_text())
     markdown = markdown_report(month, report, champion, decision, run_url(profile, run_id), selection)
     path = publish_report(markdown, out_dir)
-    _tracker(profile).client.log_artifact(run_id, path, "evaluation")
+    _tracker(profile).log_artifact(run_id, path, "evaluation")
     logger.info("gate: %s (%s); champion now %s", decision["verdict"], decision["reason"], decision["champion"])
     return {**decision, "report": path, "markdown": markdown, "run_id": run_id}

@@ -222,6 +222,5 @@ def choose_model(stages: list[dict[str, Any]], profile: str, run_id: str | None)
     chosen = dataclasses.asdict(select_stage(stages, tc.selection_horizon_s, tc.select_stage))
     mlflow_logger = _logger(run_id, profile)
     if mlflow_logger is not None:
-        for key, value in (("selected_stage", chosen["stage"]), ("selected_stage.reason", chosen["reason"][:5000])):
-            mlflow_logger.client.set_tag(mlflow_logger.run_id, key, value)
+        mlflow_logger.set_tags({"selected_stage": chosen["stage"], "selected_stage.reason": chosen["reason"][:5000]})
     return chosen

@@ -16,11 +16,10 @@ Registry conventions (aliases, never stages):
   ``gate.verdict``, ``gate.reason``, ``gate.*margin``; every move of ``champion`` adds ``alias.reason``,
   ``alias.by`` and ``champion.since_ms``.
 
-The model is logged as a pyfunc "model from code" whose only artifact is our model folder
-(safetensors + config.json, loaded with ``pincode.model.artifact.load_artifact``; never pickled),
-so ``mlflow models serve -m models:/pincode-forecaster@champion --env-manager local`` serves it.
-Its request/response frames are described in :func:`forecast_frame`, which hands them to the one
-forecast implementation, :mod:`pincode.forecast.service` (also behind ``pincode forecast``).
+The served model itself (its columns, signature and ``ForecasterPyfunc``) is
+:mod:`pincode.forecast.pyfunc`, which logs it through :meth:`Tracker.log_python_model`; this module
+only knows the key :data:`MODEL_ARTIFACT` under which the model folder travels, and never imports
+``pincode.forecast``.
 """
 
 from __future__ import annotations
@@ -38,7 +37,6 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping
 import mlflow
 import mlflow.pyfunc
 import numpy as np
-import pandas as pd
 
 from pincode.checksums import sha256_file
 from pincode.config import require
@@ -60,9 +58,6 @@ stamped versions, newest first, are the champion history (:meth:`Tracker.history
 WEIGHTS_TAG = "weights_sha256"
 """Version tag (and run tag ``pincode.weights_sha256``): SHA-256 of the registered weights.safetensors;
 a downloaded version whose weights differ is refused before anything loads them."""
-#: the window request frame and its answer (also defined, and answered, in pincode.forecast.service)
-INPUT_COLUMNS = ("window_id", "robot", "step", "v", "omega", "x0", "y0", "theta0")
-OUTPUT_COLUMNS = ("window_id", "robot", "step", "x", "y", "theta")
 
 
 @dataclass(frozen=True)
@@ -153,6 +148,11 @@ class MlflowLogger:
         for start in range(0, len(batch), 100):  # MLflow caps a batch at 100 params
             self.client.log_batch(self.run_id, params=batch[start : start + 100])
 
+    def set_tags(self, tags: Mapping[str, str]) -> None:
+        """Set run tags (``selected_stage``, ...), one write each, unprefixed."""
+        for key, value in tags.items():
+            self.client.set_tag(self.run_id, key, value)
+
 
 class Tracker:
     """Runs, the model and the registry on one MLflow tracking server."""
@@ -233,28 +233,39 @@ class Tracker:
             elif p.is_file():
                 self.client.log_artifact(run_id, str(p), "evaluation")
 
-    def log_forecaster(self, run_id: str, model_folder: Path | str) -> str:
-        """Log ``model_folder`` as the run's pyfunc model; returns its ``models:/m-…`` URI."""
-        folder = Path(model_folder)
-        if not (folder / "config.json").is_file():
-            raise PincodeError(f"tracking: {folder} is not a model folder (no config.json)")
+    def set_run_tags(self, run_id: str, tags: Mapping[str, str]) -> None:
+        """Set tags on run ``run_id`` (the gate's verdict, the weights hash), one write each."""
+        for key, value in tags.items():
+            self.client.set_tag(run_id, key, value)
+
+    def log_artifact(self, run_id: str, path: Path | str, artifact_path: str | None = None) -> None:
+        """Upload the file ``path`` into run ``run_id``'s artifacts, under the folder ``artifact_path``."""
+        self.client.log_artifact(run_id, str(path), artifact_path)
+
+    def log_python_model(self, run_id: str, code: str, artifacts: Mapping[str, str], signature: Any,
+                         pip_requirements: list[str], name: str) -> str:
+        """Log a pyfunc "model from code" named ``name`` to run ``run_id``; returns its ``models:/m-…`` URI.
+
+        ``code`` is the source of the model file (it ends with ``mlflow.models.set_model(...)``), stored
+        with the model and run again whenever MLflow loads it; ``artifacts`` maps keys to local paths the
+        model reads through ``context.artifacts``; ``signature`` is an ``mlflow.models.ModelSignature``.
+        The run stays ``RUNNING``.
+        """
         mlflow.set_tracking_uri(self.uri)
         mlflow.set_registry_uri(self.uri)
         with tempfile.TemporaryDirectory() as tmp:
-            code = Path(tmp) / "pincode_forecaster_pyfunc.py"
-            code.write_text("import mlflow\nfrom pincode.tracking import ForecasterPyfunc\n\nmlflow.models.set_model(ForecasterPyfunc())\n")
+            path = Path(tmp) / "pincode_forecaster_pyfunc.py"
+            path.write_text(code)
             with mlflow.start_run(run_id=run_id, nested=bool(mlflow.active_run())), warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message=".*input example was not provided.*")
                 info = mlflow.pyfunc.log_model(
-                    name="forecaster",
-                    python_model=str(code),
-                    artifacts={MODEL_ARTIFACT: str(folder)},
-                    signature=pyfunc_signature(),
-                    pip_requirements=_requirements(),
+                    name=name,
+                    python_model=str(path),
+                    artifacts=dict(artifacts),
+                    signature=signature,
+                    pip_requirements=pip_requirements,
                 )
             self.client.update_run(run_id, status="RUNNING")
-        if (folder / "weights.safetensors").is_file():
-            self.client.set_tag(run_id, f"pincode.{WEIGHTS_TAG}", sha256_file(folder / "weights.safetensors"))
         return info.model_uri
 
     # ---- registry ---------------------------------------------------------------------------------
@@ -271,7 +282,7 @@ class Tracker:
         model_id = model_uri.split("/", 1)[1] if model_uri.startswith("models:/m-") else None
         tags = {k: str(v) for k, v in (tags or {}).items()}
         weights = self.client.get_run(run_id).data.tags.get(f"pincode.{WEIGHTS_TAG}")
-        if weights and WEIGHTS_TAG not in tags:  # from log_forecaster: the registry keeps the hash apart from the files
+        if weights and WEIGHTS_TAG not in tags:  # from pincode.forecast.pyfunc.log_forecaster: the registry keeps the hash apart from the files
             tags[WEIGHTS_TAG] = weights
         mv = self.client.create_model_version(name, source=model_uri, run_id=run_id, tags=tags, model_id=model_id)
         self._write(self.client.set_registered_model_alias, name, CHALLENGER, mv.version)
@@ -477,70 +488,3 @@ class Tracker:
             raise PincodeError(f"registry: version {version}: downloaded weights.safetensors does not match the "
                                f"version's {WEIGHTS_TAG} tag (tampered or corrupt artifact store); refusing to load it")
         return folder
-
-
-# ---- the pyfunc served by `mlflow models serve` ------------------------------------------------------
-def _requirements() -> list[str]:
-    import importlib.metadata as md
-
-    pins = []
-    for pkg in ("torch", "torchcde", "safetensors", "numpy", "pandas", "mlflow"):
-        try:
-            pins.append(f"{pkg}=={md.version(pkg)}")
-        except md.PackageNotFoundError:
-            pins.append(pkg)
-    return pins
-
-
-def pyfunc_signature():
-    """Request: the columns of both request frames of :meth:`pincode.forecast.service.Forecaster.predict_frame`
-    (every column optional: stacked DESIGN §2 tables with ``table``, or :data:`INPUT_COLUMNS`); params
-    ``dt_s`` [s] and ``horizon_s`` [s] (0: the controls' last step). No output schema: the answer's
-    columns follow the request (``robot_id, step, [ts,] x, y, theta`` or :data:`OUTPUT_COLUMNS`)."""
-    from mlflow.models import ModelSignature
-    from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
-
-    types = {"table": "string", "robot_id": "string", "ts": "string", "window_id": "long", "robot": "long"}
-    columns = ("table", "robot_id", "ts", "step", "x", "y", "theta", "v", "omega") + \
-        tuple(c for c in INPUT_COLUMNS if c not in ("step", "v", "omega"))
-    inputs = Schema([ColSpec(types.get(c, "double"), c, required=False) for c in columns])
-    params = ParamSchema([ParamSpec("dt_s", "double", 1.0), ParamSpec("horizon_s", "long", 0)])
-    return ModelSignature(inputs=inputs, params=params)
-
-
-def forecast_frame(model: Any, frame: pd.DataFrame, dt_s: float = 1.0, horizon_s: int | None = None) -> pd.DataFrame:
-    """Answer one request frame with ``model`` through the one forecast implementation,
-    :meth:`pincode.forecast.service.Forecaster.predict_frame` (the CLI's and Python's too).
-
-    Request, either: the DESIGN §2 tables of ``pincode forecast`` stacked with a column ``table``
-    (``initial`` rows ``robot_id, x, y, theta[, ts]``; ``controls`` rows ``robot_id, step|ts, v, omega``
-    or ``waypoints`` rows ``robot_id, x, y, theta, ts|step``; for a model with a history encoder also
-    ``history`` rows ``robot_id, step (negative)|ts, x, y, theta, v, omega``), answered with ``robot_id, step[, ts], x, y, theta``
-    for any number of robots (a joint model in spatial groups); or the window frame of
-    :data:`INPUT_COLUMNS` (one row per ``window_id, robot, step`` with ``v, omega`` and the initial pose
-    ``x0, y0, theta0`` read at step 0; every window the same robots and steps ``0 .. T-1``), answered with
-    :data:`OUTPUT_COLUMNS`.
-    """
-    from pincode.forecast.service import Forecaster
-
-    forecaster = model if isinstance(model, Forecaster) else Forecaster(model)
-    return forecaster.predict_frame(frame, horizon_s=horizon_s, dt_s=dt_s)
-
-
-class ForecasterPyfunc(mlflow.pyfunc.PythonModel):
-    """MLflow pyfunc: loads our model folder with ``load_artifact`` and answers :func:`forecast_frame` requests."""
-
-    def load_context(self, context: Any) -> None:
-        from pincode.model.artifact import load_artifact
-
-        from pincode.forecast.service import Forecaster
-
-        model = load_artifact(Path(context.artifacts[MODEL_ARTIFACT]))
-        if hasattr(model, "eval"):
-            model.eval()
-        self.forecaster = Forecaster(model, source=str(context.artifacts[MODEL_ARTIFACT]))
-
-    def predict(self, context: Any, model_input: pd.DataFrame, params: dict[str, Any] | None = None) -> pd.DataFrame:
-        params = params or {}
-        horizon = int(params.get("horizon_s", 0) or 0)
-        return forecast_frame(self.forecaster, model_input, float(params.get("dt_s", 1.0)), horizon or None)

@@ -5,6 +5,7 @@ import json
 import pytest
 
 from flows.evaluate_register import gate, markdown_report, version_tags
+from pincode.forecast.pyfunc import log_forecaster
 from pincode.tracking import Tracker, TrackingConfig
 from tests.flows.tiny import write_profile
 
@@ -29,7 +30,7 @@ def setup(tmp_path, monkeypatch):
 
     def version():
         run_id = tracker.start_run("t", {})
-        return tracker.register(tracker.log_forecaster(run_id, model), run_id)
+        return tracker.register(log_forecaster(tracker, run_id, model), run_id)
 
     return tracker, profile, version
 

@@ -7,6 +7,7 @@ import sys
 from click.testing import CliRunner
 
 from pincode.cli import cli
+from pincode.forecast.pyfunc import log_forecaster
 from pincode.tracking import CHAMPION, PREVIOUS
 
 
@@ -20,7 +21,7 @@ def test_status_promote_rollback(tracker, model_folder):
     versions = []
     for ade, verdict in ((0.5, "promote"), (0.7, "reject")):
         run_id = tracker.start_run("cli", {"x": 1})
-        v = tracker.register(tracker.log_forecaster(run_id, model_folder), run_id,
+        v = tracker.register(log_forecaster(tracker, run_id, model_folder), run_id,
                              {"ade_m.60s": ade, "unicycle_ade_m.60s": 1.5, "dataset_id": "ds-cli", "gate.verdict": verdict, "gate.reason": f"r{ade}"})
         versions.append(v)
     v1, v2 = versions

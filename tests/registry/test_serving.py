@@ -20,7 +20,8 @@ from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
 from pincode.model.stats import ModelStats
 from pincode.errors import PincodeError
-from pincode.tracking import INPUT_COLUMNS, Tracker, TrackingConfig, forecast_frame
+from pincode.forecast.pyfunc import INPUT_COLUMNS, forecast_frame, log_forecaster
+from pincode.tracking import Tracker, TrackingConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -60,7 +61,7 @@ def test_forecast_frame_matches_the_model(model_dir):
 def test_champion_is_served_by_mlflow_models_serve(model_dir, mlflow_server, tmp_path):
     tracker = Tracker(TrackingConfig(tracking_uri=mlflow_server, model_name="pincode-forecaster-serve"))
     run_id = tracker.start_run("serve", {"n": 1})
-    version = tracker.register(tracker.log_forecaster(run_id, model_dir), run_id, {"ade_m.60s": 1.0})
+    version = tracker.register(log_forecaster(tracker, run_id, model_dir), run_id, {"ade_m.60s": 1.0})
     tracker.end_run(run_id)
     tracker.promote(version, "serving test")
 

@@ -7,12 +7,13 @@ import time
 import pytest
 
 from pincode.errors import ConfigError, PincodeError
+from pincode.forecast.pyfunc import log_forecaster
 from pincode.tracking import CHALLENGER, CHAMPION, PREVIOUS, Tracker, TrackingConfig, flatten
 
 
 def new_version(tracker, model_folder, ade, dataset="ds1"):
     run_id = tracker.start_run("retrain-test", {"model": {"hidden": 8}, "train": {"epochs": 1}})
-    uri = tracker.log_forecaster(run_id, model_folder)
+    uri = log_forecaster(tracker, run_id, model_folder)
     version = tracker.register(uri, run_id, {"ade_m.60s": ade, "dataset_id": dataset})
     tracker.end_run(run_id)
     return run_id, version
@@ -78,7 +79,7 @@ def fresh(tracker, name):
 
 def versions_of(tracker, model_folder, n):
     run_id = tracker.start_run("history-test", {"n": n})
-    uri = tracker.log_forecaster(run_id, model_folder)
+    uri = log_forecaster(tracker, run_id, model_folder)
     out = [tracker.register(uri, run_id, {}) for _ in range(n)]
     tracker.end_run(run_id)
     return out
@@ -230,7 +231,7 @@ def test_errors_are_clear(tracker, tmp_path):
     with pytest.raises(PincodeError, match="no version '999'"):
         tracker.promote("999", "nope")
     with pytest.raises(PincodeError, match="not a model folder"):
-        tracker.log_forecaster("x", tmp_path)
+        log_forecaster(tracker, "x", tmp_path)
     fresh = Tracker(TrackingConfig(tracking_uri=tracker.uri, model_name="nothing-here"))
     assert fresh.aliases() == {} and fresh.champion() is None
     with pytest.raises(PincodeError, match="rollback needs"):

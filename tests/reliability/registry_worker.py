@@ -19,13 +19,14 @@ from pathlib import Path
 
 
 def register(uri: str, name: str, folder: str, count: str, who: str, out: str) -> None:
+    from pincode.forecast.pyfunc import log_forecaster
     from pincode.tracking import Tracker, TrackingConfig
 
     tracker = Tracker(TrackingConfig(tracking_uri=uri, model_name=name))
     versions = []
     for k in range(int(count)):
         run_id = tracker.start_run(f"{who}-{k}", {"who": who, "k": k})
-        version = tracker.register(tracker.log_forecaster(run_id, folder), run_id, {"who": who})
+        version = tracker.register(log_forecaster(tracker, run_id, folder), run_id, {"who": who})
         tracker.end_run(run_id)
         tracker.promote(version, f"concurrency test {who} {k}", by=who)
         versions.append(version)

@@ -22,6 +22,7 @@ from pincode.model.artifact import read_artifact_config, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
 from pincode.model.stats import ModelStats
+from pincode.forecast.pyfunc import log_forecaster
 from pincode.tracking import CHAMPION, PREVIOUS, WEIGHTS_TAG, Tracker, TrackingConfig
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -91,7 +92,7 @@ def test_two_processes_promoting_at_once_lose_no_version_from_the_rollback_histo
     name = "pincode-forecaster-promotions"
     tracker = Tracker(TrackingConfig(tracking_uri=mlflow_server, model_name=name))
     run_id = tracker.start_run("promotions", {"promotions": PROMOTIONS})
-    uri = tracker.log_forecaster(run_id, model_folder)
+    uri = log_forecaster(tracker, run_id, model_folder)
     base = tracker.register(uri, run_id, {})
     tracker.promote(base, "base champion", by="test")
     mine = {who: [tracker.register(uri, run_id, {"who": who}) for _ in range(PROMOTIONS)] for who in ("alice", "bob")}
@@ -137,7 +138,7 @@ def test_downloaded_weights_are_checked_against_the_version_tag(model_folder, tm
     tracker = Tracker(TrackingConfig(tracking_uri=f"sqlite:///{tmp_path}/mlflow.db",
                                      artifact_location=(tmp_path / "artifacts").as_uri(), model_name="tamper"))
     run_id = tracker.start_run("tamper", {"n": 1})
-    version = tracker.register(tracker.log_forecaster(run_id, model_folder), run_id, {})
+    version = tracker.register(log_forecaster(tracker, run_id, model_folder), run_id, {})
     tracker.end_run(run_id)
     assert tracker.version(version).tags[WEIGHTS_TAG] == read_artifact_config(model_folder)["weights_sha256"]
     tracker.download_forecaster(version, tmp_path / "ok")
