@@ -246,3 +246,15 @@ def test_missing_tracking_uri_is_a_config_error(monkeypatch):
 
 def test_flatten_nests_with_dots():
     assert flatten({"a": {"b": 1, "c": {"d": 2}}, "e": 3}) == {"a.b": 1, "a.c.d": 2, "e": 3}
+
+
+def test_run_tags_and_artifacts_go_through_the_tracker(tracker, tmp_path):
+    run_id = tracker.start_run("tags", {"seed": 1})
+    tracker.set_run_tags(run_id, {"gate.verdict": "promote"})
+    tracker.logger(run_id).set_tags({"selected_stage": "cde_60"})
+    (tmp_path / "report.md").write_text("# report\n")
+    tracker.log_artifact(run_id, tmp_path / "report.md", "evaluation")
+    tracker.end_run(run_id)
+    tags = tracker.client.get_run(run_id).data.tags
+    assert tags["gate.verdict"] == "promote" and tags["selected_stage"] == "cde_60"
+    assert "evaluation/report.md" in {a.path for a in tracker.client.list_artifacts(run_id, "evaluation")}
