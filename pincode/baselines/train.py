@@ -4,7 +4,7 @@
 the PINCoDE model the profile's ``[model]`` table describes, on this dataset), wraps it in the
 training area's :class:`~pincode.train.objectives.ForecastObjective` with the model config's loss
 weights (``W_pred, W_uni, W_acc``), and runs :func:`pincode.train.loop.train_loop` on the train
-split at ``[train] horizon_s`` with ``[train]``'s learning rate, cosine schedule, epochs, step cap,
+split at ``[train] horizon_s`` with ``[train.cde]``'s learning rate, cosine schedule, epochs, step cap,
 batch size, clipping and seed. Output ``OUT/<name>/``: ``checkpoint.pt`` (resumable), ``metrics.json``,
 ``model/`` (safetensors artifact).
 """
@@ -119,13 +119,12 @@ def train_baseline(name: str, dataset_path: str | Path, config: BaselineTraining
     spec = baseline_spec(name, learned, dataset.top_n, scales, target)
     model = build_learned(spec)
     objective = ForecastObjective(model, weights_of(mc))
-    source = DatasetSource(dataset, "train", tc.horizon_s, tc.batch_size, seed=tc.seed)
-    settings = LoopSettings(lr=tc.lr, lr_min=tc.lr_min, epochs=tc.epochs, max_steps=tc.max_steps, clip_norm=tc.clip_norm,
-                            precision=tc.precision, eval_every=tc.eval_every, seed=tc.seed)
+    source = DatasetSource(dataset, "train", tc.horizon_s, tc.cde.batch_size, seed=tc.seed)
+    settings = LoopSettings.from_schedule(tc.cde, tc)
     horizons = sorted({h for h in (5, 10, 60) if h <= tc.horizon_s} | {tc.horizon_s})
 
     def evaluate(obj: ForecastObjective) -> dict[str, float]:
-        val = limited(dataset.batches("val", tc.horizon_s, tc.batch_size, shuffle=False), tc.eval_windows)
+        val = limited(dataset.batches("val", tc.horizon_s, tc.cde.batch_size, shuffle=False), tc.eval_windows)
         return {f"ade_m@{h}": v for h, v in ade_by_horizon(obj.model.forecast, val, horizons).items()}
 
     log = PrefixLogger(logger or NullLogger(), f"baseline_{name}/")

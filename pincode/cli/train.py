@@ -32,7 +32,7 @@ def _options(func):
                      help="Arithmetic of the forward pass (profile default: fp32)."),
         click.option("--layout", type=click.Choice(["joint", "per_robot"]), default=None,
                      help="Model layout (profile default)."),
-        click.option("--max-steps", type=int, default=None, help="Cap the stage's steps (ae: ae_max_steps)."),
+        click.option("--max-steps", type=int, default=None, help="Cap the stage's steps (profile [train.autoencoder], [train.cde] or [train.curriculum] max_steps)."),
         click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
                      help="Write the stage result as JSON to this file ('-' for stdout)."),
         click.option("--quiet", is_flag=True, help="No progress line."),
@@ -46,8 +46,8 @@ def _run(stage: str, dataset: Path, out: Path, profile: str, resume: bool, preci
          max_steps: int | None, json_path: Path | None, quiet: bool) -> None:
     from pincode.train import stages
 
-    steps_key = {"ae": "ae_max_steps", "cde": "max_steps", "curriculum": "curriculum_max_steps"}[stage]
-    config = stages.load_stage_config(profile, {"layout": layout}, {"precision": precision, steps_key: max_steps})
+    schedule = {"ae": "autoencoder", "cde": "cde", "curriculum": "curriculum"}[stage]
+    config = stages.load_stage_config(profile, {"layout": layout}, {"precision": precision, schedule: {"max_steps": max_steps}})
     result = getattr(stages, STAGES[stage])(dataset, config, out, resume=resume, progress=not quiet)
     if int(os.environ.get("RANK", "0")) != 0:
         return
@@ -109,7 +109,7 @@ def curriculum(**kwargs) -> None:
               help="Output folder: OUT/finetune_<H>/{checkpoint.pt, metrics.json, model/}.")
 @click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
 @click.option("--horizon", "horizon", type=int, default=None, help="Training horizon [s] (profile [train] horizon_s).")
-@click.option("--max-steps", type=int, default=None, help="Cap the stage's steps (profile [train] max_steps).")
+@click.option("--max-steps", type=int, default=None, help="Cap the stage's steps (profile [train.cde] max_steps).")
 @click.option("--precision", type=click.Choice(["fp32", "bf16"]), default=None, help="Forward-pass arithmetic.")
 @click.option("--resume", is_flag=True, help="Continue from the stage's checkpoint.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -121,7 +121,7 @@ def finetune(dataset: Path, init: Path, out: Path, profile: str, horizon: int | 
     from pincode.train import stages
     from pincode.train.finetune import finetune_fleet
 
-    config = stages.load_stage_config(profile, None, {"precision": precision, "max_steps": max_steps})
+    config = stages.load_stage_config(profile, None, {"precision": precision, "cde": {"max_steps": max_steps}})
     result = finetune_fleet(dataset, init, config, out, horizon_s=horizon, resume=resume, progress=not quiet)
     if int(os.environ.get("RANK", "0")) != 0:
         return

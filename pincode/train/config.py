@@ -1,28 +1,67 @@
-"""``TrainConfig``: optimisation, schedule, stages and speed settings (profile ``[train]``)."""
+"""``TrainConfig``: optimisation, schedules, stages and speed settings (profile ``[train]``).
+
+Each stage kind has its own :class:`Schedule` (profile sub-tables ``[train.cde]``,
+``[train.curriculum]``, ``[train.autoencoder]``); :class:`LoopSettings`, what one run of the
+training loop needs, is a schedule plus the shared fields (:meth:`LoopSettings.from_schedule`).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar
 
-from pincode.config import require
+from pincode.config import renamed_keys, require, require_at_least, require_one_of, require_positive
 
 PRECISIONS = ("fp32", "bf16")
+
+
+def _check_schedule(config: Any) -> None:
+    """The checks of ``lr``, ``lr_min``, ``epochs``, ``max_steps`` (a :class:`Schedule` or :class:`LoopSettings`)."""
+    require_positive(config, "lr")
+    require(0 <= config.lr_min <= config.lr, f"lr_min: must be in [0, lr={config.lr}], got {config.lr_min}")
+    require_at_least(config, 1, "epochs")
+    require_at_least(config, 0, "max_steps")
+
+
+def _check_shared(config: Any) -> None:
+    """The checks of ``clip_norm``, ``precision``, ``eval_every`` (a :class:`TrainConfig` or :class:`LoopSettings`)."""
+    require_positive(config, "clip_norm")
+    require_one_of(config, "precision", PRECISIONS)
+    require_at_least(config, 1, "eval_every")
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """One stage kind's optimisation budget: Adam from ``lr`` to ``lr_min`` (cosine) over its steps."""
+
+    lr: float = 3e-4
+    """Initial Adam learning rate."""
+    lr_min: float = 3e-7
+    """Final learning rate of the cosine annealing (at most ``lr``)."""
+    epochs: int = 10
+    """Epochs over the stage's train windows."""
+    max_steps: int = 0
+    """Stop the stage after this many steps (0: no cap; the cosine then spans the cap)."""
+    batch_size: int = 64
+    """Windows per optimisation step (global: split across DDP processes)."""
+
+    def __post_init__(self) -> None:
+        _check_schedule(self)
+        require_at_least(self, 1, "batch_size")
 
 
 @dataclass(frozen=True)
 class TrainConfig:
     """How the autoencoder, the CDE and the curriculum stages are trained."""
 
-    lr: float = 3e-4
-    """Initial Adam learning rate (paper 3e-4)."""
-    lr_min: float = 3e-7
-    """Final learning rate of the cosine annealing (paper 3e-7)."""
-    batch_size: int = 64
-    """Windows per optimisation step (global: split across DDP processes)."""
-    epochs: int = 10
-    """Epochs of the 60 s CDE stage."""
-    max_steps: int = 0
-    """Stop the CDE stage after this many steps (0: no cap; the cosine then spans the cap)."""
+    cde: Schedule = field(default_factory=Schedule)
+    """Schedule of the CDE stage at ``horizon_s`` (paper: Adam 3e-4 -> 3e-7, batch 64; profile
+    ``[train.cde]``); its ``batch_size`` also batches the validation windows of every stage."""
+    curriculum: Schedule = field(default_factory=lambda: Schedule(lr=1e-4, epochs=2))
+    """Schedule of each curriculum stage (fine-tuning; profile ``[train.curriculum]``); ``pincode train
+    finetune`` uses its ``lr`` and ``lr_min`` with the CDE stage's budget and batch."""
+    autoencoder: Schedule = field(default_factory=lambda: Schedule(lr=1e-3, epochs=20))
+    """Schedule of the autoencoder (profile ``[train.autoencoder]``): a budget that ``ae_target_m`` may end early."""
     clip_norm: float = 1.0
     """Gradient clipping: maximum global L2 norm."""
     seed: int = 0
@@ -39,24 +78,10 @@ class TrainConfig:
     """Horizon of the CDE stage [s] (paper 60)."""
     curriculum_horizons_s: tuple[int, ...] = (120, 180, 240)
     """Horizons of the curriculum stages, each fine-tuned from the previous one [s]."""
-    curriculum_epochs: int = 2
-    """Epochs of each curriculum stage."""
-    curriculum_max_steps: int = 0
-    """Step cap of each curriculum stage (0: none)."""
-    curriculum_lr: float = 1e-4
-    """Initial learning rate of the curriculum stages (fine-tuning)."""
-    ae_lr: float = 1e-3
-    """Learning rate of the autoencoder (constant cosine to ``lr_min``)."""
-    ae_epochs: int = 20
-    """Epoch budget of the autoencoder."""
-    ae_max_steps: int = 0
-    """Step cap of the autoencoder (0: none)."""
     ae_target_m: float = 0.1
     """Stop the autoencoder once its mean validation reconstruction error is below this [m]."""
     ae_horizon_s: int = 240
     """Window length whose poses the autoencoder learns from [s] (per_robot: the longest curriculum horizon)."""
-    ae_batch_size: int = 64
-    """Windows per autoencoder step."""
     select_stage: str = "best"
     """Which forecasting stage is the run's model (``pincode.train.selection``): ``best`` (lowest
     validation ADE at ``select_horizon_s``) or ``last`` (the longest curriculum stage, as the paper)."""
@@ -64,35 +89,51 @@ class TrainConfig:
     """Horizon at which ``best`` compares the stages [s] (set it to the registry gate's horizon;
     0: ``horizon_s``, the CDE stage's, which every stage reports)."""
 
+    RENAMED: ClassVar[dict[str, tuple[str, ...]]] = {
+        "lr": ("cde.lr",), "lr_min": ("cde.lr_min", "curriculum.lr_min", "autoencoder.lr_min"),
+        "batch_size": ("cde.batch_size", "curriculum.batch_size"), "epochs": ("cde.epochs",),
+        "max_steps": ("cde.max_steps",), "curriculum_lr": ("curriculum.lr",),
+        "curriculum_epochs": ("curriculum.epochs",), "curriculum_max_steps": ("curriculum.max_steps",),
+        "ae_lr": ("autoencoder.lr",), "ae_epochs": ("autoencoder.epochs",),
+        "ae_max_steps": ("autoencoder.max_steps",), "ae_batch_size": ("autoencoder.batch_size",),
+    }
+    """The flat keys of the previous release and where each now lives (accepted with a warning for one
+    release): the flat ``lr_min`` was shared by every stage and ``batch_size`` by the CDE and curriculum."""
+
     def __post_init__(self) -> None:
-        require(self.lr > 0, f"lr: must be > 0, got {self.lr}")
-        require(0 <= self.lr_min <= self.lr, f"lr_min: must be in [0, lr={self.lr}], got {self.lr_min}")
-        require(self.batch_size >= 1, f"batch_size: must be >= 1, got {self.batch_size}")
-        require(self.epochs >= 1, f"epochs: must be >= 1, got {self.epochs}")
-        require(self.max_steps >= 0, f"max_steps: must be >= 0, got {self.max_steps}")
-        require(self.clip_norm > 0, f"clip_norm: must be > 0, got {self.clip_norm}")
-        require(self.precision in PRECISIONS, f"precision: {self.precision!r} is not one of {', '.join(PRECISIONS)}")
-        require(self.eval_every >= 1, f"eval_every: must be >= 1, got {self.eval_every}")
-        require(self.eval_windows >= 0, f"eval_windows: must be >= 0, got {self.eval_windows}")
-        require(self.threads >= 1, f"threads: must be >= 1, got {self.threads}")
-        require(self.horizon_s >= 2, f"horizon_s: must be >= 2 s, got {self.horizon_s}")
+        for name in ("cde", "curriculum", "autoencoder"):
+            require(isinstance(getattr(self, name), Schedule), f"{name}: must be a Schedule, got {getattr(self, name)!r}")
+        _check_shared(self)
+        require_at_least(self, 0, "eval_windows")
+        require_at_least(self, 1, "threads")
+        require_at_least(self, 2, "horizon_s", unit=" s")
         require(all(h > 0 for h in self.curriculum_horizons_s),
                 f"curriculum_horizons_s: must be positive seconds, got {self.curriculum_horizons_s}")
         require(list(self.curriculum_horizons_s) == sorted(set(self.curriculum_horizons_s)),
                 f"curriculum_horizons_s: must increase strictly, got {self.curriculum_horizons_s}")
-        require(self.curriculum_epochs >= 1, f"curriculum_epochs: must be >= 1, got {self.curriculum_epochs}")
-        require(self.curriculum_max_steps >= 0, f"curriculum_max_steps: must be >= 0, got {self.curriculum_max_steps}")
-        require(self.curriculum_lr > 0, f"curriculum_lr: must be > 0, got {self.curriculum_lr}")
-        require(self.ae_lr > 0, f"ae_lr: must be > 0, got {self.ae_lr}")
-        require(self.ae_epochs >= 1, f"ae_epochs: must be >= 1, got {self.ae_epochs}")
-        require(self.ae_max_steps >= 0, f"ae_max_steps: must be >= 0, got {self.ae_max_steps}")
-        require(self.ae_target_m > 0, f"ae_target_m: must be > 0 m, got {self.ae_target_m}")
-        require(self.ae_horizon_s >= 1, f"ae_horizon_s: must be >= 1 s, got {self.ae_horizon_s}")
-        require(self.ae_batch_size >= 1, f"ae_batch_size: must be >= 1, got {self.ae_batch_size}")
+        require_positive(self, "ae_target_m", unit=" m")
+        require_at_least(self, 1, "ae_horizon_s", unit=" s")
         require(self.select_stage in ("best", "last"), f"select_stage: {self.select_stage!r} is not one of best, last")
         require(0 <= self.select_horizon_s <= self.horizon_s,
                 f"select_horizon_s: must be in [0, horizon_s={self.horizon_s}] s (every stage reports it; 0: horizon_s), "
                 f"got {self.select_horizon_s}")
+
+    @classmethod
+    def upgrade_keys(cls, values: dict[str, Any]) -> tuple[dict[str, Any], list[tuple[str, str]]]:
+        """A ``[train]`` table with the previous release's flat keys moved into the sub-tables
+        (:data:`RENAMED`); the moved ``(old, new)`` pairs (``pincode.config.from_mapping`` warns).
+
+        As before, the flat ``lr_min`` is capped at the curriculum's and the autoencoder's ``lr``.
+        """
+        upgraded, moved = renamed_keys(values, cls.RENAMED, "train")
+        for f in fields(cls):
+            given = values.get(f.name)
+            if f.name in ("curriculum", "autoencoder") and "lr_min" in values and "lr_min" not in (given or {}):
+                sub = upgraded[f.name]
+                lr = sub.get("lr", f.default_factory().lr)  # type: ignore[misc]
+                if all(isinstance(v, (int, float)) for v in (lr, sub["lr_min"])):
+                    sub["lr_min"] = min(sub["lr_min"], lr)
+        return upgraded, moved
 
     @property
     def selection_horizon_s(self) -> int:
@@ -102,7 +143,7 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class LoopSettings:
-    """What one run of :func:`pincode.train.loop.train_loop` needs (built per stage from a TrainConfig)."""
+    """What one run of :func:`pincode.train.loop.train_loop` needs (per stage: :meth:`from_schedule`)."""
 
     lr: float = 3e-4
     """Initial learning rate."""
@@ -122,10 +163,12 @@ class LoopSettings:
     """Seed of the torch RNG at the start."""
 
     def __post_init__(self) -> None:
-        require(self.lr > 0, f"lr: must be > 0, got {self.lr}")
-        require(0 <= self.lr_min <= self.lr, f"lr_min: must be in [0, lr], got {self.lr_min}")
-        require(self.epochs >= 1, f"epochs: must be >= 1, got {self.epochs}")
-        require(self.max_steps >= 0, f"max_steps: must be >= 0, got {self.max_steps}")
-        require(self.clip_norm > 0, f"clip_norm: must be > 0, got {self.clip_norm}")
-        require(self.precision in PRECISIONS, f"precision: {self.precision!r} is not one of {', '.join(PRECISIONS)}")
-        require(self.eval_every >= 1, f"eval_every: must be >= 1, got {self.eval_every}")
+        _check_schedule(self)
+        _check_shared(self)
+
+    @classmethod
+    def from_schedule(cls, schedule: Schedule, config: TrainConfig) -> "LoopSettings":
+        """A stage's settings: ``schedule``'s rates and budget with ``config``'s clipping, precision,
+        evaluation period and seed (the schedule's ``batch_size`` goes to the batch source)."""
+        return cls(lr=schedule.lr, lr_min=schedule.lr_min, epochs=schedule.epochs, max_steps=schedule.max_steps,
+                   clip_norm=config.clip_norm, precision=config.precision, eval_every=config.eval_every, seed=config.seed)

@@ -94,8 +94,9 @@ def finetune_fleet(dataset_path: str | Path, init: str | Path, config: StageConf
     Args:
         dataset_path: a fleet dataset (``--top-n`` R >= the model's N).
         init: a model artifact folder (a ``joint`` or ``per_robot`` PINCoDE of N robots).
-        config: the profile's stages config; the stage uses ``train.lr`` x 0.1 (``curriculum_lr``),
-            ``train.max_steps``, ``train.batch_size`` (chunks), ``eval_*``, ``precision``, ``seed``.
+        config: the profile's stages config; the stage uses ``train.curriculum``'s ``lr`` and ``lr_min``
+            with ``train.cde``'s ``epochs``, ``max_steps`` and ``batch_size`` (chunks), ``eval_*``,
+            ``precision``, ``seed``.
         out_dir: writes ``OUT/finetune_<H>/``.
         horizon_s: training horizon [s] (default ``train.horizon_s``, 60 s).
 
@@ -125,10 +126,9 @@ def finetune_fleet(dataset_path: str | Path, init: str | Path, config: StageConf
     model.freeze_autoencoder()
     model.train()
     objective = ForecastObjective(model, weights_of(model.config))
-    source = DatasetSource(chunks, "train", horizon, tc.batch_size, seed=tc.seed)
-    settings = LoopSettings(lr=tc.curriculum_lr, lr_min=min(tc.lr_min, tc.curriculum_lr), epochs=tc.epochs,
-                            max_steps=tc.max_steps, clip_norm=tc.clip_norm, precision=tc.precision,
-                            eval_every=tc.eval_every, seed=tc.seed)
+    schedule = dataclasses.replace(tc.cde, lr=tc.curriculum.lr, lr_min=tc.curriculum.lr_min)
+    source = DatasetSource(chunks, "train", horizon, schedule.batch_size, seed=tc.seed)
+    settings = LoopSettings.from_schedule(schedule, tc)
     result = train_loop(objective, source, settings, checkpoint_path=folder / CHECKPOINT, logger=log,
                         evaluate=_forecast_evaluator(chunks, horizon, tc), resume=resume,
                         progress=_progress(f"train {stage}", total_steps(settings, source), info.is_main and progress),

@@ -35,7 +35,7 @@ from pincode.model.history import history_kwargs, history_needed_s
 from pincode.model.losses import weights_of
 from pincode.model.pincode_model import PINCoDE
 from pincode.progress import Progress
-from pincode.train.config import LoopSettings, TrainConfig
+from pincode.train.config import LoopSettings, Schedule, TrainConfig
 from pincode.train.data import DatasetSource
 from pincode.train.distributed import DistInfo, barrier, init_distributed
 from pincode.train.logger import Logger, NullLogger, PrefixLogger
@@ -143,7 +143,7 @@ of a split are the night's idle fleet, not a fair sample)."""
 def _val_batches(dataset, horizon_s: int, config: TrainConfig, history_s: int = 0):
     shuffle = bool(config.eval_windows) and config.eval_windows < dataset.n_windows("val")
     extra = {"history_s": history_s} if history_s else {}
-    return limited(dataset.batches("val", horizon_s, config.batch_size, shuffle=shuffle, seed=VAL_SEED, **extra),
+    return limited(dataset.batches("val", horizon_s, config.cde.batch_size, shuffle=shuffle, seed=VAL_SEED, **extra),
                    config.eval_windows)
 
 
@@ -238,7 +238,7 @@ def _progress(label: str, steps: int, show: bool) -> Progress | None:
 def train_autoencoder(dataset_path: str | Path, config: StageConfig, out_dir: str | Path, logger: Logger | None = None,
                       resume: bool = False, progress: bool = False) -> StageResult:
     """Train the pose autoencoder until its mean validation reconstruction error is below
-    ``train.ae_target_m`` or its budget (``ae_epochs`` / ``ae_max_steps``) is spent.
+    ``train.ae_target_m`` or its budget (``train.autoencoder``: ``epochs`` / ``max_steps``) is spent.
 
     Writes ``OUT/ae/`` and returns its :class:`StageResult` (``metrics["recon_m"]`` [m]).
     """
@@ -258,9 +258,8 @@ def train_autoencoder(dataset_path: str | Path, config: StageConfig, out_dir: st
     for p in model.vector_field.parameters():
         p.requires_grad_(False)
     objective = AutoencoderObjective(model)
-    source = DatasetSource(dataset, "train", horizon, tc.ae_batch_size, seed=tc.seed)
-    settings = LoopSettings(lr=tc.ae_lr, lr_min=min(tc.lr_min, tc.ae_lr), epochs=tc.ae_epochs, max_steps=tc.ae_max_steps,
-                            clip_norm=tc.clip_norm, precision=tc.precision, eval_every=tc.eval_every, seed=tc.seed)
+    source = DatasetSource(dataset, "train", horizon, tc.autoencoder.batch_size, seed=tc.seed)
+    settings = LoopSettings.from_schedule(tc.autoencoder, tc)
     evaluate = _autoencoder_evaluator(dataset, horizon, tc)
     from pincode.train.loop import total_steps
 
@@ -274,9 +273,25 @@ def train_autoencoder(dataset_path: str | Path, config: StageConfig, out_dir: st
     return _finish(stage, folder, model, result, started, dataset, config)
 
 
-def _forecast_stage(stage: str, dataset_path, config: StageConfig, out_dir: Path, init: Path, horizon_s: int,
-                    lr: float, epochs: int, max_steps: int, logger, resume: bool, progress: bool,
-                    from_autoencoder: bool) -> StageResult:
+@dataclass(frozen=True)
+class ForecastStage:
+    """One forecasting stage of a run: where it starts from, its horizon and its schedule."""
+
+    name: str
+    """``"cde_60"``, ``"curriculum_120"``, ...: its folder under the training folder."""
+    init: Path
+    """The model artifact it starts from (``OUT/ae/model`` for the CDE stage)."""
+    horizon_s: int
+    """Training horizon [s]."""
+    schedule: Schedule
+    """Rates, budget and batch (``train.cde`` or ``train.curriculum``)."""
+    from_autoencoder: bool
+    """Take only the autoencoder from ``init`` (the CDE stage) rather than the whole model."""
+
+
+def _forecast_stage(spec: ForecastStage, dataset_path, config: StageConfig, out_dir: Path, logger, resume: bool,
+                    progress: bool) -> StageResult:
+    stage, init, horizon_s, from_autoencoder = spec.name, spec.init, spec.horizon_s, spec.from_autoencoder
     info = init_distributed()
     folder = out_dir / stage
     if (done := _done(folder, resume)) is not None:
@@ -309,9 +324,8 @@ def _forecast_stage(stage: str, dataset_path, config: StageConfig, out_dir: Path
     model.freeze_autoencoder()
     model.train()
     objective = ForecastObjective(model, weights_of(model.config))
-    source = DatasetSource(dataset, "train", horizon_s, tc.batch_size, seed=tc.seed, history_s=model.history_s)
-    settings = LoopSettings(lr=lr, lr_min=min(tc.lr_min, lr), epochs=epochs, max_steps=max_steps, clip_norm=tc.clip_norm,
-                            precision=tc.precision, eval_every=tc.eval_every, seed=tc.seed)
+    source = DatasetSource(dataset, "train", horizon_s, spec.schedule.batch_size, seed=tc.seed, history_s=model.history_s)
+    settings = LoopSettings.from_schedule(spec.schedule, tc)
     from pincode.train.loop import total_steps
 
     result = train_loop(objective, source, settings, checkpoint_path=folder / CHECKPOINT, logger=log,
@@ -332,8 +346,8 @@ def train_cde(dataset_path: str | Path, config: StageConfig, out_dir: str | Path
     ``unicycle_ade_m@h`` for h in 5, 10, 60 s and the loss terms.
     """
     out_dir, tc = Path(out_dir), config.train
-    return _forecast_stage(f"cde_{tc.horizon_s}", dataset_path, config, out_dir, out_dir / "ae" / MODEL, tc.horizon_s,
-                           tc.lr, tc.epochs, tc.max_steps, logger, resume, progress, from_autoencoder=True)
+    spec = ForecastStage(f"cde_{tc.horizon_s}", out_dir / "ae" / MODEL, tc.horizon_s, tc.cde, from_autoencoder=True)
+    return _forecast_stage(spec, dataset_path, config, out_dir, logger, resume, progress)
 
 
 def train_curriculum(dataset_path: str | Path, config: StageConfig, out_dir: str | Path, logger: Logger | None = None,
@@ -348,9 +362,8 @@ def train_curriculum(dataset_path: str | Path, config: StageConfig, out_dir: str
     results: list[StageResult] = []
     for horizon in tc.curriculum_horizons_s:
         stage = f"curriculum_{horizon}"
-        result = _forecast_stage(stage, dataset_path, config, out_dir, init, horizon, tc.curriculum_lr,
-                                 tc.curriculum_epochs, tc.curriculum_max_steps, logger, resume, progress,
-                                 from_autoencoder=False)
+        spec = ForecastStage(stage, init, horizon, tc.curriculum, from_autoencoder=False)
+        result = _forecast_stage(spec, dataset_path, config, out_dir, logger, resume, progress)
         results.append(result)
         init = out_dir / stage / MODEL
     last = results[-1]

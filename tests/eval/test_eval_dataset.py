@@ -19,7 +19,7 @@ from pincode.eval.config import EvalConfig
 from pincode.eval.evaluate import evaluate
 from pincode.eval.models import discover, load_models, name_candidates
 from pincode.model.config import ModelConfig
-from pincode.train.config import TrainConfig
+from pincode.train.config import Schedule, TrainConfig
 
 
 @pytest.fixture
@@ -43,7 +43,7 @@ def test_evaluate_reads_the_dataset_and_refuses_long_horizons(dataset):
 def test_train_baseline_uses_the_shared_loop_and_writes_a_loadable_artifact(dataset, tmp_path):
     config = BaselineTraining(
         model=ModelConfig(field_hidden=16, field_hidden_layers=1, ae_hidden=8, ae_layers=2),
-        train=TrainConfig(batch_size=4, epochs=1, max_steps=3, eval_every=2, horizon_s=10, eval_windows=4),
+        train=TrainConfig(cde=Schedule(batch_size=4, epochs=1, max_steps=3), eval_every=2, horizon_s=10, eval_windows=4),
         learned=BaselineConfig(layers=1, tcn_layers=2))
     summary = train_baseline("gru", dataset, config, tmp_path / "baselines")
     assert summary["steps"] == 3 and "ade_m@10" in summary["metrics"]

@@ -22,7 +22,7 @@ from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
 from pincode.train.finetune import SpatialChunks, finetune_fleet
 from pincode.train.stages import StageConfig
-from pincode.train.config import TrainConfig
+from pincode.train.config import Schedule, TrainConfig
 
 ROBOTS, WINDOW = 7, 20
 START = pd.Timestamp("2026-01-05 08:00:00", tz="UTC")
@@ -139,7 +139,8 @@ def test_spatial_chunks_cover_every_robot_of_every_window(tmp_path):
 def test_finetune_trains_the_shared_weights_on_chunks_and_the_cli_reports_table_iii(tmp_path, capsys):
     root, plans = _fleet_dataset(tmp_path)
     init = save_artifact(_model("joint"), tmp_path / "run" / "cde_60" / "model")
-    config = StageConfig(train=TrainConfig(batch_size=4, max_steps=3, epochs=1, eval_every=2, eval_windows=6, threads=1))
+    config = StageConfig(train=TrainConfig(cde=Schedule(batch_size=4, max_steps=3, epochs=1), eval_every=2, eval_windows=6,
+                                           threads=1))
     result = finetune_fleet(root, init, config, tmp_path / "ft", horizon_s=10)
     assert result.stage == "finetune_10" and result.steps == 3 and "ade_m@10" in result.metrics
     tuned, before = load_artifact(result.artifact), load_artifact(init)
@@ -181,7 +182,7 @@ def test_train_finetune_cli_writes_its_stage_and_json(tmp_path):
     root, _ = _fleet_dataset(tmp_path)
     init = save_artifact(_model("joint"), tmp_path / "run" / "cde_60" / "model")
     profile = tmp_path / "tiny.toml"
-    profile.write_text("[train]\nbatch_size = 4\nepochs = 1\neval_every = 2\neval_windows = 6\nthreads = 1\n")
+    profile.write_text("[train]\neval_every = 2\neval_windows = 6\nthreads = 1\n[train.cde]\nbatch_size = 4\nepochs = 1\n")
     done = CliRunner().invoke(command, ["finetune", "--dataset", str(root), "--init", str(init), "--out", str(tmp_path / "ft"),
                                         "--profile", str(profile), "--horizon", "10", "--max-steps", "2", "--quiet",
                                         "--json", str(tmp_path / "ft.json")])

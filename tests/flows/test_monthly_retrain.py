@@ -53,7 +53,7 @@ def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_pat
         assert v1.tags.get(key), key
     assert v1.tags["dataset_id"] == first["dataset"]
     run = tracker.client.get_run(first["run_id"])
-    assert run.info.status == "FINISHED" and run.data.params["train.max_steps"] == "40"
+    assert run.info.status == "FINISHED" and run.data.params["train.cde.max_steps"] == "40"
     assert tracker.client.get_metric_history(first["run_id"], "ae/train_loss") or \
         any(k.startswith("ae/") for k in run.data.metrics)
     assert run.inputs.dataset_inputs[0].dataset.name == first["dataset"]

@@ -39,7 +39,7 @@ def test_a_stage_runs_under_torchrun(dataset):
     assert ae["stage"] == "ae" and ae["steps"] >= 1 and ae["outputs"] == [ae["artifact"]]
     assert Path(ae["artifact"], "config.json").is_file()
     assert json.loads(Path(out, "ae", "metrics.json").read_text())["stage"] == "ae"
-    assert stage_config(str(profile)).train.ae_max_steps == 2
+    assert stage_config(str(profile)).train.autoencoder.max_steps == 2
 
 
 def test_a_failing_stage_is_a_data_error(dataset):

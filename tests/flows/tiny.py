@@ -69,19 +69,26 @@ field_hidden = 16
 field_hidden_layers = 1
 
 [train]
-batch_size = 8
-ae_batch_size = 8
-epochs = 50
-max_steps = {steps}
-ae_epochs = 50
-ae_max_steps = {ae_steps}
 ae_horizon_s = 60
 horizon_s = {horizon_s}
 curriculum_horizons_s = [40, 60]
-curriculum_epochs = 1
-curriculum_max_steps = 1
 eval_every = 1000
 eval_windows = 8
+
+[train.cde]
+epochs = 50
+max_steps = {steps}
+batch_size = 8
+
+[train.curriculum]
+epochs = 1
+max_steps = 1
+batch_size = 8
+
+[train.autoencoder]
+epochs = 50
+max_steps = {ae_steps}
+batch_size = 8
 
 [evaluate]
 split = "test"

@@ -26,17 +26,24 @@ zero_init_field = true
 time_scale_s = 20.0
 
 [train]
-batch_size = 8
-epochs = 2
 eval_every = 3
 eval_windows = 8
 horizon_s = 10
 curriculum_horizons_s = [20, 40]
-curriculum_epochs = 1
-ae_epochs = 3
-ae_batch_size = 8
 ae_horizon_s = 40
-ae_lr = 3e-3
+
+[train.cde]
+epochs = 2
+batch_size = 8
+
+[train.curriculum]
+epochs = 1
+batch_size = 8
+
+[train.autoencoder]
+lr = 3e-3
+epochs = 3
+batch_size = 8
 """
 
 
