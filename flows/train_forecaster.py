@@ -102,16 +102,22 @@ _TASK = dict(cache_key_fn=output_checked_key(_parts, *TRAIN_CODE), persist_resul
              retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
 
 
+def _run_stage(train_fn: Any, cli_stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None,
+               launcher: str) -> dict[str, Any]:
+    """One stage task's body: ``pincode train CLI_STAGE`` under ``launcher``, or ``train_fn`` in this process."""
+    if _launched(launcher):
+        return launch_stage(launcher, cli_stage, dataset_path, out_dir, profile, run_id)
+    return _result(train_fn(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True,
+                            progress=True))
+
+
 @task(name="train-autoencoder", **_TASK)
 def train_autoencoder_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, run_id: str | None = None,
                            init_digest: str = "none", launcher: str = "") -> dict[str, Any]:
     """``train_autoencoder`` into ``out_dir/ae``; the stage result (``metrics["recon_m"]``)."""
     from pincode.train.stages import train_autoencoder
 
-    if _launched(launcher):
-        return launch_stage(launcher, "ae", dataset_path, out_dir, profile, run_id)
-    return _result(train_autoencoder(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True,
-                                     progress=True))
+    return _run_stage(train_autoencoder, "ae", dataset_path, out_dir, profile, run_id, launcher)
 
 
 @task(name="train-cde", **_TASK)
@@ -120,10 +126,7 @@ def train_cde_task(dataset_path: str, dataset_id: str, out_dir: str, profile: st
     """``train_cde`` (60 s) on the frozen autoencoder of ``out_dir/ae``."""
     from pincode.train.stages import train_cde
 
-    if _launched(launcher):
-        return launch_stage(launcher, "cde", dataset_path, out_dir, profile, run_id)
-    return _result(train_cde(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True,
-                             progress=True))
+    return _run_stage(train_cde, "cde", dataset_path, out_dir, profile, run_id, launcher)
 
 
 @task(name="train-curriculum-stage", **_TASK)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from pincode.baselines.spec import LAYOUTS, RESIDUALS
-from pincode.config import require
+from pincode.config import require, require_at_least
 
 
 @dataclass(frozen=True)
@@ -34,12 +34,9 @@ class BaselineConfig:
     of the unicycle integration)."""
 
     def __post_init__(self) -> None:
-        require(self.target_params >= 0, f"target_params must be >= 0, got {self.target_params}")
-        require(self.width >= 1, f"width must be >= 1, got {self.width}")
+        require_at_least(self, 0, "target_params")
+        require_at_least(self, 1, "width", "layers", "tcn_layers", "heads")
+        require_at_least(self, 2, "kernel_size")
         require(0 < self.param_tolerance < 1, f"param_tolerance must be in (0, 1), got {self.param_tolerance}")
-        require(self.layers >= 1, f"layers must be >= 1, got {self.layers}")
-        require(self.tcn_layers >= 1, f"tcn_layers must be >= 1, got {self.tcn_layers}")
-        require(self.kernel_size >= 2, f"kernel_size must be >= 2, got {self.kernel_size}")
-        require(self.heads >= 1, f"heads must be >= 1, got {self.heads}")
         require(self.layout in LAYOUTS, f"layout must be one of {LAYOUTS}, got {self.layout!r}")
         require(self.residual in RESIDUALS, f"residual must be one of {RESIDUALS}, got {self.residual!r}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from pincode.baselines.config import BaselineConfig
-from pincode.config import require
+from pincode.config import require, require_at_least
 
 
 @dataclass(frozen=True)
@@ -61,10 +61,5 @@ class EvalConfig:
         require(0.5 <= self.interval_level < 1.0, f"interval_level must be in [0.5, 1), got {self.interval_level}")
         require(self.interval_min_days >= 2, f"interval_min_days must be >= 2, got {self.interval_min_days}")
         require(self.interval_block_s >= 60, f"interval_block_s must be >= 60 s, got {self.interval_block_s}")
-        require(self.batch_size >= 1, f"batch_size must be >= 1, got {self.batch_size}")
-        require(self.stride >= 1, f"stride must be >= 1, got {self.stride}")
-        require(self.max_windows >= 0, f"max_windows must be >= 0, got {self.max_windows}")
-        require(self.moving_threshold_m >= 0, f"moving_threshold_m must be >= 0, got {self.moving_threshold_m}")
-        require(self.examples >= 0, f"examples must be >= 0, got {self.examples}")
-        require(self.threads >= 0, f"threads must be >= 0, got {self.threads}")
-        require(self.histogram_horizon_s >= 1, f"histogram_horizon_s must be >= 1, got {self.histogram_horizon_s}")
+        require_at_least(self, 1, "batch_size", "stride", "histogram_horizon_s")
+        require_at_least(self, 0, "max_windows", "moving_threshold_m", "examples", "threads")

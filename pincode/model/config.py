@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from pincode.config import require
+from pincode.config import require, require_at_least, require_one_of, require_positive
 
 LAYOUTS = ("joint", "per_robot")
 FIELD_INPUTS = ("latent", "latent_controls")
@@ -124,19 +124,14 @@ class ModelConfig:
     ``no_controls``; checked against the switches it names (:func:`pincode.model.ablations.ablate`)."""
 
     def __post_init__(self) -> None:
-        require(self.layout in LAYOUTS, f"layout: {self.layout!r} is not one of {', '.join(LAYOUTS)}")
-        require(self.n_robots >= 1, f"n_robots: must be >= 1, got {self.n_robots}")
-        require(self.latent_per_robot >= 1, f"latent_per_robot: must be >= 1, got {self.latent_per_robot}")
-        require(self.ae_hidden >= 1, f"ae_hidden: must be >= 1, got {self.ae_hidden}")
+        require_one_of(self, "layout", LAYOUTS)
+        require_at_least(self, 1, "n_robots", "latent_per_robot", "ae_hidden", "field_hidden", "field_hidden_layers",
+                         "interaction_features")
         require(self.ae_layers >= 2, f"ae_layers: must be >= 2 (input and output layer), got {self.ae_layers}")
-        require(self.field_hidden >= 1, f"field_hidden: must be >= 1, got {self.field_hidden}")
-        require(self.field_hidden_layers >= 1, f"field_hidden_layers: must be >= 1, got {self.field_hidden_layers}")
         require(0 < self.step_s <= 10, f"step_s: must be in (0, 10] seconds, got {self.step_s}")
-        require(self.solver in SOLVERS, f"solver: {self.solver!r} is not one of {', '.join(SOLVERS)}")
-        require(self.field_scale > 0, f"field_scale: must be > 0, got {self.field_scale}")
-        require(self.time_scale_s > 0, f"time_scale_s: must be > 0 seconds, got {self.time_scale_s}")
-        require(self.interaction_radius_m > 0, f"interaction_radius_m: must be > 0, got {self.interaction_radius_m}")
-        require(self.interaction_features >= 1, f"interaction_features: must be >= 1, got {self.interaction_features}")
+        require_one_of(self, "solver", SOLVERS)
+        require_positive(self, "field_scale", "interaction_radius_m")
+        require_positive(self, "time_scale_s", unit=" seconds")
         require(not (self.interaction and self.layout == "joint"),
                 "interaction: only the per_robot layout has an interaction term (the joint latent already mixes robots)")
         require(not self.uses_unicycle_prior or (self.latent_per_robot == 4 and self.ae_skip),
@@ -149,16 +144,14 @@ class ModelConfig:
                 "history_s: only the per_robot layout has a history encoder so far (set history_s = 0 for joint)")
         require(self.history_hidden >= 1 and self.history_features >= 1,
                 f"history_hidden, history_features: must be >= 1, got {self.history_hidden}, {self.history_features}")
-        for name in ("w_pred", "w_uni", "w_acc"):
-            require(getattr(self, name) >= 0, f"{name}: must be >= 0, got {getattr(self, name)}")
+        require_at_least(self, 0, "w_pred", "w_uni", "w_acc")
         require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")
-        require(self.field_inputs in FIELD_INPUTS, f"field_inputs: {self.field_inputs!r} is not one of {', '.join(FIELD_INPUTS)}")
+        require_one_of(self, "field_inputs", FIELD_INPUTS)
         require(not self.uses_path_features or (self.latent_per_robot == 4 and self.ae_skip),
                 "field_inputs = latent_controls: needs latent_per_robot = 4 and ae_skip = true (the heading is read "
                 "from the latent's pose features)")
-        require(self.pred_loss in PRED_LOSSES, f"pred_loss: {self.pred_loss!r} is not one of {', '.join(PRED_LOSSES)}")
-        require(self.physics_rule in PHYSICS_RULES,
-                f"physics_rule: {self.physics_rule!r} is not one of {', '.join(PHYSICS_RULES)}")
+        require_one_of(self, "pred_loss", PRED_LOSSES)
+        require_one_of(self, "physics_rule", PHYSICS_RULES)
         require(self.ablation in ("", *ABLATIONS), f"ablation: {self.ablation!r} is not one of '', {', '.join(ABLATIONS)}")
         prior = self.uses_unicycle_prior or self.uses_joint_unicycle_prior
         require(self.ablation != "no_physics" or (not self.physics and not prior),

@@ -2,7 +2,8 @@
 
 Modules (import them directly; nothing is loaded at ``import pincode.train``):
 
-- ``config``: ``TrainConfig`` (profile ``[train]``), ``LoopSettings``;
+- ``config``: ``TrainConfig`` (profile ``[train]``) with one ``Schedule`` per stage kind (``[train.cde]``,
+  ``[train.curriculum]``, ``[train.autoencoder]``), ``LoopSettings`` (``LoopSettings.from_schedule``);
 - ``loop``: ``train_loop``, ``LoopResult``, ``total_steps``;
 - ``objectives``: ``ForecastObjective`` (any ``forecast`` module), ``AutoencoderObjective``;
 - ``data``: ``BatchSource``, ``DatasetSource``, ``TensorSource``;

@@ -2,7 +2,8 @@
 
 Each stage kind has its own :class:`Schedule` (profile sub-tables ``[train.cde]``,
 ``[train.curriculum]``, ``[train.autoencoder]``); :class:`LoopSettings`, what one run of the
-training loop needs, is a schedule plus the shared fields (:meth:`LoopSettings.from_schedule`).
+training loop needs, is a schedule's :class:`Cosine` part plus the fields every stage shares
+(:meth:`LoopSettings.from_schedule`).
 """
 
 from __future__ import annotations
@@ -15,14 +16,6 @@ from pincode.config import renamed_keys, require, require_at_least, require_one_
 PRECISIONS = ("fp32", "bf16")
 
 
-def _check_schedule(config: Any) -> None:
-    """The checks of ``lr``, ``lr_min``, ``epochs``, ``max_steps`` (a :class:`Schedule` or :class:`LoopSettings`)."""
-    require_positive(config, "lr")
-    require(0 <= config.lr_min <= config.lr, f"lr_min: must be in [0, lr={config.lr}], got {config.lr_min}")
-    require_at_least(config, 1, "epochs")
-    require_at_least(config, 0, "max_steps")
-
-
 def _check_shared(config: Any) -> None:
     """The checks of ``clip_norm``, ``precision``, ``eval_every`` (a :class:`TrainConfig` or :class:`LoopSettings`)."""
     require_positive(config, "clip_norm")
@@ -31,22 +24,37 @@ def _check_shared(config: Any) -> None:
 
 
 @dataclass(frozen=True)
-class Schedule:
-    """One stage kind's optimisation budget: Adam from ``lr`` to ``lr_min`` (cosine) over its steps."""
+class Cosine:
+    """Adam from ``lr`` to ``lr_min`` (cosine annealing) over ``epochs``, capped at ``max_steps``:
+    the part that :class:`Schedule` and :class:`LoopSettings` share."""
 
     lr: float = 3e-4
-    """Initial Adam learning rate."""
+    """Initial Adam learning rate (paper 3e-4)."""
     lr_min: float = 3e-7
-    """Final learning rate of the cosine annealing (at most ``lr``)."""
+    """Final learning rate of the cosine annealing (at most ``lr``; paper 3e-7)."""
+    epochs: int = 1
+    """Epochs over the train windows (the batch source)."""
+    max_steps: int = 0
+    """Stop after this many steps (0: no cap, epochs decide; the cosine spans the steps taken)."""
+
+    def __post_init__(self) -> None:
+        require_positive(self, "lr")
+        require(0 <= self.lr_min <= self.lr, f"lr_min: must be in [0, lr={self.lr}], got {self.lr_min}")
+        require_at_least(self, 1, "epochs")
+        require_at_least(self, 0, "max_steps")
+
+
+@dataclass(frozen=True)
+class Schedule(Cosine):
+    """One stage kind's schedule (a profile sub-table such as ``[train.cde]``): :class:`Cosine` and a batch size."""
+
     epochs: int = 10
     """Epochs over the stage's train windows."""
-    max_steps: int = 0
-    """Stop the stage after this many steps (0: no cap; the cosine then spans the cap)."""
     batch_size: int = 64
     """Windows per optimisation step (global: split across DDP processes)."""
 
     def __post_init__(self) -> None:
-        _check_schedule(self)
+        super().__post_init__()
         require_at_least(self, 1, "batch_size")
 
 
@@ -142,17 +150,10 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
-class LoopSettings:
-    """What one run of :func:`pincode.train.loop.train_loop` needs (per stage: :meth:`from_schedule`)."""
+class LoopSettings(Cosine):
+    """What one run of :func:`pincode.train.loop.train_loop` needs (per stage: :meth:`from_schedule`):
+    :class:`Cosine` and the fields every stage shares."""
 
-    lr: float = 3e-4
-    """Initial learning rate."""
-    lr_min: float = 3e-7
-    """Final learning rate of the cosine schedule."""
-    epochs: int = 1
-    """Epochs over the batch source."""
-    max_steps: int = 0
-    """Step cap (0: epochs decide)."""
     clip_norm: float = 1.0
     """Maximum global gradient norm."""
     precision: str = "fp32"
@@ -163,7 +164,7 @@ class LoopSettings:
     """Seed of the torch RNG at the start."""
 
     def __post_init__(self) -> None:
-        _check_schedule(self)
+        super().__post_init__()
         _check_shared(self)
 
     @classmethod

@@ -3,6 +3,7 @@ accepted with a warning for one release, and ``LoopSettings`` built from a sched
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import pytest
@@ -11,42 +12,20 @@ from pincode.config import PROFILES, load_section
 from pincode.errors import ConfigError
 from pincode.train.config import LoopSettings, Schedule, TrainConfig
 
-NESTED = """
+SHARED = """
 [train]
 eval_every = 7
 seed = 3
 precision = "bf16"
 clip_norm = 2.0
-
-[train.cde]
-lr = 2e-3
-lr_min = 3e-6
-batch_size = 128
-epochs = 20
-max_steps = 100
-
-[train.curriculum]
-lr = 1e-4
-lr_min = 3e-6
-batch_size = 128
-epochs = 1
-max_steps = 10
-
-[train.autoencoder]
-lr = 3e-3
-lr_min = 3e-6
-batch_size = 4
-epochs = 5
-max_steps = 300
 """
+SCHEDULES = {"cde": Schedule(lr=2e-3, lr_min=3e-6, epochs=20, max_steps=100, batch_size=128),
+             "curriculum": Schedule(lr=1e-4, lr_min=3e-6, epochs=1, max_steps=10, batch_size=128),
+             "autoencoder": Schedule(lr=3e-3, lr_min=3e-6, epochs=5, max_steps=300, batch_size=4)}
+NESTED = SHARED + "".join(f"[train.{name}]\n" + "".join(f"{k} = {v!r}\n" for k, v in dataclasses.asdict(schedule).items())
+                          for name, schedule in SCHEDULES.items())
 
-FLAT = """
-[train]
-eval_every = 7
-seed = 3
-precision = "bf16"
-clip_norm = 2.0
-lr = 2e-3
+FLAT = SHARED + """lr = 2e-3
 lr_min = 3e-6
 batch_size = 128
 epochs = 20
@@ -78,9 +57,8 @@ def test_sub_tables_build_one_schedule_per_stage_kind(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         tc = _load(tmp_path, NESTED)
-    assert tc.cde == Schedule(lr=2e-3, lr_min=3e-6, epochs=20, max_steps=100, batch_size=128)
-    assert tc.curriculum == Schedule(lr=1e-4, lr_min=3e-6, epochs=1, max_steps=10, batch_size=128)
-    assert tc.autoencoder == Schedule(lr=3e-3, lr_min=3e-6, epochs=5, max_steps=300, batch_size=4)
+    assert {name: getattr(tc, name) for name in SCHEDULES} == SCHEDULES
+    assert (tc.eval_every, tc.seed, tc.precision, tc.clip_norm) == (7, 3, "bf16", 2.0)
 
 
 def test_a_partial_sub_table_keeps_that_stage_kinds_defaults(tmp_path):
