@@ -21,8 +21,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("pincode", "flows")
 
 LAYERS: tuple[tuple[str, ...], ...] = (
-    # foundation: config, errors, atomic writes, channels, the Forecaster protocol
-    ("pincode", "pincode.channels", "pincode.config", "pincode.errors", "pincode.atomic", "pincode.checksums",
+    # foundation: the vocabulary (channels, angles, stats), config, errors, atomic writes
+    ("pincode", "pincode.core", "pincode.config", "pincode.errors", "pincode.atomic", "pincode.checksums",
      "pincode.progress", "pincode.workers", "pincode.sqlfiles", "pincode.faults", "pincode.forecaster"),
     ("pincode.sim", "pincode.lake"),
     # spatial groups and controls from plans shape a floor's inputs: training and evaluation use them too
