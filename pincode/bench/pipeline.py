@@ -2,9 +2,9 @@
 
 Each case simulates ``days x robots`` of pose logs with ``pincode simulate`` (the embedded source;
 kept in ``WORKDIR/pipeline-<days>d-<robots>r/logs`` and reused by a later run with the same
-workdir, so a rerun times the pipeline only), ingests them (:func:`pincode.lake.bench.bench_ingest`,
+workdir, so a rerun times the pipeline only), ingests them (:func:`pincode.bench.ingest.bench_ingest`,
 a child process, so peak memory is its own) into a fresh lake and builds the dataset
-(:func:`pincode.data.bench.time_build`, another child). Every case uses the same dataset config
+(:func:`pincode.bench.dataset.time_build`, another child). Every case uses the same dataset config
 (``train_fraction = 1``, so that a one-day case builds too; the split costs nothing measurable).
 
 Beside each case, the raw scan speed of the same Parquet bytes with DuckDB (``count(*)`` and
@@ -36,10 +36,10 @@ from pathlib import Path
 
 import numpy as np
 
+from pincode.bench.dataset import time_build
+from pincode.bench.ingest import bench_ingest
 from pincode.bench.progress import BenchProgress
-from pincode.data.bench import time_build
 from pincode.data.config import DatasetConfig
-from pincode.lake.bench import bench_ingest
 from pincode.lake.config import IngestConfig
 from pincode.lake.duck import connect
 from pincode.sqlfiles import sql_string_literal
@@ -63,13 +63,13 @@ def simulate_source(out: Path, days: int, robots: int, seed: int = 0) -> float:
 SOURCES = ("simulate", "synthetic")
 """Where a case's pose logs come from: ``pincode simulate`` (the fleet model; slow for 100 robots,
 about 6 min per simulated day on the shared 2-core machine) or
-:func:`pincode.lake.bench.write_landing_files` (smooth random drives, 86400 records per robot-day,
+:func:`pincode.bench.synthetic.write_landing_files` (smooth random drives, 86400 records per robot-day,
 0.4 % duplicates, a few corrupt rows; seconds per day)."""
 
 
 def synthetic_source(out: Path, days: int, robots: int, seed: int = 0) -> float:
     """Write ``days x robots`` of synthetic landing files into ``out/poses``; returns seconds."""
-    from pincode.lake.bench import write_landing_files
+    from pincode.bench.synthetic import write_landing_files
 
     started = time.monotonic()
     write_landing_files(out / "poses", days, robots, seed=seed)

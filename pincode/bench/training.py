@@ -4,22 +4,22 @@ The model is the profile's (``bench`` by default: the CPU yardstick); the data a
 unicycle windows (speed does not depend on values). Each case runs the real loop,
 :func:`pincode.train.loop.train_loop`, for a few steps and divides the windows it trained on by the
 seconds of its forward/backward/step phases. DDP runs the same loop under ``torchrun`` with 2
-processes (gloo on the CPU), each process its shard of the global batch.
+processes (gloo on the CPU), each process its shard of the global batch, as a child of
+:func:`pincode.bench.child.run_child` (rank 0 prints the JSON line it reads back).
 
 By hand (one DDP worker): ``torchrun --nproc_per_node 2 -m pincode.bench.training PROFILE HORIZON STEPS BATCH QUICK [LAYOUT]``.
 """
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
 import sys
 import time
 from dataclasses import replace
 
 import torch
 
+from pincode.bench.child import emit, run_child
 from pincode.bench.inference import BENCH_STATS, synthetic_inputs
 from pincode.bench.progress import BenchProgress
 from pincode.config import load_section
@@ -93,15 +93,10 @@ def run_training_bench(profile: str = "bench", horizons_s: tuple[int, ...] = (60
 def ddp_windows_per_s(profile: str, horizon_s: int, steps: int, batch: int, quick: bool = False,
                       layout: str | None = None) -> float:
     """Windows/s of the same loop under ``torchrun --nproc_per_node 2`` (1 thread per process)."""
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
-           "-m", "pincode.bench.training", profile, str(horizon_s), str(steps), str(batch), "1" if quick else "0",
-           layout or ""]
+    args = ["--standalone", "--nproc_per_node", "2", "-m", "pincode.bench.training", profile, str(horizon_s),
+            str(steps), str(batch), "1" if quick else "0", layout or ""]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"DDP benchmark failed (exit {done.returncode}): {done.stderr.strip()[-2000:]}")
-    lines = [line for line in done.stdout.splitlines() if line.startswith("{")]
-    return float(json.loads(lines[-1])["windows_per_s"])
+    return float(run_child("torch.distributed.run", args, "DDP benchmark", 1800, env=env)["windows_per_s"])
 
 
 def _main(argv: list[str]) -> None:
@@ -109,7 +104,7 @@ def _main(argv: list[str]) -> None:
     layout = argv[5] if len(argv) > 5 and argv[5] else None
     rate = windows_per_s(profile, horizon, "fp32", steps, batch, quick, layout)
     if int(os.environ.get("RANK", "0")) == 0:
-        print(json.dumps({"windows_per_s": rate}))
+        emit({"windows_per_s": rate})
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("pincode.cli.evaluate", "Evaluate a model against baselines; JSON and a report."),
     "forecast": ("pincode.cli.forecast", "Forecast robot poses from initial poses and controls or waypoints."),
     "registry": ("pincode.cli.registry", "Show and move model versions in the MLflow registry."),
-    "bench": ("pincode.cli.bench", "Benchmark inference, pipeline and training on this machine."),
+    "bench": ("pincode.cli.bench", "Benchmark inference, pipeline, training and forecast latency on this machine."),
 }
 
 

@@ -1,8 +1,10 @@
-"""``pincode bench inference | pipeline | training | all [--json FILE]``: figures for this machine.
+"""``pincode bench inference | pipeline | training | all [--json FILE]``: figures for this machine;
+``pincode bench forecast --model DIR ...``: a floor's forecast latency and throughput.
 
-Each prints a table and, with ``--json``, writes DESIGN §8's JSON with the machine beside the figures;
-while it runs, a progress line per timed run (step, repeat, ETA) goes to stderr.
+Each figures kind prints a table and, with ``--json``, writes DESIGN §8's JSON with the machine
+beside the figures; while it runs, a progress line per timed run (step, repeat, ETA) goes to stderr.
 ``--quick`` shrinks every case to seconds (for the test suite and a first look), never for reporting.
+``forecast`` (:mod:`pincode.bench.forecast`) prints a line per model and, with ``--json``, its own JSON.
 """
 
 from __future__ import annotations
@@ -18,34 +20,60 @@ from pincode.errors import PincodeError
 KINDS = ("inference", "pipeline", "training", "all")
 
 
-@click.command(name="bench")
-@click.argument("kind", type=click.Choice(KINDS))
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the figures as JSON here.")
-@click.option("--quick", is_flag=True, help="Tiny cases that run in seconds (checks that the bench works; not figures to report).")
-@click.option("--batch", type=int, default=None, help="inference: sequences per forward pass (default 2048).")
-@click.option("--horizon", "horizon_s", type=int, default=None, help="inference: seconds forecast (default 60).")
-@click.option("--model", "model_dir", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
-              help="inference: a trained model folder (e.g. the demo's champion) for the bf16 ADE change; "
-                   "a per_robot one is also the champion timed.")
-@click.option("--train-seconds", type=float, default=None,
-              help="inference: without --model, seconds to train a model here for the bf16 ADE change "
-                   "(default 20; 0: none). Only where the CPU has native bf16.")
-@click.option("--repeats", type=int, default=None, help="Timed repeats after one warm-up (default 3).")
-@click.option("--threads", type=int, default=None, help="torch intra-op threads (default: torch's choice).")
-@click.option("--workdir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="pipeline: where the simulated lakes are written (default a temporary folder).")
-@click.option("--days", "days_list", default=None, help="pipeline: comma-separated day counts (default 1,3,7).")
-@click.option("--robots", "robots_list", default=None, help="pipeline: comma-separated fleet sizes (default 10,100).")
-@click.option("--source", type=click.Choice(["simulate", "synthetic"]), default="simulate", show_default=True,
-              help="pipeline: pose logs from `pincode simulate` or the fast synthetic writer (large fleets).")
-@click.option("--profile", default="bench", show_default=True, help="training: the profile whose [model] is trained.")
-@click.option("--layout", type=click.Choice(["joint", "per_robot"]), default=None,
-              help="training: model layout (default: the profile's).")
-def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, horizon_s: int | None,
+@click.group(name="bench")
+def command() -> None:
+    """Benchmark this machine (DESIGN §8): inference, pipeline, training, all (figures), forecast (latency)."""
+
+
+_FIGURE_OPTIONS = [
+    click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the figures as JSON here."),
+    click.option("--quick", is_flag=True, help="Tiny cases that run in seconds (checks that the bench works; not figures to report)."),
+    click.option("--batch", type=int, default=None, help="inference: sequences per forward pass (default 2048)."),
+    click.option("--horizon", "horizon_s", type=int, default=None, help="inference: seconds forecast (default 60)."),
+    click.option("--model", "model_dir", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
+                 help="inference: a trained model folder (e.g. the demo's champion) for the bf16 ADE change; "
+                      "a per_robot one is also the champion timed."),
+    click.option("--train-seconds", type=float, default=None,
+                 help="inference: without --model, seconds to train a model here for the bf16 ADE change "
+                      "(default 20; 0: none). Only where the CPU has native bf16."),
+    click.option("--repeats", type=int, default=None, help="Timed repeats after one warm-up (default 3)."),
+    click.option("--threads", type=int, default=None, help="torch intra-op threads (default: torch's choice)."),
+    click.option("--workdir", type=click.Path(file_okay=False, path_type=Path), default=None,
+                 help="pipeline: where the simulated lakes are written (default a temporary folder)."),
+    click.option("--days", "days_list", default=None, help="pipeline: comma-separated day counts (default 1,3,7)."),
+    click.option("--robots", "robots_list", default=None, help="pipeline: comma-separated fleet sizes (default 10,100)."),
+    click.option("--source", type=click.Choice(["simulate", "synthetic"]), default="simulate", show_default=True,
+                 help="pipeline: pose logs from `pincode simulate` or the fast synthetic writer (large fleets)."),
+    click.option("--profile", default="bench", show_default=True, help="training: the profile whose [model] is trained."),
+    click.option("--layout", type=click.Choice(["joint", "per_robot"]), default=None,
+                 help="training: model layout (default: the profile's)."),
+]
+"""The options of ``inference``, ``pipeline``, ``training`` and ``all``, in help order (each kind reads its own)."""
+
+
+FIGURES_HELP = {
+    "inference": "Benchmark inference on this machine (DESIGN §8) and print a table.",
+    "pipeline": "Benchmark the pipeline (ingest, dataset) on this machine (DESIGN §8) and print a table.",
+    "training": "Benchmark training on this machine (DESIGN §8) and print a table.",
+    "all": "Benchmark inference, pipeline and training on this machine (DESIGN §8) and print a table.",
+}
+
+
+def _figures_command(kind: str) -> click.Command:
+    """``pincode bench KIND`` for KIND in :data:`KINDS`: :func:`_figures` with :data:`_FIGURE_OPTIONS`."""
+    def run(**options) -> None:
+        _figures(kind, **options)
+
+    for option in reversed(_FIGURE_OPTIONS):   # click lists the options in decorator order
+        run = option(run)
+    return click.command(name=kind, help=FIGURES_HELP[kind])(run)
+
+
+def _figures(kind: str, json_path: Path | None, quick: bool, batch: int | None, horizon_s: int | None,
             model_dir: Path | None, train_seconds: float | None, repeats: int | None, threads: int | None,
             workdir: Path | None, days_list: str | None, robots_list: str | None, source: str, profile: str,
             layout: str | None) -> None:
-    """Benchmark KIND on this machine (DESIGN §8) and print a table."""
+    """Run the benchmarks of ``kind`` (one of :data:`KINDS`) and print (and write) their figures."""
     import torch
 
     from pincode.bench.machine import machine_info
@@ -93,6 +121,41 @@ def command(kind: str, json_path: Path | None, quick: bool, batch: int | None, h
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(out, indent=2) + "\n")
         click.echo(f"wrote {json_path}")
+
+
+for _kind in KINDS:
+    command.add_command(_figures_command(_kind))
+
+
+@command.command(name="forecast")
+@click.option("--model", "models", multiple=True, help="Model folder or training output (repeatable).")
+@click.option("--paper", is_flag=True, help="Also the paper-size joint and per_robot models (untrained).")
+@click.option("--robots", type=int, default=100, show_default=True, help="Robots per floor.")
+@click.option("--horizon", "horizon_s", type=int, default=60, show_default=True, help="Seconds forecast.")
+@click.option("--batches", default="1,2,4,8,16,32,64", show_default=True, help="Comma-separated floors per call.")
+@click.option("--repeats", type=int, default=5, show_default=True, help="Timed calls per batch (halved above 8).")
+@click.option("--threads", type=int, default=2, show_default=True, help="torch intra-op threads.")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the figures as JSON here.")
+def forecast(models: tuple[str, ...], paper: bool, robots: int, horizon_s: int, batches: str, repeats: int,
+             threads: int, json_path: Path | None) -> None:
+    """Forecast latency of a floor and throughput against batch size, end to end through Forecaster."""
+    import torch
+
+    from pincode.bench.forecast import paper_models, run_forecast_bench
+    from pincode.forecast.service import Forecaster
+
+    torch.set_num_threads(threads)
+    forecasters = {}
+    for uri in models:
+        f = Forecaster.load(uri)
+        forecasters[f.source] = f
+    if paper:
+        forecasters.update(paper_models())
+    doc = run_forecast_bench(forecasters, robots, horizon_s, _int_list(batches, "--batches"), repeats, threads,
+                             echo=click.echo)
+    if json_path is not None:
+        json_path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 
 
 def _int_list(text: str | None, option: str) -> list[int]:

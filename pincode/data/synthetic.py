@@ -1,4 +1,4 @@
-"""A fast synthetic raw-pose lake for timing the dataset stages alone (no simulator, no ingest).
+"""A fast synthetic raw-pose lake for tests of the dataset stages alone (no simulator, no ingest).
 
 Not a fleet model (``pincode simulate`` is): robots alternate between parked spells and drives at
 a smoothly varying speed and turn rate, logged at ~1 Hz with a per-robot phase, jitter and

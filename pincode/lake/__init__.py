@@ -14,8 +14,6 @@ Public API (import from the modules; nothing is imported here, so ``import pinco
   :func:`pincode.lake.publish_pool.publish_days`: several days at once in worker processes
   (``IngestConfig.workers > 1``), results in day order.
 - :mod:`pincode.lake.catalog`: the ``catalog.duckdb`` tables (files, file_days, partitions, runs).
-- :func:`pincode.lake.bench.bench_ingest` / :func:`~pincode.lake.bench.bench_case`: timing and peak
-  memory of an ingest, for ``pincode bench``.
 - :mod:`pincode.lake.layout`: where everything lives under a lake root.
 
 Internals: :mod:`~pincode.lake.sources` (finding and hashing files), :mod:`~pincode.lake.read`

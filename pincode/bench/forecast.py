@@ -1,6 +1,6 @@
 """Forecast latency of a floor and throughput against batch size, end to end through :class:`Forecaster`.
 
-``python -m pincode.forecast.speed --model DIR [--model DIR ...] [--robots 100] [--horizon 60]
+``pincode bench forecast --model DIR [--model DIR ...] [--robots 100] [--horizon 60]
 [--batches 1,2,4,...] [--repeats 5] [--threads 2] [--json FILE]`` (DIR: a model folder or a
 training output; ``--paper`` adds the paper-size joint and per_robot models, untrained). Each
 figure is the median of ``repeats`` timed calls of ``Forecaster.forecast`` on ``B`` floors of
@@ -11,10 +11,11 @@ second of wall time.
 
 from __future__ import annotations
 
-import json
+import dataclasses
+import os
 import statistics
 import time
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -54,10 +55,9 @@ def measure(forecaster: Forecaster, robots: int, horizon_s: int, batches: list[i
             "peak_batch": peak}
 
 
-def _paper_models() -> dict[str, Forecaster]:
+def paper_models() -> dict[str, Forecaster]:
+    """The paper-size joint and per_robot models, untrained: ``{"paper_joint", "paper_per_robot"}``."""
     from pincode.bench.inference import BENCH_STATS, PAPER_MODEL
-    import dataclasses
-
     from pincode.model.pincode_model import PINCoDE
 
     out = {}
@@ -69,39 +69,19 @@ def _paper_models() -> dict[str, Forecaster]:
     return out
 
 
-def main(argv: list[str] | None = None) -> None:
-    import argparse
-    import os
+def run_forecast_bench(forecasters: dict[str, Forecaster], robots: int, horizon_s: int, batches: list[int],
+                       repeats: int, threads: int, echo: Callable[[str], None] = print) -> dict[str, Any]:
+    """:func:`measure` every forecaster; ``echo`` gets a line per model (its batch curve and peak).
 
-    parser = argparse.ArgumentParser(prog="python -m pincode.forecast.speed", description=__doc__.split("\n")[0])
-    parser.add_argument("--model", action="append", default=[], help="model folder or training output (repeatable)")
-    parser.add_argument("--paper", action="store_true", help="also the paper-size joint and per_robot models")
-    parser.add_argument("--robots", type=int, default=100)
-    parser.add_argument("--horizon", type=int, default=60)
-    parser.add_argument("--batches", default="1,2,4,8,16,32,64")
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--json", type=Path, default=None)
-    args = parser.parse_args(argv)
-    torch.set_num_threads(args.threads)
-    forecasters = {}
-    for uri in args.model:
-        f = Forecaster.load(uri)
-        forecasters[f.source] = f
-    if args.paper:
-        forecasters.update(_paper_models())
-    batches = [int(b) for b in args.batches.split(",")]
-    doc = {"robots": args.robots, "horizon_s": args.horizon, "threads": args.threads,
-           "load_average": os.getloadavg(), "models": {}}
+    Returns:
+        ``{"robots", "horizon_s", "threads", "load_average", "models": {name: measure(...)},
+        "load_average_after"}`` (load averages: ``os.getloadavg()`` before and after).
+    """
+    doc = {"robots": robots, "horizon_s": horizon_s, "threads": threads, "load_average": os.getloadavg(), "models": {}}
     for name, f in forecasters.items():
-        res = measure(f, args.robots, args.horizon, batches, args.repeats)
+        res = measure(f, robots, horizon_s, batches, repeats)
         doc["models"][name] = res
         curve = ", ".join(f"B={b}: {r['seconds']:.3f} s ({r['robot_s_per_s']:.0f} robot-s/s)" for b, r in res["by_batch"].items())
-        print(f"{name}: {args.robots} robots x {args.horizon} s; {curve}; peak at B={res['peak_batch']}", flush=True)
+        echo(f"{name}: {robots} robots x {horizon_s} s; {curve}; peak at B={res['peak_batch']}")
     doc["load_average_after"] = os.getloadavg()
-    if args.json is not None:
-        args.json.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
-
-
-if __name__ == "__main__":
-    main()
+    return doc
