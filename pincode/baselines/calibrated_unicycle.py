@@ -7,8 +7,8 @@ The logged controls are corrected by an :class:`~pincode.data.calibration.Odomet
 ``(a, b, c)`` to every robot; the per-robot one looks up each slot's robot id from the window index
 and applies that robot's own fit (the fleet's for a robot with too little training data or never
 seen). Knowing the robots needs the window ids, so the per-robot entry point is
-:meth:`CalibratedUnicycleForecaster.forecast_windows`; plain ``forecast`` (the ``Forecaster``
-contract, no window ids) uses the fleet fit.
+:meth:`CalibratedUnicycleForecaster.forecast_windows`; plain ``forecast`` (the ``forecast(initial_pose,
+controls, dt_s)`` contract, no window ids) uses the fleet fit.
 """
 
 from __future__ import annotations

@@ -50,7 +50,8 @@ def parse_baselines(text: str) -> tuple[str, ...]:
 
 
 def analytic_baseline(name: str, dataset: "Dataset | str | Path | None" = None):
-    """A ready ``Forecaster`` for an analytical baseline (see ``ANALYTIC``).
+    """A ready forecaster (the ``forecast(initial_pose, controls, dt_s)`` contract) for an analytical baseline
+    (see ``ANALYTIC``).
 
     ``dataset`` (an opened :class:`~pincode.data.loader.Dataset` or its folder) is needed by the
     calibrated unicycles: their calibration is read from (or fitted on and stored in) it, and the

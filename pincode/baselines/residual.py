@@ -26,7 +26,8 @@ from pincode.errors import DataError
 
 
 class ResidualForecaster(nn.Module):
-    """Base class: subclasses implement :meth:`core`; ``forecast`` follows the ``Forecaster`` contract."""
+    """Base class: subclasses implement :meth:`core`; ``forecast`` follows the models'
+    ``forecast(initial_pose, controls, dt_s)`` contract."""
 
     def __init__(self, spec: NetSpec) -> None:
         super().__init__()

@@ -22,7 +22,8 @@ def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
 
 
 def check_forecast_inputs(initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> None:
-    """Refuse inputs that do not match the ``Forecaster`` contract, naming what arrived."""
+    """Refuse inputs that do not match the ``forecast(initial_pose, controls, dt_s)`` contract, naming
+    what arrived."""
     if initial_pose.ndim != 3 or initial_pose.shape[-1] != 3:
         raise DataError(f"initial_pose must be (batch, robot, 3), got {tuple(initial_pose.shape)}")
     if controls.ndim != 4 or controls.shape[-1] != 2 or controls.shape[:2] != initial_pose.shape[:2]:

@@ -285,7 +285,8 @@ def evaluate(
     info: Mapping[str, dict[str, Any]] | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> EvalResult:
-    """Evaluate ``models`` (name -> ``Forecaster``) on ``split`` of the dataset at ``dataset_path``.
+    """Evaluate ``models`` (name -> a model with ``forecast(initial_pose, controls, dt_s)``) on ``split`` of the dataset
+    at ``dataset_path``.
 
     Every model sees the same windows in the same order, the same horizons and the same controls;
     each batch is forecast once over the longest horizon and shorter horizons read the prefix.

@@ -102,7 +102,8 @@ def evaluate_fleet(
     """Evaluate 10-robot models (and baselines) on the windows of a fleet dataset.
 
     Args:
-        models: name -> model (``Forecaster`` contract); PINCoDE models are grouped as their layout needs.
+        models: name -> model (``forecast(initial_pose, controls, dt_s)`` contract); PINCoDE models are grouped
+            as their layout needs.
         dataset_path: a dataset built with ``--top-n`` R (e.g. 100).
         horizons_s: horizons [s] (must fit the windows).
         split, config: as :func:`pincode.eval.evaluate.evaluate` (``stride``, ``max_windows``, ``batch_size``).

@@ -46,12 +46,6 @@ def heading_error(pred: torch.Tensor, truth: torch.Tensor) -> torch.Tensor:
     return wrap_angle(pred[..., 2] - truth[..., 2]).abs()
 
 
-def path_length(truth: torch.Tensor, steps: int) -> torch.Tensor:
-    """``(batch, robot)`` ground-truth distance travelled over ``t = 0 .. steps`` [m]."""
-    d = torch.linalg.vector_norm(torch.diff(truth[:, :, : steps + 1, :2], dim=2), dim=-1)
-    return d.sum(dim=2)
-
-
 def ade(pred: torch.Tensor, truth: torch.Tensor, horizon_s: float, dt_s: float = 1.0) -> float:
     """ADE@H [m]: mean position error over windows, robots and ``t = 1 .. H/dt``."""
     n = _check_horizon(pred, horizon_s, dt_s)

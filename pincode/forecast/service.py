@@ -254,7 +254,7 @@ class Forecaster:
 
     def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float = 1.0,
                  history: torch.Tensor | None = None) -> torch.Tensor:
-        """The :class:`pincode.forecaster.Forecaster` contract for floors of any size.
+        """The models' ``forecast(initial_pose, controls, dt_s)`` contract for floors of any size.
 
         Args:
             initial_pose: ``(B, R, 3)`` poses at t = 0 [m, m, rad] of ``B`` floors of ``R`` robots.

@@ -81,11 +81,6 @@ def last_run_id(con: duckdb.DuckDBPyConnection) -> str | None:
     return con.execute(load_sql("catalog_last_run")).fetchall()[0][0]
 
 
-def partition_hashes(con: duckdb.DuckDBPyConnection) -> dict[dt.date, str]:
-    """Published days and the SHA-256 of each day's part file."""
-    return dict(con.execute(load_sql("catalog_partition_hashes")).fetchall())
-
-
 def transaction(con: duckdb.DuckDBPyConnection):
     """``with transaction(con):`` commits on success, rolls back on an exception."""
     return _Transaction(con)

@@ -113,11 +113,11 @@ def fetch_consistent(con: duckdb.DuckDBPyConnection, text: str, params: dict | N
             attempt += 1
 
 
-def open_lake(lake_root: str | Path, read_only: bool = True) -> duckdb.DuckDBPyConnection:
+def open_lake(lake_root: str | Path) -> duckdb.DuckDBPyConnection:
     """An in-memory DuckDB connection (UTC) with every lake view created over ``lake_root``.
 
-    ``read_only`` is kept for the cross-area contract; the connection is always in-memory and the
-    lake's files are only read through it. Raises :class:`DataError` if ``lake_root`` is not a folder.
+    The connection is always in-memory and the lake's files are only read through it.
+    Raises :class:`DataError` if ``lake_root`` is not a folder.
     """
     lake = Path(lake_root)
     if not lake.is_dir():

@@ -1,7 +1,7 @@
 """PINCoDE: an autoencoder and a latent neural CDE driven by the reference controls.
 
-``forecast(initial_pose, controls, dt_s) -> poses`` (the :class:`~pincode.forecaster.Forecaster`
-contract). Both layouts run the same steps:
+``forecast(initial_pose, controls, dt_s) -> poses`` (the contract every model and baseline
+follows, docs/architecture.md). Both layouts run the same steps:
 
 1. encode the initial state: joint ``z0 = E(S_0)`` ``(B, 3N)``; per_robot ``z0_i = E(s_i0)`` in
    robot i's initial frame ``(B, R, L)`` (robots are a batch dimension, never a Python loop);
