@@ -23,7 +23,7 @@ PACKAGES = ("pincode", "flows")
 LAYERS: tuple[tuple[str, ...], ...] = (
     # foundation: the vocabulary (channels, angles, stats), config, errors, atomic writes
     ("pincode", "pincode.core", "pincode.config", "pincode.errors", "pincode.atomic", "pincode.checksums",
-     "pincode.progress", "pincode.workers", "pincode.sqlfiles", "pincode.faults", "pincode.forecaster"),
+     "pincode.progress", "pincode.workers", "pincode.sqlfiles", "pincode.faults"),
     ("pincode.sim", "pincode.lake"),
     # spatial groups and controls from plans shape a floor's inputs: training and evaluation use them too
     ("pincode.data", "pincode.forecast.grouping", "pincode.forecast.plans"),
@@ -31,7 +31,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     # training a learned baseline runs the training loop; the registry client is below what loads models
     ("pincode.train", "pincode.baselines.train", "pincode.eval", "pincode.tracking", "pincode.gates"),
     # the Forecaster facade; the 100-robot evaluation and the reports go through it
-    ("pincode.forecast", "pincode.eval.fleet", "pincode.eval.report", "pincode.eval.results_doc", "pincode.bench"),
+    ("pincode.forecast", "pincode.eval.fleet", "pincode.eval.report", "pincode.eval.results_doc", "pincode.bench",
+     "pincode.settings"),
     ("pincode.cli", "pincode.__main__"),
     ("flows",),
 )
