@@ -19,10 +19,9 @@ DATASET_CODE = ("pincode/data", "sql")
 
 
 def _config(profile: str, start: str | None, end: str | None):
-    from pincode.config import load_section
-    from pincode.data.config import DatasetConfig
+    from pincode.settings import Settings
 
-    return load_section(profile, "dataset", DatasetConfig, start=start, end=end)
+    return Settings.load(profile).dataset_for(start, end)
 
 
 def _parts(p: dict[str, Any]) -> Any:

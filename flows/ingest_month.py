@@ -54,10 +54,9 @@ def source_files_for(source: str, first: str, last: str) -> list[Path]:
 
 
 def _ingest_parts(p: dict[str, Any]) -> Any:
-    from pincode.config import load_section
-    from pincode.lake.config import IngestConfig
+    from pincode.settings import Settings
 
-    cfg = load_section(p["profile"], "ingest", IngestConfig)
+    cfg = Settings.load(p["profile"]).ingest
     return files_fingerprint(source_files_for(p["source"], p["first"], p["last"])), str(Path(p["lake"]).resolve()), p["first"], p["last"], cfg
 
 
@@ -65,12 +64,11 @@ def _ingest_parts(p: dict[str, Any]) -> Any:
       retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
 def ingest_range(source: str, lake: str, first: str, last: str, profile: str) -> dict[str, Any]:
     """``pincode.lake.ingest.ingest`` of days ``first..last``: the lake's single writer (it locks the catalog)."""
-    from pincode.config import load_section
-    from pincode.lake.config import IngestConfig
     from pincode.lake.ingest import ingest
     from pincode.progress import Progress
+    from pincode.settings import Settings
 
-    cfg = load_section(profile, "ingest", IngestConfig)
+    cfg = Settings.load(profile).ingest
     summary = ingest(source, lake, cfg, start=dt.date.fromisoformat(first), end=dt.date.fromisoformat(last),
                      progress=Progress("ingest", unit="files+days"))
     parts = [Path(lake) / "poses" / f"date={d}" for d in month_days(first[:7]) if first <= d <= last]
@@ -90,10 +88,9 @@ def check_day(lake: str, day: str) -> dict[str, Any]:
 
 
 def _resample_parts(p: dict[str, Any]) -> Any:
-    from pincode.config import load_section
-    from pincode.data.config import DatasetConfig
+    from pincode.settings import Settings
 
-    cfg = load_section(p["profile"], "dataset", DatasetConfig, start=p["day"], end=p["day"])
+    cfg = Settings.load(p["profile"]).dataset_for(p["day"], p["day"])
     # the day and its neighbours: splines cross midnight and segments carry into the next day
     d = dt.date.fromisoformat(p["day"])
     near = [(d + dt.timedelta(days=k)).isoformat() for k in (-1, 0, 1)]
@@ -104,11 +101,10 @@ def _resample_parts(p: dict[str, Any]) -> Any:
       retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
 def resample_day(lake: str, day: str, profile: str) -> dict[str, Any]:
     """``pincode.data.resample.resample_lake`` of one day (unchanged days are skipped by the library)."""
-    from pincode.config import load_section
-    from pincode.data.config import DatasetConfig
     from pincode.data.resample import resample_lake
+    from pincode.settings import Settings
 
-    cfg = load_section(profile, "dataset", DatasetConfig, start=day, end=day)
+    cfg = Settings.load(profile).dataset_for(day, day)
     summary = resample_lake(lake, cfg)
     part = Path(lake) / "poses_1hz" / f"date={day}"
     return {"day": day, "summary": _summary(summary), "outputs": [str(part)] if part.exists() else []}

@@ -45,18 +45,9 @@ def default_month() -> str:
 
 def whole_config(profile: str) -> dict[str, Any]:
     """Every config of the profile as nested plain data (logged whole with the run)."""
-    from pincode.config import as_dict, load_section
-    from pincode.data.config import DatasetConfig
-    from pincode.eval.config import EvalConfig
-    from pincode.gates import GateConfig
-    from pincode.lake.config import IngestConfig
-    from pincode.train.stages import load_stage_config
+    from pincode.settings import Settings
 
-    stage = load_stage_config(profile)
-    return {"profile": str(profile), "ingest": as_dict(load_section(profile, "ingest", IngestConfig)),
-            "dataset": as_dict(load_section(profile, "dataset", DatasetConfig)), "model": as_dict(stage.model),
-            "train": as_dict(stage.train), "evaluate": as_dict(load_section(profile, "evaluate", EvalConfig)),
-            "gates": as_dict(load_section(profile, "gates", GateConfig))}
+    return Settings.load(profile).whole_config()
 
 
 @contextlib.contextmanager
@@ -84,20 +75,19 @@ def start_mlflow_run(month: str, profile: str, source: str) -> str:
     """Create the MLflow run of this retrain (whole config, git commit, Prefect flow-run id); its id."""
     from prefect.runtime import flow_run
 
-    from pincode.config import load_section
-    from pincode.tracking import Tracker, TrackingConfig
+    from pincode.settings import Settings
 
-    tracker = Tracker(load_section(profile, "tracking", TrackingConfig))
-    config = {**whole_config(profile), "month": month, "source": source}
+    settings = Settings.load(profile)
+    config = {**settings.whole_config(), "month": month, "source": source}
+    tracker = settings.tracker()
     return tracker.start_run(f"retrain-{month}", config, {"month": month, "prefect_flow_run_id": str(flow_run.id or "")})
 
 
 @task(name="end-mlflow-run", cache_policy=NO_CACHE, retries=3, retry_delay_seconds=[2, 5, 15], retry_condition_fn=retry_transient)
 def end_mlflow_run(run_id: str, profile: str, ok: bool) -> None:
-    from pincode.config import load_section
-    from pincode.tracking import Tracker, TrackingConfig
+    from pincode.settings import Settings
 
-    Tracker(load_section(profile, "tracking", TrackingConfig)).end_run(run_id, ok)
+    Settings.load(profile).tracker().end_run(run_id, ok)
 
 
 @flow(name="monthly-retrain", log_prints=True)
@@ -118,25 +108,27 @@ def monthly_retrain(month: str | None = None, source: str = "data/source/poses",
     """
     from flows.runners import check_launcher, check_task_runner
     from pincode.baselines.registry import LEARNED, parse_baselines
+    from pincode.settings import DataPaths, Settings
 
     task_runner, train_launcher = check_task_runner(task_runner), check_launcher(train_launcher)
+    Settings.load(profile)  # every section of the profile validated before any work, naming a bad key
+    paths = DataPaths(Path(data_root))
     logger = get_run_logger()
     learned = [name for name in parse_baselines(baselines) if name in LEARNED]
     month = month or default_month()
     days = month_days(month)
-    root = Path(data_root)
-    lake = str(root / "lake")
+    lake = str(paths.lake)
     with library_logs():
         logger.info("monthly retrain of %s from %s (profile %s)", month, source, profile)
         ingested = ingest_month.with_options(task_runner=make_task_runner(task_runner))(month, source, lake, profile)
-        dataset = build_dataset_flow(lake, str(root / "datasets"), profile, start=days[0], end=days[-1])
+        dataset = build_dataset_flow(lake, str(paths.datasets), profile, start=days[0], end=days[-1])
         run_id = start_mlflow_run(month, profile, source)
         ok = False
         try:
             _log_dataset(run_id, dataset, profile)
-            trained = train_forecaster(dataset["path"], dataset["id"], str(root / "runs"), profile, run_id, train_launcher,
+            trained = train_forecaster(dataset["path"], dataset["id"], str(paths.runs), profile, run_id, train_launcher,
                                        learned)
-            out_dir = str(root / "retrains" / f"{month}-{run_id[:8]}")
+            out_dir = str(paths.retrains / f"{month}-{run_id[:8]}")
             selection = (trained.get("selection") or {}).get("reason")
             result = evaluate_and_register(run_id, dataset["path"], dataset["id"], trained["model_dir"], out_dir, profile, month,
                                            selection, trained.get("baselines"))
@@ -153,12 +145,11 @@ def monthly_retrain(month: str | None = None, source: str = "data/source/poses",
 def _log_dataset(run_id: str, dataset: dict[str, Any], profile: str) -> None:
     import json
 
-    from pincode.config import load_section
-    from pincode.tracking import Tracker, TrackingConfig
+    from pincode.settings import Settings
 
     manifest_path = Path(dataset["path"]) / "manifest.json"
     manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
-    Tracker(load_section(profile, "tracking", TrackingConfig)).log_dataset(run_id, dataset["id"], dataset["path"], manifest)
+    Settings.load(profile).tracker().log_dataset(run_id, dataset["id"], dataset["path"], manifest)
 
 
 if __name__ == "__main__":  # pragma: no cover - `python flows/monthly_retrain.py 2026-01`

@@ -24,9 +24,9 @@ TRAIN_CODE = ("pincode/model", "pincode/train", "pincode/data/loader.py", "pinco
 
 def stage_config(profile: str, curriculum: tuple[int, ...] | None = None):
     """The profile's ``StageConfig``; ``curriculum`` replaces ``train.curriculum_horizons_s``."""
-    from pincode.train.stages import load_stage_config
+    from pincode.settings import Settings
 
-    cfg = load_stage_config(profile)
+    cfg = Settings.load(profile).stage
     if curriculum is not None:
         cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, curriculum_horizons_s=tuple(curriculum)))
     return cfg
@@ -42,10 +42,9 @@ def artifact_digest(folder: str | Path | None) -> str:
 def _logger(run_id: str | None, profile: str):
     if not run_id:
         return None
-    from pincode.config import load_section
-    from pincode.tracking import Tracker, TrackingConfig
+    from pincode.settings import Settings
 
-    return Tracker(load_section(profile, "tracking", TrackingConfig)).logger(run_id)
+    return Settings.load(profile).tracker().logger(run_id)
 
 
 def _result(res: Any) -> dict[str, Any]:

@@ -12,12 +12,18 @@ validation windows*; nothing here talks to MLflow. The challenger is promoted on
 Inequalities are strict, so a tie fails. Any NaN, infinity, negative or missing number, or a
 champion whose ADE comes from other windows, fails closed: the verdict is ``reject`` with a
 reason that says which check failed. :func:`decide` never raises on bad evidence.
+
+:func:`judge` builds the evidence from the evaluation JSONs of a retrain (challenger and re-evaluated
+champion), decides, and returns the ``gate.*`` tags the flow writes to the registry and the run.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal, Mapping
 
 from pincode.config import require
@@ -213,3 +219,45 @@ def reference_ade(report: Mapping[str, Any], config: GateConfig) -> tuple[str, f
         return "calibrated_unicycle", None
     value, name = min(found)
     return name, value
+
+
+def champion_report(champion: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """The evaluation JSON of the re-evaluated champion (``champion["json"]``, a path), or None before the
+    first champion or when its re-evaluation failed (``champion["error"]``, no JSON)."""
+    if champion is None or not champion.get("json"):
+        return None
+    return json.loads(Path(champion["json"]).read_text(encoding="utf-8"))
+
+
+def judge(report: Mapping[str, Any], config: GateConfig,
+          champion: Mapping[str, Any] | None = None) -> tuple[GateEvidence, GateDecision, dict[str, str]]:
+    """Gate a challenger from its evaluation JSON and the champion's re-evaluation (pure: no registry call).
+
+    Args:
+        report: the challenger's evaluation JSON (DESIGN §6), model ``pincode`` beside the baselines.
+        config: the ``[gates]`` thresholds.
+        champion: ``{"version", "json", "dataset_id"[, "error"]}`` of the champion re-evaluated on the
+            same windows (``json`` a path to its evaluation JSON), or None before the first champion.
+
+    Returns:
+        ``(evidence, decision, tags)``: what was compared, the verdict (a failed re-evaluation is named
+        in a reject's reason), and the registry/run tags ``gate.*`` that record both.
+    """
+    h = config.horizon_s
+    champ_ade = champ_ds = None
+    doc = champion_report(champion)
+    if champion is not None and doc is not None:
+        champ_ade, champ_ds = ade_at(doc, "champion", h), champion["dataset_id"]
+    ref_name, ref_ade = reference_ade(report, config)
+    evidence = GateEvidence(dataset_id=str(report.get("dataset")), challenger_ade_m=ade_at(report, "pincode", h),
+                            unicycle_ade_m=ref_ade, reference=ref_name,
+                            champion_version=champion["version"] if champion else None,
+                            champion_ade_m=champ_ade, champion_dataset_id=champ_ds)
+    decision = decide(evidence, config)
+    if champion is not None and champion.get("error") and not decision.promote:
+        decision = dataclasses.replace(decision, reason=f"{decision.reason} (re-evaluation failed: {champion['error']})")
+    tags = decision.tags()
+    tags.update({"gate.horizon_s": str(h), "gate.max_ade_m": str(config.max_ade_m),
+                 "gate.unicycle_margin": str(config.unicycle_margin), "gate.champion_margin": str(config.champion_margin),
+                 "gate.reference": ref_name, "gate.split": str(report.get("split"))})
+    return evidence, decision, tags

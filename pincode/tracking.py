@@ -186,6 +186,12 @@ class Tracker:
                 self._experiment_id = exp.experiment_id
         return self._experiment_id
 
+    def run_url(self, run_id: str) -> str | None:
+        """The MLflow UI's page of run ``run_id``, or None when the tracking URI is not a server (``sqlite:``, a path)."""
+        if not self.uri.startswith("http"):
+            return None
+        return f"{self.uri.rstrip('/')}/#/experiments/{self.experiment_id}/runs/{run_id}"
+
     def start_run(self, run_name: str, config: Mapping[str, Any], tags: Mapping[str, str] | None = None) -> str:
         """Create a run holding the whole ``config`` (params + ``config.json``) and the git commit; its id."""
         run_tags = {"git_commit": git_commit(), "mlflow.runName": run_name, **(tags or {})}

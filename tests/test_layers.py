@@ -31,7 +31,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     # training a learned baseline runs the training loop; the registry client is below what loads models
     ("pincode.train", "pincode.baselines.train", "pincode.eval", "pincode.tracking", "pincode.gates"),
     # the Forecaster facade; the 100-robot evaluation and the reports go through it
-    ("pincode.forecast", "pincode.eval.fleet", "pincode.eval.report", "pincode.eval.results_doc", "pincode.bench",
+    ("pincode.forecast", "pincode.eval.fleet", "pincode.eval.report", "pincode.eval.results_doc", "pincode.eval.retrain",
+     "pincode.bench",
      "pincode.settings"),
     ("pincode.cli", "pincode.__main__"),
     ("flows",),

@@ -5,12 +5,15 @@ from __future__ import annotations
 import json
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
-from pincode.config import load_section
 from pincode.errors import PincodeError
 from pincode.progress import Progress
+
+if TYPE_CHECKING:
+    from pincode.settings import Settings
 
 
 def _horizons(text: str | None) -> tuple[int, ...] | None:
@@ -71,19 +74,18 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
     """
     from pincode.baselines.registry import ANALYTIC, LEARNED, analytic_baseline, parse_baselines
     from pincode.data.loader import open_dataset
-    from pincode.eval.config import EvalConfig
     from pincode.eval.evaluate import check_horizons, dataset_window_s, evaluate
     from pincode.eval.models import load_models, resolve_uri
     from pincode.eval.report import write_report
-    from pincode.model.config import ModelConfig
-    from pincode.train.config import TrainConfig
+    from pincode.settings import Settings, overridden
 
-    config = load_section(profile, "evaluate", EvalConfig, split=split, max_windows=max_windows, stride=stride)
+    settings = Settings.load(profile)
+    config = overridden(settings.evaluate, split=split, max_windows=max_windows, stride=stride)
     if config.threads:
         import torch
 
         torch.set_num_threads(config.threads)
-    layout = load_section(profile, "model", ModelConfig).layout
+    layout = settings.stage.model.layout
     wanted = parse_baselines(baselines if baselines is not None else config.baselines)
     explicit = baselines not in (None, "all")
     if model is None and not wanted:
@@ -94,7 +96,7 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
         raise PincodeError(f"dataset {ds.id} has no {config.split!r} split (it has {', '.join(ds.splits)}); rebuild it "
                            f"with [dataset] test_fraction > 0 (or test_start/test_end), or pass --split val")
     window_s = dataset_window_s(ds)
-    train_config = load_section(profile, "train", TrainConfig)
+    train_config = settings.stage.train
     if horizons is not None:
         hs = check_horizons(_horizons(horizons), window_s)
     else:
@@ -107,7 +109,7 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
         if model is not None:
             path = resolve_uri(model, Path(tmp), profile) if model.startswith("models:/") else Path(model)
             if train_ablations:
-                _train_ablations(path, dataset, profile, quiet)
+                _train_ablations(path, dataset, settings, quiet)
             models, aliases, info = load_models(path, layout, config.device, train_config=train_config)
             for name in [n for n in models if n in LEARNED and n not in wanted]:
                 del models[name], info[name]  # learned baselines not asked for
@@ -170,15 +172,14 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
             click.echo(fleet_table(fleet, result))
 
 
-def _train_ablations(run: Path, dataset: Path, profile: str, quiet: bool) -> None:
+def _train_ablations(run: Path, dataset: Path, settings: Settings, quiet: bool) -> None:
     """Train the ablations missing under ``run/ablations`` (resume skips the finished ones)."""
     from pincode.train.ablations import train_ablations
-    from pincode.train.stages import load_stage_config
 
     if not (run / "ae" / "model").is_dir():
         raise PincodeError(f"--train-ablations: {run} is not a training run folder (no ae/model); "
                            "give the folder `pincode train` wrote")
-    for name, result in train_ablations(dataset, load_stage_config(profile), run, resume=True,
+    for name, result in train_ablations(dataset, settings.stage, run, resume=True,
                                         progress=not quiet).items():
         click.echo(f"ablation {name}: {result.steps} steps, {result.seconds:.0f} s", err=True)
 

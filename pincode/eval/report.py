@@ -16,17 +16,22 @@
     table_plans.md            with plans: forecasts from planned vs logged controls on the fleet windows
 
 A table has one row per model evaluated (models absent from a table's scope are left out).
+
+The retrain report of the monthly flow is built here too: :func:`version_tags` (the registry tags of a
+challenger) and :func:`markdown_report` (the ADE table and the gate's verdict, the Prefect artifact).
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 from pincode.atomic import write_text_atomic
 from pincode.eval.evaluate import EvalResult
 from pincode.eval.fleet import FINETUNED, FleetResult, moving_fraction
 from pincode.eval.plots import plot_ade_vs_horizon, plot_error_histogram, plot_trajectories
+from pincode.gates import champion_report
 
 ABLATION = {  # name -> (goal controls, physics)
     "node_no_controls": (False, True),
@@ -266,3 +271,84 @@ def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: i
     write_text_atomic(out / "report.md", "\n".join(lines))
     written["report.md"] = out / "report.md"
     return written
+
+
+# The retrain report: the registry tags and the Markdown of one monthly retrain (flow evaluate-and-register).
+
+TAGGED = (("pincode", "ade_m"), ("unicycle", "unicycle_ade_m"), ("calibrated_unicycle", "calibrated_unicycle_ade_m"),
+          ("calibrated_unicycle_per_robot", "calibrated_unicycle_per_robot_ade_m"))
+"""Models whose ADEs (and intervals) become version tags, with the tag prefix of each."""
+
+
+def version_tags(report: dict[str, Any], champion: dict[str, Any] | None) -> dict[str, str]:
+    """Registry tags of a challenger: ADE (and interval) per horizon of ``pincode`` and the reference
+    baselines, its ratio to the unicycle, the champion's re-evaluated ADEs, the dataset and split.
+
+    ``champion``: ``{"version", "json", "dataset_id"[, "error"]}`` of the re-evaluation, or None.
+    """
+    tags: dict[str, str] = {"dataset_id": str(report.get("dataset")), "windows": str(report.get("windows"))}
+    models = report.get("models", {})
+    tags["split"] = str(report.get("split"))
+    tags["split_days"] = ",".join(report.get("split_days") or [])
+    for name, prefix in TAGGED:
+        for h, v in (models.get(name, {}).get("ade_m") or {}).items():
+            tags[f"{prefix}.{h}s"] = str(v)
+        for h, (lo, hi) in (models.get(name, {}).get("ade_ci_m") or {}).items():
+            tags[f"{prefix}_ci.{h}s"] = f"{lo:.4f},{hi:.4f}"
+    for h, r in (models.get("pincode", {}).get("ratio_to_reference") or {}).items():
+        tags[f"ratio_to_unicycle.{h}s"] = str(r)
+    if champion is not None:
+        doc = champion_report(champion)
+        for h, v in ((doc or {}).get("models", {}).get("champion", {}).get("ade_m") or {}).items():
+            tags[f"champion_ade_m.{h}s"] = str(v)
+        tags["champion_version"] = champion["version"]
+        if champion.get("error"):
+            tags["champion_error"] = champion["error"]
+    return tags
+
+
+def ade_table(report: dict[str, Any], champion: dict[str, Any] | None) -> tuple[list[int], dict[str, dict[str, Any]]]:
+    """Horizons and ``model -> {"<h>": ADE, "<h>_ci": [lo, hi]}`` of the retrain report (the champion's row
+    included when it was re-evaluated; alias rows left out)."""
+    hs = [int(h) for h in report.get("horizons_s", [])]
+    rows: dict[str, dict[str, Any]] = {name: {str(h): m.get("ade_m", {}).get(str(h)) for h in hs}
+                                       for name, m in report.get("models", {}).items() if not m.get("alias_of")}
+    for name, m in report.get("models", {}).items():
+        for h, ci in (m.get("ade_ci_m") or {}).items():
+            if name in rows:
+                rows[name][f"{h}_ci"] = ci
+    doc = champion_report(champion)
+    if champion is not None and doc is not None:
+        rows[f"champion v{champion['version']}"] = {str(h): doc["models"]["champion"]["ade_m"].get(str(h)) for h in hs}
+    return hs, rows
+
+
+def markdown_report(month: str | None, report: dict[str, Any], champion: dict[str, Any] | None, decision: dict[str, Any],
+                    run_url: str | None, selection: str | None = None) -> str:
+    """The Markdown of a retrain: the ADE table with intervals, the verdict, the champion now, the run's link.
+
+    ``decision``: ``{"verdict", "version", "reason", "champion"}`` of the gate; ``selection``: why this
+    training stage is the run's model (``pincode.train.selection``), when known.
+    """
+    hs, rows = ade_table(report, champion)
+    head = "| model | " + " | ".join(f"ADE@{h}s [m]" for h in hs) + " |"
+    lines = [f"# Monthly retrain {month or ''}".rstrip(), "",
+             f"Dataset `{report.get('dataset')}`, {report.get('windows')} windows of the `{report.get('split')}` "
+             f"split (days {', '.join(report.get('split_days') or []) or 'n/a'}; held out from training and from "
+             "every choice when `test`)."]
+    unc = report.get("uncertainty")
+    if unc:
+        lines += ["", f"Brackets: {unc['level']:.0%} interval, {unc['method']} over {unc['n_blocks']} {unc['blocks']} "
+                      f"blocks."]
+    if selection:
+        lines += ["", f"Model of this run: {selection}."]
+    lines += ["", head, "|" + "---|" * (len(hs) + 1)]
+    for name, per in rows.items():
+        cells = [("-" if per.get(str(h)) is None else f"{per[str(h)]:.3f}"
+                  + (f" [{per[f'{h}_ci'][0]:.3f}, {per[f'{h}_ci'][1]:.3f}]" if per.get(f"{h}_ci") else "")) for h in hs]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", f"**Verdict: {decision['verdict']}** for version {decision['version']}: {decision['reason']}", "",
+              f"Champion now: version {decision['champion'] or 'none'}."]
+    if run_url:
+        lines += ["", f"MLflow run: [{run_url}]({run_url})"]
+    return "\n".join(lines) + "\n"

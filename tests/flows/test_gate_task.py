@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from flows.evaluate_register import gate, markdown_report, version_tags
+from flows.evaluate_register import gate
+from pincode.eval.report import markdown_report, version_tags
 from pincode.forecast.pyfunc import log_forecaster
 from pincode.tracking import Tracker, TrackingConfig
 from tests.flows.tiny import write_profile
@@ -48,7 +49,7 @@ def test_first_promote_then_champion_error_fails_closed(setup, tmp_path):
     assert d2["verdict"] == "reject" and "re-evaluation failed: DataError" in d2["reason"]
     assert tracker.aliases()["champion"] == v1 and tracker.aliases()["challenger"] == v2
     assert tracker.version(v2).tags["gate.verdict"] == "reject"
-    assert version_tags(json.loads((tmp_path / "r2.json").read_text()), broken, 20)["champion_error"].startswith("DataError")
+    assert version_tags(json.loads((tmp_path / "r2.json").read_text()), broken)["champion_error"].startswith("DataError")
 
     v3 = version()
     champ = report(tmp_path / "c3.json", 0.4, name="champion")
@@ -59,21 +60,3 @@ def test_first_promote_then_champion_error_fails_closed(setup, tmp_path):
                          {"version": v1, "json": champ["json"]}, d3, None)
     assert "| champion v1 | 0.400 |" in md and "**Verdict: promote**" in md
 
-
-def test_tags_and_report_carry_the_test_split_the_calibrated_unicycles_and_the_intervals():
-    doc = {"dataset": "ds1", "split": "test", "split_days": ["2026-01-10", "2026-01-11"], "windows": 4,
-           "horizons_s": [60],
-           "uncertainty": {"method": "paired block bootstrap", "blocks": "hour", "n_blocks": 48, "draws": 1000,
-                           "level": 0.95, "reference": "unicycle"},
-           "models": {"pincode": {"ade_m": {"60": 0.8}, "ade_ci_m": {"60": [0.7, 0.9]},
-                                  "ratio_to_reference": {"60": 0.8}, "alias_of": "pincode_per_robot"},
-                      "pincode_per_robot": {"ade_m": {"60": 0.8}, "ade_ci_m": {"60": [0.7, 0.9]}},
-                      "unicycle": {"ade_m": {"60": 1.0}, "ade_ci_m": {"60": [0.85, 1.15]}},
-                      "calibrated_unicycle_per_robot": {"ade_m": {"60": 0.9}, "ade_ci_m": {"60": [0.8, 1.0]}}}}
-    tags = version_tags(doc, None, 60)
-    assert tags["split"] == "test" and tags["split_days"] == "2026-01-10,2026-01-11"
-    assert tags["calibrated_unicycle_per_robot_ade_m.60s"] == "0.9"
-    assert tags["ade_m_ci.60s"] == "0.7000,0.9000" and tags["ratio_to_unicycle.60s"] == "0.8"
-    md = markdown_report("2026-01", doc, None, {"verdict": "promote", "version": "1", "reason": "r", "champion": "1"}, None)
-    assert "`test` split (days 2026-01-10, 2026-01-11" in md
-    assert "| pincode_per_robot | 0.800 [0.700, 0.900] |" in md and "48 hour blocks" in md

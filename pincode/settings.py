@@ -1,0 +1,119 @@
+"""``Settings``: every config of one profile, built once, and the data paths; what flows and the CLI pass down.
+
+A profile (``demo``, ``bench``, ``paper``, ``production`` or a TOML path) is read once into one frozen
+:class:`Settings`; a task or a command then hands ``settings.evaluate``, ``settings.gates``,
+``settings.tracker()`` ... to the library instead of re-reading the file for every section::
+
+    settings = Settings.load("demo")
+    tracker = settings.tracker()
+    horizons = settings.gate_horizons_s()
+
+Prefect task parameters stay the profile *name* (a string a deployment can carry and a cache key can
+hash); each task builds its ``Settings`` from it. :class:`DataPaths` names the folders below a data root.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
+
+from pincode.config import as_dict, load_profile, load_section
+from pincode.data.config import DatasetConfig
+from pincode.eval.config import EvalConfig
+from pincode.gates import GateConfig
+from pincode.lake.config import IngestConfig
+from pincode.tracking import TrackingConfig
+from pincode.train.stages import StageConfig, load_stage_config
+
+if TYPE_CHECKING:
+    from pincode.tracking import Tracker
+
+
+C = TypeVar("C")
+
+
+def overridden(config: C, **overrides: Any) -> C:
+    """``config`` with the fields of ``overrides`` that are not None replaced (validated again), as
+    :func:`pincode.config.load_section` applies command-line options over a profile's table."""
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    return dataclasses.replace(config, **changes) if changes else config  # type: ignore[type-var]
+
+
+@dataclass(frozen=True)
+class DataPaths:
+    """The folders below one data root (``make demo``: ``data/``), relative to the working directory unless absolute."""
+
+    root: Path = Path("data")
+    """The data root."""
+
+    @property
+    def lake(self) -> Path:
+        """The DuckDB/Parquet lake (``root/lake``)."""
+        return self.root / "lake"
+
+    @property
+    def datasets(self) -> Path:
+        """Built datasets, one folder per dataset id (``root/datasets``)."""
+        return self.root / "datasets"
+
+    @property
+    def runs(self) -> Path:
+        """Training folders, one per (dataset, stage config, code) key (``root/runs``)."""
+        return self.root / "runs"
+
+    @property
+    def retrains(self) -> Path:
+        """Retrain reports, one folder per month and run (``root/retrains``)."""
+        return self.root / "retrains"
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Every section of one profile, validated together (a bad value anywhere fails at load, naming it)."""
+
+    profile: str
+    """The profile name or TOML path it was loaded from (logged with every run)."""
+    ingest: IngestConfig
+    """``[ingest]``."""
+    dataset: DatasetConfig
+    """``[dataset]`` (the whole lake's day range; :meth:`dataset_for` narrows it)."""
+    stage: StageConfig
+    """``[model]`` and ``[train]``."""
+    evaluate: EvalConfig
+    """``[evaluate]``."""
+    gates: GateConfig
+    """``[gates]``."""
+    tracking: TrackingConfig
+    """``[tracking]``."""
+
+    @classmethod
+    def load(cls, profile: str | Path) -> "Settings":
+        """Read ``profile`` once and build every section (unknown keys and bad values raise ``ConfigError``)."""
+        load_profile(profile)  # a missing file or invalid TOML fails here, once, naming the file
+        return cls(profile=str(profile), ingest=load_section(profile, "ingest", IngestConfig),
+                   dataset=load_section(profile, "dataset", DatasetConfig), stage=load_stage_config(profile),
+                   evaluate=load_section(profile, "evaluate", EvalConfig), gates=load_section(profile, "gates", GateConfig),
+                   tracking=load_section(profile, "tracking", TrackingConfig))
+
+    def tracker(self) -> "Tracker":
+        """An MLflow client for ``[tracking]`` (no server call until it is used)."""
+        from pincode.tracking import Tracker
+
+        return Tracker(self.tracking)
+
+    def dataset_for(self, start: Any = None, end: Any = None) -> DatasetConfig:
+        """``[dataset]`` restricted to the days ``start..end`` (``None``: the profile's value)."""
+        return overridden(self.dataset, start=start, end=end)
+
+    def gate_horizons_s(self) -> list[int]:
+        """Horizons a retrain evaluates [s]: the evaluation's, the curriculum's and the gate's, sorted."""
+        cfg = self.evaluate
+        return sorted(set(cfg.horizons_s) | set(cfg.curriculum_horizons_s) | {self.gates.horizon_s})
+
+    def whole_config(self) -> dict[str, Any]:
+        """Every section as nested plain data, as it is logged whole with a retrain's MLflow run."""
+        return {"profile": self.profile, "ingest": as_dict(self.ingest), "dataset": as_dict(self.dataset),
+                "model": as_dict(self.stage.model), "train": as_dict(self.stage.train),
+                "evaluate": as_dict(self.evaluate), "gates": as_dict(self.gates)}
