@@ -8,9 +8,26 @@ Every layer may import it; it imports only numpy and :mod:`pincode.errors` (no t
 - :class:`pincode.core.stats.NormStats`: the train split's normalisation statistics.
 """
 
-from pincode.core.angles import wrap_angle
-from pincode.core.channels import CONTROL, DT_S, OMEGA, POSE, SAMPLE_RATE_HZ, SERIES, THETA, V, X, Y
-from pincode.core.stats import NormStats
+from __future__ import annotations
 
-__all__ = ["CONTROL", "DT_S", "NormStats", "OMEGA", "POSE", "SAMPLE_RATE_HZ", "SERIES", "THETA", "V", "X", "Y",
-           "wrap_angle"]
+from pincode.lazy import lazy_exports
+
+_EXPORTS = {
+    "wrap_angle": "pincode.core.angles",
+    "TWO_PI": "pincode.core.angles",
+    "POSE": "pincode.core.channels",
+    "CONTROL": "pincode.core.channels",
+    "SERIES": "pincode.core.channels",
+    "X": "pincode.core.channels",
+    "Y": "pincode.core.channels",
+    "THETA": "pincode.core.channels",
+    "V": "pincode.core.channels",
+    "OMEGA": "pincode.core.channels",
+    "SAMPLE_RATE_HZ": "pincode.core.channels",
+    "DT_S": "pincode.core.channels",
+    "NormStats": "pincode.core.stats",
+}
+"""Public name -> the module that defines it (imported on first use)."""
+
+__all__ = sorted(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -15,7 +15,7 @@ See ``docs/dataset.md``.
 
 from __future__ import annotations
 
-import importlib
+from pincode.lazy import lazy_exports
 
 _EXPORTS = {
     "DatasetConfig": "pincode.data.config",
@@ -29,11 +29,7 @@ _EXPORTS = {
     "NormStats": "pincode.core.stats",
     "WindowBatch": "pincode.data.batch",
 }
+"""Public name -> the module that defines it (imported on first use)."""
 
 __all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'pincode.data' has no attribute {name!r}")
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -6,7 +6,7 @@ Public API::
     PINCoDE                                    the forecaster (``forecast(initial_pose, controls, dt_s)``)
     PoseAutoencoder, VectorField               its parts
     LatentSolver, TorchcdeRK4                  the solver interface and its torchcde backend
-    control_path, ControlPath                  the CDE's driving path
+    ControlPath                                the CDE's driving path (``control_path`` from its module)
     LossWeights, forecast_losses, prediction_loss, unicycle_loss, unicycle_residual, acceleration_loss
     save_artifact, load_artifact               (import from ``pincode.model.artifact``)
 
@@ -15,8 +15,7 @@ Submodules are imported on first attribute access (no torch import for ``import 
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from pincode.lazy import lazy_exports
 
 _EXPORTS = {
     "ModelConfig": "pincode.model.config",
@@ -25,7 +24,6 @@ _EXPORTS = {
     "VectorField": "pincode.model.vector_field",
     "LatentSolver": "pincode.model.solver",
     "TorchcdeRK4": "pincode.model.solver",
-    "control_path": "pincode.model.control_path",
     "ControlPath": "pincode.model.control_path",
     "LossWeights": "pincode.model.losses",
     "forecast_losses": "pincode.model.losses",
@@ -36,11 +34,7 @@ _EXPORTS = {
     "save_artifact": "pincode.model.artifact",
     "load_artifact": "pincode.model.artifact",
 }
+"""Public name -> the module that defines it (imported on first use)."""
 
 __all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'pincode.model' has no attribute {name!r}")
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
