@@ -18,10 +18,6 @@ from typing import Any, Callable, Mapping
 
 from pincode.eval.config import EvalConfig
 
-ANALYTIC = ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity")
-"""The baselines every retrain is evaluated beside (fitted in seconds, nothing to train)."""
-
-
 def evaluate_models(models: Mapping[str, Any], dataset_path: str | Path, config: EvalConfig, horizons_s: list[int],
                     aliases: dict[str, str] | None = None, label: str = "evaluate windows"):
     """:func:`pincode.eval.evaluate.evaluate` of ``models`` at the ``horizons_s`` the dataset's windows hold,
@@ -42,10 +38,11 @@ def evaluate_models(models: Mapping[str, Any], dataset_path: str | Path, config:
 
 
 def baselines_for(dataset_path: str | Path, learned: Mapping[str, str] | None = None) -> dict[str, Any]:
-    """The analytic baselines (the calibrated ones fitted on the dataset's train days), and the learned
-    ones (name -> artifact folder) loaded from their folders, each scored up to the horizon it was trained for."""
+    """Every analytic baseline (``pincode.baselines.registry.ANALYTIC``; the calibrated ones fitted on the
+    dataset's train days) and the learned ones (name -> artifact folder) loaded from their folders, each
+    scored up to the horizon it was trained for."""
     from pincode.baselines.artifact import load_baseline
-    from pincode.baselines.registry import analytic_baseline
+    from pincode.baselines.registry import ANALYTIC, analytic_baseline
     from pincode.data.loader import open_dataset
 
     dataset = open_dataset(dataset_path)
