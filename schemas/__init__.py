@@ -5,4 +5,5 @@
 - ``schemas.poses.Poses``: a published day of ``LAKE/poses`` (pyarrow backend).
 - ``schemas.quarantine.Quarantine``: rejected rows and files (pyarrow backend).
 - ``schemas.poses_1hz.Poses1Hz``: a day of the resampled 1 Hz series (dataset area).
+- ``schemas.arrow_checks``: the table-wide checks those pyarrow models share.
 """

@@ -14,6 +14,7 @@ import pyarrow.compute as pc
 from pandera.api.pyarrow.types import PyArrowData
 
 from pincode.core.channels import SERIES
+from schemas.arrow_checks import sorted_unique_by_robot_ts
 
 
 def _finite(table: pa_.Table, column: str) -> bool:
@@ -45,14 +46,7 @@ class Poses(pa.DataFrameModel):
 
     @pa.dataframe_check(error="rows sorted by (robot_id, ts) with one row per key")
     def sorted_unique(cls, data: PyArrowData) -> bool:
-        table = data.table
-        if table.num_rows < 2:
-            return True
-        rid, us = table["robot_id"], pc.cast(table["ts"], pa_.int64())
-        same = pc.equal(rid[1:], rid[:-1])
-        later_robot = pc.greater(rid[1:], rid[:-1])
-        later_ts = pc.greater(us[1:], us[:-1])
-        return bool(pc.all(pc.or_(later_robot, pc.and_(same, later_ts))).as_py())
+        return sorted_unique_by_robot_ts(data.table)
 
     class Config:
         strict = True

@@ -1,12 +1,33 @@
-"""Shared test settings: small thread counts so the suite behaves on a 2-core machine; the one
+"""Shared test settings: small thread counts so the suite behaves on a 2-core machine (one torch thread
+for the tiny models of tests/baselines, eval, model, train); the one
 real MLflow server of a session (tests/registry serving, tests/reliability registry concurrency)."""
 
 import os
+from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("OMP_NUM_THREADS", "2")
+
+
+ONE_TORCH_THREAD = {"baselines", "eval", "model", "train"}
+"""Test folders of tiny models: one torch thread each (on the shared 2-core machine two threads contend
+with the other processes; measured 7-10x slower under load)."""
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread(request):
+    """In the folders of :data:`ONE_TORCH_THREAD`, run the test on one torch thread and restore the count after."""
+    if Path(request.node.path).parent.name not in ONE_TORCH_THREAD:
+        yield
+        return
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
 
 
 def pytest_addoption(parser):
@@ -22,7 +43,6 @@ def mlflow_server(tmp_path_factory):
     import sys
     import time
     import urllib.request
-    from pathlib import Path
 
     from tests.flows.conftest import free_port
 
