@@ -160,8 +160,13 @@ class Follower:
 
     def poll(self) -> list[tuple[dt.datetime, str]]:
         """Read the run tree, its task runs and its new logs; the new ``(time, line)``s in time order."""
-        from prefect.client.schemas.filters import (FlowRunFilter, FlowRunFilterParentFlowRunId, TaskRunFilter,
-                                                    TaskRunFilterFlowRunId, TaskRunFilterSubFlowRuns)
+        from prefect.client.schemas.filters import (
+            FlowRunFilter,
+            FlowRunFilterParentFlowRunId,
+            TaskRunFilter,
+            TaskRunFilterFlowRunId,
+            TaskRunFilterSubFlowRuns,
+        )
 
         self.flow_runs[self.root_id] = self.client.read_flow_run(self.root_id)
         while True:  # sub-flows, and theirs

@@ -32,7 +32,8 @@ def free_port() -> int:
 
 
 HISTORY_S = 300
-"""Seconds of each robot's past in the request (a model with ``[model] history_s`` reads up to this; others ignore it)."""
+"""Seconds of each robot's past in the request (a model with ``[model] history_s`` reads up to this; others ignore
+it)."""
 
 
 def request_frame(robots: int, steps: int) -> dict:

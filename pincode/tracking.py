@@ -131,8 +131,9 @@ class MlflowLogger:
         self.client, self.run_id, self.prefix = client, run_id, prefix
 
     def log_metrics(self, metrics: Mapping[str, float], step: int) -> None:
-        from mlflow.entities import Metric
         import time
+
+        from mlflow.entities import Metric
 
         now = int(time.time() * 1000)
         batch = [Metric(metric_name(f"{self.prefix}{k}"), float(v), now, int(step)) for k, v in metrics.items()
@@ -161,7 +162,10 @@ class Tracker:
         self.config = config or TrackingConfig()
         self.uri = self.config.tracking_uri or os.environ.get("MLFLOW_TRACKING_URI", "")
         if not self.uri:
-            raise ConfigError("tracking: no MLflow tracking URI; set MLFLOW_TRACKING_URI (e.g. http://127.0.0.1:5000) or tracking.tracking_uri")
+            raise ConfigError(
+                "tracking: no MLflow tracking URI; "
+                "set MLFLOW_TRACKING_URI (e.g. http://127.0.0.1:5000) or tracking.tracking_uri"
+            )
         from mlflow.tracking import MlflowClient
 
         self.client = MlflowClient(tracking_uri=self.uri, registry_uri=self.uri)
@@ -213,8 +217,9 @@ class Tracker:
 
     def log_evaluation(self, run_id: str, report: Mapping[str, Any], files: Iterable[Path | str] = ()) -> None:
         """Log an evaluation JSON (DESIGN §6) as ``evaluation.json`` plus metrics ``<model>.ade_m.<h>s``."""
-        from mlflow.entities import Metric
         import time
+
+        from mlflow.entities import Metric
 
         now = int(time.time() * 1000)
         metrics = []

@@ -1,5 +1,6 @@
 """Baselines behind the models' ``forecast(initial_pose, controls, dt_s)`` contract: analytical
-(``unicycle``, ``calibrated_unicycle``, ``calibrated_unicycle_per_robot``, ``constant_velocity``) and learned discrete-time residual forecasters (``gru``, ``lstm``, ``tcn``, ``transformer``).
+(``unicycle``, ``calibrated_unicycle``, ``calibrated_unicycle_per_robot``, ``constant_velocity``) and learned
+discrete-time residual forecasters (``gru``, ``lstm``, ``tcn``, ``transformer``).
 
 Public API (imported lazily by name; no work at import):
 

@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from pincode.data.calibration import FleetCalibration, load_or_fit_calibration, window_robot_ids
 from pincode.baselines.unicycle import check_forecast_inputs, integrate_unicycle
+from pincode.data.calibration import FleetCalibration, load_or_fit_calibration, window_robot_ids
 from pincode.errors import DataError
 
 if TYPE_CHECKING:

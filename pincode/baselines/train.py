@@ -27,8 +27,8 @@ from pincode.baselines.config import BaselineConfig
 from pincode.baselines.registry import LEARNED, build_learned
 from pincode.baselines.sizing import count_parameters, match_width
 from pincode.baselines.spec import NetSpec
-from pincode.core.stats import NormStats
 from pincode.config import as_dict, load_section
+from pincode.core.stats import NormStats
 from pincode.errors import ConfigError, DataError
 
 MODEL = "model"

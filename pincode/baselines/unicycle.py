@@ -9,11 +9,10 @@ time.
 
 from __future__ import annotations
 
-
 import torch
 
-from pincode.errors import DataError
 from pincode.core.angles import wrap_angle
+from pincode.errors import DataError
 
 
 def check_forecast_inputs(initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> None:

@@ -40,10 +40,10 @@ from torch.utils.flop_counter import FlopCounterMode
 from pincode.bench import machine
 from pincode.bench.peak import matmul_flops_per_s
 from pincode.bench.progress import BenchProgress
-from pincode.core.stats import NormStats
 from pincode.bench.timing import median_seconds, timed_runs
 from pincode.bench.torchcde_reference import TorchcdeReference
 from pincode.config import load_section, require
+from pincode.core.stats import NormStats
 from pincode.forecast.grouping import balanced_groups
 from pincode.model.config import ModelConfig
 from pincode.model.history import standing_history
@@ -280,8 +280,9 @@ def run_inference_bench(case: InferenceCase = InferenceCase(), model_config: Mod
     reference = TorchcdeReference(model)
     others = other_solvers(model.config)
     champ = trained if trained is not None and trained.config.layout == "per_robot" else None
-    champ_source = "the given trained model" if champ is not None else \
-        f"profile {CHAMPION_PROFILE} [model]{' (quick widths 16)' if quick else ''}, untrained weights (speed only)"
+    champ_source = "the given trained model" if champ is not None else (
+        f"profile {CHAMPION_PROFILE} [model]{' (quick widths 16)' if quick else ''}, "
+        "untrained weights (speed only)")
     champ = (champ or PINCoDE(champion or champion_config(quick), BENCH_STATS)).eval()
     pose0, controls, _ = synthetic_inputs(case.batch, case.robots, case.horizon_s, seed)
     _plan(progress, case, precisions, list(others), support)
@@ -394,7 +395,8 @@ def time_joint(model: PINCoDE, reference: TorchcdeReference, others: dict, pose0
 
     Each gets an untimed warm-up on ``case.warmup_batch`` sequences, then ``case.repeats`` timed
     runs at the full batch. Returns the library's ``{"min_s", "median_s", "max_s", "cpu_median_s",
-    "solve_median_s", "x_torchcde", "x_torchcde_min", "x_torchcde_cpu", "x_torchcde_solve", "max_difference_vs_torchcde", "torchcde":
+    "solve_median_s", "x_torchcde", "x_torchcde_min", "x_torchcde_cpu", "x_torchcde_solve",
+        "max_difference_vs_torchcde", "torchcde":
     {...}, "other_solvers": {name: {...}}}`` (the last only where the model has other backends).
     """
     bf16 = precision == "bf16"
@@ -444,7 +446,8 @@ def time_joint(model: PINCoDE, reference: TorchcdeReference, others: dict, pose0
 
 def time_champion(champ: PINCoDE, source: str, pose0: torch.Tensor, controls: torch.Tensor, case: InferenceCase,
                   progress: BenchProgress) -> dict:
-    """The champion layout's forecast at the bench's batch (fp32): ``{"layout", "source", "model", ..., "fp32": {...}}``."""
+    """The champion layout's forecast at the bench's batch (fp32): ``{"layout", "source", "model", ..., "fp32":
+        {...}}``."""
     started = time.perf_counter()
     _forecast_fn(champ, pose0[:case.warmup_batch], controls[:case.warmup_batch], False, {}, "-")()
     progress.done("champion warm-up", time.perf_counter() - started)

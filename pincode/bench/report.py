@@ -44,7 +44,8 @@ def format_inference(inf: dict) -> str:
     cf = champ["fp32"]
     rows.append(["fp32", "champion per_robot", cf["median_s"], cf["min_s"], cf["robot_seconds_per_s"],
                  cf["flops_per_s"] / 1e9, None, cf.get("peak_fraction"), None, None])
-    lines = [f"\ninference: batch {inf['batch']} x {inf['robots']} robots x {inf['horizon_s']} s; {inf.get('model', 'joint')}, "
+    lines = [f"\ninference: batch {inf['batch']} x {inf['robots']} robots x {inf['horizon_s']} s; "
+             f"{inf.get('model', 'joint')}, "
              f"{inf['parameters']['vector_field']:,} vector-field parameters, "
              f"{inf['flops_per_forward'] / 1e12:.3g} TFLOP a forward",
              table(header, rows)]

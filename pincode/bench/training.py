@@ -7,7 +7,8 @@ seconds of its forward/backward/step phases. DDP runs the same loop under ``torc
 processes (gloo on the CPU), each process its shard of the global batch, as a child of
 :func:`pincode.bench.child.run_child` (rank 0 prints the JSON line it reads back).
 
-By hand (one DDP worker): ``torchrun --nproc_per_node 2 -m pincode.bench.training PROFILE HORIZON STEPS BATCH QUICK [LAYOUT]``.
+By hand (one DDP worker): ``torchrun --nproc_per_node 2 -m pincode.bench.training PROFILE HORIZON STEPS BATCH QUICK
+[LAYOUT]``.
 """
 
 from __future__ import annotations

@@ -139,7 +139,8 @@ def command(model_uri: str, initial_path: Path | None, lake_path: Path | None, a
         for note in answer.notes:
             click.echo(f"note: {note}", err=True)
     write_table(result, out_path)
-    click.echo(f"forecast {len(request.robot_ids)} robots x {horizon_s} s with {forecaster.source} in {seconds:.3f} s -> {out_path}")
+    click.echo(f"forecast {len(request.robot_ids)} robots x {horizon_s} s with {forecaster.source} "
+               f"in {seconds:.3f} s -> {out_path}")
     if lake_path is not None:
         if answer.backtest is not None:
             click.echo(f"back-test against what {lake_path} logged ({answer.backtest.robots} robots, "

@@ -6,7 +6,8 @@ Public API (imported lazily, so ``import pincode.data`` loads neither torch nor 
 - :func:`~pincode.data.resample.resample_lake` -> :class:`~pincode.data.resample.ResampleSummary`;
 - :func:`~pincode.data.build.build_dataset` -> :class:`~pincode.data.build.DatasetInfo`;
 - :func:`~pincode.data.loader.open_dataset` -> :class:`~pincode.data.loader.Dataset`;
-- :class:`~pincode.core.stats.NormStats` (computed by :func:`~pincode.data.stats.stats_from_rows`), :class:`~pincode.data.batch.WindowBatch`;
+- :class:`~pincode.core.stats.NormStats` (computed by :func:`~pincode.data.stats.stats_from_rows`),
+  :class:`~pincode.data.batch.WindowBatch`;
 - :func:`~pincode.data.calibration.load_or_fit_calibration` -> :class:`~pincode.data.calibration.FleetCalibration`
   (odometry scale and gyro bias, fleet-wide and per robot, fitted on the train days; `calibration.json`).
 

@@ -32,10 +32,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pincode.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
+from pincode.checksums import sha256_file
 from pincode.core.channels import SERIES
 from pincode.data.config import DatasetConfig
-from pincode.data.partitions import digest, in_range, list_days, sha256_file
-from pincode.data.resample import PART, SIDECAR, resample_lake
+from pincode.data.partitions import digest, in_range, list_days
+from pincode.data.resample import SIDECAR, resample_lake
 from pincode.data.series import plan_runs, write_series
 from pincode.data.split import SPLITS, split_days
 from pincode.data.stats import stats_from_rows

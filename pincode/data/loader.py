@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from pincode.core.stats import NormStats
 from pincode.data.batch import WindowBatch
 from pincode.data.build import FORMAT, MANIFEST
-from pincode.core.stats import NormStats
 from pincode.errors import DataError
 
 

@@ -12,8 +12,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from pincode.checksums import sha256_file
-
 DATE_PREFIX = "date="
 
 

@@ -40,9 +40,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pincode.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
+from pincode.checksums import sha256_file
 from pincode.core.channels import POSE
 from pincode.data.config import DatasetConfig
-from pincode.data.partitions import day_folder, digest, file_stat_fingerprint, in_range, list_days, sha256_file
+from pincode.data.partitions import day_folder, digest, file_stat_fingerprint, in_range, list_days
 from pincode.data.spline import dedupe_sorted, resample_segment, segment_bounds, spikes, step_speed
 from pincode.errors import DataError
 from pincode.lake.duck import connect

@@ -42,8 +42,17 @@ import duckdb
 import pyarrow as pa
 
 from pincode.data.config import DatasetConfig
-from pincode.data.resample import (ChunkResult, DayCounts, DaySpec, _carry, _fingerprint, day_spec, is_unchanged,
-                                   resample_chunk, write_day)
+from pincode.data.resample import (
+    ChunkResult,
+    DayCounts,
+    DaySpec,
+    _carry,
+    _fingerprint,
+    day_spec,
+    is_unchanged,
+    resample_chunk,
+    write_day,
+)
 from pincode.lake.duck import connect
 from schemas.poses_1hz import SCHEMA
 

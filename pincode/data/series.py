@@ -130,7 +130,7 @@ def write_series(con, path: Path, runs: Runs, days: dict[dt.date, list[Path]], c
         "run_start": runs.start_s, "run_end": runs.end_s, "row_offset": runs.row_offset})
     con.register("runs", runs_table)
     try:
-        for day, files in days.items():
+        for files in days.values():
             got = con.sql(load_sql("window_series_rows"), params={"files": [str(p) for p in files]}).fetchnumpy()
             dest = np.asarray(got["dest"], dtype=np.int64)
             if dest.size:

@@ -6,7 +6,6 @@ import numpy as np
 
 from pincode.core.stats import NormStats
 
-
 MIN_STD = 1e-6
 """Floor on a spread (a fleet that never turns must not give omega_std = 0)."""
 

@@ -15,9 +15,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from pincode.core.angles import wrap_angle
 from pincode.core.channels import SERIES
 from pincode.data.partitions import day_folder
-from pincode.core.angles import wrap_angle
 
 RAW_SCHEMA = pa.schema([
     ("robot_id", pa.string()), ("ts", pa.timestamp("us", tz="UTC")),

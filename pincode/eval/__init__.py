@@ -8,5 +8,6 @@ the report (Markdown tables, PNG figures). Public API by module; nothing runs at
 - :mod:`pincode.eval.config`: ``EvalConfig`` (profile table ``[evaluate]``)
 - :mod:`pincode.eval.uncertainty`: ``block_labels``, ``bootstrap``, ``compare``, ``BootstrapResult``, ``Interval``
   (paired block-bootstrap intervals over days or hours)
-- :mod:`pincode.eval.results_doc`: ``render_results``, ``write_results`` (``docs/results.md``, ``pincode evaluate --tables``)
+- :mod:`pincode.eval.results_doc`: ``render_results``, ``write_results`` (``docs/results.md``, ``pincode evaluate
+  --tables``)
 """

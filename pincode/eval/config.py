@@ -32,7 +32,8 @@ class EvalConfig:
     baselines: str = "all"
     """Baselines evaluated beside the model: ``all``, ``none`` or a comma list."""
     examples: int = 3
-    """Validation windows drawn in the trajectory figure: the most-moving window of each batch, the k most moving of those."""
+    """Validation windows drawn in the trajectory figure: the most-moving window of each batch, the k most moving of
+        those."""
     histogram_horizon_s: int = 60
     """Horizon of the per-trajectory error histogram [s] (the longest scored one if not scored)."""
     device: str = "cpu"

@@ -131,7 +131,8 @@ class Backtest:
         return rows
 
     def to_json(self) -> dict:
-        """The evaluation JSON's shape (DESIGN §6): ``{"horizons_s", "robots", "models": {NAME: {"ade_m", "fde_m"}}}``."""
+        """The evaluation JSON's shape (DESIGN §6): ``{"horizons_s", "robots", "models": {NAME: {"ade_m",
+            "fde_m"}}}``."""
         return {"horizons_s": list(self.horizons_s), "robots": self.robots,
                 "moving": {str(h): n for h, n in self.moving.items()},
                 "models": {name: {"ade_m": {str(h): v[0] for h, v in per.items()},
@@ -455,9 +456,11 @@ def forecast_from_lake(forecaster: Forecaster, lake: str | Path, at, horizon_s: 
                               start_tolerance_s=start_tolerance_s, history=history, history_s=forecaster.history_s)
     if request.history is not None:
         seconds = np.isfinite(request.history).all(axis=-1).sum(axis=1)
-        say(f"history: the last {forecaster.history_s} s of each robot from poses_1hz ({int((seconds == forecaster.history_s).sum())} "
+        say(f"history: the last {forecaster.history_s} s of each robot from poses_1hz "
+            f"({int((seconds == forecaster.history_s).sum())} "
             f"of {len(seconds)} robots complete, {int((seconds == 0).sum())} without any)")
-    say(f"forecasting {len(request.robot_ids)} robots x {horizon_s} s on {'logged' if use_logged else 'given'} controls "
+    say(f"forecasting {len(request.robot_ids)} robots x {horizon_s} s "
+        f"on {'logged' if use_logged else 'given'} controls "
         f"({request.alignment.summary()})")
     t = time.perf_counter()
     poses = forecaster.forecast_request(request, dt_s)

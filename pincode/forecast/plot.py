@@ -34,7 +34,8 @@ def plot_floor(forecast: pd.DataFrame, path: str | Path, logged: pd.DataFrame | 
                  color=line.get_color(), length_includes_head=True)
     horizon = int(forecast["step"].max())
     dashed = ", dashed: logged" if truth else ""
-    ax.set(title=f"forecast of {forecast['robot_id'].nunique()} robots over {horizon} s (dot: start, arrow: heading at {horizon} s{dashed})",
+    ax.set(title=f"forecast of {forecast['robot_id'].nunique()} robots over {horizon} s "
+                 f"(dot: start, arrow: heading at {horizon} s{dashed})",
            xlabel="x [m]", ylabel="y [m]", aspect="equal")
     ax.grid(alpha=0.3)
     fig.tight_layout()

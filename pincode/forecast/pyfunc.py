@@ -28,7 +28,10 @@ if TYPE_CHECKING:  # pragma: no cover
 #: the window request frame and its answer (also defined, and answered, in pincode.forecast.service)
 INPUT_COLUMNS = ("window_id", "robot", "step", "v", "omega", "x0", "y0", "theta0")
 OUTPUT_COLUMNS = ("window_id", "robot", "step", "x", "y", "theta")
-MODEL_CODE = "import mlflow\nfrom pincode.forecast.pyfunc import ForecasterPyfunc\n\nmlflow.models.set_model(ForecasterPyfunc())\n"
+MODEL_CODE = (
+    "import mlflow\nfrom pincode.forecast.pyfunc import ForecasterPyfunc\n\n"
+    "mlflow.models.set_model(ForecasterPyfunc())\n"
+)
 """The model file logged with every version (MLflow runs it to build the served model)."""
 
 
@@ -84,7 +87,8 @@ def forecast_frame(model: Any, frame: pd.DataFrame, dt_s: float = 1.0, horizon_s
     Request, either: the DESIGN §2 tables of ``pincode forecast`` stacked with a column ``table``
     (``initial`` rows ``robot_id, x, y, theta[, ts]``; ``controls`` rows ``robot_id, step|ts, v, omega``
     or ``waypoints`` rows ``robot_id, x, y, theta, ts|step``; for a model with a history encoder also
-    ``history`` rows ``robot_id, step (negative)|ts, x, y, theta, v, omega``), answered with ``robot_id, step[, ts], x, y, theta``
+    ``history`` rows ``robot_id, step (negative)|ts, x, y, theta, v, omega``), answered with ``robot_id, step[, ts],
+    x, y, theta``
     for any number of robots (a joint model in spatial groups); or the window frame of
     :data:`INPUT_COLUMNS` (one row per ``window_id, robot, step`` with ``v, omega`` and the initial pose
     ``x0, y0, theta0`` read at step 0; every window the same robots and steps ``0 .. T-1``), answered with
@@ -100,9 +104,8 @@ class ForecasterPyfunc(mlflow.pyfunc.PythonModel):
     """MLflow pyfunc: loads our model folder with ``load_artifact`` and answers :func:`forecast_frame` requests."""
 
     def load_context(self, context: Any) -> None:
-        from pincode.model.artifact import load_artifact
-
         from pincode.forecast.service import Forecaster
+        from pincode.model.artifact import load_artifact
 
         model = load_artifact(Path(context.artifacts[MODEL_ARTIFACT]))
         if hasattr(model, "eval"):

@@ -47,9 +47,9 @@ from pincode.core.channels import POSE
 from pincode.errors import PincodeError
 from pincode.forecast.grouping import balanced_groups
 from pincode.forecast.history import history_array, require_history
-from pincode.model.history import history_needed_s
 from pincode.forecast.plans import PlanKinematics, controls_from_waypoints
 from pincode.forecast.start import DEFAULT_TOLERANCE_S, StartAlignment, align_starts, common_start, format_ts, to_utc
+from pincode.model.history import history_needed_s
 
 TABLES = ("initial", "controls", "waypoints", "history")
 """Values of the ``table`` column of a stacked request frame."""

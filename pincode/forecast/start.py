@@ -27,9 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from pincode.core.angles import wrap_angle
 from pincode.core.channels import POSE
 from pincode.errors import PincodeError
-from pincode.core.angles import wrap_angle
 
 DEFAULT_TOLERANCE_S = 1.0
 """Largest ``|t_r - t0|`` [s] accepted by default for a robot's start record."""
@@ -54,7 +54,8 @@ class StartAlignment:
     moved_on: np.ndarray
 
     def summary(self) -> str:
-        """One line for the operator, e.g. ``start 2026-01-05T08:00:00.700Z; 99 of 100 robots moved (at most 0.61 s) ...``."""
+        """One line for the operator, e.g. ``start 2026-01-05T08:00:00.700Z; 99 of 100 robots moved (at most 0.61 s)
+            ...``."""
         if self.start is None:
             return "no ts in the start records: steps count from 0"
         shifted = self.moved_on != "record"

@@ -42,13 +42,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pincode.atomic import TMP_PREFIX, write_bytes_atomic
+from pincode.checksums import sha256_file
 from pincode.errors import DataError
 from pincode.faults import fault_point
 from pincode.lake import catalog, layout
 from pincode.lake.config import IngestConfig
 from pincode.lake.land import Landed, land_file, undated_quarantine
 from pincode.lake.publish import DayResult, publish_day
-from pincode.lake.sources import SourceFile, discover, overlaps, sha256_file
+from pincode.lake.sources import SourceFile, discover, overlaps
 from pincode.lake.views import create_view, view_names
 from pincode.progress import Progress
 from pincode.sqlfiles import load_sql
@@ -102,7 +103,8 @@ class IngestSummary:
         """The end-of-run summary, one fact per line."""
         out = [
             f"run {self.run_id}: {self.files_seen} files seen, {self.files_new} new, {self.files_unchanged} unchanged, "
-            f"{self.files_duplicate} duplicate content, {self.files_changed} changed, {self.files_quarantined} quarantined",
+            f"{self.files_duplicate} duplicate content, {self.files_changed} changed, "
+            f"{self.files_quarantined} quarantined",
             f"rows: {self.rows_in} in, {self.rows_kept} kept, {self.rows_duplicate} duplicates dropped"
             + (f" ({self.rows_merged} of them merged into the kept row)" if self.rows_merged else "")
             + f", {self.rows_quarantined} quarantined",

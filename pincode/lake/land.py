@@ -30,7 +30,8 @@ from pincode.lake.config import IngestConfig
 from pincode.lake.parse import parse_chunk, raw_text
 from pincode.lake.read import FileRejected, open_source
 from pincode.lake.sources import SourceFile
-from schemas.quarantine import LANDED_SCHEMA, SCHEMA as QUARANTINE_SCHEMA
+from schemas.quarantine import LANDED_SCHEMA
+from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
 from schemas.raw_log import ROW_RULES, SAMPLE_ROWS, TS_RULES, raw_log_schema, raw_log_suspects
 
 log = logging.getLogger("pincode.lake")

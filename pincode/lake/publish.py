@@ -51,8 +51,10 @@ from pincode.faults import fault_point
 from pincode.lake import layout
 from pincode.lake.duck import connect
 from pincode.sqlfiles import load_sql, sql_string_literal
-from schemas.poses import SCHEMA as POSES_SCHEMA, Poses
-from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA, Quarantine
+from schemas.poses import SCHEMA as POSES_SCHEMA
+from schemas.poses import Poses
+from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
+from schemas.quarantine import Quarantine
 
 
 @dataclasses.dataclass(frozen=True)

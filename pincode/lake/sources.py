@@ -14,7 +14,6 @@ import glob
 import re
 from pathlib import Path
 
-from pincode.checksums import sha256_file
 from pincode.errors import DataError
 
 SUFFIXES = (".parquet", ".csv", ".csv.gz")

@@ -29,10 +29,10 @@ import pincode
 from pincode.atomic import replace_dir_atomic, temporary_sibling
 from pincode.checksums import sha256_file
 from pincode.config import from_mapping
+from pincode.core.stats import NormStats
 from pincode.errors import DataError
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.core.stats import NormStats
 
 FORMAT = 1
 WEIGHTS = "weights.safetensors"

@@ -13,10 +13,10 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from pincode.core.stats import NormStats
 from pincode.model.config import ModelConfig
 from pincode.model.geometry import features_to_pose, pose_features
 from pincode.model.mlp import SkipMLP, mlp
-from pincode.core.stats import NormStats
 
 FEATURES_PER_POSE = 4
 """``(x, y, cos theta, sin theta)``."""

@@ -21,7 +21,8 @@ learnt end to end (a model with it starts exactly as the one without). With ``ca
 controls are first corrected by each robot's odometry calibration fitted on the same history
 (:mod:`pincode.model.online_calibration`, a ridge fit toward the fleet's calibration of the train
 days, which the encoder stores as ``prior``); the fit's deviation from the prior and its evidence
-are inputs of the MLPs too, and a learnt correction refines it. Only samples before ``t = 0`` and the initial state itself are read, never the
+are inputs of the MLPs too, and a learnt correction refines it. Only samples before ``t = 0`` and the initial state
+itself are read, never the
 window's future (tested by shifting the future).
 """
 

@@ -15,7 +15,8 @@ seconds of bias-only evidence and about 16 moving seconds of scale evidence (a m
 from its standing seconds, which is where the bias shows. Measured on the demo's val day (every
 24th window, unicycle on the corrected controls, ADE@5 / ADE@60 s): no correction 0.0638 / 1.103 m;
 the fleet calibration 0.0633 / 1.005; this fit on 60 s of history 0.0585 / 0.983, on 300 s 0.0578 /
-0.972, on 600 s 0.0576 / 0.969; the per-robot calibration of the train days 0.057 / 0.939; of the prior strengths 20, 100 and 400,
+0.972, on 600 s 0.0576 / 0.969; the per-robot calibration of the train days 0.057 / 0.939; of the prior strengths 20,
+100 and 400,
 400 was best at every length (``python -m pincode.bench.history_calibration --dataset DS``).
 """
 
@@ -23,8 +24,8 @@ from __future__ import annotations
 
 import torch
 
-from pincode.data.calibration import HEADING_GATE_RAD, LENGTH_GATE_FACTOR, LENGTH_GATE_M, MOVING_OMEGA, MOVING_V
 from pincode.core.angles import wrap_angle
+from pincode.data.calibration import HEADING_GATE_RAD, LENGTH_GATE_FACTOR, LENGTH_GATE_M, MOVING_OMEGA, MOVING_V
 
 PRIOR_STEPS = 400.0
 """Strength of the ridge prior (see the module docstring)."""

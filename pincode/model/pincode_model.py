@@ -15,6 +15,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from pincode.core.stats import NormStats
 from pincode.errors import DataError
 from pincode.model.autoencoder import PoseAutoencoder
 from pincode.model.config import ModelConfig
@@ -22,7 +23,6 @@ from pincode.model.control_path import control_path, path_channels
 from pincode.model.geometry import to_local, to_site
 from pincode.model.history import HistoryEncoder
 from pincode.model.solver import LatentSolver, TorchcdeRK4
-from pincode.core.stats import NormStats
 from pincode.model.vector_field import PATH_FEATURES, BoundField, PathFeatures, VectorField, neighbourhood
 
 

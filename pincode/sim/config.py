@@ -150,9 +150,11 @@ class SimConfig:
         require(0 < self.plan_margin <= 1, f"plan_margin must be in (0, 1], got {self.plan_margin}")
         require(0 < self.loaded_factor <= 1, f"loaded_factor must be in (0, 1], got {self.loaded_factor}")
         require(len(self.lag_s) == 2 and 0 < self.lag_s[0] <= self.lag_s[1] <= 0.3,
-                f"lag_s must be (low, high) with 0 < low <= high <= 0.3 s (lag must stay under half a cell), got {self.lag_s}")
+                "lag_s must be (low, high) with 0 < low <= high <= 0.3 s "
+                f"(lag must stay under half a cell), got {self.lag_s}")
         require(self.v_max * self.lag_s[1] < 0.5 * self.cell_m,
-                f"v_max * lag_s[1] must be < cell_m / 2 so a lagging robot stays in its reserved cells, got {self.v_max * self.lag_s[1]:.2f} m")
+                "v_max * lag_s[1] must be < cell_m / 2 so a lagging robot stays in its reserved cells, "
+                f"got {self.v_max * self.lag_s[1]:.2f} m")
         require(self.internal_hz >= 10, f"internal_hz must be >= 10, got {self.internal_hz}")
         require(0 <= self.wobble_m <= 0.1, f"wobble_m must be in [0, 0.1] m, got {self.wobble_m}")
         require(self.settle_s >= 0, f"settle_s must be >= 0, got {self.settle_s}")

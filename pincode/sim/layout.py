@@ -16,7 +16,8 @@ Plan view (``Q`` = queue cells, ``P`` = pod, ``S`` = station, ``H`` = home bay, 
 
 Blocks are 2 rows x 5 columns of pods; every pod touches exactly one horizontal aisle, from which
 it is entered (a robot drives under it). The perimeter aisles form a counter-clockwise one-way
-ring and the interior aisles alternate direction (a strongly connected Manhattan grid), which removes head-on conflicts and makes intersections the places where robots
+ring and the interior aisles alternate direction (a strongly connected Manhattan grid), which removes head-on
+conflicts and makes intersections the places where robots
 yield. Bays and pods are dead ends entered through a two-way connector. The number of blocks,
 stations, chargers and bays grows with the fleet.
 """
@@ -173,7 +174,6 @@ def build_layout(config: SimConfig) -> Layout:
             add(c, rq - 1, E)
         stations.append(cid(0, rq))
 
-    bay_cells, bay_entry = [], []
     east = [(c_east + 1, r) for r in range(r0, r_north + 1)]
     for c, r in east:
         kind[cid(c, r)] = BAY

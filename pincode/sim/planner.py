@@ -95,7 +95,6 @@ class PlanBuilder:
             ops.append(("run", run, d))
         v, a = self.limits["v"] * factor, self.limits["a"] * factor
         leave = trapezoid(self.layout.cell_m, v, a)[0]
-        leave2 = trapezoid(2 * self.layout.cell_m, v, a)[0]
         for i, op in enumerate(ops):
             if op[0] == "run":
                 nxt = ops[i + 1] if i + 1 < len(ops) else None

@@ -3,7 +3,8 @@
 For each robot-day, records are taken at about 1 Hz: ``t_k = k + phase + jitter_k`` seconds
 (per-robot phase, jitter clipped at +-0.45 s so records stay ordered), then
 
-- ``v, omega``: odometry, the mean velocity over the last ``odo_window_s`` (0.3 s). Wheel slip makes the wheels turn faster than the body moves (more
+- ``v, omega``: odometry, the mean velocity over the last ``odo_window_s`` (0.3 s). Wheel slip makes the wheels turn
+  faster than the body moves (more
   under hard acceleration, on slippery floor cells, and in in-place rotation); a per-robot scale
   bias, a constant gyro bias and white noise while moving are added.
 - ``x, y, theta``: localisation. White noise plus occasional *jumps*: a wrong fix of

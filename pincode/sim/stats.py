@@ -4,7 +4,8 @@
 and exact duplicates are dropped first, as ingest would.
 
 - *unicycle drift at H s*: from a logged pose, integrate the logged ``(v, omega)`` with a
-  unicycle (each record's controls held until the next record; also with the trapezoid rule) and compare with the logged pose
+  unicycle (each record's controls held until the next record; also with the trapezoid rule) and compare with the
+  logged pose
   about ``H`` s later; mean metres over start records every 10 s (windows with a gap > 3 s are
   skipped), for all windows and for windows in which the robot travels more than 1 m (by odometry).
 - *mobile fraction per minute*: share of the fleet with any record of ``|v| > 0.05`` m/s or

@@ -1,7 +1,8 @@
 """Writing one day of records and plans: Parquet (or CSV), under a temporary name, then renamed.
 
 Pose files follow DESIGN §2: ``robot_id`` string, ``ts`` timestamp[us, UTC], ``x, y, theta, v,
-omega`` float64, one robot after another, each in time order (duplicates adjacent). CSV writes ``ts`` as ISO-8601 with ``Z``. Plan files:
+omega`` float64, one robot after another, each in time order (duplicates adjacent). CSV writes ``ts`` as ISO-8601
+with ``Z``. Plan files:
 ``robot_id, task_id, waypoint, x, y, theta, planned_ts, kind``.
 """
 

@@ -33,8 +33,18 @@ from pincode.train.distributed import init_distributed
 from pincode.train.logger import Logger
 from pincode.train.loop import total_steps, train_loop
 from pincode.train.objectives import ForecastObjective
-from pincode.train.stages import (CHECKPOINT, StageConfig, StageResult, _check_horizon, _done, _finish,
-                                  _forecast_evaluator, _fresh, _progress, _setup)
+from pincode.train.stages import (
+    CHECKPOINT,
+    StageConfig,
+    StageResult,
+    _check_horizon,
+    _done,
+    _finish,
+    _forecast_evaluator,
+    _fresh,
+    _progress,
+    _setup,
+)
 
 
 class SpatialChunks(Dataset):

@@ -18,8 +18,11 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from pincode.data import calibration as calibration_module
 from pincode.baselines.calibrated_unicycle import CalibratedUnicycleForecaster
+from pincode.baselines.registry import ANALYTIC, analytic_baseline, parse_baselines
+from pincode.baselines.unicycle import UnicycleForecaster, integrate_unicycle
+from pincode.data import calibration as calibration_module
+from pincode.data.build import build_dataset
 from pincode.data.calibration import (
     CALIBRATION_FILE,
     IDENTITY,
@@ -29,9 +32,6 @@ from pincode.data.calibration import (
     fit_steps,
     load_or_fit_calibration,
 )
-from pincode.baselines.registry import ANALYTIC, analytic_baseline, parse_baselines
-from pincode.baselines.unicycle import UnicycleForecaster, integrate_unicycle
-from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.loader import open_dataset
 from pincode.errors import ConfigError, DataError

@@ -18,7 +18,7 @@ import pytest
 import torch
 
 from pincode.bench import inference, machine, peak
-from pincode.bench.inference import PAPER_MODEL, BENCH_STATS, InferenceCase, run_inference_bench, synthetic_inputs
+from pincode.bench.inference import BENCH_STATS, PAPER_MODEL, InferenceCase, run_inference_bench, synthetic_inputs
 from pincode.bench.progress import BenchProgress
 from pincode.bench.timing import timed_runs
 from pincode.bench.torchcde_reference import TorchcdeReference

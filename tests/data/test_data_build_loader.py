@@ -7,10 +7,10 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-
 from conftest import DAY0, lake_1hz_rows
-from pincode.core.stats import NormStats
+
 from pincode.cli import main
+from pincode.core.stats import NormStats
 from pincode.data.batch import WindowBatch
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig

@@ -4,8 +4,8 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-
 from conftest import lake_1hz_rows
+
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.loader import open_dataset

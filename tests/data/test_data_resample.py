@@ -3,15 +3,15 @@
 import datetime as dt
 
 import numpy as np
+import pandera.errors
 import pyarrow as pa
 import pyarrow.parquet as pq
-import pandera.errors
 import pytest
-
 from conftest import DAY0, epoch_s
+
+from pincode.core.angles import wrap_angle
 from pincode.data.config import DatasetConfig
 from pincode.data.resample import resample_lake
-from pincode.core.angles import wrap_angle
 from pincode.errors import DataError
 from schemas.poses_1hz import SCHEMA, Poses1Hz
 

@@ -5,8 +5,8 @@ import datetime as dt
 import numpy as np
 import pandas as pd
 import pytest
-
 from conftest import DAY0, epoch_s, expected_top2, movers, straight
+
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.split import split_days

@@ -19,13 +19,13 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-
 from conftest import DAY0, epoch_s
+
+from pincode.core.angles import wrap_angle
 from pincode.data import resample
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.resample import resample_lake
-from pincode.core.angles import wrap_angle
 from pincode.errors import ConfigError, DataError
 from pincode.progress import Progress
 

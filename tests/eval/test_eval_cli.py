@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from eval_fleet import synthetic_batches, write_fake_dataset
+
 from pincode.baselines.artifact import save_baseline
 from pincode.baselines.registry import build_learned
 from pincode.baselines.spec import NetSpec

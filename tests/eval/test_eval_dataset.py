@@ -7,8 +7,8 @@ import json
 
 import pytest
 import torch
-
 from eval_fleet import synthetic_batches, write_fake_dataset
+
 from pincode.baselines.artifact import save_baseline
 from pincode.baselines.config import BaselineConfig
 from pincode.baselines.registry import analytic_baseline, build_learned

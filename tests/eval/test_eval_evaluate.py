@@ -6,6 +6,7 @@ import json
 
 import pytest
 import torch
+from eval_fleet import Oracle, synthetic_batches
 
 from pincode.baselines.constant_velocity import ConstantVelocityForecaster
 from pincode.baselines.unicycle import UnicycleForecaster
@@ -13,8 +14,6 @@ from pincode.errors import DataError
 from pincode.eval.config import EvalConfig
 from pincode.eval.evaluate import check_horizons, evaluate_batches
 from pincode.eval.metrics import ade
-
-from eval_fleet import Oracle, synthetic_batches
 
 
 @pytest.fixture

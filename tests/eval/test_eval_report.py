@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import matplotlib.image as mpimg
 import pytest
+from eval_fleet import Oracle, synthetic_batches
 
 from pincode.baselines.constant_velocity import ConstantVelocityForecaster
 from pincode.baselines.unicycle import UnicycleForecaster
 from pincode.eval.evaluate import evaluate_batches
 from pincode.eval.report import write_report
-
-from eval_fleet import Oracle, synthetic_batches
 
 
 def _rows(md: str) -> list[str]:

@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-
 from eval_fleet import write_fake_dataset
+
 from pincode.baselines.registry import analytic_baseline
 from pincode.cli import main
 from pincode.data.batch import WindowBatch
@@ -20,9 +20,9 @@ from pincode.forecast.grouping import balanced_groups
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
+from pincode.train.config import Schedule, TrainConfig
 from pincode.train.finetune import SpatialChunks, finetune_fleet
 from pincode.train.stages import StageConfig
-from pincode.train.config import Schedule, TrainConfig
 
 ROBOTS, WINDOW = 7, 20
 START = pd.Timestamp("2026-01-05 08:00:00", tz="UTC")

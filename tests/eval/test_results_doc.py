@@ -335,13 +335,12 @@ def test_renders_a_real_evaluation_json_with_intervals(tmp_path):
     import json
 
     import numpy as np
+    from eval_fleet import Oracle, synthetic_batches
 
     from pincode.baselines.constant_velocity import ConstantVelocityForecaster
     from pincode.baselines.unicycle import UnicycleForecaster
     from pincode.eval.config import EvalConfig
     from pincode.eval.evaluate import evaluate_batches, with_intervals
-
-    from eval_fleet import Oracle, synthetic_batches
 
     batches = synthetic_batches()
     models = {"pincode_per_robot": Oracle(batches), "unicycle": UnicycleForecaster(),

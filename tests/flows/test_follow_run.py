@@ -220,7 +220,8 @@ def test_follow_prints_a_failed_run_in_time_order_and_exits_1():
     assert [" ".join(b.split()) for b in body] == [
         "[monthly-retrain] Running", "[train-forecaster] Running", "train-cde Running",
         "train-cde train cde_90: 3/10 steps (1/s, 3.0s) ETA 7.0s",
-        "train-cde ERROR Task run failed with exception: ... DataError: horizon 90 s is longer than the 60 s windows (3 lines)",
+        "train-cde ERROR Task run failed with exception: ... DataError: "
+        "horizon 90 s is longer than the 60 s windows (3 lines)",
         "train-cde Failed in 16 s: DataError: horizon 90 s is longer than the 60 s windows",
         "[train-forecaster] Failed in 19 s: train-cde failed", "[monthly-retrain] Failed in 30 s: 1/2 states failed."]
 

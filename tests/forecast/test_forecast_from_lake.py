@@ -52,7 +52,8 @@ def _circle(t, centre=(10.0, 10.0), radius=8.0, omega=0.1):
 
 
 def _write_logs(folder, robots: dict):
-    """``folder/poses_DAY.parquet`` from ``{robot_id: (record times [epoch s], motion(t) -> x, y, theta, v, omega)}``."""
+    """``folder/poses_DAY.parquet`` from ``{robot_id: (record times [epoch s], motion(t) -> x, y, theta, v,
+        omega)}``."""
     folder.mkdir(parents=True, exist_ok=True)
     cols = {k: [] for k in ("robot_id", "ts", "x", "y", "theta", "v", "omega")}
     for robot, (t, motion) in robots.items():

@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from test_forecast_from_lake import START, STATS, T0, _cli, _line, lake  # noqa: F401  (lake: a module fixture)
 
 from pincode.errors import PincodeError
 from pincode.forecast.from_lake import forecast_from_lake
@@ -15,8 +16,6 @@ from pincode.forecast.service import Forecaster
 from pincode.model.artifact import save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-
-from test_forecast_from_lake import START, STATS, _cli, _line, T0, lake  # noqa: F401  (lake: a module fixture)
 
 H = 20
 

@@ -88,7 +88,10 @@ def test_the_pyfunc_answers_stacked_tables_through_its_signature(tmp_path):
 
     folder = save_artifact(_model("joint"), tmp_path / "model")
     code = tmp_path / "pyfunc_code.py"
-    code.write_text("import mlflow\nfrom pincode.forecast.pyfunc import ForecasterPyfunc\n\nmlflow.models.set_model(ForecasterPyfunc())\n")
+    code.write_text(
+        "import mlflow\nfrom pincode.forecast.pyfunc import ForecasterPyfunc\n\n"
+        "mlflow.models.set_model(ForecasterPyfunc())\n"
+    )
     mlflow.pyfunc.save_model(tmp_path / "logged", python_model=str(code), artifacts={MODEL_ARTIFACT: str(folder)},
                              signature=pyfunc_signature(), pip_requirements=["torch"])
     served = mlflow.pyfunc.load_model(str(tmp_path / "logged"))

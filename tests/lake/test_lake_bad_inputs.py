@@ -13,7 +13,6 @@ import pytest
 from pincode.lake.catalog import open_catalog
 from pincode.lake.ingest import ingest
 from pincode.lake.views import open_lake
-
 from tests.lake.helpers import lake_bytes, poses_frame, write
 
 

@@ -17,7 +17,8 @@ DAY = "2025-01-03"
 
 
 def _key(con, robot: str, second: int):
-    """``(x, y, theta, v, omega)`` (theta wrapped, rounded to 1e-9) of every published pose of ``robot`` at ``DAY`` + ``second``."""
+    """``(x, y, theta, v, omega)`` (theta wrapped, rounded to 1e-9) of every published pose of ``robot`` at ``DAY`` +
+        ``second``."""
     return con.execute("select x, y, round(theta, 9), v, omega from poses where robot_id = $r and ts = $ts", {
         "r": robot, "ts": pd.Timestamp(DAY, tz="UTC") + pd.Timedelta(seconds=second)}).fetchall()
 

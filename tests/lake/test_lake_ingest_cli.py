@@ -7,7 +7,8 @@ import json
 from click.testing import CliRunner
 
 from pincode.cli import main
-from pincode.cli.ingest import command as ingest_command, month_range
+from pincode.cli.ingest import command as ingest_command
+from pincode.cli.ingest import month_range
 from tests.lake.helpers import poses_frame, write
 
 

@@ -12,8 +12,10 @@ import pyarrow as pa
 import pytest
 
 from pincode.lake.land import row_rules
-from schemas.poses import SCHEMA as POSES_SCHEMA, Poses
-from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA, Quarantine
+from schemas.poses import SCHEMA as POSES_SCHEMA
+from schemas.poses import Poses
+from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
+from schemas.quarantine import Quarantine
 from schemas.raw_log import raw_log_schema
 
 UTC = dt.timezone.utc

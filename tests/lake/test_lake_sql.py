@@ -12,7 +12,8 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from pincode.cli.sql import command as sql_command, statement_params
+from pincode.cli.sql import command as sql_command
+from pincode.cli.sql import statement_params
 from pincode.lake.catalog import open_catalog
 from pincode.lake.ingest import ingest
 from pincode.lake.views import open_lake, view_names

@@ -6,11 +6,11 @@ import math
 import pytest
 import torch
 
+from pincode.core.stats import NormStats
 from pincode.errors import ConfigError
 from pincode.model.ablations import ablate, applicable_ablations, uses_prior
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.core.stats import NormStats
 
 BASE = ModelConfig(layout="per_robot", latent_per_robot=4, ae_skip=True, ae_hidden=8, ae_layers=2, field_hidden=8,
                    field_hidden_layers=1, unicycle_prior=True, w_uni=10.0, w_acc=10.0)

@@ -6,10 +6,10 @@ import math
 import pytest
 import torch
 
+from pincode.core.stats import NormStats
 from pincode.model.config import ModelConfig
 from pincode.model.losses import LossWeights, forecast_losses, prediction_loss, unicycle_residual
 from pincode.model.pincode_model import PINCoDE
-from pincode.core.stats import NormStats
 
 
 def arc_poses(v: torch.Tensor, w: torch.Tensor, dt: float) -> torch.Tensor:

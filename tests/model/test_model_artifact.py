@@ -5,11 +5,11 @@ import json
 import pytest
 import torch
 
+from pincode.core.stats import NormStats
 from pincode.errors import DataError
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.core.stats import NormStats
 
 STATS = NormStats(x_mean=10.0, y_mean=5.0, pos_std=8.0, v_std=0.5, omega_std=0.2)
 

@@ -4,11 +4,11 @@ import pytest
 import torch
 from torch import nn
 
+from pincode.core.stats import NormStats
 from pincode.model.config import ModelConfig
 from pincode.model.control_path import ControlPath
 from pincode.model.pincode_model import PINCoDE
 from pincode.model.solver import TorchcdeRK4
-from pincode.core.stats import NormStats
 from pincode.model.vector_field import BoundField, VectorField
 
 STATS = NormStats(x_mean=10.0, y_mean=5.0, pos_std=8.0, v_std=0.5, omega_std=0.2)

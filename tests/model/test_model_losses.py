@@ -4,8 +4,14 @@ import math
 
 import torch
 
-from pincode.model.losses import (LossWeights, acceleration_loss, forecast_losses, prediction_loss, unicycle_loss,
-                                  unicycle_residual)
+from pincode.model.losses import (
+    LossWeights,
+    acceleration_loss,
+    forecast_losses,
+    prediction_loss,
+    unicycle_loss,
+    unicycle_residual,
+)
 from tests.model.synthetic import euler_unicycle
 
 

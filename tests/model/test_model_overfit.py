@@ -1,11 +1,12 @@
-"""Minimum functionality: the model can learn (overfits a handful of windows: 80 steps take the position MSE from ~35 m^2 to ~0.13)."""
+"""Minimum functionality: the model can learn (overfits a handful of windows: 80 steps take the position MSE from ~35
+m^2 to ~0.13)."""
 
 import torch
 
+from pincode.core.stats import NormStats
 from pincode.model.config import ModelConfig
 from pincode.model.losses import LossWeights
 from pincode.model.pincode_model import PINCoDE
-from pincode.core.stats import NormStats
 from pincode.train.config import LoopSettings
 from pincode.train.data import TensorSource
 from pincode.train.loop import train_loop

@@ -9,7 +9,6 @@ Parquet file (rejected whole). Small chunks and row groups make every phase run 
 
 from __future__ import annotations
 
-import datetime as dt
 from pathlib import Path
 
 import numpy as np

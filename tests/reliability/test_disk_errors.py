@@ -134,10 +134,10 @@ def test_checkpoint_save_error_keeps_the_previous_checkpoint(tmp_path, monkeypat
 def test_training_stops_on_a_failing_checkpoint_save(tmp_path, monkeypatch):
     """Pass: ``train_loop`` whose second checkpoint save hits ENOSPC raises OSError (it does not
     report a finished stage) and the checkpoint on disk is the first one, still loadable."""
+    from pincode.core.stats import NormStats
     from pincode.model.config import ModelConfig
     from pincode.model.losses import LossWeights
     from pincode.model.pincode_model import PINCoDE
-    from pincode.core.stats import NormStats
     from pincode.train.checkpoint import load_checkpoint
     from pincode.train.config import LoopSettings
     from pincode.train.data import TensorSource
@@ -162,10 +162,10 @@ def test_training_stops_on_a_failing_checkpoint_save(tmp_path, monkeypatch):
 def test_model_artifact_save_error_keeps_the_previous_artifact(tmp_path, monkeypatch):
     """Pass: ``save_artifact`` whose folder swap hits EACCES raises OSError; the previous artifact
     loads with its old weights and no staged folder is left."""
+    from pincode.core.stats import NormStats
     from pincode.model.artifact import load_artifact, save_artifact
     from pincode.model.config import ModelConfig
     from pincode.model.pincode_model import PINCoDE
-    from pincode.core.stats import NormStats
 
     stats = NormStats(x_mean=1.0, y_mean=2.0, pos_std=3.0, v_std=0.5, omega_std=0.2)
     torch.manual_seed(0)

@@ -16,7 +16,6 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
-import pytest
 
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest

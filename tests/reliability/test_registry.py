@@ -17,12 +17,12 @@ from pathlib import Path
 import pytest
 import torch
 
+from pincode.core.stats import NormStats
 from pincode.errors import PincodeError
+from pincode.forecast.pyfunc import log_forecaster
 from pincode.model.artifact import read_artifact_config, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.core.stats import NormStats
-from pincode.forecast.pyfunc import log_forecaster
 from pincode.tracking import CHAMPION, PREVIOUS, WEIGHTS_TAG, Tracker, TrackingConfig
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -128,7 +128,8 @@ def test_two_processes_promoting_at_once_lose_no_version_from_the_rollback_histo
     assert aliases[PREVIOUS] == history[1] != aliases[CHAMPION]
     assert tracker.rollback("undo the last promotion") == (history[1], history[0])
     assert tracker.aliases()[CHAMPION] == history[1]
-    print(f"registry: 2 x {PROMOTIONS} concurrent promotions, {polls} alias polls, {both} with both aliases on one version")
+    print(f"registry: 2 x {PROMOTIONS} concurrent promotions, {polls} alias polls, "
+          f"{both} with both aliases on one version")
 
 
 def test_downloaded_weights_are_checked_against_the_version_tag(model_folder, tmp_path):

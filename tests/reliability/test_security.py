@@ -15,11 +15,11 @@ import shutil
 import subprocess
 from pathlib import Path
 
-import pandas as pd
 import pytest
 import torch
 from click.testing import CliRunner
 
+from pincode.core.stats import NormStats
 from pincode.errors import DataError
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest
@@ -28,7 +28,6 @@ from pincode.model import artifact
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.core.stats import NormStats
 from pincode.train.checkpoint import load_checkpoint
 from tests.reliability import fleet
 
@@ -133,11 +132,11 @@ def test_malicious_pickle_as_a_checkpoint_does_not_execute(tmp_path):
     """Pass: a checkpoint.pt whose unpickling would create a file is refused with DataError by
     ``load_checkpoint`` and by a resuming ``train_loop``; the marker file never appears. (Control:
     plain ``pickle.loads`` of the same bytes does create it, so the payload is real.)"""
+    from pincode.model.losses import LossWeights
     from pincode.train.config import LoopSettings
     from pincode.train.data import TensorSource
     from pincode.train.loop import train_loop
     from pincode.train.objectives import ForecastObjective
-    from pincode.model.losses import LossWeights
     from tests.model.synthetic import fleet as synthetic_fleet
 
     marker = tmp_path / "pwned"

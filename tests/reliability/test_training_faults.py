@@ -17,10 +17,10 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
+from pincode.core.stats import NormStats
 from pincode.model.config import ModelConfig
 from pincode.model.losses import LossWeights
 from pincode.model.pincode_model import PINCoDE
-from pincode.core.stats import NormStats
 from pincode.train.checkpoint import NonFiniteError, load_checkpoint
 from pincode.train.config import LoopSettings
 from pincode.train.data import TensorSource

@@ -24,10 +24,10 @@ def _run(out: Path, name: str, checkpoint: str, resume: bool, kill_at_step: int 
     import torch
     from safetensors.torch import save_file
 
+    from pincode.core.stats import NormStats
     from pincode.model.config import ModelConfig
     from pincode.model.losses import LossWeights
     from pincode.model.pincode_model import PINCoDE
-    from pincode.core.stats import NormStats
     from pincode.train.config import LoopSettings
     from pincode.train.data import TensorSource
     from pincode.train.logger import MemoryLogger
@@ -80,11 +80,11 @@ def _fork(*args) -> int:
 def main() -> None:
     out = Path(sys.argv[1])
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the repository root, for tests.model
+    import safetensors.torch  # noqa: F401
     import torch  # imported once in the parent; children fork from here
 
     import pincode.model.pincode_model  # noqa: F401
     import pincode.train.loop  # noqa: F401
-    import safetensors.torch  # noqa: F401
     import tests.model.synthetic  # noqa: F401
 
     torch.set_num_threads(1)

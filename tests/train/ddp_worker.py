@@ -9,16 +9,16 @@ from pathlib import Path
 import torch
 from safetensors.torch import save_file
 
+from pincode.core.stats import NormStats
 from pincode.model.config import ModelConfig
 from pincode.model.losses import LossWeights
 from pincode.model.pincode_model import PINCoDE
-from pincode.core.stats import NormStats
 from pincode.train.config import LoopSettings
 from pincode.train.data import TensorSource
 from pincode.train.distributed import init_distributed
 from pincode.train.loop import train_loop
-from tests.model.synthetic import fleet
 from pincode.train.objectives import ForecastObjective
+from tests.model.synthetic import fleet
 
 
 def main(out: Path) -> None:
