@@ -18,8 +18,12 @@ $(VENV)/.installed: pyproject.toml
 
 setup: $(VENV)/.installed
 
-# The whole test suite. pytest exits 5 when it collects no test: that fails here, as it should.
+# Lint, format check and types (seconds), then the whole test suite. pytest exits 5 when it
+# collects no test: that fails here, as it should.
 test: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
 	$(VENV)/bin/pytest $(PYTEST_ARGS)
 
 # The main job, as far as it exists.

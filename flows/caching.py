@@ -182,7 +182,7 @@ def _trusted_record(store: Any, key: str, content: bytes) -> Any:
     lookup uses these bytes, not whatever the file holds a moment later."""
     from prefect._internal.result_records import ResultRecord
 
-    record = ResultRecord.deserialize(content)
+    record: Any = ResultRecord.deserialize(content)
     cache = getattr(store, "cache", None)
     if isinstance(cache, dict) and getattr(store, "cache_result_in_memory", False):
         cache[store._resolved_key_path(key)] = record

@@ -22,11 +22,15 @@ def _finite(table: pa_.Table, column: str) -> bool:
     return table.num_rows == 0 or pc.all(pc.is_finite(values)).as_py() is not False
 
 
+#: ``ts`` columns: microseconds since the epoch, in UTC (a name, so that the annotation holds no string literal).
+TS_US_UTC = pa_.timestamp("us", tz="UTC")
+
+
 class Poses(pa.DataFrameModel):
     """A day of validated poses: one row per ``(robot_id, ts)``, sorted by ``robot_id, ts``."""
 
     robot_id: pa_.string() = pa.Field(nullable=False, description="robot identifier")
-    ts: pa_.timestamp("us", tz="UTC") = pa.Field(nullable=False, description="record instant, UTC [s, us resolution]")
+    ts: TS_US_UTC = pa.Field(nullable=False, description="record instant, UTC [s, us resolution]")
     x: pa_.float64() = pa.Field(nullable=False, description="position east in the site frame [m]")
     y: pa_.float64() = pa.Field(nullable=False, description="position north in the site frame [m]")
     theta: pa_.float64() = pa.Field(nullable=False, in_range={"min_value": -math.pi, "max_value": math.pi},

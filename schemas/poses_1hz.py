@@ -23,11 +23,15 @@ def _finite(table: pa_.Table, column: str) -> bool:
     return bool(pc.all(pc.is_finite(values)).as_py() is not False) and values.null_count == 0
 
 
+#: ``ts`` columns: microseconds since the epoch, in UTC (a name, so that the annotation holds no string literal).
+TS_US_UTC = pa_.timestamp("us", tz="UTC")
+
+
 class Poses1Hz(pa.DataFrameModel):
     """A day of resampled poses: one row per robot and whole UTC second, sorted by ``robot_id, ts``."""
 
     robot_id: pa_.string() = pa.Field(nullable=False, description="robot identifier")
-    ts: pa_.timestamp("us", tz="UTC") = pa.Field(nullable=False, description="sample instant, a whole UTC second")
+    ts: TS_US_UTC = pa.Field(nullable=False, description="sample instant, a whole UTC second")
     x: pa_.float64() = pa.Field(nullable=False, in_range=FINITE, description="position east [m], site frame")
     y: pa_.float64() = pa.Field(nullable=False, in_range=FINITE, description="position north [m], site frame")
     theta: pa_.float64() = pa.Field(nullable=False, in_range={"min_value": -math.pi, "max_value": math.pi},

@@ -24,6 +24,10 @@ KEY_RULES = ("duplicate_exact", "duplicate_merged", "conflicting_duplicate")
 ACTIONS = ("dropped", "quarantined")
 
 
+#: ``ts`` columns: microseconds since the epoch, in UTC (a name, so that the annotation holds no string literal).
+TS_US_UTC = pa_.timestamp("us", tz="UTC")
+
+
 class Quarantine(pa.DataFrameModel):
     """Rejected rows and files, with the rule each broke, its source file and the run that found it."""
 
@@ -37,7 +41,7 @@ class Quarantine(pa.DataFrameModel):
     run_id: pa_.string() = pa.Field(nullable=False, description="ingest run that found it")
     file_row: pa_.int64() = pa.Field(nullable=True, description="0-based row in the source file; null: the whole file")
     robot_id: pa_.string() = pa.Field(nullable=True, description="robot identifier as read")
-    ts: pa_.timestamp("us", tz="UTC") = pa.Field(nullable=True, description="record instant if it parsed, UTC [s]")
+    ts: TS_US_UTC = pa.Field(nullable=True, description="record instant if it parsed, UTC [s]")
     x: pa_.float64() = pa.Field(nullable=True, description="position east [m] if it parsed")
     y: pa_.float64() = pa.Field(nullable=True, description="position north [m] if it parsed")
     theta: pa_.float64() = pa.Field(nullable=True, description="heading, wrapped [rad] if it parsed")

@@ -7,6 +7,8 @@ added by :func:`validate_window_index`.
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 import pandas as pd
 import pandera.pandas as pa
@@ -29,7 +31,7 @@ class WindowIndex(pa.DataFrameModel):
 
     window_id: Series[np.int64] = pa.Field(ge=0, unique=True, description="0 .. n-1, train first, then val, test")
     split: Series[str] = pa.Field(isin=SPLIT_NAMES, description="split of every day the window touches")
-    start_ts: Series[pd.DatetimeTZDtype(unit="us", tz="UTC")] = pa.Field(
+    start_ts: Series[Annotated[pd.DatetimeTZDtype, "us", "UTC"]] = pa.Field(
         description="first sample (t = 0), a whole UTC second")
     robot_ids: Series[object] = pa.Field(description="robot ids in rank order: list of str, farthest first")
     distance_m: Series[object] = pa.Field(description="distance travelled in the window per slot [m]: list of float")

@@ -151,7 +151,8 @@ class _TimedSolver:
     """Wraps a model's solver and keeps the seconds of each ``integrate`` call (the library's solve)."""
 
     def __init__(self, inner) -> None:
-        self.inner, self.seconds = inner, []
+        self.inner = inner
+        self.seconds: list[float] = []
 
     def integrate(self, field, z0, path):
         start = time.perf_counter()

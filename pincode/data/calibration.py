@@ -330,7 +330,7 @@ def fit_step_terms(terms: StepTerms, min_steps: int = 600, dt_s: float = 1.0) ->
         raise DataError("calibration: no usable step (every step failed the gates, or no train data)")
     zeros = np.zeros(len(terms), dtype=np.int64)
     fa, fb, fc, keep_h, keep_d, floor = _two_pass(terms, zeros, 1, dt_s, None)
-    fallback = []
+    fallback: list[str] = []
     a, b, c = float(fa[0]), float(fb[0]), float(fc[0])
     if not np.isfinite(b):  # no turning in the data: keep b = 1, c = mean residual heading rate
         b, fallback = 1.0, fallback + ["omega_scale"]

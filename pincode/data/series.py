@@ -76,7 +76,7 @@ def plan_runs(start_s: np.ndarray, split: np.ndarray, robot_ids: np.ndarray, seg
     names, codes = np.unique(robot_ids.reshape(-1).astype(str), return_inverse=True)
     codes = codes.reshape(n, width).astype(np.int64)
     slot_offset = np.zeros((n, width), dtype=np.int64)
-    cols = {k: [] for k in ("code", "seg", "a", "b", "off")}
+    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("code", "seg", "a", "b", "off")}
     split_rows: dict[str, tuple[int, int]] = {}
     next_row = 0
     for name in split_order:

@@ -205,7 +205,7 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
     lake.mkdir(parents=True, exist_ok=True)
     con = catalog.open_catalog(lake)
     run_id = new_run_id(now, catalog.last_run_id(con))
-    seconds = Counter()
+    seconds: Counter[str] = Counter()
     try:
         con.execute(load_sql("catalog_insert_run"), {"run_id": run_id, "started_at": now, "source": str(source),
                                                      "range_start": start_d, "range_end": end_d})
@@ -339,7 +339,7 @@ def _gate(landed: list[Landed], config: IngestConfig) -> list[str]:
     rejected = [x for x in landed if x.rejected]
     row_fraction = rows_bad / rows_in if rows_in else 0.0
     file_fraction = len(rejected) / len(landed)
-    rules = Counter()
+    rules: Counter[str] = Counter()
     for x in landed:
         if not x.rejected:
             rules.update(x.rules)
@@ -477,7 +477,7 @@ def _record(con, result: DayResult, run_id: str, progress: Progress | None) -> D
 def _summary(con, run_id: str, lake: Path, files: list[SourceFile], plan: _Plan, landed: list[Landed],
              results: list[DayResult], warnings: list[str], seconds: Counter, t_total: float) -> IngestSummary:
     _, rows_in, kept, dup, quar = con.execute(load_sql("catalog_run_totals"), {"run_id": run_id}).fetchall()[0]
-    by_rule = Counter()
+    by_rule: Counter[str] = Counter()
     for item in landed:
         by_rule.update(item.rules)
     for result in results:

@@ -111,7 +111,7 @@ def _looks_like_text(src: SourceFile) -> bool:
 
 def _csv_stream(src: SourceFile) -> io.BufferedIOBase:
     if src.path.name.lower().endswith(".gz"):
-        return gzip.open(src.path, "rb")  # type: ignore[return-value]
+        return gzip.open(src.path, "rb")
     return open(src.path, "rb")
 
 

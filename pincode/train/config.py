@@ -138,7 +138,7 @@ class TrainConfig:
             given = values.get(f.name)
             if f.name in ("curriculum", "autoencoder") and "lr_min" in values and "lr_min" not in (given or {}):
                 sub = upgraded[f.name]
-                lr = sub.get("lr", f.default_factory().lr)  # type: ignore[misc]
+                lr = sub.get("lr", f.default_factory().lr)  # type: ignore[operator]
                 if all(isinstance(v, (int, float)) for v in (lr, sub["lr_min"])):
                     sub["lr_min"] = min(sub["lr_min"], lr)
         return upgraded, moved
