@@ -76,7 +76,7 @@ def plan_runs(start_s: np.ndarray, split: np.ndarray, robot_ids: np.ndarray, seg
     names, codes = np.unique(robot_ids.reshape(-1).astype(str), return_inverse=True)
     codes = codes.reshape(n, width).astype(np.int64)
     slot_offset = np.zeros((n, width), dtype=np.int64)
-    cols = {k: [] for k in ("code", "seg", "a", "b", "off")}
+    cols: dict[str, list[np.ndarray]] = {k: [] for k in ("code", "seg", "a", "b", "off")}
     split_rows: dict[str, tuple[int, int]] = {}
     next_row = 0
     for name in split_order:
@@ -130,7 +130,7 @@ def write_series(con, path: Path, runs: Runs, days: dict[dt.date, list[Path]], c
         "run_start": runs.start_s, "run_end": runs.end_s, "row_offset": runs.row_offset})
     con.register("runs", runs_table)
     try:
-        for day, files in days.items():
+        for files in days.values():
             got = con.sql(load_sql("window_series_rows"), params={"files": [str(p) for p in files]}).fetchnumpy()
             dest = np.asarray(got["dest"], dtype=np.int64)
             if dest.size:

@@ -42,13 +42,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pincode.atomic import TMP_PREFIX, write_bytes_atomic
+from pincode.checksums import sha256_file
 from pincode.errors import DataError
 from pincode.faults import fault_point
 from pincode.lake import catalog, layout
 from pincode.lake.config import IngestConfig
 from pincode.lake.land import Landed, land_file, undated_quarantine
 from pincode.lake.publish import DayResult, publish_day
-from pincode.lake.sources import SourceFile, discover, overlaps, sha256_file
+from pincode.lake.sources import SourceFile, discover, overlaps
 from pincode.lake.views import create_view, view_names
 from pincode.progress import Progress
 from pincode.sqlfiles import load_sql
@@ -102,7 +103,8 @@ class IngestSummary:
         """The end-of-run summary, one fact per line."""
         out = [
             f"run {self.run_id}: {self.files_seen} files seen, {self.files_new} new, {self.files_unchanged} unchanged, "
-            f"{self.files_duplicate} duplicate content, {self.files_changed} changed, {self.files_quarantined} quarantined",
+            f"{self.files_duplicate} duplicate content, {self.files_changed} changed, "
+            f"{self.files_quarantined} quarantined",
             f"rows: {self.rows_in} in, {self.rows_kept} kept, {self.rows_duplicate} duplicates dropped"
             + (f" ({self.rows_merged} of them merged into the kept row)" if self.rows_merged else "")
             + f", {self.rows_quarantined} quarantined",
@@ -203,7 +205,7 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
     lake.mkdir(parents=True, exist_ok=True)
     con = catalog.open_catalog(lake)
     run_id = new_run_id(now, catalog.last_run_id(con))
-    seconds = Counter()
+    seconds: Counter[str] = Counter()
     try:
         con.execute(load_sql("catalog_insert_run"), {"run_id": run_id, "started_at": now, "source": str(source),
                                                      "range_start": start_d, "range_end": end_d})
@@ -337,7 +339,7 @@ def _gate(landed: list[Landed], config: IngestConfig) -> list[str]:
     rejected = [x for x in landed if x.rejected]
     row_fraction = rows_bad / rows_in if rows_in else 0.0
     file_fraction = len(rejected) / len(landed)
-    rules = Counter()
+    rules: Counter[str] = Counter()
     for x in landed:
         if not x.rejected:
             rules.update(x.rules)
@@ -475,7 +477,7 @@ def _record(con, result: DayResult, run_id: str, progress: Progress | None) -> D
 def _summary(con, run_id: str, lake: Path, files: list[SourceFile], plan: _Plan, landed: list[Landed],
              results: list[DayResult], warnings: list[str], seconds: Counter, t_total: float) -> IngestSummary:
     _, rows_in, kept, dup, quar = con.execute(load_sql("catalog_run_totals"), {"run_id": run_id}).fetchall()[0]
-    by_rule = Counter()
+    by_rule: Counter[str] = Counter()
     for item in landed:
         by_rule.update(item.rules)
     for result in results:
