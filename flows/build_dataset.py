@@ -26,12 +26,26 @@ def _config(profile: str, start: str | None, end: str | None):
 
 def _parts(p: dict[str, Any]) -> Any:
     cfg = _config(p["profile"], p.get("start"), p.get("end"))
-    return lake_snapshot(p["lake"], "poses_1hz"), str(Path(p["lake"]).resolve()), str(Path(p["out_root"]).resolve()), cfg
+    return (
+        lake_snapshot(p["lake"], "poses_1hz"),
+        str(Path(p["lake"]).resolve()),
+        str(Path(p["out_root"]).resolve()),
+        cfg,
+    )
 
 
-@task(name="build-dataset", cache_key_fn=output_checked_key(_parts, *DATASET_CODE), persist_result=True, result_serializer="json",
-      retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
-def build_dataset_task(lake: str, out_root: str, profile: str, start: str | None = None, end: str | None = None) -> dict[str, Any]:
+@task(
+    name="build-dataset",
+    cache_key_fn=output_checked_key(_parts, *DATASET_CODE),
+    persist_result=True,
+    result_serializer="json",
+    retries=2,
+    retry_delay_seconds=[2, 10],
+    retry_condition_fn=retry_transient,
+)
+def build_dataset_task(
+    lake: str, out_root: str, profile: str, start: str | None = None, end: str | None = None
+) -> dict[str, Any]:
     """``build_dataset`` for days ``start..end`` of ``lake``; returns id, path and manifest counts."""
     import json
 
@@ -43,12 +57,22 @@ def build_dataset_task(lake: str, out_root: str, profile: str, start: str | None
     progress.close()
     manifest_file = Path(info.path) / "manifest.json"
     manifest = json.loads(manifest_file.read_text()) if manifest_file.is_file() else {}
-    return {"id": info.id, "path": str(info.path), "counts": manifest.get("splits", manifest.get("counts", {})), "outputs": [str(info.path)]}
+    return {
+        "id": info.id,
+        "path": str(info.path),
+        "counts": manifest.get("splits", manifest.get("counts", {})),
+        "outputs": [str(info.path)],
+    }
 
 
 @flow(name="build-dataset", log_prints=True)
-def build_dataset_flow(lake: str = "data/lake", out_root: str = "data/datasets", profile: str = "demo",
-                       start: str | None = None, end: str | None = None) -> dict[str, Any]:
+def build_dataset_flow(
+    lake: str = "data/lake",
+    out_root: str = "data/datasets",
+    profile: str = "demo",
+    start: str | None = None,
+    end: str | None = None,
+) -> dict[str, Any]:
     """Build (or reuse) the dataset of ``lake`` days ``start..end``; returns ``{"id", "path", "counts", "cached"}``."""
     state = build_dataset_task(lake, out_root, profile, start, end, return_state=True)
     result = state.result()

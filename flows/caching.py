@@ -102,8 +102,17 @@ def _outputs_exist(value: Any) -> bool:
 
 
 #: the only ``__class__`` markers a trusted record may hold (Prefect's JSON encoder writes them for these)
-SAFE_JSON_CLASSES = frozenset({"pathlib.PosixPath", "pathlib.Path", "pathlib.PurePosixPath", "datetime.datetime",
-                               "datetime.date", "datetime.timedelta", "uuid.UUID"})
+SAFE_JSON_CLASSES = frozenset(
+    {
+        "pathlib.PosixPath",
+        "pathlib.Path",
+        "pathlib.PurePosixPath",
+        "datetime.datetime",
+        "datetime.date",
+        "datetime.timedelta",
+        "uuid.UUID",
+    }
+)
 
 
 @lru_cache(maxsize=1)

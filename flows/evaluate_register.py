@@ -26,7 +26,13 @@ from prefect.cache_policies import NO_CACHE
 from flows.caching import output_checked_key, retry_transient
 from flows.train_forecaster import artifact_digest
 
-EVAL_CODE = ("pincode/eval", "pincode/baselines", "pincode/model", "pincode/data/loader.py", "pincode/data/calibration.py")
+EVAL_CODE = (
+    "pincode/eval",
+    "pincode/baselines",
+    "pincode/model",
+    "pincode/data/loader.py",
+    "pincode/data/calibration.py",
+)
 
 
 def _settings(profile: str):
@@ -43,14 +49,33 @@ def horizons(profile: str) -> list[int]:
 def _challenger_parts(p: dict[str, Any]) -> Any:
     settings = _settings(p["profile"])
     learned = {name: artifact_digest(folder) for name, folder in sorted((p.get("learned") or {}).items())}
-    return (p["dataset_id"], artifact_digest(p["model_dir"]), str(Path(p["out_dir"]).resolve()), settings.evaluate,
-            settings.gate_horizons_s(), learned)
+    return (
+        p["dataset_id"],
+        artifact_digest(p["model_dir"]),
+        str(Path(p["out_dir"]).resolve()),
+        settings.evaluate,
+        settings.gate_horizons_s(),
+        learned,
+    )
 
 
-@task(name="evaluate-challenger", cache_key_fn=output_checked_key(_challenger_parts, *EVAL_CODE), persist_result=True, result_serializer="json",
-      retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
-def evaluate_challenger(dataset_path: str, dataset_id: str, model_dir: str, out_dir: str, profile: str,
-                        learned: dict[str, str] | None = None) -> dict[str, Any]:
+@task(
+    name="evaluate-challenger",
+    cache_key_fn=output_checked_key(_challenger_parts, *EVAL_CODE),
+    persist_result=True,
+    result_serializer="json",
+    retries=1,
+    retry_delay_seconds=[5],
+    retry_condition_fn=retry_transient,
+)
+def evaluate_challenger(
+    dataset_path: str,
+    dataset_id: str,
+    model_dir: str,
+    out_dir: str,
+    profile: str,
+    learned: dict[str, str] | None = None,
+) -> dict[str, Any]:
     """Evaluate the new model beside the analytic baselines and the ``learned`` ones (name -> artifact
     folder); writes ``out_dir`` (report + JSON). ``pincode.eval.retrain.evaluate_challenger``."""
     from pincode.eval.retrain import evaluate_challenger as run
@@ -59,7 +84,13 @@ def evaluate_challenger(dataset_path: str, dataset_id: str, model_dir: str, out_
     return run(dataset_path, model_dir, out_dir, settings.evaluate, settings.gate_horizons_s(), learned)
 
 
-@task(name="evaluate-champion", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
+@task(
+    name="evaluate-champion",
+    cache_policy=NO_CACHE,
+    retries=2,
+    retry_delay_seconds=[2, 10],
+    retry_condition_fn=retry_transient,
+)
 def evaluate_champion(dataset_path: str, out_dir: str, profile: str) -> dict[str, Any] | None:
     """Re-evaluate the registry's ``champion`` on the same windows; None before the first champion.
 
@@ -75,18 +106,41 @@ def evaluate_champion(dataset_path: str, out_dir: str, profile: str) -> dict[str
     if champ is None:
         return None
     try:
-        return run(lambda folder: tracker.download_forecaster(champ.version, folder), champ.version, dataset_path,
-                   out_dir, settings.evaluate, settings.gate_horizons_s())
+        return run(
+            lambda folder: tracker.download_forecaster(champ.version, folder),
+            champ.version,
+            dataset_path,
+            out_dir,
+            settings.evaluate,
+            settings.gate_horizons_s(),
+        )
     except Exception as exc:  # noqa: BLE001 - any failure to re-evaluate must fail the gate closed
         if is_transient(exc):
             raise
         get_run_logger().warning("champion v%s could not be re-evaluated: %s", champ.version, exc)
-        return {"version": champ.version, "json": None, "dataset_id": None, "error": f"{type(exc).__name__}: {exc}"[:500]}
+        return {
+            "version": champ.version,
+            "json": None,
+            "dataset_id": None,
+            "error": f"{type(exc).__name__}: {exc}"[:500],
+        }
 
 
-@task(name="register-challenger", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
-def register_challenger(run_id: str, model_dir: str, evaluation: dict[str, Any], champion: dict[str, Any] | None,
-                        dataset_id: str, profile: str) -> str:
+@task(
+    name="register-challenger",
+    cache_policy=NO_CACHE,
+    retries=2,
+    retry_delay_seconds=[2, 10],
+    retry_condition_fn=retry_transient,
+)
+def register_challenger(
+    run_id: str,
+    model_dir: str,
+    evaluation: dict[str, Any],
+    champion: dict[str, Any] | None,
+    dataset_id: str,
+    profile: str,
+) -> str:
     """Log evaluation and model to run ``run_id``, register a version (alias ``challenger``); its number."""
     from pincode.eval.retrain import register_challenger as run
 
@@ -116,9 +170,17 @@ def publish_report(markdown: str, out_dir: str) -> str:
 
 
 @flow(name="evaluate-and-register", log_prints=True)
-def evaluate_and_register(run_id: str, dataset_path: str, dataset_id: str, model_dir: str, out_dir: str,
-                          profile: str = "demo", month: str | None = None, selection: str | None = None,
-                          learned: dict[str, str] | None = None) -> dict[str, Any]:
+def evaluate_and_register(
+    run_id: str,
+    dataset_path: str,
+    dataset_id: str,
+    model_dir: str,
+    out_dir: str,
+    profile: str = "demo",
+    month: str | None = None,
+    selection: str | None = None,
+    learned: dict[str, str] | None = None,
+) -> dict[str, Any]:
     """Evaluate the new model, register it as ``challenger`` and gate it; returns the decision and report.
 
     ``selection`` (why this training stage is the model) goes into the report; ``learned``
@@ -126,7 +188,9 @@ def evaluate_and_register(run_id: str, dataset_path: str, dataset_id: str, model
     """
     logger = get_run_logger()
     Path(out_dir).mkdir(parents=True, exist_ok=True)
-    evaluation = evaluate_challenger(dataset_path, dataset_id, model_dir, str(Path(out_dir) / "report"), profile, learned)
+    evaluation = evaluate_challenger(
+        dataset_path, dataset_id, model_dir, str(Path(out_dir) / "report"), profile, learned
+    )
     champion = evaluate_champion(dataset_path, out_dir, profile)
     version = register_challenger(run_id, model_dir, evaluation, champion, dataset_id, profile)
     decision = gate(version, evaluation, champion, profile)

@@ -40,7 +40,8 @@ BOOKKEEPING = re.compile(
     r"^(Beginning (flow|subflow) run|Created (task|subflow) run|Executing |Submitting |Finished in state|"
     r"Opening process|Downloading flow code|Running \d+ deployment pull step|Running set_working_directory|"
     r"Process .* exited|Completed submission|Worker .* submitting|View at |Received flow run|Running on |"
-    r"Deployment step .* completed|All deployment steps completed)")
+    r"Deployment step .* completed|All deployment steps completed)"
+)
 """Prefect's own INFO lines on the run loggers; the follower prints the state changes itself."""
 
 QUIET_STATES = ("Pending", "Scheduled")
@@ -170,21 +171,36 @@ class Follower:
 
         self.flow_runs[self.root_id] = self.client.read_flow_run(self.root_id)
         while True:  # sub-flows, and theirs
-            found = self.client.read_flow_runs(flow_run_filter=FlowRunFilter(
-                parent_flow_run_id=FlowRunFilterParentFlowRunId(any_=list(self.flow_runs))))
+            found = self.client.read_flow_runs(
+                flow_run_filter=FlowRunFilter(
+                    parent_flow_run_id=FlowRunFilterParentFlowRunId(any_=list(self.flow_runs))
+                )
+            )
             new = [r for r in found if r.id not in self.flow_runs]
             self.flow_runs.update((r.id, r) for r in found)
             if not new:
                 break
         for run in self.flow_runs.values():
             self.labels[run.id] = f"[{self._flow_name(run.flow_id)}]"
-        tasks = list(_pages(lambda offset: self.client.read_task_runs(
-            task_run_filter=TaskRunFilter(flow_run_id=TaskRunFilterFlowRunId(any_=list(self.flow_runs)),
-                                          subflow_runs=TaskRunFilterSubFlowRuns(exists_=False)),
-            offset=offset, limit=200)))
+        tasks = list(
+            _pages(
+                lambda offset: self.client.read_task_runs(
+                    task_run_filter=TaskRunFilter(
+                        flow_run_id=TaskRunFilterFlowRunId(any_=list(self.flow_runs)),
+                        subflow_runs=TaskRunFilterSubFlowRuns(exists_=False),
+                    ),
+                    offset=offset,
+                    limit=200,
+                )
+            )
+        )
         task_labels(tasks, self.labels)
-        events = [e for run in self.flow_runs.values() if run.id != self.root_id
-                  for e in state_lines(run, self.labels[run.id], self._announced)]
+        events = [
+            e
+            for run in self.flow_runs.values()
+            if run.id != self.root_id
+            for e in state_lines(run, self.labels[run.id], self._announced)
+        ]
         events += [e for run in tasks for e in state_lines(run, self.labels[run.id], self._announced)]
         events += self._new_logs()
         events += state_lines(self.root, self.labels[self.root_id], self._announced)
@@ -196,11 +212,15 @@ class Follower:
 
         # logs reach the API in batches, so a late one may be older than the newest seen: re-read a margin
         after = LogFilterTimestamp(after_=self._since - dt.timedelta(seconds=60)) if self._since else None
-        flt = LogFilter(flow_run_id=LogFilterFlowRunId(any_=list(self.flow_runs)), level=LogFilterLevel(ge_=logging.INFO),
-                        timestamp=after)
+        flt = LogFilter(
+            flow_run_id=LogFilterFlowRunId(any_=list(self.flow_runs)),
+            level=LogFilterLevel(ge_=logging.INFO),
+            timestamp=after,
+        )
         out = []
-        for log in _pages(lambda offset: self.client.read_logs(log_filter=flt, offset=offset, limit=200,
-                                                               sort=LogSort.TIMESTAMP_ASC)):
+        for log in _pages(
+            lambda offset: self.client.read_logs(log_filter=flt, offset=offset, limit=200, sort=LogSort.TIMESTAMP_ASC)
+        ):
             if log.id in self._logs_seen:
                 continue
             self._logs_seen.add(log.id)
@@ -227,8 +247,14 @@ def _pages(read: Callable[[int], list[Any]], size: int = 200) -> Iterable[Any]:
         offset += size
 
 
-def follow(flow_run_id: str, timeout_s: float = 3600.0, interval_s: float = 2.0, settle_s: float = 3.0,
-           out: Callable[[str], None] = print, client: Any = None) -> int:
+def follow(
+    flow_run_id: str,
+    timeout_s: float = 3600.0,
+    interval_s: float = 2.0,
+    settle_s: float = 3.0,
+    out: Callable[[str], None] = print,
+    client: Any = None,
+) -> int:
     """Print the lines of run ``flow_run_id`` (module docstring) until it is final or ``timeout_s``
     passes; the exit status (0 Completed, 1 another final state or no such run, 3 timeout).
 
@@ -274,8 +300,10 @@ def follow(flow_run_id: str, timeout_s: float = 3600.0, interval_s: float = 2.0,
             if time.monotonic() > deadline:
                 emit(None)
                 state = follower.root.state if follower.root_id in follower.flow_runs else None
-                out(f"still {state.name if state else 'unknown'} after {timeout_s:.0f} s; stopped following "
-                    f"(the run goes on: prefect flow-run inspect {flow_run_id})")
+                out(
+                    f"still {state.name if state else 'unknown'} after {timeout_s:.0f} s; stopped following "
+                    f"(the run goes on: prefect flow-run inspect {flow_run_id})"
+                )
                 return 3
             time.sleep(interval_s)
 

@@ -57,11 +57,24 @@ def _ingest_parts(p: dict[str, Any]) -> Any:
     from pincode.settings import Settings
 
     cfg = Settings.load(p["profile"]).ingest
-    return files_fingerprint(source_files_for(p["source"], p["first"], p["last"])), str(Path(p["lake"]).resolve()), p["first"], p["last"], cfg
+    return (
+        files_fingerprint(source_files_for(p["source"], p["first"], p["last"])),
+        str(Path(p["lake"]).resolve()),
+        p["first"],
+        p["last"],
+        cfg,
+    )
 
 
-@task(name="ingest", cache_key_fn=output_checked_key(_ingest_parts, *LAKE_CODE), persist_result=True, result_serializer="json",
-      retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
+@task(
+    name="ingest",
+    cache_key_fn=output_checked_key(_ingest_parts, *LAKE_CODE),
+    persist_result=True,
+    result_serializer="json",
+    retries=2,
+    retry_delay_seconds=[2, 10],
+    retry_condition_fn=retry_transient,
+)
 def ingest_range(source: str, lake: str, first: str, last: str, profile: str) -> dict[str, Any]:
     """``pincode.lake.ingest.ingest`` of days ``first..last``: the lake's single writer (it locks the catalog)."""
     from pincode.lake.ingest import ingest
@@ -69,8 +82,14 @@ def ingest_range(source: str, lake: str, first: str, last: str, profile: str) ->
     from pincode.settings import Settings
 
     cfg = Settings.load(profile).ingest
-    summary = ingest(source, lake, cfg, start=dt.date.fromisoformat(first), end=dt.date.fromisoformat(last),
-                     progress=Progress("ingest", unit="files+days"))
+    summary = ingest(
+        source,
+        lake,
+        cfg,
+        start=dt.date.fromisoformat(first),
+        end=dt.date.fromisoformat(last),
+        progress=Progress("ingest", unit="files+days"),
+    )
     parts = [Path(lake) / "poses" / f"date={d}" for d in month_days(first[:7]) if first <= d <= last]
     return {"summary": _summary(summary), "outputs": [str(p) for p in parts if p.exists()]}
 
@@ -94,11 +113,24 @@ def _resample_parts(p: dict[str, Any]) -> Any:
     # the day and its neighbours: splines cross midnight and segments carry into the next day
     d = dt.date.fromisoformat(p["day"])
     near = [(d + dt.timedelta(days=k)).isoformat() for k in (-1, 0, 1)]
-    return lake_snapshot(p["lake"], "poses", near), str(Path(p["lake"]).resolve()), p["day"], cfg.max_gap_s, cfg.edge_pad_s
+    return (
+        lake_snapshot(p["lake"], "poses", near),
+        str(Path(p["lake"]).resolve()),
+        p["day"],
+        cfg.max_gap_s,
+        cfg.edge_pad_s,
+    )
 
 
-@task(name="resample-day", cache_key_fn=output_checked_key(_resample_parts, *RESAMPLE_CODE), persist_result=True, result_serializer="json",
-      retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
+@task(
+    name="resample-day",
+    cache_key_fn=output_checked_key(_resample_parts, *RESAMPLE_CODE),
+    persist_result=True,
+    result_serializer="json",
+    retries=2,
+    retry_delay_seconds=[2, 10],
+    retry_condition_fn=retry_transient,
+)
 def resample_day(lake: str, day: str, profile: str) -> dict[str, Any]:
     """``pincode.data.resample.resample_lake`` of one day (unchanged days are skipped by the library)."""
     from pincode.data.resample import resample_lake
@@ -111,7 +143,9 @@ def resample_day(lake: str, day: str, profile: str) -> dict[str, Any]:
 
 
 @flow(name="ingest-month", log_prints=True)
-def ingest_month(month: str, source: str = "data/source/poses", lake: str = "data/lake", profile: str = "demo") -> dict[str, Any]:
+def ingest_month(
+    month: str, source: str = "data/source/poses", lake: str = "data/lake", profile: str = "demo"
+) -> dict[str, Any]:
     """Ingest ``month`` (``YYYY-MM``) of ``source`` into ``lake``, check each day, resample each day.
 
     ``ingest`` is one task (the library holds a lock on the lake's catalog while it writes);
@@ -130,8 +164,12 @@ def ingest_month(month: str, source: str = "data/source/poses", lake: str = "dat
     with_data = [c["day"] for c in checks if c["poses_rows"] > 0]
     if not with_data:
         raise DataError(f"ingest-month: no pose records for {month} in {source}")
-    logger.info("%d day(s) of %s with data; rows per day: %s", len(with_data), month,
-                {c["day"]: c["poses_rows"] for c in checks if c["poses_rows"]})
+    logger.info(
+        "%d day(s) of %s with data; rows per day: %s",
+        len(with_data),
+        month,
+        {c["day"]: c["poses_rows"] for c in checks if c["poses_rows"]},
+    )
     previous = None
     futures = []
     for day in with_data:
@@ -139,8 +177,13 @@ def ingest_month(month: str, source: str = "data/source/poses", lake: str = "dat
         futures.append(previous)
     resampled = [f.result() for f in futures]
     logger.info("resampled %d day(s)", sum(1 for r in resampled if r["outputs"]))
-    return {"days": with_data, "lake": lake, "snapshot": lake_snapshot(lake, "poses_1hz", with_data),
-            "ingest_cached": state.name == "Cached", "ingest_run_id": ingested["summary"].get("run_id")}
+    return {
+        "days": with_data,
+        "lake": lake,
+        "snapshot": lake_snapshot(lake, "poses_1hz", with_data),
+        "ingest_cached": state.name == "Cached",
+        "ingest_run_id": ingested["summary"].get("run_id"),
+    }
 
 
 def run_with(task_runner: str):

@@ -70,7 +70,13 @@ def library_logs(level: int = logging.INFO):
         lib.setLevel(before)
 
 
-@task(name="start-mlflow-run", cache_policy=NO_CACHE, retries=3, retry_delay_seconds=[2, 5, 15], retry_condition_fn=retry_transient)
+@task(
+    name="start-mlflow-run",
+    cache_policy=NO_CACHE,
+    retries=3,
+    retry_delay_seconds=[2, 5, 15],
+    retry_condition_fn=retry_transient,
+)
 def start_mlflow_run(month: str, profile: str, source: str) -> str:
     """Create the MLflow run of this retrain (whole config, git commit, Prefect flow-run id); its id."""
     from prefect.runtime import flow_run
@@ -80,10 +86,18 @@ def start_mlflow_run(month: str, profile: str, source: str) -> str:
     settings = Settings.load(profile)
     config = {**settings.whole_config(), "month": month, "source": source}
     tracker = settings.tracker()
-    return tracker.start_run(f"retrain-{month}", config, {"month": month, "prefect_flow_run_id": str(flow_run.id or "")})
+    return tracker.start_run(
+        f"retrain-{month}", config, {"month": month, "prefect_flow_run_id": str(flow_run.id or "")}
+    )
 
 
-@task(name="end-mlflow-run", cache_policy=NO_CACHE, retries=3, retry_delay_seconds=[2, 5, 15], retry_condition_fn=retry_transient)
+@task(
+    name="end-mlflow-run",
+    cache_policy=NO_CACHE,
+    retries=3,
+    retry_delay_seconds=[2, 5, 15],
+    retry_condition_fn=retry_transient,
+)
 def end_mlflow_run(run_id: str, profile: str, ok: bool) -> None:
     from pincode.settings import Settings
 
@@ -91,9 +105,15 @@ def end_mlflow_run(run_id: str, profile: str, ok: bool) -> None:
 
 
 @flow(name="monthly-retrain", log_prints=True)
-def monthly_retrain(month: str | None = None, source: str = "data/source/poses", profile: str = "demo",
-                    data_root: str = "data", task_runner: str = "local", train_launcher: str = "local",
-                    baselines: str = "unicycle,constant_velocity") -> dict[str, Any]:
+def monthly_retrain(
+    month: str | None = None,
+    source: str = "data/source/poses",
+    profile: str = "demo",
+    data_root: str = "data",
+    task_runner: str = "local",
+    train_launcher: str = "local",
+    baselines: str = "unicycle,constant_velocity",
+) -> dict[str, Any]:
     """Retrain on ``month`` (``YYYY-MM``; default: the month before the scheduled start) of ``source``.
 
     ``profile`` names the configs (``demo``, ``bench``, ``paper`` or a TOML path); ``data_root``
@@ -126,20 +146,35 @@ def monthly_retrain(month: str | None = None, source: str = "data/source/poses",
         ok = False
         try:
             _log_dataset(run_id, dataset, profile)
-            trained = train_forecaster(dataset["path"], dataset["id"], str(paths.runs), profile, run_id, train_launcher,
-                                       learned)
+            trained = train_forecaster(
+                dataset["path"], dataset["id"], str(paths.runs), profile, run_id, train_launcher, learned
+            )
             out_dir = str(paths.retrains / f"{month}-{run_id[:8]}")
             selection = (trained.get("selection") or {}).get("reason")
-            result = evaluate_and_register(run_id, dataset["path"], dataset["id"], trained["model_dir"], out_dir, profile, month,
-                                           selection, trained.get("baselines"))
+            result = evaluate_and_register(
+                run_id,
+                dataset["path"],
+                dataset["id"],
+                trained["model_dir"],
+                out_dir,
+                profile,
+                month,
+                selection,
+                trained.get("baselines"),
+            )
             ok = True
         finally:
             end_mlflow_run(run_id, profile, ok)
         print(result["markdown"])
-        return {"month": month, "days": ingested["days"], "dataset": dataset["id"], "run_id": run_id,
-                "selected_stage": trained.get("selected_stage"),
-                "cached": {"ingest": ingested["ingest_cached"], "dataset": dataset["cached"]},
-                **{k: result[k] for k in ("verdict", "reason", "version", "champion", "previous_champion", "report")}}
+        return {
+            "month": month,
+            "days": ingested["days"],
+            "dataset": dataset["id"],
+            "run_id": run_id,
+            "selected_stage": trained.get("selected_stage"),
+            "cached": {"ingest": ingested["ingest_cached"], "dataset": dataset["cached"]},
+            **{k: result[k] for k in ("verdict", "reason", "version", "champion", "previous_champion", "report")},
+        }
 
 
 def _log_dataset(run_id: str, dataset: dict[str, Any], profile: str) -> None:

@@ -60,8 +60,10 @@ def check_task_runner(spec: str) -> str:
         _count(_DASK.fullmatch(spec), "task_runner", spec)
         return spec
     if "://" in spec:
-        raise ConfigError(f"task_runner {spec!r}: a scheduler address is not a run parameter; set ${SCHEDULER_ENV} "
-                          f"on the worker and pass task_runner=dask-cluster")
+        raise ConfigError(
+            f"task_runner {spec!r}: a scheduler address is not a run parameter; set ${SCHEDULER_ENV} "
+            f"on the worker and pass task_runner=dask-cluster"
+        )
     raise ConfigError(f"task_runner {spec!r}: not an allowed name; use {TASK_RUNNER_NAMES}")
 
 
@@ -84,7 +86,9 @@ def make_task_runner(spec: str = "local") -> Any:
             raise ConfigError(f"task_runner 'dask-cluster': ${SCHEDULER_ENV} is not set on this worker")
         return DaskTaskRunner(address=address)
     workers = 2 if spec in ("dask", "dask-local") else _count(_DASK.fullmatch(spec), "task_runner", spec)
-    return DaskTaskRunner(cluster_kwargs={"n_workers": workers, "threads_per_worker": 1, "processes": True, "dashboard_address": None})
+    return DaskTaskRunner(
+        cluster_kwargs={"n_workers": workers, "threads_per_worker": 1, "processes": True, "dashboard_address": None}
+    )
 
 
 def check_launcher(name: str) -> str:

@@ -53,7 +53,9 @@ def _result(res: Any) -> dict[str, Any]:
     return out
 
 
-def launch_stage(launcher: str, stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None) -> dict[str, Any]:
+def launch_stage(
+    launcher: str, stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None
+) -> dict[str, Any]:
     """Run ``pincode train STAGE`` under the launcher named ``launcher`` (``subprocess``, ``torchrun-N``:
     ``flows.runners``); its result.
 
@@ -73,8 +75,23 @@ def launch_stage(launcher: str, stage: str, dataset_path: str, out_dir: str, pro
         raise ValueError("launch_stage needs a launcher that starts a process (subprocess or torchrun-N), not 'local'")
     with tempfile.TemporaryDirectory() as tmp:
         doc = Path(tmp) / "result.json"
-        cmd = [*prefix, "-m", "pincode", "train", stage, "--dataset", dataset_path, "--out", out_dir,
-               "--profile", profile, "--resume", "--quiet", "--json", str(doc)]
+        cmd = [
+            *prefix,
+            "-m",
+            "pincode",
+            "train",
+            stage,
+            "--dataset",
+            dataset_path,
+            "--out",
+            out_dir,
+            "--profile",
+            profile,
+            "--resume",
+            "--quiet",
+            "--json",
+            str(doc),
+        ]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             tail = (proc.stderr or proc.stdout)[-2000:]
@@ -84,7 +101,9 @@ def launch_stage(launcher: str, stage: str, dataset_path: str, out_dir: str, pro
         result = json.loads(doc.read_text())
     logger = _logger(run_id, profile)
     if logger is not None:
-        logger.log_metrics({f"{result['stage']}/final_{k}": v for k, v in result["metrics"].items()}, step=int(result["steps"]))
+        logger.log_metrics(
+            {f"{result['stage']}/final_{k}": v for k, v in result["metrics"].items()}, step=int(result["steps"])
+        )
     result["outputs"] = [result["artifact"]]
     return result
 
@@ -94,25 +113,47 @@ def _launched(launcher: str) -> bool:
 
 
 def _parts(p: dict[str, Any]) -> Any:
-    return p["dataset_id"], str(Path(p["out_dir"]).resolve()), stage_config(p["profile"], p.get("curriculum")), p.get("init_digest", "none")
+    return (
+        p["dataset_id"],
+        str(Path(p["out_dir"]).resolve()),
+        stage_config(p["profile"], p.get("curriculum")),
+        p.get("init_digest", "none"),
+    )
 
 
-_TASK = dict(cache_key_fn=output_checked_key(_parts, *TRAIN_CODE), persist_result=True, result_serializer="json",
-             retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
+_TASK = dict(
+    cache_key_fn=output_checked_key(_parts, *TRAIN_CODE),
+    persist_result=True,
+    result_serializer="json",
+    retries=1,
+    retry_delay_seconds=[5],
+    retry_condition_fn=retry_transient,
+)
 
 
-def _run_stage(train_fn: Any, cli_stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None,
-               launcher: str) -> dict[str, Any]:
+def _run_stage(
+    train_fn: Any, cli_stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None, launcher: str
+) -> dict[str, Any]:
     """One stage task's body: ``pincode train CLI_STAGE`` under ``launcher``, or ``train_fn`` in this process."""
     if _launched(launcher):
         return launch_stage(launcher, cli_stage, dataset_path, out_dir, profile, run_id)
-    return _result(train_fn(dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True,
-                            progress=True))
+    return _result(
+        train_fn(
+            dataset_path, stage_config(profile), out_dir, logger=_logger(run_id, profile), resume=True, progress=True
+        )
+    )
 
 
 @task(name="train-autoencoder", **_TASK)
-def train_autoencoder_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, run_id: str | None = None,
-                           init_digest: str = "none", launcher: str = "") -> dict[str, Any]:
+def train_autoencoder_task(
+    dataset_path: str,
+    dataset_id: str,
+    out_dir: str,
+    profile: str,
+    run_id: str | None = None,
+    init_digest: str = "none",
+    launcher: str = "",
+) -> dict[str, Any]:
     """``train_autoencoder`` into ``out_dir/ae``; the stage result (``metrics["recon_m"]``)."""
     from pincode.train.stages import train_autoencoder
 
@@ -120,8 +161,15 @@ def train_autoencoder_task(dataset_path: str, dataset_id: str, out_dir: str, pro
 
 
 @task(name="train-cde", **_TASK)
-def train_cde_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, run_id: str | None = None,
-                   init_digest: str = "none", launcher: str = "") -> dict[str, Any]:
+def train_cde_task(
+    dataset_path: str,
+    dataset_id: str,
+    out_dir: str,
+    profile: str,
+    run_id: str | None = None,
+    init_digest: str = "none",
+    launcher: str = "",
+) -> dict[str, Any]:
     """``train_cde`` (60 s) on the frozen autoencoder of ``out_dir/ae``."""
     from pincode.train.stages import train_cde
 
@@ -129,8 +177,16 @@ def train_cde_task(dataset_path: str, dataset_id: str, out_dir: str, profile: st
 
 
 @task(name="train-curriculum-stage", **_TASK)
-def train_curriculum_task(dataset_path: str, dataset_id: str, out_dir: str, profile: str, curriculum: list[int] | None,
-                          run_id: str | None = None, init_digest: str = "none", launcher: str = "") -> dict[str, Any]:
+def train_curriculum_task(
+    dataset_path: str,
+    dataset_id: str,
+    out_dir: str,
+    profile: str,
+    curriculum: list[int] | None,
+    run_id: str | None = None,
+    init_digest: str = "none",
+    launcher: str = "",
+) -> dict[str, Any]:
     """The last curriculum stage of ``curriculum`` (earlier ones are already done and reused).
 
     With a ``launcher``, ``curriculum`` must be None: the CLI trains every stage of the profile.
@@ -140,7 +196,9 @@ def train_curriculum_task(dataset_path: str, dataset_id: str, out_dir: str, prof
     if _launched(launcher):
         return launch_stage(launcher, "curriculum", dataset_path, out_dir, profile, run_id)
     cfg = stage_config(profile, tuple(curriculum))
-    return _result(train_curriculum(dataset_path, cfg, out_dir, logger=_logger(run_id, profile), resume=True, progress=True))
+    return _result(
+        train_curriculum(dataset_path, cfg, out_dir, logger=_logger(run_id, profile), resume=True, progress=True)
+    )
 
 
 def _baseline_parts(p: dict[str, Any]) -> Any:
@@ -149,15 +207,23 @@ def _baseline_parts(p: dict[str, Any]) -> Any:
     return p["name"], p["dataset_id"], str(Path(p["out_dir"]).resolve()), load_baseline_training(p["profile"])
 
 
-@task(name="train-baseline", cache_key_fn=output_checked_key(_baseline_parts, *TRAIN_CODE), persist_result=True, result_serializer="json",
-      retries=1, retry_delay_seconds=[5], retry_condition_fn=retry_transient)
+@task(
+    name="train-baseline",
+    cache_key_fn=output_checked_key(_baseline_parts, *TRAIN_CODE),
+    persist_result=True,
+    result_serializer="json",
+    retries=1,
+    retry_delay_seconds=[5],
+    retry_condition_fn=retry_transient,
+)
 def train_baseline_task(name: str, dataset_path: str, dataset_id: str, out_dir: str, profile: str) -> dict[str, Any]:
     """Train learned baseline ``name`` (GRU, LSTM, TCN, transformer) into ``out_dir/baselines/<name>``,
     with PINCoDE's loss, schedule and parameter budget (``pincode.baselines.train``); its summary."""
     from pincode.baselines.train import load_baseline_training, train_baseline
 
-    summary = train_baseline(name, dataset_path, load_baseline_training(profile), Path(out_dir) / "baselines", resume=True,
-                             progress=True)
+    summary = train_baseline(
+        name, dataset_path, load_baseline_training(profile), Path(out_dir) / "baselines", resume=True, progress=True
+    )
     summary["outputs"] = [str(summary["artifact"])]
     return summary
 
@@ -170,8 +236,15 @@ def training_folder(runs_root: str, dataset_id: str, profile: str) -> str:
 
 
 @flow(name="train-forecaster", log_prints=True)
-def train_forecaster(dataset_path: str, dataset_id: str, runs_root: str = "data/runs", profile: str = "demo",
-                     run_id: str | None = None, launcher: str = "", learned_baselines: list[str] | None = None) -> dict[str, Any]:
+def train_forecaster(
+    dataset_path: str,
+    dataset_id: str,
+    runs_root: str = "data/runs",
+    profile: str = "demo",
+    run_id: str | None = None,
+    launcher: str = "",
+    learned_baselines: list[str] | None = None,
+) -> dict[str, Any]:
     """Train every stage in order; returns ``{"model_dir", "selected_stage", "folder", "stages",
     "baselines": {name: artifact}}``.
 
@@ -188,8 +261,14 @@ def train_forecaster(dataset_path: str, dataset_id: str, runs_root: str = "data/
     launcher = check_launcher(launcher)
     logger = get_run_logger()
     out_dir = training_folder(runs_root, dataset_id, profile)
-    common = dict(dataset_path=dataset_path, dataset_id=dataset_id, out_dir=out_dir, profile=profile, run_id=run_id,
-                  launcher=launcher)
+    common = dict(
+        dataset_path=dataset_path,
+        dataset_id=dataset_id,
+        out_dir=out_dir,
+        profile=profile,
+        run_id=run_id,
+        launcher=launcher,
+    )
     stages = [train_autoencoder_task(**common)]
     logger.info("autoencoder: %s", stages[-1]["metrics"])
     stages.append(train_cde_task(**common, init_digest=artifact_digest(stages[-1]["artifact"])))
@@ -202,18 +281,27 @@ def train_forecaster(dataset_path: str, dataset_id: str, runs_root: str = "data/
     else:
         for i in range(len(horizons)):
             stage_task = train_curriculum_task.with_options(task_run_name=f"train-curriculum-{horizons[i]}")
-            stages.append(stage_task(**common, curriculum=horizons[: i + 1], init_digest=artifact_digest(stages[-1]["artifact"])))
+            stages.append(
+                stage_task(**common, curriculum=horizons[: i + 1], init_digest=artifact_digest(stages[-1]["artifact"]))
+            )
             logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
     chosen = choose_model(stages, profile, run_id)
     logger.info("model of this run: %s", chosen["reason"])
     baselines = {}
     for name in learned_baselines or []:
         summary = train_baseline_task.with_options(task_run_name=f"train-baseline-{name}")(
-            name, dataset_path, dataset_id, out_dir, profile)
+            name, dataset_path, dataset_id, out_dir, profile
+        )
         logger.info("baseline %s: %s parameters, %s", name, summary["params"], summary["metrics"])
         baselines[name] = str(summary["artifact"])
-    return {"model_dir": chosen["artifact"], "selected_stage": chosen["stage"], "selection": chosen, "folder": out_dir,
-            "stages": stages, "baselines": baselines}
+    return {
+        "model_dir": chosen["artifact"],
+        "selected_stage": chosen["stage"],
+        "selection": chosen,
+        "folder": out_dir,
+        "stages": stages,
+        "baselines": baselines,
+    }
 
 
 def choose_model(stages: list[dict[str, Any]], profile: str, run_id: str | None) -> dict[str, Any]:

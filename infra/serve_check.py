@@ -69,8 +69,11 @@ def wait_ready(port: int, proc: subprocess.Popen, timeout_s: float) -> None:
 
 
 def invoke(port: int, body: dict) -> dict:
-    req = urllib.request.Request(f"http://127.0.0.1:{port}/invocations", data=json.dumps(body).encode(),
-                                 headers={"Content-Type": "application/json"})
+    req = urllib.request.Request(
+        f"http://127.0.0.1:{port}/invocations",
+        data=json.dumps(body).encode(),
+        headers={"Content-Type": "application/json"},
+    )
     with urllib.request.urlopen(req, timeout=120) as r:
         return json.loads(r.read())
 
@@ -89,9 +92,25 @@ def main(argv: list[str] | None = None) -> int:
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
     log = open(args.log, "ab") if args.log else subprocess.DEVNULL
     t0 = time.monotonic()
-    proc = subprocess.Popen([str(Path(sys.executable).parent / "mlflow"), "models", "serve", "-m", args.model_uri,
-                             "--env-manager", "local", "--host", "127.0.0.1", "-p", str(port)],
-                            env=env, stdout=log, stderr=log, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            str(Path(sys.executable).parent / "mlflow"),
+            "models",
+            "serve",
+            "-m",
+            args.model_uri,
+            "--env-manager",
+            "local",
+            "--host",
+            "127.0.0.1",
+            "-p",
+            str(port),
+        ],
+        env=env,
+        stdout=log,
+        stderr=log,
+        start_new_session=True,
+    )
     try:
         wait_ready(port, proc, args.timeout)
         ready_s = time.monotonic() - t0
@@ -102,8 +121,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"serve-check: expected {args.robots * args.steps} rows, got {len(preds)}", file=sys.stderr)
             return 1
         last = [p for p in preds if p["step"] == args.steps - 1][0]
-        print(f"serve-check: {args.model_uri} answered {len(preds)} poses ({args.robots} robots x {args.steps} steps) "
-              f"after {ready_s:.0f} s start-up; robot 0 at t={args.steps - 1}s: x={last['x']:.2f} y={last['y']:.2f} m")
+        print(
+            f"serve-check: {args.model_uri} answered {len(preds)} poses ({args.robots} robots x {args.steps} steps) "
+            f"after {ready_s:.0f} s start-up; robot 0 at t={args.steps - 1}s: x={last['x']:.2f} y={last['y']:.2f} m"
+        )
         if args.out:
             args.out.mkdir(parents=True, exist_ok=True)
             (args.out / "request.json").write_text(json.dumps(body))

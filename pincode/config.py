@@ -32,7 +32,9 @@ def profile_path(profile: str | Path) -> Path:
             raise ConfigError(f"--profile: file {candidate} does not exist")
         return candidate
     if str(profile) not in PROFILES:
-        raise ConfigError(f"--profile: unknown profile {profile!r}; choose one of {', '.join(PROFILES)} or a .toml path")
+        raise ConfigError(
+            f"--profile: unknown profile {profile!r}; choose one of {', '.join(PROFILES)} or a .toml path"
+        )
     return PROFILE_DIR / f"{profile}.toml"
 
 
@@ -84,8 +86,11 @@ def from_mapping(cls: type[C], values: dict[str, Any], where: str, *, base: Any 
     if upgrade is not None:
         values, renamed = upgrade(values)
         for old, new in renamed:
-            warnings.warn(f"{where}: key {old!r} is deprecated (accepted for one release): write {new}",
-                          DeprecationWarning, stacklevel=3)
+            warnings.warn(
+                f"{where}: key {old!r} is deprecated (accepted for one release): write {new}",
+                DeprecationWarning,
+                stacklevel=3,
+            )
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(values) - set(fields))
     if unknown:
@@ -123,8 +128,9 @@ def _sub_table(where: str, name: str) -> str:
     return f"{where[:-1]}.{name}]" if where.endswith("]") else f"{where}.{name}"
 
 
-def renamed_keys(values: dict[str, Any], renames: dict[str, tuple[str, ...]],
-                 table: str) -> tuple[dict[str, Any], list[tuple[str, str]]]:
+def renamed_keys(
+    values: dict[str, Any], renames: dict[str, tuple[str, ...]], table: str
+) -> tuple[dict[str, Any], list[tuple[str, str]]]:
     """Move old flat keys to their new homes: ``renames`` maps an old key to dotted new keys.
 
     ``{"lr": 1e-3}`` with ``{"lr": ("cde.lr",)}`` becomes ``{"cde": {"lr": 1e-3}}``; a new key given

@@ -49,7 +49,9 @@ def parse_rules(text: str) -> list[tuple[str, int, str]]:
             continue
         name, sep, action = rule.rpartition(":")
         if not sep or not name or action not in ACTIONS:
-            raise FaultSpecError(f"{ENV}: rule {rule!r} is not NAME[@HIT]:ACTION with ACTION one of {', '.join(ACTIONS)}")
+            raise FaultSpecError(
+                f"{ENV}: rule {rule!r} is not NAME[@HIT]:ACTION with ACTION one of {', '.join(ACTIONS)}"
+            )
         hit = 1
         if "@" in name:
             name, _, hit_text = name.partition("@")

@@ -56,13 +56,26 @@ class GateConfig:
     fleet engineer gets in seconds, :func:`reference_ade`)."""
 
     def __post_init__(self) -> None:
-        require(isinstance(self.horizon_s, int) and self.horizon_s > 0, f"gates.horizon_s must be a positive integer of seconds, got {self.horizon_s!r}")
-        require(_finite(self.max_ade_m) and self.max_ade_m > 0, f"gates.max_ade_m must be a positive number of metres, got {self.max_ade_m!r}")
-        require(_finite(self.unicycle_margin) and 0.0 <= self.unicycle_margin < 1.0,
-                f"gates.unicycle_margin must be a fraction in [0, 1), got {self.unicycle_margin!r}")
-        require(self.reference in REFERENCES, f"gates.reference must be one of {', '.join(REFERENCES)}, got {self.reference!r}")
-        require(_finite(self.champion_margin) and 0.0 <= self.champion_margin < 1.0,
-                f"gates.champion_margin must be a fraction in [0, 1), got {self.champion_margin!r}")
+        require(
+            isinstance(self.horizon_s, int) and self.horizon_s > 0,
+            f"gates.horizon_s must be a positive integer of seconds, got {self.horizon_s!r}",
+        )
+        require(
+            _finite(self.max_ade_m) and self.max_ade_m > 0,
+            f"gates.max_ade_m must be a positive number of metres, got {self.max_ade_m!r}",
+        )
+        require(
+            _finite(self.unicycle_margin) and 0.0 <= self.unicycle_margin < 1.0,
+            f"gates.unicycle_margin must be a fraction in [0, 1), got {self.unicycle_margin!r}",
+        )
+        require(
+            self.reference in REFERENCES,
+            f"gates.reference must be one of {', '.join(REFERENCES)}, got {self.reference!r}",
+        )
+        require(
+            _finite(self.champion_margin) and 0.0 <= self.champion_margin < 1.0,
+            f"gates.champion_margin must be a fraction in [0, 1), got {self.champion_margin!r}",
+        )
 
 
 @dataclass(frozen=True)
@@ -229,8 +242,9 @@ def champion_report(champion: Mapping[str, Any] | None) -> dict[str, Any] | None
     return json.loads(Path(champion["json"]).read_text(encoding="utf-8"))
 
 
-def judge(report: Mapping[str, Any], config: GateConfig,
-          champion: Mapping[str, Any] | None = None) -> tuple[GateEvidence, GateDecision, dict[str, str]]:
+def judge(
+    report: Mapping[str, Any], config: GateConfig, champion: Mapping[str, Any] | None = None
+) -> tuple[GateEvidence, GateDecision, dict[str, str]]:
     """Gate a challenger from its evaluation JSON and the champion's re-evaluation (pure: no registry call).
 
     Args:
@@ -249,15 +263,29 @@ def judge(report: Mapping[str, Any], config: GateConfig,
     if champion is not None and doc is not None:
         champ_ade, champ_ds = ade_at(doc, "champion", h), champion["dataset_id"]
     ref_name, ref_ade = reference_ade(report, config)
-    evidence = GateEvidence(dataset_id=str(report.get("dataset")), challenger_ade_m=ade_at(report, "pincode", h),
-                            unicycle_ade_m=ref_ade, reference=ref_name,
-                            champion_version=champion["version"] if champion else None,
-                            champion_ade_m=champ_ade, champion_dataset_id=champ_ds)
+    evidence = GateEvidence(
+        dataset_id=str(report.get("dataset")),
+        challenger_ade_m=ade_at(report, "pincode", h),
+        unicycle_ade_m=ref_ade,
+        reference=ref_name,
+        champion_version=champion["version"] if champion else None,
+        champion_ade_m=champ_ade,
+        champion_dataset_id=champ_ds,
+    )
     decision = decide(evidence, config)
     if champion is not None and champion.get("error") and not decision.promote:
-        decision = dataclasses.replace(decision, reason=f"{decision.reason} (re-evaluation failed: {champion['error']})")
+        decision = dataclasses.replace(
+            decision, reason=f"{decision.reason} (re-evaluation failed: {champion['error']})"
+        )
     tags = decision.tags()
-    tags.update({"gate.horizon_s": str(h), "gate.max_ade_m": str(config.max_ade_m),
-                 "gate.unicycle_margin": str(config.unicycle_margin), "gate.champion_margin": str(config.champion_margin),
-                 "gate.reference": ref_name, "gate.split": str(report.get("split"))})
+    tags.update(
+        {
+            "gate.horizon_s": str(h),
+            "gate.max_ade_m": str(config.max_ade_m),
+            "gate.unicycle_margin": str(config.unicycle_margin),
+            "gate.champion_margin": str(config.champion_margin),
+            "gate.reference": ref_name,
+            "gate.split": str(report.get("split")),
+        }
+    )
     return evidence, decision, tags

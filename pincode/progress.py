@@ -39,8 +39,16 @@ class Progress:
         logger: the logger of the logging path (default ``pincode.progress``).
     """
 
-    def __init__(self, label: str, total: int | None = None, unit: str = "", interval_s: float = 5.0,
-                 stream: TextIO | None = None, enabled: bool = True, logger: logging.Logger | None = None) -> None:
+    def __init__(
+        self,
+        label: str,
+        total: int | None = None,
+        unit: str = "",
+        interval_s: float = 5.0,
+        stream: TextIO | None = None,
+        enabled: bool = True,
+        logger: logging.Logger | None = None,
+    ) -> None:
         self.label, self.total, self.unit, self.interval_s = label, total, unit, interval_s
         self.stream = stream or sys.stderr
         self.enabled = enabled
@@ -61,7 +69,9 @@ class Progress:
         if not self._tty and self._logging():
             tenth = self._tenth()
             # the final line is close()'s, so a finished stage logs its summary once
-            if final or (now - self._last_report < max(self.interval_s, LOG_INTERVAL_S) and tenth <= self._logged_tenth):
+            if final or (
+                now - self._last_report < max(self.interval_s, LOG_INTERVAL_S) and tenth <= self._logged_tenth
+            ):
                 return
             self._last_report, self._logged_tenth = now, tenth
             self.logger.info(self.line(note))

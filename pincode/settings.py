@@ -92,10 +92,15 @@ class Settings:
     def load(cls, profile: str | Path) -> "Settings":
         """Read ``profile`` once and build every section (unknown keys and bad values raise ``ConfigError``)."""
         load_profile(profile)  # a missing file or invalid TOML fails here, once, naming the file
-        return cls(profile=str(profile), ingest=load_section(profile, "ingest", IngestConfig),
-                   dataset=load_section(profile, "dataset", DatasetConfig), stage=load_stage_config(profile),
-                   evaluate=load_section(profile, "evaluate", EvalConfig), gates=load_section(profile, "gates", GateConfig),
-                   tracking=load_section(profile, "tracking", TrackingConfig))
+        return cls(
+            profile=str(profile),
+            ingest=load_section(profile, "ingest", IngestConfig),
+            dataset=load_section(profile, "dataset", DatasetConfig),
+            stage=load_stage_config(profile),
+            evaluate=load_section(profile, "evaluate", EvalConfig),
+            gates=load_section(profile, "gates", GateConfig),
+            tracking=load_section(profile, "tracking", TrackingConfig),
+        )
 
     def tracker(self) -> "Tracker":
         """An MLflow client for ``[tracking]`` (no server call until it is used)."""
@@ -114,6 +119,12 @@ class Settings:
 
     def whole_config(self) -> dict[str, Any]:
         """Every section as nested plain data, as it is logged whole with a retrain's MLflow run."""
-        return {"profile": self.profile, "ingest": as_dict(self.ingest), "dataset": as_dict(self.dataset),
-                "model": as_dict(self.stage.model), "train": as_dict(self.stage.train),
-                "evaluate": as_dict(self.evaluate), "gates": as_dict(self.gates)}
+        return {
+            "profile": self.profile,
+            "ingest": as_dict(self.ingest),
+            "dataset": as_dict(self.dataset),
+            "model": as_dict(self.stage.model),
+            "train": as_dict(self.stage.train),
+            "evaluate": as_dict(self.evaluate),
+            "gates": as_dict(self.gates),
+        }

@@ -100,8 +100,15 @@ def git_commit(repo: Path | None = None) -> str:
     """The checkout's commit (``+dirty`` when tracked files changed), or ``unknown`` outside git."""
     where = str(repo or Path(__file__).resolve().parent.parent)
     try:
-        sha = subprocess.run(["git", "-C", where, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", where, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, timeout=10).stdout.strip()
+        sha = subprocess.run(
+            ["git", "-C", where, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", where, "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return sha + ("+dirty" if dirty else "")
@@ -136,8 +143,11 @@ class MlflowLogger:
         from mlflow.entities import Metric
 
         now = int(time.time() * 1000)
-        batch = [Metric(metric_name(f"{self.prefix}{k}"), float(v), now, int(step)) for k, v in metrics.items()
-                 if isinstance(v, (int, float)) and np.isfinite(v)]
+        batch = [
+            Metric(metric_name(f"{self.prefix}{k}"), float(v), now, int(step))
+            for k, v in metrics.items()
+            if isinstance(v, (int, float)) and np.isfinite(v)
+        ]
         if batch:
             self.client.log_batch(self.run_id, metrics=batch)
 
@@ -181,7 +191,9 @@ class Tracker:
             exp = self.client.get_experiment_by_name(self.config.experiment)
             if exp is None:
                 try:
-                    self._experiment_id = self.client.create_experiment(self.config.experiment, artifact_location=self.config.artifact_location or None)
+                    self._experiment_id = self.client.create_experiment(
+                        self.config.experiment, artifact_location=self.config.artifact_location or None
+                    )
                 except MlflowException as exc:  # another process created it first
                     if "RESOURCE_ALREADY_EXISTS" not in str(exc.error_code):
                         raise
@@ -191,7 +203,7 @@ class Tracker:
         return self._experiment_id
 
     def run_url(self, run_id: str) -> str | None:
-        """The MLflow UI's page of run ``run_id``, or None when the tracking URI is not a server (``sqlite:``, a path)."""
+        """The MLflow UI's page of run ``run_id``; None when the tracking URI is not a server (``sqlite:``, a path)."""
         if not self.uri.startswith("http"):
             return None
         return f"{self.uri.rstrip('/')}/#/experiments/{self.experiment_id}/runs/{run_id}"
@@ -212,13 +224,29 @@ class Tracker:
     def end_run(self, run_id: str, ok: bool = True) -> None:
         self.client.set_terminated(run_id, "FINISHED" if ok else "FAILED")
 
-    def log_dataset(self, run_id: str, dataset_id: str, path: Path | str, manifest: Mapping[str, Any] | None = None) -> None:
+    def log_dataset(
+        self, run_id: str, dataset_id: str, path: Path | str, manifest: Mapping[str, Any] | None = None
+    ) -> None:
         """Record the dataset as the run's input (name and digest = the dataset id) and as a tag."""
         from mlflow.entities import Dataset, DatasetInput, InputTag
 
-        profile = json.dumps({k: manifest[k] for k in ("splits", "counts", "window_s", "top_n") if k in manifest}, default=str) if manifest else None
-        entity = Dataset(name=dataset_id, digest=dataset_id[:36], source_type="local", source=json.dumps({"uri": str(path)}), profile=profile)
-        self.client.log_inputs(run_id, datasets=[DatasetInput(entity, tags=[InputTag("mlflow.data.context", "training")])])
+        profile = (
+            json.dumps(
+                {k: manifest[k] for k in ("splits", "counts", "window_s", "top_n") if k in manifest}, default=str
+            )
+            if manifest
+            else None
+        )
+        entity = Dataset(
+            name=dataset_id,
+            digest=dataset_id[:36],
+            source_type="local",
+            source=json.dumps({"uri": str(path)}),
+            profile=profile,
+        )
+        self.client.log_inputs(
+            run_id, datasets=[DatasetInput(entity, tags=[InputTag("mlflow.data.context", "training")])]
+        )
         self.client.set_tag(run_id, "dataset_id", dataset_id)
 
     def log_evaluation(self, run_id: str, report: Mapping[str, Any], files: Iterable[Path | str] = ()) -> None:
@@ -253,8 +281,15 @@ class Tracker:
         """Upload the file ``path`` into run ``run_id``'s artifacts, under the folder ``artifact_path``."""
         self.client.log_artifact(run_id, str(path), artifact_path)
 
-    def log_python_model(self, run_id: str, code: str, artifacts: Mapping[str, str], signature: Any,
-                         pip_requirements: list[str], name: str) -> str:
+    def log_python_model(
+        self,
+        run_id: str,
+        code: str,
+        artifacts: Mapping[str, str],
+        signature: Any,
+        pip_requirements: list[str],
+        name: str,
+    ) -> str:
         """Log a pyfunc "model from code" named ``name`` to run ``run_id``; returns its ``models:/m-…`` URI.
 
         ``code`` is the source of the model file (it ends with ``mlflow.models.set_model(...)``), stored
@@ -293,7 +328,9 @@ class Tracker:
         model_id = model_uri.split("/", 1)[1] if model_uri.startswith("models:/m-") else None
         tags = {k: str(v) for k, v in (tags or {}).items()}
         weights = self.client.get_run(run_id).data.tags.get(f"pincode.{WEIGHTS_TAG}")
-        if weights and WEIGHTS_TAG not in tags:  # from pincode.forecast.pyfunc.log_forecaster: the registry keeps the hash apart from the files
+        if (
+            weights and WEIGHTS_TAG not in tags
+        ):  # from pincode.forecast.pyfunc.log_forecaster: the registry keeps the hash apart from the files
             tags[WEIGHTS_TAG] = weights
         mv = self.client.create_model_version(name, source=model_uri, run_id=run_id, tags=tags, model_id=model_id)
         self._write(self.client.set_registered_model_alias, name, CHALLENGER, mv.version)
@@ -347,7 +384,13 @@ class Tracker:
         by_version: dict[str, list[str]] = {}
         for alias, v in self.aliases().items():
             by_version.setdefault(v, []).append(alias)
-        return VersionInfo(str(mv.version), mv.run_id, tuple(sorted(by_version.get(str(mv.version), []))), dict(mv.tags or {}), int(mv.creation_timestamp or 0))
+        return VersionInfo(
+            str(mv.version),
+            mv.run_id,
+            tuple(sorted(by_version.get(str(mv.version), []))),
+            dict(mv.tags or {}),
+            int(mv.creation_timestamp or 0),
+        )
 
     def champion(self) -> VersionInfo | None:
         """The version under ``champion``, or None before the first promotion."""
@@ -360,7 +403,16 @@ class Tracker:
         for alias, v in self.aliases().items():
             by_version.setdefault(v, []).append(alias)
         found = self.client.search_model_versions(f"name = '{self.config.model_name}'")
-        out = [VersionInfo(str(m.version), m.run_id, tuple(sorted(by_version.get(str(m.version), []))), dict(m.tags or {}), int(m.creation_timestamp or 0)) for m in found]
+        out = [
+            VersionInfo(
+                str(m.version),
+                m.run_id,
+                tuple(sorted(by_version.get(str(m.version), []))),
+                dict(m.tags or {}),
+                int(m.creation_timestamp or 0),
+            )
+            for m in found
+        ]
         return sorted(out, key=lambda v: int(v.version), reverse=True)
 
     # ---- champion history -------------------------------------------------------------------------
@@ -387,8 +439,10 @@ class Tracker:
             try:
                 stamped.append((int(value), str(mv.version)))
             except ValueError:
-                raise PincodeError(f"registry: version {mv.version} of {self.config.model_name} has {SINCE_TAG} = {value!r}, "
-                                   "not an integer stamp; fix or delete that tag") from None
+                raise PincodeError(
+                    f"registry: version {mv.version} of {self.config.model_name} has {SINCE_TAG} = {value!r}, "
+                    "not an integer stamp; fix or delete that tag"
+                ) from None
         return sorted(stamped, key=lambda sv: (sv[0], int(sv[1])), reverse=True)
 
     def _adopt_aliases(self) -> None:
@@ -442,8 +496,10 @@ class Tracker:
                     self._write(self.client.delete_registered_model_alias, name, PREVIOUS)
                 else:
                     self._write(self.client.set_registered_model_alias, name, PREVIOUS, want_previous)
-        raise PincodeError(f"registry: the aliases of {name} did not settle after {rounds} rounds "
-                           "(promotions running without pause?); run `pincode registry status` and promote again")
+        raise PincodeError(
+            f"registry: the aliases of {name} did not settle after {rounds} rounds "
+            "(promotions running without pause?); run `pincode registry status` and promote again"
+        )
 
     def promote(self, version: str, reason: str, by: str = "gate") -> str | None:
         """Point ``champion`` at ``version``; the old champion becomes ``previous-champion``. Returns
@@ -474,8 +530,10 @@ class Tracker:
         self._adopt_aliases()
         hist = self._settle()
         if len(hist) < 2:
-            raise PincodeError(f"registry: rollback needs both '{CHAMPION}' and '{PREVIOUS}' aliases on {self.config.model_name}; "
-                               f"found {sorted(self.aliases()) or 'none'}")
+            raise PincodeError(
+                f"registry: rollback needs both '{CHAMPION}' and '{PREVIOUS}' aliases on {self.config.model_name}; "
+                f"found {sorted(self.aliases()) or 'none'}"
+            )
         new, old = hist[1], hist[0]
         self.promote(new, f"rollback: {reason}", by=by)
         return new, old
@@ -485,7 +543,10 @@ class Tracker:
         import mlflow.artifacts
 
         local = mlflow.artifacts.download_artifacts(
-            artifact_uri=f"models:/{self.config.model_name}/{version}", dst_path=str(dst), tracking_uri=self.uri, registry_uri=self.uri
+            artifact_uri=f"models:/{self.config.model_name}/{version}",
+            dst_path=str(dst),
+            tracking_uri=self.uri,
+            registry_uri=self.uri,
         )
         from mlflow.models import Model
 
@@ -496,6 +557,8 @@ class Tracker:
             raise PincodeError(f"registry: version {version} has no {MODEL_ARTIFACT} model folder (looked in {folder})")
         expected = self.version(version).tags.get(WEIGHTS_TAG)
         if expected is not None and sha256_file(folder / "weights.safetensors") != expected:
-            raise PincodeError(f"registry: version {version}: downloaded weights.safetensors does not match the "
-                               f"version's {WEIGHTS_TAG} tag (tampered or corrupt artifact store); refusing to load it")
+            raise PincodeError(
+                f"registry: version {version}: downloaded weights.safetensors does not match the "
+                f"version's {WEIGHTS_TAG} tag (tampered or corrupt artifact store); refusing to load it"
+            )
         return folder

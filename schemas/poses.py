@@ -34,10 +34,17 @@ class Poses(pa.DataFrameModel):
     ts: TS_US_UTC = pa.Field(nullable=False, description="record instant, UTC [s, us resolution]")
     x: pa_.float64() = pa.Field(nullable=False, description="position east in the site frame [m]")
     y: pa_.float64() = pa.Field(nullable=False, description="position north in the site frame [m]")
-    theta: pa_.float64() = pa.Field(nullable=False, in_range={"min_value": -math.pi, "max_value": math.pi},
-                                    description="heading, wrapped to (-pi, pi] [rad]")
-    v: pa_.float64() = pa.Field(nullable=True, description="odometry linear velocity [m/s]; null when the source had none")
-    omega: pa_.float64() = pa.Field(nullable=True, description="odometry angular velocity [rad/s]; null when the source had none")
+    theta: pa_.float64() = pa.Field(
+        nullable=False,
+        in_range={"min_value": -math.pi, "max_value": math.pi},
+        description="heading, wrapped to (-pi, pi] [rad]",
+    )
+    v: pa_.float64() = pa.Field(
+        nullable=True, description="odometry linear velocity [m/s]; null when the source had none"
+    )
+    omega: pa_.float64() = pa.Field(
+        nullable=True, description="odometry angular velocity [rad/s]; null when the source had none"
+    )
     source_file: pa_.string() = pa.Field(nullable=False, description="path of the source file the row was kept from")
 
     @pa.dataframe_check(error="x, y, theta, v, omega are finite")
@@ -57,9 +64,16 @@ class Poses(pa.DataFrameModel):
         ordered = True
 
 
-SCHEMA = pa_.schema([
-    ("robot_id", pa_.string()), ("ts", pa_.timestamp("us", tz="UTC")),
-    ("x", pa_.float64()), ("y", pa_.float64()), ("theta", pa_.float64()),
-    ("v", pa_.float64()), ("omega", pa_.float64()), ("source_file", pa_.string()),
-])
+SCHEMA = pa_.schema(
+    [
+        ("robot_id", pa_.string()),
+        ("ts", pa_.timestamp("us", tz="UTC")),
+        ("x", pa_.float64()),
+        ("y", pa_.float64()),
+        ("theta", pa_.float64()),
+        ("v", pa_.float64()),
+        ("omega", pa_.float64()),
+        ("source_file", pa_.string()),
+    ]
+)
 """The Arrow schema of a ``poses`` partition, in column order (the ``date`` is the folder name)."""

@@ -35,14 +35,19 @@ class Poses1Hz(pa.DataFrameModel):
     ts: TS_US_UTC = pa.Field(nullable=False, description="sample instant, a whole UTC second")
     x: pa_.float64() = pa.Field(nullable=False, in_range=FINITE, description="position east [m], site frame")
     y: pa_.float64() = pa.Field(nullable=False, in_range=FINITE, description="position north [m], site frame")
-    theta: pa_.float64() = pa.Field(nullable=False, in_range={"min_value": -math.pi, "max_value": math.pi},
-                                    description="heading [rad], wrapped to (-pi, pi]")
+    theta: pa_.float64() = pa.Field(
+        nullable=False,
+        in_range={"min_value": -math.pi, "max_value": math.pi},
+        description="heading [rad], wrapped to (-pi, pi]",
+    )
     v: pa_.float64() = pa.Field(nullable=False, in_range=FINITE, description="linear velocity along the heading [m/s]")
     omega: pa_.float64() = pa.Field(nullable=False, in_range=FINITE, description="angular velocity [rad/s]")
-    segment_id: pa_.int64() = pa.Field(nullable=False,
-                                       description="contiguous segment: epoch second of the segment's first sample")
-    derived_controls: pa_.bool_() = pa.Field(nullable=False,
-                                             description="True when v, omega were derived from the pose splines")
+    segment_id: pa_.int64() = pa.Field(
+        nullable=False, description="contiguous segment: epoch second of the segment's first sample"
+    )
+    derived_controls: pa_.bool_() = pa.Field(
+        nullable=False, description="True when v, omega were derived from the pose splines"
+    )
 
     @pa.dataframe_check(error="every value of x, y, theta, v, omega is finite")
     def all_finite(cls, data: PyArrowData) -> bool:
@@ -51,7 +56,10 @@ class Poses1Hz(pa.DataFrameModel):
     @pa.dataframe_check(error="ts is on whole seconds")
     def whole_seconds(cls, data: PyArrowData) -> bool:
         us = pc.cast(data.table["ts"], pa_.int64())
-        return data.table.num_rows == 0 or pc.max(pc.abs(pc.subtract(us, pc.multiply(pc.divide(us, 1_000_000), 1_000_000)))).as_py() == 0
+        return (
+            data.table.num_rows == 0
+            or pc.max(pc.abs(pc.subtract(us, pc.multiply(pc.divide(us, 1_000_000), 1_000_000)))).as_py() == 0
+        )
 
     @pa.dataframe_check(error="rows sorted by (robot_id, ts) with one row per key")
     def sorted_unique(cls, data: PyArrowData) -> bool:
@@ -62,10 +70,17 @@ class Poses1Hz(pa.DataFrameModel):
         ordered = True
 
 
-SCHEMA = pa_.schema([
-    ("robot_id", pa_.string()), ("ts", pa_.timestamp("us", tz="UTC")),
-    ("x", pa_.float64()), ("y", pa_.float64()), ("theta", pa_.float64()),
-    ("v", pa_.float64()), ("omega", pa_.float64()),
-    ("segment_id", pa_.int64()), ("derived_controls", pa_.bool_()),
-])
+SCHEMA = pa_.schema(
+    [
+        ("robot_id", pa_.string()),
+        ("ts", pa_.timestamp("us", tz="UTC")),
+        ("x", pa_.float64()),
+        ("y", pa_.float64()),
+        ("theta", pa_.float64()),
+        ("v", pa_.float64()),
+        ("omega", pa_.float64()),
+        ("segment_id", pa_.int64()),
+        ("derived_controls", pa_.bool_()),
+    ]
+)
 """The Arrow schema of a ``poses_1hz`` partition, in column order."""

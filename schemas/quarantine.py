@@ -31,9 +31,12 @@ TS_US_UTC = pa_.timestamp("us", tz="UTC")
 class Quarantine(pa.DataFrameModel):
     """Rejected rows and files, with the rule each broke, its source file and the run that found it."""
 
-    date: pa_.date32() = pa.Field(nullable=True, description="UTC day of the row; null: no usable timestamp or a whole file")
-    action: pa_.string() = pa.Field(nullable=False, isin=list(ACTIONS),
-                                    description="dropped (exact or merged duplicate) or quarantined")
+    date: pa_.date32() = pa.Field(
+        nullable=True, description="UTC day of the row; null: no usable timestamp or a whole file"
+    )
+    action: pa_.string() = pa.Field(
+        nullable=False, isin=list(ACTIONS), description="dropped (exact or merged duplicate) or quarantined"
+    )
     rule: pa_.string() = pa.Field(nullable=False, description="the rule broken, e.g. not_finite, file_truncated")
     detail: pa_.string() = pa.Field(nullable=True, description="human-readable reason (column, value, limit)")
     source_file: pa_.string() = pa.Field(nullable=False, description="path of the source file")
@@ -62,13 +65,26 @@ class Quarantine(pa.DataFrameModel):
         ordered = True
 
 
-SCHEMA = pa_.schema([
-    ("date", pa_.date32()), ("action", pa_.string()), ("rule", pa_.string()), ("detail", pa_.string()),
-    ("source_file", pa_.string()), ("sha256", pa_.string()), ("run_id", pa_.string()), ("file_row", pa_.int64()),
-    ("robot_id", pa_.string()), ("ts", pa_.timestamp("us", tz="UTC")),
-    ("x", pa_.float64()), ("y", pa_.float64()), ("theta", pa_.float64()),
-    ("v", pa_.float64()), ("omega", pa_.float64()), ("raw", pa_.string()),
-])
+SCHEMA = pa_.schema(
+    [
+        ("date", pa_.date32()),
+        ("action", pa_.string()),
+        ("rule", pa_.string()),
+        ("detail", pa_.string()),
+        ("source_file", pa_.string()),
+        ("sha256", pa_.string()),
+        ("run_id", pa_.string()),
+        ("file_row", pa_.int64()),
+        ("robot_id", pa_.string()),
+        ("ts", pa_.timestamp("us", tz="UTC")),
+        ("x", pa_.float64()),
+        ("y", pa_.float64()),
+        ("theta", pa_.float64()),
+        ("v", pa_.float64()),
+        ("omega", pa_.float64()),
+        ("raw", pa_.string()),
+    ]
+)
 """The Arrow schema of a quarantine file, in column order."""
 
 #: Landed fragments (``LAKE/landed/date=D/<sha256>.parquet``): every row of one file for one day,

@@ -20,9 +20,16 @@ from pincode.core.channels import POSE, SERIES
 
 #: Row rules in priority order: a row that breaks several is quarantined under the first.
 ROW_RULES = (
-    "ts_unparseable", "ts_too_early", "ts_in_future", "ts_outside_declared_range",
-    "missing_robot_id", "not_numeric", "not_finite", "outside_site_bounds",
-    "v_above_limit", "omega_above_limit",
+    "ts_unparseable",
+    "ts_too_early",
+    "ts_in_future",
+    "ts_outside_declared_range",
+    "missing_robot_id",
+    "not_numeric",
+    "not_finite",
+    "outside_site_bounds",
+    "v_above_limit",
+    "omega_above_limit",
 )
 #: Rules about the timestamp: such rows have no trustworthy day and go to the undated quarantine.
 TS_RULES = frozenset(ROW_RULES[:4])
@@ -33,8 +40,9 @@ class RawLog(pa.DataFrameModel):
 
     file_row: Series[np.int64] = pa.Field(ge=0, description="0-based row number in the source file")
     robot_id: Series[str] = pa.Field(nullable=False, description="robot identifier (non-empty)")
-    ts: Series[pd.DatetimeTZDtype] = pa.Field(nullable=False, dtype_kwargs={"unit": "us", "tz": "UTC"},
-                                              description="record instant, UTC, microseconds [s]")
+    ts: Series[pd.DatetimeTZDtype] = pa.Field(
+        nullable=False, dtype_kwargs={"unit": "us", "tz": "UTC"}, description="record instant, UTC, microseconds [s]"
+    )
     x: Series[np.float64] = pa.Field(nullable=False, description="position east in the site frame [m]")
     y: Series[np.float64] = pa.Field(nullable=False, description="position north in the site frame [m]")
     theta: Series[np.float64] = pa.Field(nullable=False, description="heading, wrapped to (-pi, pi] [rad]")
@@ -54,9 +62,15 @@ class RawLog(pa.DataFrameModel):
         coerce = False
 
 
-def raw_log_schema(*, site_bounds_m: tuple[float, ...], max_abs_v_mps: float, max_abs_omega_radps: float,
-                   ts_min: dt.datetime, ts_future: dt.datetime,
-                   declared: tuple[dt.datetime, dt.datetime] | None) -> pa.DataFrameSchema:
+def raw_log_schema(
+    *,
+    site_bounds_m: tuple[float, ...],
+    max_abs_v_mps: float,
+    max_abs_omega_radps: float,
+    ts_min: dt.datetime,
+    ts_future: dt.datetime,
+    declared: tuple[dt.datetime, dt.datetime] | None,
+) -> pa.DataFrameSchema:
     """:class:`RawLog` plus the config- and file-dependent row rules.
 
     Args:
@@ -78,8 +92,9 @@ def raw_log_schema(*, site_bounds_m: tuple[float, ...], max_abs_v_mps: float, ma
         extra["y"].append(pa.Check(lambda s: (s >= y0) & (s <= y1), name="outside_site_bounds"))
     extra["v"].append(pa.Check(lambda s: s.abs() <= max_abs_v_mps, name="v_above_limit"))
     extra["omega"].append(pa.Check(lambda s: s.abs() <= max_abs_omega_radps, name="omega_above_limit"))
-    return schema.update_columns({col: {"checks": schema.columns[col].checks + checks}
-                                  for col, checks in extra.items() if checks})
+    return schema.update_columns(
+        {col: {"checks": schema.columns[col].checks + checks} for col, checks in extra.items() if checks}
+    )
 
 
 #: Rows always validated by pandera besides the suspects (dtypes, strictness and column set are
@@ -87,9 +102,16 @@ def raw_log_schema(*, site_bounds_m: tuple[float, ...], max_abs_v_mps: float, ma
 SAMPLE_ROWS = 64
 
 
-def raw_log_suspects(frame: pd.DataFrame, *, site_bounds_m: tuple[float, ...], max_abs_v_mps: float,
-                     max_abs_omega_radps: float, ts_min: dt.datetime, ts_future: dt.datetime,
-                     declared: tuple[dt.datetime, dt.datetime] | None) -> np.ndarray:
+def raw_log_suspects(
+    frame: pd.DataFrame,
+    *,
+    site_bounds_m: tuple[float, ...],
+    max_abs_v_mps: float,
+    max_abs_omega_radps: float,
+    ts_min: dt.datetime,
+    ts_future: dt.datetime,
+    declared: tuple[dt.datetime, dt.datetime] | None,
+) -> np.ndarray:
     """``(n,)`` bool: the rows of ``frame`` that may break a rule of :func:`raw_log_schema` (same arguments).
 
     A vectorised superset of the schema's failures: a row outside it passes every check, so the

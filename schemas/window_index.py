@@ -32,7 +32,8 @@ class WindowIndex(pa.DataFrameModel):
     window_id: Series[np.int64] = pa.Field(ge=0, unique=True, description="0 .. n-1, train first, then val, test")
     split: Series[str] = pa.Field(isin=SPLIT_NAMES, description="split of every day the window touches")
     start_ts: Series[Annotated[pd.DatetimeTZDtype, "us", "UTC"]] = pa.Field(
-        description="first sample (t = 0), a whole UTC second")
+        description="first sample (t = 0), a whole UTC second"
+    )
     robot_ids: Series[object] = pa.Field(description="robot ids in rank order: list of str, farthest first")
     distance_m: Series[object] = pa.Field(description="distance travelled in the window per slot [m]: list of float")
     segment_ids: Series[object] = pa.Field(description="poses_1hz segment_id per slot: list of int")
@@ -60,6 +61,7 @@ class WindowIndex(pa.DataFrameModel):
         def ok(d) -> bool:
             d = np.asarray(d, dtype=np.float64)
             return bool(np.isfinite(d).all() and (d >= 0).all() and (np.diff(d) <= 0).all())
+
         return bool(df["distance_m"].map(ok).all())
 
     @pa.dataframe_check(error="windows are ordered by split (train, val, test) then start_ts")
@@ -78,10 +80,14 @@ def validate_window_index(df: pd.DataFrame, top_n: int, slide_s: int) -> pd.Data
     multiples of ``slide_s``. Raises ``pandera.errors.SchemaErrors`` listing every failure."""
     schema = WindowIndex.to_schema()
     extra = [
-        pa.Check(lambda d: bool((_lengths(d["robot_ids"]) == top_n).all()),
-                 error=f"every window has exactly top_n = {top_n} robots"),
-        pa.Check(lambda d: bool(((_epoch_us(d["start_ts"]) // 1_000_000) % slide_s == 0).all()),
-                 error=f"start_ts is a multiple of slide_s = {slide_s} s in UTC"),
+        pa.Check(
+            lambda d: bool((_lengths(d["robot_ids"]) == top_n).all()),
+            error=f"every window has exactly top_n = {top_n} robots",
+        ),
+        pa.Check(
+            lambda d: bool(((_epoch_us(d["start_ts"]) // 1_000_000) % slide_s == 0).all()),
+            error=f"start_ts is a multiple of slide_s = {slide_s} s in UTC",
+        ),
     ]
     full = pa.DataFrameSchema(schema.columns, checks=list(schema.checks) + extra, strict=True, name="WindowIndex")
     return full.validate(df, lazy=True)

@@ -22,8 +22,18 @@ PACKAGES = ("pincode", "flows")
 
 LAYERS: tuple[tuple[str, ...], ...] = (
     # foundation: the vocabulary (channels, angles, stats), config, errors, atomic writes
-    ("pincode", "pincode.core", "pincode.config", "pincode.errors", "pincode.atomic", "pincode.checksums",
-     "pincode.progress", "pincode.workers", "pincode.sqlfiles", "pincode.faults"),
+    (
+        "pincode",
+        "pincode.core",
+        "pincode.config",
+        "pincode.errors",
+        "pincode.atomic",
+        "pincode.checksums",
+        "pincode.progress",
+        "pincode.workers",
+        "pincode.sqlfiles",
+        "pincode.faults",
+    ),
     ("pincode.sim", "pincode.lake"),
     # spatial groups and controls from plans shape a floor's inputs: training and evaluation use them too
     ("pincode.data", "pincode.forecast.grouping", "pincode.forecast.plans"),
@@ -31,9 +41,15 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     # training a learned baseline runs the training loop; the registry client is below what loads models
     ("pincode.train", "pincode.baselines.train", "pincode.eval", "pincode.tracking", "pincode.gates"),
     # the Forecaster facade; the 100-robot evaluation and the reports go through it
-    ("pincode.forecast", "pincode.eval.fleet", "pincode.eval.report", "pincode.eval.results_doc", "pincode.eval.retrain",
-     "pincode.bench",
-     "pincode.settings"),
+    (
+        "pincode.forecast",
+        "pincode.eval.fleet",
+        "pincode.eval.report",
+        "pincode.eval.results_doc",
+        "pincode.eval.retrain",
+        "pincode.bench",
+        "pincode.settings",
+    ),
     ("pincode.cli", "pincode.__main__"),
     ("flows",),
 )
@@ -75,8 +91,9 @@ def _modules() -> dict[str, Path]:
 
 
 def _is_type_checking(test: ast.expr) -> bool:
-    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or \
-        (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
 
 
 def _resolve(name: str, modules: dict[str, Path]) -> str | None:
@@ -128,8 +145,11 @@ def _imports_of(module: str, source: str, file: str, modules: dict[str, Path]) -
 def _graph() -> tuple[Import, ...]:
     """Every import in ``pincode/`` and ``flows/`` (parsed once per test session)."""
     modules = _modules()
-    return tuple(imp for name, path in modules.items()
-                 for imp in _imports_of(name, path.read_text(), str(path.relative_to(ROOT)), modules))
+    return tuple(
+        imp
+        for name, path in modules.items()
+        for imp in _imports_of(name, path.read_text(), str(path.relative_to(ROOT)), modules)
+    )
 
 
 def _layer(module: str) -> int:
@@ -185,16 +205,23 @@ def test_tracking_does_not_reach_forecast_at_import():
         node, via = stack.pop()
         for imp in edges.get(node, []):
             chain = via + [imp.where()]
-            assert not imp.imported.startswith("pincode.forecast"), \
+            assert not imp.imported.startswith("pincode.forecast"), (
                 "pincode.tracking must not import pincode.forecast:\n" + "\n".join(chain)
+            )
             if imp.imported not in seen:
                 seen.add(imp.imported)
                 stack.append((imp.imported, chain))
 
 
 def test_tracking_does_not_import_forecast_anywhere():
-    bad = [imp.where() for imp in _graph() if imp.importer == "pincode.tracking" and imp.imported.startswith("pincode.forecast")]
-    assert not bad, "pincode.tracking is the MLflow client only; the served model is pincode.forecast.pyfunc:\n" + "\n".join(bad)
+    bad = [
+        imp.where()
+        for imp in _graph()
+        if imp.importer == "pincode.tracking" and imp.imported.startswith("pincode.forecast")
+    ]
+    assert not bad, (
+        "pincode.tracking is the MLflow client only; the served model is pincode.forecast.pyfunc:\n" + "\n".join(bad)
+    )
 
 
 def test_pincode_import_graph_has_no_cycle():
@@ -213,20 +240,41 @@ def test_modules_import_only_their_own_layer_or_below():
             continue
         if _layer(imp.imported) > _layer(imp.importer):
             bad.append(f"{imp.where()} (layer {_layer(imp.importer)} imports layer {_layer(imp.imported)})")
-    assert not bad, "imports from a higher layer (move the name down, or list it in EXCEPTIONS with a reason):\n" + "\n".join(bad)
+    assert not bad, (
+        "imports from a higher layer (move the name down, or list it in EXCEPTIONS with a reason):\n" + "\n".join(bad)
+    )
 
 
 def test_the_graph_sees_lazy_imports_and_skips_type_checking():
-    source = ("from typing import TYPE_CHECKING\nimport pincode.config\nif TYPE_CHECKING:\n    import pincode.errors\n"
-              "class A:\n    from pincode.lake import read\n"
-              "def f():\n    from pincode import atomic\n    import prefect\n")
-    modules = dict.fromkeys(("pincode", "pincode.config", "pincode.errors", "pincode.atomic", "pincode.lake", "pincode.lake.read"), ROOT)
-    found = [(imp.imported, imp.line, imp.at_import) for imp in _imports_of("pincode.x", source, "pincode/x.py", modules)]
-    assert found == [("pincode.config", 2, True), ("pincode.lake.read", 6, True), ("pincode.atomic", 8, False), ("prefect", 9, False)]
+    source = (
+        "from typing import TYPE_CHECKING\nimport pincode.config\nif TYPE_CHECKING:\n    import pincode.errors\n"
+        "class A:\n    from pincode.lake import read\n"
+        "def f():\n    from pincode import atomic\n    import prefect\n"
+    )
+    modules = dict.fromkeys(
+        ("pincode", "pincode.config", "pincode.errors", "pincode.atomic", "pincode.lake", "pincode.lake.read"), ROOT
+    )
+    found = [
+        (imp.imported, imp.line, imp.at_import) for imp in _imports_of("pincode.x", source, "pincode/x.py", modules)
+    ]
+    assert found == [
+        ("pincode.config", 2, True),
+        ("pincode.lake.read", 6, True),
+        ("pincode.atomic", 8, False),
+        ("prefect", 9, False),
+    ]
 
 
 def test_a_cycle_is_reported_as_its_imports():
-    edges = {"a": [Import("a", "b", "a.py", 3, True)], "b": [Import("b", "c", "b.py", 4, True)],
-             "c": [Import("c", "a", "c.py", 5, True)], "d": [Import("d", "a", "d.py", 1, True)]}
-    assert [imp.where() for imp in _cycle(edges)] == ["a.py:3: a imports b", "b.py:4: b imports c", "c.py:5: c imports a"]
+    edges = {
+        "a": [Import("a", "b", "a.py", 3, True)],
+        "b": [Import("b", "c", "b.py", 4, True)],
+        "c": [Import("c", "a", "c.py", 5, True)],
+        "d": [Import("d", "a", "d.py", 1, True)],
+    }
+    assert [imp.where() for imp in _cycle(edges)] == [
+        "a.py:3: a imports b",
+        "b.py:4: b imports c",
+        "c.py:5: c imports a",
+    ]
     assert _cycle({"a": [Import("a", "b", "a.py", 3, True)]}) is None

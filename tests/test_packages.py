@@ -21,11 +21,14 @@ def test_every_public_name_resolves_and_no_submodule_shadows_it(name):
         value = getattr(package, public)
         assert getattr(importlib.import_module(package._EXPORTS[public]), public) is value
     with pytest.raises(AttributeError, match=f"pincode.{name}.*no_such_name"):
-        getattr(package, "no_such_name")
+        _ = package.no_such_name
 
 
 def test_importing_every_package_does_no_heavy_work():
-    code = ("import sys\n" + "".join(f"import pincode.{p}\n" for p in PACKAGES)
-            + "print(sorted(m for m in ('torch', 'duckdb', 'mlflow', 'pandas', 'pyarrow', 'prefect') if m in sys.modules))")
+    code = (
+        "import sys\n"
+        + "".join(f"import pincode.{p}\n" for p in PACKAGES)
+        + "print(sorted(m for m in ('torch', 'duckdb', 'mlflow', 'pandas', 'pyarrow', 'prefect') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "[]"

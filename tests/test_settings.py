@@ -18,8 +18,9 @@ def test_settings_equal_the_sections_loaded_one_by_one(profile):
     assert s.evaluate == load_section(profile, "evaluate", EvalConfig)
     assert s.gates == load_section(profile, "gates", GateConfig)
     assert s.stage == load_stage_config(profile)
-    assert s.dataset_for("2026-01-05", "2026-01-07") == load_section(profile, "dataset", DatasetConfig,
-                                                                       start="2026-01-05", end="2026-01-07")
+    assert s.dataset_for("2026-01-05", "2026-01-07") == load_section(
+        profile, "dataset", DatasetConfig, start="2026-01-05", end="2026-01-07"
+    )
     assert s.dataset_for() is s.dataset
     whole = s.whole_config()
     assert set(whole) == {"profile", "ingest", "dataset", "model", "train", "evaluate", "gates"}
@@ -28,8 +29,9 @@ def test_settings_equal_the_sections_loaded_one_by_one(profile):
 
 def test_gate_horizons_join_the_evaluation_the_curriculum_and_the_gate(tmp_path):
     path = tmp_path / "p.toml"
-    path.write_text('extends = "demo"\n[evaluate]\nhorizons_s = [5, 30]\ncurriculum_horizons_s = [120]\n'
-                    '[gates]\nhorizon_s = 45\n')
+    path.write_text(
+        'extends = "demo"\n[evaluate]\nhorizons_s = [5, 30]\ncurriculum_horizons_s = [120]\n[gates]\nhorizon_s = 45\n'
+    )
     assert Settings.load(path).gate_horizons_s() == [5, 30, 45, 120]
 
 
@@ -53,4 +55,8 @@ def test_overrides_replace_only_given_fields_and_validate_again():
 def test_data_paths_name_the_folders_below_the_root(tmp_path):
     paths = DataPaths(tmp_path)
     assert (paths.lake, paths.datasets, paths.runs, paths.retrains) == (
-        tmp_path / "lake", tmp_path / "datasets", tmp_path / "runs", tmp_path / "retrains")
+        tmp_path / "lake",
+        tmp_path / "datasets",
+        tmp_path / "runs",
+        tmp_path / "retrains",
+    )

@@ -47,9 +47,14 @@ def save_baseline(model: ResidualForecaster, folder: str | Path, trained: dict[s
     staged.mkdir()
     state = {k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}
     save_file(state, str(staged / WEIGHTS))
-    meta = {"kind": KIND, "name": model.spec.name, "spec": model.spec.to_dict(),
-            "params": count_parameters(model), "trained": trained or {},
-            "weights_sha256": sha256_file(staged / WEIGHTS)}
+    meta = {
+        "kind": KIND,
+        "name": model.spec.name,
+        "spec": model.spec.to_dict(),
+        "params": count_parameters(model),
+        "trained": trained or {},
+        "weights_sha256": sha256_file(staged / WEIGHTS),
+    }
     (staged / CONFIG).write_text(json.dumps(meta, indent=2, sort_keys=True))
     replace_dir_atomic(staged, final)
     return final

@@ -38,13 +38,14 @@ class CalibratedUnicycleForecaster:
             for per-robot forecasts (without it every robot gets the fleet fit).
     """
 
-    def __init__(self, calibration: FleetCalibration, per_robot: bool,
-                 robot_ids: Mapping[int, Sequence[str]] | None = None) -> None:
+    def __init__(
+        self, calibration: FleetCalibration, per_robot: bool, robot_ids: Mapping[int, Sequence[str]] | None = None
+    ) -> None:
         self.calibration = calibration
         self.per_robot = bool(per_robot)
         self.name = "calibrated_unicycle_per_robot" if self.per_robot else "calibrated_unicycle"
-        self._codes: np.ndarray | None = None     # (max window id + 1, slots) row into _params; -1: unknown window
-        self._slots: np.ndarray | None = None     # (max window id + 1,) slots listed for the window
+        self._codes: np.ndarray | None = None  # (max window id + 1, slots) row into _params; -1: unknown window
+        self._slots: np.ndarray | None = None  # (max window id + 1,) slots listed for the window
         fleet = calibration.fleet.as_tuple()
         rows = [fleet]
         if self.per_robot and robot_ids:
@@ -57,7 +58,7 @@ class CalibratedUnicycleForecaster:
             self._codes = np.full((size, width), -1, dtype=np.int64)
             self._slots = np.full(size, -1, dtype=np.int64)
             for w, ids in robot_ids.items():
-                self._codes[int(w), :len(ids)] = [row_of.get(str(r), 0) for r in ids]
+                self._codes[int(w), : len(ids)] = [row_of.get(str(r), 0) for r in ids]
                 self._slots[int(w)] = len(ids)
         self._params = torch.tensor(rows, dtype=torch.float64)  # (1 + robots, 3): a, b, c; row 0 is the fleet
 
@@ -81,18 +82,22 @@ class CalibratedUnicycleForecaster:
         known = (wid >= 0) & (wid < self._codes.shape[0])
         known[known] = self._slots[wid[known]] >= 0
         if not known.all():
-            raise DataError(f"{self.name}: window ids {sorted(set(wid[~known].tolist()))[:5]} are not in the "
-                            "window index it was built with (another dataset?)")
+            raise DataError(
+                f"{self.name}: window ids {sorted(set(wid[~known].tolist()))[:5]} are not in the "
+                "window index it was built with (another dataset?)"
+            )
         if (self._slots[wid] != robots).any():
-            raise DataError(f"{self.name}: the window index lists {sorted(set(self._slots[wid].tolist()))} robots per "
-                            f"window, the batch has {robots}")
+            raise DataError(
+                f"{self.name}: the window index lists {sorted(set(self._slots[wid].tolist()))} robots per "
+                f"window, the batch has {robots}"
+            )
         return self._params[torch.from_numpy(self._codes[wid, :robots])]
 
     @staticmethod
     def _corrected(controls: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
         """``controls (B, R, T, 2)`` corrected by ``params (B, R, 3)`` (a, b, c)."""
         p = params.to(device=controls.device, dtype=controls.dtype)
-        a, b, c = p[..., 0:1], p[..., 1:2], p[..., 2:3]    # (B, R, 1): broadcast over time
+        a, b, c = p[..., 0:1], p[..., 1:2], p[..., 2:3]  # (B, R, 1): broadcast over time
         return torch.stack((a * controls[..., 0], b * controls[..., 1] + c), dim=-1)
 
     def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
@@ -104,8 +109,9 @@ class CalibratedUnicycleForecaster:
         check_forecast_inputs(initial_pose, controls, dt_s)
         return integrate_unicycle(initial_pose, self.calibration.fleet.apply(controls), dt_s)
 
-    def forecast_windows(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float,
-                         window_id: torch.Tensor) -> torch.Tensor:
+    def forecast_windows(
+        self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float, window_id: torch.Tensor
+    ) -> torch.Tensor:
         """``(batch, robot, time, 3)`` poses with each slot's own calibration (the per-robot entry point).
 
         Args:

@@ -27,8 +27,12 @@ CALIBRATED = ("calibrated_unicycle", "calibrated_unicycle_per_robot")
 """The analytical baselines that need the dataset (their calibration is fitted on its train split)."""
 LEARNED = ("gru", "lstm", "tcn", "transformer")
 BASELINES = ANALYTIC + LEARNED
-ALIASES = {"cv": "constant_velocity", "uni": "unicycle", "cal": "calibrated_unicycle",
-           "cal_robot": "calibrated_unicycle_per_robot"}
+ALIASES = {
+    "cv": "constant_velocity",
+    "uni": "unicycle",
+    "cal": "calibrated_unicycle",
+    "cal_robot": "calibrated_unicycle_per_robot",
+}
 
 
 def parse_baselines(text: str) -> tuple[str, ...]:
@@ -43,8 +47,10 @@ def parse_baselines(text: str) -> tuple[str, ...]:
     for raw in text.split(","):
         name = ALIASES.get(raw.strip(), raw.strip())
         if name not in BASELINES:
-            raise ConfigError(f"--baselines: unknown baseline {raw.strip()!r}; known: all, none, "
-                              f"{', '.join(BASELINES)}, {', '.join(ALIASES)}")
+            raise ConfigError(
+                f"--baselines: unknown baseline {raw.strip()!r}; known: all, none, "
+                f"{', '.join(BASELINES)}, {', '.join(ALIASES)}"
+            )
         names.append(name)
     return tuple(n for n in BASELINES if n in names)
 
@@ -66,8 +72,10 @@ def analytic_baseline(name: str, dataset: "Dataset | str | Path | None" = None):
         return ConstantVelocityForecaster()
     if name in CALIBRATED:
         if dataset is None:
-            raise ConfigError(f"baseline {name!r} needs the dataset (its odometry calibration is fitted on the "
-                              "train split): call analytic_baseline(name, dataset=open_dataset(path))")
+            raise ConfigError(
+                f"baseline {name!r} needs the dataset (its odometry calibration is fitted on the "
+                "train split): call analytic_baseline(name, dataset=open_dataset(path))"
+            )
         from pincode.baselines.calibrated_unicycle import CalibratedUnicycleForecaster
         from pincode.data.loader import Dataset, open_dataset
 

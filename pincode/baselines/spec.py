@@ -48,8 +48,10 @@ class NetSpec:
     """Input and output scales (train-split stats)."""
 
     def __post_init__(self) -> None:
-        require(self.name in ("gru", "lstm", "tcn", "transformer"),
-                f"name must be gru, lstm, tcn or transformer, got {self.name!r}")
+        require(
+            self.name in ("gru", "lstm", "tcn", "transformer"),
+            f"name must be gru, lstm, tcn or transformer, got {self.name!r}",
+        )
         require(self.width >= 1, f"width must be >= 1, got {self.width}")
         require(self.layers >= 1, f"layers must be >= 1, got {self.layers}")
         require(self.layout in LAYOUTS, f"layout must be one of {LAYOUTS}, got {self.layout!r}")
@@ -58,8 +60,10 @@ class NetSpec:
         require(self.kernel_size >= 2, f"kernel_size must be >= 2, got {self.kernel_size}")
         require(self.heads >= 1, f"heads must be >= 1, got {self.heads}")
         require(self.ff_width >= 0, f"ff_width must be >= 0, got {self.ff_width}")
-        require(self.name != "transformer" or self.width % self.heads == 0,
-                f"width ({self.width}) must be a multiple of heads ({self.heads}) for the transformer")
+        require(
+            self.name != "transformer" or self.width % self.heads == 0,
+            f"width ({self.width}) must be a multiple of heads ({self.heads}) for the transformer",
+        )
 
     @property
     def group(self) -> int:

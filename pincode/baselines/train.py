@@ -54,9 +54,11 @@ def load_baseline_training(profile: str | Path, **train_overrides: Any) -> Basel
     from pincode.model.config import ModelConfig
     from pincode.train.config import TrainConfig
 
-    return BaselineTraining(load_section(profile, "model", ModelConfig),
-                            load_section(profile, "train", TrainConfig, **train_overrides),
-                            load_section(profile, "evaluate", EvalConfig).learned)
+    return BaselineTraining(
+        load_section(profile, "model", ModelConfig),
+        load_section(profile, "train", TrainConfig, **train_overrides),
+        load_section(profile, "evaluate", EvalConfig).learned,
+    )
 
 
 def cde_active_parameters(model_config: Any, robots: int, stats: Any) -> int:
@@ -72,16 +74,31 @@ def baseline_spec(name: str, learned: BaselineConfig, robots: int, scales: NormS
     """The spec of baseline ``name`` sized to ``target`` parameters (``learned.width`` when target is 0)."""
     if name not in LEARNED:
         raise ConfigError(f"train_baseline: {name!r} is not a learned baseline; choose one of {', '.join(LEARNED)}")
-    spec = NetSpec(name=name, width=max(learned.width, learned.heads) // learned.heads * learned.heads
-                   if name == "transformer" else learned.width,
-                   layers=learned.tcn_layers if name == "tcn" else learned.layers, layout=learned.layout,
-                   residual=learned.residual, robots=robots if learned.layout == "joint" else 0,
-                   kernel_size=learned.kernel_size, heads=learned.heads, scales=scales)
+    spec = NetSpec(
+        name=name,
+        width=max(learned.width, learned.heads) // learned.heads * learned.heads
+        if name == "transformer"
+        else learned.width,
+        layers=learned.tcn_layers if name == "tcn" else learned.layers,
+        layout=learned.layout,
+        residual=learned.residual,
+        robots=robots if learned.layout == "joint" else 0,
+        kernel_size=learned.kernel_size,
+        heads=learned.heads,
+        scales=scales,
+    )
     return match_width(spec, target, learned.param_tolerance) if target > 0 else spec
 
 
-def train_baseline(name: str, dataset_path: str | Path, config: BaselineTraining, out_dir: str | Path,
-                   logger: Any = None, resume: bool = False, progress: bool = False) -> dict[str, Any]:
+def train_baseline(
+    name: str,
+    dataset_path: str | Path,
+    config: BaselineTraining,
+    out_dir: str | Path,
+    logger: Any = None,
+    resume: bool = False,
+    progress: bool = False,
+) -> dict[str, Any]:
     """Train baseline ``name`` on the dataset's train split; returns the ``metrics.json`` content.
 
     ``metrics.json``: ``{"name", "folder", "artifact", "params", "target_params", "width", "steps",
@@ -110,8 +127,9 @@ def train_baseline(name: str, dataset_path: str | Path, config: BaselineTraining
     torch.set_num_threads(tc.threads)
     dataset = open_dataset(dataset_path)
     if tc.horizon_s > dataset.window_s:
-        raise DataError(f"train_baseline {name}: horizon {tc.horizon_s} s is longer than the dataset's "
-                        f"{dataset.window_s} s windows")
+        raise DataError(
+            f"train_baseline {name}: horizon {tc.horizon_s} s is longer than the dataset's {dataset.window_s} s windows"
+        )
     st = dataset.stats
     scales = NormStats.coerce(st)
     target = learned.target_params or cde_active_parameters(mc, dataset.top_n, st)
@@ -130,18 +148,41 @@ def train_baseline(name: str, dataset_path: str | Path, config: BaselineTraining
     log = PrefixLogger(logger or NullLogger(), f"baseline_{name}/")
     log.log_params({"baseline": spec.to_dict(), "train": as_dict(tc), "target_params": target})
     steps = total_steps(settings, source)
-    result = train_loop(objective, source, settings, checkpoint_path=folder / CHECKPOINT, logger=log,
-                        evaluate=evaluate if dataset.n_windows("val") else None, resume=resume,
-                        progress=Progress(f"train {name}", total=steps, unit="steps", interval_s=10.0) if progress else None)
+    result = train_loop(
+        objective,
+        source,
+        settings,
+        checkpoint_path=folder / CHECKPOINT,
+        logger=log,
+        evaluate=evaluate if dataset.n_windows("val") else None,
+        resume=resume,
+        progress=Progress(f"train {name}", total=steps, unit="steps", interval_s=10.0) if progress else None,
+    )
     model.eval()
     params = count_parameters(model)
     summary = {
-        "name": name, "folder": str(folder), "artifact": str(folder / MODEL), "params": params, "target_params": target,
-        "width": spec.width, "steps": result.steps, "metrics": result.last_eval, "windows_per_s": result.windows_per_s,
+        "name": name,
+        "folder": str(folder),
+        "artifact": str(folder / MODEL),
+        "params": params,
+        "target_params": target,
+        "width": spec.width,
+        "steps": result.steps,
+        "metrics": result.last_eval,
+        "windows_per_s": result.windows_per_s,
         "seconds": time.monotonic() - started,
     }
-    save_baseline(model, folder / MODEL, trained={"dataset": dataset.id, "horizon_s": tc.horizon_s, "steps": result.steps,
-                                                  "target_params": target, "metrics": result.last_eval,
-                                                  "train": as_dict(tc)})
+    save_baseline(
+        model,
+        folder / MODEL,
+        trained={
+            "dataset": dataset.id,
+            "horizon_s": tc.horizon_s,
+            "steps": result.steps,
+            "target_params": target,
+            "metrics": result.last_eval,
+            "train": as_dict(tc),
+        },
+    )
     write_text_atomic(folder / METRICS, json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary

@@ -77,8 +77,13 @@ class _DecoderLayer(nn.Module):
         k, v = self.kv_cross(memory).chunk(2, dim=-1)
         return self._split(k), self._split(v)
 
-    def forward(self, x: torch.Tensor, cache: dict[str, torch.Tensor] | None,
-                memory_kv: tuple[torch.Tensor, torch.Tensor], position: int = 0) -> torch.Tensor:
+    def forward(
+        self,
+        x: torch.Tensor,
+        cache: dict[str, torch.Tensor] | None,
+        memory_kv: tuple[torch.Tensor, torch.Tensor],
+        position: int = 0,
+    ) -> torch.Tensor:
         """``x (S, L, W)``: a whole sequence under a causal mask (``cache=None``), or, without autograd,
         the one token at ``position`` with ``cache`` holding preallocated key/value buffers
         ``(S, heads, T, d)`` that it fills in place."""
@@ -103,8 +108,9 @@ class TransformerForecaster(ResidualForecaster):
         w = spec.width
         ff = spec.ff_width or 2 * w
         self.embed_controls = nn.Linear(spec.step_features, w)
-        layer = nn.TransformerEncoderLayer(w, spec.heads, dim_feedforward=ff, dropout=0.0,
-                                           batch_first=True, norm_first=True, activation="gelu")
+        layer = nn.TransformerEncoderLayer(
+            w, spec.heads, dim_feedforward=ff, dropout=0.0, batch_first=True, norm_first=True, activation="gelu"
+        )
         self.encoder = nn.TransformerEncoder(layer, spec.layers, enable_nested_tensor=False)
         self.embed_init = nn.Linear(spec.init_features, w)
         self.embed_residual = nn.Linear(spec.out_features, w)
@@ -140,8 +146,10 @@ class TransformerForecaster(ResidualForecaster):
         """Autoregressive decoding (no autograd) with in-place key/value buffers: ``(S, T-1, out_features)``."""
         s, n, w = step_tokens.shape
         heads = self.spec.heads
-        caches = [{"k": step_tokens.new_empty(s, heads, n, w // heads), "v": step_tokens.new_empty(s, heads, n, w // heads)}
-                  for _ in self.decoder]
+        caches = [
+            {"k": step_tokens.new_empty(s, heads, n, w // heads), "v": step_tokens.new_empty(s, heads, n, w // heads)}
+            for _ in self.decoder
+        ]
         token, outputs = start, []
         for k in range(n):
             x = token + step_tokens[:, k : k + 1]

@@ -16,8 +16,9 @@ import sys
 from collections.abc import Mapping, Sequence
 
 
-def run_child(module: str, args: Sequence[str], what: str, timeout_s: float,
-              env: Mapping[str, str] | None = None) -> dict:
+def run_child(
+    module: str, args: Sequence[str], what: str, timeout_s: float, env: Mapping[str, str] | None = None
+) -> dict:
     """Run ``python -m module *args`` and return the last JSON object it printed on stdout.
 
     ``what`` names the step in the error (``"ingest"``, ``"dataset build"``, ...); ``env`` replaces
@@ -29,8 +30,9 @@ def run_child(module: str, args: Sequence[str], what: str, timeout_s: float,
         subprocess.TimeoutExpired: it ran longer than ``timeout_s`` seconds.
     """
     cmd = [sys.executable, "-m", module, *args]
-    done = subprocess.run(cmd, capture_output=True, text=True, env=None if env is None else dict(env),
-                          timeout=timeout_s, check=False)
+    done = subprocess.run(
+        cmd, capture_output=True, text=True, env=None if env is None else dict(env), timeout=timeout_s, check=False
+    )
     if done.returncode != 0:
         raise RuntimeError(f"{what} failed (exit {done.returncode}): {done.stderr.strip()[-2000:]}")
     lines = [line for line in done.stdout.strip().splitlines() if line.startswith("{")]

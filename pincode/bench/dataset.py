@@ -19,8 +19,9 @@ from pincode.bench.child import emit, run_child, usage
 from pincode.data.config import DatasetConfig
 
 
-def time_build(lake: str | Path, out_root: str | Path, config: DatasetConfig | None = None,
-               timeout_s: float = 7200.0) -> dict:
+def time_build(
+    lake: str | Path, out_root: str | Path, config: DatasetConfig | None = None, timeout_s: float = 7200.0
+) -> dict:
     """Build the dataset of ``lake`` in a child process; returns its measurements.
 
     Returns:
@@ -44,9 +45,17 @@ def _main(argv: list[str]) -> None:
     manifest = json.loads((info.path / "manifest.json").read_text(encoding="utf-8"))
     seconds = dict(info.seconds)
     seconds["total"] = time.monotonic() - started
-    emit({
-        "id": info.id, "built": info.built, "rows": manifest["resample"]["input_rows"] if info.built else None,
-        "windows": info.windows, "bytes": info.bytes, "seconds": seconds, **usage()})
+    emit(
+        {
+            "id": info.id,
+            "built": info.built,
+            "rows": manifest["resample"]["input_rows"] if info.built else None,
+            "windows": info.windows,
+            "bytes": info.bytes,
+            "seconds": seconds,
+            **usage(),
+        }
+    )
 
 
 if __name__ == "__main__":

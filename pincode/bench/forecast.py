@@ -27,7 +27,9 @@ from pincode.model.history import standing_history
 def _inputs(batch: int, robots: int, horizon_s: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
     g = torch.Generator().manual_seed(seed)
     pose0 = torch.rand(batch, robots, 3, generator=g) * torch.tensor([100.0, 60.0, 6.28]) - torch.tensor([0, 0, 3.14])
-    controls = torch.rand(batch, robots, horizon_s + 1, 2, generator=g) * torch.tensor([1.2, 0.6]) - torch.tensor([0, 0.3])
+    controls = torch.rand(batch, robots, horizon_s + 1, 2, generator=g) * torch.tensor([1.2, 0.6]) - torch.tensor(
+        [0, 0.3]
+    )
     return pose0, controls
 
 
@@ -51,8 +53,11 @@ def measure(forecaster: Forecaster, robots: int, horizon_s: int, batches: list[i
         seconds = time_floors(forecaster, b, robots, horizon_s, repeats if b <= 8 else max(2, repeats // 2))
         by_batch[b] = {"seconds": seconds, "robot_s_per_s": b * robots * horizon_s / seconds}
     peak = max(by_batch, key=lambda b: by_batch[b]["robot_s_per_s"])
-    return {"latency_s": by_batch[batches[0]]["seconds"] if batches[0] == 1 else None, "by_batch": by_batch,
-            "peak_batch": peak}
+    return {
+        "latency_s": by_batch[batches[0]]["seconds"] if batches[0] == 1 else None,
+        "by_batch": by_batch,
+        "peak_batch": peak,
+    }
 
 
 def paper_models() -> dict[str, Forecaster]:
@@ -69,8 +74,15 @@ def paper_models() -> dict[str, Forecaster]:
     return out
 
 
-def run_forecast_bench(forecasters: dict[str, Forecaster], robots: int, horizon_s: int, batches: list[int],
-                       repeats: int, threads: int, echo: Callable[[str], None] = print) -> dict[str, Any]:
+def run_forecast_bench(
+    forecasters: dict[str, Forecaster],
+    robots: int,
+    horizon_s: int,
+    batches: list[int],
+    repeats: int,
+    threads: int,
+    echo: Callable[[str], None] = print,
+) -> dict[str, Any]:
     """:func:`measure` every forecaster; ``echo`` gets a line per model (its batch curve and peak).
 
     Returns:
@@ -81,7 +93,9 @@ def run_forecast_bench(forecasters: dict[str, Forecaster], robots: int, horizon_
     for name, f in forecasters.items():
         res = measure(f, robots, horizon_s, batches, repeats)
         doc["models"][name] = res
-        curve = ", ".join(f"B={b}: {r['seconds']:.3f} s ({r['robot_s_per_s']:.0f} robot-s/s)" for b, r in res["by_batch"].items())
+        curve = ", ".join(
+            f"B={b}: {r['seconds']:.3f} s ({r['robot_s_per_s']:.0f} robot-s/s)" for b, r in res["by_batch"].items()
+        )
         echo(f"{name}: {robots} robots x {horizon_s} s; {curve}; peak at B={res['peak_batch']}")
     doc["load_average_after"] = os.getloadavg()
     return doc

@@ -18,12 +18,17 @@ import torch
 
 
 def _ade(pred: torch.Tensor, truth: torch.Tensor, horizon_s: int) -> float:
-    err = torch.linalg.vector_norm(pred[..., 1:horizon_s + 1, :2] - truth[..., 1:horizon_s + 1, :2], dim=-1)
+    err = torch.linalg.vector_norm(pred[..., 1 : horizon_s + 1, :2] - truth[..., 1 : horizon_s + 1, :2], dim=-1)
     return float(err.mean())
 
 
-def sweep(dataset_path: str, split: str = "val", stride: int = 24, histories: tuple[int, ...] = (60, 300, 600),
-          priors: tuple[float, ...] = (20.0, 100.0, 400.0)) -> list[dict]:
+def sweep(
+    dataset_path: str,
+    split: str = "val",
+    stride: int = 24,
+    histories: tuple[int, ...] = (60, 300, 600),
+    priors: tuple[float, ...] = (20.0, 100.0, 400.0),
+) -> list[dict]:
     """Rows ``{"case", "history_s", "prior_steps", "ade5_m", "ade60_m"}`` (see the module docstring)."""
     from pincode.baselines.unicycle import integrate_unicycle
     from pincode.data.calibration import load_or_fit_calibration
@@ -39,34 +44,50 @@ def sweep(dataset_path: str, split: str = "val", stride: int = 24, histories: tu
         v = batch.controls[..., 0].double() * scale_v
         w = batch.controls[..., 1].double() * scale_w + bias
         pred = integrate_unicycle(batch.initial_pose.double(), torch.stack((v, w), -1), 1.0)
-        return {"case": case, **extra, "ade5_m": _ade(pred, batch.poses.double(), 5),
-                "ade60_m": _ade(pred, batch.poses.double(), 60)}
+        return {
+            "case": case,
+            **extra,
+            "ade5_m": _ade(pred, batch.poses.double(), 5),
+            "ade60_m": _ade(pred, batch.poses.double(), 60),
+        }
 
     rows = [scored("unicycle", 1.0, 1.0, 0.0), scored("fleet calibration", *fleet.tolist())]
     now = torch.cat((batch.initial_pose, batch.controls[:, :, 0]), -1).unsqueeze(2)
     for hh in histories:
-        seq = torch.cat((batch.history[:, :, longest - hh:], now), dim=2).double()
+        seq = torch.cat((batch.history[:, :, longest - hh :], now), dim=2).double()
         for prior in priors:
             fit, _ = fit_recent(seq, fleet, 1.0, prior)
-            rows.append(scored("online calibration", fit[..., 0:1], fit[..., 1:2], fit[..., 2:3],
-                               history_s=hh, prior_steps=prior))
+            rows.append(
+                scored(
+                    "online calibration", fit[..., 0:1], fit[..., 1:2], fit[..., 2:3], history_s=hh, prior_steps=prior
+                )
+            )
     return rows
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m pincode.bench.history_calibration", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m pincode.bench.history_calibration", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("--dataset", required=True)
     parser.add_argument("--split", default="val")
     parser.add_argument("--stride", type=int, default=24)
     parser.add_argument("--history", default="60,300,600", help="history lengths [s], comma-separated")
     parser.add_argument("--prior", default="20,100,400", help="prior strengths PRIOR_STEPS, comma-separated")
     args = parser.parse_args(argv)
-    rows = sweep(args.dataset, args.split, args.stride, tuple(int(x) for x in args.history.split(",")),
-                 tuple(float(x) for x in args.prior.split(",")))
+    rows = sweep(
+        args.dataset,
+        args.split,
+        args.stride,
+        tuple(int(x) for x in args.history.split(",")),
+        tuple(float(x) for x in args.prior.split(",")),
+    )
     print(f"{'case':<22}{'history s':>10}{'prior':>8}{'ADE@5 s':>10}{'ADE@60 s':>10}")
     for r in rows:
-        print(f"{r['case']:<22}{r.get('history_s', '-')!s:>10}{r.get('prior_steps', '-')!s:>8}"
-              f"{r['ade5_m']:>10.4f}{r['ade60_m']:>10.4f}")
+        print(
+            f"{r['case']:<22}{r.get('history_s', '-')!s:>10}{r.get('prior_steps', '-')!s:>8}"
+            f"{r['ade5_m']:>10.4f}{r['ade60_m']:>10.4f}"
+        )
 
 
 if __name__ == "__main__":

@@ -49,8 +49,16 @@ from pincode.model.config import ModelConfig
 from pincode.model.history import standing_history
 from pincode.model.pincode_model import PINCoDE
 
-PAPER_MODEL = ModelConfig(layout="joint", n_robots=10, latent_per_robot=3, ae_hidden=512, ae_layers=5,
-                          field_hidden=512, field_hidden_layers=4, step_s=1.0)
+PAPER_MODEL = ModelConfig(
+    layout="joint",
+    n_robots=10,
+    latent_per_robot=3,
+    ae_hidden=512,
+    ae_layers=5,
+    field_hidden=512,
+    field_hidden_layers=4,
+    step_s=1.0,
+)
 """The paper's model: AE 5 x 512, latent 30, vector field 4 x 512 (1.1 M parameters), RK4 at 1 s."""
 
 CHAMPION_PROFILE = "demo"
@@ -94,7 +102,9 @@ class InferenceCase:
         require(self.train_s >= 0, f"train_s: must be >= 0 seconds, got {self.train_s}")
 
 
-def synthetic_inputs(batch: int, robots: int, horizon_s: int, seed: int = 0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def synthetic_inputs(
+    batch: int, robots: int, horizon_s: int, seed: int = 0
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Initial poses ``(B, R, 3)``, controls ``(B, R, T, 2)`` and the unicycle truth ``(B, R, T, 3)``.
 
     Controls are piecewise-constant speeds up to 1.5 m/s and turn rates up to 0.5 rad/s (blocks
@@ -102,8 +112,14 @@ def synthetic_inputs(batch: int, robots: int, horizon_s: int, seed: int = 0) -> 
     """
     gen = torch.Generator().manual_seed(seed)
     steps = horizon_s + 1
-    pose0 = torch.stack([torch.rand(batch, robots, generator=gen) * 100, torch.rand(batch, robots, generator=gen) * 60,
-                         (torch.rand(batch, robots, generator=gen) * 2 - 1) * math.pi], dim=-1)
+    pose0 = torch.stack(
+        [
+            torch.rand(batch, robots, generator=gen) * 100,
+            torch.rand(batch, robots, generator=gen) * 60,
+            (torch.rand(batch, robots, generator=gen) * 2 - 1) * math.pi,
+        ],
+        dim=-1,
+    )
     blocks = -(-steps // 10)
     v = (torch.rand(batch, robots, blocks, generator=gen) * 1.5).repeat_interleave(10, dim=-1)[..., :steps]
     w = ((torch.rand(batch, robots, blocks, generator=gen) * 2 - 1) * 0.5).repeat_interleave(10, dim=-1)[..., :steps]
@@ -163,9 +179,11 @@ class _TimedSolver:
 
 def _with_solver(model: PINCoDE, solver, run):
     """``run`` with ``model.solver`` set to ``solver`` first (the backends take turns on one model)."""
+
     def wrapped() -> None:
         model.solver = solver
         run()
+
     return wrapped
 
 
@@ -197,6 +215,7 @@ def _forecast_fn(model, pose0: torch.Tensor, controls: torch.Tensor, bf16: bool,
     def run() -> None:
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
             keep[key] = model.forecast(pose0, controls, 1.0, **extra)
+
     return run
 
 
@@ -206,8 +225,15 @@ def champion_config(quick: bool = False) -> ModelConfig:
     return replace(config, ae_hidden=16, field_hidden=16) if quick else config
 
 
-def train_briefly(config: ModelConfig, seconds: float, robots: int = 10, horizon_s: int = 30, batch: int = 32,
-                  seed: int = 0, min_steps: int = 3) -> tuple[PINCoDE, dict]:
+def train_briefly(
+    config: ModelConfig,
+    seconds: float,
+    robots: int = 10,
+    horizon_s: int = 30,
+    batch: int = 32,
+    seed: int = 0,
+    min_steps: int = 3,
+) -> tuple[PINCoDE, dict]:
     """A model of ``config`` trained for about ``seconds`` (and at least ``min_steps`` steps) on
     synthetic unicycle windows (fp32).
 
@@ -242,18 +268,29 @@ def train_briefly(config: ModelConfig, seconds: float, robots: int = 10, horizon
     def out_of_time(metrics: dict[str, float]) -> bool:
         return metrics["elapsed_s"] >= seconds and metrics["steps_done"] >= min_steps
 
-    result = train_loop(objective, source, settings, evaluate=elapsed, stop_when=out_of_time, logger=logger,
-                        log_every=1)
+    result = train_loop(
+        objective, source, settings, evaluate=elapsed, stop_when=out_of_time, logger=logger, log_every=1
+    )
     model.eval()
     losses = [value for _, value in logger.series("loss")]
-    return model, {"seconds": time.perf_counter() - started, "steps": result.steps,
-                   "loss_first": losses[0] if losses else None, "loss_last": losses[-1] if losses else None}
+    return model, {
+        "seconds": time.perf_counter() - started,
+        "steps": result.steps,
+        "loss_first": losses[0] if losses else None,
+        "loss_last": losses[-1] if losses else None,
+    }
 
 
-def run_inference_bench(case: InferenceCase = InferenceCase(), model_config: ModelConfig = PAPER_MODEL,
-                        model: PINCoDE | None = None, seed: int = 0, quick: bool = False,
-                        trained: PINCoDE | None = None, champion: ModelConfig | None = None,
-                        progress: BenchProgress | None = None) -> dict:
+def run_inference_bench(
+    case: InferenceCase = InferenceCase(),
+    model_config: ModelConfig = PAPER_MODEL,
+    model: PINCoDE | None = None,
+    seed: int = 0,
+    quick: bool = False,
+    trained: PINCoDE | None = None,
+    champion: ModelConfig | None = None,
+    progress: BenchProgress | None = None,
+) -> dict:
     """The ``inference`` object of the benchmark JSON (DESIGN §8 keys, plus the torchcde reference and the champion).
 
     Args:
@@ -281,9 +318,13 @@ def run_inference_bench(case: InferenceCase = InferenceCase(), model_config: Mod
     reference = TorchcdeReference(model)
     others = other_solvers(model.config)
     champ = trained if trained is not None and trained.config.layout == "per_robot" else None
-    champ_source = "the given trained model" if champ is not None else (
-        f"profile {CHAMPION_PROFILE} [model]{' (quick widths 16)' if quick else ''}, "
-        "untrained weights (speed only)")
+    champ_source = (
+        "the given trained model"
+        if champ is not None
+        else (
+            f"profile {CHAMPION_PROFILE} [model]{' (quick widths 16)' if quick else ''}, untrained weights (speed only)"
+        )
+    )
     champ = (champ or PINCoDE(champion or champion_config(quick), BENCH_STATS)).eval()
     pose0, controls, _ = synthetic_inputs(case.batch, case.robots, case.horizon_s, seed)
     _plan(progress, case, precisions, list(others), support)
@@ -298,19 +339,31 @@ def run_inference_bench(case: InferenceCase = InferenceCase(), model_config: Mod
     peaks: dict[str, list[float]] = {p: [] for p in precisions}
     _probe_peaks(progress, case.peak_n, peaks)
     c = model.config
-    result: dict = {"batch": case.batch, "robots": case.robots, "horizon_s": case.horizon_s,
-                    "model": f"joint (paper): AE {c.ae_layers} x {c.ae_hidden}, latent {c.latent_size}, vector "
-                             f"field {c.field_hidden_layers} x {c.field_hidden}, RK4 at {c.step_s} s",
-                    "parameters": {"total": model.n_parameters(), "vector_field": model.n_parameters("vector_field"),
-                                   "autoencoder": model.n_parameters("autoencoder")},
-                    "flops_per_forward": flops, "threads": torch.get_num_threads(),
-                    "bf16_support": support.to_dict()}
+    result: dict = {
+        "batch": case.batch,
+        "robots": case.robots,
+        "horizon_s": case.horizon_s,
+        "model": f"joint (paper): AE {c.ae_layers} x {c.ae_hidden}, latent {c.latent_size}, vector "
+        f"field {c.field_hidden_layers} x {c.field_hidden}, RK4 at {c.step_s} s",
+        "parameters": {
+            "total": model.n_parameters(),
+            "vector_field": model.n_parameters("vector_field"),
+            "autoencoder": model.n_parameters("autoencoder"),
+        },
+        "flops_per_forward": flops,
+        "threads": torch.get_num_threads(),
+        "bf16_support": support.to_dict(),
+    }
     work = case.batch * case.robots * case.horizon_s  # robot-seconds forecast by one forward
 
     # 2. the paper-size joint model: the library (each CDE backend) beside plain torchcde, in turns
     for precision in precisions:
         result[precision] = time_joint(model, reference, others, pose0, controls, precision, case, progress)
-        for entry in [result[precision], result[precision]["torchcde"], *result[precision].get("other_solvers", {}).values()]:
+        for entry in [
+            result[precision],
+            result[precision]["torchcde"],
+            *result[precision].get("other_solvers", {}).values(),
+        ]:
             entry["robot_seconds_per_s"] = work / entry["median_s"]
             entry["flops_per_s"] = flops / entry["median_s"]
         result[precision]["solver"] = getattr(model.config, "solver", "torchcde")
@@ -318,8 +371,11 @@ def run_inference_bench(case: InferenceCase = InferenceCase(), model_config: Mod
     # 3. the champion layout at the same batch
     result["champion"] = time_champion(champ, champ_source, pose0, controls, case, progress)
     cf = result["champion"]["fp32"]
-    cf.update(robot_seconds_per_s=work / cf["median_s"], flops_per_forward=champ_flops,
-              flops_per_s=champ_flops / cf["median_s"])
+    cf.update(
+        robot_seconds_per_s=work / cf["median_s"],
+        flops_per_forward=champ_flops,
+        flops_per_s=champ_flops / cf["median_s"],
+    )
 
     # 4. the peak again (the best of both: the load on a shared machine drifts) and the fractions of it
     # (CPU seconds over threads against the bound: the figure that depends less on the wait for a core)
@@ -327,9 +383,13 @@ def run_inference_bench(case: InferenceCase = InferenceCase(), model_config: Mod
     threads = torch.get_num_threads()
     for precision in precisions:
         peak, entry = max(peaks[precision]), result[precision]
-        entry.update(matmul_peak_flops_per_s=peak, peak_fraction=entry["flops_per_s"] / peak,
-                     matmul_bound_s=flops / peak, x_matmul_bound=entry["median_s"] * peak / flops,
-                     x_matmul_bound_cpu=entry["cpu_median_s"] / threads * peak / flops)
+        entry.update(
+            matmul_peak_flops_per_s=peak,
+            peak_fraction=entry["flops_per_s"] / peak,
+            matmul_bound_s=flops / peak,
+            x_matmul_bound=entry["median_s"] * peak / flops,
+            x_matmul_bound_cpu=entry["cpu_median_s"] / threads * peak / flops,
+        )
     cf["peak_fraction"] = cf["flops_per_s"] / max(peaks["fp32"])
 
     # 5. bf16: its ADE change on trained weights, or the reason nothing bf16 ran
@@ -343,11 +403,14 @@ def run_inference_bench(case: InferenceCase = InferenceCase(), model_config: Mod
     # 6. the targets, and batch-1 latency
     fp32 = result["fp32"]
     result["targets"] = {
-        "x_torchcde_max": TARGET_X_TORCHCDE, "x_torchcde": fp32["x_torchcde"],
+        "x_torchcde_max": TARGET_X_TORCHCDE,
+        "x_torchcde": fp32["x_torchcde"],
         "x_torchcde_met": fp32["x_torchcde"] <= TARGET_X_TORCHCDE,
-        "x_matmul_bound_max": TARGET_X_MATMUL_BOUND, "x_matmul_bound": fp32["x_matmul_bound"],
+        "x_matmul_bound_max": TARGET_X_MATMUL_BOUND,
+        "x_matmul_bound": fp32["x_matmul_bound"],
         "x_matmul_bound_met": fp32["x_matmul_bound"] <= TARGET_X_MATMUL_BOUND,
-        "x_torchcde_cpu": fp32["x_torchcde_cpu"], "x_matmul_bound_cpu": fp32["x_matmul_bound_cpu"],
+        "x_torchcde_cpu": fp32["x_torchcde_cpu"],
+        "x_matmul_bound_cpu": fp32["x_matmul_bound_cpu"],
     }
     if case.latency:
         result["latency_batch1"] = batch1_latency(model_config, case.horizon_s, case.repeats, seed, progress)
@@ -355,8 +418,9 @@ def run_inference_bench(case: InferenceCase = InferenceCase(), model_config: Mod
     return result
 
 
-def _plan(progress: BenchProgress, case: InferenceCase, precisions: list[str], others: list[str],
-          support: machine.Bf16Support) -> None:
+def _plan(
+    progress: BenchProgress, case: InferenceCase, precisions: list[str], others: list[str], support: machine.Bf16Support
+) -> None:
     """Every step of :func:`run_inference_bench` in order, so that the first line already has an ETA."""
     progress.plan("count FLOPs", 2)
     progress.plan("matmul peak", 2 * len(precisions))
@@ -390,8 +454,16 @@ def _probe_peaks(progress: BenchProgress, n: int, peaks: dict[str, list[float]])
         progress.done("matmul peak", time.perf_counter() - started, note=f"{precision} {found[-1] / 1e9:.4g} GFLOP/s")
 
 
-def time_joint(model: PINCoDE, reference: TorchcdeReference, others: dict, pose0: torch.Tensor,
-               controls: torch.Tensor, precision: str, case: InferenceCase, progress: BenchProgress) -> dict:
+def time_joint(
+    model: PINCoDE,
+    reference: TorchcdeReference,
+    others: dict,
+    pose0: torch.Tensor,
+    controls: torch.Tensor,
+    precision: str,
+    case: InferenceCase,
+    progress: BenchProgress,
+) -> dict:
     """The library's forecast (its default CDE backend and ``others``) and the reference's, timed in turns.
 
     Each gets an untimed warm-up on ``case.warmup_batch`` sequences, then ``case.repeats`` timed
@@ -404,8 +476,10 @@ def time_joint(model: PINCoDE, reference: TorchcdeReference, others: dict, pose0
     default_solver = model.solver
     solvers = {"library": _TimedSolver(default_solver), **{f"library {k}": _TimedSolver(v) for k, v in others.items()}}
     outputs: dict = {}
-    fns = {f"{precision} {key}": _with_solver(model, timed, _forecast_fn(model, pose0, controls, bf16, outputs, key))
-           for key, timed in solvers.items()}
+    fns = {
+        f"{precision} {key}": _with_solver(model, timed, _forecast_fn(model, pose0, controls, bf16, outputs, key))
+        for key, timed in solvers.items()
+    }
     fns[f"{precision} torchcde"] = _forecast_fn(reference, pose0, controls, bf16, outputs, "torchcde")
     reference_solve: list[float] = []
 
@@ -421,7 +495,7 @@ def time_joint(model: PINCoDE, reference: TorchcdeReference, others: dict, pose0
             if who is model:
                 model.solver = solvers[key]
             started = time.perf_counter()
-            _forecast_fn(who, pose0[:case.warmup_batch], controls[:case.warmup_batch], bf16, {}, "-")()
+            _forecast_fn(who, pose0[: case.warmup_batch], controls[: case.warmup_batch], bf16, {}, "-")()
             progress.done(f"{precision} warm-up", time.perf_counter() - started, note=key)
         for timed in solvers.values():
             timed.seconds.clear()  # the warm-up's solve is not a timed one
@@ -433,34 +507,53 @@ def time_joint(model: PINCoDE, reference: TorchcdeReference, others: dict, pose0
     for key, timed in solvers.items():
         lib = timings[f"{precision} {key}"]
         solve = statistics.median(timed.seconds)
-        entries[key] = {**lib, "solve_median_s": solve, "x_torchcde": lib["median_s"] / ref["median_s"],
-                        "x_torchcde_min": lib["min_s"] / ref["min_s"],
-                        "x_torchcde_cpu": lib["cpu_median_s"] / ref["cpu_median_s"],
-                        "x_torchcde_solve": solve / ref["solve_median_s"],
-                        "max_difference_vs_torchcde": max_pose_difference(outputs[key].float(),
-                                                                          outputs["torchcde"].float())}
+        entries[key] = {
+            **lib,
+            "solve_median_s": solve,
+            "x_torchcde": lib["median_s"] / ref["median_s"],
+            "x_torchcde_min": lib["min_s"] / ref["min_s"],
+            "x_torchcde_cpu": lib["cpu_median_s"] / ref["cpu_median_s"],
+            "x_torchcde_solve": solve / ref["solve_median_s"],
+            "max_difference_vs_torchcde": max_pose_difference(outputs[key].float(), outputs["torchcde"].float()),
+        }
     entry = {**entries.pop("library"), "torchcde": ref}
     if entries:  # the library's other CDE backends, same model and weights
         entry["other_solvers"] = {key.split(" ", 1)[1]: value for key, value in entries.items()}
     return entry
 
 
-def time_champion(champ: PINCoDE, source: str, pose0: torch.Tensor, controls: torch.Tensor, case: InferenceCase,
-                  progress: BenchProgress) -> dict:
+def time_champion(
+    champ: PINCoDE,
+    source: str,
+    pose0: torch.Tensor,
+    controls: torch.Tensor,
+    case: InferenceCase,
+    progress: BenchProgress,
+) -> dict:
     """The champion layout's forecast at the bench's batch (fp32): ``{"layout", "source", "model", ..., "fp32":
-        {...}}``."""
+    {...}}``."""
     started = time.perf_counter()
-    _forecast_fn(champ, pose0[:case.warmup_batch], controls[:case.warmup_batch], False, {}, "-")()
+    _forecast_fn(champ, pose0[: case.warmup_batch], controls[: case.warmup_batch], False, {}, "-")()
     progress.done("champion warm-up", time.perf_counter() - started)
     name = "champion per_robot fp32"
-    timing = timed_runs({name: _forecast_fn(champ, pose0, controls, False, {}, "-")}, case.repeats,
-                        on_run=lambda n, r, of, s: progress.done(n, s, r, of))[name]
+    timing = timed_runs(
+        {name: _forecast_fn(champ, pose0, controls, False, {}, "-")},
+        case.repeats,
+        on_run=lambda n, r, of, s: progress.done(n, s, r, of),
+    )[name]
     c = champ.config
-    return {"layout": c.layout, "source": source,
-            "model": f"per_robot: AE {c.ae_layers} x {c.ae_hidden}, latent {c.latent_size}, vector field "
-                     f"{c.field_hidden_layers} x {c.field_hidden}, RK4 at {c.step_s} s, field_inputs {c.field_inputs}",
-            "solver": getattr(c, "solver", "torchcde"), "parameters": champ.n_parameters(),
-            "batch": pose0.shape[0], "robots": pose0.shape[1], "horizon_s": controls.shape[2] - 1, "fp32": timing}
+    return {
+        "layout": c.layout,
+        "source": source,
+        "model": f"per_robot: AE {c.ae_layers} x {c.ae_hidden}, latent {c.latent_size}, vector field "
+        f"{c.field_hidden_layers} x {c.field_hidden}, RK4 at {c.step_s} s, field_inputs {c.field_inputs}",
+        "solver": getattr(c, "solver", "torchcde"),
+        "parameters": champ.n_parameters(),
+        "batch": pose0.shape[0],
+        "robots": pose0.shape[1],
+        "horizon_s": controls.shape[2] - 1,
+        "fp32": timing,
+    }
 
 
 def bf16_ade_change(trained: PINCoDE | None, case: InferenceCase, seed: int = 0, quick: bool = False) -> dict:
@@ -477,12 +570,18 @@ def bf16_ade_change(trained: PINCoDE | None, case: InferenceCase, seed: int = 0,
         config = champion_config(quick)
         model, info = train_briefly(config, case.train_s, case.robots, min(case.horizon_s, 30), seed=seed)
         losses = "" if info["loss_first"] is None else f", loss {info['loss_first']:.3g} -> {info['loss_last']:.3g}"
-        described = (f"trained in the bench: profile {CHAMPION_PROFILE} [model]{' (quick widths)' if quick else ''}, "
-                     f"{info['steps']} steps in {info['seconds']:.0f} s on synthetic windows{losses} "
-                     "(a stand-in; --model MODEL_DIR measures the demo's champion)")
+        described = (
+            f"trained in the bench: profile {CHAMPION_PROFILE} [model]{' (quick widths)' if quick else ''}, "
+            f"{info['steps']} steps in {info['seconds']:.0f} s on synthetic windows{losses} "
+            "(a stand-in; --model MODEL_DIR measures the demo's champion)"
+        )
     else:
-        return {"ade_fp32_m": None, "ade_bf16_m": None, "ade_change": None,
-                "ade_model": "needs trained weights: pass --model MODEL_DIR or --train-seconds > 0"}
+        return {
+            "ade_fp32_m": None,
+            "ade_bf16_m": None,
+            "ade_change": None,
+            "ade_model": "needs trained weights: pass --model MODEL_DIR or --train-seconds > 0",
+        }
     robots = model.config.n_robots if model.config.layout == "joint" else case.robots
     pose0, controls, truth = synthetic_inputs(case.ade_batch, robots, case.horizon_s, seed + 1)
     preds = {}
@@ -490,12 +589,18 @@ def bf16_ade_change(trained: PINCoDE | None, case: InferenceCase, seed: int = 0,
         with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16"):
             preds[precision] = model.forecast(pose0, controls, 1.0, **standing_history(model, pose0)).float()
     ade32, ade16 = ade(preds["fp32"], truth), ade(preds["bf16"], truth)
-    return {"ade_fp32_m": ade32, "ade_bf16_m": ade16, "ade_change": abs(ade16 - ade32) / ade32 if ade32 > 0 else 0.0,
-            "ade_model": described, "ade_windows": f"{case.ade_batch} synthetic unicycle windows of {case.horizon_s} s"}
+    return {
+        "ade_fp32_m": ade32,
+        "ade_bf16_m": ade16,
+        "ade_change": abs(ade16 - ade32) / ade32 if ade32 > 0 else 0.0,
+        "ade_model": described,
+        "ade_windows": f"{case.ade_batch} synthetic unicycle windows of {case.horizon_s} s",
+    }
 
 
-def batch1_latency(model_config: ModelConfig, horizon_s: int, repeats: int, seed: int = 0,
-                   progress: BenchProgress | None = None) -> dict:
+def batch1_latency(
+    model_config: ModelConfig, horizon_s: int, repeats: int, seed: int = 0, progress: BenchProgress | None = None
+) -> dict:
     """Seconds for one forecast request: 10 robots (joint) and 100 robots (per_robot; joint by groups)."""
     joint = PINCoDE(replace(model_config, layout="joint", n_robots=10), BENCH_STATS).eval()
     per_robot = PINCoDE(replace(model_config, layout="per_robot", latent_per_robot=4, n_robots=10), BENCH_STATS).eval()
@@ -518,7 +623,10 @@ def batch1_latency(model_config: ModelConfig, horizon_s: int, repeats: int, seed
             started = time.perf_counter()
             entry[key] = median_seconds(fn, repeats)["median_s"]
             if progress is not None:
-                progress.done("batch-1 latency", time.perf_counter() - started,
-                              note=f"{robots} robots {key[:-2]}: median {entry[key]:.3g} s")
+                progress.done(
+                    "batch-1 latency",
+                    time.perf_counter() - started,
+                    note=f"{robots} robots {key[:-2]}: median {entry[key]:.3g} s",
+                )
         out[str(robots)] = {**entry, "groups": grouping.n_groups}
     return out

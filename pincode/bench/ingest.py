@@ -18,8 +18,9 @@ from pincode.bench.child import emit, run_child, usage
 from pincode.lake.config import IngestConfig
 
 
-def bench_ingest(source: str | Path, lake: str | Path, config: IngestConfig | None = None,
-                 timeout_s: float = 7200.0) -> dict:
+def bench_ingest(
+    source: str | Path, lake: str | Path, config: IngestConfig | None = None, timeout_s: float = 7200.0
+) -> dict:
     """Ingest ``source`` into ``lake`` in a child process; returns its measurements.
 
     Returns:
@@ -39,15 +40,26 @@ def _main(argv: list[str]) -> None:
     from pincode.lake.ingest import ingest
 
     source, lake = argv[0], argv[1]
-    config = IngestConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(argv[2]).items()}) \
-        if len(argv) > 2 else IngestConfig()
+    config = (
+        IngestConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(argv[2]).items()})
+        if len(argv) > 2
+        else IngestConfig()
+    )
     summary = ingest(source, lake, config)
     seconds = dict(summary.seconds)
     rows = summary.rows_in
     rates = {k: (rows / s if s > 0 else None) for k, s in seconds.items() if k != "hash"}
-    emit({"rows_in": rows, "rows_kept": summary.rows_kept, "days": len(summary.days_published),
-          "seconds": seconds, "rows_per_s": rates, **usage(),
-          **usage(children=True, prefix="workers_")})   # the publish workers, once they are joined
+    emit(
+        {
+            "rows_in": rows,
+            "rows_kept": summary.rows_kept,
+            "days": len(summary.days_published),
+            "seconds": seconds,
+            "rows_per_s": rates,
+            **usage(),
+            **usage(children=True, prefix="workers_"),
+        }
+    )  # the publish workers, once they are joined
 
 
 if __name__ == "__main__":

@@ -19,7 +19,17 @@ import torch
 CPUINFO = Path("/proc/cpuinfo")
 BF16_FLAGS = ("amx_bf16", "avx512_bf16")
 """CPU flags (as /proc/cpuinfo names them) of native bf16 arithmetic; one of them is enough."""
-REPORTED_FLAGS = ("avx2", "fma", "avx512f", "avx512_bf16", "avx512_vnni", "avx_vnni", "amx_tile", "amx_bf16", "amx_int8")
+REPORTED_FLAGS = (
+    "avx2",
+    "fma",
+    "avx512f",
+    "avx512_bf16",
+    "avx512_vnni",
+    "avx_vnni",
+    "amx_tile",
+    "amx_bf16",
+    "amx_int8",
+)
 """The SIMD flags quoted beside a figure (what decides the matmul peak of each precision)."""
 
 
@@ -72,7 +82,9 @@ def bf16_support(flags: frozenset[str] | set[str] | None = None) -> Bf16Support:
         flags = cpu_flags()
     needs = "/".join(BF16_FLAGS)
     if flags is None:
-        return Bf16Support(False, (), f"unsupported on this CPU (its flags could not be read from {CPUINFO}; need {needs})")
+        return Bf16Support(
+            False, (), f"unsupported on this CPU (its flags could not be read from {CPUINFO}; need {needs})"
+        )
     found = tuple(f for f in BF16_FLAGS if f in flags)
     if not found:
         return Bf16Support(False, (), f"unsupported on this CPU (no {needs} flag)")

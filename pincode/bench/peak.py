@@ -17,8 +17,9 @@ import torch
 from pincode.bench.machine import bf16_support
 
 
-def matmul_flops_per_s(n: int = 2048, dtype: torch.dtype = torch.float32, repeats: int = 5,
-                       device: str = "cpu") -> float:
+def matmul_flops_per_s(
+    n: int = 2048, dtype: torch.dtype = torch.float32, repeats: int = 5, device: str = "cpu"
+) -> float:
     """Best achieved FLOP/s of an ``n x n`` matmul in ``dtype`` over ``repeats`` timed runs.
 
     Raises:

@@ -105,8 +105,10 @@ def raw_scan_seconds(folder: Path) -> float:
     con = connect()
     glob = sql_string_literal(folder / "**" / "*.parquet")
     started = time.monotonic()
-    con.sql(f"select count(*), sum(x), sum(y), sum(theta), sum(v), sum(omega), count(distinct robot_id), "
-            f"max(ts) from read_parquet({glob})").fetchall()
+    con.sql(
+        f"select count(*), sum(x), sum(y), sum(theta), sum(v), sum(omega), count(distinct robot_id), "
+        f"max(ts) from read_parquet({glob})"
+    ).fetchall()
     return time.monotonic() - started
 
 
@@ -131,8 +133,7 @@ def growth_exponents(cases: list[dict], cost=lambda case: case["total_s"]) -> di
     ``days`` fits the cases of one fleet size (time vs days), ``robots`` those of one day count;
     groups with fewer than two sizes are left out.
     """
-    out: dict = {"all": growth_exponent([c["rows"] for c in cases], [cost(c) for c in cases]),
-                 "days": {}, "robots": {}}
+    out: dict = {"all": growth_exponent([c["rows"] for c in cases], [cost(c) for c in cases]), "days": {}, "robots": {}}
     for key, other in (("days", "robots"), ("robots", "days")):
         for value in sorted({c[other] for c in cases}):
             group = [c for c in cases if c[other] == value]
@@ -175,29 +176,48 @@ def _steps(logs: Path, lake: Path, datasets: Path, ingest_config: IngestConfig, 
     seconds = {f"ingest_{k}": v for k, v in ingest["seconds"].items() if k != "total"}
     seconds.update({f"dataset_{k}": v for k, v in build["seconds"].items() if k != "total"})
     stages = {"ingest": ingest["seconds"]["total"], "dataset": build["seconds"]["total"]}
-    return {"ingest": ingest, "build": build, "seconds": seconds, "stage_s": stages, "total_s": sum(stages.values()),
-            "tree_cpu_s": {"ingest": cpu1 - cpu0, "dataset": cpu2 - cpu1}}
+    return {
+        "ingest": ingest,
+        "build": build,
+        "seconds": seconds,
+        "stage_s": stages,
+        "total_s": sum(stages.values()),
+        "tree_cpu_s": {"ingest": cpu1 - cpu0, "dataset": cpu2 - cpu1},
+    }
 
 
-def run_case(days: int, robots: int, workdir: Path, dataset_config: DatasetConfig, source: str = "simulate",
-             workers: int = 2) -> dict:
+def run_case(
+    days: int, robots: int, workdir: Path, dataset_config: DatasetConfig, source: str = "simulate", workers: int = 2
+) -> dict:
     """One ``pipeline.cases`` entry: generate (or reuse) the logs, scan, ingest and build ``days x robots``;
     with ``workers > 1`` the same again with that many worker processes (the entry's ``parallel``)."""
-    root = Path(workdir) / f"pipeline-{days}d-{robots}r" if source == "simulate" else \
-        Path(workdir) / f"pipeline-{source}-{days}d-{robots}r"
+    root = (
+        Path(workdir) / f"pipeline-{days}d-{robots}r"
+        if source == "simulate"
+        else Path(workdir) / f"pipeline-{source}-{days}d-{robots}r"
+    )
     simulate_s, reused = cached_source(root / "logs", days, robots, source=source)
     scan_s = raw_scan_seconds(root / "logs" / "poses")
     run = _steps(root / "logs" / "poses", root / "lake", root / "datasets", IngestConfig(), dataset_config)
     ingest, build, total = run["ingest"], run["build"], run["total_s"]
     rows = int(ingest["rows_in"])
     case = {
-        "days": days, "robots": robots, "rows": rows, "seconds": run["seconds"], "stage_s": run["stage_s"],
-        "total_s": total, "cpu_s": {"ingest": ingest.get("cpu_s"), "dataset": build.get("cpu_s")},
+        "days": days,
+        "robots": robots,
+        "rows": rows,
+        "seconds": run["seconds"],
+        "stage_s": run["stage_s"],
+        "total_s": total,
+        "cpu_s": {"ingest": ingest.get("cpu_s"), "dataset": build.get("cpu_s")},
         "rows_per_s": rows / total if total > 0 else math.nan,
         "peak_rss_mb": max(ingest["peak_rss_mb"], build["peak_rss_mb"]),
         "peak_rss_mb_by_step": {"ingest": ingest["peak_rss_mb"], "dataset": build["peak_rss_mb"]},
-        "raw_scan_s": scan_s, "raw_scan_rows_per_s": rows / scan_s if scan_s > 0 else math.nan,
-        "source": source, "simulate_s": simulate_s, "simulate_reused": reused, "windows": build["windows"],
+        "raw_scan_s": scan_s,
+        "raw_scan_rows_per_s": rows / scan_s if scan_s > 0 else math.nan,
+        "source": source,
+        "simulate_s": simulate_s,
+        "simulate_reused": reused,
+        "windows": build["windows"],
     }
     if workers > 1:
         case["parallel"] = parallel_case(root, dataset_config, workers, run, lake_content_hash(root / "lake"))
@@ -215,22 +235,38 @@ def parallel_case(root: Path, dataset_config: DatasetConfig, workers: int, seria
     ``ingest_workers_peak_rss_mb``), "speedup" (serial total / parallel total), "same_content_hash",
     "same_dataset_id", "dataset_id"}``.
     """
-    run = _steps(root / "logs" / "poses", root / "lake", root / "datasets",
-                 IngestConfig(workers=workers), dataclasses.replace(dataset_config, workers=workers))
+    run = _steps(
+        root / "logs" / "poses",
+        root / "lake",
+        root / "datasets",
+        IngestConfig(workers=workers),
+        dataclasses.replace(dataset_config, workers=workers),
+    )
     ingest, build = run["ingest"], run["build"]
     return {
-        "workers": workers, "seconds": run["seconds"], "stage_s": run["stage_s"], "total_s": run["total_s"],
+        "workers": workers,
+        "seconds": run["seconds"],
+        "stage_s": run["stage_s"],
+        "total_s": run["total_s"],
         "cpu_s": run["tree_cpu_s"],
         "peak_rss_mb_by_step": {"ingest": ingest["peak_rss_mb"], "dataset": build["peak_rss_mb"]},
         "ingest_workers_peak_rss_mb": ingest.get("workers_peak_rss_mb"),
         "speedup": serial["total_s"] / run["total_s"] if run["total_s"] > 0 else math.nan,
         "same_content_hash": lake_content_hash(root / "lake") == serial_hash,
-        "same_dataset_id": build["id"] == serial["build"]["id"], "dataset_id": build["id"],
+        "same_dataset_id": build["id"] == serial["build"]["id"],
+        "dataset_id": build["id"],
     }
 
 
-def run_pipeline_bench(days_list: list[int], robots_list: list[int], workdir: Path, quick: bool = False,
-                       source: str = "simulate", progress: BenchProgress | None = None, workers: int = 2) -> dict:
+def run_pipeline_bench(
+    days_list: list[int],
+    robots_list: list[int],
+    workdir: Path,
+    quick: bool = False,
+    source: str = "simulate",
+    progress: BenchProgress | None = None,
+    workers: int = 2,
+) -> dict:
     """The ``pipeline`` object of the benchmark JSON (DESIGN §8); ``source`` is one of :data:`SOURCES`.
 
     ``workers > 1``: each case also runs with that many worker processes (its ``parallel`` object);
@@ -252,14 +288,24 @@ def run_pipeline_bench(days_list: list[int], robots_list: list[int], workdir: Pa
         started = time.perf_counter()
         cases.append(run_case(days, robots, workdir, dataset_config, source, workers=workers))
         parallel = cases[-1].get("parallel")
-        note = f"({cases[-1]['rows']:,} rows" + (f"; serial {cases[-1]['total_s']:.1f} s, {workers} workers "
-                                                 f"{parallel['total_s']:.1f} s)" if parallel else ")")
+        note = f"({cases[-1]['rows']:,} rows" + (
+            f"; serial {cases[-1]['total_s']:.1f} s, {workers} workers {parallel['total_s']:.1f} s)"
+            if parallel
+            else ")"
+        )
         progress.done(f"{days} d x {robots} robots", time.perf_counter() - started, note=note)
     exponents = growth_exponents(cases)
     with_cpu = [c for c in cases if _cpu_total(c) is not None]
     cpu_exponents = growth_exponents(with_cpu, _cpu_total) if len(with_cpu) == len(cases) and cases else None
-    return {"cases": cases, "growth_exponent": exponents["all"], "growth_exponents": exponents,
-            "cpu_growth_exponents": cpu_exponents, "quick": quick, "source": source, "workers": workers}
+    return {
+        "cases": cases,
+        "growth_exponent": exponents["all"],
+        "growth_exponents": exponents,
+        "cpu_growth_exponents": cpu_exponents,
+        "quick": quick,
+        "source": source,
+        "workers": workers,
+    }
 
 
 def _main(argv: list[str] | None = None) -> None:
@@ -279,9 +325,17 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--workers", type=int, default=2, help="worker processes of the parallel run (1: serial only)")
     args = parser.parse_args(argv)
-    out = {"machine": machine_info(), "pipeline": run_pipeline_bench(
-        [int(d) for d in args.days.split(",")], [int(r) for r in args.robots.split(",")], args.workdir,
-        source=args.source, workers=args.workers, progress=BenchProgress("bench pipeline"))}
+    out = {
+        "machine": machine_info(),
+        "pipeline": run_pipeline_bench(
+            [int(d) for d in args.days.split(",")],
+            [int(r) for r in args.robots.split(",")],
+            args.workdir,
+            source=args.source,
+            workers=args.workers,
+            progress=BenchProgress("bench pipeline"),
+        ),
+    }
     print(format_tables(out))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

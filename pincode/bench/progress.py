@@ -73,7 +73,8 @@ class BenchProgress:
         which = f"repeat {repeat}/{of} " if repeat is not None and of is not None else ""
         eta = self.eta_s()
         tail = f"{format_seconds(time.monotonic() - self.started)} elapsed" + (
-            f", ETA {format_seconds(eta)}" if eta is not None and eta > 0 else ", done" if eta == 0 else "")
+            f", ETA {format_seconds(eta)}" if eta is not None and eta > 0 else ", done" if eta == 0 else ""
+        )
         extra = f" {note}" if note else ""
         self._emit(f"{self.bench} [{position}/{len(self.steps)}] {name}: {which}{seconds:.3g} s{extra} | {tail}")
 

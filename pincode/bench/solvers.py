@@ -23,8 +23,9 @@ from pincode.model.pincode_model import PINCoDE
 from pincode.train.objectives import ForecastObjective
 
 
-def solver_step_times(profile: str = "demo", batch: int = 32, horizon_s: int = 60, repeats: int = 5,
-                      config: ModelConfig | None = None) -> dict[str, dict[str, float]]:
+def solver_step_times(
+    profile: str = "demo", batch: int = 32, horizon_s: int = 60, repeats: int = 5, config: ModelConfig | None = None
+) -> dict[str, dict[str, float]]:
     """``{solver: {"median_s", "windows_per_s", "loss", "speedup"}}`` of one training step per backend."""
     base = config or load_section(profile, "model", ModelConfig)
     pose0, controls, truth = synthetic_inputs(batch, base.n_robots, horizon_s)
@@ -48,12 +49,19 @@ def solver_step_times(profile: str = "demo", batch: int = 32, horizon_s: int = 6
     seconds: dict[str, list[float]] = {s: [] for s in SOLVERS}
     losses: dict[str, float] = {}
     for r in range(repeats):
-        for solver in (SOLVERS if r % 2 == 0 else SOLVERS[::-1]):
+        for solver in SOLVERS if r % 2 == 0 else SOLVERS[::-1]:
             dt, losses[solver] = step(solver)
             seconds[solver].append(dt)
     medians = {s: sorted(v)[len(v) // 2] for s, v in seconds.items()}
-    return {s: {"median_s": medians[s], "windows_per_s": batch / medians[s], "loss": losses[s],
-                "speedup": medians["torchcde"] / medians[s]} for s in SOLVERS}
+    return {
+        s: {
+            "median_s": medians[s],
+            "windows_per_s": batch / medians[s],
+            "loss": losses[s],
+            "speedup": medians["torchcde"] / medians[s],
+        }
+        for s in SOLVERS
+    }
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -67,8 +75,10 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(args.threads)
     result = solver_step_times(args.profile, args.batch, args.horizon, args.repeats)
     for solver, row in result.items():
-        print(f"{solver:10s} {row['median_s']:.3f} s/step  {row['windows_per_s']:.1f} windows/s  "
-              f"loss {row['loss']:.6f}  speedup {row['speedup']:.2f}x")
+        print(
+            f"{solver:10s} {row['median_s']:.3f} s/step  {row['windows_per_s']:.1f} windows/s  "
+            f"loss {row['loss']:.6f}  speedup {row['speedup']:.2f}x"
+        )
 
 
 if __name__ == "__main__":  # pragma: no cover

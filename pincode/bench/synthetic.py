@@ -38,17 +38,26 @@ def write_landing_files(out: str | Path, days: int, robots: int, start: str = "2
         theta = np.cumsum(omega, axis=0)
         x = np.cumsum(v * np.cos(theta), axis=0)
         y = np.cumsum(v * np.sin(theta), axis=0)
-        rows = {"robot_id": np.broadcast_to(ids, (n, robots)).ravel(), "ts": t.ravel(), "x": x.ravel(),
-                "y": y.ravel(), "theta": theta.ravel(), "v": v.ravel(), "omega": omega.ravel()}
+        rows = {
+            "robot_id": np.broadcast_to(ids, (n, robots)).ravel(),
+            "ts": t.ravel(),
+            "x": x.ravel(),
+            "y": y.ravel(),
+            "theta": theta.ravel(),
+            "v": v.ravel(),
+            "omega": omega.ravel(),
+        }
         dup = rng.random(n * robots) < 0.004
         bad = rng.random(n * robots) < 2e-4
         rows["x"][bad] = np.nan
         order = np.concatenate([np.arange(n * robots), np.flatnonzero(dup)])
-        table = pa.table({
-            "robot_id": pa.array(rows["robot_id"][order], pa.string()),
-            "ts": pa.array((rows["ts"][order] * 1e6).astype(np.int64), pa.timestamp("us", tz="UTC")),
-            **{c: pa.array(rows[c][order], pa.float64()) for c in ("x", "y", "theta", "v", "omega")},
-        })
+        table = pa.table(
+            {
+                "robot_id": pa.array(rows["robot_id"][order], pa.string()),
+                "ts": pa.array((rows["ts"][order] * 1e6).astype(np.int64), pa.timestamp("us", tz="UTC")),
+                **{c: pa.array(rows[c][order], pa.float64()) for c in ("x", "y", "theta", "v", "omega")},
+            }
+        )
         pq.write_table(table, out / f"poses_{day.isoformat()}.parquet", compression="zstd")
         total += table.num_rows
     return total

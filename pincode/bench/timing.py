@@ -39,8 +39,9 @@ def median_seconds(fn: Callable[[], object], repeats: int = 3, warmup: int = 1) 
     return summary(times)
 
 
-def timed_runs(fns: Mapping[str, Callable[[], object]], repeats: int = 3,
-               on_run: OnRun | None = None) -> dict[str, dict[str, float]]:
+def timed_runs(
+    fns: Mapping[str, Callable[[], object]], repeats: int = 3, on_run: OnRun | None = None
+) -> dict[str, dict[str, float]]:
     """Time every function of ``fns`` ``repeats`` times, in turns (reversed every other round); no warm-up.
 
     Returns:

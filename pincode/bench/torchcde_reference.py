@@ -59,9 +59,11 @@ class TorchcdeReference:
     def __init__(self, model: nn.Module) -> None:
         config = model.config
         if config.layout != "joint" or config.uses_joint_unicycle_prior or not config.controls:
-            raise ValueError("TorchcdeReference: only the joint layout with controls and without the fleet unicycle "
-                             f"prior (the paper's model); got layout={config.layout!r}, "
-                             f"joint_unicycle_prior={config.joint_unicycle_prior}, controls={config.controls}")
+            raise ValueError(
+                "TorchcdeReference: only the joint layout with controls and without the fleet unicycle "
+                f"prior (the paper's model); got layout={config.layout!r}, "
+                f"joint_unicycle_prior={config.joint_unicycle_prior}, controls={config.controls}"
+            )
         self.robots = config.n_robots
         self.latent = config.latent_size
         self.channels = 1 + 2 * config.n_robots
@@ -70,21 +72,25 @@ class TorchcdeReference:
         self.x_mean, self.y_mean, self.pos_std = stats.x_mean, stats.y_mean, stats.pos_std
         self.encoder = copy.deepcopy(model.autoencoder.encoder).eval()
         self.decoder = copy.deepcopy(model.autoencoder.decoder).eval()
-        self.field = ReferenceField(copy.deepcopy(model.vector_field.net).eval(), self.latent, self.channels,
-                                    config.field_scale)
+        self.field = ReferenceField(
+            copy.deepcopy(model.vector_field.net).eval(), self.latent, self.channels, config.field_scale
+        )
         self.last_seconds: dict[str, float] = {}
 
     def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
         """``(B, R, 3)`` poses at t = 0 and ``(B, R, T, 2)`` controls -> ``(B, R, T, 3)`` poses."""
         if initial_pose.shape[1] != self.robots or controls.shape[:2] != initial_pose.shape[:2]:
-            raise ValueError(f"TorchcdeReference: expected (B, {self.robots}, 3) poses and (B, {self.robots}, T, 2) "
-                             f"controls, got {tuple(initial_pose.shape)} and {tuple(controls.shape)}")
+            raise ValueError(
+                f"TorchcdeReference: expected (B, {self.robots}, 3) poses and (B, {self.robots}, T, 2) "
+                f"controls, got {tuple(initial_pose.shape)} and {tuple(controls.shape)}"
+            )
         clock = time.perf_counter()
         seconds = {}
         b, r, t, _ = controls.shape
         x, y, th = initial_pose.float().unbind(-1)
-        features = torch.stack(((x - self.x_mean) / self.pos_std, (y - self.y_mean) / self.pos_std,
-                                torch.cos(th), torch.sin(th)), dim=-1).reshape(b, 4 * r)
+        features = torch.stack(
+            ((x - self.x_mean) / self.pos_std, (y - self.y_mean) / self.pos_std, torch.cos(th), torch.sin(th)), dim=-1
+        ).reshape(b, 4 * r)
         z0 = self.encoder(features)
         seconds["encode"], clock = time.perf_counter() - clock, time.perf_counter()
 
@@ -92,19 +98,31 @@ class TorchcdeReference:
         c = controls.float()
         increments = (c[:, :, :-1] + c[:, :, 1:]) * (0.5 * dt_s) / torch.tensor([self.pos_std, 1.0])
         integrals = torch.cat((torch.zeros(b, r, 1, 2), torch.cumsum(increments, dim=2)), dim=2)  # (B, R, T, 2)
-        path = torch.cat(((times / self.time_scale_s).expand(b, t).unsqueeze(-1),
-                          integrals.permute(0, 2, 1, 3).reshape(b, t, 2 * r)), dim=-1)  # (B, T, 1 + 2R)
+        path = torch.cat(
+            (
+                (times / self.time_scale_s).expand(b, t).unsqueeze(-1),
+                integrals.permute(0, 2, 1, 3).reshape(b, t, 2 * r),
+            ),
+            dim=-1,
+        )  # (B, T, 1 + 2R)
         coeffs = torchcde.hermite_cubic_coefficients_with_backward_differences(path, t=times)
         spline = torchcde.CubicSpline(coeffs, t=times)
         seconds["path"], clock = time.perf_counter() - clock, time.perf_counter()
 
-        z = torchcde.cdeint(X=spline, func=self.field, z0=z0, t=times, adjoint=False, method="rk4",
-                            options={"step_size": self.step_s})  # (B, T, L)
+        z = torchcde.cdeint(
+            X=spline, func=self.field, z0=z0, t=times, adjoint=False, method="rk4", options={"step_size": self.step_s}
+        )  # (B, T, L)
         seconds["solve"], clock = time.perf_counter() - clock, time.perf_counter()
 
         out = self.decoder(z).float().view(b, t, r, 4)
-        poses = torch.stack((out[..., 0] * self.pos_std + self.x_mean, out[..., 1] * self.pos_std + self.y_mean,
-                             torch.atan2(out[..., 3], out[..., 2])), dim=-1)
+        poses = torch.stack(
+            (
+                out[..., 0] * self.pos_std + self.x_mean,
+                out[..., 1] * self.pos_std + self.y_mean,
+                torch.atan2(out[..., 3], out[..., 2]),
+            ),
+            dim=-1,
+        )
         seconds["decode"] = time.perf_counter() - clock
         self.last_seconds = seconds
         return poses.permute(0, 2, 1, 3)

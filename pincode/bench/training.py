@@ -34,8 +34,9 @@ from pincode.train.loop import train_loop
 from pincode.train.objectives import ForecastObjective
 
 
-def windows_per_s(profile: str, horizon_s: int, precision: str, steps: int, batch: int, quick: bool = False,
-                  layout: str | None = None) -> float:
+def windows_per_s(
+    profile: str, horizon_s: int, precision: str, steps: int, batch: int, quick: bool = False, layout: str | None = None
+) -> float:
     """Windows per second over ``steps`` optimisation steps of the profile's model (this process's group).
 
     ``layout`` (``joint`` or ``per_robot``) replaces the profile's ``model.layout`` when given.
@@ -55,9 +56,16 @@ def windows_per_s(profile: str, horizon_s: int, precision: str, steps: int, batc
     return result.windows / result.seconds
 
 
-def run_training_bench(profile: str = "bench", horizons_s: tuple[int, ...] = (60, 240), steps: int = 3,
-                       batch: int = 64, quick: bool = False, repeats: int = 1, layout: str | None = None,
-                       progress: BenchProgress | None = None) -> dict:
+def run_training_bench(
+    profile: str = "bench",
+    horizons_s: tuple[int, ...] = (60, 240),
+    steps: int = 3,
+    batch: int = 64,
+    quick: bool = False,
+    repeats: int = 1,
+    layout: str | None = None,
+    progress: BenchProgress | None = None,
+) -> dict:
     """The ``training`` object of the benchmark JSON: windows/s per horizon and precision, and DDP with 2 processes.
 
     ``layout`` replaces the profile's ``model.layout`` (None: the profile's). ``progress`` gets a
@@ -78,24 +86,47 @@ def run_training_bench(profile: str = "bench", horizons_s: tuple[int, ...] = (60
             for repeat in range(1, repeats + 1):
                 started = time.perf_counter()
                 rates.append(windows_per_s(profile, horizon, precision, steps, batch, quick, layout))
-                progress.done(f"{horizon} s {precision}", time.perf_counter() - started, repeat, repeats,
-                              note=f"{rates[-1]:.3g} windows/s")
+                progress.done(
+                    f"{horizon} s {precision}",
+                    time.perf_counter() - started,
+                    repeat,
+                    repeats,
+                    note=f"{rates[-1]:.3g} windows/s",
+                )
             per_horizon[str(horizon)][precision] = max(rates)
     first = str(horizons_s[0])
     started = time.perf_counter()
     ddp = ddp_windows_per_s(profile, horizons_s[0], steps, batch, quick, layout)
     progress.done(f"{horizons_s[0]} s DDP 2 processes", time.perf_counter() - started, note=f"{ddp:.3g} windows/s")
     used = layout or load_section(profile, "model", ModelConfig).layout
-    return {"profile": profile, "layout": used, "batch": batch, "steps": steps, "by_horizon_s": per_horizon,
-            "windows_per_s": {"fp32": per_horizon[first]["fp32"], "bf16": per_horizon[first]["bf16"], "ddp2": ddp},
-            "windows_per_s_horizon_s": horizons_s[0]}
+    return {
+        "profile": profile,
+        "layout": used,
+        "batch": batch,
+        "steps": steps,
+        "by_horizon_s": per_horizon,
+        "windows_per_s": {"fp32": per_horizon[first]["fp32"], "bf16": per_horizon[first]["bf16"], "ddp2": ddp},
+        "windows_per_s_horizon_s": horizons_s[0],
+    }
 
 
-def ddp_windows_per_s(profile: str, horizon_s: int, steps: int, batch: int, quick: bool = False,
-                      layout: str | None = None) -> float:
+def ddp_windows_per_s(
+    profile: str, horizon_s: int, steps: int, batch: int, quick: bool = False, layout: str | None = None
+) -> float:
     """Windows/s of the same loop under ``torchrun --nproc_per_node 2`` (1 thread per process)."""
-    args = ["--standalone", "--nproc_per_node", "2", "-m", "pincode.bench.training", profile, str(horizon_s),
-            str(steps), str(batch), "1" if quick else "0", layout or ""]
+    args = [
+        "--standalone",
+        "--nproc_per_node",
+        "2",
+        "-m",
+        "pincode.bench.training",
+        profile,
+        str(horizon_s),
+        str(steps),
+        str(batch),
+        "1" if quick else "0",
+        layout or "",
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     return float(run_child("torch.distributed.run", args, "DDP benchmark", 1800, env=env)["windows_per_s"])
 

@@ -26,27 +26,59 @@ def command() -> None:
 
 
 _FIGURE_OPTIONS = [
-    click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the figures as JSON here."),
-    click.option("--quick", is_flag=True, help="Tiny cases that run in seconds (checks that the bench works; not figures to report)."),
+    click.option(
+        "--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the figures as JSON here."
+    ),
+    click.option(
+        "--quick",
+        is_flag=True,
+        help="Tiny cases that run in seconds (checks that the bench works; not figures to report).",
+    ),
     click.option("--batch", type=int, default=None, help="inference: sequences per forward pass (default 2048)."),
     click.option("--horizon", "horizon_s", type=int, default=None, help="inference: seconds forecast (default 60)."),
-    click.option("--model", "model_dir", type=click.Path(exists=True, file_okay=False, path_type=Path), default=None,
-                 help="inference: a trained model folder (e.g. the demo's champion) for the bf16 ADE change; "
-                      "a per_robot one is also the champion timed."),
-    click.option("--train-seconds", type=float, default=None,
-                 help="inference: without --model, seconds to train a model here for the bf16 ADE change "
-                      "(default 20; 0: none). Only where the CPU has native bf16."),
+    click.option(
+        "--model",
+        "model_dir",
+        type=click.Path(exists=True, file_okay=False, path_type=Path),
+        default=None,
+        help="inference: a trained model folder (e.g. the demo's champion) for the bf16 ADE change; "
+        "a per_robot one is also the champion timed.",
+    ),
+    click.option(
+        "--train-seconds",
+        type=float,
+        default=None,
+        help="inference: without --model, seconds to train a model here for the bf16 ADE change "
+        "(default 20; 0: none). Only where the CPU has native bf16.",
+    ),
     click.option("--repeats", type=int, default=None, help="Timed repeats after one warm-up (default 3)."),
     click.option("--threads", type=int, default=None, help="torch intra-op threads (default: torch's choice)."),
-    click.option("--workdir", type=click.Path(file_okay=False, path_type=Path), default=None,
-                 help="pipeline: where the simulated lakes are written (default a temporary folder)."),
+    click.option(
+        "--workdir",
+        type=click.Path(file_okay=False, path_type=Path),
+        default=None,
+        help="pipeline: where the simulated lakes are written (default a temporary folder).",
+    ),
     click.option("--days", "days_list", default=None, help="pipeline: comma-separated day counts (default 1,3,7)."),
-    click.option("--robots", "robots_list", default=None, help="pipeline: comma-separated fleet sizes (default 10,100)."),
-    click.option("--source", type=click.Choice(["simulate", "synthetic"]), default="simulate", show_default=True,
-                 help="pipeline: pose logs from `pincode simulate` or the fast synthetic writer (large fleets)."),
-    click.option("--profile", default="bench", show_default=True, help="training: the profile whose [model] is trained."),
-    click.option("--layout", type=click.Choice(["joint", "per_robot"]), default=None,
-                 help="training: model layout (default: the profile's)."),
+    click.option(
+        "--robots", "robots_list", default=None, help="pipeline: comma-separated fleet sizes (default 10,100)."
+    ),
+    click.option(
+        "--source",
+        type=click.Choice(["simulate", "synthetic"]),
+        default="simulate",
+        show_default=True,
+        help="pipeline: pose logs from `pincode simulate` or the fast synthetic writer (large fleets).",
+    ),
+    click.option(
+        "--profile", default="bench", show_default=True, help="training: the profile whose [model] is trained."
+    ),
+    click.option(
+        "--layout",
+        type=click.Choice(["joint", "per_robot"]),
+        default=None,
+        help="training: model layout (default: the profile's).",
+    ),
 ]
 """The options of ``inference``, ``pipeline``, ``training`` and ``all``, in help order (each kind reads its own)."""
 
@@ -61,18 +93,32 @@ FIGURES_HELP = {
 
 def _figures_command(kind: str) -> click.Command:
     """``pincode bench KIND`` for KIND in :data:`KINDS`: :func:`_figures` with :data:`_FIGURE_OPTIONS`."""
+
     def run(**options) -> None:
         _figures(kind, **options)
 
-    for option in reversed(_FIGURE_OPTIONS):   # click lists the options in decorator order
+    for option in reversed(_FIGURE_OPTIONS):  # click lists the options in decorator order
         run = option(run)
     return click.command(name=kind, help=FIGURES_HELP[kind])(run)
 
 
-def _figures(kind: str, json_path: Path | None, quick: bool, batch: int | None, horizon_s: int | None,
-            model_dir: Path | None, train_seconds: float | None, repeats: int | None, threads: int | None,
-            workdir: Path | None, days_list: str | None, robots_list: str | None, source: str, profile: str,
-            layout: str | None) -> None:
+def _figures(
+    kind: str,
+    json_path: Path | None,
+    quick: bool,
+    batch: int | None,
+    horizon_s: int | None,
+    model_dir: Path | None,
+    train_seconds: float | None,
+    repeats: int | None,
+    threads: int | None,
+    workdir: Path | None,
+    days_list: str | None,
+    robots_list: str | None,
+    source: str,
+    profile: str,
+    layout: str | None,
+) -> None:
     """Run the benchmarks of ``kind`` (one of :data:`KINDS`) and print (and write) their figures."""
     import torch
 
@@ -101,21 +147,28 @@ def _figures(kind: str, json_path: Path | None, quick: bool, batch: int | None, 
             from pincode.model.artifact import load_artifact
 
             trained = load_artifact(model_dir)
-        out["inference"] = run_inference_bench(case, quick=quick, trained=trained,
-                                               progress=BenchProgress("bench inference"))
+        out["inference"] = run_inference_bench(
+            case, quick=quick, trained=trained, progress=BenchProgress("bench inference")
+        )
     if kind in ("pipeline", "all"):
         from pincode.bench.pipeline import run_pipeline_bench
 
         days = _int_list(days_list, "--days") or ([1, 2] if quick else [1, 3, 7])
         robots = _int_list(robots_list, "--robots") or ([2] if quick else [10, 100])
         with tempfile.TemporaryDirectory(prefix="pincode-bench-") as tmp:
-            out["pipeline"] = run_pipeline_bench(days, robots, workdir or Path(tmp), quick=quick, source=source,
-                                                 progress=BenchProgress("bench pipeline"))
+            out["pipeline"] = run_pipeline_bench(
+                days, robots, workdir or Path(tmp), quick=quick, source=source, progress=BenchProgress("bench pipeline")
+            )
     if kind in ("training", "all"):
         from pincode.bench.training import run_training_bench
 
-        out["training"] = run_training_bench(profile, quick=quick, repeats=repeats or (1 if quick else 3), layout=layout,
-                                             progress=BenchProgress("bench training"))
+        out["training"] = run_training_bench(
+            profile,
+            quick=quick,
+            repeats=repeats or (1 if quick else 3),
+            layout=layout,
+            progress=BenchProgress("bench training"),
+        )
     click.echo(format_tables(out))
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
@@ -135,10 +188,23 @@ for _kind in KINDS:
 @click.option("--batches", default="1,2,4,8,16,32,64", show_default=True, help="Comma-separated floors per call.")
 @click.option("--repeats", type=int, default=5, show_default=True, help="Timed calls per batch (halved above 8).")
 @click.option("--threads", type=int, default=2, show_default=True, help="torch intra-op threads.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the figures as JSON here.")
-def forecast(models: tuple[str, ...], paper: bool, robots: int, horizon_s: int, batches: str, repeats: int,
-             threads: int, json_path: Path | None) -> None:
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the figures as JSON here.",
+)
+def forecast(
+    models: tuple[str, ...],
+    paper: bool,
+    robots: int,
+    horizon_s: int,
+    batches: str,
+    repeats: int,
+    threads: int,
+    json_path: Path | None,
+) -> None:
     """Forecast latency of a floor and throughput against batch size, end to end through Forecaster."""
     import torch
 
@@ -152,8 +218,9 @@ def forecast(models: tuple[str, ...], paper: bool, robots: int, horizon_s: int, 
         forecasters[f.source] = f
     if paper:
         forecasters.update(paper_models())
-    doc = run_forecast_bench(forecasters, robots, horizon_s, _int_list(batches, "--batches"), repeats, threads,
-                             echo=click.echo)
+    doc = run_forecast_bench(
+        forecasters, robots, horizon_s, _int_list(batches, "--batches"), repeats, threads, echo=click.echo
+    )
     if json_path is not None:
         json_path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 

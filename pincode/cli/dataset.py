@@ -17,36 +17,85 @@ def command() -> None:
 
 
 @command.command("build")
-@click.option("--lake", "lake", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Lake root (holds poses/date=*/ from `pincode ingest`).")
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Datasets root; the dataset goes to OUT/<id>.")
+@click.option(
+    "--lake",
+    "lake",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Lake root (holds poses/date=*/ from `pincode ingest`).",
+)
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Datasets root; the dataset goes to OUT/<id>.",
+)
 @click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
 @click.option("--top-n", type=int, default=None, help="Robots per window (profile default: 10).")
 @click.option("--window", "window_s", type=int, default=None, help="Window length [s] (profile default: 240).")
 @click.option("--slide", "slide_s", type=int, default=None, help="Seconds between window starts (default: 10).")
-@click.option("--max-gap", "max_gap_s", type=float, default=None, help="Longest raw gap a spline bridges [s] (default 5).")
+@click.option(
+    "--max-gap", "max_gap_s", type=float, default=None, help="Longest raw gap a spline bridges [s] (default 5)."
+)
 @click.option("--start", default=None, help="First day YYYY-MM-DD to use (inclusive).")
 @click.option("--end", default=None, help="Last day YYYY-MM-DD to use (inclusive).")
 @click.option("--train-fraction", type=float, default=None, help="Share of the non-test days that train (default 0.8).")
-@click.option("--test-fraction", type=float, default=None,
-              help="Share of the days held out as test, the last ones (profile default; 0: no test split).")
-@click.option("--workers", type=int, default=None,
-              help="Worker processes resampling robot chunks (profile [dataset] workers, default 1: none); "
-                   "the partitions and the dataset id do not depend on it.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Also write the summary as JSON to this file ('-' for stdout).")
+@click.option(
+    "--test-fraction",
+    type=float,
+    default=None,
+    help="Share of the days held out as test, the last ones (profile default; 0: no test split).",
+)
+@click.option(
+    "--workers",
+    type=int,
+    default=None,
+    help="Worker processes resampling robot chunks (profile [dataset] workers, default 1: none); "
+    "the partitions and the dataset id do not depend on it.",
+)
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Also write the summary as JSON to this file ('-' for stdout).",
+)
 @click.option("--quiet", is_flag=True, help="No progress lines.")
-def build(lake: Path, out: Path, profile: str, top_n: int | None, window_s: int | None, slide_s: int | None,
-          max_gap_s: float | None, start: str | None, end: str | None, train_fraction: float | None,
-          test_fraction: float | None, workers: int | None, json_path: Path | None, quiet: bool) -> None:
+def build(
+    lake: Path,
+    out: Path,
+    profile: str,
+    top_n: int | None,
+    window_s: int | None,
+    slide_s: int | None,
+    max_gap_s: float | None,
+    start: str | None,
+    end: str | None,
+    train_fraction: float | None,
+    test_fraction: float | None,
+    workers: int | None,
+    json_path: Path | None,
+    quiet: bool,
+) -> None:
     """Build the dataset of LAKE under OUT (a no-op when that dataset id already exists)."""
     from pincode.data.build import build_dataset
     from pincode.data.config import DatasetConfig
 
-    config = load_section(profile, "dataset", DatasetConfig, top_n=top_n, window_s=window_s, slide_s=slide_s,
-                          max_gap_s=max_gap_s, start=start, end=end, train_fraction=train_fraction,
-                          test_fraction=test_fraction, workers=workers)
+    config = load_section(
+        profile,
+        "dataset",
+        DatasetConfig,
+        top_n=top_n,
+        window_s=window_s,
+        slide_s=slide_s,
+        max_gap_s=max_gap_s,
+        start=start,
+        end=end,
+        train_fraction=train_fraction,
+        test_fraction=test_fraction,
+        workers=workers,
+    )
     progress = Progress("dataset build", unit="day steps (resample, then windows)", enabled=not quiet)
     info = build_dataset(lake, out, config, progress=progress)
     progress.close()
@@ -60,8 +109,13 @@ def build(lake: Path, out: Path, profile: str, top_n: int | None, window_s: int 
 
 @command.command("verify")
 @click.option("--lake", "lake", type=click.Path(file_okay=False, path_type=Path), required=True, help="Lake root.")
-@click.option("--dataset", "dataset", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="A dataset folder OUT/<id> built from that lake.")
+@click.option(
+    "--dataset",
+    "dataset",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="A dataset folder OUT/<id> built from that lake.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def verify(lake: Path, dataset: Path, as_json: bool) -> None:
     """Recompute the windows of DATASET with an independent SQL query over LAKE's poses_1hz."""
@@ -72,8 +126,10 @@ def verify(lake: Path, dataset: Path, as_json: bool) -> None:
     if as_json:
         click.echo(json.dumps(result.to_dict(), indent=1))
     else:
-        click.echo(f"windows per split: dataset {result.windows}, independent query {result.expected}; "
-                   f"only in dataset {result.only_in_dataset}, only in query {result.only_in_query}, "
-                   f"top-N mismatches {result.top_n_mismatches}")
+        click.echo(
+            f"windows per split: dataset {result.windows}, independent query {result.expected}; "
+            f"only in dataset {result.only_in_dataset}, only in query {result.only_in_query}, "
+            f"top-N mismatches {result.top_n_mismatches}"
+        )
     if not result.ok:
         raise DataError(f"dataset {dataset} is not reproduced by an independent query over {lake}/poses_1hz")

@@ -26,46 +26,125 @@ def _horizons(text: str | None) -> tuple[int, ...] | None:
 
 
 @click.command("evaluate")
-@click.option("--model", "model", default=None,
-              help="An artifact folder, a folder above artifacts (training output), or models:/NAME/VERSION | models:/NAME@ALIAS.")
-@click.option("--dataset", "dataset", type=click.Path(file_okay=False, exists=True, path_type=Path), required=True,
-              help="Dataset folder (from `pincode dataset build`).")
-@click.option("--baselines", "baselines", default=None,
-              help="all, none, or a comma list of unicycle, constant_velocity (cv), gru, lstm, tcn, transformer "
-                   "(profile default: all).")
-@click.option("--baselines-dir", "baselines_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Folder of trained learned baselines (OUT/<name>/model); with --train-missing they are trained there.")
-@click.option("--train-missing", is_flag=True,
-              help="Train requested learned baselines missing from --model/--baselines-dir (same loss and schedule as PINCoDE).")
-@click.option("--horizons", "horizons", default=None,
-              help="Comma-separated horizons [s] (default: the profile's, curriculum ones when the windows are long enough).")
-@click.option("--split", default=None,
-              help="Split to evaluate: test (the profiles' default: days no choice was made on), val, train.")
+@click.option(
+    "--model",
+    "model",
+    default=None,
+    help="An artifact folder, a folder above artifacts (training output), "
+    "or models:/NAME/VERSION | models:/NAME@ALIAS.",
+)
+@click.option(
+    "--dataset",
+    "dataset",
+    type=click.Path(file_okay=False, exists=True, path_type=Path),
+    required=True,
+    help="Dataset folder (from `pincode dataset build`).",
+)
+@click.option(
+    "--baselines",
+    "baselines",
+    default=None,
+    help="all, none, or a comma list of unicycle, constant_velocity (cv), gru, lstm, tcn, transformer "
+    "(profile default: all).",
+)
+@click.option(
+    "--baselines-dir",
+    "baselines_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Folder of trained learned baselines (OUT/<name>/model); with --train-missing they are trained there.",
+)
+@click.option(
+    "--train-missing",
+    is_flag=True,
+    help="Train requested learned baselines missing from --model/--baselines-dir (same loss and schedule as PINCoDE).",
+)
+@click.option(
+    "--horizons",
+    "horizons",
+    default=None,
+    help="Comma-separated horizons [s] (default: the profile's, curriculum ones when the windows are long enough).",
+)
+@click.option(
+    "--split",
+    default=None,
+    help="Split to evaluate: test (the profiles' default: days no choice was made on), val, train.",
+)
 @click.option("--max-windows", type=int, default=None, help="Evaluate only the first N windows (default: all).")
 @click.option("--stride", type=int, default=None, help="Evaluate every K-th window (windows overlap; default 1: all).")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the evaluation JSON here ('-' for stdout).")
-@click.option("--report", "report_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Write the report (Markdown tables, PNG figures) into this folder.")
-@click.option("--train-ablations", is_flag=True,
-              help="Train the ablations (pincode_no_physics, pincode_no_prior, node_no_controls) into MODEL/ablations "
-                   "with the run's data, budget and schedule, when missing; --model must be a training run folder.")
-@click.option("--tables", "tables_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the paper's tables (I, II, curriculum, III, moving/standing) with intervals into this "
-                   "Markdown file (docs/results.md), replacing this profile's section only.")
-@click.option("--fleet-dataset", "fleet_dataset", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
-              help="Also evaluate the PINCoDE models on this fleet dataset (--top-n 100): paper Table III.")
-@click.option("--finetuned", "finetuned", multiple=True, type=click.Path(file_okay=False, exists=True, path_type=Path),
-              help="Fine-tuned model(s) for the fleet table (`pincode train finetune` output or artifact); repeatable.")
-@click.option("--plans", "plans_dir", type=click.Path(file_okay=False, exists=True, path_type=Path), default=None,
-              help="Simulator plans folder (OUT/plans) of the fleet dataset: forecasts from planned vs logged controls.")
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the evaluation JSON here ('-' for stdout).",
+)
+@click.option(
+    "--report",
+    "report_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Write the report (Markdown tables, PNG figures) into this folder.",
+)
+@click.option(
+    "--train-ablations",
+    is_flag=True,
+    help="Train the ablations (pincode_no_physics, pincode_no_prior, node_no_controls) into MODEL/ablations "
+    "with the run's data, budget and schedule, when missing; --model must be a training run folder.",
+)
+@click.option(
+    "--tables",
+    "tables_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the paper's tables (I, II, curriculum, III, moving/standing) with intervals into this "
+    "Markdown file (docs/results.md), replacing this profile's section only.",
+)
+@click.option(
+    "--fleet-dataset",
+    "fleet_dataset",
+    type=click.Path(file_okay=False, exists=True, path_type=Path),
+    default=None,
+    help="Also evaluate the PINCoDE models on this fleet dataset (--top-n 100): paper Table III.",
+)
+@click.option(
+    "--finetuned",
+    "finetuned",
+    multiple=True,
+    type=click.Path(file_okay=False, exists=True, path_type=Path),
+    help="Fine-tuned model(s) for the fleet table (`pincode train finetune` output or artifact); repeatable.",
+)
+@click.option(
+    "--plans",
+    "plans_dir",
+    type=click.Path(file_okay=False, exists=True, path_type=Path),
+    default=None,
+    help="Simulator plans folder (OUT/plans) of the fleet dataset: forecasts from planned vs logged controls.",
+)
 @click.option("--fleet-stride", type=int, default=None, help="Every K-th fleet window (default: --stride).")
 @click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
 @click.option("--quiet", is_flag=True, help="No progress lines.")
-def command(model: str | None, dataset: Path, baselines: str | None, baselines_dir: Path | None, train_missing: bool,
-            horizons: str | None, split: str | None, max_windows: int | None, stride: int | None, json_path: Path | None,
-            report_dir: Path | None, train_ablations: bool, tables_path: Path | None, fleet_dataset: Path | None, finetuned: tuple[Path, ...], plans_dir: Path | None,
-            fleet_stride: int | None, profile: str, quiet: bool) -> None:
+def command(
+    model: str | None,
+    dataset: Path,
+    baselines: str | None,
+    baselines_dir: Path | None,
+    train_missing: bool,
+    horizons: str | None,
+    split: str | None,
+    max_windows: int | None,
+    stride: int | None,
+    json_path: Path | None,
+    report_dir: Path | None,
+    train_ablations: bool,
+    tables_path: Path | None,
+    fleet_dataset: Path | None,
+    finetuned: tuple[Path, ...],
+    plans_dir: Path | None,
+    fleet_stride: int | None,
+    profile: str,
+    quiet: bool,
+) -> None:
     """Evaluate models and baselines on the same windows, horizons and controls of DATASET.
 
     With --fleet-dataset the PINCoDE models (joint in spatial groups, per_robot on all robots at once),
@@ -93,14 +172,18 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
 
     ds = open_dataset(dataset)
     if config.split not in ds.splits:
-        raise PincodeError(f"dataset {ds.id} has no {config.split!r} split (it has {', '.join(ds.splits)}); rebuild it "
-                           f"with [dataset] test_fraction > 0 (or test_start/test_end), or pass --split val")
+        raise PincodeError(
+            f"dataset {ds.id} has no {config.split!r} split (it has {', '.join(ds.splits)}); rebuild it "
+            f"with [dataset] test_fraction > 0 (or test_start/test_end), or pass --split val"
+        )
     window_s = dataset_window_s(ds)
     train_config = settings.stage.train
     if horizons is not None:
         hs = check_horizons(_horizons(horizons), window_s)
     else:
-        hs = check_horizons(config.horizons_s, window_s) + tuple(h for h in config.curriculum_horizons_s if h <= window_s)
+        hs = check_horizons(config.horizons_s, window_s) + tuple(
+            h for h in config.curriculum_horizons_s if h <= window_s
+        )
 
     models: dict = {}
     aliases: dict[str, str] = {}
@@ -130,22 +213,32 @@ def command(model: str | None, dataset: Path, baselines: str | None, baselines_d
             training = load_baseline_training(profile)
             for name in missing:
                 summary = train_baseline(name, dataset, training, baselines_dir, progress=not quiet)
-                click.echo(f"trained {name}: {summary['params']} parameters (target {summary['target_params']}), "
-                           f"{summary['steps']} steps, {summary['seconds']:.0f} s", err=True)
+                click.echo(
+                    f"trained {name}: {summary['params']} parameters (target {summary['target_params']}), "
+                    f"{summary['steps']} steps, {summary['seconds']:.0f} s",
+                    err=True,
+                )
             found, _, found_info = load_models(baselines_dir, None, config.device)
             for name in missing:
                 models[name], info[name] = found[name], found_info[name]
         elif missing:
             if explicit:
-                raise PincodeError(f"no trained {', '.join(missing)} under --model or --baselines-dir "
-                                   "(train them with --train-missing)")
-            click.echo(f"warning: skipping untrained learned baselines {', '.join(missing)} "
-                       "(give --baselines-dir, or --train-missing to train them)", err=True)
+                raise PincodeError(
+                    f"no trained {', '.join(missing)} under --model or --baselines-dir "
+                    "(train them with --train-missing)"
+                )
+            click.echo(
+                f"warning: skipping untrained learned baselines {', '.join(missing)} "
+                "(give --baselines-dir, or --train-missing to train them)",
+                err=True,
+            )
         n_eval = -(-ds.n_windows(config.split) // config.stride)
-        progress = Progress("evaluate windows", total=min(n_eval, config.max_windows or 10**12),
-                            unit="windows", enabled=not quiet)
-        result = evaluate(models, dataset, hs, split=config.split, config=config, aliases=aliases, info=info,
-                          progress=progress.update)
+        progress = Progress(
+            "evaluate windows", total=min(n_eval, config.max_windows or 10**12), unit="windows", enabled=not quiet
+        )
+        result = evaluate(
+            models, dataset, hs, split=config.split, config=config, aliases=aliases, info=info, progress=progress.update
+        )
         fleet = None
         if fleet_dataset is not None:
             from pincode.eval.fleet import run_fleet
@@ -177,10 +270,11 @@ def _train_ablations(run: Path, dataset: Path, settings: Settings, quiet: bool) 
     from pincode.train.ablations import train_ablations
 
     if not (run / "ae" / "model").is_dir():
-        raise PincodeError(f"--train-ablations: {run} is not a training run folder (no ae/model); "
-                           "give the folder `pincode train` wrote")
-    for name, result in train_ablations(dataset, settings.stage, run, resume=True,
-                                        progress=not quiet).items():
+        raise PincodeError(
+            f"--train-ablations: {run} is not a training run folder (no ae/model); "
+            "give the folder `pincode train` wrote"
+        )
+    for name, result in train_ablations(dataset, settings.stage, run, resume=True, progress=not quiet).items():
         click.echo(f"ablation {name}: {result.steps} steps, {result.seconds:.0f} s", err=True)
 
 
@@ -215,9 +309,11 @@ def summary_table(doc: dict) -> str:
     """A plain-text ADE table of an evaluation JSON (one line per model; ``± half-width`` of the 95 % interval)."""
     hs = [str(h) for h in doc["horizons_s"]]
     unc = doc.get("uncertainty")
-    lines = [f"dataset {doc['dataset']} split {doc['split']} ({', '.join(doc.get('split_days', [])) or 'days n/a'}): "
-             f"{doc['windows']} windows x {doc['robots']} robots",
-             f"{'model':<32}" + "".join(f"{'ADE@' + h + 's':>16}" for h in hs) + f"{'params':>10}"]
+    lines = [
+        f"dataset {doc['dataset']} split {doc['split']} ({', '.join(doc.get('split_days', [])) or 'days n/a'}): "
+        f"{doc['windows']} windows x {doc['robots']} robots",
+        f"{'model':<32}" + "".join(f"{'ADE@' + h + 's':>16}" for h in hs) + f"{'params':>10}",
+    ]
     for name, m in doc["models"].items():
         params = "-" if m.get("params") is None else str(m["params"])
         cells = []
@@ -231,6 +327,8 @@ def summary_table(doc: dict) -> str:
                 cells.append(f"{m['ade_m'][h]:>16.3f}")
         lines.append(f"{name:<32}" + "".join(cells) + f"{params:>10}")
     if unc:
-        lines.append(f"± : half-width of the {unc['level']:.0%} interval, {unc['method']} over {unc['n_blocks']} "
-                     f"{unc['blocks']} blocks ({unc['draws']} draws)")
+        lines.append(
+            f"± : half-width of the {unc['level']:.0%} interval, {unc['method']} over {unc['n_blocks']} "
+            f"{unc['blocks']} blocks ({unc['draws']} draws)"
+        )
     return "\n".join(lines)

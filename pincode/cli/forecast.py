@@ -48,44 +48,129 @@ def _robot_list(values: tuple[str, ...]) -> list[str] | None:
 
 
 @click.command(name="forecast")
-@click.option("--model", "model_uri", required=True, help="models:/pincode-forecaster@champion, models:/NAME/VERSION or a model folder.")
-@click.option("--initial", "initial_path", type=click.Path(path_type=Path),
-              help="Initial poses: robot_id, x, y, theta [, ts, v, omega] (Parquet/CSV); records within "
-                   "--start-tolerance of the start are brought to it on their odometry.")
-@click.option("--lake", "lake_path", type=click.Path(path_type=Path),
-              help="Read the initial poses (and, without --controls/--waypoints, the logged controls) from this lake at --at.")
-@click.option("--at", "at", help="Forecast start, UTC (2026-01-05T08:00:00Z or epoch seconds). Required with --lake; "
-                                 "with --initial the common start (default: the newest record's ts).")
-@click.option("--robots", "robots", multiple=True, help="With --lake: the robots to forecast (comma-separated, repeatable; "
-                                                        "default: every robot with a record near --at).")
-@click.option("--controls", "controls_path", type=click.Path(path_type=Path),
-              help="Reference controls: robot_id, step (or ts), v, omega at 1 Hz.")
-@click.option("--waypoints", "waypoints_path", type=click.Path(path_type=Path),
-              help="Plans: robot_id, x, y, theta, ts (planned arrival).")
-@click.option("--history", "history_path", type=click.Path(path_type=Path),
-              help="With --initial, for a model that reads the robots' past ([model] history_s): robot_id, step "
-                   "(negative seconds) or ts, x, y, theta, v, omega. --lake reads it from the lake.")
+@click.option(
+    "--model",
+    "model_uri",
+    required=True,
+    help="models:/pincode-forecaster@champion, models:/NAME/VERSION or a model folder.",
+)
+@click.option(
+    "--initial",
+    "initial_path",
+    type=click.Path(path_type=Path),
+    help="Initial poses: robot_id, x, y, theta [, ts, v, omega] (Parquet/CSV); records within "
+    "--start-tolerance of the start are brought to it on their odometry.",
+)
+@click.option(
+    "--lake",
+    "lake_path",
+    type=click.Path(path_type=Path),
+    help="Read the initial poses (and, without --controls/--waypoints, the logged controls) from this lake at --at.",
+)
+@click.option(
+    "--at",
+    "at",
+    help="Forecast start, UTC (2026-01-05T08:00:00Z or epoch seconds). Required with --lake; "
+    "with --initial the common start (default: the newest record's ts).",
+)
+@click.option(
+    "--robots",
+    "robots",
+    multiple=True,
+    help="With --lake: the robots to forecast (comma-separated, repeatable; "
+    "default: every robot with a record near --at).",
+)
+@click.option(
+    "--controls",
+    "controls_path",
+    type=click.Path(path_type=Path),
+    help="Reference controls: robot_id, step (or ts), v, omega at 1 Hz.",
+)
+@click.option(
+    "--waypoints",
+    "waypoints_path",
+    type=click.Path(path_type=Path),
+    help="Plans: robot_id, x, y, theta, ts (planned arrival).",
+)
+@click.option(
+    "--history",
+    "history_path",
+    type=click.Path(path_type=Path),
+    help="With --initial, for a model that reads the robots' past ([model] history_s): robot_id, step "
+    "(negative seconds) or ts, x, y, theta, v, omega. --lake reads it from the lake.",
+)
 @click.option("--horizon", "horizon_s", type=int, default=60, show_default=True, help="Seconds to forecast.")
-@click.option("--start-tolerance", "start_tolerance_s", type=float, default=1.0, show_default=True,
-              help="Largest distance [s] of a robot's start record from the start.")
-@click.option("--backtest/--no-backtest", "backtest", default=None,
-              help="With --lake: score the forecast against the poses the lake logged (default: whenever it holds "
-                   "the horizon; always when the controls are the logged ones).")
-@click.option("--plan-reading", type=click.Choice(["rest", "constant"]), default="rest", show_default=True,
-              help="How waypoints become controls: rest to rest (wait, rotate, drive; trapezoidal profiles) "
-                   "or constant speed and turn rate per leg.")
-@click.option("--out", "out_path", required=True, type=click.Path(dir_okay=False, path_type=Path),
-              help="Forecast poses: robot_id, step[, ts], x, y, theta (.parquet/.csv).")
-@click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path), help="Also draw the floor's forecast as a PNG.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path),
-              help="With --lake: also write the start, the floor and the back-test scores as JSON.")
-@click.option("--threads", type=int, default=1, show_default=True,
-              help="Torch threads (0: torch's default). On a shared machine more threads than free cores are much slower.")
-@click.option("--profile", default="demo", show_default=True, help="Profile naming the tracking server for models:/ URIs.")
-def command(model_uri: str, initial_path: Path | None, lake_path: Path | None, at: str | None, robots: tuple[str, ...],
-            controls_path: Path | None, waypoints_path: Path | None, history_path: Path | None, horizon_s: int, start_tolerance_s: float,
-            backtest: bool | None, plan_reading: str, out_path: Path, plot_path: Path | None, json_path: Path | None,
-            threads: int, profile: str) -> None:
+@click.option(
+    "--start-tolerance",
+    "start_tolerance_s",
+    type=float,
+    default=1.0,
+    show_default=True,
+    help="Largest distance [s] of a robot's start record from the start.",
+)
+@click.option(
+    "--backtest/--no-backtest",
+    "backtest",
+    default=None,
+    help="With --lake: score the forecast against the poses the lake logged (default: whenever it holds "
+    "the horizon; always when the controls are the logged ones).",
+)
+@click.option(
+    "--plan-reading",
+    type=click.Choice(["rest", "constant"]),
+    default="rest",
+    show_default=True,
+    help="How waypoints become controls: rest to rest (wait, rotate, drive; trapezoidal profiles) "
+    "or constant speed and turn rate per leg.",
+)
+@click.option(
+    "--out",
+    "out_path",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Forecast poses: robot_id, step[, ts], x, y, theta (.parquet/.csv).",
+)
+@click.option(
+    "--plot",
+    "plot_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Also draw the floor's forecast as a PNG.",
+)
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="With --lake: also write the start, the floor and the back-test scores as JSON.",
+)
+@click.option(
+    "--threads",
+    type=int,
+    default=1,
+    show_default=True,
+    help="Torch threads (0: torch's default). On a shared machine more threads than free cores are much slower.",
+)
+@click.option(
+    "--profile", default="demo", show_default=True, help="Profile naming the tracking server for models:/ URIs."
+)
+def command(
+    model_uri: str,
+    initial_path: Path | None,
+    lake_path: Path | None,
+    at: str | None,
+    robots: tuple[str, ...],
+    controls_path: Path | None,
+    waypoints_path: Path | None,
+    history_path: Path | None,
+    horizon_s: int,
+    start_tolerance_s: float,
+    backtest: bool | None,
+    plan_reading: str,
+    out_path: Path,
+    plot_path: Path | None,
+    json_path: Path | None,
+    threads: int,
+    profile: str,
+) -> None:
     """Forecast every robot of --initial (or of --lake at --at) for --horizon seconds.
 
     From files: --initial with exactly one of --controls or --waypoints. From the lake: --lake and
@@ -121,9 +206,17 @@ def command(model_uri: str, initial_path: Path | None, lake_path: Path | None, a
     if lake_path is None:
         initial = read_table(initial_path, "initial")
         history = read_table(history_path, "history") if history_path else None
-        request = prepare_request(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s, plan=plan,
-                                  start=at, start_tolerance_s=start_tolerance_s, history=history,
-                                  history_s=forecaster.history_s)
+        request = prepare_request(
+            initial,
+            controls=controls,
+            waypoints=waypoints,
+            horizon_s=horizon_s,
+            plan=plan,
+            start=at,
+            start_tolerance_s=start_tolerance_s,
+            history=history,
+            history_s=forecaster.history_s,
+        )
         if request.alignment.moved_on.tolist().count("record") < len(request.robot_ids):
             click.echo(request.alignment.summary(), err=True)
         started = time.perf_counter()
@@ -132,19 +225,33 @@ def command(model_uri: str, initial_path: Path | None, lake_path: Path | None, a
     else:
         from pincode.forecast.from_lake import forecast_from_lake
 
-        answer = forecast_from_lake(forecaster, lake_path, at, horizon_s=horizon_s, robots=_robot_list(robots),
-                                    start_tolerance_s=start_tolerance_s, controls=controls, waypoints=waypoints,
-                                    plan=plan, backtest=backtest, report=lambda line: click.echo(line, err=True))
+        answer = forecast_from_lake(
+            forecaster,
+            lake_path,
+            at,
+            horizon_s=horizon_s,
+            robots=_robot_list(robots),
+            start_tolerance_s=start_tolerance_s,
+            controls=controls,
+            waypoints=waypoints,
+            plan=plan,
+            backtest=backtest,
+            report=lambda line: click.echo(line, err=True),
+        )
         request, result, seconds, truth = answer.request, answer.forecast, answer.model_seconds, answer.logged
         for note in answer.notes:
             click.echo(f"note: {note}", err=True)
     write_table(result, out_path)
-    click.echo(f"forecast {len(request.robot_ids)} robots x {horizon_s} s with {forecaster.source} "
-               f"in {seconds:.3f} s -> {out_path}")
+    click.echo(
+        f"forecast {len(request.robot_ids)} robots x {horizon_s} s with {forecaster.source} "
+        f"in {seconds:.3f} s -> {out_path}"
+    )
     if lake_path is not None:
         if answer.backtest is not None:
-            click.echo(f"back-test against what {lake_path} logged ({answer.backtest.robots} robots, "
-                       f"{answer.controls_from} controls):")
+            click.echo(
+                f"back-test against what {lake_path} logged ({answer.backtest.robots} robots, "
+                f"{answer.controls_from} controls):"
+            )
             for line in answer.backtest.lines():
                 click.echo("  " + line)
         if json_path is not None:
@@ -163,8 +270,15 @@ def _write_json(path: Path, answer, lake: Path, horizon_s: int, model: str) -> N
     from pincode.atomic import write_text_atomic
     from pincode.forecast.start import format_ts
 
-    doc = {"lake": str(lake), "at": format_ts(answer.floor.at), "model": model, "horizon_s": horizon_s,
-           "robots": [str(r) for r in answer.request.robot_ids], "controls": answer.controls_from,
-           "model_seconds": answer.model_seconds, "notes": answer.notes,
-           "backtest": answer.backtest.to_json() if answer.backtest is not None else None}
+    doc = {
+        "lake": str(lake),
+        "at": format_ts(answer.floor.at),
+        "model": model,
+        "horizon_s": horizon_s,
+        "robots": [str(r) for r in answer.request.robot_ids],
+        "controls": answer.controls_from,
+        "model_seconds": answer.model_seconds,
+        "notes": answer.notes,
+        "backtest": answer.backtest.to_json() if answer.backtest is not None else None,
+    }
     write_text_atomic(path, json.dumps(doc, indent=1) + "\n")

@@ -34,13 +34,26 @@ def month_range(month: str) -> tuple[dt.date, dt.date]:
 @click.option("--from", "start", default=None, help="First UTC day, YYYY-MM-DD (inclusive).")
 @click.option("--to", "end", default=None, help="Last UTC day, YYYY-MM-DD (inclusive).")
 @click.option("--profile", default="demo", show_default=True, help="Profile whose [ingest] table configures the rules.")
-@click.option("--workers", type=int, default=None,
-              help="Worker processes publishing days side by side (profile [ingest] workers, default 1: none); "
-                   "the lake's bytes do not depend on it.")
+@click.option(
+    "--workers",
+    type=int,
+    default=None,
+    help="Worker processes publishing days side by side (profile [ingest] workers, default 1: none); "
+    "the lake's bytes do not depend on it.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 @click.option("--quiet", is_flag=True, help="No progress line; warnings only.")
-def command(source: str, lake: str, month: str | None, start: str | None, end: str | None, profile: str,
-            workers: int | None, as_json: bool, quiet: bool) -> None:
+def command(
+    source: str,
+    lake: str,
+    month: str | None,
+    start: str | None,
+    end: str | None,
+    profile: str,
+    workers: int | None,
+    as_json: bool,
+    quiet: bool,
+) -> None:
     """Ingest pose logs (Parquet, CSV, CSV.gz) from SOURCE (folder, file or glob) into the lake."""
     from pincode.config import load_section
     from pincode.lake.config import IngestConfig

@@ -23,7 +23,9 @@ def _tracker(tracking_uri: str | None, model: str | None):
     return Tracker(TrackingConfig(**kwargs))
 
 
-_uri = click.option("--tracking-uri", envvar="MLFLOW_TRACKING_URI", help="MLflow tracking URI [env MLFLOW_TRACKING_URI].")
+_uri = click.option(
+    "--tracking-uri", envvar="MLFLOW_TRACKING_URI", help="MLflow tracking URI [env MLFLOW_TRACKING_URI]."
+)
 _model = click.option("--model", default=None, help="Registered model name [default: pincode-forecaster].")
 
 
@@ -56,13 +58,19 @@ def status(tracking_uri: str | None, model: str | None, horizon_s: int, as_json:
         for v in versions
     ]
     if as_json:
-        click.echo(json.dumps({"model": tracker.config.model_name, "aliases": tracker.aliases(), "versions": rows}, indent=2))
+        click.echo(
+            json.dumps({"model": tracker.config.model_name, "aliases": tracker.aliases(), "versions": rows}, indent=2)
+        )
         return
-    click.echo(f"{tracker.config.model_name} at {tracker.uri}: {len(rows)} version(s); aliases {tracker.aliases() or 'none'}")
+    click.echo(
+        f"{tracker.config.model_name} at {tracker.uri}: {len(rows)} version(s); aliases {tracker.aliases() or 'none'}"
+    )
     if not rows:
         return
-    click.echo(f"{'ver':>4}  {'aliases':<28} {'ADE@' + str(horizon_s) + 's':>9} {'unicycle':>9}  "
-               f"{'dataset':<14} {'verdict':<8} reason")
+    click.echo(
+        f"{'ver':>4}  {'aliases':<28} {'ADE@' + str(horizon_s) + 's':>9} {'unicycle':>9}  "
+        f"{'dataset':<14} {'verdict':<8} reason"
+    )
     for r in rows:
         ade, uni = r[f"ade_m_{horizon_s}s"], r[f"unicycle_ade_m_{horizon_s}s"]
         click.echo(
@@ -80,8 +88,10 @@ def promote(tracking_uri: str | None, model: str | None, version: str, reason: s
     """Point champion at VERSION by hand; the old champion becomes previous-champion."""
     tracker = _tracker(tracking_uri, model)
     old = tracker.promote(version, reason, by=_who())
-    click.echo(f"champion: v{version} (was {('v' + old) if old else 'none'}); "
-               f"previous-champion: {('v' + old) if old and old != version else 'unchanged'}")
+    click.echo(
+        f"champion: v{version} (was {('v' + old) if old else 'none'}); "
+        f"previous-champion: {('v' + old) if old and old != version else 'unchanged'}"
+    )
 
 
 @command.command()

@@ -72,10 +72,15 @@ def format_table(columns: list[str], rows: list[tuple]) -> str:
     """An aligned text table (numbers right-aligned) with a row count."""
     cells = [[_cell(v) for v in row] for row in rows]
     widths = [max([len(c)] + [len(r[i]) for r in cells]) for i, c in enumerate(columns)]
-    numeric = [all(isinstance(row[i], (int, float)) and not isinstance(row[i], bool) for row in rows if row[i] is not None)
-               and rows != [] for i in range(len(columns))]
+    numeric = [
+        all(isinstance(row[i], (int, float)) and not isinstance(row[i], bool) for row in rows if row[i] is not None)
+        and rows != []
+        for i in range(len(columns))
+    ]
+
     def line(values: list[str]) -> str:
         return "  ".join(v.rjust(w) if num else v.ljust(w) for v, w, num in zip(values, widths, numeric)).rstrip()
+
     out = [line(columns), line(["-" * w for w in widths])] + [line(r) for r in cells]
     out.append(f"({len(rows)} row{'s' if len(rows) != 1 else ''})")
     return "\n".join(out)
@@ -86,19 +91,25 @@ def format_csv(columns: list[str], rows: list[tuple]) -> str:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(columns)
-    writer.writerows([["" if v is None else (v.isoformat() if isinstance(v, (dt.date, dt.datetime)) else v)
-                       for v in row] for row in rows])
+    writer.writerows(
+        [
+            ["" if v is None else (v.isoformat() if isinstance(v, (dt.date, dt.datetime)) else v) for v in row]
+            for row in rows
+        ]
+    )
     return buffer.getvalue().rstrip("\n")
 
 
 def format_json(columns: list[str], rows: list[tuple]) -> str:
     """A JSON list of objects (dates and timestamps as ISO-8601 text, NaN/inf as null)."""
+
     def clean(v):
         if isinstance(v, float) and not math.isfinite(v):
             return None
         if isinstance(v, (dt.date, dt.datetime)):
             return v.isoformat()
         return v
+
     return json.dumps([{c: clean(v) for c, v in zip(columns, row)} for row in rows], indent=2, default=str)
 
 
@@ -122,7 +133,9 @@ def run_query(lake: str | Path, text: str, params: dict[str, str]) -> tuple[list
         raise PincodeError("the query needs " + ", ".join(f"--param {n}=..." for n in missing))
     unused = sorted(set(params) - set(needed))
     if unused:
-        raise PincodeError(f"--param {', '.join(unused)}: not used by the query (it takes: {', '.join(needed) or 'none'})")
+        raise PincodeError(
+            f"--param {', '.join(unused)}: not used by the query (it takes: {', '.join(needed) or 'none'})"
+        )
     con = open_lake(lake)
     try:
         lock_read_only(con, lake)
@@ -139,14 +152,23 @@ def run_query(lake: str | Path, text: str, params: dict[str, str]) -> tuple[list
 
 @click.command(name="sql")
 @click.argument("query", required=False)
-@click.option("-f", "--file", "file", type=click.Path(exists=True, dir_okay=False), help="Read the statement from FILE.")
+@click.option(
+    "-f", "--file", "file", type=click.Path(exists=True, dir_okay=False), help="Read the statement from FILE."
+)
 @click.option("--name", default=None, help="Run sql/<NAME>.sql (see --list).")
 @click.option("--list", "list_queries", is_flag=True, help="List the named analyst queries and exit.")
 @click.option("--lake", default="data/lake", show_default=True, help="Lake root folder.")
 @click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True)
 @click.option("--param", "params", multiple=True, help="Bind $NAME: --param NAME=VALUE (repeatable).")
-def command(query: str | None, file: str | None, name: str | None, list_queries: bool, lake: str, fmt: str,
-            params: tuple[str, ...]) -> None:
+def command(
+    query: str | None,
+    file: str | None,
+    name: str | None,
+    list_queries: bool,
+    lake: str,
+    fmt: str,
+    params: tuple[str, ...],
+) -> None:
     """Run one SQL statement over the lake's views (read-only: SELECT only, no file outside the lake)."""
     from pincode.sqlfiles import SQL_DIR, load_sql
 

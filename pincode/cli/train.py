@@ -22,19 +22,46 @@ def command() -> None:
 
 def _options(func):
     options = [
-        click.option("--dataset", "dataset", type=click.Path(file_okay=False, exists=True, path_type=Path), required=True,
-                     help="Dataset folder (from `pincode dataset build`)."),
-        click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-                     help="Training folder: OUT/ae, OUT/cde_60, OUT/curriculum_*, OUT/model."),
-        click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path."),
+        click.option(
+            "--dataset",
+            "dataset",
+            type=click.Path(file_okay=False, exists=True, path_type=Path),
+            required=True,
+            help="Dataset folder (from `pincode dataset build`).",
+        ),
+        click.option(
+            "--out",
+            "out",
+            type=click.Path(file_okay=False, path_type=Path),
+            required=True,
+            help="Training folder: OUT/ae, OUT/cde_60, OUT/curriculum_*, OUT/model.",
+        ),
+        click.option(
+            "--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path."
+        ),
         click.option("--resume", is_flag=True, help="Continue from the stage's checkpoint (skip finished stages)."),
-        click.option("--precision", type=click.Choice(["fp32", "bf16"]), default=None,
-                     help="Arithmetic of the forward pass (profile default: fp32)."),
-        click.option("--layout", type=click.Choice(["joint", "per_robot"]), default=None,
-                     help="Model layout (profile default)."),
-        click.option("--max-steps", type=int, default=None, help="Cap the stage's steps (profile [train.autoencoder], [train.cde] or [train.curriculum] max_steps)."),
-        click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-                     help="Write the stage result as JSON to this file ('-' for stdout)."),
+        click.option(
+            "--precision",
+            type=click.Choice(["fp32", "bf16"]),
+            default=None,
+            help="Arithmetic of the forward pass (profile default: fp32).",
+        ),
+        click.option(
+            "--layout", type=click.Choice(["joint", "per_robot"]), default=None, help="Model layout (profile default)."
+        ),
+        click.option(
+            "--max-steps",
+            type=int,
+            default=None,
+            help="Cap the stage's steps (profile [train.autoencoder], [train.cde] or [train.curriculum] max_steps).",
+        ),
+        click.option(
+            "--json",
+            "json_path",
+            type=click.Path(dir_okay=False, path_type=Path),
+            default=None,
+            help="Write the stage result as JSON to this file ('-' for stdout).",
+        ),
         click.option("--quiet", is_flag=True, help="No progress line."),
     ]
     for option in reversed(options):
@@ -42,12 +69,24 @@ def _options(func):
     return func
 
 
-def _run(stage: str, dataset: Path, out: Path, profile: str, resume: bool, precision: str | None, layout: str | None,
-         max_steps: int | None, json_path: Path | None, quiet: bool) -> None:
+def _run(
+    stage: str,
+    dataset: Path,
+    out: Path,
+    profile: str,
+    resume: bool,
+    precision: str | None,
+    layout: str | None,
+    max_steps: int | None,
+    json_path: Path | None,
+    quiet: bool,
+) -> None:
     from pincode.train import stages
 
     schedule = {"ae": "autoencoder", "cde": "cde", "curriculum": "curriculum"}[stage]
-    config = stages.load_stage_config(profile, {"layout": layout}, {"precision": precision, schedule: {"max_steps": max_steps}})
+    config = stages.load_stage_config(
+        profile, {"layout": layout}, {"precision": precision, schedule: {"max_steps": max_steps}}
+    )
     result = getattr(stages, STAGES[stage])(dataset, config, out, resume=resume, progress=not quiet)
     if int(os.environ.get("RANK", "0")) != 0:
         return
@@ -61,7 +100,7 @@ def _report_selection(result, out: Path, train_config) -> None:
     from pincode.train.selection import select_stage
 
     cde_metrics = out / f"cde_{train_config.horizon_s}" / "metrics.json"
-    stages = ([json.loads(cde_metrics.read_text(encoding="utf-8"))] if cde_metrics.is_file() else [])
+    stages = [json.loads(cde_metrics.read_text(encoding="utf-8"))] if cde_metrics.is_file() else []
     stages += [s.to_dict() for s in result.stages]
     chosen = select_stage(stages, train_config.selection_horizon_s, train_config.select_stage)
     click.echo(f"model of this run: {chosen.reason}; artifact {chosen.artifact}")
@@ -73,8 +112,10 @@ def _report(result, json_path: Path | None) -> None:
         click.echo(document)
         return
     metrics = " ".join(f"{k}={v:.4g}" for k, v in sorted(result.metrics.items()))
-    click.echo(f"{result.stage}: {result.steps} steps, {result.windows_per_s:.1f} windows/s, {result.seconds:.0f} s; "
-               f"{metrics}; model {result.artifact}")
+    click.echo(
+        f"{result.stage}: {result.steps} steps, {result.windows_per_s:.1f} windows/s, {result.seconds:.0f} s; "
+        f"{metrics}; model {result.artifact}"
+    )
     if json_path is not None:
         json_path.write_text(document + "\n", encoding="utf-8")
 
@@ -101,22 +142,52 @@ def curriculum(**kwargs) -> None:
 
 
 @command.command("finetune")
-@click.option("--dataset", "dataset", type=click.Path(file_okay=False, exists=True, path_type=Path), required=True,
-              help="Fleet dataset folder (built with --top-n R, e.g. 100).")
-@click.option("--init", "init", type=click.Path(file_okay=False, exists=True, path_type=Path), required=True,
-              help="The N-robot model artifact to start from (e.g. RUN/cde_60/model).")
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="Output folder: OUT/finetune_<H>/{checkpoint.pt, metrics.json, model/}.")
+@click.option(
+    "--dataset",
+    "dataset",
+    type=click.Path(file_okay=False, exists=True, path_type=Path),
+    required=True,
+    help="Fleet dataset folder (built with --top-n R, e.g. 100).",
+)
+@click.option(
+    "--init",
+    "init",
+    type=click.Path(file_okay=False, exists=True, path_type=Path),
+    required=True,
+    help="The N-robot model artifact to start from (e.g. RUN/cde_60/model).",
+)
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Output folder: OUT/finetune_<H>/{checkpoint.pt, metrics.json, model/}.",
+)
 @click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
 @click.option("--horizon", "horizon", type=int, default=None, help="Training horizon [s] (profile [train] horizon_s).")
 @click.option("--max-steps", type=int, default=None, help="Cap the stage's steps (profile [train.cde] max_steps).")
 @click.option("--precision", type=click.Choice(["fp32", "bf16"]), default=None, help="Forward-pass arithmetic.")
 @click.option("--resume", is_flag=True, help="Continue from the stage's checkpoint.")
-@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the stage result as JSON to this file ('-' for stdout).")
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Write the stage result as JSON to this file ('-' for stdout).",
+)
 @click.option("--quiet", is_flag=True, help="No progress line.")
-def finetune(dataset: Path, init: Path, out: Path, profile: str, horizon: int | None, max_steps: int | None,
-             precision: str | None, resume: bool, json_path: Path | None, quiet: bool) -> None:
+def finetune(
+    dataset: Path,
+    init: Path,
+    out: Path,
+    profile: str,
+    horizon: int | None,
+    max_steps: int | None,
+    precision: str | None,
+    resume: bool,
+    json_path: Path | None,
+    quiet: bool,
+) -> None:
     """Fine-tune an N-robot model on N-robot spatial chunks (groups at t = 0) of a fleet dataset's windows."""
     from pincode.train import stages
     from pincode.train.finetune import finetune_fleet

@@ -43,10 +43,13 @@ class WindowBatch:
                 f"controls must be (batch, robot, time, 2) matching poses {tuple(self.poses.shape[:3])}, "
                 f"got {tuple(self.controls.shape)}"
             )
-        if self.history is not None and (self.history.ndim != 4 or self.history.shape[:2] != self.poses.shape[:2]
-                                         or self.history.shape[-1] != 5):
-            raise ValueError(f"history must be (batch, robot, history_s, 5) matching poses {tuple(self.poses.shape[:2])}, "
-                             f"got {tuple(self.history.shape)}")
+        if self.history is not None and (
+            self.history.ndim != 4 or self.history.shape[:2] != self.poses.shape[:2] or self.history.shape[-1] != 5
+        ):
+            raise ValueError(
+                f"history must be (batch, robot, history_s, 5) matching poses {tuple(self.poses.shape[:2])}, "
+                f"got {tuple(self.history.shape)}"
+            )
 
     @property
     def initial_pose(self) -> torch.Tensor:

@@ -88,10 +88,12 @@ class DatasetInfo:
         skipped = ", ".join(f"{k} {v}" for k, v in self.skipped.items())
         stages = ", ".join(f"{k} {v:.2f}s" for k, v in self.seconds.items())
         state = "built" if self.built else "already built (no-op)"
-        return (f"dataset {self.id} {state} at {self.path}\n"
-                f"  windows: {per_split}; robots {self.robots}\n"
-                f"  skipped starts: {skipped}\n"
-                f"  bytes on disk: {self.bytes:,}; stages: {stages}; peak RSS {self.peak_rss_mb:.0f} MiB")
+        return (
+            f"dataset {self.id} {state} at {self.path}\n"
+            f"  windows: {per_split}; robots {self.robots}\n"
+            f"  skipped starts: {skipped}\n"
+            f"  bytes on disk: {self.bytes:,}; stages: {stages}; peak RSS {self.peak_rss_mb:.0f} MiB"
+        )
 
 
 def _peak_rss_mb() -> float:
@@ -140,14 +142,22 @@ def _rows_of(files: list[Path]) -> int:
 
 def _info_from_manifest(path: Path, built: bool, seconds: dict[str, float]) -> DatasetInfo:
     m = json.loads((path / MANIFEST).read_text(encoding="utf-8"))
-    return DatasetInfo(id=m["id"], path=path, built=built,
-                       windows={k: v["windows"] for k, v in m["splits"].items()},
-                       robots=m["robots"], skipped=m["skipped"], bytes=m["bytes"],
-                       seconds=seconds, peak_rss_mb=_peak_rss_mb())
+    return DatasetInfo(
+        id=m["id"],
+        path=path,
+        built=built,
+        windows={k: v["windows"] for k, v in m["splits"].items()},
+        robots=m["robots"],
+        skipped=m["skipped"],
+        bytes=m["bytes"],
+        seconds=seconds,
+        peak_rss_mb=_peak_rss_mb(),
+    )
 
 
-def build_dataset(lake: str | Path, out_root: str | Path, config: DatasetConfig,
-                  progress: Progress | None = None) -> DatasetInfo:
+def build_dataset(
+    lake: str | Path, out_root: str | Path, config: DatasetConfig, progress: Progress | None = None
+) -> DatasetInfo:
     """Build (or find) the dataset of ``lake`` under ``config`` in ``out_root/<id>``.
 
     Raises:
@@ -177,8 +187,10 @@ def build_dataset(lake: str | Path, out_root: str | Path, config: DatasetConfig,
         sel = select_windows(con, days, splits, config, progress=progress)
         seconds["select"] = time.monotonic() - t0
         if sel.n == 0:
-            raise DataError(f"lake {lake}: no window of {config.window_s} s has {config.top_n} robots with a complete "
-                            f"segment (skipped starts: {sel.skipped}); lower --top-n or --window")
+            raise DataError(
+                f"lake {lake}: no window of {config.window_s} s has {config.top_n} robots with a complete "
+                f"segment (skipped starts: {sel.skipped}); lower --top-n or --window"
+            )
         rank = {s: i for i, s in enumerate(SPLITS)}
         order = np.lexsort((sel.start_s, np.array([rank[s] for s in sel.split])))
         start_s, split = sel.start_s[order], sel.split[order]
@@ -205,32 +217,51 @@ def build_dataset(lake: str | Path, out_root: str | Path, config: DatasetConfig,
                 continue
             mask = split == name
             np.save(stage / f"windows_{name}.npy", runs.slot_offset[mask])
-            split_meta[name] = {"windows": counts[name], "first_window_id": first_id,
-                                "days": sorted(d.isoformat() for d, s in splits.items() if s == name),
-                                "series_rows": list(runs.split_rows[name])}
+            split_meta[name] = {
+                "windows": counts[name],
+                "first_window_id": first_id,
+                "days": sorted(d.isoformat() for d, s in splits.items() if s == name),
+                "series_rows": list(runs.split_rows[name]),
+            }
             first_id += counts[name]
-        index = pd.DataFrame({
-            "window_id": np.arange(start_s.shape[0], dtype=np.int64),
-            "split": pd.Series(split.astype(str), dtype=str),
-            "start_ts": pd.to_datetime(start_s, unit="s", utc=True).as_unit("us"),
-            "robot_ids": [list(map(str, r)) for r in robot_ids],
-            "distance_m": [list(map(float, d)) for d in distance],
-            "segment_ids": [list(map(int, s)) for s in segment_ids],
-        })
+        index = pd.DataFrame(
+            {
+                "window_id": np.arange(start_s.shape[0], dtype=np.int64),
+                "split": pd.Series(split.astype(str), dtype=str),
+                "start_ts": pd.to_datetime(start_s, unit="s", utc=True).as_unit("us"),
+                "robot_ids": [list(map(str, r)) for r in robot_ids],
+                "distance_m": [list(map(float, d)) for d in distance],
+                "segment_ids": [list(map(int, s)) for s in segment_ids],
+            }
+        )
         try:
             validate_window_index(index, top_n=config.top_n, slide_s=config.slide_s)
         except pandera.errors.SchemaErrors as exc:
-            raise DataError(f"dataset {ds_id}: the window index breaks its schema (a bug; nothing was published): "
-                            f"{exc.failure_cases[['check', 'failure_case']].head(5).to_dict('records')}") from exc
+            raise DataError(
+                f"dataset {ds_id}: the window index breaks its schema (a bug; nothing was published): "
+                f"{exc.failure_cases[['check', 'failure_case']].head(5).to_dict('records')}"
+            ) from exc
         pq.write_table(pa.Table.from_pandas(index, preserve_index=False), stage / "index.parquet")
         manifest = {
-            "format": FORMAT, "id": ds_id, "created_utc": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-            "lake": str(lake), "lake_snapshot": digest(snapshot), "partitions": snapshot,
+            "format": FORMAT,
+            "id": ds_id,
+            "created_utc": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+            "lake": str(lake),
+            "lake_snapshot": digest(snapshot),
+            "partitions": snapshot,
             "config": dataclasses.asdict(config),
-            "window_s": config.window_s, "slide_s": config.slide_s, "top_n": config.top_n,
-            "history_s": config.history_s, "channels": list(SERIES), "series_rows": runs.rows, "runs": int(runs.start_s.shape[0]),
-            "splits": split_meta, "robots": int(np.unique(robot_ids.astype(str)).shape[0]),
-            "skipped": sel.skipped, "stats": stats.to_dict(), "resample": resampled.to_dict(),
+            "window_s": config.window_s,
+            "slide_s": config.slide_s,
+            "top_n": config.top_n,
+            "history_s": config.history_s,
+            "channels": list(SERIES),
+            "series_rows": runs.rows,
+            "runs": int(runs.start_s.shape[0]),
+            "splits": split_meta,
+            "robots": int(np.unique(robot_ids.astype(str)).shape[0]),
+            "skipped": sel.skipped,
+            "stats": stats.to_dict(),
+            "resample": resampled.to_dict(),
         }
         seconds["write"] = time.monotonic() - t0
         manifest["seconds"] = seconds

@@ -106,8 +106,9 @@ class OdometryCalibration:
         """Corrected controls: ``(..., 2)`` ``v, omega`` [m/s, rad/s] -> ``(..., 2)`` (same dtype, device)."""
         if controls.shape[-1:] != (2,):
             raise DataError(f"controls must be (..., 2) v, omega, got {tuple(controls.shape)}")
-        return torch.stack((self.v_scale * controls[..., 0],
-                            self.omega_scale * controls[..., 1] + self.gyro_bias_radps), dim=-1)
+        return torch.stack(
+            (self.v_scale * controls[..., 0], self.omega_scale * controls[..., 1] + self.gyro_bias_radps), dim=-1
+        )
 
     def as_tuple(self) -> tuple[float, float, float]:
         """``(a, b, c)``."""
@@ -152,18 +153,28 @@ class FleetCalibration:
 
     def to_dict(self) -> dict:
         """JSON-able form (what ``calibration.json`` holds); ``dataset`` is ``fitted_on["dataset"]``."""
-        return {"format": FORMAT, "dataset": self.fitted_on.get("dataset"), "fleet": self.fleet.to_dict(),
-                "per_robot": {k: v.to_dict() for k, v in sorted(self.per_robot.items())},
-                "steps": int(self.steps), "robots_fitted": int(self.robots_fitted), "fitted_on": self.fitted_on}
+        return {
+            "format": FORMAT,
+            "dataset": self.fitted_on.get("dataset"),
+            "fleet": self.fleet.to_dict(),
+            "per_robot": {k: v.to_dict() for k, v in sorted(self.per_robot.items())},
+            "steps": int(self.steps),
+            "robots_fitted": int(self.robots_fitted),
+            "fitted_on": self.fitted_on,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> "FleetCalibration":
         """Inverse of :meth:`to_dict`; raises DataError for another format."""
         if d.get("format") != FORMAT:
             raise DataError(f"calibration format {d.get('format')!r}, expected {FORMAT!r}")
-        return cls(fleet=OdometryCalibration.from_dict(d["fleet"]),
-                   per_robot={str(k): OdometryCalibration.from_dict(v) for k, v in d["per_robot"].items()},
-                   steps=int(d["steps"]), robots_fitted=int(d["robots_fitted"]), fitted_on=dict(d["fitted_on"]))
+        return cls(
+            fleet=OdometryCalibration.from_dict(d["fleet"]),
+            per_robot={str(k): OdometryCalibration.from_dict(v) for k, v in d["per_robot"].items()},
+            steps=int(d["steps"]),
+            robots_fitted=int(d["robots_fitted"]),
+            fitted_on=dict(d["fitted_on"]),
+        )
 
 
 # --- step terms ----------------------------------------------------------------------------------
@@ -198,8 +209,15 @@ class StepTerms:
             empty = np.zeros(0)
             return cls(empty, empty, empty, empty, np.zeros(0, bool), np.zeros(0, np.int32))
         cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
-        return cls(cat("omega_dt"), cat("dtheta"), cat("v_dt"), cat("ds"), cat("moving"), cat("robot"),
-                   sum(p.dropped for p in parts))
+        return cls(
+            cat("omega_dt"),
+            cat("dtheta"),
+            cat("v_dt"),
+            cat("ds"),
+            cat("moving"),
+            cat("robot"),
+            sum(p.dropped for p in parts),
+        )
 
     def __len__(self) -> int:
         return int(self.dtheta.shape[0])
@@ -226,18 +244,23 @@ def step_terms(poses: np.ndarray, controls: np.ndarray, dt_s: float, robot_index
         raise DataError(f"robot_index must be (N,) = ({poses.shape[0]},), got {robot_index.shape}")
     if not dt_s > 0:
         raise DataError(f"dt_s must be > 0, got {dt_s}")
-    dtheta = wrap_angle(poses[:, 1:, 2] - poses[:, :-1, 2])                  # (N, T-1)
+    dtheta = wrap_angle(poses[:, 1:, 2] - poses[:, :-1, 2])  # (N, T-1)
     mid = poses[:, :-1, 2] + 0.5 * dtheta
     dx, dy = poses[:, 1:, 0] - poses[:, :-1, 0], poses[:, 1:, 1] - poses[:, :-1, 1]
     ds = dx * np.cos(mid) + dy * np.sin(mid)
-    avg = 0.5 * (controls[:, 1:] + controls[:, :-1])                   # (N, T-1, 2) trapezoid
+    avg = 0.5 * (controls[:, 1:] + controls[:, :-1])  # (N, T-1, 2) trapezoid
     omega_dt = avg[..., 1] * dt_s
-    v_dt = avg[..., 0] * dt_s * np.sinc(dtheta / (2 * np.pi))          # np.sinc(x) = sin(pi x) / (pi x)
+    v_dt = avg[..., 0] * dt_s * np.sinc(dtheta / (2 * np.pi))  # np.sinc(x) = sin(pi x) / (pi x)
     v_max = np.maximum(np.abs(controls[:, 1:, 0]), np.abs(controls[:, :-1, 0]))
     with np.errstate(invalid="ignore"):
-        ok = (np.isfinite(dtheta) & np.isfinite(ds) & np.isfinite(omega_dt) & np.isfinite(v_dt)
-              & (np.abs(wrap_angle(dtheta - omega_dt)) <= HEADING_GATE_RAD)
-              & (np.hypot(dx, dy) <= LENGTH_GATE_FACTOR * v_max * dt_s + LENGTH_GATE_M))
+        ok = (
+            np.isfinite(dtheta)
+            & np.isfinite(ds)
+            & np.isfinite(omega_dt)
+            & np.isfinite(v_dt)
+            & (np.abs(wrap_angle(dtheta - omega_dt)) <= HEADING_GATE_RAD)
+            & (np.hypot(dx, dy) <= LENGTH_GATE_FACTOR * v_max * dt_s + LENGTH_GATE_M)
+        )
     moving = (np.abs(avg[..., 0]) > MOVING_V) | (np.abs(avg[..., 1]) > MOVING_OMEGA)
     robot = np.broadcast_to(robot_index.astype(np.int32)[:, None], ok.shape)
     return StepTerms(omega_dt[ok], dtheta[ok], v_dt[ok], ds[ok], moving[ok], robot[ok], int(ok.size - ok.sum()))
@@ -251,13 +274,19 @@ def _grouped_lsq(terms: StepTerms, group: np.ndarray, n_groups: int, keep_h: np.
 
     Returns ``a, b, u`` (``u = c dt``) as ``(n_groups,)`` arrays, NaN where not identifiable.
     """
+
     def total(x: np.ndarray | None, keep: np.ndarray) -> np.ndarray:
         return np.bincount(group[keep], weights=None if x is None else x[keep], minlength=n_groups)
 
     x, y = terms.omega_dt, terms.dtheta
-    n, sx, sy, sxx, sxy = (total(None, keep_h).astype(np.float64), total(x, keep_h), total(y, keep_h),
-                           total(x * x, keep_h), total(x * y, keep_h))
-    det = n * sxx - sx * sx                         # n * sum (x - mean x)^2
+    n, sx, sy, sxx, sxy = (
+        total(None, keep_h).astype(np.float64),
+        total(x, keep_h),
+        total(y, keep_h),
+        total(x * x, keep_h),
+        total(x * y, keep_h),
+    )
+    det = n * sxx - sx * sx  # n * sum (x - mean x)^2
     with np.errstate(invalid="ignore", divide="ignore"):
         spread = np.where(n > 0, det / np.maximum(n, 1), 0.0)  # centred energy of omega_dt [rad^2]
         b = np.where(spread > 1e-6, (n * sxy - sx * sy) / det, np.nan)
@@ -343,17 +372,26 @@ def fit_step_terms(terms: StepTerms, min_steps: int = 600, dt_s: float = 1.0) ->
     n_groups = int(robots.max()) + 1 if robots.size else 0
     moving = np.bincount(robots[terms.moving], minlength=n_groups)
     ra, rb, rc, _, _, _ = _two_pass(terms, robots, n_groups, dt_s, floor)
-    per_robot = {g: OdometryCalibration(float(ra[g]), float(rb[g]), float(rc[g])) for g in range(n_groups)
-                 if moving[g] >= min_steps and _plausible(ra[g], rb[g], rc[g])}
+    per_robot = {
+        g: OdometryCalibration(float(ra[g]), float(rb[g]), float(rc[g]))
+        for g in range(n_groups)
+        if moving[g] >= min_steps and _plausible(ra[g], rb[g], rc[g])
+    }
     seen = np.unique(robots)
-    return StepFit(fleet=fleet, per_robot=per_robot, moving_steps={int(g): int(moving[g]) for g in seen},
-                   steps=int(keep_h.sum()),
-                   trimmed={"heading": int((~keep_h).sum()), "distance": int(((terms.v_dt != 0) & ~keep_d).sum())},
-                   noise_floor={"heading_rad": floor[0], "distance_m": floor[1]}, fleet_fallback=tuple(fallback))
+    return StepFit(
+        fleet=fleet,
+        per_robot=per_robot,
+        moving_steps={int(g): int(moving[g]) for g in seen},
+        steps=int(keep_h.sum()),
+        trimmed={"heading": int((~keep_h).sum()), "distance": int(((terms.v_dt != 0) & ~keep_d).sum())},
+        noise_floor={"heading_rad": floor[0], "distance_m": floor[1]},
+        fleet_fallback=tuple(fallback),
+    )
 
 
-def fit_steps(poses: np.ndarray, controls: np.ndarray, dt_s: float, robot_index: np.ndarray,
-              min_steps: int = 600) -> StepFit:
+def fit_steps(
+    poses: np.ndarray, controls: np.ndarray, dt_s: float, robot_index: np.ndarray, min_steps: int = 600
+) -> StepFit:
     """Calibrate from trajectories held in memory (a pure function; :func:`fit_calibration` streams).
 
     Args:
@@ -413,8 +451,12 @@ def read_window_index(dataset: "Dataset") -> IndexColumns | None:
     codes = encoded.indices.to_numpy(zero_copy_only=False).astype(np.int32).reshape(-1, width)
     start = pc.cast(table.column("start_ts"), pa.timestamp("us", tz="UTC")).combine_chunks()
     start_s = pc.cast(start, pa.int64()).to_numpy(zero_copy_only=False) // 1_000_000
-    return IndexColumns(window_id=table.column("window_id").to_numpy().astype(np.int64), start_s=start_s,
-                       robot_code=codes, robots=[str(r) for r in encoded.dictionary.to_pylist()])
+    return IndexColumns(
+        window_id=table.column("window_id").to_numpy().astype(np.int64),
+        start_s=start_s,
+        robot_code=codes,
+        robots=[str(r) for r in encoded.dictionary.to_pylist()],
+    )
 
 
 def window_robot_ids(dataset: "Dataset") -> dict[int, list[str]] | None:
@@ -476,18 +518,25 @@ def fit_calibration(dataset: "Dataset", min_steps: int = 600, progress: "Progres
 
     parts = []
     for lo in range(0, positions.shape[0], BATCH_WINDOWS):
-        idx = positions[lo:lo + BATCH_WINDOWS]
+        idx = positions[lo : lo + BATCH_WINDOWS]
         batch = dataset.take("train", idx, window_s)
         b, r, t, _ = batch.poses.shape
         if index is not None:
             codes = index.robot_code[rows[idx]]
             if codes.shape[1] != r:
-                raise DataError(f"dataset {dataset.id}: index.parquet has {codes.shape[1]} robots per window, "
-                                f"the windows {r}")
+                raise DataError(
+                    f"dataset {dataset.id}: index.parquet has {codes.shape[1]} robots per window, the windows {r}"
+                )
         else:
             codes = np.zeros((b, r), dtype=np.int32)
-        parts.append(step_terms(batch.poses.numpy().reshape(b * r, t, 3), batch.controls.numpy().reshape(b * r, t, 2),
-                                DT_S, codes.reshape(-1)))
+        parts.append(
+            step_terms(
+                batch.poses.numpy().reshape(b * r, t, 3),
+                batch.controls.numpy().reshape(b * r, t, 2),
+                DT_S,
+                codes.reshape(-1),
+            )
+        )
         if progress is not None:
             progress.update(int(idx.shape[0]), note="calibration")
     terms = StepTerms.concat(parts)
@@ -496,21 +545,31 @@ def fit_calibration(dataset: "Dataset", min_steps: int = 600, progress: "Progres
     names = index.robots if index is not None else None
     per_robot = {names[g]: cal for g, cal in fit.per_robot.items()} if names is not None else {}
     fitted_on = {
-        "dataset": dataset.id, "split": "train", "dt_s": DT_S, "min_steps": int(min_steps),
-        "windows": int(positions.shape[0]), "train_windows": int(n_train), "selection": how,
-        "steps_gated": len(terms), "dropped_gross": int(terms.dropped), "trimmed": fit.trimmed,
-        "noise_floor": fit.noise_floor, "fleet_fallback": list(fit.fleet_fallback),
+        "dataset": dataset.id,
+        "split": "train",
+        "dt_s": DT_S,
+        "min_steps": int(min_steps),
+        "windows": int(positions.shape[0]),
+        "train_windows": int(n_train),
+        "selection": how,
+        "steps_gated": len(terms),
+        "dropped_gross": int(terms.dropped),
+        "trimmed": fit.trimmed,
+        "noise_floor": fit.noise_floor,
+        "fleet_fallback": list(fit.fleet_fallback),
         "robust": "gross gates (|dtheta - omega dt| > 1 rad, step > 3 max|v| dt + 0.5 m), least squares, "
-                  f"one refit without residuals beyond {TRIM_SIGMAS:g} s0 + {TRIM_RELATIVE:g} |prediction|",
+        f"one refit without residuals beyond {TRIM_SIGMAS:g} s0 + {TRIM_RELATIVE:g} |prediction|",
         "moving_steps": dict(sorted((names[g], n) for g, n in fit.moving_steps.items())) if names is not None else {},
         "seconds": round(time.monotonic() - t0, 3),
     }
-    return FleetCalibration(fleet=fit.fleet, per_robot=per_robot, steps=fit.steps, robots_fitted=len(per_robot),
-                            fitted_on=fitted_on)
+    return FleetCalibration(
+        fleet=fit.fleet, per_robot=per_robot, steps=fit.steps, robots_fitted=len(per_robot), fitted_on=fitted_on
+    )
 
 
-def load_or_fit_calibration(dataset: "Dataset", min_steps: int = 600,
-                            progress: "Progress | None" = None) -> FleetCalibration:
+def load_or_fit_calibration(
+    dataset: "Dataset", min_steps: int = 600, progress: "Progress | None" = None
+) -> FleetCalibration:
     """The dataset's stored ``calibration.json`` if it was fitted on this dataset id (and ``min_steps``),
     else a fresh :func:`fit_calibration`, written there atomically.
 
@@ -520,8 +579,11 @@ def load_or_fit_calibration(dataset: "Dataset", min_steps: int = 600,
     if path.is_file():
         try:
             doc = json.loads(path.read_text(encoding="utf-8"))
-            if (doc.get("dataset") == dataset.id and doc.get("format") == FORMAT
-                    and doc.get("fitted_on", {}).get("min_steps") == min_steps):
+            if (
+                doc.get("dataset") == dataset.id
+                and doc.get("format") == FORMAT
+                and doc.get("fitted_on", {}).get("min_steps") == min_steps
+            ):
                 return FleetCalibration.from_dict(doc)
         except (ValueError, KeyError, TypeError, DataError):
             pass  # unreadable or stale: fit again and replace it

@@ -87,22 +87,36 @@ class DatasetConfig:
 
     def __post_init__(self) -> None:
         require(1.0 <= self.max_gap_s <= 3600.0, f"max_gap_s must be in [1, 3600] s, got {self.max_gap_s}")
-        require(0.1 <= self.max_speed_mps <= 100.0, f"max_speed_mps must be in [0.1, 100] m/s, got {self.max_speed_mps}")
+        require(
+            0.1 <= self.max_speed_mps <= 100.0, f"max_speed_mps must be in [0.1, 100] m/s, got {self.max_speed_mps}"
+        )
         require(0.0 <= self.min_dt_s < 1.0, f"min_dt_s must be in [0, 1) s, got {self.min_dt_s}")
-        require(isinstance(self.window_s, int) and 2 <= self.window_s <= 3600,
-                f"window_s must be an integer in [2, 3600] s, got {self.window_s!r}")
-        require(isinstance(self.slide_s, int) and 1 <= self.slide_s <= 86400 and 86400 % self.slide_s == 0,
-                f"slide_s must be a whole number of seconds dividing a day (1, 2, 5, 10, 60, ...), got {self.slide_s!r}")
-        require(isinstance(self.top_n, int) and 1 <= self.top_n <= 10000,
-                f"top_n must be an integer in [1, 10000], got {self.top_n!r}")
+        require(
+            isinstance(self.window_s, int) and 2 <= self.window_s <= 3600,
+            f"window_s must be an integer in [2, 3600] s, got {self.window_s!r}",
+        )
+        require(
+            isinstance(self.slide_s, int) and 1 <= self.slide_s <= 86400 and 86400 % self.slide_s == 0,
+            f"slide_s must be a whole number of seconds dividing a day (1, 2, 5, 10, 60, ...), got {self.slide_s!r}",
+        )
+        require(
+            isinstance(self.top_n, int) and 1 <= self.top_n <= 10000,
+            f"top_n must be an integer in [1, 10000], got {self.top_n!r}",
+        )
         require(0.0 < self.train_fraction <= 1.0, f"train_fraction must be in (0, 1], got {self.train_fraction}")
         require(0.0 <= self.test_fraction < 1.0, f"test_fraction must be in [0, 1), got {self.test_fraction}")
-        require(not (self.test_fraction > 0 and self.test_start is not None),
-                "give either test_fraction or test_start/test_end for the test split, not both")
-        require(isinstance(self.edge_pad_s, int) and 10 <= self.edge_pad_s <= 3600,
-                f"edge_pad_s must be an integer in [10, 3600] s, got {self.edge_pad_s!r}")
-        require(isinstance(self.history_s, int) and 0 <= self.history_s <= 3600,
-                f"history_s must be an integer in [0, 3600] s, got {self.history_s!r}")
+        require(
+            not (self.test_fraction > 0 and self.test_start is not None),
+            "give either test_fraction or test_start/test_end for the test split, not both",
+        )
+        require(
+            isinstance(self.edge_pad_s, int) and 10 <= self.edge_pad_s <= 3600,
+            f"edge_pad_s must be an integer in [10, 3600] s, got {self.edge_pad_s!r}",
+        )
+        require(
+            isinstance(self.history_s, int) and 0 <= self.history_s <= 3600,
+            f"history_s must be an integer in [0, 3600] s, got {self.history_s!r}",
+        )
         require_workers(self.workers)
         start, end = parse_day(self.start, "start"), parse_day(self.end, "end")
         require(start is None or end is None or start <= end, f"start {self.start} is after end {self.end}")

@@ -102,8 +102,10 @@ class Dataset:
 
     def _check_history(self, history_s: int) -> int:
         if not isinstance(history_s, (int, np.integer)) or not 0 <= history_s <= self.history_s:
-            raise DataError(f"dataset {self.id} stores {self.history_s} s of history before each window, "
-                            f"{history_s!r} s were asked for; rebuild it with `[dataset] history_s = {history_s}`")
+            raise DataError(
+                f"dataset {self.id} stores {self.history_s} s of history before each window, "
+                f"{history_s!r} s were asked for; rebuild it with `[dataset] history_s = {history_s}`"
+            )
         return int(history_s)
 
     def window(self, split: str, i: int, horizon_s: int | None = None, history_s: int = 0) -> WindowBatch:
@@ -134,8 +136,17 @@ class Dataset:
         n = self.n_windows(split)
         return n // batch_size if drop_last else -(-n // batch_size)
 
-    def batches(self, split: str, horizon_s: int, batch_size: int, shuffle: bool = False, seed: int = 0,
-                start_batch: int = 0, drop_last: bool = False, history_s: int = 0) -> Iterator[WindowBatch]:
+    def batches(
+        self,
+        split: str,
+        horizon_s: int,
+        batch_size: int,
+        shuffle: bool = False,
+        seed: int = 0,
+        start_batch: int = 0,
+        drop_last: bool = False,
+        history_s: int = 0,
+    ) -> Iterator[WindowBatch]:
         """One epoch of ``split`` as :class:`WindowBatch` es of prefix ``horizon_s``.
 
         Batch ``k`` of a given ``(shuffle, seed, batch_size)`` is always the same windows;
@@ -148,7 +159,7 @@ class Dataset:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         order = self.order(split, shuffle, seed)
         for k in range(start_batch, self.n_batches(split, batch_size, drop_last)):
-            yield self.take(split, order[k * batch_size:(k + 1) * batch_size], horizon_s, history_s)
+            yield self.take(split, order[k * batch_size : (k + 1) * batch_size], horizon_s, history_s)
 
     def torch_dataset(self, split: str, horizon_s: int) -> "WindowDataset":
         """A ``torch.utils.data.Dataset`` of single windows of ``split`` (use with :func:`collate_windows`)."""
@@ -192,9 +203,11 @@ class WindowDataset(torch.utils.data.Dataset):
 
 def collate_windows(items: list[dict[str, torch.Tensor]]) -> WindowBatch:
     """Stack :class:`WindowDataset` items into one :class:`WindowBatch`."""
-    return WindowBatch(poses=torch.stack([it["poses"] for it in items]),
-                       controls=torch.stack([it["controls"] for it in items]),
-                       window_id=torch.stack([it["window_id"] for it in items]))
+    return WindowBatch(
+        poses=torch.stack([it["poses"] for it in items]),
+        controls=torch.stack([it["controls"] for it in items]),
+        window_id=torch.stack([it["window_id"] for it in items]),
+    )
 
 
 def open_dataset(path: str | Path) -> Dataset:

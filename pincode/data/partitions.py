@@ -33,7 +33,7 @@ def list_days(lake: Path, table: str) -> dict[dt.date, list[Path]]:
         if not folder.is_dir() or folder.name.startswith(".") or not folder.name.startswith(DATE_PREFIX):
             continue
         try:
-            day = dt.date.fromisoformat(folder.name[len(DATE_PREFIX):])
+            day = dt.date.fromisoformat(folder.name[len(DATE_PREFIX) :])
         except ValueError:
             continue
         files = sorted(p for p in folder.glob("*.parquet") if not p.name.startswith("."))

@@ -61,8 +61,14 @@ ROBOTS_PER_CHUNK = 16
 DAY_S = 86400
 US = 1_000_000
 log = logging.getLogger("pincode.data")
-SKIP_COUNTERS = ("nonfinite_rows", "duplicate_timestamps", "near_duplicate_timestamps", "outlier_rows",
-                 "jump_splits", "single_record_segments")
+SKIP_COUNTERS = (
+    "nonfinite_rows",
+    "duplicate_timestamps",
+    "near_duplicate_timestamps",
+    "outlier_rows",
+    "jump_splits",
+    "single_record_segments",
+)
 
 
 @dataclass(frozen=True)
@@ -142,15 +148,17 @@ def _neighbour_files(raw_days: dict[dt.date, list[Path]], day: dt.date) -> list[
 
 def _fingerprint(lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.date, config: DatasetConfig) -> str:
     previous = _read_sidecar(day_folder(lake, "poses_1hz", day - dt.timedelta(days=1)))
-    return digest({
-        "version": RESAMPLE_VERSION,
-        "max_gap_s": config.max_gap_s,
-        "max_speed_mps": config.max_speed_mps,
-        "min_dt_s": config.min_dt_s,
-        "edge_pad_s": config.edge_pad_s,
-        "inputs": file_stat_fingerprint(_neighbour_files(raw_days, day)),
-        "previous_output": (previous or {}).get("output", {}).get("sha256"),
-    })
+    return digest(
+        {
+            "version": RESAMPLE_VERSION,
+            "max_gap_s": config.max_gap_s,
+            "max_speed_mps": config.max_speed_mps,
+            "min_dt_s": config.min_dt_s,
+            "edge_pad_s": config.edge_pad_s,
+            "inputs": file_stat_fingerprint(_neighbour_files(raw_days, day)),
+            "previous_output": (previous or {}).get("output", {}).get("sha256"),
+        }
+    )
 
 
 def _carry(con, lake: Path, day: dt.date) -> dict[str, tuple[int, int]]:
@@ -163,8 +171,15 @@ def _carry(con, lake: Path, day: dt.date) -> dict[str, tuple[int, int]]:
     return {r[0]: (int(r[1]), int(r[2])) for r in rows}
 
 
-def _resample_robot(ts_us: np.ndarray, pose: np.ndarray, controls: np.ndarray, day0_us: int,
-                    config: DatasetConfig, carry: tuple[int, int] | None, counts: DayCounts):
+def _resample_robot(
+    ts_us: np.ndarray,
+    pose: np.ndarray,
+    controls: np.ndarray,
+    day0_us: int,
+    config: DatasetConfig,
+    carry: tuple[int, int] | None,
+    counts: DayCounts,
+):
     """One robot's records (sorted by time) -> list of pieces ``(grid epoch-s (n,), series (n, 5),
     segment_id, derived (n,), first record epoch-us, last record epoch-us)``, in time order.
 
@@ -186,7 +201,7 @@ def _resample_robot(ts_us: np.ndarray, pose: np.ndarray, controls: np.ndarray, d
     drop(np.isfinite(pose).all(axis=1), "nonfinite_rows")
     drop(dedupe_sorted(ts_us), "duplicate_timestamps")
     drop(dedupe_sorted(ts_us, int(config.min_dt_s * US)), "near_duplicate_timestamps")
-    t = (ts_us - day0_us) / US                           # seconds since the day's midnight
+    t = (ts_us - day0_us) / US  # seconds since the day's midnight
     drop(~spikes(t, pose[:, :2], config.max_speed_mps), "outlier_rows")
     t = (ts_us - day0_us) / US
     jumps = step_speed(t, pose[:, :2]) > config.max_speed_mps if t.shape[0] > 1 else np.zeros(0, dtype=bool)
@@ -226,13 +241,16 @@ def _chunk_table(robots: list[str], pieces_per_robot: list[list]) -> pa.Table:
     if not np.isfinite(values).all():
         raise DataError("internal: resampling produced a non-finite value (refusing to publish)")
     robot_col = pa.DictionaryArray.from_arrays(pa.array(np.concatenate(codes)), pa.array(robots, pa.string()))
-    return pa.table([
-        robot_col.cast(pa.string()),
-        pa.array(np.concatenate(secs) * US, type=pa.timestamp("us", tz="UTC")),
-        *[pa.array(values[:, k]) for k in range(5)],
-        pa.array(np.concatenate(seg_ids)),
-        pa.array(np.concatenate(derived)),
-    ], schema=SCHEMA)
+    return pa.table(
+        [
+            robot_col.cast(pa.string()),
+            pa.array(np.concatenate(secs) * US, type=pa.timestamp("us", tz="UTC")),
+            *[pa.array(values[:, k]) for k in range(5)],
+            pa.array(np.concatenate(seg_ids)),
+            pa.array(np.concatenate(derived)),
+        ],
+        schema=SCHEMA,
+    )
 
 
 def _sorted_records(data: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -268,7 +286,7 @@ class DaySpec:
 
     def chunks(self) -> list[tuple[str, ...]]:
         """The robots in reads of :data:`ROBOTS_PER_CHUNK`, in order."""
-        return [self.robots[c0:c0 + ROBOTS_PER_CHUNK] for c0 in range(0, len(self.robots), ROBOTS_PER_CHUNK)]
+        return [self.robots[c0 : c0 + ROBOTS_PER_CHUNK] for c0 in range(0, len(self.robots), ROBOTS_PER_CHUNK)]
 
 
 def day_spec(con, raw_days: dict[dt.date, list[Path]], day: dt.date, config: DatasetConfig) -> DaySpec:
@@ -276,8 +294,10 @@ def day_spec(con, raw_days: dict[dt.date, list[Path]], day: dt.date, config: Dat
     day0_us = _day_start_us(day)
     files = [str(p) for p in _neighbour_files(raw_days, day)]
     t0_us, t1_us = day0_us - config.edge_pad_s * US, day0_us + (DAY_S + config.edge_pad_s) * US
-    robots = [r[0] for r in con.execute(load_sql("resample_robots"),
-                                        {"files": files, "t0_us": t0_us, "t1_us": t1_us}).fetchall()]
+    robots = [
+        r[0]
+        for r in con.execute(load_sql("resample_robots"), {"files": files, "t0_us": t0_us, "t1_us": t1_us}).fetchall()
+    ]
     return DaySpec(day, tuple(files), t0_us, t1_us, tuple(robots))
 
 
@@ -298,8 +318,9 @@ class ChunkResult:
     pieces: list[tuple[str, int, int, int, int]]
 
 
-def resample_chunk(con, spec: DaySpec, chunk: tuple[str, ...], config: DatasetConfig,
-                   carry: dict[str, tuple[int, int]]) -> ChunkResult:
+def resample_chunk(
+    con, spec: DaySpec, chunk: tuple[str, ...], config: DatasetConfig, carry: dict[str, tuple[int, int]]
+) -> ChunkResult:
     """Read, resample and validate the robots ``chunk`` of ``spec.day``.
 
     ``carry``: robot -> (last sample epoch-us, segment_id) of the previous day (:func:`_carry`);
@@ -309,9 +330,17 @@ def resample_chunk(con, spec: DaySpec, chunk: tuple[str, ...], config: DatasetCo
     Raises:
         DataError: the chunk breaks :class:`schemas.poses_1hz.Poses1Hz` (nothing is published).
     """
-    data = con.sql(load_sql("resample_read_poses"), params={
-        "files": list(spec.files), "t0_us": spec.t0_us, "t1_us": spec.t1_us, "robots": list(chunk),
-        "r0": chunk[0], "r1": chunk[-1]}).fetchnumpy()
+    data = con.sql(
+        load_sql("resample_read_poses"),
+        params={
+            "files": list(spec.files),
+            "t0_us": spec.t0_us,
+            "t1_us": spec.t1_us,
+            "robots": list(chunk),
+            "r0": chunk[0],
+            "r1": chunk[-1],
+        },
+    ).fetchnumpy()
     code, ts_us, pose, controls = _sorted_records(data)
     bounds = np.flatnonzero(np.r_[True, code[1:] != code[:-1], True]) if code.size else np.array([0])
     counts = DayCounts()
@@ -319,8 +348,9 @@ def resample_chunk(con, spec: DaySpec, chunk: tuple[str, ...], config: DatasetCo
     for a, b in zip(bounds[:-1], bounds[1:]):
         name = chunk[int(code[a])]
         names.append(name)
-        pieces.append(_resample_robot(ts_us[a:b], pose[a:b], controls[a:b], spec.day0_us, config,
-                                      carry.get(name), counts))
+        pieces.append(
+            _resample_robot(ts_us[a:b], pose[a:b], controls[a:b], spec.day0_us, config, carry.get(name), counts)
+        )
         if pieces[-1]:
             counts.robots.add(name)
     table = _chunk_table(names, pieces)
@@ -328,8 +358,10 @@ def resample_chunk(con, spec: DaySpec, chunk: tuple[str, ...], config: DatasetCo
         try:
             Poses1Hz.validate(table, lazy=True)
         except pandera.errors.SchemaErrors as exc:
-            raise DataError(f"poses_1hz date={spec.day}: robots {chunk[0]} .. {chunk[-1]} break the schema "
-                            f"(nothing published): {exc}") from exc
+            raise DataError(
+                f"poses_1hz date={spec.day}: robots {chunk[0]} .. {chunk[-1]} break the schema "
+                f"(nothing published): {exc}"
+            ) from exc
     layout, row = [], 0
     for name, robot_pieces in zip(names, pieces):
         for grid_s, _values, _segment_id, _derived, first_us, last_us in robot_pieces:
@@ -346,7 +378,7 @@ def write_day(lake: Path, day: dt.date, fingerprint: str, results: Iterable[Chun
     memory. Returns the day's counts.
     """
     final = day_folder(lake, "poses_1hz", day)
-    for stale in final.parent.glob(f"{TMP_PREFIX}{final.name}.*"):   # left by a killed run (one writer per lake)
+    for stale in final.parent.glob(f"{TMP_PREFIX}{final.name}.*"):  # left by a killed run (one writer per lake)
         shutil.rmtree(stale, ignore_errors=True)
     stage = final.with_name(f"{TMP_PREFIX}{final.name}.{uuid.uuid4().hex[:8]}")
     stage.mkdir(parents=True)
@@ -360,9 +392,12 @@ def write_day(lake: Path, day: dt.date, fingerprint: str, results: Iterable[Chun
                     counts.output_rows += result.table.num_rows
         out = stage / PART
         sidecar = {
-            "fingerprint": fingerprint, "day": day.isoformat(),
+            "fingerprint": fingerprint,
+            "day": day.isoformat(),
             "output": {"file": PART, "size": out.stat().st_size, "sha256": sha256_file(out)},
-            "rows": counts.output_rows, "robots": len(counts.robots), "segments": counts.segments,
+            "rows": counts.output_rows,
+            "robots": len(counts.robots),
+            "segments": counts.segments,
             "derived_rows": counts.derived_rows,
         }
         write_text_atomic(stage / SIDECAR, json.dumps(sidecar, indent=1, sort_keys=True))
@@ -373,12 +408,13 @@ def write_day(lake: Path, day: dt.date, fingerprint: str, results: Iterable[Chun
     return counts
 
 
-def resample_day(con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.date,
-                 config: DatasetConfig, fingerprint: str) -> DayCounts:
+def resample_day(
+    con, lake: Path, raw_days: dict[dt.date, list[Path]], day: dt.date, config: DatasetConfig, fingerprint: str
+) -> DayCounts:
     """Resample one day in this process and publish ``poses_1hz/date=day`` atomically; returns its counts."""
     spec = day_spec(con, raw_days, day, config)
     carry = _carry(con, lake, day)
-    chunks = (resample_chunk(con, spec, chunk, config, carry) for chunk in spec.chunks())   # one at a time
+    chunks = (resample_chunk(con, spec, chunk, config, carry) for chunk in spec.chunks())  # one at a time
     return write_day(lake, day, fingerprint, chunks)
 
 
@@ -389,8 +425,9 @@ def is_unchanged(lake: Path, day: dt.date, fingerprint: str) -> bool:
     return existing is not None and existing.get("fingerprint") == fingerprint and (folder / PART).is_file()
 
 
-def _serial_days(con, lake: Path, raw_days: dict[dt.date, list[Path]], todo: Iterable[dt.date],
-                 config: DatasetConfig) -> Iterator[tuple[dt.date, DayCounts | None]]:
+def _serial_days(
+    con, lake: Path, raw_days: dict[dt.date, list[Path]], todo: Iterable[dt.date], config: DatasetConfig
+) -> Iterator[tuple[dt.date, DayCounts | None]]:
     """Each day of ``todo`` in order, resampled here: ``(day, counts)``, ``counts`` None when unchanged."""
     for day in todo:
         fingerprint = _fingerprint(lake, raw_days, day, config)
@@ -418,7 +455,11 @@ def resample_lake(lake: str | Path, config: DatasetConfig, progress: Progress | 
     raw_days = list_days(lake, "poses")
     todo = in_range(raw_days, *config.day_range)
     if not todo:
-        where = f" between {config.start or 'the start'} and {config.end or 'the end'}" if (config.start or config.end) else ""
+        where = (
+            f" between {config.start or 'the start'} and {config.end or 'the end'}"
+            if (config.start or config.end)
+            else ""
+        )
         raise DataError(f"lake {lake}: no raw poses under {lake / 'poses'}/date=*/{where}; ingest first")
     if progress is not None and progress.total is None:
         progress.total = len(todo)
@@ -435,7 +476,7 @@ def resample_lake(lake: str | Path, config: DatasetConfig, progress: Progress | 
             from pincode.data.resample_pool import parallel_days
 
             days = parallel_days(con, lake, raw_days, list(todo), config)
-        with closing(days):   # a failure here stops the worker processes before the connection closes
+        with closing(days):  # a failure here stops the worker processes before the connection closes
             for day, counts in days:
                 if counts is None:
                     unchanged += 1
@@ -447,8 +488,13 @@ def resample_lake(lake: str | Path, config: DatasetConfig, progress: Progress | 
     finally:
         con.close()
     return ResampleSummary(
-        days_written=written, days_unchanged=unchanged, robots=len(totals.robots),
-        input_rows=totals.input_rows, output_rows=totals.output_rows, segments=totals.segments,
+        days_written=written,
+        days_unchanged=unchanged,
+        robots=len(totals.robots),
+        input_rows=totals.input_rows,
+        output_rows=totals.output_rows,
+        segments=totals.segments,
         derived_rows=totals.derived_rows,
         skipped={name: getattr(totals, name) for name in SKIP_COUNTERS},
-        seconds=time.monotonic() - started)
+        seconds=time.monotonic() - started,
+    )

@@ -83,14 +83,17 @@ def apply_carry(result: ChunkResult, carry: dict[str, tuple[int, int]]) -> Chunk
         result: a chunk from :func:`_run_chunk`.
         carry: robot -> (last sample epoch-us, segment_id) of the previous day's partition.
     """
-    hits = [(row, rows, carry[name][1]) for name, row, rows, first_us, last_us in result.pieces
-            if name in carry and first_us <= carry[name][0] <= last_us]
+    hits = [
+        (row, rows, carry[name][1])
+        for name, row, rows, first_us, last_us in result.pieces
+        if name in carry and first_us <= carry[name][0] <= last_us
+    ]
     if not hits:
         return result
     column = result.table.schema.get_field_index("segment_id")
     ids = result.table.column(column).to_numpy().copy()
     for row, rows, segment_id in hits:
-        ids[row:row + rows] = segment_id
+        ids[row : row + rows] = segment_id
     table = result.table.set_column(column, SCHEMA.field("segment_id"), pa.array(ids, pa.int64()))
     return ChunkResult(table, result.counts, result.pieces)
 
@@ -98,8 +101,15 @@ def apply_carry(result: ChunkResult, carry: dict[str, tuple[int, int]]) -> Chunk
 class _Schedule:
     """The days of one parallel run: which are submitted, decided and written (see the module docstring)."""
 
-    def __init__(self, con, lake: Path, raw_days: dict[dt.date, list[Path]], days: list[dt.date],
-                 config: DatasetConfig, pool: ProcessPoolExecutor) -> None:
+    def __init__(
+        self,
+        con,
+        lake: Path,
+        raw_days: dict[dt.date, list[Path]],
+        days: list[dt.date],
+        config: DatasetConfig,
+        pool: ProcessPoolExecutor,
+    ) -> None:
         self.con, self.lake, self.raw_days, self.days, self.config, self.pool = con, lake, raw_days, days, config, pool
         self.index = {day: i for i, day in enumerate(days)}
         self.window = 2 * config.workers
@@ -176,16 +186,18 @@ class _Schedule:
             self.queued.popleft()[1].cancel()
 
 
-def parallel_days(con, lake: Path, raw_days: dict[dt.date, list[Path]], days: list[dt.date],
-                  config: DatasetConfig) -> Iterator[tuple[dt.date, DayCounts | None]]:
+def parallel_days(
+    con, lake: Path, raw_days: dict[dt.date, list[Path]], days: list[dt.date], config: DatasetConfig
+) -> Iterator[tuple[dt.date, DayCounts | None]]:
     """Each day of ``days`` (in order) resampled with ``config.workers`` worker processes and written
     here: ``(day, counts)``, ``counts`` None when the day was unchanged (skipped).
 
     ``con`` is this process's DuckDB connection (robots of a day, the carry). Closing the generator
     (or an error) cancels what is queued and waits for the running chunks before returning.
     """
-    pool = ProcessPoolExecutor(config.workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_init_worker)
+    pool = ProcessPoolExecutor(
+        config.workers, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker
+    )
     try:
         schedule = _Schedule(con, lake, raw_days, days, config, pool)
         schedule.top_up()

@@ -66,8 +66,15 @@ class Runs:
         return np.cumsum(edges[:-1]) > 0
 
 
-def plan_runs(start_s: np.ndarray, split: np.ndarray, robot_ids: np.ndarray, segment_ids: np.ndarray,
-              window_s: int, split_order: tuple[str, ...], history_s: int = 0) -> Runs:
+def plan_runs(
+    start_s: np.ndarray,
+    split: np.ndarray,
+    robot_ids: np.ndarray,
+    segment_ids: np.ndarray,
+    window_s: int,
+    split_order: tuple[str, ...],
+    history_s: int = 0,
+) -> Runs:
     """Merge the slots of windows ``(n,)`` x robots ``(n, N)`` into runs, split by split.
 
     Each slot covers ``[s - history_s, s + window_s]``; its offset is the row of ``s`` (``t = 0``).
@@ -89,7 +96,9 @@ def plan_runs(start_s: np.ndarray, split: np.ndarray, robot_ids: np.ndarray, seg
         order = np.lexsort((s, seg, code))
         code_o, seg_o, s_o = code[order], seg[order], s[order]
         new_run = np.ones(order.shape[0], dtype=bool)
-        new_run[1:] = (code_o[1:] != code_o[:-1]) | (seg_o[1:] != seg_o[:-1]) | (s_o[1:] > s_o[:-1] + window_s + history_s + 1)
+        new_run[1:] = (
+            (code_o[1:] != code_o[:-1]) | (seg_o[1:] != seg_o[:-1]) | (s_o[1:] > s_o[:-1] + window_s + history_s + 1)
+        )
         run_of = np.cumsum(new_run) - 1
         first = np.flatnonzero(new_run)
         last = np.r_[first[1:], order.shape[0]] - 1
@@ -107,9 +116,18 @@ def plan_runs(start_s: np.ndarray, split: np.ndarray, robot_ids: np.ndarray, seg
         split_rows[name] = (next_row, next_row + int(lengths.sum()))
         next_row += int(lengths.sum())
     cat = {k: (np.concatenate(v) if v else np.zeros(0, np.int64)) for k, v in cols.items()}
-    return Runs(robot_id=names[cat["code"]].astype(object), segment_id=cat["seg"], start_s=cat["a"],
-                end_s=cat["b"], row_offset=cat["off"].astype(np.int64), slot_offset=slot_offset, split_rows=split_rows,
-                rows=next_row, window_s=window_s, history_s=history_s)
+    return Runs(
+        robot_id=names[cat["code"]].astype(object),
+        segment_id=cat["seg"],
+        start_s=cat["a"],
+        end_s=cat["b"],
+        row_offset=cat["off"].astype(np.int64),
+        slot_offset=slot_offset,
+        split_rows=split_rows,
+        rows=next_row,
+        window_s=window_s,
+        history_s=history_s,
+    )
 
 
 def write_series(con, path: Path, runs: Runs, days: dict[dt.date, list[Path]], chunk_rows: int = 1 << 20) -> None:
@@ -124,29 +142,36 @@ def write_series(con, path: Path, runs: Runs, days: dict[dt.date, list[Path]], c
     """
     series = np.lib.format.open_memmap(path, mode="w+", dtype=np.float32, shape=(runs.rows, 5))
     for a in range(0, runs.rows, chunk_rows):
-        series[a:a + chunk_rows] = np.nan
-    runs_table = pa.table({
-        "robot_id": pa.array(runs.robot_id.astype(str), pa.string()), "segment_id": runs.segment_id,
-        "run_start": runs.start_s, "run_end": runs.end_s, "row_offset": runs.row_offset})
+        series[a : a + chunk_rows] = np.nan
+    runs_table = pa.table(
+        {
+            "robot_id": pa.array(runs.robot_id.astype(str), pa.string()),
+            "segment_id": runs.segment_id,
+            "run_start": runs.start_s,
+            "run_end": runs.end_s,
+            "row_offset": runs.row_offset,
+        }
+    )
     con.register("runs", runs_table)
     try:
         for files in days.values():
             got = con.sql(load_sql("window_series_rows"), params={"files": [str(p) for p in files]}).fetchnumpy()
             dest = np.asarray(got["dest"], dtype=np.int64)
             if dest.size:
-                series[dest] = np.column_stack([np.asarray(got[c], dtype=np.float32)
-                                                for c in SERIES])
+                series[dest] = np.column_stack([np.asarray(got[c], dtype=np.float32) for c in SERIES])
     finally:
         con.unregister("runs")
     required = runs.window_rows if runs.history_s else None
     for a in range(0, runs.rows, chunk_rows):
-        block = series[a:a + chunk_rows]
+        block = series[a : a + chunk_rows]
         bad = ~np.isfinite(block).all(axis=1)
         if required is not None:
-            bad &= required[a:a + chunk_rows]
+            bad &= required[a : a + chunk_rows]
         if bad.any():
             row = a + int(np.flatnonzero(bad)[0])
-            raise DataError(f"series.npy row {row} is missing or non-finite after the fill "
-                            f"({int(bad.sum())} such rows in this block); was poses_1hz rewritten during the build?")
+            raise DataError(
+                f"series.npy row {row} is missing or non-finite after the fill "
+                f"({int(bad.sum())} such rows in this block); was poses_1hz rewritten during the build?"
+            )
     series.flush()
     del series

@@ -84,8 +84,14 @@ class Resampled:
     derived: np.ndarray
 
 
-def resample_segment(t: np.ndarray, pose: np.ndarray, controls: np.ndarray | None,
-                     lo: int | None = None, hi: int | None = None, max_gap_s: float = 5.0) -> Resampled:
+def resample_segment(
+    t: np.ndarray,
+    pose: np.ndarray,
+    controls: np.ndarray | None,
+    lo: int | None = None,
+    hi: int | None = None,
+    max_gap_s: float = 5.0,
+) -> Resampled:
     """Sample one contiguous segment at every whole second in ``[ceil(t[0]), floor(t[-1])]``.
 
     Args:
@@ -110,8 +116,13 @@ def resample_segment(t: np.ndarray, pose: np.ndarray, controls: np.ndarray | Non
     if grid.shape[0] == 0:
         return Resampled(grid, np.zeros((0, 5)), np.zeros(0, dtype=bool))
     g = grid.astype(np.float64)
-    spline = CubicSpline(t, np.column_stack([pose[:, 0], pose[:, 1], np.unwrap(pose[:, 2])]), axis=0,
-                         bc_type="not-a-knot", extrapolate=False)
+    spline = CubicSpline(
+        t,
+        np.column_stack([pose[:, 0], pose[:, 1], np.unwrap(pose[:, 2])]),
+        axis=0,
+        bc_type="not-a-knot",
+        extrapolate=False,
+    )
     at, rate = spline(g), spline(g, 1)
     v = rate[:, 0] * np.cos(at[:, 2]) + rate[:, 1] * np.sin(at[:, 2])
     omega = rate[:, 2]

@@ -33,8 +33,10 @@ def split_days(days: list[dt.date], config: DatasetConfig) -> dict[dt.date, str]
     test_days = [d for d in days if test is not None and test[0] <= d <= test[1]]
     if config.test_fraction > 0:
         if len(days) < 3:
-            raise DataError(f"test_fraction = {config.test_fraction} needs at least 3 days with data (train, val and "
-                            f"test), got {len(days)} ({days[0]} .. {days[-1]})")
+            raise DataError(
+                f"test_fraction = {config.test_fraction} needs at least 3 days with data (train, val and "
+                f"test), got {len(days)} ({days[0]} .. {days[-1]})"
+            )
         n_test = max(1, math.floor(config.test_fraction * len(days) + 1e-9))
         test_days = days[-n_test:]
     rest = [d for d in days if d not in set(test_days)]
@@ -44,8 +46,10 @@ def split_days(days: list[dt.date], config: DatasetConfig) -> dict[dt.date, str]
         n_train = len(rest)
     else:
         if len(rest) < 2:
-            raise DataError(f"a train/val split needs at least 2 days with data outside the test range, got "
-                            f"{len(rest)} ({rest[0]}); add days or set train_fraction = 1.0")
+            raise DataError(
+                f"a train/val split needs at least 2 days with data outside the test range, got "
+                f"{len(rest)} ({rest[0]}); add days or set train_fraction = 1.0"
+            )
         n_train = min(max(1, math.floor(config.train_fraction * len(rest) + 1e-9)), len(rest) - 1)
     out = {d: ("train" if i < n_train else "val") for i, d in enumerate(rest)}
     out.update({d: "test" for d in test_days})

@@ -18,12 +18,15 @@ def stats_from_rows(series: np.ndarray, chunk_rows: int = 1 << 20) -> NormStats:
     s1 = np.zeros(5)
     s2 = np.zeros(5)
     for a in range(0, n, chunk_rows):
-        block = np.asarray(series[a:a + chunk_rows], dtype=np.float64)
+        block = np.asarray(series[a : a + chunk_rows], dtype=np.float64)
         s1 += block.sum(axis=0)
         s2 += (block * block).sum(axis=0)
     mean = s1 / n
     var = np.maximum(s2 / n - mean * mean, 0.0)
     return NormStats(
-        x_mean=float(mean[0]), y_mean=float(mean[1]),
+        x_mean=float(mean[0]),
+        y_mean=float(mean[1]),
         pos_std=float(max(np.sqrt((var[0] + var[1]) / 2.0), MIN_STD)),
-        v_std=float(max(np.sqrt(var[3]), MIN_STD)), omega_std=float(max(np.sqrt(var[4]), MIN_STD)))
+        v_std=float(max(np.sqrt(var[3]), MIN_STD)),
+        omega_std=float(max(np.sqrt(var[4]), MIN_STD)),
+    )

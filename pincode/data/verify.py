@@ -39,8 +39,12 @@ class VerifyResult:
     @property
     def ok(self) -> bool:
         """True when the query reproduces the dataset exactly."""
-        return (self.windows == self.expected and self.only_in_dataset == 0 and self.only_in_query == 0
-                and self.top_n_mismatches == 0)
+        return (
+            self.windows == self.expected
+            and self.only_in_dataset == 0
+            and self.only_in_query == 0
+            and self.top_n_mismatches == 0
+        )
 
     def to_dict(self) -> dict:
         """JSON-able dict with ``ok``."""
@@ -61,8 +65,10 @@ def verify_dataset(lake: str | Path, dataset: str | Path) -> VerifyResult:
     try:
         for day in sorted(split_of):
             start = _epoch_day(day)
-            df = con.execute(load_sql("window_bruteforce"), {
-                "day_start": start, "day_end": start + 86400, "window_s": w, "slide_s": slide}).df()
+            df = con.execute(
+                load_sql("window_bruteforce"),
+                {"day_start": start, "day_end": start + 86400, "window_s": w, "slide_s": slide},
+            ).df()
             end_day = pd.to_datetime(df["start"] + w, unit="s", utc=True).dt.date.astype(str)
             df = df[((end_day == day) | (end_day.map(split_of) == split_of[day])) & (df["n_eligible"] >= n)]
             frames.append(df.assign(split=split_of[day], top=df["ranked"].map(lambda r: list(r[:n]))))
@@ -70,14 +76,21 @@ def verify_dataset(lake: str | Path, dataset: str | Path) -> VerifyResult:
         con.close()
     ref = pd.concat(frames) if frames else pd.DataFrame(columns=["start", "split", "top"])
     index = pd.read_parquet(Path(dataset) / "index.parquet")
-    ours = pd.DataFrame({"start": index["start_ts"].astype("int64") // 1_000_000, "split": index["split"],
-                         "top": index["robot_ids"].map(list)})
-    merged = ours.merge(ref[["start", "split", "top"]], on=["start", "split"], how="outer",
-                        suffixes=("", "_ref"), indicator=True)
+    ours = pd.DataFrame(
+        {
+            "start": index["start_ts"].astype("int64") // 1_000_000,
+            "split": index["split"],
+            "top": index["robot_ids"].map(list),
+        }
+    )
+    merged = ours.merge(
+        ref[["start", "split", "top"]], on=["start", "split"], how="outer", suffixes=("", "_ref"), indicator=True
+    )
     both = merged[merged["_merge"] == "both"]
     return VerifyResult(
         windows={k: int(v) for k, v in ours.groupby("split").size().items()},
         expected={k: int(v) for k, v in ref.groupby("split").size().items()},
         only_in_dataset=int((merged["_merge"] == "left_only").sum()),
         only_in_query=int((merged["_merge"] == "right_only").sum()),
-        top_n_mismatches=int((both["top"] != both["top_ref"]).sum()))
+        top_n_mismatches=int((both["top"] != both["top_ref"]).sum()),
+    )

@@ -70,8 +70,13 @@ def fleet_size(con, files: list[str]) -> int:
     return int(con.execute(load_sql("window_fleet"), {"files": files}).fetchall()[0][0])
 
 
-def select_windows(con, days: dict[dt.date, list[Path]], splits: dict[dt.date, str], config: DatasetConfig,
-                   progress: Progress | None = None) -> WindowSelection:
+def select_windows(
+    con,
+    days: dict[dt.date, list[Path]],
+    splits: dict[dt.date, str],
+    config: DatasetConfig,
+    progress: Progress | None = None,
+) -> WindowSelection:
     """Windows of every day in ``splits`` from the ``poses_1hz`` files in ``days``.
 
     Raises:
@@ -80,8 +85,10 @@ def select_windows(con, days: dict[dt.date, list[Path]], splits: dict[dt.date, s
     all_files = [str(p) for d in splits for p in days[d]]
     fleet = fleet_size(con, all_files)
     if config.top_n > fleet:
-        raise DataError(f"top_n = {config.top_n} robots per window, but the lake has only {fleet} robot(s) with "
-                        f"1 Hz data in {min(splits)} .. {max(splits)}; lower --top-n")
+        raise DataError(
+            f"top_n = {config.top_n} robots per window, but the lake has only {fleet} robot(s) with "
+            f"1 Hz data in {min(splits)} .. {max(splits)}; lower --top-n"
+        )
     W, N = config.window_s, config.top_n
     if progress is not None:
         progress.total = (progress.total or 0) + len(splits)
@@ -92,9 +99,17 @@ def select_windows(con, days: dict[dt.date, list[Path]], splits: dict[dt.date, s
         nxt = day + dt.timedelta(days=1)
         files = [str(p) for p in days[day]] + ([str(p) for p in days[nxt]] if nxt in splits else [])
         start, end = _epoch_day(day), _epoch_day(nxt)
-        table = con.sql(load_sql("window_top_n"), params={
-            "files": files, "day_start": start, "day_end": end, "window_s": W, "slide_s": config.slide_s,
-            "top_n": N}).to_arrow_table()
+        table = con.sql(
+            load_sql("window_top_n"),
+            params={
+                "files": files,
+                "day_start": start,
+                "day_end": end,
+                "window_s": W,
+                "slide_s": config.slide_s,
+                "top_n": N,
+            },
+        ).to_arrow_table()
         start_s = table["start_s"].to_numpy()
         same_day = start_s + W < end
         end_day_ok = same_day | (splits.get(nxt) == split)
@@ -110,8 +125,14 @@ def select_windows(con, days: dict[dt.date, list[Path]], splits: dict[dt.date, s
         if progress is not None:
             progress.update(1, note=f"{day.isoformat()} {split}")
     if not parts:
-        return WindowSelection(np.zeros(0, np.int64), np.zeros(0, object), np.zeros((0, N), object),
-                               np.zeros((0, N)), np.zeros((0, N), np.int64), skipped)
+        return WindowSelection(
+            np.zeros(0, np.int64),
+            np.zeros(0, object),
+            np.zeros((0, N), object),
+            np.zeros((0, N)),
+            np.zeros((0, N), np.int64),
+            skipped,
+        )
     table = pa.concat_tables(parts)
     n = table.num_rows
     return WindowSelection(
@@ -120,4 +141,5 @@ def select_windows(con, days: dict[dt.date, list[Path]], splits: dict[dt.date, s
         robot_ids=_flat(table["robot_ids"], n, N, object),
         distance_m=_flat(table["distance_m"], n, N, np.float64),
         segment_ids=_flat(table["segment_ids"], n, N, np.int64),
-        skipped=skipped)
+        skipped=skipped,
+    )

@@ -52,13 +52,19 @@ class EvalConfig:
     """How the learned baselines are built and sized (table ``[evaluate.learned]``)."""
 
     def __post_init__(self) -> None:
-        require(len(self.horizons_s) > 0 and all(h >= 1 for h in self.horizons_s),
-                f"horizons_s must be positive seconds, got {self.horizons_s}")
-        require(all(h >= 1 for h in self.curriculum_horizons_s),
-                f"curriculum_horizons_s must be positive seconds, got {self.curriculum_horizons_s}")
+        require(
+            len(self.horizons_s) > 0 and all(h >= 1 for h in self.horizons_s),
+            f"horizons_s must be positive seconds, got {self.horizons_s}",
+        )
+        require(
+            all(h >= 1 for h in self.curriculum_horizons_s),
+            f"curriculum_horizons_s must be positive seconds, got {self.curriculum_horizons_s}",
+        )
         require(self.split in ("train", "val", "test"), f"split must be train, val or test, got {self.split!r}")
-        require(self.interval_draws == 0 or self.interval_draws >= 100,
-                f"interval_draws must be 0 (off) or >= 100, got {self.interval_draws}")
+        require(
+            self.interval_draws == 0 or self.interval_draws >= 100,
+            f"interval_draws must be 0 (off) or >= 100, got {self.interval_draws}",
+        )
         require(0.5 <= self.interval_level < 1.0, f"interval_level must be in [0.5, 1), got {self.interval_level}")
         require(self.interval_min_days >= 2, f"interval_min_days must be >= 2, got {self.interval_min_days}")
         require(self.interval_block_s >= 60, f"interval_block_s must be >= 60 s, got {self.interval_block_s}")

@@ -168,8 +168,10 @@ def check_horizons(horizons_s: Iterable[int], window_s: int, dt_s: float = 1.0) 
         horizon_steps(h, dt_s)
     too_long = [h for h in horizons if h > window_s]
     if too_long:
-        raise DataError(f"horizon(s) {', '.join(map(str, too_long))} s are longer than the dataset's "
-                        f"{window_s} s windows; the longest that can be evaluated is {window_s} s")
+        raise DataError(
+            f"horizon(s) {', '.join(map(str, too_long))} s are longer than the dataset's "
+            f"{window_s} s windows; the longest that can be evaluated is {window_s} s"
+        )
     return horizons
 
 
@@ -253,16 +255,31 @@ def evaluate_batches(
         for name, model in models.items()
     }
     examples = _examples(candidates, config.examples) if candidates else None
-    return EvalResult(dataset_id, split, windows, robots, horizons, results, dt_s, config.moving_threshold_m,
-                      dict(aliases or {}), examples, np.concatenate(window_ids))
+    return EvalResult(
+        dataset_id,
+        split,
+        windows,
+        robots,
+        horizons,
+        results,
+        dt_s,
+        config.moving_threshold_m,
+        dict(aliases or {}),
+        examples,
+        np.concatenate(window_ids),
+    )
 
 
 def _most_moving(batch: WindowBatch, predictions: dict[str, torch.Tensor]):
     """The window of ``batch`` whose robots travel the most: (distance, id, truth, predictions) as numpy."""
     travelled = torch.linalg.vector_norm(torch.diff(batch.poses[..., :2], dim=2), dim=-1).sum(dim=(1, 2))
     i = int(torch.argmax(travelled))
-    return (float(travelled[i]), batch.window_id[i : i + 1].cpu().numpy(), batch.poses[i : i + 1].cpu().numpy(),
-            {name: p[i : i + 1].detach().cpu().numpy() for name, p in predictions.items()})
+    return (
+        float(travelled[i]),
+        batch.window_id[i : i + 1].cpu().numpy(),
+        batch.poses[i : i + 1].cpu().numpy(),
+        {name: p[i : i + 1].detach().cpu().numpy() for name, p in predictions.items()},
+    )
 
 
 def _examples(candidates: list, k: int) -> Examples:
@@ -304,11 +321,22 @@ def evaluate(
         batches = _strided(dataset, split, max(horizons), config.batch_size, config.stride, history_s)
     else:
         batches = dataset.batches(split, max(horizons), config.batch_size, shuffle=False, **extra)
-    result = evaluate_batches(models, batches, horizons, dataset_id=dataset.id, split=split, window_s=window_s,
-                              config=config, aliases=aliases, info=info, progress=progress)
+    result = evaluate_batches(
+        models,
+        batches,
+        horizons,
+        dataset_id=dataset.id,
+        split=split,
+        window_s=window_s,
+        config=config,
+        aliases=aliases,
+        info=info,
+        progress=progress,
+    )
     days = list(dataset.manifest["splits"].get(split, {}).get("days", []))
-    return with_intervals(dataclasses.replace(result, split_days=days), window_start_s(dataset, result.window_ids),
-                          config)
+    return with_intervals(
+        dataclasses.replace(result, split_days=days), window_start_s(dataset, result.window_ids), config
+    )
 
 
 def window_start_s(dataset: Any, window_ids: np.ndarray) -> np.ndarray | None:
@@ -329,8 +357,9 @@ def window_start_s(dataset: Any, window_ids: np.ndarray) -> np.ndarray | None:
     return starts[order][pos]
 
 
-def with_intervals(result: EvalResult, start_s: np.ndarray | None, config: EvalConfig,
-                   reference: str = "unicycle") -> EvalResult:
+def with_intervals(
+    result: EvalResult, start_s: np.ndarray | None, config: EvalConfig, reference: str = "unicycle"
+) -> EvalResult:
     """``result`` with paired block-bootstrap intervals on every ADE and ratio to ``reference``.
 
     Blocks are whole days when the windows span at least ``config.interval_min_days`` days, else
@@ -348,8 +377,9 @@ def with_intervals(result: EvalResult, start_s: np.ndarray | None, config: EvalC
     for h in result.horizons_s:  # per horizon: a learned baseline is not scored beyond its training horizon
         errors = {name: result.window_errors(name, h)[:, None] for name, r in result.models.items() if h in r.metrics}
         ref = reference if reference in errors else None
-        boot = bootstrap(errors, labels, reference=ref, draws=config.interval_draws, level=config.interval_level,
-                         seed=0, kind=kind).to_json([h])
+        boot = bootstrap(
+            errors, labels, reference=ref, draws=config.interval_draws, level=config.interval_level, seed=0, kind=kind
+        ).to_json([h])
         for name, fields in boot.pop("models").items():
             for key, value in fields.items():
                 doc["models"].setdefault(name, {}).setdefault(key, {}).update(value)

@@ -67,8 +67,9 @@ class FleetResult:
         doc["moving_fraction"] = moving_fraction(self.logged)
         doc["group_size"], doc["groups_per_window"] = self.group_size, self.groups_per_window
         doc["plan_coverage"] = self.plan_coverage
-        doc["planned"] = {reading: {"models": r.to_json()["models"], "windows": r.windows}
-                          for reading, r in self.planned.items()}
+        doc["planned"] = {
+            reading: {"models": r.to_json()["models"], "windows": r.windows} for reading, r in self.planned.items()
+        }
         return doc
 
 
@@ -126,9 +127,19 @@ def evaluate_fleet(
     joint = [m for m in wrapped.values() if getattr(m, "joint", False)]
     group_size = joint[0].group_size if joint else 0
     if group_size and group_size > dataset.top_n:
-        raise DataError(f"the joint model needs groups of {group_size} robots; dataset {dataset.id} has {dataset.top_n} per window")
-    logged = evaluate_batches(wrapped, _batches(dataset, split, max(horizons), config), horizons, dataset_id=dataset.id,
-                              split=split, window_s=dataset.window_s, config=config, progress=progress)
+        raise DataError(
+            f"the joint model needs groups of {group_size} robots; dataset {dataset.id} has {dataset.top_n} per window"
+        )
+    logged = evaluate_batches(
+        wrapped,
+        _batches(dataset, split, max(horizons), config),
+        horizons,
+        dataset_id=dataset.id,
+        split=split,
+        window_s=dataset.window_s,
+        config=config,
+        progress=progress,
+    )
     planned: dict[str, EvalResult] = {}
     coverage: dict[str, float] = {}
     if plans_dir is not None:
@@ -139,8 +150,16 @@ def evaluate_fleet(
         for reading, kin in readings.items():
             stats: dict[str, int] = {}
             batches = _planned_batches(_batches(dataset, split, max(horizons), config), index, plans, kin, stats)
-            planned[reading] = evaluate_batches(chosen, batches, horizons, dataset_id=dataset.id, split=split,
-                                                window_s=dataset.window_s, config=config, progress=progress)
+            planned[reading] = evaluate_batches(
+                chosen,
+                batches,
+                horizons,
+                dataset_id=dataset.id,
+                split=split,
+                window_s=dataset.window_s,
+                config=config,
+                progress=progress,
+            )
             coverage[reading] = stats["covered"] / max(stats["pairs"], 1)
     groups = -(-dataset.top_n // group_size) if group_size else 0
     return FleetResult(logged, planned, groups, group_size, coverage)
@@ -177,22 +196,28 @@ def read_plans(plans_dir: str | Path) -> Plans:
     seconds = (pd.to_datetime(plans["planned_ts"], utc=True) - EPOCH).dt.total_seconds().to_numpy()
     plans = plans.assign(_s=seconds).sort_values(["robot_id", "_s"], kind="stable")
     plans = plans.drop_duplicates(["robot_id", "_s"], keep="last")
-    by_robot = {str(robot): (g[list(POSE)].to_numpy(np.float64), g["_s"].to_numpy(np.float64))
-                for robot, g in plans.groupby("robot_id", sort=False)}
+    by_robot = {
+        str(robot): (g[list(POSE)].to_numpy(np.float64), g["_s"].to_numpy(np.float64))
+        for robot, g in plans.groupby("robot_id", sort=False)
+    }
     return Plans(by_robot)
 
 
 def _split_index(dataset: Any, split: str) -> pd.DataFrame:
     """``index.parquet`` rows of ``split`` indexed by window id: ``start_s`` (epoch seconds), ``robot_ids``."""
-    index = pd.read_parquet(Path(dataset.path) / "index.parquet", columns=["window_id", "split", "start_ts", "robot_ids"])
+    index = pd.read_parquet(
+        Path(dataset.path) / "index.parquet", columns=["window_id", "split", "start_ts", "robot_ids"]
+    )
     index = index[index["split"] == split].set_index("window_id")
     start = pd.to_datetime(index["start_ts"], utc=True)
-    return pd.DataFrame({"start_s": (start - EPOCH).dt.total_seconds(),
-                         "robot_ids": index["robot_ids"]}, index=index.index)
+    return pd.DataFrame(
+        {"start_s": (start - EPOCH).dt.total_seconds(), "robot_ids": index["robot_ids"]}, index=index.index
+    )
 
 
-def plan_controls(plans: Plans, robot_ids: Iterable[str], start_s: float, horizon_s: int,
-                  kinematics: PlanKinematics | None) -> tuple[np.ndarray, int]:
+def plan_controls(
+    plans: Plans, robot_ids: Iterable[str], start_s: float, horizon_s: int, kinematics: PlanKinematics | None
+) -> tuple[np.ndarray, int]:
     """``(R, H+1, 2)`` plan-derived ``v, omega`` of one window, and how many robots the plan moves in it.
 
     A robot's plan is cut to the waypoint before ``start_s`` through the first one after the horizon;
@@ -216,8 +241,13 @@ def plan_controls(plans: Plans, robot_ids: Iterable[str], start_s: float, horizo
     return out, covered
 
 
-def _planned_batches(batches: Iterable[WindowBatch], index: pd.DataFrame, plans: Plans,
-                     kinematics: PlanKinematics | None, stats: dict[str, int]) -> Iterator[WindowBatch]:
+def _planned_batches(
+    batches: Iterable[WindowBatch],
+    index: pd.DataFrame,
+    plans: Plans,
+    kinematics: PlanKinematics | None,
+    stats: dict[str, int],
+) -> Iterator[WindowBatch]:
     """The batches with their controls replaced by plan-derived ones (truth and initial poses kept)."""
     stats.setdefault("pairs", 0)
     stats.setdefault("covered", 0)
@@ -230,7 +260,9 @@ def _planned_batches(batches: Iterable[WindowBatch], index: pd.DataFrame, plans:
             row = index.loc[wid]
             robots = list(row["robot_ids"])
             if len(robots) != batch.poses.shape[1]:
-                raise DataError(f"window {wid}: index lists {len(robots)} robots, the tensors hold {batch.poses.shape[1]}")
+                raise DataError(
+                    f"window {wid}: index lists {len(robots)} robots, the tensors hold {batch.poses.shape[1]}"
+                )
             controls[b], covered = plan_controls(plans, robots, float(row["start_s"]), horizon, kinematics)
             stats["pairs"] += len(robots)
             stats["covered"] += covered
@@ -238,8 +270,15 @@ def _planned_batches(batches: Iterable[WindowBatch], index: pd.DataFrame, plans:
 
 
 # ---- the CLI's entry (pincode evaluate --fleet-dataset) ---------------------------------------------------
-def run_fleet(models: Mapping[str, Any], finetuned: Iterable[str | Path], dataset_path: str | Path, config: EvalConfig,
-              plans_dir: str | Path | None = None, stride: int | None = None, quiet: bool = True) -> FleetResult:
+def run_fleet(
+    models: Mapping[str, Any],
+    finetuned: Iterable[str | Path],
+    dataset_path: str | Path,
+    config: EvalConfig,
+    plans_dir: str | Path | None = None,
+    stride: int | None = None,
+    quiet: bool = True,
+) -> FleetResult:
     """Table III from what ``pincode evaluate`` loaded: its PINCoDE models (zero-shot), the models under each
     ``finetuned`` folder (named ``<name>_finetuned``) and the unicycle, on ``config.horizons_s`` that fit."""
     import dataclasses
@@ -249,7 +288,9 @@ def run_fleet(models: Mapping[str, Any], finetuned: Iterable[str | Path], datase
     from pincode.eval.models import load_models
     from pincode.progress import Progress
 
-    chosen = {n: m for n, m in models.items() if n.startswith("pincode") and "@" not in n and hasattr(m, "vector_field")}
+    chosen = {
+        n: m for n, m in models.items() if n.startswith("pincode") and "@" not in n and hasattr(m, "vector_field")
+    }
     for path in finetuned:
         found, _, _ = load_models(path, None, config.device)
         pincode_found = {n: m for n, m in found.items() if n.startswith("pincode") and hasattr(m, "vector_field")}
@@ -267,6 +308,7 @@ def run_fleet(models: Mapping[str, Any], finetuned: Iterable[str | Path], datase
     fleet_config = dataclasses.replace(config, stride=stride or config.stride)
     n = -(-dataset.n_windows(config.split) // fleet_config.stride)
     n = min(n, config.max_windows or n)
-    bar = Progress("evaluate fleet windows", total=n * (3 if plans_dir is not None else 1), unit="windows",
-                   enabled=not quiet)
+    bar = Progress(
+        "evaluate fleet windows", total=n * (3 if plans_dir is not None else 1), unit="windows", enabled=not quiet
+    )
     return evaluate_fleet(chosen, dataset_path, horizons, config.split, fleet_config, plans_dir, progress=bar.update)

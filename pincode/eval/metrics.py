@@ -119,8 +119,10 @@ class MetricAccumulator:
         """Add a batch: ``pred`` and ``truth`` ``(batch, robot, time, 3)`` covering the longest horizon."""
         longest = max(self.steps.values())
         if truth.shape[2] - 1 < longest:
-            raise DataError(f"ground truth covers {(truth.shape[2] - 1) * self.dt_s:g} s, shorter than the "
-                            f"longest horizon {max(self.horizons_s)} s")
+            raise DataError(
+                f"ground truth covers {(truth.shape[2] - 1) * self.dt_s:g} s, shorter than the "
+                f"longest horizon {max(self.horizons_s)} s"
+            )
         pred, truth = pred[:, :, : longest + 1].detach(), truth[:, :, : longest + 1].to(pred.dtype)
         err = position_error(pred, truth).double()  # (B, R, T); differences in the input precision
         head = heading_error(pred, truth).double()

@@ -79,16 +79,35 @@ def _candidate(folder: Path, root: Path) -> Candidate | None:
         name = str(doc.get("name") or "")
         if not name:
             raise DataError(f"{path}: the artifact names no model (key 'name')")
-        return Candidate(folder, "pincode", name, stage, _stage_horizon(stage), str(doc.get("weights_sha256") or folder),
-                         {"folder": str(folder), "stage": stage, "trained_on": extra.get("dataset", ""),
-                          "layout": (doc.get("model") or {}).get("layout", ""),
-                          "unicycle_prior": bool((doc.get("model") or {}).get("unicycle_prior")
-                                                 or (doc.get("model") or {}).get("joint_unicycle_prior"))})
+        return Candidate(
+            folder,
+            "pincode",
+            name,
+            stage,
+            _stage_horizon(stage),
+            str(doc.get("weights_sha256") or folder),
+            {
+                "folder": str(folder),
+                "stage": stage,
+                "trained_on": extra.get("dataset", ""),
+                "layout": (doc.get("model") or {}).get("layout", ""),
+                "unicycle_prior": bool(
+                    (doc.get("model") or {}).get("unicycle_prior")
+                    or (doc.get("model") or {}).get("joint_unicycle_prior")
+                ),
+            },
+        )
     if kind == "baseline":
         trained = doc.get("trained") or {}
-        return Candidate(folder, "baseline", str(doc.get("name")), "", int(trained.get("horizon_s", 0) or 0),
-                         f"baseline:{folder.resolve()}",
-                         {"folder": str(folder), "trained_on": trained.get("dataset", ""), "relative": rel})
+        return Candidate(
+            folder,
+            "baseline",
+            str(doc.get("name")),
+            "",
+            int(trained.get("horizon_s", 0) or 0),
+            f"baseline:{folder.resolve()}",
+            {"folder": str(folder), "trained_on": trained.get("dataset", ""), "relative": rel},
+        )
     return None
 
 
@@ -127,8 +146,10 @@ def run_selection(root: str | Path, train_config: Any) -> Path | None:
 
     root = Path(root)
     stages = []
-    for path in [root / f"cde_{train_config.horizon_s}" / "metrics.json",
-                 *(root / f"curriculum_{h}" / "metrics.json" for h in train_config.curriculum_horizons_s)]:
+    for path in [
+        root / f"cde_{train_config.horizon_s}" / "metrics.json",
+        *(root / f"curriculum_{h}" / "metrics.json" for h in train_config.curriculum_horizons_s),
+    ]:
         if path.is_file():
             doc = json.loads(path.read_text(encoding="utf-8"))
             doc["artifact"] = str(path.parent / "model")
@@ -187,13 +208,16 @@ def resolve_uri(uri: str, download_dir: Path, profile: str) -> Path:
     if version is None:
         aliases = tracker.aliases()
         if m.group(3) not in aliases:
-            raise PincodeError(f"--model: {config.model_name} has no alias {m.group(3)!r} (has {sorted(aliases) or 'none'})")
+            raise PincodeError(
+                f"--model: {config.model_name} has no alias {m.group(3)!r} (has {sorted(aliases) or 'none'})"
+            )
         version = aliases[m.group(3)]
     return tracker.download_forecaster(version, download_dir / f"v{version}")
 
 
-def load_models(path: str | Path, layout: str | None = None, device: str = "cpu", train_config: Any = None
-                ) -> tuple[dict[str, Any], dict[str, str], dict[str, dict[str, Any]]]:
+def load_models(
+    path: str | Path, layout: str | None = None, device: str = "cpu", train_config: Any = None
+) -> tuple[dict[str, Any], dict[str, str], dict[str, dict[str, Any]]]:
     """Load everything under ``path``: ``(name -> model, aliases, name -> provenance)``.
 
     With ``train_config`` (the profile's ``TrainConfig``) and ``path`` a training run folder, the

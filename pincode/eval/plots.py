@@ -43,8 +43,14 @@ def _colour(name: str, index: int) -> str:
     return palette[index % len(palette)]
 
 
-def plot_trajectories(truth: np.ndarray, predictions: dict[str, np.ndarray], path: str | Path,
-                      window_ids: Sequence[int] | None = None, arrow_every_s: int = 5, dt_s: float = 1.0) -> Path:
+def plot_trajectories(
+    truth: np.ndarray,
+    predictions: dict[str, np.ndarray],
+    path: str | Path,
+    window_ids: Sequence[int] | None = None,
+    arrow_every_s: int = 5,
+    dt_s: float = 1.0,
+) -> Path:
     """One panel per window: every robot's path for the truth and each model in ``predictions``.
 
     ``truth``: ``(k, R, T, 3)``; ``predictions``: name -> ``(k, R, T, 3)`` (draw two or three models).
@@ -61,17 +67,32 @@ def plot_trajectories(truth: np.ndarray, predictions: dict[str, np.ndarray], pat
             colour = _colour(key, j)
             for r in range(poses.shape[1]):
                 xy = poses[i, r, :, :2]
-                ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=2.6 if key == "truth" else 1.2, alpha=0.9,
-                        label=label if r == 0 else None)
+                ax.plot(
+                    xy[:, 0],
+                    xy[:, 1],
+                    color=colour,
+                    lw=2.6 if key == "truth" else 1.2,
+                    alpha=0.9,
+                    label=label if r == 0 else None,
+                )
                 step = np.linalg.norm(np.diff(xy, axis=0), axis=-1)  # (T-1,) metres per sample
                 at = np.arange(0, step.shape[0], every)
                 length = 0.5 * every * step[at]
                 sel = poses[i, r, at]
                 moving = length > 1e-3
                 if moving.any():
-                    ax.quiver(sel[moving, 0], sel[moving, 1], length[moving] * np.cos(sel[moving, 2]),
-                              length[moving] * np.sin(sel[moving, 2]), color=colour, angles="xy",
-                              scale_units="xy", scale=1.0, width=0.004, alpha=0.8)
+                    ax.quiver(
+                        sel[moving, 0],
+                        sel[moving, 1],
+                        length[moving] * np.cos(sel[moving, 2]),
+                        length[moving] * np.sin(sel[moving, 2]),
+                        color=colour,
+                        angles="xy",
+                        scale_units="xy",
+                        scale=1.0,
+                        width=0.004,
+                        alpha=0.8,
+                    )
             ax.plot(poses[i, :, 0, 0], poses[i, :, 0, 1], "o", color="k", ms=3)
         title = f"window {int(window_ids[i])}" if window_ids is not None else f"example {i}"
         ax.set_title(f"{title}, {(truth.shape[2] - 1) * dt_s:g} s")
@@ -89,8 +110,14 @@ def plot_ade_vs_horizon(ade_by_model: dict[str, dict[int, float]], path: str | P
     ax = fig.add_subplot(1, 1, 1)
     for j, (name, values) in enumerate(ade_by_model.items()):
         hs = sorted(values)
-        ax.plot(hs, [values[h] for h in hs], marker="o", label=name, color=_colour(name, j),
-                lw=2.2 if name.startswith("pincode") or name == "unicycle" else 1.2)
+        ax.plot(
+            hs,
+            [values[h] for h in hs],
+            marker="o",
+            label=name,
+            color=_colour(name, j),
+            lw=2.2 if name.startswith("pincode") or name == "unicycle" else 1.2,
+        )
     ax.set_xlabel("horizon [s]")
     ax.set_ylabel("ADE [m]")
     ax.set_title("ADE against horizon")
@@ -107,8 +134,14 @@ def plot_error_histogram(errors: dict[str, np.ndarray], horizon_s: int, path: st
     top = max((float(np.quantile(e, 0.99)) for e in finite if e.size), default=1.0) or 1.0
     edges = np.linspace(0.0, top, bins + 1)
     for j, (name, e) in enumerate(errors.items()):
-        ax.hist(np.clip(e, 0, top), bins=edges, histtype="step", lw=1.8, color=_colour(name, j),
-                label=f"{name} (median {np.median(e):.2f} m)")
+        ax.hist(
+            np.clip(e, 0, top),
+            bins=edges,
+            histtype="step",
+            lw=1.8,
+            color=_colour(name, j),
+            label=f"{name} (median {np.median(e):.2f} m)",
+        )
     ax.set_xlabel(f"per-trajectory ADE at {horizon_s} s [m] (clipped at the 99th percentile)")
     ax.set_ylabel("trajectories (robot-windows)")
     ax.set_title("Distribution of per-trajectory errors")

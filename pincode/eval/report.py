@@ -87,8 +87,11 @@ def baselines_table(result: EvalResult) -> str:
         scored = last in res.metrics  # a learned baseline is scored only up to its training horizon
         ratio = "-" if not ref or not scored else f"{res.metrics[last].ade_m / ref:.2f}x"
         label = f"**{name}**" if name == main else name
-        rows.append([label] + [_m(res.metrics[h].ade_m if h in res.metrics else None) for h in hs]
-                    + [_m(res.metrics[last].fde_m if scored else None), params_label(res.params), ratio])
+        rows.append(
+            [label]
+            + [_m(res.metrics[h].ade_m if h in res.metrics else None) for h in hs]
+            + [_m(res.metrics[last].fde_m if scored else None), params_label(res.params), ratio]
+        )
     return markdown_table(header, rows)
 
 
@@ -99,8 +102,10 @@ def ablation_table(result: EvalResult) -> str:
     variants = [(n, *ABLATION[n]) for n in ABLATION if n in result.models]
     if main:
         variants.append((main, True, True))
-    rows = [[name, "yes" if c else "no", "yes" if p else "no"] + [_m(result.models[name].metrics[h].ade_m) for h in hs]
-            for name, c, p in variants]
+    rows = [
+        [name, "yes" if c else "no", "yes" if p else "no"] + [_m(result.models[name].metrics[h].ade_m) for h in hs]
+        for name, c, p in variants
+    ]
     return markdown_table(["model", "goal controls", "physics"] + [f"ADE ({h} s)" for h in hs], rows)
 
 
@@ -112,7 +117,9 @@ def curriculum_table(result: EvalResult) -> str:
     rows = []
     for h in result.horizons_s:
         a, u = result.models[main].metrics[h].ade_m, result.models["unicycle"].metrics[h].ade_m
-        rows.append([f"{h} s", _m(a), _m(u), f"{u / a:.2f}x" if a > 0 else "-", f"{100 * (u - a) / u:.1f}%" if u > 0 else "-"])
+        rows.append(
+            [f"{h} s", _m(a), _m(u), f"{u / a:.2f}x" if a > 0 else "-", f"{100 * (u - a) / u:.1f}%" if u > 0 else "-"]
+        )
     return markdown_table(["horizon", f"{main} ADE", "unicycle ADE", "unicycle / PINCoDE", "gain"], rows)
 
 
@@ -123,9 +130,19 @@ def moving_table(result: EvalResult, horizon_s: int) -> str:
         if horizon_s not in res.metrics:
             continue
         m = res.metrics[horizon_s]
-        rows.append([name, _m(m.ade_m), _m(m.ade_moving_m), _m(m.ade_standing_m), f"{m.moving}/{m.moving + m.standing}",
-                     f"{m.heading_rad:.3f} rad"])
-    return markdown_table(["model", f"ADE ({horizon_s} s)", "moving", "standing", "moving trajectories", "heading error"], rows)
+        rows.append(
+            [
+                name,
+                _m(m.ade_m),
+                _m(m.ade_moving_m),
+                _m(m.ade_standing_m),
+                f"{m.moving}/{m.moving + m.standing}",
+                f"{m.heading_rad:.3f} rad",
+            ]
+        )
+    return markdown_table(
+        ["model", f"ADE ({horizon_s} s)", "moving", "standing", "moving trajectories", "heading error"], rows
+    )
 
 
 def distribution_table(result: EvalResult, horizon_s: int) -> str:
@@ -150,10 +167,14 @@ def fleet_table(fleet: FleetResult, ten: EvalResult | None = None) -> str:
     hs = [h for h in TABLE_HORIZONS if h in logged.horizons_s] or list(logged.horizons_s)
     ten_hs = [h for h in hs if ten is not None and h in ten.horizons_s]
     bases = [n for n in logged.models if not n.endswith(FINETUNED)]
-    header = ["model"] + [f"{ten.robots if ten else 10} robots @{h}s" for h in ten_hs] + \
-        [f"{logged.robots} zero-shot @{h}s" for h in hs] + [f"{logged.robots} fine-tuned @{h}s" for h in hs] + \
-        ([f"{ten.robots} moving only @{hs[-1]}s"] if hs[-1] in ten_hs else []) + \
-        [f"{logged.robots} moving only @{hs[-1]}s"]
+    header = (
+        ["model"]
+        + [f"{ten.robots if ten else 10} robots @{h}s" for h in ten_hs]
+        + [f"{logged.robots} zero-shot @{h}s" for h in hs]
+        + [f"{logged.robots} fine-tuned @{h}s" for h in hs]
+        + ([f"{ten.robots} moving only @{hs[-1]}s"] if hs[-1] in ten_hs else [])
+        + [f"{logged.robots} moving only @{hs[-1]}s"]
+    )
     rows = []
     for name in bases:
         row = [name]
@@ -167,18 +188,26 @@ def fleet_table(fleet: FleetResult, ten: EvalResult | None = None) -> str:
         row.append(_m(best.metrics[hs[-1]].ade_moving_m))
         rows.append(row)
     text = markdown_table(header, rows)
-    text += (f"\nFleet windows: {logged.windows} x {logged.robots} robots (dataset `{logged.dataset}`, split "
-             f"`{logged.split}`); moving robots (farther than {logged.moving_threshold_m} m from the start): "
-             f"{_pct(moving_fraction(logged))}.")
+    text += (
+        f"\nFleet windows: {logged.windows} x {logged.robots} robots (dataset `{logged.dataset}`, split "
+        f"`{logged.split}`); moving robots (farther than {logged.moving_threshold_m} m from the start): "
+        f"{_pct(moving_fraction(logged))}."
+    )
     if ten is not None:
         text += f" 10-robot windows: {ten.windows} x {ten.robots} robots, moving {_pct(moving_fraction(ten))}."
     if fleet.group_size:
-        text += (f" The joint model runs each window in {fleet.groups_per_window} balanced spatial groups of "
-                 f"{fleet.group_size} robots (initial positions); per_robot takes all {logged.robots} robots in one "
-                 "call. '100 moving only' is the fine-tuned model where there is one.")
+        text += (
+            f" The joint model runs each window in {fleet.groups_per_window} balanced spatial groups of "
+            f"{fleet.group_size} robots (initial positions); per_robot takes all {logged.robots} robots in one "
+            "call. '100 moving only' is the fine-tuned model where there is one."
+        )
     seconds = {n: r.seconds / max(logged.windows, 1) for n, r in logged.models.items() if n != "unicycle"}
     if seconds:
-        text += " Forecast time per fleet window (batched): " + ", ".join(f"{n} {s * 1e3:.0f} ms" for n, s in seconds.items()) + "."
+        text += (
+            " Forecast time per fleet window (batched): "
+            + ", ".join(f"{n} {s * 1e3:.0f} ms" for n, s in seconds.items())
+            + "."
+        )
     return text + "\n"
 
 
@@ -194,17 +223,25 @@ def plans_table(fleet: FleetResult) -> str:
         for label, res in [("logged", logged)] + list(fleet.planned.items()):
             m = res.models[name].metrics
             rows.append([name, label] + [_m(m[h].ade_m) for h in hs] + [_m(m[hs[-1]].ade_moving_m)])
-    cover = "" if not fleet.plan_coverage else (
-        " Share of (window, robot) pairs the plan moves within the horizon: "
-        + ", ".join(f"{r} {100 * c:.0f} %" for r, c in fleet.plan_coverage.items())
-        + " (a robot without a plan leg there stands; the constant reading also crawls through long idle legs).")
-    return (markdown_table(header, rows) + "\n`plan_rest`: each leg waits, rotates in place and drives rest to rest "
-            "(trapezoidal profiles, `PlanKinematics`); `plan_constant`: constant speed and turn rate over each leg. "
-            "Truth and initial poses are the logged ones." + cover + "\n")
+    cover = (
+        ""
+        if not fleet.plan_coverage
+        else (
+            " Share of (window, robot) pairs the plan moves within the horizon: "
+            + ", ".join(f"{r} {100 * c:.0f} %" for r, c in fleet.plan_coverage.items())
+            + " (a robot without a plan leg there stands; the constant reading also crawls through long idle legs)."
+        )
+    )
+    return (
+        markdown_table(header, rows) + "\n`plan_rest`: each leg waits, rotates in place and drives rest to rest "
+        "(trapezoidal profiles, `PlanKinematics`); `plan_constant`: constant speed and turn rate over each leg. "
+        "Truth and initial poses are the logged ones." + cover + "\n"
+    )
 
 
-def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: int = 60,
-                 fleet: FleetResult | None = None) -> dict[str, Path]:
+def write_report(
+    result: EvalResult, out_dir: str | Path, histogram_horizon_s: int = 60, fleet: FleetResult | None = None
+) -> dict[str, Path]:
     """Write the report folder; returns ``{file name: path}`` of everything written.
 
     With ``fleet`` (:func:`pincode.eval.fleet.evaluate_fleet`) it adds Table III and, when plans were
@@ -217,16 +254,23 @@ def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: i
     tables = {
         "table_baselines.md": ("Baselines (paper Table I)", baselines_table(result)),
         "table_ablation.md": ("Ablation (paper Table II)", ablation_table(result)),
-        "table_curriculum.md": ("PINCoDE vs unicycle over the horizon (paper Fig. curriculum)", curriculum_table(result)),
+        "table_curriculum.md": (
+            "PINCoDE vs unicycle over the horizon (paper Fig. curriculum)",
+            curriculum_table(result),
+        ),
         "table_moving.md": (f"Moving vs standing robots at {hist_h} s", moving_table(result, hist_h)),
         "table_distribution.md": (f"Per-trajectory ADE at {hist_h} s", distribution_table(result, hist_h)),
     }
     if fleet is not None:
-        tables["table_fleet.md"] = (f"{fleet.logged.robots} robots: zero-shot and fine-tuned (paper Table III)",
-                                    fleet_table(fleet, result))
+        tables["table_fleet.md"] = (
+            f"{fleet.logged.robots} robots: zero-shot and fine-tuned (paper Table III)",
+            fleet_table(fleet, result),
+        )
         if fleet.planned:
-            tables["table_plans.md"] = (f"Planned vs logged controls ({fleet.logged.robots}-robot windows)",
-                                        plans_table(fleet))
+            tables["table_plans.md"] = (
+                f"Planned vs logged controls ({fleet.logged.robots}-robot windows)",
+                plans_table(fleet),
+            )
     written: dict[str, Path] = {}
     for fname, (_, text) in tables.items():
         written[fname] = out / fname
@@ -245,9 +289,12 @@ def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: i
     ex = result.examples
     if ex is not None and ex.truth.shape[0] > 0:
         preds = {n: ex.predictions[n] for n in drawn if n in ex.predictions}
-        written["trajectories.png"] = plot_trajectories(ex.truth, preds, out / "trajectories.png", ex.window_id,
-                                                        dt_s=result.dt_s)
-        figures["trajectories.png"] = f"Validation windows over {max(result.horizons_s)} s: ground truth, " + ", ".join(preds)
+        written["trajectories.png"] = plot_trajectories(
+            ex.truth, preds, out / "trajectories.png", ex.window_id, dt_s=result.dt_s
+        )
+        figures["trajectories.png"] = f"Validation windows over {max(result.horizons_s)} s: ground truth, " + ", ".join(
+            preds
+        )
 
     doc = result.to_json()
     if fleet is not None:
@@ -264,7 +311,7 @@ def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: i
         "the prefix of the longest forecast.",
         "",
     ]
-    for fname, (title, text) in tables.items():
+    for title, text in tables.values():
         lines += [f"## {title}", "", text]
     for fname, caption in figures.items():
         lines += [f"## {caption}", "", f"![{caption}]({fname})", ""]
@@ -275,8 +322,12 @@ def write_report(result: EvalResult, out_dir: str | Path, histogram_horizon_s: i
 
 # The retrain report: the registry tags and the Markdown of one monthly retrain (flow evaluate-and-register).
 
-TAGGED = (("pincode", "ade_m"), ("unicycle", "unicycle_ade_m"), ("calibrated_unicycle", "calibrated_unicycle_ade_m"),
-          ("calibrated_unicycle_per_robot", "calibrated_unicycle_per_robot_ade_m"))
+TAGGED = (
+    ("pincode", "ade_m"),
+    ("unicycle", "unicycle_ade_m"),
+    ("calibrated_unicycle", "calibrated_unicycle_ade_m"),
+    ("calibrated_unicycle_per_robot", "calibrated_unicycle_per_robot_ade_m"),
+)
 """Models whose ADEs (and intervals) become version tags, with the tag prefix of each."""
 
 
@@ -311,8 +362,11 @@ def ade_table(report: dict[str, Any], champion: dict[str, Any] | None) -> tuple[
     """Horizons and ``model -> {"<h>": ADE, "<h>_ci": [lo, hi]}`` of the retrain report (the champion's row
     included when it was re-evaluated; alias rows left out)."""
     hs = [int(h) for h in report.get("horizons_s", [])]
-    rows: dict[str, dict[str, Any]] = {name: {str(h): m.get("ade_m", {}).get(str(h)) for h in hs}
-                                       for name, m in report.get("models", {}).items() if not m.get("alias_of")}
+    rows: dict[str, dict[str, Any]] = {
+        name: {str(h): m.get("ade_m", {}).get(str(h)) for h in hs}
+        for name, m in report.get("models", {}).items()
+        if not m.get("alias_of")
+    }
     for name, m in report.get("models", {}).items():
         for h, ci in (m.get("ade_ci_m") or {}).items():
             if name in rows:
@@ -323,8 +377,14 @@ def ade_table(report: dict[str, Any], champion: dict[str, Any] | None) -> tuple[
     return hs, rows
 
 
-def markdown_report(month: str | None, report: dict[str, Any], champion: dict[str, Any] | None, decision: dict[str, Any],
-                    run_url: str | None, selection: str | None = None) -> str:
+def markdown_report(
+    month: str | None,
+    report: dict[str, Any],
+    champion: dict[str, Any] | None,
+    decision: dict[str, Any],
+    run_url: str | None,
+    selection: str | None = None,
+) -> str:
     """The Markdown of a retrain: the ADE table with intervals, the verdict, the champion now, the run's link.
 
     ``decision``: ``{"verdict", "version", "reason", "champion"}`` of the gate; ``selection``: why this
@@ -332,23 +392,39 @@ def markdown_report(month: str | None, report: dict[str, Any], champion: dict[st
     """
     hs, rows = ade_table(report, champion)
     head = "| model | " + " | ".join(f"ADE@{h}s [m]" for h in hs) + " |"
-    lines = [f"# Monthly retrain {month or ''}".rstrip(), "",
-             f"Dataset `{report.get('dataset')}`, {report.get('windows')} windows of the `{report.get('split')}` "
-             f"split (days {', '.join(report.get('split_days') or []) or 'n/a'}; held out from training and from "
-             "every choice when `test`)."]
+    lines = [
+        f"# Monthly retrain {month or ''}".rstrip(),
+        "",
+        f"Dataset `{report.get('dataset')}`, {report.get('windows')} windows of the `{report.get('split')}` "
+        f"split (days {', '.join(report.get('split_days') or []) or 'n/a'}; held out from training and from "
+        "every choice when `test`).",
+    ]
     unc = report.get("uncertainty")
     if unc:
-        lines += ["", f"Brackets: {unc['level']:.0%} interval, {unc['method']} over {unc['n_blocks']} {unc['blocks']} "
-                      f"blocks."]
+        lines += [
+            "",
+            f"Brackets: {unc['level']:.0%} interval, {unc['method']} over {unc['n_blocks']} {unc['blocks']} blocks.",
+        ]
     if selection:
         lines += ["", f"Model of this run: {selection}."]
     lines += ["", head, "|" + "---|" * (len(hs) + 1)]
     for name, per in rows.items():
-        cells = [("-" if per.get(str(h)) is None else f"{per[str(h)]:.3f}"
-                  + (f" [{per[f'{h}_ci'][0]:.3f}, {per[f'{h}_ci'][1]:.3f}]" if per.get(f"{h}_ci") else "")) for h in hs]
+        cells = [
+            (
+                "-"
+                if per.get(str(h)) is None
+                else f"{per[str(h)]:.3f}"
+                + (f" [{per[f'{h}_ci'][0]:.3f}, {per[f'{h}_ci'][1]:.3f}]" if per.get(f"{h}_ci") else "")
+            )
+            for h in hs
+        ]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    lines += ["", f"**Verdict: {decision['verdict']}** for version {decision['version']}: {decision['reason']}", "",
-              f"Champion now: version {decision['champion'] or 'none'}."]
+    lines += [
+        "",
+        f"**Verdict: {decision['verdict']}** for version {decision['version']}: {decision['reason']}",
+        "",
+        f"Champion now: version {decision['champion'] or 'none'}.",
+    ]
     if run_url:
         lines += ["", f"MLflow run: [{run_url}]({run_url})"]
     return "\n".join(lines) + "\n"

@@ -89,26 +89,38 @@ def _frozen(d: dict) -> Mapping:
 class PaperFigures:
     """The numbers of the PINCoDE paper (``shared/paper/pincode_paper.tex``) that the tables sit beside."""
 
-    table1: Mapping[str, PaperRow] = field(default_factory=lambda: _frozen({
-        "gru": PaperRow(0.29, 0.39, 1.22, "1.2M"),
-        "lstm": PaperRow(0.25, 0.30, 0.88, "1.5M"),
-        "tcn": PaperRow(0.22, 0.27, 0.84, "1.5M"),
-        "transformer": PaperRow(None, None, 1.33, "1.4M"),  # fixed sequence length: not run at 5 / 10 s
-        "pincode": PaperRow(0.18, 0.24, 0.77, "1.1M (+2.1M frozen AE)"),
-    }))
+    table1: Mapping[str, PaperRow] = field(
+        default_factory=lambda: _frozen(
+            {
+                "gru": PaperRow(0.29, 0.39, 1.22, "1.2M"),
+                "lstm": PaperRow(0.25, 0.30, 0.88, "1.5M"),
+                "tcn": PaperRow(0.22, 0.27, 0.84, "1.5M"),
+                "transformer": PaperRow(None, None, 1.33, "1.4M"),  # fixed sequence length: not run at 5 / 10 s
+                "pincode": PaperRow(0.18, 0.24, 0.77, "1.1M (+2.1M frozen AE)"),
+            }
+        )
+    )
     """Table I (``tab:baseline_comparison``), 10 robots, by evaluation name. PINCoDE's 1.1M are the
     active (vector field) parameters; the frozen autoencoder adds 2.1M."""
-    table2: Mapping[tuple[bool, bool], PaperRow] = field(default_factory=lambda: _frozen({
-        (False, False): PaperRow(0.59, 1.28, 7.31),
-        (False, True): PaperRow(0.55, 1.22, 7.29),
-        (True, False): PaperRow(0.21, 0.30, 0.93),
-        (True, True): PaperRow(0.18, 0.24, 0.77),
-    }))
+    table2: Mapping[tuple[bool, bool], PaperRow] = field(
+        default_factory=lambda: _frozen(
+            {
+                (False, False): PaperRow(0.59, 1.28, 7.31),
+                (False, True): PaperRow(0.55, 1.22, 7.29),
+                (True, False): PaperRow(0.21, 0.30, 0.93),
+                (True, True): PaperRow(0.18, 0.24, 0.77),
+            }
+        )
+    )
     """Table II (``tab:ablation``), by (goal controls, physics). The paper has no unicycle-prior switch."""
-    table3: Mapping[str, PaperRow] = field(default_factory=lambda: _frozen({
-        "zero_shot": PaperRow(0.12, 0.16, 0.54),
-        "finetuned": PaperRow(0.11, 0.15, 0.46),
-    }))
+    table3: Mapping[str, PaperRow] = field(
+        default_factory=lambda: _frozen(
+            {
+                "zero_shot": PaperRow(0.12, 0.16, 0.54),
+                "finetuned": PaperRow(0.11, 0.15, 0.46),
+            }
+        )
+    )
     """Table III (``tab:scalability``), 100 robots, the 10-robot model zero-shot and fine-tuned."""
     pincode_ade_m: Mapping[int, float] = field(default_factory=lambda: _frozen({60: 0.77, 240: 2.82}))
     """Section "Curriculum Learning" (text on Fig. ``fig:curriculum_learning``): PINCoDE's ADE [m] by
@@ -134,8 +146,10 @@ def _check_doc(doc: Any) -> None:
         raise DataError(f"evaluation JSON: expected an object, got {type(doc).__name__}")
     missing = [k for k in ("dataset", "split", "windows", "horizons_s", "models") if k not in doc]
     if missing:
-        raise DataError(f"evaluation JSON lacks {', '.join(repr(k) for k in missing)} "
-                        "(expected the output of `pincode evaluate --json`, DESIGN §6)")
+        raise DataError(
+            f"evaluation JSON lacks {', '.join(repr(k) for k in missing)} "
+            "(expected the output of `pincode evaluate --json`, DESIGN §6)"
+        )
     if not isinstance(doc["models"], Mapping) or not doc["models"]:
         raise DataError("evaluation JSON: 'models' must be a non-empty object of model name -> metrics")
 
@@ -301,8 +315,11 @@ def ratio_cell(doc: Mapping, name: str, horizon_s: int) -> str:
         return "1.00x (reference)"
     entry = models[name]
     if _reference(doc) == REFERENCE and _get(entry, "ratio_to_reference", horizon_s) is not None:
-        return fmt_ratio(_get(entry, "ratio_to_reference", horizon_s), _get(entry, "ratio_to_reference_ci", horizon_s),
-                         _get(entry, "significant_vs_reference", horizon_s) is True)
+        return fmt_ratio(
+            _get(entry, "ratio_to_reference", horizon_s),
+            _get(entry, "ratio_to_reference_ci", horizon_s),
+            _get(entry, "significant_vs_reference", horizon_s) is True,
+        )
     a, u = _get(entry, "ade_m", horizon_s), _get(models[REFERENCE], "ade_m", horizon_s)
     return fmt_ratio(a / u) if a is not None and u else "-"
 
@@ -328,16 +345,22 @@ def intervals_note(doc: Mapping) -> str:
     """One sentence: how the intervals were made, or that there are none."""
     unc = doc.get("uncertainty")
     if not isinstance(unc, Mapping):
-        return ("Intervals: not computed (the evaluation JSON has no `uncertainty`: intervals were off, "
-                "`[evaluate] interval_draws = 0`, or the windows form a single block); every number is a "
-                "point estimate and no ratio is marked significant.")
+        return (
+            "Intervals: not computed (the evaluation JSON has no `uncertainty`: intervals were off, "
+            "`[evaluate] interval_draws = 0`, or the windows form a single block); every number is a "
+            "point estimate and no ratio is marked significant."
+        )
     level = float(unc.get("level", 0.95))
-    text = (f"Intervals: {level:.0%} {unc.get('method', 'bootstrap')} over {unc.get('n_blocks', '?')} "
-            f"{unc.get('blocks', '?')} blocks ({unc.get('draws', '?')} draws), the same draws for every model")
+    text = (
+        f"Intervals: {level:.0%} {unc.get('method', 'bootstrap')} over {unc.get('n_blocks', '?')} "
+        f"{unc.get('blocks', '?')} blocks ({unc.get('draws', '?')} draws), the same draws for every model"
+    )
     ref = unc.get("reference")
     if ref:
-        text += (f"; ratios and differences are paired against `{ref}`, and `{MARK}` marks a ratio whose "
-                 "paired difference interval excludes 0")
+        text += (
+            f"; ratios and differences are paired against `{ref}`, and `{MARK}` marks a ratio whose "
+            "paired difference interval excludes 0"
+        )
     return text + "."
 
 
@@ -345,13 +368,21 @@ def _intro(doc: Mapping, profile: str, command: str, machine: str) -> str:
     days = list(doc.get("split_days") or [])
     trajectories = doc.get("trajectories", doc["windows"] * doc.get("robots", 0))
     chosen = chosen_model(doc)
-    lines = [f"## {profile} profile", "", "Command:", "", "```sh", command.strip(), "```", "",
-             f"- Machine: {machine}",
-             f"- Dataset: `{doc['dataset']}`, split `{doc['split']}` "
-             f"(days: {', '.join(days) if days else 'not recorded'})",
-             f"- Windows: {doc['windows']} x {doc.get('robots', '?')} robots ({trajectories} trajectories); "
-             f"horizons {', '.join(str(h) for h in doc['horizons_s'])} s; ADE in metres",
-             f"- {intervals_note(doc)}"]
+    lines = [
+        f"## {profile} profile",
+        "",
+        "Command:",
+        "",
+        "```sh",
+        command.strip(),
+        "```",
+        "",
+        f"- Machine: {machine}",
+        f"- Dataset: `{doc['dataset']}`, split `{doc['split']}` (days: {', '.join(days) if days else 'not recorded'})",
+        f"- Windows: {doc['windows']} x {doc.get('robots', '?')} robots ({trajectories} trajectories); "
+        f"horizons {', '.join(str(h) for h in doc['horizons_s'])} s; ADE in metres",
+        f"- {intervals_note(doc)}",
+    ]
     if chosen is not None:
         entry = doc["models"][chosen]
         what = f"`{entry['alias_of']}`" if entry.get("alias_of") else f"`{chosen}`"
@@ -365,8 +396,11 @@ def baselines_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
     hs = _horizons(doc, TABLE_HORIZONS)
     head = _headline(hs)
     chosen = chosen_model(doc)
-    header = (["model"] + [f"ADE {h} s" for h in hs] + [f"ADE {head} s / unicycle", "#params",
-              "paper ADE 60 s", "paper / paper unicycle @60 s", "paper #params"])
+    header = (
+        ["model"]
+        + [f"ADE {h} s" for h in hs]
+        + [f"ADE {head} s / unicycle", "#params", "paper ADE 60 s", "paper / paper unicycle @60 s", "paper #params"]
+    )
     rows = []
     for name in model_order(doc):
         entry = doc["models"][name]
@@ -379,20 +413,28 @@ def baselines_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
             p60, pratio, pparams = _paper_m(paper.unicycle_ade_m[60]) + " (text)", "1.00x", "-"
         else:
             p60, pratio, pparams = "-", "-", "-"
-        rows.append([_label(doc, name)] + [_cell(doc, name, h) for h in hs]
-                    + [ratio_cell(doc, name, head), params_label(entry.get("params")), p60, pratio, pparams])
+        rows.append(
+            [_label(doc, name)]
+            + [_cell(doc, name, h) for h in hs]
+            + [ratio_cell(doc, name, head), params_label(entry.get("params")), p60, pratio, pparams]
+        )
     text = "### Table I: PINCoDE against the baselines\n\n" + markdown_table(header, rows)
-    text += ("\nPaper columns: the paper's Table I (10 robots), its PINCoDE (the joint layout) beside the chosen "
-             "row. The paper's Table I has no unicycle row: its unicycle at 60 s, "
-             f"{_paper_m(paper.unicycle_ade_m.get(60))} m, is from its Curriculum Learning text (marked \"text\"), "
-             "and the paper's ratios divide by it.\n")
+    text += (
+        "\nPaper columns: the paper's Table I (10 robots), its PINCoDE (the joint layout) beside the chosen "
+        "row. The paper's Table I has no unicycle row: its unicycle at 60 s, "
+        f'{_paper_m(paper.unicycle_ade_m.get(60))} m, is from its Curriculum Learning text (marked "text"), '
+        "and the paper's ratios divide by it.\n"
+    )
     return text + "\n" + strongest_baseline_line(doc, head) + "\n"
 
 
 def strongest_baseline(doc: Mapping, horizon_s: int) -> str | None:
     """The baseline (see :func:`is_baseline`) with the lowest ADE at ``horizon_s``, None if none was scored."""
-    scored = [(float(_get(e, "ade_m", horizon_s)), n) for n, e in doc["models"].items()
-              if is_baseline(n, e) and _get(e, "ade_m", horizon_s) is not None]
+    scored = [
+        (float(_get(e, "ade_m", horizon_s)), n)
+        for n, e in doc["models"].items()
+        if is_baseline(n, e) and _get(e, "ade_m", horizon_s) is not None
+    ]
     return min(scored)[1] if scored else None
 
 
@@ -455,28 +497,41 @@ def ablation_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
     hs = _horizons(doc, TABLE_HORIZONS)
     chosen = chosen_model(doc)
     yn = {True: "yes", False: "no"}
-    header = (["model", "goal controls", "physics losses", "unicycle prior"] + [f"ADE {h} s" for h in hs]
-              + ["paper ADE 5 / 10 / 60 s"])
+    header = (
+        ["model", "goal controls", "physics losses", "unicycle prior"]
+        + [f"ADE {h} s" for h in hs]
+        + ["paper ADE 5 / 10 / 60 s"]
+    )
     rows = []
     if chosen is not None:
-        rows.append([_label(doc, chosen), "yes", "yes", _prior_of_chosen(doc, chosen)]
-                    + [_cell(doc, chosen, h) for h in hs] + [paper.table2[(True, True)].text()])
+        rows.append(
+            [_label(doc, chosen), "yes", "yes", _prior_of_chosen(doc, chosen)]
+            + [_cell(doc, chosen, h) for h in hs]
+            + [paper.table2[(True, True)].text()]
+        )
     for name, (controls, physics, prior) in SWITCHES.items():
         if name in doc["models"]:
             prow = paper.table2.get((controls, physics)) if name != ABLATIONS["no_prior"] else None
-            rows.append([_label(doc, name), yn[controls], yn[physics], yn[prior]]
-                        + [_cell(doc, name, h) for h in hs] + [prow.text() if prow else "- (no such row)"])
+            rows.append(
+                [_label(doc, name), yn[controls], yn[physics], yn[prior]]
+                + [_cell(doc, name, h) for h in hs]
+                + [prow.text() if prow else "- (no such row)"]
+            )
     if (False, False) in paper.table2:
         rows.append(["(not run here)", "no", "no", "no"] + ["-" for _ in hs] + [paper.table2[(False, False)].text()])
     text = "### Table II: ablations\n\n" + markdown_table(header, rows)
     missing = [n for n in SWITCHES if n not in doc["models"]]
     if missing:
-        text += (f"\nNot evaluated: {', '.join(f'`{n}`' for n in missing)} (`pincode evaluate --train-ablations` "
-                 f"trains those that apply; `{ABLATIONS['no_prior']}` only exists for a model with a unicycle "
-                 "prior).\n")
-    text += ("\nThe paper's Table II switches goal controls and physics (its \"without physics\" is "
-             f"`{ABLATIONS['no_physics']}`: no physics losses and no prior); it has no unicycle-prior switch, so "
-             f"`{ABLATIONS['no_prior']}` has no paper row.\n")
+        text += (
+            f"\nNot evaluated: {', '.join(f'`{n}`' for n in missing)} (`pincode evaluate --train-ablations` "
+            f"trains those that apply; `{ABLATIONS['no_prior']}` only exists for a model with a unicycle "
+            "prior).\n"
+        )
+    text += (
+        '\nThe paper\'s Table II switches goal controls and physics (its "without physics" is '
+        f"`{ABLATIONS['no_physics']}`: no physics losses and no prior); it has no unicycle-prior switch, so "
+        f"`{ABLATIONS['no_prior']}` has no paper row.\n"
+    )
     return text
 
 
@@ -490,8 +545,12 @@ def curriculum_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
         return title + "No curriculum horizon (60 to 240 s) was evaluated.\n"
     models = doc["models"]
     chosen = chosen_model(doc)
-    columns = [("60 s stage", stage_model(doc, "cde_60")), ("240 s stage", stage_model(doc, "curriculum_240")),
-               ("chosen", chosen), ("unicycle", REFERENCE if REFERENCE in models else None)]
+    columns = [
+        ("60 s stage", stage_model(doc, "cde_60")),
+        ("240 s stage", stage_model(doc, "curriculum_240")),
+        ("chosen", chosen),
+        ("unicycle", REFERENCE if REFERENCE in models else None),
+    ]
     columns += [(n.replace("_", " "), n) for n in CALIBRATED if n in models]
     header = ["horizon"] + [f"{label} (`{name}`)" if name else label for label, name in columns]
     header += ["chosen / unicycle", "paper PINCoDE / unicycle"]
@@ -506,8 +565,10 @@ def curriculum_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
     missing = [label for label, name in columns[:2] if name is None]
     if missing:
         text += f"\nNot evaluated: the {' and the '.join(missing)} (no model with that `info.stage`).\n"
-    text += ("\nPaper: its Curriculum Learning section (0.77 vs 0.98 m at 60 s; 2.82 vs 7.67 m at 240 s, the "
-             "\"2.7x\" improvement); its 120 and 180 s values are only in a figure.\n")
+    text += (
+        "\nPaper: its Curriculum Learning section (0.77 vs 0.98 m at 60 s; 2.82 vs 7.67 m at 240 s, the "
+        '"2.7x" improvement); its 120 and 180 s values are only in a figure.\n'
+    )
     return text
 
 
@@ -523,16 +584,22 @@ def fleet_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
     chosen_target = _target(doc, chosen_model(doc))
     bases = [n for n in fmodels if not n.endswith(FINETUNED) and n != REFERENCE]
     bases.sort(key=lambda n: n != chosen_target)
-    header = ["model", "robots", "training"] + [f"ADE {h} s" for h in hs] + [f"moving only {head} s",
-                                                                             "paper ADE 5 / 10 / 60 s"]
+    header = (
+        ["model", "robots", "training"]
+        + [f"ADE {h} s" for h in hs]
+        + [f"moving only {head} s", "paper ADE 5 / 10 / 60 s"]
+    )
     rows = []
 
     def row(name: str, models: Mapping, n: Any, how: str, prow: PaperRow | None, shown: str | None = None) -> None:
         if name not in models:
             rows.append([f"`{shown or name}`", str(n), how] + ["-" for _ in hs] + ["-", prow.text() if prow else "-"])
             return
-        rows.append([f"`{shown or name}`", str(n), how] + [_cell(doc, name, h, models) for h in hs]
-                    + [fmt_m(_get(models[name], "ade_moving_m", head)), prow.text() if prow else "-"])
+        rows.append(
+            [f"`{shown or name}`", str(n), how]
+            + [_cell(doc, name, h, models) for h in hs]
+            + [fmt_m(_get(models[name], "ade_moving_m", head)), prow.text() if prow else "-"]
+        )
 
     for name in bases:
         own = name == chosen_target
@@ -543,16 +610,24 @@ def fleet_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
     row(REFERENCE, fmodels, robots, "-", None)
     text = f"### Table III: from 10 to {robots} robots\n\n" + markdown_table(header, rows)
     share = _get(fleet, "moving_fraction", head) if isinstance(fleet.get("moving_fraction"), Mapping) else None
-    text += (f"\nFleet windows: {fleet.get('windows', '?')} x {robots} robots (dataset `{fleet.get('dataset', '?')}`, "
-             f"split `{fleet.get('split', '?')}`)")
+    text += (
+        f"\nFleet windows: {fleet.get('windows', '?')} x {robots} robots (dataset `{fleet.get('dataset', '?')}`, "
+        f"split `{fleet.get('split', '?')}`)"
+    )
     if share is not None:
-        text += (f"; moving at {head} s: {100 * share:.0f} % of the trajectories (paper: no more than "
-                 f"{100 * paper.fleet_moving_share_max:.0f} % within a minute)")
+        text += (
+            f"; moving at {head} s: {100 * share:.0f} % of the trajectories (paper: no more than "
+            f"{100 * paper.fleet_moving_share_max:.0f} % within a minute)"
+        )
     if fleet.get("group_size"):
-        text += (f"; the joint layout runs each window in {fleet.get('groups_per_window')} spatial groups of "
-                 f"{fleet['group_size']} robots")
-    text += (". Paper: its Table III for the fleet rows, its Table I for 10 robots, beside the chosen layout "
-             "only (the paper has one PINCoDE). Fleet ADEs have no intervals unless the fleet JSON carries them.\n")
+        text += (
+            f"; the joint layout runs each window in {fleet.get('groups_per_window')} spatial groups of "
+            f"{fleet['group_size']} robots"
+        )
+    text += (
+        ". Paper: its Table III for the fleet rows, its Table I for 10 robots, beside the chosen layout "
+        "only (the paper has one PINCoDE). Fleet ADEs have no intervals unless the fleet JSON carries them.\n"
+    )
     return text
 
 
@@ -569,16 +644,25 @@ def moving_section(doc: Mapping) -> str:
             continue
         moving = _get(e, "moving_trajectories", head)
         count = "-" if moving is None else f"{moving} / {total}"
-        rows.append([_label(doc, name), _cell(doc, name, head), fmt_m(_get(e, "ade_moving_m", head)),
-                     fmt_m(_get(e, "ade_standing_m", head)), count])
+        rows.append(
+            [
+                _label(doc, name),
+                _cell(doc, name, head),
+                fmt_m(_get(e, "ade_moving_m", head)),
+                fmt_m(_get(e, "ade_standing_m", head)),
+                count,
+            ]
+        )
     threshold = doc.get("moving_threshold_m", 0.5)
-    return (f"### Moving and standing robots at {head} s\n\n" + markdown_table(header, rows)
-            + f"\nA robot is moving when its true position gets farther than {threshold} m from its start within "
-              "the horizon; the moving and standing ADEs are point estimates (no intervals).\n")
+    return (
+        f"### Moving and standing robots at {head} s\n\n"
+        + markdown_table(header, rows)
+        + f"\nA robot is moving when its true position gets farther than {threshold} m from its start within "
+        "the horizon; the moving and standing ADEs are point estimates (no intervals).\n"
+    )
 
 
-def render_results(doc: Mapping, *, profile: str, command: str, machine: str,
-                   paper: PaperFigures | None = None) -> str:
+def render_results(doc: Mapping, *, profile: str, command: str, machine: str, paper: PaperFigures | None = None) -> str:
     """One profile's section of ``docs/results.md`` from an evaluation JSON.
 
     Args:
@@ -598,8 +682,12 @@ def render_results(doc: Mapping, *, profile: str, command: str, machine: str,
     """
     _check_doc(doc)
     paper = paper or PAPER
-    parts = [_intro(doc, profile, command, machine), baselines_section(doc, paper), ablation_section(doc, paper),
-             curriculum_section(doc, paper)]
+    parts = [
+        _intro(doc, profile, command, machine),
+        baselines_section(doc, paper),
+        ablation_section(doc, paper),
+        curriculum_section(doc, paper),
+    ]
     if isinstance(doc.get("fleet"), Mapping) and doc["fleet"].get("models"):
         parts.append(fleet_section(doc, paper))
     parts.append(moving_section(doc))
@@ -616,9 +704,11 @@ def _markers(section: str) -> tuple[str, str]:
 
 
 def _header(title: str) -> str:
-    return (f"{title}\n\n{GENERATED}\n\nThis file is regenerated by `pincode evaluate --tables docs/results.md "
-            "--profile PROFILE`, which replaces that profile's section (between its `results:PROFILE` markers) "
-            "and keeps the others; never edit it by hand.\n")
+    return (
+        f"{title}\n\n{GENERATED}\n\nThis file is regenerated by `pincode evaluate --tables docs/results.md "
+        "--profile PROFILE`, which replaces that profile's section (between its `results:PROFILE` markers) "
+        "and keeps the others; never edit it by hand.\n"
+    )
 
 
 def write_results(path: Path, section: str, body: str, title: str = "# Results") -> Path:
@@ -651,7 +741,9 @@ def write_results(path: Path, section: str, body: str, title: str = "# Results")
         stop += 1 if text[stop : stop + 1] == "\n" else 0
         text = text[:start] + block + text[stop:]
     else:
-        raise DataError(f"{path}: section {section!r} has {n_begin} begin and {n_end} end marker(s) (expected one "
-                        "begin before one end); fix the markers or delete the file and regenerate it")
+        raise DataError(
+            f"{path}: section {section!r} has {n_begin} begin and {n_end} end marker(s) (expected one "
+            "begin before one end); fix the markers or delete the file and regenerate it"
+        )
     write_text_atomic(path, text)
     return path

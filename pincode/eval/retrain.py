@@ -18,8 +18,15 @@ from typing import Any, Callable, Mapping
 
 from pincode.eval.config import EvalConfig
 
-def evaluate_models(models: Mapping[str, Any], dataset_path: str | Path, config: EvalConfig, horizons_s: list[int],
-                    aliases: dict[str, str] | None = None, label: str = "evaluate windows"):
+
+def evaluate_models(
+    models: Mapping[str, Any],
+    dataset_path: str | Path,
+    config: EvalConfig,
+    horizons_s: list[int],
+    aliases: dict[str, str] | None = None,
+    label: str = "evaluate windows",
+):
     """:func:`pincode.eval.evaluate.evaluate` of ``models`` at the ``horizons_s`` the dataset's windows hold,
     on ``config.split``, with a progress line (windows, ETA); the ``EvalResult``."""
     from pincode.data.loader import open_dataset
@@ -31,8 +38,9 @@ def evaluate_models(models: Mapping[str, Any], dataset_path: str | Path, config:
     hs = [h for h in horizons_s if h <= window_s]
     n_eval = -(-dataset.n_windows(config.split) // config.stride)
     progress = Progress(label, total=min(n_eval, config.max_windows or n_eval), unit="windows")
-    result = evaluate(dict(models), dataset_path, hs, split=config.split, config=config, aliases=aliases,
-                      progress=progress.update)
+    result = evaluate(
+        dict(models), dataset_path, hs, split=config.split, config=config, aliases=aliases, progress=progress.update
+    )
     progress.close(f"{len(models)} model(s)")
     return result
 
@@ -55,8 +63,14 @@ def baselines_for(dataset_path: str | Path, learned: Mapping[str, str] | None = 
     return models
 
 
-def evaluate_challenger(dataset_path: str | Path, model_dir: str | Path, out_dir: str | Path, config: EvalConfig,
-                        horizons_s: list[int], learned: Mapping[str, str] | None = None) -> dict[str, Any]:
+def evaluate_challenger(
+    dataset_path: str | Path,
+    model_dir: str | Path,
+    out_dir: str | Path,
+    config: EvalConfig,
+    horizons_s: list[int],
+    learned: Mapping[str, str] | None = None,
+) -> dict[str, Any]:
     """Evaluate the model in ``model_dir`` (reported as ``pincode``) beside :func:`baselines_for`; write the
     report folder ``out_dir``. Returns ``{"json": evaluation.json path, "report_dir", "outputs": [json]}``."""
     from pincode.eval.report import write_report
@@ -64,14 +78,30 @@ def evaluate_challenger(dataset_path: str | Path, model_dir: str | Path, out_dir
 
     model = load_artifact(model_dir)
     name = f"pincode_{model.config.layout}"
-    result = evaluate_models({name: model, **baselines_for(dataset_path, learned)}, dataset_path, config, horizons_s,
-                             aliases={"pincode": name}, label="evaluate challenger")
+    result = evaluate_models(
+        {name: model, **baselines_for(dataset_path, learned)},
+        dataset_path,
+        config,
+        horizons_s,
+        aliases={"pincode": name},
+        label="evaluate challenger",
+    )
     written = write_report(result, out_dir, config.histogram_horizon_s)
-    return {"json": str(written["evaluation.json"]), "report_dir": str(out_dir), "outputs": [str(written["evaluation.json"])]}
+    return {
+        "json": str(written["evaluation.json"]),
+        "report_dir": str(out_dir),
+        "outputs": [str(written["evaluation.json"])],
+    }
 
 
-def evaluate_champion(download: Callable[[Path], Path], version: str, dataset_path: str | Path, out_dir: str | Path,
-                      config: EvalConfig, horizons_s: list[int]) -> dict[str, Any]:
+def evaluate_champion(
+    download: Callable[[Path], Path],
+    version: str,
+    dataset_path: str | Path,
+    out_dir: str | Path,
+    config: EvalConfig,
+    horizons_s: list[int],
+) -> dict[str, Any]:
     """Re-evaluate champion ``version`` on the same windows as the challenger.
 
     ``download(folder) -> folder`` fetches its artifact (``Tracker.download_forecaster``); the result is
@@ -81,13 +111,21 @@ def evaluate_champion(download: Callable[[Path], Path], version: str, dataset_pa
     from pincode.model.artifact import load_artifact
 
     folder = download(Path(out_dir) / f"champion-v{version}")
-    result = evaluate_models({"champion": load_artifact(folder)}, dataset_path, config, horizons_s, label="evaluate champion")
+    result = evaluate_models(
+        {"champion": load_artifact(folder)}, dataset_path, config, horizons_s, label="evaluate champion"
+    )
     path = result.save_json(Path(out_dir) / f"champion-v{version}.json")
     return {"version": version, "json": str(path), "dataset_id": result.dataset}
 
 
-def register_challenger(tracker: Any, run_id: str, model_dir: str | Path, evaluation: Mapping[str, Any],
-                        champion: Mapping[str, Any] | None, dataset_id: str) -> str:
+def register_challenger(
+    tracker: Any,
+    run_id: str,
+    model_dir: str | Path,
+    evaluation: Mapping[str, Any],
+    champion: Mapping[str, Any] | None,
+    dataset_id: str,
+) -> str:
     """Log the evaluation (JSON, tables, figures) and the model to MLflow run ``run_id`` and register a
     version (alias ``challenger``) tagged with :func:`pincode.eval.report.version_tags`, the git commit,
     the dataset and the run; the version's number.
@@ -107,8 +145,9 @@ def register_challenger(tracker: Any, run_id: str, model_dir: str | Path, evalua
     return tracker.register(uri, run_id, tags)
 
 
-def gate_challenger(tracker: Any, version: str, evaluation: Mapping[str, Any], champion: Mapping[str, Any] | None,
-                    config: Any) -> dict[str, Any]:
+def gate_challenger(
+    tracker: Any, version: str, evaluation: Mapping[str, Any], champion: Mapping[str, Any] | None, config: Any
+) -> dict[str, Any]:
     """Gate version ``version`` (:func:`pincode.gates.judge`, fail closed), tag the version and its run with
     the verdict and the thresholds, and move ``champion`` to it on ``promote`` (the old one becomes
     ``previous-champion``).
@@ -126,6 +165,13 @@ def gate_challenger(tracker: Any, version: str, evaluation: Mapping[str, Any], c
     run_id = tracker.version(version).run_id
     if run_id:
         tracker.set_run_tags(run_id, tags)
-    return {"verdict": decision.verdict, "reason": decision.reason, "version": version, "champion": champion_now,
-            "previous_champion": previous, "challenger_ade_m": evidence.challenger_ade_m,
-            "unicycle_ade_m": evidence.unicycle_ade_m, "champion_ade_m": evidence.champion_ade_m}
+    return {
+        "verdict": decision.verdict,
+        "reason": decision.reason,
+        "version": version,
+        "champion": champion_now,
+        "previous_champion": previous,
+        "challenger_ade_m": evidence.challenger_ade_m,
+        "unicycle_ade_m": evidence.unicycle_ade_m,
+        "champion_ade_m": evidence.champion_ade_m,
+    }

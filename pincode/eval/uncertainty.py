@@ -129,8 +129,9 @@ class BootstrapResult:
         models = {}
         for name, m in self.models.items():
             if len(keys) != m.mean.shape[0]:
-                raise UncertaintyError(f"to_json got {len(keys)} horizons {list(horizons)} for "
-                                       f"{m.mean.shape[0]} error columns")
+                raise UncertaintyError(
+                    f"to_json got {len(keys)} horizons {list(horizons)} for {m.mean.shape[0]} error columns"
+                )
             entry = {"ade_m": _by_key(keys, m.mean), "ade_ci_m": _by_key(keys, m.ci)}
             if m.ratio is not None:
                 entry["ratio_to_reference"] = _by_key(keys, m.ratio)
@@ -139,8 +140,15 @@ class BootstrapResult:
                 entry["diff_to_reference_ci_m"] = _by_key(keys, m.diff_ci)
                 entry["significant_vs_reference"] = {k: bool(s) for k, s in zip(keys, m.significant)}
             models[name] = entry
-        return {"method": "paired block bootstrap", "blocks": self.kind, "n_blocks": self.n_blocks,
-                "draws": self.draws, "level": self.level, "reference": self.reference, "models": models}
+        return {
+            "method": "paired block bootstrap",
+            "blocks": self.kind,
+            "n_blocks": self.n_blocks,
+            "draws": self.draws,
+            "level": self.level,
+            "reference": self.reference,
+            "models": models,
+        }
 
 
 def block_labels(start_s: np.ndarray, min_days: int = 5, block_s: float = 3600) -> tuple[np.ndarray, str, int]:
@@ -161,8 +169,9 @@ def block_labels(start_s: np.ndarray, min_days: int = 5, block_s: float = 3600) 
     """
     start = np.asarray(start_s)
     if start.ndim != 1 or start.size == 0:
-        raise UncertaintyError(f"start_s must be a non-empty 1-D array of window start times [s], got shape "
-                               f"{start.shape}")
+        raise UncertaintyError(
+            f"start_s must be a non-empty 1-D array of window start times [s], got shape {start.shape}"
+        )
     if not np.issubdtype(start.dtype, np.number) or not np.all(np.isfinite(start)):
         raise UncertaintyError("start_s must hold finite numbers (seconds since the epoch, UTC)")
     if min_days < 1:
@@ -180,8 +189,16 @@ def block_labels(start_s: np.ndarray, min_days: int = 5, block_s: float = 3600) 
     return labels.reshape(-1).astype(np.int64), kind, int(pairs.shape[0])
 
 
-def bootstrap(errors: dict[str, np.ndarray], labels: np.ndarray, reference: str | None = "unicycle",
-              draws: int = 1000, level: float = 0.95, seed: int = 0, *, kind: str = "block") -> BootstrapResult:
+def bootstrap(
+    errors: dict[str, np.ndarray],
+    labels: np.ndarray,
+    reference: str | None = "unicycle",
+    draws: int = 1000,
+    level: float = 0.95,
+    seed: int = 0,
+    *,
+    kind: str = "block",
+) -> BootstrapResult:
     """Paired block-bootstrap intervals of each model's mean error, and against a reference.
 
     Args:
@@ -239,8 +256,14 @@ def bootstrap(errors: dict[str, np.ndarray], labels: np.ndarray, reference: str 
     return BootstrapResult(kind=kind, n_blocks=n_blocks, draws=draws, level=level, reference=ref, models=models)
 
 
-def compare(errors_a: np.ndarray, errors_b: np.ndarray, labels: np.ndarray, draws: int = 1000,
-            level: float = 0.95, seed: int = 0) -> ModelBootstrap:
+def compare(
+    errors_a: np.ndarray,
+    errors_b: np.ndarray,
+    labels: np.ndarray,
+    draws: int = 1000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> ModelBootstrap:
     """Model ``a`` against model ``b`` on the same windows (e.g. a model vs the strongest baseline).
 
     Args:
@@ -256,8 +279,9 @@ def compare(errors_a: np.ndarray, errors_b: np.ndarray, labels: np.ndarray, draw
     return result.models["a"]
 
 
-def _check(errors: dict[str, np.ndarray], labels: np.ndarray, draws: int,
-           level: float) -> tuple[list[str], np.ndarray, np.ndarray, int]:
+def _check(
+    errors: dict[str, np.ndarray], labels: np.ndarray, draws: int, level: float
+) -> tuple[list[str], np.ndarray, np.ndarray, int]:
     """Validated ``(names, errors (W, M, H) float64, block index (W,), n_blocks)``."""
     if not errors:
         raise UncertaintyError("no models given: errors must map at least one model name to a (W, H) array")
@@ -270,15 +294,20 @@ def _check(errors: dict[str, np.ndarray], labels: np.ndarray, draws: int,
     shape = arrays[0].shape
     for name, a in zip(names, arrays):
         if a.ndim != 2 or a.shape[0] == 0 or a.shape[1] == 0:
-            raise UncertaintyError(f"errors of model {name!r} must be a non-empty (windows, horizons) array, got "
-                                   f"shape {a.shape}")
+            raise UncertaintyError(
+                f"errors of model {name!r} must be a non-empty (windows, horizons) array, got shape {a.shape}"
+            )
         if a.shape != shape:
-            raise UncertaintyError(f"errors of model {name!r} have shape {a.shape}, expected {shape} like "
-                                   f"{names[0]!r}: every model must be scored on the same windows and horizons")
+            raise UncertaintyError(
+                f"errors of model {name!r} have shape {a.shape}, expected {shape} like "
+                f"{names[0]!r}: every model must be scored on the same windows and horizons"
+            )
         bad = ~np.isfinite(a)
         if bad.any():
-            raise UncertaintyError(f"errors of model {name!r} hold {int(bad.sum())} NaN or infinite values "
-                                   f"(first at window {int(np.argwhere(bad)[0, 0])}); drop or fix those windows")
+            raise UncertaintyError(
+                f"errors of model {name!r} hold {int(bad.sum())} NaN or infinite values "
+                f"(first at window {int(np.argwhere(bad)[0, 0])}); drop or fix those windows"
+            )
     lab = np.asarray(labels)
     if lab.shape != (shape[0],):
         raise UncertaintyError(f"labels must have shape ({shape[0]},), one block per window, got {lab.shape}")
@@ -287,8 +316,10 @@ def _check(errors: dict[str, np.ndarray], labels: np.ndarray, draws: int,
     _, inverse = np.unique(lab, return_inverse=True)
     n_blocks = int(inverse.max()) + 1
     if n_blocks < 2:
-        raise UncertaintyError(f"the windows fall in {n_blocks} block: a block-bootstrap interval cannot be "
-                               "computed from one block; use more days or shorter blocks (block_s)")
+        raise UncertaintyError(
+            f"the windows fall in {n_blocks} block: a block-bootstrap interval cannot be "
+            "computed from one block; use more days or shorter blocks (block_s)"
+        )
     return names, np.stack(arrays, axis=1), inverse.reshape(-1), n_blocks
 
 

@@ -100,8 +100,14 @@ class Logged:
         """``robot_id, step, v, omega`` of the robots in ``keep`` (default all), steps ``0 .. horizon_s``."""
         idx = np.arange(len(self.robot_ids)) if keep is None else np.flatnonzero(keep)
         steps = np.arange(self.horizon_s + 1)
-        return pd.DataFrame({"robot_id": np.repeat(self.robot_ids[idx], len(steps)), "step": np.tile(steps, len(idx)),
-                             "v": self.controls[idx, :, 0].ravel(), "omega": self.controls[idx, :, 1].ravel()})
+        return pd.DataFrame(
+            {
+                "robot_id": np.repeat(self.robot_ids[idx], len(steps)),
+                "step": np.tile(steps, len(idx)),
+                "v": self.controls[idx, :, 0].ravel(),
+                "omega": self.controls[idx, :, 1].ravel(),
+            }
+        )
 
 
 @dataclass(frozen=True)
@@ -132,12 +138,16 @@ class Backtest:
 
     def to_json(self) -> dict:
         """The evaluation JSON's shape (DESIGN §6): ``{"horizons_s", "robots", "models": {NAME: {"ade_m",
-            "fde_m"}}}``."""
-        return {"horizons_s": list(self.horizons_s), "robots": self.robots,
-                "moving": {str(h): n for h, n in self.moving.items()},
-                "models": {name: {"ade_m": {str(h): v[0] for h, v in per.items()},
-                                  "fde_m": {str(h): v[1] for h, v in per.items()}}
-                           for name, per in self.models.items()}}
+        "fde_m"}}}``."""
+        return {
+            "horizons_s": list(self.horizons_s),
+            "robots": self.robots,
+            "moving": {str(h): n for h, n in self.moving.items()},
+            "models": {
+                name: {"ade_m": {str(h): v[0] for h, v in per.items()}, "fde_m": {str(h): v[1] for h, v in per.items()}}
+                for name, per in self.models.items()
+            },
+        }
 
 
 @dataclass(frozen=True)
@@ -206,7 +216,9 @@ def _nearest(con, at: pd.Timestamp, reach_s: float) -> pd.DataFrame:
     """Each robot's raw record nearest to ``at`` within ``reach_s`` of it (``robot_id, ts_us, x, ..., offset_s``)."""
     lo, hi = at - pd.Timedelta(seconds=reach_s), at + pd.Timedelta(seconds=reach_s)
     d0, d1 = _days(lo, hi)
-    return _frame(con, "forecast_nearest_records", {"at_us": _us(at), "lo_us": _us(lo), "hi_us": _us(hi), "d0": d0, "d1": d1})
+    return _frame(
+        con, "forecast_nearest_records", {"at_us": _us(at), "lo_us": _us(lo), "hi_us": _us(hi), "d0": d0, "d1": d1}
+    )
 
 
 def _series(con, at: pd.Timestamp, follow_s: int) -> pd.DataFrame:
@@ -223,7 +235,9 @@ def read_history(con, at: pd.Timestamp, robots: list[str], history_s: int, serie
     """
     lo, hi = at - pd.Timedelta(seconds=history_s), at - pd.Timedelta(seconds=1)
     d0, d1 = _days(lo, hi)
-    rows = _frame(con, "forecast_history_1hz", {"at_us": _us(at), "lo_us": _us(lo), "hi_us": _us(hi), "d0": d0, "d1": d1})
+    rows = _frame(
+        con, "forecast_history_1hz", {"at_us": _us(at), "lo_us": _us(lo), "hi_us": _us(hi), "d0": d0, "d1": d1}
+    )
     rows = rows[rows["robot_id"].isin(set(robots))]
     if rows.empty:
         return rows.drop(columns="segment_id")
@@ -240,8 +254,14 @@ def _is_whole_second(ts: pd.Timestamp) -> bool:
     return ts.value % 1_000_000_000 == 0
 
 
-def read_floor(con, lake: Path, at, robots: list[str] | None = None,
-               start_tolerance_s: float = DEFAULT_TOLERANCE_S, follow_s: int = 0) -> LakeFloor:
+def read_floor(
+    con,
+    lake: Path,
+    at,
+    robots: list[str] | None = None,
+    start_tolerance_s: float = DEFAULT_TOLERANCE_S,
+    follow_s: int = 0,
+) -> LakeFloor:
     """The floor at ``at``: each robot's start record (module docstring, step 1).
 
     Two scans on the happy path, each of the day(s) ``at`` touches: ``poses_1hz`` over
@@ -263,8 +283,10 @@ def read_floor(con, lake: Path, at, robots: list[str] | None = None,
     first, last = lake_time_range(con, lake)
     slack = pd.Timedelta(seconds=start_tolerance_s)
     if at < first - slack or at > last + slack:
-        raise PincodeError(f"--at {format_ts(at)} is outside the lake {lake}: its poses run from {format_ts(first)} "
-                           f"to {format_ts(last)}")
+        raise PincodeError(
+            f"--at {format_ts(at)} is outside the lake {lake}: its poses run from {format_ts(first)} "
+            f"to {format_ts(last)}"
+        )
     series = _series(con, at, follow_s) if _is_whole_second(at) else pd.DataFrame(columns=["robot_id", "step"])
     on_grid = series[series["step"] == 0].set_index("robot_id")
     near = _nearest(con, at, start_tolerance_s).set_index("robot_id")
@@ -275,20 +297,26 @@ def read_floor(con, lake: Path, at, robots: list[str] | None = None,
         missing = [r for r in wanted if r not in present]
         if missing:
             nearest = _nearest(con, at, SEARCH_S)
-            raise PincodeError(f"robot(s) with no pose record within {start_tolerance_s:g} s of {format_ts(at)} in {lake}: "
-                               + "; ".join(_where(r, nearest) for r in missing[:5])
-                               + (f"; and {len(missing) - 5} more" if len(missing) > 5 else ""))
+            raise PincodeError(
+                f"robot(s) with no pose record within {start_tolerance_s:g} s of {format_ts(at)} in {lake}: "
+                + "; ".join(_where(r, nearest) for r in missing[:5])
+                + (f"; and {len(missing) - 5} more" if len(missing) > 5 else "")
+            )
     else:
         wanted = sorted(present)
         d0, d1 = _days(at - slack, at + slack)
-        absent = tuple(r for r in _frame(con, "forecast_robots_on_days", {"d0": d0, "d1": d1})["robot_id"] if r not in present)
+        absent = tuple(
+            r for r in _frame(con, "forecast_robots_on_days", {"d0": d0, "d1": d1})["robot_id"] if r not in present
+        )
         if not wanted:
             nearest = _nearest(con, at, SEARCH_S)
             hint = f" (none within {SEARCH_S // 60} min: the lake has no poses around it)"
             if len(nearest):
                 closest = nearest.iloc[int(nearest["offset_s"].abs().to_numpy().argmin())]
                 hint = f" (the closest is robot {closest.robot_id!r} at {closest.offset_s:+.1f} s)"
-            raise PincodeError(f"no robot has a pose record within {start_tolerance_s:g} s of {format_ts(at)} in {lake}{hint}")
+            raise PincodeError(
+                f"no robot has a pose record within {start_tolerance_s:g} s of {format_ts(at)} in {lake}{hint}"
+            )
     rows = []
     for robot in wanted:
         if robot in on_grid.index:
@@ -296,12 +324,19 @@ def read_floor(con, lake: Path, at, robots: list[str] | None = None,
             rows.append((robot, at, r.x, r.y, r.theta, r.v, r.omega, "poses_1hz"))
         else:
             r = near.loc[robot]
-            rows.append((robot, pd.Timestamp(int(r.ts_us), unit="us", tz="UTC"), r.x, r.y, r.theta, r.v, r.omega, "poses"))
+            rows.append(
+                (robot, pd.Timestamp(int(r.ts_us), unit="us", tz="UTC"), r.x, r.y, r.theta, r.v, r.omega, "poses")
+            )
     initial = pd.DataFrame(rows, columns=["robot_id", "ts", "x", "y", "theta", "v", "omega", "source"])
     for column in SERIES:
         initial[column] = pd.to_numeric(initial[column], errors="coerce").astype(np.float64)
-    return LakeFloor(at=at, initial=initial, lake_range=(first, last), absent=absent,
-                     series=series[series["robot_id"].isin(set(wanted))].reset_index(drop=True))
+    return LakeFloor(
+        at=at,
+        initial=initial,
+        lake_range=(first, last),
+        absent=absent,
+        series=series[series["robot_id"].isin(set(wanted))].reset_index(drop=True),
+    )
 
 
 def _where(robot: str, nearest: pd.DataFrame) -> str:
@@ -361,11 +396,20 @@ def score(forecast: np.ndarray, unicycle: np.ndarray, truth: np.ndarray, horizon
     return Backtest(horizons_s=horizons, robots=int(truth.shape[0]), moving=moving, models=models)
 
 
-def forecast_from_lake(forecaster: Forecaster, lake: str | Path, at, horizon_s: int = 60, robots: list[str] | None = None,
-                       start_tolerance_s: float = DEFAULT_TOLERANCE_S, controls: pd.DataFrame | None = None,
-                       waypoints: pd.DataFrame | None = None, plan: PlanKinematics | None = REST_TO_REST,
-                       backtest: bool | None = None, dt_s: float = 1.0,
-                       report: Callable[[str], None] | None = None) -> LakeForecast:
+def forecast_from_lake(
+    forecaster: Forecaster,
+    lake: str | Path,
+    at,
+    horizon_s: int = 60,
+    robots: list[str] | None = None,
+    start_tolerance_s: float = DEFAULT_TOLERANCE_S,
+    controls: pd.DataFrame | None = None,
+    waypoints: pd.DataFrame | None = None,
+    plan: PlanKinematics | None = REST_TO_REST,
+    backtest: bool | None = None,
+    dt_s: float = 1.0,
+    report: Callable[[str], None] | None = None,
+) -> LakeForecast:
     """Forecast the floor of ``lake`` at ``at`` and, where the lake can tell, score it (module docstring).
 
     Args:
@@ -404,26 +448,34 @@ def forecast_from_lake(forecaster: Forecaster, lake: str | Path, at, horizon_s: 
     con = open_lake(lake)
     history = None
     try:
-        floor = read_floor(con, lake, at, robots, start_tolerance_s, follow_s=horizon_s if use_logged or want_score else 0)
+        floor = read_floor(
+            con, lake, at, robots, start_tolerance_s, follow_s=horizon_s if use_logged or want_score else 0
+        )
         if forecaster.history_s:
             history = read_history(con, at, list(floor.initial["robot_id"]), forecaster.history_s, floor.series)
     finally:
         con.close()
     by = floor.initial["source"].value_counts()
-    say(f"lake {lake}: {len(floor.initial)} robots at {format_ts(at)} "
+    say(
+        f"lake {lake}: {len(floor.initial)} robots at {format_ts(at)} "
         f"({int(by.get('poses_1hz', 0))} from poses_1hz, {int(by.get('poses', 0))} from their nearest raw record) "
-        f"in {time.perf_counter() - started:.2f} s")
+        f"in {time.perf_counter() - started:.2f} s"
+    )
     if floor.absent:
-        notes.append(f"{len(floor.absent)} robot(s) logged that day have no record within {start_tolerance_s:g} s "
-                     f"of the start, not forecast: {', '.join(floor.absent[:8])}{' ...' if len(floor.absent) > 8 else ''}")
+        notes.append(
+            f"{len(floor.absent)} robot(s) logged that day have no record within {start_tolerance_s:g} s "
+            f"of the start, not forecast: {', '.join(floor.absent[:8])}{' ...' if len(floor.absent) > 8 else ''}"
+        )
     logged = None
     if use_logged or want_score:
         if not _is_whole_second(at):
             if use_logged or backtest:
                 need = "logged controls" if use_logged else "back-test"
-                raise PincodeError(f"--at {format_ts(at)} is not on a whole second: a {need} reads the lake's 1 Hz "
-                                   "series, which is on whole seconds (give --at on one"
-                                   + (", or --controls / --waypoints)" if use_logged else ", or --no-backtest)"))
+                raise PincodeError(
+                    f"--at {format_ts(at)} is not on a whole second: a {need} reads the lake's 1 Hz "
+                    "series, which is on whole seconds (give --at on one"
+                    + (", or --controls / --waypoints)" if use_logged else ", or --no-backtest)")
+                )
             notes.append("no back-test: --at is not on a whole second (the logged 1 Hz poses are)")
         else:
             logged = logged_series(floor.series, floor.initial["robot_id"].to_numpy(str), horizon_s)
@@ -433,35 +485,56 @@ def forecast_from_lake(forecaster: Forecaster, lake: str | Path, at, horizon_s: 
     if logged is not None:
         uncovered = logged.uncovered()
         if uncovered.any():
-            what = (f"the lake's logged controls and poses do not cover the {horizon_s} s horizon from {format_ts(at)} "
-                    f"for {int(uncovered.sum())} robot(s): {_coverage_text(logged, uncovered)}")
+            what = (
+                f"the lake's logged controls and poses do not cover the {horizon_s} s horizon from {format_ts(at)} "
+                f"for {int(uncovered.sum())} robot(s): {_coverage_text(logged, uncovered)}"
+            )
             if (logged.covered_s < 0).all():
                 what += f" (the lake has no poses_1hz at {format_ts(at)}: `pincode dataset build` resamples it)"
             if use_logged and (named or uncovered.all()):
-                raise PincodeError(f"{what}; give --controls or --waypoints, a shorter --horizon or an earlier --at"
-                                   + ("" if uncovered.all() else ", or leave those robots out of --robots"))
+                raise PincodeError(
+                    f"{what}; give --controls or --waypoints, a shorter --horizon or an earlier --at"
+                    + ("" if uncovered.all() else ", or leave those robots out of --robots")
+                )
             if backtest and not use_logged:
-                raise PincodeError(f"cannot back-test: {what}; give a shorter --horizon, an earlier --at, or --no-backtest")
+                raise PincodeError(
+                    f"cannot back-test: {what}; give a shorter --horizon, an earlier --at, or --no-backtest"
+                )
             if use_logged:
                 keep = ~uncovered
-                notes.append(f"{int(uncovered.sum())} robot(s) left out (logged series shorter than the horizon): "
-                             f"{_coverage_text(logged, uncovered)}")
+                notes.append(
+                    f"{int(uncovered.sum())} robot(s) left out (logged series shorter than the horizon): "
+                    f"{_coverage_text(logged, uncovered)}"
+                )
             else:
                 notes.append(f"no back-test: {what}")
                 logged = None
     if use_logged:
         controls = logged.controls_table(keep)
     initial = initial[keep].reset_index(drop=True)
-    request = prepare_request(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s, plan=plan, start=at,
-                              start_tolerance_s=start_tolerance_s, history=history, history_s=forecaster.history_s)
+    request = prepare_request(
+        initial,
+        controls=controls,
+        waypoints=waypoints,
+        horizon_s=horizon_s,
+        plan=plan,
+        start=at,
+        start_tolerance_s=start_tolerance_s,
+        history=history,
+        history_s=forecaster.history_s,
+    )
     if request.history is not None:
         seconds = np.isfinite(request.history).all(axis=-1).sum(axis=1)
-        say(f"history: the last {forecaster.history_s} s of each robot from poses_1hz "
+        say(
+            f"history: the last {forecaster.history_s} s of each robot from poses_1hz "
             f"({int((seconds == forecaster.history_s).sum())} "
-            f"of {len(seconds)} robots complete, {int((seconds == 0).sum())} without any)")
-    say(f"forecasting {len(request.robot_ids)} robots x {horizon_s} s "
+            f"of {len(seconds)} robots complete, {int((seconds == 0).sum())} without any)"
+        )
+    say(
+        f"forecasting {len(request.robot_ids)} robots x {horizon_s} s "
         f"on {'logged' if use_logged else 'given'} controls "
-        f"({request.alignment.summary()})")
+        f"({request.alignment.summary()})"
+    )
     t = time.perf_counter()
     poses = forecaster.forecast_request(request, dt_s)
     model_seconds = time.perf_counter() - t
@@ -469,9 +542,18 @@ def forecast_from_lake(forecaster: Forecaster, lake: str | Path, at, horizon_s: 
     scores, truth_table = None, None
     if logged is not None and want_score:
         truth = logged.poses[keep]
-        unicycle = integrate_unicycle(torch.tensor(request.pose0[None]), torch.tensor(request.controls[None]), dt_s)[0].numpy()
+        unicycle = integrate_unicycle(torch.tensor(request.pose0[None]), torch.tensor(request.controls[None]), dt_s)[
+            0
+        ].numpy()
         scores = score(poses, unicycle, truth, horizon_s)
         truth_table = forecast_table(request.robot_ids, truth, request.start)
-    return LakeForecast(floor=floor, request=request, forecast=result, model_seconds=model_seconds,
-                        controls_from="logged" if use_logged else "given", backtest=scores, logged=truth_table,
-                        notes=notes)
+    return LakeForecast(
+        floor=floor,
+        request=request,
+        forecast=result,
+        model_seconds=model_seconds,
+        controls_from="logged" if use_logged else "given",
+        backtest=scores,
+        logged=truth_table,
+        notes=notes,
+    )

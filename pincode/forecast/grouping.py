@@ -68,7 +68,9 @@ def balanced_groups(positions: np.ndarray, group_size: int, iterations: int = 20
     if group_size < 1:
         raise ValueError(f"group_size must be >= 1, got {group_size}")
     if n_robots < group_size:
-        raise ValueError(f"{n_robots} robots cannot fill a group of {group_size}; the model needs at least {group_size}")
+        raise ValueError(
+            f"{n_robots} robots cannot fill a group of {group_size}; the model needs at least {group_size}"
+        )
     n_groups = -(-n_robots // group_size)
     # capacities: as equal as possible, summing to R (each <= N)
     capacities = np.full(n_groups, n_robots // n_groups)
@@ -115,5 +117,5 @@ def _top_up(positions: np.ndarray, labels: np.ndarray, n_groups: int, group_size
             centre = positions[own].mean(axis=0)
             others = np.flatnonzero(labels != g)
             nearest = others[np.argsort(np.linalg.norm(positions[others] - centre, axis=1), kind="stable")[:missing]]
-            members[g, len(own):] = nearest
+            members[g, len(own) :] = nearest
     return Grouping(members=members, primary=primary)

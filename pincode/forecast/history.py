@@ -30,7 +30,8 @@ def require_history(history, history_s: int, source: str = "") -> None:
         raise PincodeError(
             f"{source or 'this model'} reads each robot's last {history_s} s before the start: give a "
             f"history table (robot_id, step -{history_s}..-1 or ts, x, y, theta, v, omega; "
-            "`pincode forecast --history FILE`), or forecast from the lake (`--lake LAKE --at T`), which reads it")
+            "`pincode forecast --history FILE`), or forecast from the lake (`--lake LAKE --at T`), which reads it"
+        )
 
 
 def history_steps(table: pd.DataFrame, start: pd.Timestamp | None) -> np.ndarray:
@@ -57,8 +58,9 @@ def history_steps(table: pd.DataFrame, start: pd.Timestamp | None) -> np.ndarray
     return np.round(step).astype(np.int64)
 
 
-def history_array(table: pd.DataFrame | None, robot_ids: np.ndarray, history_s: int,
-                  start: pd.Timestamp | None = None) -> np.ndarray:
+def history_array(
+    table: pd.DataFrame | None, robot_ids: np.ndarray, history_s: int, start: pd.Timestamp | None = None
+) -> np.ndarray:
     """``(R, history_s, 5)`` float32 of each robot of ``robot_ids`` at steps ``-history_s .. -1`` (NaN: not given).
 
     Raises:
@@ -70,14 +72,18 @@ def history_array(table: pd.DataFrame | None, robot_ids: np.ndarray, history_s: 
         return out
     missing = [c for c in ("robot_id", *HISTORY_VALUES) if c not in table.columns]
     if missing:
-        raise PincodeError(f"history: missing column(s) {', '.join(missing)} (robot_id, step or ts, x, y, theta, v, omega)")
+        raise PincodeError(
+            f"history: missing column(s) {', '.join(missing)} (robot_id, step or ts, x, y, theta, v, omega)"
+        )
     table = table.reset_index(drop=True)
     step = history_steps(table, start)
     future = step >= 0
     if future.any():
         row = int(np.flatnonzero(future)[0])
-        raise PincodeError(f"history row {row}: step {int(step[row])} is not before the start (history rows must be "
-                           "the robot's past, steps -history_s .. -1)")
+        raise PincodeError(
+            f"history row {row}: step {int(step[row])} is not before the start (history rows must be "
+            "the robot's past, steps -history_s .. -1)"
+        )
     robots = table["robot_id"].astype(str).to_numpy()
     slot = {str(r): i for i, r in enumerate(robot_ids)}
     unknown = sorted(set(robots) - set(slot))
@@ -87,8 +93,10 @@ def history_array(table: pd.DataFrame | None, robot_ids: np.ndarray, history_s: 
     bad = ~np.isfinite(values).all(axis=1)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
-        raise PincodeError(f"history row {row} (robot {robots[row]!r}, step {int(step[row])}): x, y, theta, v, omega "
-                           "must be finite numbers (leave a second out instead)")
+        raise PincodeError(
+            f"history row {row} (robot {robots[row]!r}, step {int(step[row])}): x, y, theta, v, omega "
+            "must be finite numbers (leave a second out instead)"
+        )
     keep = step >= -history_s
     index = np.array([slot[r] for r in robots], dtype=np.int64)
     seen = pd.Series(index[keep] * (history_s + 1) + (step[keep] + history_s))

@@ -52,8 +52,10 @@ class PlanKinematics:
     stretched to fill the time (slower). The simulator runs loaded robots at 0.7 of the limits: 1/0.7."""
 
     def __post_init__(self) -> None:
-        require(np.isfinite(self.max_stretch) and self.max_stretch >= 1.0,
-                f"max_stretch must be a number >= 1, got {self.max_stretch!r}")
+        require(
+            np.isfinite(self.max_stretch) and self.max_stretch >= 1.0,
+            f"max_stretch must be a number >= 1, got {self.max_stretch!r}",
+        )
         for name in ("v_mps", "a_mps2", "omega_radps", "alpha_radps2"):
             value = getattr(self, name)
             require(np.isfinite(value) and value > 0, f"{name} must be a positive number, got {value!r}")
@@ -68,8 +70,9 @@ def _trapezoid(distance: np.ndarray, rate: float, accel: float) -> tuple[np.ndar
     return duration, ramp, peak
 
 
-def _progress(tau: np.ndarray, distance: np.ndarray, duration: np.ndarray, ramp: np.ndarray, peak: np.ndarray,
-              accel: float) -> np.ndarray:
+def _progress(
+    tau: np.ndarray, distance: np.ndarray, duration: np.ndarray, ramp: np.ndarray, peak: np.ndarray, accel: float
+) -> np.ndarray:
     """Distance covered at local times ``tau`` [s] of a trapezoidal move (clipped to ``[0, duration]``)."""
     tau = np.clip(tau, 0.0, duration)
     up = 0.5 * accel * tau * tau
@@ -78,8 +81,9 @@ def _progress(tau: np.ndarray, distance: np.ndarray, duration: np.ndarray, ramp:
     return np.where(tau < ramp, up, np.where(tau < duration - ramp, cruise, down))
 
 
-def _rest_to_rest(waypoints: np.ndarray, arrival_s: np.ndarray, boundaries: np.ndarray,
-                  kin: PlanKinematics) -> tuple[np.ndarray, np.ndarray]:
+def _rest_to_rest(
+    waypoints: np.ndarray, arrival_s: np.ndarray, boundaries: np.ndarray, kin: PlanKinematics
+) -> tuple[np.ndarray, np.ndarray]:
     """Signed distance [m] and angle [rad] covered by ``boundaries`` [s] (wait, rotate, drive per leg)."""
     turn = wrap_angle(np.diff(waypoints[:, 2]))  # (legs,) rotation at the start of each leg
     heading = waypoints[1:, 2]
@@ -98,8 +102,13 @@ def _rest_to_rest(waypoints: np.ndarray, arrival_s: np.ndarray, boundaries: np.n
     return dist.sum(axis=1), angle.sum(axis=1)
 
 
-def controls_from_waypoints(waypoints: np.ndarray, arrival_s: np.ndarray, start_s: float, horizon_s: int,
-                            kinematics: PlanKinematics | None = None) -> np.ndarray:
+def controls_from_waypoints(
+    waypoints: np.ndarray,
+    arrival_s: np.ndarray,
+    start_s: float,
+    horizon_s: int,
+    kinematics: PlanKinematics | None = None,
+) -> np.ndarray:
     """Reference controls for one robot from its plan.
 
     Args:
@@ -143,8 +152,10 @@ def controls_from_waypoints(waypoints: np.ndarray, arrival_s: np.ndarray, start_
     # exact mean of the piecewise-constant signals over each [t, t+1): overlap lengths of intervals
     sample_lo = start_s - 0.5 + np.arange(horizon_s + 1, dtype=np.float64)
     overlap = np.clip(
-        np.minimum(sample_lo[:, None] + 1.0, arrival_s[None, 1:]) - np.maximum(sample_lo[:, None], arrival_s[None, :-1]),
-        0.0, None,
+        np.minimum(sample_lo[:, None] + 1.0, arrival_s[None, 1:])
+        - np.maximum(sample_lo[:, None], arrival_s[None, :-1]),
+        0.0,
+        None,
     )  # (samples, legs) seconds of each leg inside each sample interval
     out[:, 0] = overlap @ speed
     out[:, 1] = overlap @ turn

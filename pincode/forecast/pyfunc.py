@@ -56,8 +56,9 @@ def pyfunc_signature():
     from mlflow.types import ColSpec, ParamSchema, ParamSpec, Schema
 
     types = {"table": "string", "robot_id": "string", "ts": "string", "window_id": "long", "robot": "long"}
-    columns = ("table", "robot_id", "ts", "step", "x", "y", "theta", "v", "omega") + \
-        tuple(c for c in INPUT_COLUMNS if c not in ("step", "v", "omega"))
+    columns = ("table", "robot_id", "ts", "step", "x", "y", "theta", "v", "omega") + tuple(
+        c for c in INPUT_COLUMNS if c not in ("step", "v", "omega")
+    )
     inputs = Schema([ColSpec(types.get(c, "double"), c, required=False) for c in columns])
     params = ParamSchema([ParamSpec("dt_s", "double", 1.0), ParamSpec("horizon_s", "long", 0)])
     return ModelSignature(inputs=inputs, params=params)
@@ -73,8 +74,9 @@ def log_forecaster(tracker: "Tracker", run_id: str, model_folder: Path | str) ->
     folder = Path(model_folder)
     if not (folder / "config.json").is_file():
         raise PincodeError(f"tracking: {folder} is not a model folder (no config.json)")
-    uri = tracker.log_python_model(run_id, MODEL_CODE, {MODEL_ARTIFACT: str(folder)}, pyfunc_signature(),
-                                   _requirements(), name="forecaster")
+    uri = tracker.log_python_model(
+        run_id, MODEL_CODE, {MODEL_ARTIFACT: str(folder)}, pyfunc_signature(), _requirements(), name="forecaster"
+    )
     if (folder / "weights.safetensors").is_file():
         tracker.set_run_tags(run_id, {f"pincode.{WEIGHTS_TAG}": sha256_file(folder / "weights.safetensors")})
     return uri

@@ -87,10 +87,17 @@ class FloorRequest:
         return self.alignment.start
 
 
-def prepare_request(initial: pd.DataFrame, controls: pd.DataFrame | None = None, waypoints: pd.DataFrame | None = None,
-                    horizon_s: int = 60, plan: PlanKinematics | None = REST_TO_REST, start=None,
-                    start_tolerance_s: float = DEFAULT_TOLERANCE_S, history: pd.DataFrame | None = None,
-                    history_s: int = 0) -> FloorRequest:
+def prepare_request(
+    initial: pd.DataFrame,
+    controls: pd.DataFrame | None = None,
+    waypoints: pd.DataFrame | None = None,
+    horizon_s: int = 60,
+    plan: PlanKinematics | None = REST_TO_REST,
+    start=None,
+    start_tolerance_s: float = DEFAULT_TOLERANCE_S,
+    history: pd.DataFrame | None = None,
+    history_s: int = 0,
+) -> FloorRequest:
     """Check the tables of a request (module docstring) and bring every robot to one start.
 
     ``history_s > 0`` (the model's): the ``history`` table becomes ``FloorRequest.history``.
@@ -153,10 +160,18 @@ class Forecaster:
             raise PincodeError(f"--model: {uri} holds no single PINCoDE model to forecast with (found: {found})")
         return cls(models[name], source=f"{uri} ({name})")
 
-    def predict(self, initial: pd.DataFrame, controls: pd.DataFrame | None = None,
-                waypoints: pd.DataFrame | None = None, horizon_s: int = 60, dt_s: float = 1.0,
-                plan: PlanKinematics | None = REST_TO_REST, start=None,
-                start_tolerance_s: float = DEFAULT_TOLERANCE_S, history: pd.DataFrame | None = None) -> pd.DataFrame:
+    def predict(
+        self,
+        initial: pd.DataFrame,
+        controls: pd.DataFrame | None = None,
+        waypoints: pd.DataFrame | None = None,
+        horizon_s: int = 60,
+        dt_s: float = 1.0,
+        plan: PlanKinematics | None = REST_TO_REST,
+        start=None,
+        start_tolerance_s: float = DEFAULT_TOLERANCE_S,
+        history: pd.DataFrame | None = None,
+    ) -> pd.DataFrame:
         """Forecast every robot of ``initial`` for ``horizon_s`` seconds; see the module docstring for tables.
 
         ``plan`` is how waypoints are read (:mod:`pincode.forecast.plans`): rest to rest with these
@@ -164,9 +179,17 @@ class Forecaster:
         the newest ``ts`` of ``initial``); records within ``start_tolerance_s`` [s] of it are brought to it.
         ``history``: the robots' past (module docstring), required by a model with ``history_s > 0``.
         """
-        request = prepare_request(initial, controls=controls, waypoints=waypoints, horizon_s=horizon_s, plan=plan,
-                                  start=start, start_tolerance_s=start_tolerance_s, history=history,
-                                  history_s=self.history_s)
+        request = prepare_request(
+            initial,
+            controls=controls,
+            waypoints=waypoints,
+            horizon_s=horizon_s,
+            plan=plan,
+            start=start,
+            start_tolerance_s=start_tolerance_s,
+            history=history,
+            history_s=self.history_s,
+        )
         return self.predict_request(request, dt_s)
 
     def predict_request(self, request: FloorRequest, dt_s: float = 1.0) -> pd.DataFrame:
@@ -180,8 +203,13 @@ class Forecaster:
         history = request.history[order] if request.history is not None else None
         return self.forecast_array(request.pose0[order], request.controls[order], dt_s, history)[np.argsort(order)]
 
-    def predict_frame(self, frame: pd.DataFrame, horizon_s: int | None = None, dt_s: float = 1.0,
-                      plan: PlanKinematics | None = REST_TO_REST) -> pd.DataFrame:
+    def predict_frame(
+        self,
+        frame: pd.DataFrame,
+        horizon_s: int | None = None,
+        dt_s: float = 1.0,
+        plan: PlanKinematics | None = REST_TO_REST,
+    ) -> pd.DataFrame:
         """The serving door: one request frame in, one answer frame out.
 
         - Stacked tables (a ``table`` column): the rows of ``initial`` and of ``controls`` or
@@ -197,7 +225,9 @@ class Forecaster:
         unknown = sorted(set(kinds) - set(TABLES))
         if unknown:
             raise PincodeError(f"request: unknown table(s) {', '.join(unknown)}; expected {', '.join(TABLES)}")
-        parts = {k: frame[kinds == k].drop(columns="table").dropna(axis=1, how="all").reset_index(drop=True) for k in TABLES}
+        parts = {
+            k: frame[kinds == k].drop(columns="table").dropna(axis=1, how="all").reset_index(drop=True) for k in TABLES
+        }
         if parts["initial"].empty:
             raise PincodeError("request: no 'initial' rows (one per robot: robot_id, x, y, theta)")
         controls = parts["controls"] if not parts["controls"].empty else None
@@ -213,8 +243,15 @@ class Forecaster:
             if not np.allclose(step, np.round(step)):
                 raise PincodeError("request: controls' step must be whole seconds")
             controls = controls.assign(step=np.round(step).astype(np.int64))
-        out = self.predict(parts["initial"], controls=controls, waypoints=waypoints, horizon_s=int(horizon_s),
-                           dt_s=dt_s, plan=plan, history=history)
+        out = self.predict(
+            parts["initial"],
+            controls=controls,
+            waypoints=waypoints,
+            horizon_s=int(horizon_s),
+            dt_s=dt_s,
+            plan=plan,
+            history=history,
+        )
         if "ts" in out.columns:
             whole = (out["ts"].dt.microsecond == 0).all()  # a start between seconds keeps its milliseconds
             out["ts"] = out["ts"].dt.strftime("%Y-%m-%dT%H:%M:%SZ" if whole else "%Y-%m-%dT%H:%M:%S.%fZ")
@@ -225,36 +262,52 @@ class Forecaster:
     def _predict_windows(self, frame: pd.DataFrame, dt_s: float) -> pd.DataFrame:
         missing = [c for c in WINDOW_COLUMNS if c not in frame.columns]
         if missing:
-            raise PincodeError(f"request: missing column(s) {', '.join(missing)}; expected {', '.join(WINDOW_COLUMNS)} "
-                               "or stacked tables with a 'table' column")
+            raise PincodeError(
+                f"request: missing column(s) {', '.join(missing)}; expected {', '.join(WINDOW_COLUMNS)} "
+                "or stacked tables with a 'table' column"
+            )
         if self.history_s:
-            raise PincodeError(f"request: the window frame carries no history and this model reads each robot's last "
-                               f"{self.history_s} s; send stacked tables with a 'history' table instead")
+            raise PincodeError(
+                f"request: the window frame carries no history and this model reads each robot's last "
+                f"{self.history_s} s; send stacked tables with a 'history' table instead"
+            )
         df = frame.sort_values(["window_id", "robot", "step"]).reset_index(drop=True)
         B, R, T = (df[c].nunique() for c in ("window_id", "robot", "step"))
         steps = np.unique(df["step"].to_numpy())
         if len(df) != B * R * T or not np.array_equal(steps, np.arange(T)):
-            raise PincodeError(f"request: need every (window_id, robot, step) once with steps 0..T-1; got {len(df)} rows "
-                               f"for {B} windows x {R} robots x {T} steps")
+            raise PincodeError(
+                f"request: need every (window_id, robot, step) once with steps 0..T-1; got {len(df)} rows "
+                f"for {B} windows x {R} robots x {T} steps"
+            )
         controls = df[["v", "omega"]].to_numpy(np.float32).reshape(B, R, T, 2)
         init = df[["x0", "y0", "theta0"]].to_numpy(np.float32).reshape(B, R, T, 3)[:, :, 0]
         if not (np.isfinite(controls).all() and np.isfinite(init).all()):
             raise PincodeError("request: controls and initial poses must be finite numbers")
         poses = self.forecast(torch.from_numpy(init.copy()), torch.from_numpy(controls.copy()), float(dt_s))
         poses = poses.detach().cpu().numpy().reshape(B * R * T, 3).astype(np.float64)
-        return pd.DataFrame({"window_id": df["window_id"].to_numpy(np.int64), "robot": df["robot"].to_numpy(np.int64),
-                             "step": df["step"].to_numpy(np.int64), "x": poses[:, 0], "y": poses[:, 1], "theta": poses[:, 2]})
+        return pd.DataFrame(
+            {
+                "window_id": df["window_id"].to_numpy(np.int64),
+                "robot": df["robot"].to_numpy(np.int64),
+                "step": df["step"].to_numpy(np.int64),
+                "x": poses[:, 0],
+                "y": poses[:, 1],
+                "theta": poses[:, 2],
+            }
+        )
 
-    def forecast_array(self, pose0: np.ndarray, controls: np.ndarray, dt_s: float = 1.0,
-                       history: np.ndarray | None = None) -> np.ndarray:
+    def forecast_array(
+        self, pose0: np.ndarray, controls: np.ndarray, dt_s: float = 1.0, history: np.ndarray | None = None
+    ) -> np.ndarray:
         """``(R, 3)`` initial poses and ``(R, T, 2)`` controls (and ``(R, Hh, 5)`` history) -> ``(R, T, 3)`` poses."""
         pose0_t = torch.as_tensor(pose0, dtype=torch.float32)
         controls_t = torch.as_tensor(controls, dtype=torch.float32)
         history_t = None if history is None else torch.as_tensor(history, dtype=torch.float32)[None]
         return self.forecast(pose0_t[None], controls_t[None], dt_s, history_t)[0].numpy().astype(np.float64)
 
-    def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float = 1.0,
-                 history: torch.Tensor | None = None) -> torch.Tensor:
+    def forecast(
+        self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float = 1.0, history: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """The models' ``forecast(initial_pose, controls, dt_s)`` contract for floors of any size.
 
         Args:
@@ -279,15 +332,19 @@ class Forecaster:
                 return self.model.forecast(initial_pose, controls, dt_s)
             n, (n_floors, n_robots) = self.group_size, initial_pose.shape[:2]
             if n_robots < n:
-                raise PincodeError(f"the joint model forecasts groups of {n} robots; got only {n_robots} "
-                                   "(use a per_robot model for smaller fleets)")
+                raise PincodeError(
+                    f"the joint model forecasts groups of {n} robots; got only {n_robots} "
+                    "(use a per_robot model for smaller fleets)"
+                )
             if n_robots == n:
                 return self.model.forecast(initial_pose, controls, dt_s)
             positions = initial_pose[..., :2].cpu().numpy()
             groupings = [balanced_groups(positions[b], n) for b in range(n_floors)]
             floor = torch.cat([torch.full((g.n_groups,), b, dtype=torch.int64) for b, g in enumerate(groupings)])
             members = torch.as_tensor(np.concatenate([g.members for g in groupings]))  # (sum G, N)
-            grouped = self.model.forecast(initial_pose[floor[:, None], members], controls[floor[:, None], members], dt_s)
+            grouped = self.model.forecast(
+                initial_pose[floor[:, None], members], controls[floor[:, None], members], dt_s
+            )
             primary = torch.as_tensor(np.concatenate([g.primary for g in groupings]))
             out = torch.empty(initial_pose.shape[:2] + grouped.shape[2:], dtype=grouped.dtype)
             rows = floor[:, None].expand_as(members)
@@ -298,11 +355,15 @@ class Forecaster:
 def forecast_table(robot_ids: np.ndarray, poses: np.ndarray, start: pd.Timestamp | None) -> pd.DataFrame:
     """``(R, T, 3)`` poses as the answer table ``robot_id, step[, ts], x, y, theta`` (steps ``0 .. T-1``)."""
     steps = np.arange(poses.shape[1])
-    out = pd.DataFrame({
-        "robot_id": np.repeat(robot_ids, len(steps)),
-        "step": np.tile(steps, len(robot_ids)),
-        "x": poses[:, :, 0].ravel(), "y": poses[:, :, 1].ravel(), "theta": poses[:, :, 2].ravel(),
-    })
+    out = pd.DataFrame(
+        {
+            "robot_id": np.repeat(robot_ids, len(steps)),
+            "step": np.tile(steps, len(robot_ids)),
+            "x": poses[:, :, 0].ravel(),
+            "y": poses[:, :, 1].ravel(),
+            "theta": poses[:, :, 2].ravel(),
+        }
+    )
     if start is not None:
         out.insert(2, "ts", start + pd.to_timedelta(out["step"], unit="s"))
     return out
@@ -327,13 +388,17 @@ def _controls_table(controls: pd.DataFrame, robot_ids: np.ndarray, horizon_s: in
             raise PincodeError("controls: need a 'step' column, or 'ts' together with a 'ts' in the initial poses")
         offset = (to_utc(frame["ts"], "controls") - start).dt.total_seconds().to_numpy()
         if not np.allclose(offset, np.round(offset)):
-            raise PincodeError(f"controls: ts must be on whole seconds from the forecast start {format_ts(start)} "
-                               "(give the start on the controls' grid: --at / start=, or controls by step)")
+            raise PincodeError(
+                f"controls: ts must be on whole seconds from the forecast start {format_ts(start)} "
+                "(give the start on the controls' grid: --at / start=, or controls by step)"
+            )
         frame = frame.assign(step=np.round(offset).astype(np.int64))
     frame = frame[(frame["step"] >= 0) & (frame["step"] <= horizon_s)]
     missing = sorted(set(robot_ids) - set(frame["robot_id"]))
     if missing:
-        raise PincodeError(f"controls: no controls for robot(s) {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}")
+        raise PincodeError(
+            f"controls: no controls for robot(s) {', '.join(missing[:5])}{' ...' if len(missing) > 5 else ''}"
+        )
     pivot = frame.set_index(["robot_id", "step"])[["v", "omega"]]
     if pivot.index.duplicated().any():
         robot, step = pivot.index[pivot.index.duplicated()][0]
@@ -342,15 +407,18 @@ def _controls_table(controls: pd.DataFrame, robot_ids: np.ndarray, horizon_s: in
     values = pivot.reindex(full)
     if values.isna().any(axis=None):
         robot, step = values.index[values.isna().any(axis=1)][0]
-        raise PincodeError(f"controls: robot {robot!r} has no finite (v, omega) at step {step}; "
-                           f"the horizon of {horizon_s} s needs steps 0..{horizon_s}")
+        raise PincodeError(
+            f"controls: robot {robot!r} has no finite (v, omega) at step {step}; "
+            f"the horizon of {horizon_s} s needs steps 0..{horizon_s}"
+        )
     array = values.to_numpy(np.float64).reshape(len(robot_ids), horizon_s + 1, 2)
     _require_finite(array, robot_ids, "controls")
     return array
 
 
-def _controls_from_plan(waypoints: pd.DataFrame, robot_ids: np.ndarray, horizon_s: int, start,
-                        plan: PlanKinematics | None) -> np.ndarray:
+def _controls_from_plan(
+    waypoints: pd.DataFrame, robot_ids: np.ndarray, horizon_s: int, start, plan: PlanKinematics | None
+) -> np.ndarray:
     if "ts" not in waypoints.columns and "step" in waypoints.columns:
         waypoints = waypoints.assign(ts=waypoints["step"].astype(np.float64))
     _require_columns(waypoints, ("robot_id", "x", "y", "theta", "ts"), "waypoints")
@@ -369,8 +437,9 @@ def _controls_from_plan(waypoints: pd.DataFrame, robot_ids: np.ndarray, horizon_
         if legs is None:
             continue  # no plan: the robot stands
         try:
-            out[i] = controls_from_waypoints(legs[list(POSE)].to_numpy(np.float64), legs["_s"].to_numpy(), 0.0,
-                                             horizon_s, plan)
+            out[i] = controls_from_waypoints(
+                legs[list(POSE)].to_numpy(np.float64), legs["_s"].to_numpy(), 0.0, horizon_s, plan
+            )
         except ValueError as exc:
             raise PincodeError(f"waypoints of robot {robot!r}: {exc}") from exc
     return out
@@ -379,7 +448,9 @@ def _controls_from_plan(waypoints: pd.DataFrame, robot_ids: np.ndarray, horizon_
 def _require_columns(frame: pd.DataFrame, columns: tuple[str, ...], what: str) -> None:
     missing = [c for c in columns if c not in frame.columns]
     if missing:
-        raise PincodeError(f"{what}: missing column(s) {', '.join(missing)} (have {', '.join(map(str, frame.columns))})")
+        raise PincodeError(
+            f"{what}: missing column(s) {', '.join(missing)} (have {', '.join(map(str, frame.columns))})"
+        )
 
 
 def _require_finite(values: np.ndarray, robot_ids: np.ndarray, what: str) -> None:

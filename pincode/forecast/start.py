@@ -55,16 +55,20 @@ class StartAlignment:
 
     def summary(self) -> str:
         """One line for the operator, e.g. ``start 2026-01-05T08:00:00.700Z; 99 of 100 robots moved (at most 0.61 s)
-            ...``."""
+        ...``."""
         if self.start is None:
             return "no ts in the start records: steps count from 0"
         shifted = self.moved_on != "record"
         text = f"start {format_ts(self.start)}"
         if not shifted.any():
             return text + "; every record at the start"
-        kinds = ", ".join(f"{int((self.moved_on == k).sum())} on {k}" for k in MOVED_ON[1:] if (self.moved_on == k).any())
-        return (f"{text}; {int(shifted.sum())} of {len(self.moved_on)} robots brought to it "
-                f"(at most {np.abs(self.offsets_s).max():.2f} s; {kinds})")
+        kinds = ", ".join(
+            f"{int((self.moved_on == k).sum())} on {k}" for k in MOVED_ON[1:] if (self.moved_on == k).any()
+        )
+        return (
+            f"{text}; {int(shifted.sum())} of {len(self.moved_on)} robots brought to it "
+            f"(at most {np.abs(self.offsets_s).max():.2f} s; {kinds})"
+        )
 
 
 def format_ts(ts: pd.Timestamp) -> str:
@@ -83,8 +87,9 @@ def parse_ts(value, what: str = "--at") -> pd.Timestamp:
             return pd.Timestamp(float(value), unit="s", tz="UTC")
         ts = pd.Timestamp(value)
     except (ValueError, TypeError) as exc:
-        raise PincodeError(f"{what}: cannot read {value!r} as a time (ISO-8601 like 2026-01-05T08:00:00Z, "
-                           "or epoch seconds)") from exc
+        raise PincodeError(
+            f"{what}: cannot read {value!r} as a time (ISO-8601 like 2026-01-05T08:00:00Z, or epoch seconds)"
+        ) from exc
     if ts is pd.NaT:
         raise PincodeError(f"{what}: {value!r} is not a time")
     return ts.tz_localize("UTC") if ts.tzinfo is None else ts.tz_convert("UTC")
@@ -129,9 +134,13 @@ def propagate(pose: np.ndarray, rates: np.ndarray, dt_s: np.ndarray) -> np.ndarr
     turn = omega * dt
     # sinc-like factors, stable as omega -> 0: the chord of the arc expressed at its mean heading
     half = 0.5 * turn
-    chord = v * dt * np.where(np.abs(half) > 1e-9, np.sin(half) / np.where(half == 0, 1.0, half), 1.0 - half * half / 6.0)
+    chord = (
+        v * dt * np.where(np.abs(half) > 1e-9, np.sin(half) / np.where(half == 0, 1.0, half), 1.0 - half * half / 6.0)
+    )
     mid = theta + half
-    out = np.stack([pose[:, 0] + chord * np.cos(mid), pose[:, 1] + chord * np.sin(mid), wrap_angle(theta + turn)], axis=1)
+    out = np.stack(
+        [pose[:, 0] + chord * np.cos(mid), pose[:, 1] + chord * np.sin(mid), wrap_angle(theta + turn)], axis=1
+    )
     return np.where((dt == 0)[:, None], pose, out)
 
 
@@ -144,8 +153,12 @@ def common_start(ts: pd.Series | None, start=None) -> pd.Timestamp | None:
     return to_utc(ts).max()
 
 
-def align_starts(initial: pd.DataFrame, tolerance_s: float = DEFAULT_TOLERANCE_S, start=None,
-                 fallback_rates: np.ndarray | None = None) -> StartAlignment:
+def align_starts(
+    initial: pd.DataFrame,
+    tolerance_s: float = DEFAULT_TOLERANCE_S,
+    start=None,
+    fallback_rates: np.ndarray | None = None,
+) -> StartAlignment:
     """Bring every robot of ``initial`` to one start time (module docstring).
 
     Args:
@@ -182,9 +195,11 @@ def align_starts(initial: pd.DataFrame, tolerance_s: float = DEFAULT_TOLERANCE_S
         ids, offs = initial["robot_id"].to_numpy()[far][order], offsets[far][order]
         listed = ", ".join(f"{r!r} ({o:+.2f} s)" for r, o in zip(ids[:5], offs[:5]))
         more = f" and {far.sum() - 5} more" if far.sum() > 5 else ""
-        raise PincodeError(f"initial poses: {int(far.sum())} robot(s) logged too far from the forecast start "
-                           f"{format_ts(t0)}: {listed}{more}; the start tolerance is {tolerance_s:g} s "
-                           "(give fresher records, a larger --start-tolerance, or resample them to the start)")
+        raise PincodeError(
+            f"initial poses: {int(far.sum())} robot(s) logged too far from the forecast start "
+            f"{format_ts(t0)}: {listed}{more}; the start tolerance is {tolerance_s:g} s "
+            "(give fresher records, a larger --start-tolerance, or resample them to the start)"
+        )
     rates = np.full((n, 2), np.nan)
     if {"v", "omega"} <= set(initial.columns):
         rates = np.array(initial[["v", "omega"]].to_numpy(np.float64))  # a copy: filled in below

@@ -64,11 +64,15 @@ class IngestConfig:
         require_workers(self.workers)
         require(self.memory_sort_rows >= 0, f"memory_sort_rows must be >= 0, got {self.memory_sort_rows}")
         require(self.publish_memory_mb >= 64, f"publish_memory_mb must be >= 64, got {self.publish_memory_mb}")
-        require(len(self.site_bounds_m) in (0, 4),
-                f"site_bounds_m must be empty or (x_min, y_min, x_max, y_max), got {self.site_bounds_m}")
+        require(
+            len(self.site_bounds_m) in (0, 4),
+            f"site_bounds_m must be empty or (x_min, y_min, x_max, y_max), got {self.site_bounds_m}",
+        )
         if self.site_bounds_m:
             x0, y0, x1, y1 = self.site_bounds_m
-            require(x0 < x1 and y0 < y1, f"site_bounds_m needs x_min < x_max and y_min < y_max, got {self.site_bounds_m}")
+            require(
+                x0 < x1 and y0 < y1, f"site_bounds_m needs x_min < x_max and y_min < y_max, got {self.site_bounds_m}"
+            )
         for name in ("max_abs_v_mps", "max_abs_omega_radps"):
             value = getattr(self, name)
             require(math.isfinite(value) and value > 0, f"{name} must be a positive number, got {value}")

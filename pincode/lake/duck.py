@@ -14,7 +14,9 @@ from pathlib import Path
 import duckdb
 
 
-def connect(path: str | Path | None = None, read_only: bool = False, threads: int | None = None) -> duckdb.DuckDBPyConnection:
+def connect(
+    path: str | Path | None = None, read_only: bool = False, threads: int | None = None
+) -> duckdb.DuckDBPyConnection:
     """A configured DuckDB connection: in-memory when ``path`` is None, else the database file."""
     con = duckdb.connect(str(path) if path is not None else ":memory:", read_only=read_only)
     con.execute("SET TimeZone='UTC'")

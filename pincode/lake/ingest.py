@@ -113,7 +113,9 @@ class IngestSummary:
             + (f"; removed: {', '.join(self.days_removed)}" if self.days_removed else ""),
         ]
         if self.quarantined_by_rule:
-            out.append("quarantined by rule: " + ", ".join(f"{k} {v}" for k, v in sorted(self.quarantined_by_rule.items())))
+            out.append(
+                "quarantined by rule: " + ", ".join(f"{k} {v}" for k, v in sorted(self.quarantined_by_rule.items()))
+            )
         out.extend(f"warning: {w}" for w in self.warnings)
         return out
 
@@ -175,8 +177,14 @@ def _remove_if_empty(folder: Path) -> None:
         pass
 
 
-def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: str | dt.date | None = None,
-           end: str | dt.date | None = None, progress: Progress | None = None) -> IngestSummary:
+def ingest(
+    source: str | Path,
+    lake: str | Path,
+    config: IngestConfig,
+    start: str | dt.date | None = None,
+    end: str | dt.date | None = None,
+    progress: Progress | None = None,
+) -> IngestSummary:
     """Ingest the pose logs of ``source`` into ``lake`` (see the module docstring for the phases).
 
     Args:
@@ -207,8 +215,10 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
     run_id = new_run_id(now, catalog.last_run_id(con))
     seconds: Counter[str] = Counter()
     try:
-        con.execute(load_sql("catalog_insert_run"), {"run_id": run_id, "started_at": now, "source": str(source),
-                                                     "range_start": start_d, "range_end": end_d})
+        con.execute(
+            load_sql("catalog_insert_run"),
+            {"run_id": run_id, "started_at": now, "source": str(source), "range_start": start_d, "range_end": end_d},
+        )
         recover(lake, con)
         fault_point("lake.ingest.recovered")
         plan = _plan(con, files, seconds)
@@ -247,11 +257,21 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
                 log.warning("catalog view %s not created: %s", name, exc)
         summary = _summary(con, run_id, lake, files, plan, landed, results, warnings, seconds, t_total)
         fault_point("lake.ingest.before_finish")
-        con.execute(load_sql("catalog_finish_run"), {
-            "run_id": run_id, "finished_at": dt.datetime.now(UTC), "status": "succeeded", "message": None,
-            "files_seen": summary.files_seen, "files_new": summary.files_new,
-            "days_published": len(summary.days_published), "rows_in": summary.rows_in,
-            "rows_kept": summary.rows_kept, "rows_quarantined": summary.rows_quarantined})
+        con.execute(
+            load_sql("catalog_finish_run"),
+            {
+                "run_id": run_id,
+                "finished_at": dt.datetime.now(UTC),
+                "status": "succeeded",
+                "message": None,
+                "files_seen": summary.files_seen,
+                "files_new": summary.files_new,
+                "days_published": len(summary.days_published),
+                "rows_in": summary.rows_in,
+                "rows_kept": summary.rows_kept,
+                "rows_quarantined": summary.rows_quarantined,
+            },
+        )
         if progress is not None:
             progress.close(note=f"{summary.rows_kept} rows kept, {len(summary.days_published)} days published")
         return summary
@@ -262,10 +282,21 @@ def ingest(source: str | Path, lake: str | Path, config: IngestConfig, start: st
         except Exception:  # the catalog itself may be what failed; the next run's recover retries
             pass
         try:
-            con.execute(load_sql("catalog_finish_run"), {
-                "run_id": run_id, "finished_at": dt.datetime.now(UTC), "status": "failed", "message": str(exc)[:2000],
-                "files_seen": len(files), "files_new": None, "days_published": None, "rows_in": None,
-                "rows_kept": None, "rows_quarantined": None})
+            con.execute(
+                load_sql("catalog_finish_run"),
+                {
+                    "run_id": run_id,
+                    "finished_at": dt.datetime.now(UTC),
+                    "status": "failed",
+                    "message": str(exc)[:2000],
+                    "files_seen": len(files),
+                    "files_new": None,
+                    "days_published": None,
+                    "rows_in": None,
+                    "rows_kept": None,
+                    "rows_quarantined": None,
+                },
+            )
         except Exception:  # the catalog itself may be what failed; the original error matters
             pass
         raise
@@ -302,12 +333,16 @@ def _plan(con, files: list[SourceFile], seconds: Counter) -> _Plan:
             continue
         if sha in holder:
             plan.duplicates.append((src, sha, holder[sha]))
-            log.warning("%s: same content as %s (SHA-256 %s); recorded as a duplicate, no rows", path, holder[sha], sha[:12])
+            log.warning(
+                "%s: same content as %s (SHA-256 %s); recorded as a duplicate, no rows", path, holder[sha], sha[:12]
+            )
             known.add((path, sha))
             continue
         for old in live_by_path.get(path, []):
             plan.superseded.append((path, old, sha))
-            log.warning("%s: content changed (SHA-256 %s -> %s); its days will be re-published", path, old[:12], sha[:12])
+            log.warning(
+                "%s: content changed (SHA-256 %s -> %s); its days will be re-published", path, old[:12], sha[:12]
+            )
         plan.new.append((src, sha))
         holder[sha] = path
         known.add((path, sha))
@@ -346,14 +381,20 @@ def _gate(landed: list[Landed], config: IngestConfig) -> list[str]:
     top = ", ".join(f"{k} {v}" for k, v in rules.most_common(5))
     files_text = "; ".join(f"{x.src.path.name}: {x.rejected[0]}" for x in rejected[:5])
     if row_fraction > config.quarantine_error_fraction:
-        raise DataError(f"ingest failed: {rows_bad} of {rows_in} rows ({row_fraction:.2%}) broke row rules, above "
-                        f"quarantine_error_fraction {config.quarantine_error_fraction:.2%} ({top}); nothing was published")
+        raise DataError(
+            f"ingest failed: {rows_bad} of {rows_in} rows ({row_fraction:.2%}) broke row rules, above "
+            f"quarantine_error_fraction {config.quarantine_error_fraction:.2%} ({top}); nothing was published"
+        )
     if file_fraction > config.file_error_fraction:
-        raise DataError(f"ingest failed: {len(rejected)} of {len(landed)} new files ({file_fraction:.2%}) were rejected, "
-                        f"above file_error_fraction {config.file_error_fraction:.2%} ({files_text}); nothing was published")
+        raise DataError(
+            f"ingest failed: {len(rejected)} of {len(landed)} new files ({file_fraction:.2%}) were rejected, "
+            f"above file_error_fraction {config.file_error_fraction:.2%} ({files_text}); nothing was published"
+        )
     if row_fraction > config.quarantine_warn_fraction:
-        warnings.append(f"{rows_bad} of {rows_in} rows ({row_fraction:.2%}) quarantined, above "
-                        f"quarantine_warn_fraction {config.quarantine_warn_fraction:.2%} ({top})")
+        warnings.append(
+            f"{rows_bad} of {rows_in} rows ({row_fraction:.2%}) quarantined, above "
+            f"quarantine_warn_fraction {config.quarantine_warn_fraction:.2%} ({top})"
+        )
     if file_fraction > config.file_warn_fraction:
         warnings.append(f"{len(rejected)} of {len(landed)} new files rejected whole ({files_text})")
     for w in warnings:
@@ -387,31 +428,76 @@ def _commit(lake: Path, con, plan: _Plan, landed: list[Landed], run_id: str, now
     with catalog.transaction(con):
         for path, old, new in plan.superseded:
             dirty.update(catalog.days_of(con, old))
-            con.execute(load_sql("catalog_supersede_file"), {"path": path, "sha256": old,
-                                                             "reason": f"replaced by content {new[:12]}"})
+            con.execute(
+                load_sql("catalog_supersede_file"),
+                {"path": path, "sha256": old, "reason": f"replaced by content {new[:12]}"},
+            )
             con.execute(load_sql("catalog_delete_file_days"), {"sha256": old})
         for item in landed:
             warnings = f"ignored extra column(s) {', '.join(item.extra_columns)}" if item.extra_columns else None
-            status, reason = ("quarantined", f"{item.rejected[0]}: {item.rejected[1]}") if item.rejected else ("landed", None)
-            con.execute(load_sql("catalog_insert_file"), {
-                "path": str(item.src.path), "sha256": item.sha256, "size_bytes": item.src.size_bytes,
-                "status": status, "reason": reason, "warnings": warnings, "rows_in": item.rows_in,
-                "rows_quarantined": item.undated_rows if not item.rejected else 0,
-                "first_ts": item.first_ts, "last_ts": item.last_ts, "run_id": run_id, "ingested_at": now})
+            status, reason = (
+                ("quarantined", f"{item.rejected[0]}: {item.rejected[1]}") if item.rejected else ("landed", None)
+            )
+            con.execute(
+                load_sql("catalog_insert_file"),
+                {
+                    "path": str(item.src.path),
+                    "sha256": item.sha256,
+                    "size_bytes": item.src.size_bytes,
+                    "status": status,
+                    "reason": reason,
+                    "warnings": warnings,
+                    "rows_in": item.rows_in,
+                    "rows_quarantined": item.undated_rows if not item.rejected else 0,
+                    "first_ts": item.first_ts,
+                    "last_ts": item.last_ts,
+                    "run_id": run_id,
+                    "ingested_at": now,
+                },
+            )
             for day, rows in sorted(item.day_rows.items()):
-                con.execute(load_sql("catalog_insert_file_day"), {"sha256": item.sha256, "date": day, "rows_in": rows,
-                                                                  "rows_kept": None, "rows_duplicate": None,
-                                                                  "rows_quarantined": None})
+                con.execute(
+                    load_sql("catalog_insert_file_day"),
+                    {
+                        "sha256": item.sha256,
+                        "date": day,
+                        "rows_in": rows,
+                        "rows_kept": None,
+                        "rows_duplicate": None,
+                        "rows_quarantined": None,
+                    },
+                )
                 dirty.add(day)
             if item.undated_rows and not item.rejected:
-                con.execute(load_sql("catalog_insert_file_day"), {
-                    "sha256": item.sha256, "date": None, "rows_in": item.undated_rows, "rows_kept": 0,
-                    "rows_duplicate": 0, "rows_quarantined": item.undated_rows})
+                con.execute(
+                    load_sql("catalog_insert_file_day"),
+                    {
+                        "sha256": item.sha256,
+                        "date": None,
+                        "rows_in": item.undated_rows,
+                        "rows_kept": 0,
+                        "rows_duplicate": 0,
+                        "rows_quarantined": item.undated_rows,
+                    },
+                )
         for src, sha, original in plan.duplicates:
-            con.execute(load_sql("catalog_insert_file"), {
-                "path": str(src.path), "sha256": sha, "size_bytes": src.size_bytes, "status": "duplicate",
-                "reason": f"same content (SHA-256) as {original}", "warnings": None, "rows_in": 0,
-                "rows_quarantined": 0, "first_ts": None, "last_ts": None, "run_id": run_id, "ingested_at": now})
+            con.execute(
+                load_sql("catalog_insert_file"),
+                {
+                    "path": str(src.path),
+                    "sha256": sha,
+                    "size_bytes": src.size_bytes,
+                    "status": "duplicate",
+                    "reason": f"same content (SHA-256) as {original}",
+                    "warnings": None,
+                    "rows_in": 0,
+                    "rows_quarantined": 0,
+                    "first_ts": None,
+                    "last_ts": None,
+                    "run_id": run_id,
+                    "ingested_at": now,
+                },
+            )
         for day in sorted(dirty):
             con.execute(load_sql("catalog_mark_dirty"), {"date": day})
     fault_point("lake.commit.after_catalog")
@@ -428,8 +514,12 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
     (:func:`pincode.lake.publish_pool.publish_days`) and recorded here in day order as each is done
     (in a daemonic process, which may not start processes, here, with a warning).
     """
-    options = {"row_group_rows": config.row_group_rows, "threads": config.threads,
-               "memory_mb": config.publish_memory_mb, "memory_sort_rows": config.memory_sort_rows}
+    options = {
+        "row_group_rows": config.row_group_rows,
+        "threads": config.threads,
+        "memory_mb": config.publish_memory_mb,
+        "memory_sort_rows": config.memory_sort_rows,
+    }
     days = catalog.dirty_days(con)
     results = []
     if config.workers > 1 and len(days) > 1 and may_start_workers(config.workers, log, "publishing"):
@@ -437,7 +527,7 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
 
         jobs = [(day, catalog.live_fragments(con, day)) for day in days]
         with closing(publish_days(lake, jobs, run_id, config.workers, **options)) as published:
-            for result in published:   # an error here stops the workers before the caller cleans up
+            for result in published:  # an error here stops the workers before the caller cleans up
                 fault_point("lake.publish.before_catalog")
                 results.append(_record(con, result, run_id, progress))
         return results
@@ -454,28 +544,63 @@ def _record(con, result: DayResult, run_id: str, progress: Progress | None) -> D
     day = result.day
     with catalog.transaction(con):
         for sha, rows_in, kept, dup, quar, _merged in result.counts:
-            con.execute(load_sql("catalog_set_day_counts"), {"sha256": sha, "date": day, "rows_in": rows_in,
-                                                             "rows_kept": kept, "rows_duplicate": dup,
-                                                             "rows_quarantined": quar})
+            con.execute(
+                load_sql("catalog_set_day_counts"),
+                {
+                    "sha256": sha,
+                    "date": day,
+                    "rows_in": rows_in,
+                    "rows_kept": kept,
+                    "rows_duplicate": dup,
+                    "rows_quarantined": quar,
+                },
+            )
         if result.rows:
-            con.execute(load_sql("catalog_upsert_partition"), {
-                "date": day, "rows": result.rows, "robots": result.robots,
-                "rows_quarantined": result.rows_quarantined, "rows_duplicate": result.rows_duplicate,
-                "bytes": result.bytes, "content_sha256": result.content_sha256, "files": len(result.counts),
-                "run_id": run_id, "published_at": dt.datetime.now(UTC)})
+            con.execute(
+                load_sql("catalog_upsert_partition"),
+                {
+                    "date": day,
+                    "rows": result.rows,
+                    "robots": result.robots,
+                    "rows_quarantined": result.rows_quarantined,
+                    "rows_duplicate": result.rows_duplicate,
+                    "bytes": result.bytes,
+                    "content_sha256": result.content_sha256,
+                    "files": len(result.counts),
+                    "run_id": run_id,
+                    "published_at": dt.datetime.now(UTC),
+                },
+            )
         else:
             con.execute(load_sql("catalog_delete_partition"), {"date": day})
         con.execute(load_sql("catalog_clean_day"), {"date": day})
     fault_point("lake.publish.recorded")
-    log.info("published %s: %d rows, %d robots, %d duplicates dropped (%d merged), %d quarantined", day,
-             result.rows, result.robots, result.rows_duplicate, result.rows_merged, result.rows_quarantined)
+    log.info(
+        "published %s: %d rows, %d robots, %d duplicates dropped (%d merged), %d quarantined",
+        day,
+        result.rows,
+        result.robots,
+        result.rows_duplicate,
+        result.rows_merged,
+        result.rows_quarantined,
+    )
     if progress is not None:
         progress.update(1, note=f"published {day}: {result.rows} rows")
     return result
 
 
-def _summary(con, run_id: str, lake: Path, files: list[SourceFile], plan: _Plan, landed: list[Landed],
-             results: list[DayResult], warnings: list[str], seconds: Counter, t_total: float) -> IngestSummary:
+def _summary(
+    con,
+    run_id: str,
+    lake: Path,
+    files: list[SourceFile],
+    plan: _Plan,
+    landed: list[Landed],
+    results: list[DayResult],
+    warnings: list[str],
+    seconds: Counter,
+    t_total: float,
+) -> IngestSummary:
     _, rows_in, kept, dup, quar = con.execute(load_sql("catalog_run_totals"), {"run_id": run_id}).fetchall()[0]
     by_rule: Counter[str] = Counter()
     for item in landed:
@@ -487,11 +612,22 @@ def _summary(con, run_id: str, lake: Path, files: list[SourceFile], plan: _Plan,
     merged = sum(c[5] for result in results for c in result.counts if c[0] in ours)
     seconds["total"] = time.perf_counter() - t_total
     return IngestSummary(
-        run_id=run_id, lake=str(lake), files_seen=len(files), files_new=len(plan.new), files_unchanged=plan.unchanged,
-        files_duplicate=len(plan.duplicates), files_changed=len({p for p, _, _ in plan.superseded}),
-        files_quarantined=sum(1 for x in landed if x.rejected), rows_in=int(rows_in), rows_kept=int(kept),
-        rows_duplicate=int(dup), rows_merged=int(merged), rows_quarantined=int(quar),
+        run_id=run_id,
+        lake=str(lake),
+        files_seen=len(files),
+        files_new=len(plan.new),
+        files_unchanged=plan.unchanged,
+        files_duplicate=len(plan.duplicates),
+        files_changed=len({p for p, _, _ in plan.superseded}),
+        files_quarantined=sum(1 for x in landed if x.rejected),
+        rows_in=int(rows_in),
+        rows_kept=int(kept),
+        rows_duplicate=int(dup),
+        rows_merged=int(merged),
+        rows_quarantined=int(quar),
         quarantined_by_rule=dict(sorted(by_rule.items())),
         days_published=tuple(r.day.isoformat() for r in results if not r.removed and r.rows),
         days_removed=tuple(r.day.isoformat() for r in results if r.removed or not r.rows),
-        warnings=tuple(warnings), seconds={k: round(v, 3) for k, v in seconds.items()})
+        warnings=tuple(warnings),
+        seconds={k: round(v, 3) for k, v in seconds.items()},
+    )

@@ -67,8 +67,9 @@ class Landed:
         return 0 if self.rejected else sum(self.rules.values())
 
 
-def accepted_range(src: SourceFile, run: tuple[dt.datetime | None, dt.datetime | None],
-                   slack_s: float) -> tuple[dt.datetime, dt.datetime] | None:
+def accepted_range(
+    src: SourceFile, run: tuple[dt.datetime | None, dt.datetime | None], slack_s: float
+) -> tuple[dt.datetime, dt.datetime] | None:
     """The ``[start, end)`` a file's rows must fall in: its declared range, else the run's, widened by the slack."""
     declared = src.declared
     if declared is None and run[0] is not None and run[1] is not None:
@@ -79,8 +80,13 @@ def accepted_range(src: SourceFile, run: tuple[dt.datetime | None, dt.datetime |
     return declared[0] - slack, declared[1] + slack
 
 
-def row_rules(frame: pd.DataFrame, schema: pandera.DataFrameSchema, rule: np.ndarray, detail: np.ndarray,
-              suspects: np.ndarray | None = None) -> None:
+def row_rules(
+    frame: pd.DataFrame,
+    schema: pandera.DataFrameSchema,
+    rule: np.ndarray,
+    detail: np.ndarray,
+    suspects: np.ndarray | None = None,
+) -> None:
     """Validate ``frame`` against ``schema`` and mark each failing row's highest-priority rule in place.
 
     ``suspects`` (``(n,)`` bool, from :func:`schemas.raw_log.raw_log_suspects`): only those rows and a
@@ -114,24 +120,36 @@ def row_rules(frame: pd.DataFrame, schema: pandera.DataFrameSchema, rule: np.nda
     detail[idx[better]] = best["detail"].to_numpy()[better]
 
 
-def _table(frame: pd.DataFrame, rule: np.ndarray, detail: np.ndarray, raw: pa.Array, src: SourceFile,
-           sha256: str, run_id: str) -> pa.Table:
+def _table(
+    frame: pd.DataFrame, rule: np.ndarray, detail: np.ndarray, raw: pa.Array, src: SourceFile, sha256: str, run_id: str
+) -> pa.Table:
     n = len(frame)
-    return pa.table({
-        "rule": pa.array(rule, type=pa.string()), "detail": pa.array(detail, type=pa.string()),
-        "source_file": pa.repeat(pa.scalar(str(src.path), pa.string()), n),
-        "sha256": pa.repeat(pa.scalar(sha256, pa.string()), n),
-        "run_id": pa.repeat(pa.scalar(run_id, pa.string()), n),
-        "file_row": pa.array(frame["file_row"].to_numpy(), type=pa.int64()),
-        "robot_id": pa.array(frame["robot_id"], type=pa.string(), from_pandas=True),
-        "ts": pa.array(frame["ts"], type=pa.timestamp("us", tz="UTC"), from_pandas=True),
-        **{c: pa.array(frame[c].to_numpy(), type=pa.float64(), from_pandas=True) for c in SERIES},
-        "raw": raw,
-    }, schema=LANDED_SCHEMA)
+    return pa.table(
+        {
+            "rule": pa.array(rule, type=pa.string()),
+            "detail": pa.array(detail, type=pa.string()),
+            "source_file": pa.repeat(pa.scalar(str(src.path), pa.string()), n),
+            "sha256": pa.repeat(pa.scalar(sha256, pa.string()), n),
+            "run_id": pa.repeat(pa.scalar(run_id, pa.string()), n),
+            "file_row": pa.array(frame["file_row"].to_numpy(), type=pa.int64()),
+            "robot_id": pa.array(frame["robot_id"], type=pa.string(), from_pandas=True),
+            "ts": pa.array(frame["ts"], type=pa.timestamp("us", tz="UTC"), from_pandas=True),
+            **{c: pa.array(frame[c].to_numpy(), type=pa.float64(), from_pandas=True) for c in SERIES},
+            "raw": raw,
+        },
+        schema=LANDED_SCHEMA,
+    )
 
 
-def land_file(src: SourceFile, sha256: str, config: IngestConfig, run_id: str, folder: Path,
-              run_range: tuple[dt.datetime | None, dt.datetime | None], now: dt.datetime) -> Landed:
+def land_file(
+    src: SourceFile,
+    sha256: str,
+    config: IngestConfig,
+    run_id: str,
+    folder: Path,
+    run_range: tuple[dt.datetime | None, dt.datetime | None],
+    now: dt.datetime,
+) -> Landed:
     """Read, type and row-validate ``src``, writing its rows per day into ``folder``.
 
     Never raises for bad data: a rejected file comes back with ``rejected`` set and an
@@ -140,9 +158,14 @@ def land_file(src: SourceFile, sha256: str, config: IngestConfig, run_id: str, f
     folder.mkdir(parents=True, exist_ok=True)
     result = Landed(src=src, sha256=sha256, folder=folder)
     accepted = accepted_range(src, run_range, config.declared_range_slack_s)
-    limits = dict(site_bounds_m=config.site_bounds_m, max_abs_v_mps=config.max_abs_v_mps,
-                  max_abs_omega_radps=config.max_abs_omega_radps, ts_min=config.min_timestamp,
-                  ts_future=now + dt.timedelta(seconds=config.future_slack_s), declared=accepted)
+    limits = dict(
+        site_bounds_m=config.site_bounds_m,
+        max_abs_v_mps=config.max_abs_v_mps,
+        max_abs_omega_radps=config.max_abs_omega_radps,
+        ts_min=config.min_timestamp,
+        ts_future=now + dt.timedelta(seconds=config.future_slack_s),
+        declared=accepted,
+    )
     schema = raw_log_schema(**limits)
     writers: dict[dt.date, pq.ParquetWriter] = {}
     undated: list[pa.Table] = []
@@ -197,8 +220,16 @@ def land_file(src: SourceFile, sha256: str, config: IngestConfig, run_id: str, f
 US_PER_DAY = 86_400_000_000
 
 
-def _write_chunk(result: Landed, table: pa.Table, frame: pd.DataFrame, rule: np.ndarray, detail: np.ndarray,
-                 writers: dict[dt.date, pq.ParquetWriter], undated: list[pa.Table], run_id: str) -> None:
+def _write_chunk(
+    result: Landed,
+    table: pa.Table,
+    frame: pd.DataFrame,
+    rule: np.ndarray,
+    detail: np.ndarray,
+    writers: dict[dt.date, pq.ParquetWriter],
+    undated: list[pa.Table],
+    run_id: str,
+) -> None:
     """Append one validated chunk to the per-day fragments (and its undated rows to ``undated``)."""
     bad_rows = np.flatnonzero(~pd.isna(rule))
     raw = pa.nulls(len(frame), pa.string())
@@ -223,10 +254,15 @@ def _write_chunk(result: Landed, table: pa.Table, frame: pd.DataFrame, rule: np.
     day_index = micros // US_PER_DAY
     for index in np.unique(day_index):
         day = dt.date(1970, 1, 1) + dt.timedelta(days=int(index))
-        piece = landed.filter(pa.array(day_index == index)) if len(day_index) and day_index.min() != day_index.max() else landed
+        piece = (
+            landed.filter(pa.array(day_index == index))
+            if len(day_index) and day_index.min() != day_index.max()
+            else landed
+        )
         if day not in writers:
-            writers[day] = pq.ParquetWriter(result.folder / f"date={day.isoformat()}.parquet", LANDED_SCHEMA,
-                                            compression="lz4")  # internal and re-read once: speed over size
+            writers[day] = pq.ParquetWriter(
+                result.folder / f"date={day.isoformat()}.parquet", LANDED_SCHEMA, compression="lz4"
+            )  # internal and re-read once: speed over size
         writers[day].write_table(piece)
         result.day_rows[day] = result.day_rows.get(day, 0) + piece.num_rows
 

@@ -77,7 +77,9 @@ def _timestamps(column: pa.ChunkedArray, rule: np.ndarray, detail: np.ndarray) -
         typed = column if column.type.tz is not None else pc.assume_timezone(column, "UTC")
         return pd.Series(pc.cast(typed, pa.timestamp("us", tz="UTC")).to_pandas()).astype("datetime64[us, UTC]")
     if pa.types.is_date(column.type):
-        return pd.Series(pc.cast(pc.cast(column, pa.timestamp("us")), pa.timestamp("us")).to_pandas()).dt.tz_localize("UTC")
+        return pd.Series(pc.cast(pc.cast(column, pa.timestamp("us")), pa.timestamp("us")).to_pandas()).dt.tz_localize(
+            "UTC"
+        )
     if pa.types.is_integer(column.type) or pa.types.is_floating(column.type):
         return _epoch_seconds(pc.cast(column, pa.float64()).to_numpy(zero_copy_only=False), rule, detail)
     text = pc.utf8_trim_whitespace(pc.cast(column, pa.string()))
@@ -109,11 +111,13 @@ def parse_chunk(table: pa.Table, first_row: int) -> ParsedChunk:
     names = set(table.column_names)
     rid = table["robot_id"]
     rid = pc.cast(rid, pa.string()) if not pa.types.is_string(rid.type) else rid
-    frame = pd.DataFrame({
-        "file_row": np.arange(first_row, first_row + n, dtype=np.int64),
-        "robot_id": pd.Series(rid.to_pandas(), dtype="str"),
-        "ts": _timestamps(table["ts"], rule, detail),
-    })
+    frame = pd.DataFrame(
+        {
+            "file_row": np.arange(first_row, first_row + n, dtype=np.int64),
+            "robot_id": pd.Series(rid.to_pandas(), dtype="str"),
+            "ts": _timestamps(table["ts"], rule, detail),
+        }
+    )
     for name in NUMERIC:
         values = _numeric(table[name], name, rule, detail) if name in names else np.full(n, np.nan)
         frame[name] = wrap_angle(values) if name == "theta" else values

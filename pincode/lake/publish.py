@@ -203,8 +203,17 @@ def sha256_of(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _classify(params: dict, poses_path: Path, staging: Path, day: dt.date, run_id: str, row_group_rows: int,
-              memory_sort_rows: int, threads: int, memory_mb: int) -> tuple[int, int, pa.Table, list[tuple]]:
+def _classify(
+    params: dict,
+    poses_path: Path,
+    staging: Path,
+    day: dt.date,
+    run_id: str,
+    row_group_rows: int,
+    memory_sort_rows: int,
+    threads: int,
+    memory_mb: int,
+) -> tuple[int, int, pa.Table, list[tuple]]:
     """Run the day's SQL in a fresh in-memory DuckDB; writes the staged poses file (sorted in memory
     when the day keeps at most ``memory_sort_rows`` rows, else by DuckDB, spilling).
 
@@ -230,8 +239,17 @@ def _classify(params: dict, poses_path: Path, staging: Path, day: dt.date, run_i
     return rows, robots, quarantine, counts
 
 
-def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_group_rows: int = 1_000_000,
-                threads: int = 2, memory_mb: int = 2048, memory_sort_rows: int = 16_000_000) -> DayResult:
+def publish_day(
+    lake: Path,
+    day: dt.date,
+    shas: list[str],
+    run_id: str,
+    *,
+    row_group_rows: int = 1_000_000,
+    threads: int = 2,
+    memory_mb: int = 2048,
+    memory_sort_rows: int = 16_000_000,
+) -> DayResult:
     """Publish day ``day`` from the landed fragments of the file versions ``shas``.
 
     ``memory_sort_rows``: a day keeping at most this many rows is sorted in memory (:func:`sort_day`),
@@ -258,19 +276,31 @@ def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_g
     staged_poses.mkdir(parents=True)
     params = {"files": [str(p) for p in fragments]}
     try:
-        rows, robots, quarantine, counts = _classify(params, staged_poses / layout.PART, staging, day, run_id,
-                                                     row_group_rows, memory_sort_rows, threads, memory_mb)
+        rows, robots, quarantine, counts = _classify(
+            params,
+            staged_poses / layout.PART,
+            staging,
+            day,
+            run_id,
+            row_group_rows,
+            memory_sort_rows,
+            threads,
+            memory_mb,
+        )
     except duckdb.OutOfMemoryException as exc:  # DuckDB could not spill enough: once more with room
         log.warning("day %s: %s; retrying with %d MiB and 1 thread", day, str(exc).splitlines()[0], 2 * memory_mb)
-        rows, robots, quarantine, counts = _classify(params, staged_poses / layout.PART, staging, day, run_id,
-                                                     row_group_rows, memory_sort_rows, 1, 2 * memory_mb)
+        rows, robots, quarantine, counts = _classify(
+            params, staged_poses / layout.PART, staging, day, run_id, row_group_rows, memory_sort_rows, 1, 2 * memory_mb
+        )
     fault_point("lake.publish.staged")
     expected = sum(c[2] for c in counts)
     _verify(staged_poses / layout.PART, POSES_SCHEMA, expected)
     if rows != expected:
         raise DataError(f"staged partition {staged_poses / layout.PART}: {rows} rows written, {expected} expected")
     rejected = quarantine.filter(pc.equal(quarantine["action"], "quarantined"))
-    by_rule = {row["rule"]: row["rule_count"] for row in rejected.group_by("rule").aggregate([("rule", "count")]).to_pylist()}
+    by_rule = {
+        row["rule"]: row["rule_count"] for row in rejected.group_by("rule").aggregate([("rule", "count")]).to_pylist()
+    }
     if quarantine.num_rows:
         Quarantine.validate(quarantine)
         _write(quarantine, staged_quarantine / layout.PART, row_group_rows)
@@ -289,9 +319,15 @@ def publish_day(lake: Path, day: dt.date, shas: list[str], run_id: str, *, row_g
     fault_point("lake.publish.swapped")
     part = final_poses / layout.PART
     return DayResult(
-        day=day, rows=rows, robots=robots,
-        rows_quarantined=sum(c[4] for c in counts), rows_duplicate=sum(c[3] for c in counts),
-        rows_conflicting=sum(c[5] for c in counts), rows_merged=sum(c[6] for c in counts),
+        day=day,
+        rows=rows,
+        robots=robots,
+        rows_quarantined=sum(c[4] for c in counts),
+        rows_duplicate=sum(c[3] for c in counts),
+        rows_conflicting=sum(c[5] for c in counts),
+        rows_merged=sum(c[6] for c in counts),
         bytes=part.stat().st_size if rows else 0,
         content_sha256=sha256_of(part) if rows else "",
-        counts=tuple((c[0], c[1], c[2], c[3], c[4], c[6]) for c in counts), quarantined_by_rule=by_rule)
+        counts=tuple((c[0], c[1], c[2], c[3], c[4], c[6]) for c in counts),
+        quarantined_by_rule=by_rule,
+    )

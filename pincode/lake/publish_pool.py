@@ -29,8 +29,9 @@ def _init_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def publish_days(lake: Path, jobs: list[tuple[dt.date, list[str]]], run_id: str, workers: int,
-                 **options) -> Iterator[DayResult]:
+def publish_days(
+    lake: Path, jobs: list[tuple[dt.date, list[str]]], run_id: str, workers: int, **options
+) -> Iterator[DayResult]:
     """``publish_day(lake, day, shas, run_id, **options)`` for each ``(day, shas)`` of ``jobs``,
     ``workers`` days at a time in worker processes; yields the results in the order of ``jobs``.
 
@@ -40,8 +41,9 @@ def publish_days(lake: Path, jobs: list[tuple[dt.date, list[str]]], run_id: str,
     """
     if not jobs:
         return
-    pool = ProcessPoolExecutor(min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_init_worker)
+    pool = ProcessPoolExecutor(
+        min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker
+    )
     try:
         futures = [pool.submit(publish_day, lake, day, shas, run_id, **options) for day, shas in jobs]
         for future in futures:

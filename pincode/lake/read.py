@@ -54,8 +54,10 @@ def _check_columns(names: list[str]) -> tuple[tuple[str, ...], tuple[str, ...]]:
         near = [e for e in extra if e.lower() in [m.lower() for m in missing]]
         if near:
             hint = f" (found {', '.join(near)}: names are case-sensitive)"
-        raise FileRejected("file_missing_columns",
-                           f"missing required column(s) {', '.join(missing)}{hint}; columns are {', '.join(names)}")
+        raise FileRejected(
+            "file_missing_columns",
+            f"missing required column(s) {', '.join(missing)}{hint}; columns are {', '.join(names)}",
+        )
     present = tuple(c for c in REQUIRED + OPTIONAL if c in names)
     return present, extra
 
@@ -76,9 +78,13 @@ def _open_parquet(src: SourceFile, chunk_rows: int) -> OpenedFile:
         tail = handle.read(4)
     if head != PARQUET_MAGIC:
         looks = "text (a CSV?)" if _looks_like_text(src) else "binary data"
-        raise FileRejected("file_wrong_format", f"not a Parquet file: no PAR1 magic at the start; it looks like {looks}")
+        raise FileRejected(
+            "file_wrong_format", f"not a Parquet file: no PAR1 magic at the start; it looks like {looks}"
+        )
     if tail != PARQUET_MAGIC or src.size_bytes < 12:
-        raise FileRejected("file_truncated", f"Parquet file is truncated: no PAR1 footer magic ({src.size_bytes} bytes)")
+        raise FileRejected(
+            "file_truncated", f"Parquet file is truncated: no PAR1 footer magic ({src.size_bytes} bytes)"
+        )
     try:
         parquet = pq.ParquetFile(src.path)
     except (pa.ArrowException, OSError) as exc:
@@ -131,8 +137,13 @@ def _open_csv(src: SourceFile, chunk_rows: int) -> OpenedFile:
         raise FileRejected("file_empty", "the CSV file has a header but no rows")
     # Every column is read as text; parse.py converts with a fast path and a per-row fallback,
     # so one bad value quarantines its row rather than the whole file.
-    convert = pacsv.ConvertOptions(column_types={c: pa.string() for c in header}, include_columns=list(columns),
-                                   strings_can_be_null=True, null_values=[""], quoted_strings_can_be_null=False)
+    convert = pacsv.ConvertOptions(
+        column_types={c: pa.string() for c in header},
+        include_columns=list(columns),
+        strings_can_be_null=True,
+        null_values=[""],
+        quoted_strings_can_be_null=False,
+    )
     read = pacsv.ReadOptions(block_size=max(1 << 20, min(chunk_rows * 64, 1 << 28)))
 
     def chunks() -> Iterator[pa.Table]:
@@ -150,7 +161,11 @@ def _open_csv(src: SourceFile, chunk_rows: int) -> OpenedFile:
             if pending:
                 yield pa.Table.from_batches(pending)
         except (pa.ArrowException, OSError, EOFError, gzip.BadGzipFile, UnicodeDecodeError) as exc:
-            rule = "file_truncated" if isinstance(exc, EOFError) or "end of stream" in str(exc).lower() else "file_unreadable"
+            rule = (
+                "file_truncated"
+                if isinstance(exc, EOFError) or "end of stream" in str(exc).lower()
+                else "file_unreadable"
+            )
             raise FileRejected(rule, f"CSV data cannot be read: {exc}") from exc
         finally:
             stream.close()

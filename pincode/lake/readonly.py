@@ -85,5 +85,7 @@ def check_read_statement(con: duckdb.DuckDBPyConnection, text: str) -> None:
         return
     else:
         what = _name(kind)
-    raise PincodeError(f"pincode sql is read-only: refused {what} "
-                       "(it runs only SELECT, DESCRIBE, SHOW, SUMMARIZE and EXPLAIN of a SELECT)")
+    raise PincodeError(
+        f"pincode sql is read-only: refused {what} "
+        "(it runs only SELECT, DESCRIBE, SHOW, SUMMARIZE and EXPLAIN of a SELECT)"
+    )

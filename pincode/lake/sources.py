@@ -91,7 +91,9 @@ def discover(source: str | Path) -> list[SourceFile]:
     return files
 
 
-def overlaps(declared: tuple[dt.datetime, dt.datetime] | None, start: dt.datetime | None, end: dt.datetime | None) -> bool:
+def overlaps(
+    declared: tuple[dt.datetime, dt.datetime] | None, start: dt.datetime | None, end: dt.datetime | None
+) -> bool:
     """Whether a file's declared range meets the run's ``[start, end)`` (undeclared files always do)."""
     if declared is None:
         return True

@@ -88,8 +88,9 @@ SWAP_ERRORS = (duckdb.IOException, duckdb.InvalidInputException)
 """Error types (besides plain ``duckdb.Error``) that a day swapped in during a read can cause."""
 
 
-def fetch_consistent(con: duckdb.DuckDBPyConnection, text: str, params: dict | None = None,
-                     attempts: int = 5) -> tuple[list[str], list[tuple]]:
+def fetch_consistent(
+    con: duckdb.DuckDBPyConnection, text: str, params: dict | None = None, attempts: int = 5
+) -> tuple[list[str], list[tuple]]:
     """``(columns, rows)`` of a read statement over the views, rerun if an ingest swapped a day in during it.
 
     DuckDB opens a Parquet file more than once per query (its footer at bind time, its data at scan

@@ -47,8 +47,9 @@ def code_version() -> dict[str, str]:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
         if sha.returncode == 0:
             info["git_commit"] = sha.stdout.strip()
-            dirty = subprocess.run(["git", "status", "--porcelain", "--", "pincode"], cwd=root,
-                                   capture_output=True, text=True, timeout=10)
+            dirty = subprocess.run(
+                ["git", "status", "--porcelain", "--", "pincode"], cwd=root, capture_output=True, text=True, timeout=10
+            )
             info["git_dirty"] = "true" if dirty.stdout.strip() else "false"
     except (OSError, subprocess.SubprocessError):
         pass
@@ -98,7 +99,9 @@ def read_artifact_config(folder: str | Path) -> dict[str, Any]:
     except json.JSONDecodeError as exc:
         raise DataError(f"model artifact {path}: invalid JSON: {exc}") from exc
     if document.get("format") != FORMAT or document.get("kind") != "pincode":
-        raise DataError(f"model artifact {path}: unsupported format/kind {document.get('format')}/{document.get('kind')}")
+        raise DataError(
+            f"model artifact {path}: unsupported format/kind {document.get('format')}/{document.get('kind')}"
+        )
     return document
 
 
@@ -120,8 +123,10 @@ def load_artifact(folder: str | Path) -> PINCoDE:
         raise DataError(f"model artifact {folder}: {WEIGHTS} is not a readable safetensors file: {exc}") from exc
     missing, unexpected = set(model.state_dict()) - set(state), set(state) - set(model.state_dict())
     if missing or unexpected:
-        raise DataError(f"model artifact {folder}: weights do not fit the config "
-                        f"(missing {sorted(missing)[:5]}, unexpected {sorted(unexpected)[:5]})")
+        raise DataError(
+            f"model artifact {folder}: weights do not fit the config "
+            f"(missing {sorted(missing)[:5]}, unexpected {sorted(unexpected)[:5]})"
+        )
     model.load_state_dict(state)
     model.eval()
     return model

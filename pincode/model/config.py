@@ -125,39 +125,67 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         require_one_of(self, "layout", LAYOUTS)
-        require_at_least(self, 1, "n_robots", "latent_per_robot", "ae_hidden", "field_hidden", "field_hidden_layers",
-                         "interaction_features")
+        require_at_least(
+            self,
+            1,
+            "n_robots",
+            "latent_per_robot",
+            "ae_hidden",
+            "field_hidden",
+            "field_hidden_layers",
+            "interaction_features",
+        )
         require(self.ae_layers >= 2, f"ae_layers: must be >= 2 (input and output layer), got {self.ae_layers}")
         require(0 < self.step_s <= 10, f"step_s: must be in (0, 10] seconds, got {self.step_s}")
         require_one_of(self, "solver", SOLVERS)
         require_positive(self, "field_scale", "interaction_radius_m")
         require_positive(self, "time_scale_s", unit=" seconds")
-        require(not (self.interaction and self.layout == "joint"),
-                "interaction: only the per_robot layout has an interaction term (the joint latent already mixes robots)")
-        require(not self.uses_unicycle_prior or (self.latent_per_robot == 4 and self.ae_skip),
-                "unicycle_prior: needs latent_per_robot = 4 and ae_skip = true (the latent read as pose features)")
-        require(not self.uses_joint_unicycle_prior or (self.latent_per_robot == 4 and self.ae_skip),
-                "joint_unicycle_prior: needs latent_per_robot = 4 and ae_skip = true (the latent read as pose features)")
-        require(isinstance(self.history_s, int) and 0 <= self.history_s <= 3600,
-                f"history_s: must be an integer in [0, 3600] seconds, got {self.history_s!r}")
-        require(not (self.history_s and self.layout == "joint"),
-                "history_s: only the per_robot layout has a history encoder so far (set history_s = 0 for joint)")
-        require(self.history_hidden >= 1 and self.history_features >= 1,
-                f"history_hidden, history_features: must be >= 1, got {self.history_hidden}, {self.history_features}")
+        require(
+            not (self.interaction and self.layout == "joint"),
+            "interaction: only the per_robot layout has an interaction term (the joint latent already mixes robots)",
+        )
+        require(
+            not self.uses_unicycle_prior or (self.latent_per_robot == 4 and self.ae_skip),
+            "unicycle_prior: needs latent_per_robot = 4 and ae_skip = true (the latent read as pose features)",
+        )
+        require(
+            not self.uses_joint_unicycle_prior or (self.latent_per_robot == 4 and self.ae_skip),
+            "joint_unicycle_prior: needs latent_per_robot = 4 and ae_skip = true (the latent read as pose features)",
+        )
+        require(
+            isinstance(self.history_s, int) and 0 <= self.history_s <= 3600,
+            f"history_s: must be an integer in [0, 3600] seconds, got {self.history_s!r}",
+        )
+        require(
+            not (self.history_s and self.layout == "joint"),
+            "history_s: only the per_robot layout has a history encoder so far (set history_s = 0 for joint)",
+        )
+        require(
+            self.history_hidden >= 1 and self.history_features >= 1,
+            f"history_hidden, history_features: must be >= 1, got {self.history_hidden}, {self.history_features}",
+        )
         require_at_least(self, 0, "w_pred", "w_uni", "w_acc")
         require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")
         require_one_of(self, "field_inputs", FIELD_INPUTS)
-        require(not self.uses_path_features or (self.latent_per_robot == 4 and self.ae_skip),
-                "field_inputs = latent_controls: needs latent_per_robot = 4 and ae_skip = true (the heading is read "
-                "from the latent's pose features)")
+        require(
+            not self.uses_path_features or (self.latent_per_robot == 4 and self.ae_skip),
+            "field_inputs = latent_controls: needs latent_per_robot = 4 and ae_skip = true (the heading is read "
+            "from the latent's pose features)",
+        )
         require_one_of(self, "pred_loss", PRED_LOSSES)
         require_one_of(self, "physics_rule", PHYSICS_RULES)
-        require(self.ablation in ("", *ABLATIONS), f"ablation: {self.ablation!r} is not one of '', {', '.join(ABLATIONS)}")
+        require(
+            self.ablation in ("", *ABLATIONS), f"ablation: {self.ablation!r} is not one of '', {', '.join(ABLATIONS)}"
+        )
         prior = self.uses_unicycle_prior or self.uses_joint_unicycle_prior
-        require(self.ablation != "no_physics" or (not self.physics and not prior),
-                "ablation no_physics: needs w_uni = w_acc = 0 and no unicycle prior")
-        require(self.ablation != "no_prior" or (self.physics and not prior),
-                "ablation no_prior: needs the physics losses (w_uni or w_acc > 0) and no unicycle prior")
+        require(
+            self.ablation != "no_physics" or (not self.physics and not prior),
+            "ablation no_physics: needs w_uni = w_acc = 0 and no unicycle prior",
+        )
+        require(
+            self.ablation != "no_prior" or (self.physics and not prior),
+            "ablation no_prior: needs the physics losses (w_uni or w_acc > 0) and no unicycle prior",
+        )
         require(self.ablation != "no_controls" or not self.controls, "ablation no_controls: needs controls = false")
 
     @property

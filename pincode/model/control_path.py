@@ -33,8 +33,9 @@ class ControlPath:
     times: torch.Tensor
 
 
-def control_path(controls: torch.Tensor, dt_s: float, stats: NormStats, time_scale_s: float,
-                 joint: bool, use_controls: bool = True) -> ControlPath:
+def control_path(
+    controls: torch.Tensor, dt_s: float, stats: NormStats, time_scale_s: float, joint: bool, use_controls: bool = True
+) -> ControlPath:
     """Build the control path from reference controls.
 
     Args:

@@ -41,7 +41,12 @@ def to_site(local: torch.Tensor, origin: torch.Tensor) -> torch.Tensor:
 def pose_features(poses: torch.Tensor, x0: float, y0: float, scale: float) -> torch.Tensor:
     """``(..., 3)`` poses -> ``(..., 4)`` features ``((x-x0)/scale, (y-y0)/scale, cos, sin)``."""
     return torch.stack(
-        ((poses[..., 0] - x0) / scale, (poses[..., 1] - y0) / scale, torch.cos(poses[..., 2]), torch.sin(poses[..., 2])),
+        (
+            (poses[..., 0] - x0) / scale,
+            (poses[..., 1] - y0) / scale,
+            torch.cos(poses[..., 2]),
+            torch.sin(poses[..., 2]),
+        ),
         dim=-1,
     )
 

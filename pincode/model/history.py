@@ -46,8 +46,14 @@ def recent(history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: 
     return torch.cat((history, now), dim=2)
 
 
-def history_steps(history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor, dt_s: float,
-                  v_std: float, omega_std: float) -> tuple[torch.Tensor, torch.Tensor]:
+def history_steps(
+    history: torch.Tensor,
+    initial_pose: torch.Tensor,
+    initial_controls: torch.Tensor,
+    dt_s: float,
+    v_std: float,
+    omega_std: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-step features and their validity.
 
     Args:
@@ -70,8 +76,9 @@ def _step_features(seq: torch.Tensor, dt_s: float, v_std: float, omega_std: floa
     v = 0.5 * (a[..., 3] + b[..., 3])
     w = 0.5 * (a[..., 4] + b[..., 4])
     sv, sw = v_std * dt_s, omega_std * dt_s
-    feats = torch.stack((dx / sv, dy / sv, dth / sw, v * dt_s / sv, w * dt_s / sw,
-                         (dx - v * dt_s) / sv, (dth - w * dt_s) / sw), dim=-1)
+    feats = torch.stack(
+        (dx / sv, dy / sv, dth / sw, v * dt_s / sv, w * dt_s / sw, (dx - v * dt_s) / sv, (dth - w * dt_s) / sw), dim=-1
+    )
     feats = torch.where(valid.unsqueeze(-1), feats, torch.zeros_like(feats))
     return feats, valid
 
@@ -93,8 +100,16 @@ class HistoryEncoder(nn.Module):
         calibrate: first correct the controls by the robot's calibration fitted on its history.
     """
 
-    def __init__(self, history_s: int, hidden: int, features: int, v_std: float, omega_std: float,
-                 correction: bool = False, calibrate: bool = False) -> None:
+    def __init__(
+        self,
+        history_s: int,
+        hidden: int,
+        features: int,
+        v_std: float,
+        omega_std: float,
+        correction: bool = False,
+        calibrate: bool = False,
+    ) -> None:
         super().__init__()
         self.history_s, self.features = history_s, features
         self.v_std, self.omega_std = float(v_std), float(omega_std)
@@ -113,8 +128,9 @@ class HistoryEncoder(nn.Module):
         with torch.no_grad():
             self.prior.copy_(torch.tensor([v_scale, omega_scale, gyro_bias_radps], dtype=self.prior.dtype))
 
-    def summary(self, history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor,
-                dt_s: float) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def summary(
+        self, history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor, dt_s: float
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The per-robot summary the MLPs read, and the online calibration (None without ``calibrate``).
 
         Returns:
@@ -122,7 +138,7 @@ class HistoryEncoder(nn.Module):
             with ``calibrate``, the fit's deviation from the prior (in scale units and ``omega_std``)
             and ``log1p`` of its moving steps; and the ``(B, R, 3)`` fit ``(a, b, c)``.
         """
-        seq = recent(history[:, :, history.shape[2] - self.history_s:], initial_pose, initial_controls)
+        seq = recent(history[:, :, history.shape[2] - self.history_s :], initial_pose, initial_controls)
         feats, valid = _step_features(seq, dt_s, self.v_std, self.omega_std)
         weight = valid.to(feats.dtype).unsqueeze(-1)
         count = weight.sum(dim=2)
@@ -132,12 +148,16 @@ class HistoryEncoder(nn.Module):
         if self.calibrate:
             fit, moving = fit_recent(seq, self.prior, dt_s)
             fit = fit.detach()
-            parts += [(fit[..., :2] - self.prior[:2]), ((fit[..., 2] - self.prior[2]) / self.omega_std).unsqueeze(-1),
-                      torch.log1p(moving.to(pooled.dtype)).unsqueeze(-1) / 5.0]
+            parts += [
+                (fit[..., :2] - self.prior[:2]),
+                ((fit[..., 2] - self.prior[2]) / self.omega_std).unsqueeze(-1),
+                torch.log1p(moving.to(pooled.dtype)).unsqueeze(-1) / 5.0,
+            ]
         return torch.cat(parts, dim=-1), fit
 
-    def forward(self, history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor,
-                dt_s: float) -> torch.Tensor:
+    def forward(
+        self, history: torch.Tensor, initial_pose: torch.Tensor, initial_controls: torch.Tensor, dt_s: float
+    ) -> torch.Tensor:
         """``history (B, R, >= history_s, 5)`` -> ``(B, R, K)`` (uses its last ``history_s`` samples)."""
         return self.head(self.summary(history, initial_pose, initial_controls, dt_s)[0])
 

@@ -47,8 +47,9 @@ RELATIVE_FLOOR_M = 1e-2
 """Smallest per-step unicycle error a ``relative`` loss divides by [m] (and [rad] for the heading)."""
 
 
-def prediction_loss(pred: torch.Tensor, target: torch.Tensor, kind: str = "mse",
-                    controls: torch.Tensor | None = None, dt_s: float = 1.0) -> torch.Tensor:
+def prediction_loss(
+    pred: torch.Tensor, target: torch.Tensor, kind: str = "mse", controls: torch.Tensor | None = None, dt_s: float = 1.0
+) -> torch.Tensor:
     """L_pred of ``(B, R, T, 3)`` poses over ``t >= 1`` (t = 0 is given).
 
     ``mse``: squared position error [m^2] + squared wrapped heading error [rad^2];
@@ -75,7 +76,7 @@ def prediction_loss(pred: torch.Tensor, target: torch.Tensor, kind: str = "mse",
         return (dist / uni_pos.clamp_min(RELATIVE_FLOOR_M) + head / uni_head.clamp_min(RELATIVE_FLOOR_M)).mean()
     if kind == "distance":
         return (torch.sqrt(position + DISTANCE_EPS) + heading.abs()).mean()
-    return (position + heading ** 2).mean()
+    return (position + heading**2).mean()
 
 
 def unicycle_residual(poses: torch.Tensor, controls: torch.Tensor, dt_s: float, rule: str = "euler") -> torch.Tensor:
@@ -115,12 +116,13 @@ def acceleration_loss(poses: torch.Tensor, dt_s: float) -> torch.Tensor:
     if poses.shape[2] < 3:
         return poses.new_zeros(())
     step = poses[:, :, 1:, :2] - poses[:, :, :-1, :2]
-    speed = torch.sqrt((step ** 2).sum(-1) + SPEED_EPS) / dt_s
+    speed = torch.sqrt((step**2).sum(-1) + SPEED_EPS) / dt_s
     return (((speed[..., 1:] - speed[..., :-1]) / dt_s) ** 2).mean()
 
 
-def forecast_losses(pred: torch.Tensor, target: torch.Tensor, controls: torch.Tensor, dt_s: float,
-                    weights: LossWeights) -> dict[str, torch.Tensor]:
+def forecast_losses(
+    pred: torch.Tensor, target: torch.Tensor, controls: torch.Tensor, dt_s: float, weights: LossWeights
+) -> dict[str, torch.Tensor]:
     """Every term and the weighted total: ``{"loss", "pred", "uni", "acc"}`` (scalars, fp32).
 
     The terms are returned detached (for logging); a term with weight 0 is left out of the total.
@@ -137,5 +139,10 @@ def forecast_losses(pred: torch.Tensor, target: torch.Tensor, controls: torch.Te
 
 def weights_of(config) -> LossWeights:
     """The :class:`LossWeights` of a ``ModelConfig`` (``w_pred``, ``w_uni``, ``w_acc``)."""
-    return LossWeights(config.w_pred, config.w_uni, config.w_acc, getattr(config, "pred_loss", "mse"),
-                       getattr(config, "physics_rule", "euler"))
+    return LossWeights(
+        config.w_pred,
+        config.w_uni,
+        config.w_acc,
+        getattr(config, "pred_loss", "mse"),
+        getattr(config, "physics_rule", "euler"),
+    )

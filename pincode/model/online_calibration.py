@@ -40,8 +40,9 @@ def step_pairs(seq: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Ten
     return torch.where(keep, a, torch.zeros_like(a)), torch.where(keep, b, torch.zeros_like(b)), valid
 
 
-def fit_recent(seq: torch.Tensor, prior: torch.Tensor, dt_s: float,
-               prior_steps: float = PRIOR_STEPS) -> tuple[torch.Tensor, torch.Tensor]:
+def fit_recent(
+    seq: torch.Tensor, prior: torch.Tensor, dt_s: float, prior_steps: float = PRIOR_STEPS
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Ridge fit of ``(a, b, c)`` per robot on its recent samples.
 
     Args:
@@ -62,8 +63,11 @@ def fit_recent(seq: torch.Tensor, prior: torch.Tensor, dt_s: float,
     omega_dt = w_avg * dt_s
     v_dt = v_avg * dt_s * torch.sinc(dtheta / (2 * torch.pi))  # torch.sinc(x) = sin(pi x) / (pi x)
     v_max = torch.maximum(a_[..., 3].abs(), b_[..., 3].abs())
-    ok = ok & (wrap_angle(dtheta - omega_dt).abs() <= HEADING_GATE_RAD) \
+    ok = (
+        ok
+        & (wrap_angle(dtheta - omega_dt).abs() <= HEADING_GATE_RAD)
         & (torch.hypot(dx, dy) <= LENGTH_GATE_FACTOR * v_max * dt_s + LENGTH_GATE_M)
+    )
     w = ok.to(seq.dtype)
     moving = (((v_avg.abs() > MOVING_V) | (w_avg.abs() > MOVING_OMEGA)) & ok).sum(-1)
     a0, b0, c0 = prior[0], prior[1], prior[2]

@@ -64,10 +64,19 @@ class PINCoDE(nn.Module):
             extra_features=(PATH_FEATURES if config.uses_path_features else 0)
             + (config.history_features if config.uses_history else 0),
         )
-        self.history_encoder = (HistoryEncoder(config.history_s, config.history_hidden, config.history_features,
-                                               self.stats.v_std, self.stats.omega_std, config.history_correction,
-                                               config.history_calibration)
-                                if config.uses_history else None)
+        self.history_encoder = (
+            HistoryEncoder(
+                config.history_s,
+                config.history_hidden,
+                config.history_features,
+                self.stats.v_std,
+                self.stats.omega_std,
+                config.history_correction,
+                config.history_calibration,
+            )
+            if config.uses_history
+            else None
+        )
         self.solver: LatentSolver = solver or make_solver(config)
 
     def freeze_autoencoder(self, frozen: bool = True) -> None:
@@ -80,8 +89,9 @@ class PINCoDE(nn.Module):
         """Seconds of history :meth:`forecast` needs before ``t = 0`` (0: none)."""
         return self.config.history_s if self.config.uses_history else 0
 
-    def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float,
-                 history: torch.Tensor | None = None) -> torch.Tensor:
+    def forecast(
+        self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float, history: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Poses over the horizon.
 
         Args:
@@ -99,8 +109,10 @@ class PINCoDE(nn.Module):
         if controls.shape[:2] != initial_pose.shape[:2]:
             raise DataError(f"controls {tuple(controls.shape)} do not match initial_pose {tuple(initial_pose.shape)}")
         if self.joint and initial_pose.shape[1] != self.config.n_robots:
-            raise DataError(f"the joint model was built for {self.config.n_robots} robots, got {initial_pose.shape[1]}"
-                            " (use the per_robot layout for other fleet sizes)")
+            raise DataError(
+                f"the joint model was built for {self.config.n_robots} robots, got {initial_pose.shape[1]}"
+                " (use the per_robot layout for other fleet sizes)"
+            )
         initial_pose = initial_pose.float()
         past = None
         if self.history_encoder is not None:
@@ -123,21 +135,31 @@ class PINCoDE(nn.Module):
         z = self.solver.integrate(BoundField(self.vector_field, context, features, past), z0, path)  # (B, R, T, L)
         return to_site(self.autoencoder.decode(z), initial_pose)
 
-    def _history_summary(self, history: torch.Tensor | None, initial_pose: torch.Tensor, controls: torch.Tensor,
-                         dt_s: float) -> tuple[torch.Tensor, torch.Tensor | None]:
+    def _history_summary(
+        self, history: torch.Tensor | None, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The history encoder's per-robot summary (:meth:`HistoryEncoder.summary`), after checking ``history``."""
         need = self.history_encoder.history_s
         if history is None:
-            raise DataError(f"this model reads each robot's last {need} s before the forecast start (history_s = {need}); "
-                            f"pass history (batch, robot, >= {need}, 5) of logged x, y, theta, v, omega, NaN where missing")
-        if history.ndim != 4 or history.shape[:2] != initial_pose.shape[:2] or history.shape[-1] != 5 \
-                or history.shape[2] < need:
-            raise DataError(f"history must be (batch, robot, >= {need}, 5) matching initial_pose "
-                            f"{tuple(initial_pose.shape[:2])}, got {tuple(history.shape)}")
+            raise DataError(
+                f"this model reads each robot's last {need} s before the forecast start (history_s = {need}); "
+                f"pass history (batch, robot, >= {need}, 5) of logged x, y, theta, v, omega, NaN where missing"
+            )
+        if (
+            history.ndim != 4
+            or history.shape[:2] != initial_pose.shape[:2]
+            or history.shape[-1] != 5
+            or history.shape[2] < need
+        ):
+            raise DataError(
+                f"history must be (batch, robot, >= {need}, 5) matching initial_pose "
+                f"{tuple(initial_pose.shape[:2])}, got {tuple(history.shape)}"
+            )
         return self.history_encoder.summary(history.float(), initial_pose, controls[:, :, 0].float(), dt_s)
 
-    def forward(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float,
-                history: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float, history: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Same as :meth:`forecast`."""
         return self.forecast(initial_pose, controls, dt_s, history)
 

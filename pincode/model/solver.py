@@ -59,5 +59,6 @@ class TorchcdeRK4:
         bind = getattr(field, "bind_spline", None)
         if bind is not None:  # a field that reads the current controls X'(t) (field_inputs = latent_controls)
             bind(spline)
-        return torchcde.cdeint(X=spline, func=field, z0=z0, t=path.times, adjoint=False,
-                               method="rk4", options={"step_size": self.step_s})
+        return torchcde.cdeint(
+            X=spline, func=field, z0=z0, t=path.times, adjoint=False, method="rk4", options={"step_size": self.step_s}
+        )

@@ -52,8 +52,12 @@ def unicycle_field(z: torch.Tensor) -> torch.Tensor:
     """
     c, s = z[..., 2], z[..., 3]
     zero = torch.zeros_like(c)
-    rows = (torch.stack((zero, c, zero), -1), torch.stack((zero, s, zero), -1),
-            torch.stack((zero, zero, -s), -1), torch.stack((zero, zero, c), -1))
+    rows = (
+        torch.stack((zero, c, zero), -1),
+        torch.stack((zero, s, zero), -1),
+        torch.stack((zero, zero, -s), -1),
+        torch.stack((zero, zero, c), -1),
+    )
     return torch.stack(rows, dim=-2)
 
 
@@ -88,9 +92,19 @@ class VectorField(nn.Module):
         extra_features: width E of per-time input features beside ``z`` (:class:`PathFeatures`); 0: none.
     """
 
-    def __init__(self, latent: int, channels: int, hidden: int, hidden_layers: int, zero_init: bool = False,
-                 interaction_features: int = 0, scale: float = 1.0, unicycle_prior: bool = False,
-                 fleet_prior_robots: int = 0, extra_features: int = 0) -> None:
+    def __init__(
+        self,
+        latent: int,
+        channels: int,
+        hidden: int,
+        hidden_layers: int,
+        zero_init: bool = False,
+        interaction_features: int = 0,
+        scale: float = 1.0,
+        unicycle_prior: bool = False,
+        fleet_prior_robots: int = 0,
+        extra_features: int = 0,
+    ) -> None:
         super().__init__()
         self.latent, self.channels, self.scale = latent, channels, scale
         self.extra_features = extra_features
@@ -99,16 +113,24 @@ class VectorField(nn.Module):
         if unicycle_prior and (latent, channels) != (4, 3):
             raise ValueError(f"the unicycle prior needs latent 4 and 3 channels, got {latent} and {channels}")
         if fleet_prior_robots and (latent, channels) != (4 * fleet_prior_robots, 1 + 2 * fleet_prior_robots):
-            raise ValueError(f"the fleet unicycle prior for {fleet_prior_robots} robots needs latent "
-                             f"{4 * fleet_prior_robots} and {1 + 2 * fleet_prior_robots} channels, got {latent} and {channels}")
-        self.net = mlp(latent + interaction_features + extra_features, hidden, latent * channels, hidden_layers + 1,
-                       final=nn.Tanh())
+            raise ValueError(
+                f"the fleet unicycle prior for {fleet_prior_robots} robots needs latent "
+                f"{4 * fleet_prior_robots} and {1 + 2 * fleet_prior_robots} channels, got {latent} and {channels}"
+            )
+        self.net = mlp(
+            latent + interaction_features + extra_features,
+            hidden,
+            latent * channels,
+            hidden_layers + 1,
+            final=nn.Tanh(),
+        )
         if zero_init:
             zero_last(self.net)
         self.message = mlp(latent + 4, hidden, interaction_features, 2) if interaction_features else None
 
-    def forward(self, t: torch.Tensor, z: torch.Tensor, context: Neighbourhood | None = None,
-                extra: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self, t: torch.Tensor, z: torch.Tensor, context: Neighbourhood | None = None, extra: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """``z``: ``(*batch, L)`` (``(B, R, L)`` when interacting), ``extra`` ``(*batch, E)`` -> ``(*batch, L, C)``."""
         inputs = z
         if self.message is not None:
@@ -180,8 +202,13 @@ class BoundField(nn.Module):
     ``constant`` ``(B, R, K)`` (the history context) is appended to them, the same at every time.
     """
 
-    def __init__(self, field: VectorField, context: Neighbourhood | None, features: PathFeatures | None = None,
-                 constant: torch.Tensor | None = None) -> None:
+    def __init__(
+        self,
+        field: VectorField,
+        context: Neighbourhood | None,
+        features: PathFeatures | None = None,
+        constant: torch.Tensor | None = None,
+    ) -> None:
         super().__init__()
         self.field = field
         self.context = context

@@ -126,22 +126,34 @@ class SimConfig:
     """Probability that a record is corrupt (NaN or out-of-range value)."""
 
     def __post_init__(self) -> None:
-        require(isinstance(self.robots, int) and self.robots >= 1, f"robots (--robots) must be an integer >= 1, got {self.robots!r}")
+        require(
+            isinstance(self.robots, int) and self.robots >= 1,
+            f"robots (--robots) must be an integer >= 1, got {self.robots!r}",
+        )
         require(self.robots <= 2000, f"robots (--robots) must be <= 2000, got {self.robots}")
-        require(isinstance(self.days, int) and self.days >= 1, f"days (--days) must be an integer >= 1, got {self.days!r}")
+        require(
+            isinstance(self.days, int) and self.days >= 1, f"days (--days) must be an integer >= 1, got {self.days!r}"
+        )
         try:
             dt.date.fromisoformat(str(self.start))
         except ValueError:
             raise ConfigError(f"start (--start) must be a date YYYY-MM-DD, got {self.start!r}") from None
-        require(isinstance(self.seed, int) and self.seed >= 0, f"seed (--seed) must be an integer >= 0, got {self.seed!r}")
+        require(
+            isinstance(self.seed, int) and self.seed >= 0, f"seed (--seed) must be an integer >= 0, got {self.seed!r}"
+        )
         require(self.format in FORMATS, f"format (--format) must be one of {', '.join(FORMATS)}, got {self.format!r}")
-        require(isinstance(self.workers, int) and self.workers >= 1, f"workers must be an integer >= 1, got {self.workers!r}")
+        require(
+            isinstance(self.workers, int) and self.workers >= 1,
+            f"workers must be an integer >= 1, got {self.workers!r}",
+        )
         require(0.5 <= self.cell_m <= 3.0, f"cell_m must be in [0.5, 3] m, got {self.cell_m}")
         require(self.pods_per_robot > 0, f"pods_per_robot must be > 0, got {self.pods_per_robot}")
         require(self.robots_per_station > 0, f"robots_per_station must be > 0, got {self.robots_per_station}")
         require(self.robots_per_charger > 0, f"robots_per_charger must be > 0, got {self.robots_per_charger}")
         require(1 <= self.queue_cells <= 20, f"queue_cells must be in [1, 20], got {self.queue_cells}")
-        require(self.peak_tasks_per_robot_h >= 0, f"peak_tasks_per_robot_h must be >= 0, got {self.peak_tasks_per_robot_h}")
+        require(
+            self.peak_tasks_per_robot_h >= 0, f"peak_tasks_per_robot_h must be >= 0, got {self.peak_tasks_per_robot_h}"
+        )
         require(self.dwell_median_s > 0, f"dwell_median_s must be > 0, got {self.dwell_median_s}")
         require(0 <= self.battery_low < 1, f"battery_low must be in [0, 1), got {self.battery_low}")
         require(0 < self.last_task_h <= 23.5, f"last_task_h must be in (0, 23.5], got {self.last_task_h}")
@@ -149,12 +161,16 @@ class SimConfig:
             require(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
         require(0 < self.plan_margin <= 1, f"plan_margin must be in (0, 1], got {self.plan_margin}")
         require(0 < self.loaded_factor <= 1, f"loaded_factor must be in (0, 1], got {self.loaded_factor}")
-        require(len(self.lag_s) == 2 and 0 < self.lag_s[0] <= self.lag_s[1] <= 0.3,
-                "lag_s must be (low, high) with 0 < low <= high <= 0.3 s "
-                f"(lag must stay under half a cell), got {self.lag_s}")
-        require(self.v_max * self.lag_s[1] < 0.5 * self.cell_m,
-                "v_max * lag_s[1] must be < cell_m / 2 so a lagging robot stays in its reserved cells, "
-                f"got {self.v_max * self.lag_s[1]:.2f} m")
+        require(
+            len(self.lag_s) == 2 and 0 < self.lag_s[0] <= self.lag_s[1] <= 0.3,
+            "lag_s must be (low, high) with 0 < low <= high <= 0.3 s "
+            f"(lag must stay under half a cell), got {self.lag_s}",
+        )
+        require(
+            self.v_max * self.lag_s[1] < 0.5 * self.cell_m,
+            "v_max * lag_s[1] must be < cell_m / 2 so a lagging robot stays in its reserved cells, "
+            f"got {self.v_max * self.lag_s[1]:.2f} m",
+        )
         require(self.internal_hz >= 10, f"internal_hz must be >= 10, got {self.internal_hz}")
         require(0 <= self.wobble_m <= 0.1, f"wobble_m must be in [0, 0.1] m, got {self.wobble_m}")
         require(self.settle_s >= 0, f"settle_s must be >= 0, got {self.settle_s}")

@@ -57,7 +57,7 @@ def reference_pose(prims: np.ndarray, home: tuple[float, float, float], n: int, 
     the = prims[:, F["th0"]] + sth * D
     k0 = np.minimum(np.ceil(t0 / dt_s - 1e-9).astype(np.int64), n)
     counts = np.bincount(k0, minlength=n + 1)[:n]
-    idx = np.cumsum(counts) - 1                          # primitive in force at each tick (-1: none yet)
+    idx = np.cumsum(counts) - 1  # primitive in force at each tick (-1: none yet)
     has = idx >= 0
     x[has], y[has], th[has] = xe[idx[has]], ye[idx[has]], the[idx[has]]
     ticks = np.flatnonzero(has)
@@ -78,8 +78,9 @@ def reference_pose(prims: np.ndarray, home: tuple[float, float, float], n: int, 
     return x, y, th
 
 
-def true_trajectory(prims: np.ndarray, home: tuple[float, float, float], tau_s: float,
-                    n: int, dt_s: float) -> TrueTrajectory:
+def true_trajectory(
+    prims: np.ndarray, home: tuple[float, float, float], tau_s: float, n: int, dt_s: float
+) -> TrueTrajectory:
     """The robot's true trajectory: the reference through a first-order lag of time constant ``tau_s``."""
     x, y, th = reference_pose(prims, home, n, dt_s)
     alpha = float(np.exp(-dt_s / tau_s))

@@ -32,10 +32,34 @@ from pincode.sim.planner import PRIM_FIELDS, PlanBuilder
 from pincode.sim.reservations import PlanFailed, Reservations
 from pincode.sim.routing import Router
 
-HOURLY_DEMAND = np.array([
-    0.04, 0.03, 0.03, 0.03, 0.05, 0.25, 0.70, 0.95, 1.00, 1.00, 0.95, 0.85,
-    0.55, 0.80, 0.95, 1.00, 0.95, 0.90, 0.80, 0.70, 0.60, 0.45, 0.25, 0.05,
-])
+HOURLY_DEMAND = np.array(
+    [
+        0.04,
+        0.03,
+        0.03,
+        0.03,
+        0.05,
+        0.25,
+        0.70,
+        0.95,
+        1.00,
+        1.00,
+        0.95,
+        0.85,
+        0.55,
+        0.80,
+        0.95,
+        1.00,
+        0.95,
+        0.90,
+        0.80,
+        0.70,
+        0.60,
+        0.45,
+        0.25,
+        0.05,
+    ]
+)
 """Relative task rate per hour of the day (UTC), peak 1."""
 WEEKDAY_DEMAND = (1.0, 1.0, 1.0, 1.0, 1.0, 0.75, 0.55)
 """Relative demand Monday..Sunday."""
@@ -95,8 +119,13 @@ class _Day:
         self.rng = np.random.default_rng(np.random.SeedSequence([config.seed, 1, day_index]))
         self.res = Reservations(layout.n_cells)
         m = config.plan_margin
-        self.limits = {"v": m * config.v_max, "a": m * config.a_max, "omega": m * config.omega_max,
-                       "alpha": m * config.alpha_max, "loaded": config.loaded_factor}
+        self.limits = {
+            "v": m * config.v_max,
+            "a": m * config.a_max,
+            "omega": m * config.omega_max,
+            "alpha": m * config.alpha_max,
+            "loaded": config.loaded_factor,
+        }
         self.robots = []
         for r in range(config.robots):
             d = int(layout.home_entry[r])
@@ -167,7 +196,9 @@ class _Day:
             pod = self.pick_pod() if self.pending[0][1] < 0 else self.pending[0][1]
             self.pending[0] = (self.pending[0][0], pod)
             idle = sorted(self.idle)
-            here = np.array([[self.robots[r].cell % self.layout.width, self.robots[r].cell // self.layout.width] for r in idle])
+            here = np.array(
+                [[self.robots[r].cell % self.layout.width, self.robots[r].cell // self.layout.width] for r in idle]
+            )
             dist = np.abs(here - self.pods_xy[pod]).sum(axis=1)
             r = idle[int(np.argmin(dist))]
             self.idle.discard(r)
@@ -209,7 +240,7 @@ class _Day:
         state = rb.cell * 4 + rb.d
         theta = rb.theta
         try:
-            if what == "task":                      # fetch: drive to the pod and lift it
+            if what == "task":  # fetch: drive to the pod and lift it
                 pod = arg[1] if arg[1] >= 0 and not self.pod_busy[arg[1]] else self.pick_pod()
                 arg = (arg[0], pod)
                 pod_cell = int(layout.pods[pod])
@@ -217,13 +248,13 @@ class _Day:
                 t1, theta = b.drive(route, t, theta, False, "fetch")
                 b.hold(pod_cell, t1, t1 + cfg.lift_s)
                 t_end, end_state, end_cell = t1 + cfg.lift_s, route[-1], pod_cell
-            elif what == "carry":                   # carry, queue, dwell, return, drop
+            elif what == "carry":  # carry, queue, dwell, return, drop
                 pod_cell = rb.cell
                 st = int(np.argmin(self.station_free + 1e-3 * np.arange(len(self.station_free))))
                 station = int(layout.stations[st])
                 route = router.route(state, station)
                 start = self.station_free[st] - b.estimate(route, True) - float(self.rng.uniform(0, 10))
-                if start > t + 1.0 and rb.deferred < 6:   # that queue is long: wait under the pod
+                if start > t + 1.0 and rb.deferred < 6:  # that queue is long: wait under the pod
                     rb.deferred += 1
                     self.res.park(start_cell, rb.index, t)
                     self.push(start, "carry", rb.index)

@@ -109,10 +109,10 @@ def build_layout(config: SimConfig) -> Layout:
     while bays(bx) < robots + n_ch:
         bx += 1
 
-    c0 = q + 1                                   # west perimeter aisle column
-    r0 = 1                                       # south perimeter aisle row
-    c_east = c0 + bx * (BLOCK_COLS + 1)          # east perimeter aisle column
-    r_north = r0 + by * (BLOCK_ROWS + 1)         # north perimeter aisle row
+    c0 = q + 1  # west perimeter aisle column
+    r0 = 1  # south perimeter aisle row
+    c_east = c0 + bx * (BLOCK_COLS + 1)  # east perimeter aisle column
+    r_north = r0 + by * (BLOCK_ROWS + 1)  # north perimeter aisle row
     width, height = c_east + 2, r_north + 2
     kind = np.zeros(width * height, dtype=np.int8)
     edges: list[tuple[int, int, int]] = []
@@ -149,10 +149,10 @@ def build_layout(config: SimConfig) -> Layout:
                     c = v_cols[bi] + 1 + dc
                     r = h_rows[bj] + 1 + dr
                     kind[cid(c, r)] = POD
-                    if dr == 0:      # touches the aisle below: enter heading north
+                    if dr == 0:  # touches the aisle below: enter heading north
                         add(c, r - 1, N), add(c, r, S)
                         pod_entry.append(N)
-                    else:            # touches the aisle above: enter heading south
+                    else:  # touches the aisle above: enter heading south
                         add(c, r + 1, S), add(c, r, N)
                         pod_entry.append(S)
                     pods.append(cid(c, r))
@@ -197,9 +197,16 @@ def build_layout(config: SimConfig) -> Layout:
     home_pool += [(e, E) for e in east_ids if e not in chargers]
     homes = home_pool[:robots]
     return Layout(
-        width=width, height=height, cell_m=config.cell_m, kind=kind, edges=tuple(edges),
-        pods=np.array(pods, dtype=np.int64), pod_entry=np.array(pod_entry, dtype=np.int64),
+        width=width,
+        height=height,
+        cell_m=config.cell_m,
+        kind=kind,
+        edges=tuple(edges),
+        pods=np.array(pods, dtype=np.int64),
+        pod_entry=np.array(pod_entry, dtype=np.int64),
         stations=np.array(stations, dtype=np.int64),
-        homes=np.array([h for h, _ in homes], dtype=np.int64), home_entry=np.array([d for _, d in homes], dtype=np.int64),
-        chargers=np.array(chargers, dtype=np.int64), charger_entry=np.full(len(chargers), E, dtype=np.int64),
+        homes=np.array([h for h, _ in homes], dtype=np.int64),
+        home_entry=np.array([d for _, d in homes], dtype=np.int64),
+        chargers=np.array(chargers, dtype=np.int64),
+        charger_entry=np.full(len(chargers), E, dtype=np.int64),
     )

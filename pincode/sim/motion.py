@@ -41,11 +41,14 @@ def passage_times(n: int, step: float, v: float, a: float) -> list[float]:
     return out
 
 
-def progress(tau: np.ndarray, distance: np.ndarray, vp: np.ndarray, a: np.ndarray, ta: np.ndarray,
-             total: np.ndarray) -> np.ndarray:
+def progress(
+    tau: np.ndarray, distance: np.ndarray, vp: np.ndarray, a: np.ndarray, ta: np.ndarray, total: np.ndarray
+) -> np.ndarray:
     """Distance covered at local times ``tau`` (all arrays broadcast; ``tau`` clipped to ``[0, T]``)."""
     tau = np.clip(tau, 0.0, total)
     ramp = 0.5 * a * ta * ta
-    return np.where(tau < ta, 0.5 * a * tau * tau,
-                    np.where(tau < total - ta, ramp + vp * (tau - ta),
-                             distance - 0.5 * a * (total - tau) ** 2))
+    return np.where(
+        tau < ta,
+        0.5 * a * tau * tau,
+        np.where(tau < total - ta, ramp + vp * (tau - ta), distance - 0.5 * a * (total - tau) ** 2),
+    )

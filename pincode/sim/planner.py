@@ -50,12 +50,20 @@ PRIVATE = (POD, BAY)
 class PlanBuilder:
     """Accumulates one robot's committed motion for one task; ``rollback`` undoes it all."""
 
-    def __init__(self, layout: Layout, res: Reservations, me: int, rng: np.random.Generator,
-                 limits: dict[str, float], settle_s: float, wobble_m: float) -> None:
+    def __init__(
+        self,
+        layout: Layout,
+        res: Reservations,
+        me: int,
+        rng: np.random.Generator,
+        limits: dict[str, float],
+        settle_s: float,
+        wobble_m: float,
+    ) -> None:
         self.layout, self.res, self.me, self.rng = layout, res, me, rng
         self.limits, self.settle_s, self.wobble_m = limits, settle_s, wobble_m
         self.prims: list[tuple[float, ...]] = []
-        self.waypoints: list[tuple[float, int, float, str]] = []   # (t, cell, theta, kind)
+        self.waypoints: list[tuple[float, int, float, str]] = []  # (t, cell, theta, kind)
         self.tokens: list[list] = []
         self.moving_s = 0.0
 
@@ -78,7 +86,7 @@ class PlanBuilder:
         Returns ``(arrival time, heading)``; appends primitives and waypoints of kind ``kind``.
         """
         factor = self.limits["loaded"] if loaded else 1.0
-        ops: list[tuple] = []          # ("run", cells, heading) | ("rot", cell, d0, d1)
+        ops: list[tuple] = []  # ("run", cells, heading) | ("rot", cell, d0, d1)
         cell, d = divmod(states[0], 4)
         run = [cell]
         for s in states[1:]:
@@ -99,11 +107,11 @@ class PlanBuilder:
             if op[0] == "run":
                 nxt = ops[i + 1] if i + 1 < len(ops) else None
                 extra, ahead = 0.0, None
-                if nxt is not None:   # the stop cell must stay ours until we have rotated and left it
+                if nxt is not None:  # the stop cell must stay ours until we have rotated and left it
                     turn = self._rotation_time(nxt[2], nxt[3], factor) + ROT_SETTLE_S
                     extra = turn + leave
                     after = ops[i + 2] if i + 2 < len(ops) else None
-                    if after is not None and after[0] == "run":   # and the next run must be possible then
+                    if after is not None and after[0] == "run":  # and the next run must be possible then
                         ahead = self._dry_run(after[1], turn, factor)
                 t = self._run(op[1], op[2], t, theta, factor, kind, extra, ahead)
             else:
@@ -132,7 +140,7 @@ class PlanBuilder:
         """Cells and hold intervals (relative to the stop) of driving ``cells`` at full speed
         ``delay`` seconds after a stop: what must be free for the robot to go on without waiting."""
         L = self.layout.cell_m
-        cells = cells[:LOOKAHEAD_CELLS + 1]
+        cells = cells[: LOOKAHEAD_CELLS + 1]
         tp = passage_times(len(cells) - 1, L, self.limits["v"] * factor, self.limits["a"] * factor)
         t_in = [delay] + [delay + x for x in tp[:-1]]
         t_out = [delay + x for x in tp[1:]] + [delay + tp[-1] + self.settle_s]
@@ -143,7 +151,7 @@ class PlanBuilder:
         return trapezoid(delta, self.limits["omega"] * factor, self.limits["alpha"] * factor)[0]
 
     def _rotate(self, cell: int, d0: int, d1: int, t: float, theta: float, factor: float) -> tuple[float, float]:
-        turn = ((d1 - d0) % 4)
+        turn = (d1 - d0) % 4
         delta = {1: math.pi / 2, 2: math.pi, 3: -math.pi / 2}[turn]
         w, al = self.limits["omega"] * factor, self.limits["alpha"] * factor
         total, ta, wp = trapezoid(abs(delta), w, al)
@@ -153,15 +161,24 @@ class PlanBuilder:
         self.moving_s += total
         return t + total + ROT_SETTLE_S, theta + delta
 
-    def _run(self, cells: list[int], d: int, t: float, theta: float, factor: float, kind: str, extra: float,
-             ahead: tuple[int, float, float] | None = None) -> float:
+    def _run(
+        self,
+        cells: list[int],
+        d: int,
+        t: float,
+        theta: float,
+        factor: float,
+        kind: str,
+        extra: float,
+        ahead: tuple[int, float, float] | None = None,
+    ) -> float:
         """Drive straight along ``cells``; the last cell is also held ``extra`` seconds (the next
         rotation), and ``ahead = (cell, from, to)`` (seconds after the stop, settle included) must
         be free then, else the robot stops short or waits where it is."""
         L = self.layout.cell_m
         v, a = self.limits["v"] * factor, self.limits["a"] * factor
         leave = trapezoid(L, v, a)[0]
-        leave2 = trapezoid(2 * L, v, a)[0] + self.settle_s   # holding a cell when starting from rest
+        leave2 = trapezoid(2 * L, v, a)[0] + self.settle_s  # holding a cell when starting from rest
         n = len(cells) - 1
         pos = 0
         kinds = self.layout.kind
@@ -174,11 +191,12 @@ class PlanBuilder:
             t_out = [t + x for x in tp[1:]]
             stop = t + tp[-1] + self.settle_s
             t_out.append(max(stop + hold_after, until))
-            seg = cells[pos:end + 1]
+            seg = cells[pos : end + 1]
             if look is not None:
                 k = len(seg)
-                first, _ = res.first_conflict(seg + look[0], t_in + [stop + x for x in look[1]],
-                                              t_out + [stop + x for x in look[2]], me)
+                first, _ = res.first_conflict(
+                    seg + look[0], t_in + [stop + x for x in look[1]], t_out + [stop + x for x in look[2]], me
+                )
             else:
                 first, _ = res.first_conflict(seg, t_in, t_out, me)
             if first < 0:
@@ -188,7 +206,7 @@ class PlanBuilder:
                 stop_kind = "queue" if (end < n and kinds[cells[end]] == QUEUE) else kind
                 self.waypoints.append((t + tp[-1], cells[end], theta, stop_kind))
                 return -1, stop, 0.0
-            if first > m:                      # the way on after the stop is blocked
+            if first > m:  # the way on after the stop is blocked
                 j = first - k
                 enter, need, cell = stop + look[1][j], look[2][j] - look[1][j], look[0][j]
                 first = m
@@ -205,7 +223,7 @@ class PlanBuilder:
                 continue
             if first == 0:
                 raise PlanFailed("own cell taken (full run)")
-            if first >= 2:                     # follow a slower robot ahead
+            if first >= 2:  # follow a slower robot ahead
                 for speed in SLOW_SPEEDS:
                     f2, stop, _ = attempt(n, speed, extra, ahead)
                     if f2 < 0:
@@ -214,11 +232,11 @@ class PlanBuilder:
                     t, pos = stop, n
                     continue
             wait = min(max(WAIT_S, free_at - t_enter + 0.1), MAX_WAIT_S)
-            if kinds[cells[pos]] in PRIVATE:   # wait where nobody else can come
+            if kinds[cells[pos]] in PRIVATE:  # wait where nobody else can come
                 self.hold(cells[pos], t, t + wait)
                 t += wait
                 continue
-            end = pos + first - 1              # stop short, keeping the stop cell until the way is free
+            end = pos + first - 1  # stop short, keeping the stop cell until the way is free
             while end > pos:
                 f2, stop, _ = attempt(end, 1.0, WAIT_S, None, min(free_at, t + MAX_WAIT_S) + leave)
                 if f2 < 0:

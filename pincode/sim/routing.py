@@ -75,7 +75,9 @@ def build_router(layout: Layout) -> Router:
     target_state = np.array([c * 4 + d for c, d in targets], dtype=np.int64)
     next_state = np.empty((len(targets), n_states), dtype=np.int32)
     for lo in range(0, len(targets), 128):
-        idx = target_state[lo:lo + 128]
+        idx = target_state[lo : lo + 128]
         _, pred = dijkstra(reverse, directed=True, indices=idx, return_predecessors=True)
-        next_state[lo:lo + len(idx)] = pred
-    return Router(next_state=next_state, target_row={c: i for i, (c, _) in enumerate(targets)}, target_state=target_state)
+        next_state[lo : lo + len(idx)] = pred
+    return Router(
+        next_state=next_state, target_row={c: i for i, (c, _) in enumerate(targets)}, target_state=target_state
+    )

@@ -58,18 +58,36 @@ class SimSummary:
 
 
 @functools.lru_cache(maxsize=2)
-def _world(robots: int, cell_m: float, pods_per_robot: float, robots_per_station: float,
-           robots_per_charger: float, queue_cells: int) -> tuple[Layout, Router]:
-    cfg = SimConfig(robots=robots, cell_m=cell_m, pods_per_robot=pods_per_robot, robots_per_station=robots_per_station,
-                    robots_per_charger=robots_per_charger, queue_cells=queue_cells)
+def _world(
+    robots: int,
+    cell_m: float,
+    pods_per_robot: float,
+    robots_per_station: float,
+    robots_per_charger: float,
+    queue_cells: int,
+) -> tuple[Layout, Router]:
+    cfg = SimConfig(
+        robots=robots,
+        cell_m=cell_m,
+        pods_per_robot=pods_per_robot,
+        robots_per_station=robots_per_station,
+        robots_per_charger=robots_per_charger,
+        queue_cells=queue_cells,
+    )
     layout = build_layout(cfg)
     return layout, build_router(layout)
 
 
 def world(config: SimConfig) -> tuple[Layout, Router]:
     """The layout and route tables for ``config`` (cached per process)."""
-    return _world(config.robots, config.cell_m, config.pods_per_robot, config.robots_per_station,
-                  config.robots_per_charger, config.queue_cells)
+    return _world(
+        config.robots,
+        config.cell_m,
+        config.pods_per_robot,
+        config.robots_per_station,
+        config.robots_per_charger,
+        config.queue_cells,
+    )
 
 
 def true_day(config: SimConfig, day_index: int) -> tuple[Layout, DayPlan, list[TrueTrajectory]]:
@@ -116,12 +134,13 @@ def simulate_day(config: SimConfig, day_index: int, out_dir: Path) -> DayResult:
     del parts
     ts_us = day_start_us + np.round(cols.pop("t_s") * 1e6).astype(np.int64)
     names = robot_names(config.robots)
-    table = pose_table(cols.pop("robot"), ts_us, cols, names)     # by robot, then time
+    table = pose_table(cols.pop("robot"), ts_us, cols, names)  # by robot, then time
     write_poses(table, pose_path(out_dir, date, config.format), config.format)
     plans = plan_table(plan.waypoints, names, day_start_us, layout.centre)
     write_plans(plans, plan_path(out_dir, date))
-    return DayResult(date.isoformat(), table.num_rows, plans.num_rows, plan.tasks, plan.failed_plans,
-                     time.monotonic() - started)
+    return DayResult(
+        date.isoformat(), table.num_rows, plans.num_rows, plan.tasks, plan.failed_plans, time.monotonic() - started
+    )
 
 
 def check_out_dir(out_dir: str | Path) -> Path:
@@ -137,7 +156,9 @@ def check_out_dir(out_dir: str | Path) -> Path:
     return out
 
 
-def simulate(config: SimConfig, out_dir: str | Path, progress: Callable[..., None] | object | None = None) -> SimSummary:
+def simulate(
+    config: SimConfig, out_dir: str | Path, progress: Callable[..., None] | object | None = None
+) -> SimSummary:
     """Simulate ``config.days`` days of ``config.robots`` robots into ``out_dir``.
 
     Writes ``out_dir/poses/poses_YYYY-MM-DD.parquet`` (or ``.csv``) and
@@ -160,10 +181,12 @@ def simulate(config: SimConfig, out_dir: str | Path, progress: Callable[..., Non
             done(simulate_day(config, d, out))
     else:
         import multiprocessing as mp
+
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
             futures = [pool.submit(simulate_day, config, d, out) for d in range(config.days)]
             for fut in cf.as_completed(futures):
                 done(fut.result())
     results.sort(key=lambda r: r.date)
-    return SimSummary(out, tuple(results), sum(r.rows for r in results), sum(r.plan_rows for r in results),
-                      time.monotonic() - started)
+    return SimSummary(
+        out, tuple(results), sum(r.rows for r in results), sum(r.plan_rows for r in results), time.monotonic() - started
+    )

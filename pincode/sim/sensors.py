@@ -63,8 +63,14 @@ def slippery_cells(config: SimConfig, layout: Layout) -> np.ndarray:
     return rng.uniform(size=layout.n_cells) < config.slip_patch_frac
 
 
-def record_robot_day(traj: TrueTrajectory, params: RobotParams, config: SimConfig, layout: Layout,
-                     slippery: np.ndarray, rng: np.random.Generator) -> dict[str, np.ndarray]:
+def record_robot_day(
+    traj: TrueTrajectory,
+    params: RobotParams,
+    config: SimConfig,
+    layout: Layout,
+    slippery: np.ndarray,
+    rng: np.random.Generator,
+) -> dict[str, np.ndarray]:
     """The exported records of one robot-day: ``t_s`` (seconds after midnight) and ``x, y, theta, v, omega``."""
     dt = traj.dt_s
     n = traj.x.shape[0]
@@ -90,7 +96,7 @@ def record_robot_day(traj: TrueTrajectory, params: RobotParams, config: SimConfi
 
     win = max(1, int(round(config.odo_window_s / dt)))
     j = i + 1
-    v_true = forward(j, win)                               # what the drive's estimator reports
+    v_true = forward(j, win)  # what the drive's estimator reports
     acc = (forward(j, 1) - forward(j - 1, 1)) / dt
     w_true = (traj.theta[j] - traj.theta[np.maximum(j - win, 0)]) / (win * dt)
     moving = (np.abs(v_true) > 5e-3) | (np.abs(w_true) > 5e-3)
@@ -101,7 +107,11 @@ def record_robot_day(traj: TrueTrajectory, params: RobotParams, config: SimConfi
     slip_w = params.slip_rotation * rotating + config.slip_patch * patch
     m = len(t)
     v = params.v_scale * v_true / (1.0 - slip_v) + rng.normal(0.0, config.v_noise_sd, m) * moving
-    w = params.omega_scale * w_true / (1.0 - slip_w) + params.gyro_bias + rng.normal(0.0, config.omega_noise_sd, m) * moving
+    w = (
+        params.omega_scale * w_true / (1.0 - slip_w)
+        + params.gyro_bias
+        + rng.normal(0.0, config.omega_noise_sd, m) * moving
+    )
 
     jx = np.zeros(m)
     jy = np.zeros(m)
@@ -115,7 +125,7 @@ def record_robot_day(traj: TrueTrajectory, params: RobotParams, config: SimConfi
     x = x + rng.normal(0.0, config.pos_noise_sd, m) + jx
     y = y + rng.normal(0.0, config.pos_noise_sd, m) + jy
     th = th + rng.normal(0.0, config.theta_noise_sd, m) + jt
-    th = np.pi - np.mod(np.pi - th, 2.0 * np.pi)        # wrap to (-pi, pi]
+    th = np.pi - np.mod(np.pi - th, 2.0 * np.pi)  # wrap to (-pi, pi]
 
     rec = {"t_s": t, "x": x, "y": y, "theta": th, "v": v, "omega": w}
     dup = rng.uniform(size=m) < config.duplicate_prob
@@ -126,7 +136,8 @@ def record_robot_day(traj: TrueTrajectory, params: RobotParams, config: SimConfi
     bad = np.flatnonzero(rng.uniform(size=m) < config.corrupt_prob)
     if len(bad):
         how = rng.integers(0, 6, len(bad))
-        for code, (col, value) in enumerate((("x", np.nan), ("y", np.nan), ("theta", np.nan), ("v", np.nan),
-                                             ("x", 1.0e6), ("v", 42.0))):
+        for code, (col, value) in enumerate(
+            (("x", np.nan), ("y", np.nan), ("theta", np.nan), ("v", np.nan), ("x", 1.0e6), ("v", 42.0))
+        ):
             rec[col][bad[how == code]] = value
     return rec

@@ -39,7 +39,11 @@ def load_poses(path: str | Path) -> dict[str, np.ndarray]:
     for f in files:
         if f.suffix == ".csv":
             table = pacsv.read_csv(f)
-            ts = pc.strptime(table.column("ts"), format="%Y-%m-%dT%H:%M:%S%.fZ", unit="us") if table.column("ts").type == "string" else table.column("ts")
+            ts = (
+                pc.strptime(table.column("ts"), format="%Y-%m-%dT%H:%M:%S%.fZ", unit="us")
+                if table.column("ts").type == "string"
+                else table.column("ts")
+            )
         else:
             table = pq.read_table(f)
             ts = table.column("ts")
@@ -62,8 +66,9 @@ def load_poses(path: str | Path) -> dict[str, np.ndarray]:
     return {k: v[keep] for k, v in out.items()}
 
 
-def unicycle_drift(rec: dict[str, np.ndarray], horizons_s=(10, 60), every: int = 10,
-                   scheme: str = "hold") -> dict[str, dict[str, float]]:
+def unicycle_drift(
+    rec: dict[str, np.ndarray], horizons_s=(10, 60), every: int = 10, scheme: str = "hold"
+) -> dict[str, dict[str, float]]:
     """Mean drift [m] of unicycle-integrated logged controls at each horizon (see module doc).
 
     ``scheme``: ``hold`` (each record's controls held until the next record, forward Euler) or
@@ -81,7 +86,7 @@ def unicycle_drift(rec: dict[str, np.ndarray], horizons_s=(10, 60), every: int =
                 continue
             starts = np.arange(0, len(t) - k, every)
             idx = starts[:, None] + np.arange(k + 1)[None, :]
-            dt = np.diff(t[idx], axis=1)                          # (S, k)
+            dt = np.diff(t[idx], axis=1)  # (S, k)
             if scheme == "hold":
                 vs, ws = v[idx[:, :-1]], w[idx[:, :-1]]
             else:
@@ -89,11 +94,11 @@ def unicycle_drift(rec: dict[str, np.ndarray], horizons_s=(10, 60), every: int =
             turned = np.cumsum(ws * dt, axis=1)
             heading = th[starts][:, None] + np.concatenate([np.zeros((len(starts), 1)), turned], axis=1)[:, :-1]
             if scheme != "hold":
-                heading = heading + 0.5 * ws * dt                 # mid-interval heading
+                heading = heading + 0.5 * ws * dt  # mid-interval heading
             px = x[starts][:, None] + np.cumsum(vs * np.cos(heading) * dt, axis=1)
             py = y[starts][:, None] + np.cumsum(vs * np.sin(heading) * dt, axis=1)
             elapsed = t[idx[:, 1:]] - t[starts][:, None]
-            j = np.argmin(np.abs(elapsed - h), axis=1)             # record closest to t0 + h
+            j = np.argmin(np.abs(elapsed - h), axis=1)  # record closest to t0 + h
             rows = np.arange(len(starts))
             ok = (np.abs(elapsed[rows, j] - h) < 1.0) & (dt.max(axis=1) <= 3.0)
             err = np.hypot(px[rows, j] - x[idx[rows, j + 1]], py[rows, j] - y[idx[rows, j + 1]])
@@ -101,9 +106,13 @@ def unicycle_drift(rec: dict[str, np.ndarray], horizons_s=(10, 60), every: int =
             errs.append(err[ok])
             moving.append(err[ok & (travelled > 1.0)])
         e, m = np.concatenate(errs), np.concatenate(moving)
-        result[f"{h}s"] = {"mean_m": float(e.mean()), "mean_m_moving": float(m.mean()) if len(m) else float("nan"),
-                           "p95_m_moving": float(np.percentile(m, 95)) if len(m) else float("nan"),
-                           "windows": int(len(e)), "moving_windows": int(len(m))}
+        result[f"{h}s"] = {
+            "mean_m": float(e.mean()),
+            "mean_m_moving": float(m.mean()) if len(m) else float("nan"),
+            "p95_m_moving": float(np.percentile(m, 95)) if len(m) else float("nan"),
+            "windows": int(len(e)),
+            "moving_windows": int(len(m)),
+        }
     return result
 
 
@@ -121,10 +130,16 @@ def mobile_fraction(rec: dict[str, np.ndarray], v_min: float = 0.05, omega_min: 
     speed_sum = np.bincount(key, weights=np.abs(rec["v"]), minlength=moving.size)
     count = np.bincount(key, minlength=moving.size)
     fast = (speed_sum / np.maximum(count, 1)).reshape(-1, n_robots) > 0.1
-    return {"mean": float(frac.mean()), "mean_speed_over_0.1_mean": float(fast.mean(axis=1).mean()),
-            "mean_speed_over_0.1_busiest_hour": float(max(fast[i:i + 60].mean() for i in range(0, len(frac), 60))), "p50": float(np.median(frac)), "p95": float(np.percentile(frac, 95)),
-            "max": float(frac.max()), "minutes": int(len(frac)),
-            "busiest_hour_mean": float(max(frac[i:i + 60].mean() for i in range(0, len(frac), 60)))}
+    return {
+        "mean": float(frac.mean()),
+        "mean_speed_over_0.1_mean": float(fast.mean(axis=1).mean()),
+        "mean_speed_over_0.1_busiest_hour": float(max(fast[i : i + 60].mean() for i in range(0, len(frac), 60))),
+        "p50": float(np.median(frac)),
+        "p95": float(np.percentile(frac, 95)),
+        "max": float(frac.max()),
+        "minutes": int(len(frac)),
+        "busiest_hour_mean": float(max(frac[i : i + 60].mean() for i in range(0, len(frac), 60))),
+    }
 
 
 def record_intervals(rec: dict[str, np.ndarray]) -> dict[str, object]:
@@ -133,17 +148,24 @@ def record_intervals(rec: dict[str, np.ndarray]) -> dict[str, object]:
     gaps = np.diff(rec["t"])[same]
     frac = rec["t"] - np.floor(rec["t"])
     phases = [float(np.median(frac[rec["robot"] == r])) for r in np.unique(rec["robot"])]
-    return {"percentiles_s": {str(p): float(np.percentile(gaps, p)) for p in PERCENTILES},
-            "share_over_2s": float((gaps > 2.0).mean()), "share_not_whole_second": float((frac > 1e-6).mean()),
-            "robot_phase_spread_s": float(np.ptp(phases)), "records": int(len(rec["t"]))}
+    return {
+        "percentiles_s": {str(p): float(np.percentile(gaps, p)) for p in PERCENTILES},
+        "share_over_2s": float((gaps > 2.0).mean()),
+        "share_not_whole_second": float((frac > 1e-6).mean()),
+        "robot_phase_spread_s": float(np.ptp(phases)),
+        "records": int(len(rec["t"])),
+    }
 
 
 def summarise(path: str | Path) -> dict[str, object]:
     """All three figures for a pose file or folder."""
     rec = load_poses(path)
-    return {"unicycle_drift": unicycle_drift(rec), "unicycle_drift_trapezoid": unicycle_drift(rec, scheme="trapezoid"),
-            "mobile_fraction_per_minute": mobile_fraction(rec),
-            "record_intervals": record_intervals(rec)}
+    return {
+        "unicycle_drift": unicycle_drift(rec),
+        "unicycle_drift_trapezoid": unicycle_drift(rec, scheme="trapezoid"),
+        "mobile_fraction_per_minute": mobile_fraction(rec),
+        "record_intervals": record_intervals(rec),
+    }
 
 
 if __name__ == "__main__":

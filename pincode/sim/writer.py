@@ -20,11 +20,29 @@ from pincode.atomic import atomic_path
 from pincode.core.channels import SERIES
 
 TS = pa.timestamp("us", tz="UTC")
-POSE_SCHEMA = pa.schema([("robot_id", pa.string()), ("ts", TS), ("x", pa.float64()), ("y", pa.float64()),
-                         ("theta", pa.float64()), ("v", pa.float64()), ("omega", pa.float64())])
-PLAN_SCHEMA = pa.schema([("robot_id", pa.string()), ("task_id", pa.int64()), ("waypoint", pa.int32()),
-                         ("x", pa.float64()), ("y", pa.float64()), ("theta", pa.float64()),
-                         ("planned_ts", TS), ("kind", pa.string())])
+POSE_SCHEMA = pa.schema(
+    [
+        ("robot_id", pa.string()),
+        ("ts", TS),
+        ("x", pa.float64()),
+        ("y", pa.float64()),
+        ("theta", pa.float64()),
+        ("v", pa.float64()),
+        ("omega", pa.float64()),
+    ]
+)
+PLAN_SCHEMA = pa.schema(
+    [
+        ("robot_id", pa.string()),
+        ("task_id", pa.int64()),
+        ("waypoint", pa.int32()),
+        ("x", pa.float64()),
+        ("y", pa.float64()),
+        ("theta", pa.float64()),
+        ("planned_ts", TS),
+        ("kind", pa.string()),
+    ]
+)
 
 
 def robot_names(robots: int) -> list[str]:
@@ -67,10 +85,14 @@ def plan_table(rows: list[tuple], names: list[str], day_start_us: int, cell_xy) 
     ts = day_start_us + np.round(np.array(t_s, dtype=np.float64) * 1e6).astype(np.int64)
     order = np.lexsort((np.array(wp), np.array(task), ts)) if rows else np.array([], dtype=np.int64)
     arrays = [
-        _strings(np.array(robot, dtype=np.int32)[order], names), pa.array(np.array(task, dtype=np.int64)[order]),
-        pa.array(np.array(wp, dtype=np.int32)[order]), pa.array(np.asarray(x, dtype=np.float64)[order]),
-        pa.array(np.asarray(y, dtype=np.float64)[order]), pa.array(theta[order]),
-        pa.array(ts[order], pa.int64()).cast(TS), pa.array(np.array(kind, dtype=object)[order], pa.string()),
+        _strings(np.array(robot, dtype=np.int32)[order], names),
+        pa.array(np.array(task, dtype=np.int64)[order]),
+        pa.array(np.array(wp, dtype=np.int32)[order]),
+        pa.array(np.asarray(x, dtype=np.float64)[order]),
+        pa.array(np.asarray(y, dtype=np.float64)[order]),
+        pa.array(theta[order]),
+        pa.array(ts[order], pa.int64()).cast(TS),
+        pa.array(np.array(kind, dtype=object)[order], pa.string()),
     ]
     return pa.Table.from_arrays(arrays, schema=PLAN_SCHEMA)
 

@@ -25,9 +25,15 @@ from pincode.train.stages import MODEL, StageConfig, StageResult, train_cde
 FOLDER = "ablations"
 
 
-def train_ablations(dataset_path: str | Path, config: StageConfig, run_dir: str | Path,
-                    ablations: tuple[str, ...] | None = None, logger: Logger | None = None, resume: bool = False,
-                    progress: bool = False) -> dict[str, StageResult]:
+def train_ablations(
+    dataset_path: str | Path,
+    config: StageConfig,
+    run_dir: str | Path,
+    ablations: tuple[str, ...] | None = None,
+    logger: Logger | None = None,
+    resume: bool = False,
+    progress: bool = False,
+) -> dict[str, StageResult]:
     """Ablation name -> the result of its CDE stage, trained under ``run_dir/ablations/<name>``.
 
     ``ablations`` None trains every ablation that changes ``config.model``.

@@ -25,8 +25,9 @@ class NonFiniteError(DataError):
 
 def nonfinite_parameters(module: nn.Module) -> list[str]:
     """Names of parameters or buffers holding a NaN or infinity."""
-    return [name for name, t in module.state_dict().items()
-            if torch.is_floating_point(t) and not torch.isfinite(t).all()]
+    return [
+        name for name, t in module.state_dict().items() if torch.is_floating_point(t) and not torch.isfinite(t).all()
+    ]
 
 
 def save_checkpoint(path: str | Path, state: dict[str, Any], module: nn.Module) -> None:

@@ -98,33 +98,47 @@ class TrainConfig:
     0: ``horizon_s``, the CDE stage's, which every stage reports)."""
 
     RENAMED: ClassVar[dict[str, tuple[str, ...]]] = {
-        "lr": ("cde.lr",), "lr_min": ("cde.lr_min", "curriculum.lr_min", "autoencoder.lr_min"),
-        "batch_size": ("cde.batch_size", "curriculum.batch_size"), "epochs": ("cde.epochs",),
-        "max_steps": ("cde.max_steps",), "curriculum_lr": ("curriculum.lr",),
-        "curriculum_epochs": ("curriculum.epochs",), "curriculum_max_steps": ("curriculum.max_steps",),
-        "ae_lr": ("autoencoder.lr",), "ae_epochs": ("autoencoder.epochs",),
-        "ae_max_steps": ("autoencoder.max_steps",), "ae_batch_size": ("autoencoder.batch_size",),
+        "lr": ("cde.lr",),
+        "lr_min": ("cde.lr_min", "curriculum.lr_min", "autoencoder.lr_min"),
+        "batch_size": ("cde.batch_size", "curriculum.batch_size"),
+        "epochs": ("cde.epochs",),
+        "max_steps": ("cde.max_steps",),
+        "curriculum_lr": ("curriculum.lr",),
+        "curriculum_epochs": ("curriculum.epochs",),
+        "curriculum_max_steps": ("curriculum.max_steps",),
+        "ae_lr": ("autoencoder.lr",),
+        "ae_epochs": ("autoencoder.epochs",),
+        "ae_max_steps": ("autoencoder.max_steps",),
+        "ae_batch_size": ("autoencoder.batch_size",),
     }
     """The flat keys of the previous release and where each now lives (accepted with a warning for one
     release): the flat ``lr_min`` was shared by every stage and ``batch_size`` by the CDE and curriculum."""
 
     def __post_init__(self) -> None:
         for name in ("cde", "curriculum", "autoencoder"):
-            require(isinstance(getattr(self, name), Schedule), f"{name}: must be a Schedule, got {getattr(self, name)!r}")
+            require(
+                isinstance(getattr(self, name), Schedule), f"{name}: must be a Schedule, got {getattr(self, name)!r}"
+            )
         _check_shared(self)
         require_at_least(self, 0, "eval_windows")
         require_at_least(self, 1, "threads")
         require_at_least(self, 2, "horizon_s", unit=" s")
-        require(all(h > 0 for h in self.curriculum_horizons_s),
-                f"curriculum_horizons_s: must be positive seconds, got {self.curriculum_horizons_s}")
-        require(list(self.curriculum_horizons_s) == sorted(set(self.curriculum_horizons_s)),
-                f"curriculum_horizons_s: must increase strictly, got {self.curriculum_horizons_s}")
+        require(
+            all(h > 0 for h in self.curriculum_horizons_s),
+            f"curriculum_horizons_s: must be positive seconds, got {self.curriculum_horizons_s}",
+        )
+        require(
+            list(self.curriculum_horizons_s) == sorted(set(self.curriculum_horizons_s)),
+            f"curriculum_horizons_s: must increase strictly, got {self.curriculum_horizons_s}",
+        )
         require_positive(self, "ae_target_m", unit=" m")
         require_at_least(self, 1, "ae_horizon_s", unit=" s")
         require(self.select_stage in ("best", "last"), f"select_stage: {self.select_stage!r} is not one of best, last")
-        require(0 <= self.select_horizon_s <= self.horizon_s,
-                f"select_horizon_s: must be in [0, horizon_s={self.horizon_s}] s (every stage reports it; 0: horizon_s), "
-                f"got {self.select_horizon_s}")
+        require(
+            0 <= self.select_horizon_s <= self.horizon_s,
+            f"select_horizon_s: must be in [0, horizon_s={self.horizon_s}] s (every stage reports it; 0: horizon_s), "
+            f"got {self.select_horizon_s}",
+        )
 
     @classmethod
     def upgrade_keys(cls, values: dict[str, Any]) -> tuple[dict[str, Any], list[tuple[str, str]]]:
@@ -171,5 +185,13 @@ class LoopSettings(Cosine):
     def from_schedule(cls, schedule: Schedule, config: TrainConfig) -> "LoopSettings":
         """A stage's settings: ``schedule``'s rates and budget with ``config``'s clipping, precision,
         evaluation period and seed (the schedule's ``batch_size`` goes to the batch source)."""
-        return cls(lr=schedule.lr, lr_min=schedule.lr_min, epochs=schedule.epochs, max_steps=schedule.max_steps,
-                   clip_norm=config.clip_norm, precision=config.precision, eval_every=config.eval_every, seed=config.seed)
+        return cls(
+            lr=schedule.lr,
+            lr_min=schedule.lr_min,
+            epochs=schedule.epochs,
+            max_steps=schedule.max_steps,
+            clip_norm=config.clip_norm,
+            precision=config.precision,
+            eval_every=config.eval_every,
+            seed=config.seed,
+        )

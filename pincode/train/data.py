@@ -35,8 +35,15 @@ class TensorSource:
         batch_size: windows per batch; seed: shuffling seed; shuffle: ``False`` keeps the order.
     """
 
-    def __init__(self, poses: torch.Tensor, controls: torch.Tensor, batch_size: int, seed: int = 0,
-                 shuffle: bool = True, dt_s: float = 1.0) -> None:
+    def __init__(
+        self,
+        poses: torch.Tensor,
+        controls: torch.Tensor,
+        batch_size: int,
+        seed: int = 0,
+        shuffle: bool = True,
+        dt_s: float = 1.0,
+    ) -> None:
         if poses.shape[0] < batch_size:
             raise ValueError(f"TensorSource: {poses.shape[0]} windows are fewer than one batch of {batch_size}")
         self.poses, self.controls = poses, controls
@@ -52,7 +59,7 @@ class TensorSource:
         else:
             order = torch.arange(n)
         for k in range(start_batch, self.batches_per_epoch()):
-            idx = order[k * self.batch_size:(k + 1) * self.batch_size]
+            idx = order[k * self.batch_size : (k + 1) * self.batch_size]
             yield WindowBatch(self.poses[idx], self.controls[idx], idx.to(torch.int64), self.dt_s)
 
 
@@ -65,8 +72,16 @@ class DatasetSource:
         history_s: seconds of history each batch carries (0: none; a model with a history encoder).
     """
 
-    def __init__(self, dataset: Any, split: str, horizon_s: int, batch_size: int, seed: int = 0,
-                 shuffle: bool = True, history_s: int = 0) -> None:
+    def __init__(
+        self,
+        dataset: Any,
+        split: str,
+        horizon_s: int,
+        batch_size: int,
+        seed: int = 0,
+        shuffle: bool = True,
+        history_s: int = 0,
+    ) -> None:
         self.dataset, self.split, self.horizon_s, self.history_s = dataset, split, horizon_s, history_s
         self.batch_size, self.seed, self.shuffle = batch_size, seed, shuffle
 
@@ -80,7 +95,13 @@ class DatasetSource:
         return n // self.batch_size if self.drop_last else math.ceil(n / self.batch_size)
 
     def epoch(self, epoch: int, start_batch: int = 0) -> Iterator[WindowBatch]:
-        return self.dataset.batches(self.split, self.horizon_s, self.batch_size, shuffle=self.shuffle,
-                                    seed=self.seed * 1_000_003 + epoch, start_batch=start_batch,
-                                    drop_last=self.drop_last,
-                                    **({"history_s": self.history_s} if self.history_s else {}))
+        return self.dataset.batches(
+            self.split,
+            self.horizon_s,
+            self.batch_size,
+            shuffle=self.shuffle,
+            seed=self.seed * 1_000_003 + epoch,
+            start_batch=start_batch,
+            drop_last=self.drop_last,
+            **({"history_s": self.history_s} if self.history_s else {}),
+        )

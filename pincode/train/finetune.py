@@ -83,22 +83,36 @@ class SpatialChunks(Dataset):
 
     def take(self, split: str, idx: np.ndarray, horizon_s: int, history_s: int = 0) -> WindowBatch:
         if history_s:
-            raise DataError("finetune on spatial chunks does not carry the robots' history yet; fine-tune a model "
-                            "with [model] history_s = 0")
+            raise DataError(
+                "finetune on spatial chunks does not carry the robots' history yet; fine-tune a model "
+                "with [model] history_s = 0"
+            )
         horizon_s = self._check_horizon(horizon_s)
         idx = np.asarray(idx, dtype=np.int64)
         windows, group = idx // self.groups, idx % self.groups
         base = np.asarray(self.offsets(split)[windows])  # (B, R)
-        slots = np.stack([self.members(split, w)[g] for w, g in zip(windows.tolist(), group.tolist())]) if len(idx) \
+        slots = (
+            np.stack([self.members(split, w)[g] for w, g in zip(windows.tolist(), group.tolist())])
+            if len(idx)
             else np.zeros((0, self.group_size), dtype=np.int64)
+        )
         offsets = np.take_along_axis(base, slots, axis=1)  # (B, N)
         poses, controls = _gather(self.series, offsets, horizon_s)
-        return WindowBatch(poses=poses, controls=controls, window_id=torch.from_numpy(windows + self.first_window_id(split)))
+        return WindowBatch(
+            poses=poses, controls=controls, window_id=torch.from_numpy(windows + self.first_window_id(split))
+        )
 
 
-def finetune_fleet(dataset_path: str | Path, init: str | Path, config: StageConfig, out_dir: str | Path,
-                   horizon_s: int | None = None, logger: Logger | None = None, resume: bool = False,
-                   progress: bool = False) -> StageResult:
+def finetune_fleet(
+    dataset_path: str | Path,
+    init: str | Path,
+    config: StageConfig,
+    out_dir: str | Path,
+    horizon_s: int | None = None,
+    logger: Logger | None = None,
+    resume: bool = False,
+    progress: bool = False,
+) -> StageResult:
     """Fine-tune the model at ``init`` on N-robot spatial chunks of the fleet dataset at ``dataset_path``.
 
     Args:
@@ -139,11 +153,25 @@ def finetune_fleet(dataset_path: str | Path, init: str | Path, config: StageConf
     schedule = dataclasses.replace(tc.cde, lr=tc.curriculum.lr, lr_min=tc.curriculum.lr_min)
     source = DatasetSource(chunks, "train", horizon, schedule.batch_size, seed=tc.seed)
     settings = LoopSettings.from_schedule(schedule, tc)
-    result = train_loop(objective, source, settings, checkpoint_path=folder / CHECKPOINT, logger=log,
-                        evaluate=_forecast_evaluator(chunks, horizon, tc), resume=resume,
-                        progress=_progress(f"train {stage}", total_steps(settings, source), info.is_main and progress),
-                        dist_info=info)
+    result = train_loop(
+        objective,
+        source,
+        settings,
+        checkpoint_path=folder / CHECKPOINT,
+        logger=log,
+        evaluate=_forecast_evaluator(chunks, horizon, tc),
+        resume=resume,
+        progress=_progress(f"train {stage}", total_steps(settings, source), info.is_main and progress),
+        dist_info=info,
+    )
     if not info.is_main:
-        return StageResult(stage, folder, folder / "model", result.steps, result.last_eval, result.windows_per_s,
-                           time.monotonic() - started)
+        return StageResult(
+            stage,
+            folder,
+            folder / "model",
+            result.steps,
+            result.last_eval,
+            result.windows_per_s,
+            time.monotonic() - started,
+        )
     return _finish(stage, folder, model, result, started, chunks, config)

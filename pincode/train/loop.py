@@ -70,24 +70,45 @@ def total_steps(settings: LoopSettings, source: BatchSource) -> int:
     return min(steps, settings.max_steps) if settings.max_steps else steps
 
 
-def _state(objective: nn.Module, optimizer, scheduler, step: int, epoch: int, batch: int, finished: bool,
-           last_eval: dict[str, float], settings: LoopSettings) -> dict:
+def _state(
+    objective: nn.Module,
+    optimizer,
+    scheduler,
+    step: int,
+    epoch: int,
+    batch: int,
+    finished: bool,
+    last_eval: dict[str, float],
+    settings: LoopSettings,
+) -> dict:
     return {
         "model": objective.state_dict(),
         "optimizer": optimizer.state_dict(),
         "scheduler": scheduler.state_dict(),
-        "step": step, "epoch": epoch, "batch": batch, "finished": finished,
+        "step": step,
+        "epoch": epoch,
+        "batch": batch,
+        "finished": finished,
         "rng": torch.get_rng_state(),
         "last_eval": dict(last_eval),
         "settings": dataclasses.asdict(settings),
     }
 
 
-def train_loop(objective: nn.Module, source: BatchSource, settings: LoopSettings, *,
-               checkpoint_path: str | Path | None = None, logger: Logger | None = None,
-               evaluate: Evaluate | None = None, stop_when: Callable[[dict[str, float]], bool] | None = None,
-               resume: bool = False, progress: Progress | None = None, dist_info: DistInfo | None = None,
-               log_every: int = 10) -> LoopResult:
+def train_loop(
+    objective: nn.Module,
+    source: BatchSource,
+    settings: LoopSettings,
+    *,
+    checkpoint_path: str | Path | None = None,
+    logger: Logger | None = None,
+    evaluate: Evaluate | None = None,
+    stop_when: Callable[[dict[str, float]], bool] | None = None,
+    resume: bool = False,
+    progress: Progress | None = None,
+    dist_info: DistInfo | None = None,
+    log_every: int = 10,
+) -> LoopResult:
     """Train ``objective`` on ``source``; returns a :class:`LoopResult`.
 
     Args:
@@ -115,7 +136,9 @@ def train_loop(objective: nn.Module, source: BatchSource, settings: LoopSettings
         raise ValueError("train_loop: the objective has no trainable parameter")
     optimizer = torch.optim.Adam(params, lr=settings.lr)
     steps_total = total_steps(settings, source)
-    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=max(steps_total, 1), eta_min=settings.lr_min)
+    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
+        optimizer, T_max=max(steps_total, 1), eta_min=settings.lr_min
+    )
     step, epoch, batch_index, last_eval, finished = 0, 0, 0, {}, False
     if resume and ckpt is not None and ckpt.exists():
         state = load_checkpoint(ckpt)
@@ -137,8 +160,11 @@ def train_loop(objective: nn.Module, source: BatchSource, settings: LoopSettings
 
     def checkpoint(done: bool) -> None:
         if ckpt is not None and info.is_main:
-            save_checkpoint(ckpt, _state(objective, optimizer, scheduler, step, epoch, batch_index, done,
-                                         last_eval, settings), objective)
+            save_checkpoint(
+                ckpt,
+                _state(objective, optimizer, scheduler, step, epoch, batch_index, done, last_eval, settings),
+                objective,
+            )
         barrier(info)
 
     def eval_and_checkpoint(done: bool) -> bool:
@@ -187,9 +213,11 @@ def train_loop(objective: nn.Module, source: BatchSource, settings: LoopSettings
             finite = bool(torch.isfinite(loss)) and bool(torch.isfinite(grad_norm))
             if not all_true(finite, info):
                 values = ", ".join(f"{k}={float(v.detach()):.4g}" for k, v in terms.items())
-                raise NonFiniteError(f"step {step} (epoch {epoch}, batch {batch_index}): non-finite loss or "
-                                     f"gradient ({values}, grad_norm={float(grad_norm):.4g}); stopped, the last "
-                                     f"checkpoint is from step {evaluated_at if evaluated_at >= 0 else 'none'}")
+                raise NonFiniteError(
+                    f"step {step} (epoch {epoch}, batch {batch_index}): non-finite loss or "
+                    f"gradient ({values}, grad_norm={float(grad_norm):.4g}); stopped, the last "
+                    f"checkpoint is from step {evaluated_at if evaluated_at >= 0 else 'none'}"
+                )
             # 5. step
             optimizer.step()
             scheduler.step()
@@ -203,8 +231,9 @@ def train_loop(objective: nn.Module, source: BatchSource, settings: LoopSettings
             if info.is_main:
                 rate = batch.poses.shape[0] / max(elapsed, 1e-9)
                 if step % log_every == 0 or step == steps_total:
-                    logger.log_metrics({**result.last_losses, "lr": lr, "grad_norm": float(grad_norm),
-                                        "windows_per_s": rate}, step)
+                    logger.log_metrics(
+                        {**result.last_losses, "lr": lr, "grad_norm": float(grad_norm), "windows_per_s": rate}, step
+                    )
                 if progress is not None:
                     note = " ".join(f"{k}={v:.4g}" for k, v in result.last_losses.items())
                     progress.update(1, f"{note} {result.windows_per_s:.1f} win/s")
@@ -219,4 +248,3 @@ def train_loop(objective: nn.Module, source: BatchSource, settings: LoopSettings
     if progress is not None and info.is_main:
         progress.close(" ".join(f"{k}={v:.4g}" for k, v in result.last_losses.items()))
     return result
-

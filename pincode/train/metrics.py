@@ -44,11 +44,12 @@ def ade_by_horizon(forecast, batches: Iterable[WindowBatch], horizons_s: Iterabl
     count = 0
     with torch.no_grad():
         for batch in batches:
-            err = displacement(forecast(batch.initial_pose, batch.controls, batch.dt_s, **history_kwargs(batch)),
-                               batch.poses)
+            err = displacement(
+                forecast(batch.initial_pose, batch.controls, batch.dt_s, **history_kwargs(batch)), batch.poses
+            )
             for h in horizons_s:
                 if h <= batch.horizon_s:
-                    sums[h] = sums.get(h, 0.0) + float(err[:, :, 1:h + 1].mean(dim=(1, 2)).sum())
+                    sums[h] = sums.get(h, 0.0) + float(err[:, :, 1 : h + 1].mean(dim=(1, 2)).sum())
             count += batch.poses.shape[0]
     return {h: s / max(count, 1) for h, s in sums.items()}
 

@@ -30,8 +30,9 @@ class ForecastObjective(nn.Module):
         self.model = model
         self.weights = weights
 
-    def forward(self, poses: torch.Tensor, controls: torch.Tensor, dt_s: float,
-                history: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+    def forward(
+        self, poses: torch.Tensor, controls: torch.Tensor, dt_s: float, history: torch.Tensor | None = None
+    ) -> dict[str, torch.Tensor]:
         """``history`` (the window's past, for a model with a history encoder) is passed to ``forecast``."""
         extra = {} if history is None else {"history": history}
         pred = self.model.forecast(poses[:, :, 0], controls, dt_s, **extra)

@@ -65,15 +65,32 @@ def select_stage(stages: Sequence[Mapping[str, Any]], horizon_s: int, rule: str 
     ades = {str(s["stage"]): _ade(s, horizon_s) for s in candidates}
     last = candidates[-1]
     if rule == "last":
-        return Selection(str(last["stage"]), str(last["artifact"]), horizon_s, ades[str(last["stage"])],
-                         f"the last stage ({last['stage']}), by rule 'last'", ades)
+        return Selection(
+            str(last["stage"]),
+            str(last["artifact"]),
+            horizon_s,
+            ades[str(last["stage"])],
+            f"the last stage ({last['stage']}), by rule 'last'",
+            ades,
+        )
     scored = [(ade, i) for i, ade in enumerate(ades.values()) if ade is not None]
     if not scored:
-        return Selection(str(last["stage"]), str(last["artifact"]), horizon_s, None,
-                         f"no stage has a finite validation ADE at {horizon_s} s; the last ({last['stage']}) by default",
-                         ades)
+        return Selection(
+            str(last["stage"]),
+            str(last["artifact"]),
+            horizon_s,
+            None,
+            f"no stage has a finite validation ADE at {horizon_s} s; the last ({last['stage']}) by default",
+            ades,
+        )
     best_ade, best_i = min(scored)
     best = candidates[best_i]
     listing = ", ".join(f"{k} {'n/a' if v is None else f'{v:.3f}'}" for k, v in ades.items())
-    return Selection(str(best["stage"]), str(best["artifact"]), horizon_s, best_ade,
-                     f"{best['stage']} has the lowest validation ADE at {horizon_s} s ({listing} m)", ades)
+    return Selection(
+        str(best["stage"]),
+        str(best["artifact"]),
+        horizon_s,
+        best_ade,
+        f"{best['stage']} has the lowest validation ADE at {horizon_s} s ({listing} m)",
+        ades,
+    )

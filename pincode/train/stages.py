@@ -58,11 +58,14 @@ class StageConfig:
     """Optimisation and stages (profile ``[train]``)."""
 
 
-def load_stage_config(profile: str | Path, model_overrides: dict[str, Any] | None = None,
-                      train_overrides: dict[str, Any] | None = None) -> StageConfig:
+def load_stage_config(
+    profile: str | Path, model_overrides: dict[str, Any] | None = None, train_overrides: dict[str, Any] | None = None
+) -> StageConfig:
     """The ``[model]`` and ``[train]`` tables of a profile, with overrides (None values ignored)."""
-    return StageConfig(load_section(profile, "model", ModelConfig, **(model_overrides or {})),
-                       load_section(profile, "train", TrainConfig, **(train_overrides or {})))
+    return StageConfig(
+        load_section(profile, "model", ModelConfig, **(model_overrides or {})),
+        load_section(profile, "train", TrainConfig, **(train_overrides or {})),
+    )
 
 
 @dataclass
@@ -91,17 +94,31 @@ class StageResult:
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (what ``metrics.json`` and ``pincode train --json`` hold)."""
         return {
-            "stage": self.stage, "folder": str(self.folder), "artifact": str(self.artifact), "steps": self.steps,
-            "metrics": self.metrics, "windows_per_s": self.windows_per_s, "seconds": self.seconds,
-            "stopped_early": self.stopped_early, "stages": [s.to_dict() for s in self.stages],
+            "stage": self.stage,
+            "folder": str(self.folder),
+            "artifact": str(self.artifact),
+            "steps": self.steps,
+            "metrics": self.metrics,
+            "windows_per_s": self.windows_per_s,
+            "seconds": self.seconds,
+            "stopped_early": self.stopped_early,
+            "stages": [s.to_dict() for s in self.stages],
         }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "StageResult":
         """Inverse of :meth:`to_dict`."""
-        return cls(data["stage"], Path(data["folder"]), Path(data["artifact"]), int(data["steps"]),
-                   dict(data["metrics"]), float(data["windows_per_s"]), float(data["seconds"]),
-                   bool(data["stopped_early"]), [cls.from_dict(s) for s in data.get("stages", [])])
+        return cls(
+            data["stage"],
+            Path(data["folder"]),
+            Path(data["artifact"]),
+            int(data["steps"]),
+            dict(data["metrics"]),
+            float(data["windows_per_s"]),
+            float(data["seconds"]),
+            bool(data["stopped_early"]),
+            [cls.from_dict(s) for s in data.get("stages", [])],
+        )
 
 
 def _open(dataset_path: str | Path):
@@ -118,9 +135,11 @@ def _check_stats(dataset) -> None:
     """Refuse to train on a dataset whose train statistics are physically implausible."""
     stats = dataset.stats
     if not stats.v_std < MAX_PLAUSIBLE_V_STD:
-        raise DataError(f"dataset {getattr(dataset, 'id', '?')}: train v_std = {stats.v_std:.4g} m/s is not a robot "
-                        f"fleet's (limit {MAX_PLAUSIBLE_V_STD} m/s; pos_std = {stats.pos_std:.4g} m): the series holds "
-                        "non-physical rows (check the resampling); refusing to train on it")
+        raise DataError(
+            f"dataset {getattr(dataset, 'id', '?')}: train v_std = {stats.v_std:.4g} m/s is not a robot "
+            f"fleet's (limit {MAX_PLAUSIBLE_V_STD} m/s; pos_std = {stats.pos_std:.4g} m): the series holds "
+            "non-physical rows (check the resampling); refusing to train on it"
+        )
 
 
 def _fit_model_config(config: ModelConfig, dataset) -> ModelConfig:
@@ -143,8 +162,10 @@ of a split are the night's idle fleet, not a fair sample)."""
 def _val_batches(dataset, horizon_s: int, config: TrainConfig, history_s: int = 0):
     shuffle = bool(config.eval_windows) and config.eval_windows < dataset.n_windows("val")
     extra = {"history_s": history_s} if history_s else {}
-    return limited(dataset.batches("val", horizon_s, config.cde.batch_size, shuffle=shuffle, seed=VAL_SEED, **extra),
-                   config.eval_windows)
+    return limited(
+        dataset.batches("val", horizon_s, config.cde.batch_size, shuffle=shuffle, seed=VAL_SEED, **extra),
+        config.eval_windows,
+    )
 
 
 def _forecast_evaluator(dataset, horizon_s: int, config: TrainConfig):
@@ -162,8 +183,12 @@ def _forecast_evaluator(dataset, horizon_s: int, config: TrainConfig):
     def evaluate(objective: ForecastObjective) -> dict[str, float]:
         model = objective.model
         history_s = history_needed_s(model)
-        out = {f"ade_m@{h}": v for h, v in ade_by_horizon(
-            model.forecast, _val_batches(dataset, horizon_s, config, history_s), horizons).items()}
+        out = {
+            f"ade_m@{h}": v
+            for h, v in ade_by_horizon(
+                model.forecast, _val_batches(dataset, horizon_s, config, history_s), horizons
+            ).items()
+        }
         out.update({f"unicycle_ade_m@{h}": v for h, v in reference.items()})
         sums: dict[str, float] = {}
         n = 0
@@ -193,16 +218,42 @@ def _autoencoder_evaluator(dataset, horizon_s: int, config: TrainConfig):
     return evaluate
 
 
-def _finish(stage: str, folder: Path, model: PINCoDE, loop_result, started: float, dataset,
-            config: StageConfig, extra_artifact: Path | None = None) -> StageResult:
-    artifact = save_artifact(model, folder / MODEL, extra={"stage": stage, "dataset": getattr(dataset, "id", ""),
-                                                            "metrics": loop_result.last_eval,
-                                                            "train": as_dict(config.train)})
+def _finish(
+    stage: str,
+    folder: Path,
+    model: PINCoDE,
+    loop_result,
+    started: float,
+    dataset,
+    config: StageConfig,
+    extra_artifact: Path | None = None,
+) -> StageResult:
+    artifact = save_artifact(
+        model,
+        folder / MODEL,
+        extra={
+            "stage": stage,
+            "dataset": getattr(dataset, "id", ""),
+            "metrics": loop_result.last_eval,
+            "train": as_dict(config.train),
+        },
+    )
     if extra_artifact is not None:
-        save_artifact(model, extra_artifact, extra={"stage": stage, "dataset": getattr(dataset, "id", ""),
-                                                    "metrics": loop_result.last_eval})
-    result = StageResult(stage, folder, artifact, loop_result.steps, loop_result.last_eval,
-                         loop_result.windows_per_s, time.monotonic() - started, loop_result.stopped_early)
+        save_artifact(
+            model,
+            extra_artifact,
+            extra={"stage": stage, "dataset": getattr(dataset, "id", ""), "metrics": loop_result.last_eval},
+        )
+    result = StageResult(
+        stage,
+        folder,
+        artifact,
+        loop_result.steps,
+        loop_result.last_eval,
+        loop_result.windows_per_s,
+        time.monotonic() - started,
+        loop_result.stopped_early,
+    )
     write_text_atomic(folder / METRICS, json.dumps(result.to_dict(), indent=2, sort_keys=True) + "\n")
     return result
 
@@ -235,8 +286,14 @@ def _progress(label: str, steps: int, show: bool) -> Progress | None:
     return Progress(label, total=steps, unit="steps", interval_s=10.0) if show else None
 
 
-def train_autoencoder(dataset_path: str | Path, config: StageConfig, out_dir: str | Path, logger: Logger | None = None,
-                      resume: bool = False, progress: bool = False) -> StageResult:
+def train_autoencoder(
+    dataset_path: str | Path,
+    config: StageConfig,
+    out_dir: str | Path,
+    logger: Logger | None = None,
+    resume: bool = False,
+    progress: bool = False,
+) -> StageResult:
     """Train the pose autoencoder until its mean validation reconstruction error is below
     ``train.ae_target_m`` or its budget (``train.autoencoder``: ``epochs`` / ``max_steps``) is spent.
 
@@ -263,13 +320,29 @@ def train_autoencoder(dataset_path: str | Path, config: StageConfig, out_dir: st
     evaluate = _autoencoder_evaluator(dataset, horizon, tc)
     from pincode.train.loop import total_steps
 
-    result = train_loop(objective, source, settings, checkpoint_path=folder / CHECKPOINT, logger=log,
-                        evaluate=evaluate, stop_when=lambda m: m.get("recon_m", float("inf")) < tc.ae_target_m,
-                        resume=resume, progress=_progress("train ae", total_steps(settings, source), info.is_main and progress),
-                        dist_info=info)
+    result = train_loop(
+        objective,
+        source,
+        settings,
+        checkpoint_path=folder / CHECKPOINT,
+        logger=log,
+        evaluate=evaluate,
+        stop_when=lambda m: m.get("recon_m", float("inf")) < tc.ae_target_m,
+        resume=resume,
+        progress=_progress("train ae", total_steps(settings, source), info.is_main and progress),
+        dist_info=info,
+    )
     if not info.is_main:
-        return StageResult(stage, folder, folder / MODEL, result.steps, result.last_eval, result.windows_per_s,
-                           time.monotonic() - started, result.stopped_early)
+        return StageResult(
+            stage,
+            folder,
+            folder / MODEL,
+            result.steps,
+            result.last_eval,
+            result.windows_per_s,
+            time.monotonic() - started,
+            result.stopped_early,
+        )
     return _finish(stage, folder, model, result, started, dataset, config)
 
 
@@ -289,8 +362,9 @@ class ForecastStage:
     """Take only the autoencoder from ``init`` (the CDE stage) rather than the whole model."""
 
 
-def _forecast_stage(spec: ForecastStage, dataset_path, config: StageConfig, out_dir: Path, logger, resume: bool,
-                    progress: bool) -> StageResult:
+def _forecast_stage(
+    spec: ForecastStage, dataset_path, config: StageConfig, out_dir: Path, logger, resume: bool, progress: bool
+) -> StageResult:
     stage, init, horizon_s, from_autoencoder = spec.name, spec.init, spec.horizon_s, spec.from_autoencoder
     info = init_distributed()
     folder = out_dir / stage
@@ -324,22 +398,44 @@ def _forecast_stage(spec: ForecastStage, dataset_path, config: StageConfig, out_
     model.freeze_autoencoder()
     model.train()
     objective = ForecastObjective(model, weights_of(model.config))
-    source = DatasetSource(dataset, "train", horizon_s, spec.schedule.batch_size, seed=tc.seed, history_s=model.history_s)
+    source = DatasetSource(
+        dataset, "train", horizon_s, spec.schedule.batch_size, seed=tc.seed, history_s=model.history_s
+    )
     settings = LoopSettings.from_schedule(spec.schedule, tc)
     from pincode.train.loop import total_steps
 
-    result = train_loop(objective, source, settings, checkpoint_path=folder / CHECKPOINT, logger=log,
-                        evaluate=_forecast_evaluator(dataset, horizon_s, tc), resume=resume,
-                        progress=_progress(f"train {stage}", total_steps(settings, source), info.is_main and progress),
-                        dist_info=info)
+    result = train_loop(
+        objective,
+        source,
+        settings,
+        checkpoint_path=folder / CHECKPOINT,
+        logger=log,
+        evaluate=_forecast_evaluator(dataset, horizon_s, tc),
+        resume=resume,
+        progress=_progress(f"train {stage}", total_steps(settings, source), info.is_main and progress),
+        dist_info=info,
+    )
     if not info.is_main:
-        return StageResult(stage, folder, folder / MODEL, result.steps, result.last_eval, result.windows_per_s,
-                           time.monotonic() - started)
+        return StageResult(
+            stage,
+            folder,
+            folder / MODEL,
+            result.steps,
+            result.last_eval,
+            result.windows_per_s,
+            time.monotonic() - started,
+        )
     return _finish(stage, folder, model, result, started, dataset, config, extra_artifact=out_dir / MODEL)
 
 
-def train_cde(dataset_path: str | Path, config: StageConfig, out_dir: str | Path, logger: Logger | None = None,
-              resume: bool = False, progress: bool = False) -> StageResult:
+def train_cde(
+    dataset_path: str | Path,
+    config: StageConfig,
+    out_dir: str | Path,
+    logger: Logger | None = None,
+    resume: bool = False,
+    progress: bool = False,
+) -> StageResult:
     """Train the latent CDE at ``train.horizon_s`` (60 s) on the frozen autoencoder of ``OUT/ae``.
 
     Writes ``OUT/cde_<H>/`` and ``OUT/model``; ``metrics`` hold validation ``ade_m@h`` beside
@@ -350,8 +446,14 @@ def train_cde(dataset_path: str | Path, config: StageConfig, out_dir: str | Path
     return _forecast_stage(spec, dataset_path, config, out_dir, logger, resume, progress)
 
 
-def train_curriculum(dataset_path: str | Path, config: StageConfig, out_dir: str | Path, logger: Logger | None = None,
-                     resume: bool = False, progress: bool = False) -> StageResult:
+def train_curriculum(
+    dataset_path: str | Path,
+    config: StageConfig,
+    out_dir: str | Path,
+    logger: Logger | None = None,
+    resume: bool = False,
+    progress: bool = False,
+) -> StageResult:
     """Fine-tune the CDE stage by stage over ``train.curriculum_horizons_s`` (120 -> 180 -> 240 s).
 
     Each stage starts from the previous one's model (the first from ``OUT/cde_<H>``), has its own

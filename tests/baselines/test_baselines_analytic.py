@@ -16,17 +16,20 @@ from pincode.errors import DataError
 def _arc(x0, y0, th0, v, w, t):
     """Exact unicycle pose at times ``t`` under constant ``v, w`` (w != 0)."""
     th = th0 + w * t
-    return torch.stack((x0 + v / w * (torch.sin(th) - math.sin(th0)),
-                        y0 - v / w * (torch.cos(th) - math.cos(th0)),
-                        wrap_angle(th)), dim=-1)
+    return torch.stack(
+        (x0 + v / w * (torch.sin(th) - math.sin(th0)), y0 - v / w * (torch.cos(th) - math.cos(th0)), wrap_angle(th)),
+        dim=-1,
+    )
 
 
 def test_unicycle_reproduces_an_exact_circle():
     batch, robots, steps = 2, 3, 241
     v = torch.tensor([[1.0, 0.5, 1.5], [0.3, 1.2, 0.8]], dtype=torch.float64)
     w = torch.tensor([[0.1, -0.2, 0.05], [0.3, -0.07, 0.15]], dtype=torch.float64)
-    init = torch.tensor([[[1.0, 2.0, 0.3], [-4.0, 0.5, -2.0], [0.0, 0.0, 3.0]],
-                         [[5.0, -1.0, 1.0], [0.0, 3.0, -3.1], [2.0, 2.0, 0.0]]], dtype=torch.float64)
+    init = torch.tensor(
+        [[[1.0, 2.0, 0.3], [-4.0, 0.5, -2.0], [0.0, 0.0, 3.0]], [[5.0, -1.0, 1.0], [0.0, 3.0, -3.1], [2.0, 2.0, 0.0]]],
+        dtype=torch.float64,
+    )
     controls = torch.stack((v[..., None].expand(-1, -1, steps), w[..., None].expand(-1, -1, steps)), dim=-1)
     poses = UnicycleForecaster().forecast(init, controls, 1.0)
     t = torch.arange(steps, dtype=torch.float64)

@@ -25,8 +25,13 @@ def _inputs(batch=3, robots=4, steps=13, seed=0):
 
 
 def _spec(name, **kw):
-    base = dict(name=name, width=16, layers=3 if name == "tcn" else 2, heads=4,
-                scales=NormStats(x_mean=1.0, y_mean=-2.0, pos_std=10.0, v_std=0.7, omega_std=0.3))
+    base = dict(
+        name=name,
+        width=16,
+        layers=3 if name == "tcn" else 2,
+        heads=4,
+        scales=NormStats(x_mean=1.0, y_mean=-2.0, pos_std=10.0, v_std=0.7, omega_std=0.3),
+    )
     base.update(kw)
     return NetSpec(**base)
 
@@ -121,7 +126,12 @@ def test_artifact_with_mismatched_weights_is_refused(tmp_path):
 
 
 def test_parse_baselines():
-    assert parse_baselines("all")[:4] == ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity")
+    assert parse_baselines("all")[:4] == (
+        "unicycle",
+        "calibrated_unicycle",
+        "calibrated_unicycle_per_robot",
+        "constant_velocity",
+    )
     assert parse_baselines("tcn,cv") == ("constant_velocity", "tcn")
     with pytest.raises(ConfigError, match="unknown baseline 'rnn'"):
         parse_baselines("gru,rnn")

@@ -36,8 +36,13 @@ from pincode.data.config import DatasetConfig
 from pincode.data.loader import open_dataset
 from pincode.errors import ConfigError, DataError
 
-TRUTH = {"r0": (1.06, 0.94, 0.004), "r1": (1.03, 0.97, 0.002), "r2": (1.10, 0.92, 0.003),
-         "r3": (1.05, 0.96, 0.001), "r4": (1.08, 0.95, -0.0015)}
+TRUTH = {
+    "r0": (1.06, 0.94, 0.004),
+    "r1": (1.03, 0.97, 0.002),
+    "r2": (1.10, 0.92, 0.003),
+    "r3": (1.05, 0.96, 0.001),
+    "r4": (1.08, 0.95, -0.0015),
+}
 """Per robot ``(a, b, c)``: true = a * logged v, b * logged omega + c [-, -, rad/s]."""
 NEWCOMER = "r9"
 """A robot that appears on the validation day only (never seen in training)."""
@@ -53,11 +58,11 @@ def true_controls(g: np.random.Generator, n: int, t: int) -> np.ndarray:
         while k < t:
             m, kind = int(g.integers(4, 15)), int(g.integers(0, 4))
             if kind == 0:
-                u[i, k:k + m] = (g.uniform(0.3, 1.4), 0.0)
+                u[i, k : k + m] = (g.uniform(0.3, 1.4), 0.0)
             elif kind == 1:
-                u[i, k:k + m] = (g.uniform(0.3, 1.2), g.uniform(-0.4, 0.4))
+                u[i, k : k + m] = (g.uniform(0.3, 1.2), g.uniform(-0.4, 0.4))
             elif kind == 2:
-                u[i, k:k + m] = (0.0, g.choice([-1.0, 1.0]) * g.uniform(0.3, 1.2))
+                u[i, k : k + m] = (0.0, g.choice([-1.0, 1.0]) * g.uniform(0.3, 1.2))
             k += m  # kind 3: standing still
     return u
 
@@ -69,8 +74,9 @@ def corrupted_fleet(g: np.random.Generator, n: int, t: int, abc) -> tuple[np.nda
     near ``x = 100 i`` m.
     """
     u = true_controls(g, n, t)
-    init = np.stack((100.0 * np.arange(n) + g.uniform(0, 50, n), g.uniform(0, 30, n),
-                     g.uniform(-math.pi, math.pi, n)), -1)
+    init = np.stack(
+        (100.0 * np.arange(n) + g.uniform(0, 50, n), g.uniform(0, 30, n), g.uniform(-math.pi, math.pi, n)), -1
+    )
     poses = integrate_unicycle(torch.from_numpy(init)[:, None], torch.from_numpy(u)[:, None], 1.0)[:, 0].numpy()
     a, b, c = (np.broadcast_to(np.asarray(abc, dtype=np.float64), (n, 3))[:, k, None] for k in range(3))
     return poses, np.stack((u[..., 0] / a, (u[..., 1] - c) / b), -1)
@@ -121,8 +127,8 @@ def test_localisation_jumps_and_spikes_do_not_move_the_fit():
 def test_a_robot_with_too_few_moving_steps_or_no_turns_uses_the_fleet_fit():
     g = np.random.default_rng(2)
     moving, logged = corrupted_fleet(g, 10, 241, (1.05, 0.95, 0.0))
-    parked = np.repeat(moving[:2, :1], 241, axis=1)            # robot 1: never moves
-    straight = np.zeros((3, 241, 3))                            # robot 2: drives straight only
+    parked = np.repeat(moving[:2, :1], 241, axis=1)  # robot 1: never moves
+    straight = np.zeros((3, 241, 3))  # robot 2: drives straight only
     straight[..., 0] = np.arange(241) * 1.0
     straight_logged = np.zeros((3, 241, 2))
     straight_logged[..., 0] = 1.0 / 1.05
@@ -170,13 +176,14 @@ def test_per_robot_forecast_uses_each_robots_fit_and_the_fleet_fit_for_unknown_r
     init, controls = _random_inputs(batch=2, robots=3)
     fleet, own = OdometryCalibration(1.05, 0.95, 0.002), OdometryCalibration(0.9, 1.1, -0.01)
     cal = FleetCalibration(fleet, {"known": own}, steps=100, robots_fitted=1)
-    model = CalibratedUnicycleForecaster(cal, per_robot=True, robot_ids={0: ["known", "ghost", "known"],
-                                                                           1: ["ghost", "other", "known"]})
+    model = CalibratedUnicycleForecaster(
+        cal, per_robot=True, robot_ids={0: ["known", "ghost", "known"], 1: ["ghost", "other", "known"]}
+    )
     out = model.forecast_windows(init, controls, 1.0, torch.tensor([0, 1]))
     for b, slots in enumerate((["known", "ghost", "known"], ["ghost", "other", "known"])):
         for r, robot in enumerate(slots):
             cal_r = own if robot == "known" else fleet
-            want = integrate_unicycle(init[b:b + 1, r:r + 1], cal_r.apply(controls[b:b + 1, r:r + 1]), 1.0)
+            want = integrate_unicycle(init[b : b + 1, r : r + 1], cal_r.apply(controls[b : b + 1, r : r + 1]), 1.0)
             assert torch.allclose(out[b, r], want[0, 0], atol=1e-12), (b, r, robot)
     assert cal.for_robot("ghost") == fleet and cal.for_robot("known") == own
     # forecast() does not know the robots: the fleet fit everywhere; so does the fleet-wide baseline
@@ -192,10 +199,18 @@ def test_per_robot_forecast_uses_each_robots_fit_and_the_fleet_fit_for_unknown_r
 
 # --- through a real dataset ----------------------------------------------------------------------
 
-RAW_SCHEMA = pa.schema([
-    ("robot_id", pa.string()), ("ts", pa.timestamp("us", tz="UTC")), ("x", pa.float64()), ("y", pa.float64()),
-    ("theta", pa.float64()), ("v", pa.float64()), ("omega", pa.float64()), ("source_file", pa.string()),
-])
+RAW_SCHEMA = pa.schema(
+    [
+        ("robot_id", pa.string()),
+        ("ts", pa.timestamp("us", tz="UTC")),
+        ("x", pa.float64()),
+        ("y", pa.float64()),
+        ("theta", pa.float64()),
+        ("v", pa.float64()),
+        ("omega", pa.float64()),
+        ("source_file", pa.string()),
+    ]
+)
 
 
 def _write_lake(lake, g):
@@ -206,16 +221,29 @@ def _write_lake(lake, g):
     for day in range(len(days)):
         t0 = dt.datetime(DAY0.year, DAY0.month, DAY0.day, 8, tzinfo=dt.timezone.utc).timestamp() + day * 86400
         us = np.round((t0 + np.arange(SECONDS + 1)) * 1e6).astype(np.int64)
-        tables = [pa.table({
-            "robot_id": [robot] * us.shape[0], "ts": pa.array(us, type=pa.timestamp("us", tz="UTC")),
-            "x": poses[i, :, 0], "y": poses[i, :, 1], "theta": poses[i, :, 2],
-            "v": logged[i, :, 0], "omega": logged[i, :, 1], "source_file": ["fixture"] * us.shape[0]},
-            schema=RAW_SCHEMA)
-            for i, (d, robot, _) in enumerate(robots) if d == day]
+        tables = [
+            pa.table(
+                {
+                    "robot_id": [robot] * us.shape[0],
+                    "ts": pa.array(us, type=pa.timestamp("us", tz="UTC")),
+                    "x": poses[i, :, 0],
+                    "y": poses[i, :, 1],
+                    "theta": poses[i, :, 2],
+                    "v": logged[i, :, 0],
+                    "omega": logged[i, :, 1],
+                    "source_file": ["fixture"] * us.shape[0],
+                },
+                schema=RAW_SCHEMA,
+            )
+            for i, (d, robot, _) in enumerate(robots)
+            if d == day
+        ]
         folder = lake / "poses" / f"date={(DAY0 + dt.timedelta(days=day)).isoformat()}"
         folder.mkdir(parents=True)
-        pq.write_table(pa.concat_tables(tables).sort_by([("robot_id", "ascending"), ("ts", "ascending")]),
-                       folder / "part-0.parquet")
+        pq.write_table(
+            pa.concat_tables(tables).sort_by([("robot_id", "ascending"), ("ts", "ascending")]),
+            folder / "part-0.parquet",
+        )
     return lake
 
 
@@ -262,8 +290,9 @@ def test_calibrated_forecasts_beat_the_raw_unicycle_and_the_newcomer_uses_the_fl
     batch = ds.take("val", np.arange(ds.n_windows("val")), ds.window_s)
     ids = calibration_module.window_robot_ids(ds)
     params = per_robot_model.window_params(batch.window_id, ds.top_n)
-    slots = [(b, r) for b, w in enumerate(batch.window_id.tolist())
-             for r, robot in enumerate(ids[w]) if robot == NEWCOMER]
+    slots = [
+        (b, r) for b, w in enumerate(batch.window_id.tolist()) for r, robot in enumerate(ids[w]) if robot == NEWCOMER
+    ]
     assert slots
     for b, r in slots:
         assert tuple(params[b, r].tolist()) == per_robot_model.calibration.fleet.as_tuple()

@@ -20,7 +20,9 @@ from pincode.bench.pipeline import growth_exponent
 def _run(*args: str) -> subprocess.CompletedProcess:
     """``pincode bench ARGS``; the result carries ``wall_s``, the seconds the command took here."""
     started = time.monotonic()
-    done = subprocess.run([sys.executable, "-m", "pincode", "bench", *args], capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-m", "pincode", "bench", *args], capture_output=True, text=True, timeout=600
+    )
     done.wall_s = time.monotonic() - started
     return done
 
@@ -148,8 +150,18 @@ def test_pipeline_bench_runs_simulate_ingest_and_build(tmp_path):
 def test_pipeline_bench_takes_the_synthetic_source(tmp_path):
     """Pass: ``--source synthetic`` is used and recorded; the rows are those of its files."""
     out = tmp_path / "pipe.json"
-    done = _run("pipeline", "--quick", "--source", "synthetic", "--days", "1", "--json", str(out),
-                "--workdir", str(tmp_path / "work"))
+    done = _run(
+        "pipeline",
+        "--quick",
+        "--source",
+        "synthetic",
+        "--days",
+        "1",
+        "--json",
+        str(out),
+        "--workdir",
+        str(tmp_path / "work"),
+    )
     assert done.returncode == 0, done.stderr
     pipe = json.loads(out.read_text())["pipeline"]
     assert pipe["source"] == "synthetic" and pipe["cases"][0]["source"] == "synthetic"

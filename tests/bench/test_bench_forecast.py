@@ -9,9 +9,31 @@ def test_forecast_bench_writes_a_curve_per_model(tmp_path):
     """Pass: a curve per paper-size model with every batch asked for; throughput is the batch's
     robot-seconds over its median seconds; the peak is the batch of the highest throughput."""
     out = tmp_path / "forecast.json"
-    done = subprocess.run([sys.executable, "-m", "pincode", "bench", "forecast", "--paper", "--robots", "10",
-                           "--horizon", "3", "--batches", "1,2", "--repeats", "1", "--threads", "1", "--json", str(out)],
-                          capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pincode",
+            "bench",
+            "forecast",
+            "--paper",
+            "--robots",
+            "10",
+            "--horizon",
+            "3",
+            "--batches",
+            "1,2",
+            "--repeats",
+            "1",
+            "--threads",
+            "1",
+            "--json",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr
     doc = json.loads(out.read_text())
     assert (doc["robots"], doc["horizon_s"], doc["threads"]) == (10, 3, 1)

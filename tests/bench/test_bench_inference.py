@@ -26,8 +26,9 @@ from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
 
 UNSUPPORTED = "unsupported on this CPU (no amx_bf16/avx512_bf16 flag)"
-TINY = InferenceCase(batch=4, horizon_s=5, repeats=1, peak_n=64, warmup_batch=2, train_s=1.0, ade_batch=4,
-                     latency=False)
+TINY = InferenceCase(
+    batch=4, horizon_s=5, repeats=1, peak_n=64, warmup_batch=2, train_s=1.0, ade_batch=4, latency=False
+)
 
 
 def _small_joint(seed: int = 0, **overrides) -> PINCoDE:
@@ -37,12 +38,16 @@ def _small_joint(seed: int = 0, **overrides) -> PINCoDE:
 
 # --- bf16 support from the CPU flags -----------------------------------------------------------------
 
-@pytest.mark.parametrize(("flags", "native", "found"), [
-    ({"sse2", "avx2", "fma"}, False, ()),  # this project's AMD EPYC
-    ({"avx2", "avx512f", "avx512_vnni"}, False, ()),  # AVX-512 without its bf16 extension
-    ({"avx2", "avx512f", "avx512_bf16"}, True, ("avx512_bf16",)),  # Cooper Lake, Zen 4
-    ({"avx512_bf16", "amx_tile", "amx_bf16"}, True, ("amx_bf16", "avx512_bf16")),  # Sapphire Rapids
-])
+
+@pytest.mark.parametrize(
+    ("flags", "native", "found"),
+    [
+        ({"sse2", "avx2", "fma"}, False, ()),  # this project's AMD EPYC
+        ({"avx2", "avx512f", "avx512_vnni"}, False, ()),  # AVX-512 without its bf16 extension
+        ({"avx2", "avx512f", "avx512_bf16"}, True, ("avx512_bf16",)),  # Cooper Lake, Zen 4
+        ({"avx512_bf16", "amx_tile", "amx_bf16"}, True, ("amx_bf16", "avx512_bf16")),  # Sapphire Rapids
+    ],
+)
 def test_bf16_support_reads_the_flags(flags, native, found):
     """Pass: native exactly when amx_bf16 or avx512_bf16 is a flag; the reason says which (or that none is)."""
     support = machine.bf16_support(frozenset(flags))
@@ -101,6 +106,7 @@ class _Recorder:
             self.forecasts += 1
             self.autocast_forecasts += torch.is_autocast_enabled("cpu")
             return forecast(model, *args, **kwargs)
+
         return watched
 
 
@@ -108,13 +114,19 @@ def test_unsupported_cpu_never_runs_bf16(monkeypatch):
     """Pass: with the flags of an AVX2-only CPU nothing bf16 is timed, probed, run or trained; the JSON's
     ``bf16`` is the reason, the progress says it was skipped, and the fp32 figures are all there."""
     monkeypatch.setattr(machine, "cpu_flags", lambda: frozenset({"avx2", "fma", "avx512f"}))
-    monkeypatch.setattr(inference, "train_briefly", lambda *a, **k: pytest.fail("trained a model for an unmeasured bf16"))
+    monkeypatch.setattr(
+        inference, "train_briefly", lambda *a, **k: pytest.fail("trained a model for an unmeasured bf16")
+    )
     seen = _Recorder(monkeypatch)
     progress = BenchProgress("bench inference", enabled=False)
     result = run_inference_bench(TINY, quick=True, progress=progress)
     assert result["bf16"] == UNSUPPORTED
-    assert result["bf16_support"] == {"native": False, "flags": [], "needs": ["amx_bf16", "avx512_bf16"],
-                                      "reason": UNSUPPORTED}
+    assert result["bf16_support"] == {
+        "native": False,
+        "flags": [],
+        "needs": ["amx_bf16", "avx512_bf16"],
+        "reason": UNSUPPORTED,
+    }
     assert seen.timed and all(not name.startswith("bf16") for name in seen.timed), seen.timed
     assert "fp32 library" in seen.timed and "fp32 torchcde" in seen.timed
     assert seen.peak_dtypes and set(seen.peak_dtypes) == {torch.float32}
@@ -137,7 +149,9 @@ def test_supported_cpu_times_bf16_and_its_ade_change(monkeypatch):
     bf16 = result["bf16"]
     assert isinstance(bf16, dict) and {"median_s", "peak_fraction", "ade_change"} <= set(bf16)
     assert bf16["peak_fraction"] == pytest.approx(bf16["flops_per_s"] / bf16["matmul_peak_flops_per_s"])
-    steps = re.match(r"trained in the bench: profile demo \[model\] \(quick widths\), (\d+) steps in ", bf16["ade_model"])
+    steps = re.match(
+        r"trained in the bench: profile demo \[model\] \(quick widths\), (\d+) steps in ", bf16["ade_model"]
+    )
     assert steps and int(steps.group(1)) >= 3, bf16["ade_model"]
     assert math.isfinite(bf16["ade_fp32_m"]) and bf16["ade_fp32_m"] > 0
     assert bf16["ade_change"] == pytest.approx(abs(bf16["ade_bf16_m"] - bf16["ade_fp32_m"]) / bf16["ade_fp32_m"])
@@ -157,6 +171,7 @@ def test_bf16_ade_change_needs_trained_weights(monkeypatch):
 
 
 # --- the plain torchcde reference ----------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("field_scale", [1.0, 2.0])
 def test_torchcde_reference_is_the_library_forecast(field_scale):
@@ -181,20 +196,26 @@ def test_torchcde_reference_only_for_the_paper_layout():
     per_robot = PINCoDE(ModelConfig(layout="per_robot", ae_hidden=8, field_hidden=8), BENCH_STATS)
     with pytest.raises(ValueError, match="only the joint layout"):
         TorchcdeReference(per_robot)
-    prior = PINCoDE(replace(PAPER_MODEL, ae_hidden=8, field_hidden=8, latent_per_robot=4, ae_skip=True,
-                            joint_unicycle_prior=True), BENCH_STATS)
+    prior = PINCoDE(
+        replace(PAPER_MODEL, ae_hidden=8, field_hidden=8, latent_per_robot=4, ae_skip=True, joint_unicycle_prior=True),
+        BENCH_STATS,
+    )
     with pytest.raises(ValueError, match="joint_unicycle_prior=True"):
         TorchcdeReference(prior)
 
 
 # --- timing and progress ---------------------------------------------------------------------------------
 
+
 def test_timed_runs_take_turns():
     """Pass: a, b, b, a, a, b (turns, the order reversed every other round) with 1-based repeats reported
     after each run; one summary per function, in the order given."""
     calls, reports = [], []
-    out = timed_runs({"a": lambda: calls.append("a"), "b": lambda: calls.append("b")}, 3,
-                     on_run=lambda name, r, n, s: reports.append((name, r, n)))
+    out = timed_runs(
+        {"a": lambda: calls.append("a"), "b": lambda: calls.append("b")},
+        3,
+        on_run=lambda name, r, n, s: reports.append((name, r, n)),
+    )
     assert calls == ["a", "b", "b", "a", "a", "b"]
     assert reports == [("a", 1, 3), ("b", 1, 3), ("b", 2, 3), ("a", 2, 3), ("a", 3, 3), ("b", 3, 3)]
     assert list(out) == ["a", "b"]
@@ -227,11 +248,15 @@ def test_pipeline_and_training_benches_report_each_run(monkeypatch, tmp_path):
     from pincode.bench import pipeline, training
 
     fake_case = {"rows": 10, "total_s": 1.0, "cpu_s": {"ingest": None, "dataset": None}}
-    monkeypatch.setattr(pipeline, "run_case", lambda days, robots, *a, **k: {**fake_case, "days": days, "robots": robots})
+    monkeypatch.setattr(
+        pipeline, "run_case", lambda days, robots, *a, **k: {**fake_case, "days": days, "robots": robots}
+    )
     progress = BenchProgress("bench pipeline", enabled=False)
     pipeline.run_pipeline_bench([1, 2], [3], tmp_path, progress=progress)
-    assert [line.split(":")[0] for line in progress.lines] == ["bench pipeline [1/2] 1 d x 3 robots",
-                                                               "bench pipeline [2/2] 2 d x 3 robots"]
+    assert [line.split(":")[0] for line in progress.lines] == [
+        "bench pipeline [1/2] 1 d x 3 robots",
+        "bench pipeline [2/2] 2 d x 3 robots",
+    ]
     monkeypatch.setattr(training, "windows_per_s", lambda *a, **k: 7.0)
     monkeypatch.setattr(training, "ddp_windows_per_s", lambda *a, **k: 5.0)
     progress = BenchProgress("bench training", enabled=False)
@@ -245,6 +270,7 @@ def test_pipeline_and_training_benches_report_each_run(monkeypatch, tmp_path):
 
 # --- the command, end to end ---------------------------------------------------------------------------
 
+
 def test_inference_command_quick_json_table_and_progress(tmp_path):
     """Pass: the quick run's sizes; the DESIGN §8 keys; per timed forecast 0 < min <= median <= max <
     the command's wall time; throughputs, peak fraction, matmul bound and torchcde ratios are the
@@ -253,8 +279,12 @@ def test_inference_command_quick_json_table_and_progress(tmp_path):
     at the same batch; stderr carries a line per run with step, repeat and ETA, stdout the table."""
     out = tmp_path / "inf.json"
     started = time.monotonic()
-    done = subprocess.run([sys.executable, "-m", "pincode", "bench", "inference", "--quick", "--json", str(out)],
-                          capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-m", "pincode", "bench", "inference", "--quick", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     wall = time.monotonic() - started
     assert done.returncode == 0, done.stderr
     data = json.loads(out.read_text())
@@ -270,12 +300,18 @@ def test_inference_command_quick_json_table_and_progress(tmp_path):
     assert fp32["peak_fraction"] == pytest.approx(fp32["flops_per_s"] / fp32["matmul_peak_flops_per_s"])
     assert 0 < fp32["peak_fraction"] < 1
     assert fp32["matmul_bound_s"] == pytest.approx(inf["flops_per_forward"] / fp32["matmul_peak_flops_per_s"])
-    assert fp32["x_matmul_bound"] == pytest.approx(fp32["median_s"] / fp32["matmul_bound_s"]) and fp32["x_matmul_bound"] > 1
+    assert (
+        fp32["x_matmul_bound"] == pytest.approx(fp32["median_s"] / fp32["matmul_bound_s"])
+        and fp32["x_matmul_bound"] > 1
+    )
     assert fp32["x_torchcde"] == pytest.approx(fp32["median_s"] / fp32["torchcde"]["median_s"])
     assert fp32["x_torchcde_cpu"] == pytest.approx(fp32["cpu_median_s"] / fp32["torchcde"]["cpu_median_s"])
     assert fp32["x_matmul_bound_cpu"] == pytest.approx(fp32["cpu_median_s"] / inf["threads"] / fp32["matmul_bound_s"])
     assert inf["threads"] == data["machine"]["threads"]
-    assert 0 < fp32["solve_median_s"] < fp32["median_s"] and 0 < fp32["torchcde"]["solve_median_s"] < fp32["torchcde"]["median_s"]
+    assert (
+        0 < fp32["solve_median_s"] < fp32["median_s"]
+        and 0 < fp32["torchcde"]["solve_median_s"] < fp32["torchcde"]["median_s"]
+    )
     assert fp32["max_difference_vs_torchcde"]["position_m"] < 1e-4
     for other in fp32.get("other_solvers", {}).values():
         assert other["max_difference_vs_torchcde"]["position_m"] < 1e-4
@@ -294,8 +330,12 @@ def test_inference_command_quick_json_table_and_progress(tmp_path):
         assert re.search(r"^\s+bf16\s+not run: no native bf16", done.stdout, re.M)
         assert f"bf16: {UNSUPPORTED}" in done.stdout
     assert "robot-s/s" in done.stdout and "champion per_robot" in done.stdout and "plain torchcde" in done.stdout
-    runs = re.findall(r"^bench inference \[(\d+)/(\d+)\] (fp32 library|fp32 torchcde|champion per_robot fp32): "
-                      r"repeat 1/1 .* \| .* elapsed, (ETA \S+|done)$", done.stderr, re.M)
+    runs = re.findall(
+        r"^bench inference \[(\d+)/(\d+)\] (fp32 library|fp32 torchcde|champion per_robot fp32): "
+        r"repeat 1/1 .* \| .* elapsed, (ETA \S+|done)$",
+        done.stderr,
+        re.M,
+    )
     assert {name for _, _, name, _ in runs} == {"fp32 library", "fp32 torchcde", "champion per_robot fp32"}, done.stderr
     assert all(int(i) <= int(n) for i, n, _, _ in runs)
     assert done.stderr.rstrip().endswith("elapsed, done")

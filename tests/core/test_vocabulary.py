@@ -68,11 +68,16 @@ def test_norm_stats_round_trip_defaults_and_coercion():
         NormStats.from_dict({"x_mean": 1.0})
 
 
-@pytest.mark.parametrize("field,value,match", [("pos_std", 0.0, "pos_std must be > 0"),
-                                               ("v_std", -1.0, "v_std must be > 0"),
-                                               ("x_mean", float("nan"), "x_mean must be a finite number"),
-                                               ("y_mean", "3", "y_mean must be a finite number"),
-                                               ("omega_std", True, "omega_std must be a finite number")])
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("pos_std", 0.0, "pos_std must be > 0"),
+        ("v_std", -1.0, "v_std must be > 0"),
+        ("x_mean", float("nan"), "x_mean must be a finite number"),
+        ("y_mean", "3", "y_mean must be a finite number"),
+        ("omega_std", True, "omega_std must be a finite number"),
+    ],
+)
 def test_norm_stats_refuses_bad_values_naming_the_field(field, value, match):
     with pytest.raises(DataError, match=match):
         NormStats(**{field: value})

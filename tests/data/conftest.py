@@ -10,11 +10,18 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-RAW_SCHEMA = pa.schema([
-    ("robot_id", pa.string()), ("ts", pa.timestamp("us", tz="UTC")),
-    ("x", pa.float64()), ("y", pa.float64()), ("theta", pa.float64()),
-    ("v", pa.float64()), ("omega", pa.float64()), ("source_file", pa.string()),
-])
+RAW_SCHEMA = pa.schema(
+    [
+        ("robot_id", pa.string()),
+        ("ts", pa.timestamp("us", tz="UTC")),
+        ("x", pa.float64()),
+        ("y", pa.float64()),
+        ("theta", pa.float64()),
+        ("v", pa.float64()),
+        ("omega", pa.float64()),
+        ("source_file", pa.string()),
+    ]
+)
 
 DAY0 = dt.date(2025, 1, 6)
 """First day of the fixture lakes (a Monday)."""
@@ -35,14 +42,23 @@ def write_raw_lake(lake: Path, records: dict[str, dict[str, np.ndarray]]) -> Pat
         n = t.shape[0]
         v = rec.get("v")
         omega = rec.get("omega")
-        rows.append(pa.table({
-            "robot_id": [robot] * n,
-            "ts": pa.array(us, type=pa.timestamp("us", tz="UTC")),
-            "x": np.asarray(rec["x"], float), "y": np.asarray(rec["y"], float), "theta": np.asarray(rec["theta"], float),
-            "v": pa.array(None if v is None else np.asarray(v, float), type=pa.float64()) if v is not None else pa.nulls(n, pa.float64()),
-            "omega": pa.array(np.asarray(omega, float)) if omega is not None else pa.nulls(n, pa.float64()),
-            "source_file": ["fixture"] * n,
-        }, schema=RAW_SCHEMA))
+        rows.append(
+            pa.table(
+                {
+                    "robot_id": [robot] * n,
+                    "ts": pa.array(us, type=pa.timestamp("us", tz="UTC")),
+                    "x": np.asarray(rec["x"], float),
+                    "y": np.asarray(rec["y"], float),
+                    "theta": np.asarray(rec["theta"], float),
+                    "v": pa.array(None if v is None else np.asarray(v, float), type=pa.float64())
+                    if v is not None
+                    else pa.nulls(n, pa.float64()),
+                    "omega": pa.array(np.asarray(omega, float)) if omega is not None else pa.nulls(n, pa.float64()),
+                    "source_file": ["fixture"] * n,
+                },
+                schema=RAW_SCHEMA,
+            )
+        )
     table = pa.concat_tables(rows).sort_by([("robot_id", "ascending"), ("ts", "ascending")])
     days = np.floor(pa.compute.cast(table["ts"], pa.int64()).to_numpy() / 86_400e6).astype(np.int64)
     for d in np.unique(days):
@@ -56,8 +72,10 @@ def write_raw_lake(lake: Path, records: dict[str, dict[str, np.ndarray]]) -> Pat
 @pytest.fixture
 def raw_lake(tmp_path):
     """A function writing records into a fresh lake under tmp_path; returns the lake root."""
+
     def make(records, name="lake"):
         return write_raw_lake(tmp_path / name, records)
+
     return make
 
 
@@ -108,8 +126,10 @@ def lake_1hz_rows(lake: Path):
     from pincode.lake.duck import connect
 
     con = connect()
-    rows = con.execute(f"select robot_id, segment_id, epoch_us(ts) // 1000000 as t, x, y, theta, v, omega "
-                       f"from read_parquet('{lake}/poses_1hz/date=*/part-*.parquet')").df()
+    rows = con.execute(
+        f"select robot_id, segment_id, epoch_us(ts) // 1000000 as t, x, y, theta, v, omega "
+        f"from read_parquet('{lake}/poses_1hz/date=*/part-*.parquet')"
+    ).df()
     con.close()
     return rows.set_index(["robot_id", "t"]).sort_index()
 

@@ -27,8 +27,14 @@ def built(two_day_lake, tmp_path):
 
 def test_layout_manifest_and_second_build_is_a_noop(built, two_day_lake, tmp_path):
     names = sorted(p.name for p in built.path.iterdir())
-    assert names == ["calibration.json", "index.parquet", "manifest.json", "series.npy", "windows_train.npy",
-                     "windows_val.npy"]
+    assert names == [
+        "calibration.json",
+        "index.parquet",
+        "manifest.json",
+        "series.npy",
+        "windows_train.npy",
+        "windows_val.npy",
+    ]
     manifest = json.loads((built.path / "manifest.json").read_text())
     assert manifest["id"] == built.id and built.built
     assert built.windows == {"train": 127, "val": 127}
@@ -60,7 +66,7 @@ def test_window_tensors_equal_the_1hz_rows_of_the_indexed_robots(built, two_day_
             assert row["split"] == split
             start = int(row["start_ts"].timestamp())
             for slot, robot in enumerate(row["robot_ids"]):
-                want = lookup.loc[robot].loc[start:start + W][["x", "y", "theta", "v", "omega"]].to_numpy()
+                want = lookup.loc[robot].loc[start : start + W][["x", "y", "theta", "v", "omega"]].to_numpy()
                 got = torch.cat([batch.poses[0, slot], batch.controls[0, slot]], dim=-1).numpy()
                 assert got.shape == (W + 1, 5)
                 assert np.allclose(got, want, atol=1e-4)
@@ -130,15 +136,43 @@ def test_torch_dataset_and_dataloader_give_window_batches(built):
 
 def test_cli_build_prints_summary_and_errors_cleanly(two_day_lake, tmp_path, capsys):
     out = tmp_path / "cli"
-    main(["dataset", "build", "--lake", str(two_day_lake), "--out", str(out), "--top-n", "2", "--quiet",
-          "--test-fraction", "0", "--json", str(tmp_path / "s.json")])
+    main(
+        [
+            "dataset",
+            "build",
+            "--lake",
+            str(two_day_lake),
+            "--out",
+            str(out),
+            "--top-n",
+            "2",
+            "--quiet",
+            "--test-fraction",
+            "0",
+            "--json",
+            str(tmp_path / "s.json"),
+        ]
+    )
     text = capsys.readouterr().out
     assert "windows: train 127, val 127" in text
     summary = json.loads((tmp_path / "s.json").read_text())
     assert summary["windows"] == {"train": 127, "val": 127} and summary["bytes"] > 0
     with pytest.raises(SystemExit) as exit_info:
-        main(["dataset", "build", "--lake", str(two_day_lake), "--out", str(out), "--top-n", "9", "--quiet",
-              "--test-fraction", "0"])
+        main(
+            [
+                "dataset",
+                "build",
+                "--lake",
+                str(two_day_lake),
+                "--out",
+                str(out),
+                "--top-n",
+                "9",
+                "--quiet",
+                "--test-fraction",
+                "0",
+            ]
+        )
     assert exit_info.value.code == 2
     assert "error: top_n = 9" in capsys.readouterr().err
     main(["dataset", "verify", "--lake", str(two_day_lake), "--dataset", str(out / summary["id"])])
@@ -151,8 +185,7 @@ def test_a_changed_lake_day_gives_a_new_dataset_id(two_day_lake, built, tmp_path
 
     part = next((two_day_lake / "poses" / f"date={DAY0.isoformat()}").glob("part-*.parquet"))
     table = pq.read_table(part)
-    shifted = table.set_column(table.schema.get_field_index("x"), "x",
-                               pa.compute.add(table["x"], pa.scalar(1.5)))
+    shifted = table.set_column(table.schema.get_field_index("x"), "x", pa.compute.add(table["x"], pa.scalar(1.5)))
     pq.write_table(shifted, part)
     again = build_dataset(two_day_lake, tmp_path / "ds", DatasetConfig(top_n=2))
     assert again.built and again.id != built.id

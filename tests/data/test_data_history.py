@@ -74,8 +74,14 @@ def test_history_calibration_sweep_runs_on_a_dataset_and_a_huge_prior_is_the_fle
     _, hist = pair
     rows = sweep(str(hist.path), split="val", stride=4, histories=(10, H), priors=(1e12, 1.0))
     cases = [(r["case"], r.get("history_s"), r.get("prior_steps")) for r in rows]
-    assert cases == [("unicycle", None, None), ("fleet calibration", None, None), ("online calibration", 10, 1e12),
-                     ("online calibration", 10, 1.0), ("online calibration", H, 1e12), ("online calibration", H, 1.0)]
+    assert cases == [
+        ("unicycle", None, None),
+        ("fleet calibration", None, None),
+        ("online calibration", 10, 1e12),
+        ("online calibration", 10, 1.0),
+        ("online calibration", H, 1e12),
+        ("online calibration", H, 1.0),
+    ]
     fleet = rows[1]
     for r in rows[2::2]:  # an overwhelming prior leaves the fleet's calibration
         assert r["ade60_m"] == pytest.approx(fleet["ade60_m"], rel=1e-6)

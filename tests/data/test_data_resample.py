@@ -31,14 +31,15 @@ def line(t, speed=1.0, heading=0.0, logged=True):
 
 def test_30s_and_2h_gaps_split_segments_and_are_never_interpolated(raw_lake):
     base = epoch_s(DAY0, 3600)
-    t = np.concatenate([base + np.arange(0, 300.0) + 0.4, base + np.arange(330, 700.0) + 0.4,
-                        base + np.arange(7900, 8300.0) + 0.4])
+    t = np.concatenate(
+        [base + np.arange(0, 300.0) + 0.4, base + np.arange(330, 700.0) + 0.4, base + np.arange(7900, 8300.0) + 0.4]
+    )
     lake = raw_lake({"r1": line(t)})
     summary = resample_lake(lake, DatasetConfig())
     df = read_1hz(lake)
     assert summary.segments == 3 and df["segment_id"].nunique() == 3
     secs = df["ts"].astype("int64").to_numpy() // 1_000_000 - int(base)
-    for a, b in [(300, 330), (700, 7900)]:           # no sample strictly inside a gap
+    for a, b in [(300, 330), (700, 7900)]:  # no sample strictly inside a gap
         assert not np.any((secs > a) & (secs < b))
     for seg, group in df.groupby("segment_id"):
         s = group["ts"].astype("int64").to_numpy() // 1_000_000
@@ -62,7 +63,7 @@ def test_segment_crossing_midnight_is_continuous_with_one_id(raw_lake):
     assert secs[len(d0)] - secs[len(d0) - 1] == 1 and secs[len(d0)] % 86400 == 0
     truth_a = 0.02 * (secs - t[0])
     truth = np.column_stack([20 * np.cos(truth_a), 20 * np.sin(truth_a)])
-    assert np.abs(both - truth).max() < 1e-4             # no seam at midnight
+    assert np.abs(both - truth).max() < 1e-4  # no seam at midnight
     assert d0["derived_controls"].all()
     assert np.abs(np.concatenate([d0["v"], d1["v"]])[2:-2] - 0.4).max() < 1e-3
 
@@ -70,11 +71,13 @@ def test_segment_crossing_midnight_is_continuous_with_one_id(raw_lake):
 def test_bad_input_is_counted_not_fatal(raw_lake):
     base = epoch_s(DAY0, 1000)
     dup = np.concatenate([np.arange(0, 50.0), [49.0, 49.0], np.arange(50, 100.0)]) + base
-    lake = raw_lake({
-        "dup": line(np.sort(dup)),
-        "single": line([base + 5.5]),
-        "short": line(base + np.array([0.0, 0.5])),         # two records, no whole second strictly... one sample
-    })
+    lake = raw_lake(
+        {
+            "dup": line(np.sort(dup)),
+            "single": line([base + 5.5]),
+            "short": line(base + np.array([0.0, 0.5])),  # two records, no whole second strictly... one sample
+        }
+    )
     summary = resample_lake(lake, DatasetConfig())
     assert summary.skipped["duplicate_timestamps"] == 2
     assert summary.skipped["single_record_segments"] == 1
@@ -86,13 +89,18 @@ def test_bad_input_is_counted_not_fatal(raw_lake):
 
 def pd_second():
     import pandas as pd
+
     return pd.Timedelta(seconds=1)
 
 
 def test_logged_controls_are_splined_and_absent_ones_derived(raw_lake):
     base = epoch_s(DAY0, 500)
-    lake = raw_lake({"logged": line(base + np.arange(0, 100.0) + 0.25, speed=2.0),
-                     "bare": line(base + np.arange(0, 100.0) + 0.75, speed=2.0, logged=False)})
+    lake = raw_lake(
+        {
+            "logged": line(base + np.arange(0, 100.0) + 0.25, speed=2.0),
+            "bare": line(base + np.arange(0, 100.0) + 0.75, speed=2.0, logged=False),
+        }
+    )
     resample_lake(lake, DatasetConfig())
     df = read_1hz(lake)
     logged, bare = df[df.robot_id == "logged"], df[df.robot_id == "bare"]
@@ -124,21 +132,33 @@ def test_empty_lake_and_empty_range_are_clear_errors(raw_lake, tmp_path):
 
 
 def good_1hz():
-    return pa.table({
-        "robot_id": ["a", "a", "b"], "ts": pa.array([0, 1_000_000, 0], pa.timestamp("us", tz="UTC")),
-        "x": [0.0, 1.0, 2.0], "y": [0.0, 1.0, 2.0], "theta": [np.pi, 0.0, -1.0], "v": [0.0, 0.0, 0.0],
-        "omega": [0.0, 0.0, 0.0], "segment_id": pa.array([0, 0, 0], pa.int64()),
-        "derived_controls": [False, False, True]}, schema=SCHEMA)
+    return pa.table(
+        {
+            "robot_id": ["a", "a", "b"],
+            "ts": pa.array([0, 1_000_000, 0], pa.timestamp("us", tz="UTC")),
+            "x": [0.0, 1.0, 2.0],
+            "y": [0.0, 1.0, 2.0],
+            "theta": [np.pi, 0.0, -1.0],
+            "v": [0.0, 0.0, 0.0],
+            "omega": [0.0, 0.0, 0.0],
+            "segment_id": pa.array([0, 0, 0], pa.int64()),
+            "derived_controls": [False, False, True],
+        },
+        schema=SCHEMA,
+    )
 
 
-@pytest.mark.parametrize("column, values", [
-    ("ts", pa.array([0, 1_500_000, 0], pa.timestamp("us", tz="UTC"))),   # not a whole second
-    ("x", pa.array([0.0, float("nan"), 1.0])),                            # NaN
-    ("v", pa.array([0.0, float("inf"), 1.0])),                            # inf
-    ("theta", pa.array([0.0, 4.0, 1.0])),                                 # not wrapped
-    ("robot_id", pa.array(["b", "a", "a"])),                              # not sorted
-    ("ts", pa.array([0, 0, 0], pa.timestamp("us", tz="UTC"))),            # duplicate key
-])
+@pytest.mark.parametrize(
+    "column, values",
+    [
+        ("ts", pa.array([0, 1_500_000, 0], pa.timestamp("us", tz="UTC"))),  # not a whole second
+        ("x", pa.array([0.0, float("nan"), 1.0])),  # NaN
+        ("v", pa.array([0.0, float("inf"), 1.0])),  # inf
+        ("theta", pa.array([0.0, 4.0, 1.0])),  # not wrapped
+        ("robot_id", pa.array(["b", "a", "a"])),  # not sorted
+        ("ts", pa.array([0, 0, 0], pa.timestamp("us", tz="UTC"))),  # duplicate key
+    ],
+)
 def test_poses_1hz_schema_rejects_each_broken_rule(column, values):
     Poses1Hz.validate(good_1hz())
     table = good_1hz()
@@ -150,9 +170,9 @@ def test_poses_1hz_schema_rejects_each_broken_rule(column, values):
 def test_corrupt_fix_is_dropped_and_a_teleport_splits_the_segment(raw_lake):
     base = epoch_s(DAY0, 2000)
     rec = line(base + np.arange(0, 200.0) + 0.3, speed=1.0)
-    rec["x"][50] = 1.0e6                                # a corrupt row that got past ingest
-    rec["x"][120:] += 60.0                              # relocalised 60 m away, for good
-    rec["v"][80:90] = np.nan                            # ten records without odometry
+    rec["x"][50] = 1.0e6  # a corrupt row that got past ingest
+    rec["x"][120:] += 60.0  # relocalised 60 m away, for good
+    rec["v"][80:90] = np.nan  # ten records without odometry
     lake = raw_lake({"r1": rec})
     summary = resample_lake(lake, DatasetConfig())
     assert summary.skipped["outlier_rows"] == 1 and summary.skipped["jump_splits"] == 1
@@ -171,6 +191,7 @@ def test_a_killed_run_leaves_no_visible_partition_and_its_staging_is_cleared(raw
     stale.mkdir(parents=True)
     (stale / "part-0.parquet").write_bytes(b"half-written")
     from pincode.lake.views import open_lake
+
     con = open_lake(lake)
     assert con.sql("select count(*) from poses_1hz").fetchall() == [(0,)], "readers skip staging folders"
     con.close()

@@ -28,7 +28,7 @@ def test_circle_resampled_within_tolerance_of_analytic_pose():
     truth, truth_controls = circle(res.t.astype(float))
     assert np.abs(res.series[:, :2] - truth[:, :2]).max() < 1e-4
     assert np.abs(wrap_angle(res.series[:, 2] - truth[:, 2])).max() < 1e-5
-    assert np.abs(res.series[:, 3:] - truth_controls).max() < 1e-9   # logged constants stay constant
+    assert np.abs(res.series[:, 3:] - truth_controls).max() < 1e-9  # logged constants stay constant
     assert not res.derived.any()
 
 
@@ -37,7 +37,7 @@ def test_derived_controls_of_known_trajectory_match_truth():
     pose, controls = circle(t, radius=6.0, rate=-0.12)
     res = resample_segment(t, pose, None)
     assert res.derived.all()
-    inner = slice(3, -3)          # the not-a-knot ends are less exact
+    inner = slice(3, -3)  # the not-a-knot ends are less exact
     # heading a + pi/2 while the angle decreases: the robot reverses round the circle, v = R * rate < 0
     assert np.abs(res.series[inner, 3] - 6.0 * -0.12).max() < 2e-3
     assert np.abs(res.series[inner, 4] - -0.12).max() < 2e-3
@@ -54,14 +54,14 @@ def test_derived_speed_is_signed_along_heading_for_a_reversing_robot():
 
 def test_heading_crossing_pi_many_times_has_no_2pi_spikes():
     t = irregular_times(300, seed=3)
-    rate = 2.0                                # rad/s: crosses +-pi every ~3 s, ~95 times
+    rate = 2.0  # rad/s: crosses +-pi every ~3 s, ~95 times
     pose = np.column_stack([np.zeros_like(t), np.zeros_like(t), wrap_angle(rate * t)])
     res = resample_segment(t, pose, None)
     theta = res.series[:, 2]
     assert np.all(theta > -np.pi) and np.all(theta <= np.pi)
     step = wrap_angle(np.diff(theta))
-    assert np.abs(step - rate).max() < 1e-3                   # every second turns by 2 rad, never 2 - 2pi
-    assert np.abs(res.series[3:-3, 4] - rate).max() < 1e-3     # omega from the unwrapped spline
+    assert np.abs(step - rate).max() < 1e-3  # every second turns by 2 rad, never 2 - 2pi
+    assert np.abs(res.series[3:-3, 4] - rate).max() < 1e-3  # omega from the unwrapped spline
     crossings = np.sum(np.abs(np.diff(theta)) > np.pi)
     assert crossings > 90
 
@@ -103,10 +103,10 @@ def test_near_duplicates_are_dropped():
 def test_a_position_spike_is_found_and_a_persistent_jump_is_not_a_spike():
     t = np.arange(10.0)
     xy = np.column_stack([0.5 * t, np.zeros(10)])
-    xy[4, 0] = 1.0e6                                    # a corrupt fix
+    xy[4, 0] = 1.0e6  # a corrupt fix
     assert np.flatnonzero(spikes(t, xy, 5.0)).tolist() == [4]
     moved = np.column_stack([0.5 * t, np.zeros(10)])
-    moved[6:, 0] += 40.0                                # relocalised 40 m away and stays there
+    moved[6:, 0] += 40.0  # relocalised 40 m away and stays there
     assert not spikes(t, moved, 5.0).any()
     assert np.flatnonzero(step_speed(t, moved) > 5.0).tolist() == [5]
     assert segment_bounds(t, 5.0, breaks=step_speed(t, moved) > 5.0).tolist() == [[0, 6], [6, 10]]
@@ -116,10 +116,10 @@ def test_missing_logged_controls_are_derived_only_where_missing():
     t = irregular_times(120, seed=5)
     pose, controls = circle(t)
     controls = controls.copy()
-    controls[40:60] = np.nan                            # ~20 s of null odometry
+    controls[40:60] = np.nan  # ~20 s of null odometry
     res = resample_segment(t, pose, controls)
     g = res.t.astype(float)
     hole = (g > t[39]) & (g < t[60])
     assert res.derived[hole].all() and not res.derived[~hole].any()
     _, truth = circle(g)
-    assert np.abs(res.series[:, 3:] - truth).max() < 1e-3      # derived values agree with the logged ones
+    assert np.abs(res.series[:, 3:] - truth).max() < 1e-3  # derived values agree with the logged ones

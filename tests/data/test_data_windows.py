@@ -26,9 +26,13 @@ def starts(index):
 
 def test_window_count_per_complete_segment_and_no_window_spans_a_gap(raw_lake, tmp_path):
     t0 = epoch_s(DAY0, 7200)
-    t = np.concatenate([t0 + np.arange(0, 1001.0),            # segment D = 1000 s
-                        t0 + np.arange(1030, 1270.0),         # 30 s gap, then D = 239 s (< window)
-                        t0 + np.arange(8470, 9071.0)])        # 2 h gap, then D = 600 s
+    t = np.concatenate(
+        [
+            t0 + np.arange(0, 1001.0),  # segment D = 1000 s
+            t0 + np.arange(1030, 1270.0),  # 30 s gap, then D = 239 s (< window)
+            t0 + np.arange(8470, 9071.0),
+        ]
+    )  # 2 h gap, then D = 600 s
     lake = raw_lake({"r": straight(t, lambda r: np.full_like(r, 0.7))})
     info = build_dataset(lake, tmp_path / "ds", DatasetConfig(top_n=1, train_fraction=1.0))
     expected = (1000 - W) // 10 + 1 + 0 + (600 - W) // 10 + 1
@@ -51,15 +55,19 @@ def test_top_n_order_matches_hand_computation(raw_lake, tmp_path):
         if 360 < r < 1000 - W:
             assert dist[0] == pytest.approx(240.0) and dist[1] == pytest.approx(120.0)
     # starts at +1270 .. +1500 s: robots still log there, but no segment lasts the whole window
-    assert info.skipped == {"crosses_split": 0, "ends_outside_range": 0, "no_eligible_robot": 24,
-                            "fewer_than_n_eligible": 0}
+    assert info.skipped == {
+        "crosses_split": 0,
+        "ends_outside_range": 0,
+        "no_eligible_robot": 24,
+        "fewer_than_n_eligible": 0,
+    }
 
 
 def test_fewer_than_n_eligible_are_skipped_and_counted(raw_lake, tmp_path):
     t0 = epoch_s(DAY0, 3600)
     lake = raw_lake(movers(t0))
     info = build_dataset(lake, tmp_path / "ds", DatasetConfig(top_n=4, train_fraction=1.0))
-    assert info.windows == {"train": 37}                       # d is eligible for r = 0 .. 360
+    assert info.windows == {"train": 37}  # d is eligible for r = 0 .. 360
     assert info.skipped["fewer_than_n_eligible"] == 127 - 37
     with pytest.raises(DataError, match="only 4 robot"):
         build_dataset(lake, tmp_path / "ds", DatasetConfig(top_n=5, train_fraction=1.0))
@@ -68,8 +76,9 @@ def test_fewer_than_n_eligible_are_skipped_and_counted(raw_lake, tmp_path):
 @pytest.fixture
 def three_days(raw_lake):
     """Two robots logging 23:50 - 00:10 across both midnights of days 0 -> 1 -> 2 (three days)."""
-    t = np.concatenate([epoch_s(DAY0, 86400 - 600) + np.arange(0, 1200.0),
-                        epoch_s(DAY0, 2 * 86400 - 600) + np.arange(0, 1200.0)])
+    t = np.concatenate(
+        [epoch_s(DAY0, 86400 - 600) + np.arange(0, 1200.0), epoch_s(DAY0, 2 * 86400 - 600) + np.arange(0, 1200.0)]
+    )
     a = straight(t, lambda r: 0.5 + 0.4 * np.sin(r / 30.0))
     b = straight(t + 0.5, lambda r: 0.5 + 0.4 * np.cos(r / 20.0), heading=2.0)
     return raw_lake({"a": a, "b": b})
@@ -79,7 +88,7 @@ def test_train_and_val_share_no_day_and_no_second(three_days, tmp_path):
     info = build_dataset(three_days, tmp_path / "ds", DatasetConfig(top_n=2))
     index = index_of(info)
     s = starts(index)
-    day = lambda x: (x // 86400)
+    day = lambda x: x // 86400
     train, val = index["split"] == "train", index["split"] == "val"
     assert train.any() and val.any()
     train_days = set(day(s[train])) | set(day(s[train] + W))
@@ -91,6 +100,7 @@ def test_train_and_val_share_no_day_and_no_second(three_days, tmp_path):
     assert info.skipped["crosses_split"] == W // 10
     manifest = info.path / "manifest.json"
     import json
+
     splits = json.loads(manifest.read_text())["splits"]
     assert splits["train"]["days"] == [DAY0.isoformat(), (DAY0 + dt.timedelta(days=1)).isoformat()]
     assert splits["val"]["days"] == [(DAY0 + dt.timedelta(days=2)).isoformat()]
@@ -214,6 +224,7 @@ def test_a_test_day_never_reaches_training_or_selection(three_days, tmp_path):
     assert (s[index["split"] == "test"] >= test_day0).all()
     # the series rows of the test split are disjoint from the rows the other splits read
     ds = open_dataset(info.path)
-    rows = {name: set((np.asarray(ds.offsets(name))[:, :, None] + np.arange(W + 1)).ravel().tolist())
-            for name in ds.splits}
+    rows = {
+        name: set((np.asarray(ds.offsets(name))[:, :, None] + np.arange(W + 1)).ravel().tolist()) for name in ds.splits
+    }
     assert not (rows["test"] & rows["train"]) and not (rows["test"] & rows["val"])

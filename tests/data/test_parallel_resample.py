@@ -50,14 +50,19 @@ def _join(*parts: dict) -> dict:
 def _records() -> dict:
     d = [epoch_s(day) for day in DAYS]
     return {
-        "a": _drive(d[1] - 600, d[1] + 600, 1.0, 1),                         # 23:50 -> 00:10: carried id
-        "b": _drive(d[1] - 3600, d[2] + 3600, 3.0, 2),                       # 23:00 -> 01:00 two days on
-        "c": _join(_drive(d[1] + 3600, d[1] + 3900, 1.0, 3),                 # gaps of 30 s and 2 h
-                   _drive(d[1] + 3930, d[1] + 4300, 1.0, 4), _drive(d[1] + 11500, d[1] + 11900, 1.0, 5),
-                   _drive(d[3] - 30, d[3] + 120, 1.0, 6)),                   # starts inside the pad
-        "d": _join(_drive(d[2] - 900, d[2] - 2, 1.0, 7),                     # ends 2 s before midnight,
-                   _drive(d[2] + 30, d[2] + 700, 1.0, 8)),                   # a new segment after it
-        "e": _drive(d[3] + 5000, d[3] + 5600, 1.0, 9, logged=False),         # derived controls
+        "a": _drive(d[1] - 600, d[1] + 600, 1.0, 1),  # 23:50 -> 00:10: carried id
+        "b": _drive(d[1] - 3600, d[2] + 3600, 3.0, 2),  # 23:00 -> 01:00 two days on
+        "c": _join(
+            _drive(d[1] + 3600, d[1] + 3900, 1.0, 3),  # gaps of 30 s and 2 h
+            _drive(d[1] + 3930, d[1] + 4300, 1.0, 4),
+            _drive(d[1] + 11500, d[1] + 11900, 1.0, 5),
+            _drive(d[3] - 30, d[3] + 120, 1.0, 6),
+        ),  # starts inside the pad
+        "d": _join(
+            _drive(d[2] - 900, d[2] - 2, 1.0, 7),  # ends 2 s before midnight,
+            _drive(d[2] + 30, d[2] + 700, 1.0, 8),
+        ),  # a new segment after it
+        "e": _drive(d[3] + 5000, d[3] + 5600, 1.0, 9, logged=False),  # derived controls
     }
 
 
@@ -83,8 +88,10 @@ def chunks_of_two(monkeypatch):
 
 def _in_workers_only(monkeypatch):
     """Make resampling a chunk in this process fail: the parallel run must leave it to its workers."""
+
     def refuse(*args, **kwargs):
         raise AssertionError("a chunk was resampled in the parent process")
+
     monkeypatch.setattr(resample, "resample_chunk", refuse)
 
 
@@ -95,8 +102,8 @@ def test_two_workers_publish_the_serial_bytes_and_dataset(raw_lake, chunks_of_tw
     expected = _published(lake)
     ids = {day: pq.read_table(lake / "poses_1hz" / f"date={day}" / "part-0.parquet").to_pandas() for day in DAYS}
     last_a = ids[DAYS[0]].query("robot_id == 'a'")["segment_id"].iloc[-1]
-    assert set(ids[DAYS[1]].query("robot_id == 'a'")["segment_id"]) == {last_a}       # the fixture carries ...
-    assert last_a < epoch_s(DAYS[1]) - 120                                            # ... from outside the pad
+    assert set(ids[DAYS[1]].query("robot_id == 'a'")["segment_id"]) == {last_a}  # the fixture carries ...
+    assert last_a < epoch_s(DAYS[1]) - 120  # ... from outside the pad
     assert {int(ids[day].query("robot_id == 'b'")["segment_id"].nunique()) for day in DAYS[:3]} == {1}
     assert len({int(ids[day].query("robot_id == 'b'")["segment_id"].iloc[0]) for day in DAYS[:3]}) == 1
     assert ids[DAYS[2]].query("robot_id == 'd'")["segment_id"].iloc[0] > epoch_s(DAYS[2])  # not carried
@@ -105,18 +112,20 @@ def test_two_workers_publish_the_serial_bytes_and_dataset(raw_lake, chunks_of_tw
     _in_workers_only(monkeypatch)
     progress = Progress("dataset build", enabled=False)
     parallel = build_dataset(lake, tmp_path / "parallel", DatasetConfig(**config, workers=2), progress=progress)
-    assert multiprocessing.active_children() == []                                   # the pool is gone
-    assert _published(lake) == expected                                              # Parquet bytes, sidecars
-    summaries = [{k: v for k, v in json.loads((info.path / "manifest.json").read_text())["resample"].items()
-                  if k != "seconds"} for info in (serial, parallel)]
+    assert multiprocessing.active_children() == []  # the pool is gone
+    assert _published(lake) == expected  # Parquet bytes, sidecars
+    summaries = [
+        {k: v for k, v in json.loads((info.path / "manifest.json").read_text())["resample"].items() if k != "seconds"}
+        for info in (serial, parallel)
+    ]
     assert summaries[1] == summaries[0] and summaries[0]["days_written"] == 4
-    assert progress.done == progress.total == 4 + 4                                  # resample days, then windows
+    assert progress.done == progress.total == 4 + 4  # resample days, then windows
     assert parallel.built and serial.built and serial.windows["train"] > 0
     assert parallel.id == serial.id
     for name in ("series.npy", "windows_train.npy", "index.parquet"):
         assert (parallel.path / name).read_bytes() == (serial.path / name).read_bytes(), name
 
-    again = resample_lake(lake, DatasetConfig(workers=2))                            # unchanged days skip
+    again = resample_lake(lake, DatasetConfig(workers=2))  # unchanged days skip
     assert (again.days_written, again.days_unchanged) == (0, 4) and _published(lake) == expected
 
 
@@ -134,25 +143,26 @@ def test_a_rerun_skips_and_rewrites_the_days_the_serial_run_does(raw_lake, chunk
         original = pq.read_table(lake / "poses" / f"date={DAYS[0]}" / "part-0.parquet")
         first = resample_lake(lake, DatasetConfig())
         moved = original.to_pandas()
-        late = moved["ts"] >= moved["ts"].max() - np.timedelta64(60, "s")        # day 0's last minute
+        late = moved["ts"] >= moved["ts"].max() - np.timedelta64(60, "s")  # day 0's last minute
         moved.loc[late, "x"] += 0.5
         _rewrite_raw(lake, DAYS[0], pa.Table.from_pandas(moved, schema=original.schema, preserve_index=False))
         partial = resample_lake(lake, DatasetConfig(start=str(DAYS[0]), end=str(DAYS[1])))
-        _rewrite_raw(lake, DAYS[0], original)                                    # same rows, a new file
+        _rewrite_raw(lake, DAYS[0], original)  # same rows, a new file
         final = resample_lake(lake, DatasetConfig(workers=workers))
         steps[name] = [_summary(s) for s in (first, partial, final)], lake
     (serial, serial_lake), (parallel, parallel_lake) = steps["serial"], steps["parallel"]
     assert [(s["days_written"], s["days_unchanged"]) for s in serial] == [(4, 0), (2, 0), (2, 2)]
     assert parallel[2] == serial[2]
 
-    def without_fingerprints(lake):   # the raw files' times differ between the two lakes
+    def without_fingerprints(lake):  # the raw files' times differ between the two lakes
         return {k: ({**v, "fingerprint": None} if isinstance(v, dict) else v) for k, v in _published(lake).items()}
+
     assert without_fingerprints(parallel_lake) == without_fingerprints(serial_lake)
 
 
 def test_a_chunk_that_breaks_the_schema_fails_as_in_the_serial_run(raw_lake, chunks_of_two):
     records = _records()
-    records["e"]["x"] = records["e"]["x"] + 5e7                  # day 3: x beyond the schema's range
+    records["e"]["x"] = records["e"]["x"] + 5e7  # day 3: x beyond the schema's range
     outcomes = {}
     for name, workers in (("serial", 1), ("parallel", 2)):
         lake = raw_lake(records, name=name)
@@ -160,7 +170,7 @@ def test_a_chunk_that_breaks_the_schema_fails_as_in_the_serial_run(raw_lake, chu
             resample_lake(lake, DatasetConfig(workers=workers))
         outcomes[name] = str(info.value), sorted(p.name for p in (lake / "poses_1hz").iterdir())
     assert outcomes["parallel"] == outcomes["serial"]
-    assert outcomes["serial"][1] == [f"date={day}" for day in DAYS[:3]]        # nothing of day 3, no staging
+    assert outcomes["serial"][1] == [f"date={day}" for day in DAYS[:3]]  # nothing of day 3, no staging
     assert multiprocessing.active_children() == []
 
 

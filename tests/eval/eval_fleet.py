@@ -14,17 +14,25 @@ def synthetic_batches(n_windows=12, robots=3, window_s=30, batch_size=5, seed=0)
     """Windows where half the robots drive arcs with a heading drift the unicycle does not know and
     the others stand still; controls are the true ``(v, omega)``."""
     g = torch.Generator().manual_seed(seed)
-    init = torch.rand(n_windows, robots, 3, generator=g) * torch.tensor([40.0, 20.0, 2 * math.pi]) - torch.tensor([0, 0, math.pi])
+    init = torch.rand(n_windows, robots, 3, generator=g) * torch.tensor([40.0, 20.0, 2 * math.pi]) - torch.tensor(
+        [0, 0, math.pi]
+    )
     controls = torch.zeros(n_windows, robots, window_s + 1, 2)
     moving = torch.rand(n_windows, robots, generator=g) < 0.6
     controls[..., 0] = (0.5 + torch.rand(n_windows, robots, 1, generator=g)) * moving[..., None]
-    controls[..., 1] = 0.2 * torch.sin(torch.linspace(0, 3, window_s + 1) + torch.rand(n_windows, robots, 1, generator=g) * 6) * moving[..., None]
+    controls[..., 1] = (
+        0.2
+        * torch.sin(torch.linspace(0, 3, window_s + 1) + torch.rand(n_windows, robots, 1, generator=g) * 6)
+        * moving[..., None]
+    )
     drifted = controls.clone()
     drifted[..., 1] += 0.02 * moving[..., None]  # slip: the truth turns a little more than commanded
     poses = integrate_unicycle(init, drifted, 1.0)
     ids = torch.arange(n_windows)
-    return [WindowBatch(poses[i : i + batch_size], controls[i : i + batch_size], ids[i : i + batch_size])
-            for i in range(0, n_windows, batch_size)]
+    return [
+        WindowBatch(poses[i : i + batch_size], controls[i : i + batch_size], ids[i : i + batch_size])
+        for i in range(0, n_windows, batch_size)
+    ]
 
 
 class Oracle:
@@ -72,10 +80,20 @@ def write_fake_dataset(root, train_batches, val_batches, dataset_id="fake-ds"):
     np.save(root / "series.npy", series)
     for split, off in offsets.items():
         np.save(root / f"windows_{split}.npy", off)
-    stats = {"x_mean": float(series[:, 0].mean()), "y_mean": float(series[:, 1].mean()),
-             "pos_std": float(series[:, :2].std()), "v_std": float(series[:, 3].std()) or 1.0,
-             "omega_std": float(series[:, 4].std()) or 1.0}
-    manifest = {"format": FORMAT, "id": dataset_id, "window_s": steps - 1, "top_n": robots, "splits": splits,
-                "stats": stats}
+    stats = {
+        "x_mean": float(series[:, 0].mean()),
+        "y_mean": float(series[:, 1].mean()),
+        "pos_std": float(series[:, :2].std()),
+        "v_std": float(series[:, 3].std()) or 1.0,
+        "omega_std": float(series[:, 4].std()) or 1.0,
+    }
+    manifest = {
+        "format": FORMAT,
+        "id": dataset_id,
+        "window_s": steps - 1,
+        "top_n": robots,
+        "splits": splits,
+        "stats": stats,
+    }
     (root / "manifest.json").write_text(json.dumps(manifest))
     return root

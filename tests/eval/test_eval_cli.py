@@ -15,7 +15,9 @@ from pincode.cli import main
 
 @pytest.fixture
 def dataset(tmp_path):
-    return write_fake_dataset(tmp_path / "ds", synthetic_batches(n_windows=8, seed=1), synthetic_batches(n_windows=6, seed=2))
+    return write_fake_dataset(
+        tmp_path / "ds", synthetic_batches(n_windows=8, seed=1), synthetic_batches(n_windows=6, seed=2)
+    )
 
 
 def _run(argv, capsys):
@@ -29,9 +31,29 @@ def _run(argv, capsys):
 def test_evaluate_writes_json_and_report(dataset, tmp_path, capsys):
     save_baseline(build_learned(NetSpec(name="lstm", width=4)), tmp_path / "runs" / "lstm" / "model")
     save_baseline(build_learned(NetSpec(name="gru", width=4)), tmp_path / "runs" / "gru" / "model")
-    code, out, err = _run(["evaluate", "--split", "val", "--stride", "1", "--model", str(tmp_path / "runs"), "--dataset", str(dataset),
-                           "--baselines", "unicycle,cv,lstm", "--horizons", "5,10,30", "--json", str(tmp_path / "e.json"),
-                           "--report", str(tmp_path / "rep"), "--quiet"], capsys)
+    code, out, err = _run(
+        [
+            "evaluate",
+            "--split",
+            "val",
+            "--stride",
+            "1",
+            "--model",
+            str(tmp_path / "runs"),
+            "--dataset",
+            str(dataset),
+            "--baselines",
+            "unicycle,cv,lstm",
+            "--horizons",
+            "5,10,30",
+            "--json",
+            str(tmp_path / "e.json"),
+            "--report",
+            str(tmp_path / "rep"),
+            "--quiet",
+        ],
+        capsys,
+    )
     assert code == 0, err
     doc = json.loads((tmp_path / "e.json").read_text())
     assert doc["dataset"] == "fake-ds" and doc["windows"] == 6 and doc["horizons_s"] == [5, 10, 30]
@@ -41,20 +63,32 @@ def test_evaluate_writes_json_and_report(dataset, tmp_path, capsys):
 
 
 def test_evaluate_refuses_long_horizons_and_missing_baselines(dataset, tmp_path, capsys):
-    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "unicycle", "--horizons", "5,60"], capsys)
+    code, _, err = _run(
+        ["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "unicycle", "--horizons", "5,60"],
+        capsys,
+    )
     assert code == 2 and "error: horizon(s) 60 s are longer than the dataset's 30 s windows" in err
-    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "tcn", "--horizons", "5"], capsys)
+    code, _, err = _run(
+        ["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "tcn", "--horizons", "5"], capsys
+    )
     assert code == 2 and "no trained tcn" in err
     code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "rnn"], capsys)
     assert code == 2 and "unknown baseline 'rnn'" in err
-    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--model", "models:/x", "--horizons", "5"], capsys)
+    code, _, err = _run(
+        ["evaluate", "--split", "val", "--dataset", str(dataset), "--model", "models:/x", "--horizons", "5"], capsys
+    )
     assert code == 2 and "neither a folder nor models:/NAME/VERSION" in err
-    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--model", str(tmp_path / "none"), "--horizons", "5"], capsys)
+    code, _, err = _run(
+        ["evaluate", "--split", "val", "--dataset", str(dataset), "--model", str(tmp_path / "none"), "--horizons", "5"],
+        capsys,
+    )
     assert code == 2 and "does not exist" in err
 
 
 def test_default_horizons_need_the_profile_horizons_to_fit(dataset, capsys):
-    code, _, err = _run(["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "unicycle", "--quiet"], capsys)
+    code, _, err = _run(
+        ["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "unicycle", "--quiet"], capsys
+    )
     assert code == 2 and "60 s are longer than the dataset's 30 s windows" in err
 
 

@@ -24,8 +24,9 @@ from pincode.train.config import Schedule, TrainConfig
 
 @pytest.fixture
 def dataset(tmp_path):
-    return write_fake_dataset(tmp_path / "ds", synthetic_batches(n_windows=16, seed=1),
-                              synthetic_batches(n_windows=10, seed=2))
+    return write_fake_dataset(
+        tmp_path / "ds", synthetic_batches(n_windows=16, seed=1), synthetic_batches(n_windows=10, seed=2)
+    )
 
 
 def test_evaluate_reads_the_dataset_and_refuses_long_horizons(dataset):
@@ -43,8 +44,11 @@ def test_evaluate_reads_the_dataset_and_refuses_long_horizons(dataset):
 def test_train_baseline_uses_the_shared_loop_and_writes_a_loadable_artifact(dataset, tmp_path):
     config = BaselineTraining(
         model=ModelConfig(field_hidden=16, field_hidden_layers=1, ae_hidden=8, ae_layers=2),
-        train=TrainConfig(cde=Schedule(batch_size=4, epochs=1, max_steps=3), eval_every=2, horizon_s=10, eval_windows=4),
-        learned=BaselineConfig(layers=1, tcn_layers=2))
+        train=TrainConfig(
+            cde=Schedule(batch_size=4, epochs=1, max_steps=3), eval_every=2, horizon_s=10, eval_windows=4
+        ),
+        learned=BaselineConfig(layers=1, tcn_layers=2),
+    )
     summary = train_baseline("gru", dataset, config, tmp_path / "baselines")
     assert summary["steps"] == 3 and "ade_m@10" in summary["metrics"]
     assert abs(summary["params"] - summary["target_params"]) <= 0.05 * summary["target_params"]
@@ -60,8 +64,10 @@ def _pincode_artifact(folder, stage, seed, **model):
     from pincode.model.pincode_model import PINCoDE
 
     torch.manual_seed(seed)
-    m = PINCoDE(ModelConfig(ae_hidden=8, ae_layers=2, field_hidden=8, field_hidden_layers=1, n_robots=3, **model),
-                {"x_mean": 0.0, "y_mean": 0.0, "pos_std": 10.0, "v_std": 1.0, "omega_std": 0.2})
+    m = PINCoDE(
+        ModelConfig(ae_hidden=8, ae_layers=2, field_hidden=8, field_hidden_layers=1, n_robots=3, **model),
+        {"x_mean": 0.0, "y_mean": 0.0, "pos_std": 10.0, "v_std": 1.0, "omega_std": 0.2},
+    )
     return save_artifact(m, folder, extra={"stage": stage})
 
 
@@ -104,7 +110,9 @@ def test_a_run_folder_names_the_stage_it_selected_pincode(tmp_path, dataset):
     assert aliases == {"pincode": "pincode_per_robot"}
     assert info["pincode_per_robot"]["stage"] == "cde_60"
     assert {info[n]["stage"] for n in ("pincode_per_robot@curriculum_120", "pincode_per_robot@curriculum_240")} == {
-        "curriculum_120", "curriculum_240"}
+        "curriculum_120",
+        "curriculum_240",
+    }
     # without the profile's rule the longest-trained stage keeps the plain name (a tree of many runs)
     _, _, plain = load_models(run, layout="per_robot")
     assert plain["pincode_per_robot"]["stage"] == "curriculum_240"

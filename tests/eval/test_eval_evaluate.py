@@ -22,10 +22,14 @@ def batches():
 
 
 def test_ground_truth_scores_zero_and_baselines_rank_as_expected(batches, tmp_path):
-    models = {"pincode_per_robot": Oracle(batches), "unicycle": UnicycleForecaster(),
-              "constant_velocity": ConstantVelocityForecaster()}
-    res = evaluate_batches(models, batches, (5, 10, 30), dataset_id="synthetic", window_s=30,
-                           aliases={"pincode": "pincode_per_robot"})
+    models = {
+        "pincode_per_robot": Oracle(batches),
+        "unicycle": UnicycleForecaster(),
+        "constant_velocity": ConstantVelocityForecaster(),
+    }
+    res = evaluate_batches(
+        models, batches, (5, 10, 30), dataset_id="synthetic", window_s=30, aliases={"pincode": "pincode_per_robot"}
+    )
     assert res.windows == 12 and res.robots == 3
     for m in res.models["pincode_per_robot"].metrics.values():
         assert m.ade_m == 0.0 and m.fde_m == 0.0
@@ -54,8 +58,9 @@ def test_horizons_longer_than_the_windows_are_refused(batches):
 
 
 def test_max_windows_and_examples(batches):
-    res = evaluate_batches({"unicycle": UnicycleForecaster()}, batches, (5,), dataset_id="d",
-                           config=EvalConfig(max_windows=7, examples=2))
+    res = evaluate_batches(
+        {"unicycle": UnicycleForecaster()}, batches, (5,), dataset_id="d", config=EvalConfig(max_windows=7, examples=2)
+    )
     assert res.windows == 7
     assert res.examples.truth.shape == (2, 3, 6, 3) and res.examples.predictions["unicycle"].shape == (2, 3, 6, 3)
     assert len(set(res.examples.window_id.tolist())) == 2

@@ -22,13 +22,28 @@ def batches():
 
 
 def test_report_renders_tables_and_figures(batches, tmp_path):
-    models = {"pincode_per_robot": Oracle(batches), "pincode_no_physics": UnicycleForecaster(),
-              "unicycle": UnicycleForecaster(), "constant_velocity": ConstantVelocityForecaster()}
-    res = evaluate_batches(models, batches, (5, 10, 30), dataset_id="synthetic", aliases={"pincode": "pincode_per_robot"})
+    models = {
+        "pincode_per_robot": Oracle(batches),
+        "pincode_no_physics": UnicycleForecaster(),
+        "unicycle": UnicycleForecaster(),
+        "constant_velocity": ConstantVelocityForecaster(),
+    }
+    res = evaluate_batches(
+        models, batches, (5, 10, 30), dataset_id="synthetic", aliases={"pincode": "pincode_per_robot"}
+    )
     written = write_report(res, tmp_path / "report", histogram_horizon_s=30)
-    for name in ("report.md", "table_baselines.md", "table_ablation.md", "table_curriculum.md", "table_moving.md",
-                 "table_distribution.md", "trajectories.png", "ade_vs_horizon.png", "error_histogram.png",
-                 "evaluation.json"):
+    for name in (
+        "report.md",
+        "table_baselines.md",
+        "table_ablation.md",
+        "table_curriculum.md",
+        "table_moving.md",
+        "table_distribution.md",
+        "trajectories.png",
+        "ade_vs_horizon.png",
+        "error_histogram.png",
+        "evaluation.json",
+    ):
         assert (tmp_path / "report" / name).is_file(), name
     for png in ("trajectories.png", "ade_vs_horizon.png", "error_histogram.png"):
         image = mpimg.imread(written[png])

@@ -56,8 +56,18 @@ def _fleet_dataset(tmp_path, with_plans=True):
                 x0, y0, th = poses[b, r, 0].tolist()
                 for k in (-10, WINDOW + 10):
                     x, y = x0 + float(speed[b, r]) * k * np.cos(th), y0 + float(speed[b, r]) * k * np.sin(th)
-                    plans.append({"robot_id": robot, "task_id": wid, "waypoint": k, "x": x, "y": y, "theta": th,
-                                  "planned_ts": start + pd.Timedelta(seconds=k), "kind": "carry"})
+                    plans.append(
+                        {
+                            "robot_id": robot,
+                            "task_id": wid,
+                            "waypoint": k,
+                            "x": x,
+                            "y": y,
+                            "theta": th,
+                            "planned_ts": start + pd.Timedelta(seconds=k),
+                            "kind": "carry",
+                        }
+                    )
     pd.DataFrame(rows).to_parquet(root / "index.parquet")
     plan_dir = tmp_path / "sim" / "plans"
     plan_dir.mkdir(parents=True)
@@ -68,8 +78,18 @@ def _fleet_dataset(tmp_path, with_plans=True):
 
 def _model(layout, n_robots=3):
     torch.manual_seed(0)
-    return PINCoDE(ModelConfig(layout=layout, n_robots=n_robots, latent_per_robot=2, ae_hidden=8, ae_layers=2,
-                               field_hidden=8, field_hidden_layers=1), STATS)
+    return PINCoDE(
+        ModelConfig(
+            layout=layout,
+            n_robots=n_robots,
+            latent_per_robot=2,
+            ae_hidden=8,
+            ae_layers=2,
+            field_hidden=8,
+            field_hidden_layers=1,
+        ),
+        STATS,
+    )
 
 
 def test_fleet_evaluation_groups_joint_models_and_maps_windows_to_plans(tmp_path):
@@ -111,8 +131,15 @@ def test_fleet_evaluation_groups_joint_models_and_maps_windows_to_plans(tmp_path
 
 def test_a_window_without_plans_stands(tmp_path):
     root, plans = _fleet_dataset(tmp_path, with_plans=False)
-    pd.DataFrame({"robot_id": ["nobody", "nobody"], "x": [0.0, 1.0], "y": [0.0, 0.0], "theta": [0.0, 0.0],
-                  "planned_ts": [START, START + pd.Timedelta(seconds=5)]}).to_parquet(plans / "plans_2026-01-05.parquet")
+    pd.DataFrame(
+        {
+            "robot_id": ["nobody", "nobody"],
+            "x": [0.0, 1.0],
+            "y": [0.0, 0.0],
+            "theta": [0.0, 0.0],
+            "planned_ts": [START, START + pd.Timedelta(seconds=5)],
+        }
+    ).to_parquet(plans / "plans_2026-01-05.parquet")
     result = evaluate_fleet({"unicycle": analytic_baseline("unicycle")}, root, (WINDOW,), plans_dir=plans)
     assert result.plan_coverage == {"plan_rest": 0.0, "plan_constant": 0.0}
     standing = result.planned["plan_constant"].models["unicycle"].metrics[WINDOW]
@@ -139,27 +166,62 @@ def test_spatial_chunks_cover_every_robot_of_every_window(tmp_path):
 def test_finetune_trains_the_shared_weights_on_chunks_and_the_cli_reports_table_iii(tmp_path, capsys):
     root, plans = _fleet_dataset(tmp_path)
     init = save_artifact(_model("joint"), tmp_path / "run" / "cde_60" / "model")
-    config = StageConfig(train=TrainConfig(cde=Schedule(batch_size=4, max_steps=3, epochs=1), eval_every=2, eval_windows=6,
-                                           threads=1))
+    config = StageConfig(
+        train=TrainConfig(cde=Schedule(batch_size=4, max_steps=3, epochs=1), eval_every=2, eval_windows=6, threads=1)
+    )
     result = finetune_fleet(root, init, config, tmp_path / "ft", horizon_s=10)
     assert result.stage == "finetune_10" and result.steps == 3 and "ade_m@10" in result.metrics
     tuned, before = load_artifact(result.artifact), load_artifact(init)
     assert tuned.config == before.config
-    changed = [k for k, v in tuned.vector_field.state_dict().items() if not torch.equal(v, before.vector_field.state_dict()[k])]
+    changed = [
+        k for k, v in tuned.vector_field.state_dict().items() if not torch.equal(v, before.vector_field.state_dict()[k])
+    ]
     assert changed  # the vector field moved ...
-    assert all(torch.equal(v, before.autoencoder.state_dict()[k]) for k, v in tuned.autoencoder.state_dict().items())  # ... the AE did not
+    assert all(
+        torch.equal(v, before.autoencoder.state_dict()[k]) for k, v in tuned.autoencoder.state_dict().items()
+    )  # ... the AE did not
 
-    ten = write_fake_dataset(tmp_path / "ten", _straight_batches(4, 3, 3), _straight_batches(3, 4, 3), dataset_id="ten-ds")
+    ten = write_fake_dataset(
+        tmp_path / "ten", _straight_batches(4, 3, 3), _straight_batches(3, 4, 3), dataset_id="ten-ds"
+    )
     with pytest.raises(SystemExit) as exc:
-        main(["evaluate", "--split", "val", "--model", str(tmp_path / "run"), "--dataset", str(ten), "--baselines", "unicycle",
-              "--horizons", "5,10", "--fleet-dataset", str(root), "--finetuned", str(tmp_path / "ft"), "--plans", str(plans),
-              "--profile", str(_profile(tmp_path)), "--json", str(tmp_path / "e.json"), "--report", str(tmp_path / "rep"),
-              "--quiet"])
+        main(
+            [
+                "evaluate",
+                "--split",
+                "val",
+                "--model",
+                str(tmp_path / "run"),
+                "--dataset",
+                str(ten),
+                "--baselines",
+                "unicycle",
+                "--horizons",
+                "5,10",
+                "--fleet-dataset",
+                str(root),
+                "--finetuned",
+                str(tmp_path / "ft"),
+                "--plans",
+                str(plans),
+                "--profile",
+                str(_profile(tmp_path)),
+                "--json",
+                str(tmp_path / "e.json"),
+                "--report",
+                str(tmp_path / "rep"),
+                "--quiet",
+            ]
+        )
         raise SystemExit(0)
     assert exc.value.code == 0, capsys.readouterr().err
     doc = json.loads((tmp_path / "e.json").read_text())
     fleet = doc["fleet"]
-    assert fleet["robots"] == ROBOTS and set(fleet["models"]) == {"pincode_joint", "pincode_joint_finetuned", "unicycle"}
+    assert fleet["robots"] == ROBOTS and set(fleet["models"]) == {
+        "pincode_joint",
+        "pincode_joint_finetuned",
+        "unicycle",
+    }
     assert set(fleet["planned"]["plan_rest"]["models"]) == {"pincode_joint", "pincode_joint_finetuned", "unicycle"}
     table = (tmp_path / "rep" / "table_fleet.md").read_text()
     assert "7 zero-shot @10s" in table and "pincode_joint" in table and "moving robots" in table
@@ -170,7 +232,9 @@ def test_finetune_trains_the_shared_weights_on_chunks_and_the_cli_reports_table_
 def _profile(tmp_path):
     """A profile whose [model] matches the tiny joint model and whose horizons fit 20 s windows."""
     path = tmp_path / "tiny.toml"
-    path.write_text('[model]\nlayout = "joint"\n[evaluate]\nhorizons_s = [5, 10]\ncurriculum_horizons_s = []\nthreads = 1\n')
+    path.write_text(
+        '[model]\nlayout = "joint"\n[evaluate]\nhorizons_s = [5, 10]\ncurriculum_horizons_s = []\nthreads = 1\n'
+    )
     return path
 
 
@@ -182,10 +246,30 @@ def test_train_finetune_cli_writes_its_stage_and_json(tmp_path):
     root, _ = _fleet_dataset(tmp_path)
     init = save_artifact(_model("joint"), tmp_path / "run" / "cde_60" / "model")
     profile = tmp_path / "tiny.toml"
-    profile.write_text("[train]\neval_every = 2\neval_windows = 6\nthreads = 1\n[train.cde]\nbatch_size = 4\nepochs = 1\n")
-    done = CliRunner().invoke(command, ["finetune", "--dataset", str(root), "--init", str(init), "--out", str(tmp_path / "ft"),
-                                        "--profile", str(profile), "--horizon", "10", "--max-steps", "2", "--quiet",
-                                        "--json", str(tmp_path / "ft.json")])
+    profile.write_text(
+        "[train]\neval_every = 2\neval_windows = 6\nthreads = 1\n[train.cde]\nbatch_size = 4\nepochs = 1\n"
+    )
+    done = CliRunner().invoke(
+        command,
+        [
+            "finetune",
+            "--dataset",
+            str(root),
+            "--init",
+            str(init),
+            "--out",
+            str(tmp_path / "ft"),
+            "--profile",
+            str(profile),
+            "--horizon",
+            "10",
+            "--max-steps",
+            "2",
+            "--quiet",
+            "--json",
+            str(tmp_path / "ft.json"),
+        ],
+    )
     assert done.exit_code == 0, done.output
     result = json.loads((tmp_path / "ft.json").read_text())
     assert result["stage"] == "finetune_10" and result["steps"] == 2

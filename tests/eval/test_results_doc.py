@@ -21,8 +21,9 @@ HORIZONS = (5, 10, 60, 120, 180, 240)
 TABLE_HEADINGS = ("### Table I", "### Table II", "### Curriculum", "### Moving and standing robots at 60 s")
 
 
-def _model(ade: dict[int, float], *, params=None, info=None, ci=0.05, ratio=None, significant=None,
-           diff_ci=None, moving=40):
+def _model(
+    ade: dict[int, float], *, params=None, info=None, ci=0.05, ratio=None, significant=None, diff_ci=None, moving=40
+):
     """One model entry of the evaluation JSON; ``ci`` (half-width [m]) None leaves the intervals out."""
     hs = [str(h) for h in ade]
     entry = {
@@ -62,46 +63,93 @@ def make_doc(*, intervals: bool = True, fleet: bool = False, tcn_60: float = 0.8
     uni = ade(0.30, 0.40, 1.00, 2.50, 4.80, 7.50)
     chosen = ade(0.20, 0.25, 0.70, 1.20, 1.80, 2.50)
     models = {
-        "pincode_per_robot": _model(chosen, params=1_100_000, ci=ci,
-                                    info={"stage": "curriculum_240", "layout": "per_robot"},
-                                    ratio={60: 0.70, 240: 0.33}, significant={60: True, 240: True},
-                                    diff_ci={60: (-0.35, -0.25), 240: (-5.2, -4.8)}),
-        "pincode_per_robot@cde_60": _model(ade(0.19, 0.24, 0.68, 1.9, 3.5, 5.1), params=1_100_000, ci=ci,
-                                           info={"stage": "cde_60", "layout": "per_robot"},
-                                           ratio={60: 0.68}, significant={60: True}),
+        "pincode_per_robot": _model(
+            chosen,
+            params=1_100_000,
+            ci=ci,
+            info={"stage": "curriculum_240", "layout": "per_robot"},
+            ratio={60: 0.70, 240: 0.33},
+            significant={60: True, 240: True},
+            diff_ci={60: (-0.35, -0.25), 240: (-5.2, -4.8)},
+        ),
+        "pincode_per_robot@cde_60": _model(
+            ade(0.19, 0.24, 0.68, 1.9, 3.5, 5.1),
+            params=1_100_000,
+            ci=ci,
+            info={"stage": "cde_60", "layout": "per_robot"},
+            ratio={60: 0.68},
+            significant={60: True},
+        ),
         "unicycle": _model(uni, ci=ci),
-        "calibrated_unicycle": _model(ade(0.29, 0.39, 0.98, 2.4, 4.6, 7.2), ci=ci,
-                                      ratio={60: 0.98}, significant={60: False}, diff_ci={60: (-0.05, 0.01)}),
-        "constant_velocity": _model(ade(0.5, 0.9, 5.0, 9.0, 13.0, 17.0), ci=ci, ratio={60: 5.0},
-                                    significant={60: True}),
+        "calibrated_unicycle": _model(
+            ade(0.29, 0.39, 0.98, 2.4, 4.6, 7.2),
+            ci=ci,
+            ratio={60: 0.98},
+            significant={60: False},
+            diff_ci={60: (-0.05, 0.01)},
+        ),
+        "constant_velocity": _model(
+            ade(0.5, 0.9, 5.0, 9.0, 13.0, 17.0), ci=ci, ratio={60: 5.0}, significant={60: True}
+        ),
         "gru": _model(ade(0.29, 0.39, 1.22), params=1_200_000, ci=ci, ratio={60: 1.22}, significant={60: True}),
-        "tcn": _model(ade(0.22, 0.27, tcn_60, 1.5, 2.4, 3.3), params=1_500_000, ci=ci,
-                      ratio={60: tcn_60}, significant={60: True}),
+        "tcn": _model(
+            ade(0.22, 0.27, tcn_60, 1.5, 2.4, 3.3), params=1_500_000, ci=ci, ratio={60: tcn_60}, significant={60: True}
+        ),
         "transformer": _model({60: 1.33}, params=1_400_000, ci=ci),
-        "pincode_joint": _model(ade(0.21, 0.26, 0.75, 1.3, 2.0, 2.9), params=2_000_000, ci=ci,
-                                info={"stage": "curriculum_240", "layout": "joint"}),
+        "pincode_joint": _model(
+            ade(0.21, 0.26, 0.75, 1.3, 2.0, 2.9),
+            params=2_000_000,
+            ci=ci,
+            info={"stage": "curriculum_240", "layout": "joint"},
+        ),
         "pincode_no_physics": _model(ade(0.21, 0.30, 0.93, 1.6, 2.5, 3.6), params=1_100_000, ci=ci),
         "node_no_controls": _model(ade(0.55, 1.22, 7.29, 9.0, 11.0, 13.0), params=1_100_000, ci=ci),
         "unicycle_true_controls": _model(ade(0.01, 0.02, 0.05, 0.1, 0.15, 0.2), ci=ci),
     }
     if not intervals:
         for entry in models.values():
-            for key in ("ratio_to_reference", "ratio_to_reference_ci", "significant_vs_reference",
-                        "diff_to_reference_ci_m"):
+            for key in (
+                "ratio_to_reference",
+                "ratio_to_reference_ci",
+                "significant_vs_reference",
+                "diff_to_reference_ci_m",
+            ):
                 entry.pop(key, None)
     models = {"pincode": dict(models["pincode_per_robot"], alias_of="pincode_per_robot"), **models}
-    doc = {"dataset": "ds-synthetic", "split": "test", "split_days": ["2026-01-10", "2026-01-11"], "windows": 12,
-           "robots": 10, "trajectories": 120, "horizons_s": list(HORIZONS), "dt_s": 1.0, "moving_threshold_m": 0.5,
-           "models": models}
+    doc = {
+        "dataset": "ds-synthetic",
+        "split": "test",
+        "split_days": ["2026-01-10", "2026-01-11"],
+        "windows": 12,
+        "robots": 10,
+        "trajectories": 120,
+        "horizons_s": list(HORIZONS),
+        "dt_s": 1.0,
+        "moving_threshold_m": 0.5,
+        "models": models,
+    }
     if intervals:
-        doc["uncertainty"] = {"method": "paired block bootstrap", "blocks": "hour", "n_blocks": 6, "draws": 1000,
-                              "level": 0.95, "reference": "unicycle"}
+        doc["uncertainty"] = {
+            "method": "paired block bootstrap",
+            "blocks": "hour",
+            "n_blocks": 6,
+            "draws": 1000,
+            "level": 0.95,
+            "reference": "unicycle",
+        }
     if fleet:
         fh = (5, 10, 60)
         doc["fleet"] = {
-            "dataset": "ds-fleet", "split": "test", "windows": 4, "robots": 100, "horizons_s": list(fh),
-            "moving_fraction": {"5": 0.2, "10": 0.3, "60": 0.45}, "group_size": 0, "groups_per_window": 0,
-            "plan_coverage": {}, "planned": {},
+            "dataset": "ds-fleet",
+            "split": "test",
+            "windows": 4,
+            "robots": 100,
+            "horizons_s": list(fh),
+            "moving_fraction": {"5": 0.2, "10": 0.3, "60": 0.45},
+            "group_size": 0,
+            "groups_per_window": 0,
+            "plan_coverage": {},
+            "planned": {},
             "models": {
                 "pincode_per_robot": _model(dict(zip(fh, (0.123, 0.16, 0.541))), ci=None),
                 "pincode_per_robot_finetuned": _model(dict(zip(fh, (0.111, 0.15, 0.462))), ci=None),
@@ -112,8 +160,12 @@ def make_doc(*, intervals: bool = True, fleet: bool = False, tcn_60: float = 0.8
 
 
 def _render(doc: dict, profile: str = "demo") -> str:
-    return render_results(doc, profile=profile, command="pincode evaluate --profile demo --tables docs/results.md",
-                          machine="Test CPU, 2 cores")
+    return render_results(
+        doc,
+        profile=profile,
+        command="pincode evaluate --profile demo --tables docs/results.md",
+        machine="Test CPU, 2 cores",
+    )
 
 
 def _row(md: str, heading: str, label: str) -> list[str]:
@@ -166,18 +218,42 @@ def test_table1_row_order_pincode_calibrated_unicycle_cv_learned_then_other_pinc
     part = md.split("### Table I", 1)[1].split("\n\n", 2)[1]
     labels = [ln.split("|")[1].strip() for ln in part.splitlines()[2:] if ln.startswith("| ")]
     names = [re.match(r"`([^`]+)`", lb).group(1) for lb in labels]
-    assert names == ["pincode", "calibrated_unicycle", "unicycle", "constant_velocity", "gru", "tcn", "transformer",
-                     "pincode_per_robot@cde_60", "pincode_joint", "pincode_no_physics", "node_no_controls",
-                     "unicycle_true_controls"]  # the alias's target is the pincode row, not repeated
+    assert names == [
+        "pincode",
+        "calibrated_unicycle",
+        "unicycle",
+        "constant_velocity",
+        "gru",
+        "tcn",
+        "transformer",
+        "pincode_per_robot@cde_60",
+        "pincode_joint",
+        "pincode_no_physics",
+        "node_no_controls",
+        "unicycle_true_controls",
+    ]  # the alias's target is the pincode row, not repeated
 
 
 def test_significance_mark_only_where_the_json_says_significant():
     md = _render(make_doc())
     marked = {"pincode", "constant_velocity", "gru", "tcn", "pincode_per_robot@cde_60"}
-    for name in ("pincode", "calibrated_unicycle", "unicycle", "constant_velocity", "gru", "tcn", "transformer",
-                 "pincode_per_robot@cde_60", "pincode_joint", "pincode_no_physics"):
-        cell = next(ln for ln in md.split("### Table I", 1)[1].splitlines()
-                    if ln.startswith(f"| `{name}`")).split("|")[5].strip()
+    for name in (
+        "pincode",
+        "calibrated_unicycle",
+        "unicycle",
+        "constant_velocity",
+        "gru",
+        "tcn",
+        "transformer",
+        "pincode_per_robot@cde_60",
+        "pincode_joint",
+        "pincode_no_physics",
+    ):
+        cell = (
+            next(ln for ln in md.split("### Table I", 1)[1].splitlines() if ln.startswith(f"| `{name}`"))
+            .split("|")[5]
+            .strip()
+        )
         assert cell.endswith(f" {MARK}") == (name in marked), (name, cell)
     assert _row(md, "### Table I", "`calibrated_unicycle`")[4] == "0.98x [0.96, 1.00]"
     assert _row(md, "### Table I", "`gru`")[4] == f"1.22x [1.20, 1.24] {MARK}"
@@ -235,8 +311,9 @@ def test_table2_switches_and_paper_figures():
     assert no_physics[7] == "0.21 / 0.30 / 0.93"
     assert _row(md, "### Table II", "`node_no_controls`")[1:4] == ["no", "yes", "no"]
     assert _row(md, "### Table II", "`node_no_controls`")[7] == "0.55 / 1.22 / 7.29"
-    assert _row(md, "### Table II", "`pincode` (= `pincode_per_robot`), stage `curriculum_240`")[7] == \
-        "0.18 / 0.24 / 0.77"
+    assert (
+        _row(md, "### Table II", "`pincode` (= `pincode_per_robot`), stage `curriculum_240`")[7] == "0.18 / 0.24 / 0.77"
+    )
     assert "`pincode_no_prior`" in md.split("### Table II", 1)[1].split("### ", 1)[0]  # named as not evaluated
 
 
@@ -259,11 +336,14 @@ def test_table3_only_with_fleet_and_with_paper_figures():
     md = _render(make_doc(fleet=True))
     assert "### Table III: from 10 to 100 robots" in md
     part = md.split("### Table III", 1)[1].split("\n### ", 1)[0]
-    rows = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in part.splitlines()
-            if ln.startswith("| `")]
+    rows = [[c.strip() for c in ln.strip().strip("|").split("|")] for ln in part.splitlines() if ln.startswith("| `")]
     assert [r[:3] for r in rows] == [
-        ["`pincode_per_robot`", "10", "as trained"], ["`pincode_per_robot`", "100", "zero-shot"],
-        ["`pincode_per_robot_finetuned`", "100", "fine-tuned"], ["`unicycle`", "10", "-"], ["`unicycle`", "100", "-"]]
+        ["`pincode_per_robot`", "10", "as trained"],
+        ["`pincode_per_robot`", "100", "zero-shot"],
+        ["`pincode_per_robot_finetuned`", "100", "fine-tuned"],
+        ["`unicycle`", "10", "-"],
+        ["`unicycle`", "100", "-"],
+    ]
     assert rows[1][3:6] == ["0.123", "0.160", "0.541"] and rows[1][-1] == "0.12 / 0.16 / 0.54"
     assert rows[2][5] == "0.462" and rows[2][-1] == "0.11 / 0.15 / 0.46"
     assert rows[0][5] == "0.700 [0.650, 0.750]" and rows[0][-1] == "0.18 / 0.24 / 0.77"
@@ -296,16 +376,20 @@ def test_write_results_replaces_only_its_own_section(tmp_path):
     assert write_results(path, "demo", demo1) == path
     write_results(path, "bench", bench)
     before = path.read_text()
-    bench_block = before[before.index("<!-- results:bench begin -->"):before.index("<!-- results:bench end -->")]
+    bench_block = before[before.index("<!-- results:bench begin -->") : before.index("<!-- results:bench end -->")]
     write_results(path, "demo", demo2)
     text = path.read_text()
     assert text.startswith("# Results\n")
     assert "regenerated by `pincode evaluate --tables" in text and "never edit it by hand" in text
-    for marker in ("<!-- results:demo begin -->", "<!-- results:demo end -->", "<!-- results:bench begin -->",
-                   "<!-- results:bench end -->"):
+    for marker in (
+        "<!-- results:demo begin -->",
+        "<!-- results:demo end -->",
+        "<!-- results:bench begin -->",
+        "<!-- results:bench end -->",
+    ):
         assert text.count(marker) == 1, marker
     assert bench_block in text  # bench unchanged
-    demo = text[text.index("<!-- results:demo begin -->"):text.index("<!-- results:demo end -->")]
+    demo = text[text.index("<!-- results:demo begin -->") : text.index("<!-- results:demo end -->")]
     assert "`tcn` (0.950 [0.900, 1.000] m)" in demo and "0.840 [0.790, 0.890]" not in demo
     assert text.index("results:demo begin") < text.index("results:bench begin")  # kept in place
     assert text.count("# Results\n") == 1
@@ -326,8 +410,9 @@ def test_write_results_refuses_bad_names_and_broken_markers(tmp_path):
 
 def test_render_refuses_a_doc_that_is_not_an_evaluation_json():
     with pytest.raises(DataError, match="'models'"):
-        render_results({"dataset": "x", "split": "test", "windows": 1, "horizons_s": [5]}, profile="demo",
-                       command="c", machine="m")
+        render_results(
+            {"dataset": "x", "split": "test", "windows": 1, "horizons_s": [5]}, profile="demo", command="c", machine="m"
+        )
 
 
 def test_renders_a_real_evaluation_json_with_intervals(tmp_path):
@@ -343,10 +428,14 @@ def test_renders_a_real_evaluation_json_with_intervals(tmp_path):
     from pincode.eval.evaluate import evaluate_batches, with_intervals
 
     batches = synthetic_batches()
-    models = {"pincode_per_robot": Oracle(batches), "unicycle": UnicycleForecaster(),
-              "constant_velocity": ConstantVelocityForecaster()}
-    result = evaluate_batches(models, batches, (5, 10, 30), dataset_id="synthetic", split="test",
-                              aliases={"pincode": "pincode_per_robot"})
+    models = {
+        "pincode_per_robot": Oracle(batches),
+        "unicycle": UnicycleForecaster(),
+        "constant_velocity": ConstantVelocityForecaster(),
+    }
+    result = evaluate_batches(
+        models, batches, (5, 10, 30), dataset_id="synthetic", split="test", aliases={"pincode": "pincode_per_robot"}
+    )
     start_s = 19_700 * 86400 + 3600 * np.arange(result.windows) / 2  # two windows per hour block
     doc = json.loads(json.dumps(with_intervals(result, start_s, EvalConfig(interval_draws=200)).to_json()))
     md = _render(doc)

@@ -3,7 +3,6 @@
 
 import json
 
-
 from pincode.eval.report import ade_table, markdown_report, version_tags
 from pincode.gates import GateConfig, champion_report, judge
 
@@ -16,20 +15,39 @@ def _doc(ade, uni=1.0, name="pincode", dataset="ds1", cal=None):
 
 
 def test_tags_and_report_carry_the_test_split_the_calibrated_unicycles_and_the_intervals():
-    doc = {"dataset": "ds1", "split": "test", "split_days": ["2026-01-10", "2026-01-11"], "windows": 4,
-           "horizons_s": [60],
-           "uncertainty": {"method": "paired block bootstrap", "blocks": "hour", "n_blocks": 48, "draws": 1000,
-                           "level": 0.95, "reference": "unicycle"},
-           "models": {"pincode": {"ade_m": {"60": 0.8}, "ade_ci_m": {"60": [0.7, 0.9]},
-                                  "ratio_to_reference": {"60": 0.8}, "alias_of": "pincode_per_robot"},
-                      "pincode_per_robot": {"ade_m": {"60": 0.8}, "ade_ci_m": {"60": [0.7, 0.9]}},
-                      "unicycle": {"ade_m": {"60": 1.0}, "ade_ci_m": {"60": [0.85, 1.15]}},
-                      "calibrated_unicycle_per_robot": {"ade_m": {"60": 0.9}, "ade_ci_m": {"60": [0.8, 1.0]}}}}
+    doc = {
+        "dataset": "ds1",
+        "split": "test",
+        "split_days": ["2026-01-10", "2026-01-11"],
+        "windows": 4,
+        "horizons_s": [60],
+        "uncertainty": {
+            "method": "paired block bootstrap",
+            "blocks": "hour",
+            "n_blocks": 48,
+            "draws": 1000,
+            "level": 0.95,
+            "reference": "unicycle",
+        },
+        "models": {
+            "pincode": {
+                "ade_m": {"60": 0.8},
+                "ade_ci_m": {"60": [0.7, 0.9]},
+                "ratio_to_reference": {"60": 0.8},
+                "alias_of": "pincode_per_robot",
+            },
+            "pincode_per_robot": {"ade_m": {"60": 0.8}, "ade_ci_m": {"60": [0.7, 0.9]}},
+            "unicycle": {"ade_m": {"60": 1.0}, "ade_ci_m": {"60": [0.85, 1.15]}},
+            "calibrated_unicycle_per_robot": {"ade_m": {"60": 0.9}, "ade_ci_m": {"60": [0.8, 1.0]}},
+        },
+    }
     tags = version_tags(doc, None)
     assert tags["split"] == "test" and tags["split_days"] == "2026-01-10,2026-01-11"
     assert tags["calibrated_unicycle_per_robot_ade_m.60s"] == "0.9"
     assert tags["ade_m_ci.60s"] == "0.7000,0.9000" and tags["ratio_to_unicycle.60s"] == "0.8"
-    md = markdown_report("2026-01", doc, None, {"verdict": "promote", "version": "1", "reason": "r", "champion": "1"}, None)
+    md = markdown_report(
+        "2026-01", doc, None, {"verdict": "promote", "version": "1", "reason": "r", "champion": "1"}, None
+    )
     assert "`test` split (days 2026-01-10, 2026-01-11" in md
     assert "| pincode_per_robot | 0.800 [0.700, 0.900] |" in md and "48 hour blocks" in md
 
@@ -74,8 +92,14 @@ def test_ade_table_adds_the_champion_row_and_leaves_aliases_out(tmp_path):
     doc["models"]["pincode_alias"] = {"ade_m": {"60": 0.5}, "alias_of": "pincode"}
     hs, rows = ade_table(doc, {"version": "7", "json": str(path)})
     assert hs == [60] and set(rows) == {"pincode", "unicycle", "champion v7"} and rows["champion v7"]["60"] == 0.4
-    md = markdown_report(None, doc, None, {"verdict": "reject", "version": "8", "reason": "why", "champion": None},
-                         "http://mlflow/#/runs/1", selection="lowest validation ADE")
+    md = markdown_report(
+        None,
+        doc,
+        None,
+        {"verdict": "reject", "version": "8", "reason": "why", "champion": None},
+        "http://mlflow/#/runs/1",
+        selection="lowest validation ADE",
+    )
     assert md.startswith("# Monthly retrain\n") and "**Verdict: reject** for version 8: why" in md
     assert "Champion now: version none." in md and "Model of this run: lowest validation ADE." in md
     assert "[http://mlflow/#/runs/1](http://mlflow/#/runs/1)" in md

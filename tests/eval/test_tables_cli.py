@@ -31,14 +31,45 @@ def test_tables_from_one_command_on_a_tiny_trained_run(tmp_path, capsys):
         _cli(["train", stage, "--dataset", str(dataset), "--out", str(run), "--profile", profile, "--quiet"])
     results = tmp_path / "results.md"
     capsys.readouterr()
-    _cli(["evaluate", "--model", str(run), "--dataset", str(dataset), "--baselines", "all",
-          "--baselines-dir", str(run / "baselines"), "--train-missing", "--train-ablations",
-          "--json", str(tmp_path / "e.json"), "--tables", str(results), "--profile", profile, "--quiet"])
+    _cli(
+        [
+            "evaluate",
+            "--model",
+            str(run),
+            "--dataset",
+            str(dataset),
+            "--baselines",
+            "all",
+            "--baselines-dir",
+            str(run / "baselines"),
+            "--train-missing",
+            "--train-ablations",
+            "--json",
+            str(tmp_path / "e.json"),
+            "--tables",
+            str(results),
+            "--profile",
+            profile,
+            "--quiet",
+        ]
+    )
     doc = json.loads((tmp_path / "e.json").read_text())
     assert doc["split"] == "test" and doc["split_days"] == ["2026-01-07"]
     names = set(doc["models"])
-    expected = {"pincode", "pincode_per_robot", "unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot",
-                "constant_velocity", "gru", "lstm", "tcn", "transformer", "pincode_no_physics", "node_no_controls"}
+    expected = {
+        "pincode",
+        "pincode_per_robot",
+        "unicycle",
+        "calibrated_unicycle",
+        "calibrated_unicycle_per_robot",
+        "constant_velocity",
+        "gru",
+        "lstm",
+        "tcn",
+        "transformer",
+        "pincode_no_physics",
+        "node_no_controls",
+    }
     assert expected <= names, expected - names
     assert doc["uncertainty"]["n_blocks"] >= 2
     lo, hi = doc["models"]["unicycle"]["ade_ci_m"]["20"]

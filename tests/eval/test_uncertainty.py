@@ -31,6 +31,7 @@ def _blocked(rng, n_blocks=30, per_block=20, true_mean=2.0, block_sd=1.0, window
 
 # --- coverage ---------------------------------------------------------------------------------------
 
+
 def test_block_interval_covers_the_true_mean_about_95_percent_and_window_resampling_does_not():
     rng = np.random.default_rng(12345)
     reps, true_mean = 200, 2.0
@@ -48,6 +49,7 @@ def test_block_interval_covers_the_true_mean_about_95_percent_and_window_resampl
 
 
 # --- pairing ------------------------------------------------------------------------------------------
+
 
 def test_constant_gap_has_an_exact_difference_interval_despite_huge_block_variance():
     rng = np.random.default_rng(1)
@@ -115,6 +117,7 @@ def test_compare_matches_the_bootstrap_entry_with_the_same_seed():
 
 # --- block labels ---------------------------------------------------------------------------------------
 
+
 def test_block_labels_uses_days_when_there_are_enough():
     rng = np.random.default_rng(6)
     start = T0 + rng.integers(0, 6 * DAY, size=500)
@@ -155,6 +158,7 @@ def test_blocks_never_straddle_midnight():
 
 # --- unequal block sizes ----------------------------------------------------------------------------------
 
+
 def test_unequal_blocks_point_estimate_is_the_plain_mean_and_draws_weight_by_windows():
     # Five 1-window blocks at 0 m, five 100-window blocks at 1 m: plain mean 500/505 = 0.990.
     labels = np.concatenate([np.arange(5), np.repeat(np.arange(5, 10), 100)])
@@ -171,6 +175,7 @@ def test_unequal_blocks_point_estimate_is_the_plain_mean_and_draws_weight_by_win
 
 
 # --- errors --------------------------------------------------------------------------------------------
+
 
 def test_one_block_is_refused_with_the_count():
     errors = np.ones((50, 2))
@@ -198,6 +203,7 @@ def test_mismatched_shapes_and_nans_are_refused():
 
 # --- reproducibility and JSON ---------------------------------------------------------------------------
 
+
 def test_same_seed_same_intervals_other_seed_other_intervals():
     rng = np.random.default_rng(8)
     a, labels = _blocked(rng, n_blocks=15, horizons=2)
@@ -215,8 +221,13 @@ def test_to_json_layout():
     assert isinstance(res, BootstrapResult)
     out = json.loads(json.dumps(res.to_json([5, 30])))
     assert {k: out[k] for k in ("method", "blocks", "n_blocks", "draws", "level", "reference")} == {
-        "method": "paired block bootstrap", "blocks": "day", "n_blocks": 6, "draws": 200, "level": 0.95,
-        "reference": "unicycle"}
+        "method": "paired block bootstrap",
+        "blocks": "day",
+        "n_blocks": 6,
+        "draws": 200,
+        "level": 0.95,
+        "reference": "unicycle",
+    }
     gru, ref = out["models"]["gru"], out["models"]["unicycle"]
     assert set(gru["ade_ci_m"]) == {"5", "30"} and len(gru["ade_ci_m"]["5"]) == 2
     assert gru["significant_vs_reference"] == {"5": True, "30": True}

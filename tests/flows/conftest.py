@@ -30,14 +30,24 @@ class Services:
     state: Path
 
     def sh(self, *args, timeout=600):
-        return subprocess.run(["bash", str(ROOT / "infra" / "services.sh"), *args], env=self.env,
-                              capture_output=True, text=True, timeout=timeout)
+        return subprocess.run(
+            ["bash", str(ROOT / "infra" / "services.sh"), *args],
+            env=self.env,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
 
 
 @pytest.fixture(scope="session")
 def services(tmp_path_factory):
     state = tmp_path_factory.mktemp("state")
-    env = {**os.environ, "PINCODE_STATE_DIR": str(state), "PREFECT_PORT": str(free_port()), "MLFLOW_PORT": str(free_port())}
+    env = {
+        **os.environ,
+        "PINCODE_STATE_DIR": str(state),
+        "PREFECT_PORT": str(free_port()),
+        "MLFLOW_PORT": str(free_port()),
+    }
     env.pop("PREFECT_API_URL", None)
     env.pop("MLFLOW_TRACKING_URI", None)
     svc = Services(env, f"http://127.0.0.1:{env['PREFECT_PORT']}/api", f"http://127.0.0.1:{env['MLFLOW_PORT']}", state)
@@ -55,5 +65,7 @@ def on_services(services, tmp_path, monkeypatch):
     from prefect.settings import PREFECT_API_URL, PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
 
     monkeypatch.setenv("MLFLOW_TRACKING_URI", services.mlflow_uri)
-    with temporary_settings(updates={PREFECT_API_URL: services.api_url, PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(tmp_path / "results")}):
+    with temporary_settings(
+        updates={PREFECT_API_URL: services.api_url, PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(tmp_path / "results")}
+    ):
         yield services

@@ -26,7 +26,7 @@ def test_fingerprints_follow_the_files(tmp_path):
     (part / "part-0.parquet").write_bytes(b"one")
     (part / ".tmp-part.parquet").write_bytes(b"staging is ignored")
     snap, content = lake_snapshot(tmp_path / "lake", "poses"), content_hash(tmp_path / "lake", ["poses"])
-    assert lake_snapshot(tmp_path / "lake", "poses", ["2026-01-06"]) != snap   # other day: no files
+    assert lake_snapshot(tmp_path / "lake", "poses", ["2026-01-06"]) != snap  # other day: no files
     (part / "part-0.parquet").write_bytes(b"two!")
     assert lake_snapshot(tmp_path / "lake", "poses") != snap
     assert content_hash(tmp_path / "lake", ["poses"]) != content
@@ -36,8 +36,15 @@ def test_fingerprints_follow_the_files(tmp_path):
 def test_only_transient_errors_are_retried():
     assert is_transient(ConnectionError("reset")) and is_transient(TimeoutError())
     assert is_transient(OSError(5, "I/O error"))
-    for exc in (DataError("bad row"), ConfigError("bad field"), FileNotFoundError("x"), PermissionError("x"),
-                ValueError("bug"), KeyError("bug"), None):
+    for exc in (
+        DataError("bad row"),
+        ConfigError("bad field"),
+        FileNotFoundError("x"),
+        PermissionError("x"),
+        ValueError("bug"),
+        KeyError("bug"),
+        None,
+    ):
         assert not is_transient(exc)
     from mlflow.exceptions import MlflowException, RestException
 

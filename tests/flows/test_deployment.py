@@ -28,7 +28,10 @@ def test_deployment_names_the_flow_schedule_pool_and_limit():
     (sched,) = dep["schedules"]
     assert sched["cron"] == "0 3 1 * *" and sched["timezone"] == "UTC" and sched["active"] is True
     assert dep["work_pool"]["name"] == "pincode-process"
-    assert dep["concurrency_limit"]["limit"] == 1 and dep["concurrency_limit"]["collision_strategy"] in ("ENQUEUE", "CANCEL_NEW")
+    assert dep["concurrency_limit"]["limit"] == 1 and dep["concurrency_limit"]["collision_strategy"] in (
+        "ENQUEUE",
+        "CANCEL_NEW",
+    )
     params = inspect.signature(flow.fn).parameters
     assert set(dep["parameters"]) <= set(params) and params["month"].default is None
     step = doc["pull"][0]["prefect.deployments.steps.set_working_directory"]
@@ -45,7 +48,7 @@ def test_production_runs_the_production_profile_and_the_demo_its_own():
     assert deps["monthly-demo"]["parameters"]["profile"] == "demo" and not deps["monthly-demo"]["schedules"]
     assert load_section("production", "gates", GateConfig).unicycle_margin >= 0.05
     names = {p: load_section(p, "tracking", TrackingConfig).model_name for p in ("production", "demo")}
-    assert names["production"] != names["demo"]   # demo versions never become production's champion
+    assert names["production"] != names["demo"]  # demo versions never become production's champion
     assert "monthly-demo" in (ROOT / "infra" / "demo.sh").read_text()
 
 
@@ -63,8 +66,14 @@ def test_prefect_deploy_registers_monthly_on_the_server(services):
     import subprocess
 
     env = {**services.env, "PREFECT_API_URL": services.api_url, "PREFECT_HOME": str(services.state / "prefect")}
-    out = subprocess.run([str(ROOT / ".venv" / "bin" / "prefect"), "--no-prompt", "deploy", "--all"], cwd=ROOT, env=env,
-                         capture_output=True, text=True, timeout=300)
+    out = subprocess.run(
+        [str(ROOT / ".venv" / "bin" / "prefect"), "--no-prompt", "deploy", "--all"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stdout + out.stderr
 
     async def read():
@@ -73,7 +82,9 @@ def test_prefect_deploy_registers_monthly_on_the_server(services):
 
         with temporary_settings(updates={PREFECT_API_URL: services.api_url}):
             async with get_client() as client:
-                return [await client.read_deployment_by_name(f"monthly-retrain/{n}") for n in ("monthly", "monthly-demo")]
+                return [
+                    await client.read_deployment_by_name(f"monthly-retrain/{n}") for n in ("monthly", "monthly-demo")
+                ]
 
     dep, demo = asyncio.run(read())
     assert dep.parameters["profile"] == "production" and demo.parameters["profile"] == "demo" and not demo.schedules

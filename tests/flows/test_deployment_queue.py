@@ -25,7 +25,9 @@ PREFECT = str(ROOT / ".venv" / "bin" / "prefect")
 
 def _prefect(services, *args: str, timeout: int = 300) -> subprocess.CompletedProcess:
     env = {**services.env, "PREFECT_API_URL": services.api_url, "PREFECT_HOME": str(services.state / "prefect")}
-    return subprocess.run([PREFECT, "--no-prompt", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [PREFECT, "--no-prompt", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout
+    )
 
 
 async def _runs(api_url: str, ids: list[str], timeout_s: float = 900.0):
@@ -54,8 +56,20 @@ def test_overlapping_triggers_queue_and_never_run_together(services, tmp_path):
 
     ids = []
     for _ in range(2):
-        out = _prefect(services, "deployment", "run", "monthly-retrain/monthly", "-p", f"month={MONTH}",
-                       "-p", f"source={source}", "-p", f"profile={profile}", "-p", f"data_root={tmp_path / 'data'}")
+        out = _prefect(
+            services,
+            "deployment",
+            "run",
+            "monthly-retrain/monthly",
+            "-p",
+            f"month={MONTH}",
+            "-p",
+            f"source={source}",
+            "-p",
+            f"profile={profile}",
+            "-p",
+            f"data_root={tmp_path / 'data'}",
+        )
         assert out.returncode == 0, out.stdout + out.stderr
         found = re.search(r"UUID:\s*([0-9a-f-]{36})", out.stdout)
         assert found, out.stdout

@@ -14,8 +14,16 @@ MODEL = "pincode-forecaster-gate-task"
 
 
 def report(path, ade, uni=1.0, dataset="ds1", name="pincode"):
-    doc = {"dataset": dataset, "split": "val", "windows": 4, "horizons_s": [20],
-           "models": {name: {"ade_m": {"20": ade}, "fde_m": {"20": ade}}, "unicycle": {"ade_m": {"20": uni}, "fde_m": {"20": uni}}}}
+    doc = {
+        "dataset": dataset,
+        "split": "val",
+        "windows": 4,
+        "horizons_s": [20],
+        "models": {
+            name: {"ade_m": {"20": ade}, "fde_m": {"20": ade}},
+            "unicycle": {"ade_m": {"20": uni}, "fde_m": {"20": uni}},
+        },
+    }
     path.write_text(json.dumps(doc))
     return {"json": str(path), "report_dir": str(path.parent)}
 
@@ -49,14 +57,18 @@ def test_first_promote_then_champion_error_fails_closed(setup, tmp_path):
     assert d2["verdict"] == "reject" and "re-evaluation failed: DataError" in d2["reason"]
     assert tracker.aliases()["champion"] == v1 and tracker.aliases()["challenger"] == v2
     assert tracker.version(v2).tags["gate.verdict"] == "reject"
-    assert version_tags(json.loads((tmp_path / "r2.json").read_text()), broken)["champion_error"].startswith("DataError")
+    assert version_tags(json.loads((tmp_path / "r2.json").read_text()), broken)["champion_error"].startswith(
+        "DataError"
+    )
 
     v3 = version()
     champ = report(tmp_path / "c3.json", 0.4, name="champion")
-    d3 = gate.fn(v3, report(tmp_path / "r3.json", 0.3), {"version": v1, "json": champ["json"], "dataset_id": "ds1"}, profile)
+    d3 = gate.fn(
+        v3, report(tmp_path / "r3.json", 0.3), {"version": v1, "json": champ["json"], "dataset_id": "ds1"}, profile
+    )
     assert d3["verdict"] == "promote" and d3["previous_champion"] == v1
     assert tracker.aliases()["champion"] == v3 and tracker.aliases()["previous-champion"] == v1
-    md = markdown_report("2026-01", json.loads((tmp_path / "r3.json").read_text()),
-                         {"version": v1, "json": champ["json"]}, d3, None)
+    md = markdown_report(
+        "2026-01", json.loads((tmp_path / "r3.json").read_text()), {"version": v1, "json": champ["json"]}, d3, None
+    )
     assert "| champion v1 | 0.400 |" in md and "**Verdict: promote**" in md
-

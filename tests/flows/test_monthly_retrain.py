@@ -23,13 +23,18 @@ MODEL = "pincode-forecaster-e2e"
 
 
 def retrain(root, profile, baselines="unicycle,constant_velocity"):
-    return monthly_retrain(month=MONTH, source=str(root / "source"), profile=str(profile), data_root=str(root / "data"),
-                           baselines=baselines)
+    return monthly_retrain(
+        month=MONTH,
+        source=str(root / "source"),
+        profile=str(profile),
+        data_root=str(root / "data"),
+        baselines=baselines,
+    )
 
 
 def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_path):
     write_source(tmp_path / "source")
-    failing = write_profile(tmp_path / "failing.toml", horizon_s=90, model_name=MODEL)   # CDE horizon > 60 s windows
+    failing = write_profile(tmp_path / "failing.toml", horizon_s=90, model_name=MODEL)  # CDE horizon > 60 s windows
     good = write_profile(tmp_path / "good.toml", steps=40, ae_steps=60, model_name=MODEL)
     worse = write_profile(tmp_path / "worse.toml", steps=1, ae_steps=1, model_name=MODEL)
     tracker = Tracker(TrackingConfig(model_name=MODEL))
@@ -39,8 +44,8 @@ def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_pat
     failed_runs = tracker.client.search_runs([tracker.experiment_id], "attributes.status = 'FAILED'")
     assert failed_runs and failed_runs[0].data.tags["month"] == MONTH
 
-    first = retrain(tmp_path, good, baselines="unicycle,cv,gru")   # a learned baseline trained beside the model
-    assert first["cached"] == {"ingest": True, "dataset": True}   # reused after the failed run
+    first = retrain(tmp_path, good, baselines="unicycle,cv,gru")  # a learned baseline trained beside the model
+    assert first["cached"] == {"ingest": True, "dataset": True}  # reused after the failed run
     assert first["verdict"] == "reject" and first["champion"] is None
     assert "is not below unicycle" in first["reason"] and "by margin 5%" in first["reason"]
     assert "champion" not in tracker.aliases() and tracker.aliases()["challenger"] == first["version"]
@@ -54,15 +59,16 @@ def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_pat
     assert v1.tags["dataset_id"] == first["dataset"]
     run = tracker.client.get_run(first["run_id"])
     assert run.info.status == "FINISHED" and run.data.params["train.cde.max_steps"] == "40"
-    assert tracker.client.get_metric_history(first["run_id"], "ae/train_loss") or \
-        any(k.startswith("ae/") for k in run.data.metrics)
+    assert tracker.client.get_metric_history(first["run_id"], "ae/train_loss") or any(
+        k.startswith("ae/") for k in run.data.metrics
+    )
     assert run.inputs.dataset_inputs[0].dataset.name == first["dataset"]
     artifacts = {a.path for a in tracker.client.list_artifacts(first["run_id"], "evaluation")}
     assert {"evaluation/evaluation.json", "evaluation/retrain_report.md"} <= artifacts
     evaluation = tracker.client.download_artifacts(first["run_id"], "evaluation/evaluation.json", str(tmp_path))
     models = json.loads(open(evaluation).read())["models"]
     assert {"pincode", "unicycle", "constant_velocity", "gru"} <= set(models)
-    assert models["gru"]["ade_m"]["20"] > 0   # trained and scored on the same windows
+    assert models["gru"]["ade_m"]["20"] > 0  # trained and scored on the same windows
     # the run's model is the training stage best at the selection horizon, tagged with why
     assert first["selected_stage"] in {"cde_20", "curriculum_40", "curriculum_60"}
     assert run.data.tags["selected_stage"] == first["selected_stage"]
@@ -76,7 +82,9 @@ def test_fail_rerun_promote_then_worse_model_keeps_champion(on_services, tmp_pat
     assert aliases["champion"] == first["version"] and aliases["challenger"] == second["version"]
     v2 = tracker.version(second["version"])
     assert v2.tags["gate.verdict"] == "reject"
-    assert float(v2.tags["champion_ade_m.20s"]) < float(v2.tags["ade_m.20s"])   # champion re-evaluated on the same windows
+    assert float(v2.tags["champion_ade_m.20s"]) < float(
+        v2.tags["ade_m.20s"]
+    )  # champion re-evaluated on the same windows
     assert v2.tags["champion_version"] == first["version"]
 
     report = asyncio.run(_artifact("retrain-report"))
@@ -94,6 +102,7 @@ async def _artifact(key):
 async def _latest(client, key):
     from prefect.client.schemas.filters import ArtifactFilter, ArtifactFilterKey
 
-    found = await client.read_artifacts(artifact_filter=ArtifactFilter(key=ArtifactFilterKey(any_=[key])), limit=1,
-                                        sort="CREATED_DESC")
+    found = await client.read_artifacts(
+        artifact_filter=ArtifactFilter(key=ArtifactFilterKey(any_=[key])), limit=1, sort="CREATED_DESC"
+    )
     return found[0] if found else None

@@ -54,7 +54,9 @@ def _pickle_record(probe: Path) -> bytes:
     from prefect._internal.result_records import ResultRecord, ResultRecordMetadata
     from prefect.serializers import PickleSerializer
 
-    return ResultRecord(metadata=ResultRecordMetadata(serializer=PickleSerializer()), result=_Payload(str(probe))).serialize()
+    return ResultRecord(
+        metadata=ResultRecordMetadata(serializer=PickleSerializer()), result=_Payload(str(probe))
+    ).serialize()
 
 
 def _decoder_record(probe: Path) -> bytes:
@@ -76,27 +78,30 @@ def test_a_planted_record_is_never_decoded_on_a_cache_hit(on_services, tmp_path,
     results, out, probe = tmp_path / "results", tmp_path / "out.txt", tmp_path / "pwned"
     RUNS["count"] = 0
     assert probe_flow(21, str(out))["doubled"] == 42
-    assert probe_flow(21, str(out))["doubled"] == 42 and RUNS["count"] == 1   # a trusted record is a cache hit
+    assert probe_flow(21, str(out))["doubled"] == 42 and RUNS["count"] == 1  # a trusted record is a cache hit
     (record,) = _records(results)
     assert untrusted_records(results) == {}
     assert json.loads(record.read_bytes())["metadata"]["serializer"]["type"] == "json"
 
     record.write_bytes(plant(probe))
-    ResultStore().read(str(record))                       # Prefect's reader runs the payload ...
+    ResultStore().read(str(record))  # Prefect's reader runs the payload ...
     assert probe.exists(), "the planted record should be an attack on Prefect's own reader"
     probe.unlink()
 
     assert untrusted_records(results) == {record: untrusted_reason(record.read_bytes())}
-    assert probe_flow(21, str(out))["doubled"] == 42      # ... the flow's cache lookup does not
+    assert probe_flow(21, str(out))["doubled"] == 42  # ... the flow's cache lookup does not
     assert not probe.exists()
-    assert RUNS["count"] == 2                             # recomputed instead of a cache hit
+    assert RUNS["count"] == 2  # recomputed instead of a cache hit
 
 
-@pytest.mark.parametrize("content, why", [
-    (b"\x80\x04\x95", "not JSON"),
-    (b'{"metadata": {"serializer": {"type": "pickle", "picklelib": "cloudpickle"}}, "result": "gASV"}', "'pickle'"),
-    (b'{"data": "{}", "serializer": {"type": "json", "jsonlib": "os"}}', "'json' with settings"),
-])
+@pytest.mark.parametrize(
+    "content, why",
+    [
+        (b"\x80\x04\x95", "not JSON"),
+        (b'{"metadata": {"serializer": {"type": "pickle", "picklelib": "cloudpickle"}}, "result": "gASV"}', "'pickle'"),
+        (b'{"data": "{}", "serializer": {"type": "json", "jsonlib": "os"}}', "'json' with settings"),
+    ],
+)
 def test_untrusted_reason_names_the_problem(content, why):
     assert why in untrusted_reason(content)
 
@@ -120,8 +125,13 @@ def test_every_task_that_persists_writes_json_through_the_checked_key():
     from prefect.tasks import Task
 
     persisting = []
-    for name in ("flows.ingest_month", "flows.build_dataset", "flows.train_forecaster", "flows.evaluate_register",
-                 "flows.monthly_retrain"):
+    for name in (
+        "flows.ingest_month",
+        "flows.build_dataset",
+        "flows.train_forecaster",
+        "flows.evaluate_register",
+        "flows.monthly_retrain",
+    ):
         module = importlib.import_module(name)
         for obj in vars(module).values():
             if isinstance(obj, Task) and obj.__module__ == name and obj.persist_result:
@@ -130,4 +140,4 @@ def test_every_task_that_persists_writes_json_through_the_checked_key():
                 assert obj.cache_key_fn.__qualname__.startswith("output_checked_key"), obj.name
             elif isinstance(obj, Task) and obj.__module__ == name:
                 assert obj.cache_policy is NO_CACHE, f"{obj.name}: a cache policy persists results (pickle by default)"
-    assert len(persisting) == 8, persisting   # ingest, resample, dataset, 4 training tasks, evaluate
+    assert len(persisting) == 8, persisting  # ingest, resample, dataset, 4 training tasks, evaluate

@@ -44,5 +44,5 @@ def test_a_stage_runs_under_torchrun(dataset):
 
 def test_a_failing_stage_is_a_data_error(dataset):
     root, profile, path = dataset
-    with pytest.raises(DataError, match="curriculum"):   # no CDE stage in this run folder yet
+    with pytest.raises(DataError, match="curriculum"):  # no CDE stage in this run folder yet
         launch_stage("subprocess", "curriculum", path, str(root / "empty-run"), str(profile), run_id=None)

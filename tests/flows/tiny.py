@@ -17,8 +17,15 @@ MONTH = "2026-01"
 DAYS = ("2026-01-05", "2026-01-06", "2026-01-07")
 
 
-def write_source(folder: Path, robots: int = 3, minutes: int = 12, seed: int = 0, days=DAYS, v_scale: float = 1.0,
-                 omega_bias: float = 0.0) -> Path:
+def write_source(
+    folder: Path,
+    robots: int = 3,
+    minutes: int = 12,
+    seed: int = 0,
+    days=DAYS,
+    v_scale: float = 1.0,
+    omega_bias: float = 0.0,
+) -> Path:
     """``folder/poses_YYYY-MM-DD.parquet`` for each day: ``robots`` robots, ``minutes`` of driving from 08:00.
 
     The logged odometry is ``v_scale * v`` and ``omega + omega_bias`` [rad/s] (a wheel-radius error and a
@@ -38,14 +45,21 @@ def write_source(folder: Path, robots: int = 3, minutes: int = 12, seed: int = 0
             y = np.cumsum(v * np.sin(theta))
             cols["robot_id"] += [f"r{r:02d}"] * n
             cols["ts"].append(np.round(t * 1e6).astype(np.int64))
-            for k, a in (("x", x), ("y", y), ("theta", np.angle(np.exp(1j * theta))), ("v", v_scale * v),
-                         ("omega", omega + omega_bias)):
+            for k, a in (
+                ("x", x),
+                ("y", y),
+                ("theta", np.angle(np.exp(1j * theta))),
+                ("v", v_scale * v),
+                ("omega", omega + omega_bias),
+            ):
                 cols[k].append(a)
-        table = pa.table({
-            "robot_id": cols["robot_id"],
-            "ts": pa.array(np.concatenate(cols["ts"]), type=pa.timestamp("us", tz="UTC")),
-            **{k: np.concatenate(cols[k]) for k in ("x", "y", "theta", "v", "omega")},
-        })
+        table = pa.table(
+            {
+                "robot_id": cols["robot_id"],
+                "ts": pa.array(np.concatenate(cols["ts"]), type=pa.timestamp("us", tz="UTC")),
+                **{k: np.concatenate(cols[k]) for k in ("x", "y", "theta", "v", "omega")},
+            }
+        )
         pq.write_table(table, folder / f"poses_{day}.parquet")
     return folder
 
@@ -114,8 +128,14 @@ champion_margin = 0.0
 """
 
 
-def write_profile(path: Path, steps: int = 2, ae_steps: int = 2, horizon_s: int = 20, unicycle_margin: float = 0.05,
-                  model_name: str = "pincode-forecaster") -> Path:
+def write_profile(
+    path: Path,
+    steps: int = 2,
+    ae_steps: int = 2,
+    horizon_s: int = 20,
+    unicycle_margin: float = 0.05,
+    model_name: str = "pincode-forecaster",
+) -> Path:
     """A tiny profile at ``path``: ``steps`` CDE steps, ``ae_steps`` autoencoder steps.
 
     ``horizon_s`` longer than the 60 s windows makes the CDE stage fail with a DataError (after the

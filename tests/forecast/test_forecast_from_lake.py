@@ -47,13 +47,18 @@ def _circle(t, centre=(10.0, 10.0), radius=8.0, omega=0.1):
     """A robot on a circle at constant v = radius * omega, counter-clockwise from the bottom."""
     s = np.asarray(t, dtype=np.float64) - T0
     phase = omega * s
-    return (centre[0] + radius * np.sin(phase), centre[1] - radius * np.cos(phase), np.angle(np.exp(1j * phase)),
-            np.full_like(s, radius * omega), np.full_like(s, omega))
+    return (
+        centre[0] + radius * np.sin(phase),
+        centre[1] - radius * np.cos(phase),
+        np.angle(np.exp(1j * phase)),
+        np.full_like(s, radius * omega),
+        np.full_like(s, omega),
+    )
 
 
 def _write_logs(folder, robots: dict):
     """``folder/poses_DAY.parquet`` from ``{robot_id: (record times [epoch s], motion(t) -> x, y, theta, v,
-        omega)}``."""
+    omega)}``."""
     folder.mkdir(parents=True, exist_ok=True)
     cols = {k: [] for k in ("robot_id", "ts", "x", "y", "theta", "v", "omega")}
     for robot, (t, motion) in robots.items():
@@ -61,11 +66,16 @@ def _write_logs(folder, robots: dict):
         cols["ts"].append(np.round(np.asarray(t) * 1e6).astype(np.int64))
         for name, values in zip(("x", "y", "theta", "v", "omega"), motion(t)):
             cols[name].append(values)
-    pq.write_table(pa.table({
-        "robot_id": cols["robot_id"],
-        "ts": pa.array(np.concatenate(cols["ts"]), type=pa.timestamp("us", tz="UTC")),
-        **{k: np.concatenate(cols[k]) for k in ("x", "y", "theta", "v", "omega")},
-    }), folder / f"poses_{DAY}.parquet")
+    pq.write_table(
+        pa.table(
+            {
+                "robot_id": cols["robot_id"],
+                "ts": pa.array(np.concatenate(cols["ts"]), type=pa.timestamp("us", tz="UTC")),
+                **{k: np.concatenate(cols[k]) for k in ("x", "y", "theta", "v", "omega")},
+            }
+        ),
+        folder / f"poses_{DAY}.parquet",
+    )
 
 
 def _build_lake(root, robots: dict):
@@ -81,19 +91,32 @@ def lake(tmp_path_factory):
     rng = np.random.default_rng(0)
     jitter = lambda n: rng.uniform(0.0, 0.2, n)  # noqa: E731
     n = 300
-    return _build_lake(tmp_path_factory.mktemp("lake"), {
-        "line": (T0 + np.arange(n) + 0.3 + jitter(n), _line),
-        "arc": (T0 + np.arange(n) + 0.6 + jitter(n), _circle),
-        "late": (T0 + np.arange(60) + 0.1 + jitter(60), lambda t: _circle(t, centre=(20.0, 5.0), radius=2.0, omega=0.0)),
-        "far": (T0 + 180 + np.arange(120) + 0.2, lambda t: _circle(t, centre=(30.0, 5.0), radius=2.0, omega=0.0)),
-    })
+    return _build_lake(
+        tmp_path_factory.mktemp("lake"),
+        {
+            "line": (T0 + np.arange(n) + 0.3 + jitter(n), _line),
+            "arc": (T0 + np.arange(n) + 0.6 + jitter(n), _circle),
+            "late": (
+                T0 + np.arange(60) + 0.1 + jitter(60),
+                lambda t: _circle(t, centre=(20.0, 5.0), radius=2.0, omega=0.0),
+            ),
+            "far": (T0 + 180 + np.arange(120) + 0.2, lambda t: _circle(t, centre=(30.0, 5.0), radius=2.0, omega=0.0)),
+        },
+    )
 
 
 @pytest.fixture(scope="module")
 def model_folder(tmp_path_factory):
     torch.manual_seed(0)
-    config = ModelConfig(layout="per_robot", n_robots=4, latent_per_robot=3, ae_hidden=8, ae_layers=2,
-                         field_hidden=8, field_hidden_layers=1)
+    config = ModelConfig(
+        layout="per_robot",
+        n_robots=4,
+        latent_per_robot=3,
+        ae_hidden=8,
+        ae_layers=2,
+        field_hidden=8,
+        field_hidden_layers=1,
+    )
     return save_artifact(PINCoDE(config, STATS), tmp_path_factory.mktemp("model") / "model")
 
 
@@ -110,16 +133,32 @@ def _cli(capsys, *args) -> tuple[int, str, str]:
 
 # --- per-robot start records within a tolerance ------------------------------------------------
 
+
 def _records_300ms_apart():
     """Three robots' latest records 0, 300 and 600 ms after 08:00, with their odometry."""
     ts = START + pd.to_timedelta([0.0, 0.3, 0.6], unit="s")
-    return pd.DataFrame({"robot_id": ["a", "b", "c"], "ts": ts, "x": [0.0, 5.0, 10.0], "y": [0.0, 5.0, 0.0],
-                         "theta": [0.0, np.pi / 2, 0.5], "v": [1.0, 0.5, 0.8], "omega": [0.0, 0.0, 0.4]})
+    return pd.DataFrame(
+        {
+            "robot_id": ["a", "b", "c"],
+            "ts": ts,
+            "x": [0.0, 5.0, 10.0],
+            "y": [0.0, 5.0, 0.0],
+            "theta": [0.0, np.pi / 2, 0.5],
+            "v": [1.0, 0.5, 0.8],
+            "omega": [0.0, 0.0, 0.4],
+        }
+    )
 
 
 def _controls(robots, horizon):
-    return pd.DataFrame({"robot_id": np.repeat(robots, horizon + 1), "step": np.tile(np.arange(horizon + 1), len(robots)),
-                         "v": 0.7, "omega": 0.05})
+    return pd.DataFrame(
+        {
+            "robot_id": np.repeat(robots, horizon + 1),
+            "step": np.tile(np.arange(horizon + 1), len(robots)),
+            "v": 0.7,
+            "omega": 0.05,
+        }
+    )
 
 
 def test_start_records_300_ms_apart_are_brought_to_the_newest_on_their_odometry(model_folder):
@@ -129,16 +168,26 @@ def test_start_records_300_ms_apart_are_brought_to_the_newest_on_their_odometry(
     start = START + pd.Timedelta(seconds=0.6)
     assert got["ts"].iloc[0] == start and got["ts"].iloc[-1] == start + pd.Timedelta(seconds=6)
     # by hand: a drives 0.6 s along x, b 0.3 s along y, c is already at the start
-    at_start = pd.DataFrame({"robot_id": ["a", "b", "c"], "ts": start, "x": [0.6, 5.0, 10.0], "y": [0.0, 5.15, 0.0],
-                             "theta": [0.0, np.pi / 2, 0.5]})
+    at_start = pd.DataFrame(
+        {
+            "robot_id": ["a", "b", "c"],
+            "ts": start,
+            "x": [0.6, 5.0, 10.0],
+            "y": [0.0, 5.15, 0.0],
+            "theta": [0.0, np.pi / 2, 0.5],
+        }
+    )
     expected = forecaster.predict(at_start, controls=_controls(["a", "b", "c"], 6), horizon_s=6)
     np.testing.assert_allclose(got[["x", "y", "theta"]].to_numpy(), expected[["x", "y", "theta"]].to_numpy(), atol=1e-5)
 
 
 def _arc(x, y, theta, v, omega, dt_s):
     """By hand: the pose after ``dt_s`` on a circle of radius ``v / omega``."""
-    return (x + v / omega * (np.sin(theta + omega * dt_s) - np.sin(theta)),
-            y - v / omega * (np.cos(theta + omega * dt_s) - np.cos(theta)), theta + omega * dt_s)
+    return (
+        x + v / omega * (np.sin(theta + omega * dt_s) - np.sin(theta)),
+        y - v / omega * (np.cos(theta + omega * dt_s) - np.cos(theta)),
+        theta + omega * dt_s,
+    )
 
 
 def test_a_turning_robot_moves_on_its_arc_and_one_without_odometry_on_the_controls(model_folder):
@@ -148,14 +197,28 @@ def test_a_turning_robot_moves_on_its_arc_and_one_without_odometry_on_the_contro
     start = START + pd.Timedelta(seconds=0.3)
     controls = _controls(["a", "b", "c"], 4)  # step 0: v = 0.7 m/s, omega = 0.05 rad/s
     c = _arc(10.0, 0.0, 0.5, 0.8, 0.4, 0.8)
-    at_start = pd.DataFrame({"robot_id": ["a", "b", "c"], "ts": start, "x": [0.3, 5.0, c[0]], "y": [0.0, 5.0, c[1]],
-                             "theta": [0.0, np.pi / 2, c[2]]})
+    at_start = pd.DataFrame(
+        {
+            "robot_id": ["a", "b", "c"],
+            "ts": start,
+            "x": [0.3, 5.0, c[0]],
+            "y": [0.0, 5.0, c[1]],
+            "theta": [0.0, np.pi / 2, c[2]],
+        }
+    )
     got = forecaster.predict(records, controls=controls, horizon_s=4)
     expected = forecaster.predict(at_start, controls=controls, horizon_s=4)
     np.testing.assert_allclose(got[["x", "y", "theta"]].to_numpy(), expected[["x", "y", "theta"]].to_numpy(), atol=1e-5)
     moved = [_arc(0.0, 0.0, 0.0, 0.7, 0.05, 0.3), (5.0, 5.0, np.pi / 2), _arc(10.0, 0.0, 0.5, 0.7, 0.05, 0.8)]
-    on_controls = pd.DataFrame({"robot_id": ["a", "b", "c"], "ts": start, "x": [m[0] for m in moved],
-                                "y": [m[1] for m in moved], "theta": [m[2] for m in moved]})
+    on_controls = pd.DataFrame(
+        {
+            "robot_id": ["a", "b", "c"],
+            "ts": start,
+            "x": [m[0] for m in moved],
+            "y": [m[1] for m in moved],
+            "theta": [m[2] for m in moved],
+        }
+    )
     got = forecaster.predict(records.drop(columns=["v", "omega"]), controls=controls, horizon_s=4)
     expected = forecaster.predict(on_controls, controls=controls, horizon_s=4)
     np.testing.assert_allclose(got[["x", "y", "theta"]].to_numpy(), expected[["x", "y", "theta"]].to_numpy(), atol=1e-5)
@@ -176,8 +239,18 @@ def test_the_cli_accepts_latest_records_and_a_start_tolerance(tmp_path, capsys, 
     records.loc[1, "ts"] = START - pd.Timedelta(seconds=1.2)
     records.to_parquet(tmp_path / "latest.parquet")
     _controls(["a", "b", "c"], 5).to_csv(tmp_path / "controls.csv", index=False)
-    args = ("--model", model_folder, "--initial", tmp_path / "latest.parquet", "--controls", tmp_path / "controls.csv",
-            "--horizon", 5, "--out", tmp_path / "f.csv")
+    args = (
+        "--model",
+        model_folder,
+        "--initial",
+        tmp_path / "latest.parquet",
+        "--controls",
+        tmp_path / "controls.csv",
+        "--horizon",
+        5,
+        "--out",
+        tmp_path / "f.csv",
+    )
     code, _, err = _cli(capsys, *args)
     assert code == 2 and "'b' (-1.80 s)" in err and "--start-tolerance" in err
     code, out, err = _cli(capsys, *args, "--start-tolerance", 2)
@@ -190,18 +263,35 @@ def test_the_serving_door_takes_latest_records_as_iso_text_of_mixed_precision(mo
     forecaster = Forecaster.load(model_folder)
     records = _records_300ms_apart().drop(columns=["v", "omega"])
     records["ts"] = ["2026-01-05T08:00:00Z", "2026-01-05T08:00:00.3Z", "2026-01-05T08:00:00.600Z"]
-    frame = pd.concat([records.assign(table="initial"), _controls(["a", "b", "c"], 3).assign(table="controls")],
-                      ignore_index=True)
+    frame = pd.concat(
+        [records.assign(table="initial"), _controls(["a", "b", "c"], 3).assign(table="controls")], ignore_index=True
+    )
     out = forecaster.predict_frame(frame)
     assert out["ts"].iloc[0] == "2026-01-05T08:00:00.600Z" and out["ts"].iloc[-1] == "2026-01-05T08:00:03.600Z"
 
 
 # --- pincode forecast --lake LAKE --at T --------------------------------------------------------
 
+
 def test_backtest_scores_against_the_logged_poses_as_by_hand(tmp_path, capsys, lake, model_folder):
     out, png, doc = tmp_path / "f.csv", tmp_path / "f.png", tmp_path / "f.json"
-    code, stdout, err = _cli(capsys, "--model", model_folder, "--lake", lake, "--at", "2026-01-05T08:00:30Z",
-                             "--robots", "line", "--out", out, "--plot", png, "--json", doc)
+    code, stdout, err = _cli(
+        capsys,
+        "--model",
+        model_folder,
+        "--lake",
+        lake,
+        "--at",
+        "2026-01-05T08:00:30Z",
+        "--robots",
+        "line",
+        "--out",
+        out,
+        "--plot",
+        png,
+        "--json",
+        doc,
+    )
     assert code == 0, err
     assert "1 robots at 2026-01-05T08:00:30Z (1 from poses_1hz" in err and "back-test against what" in stdout
     forecast = pd.read_csv(out)
@@ -214,7 +304,7 @@ def test_backtest_scores_against_the_logged_poses_as_by_hand(tmp_path, capsys, l
     scores = json.loads(doc.read_text())["backtest"]
     assert scores["horizons_s"] == [5, 10, 60] and scores["robots"] == 1
     for h in (5, 10, 60):
-        assert scores["models"]["pincode"]["ade_m"][str(h)] == pytest.approx(error[1:h + 1].mean(), abs=1e-4)
+        assert scores["models"]["pincode"]["ade_m"][str(h)] == pytest.approx(error[1 : h + 1].mean(), abs=1e-4)
         assert scores["models"]["pincode"]["fde_m"][str(h)] == pytest.approx(error[h], abs=1e-4)
         assert scores["models"]["unicycle"]["ade_m"][str(h)] < 1e-4  # logged controls of a straight line: exact
     assert scores["models"]["pincode"]["ade_m"]["60"] > 0.1  # an untrained model: the scores are its own
@@ -222,8 +312,19 @@ def test_backtest_scores_against_the_logged_poses_as_by_hand(tmp_path, capsys, l
 
 
 def test_the_default_floor_is_every_robot_the_lake_can_answer_for(tmp_path, capsys, lake, model_folder):
-    code, stdout, err = _cli(capsys, "--model", model_folder, "--lake", lake, "--at", "2026-01-05T08:00:30Z",
-                             "--out", tmp_path / "f.parquet", "--json", tmp_path / "f.json")
+    code, stdout, err = _cli(
+        capsys,
+        "--model",
+        model_folder,
+        "--lake",
+        lake,
+        "--at",
+        "2026-01-05T08:00:30Z",
+        "--out",
+        tmp_path / "f.parquet",
+        "--json",
+        tmp_path / "f.json",
+    )
     assert code == 0, err
     doc = json.loads((tmp_path / "f.json").read_text())
     assert doc["robots"] == ["arc", "line"] and doc["controls"] == "logged"
@@ -234,16 +335,30 @@ def test_the_default_floor_is_every_robot_the_lake_can_answer_for(tmp_path, caps
 
 
 def test_a_time_outside_the_lake_names_its_range(tmp_path, capsys, lake, model_folder):
-    code, _, err = _cli(capsys, "--model", model_folder, "--lake", lake, "--at", "2026-01-05T09:00:00Z",
-                        "--out", tmp_path / "f.csv")
+    code, _, err = _cli(
+        capsys, "--model", model_folder, "--lake", lake, "--at", "2026-01-05T09:00:00Z", "--out", tmp_path / "f.csv"
+    )
     assert code == 2
     assert "--at 2026-01-05T09:00:00Z is outside the lake" in err
     assert "its poses run from 2026-01-05T08:00:00.1" in err and "to 2026-01-05T08:04:59." in err
 
 
 def test_a_robot_with_no_record_near_the_time_is_named(tmp_path, capsys, lake, model_folder):
-    code, _, err = _cli(capsys, "--model", model_folder, "--lake", lake, "--at", "2026-01-05T08:00:30Z",
-                        "--robots", "line,far", "--robots", "ghost", "--out", tmp_path / "f.csv")
+    code, _, err = _cli(
+        capsys,
+        "--model",
+        model_folder,
+        "--lake",
+        lake,
+        "--at",
+        "2026-01-05T08:00:30Z",
+        "--robots",
+        "line,far",
+        "--robots",
+        "ghost",
+        "--out",
+        tmp_path / "f.csv",
+    )
     assert code == 2
     assert "no pose record within 1 s of 2026-01-05T08:00:30Z" in err
     assert "'far' (nearest +150.20 s away)" in err and "'ghost' (none within 60 min)" in err and "'line'" not in err
@@ -271,16 +386,32 @@ def test_logged_controls_that_do_not_cover_the_horizon_are_a_clear_error(tmp_pat
 def test_off_the_second_grid_the_nearest_records_are_brought_to_the_time(tmp_path, capsys, lake, model_folder):
     _controls(["line"], 10).to_csv(tmp_path / "c.csv", index=False)
     at = "2026-01-05T08:00:30.250Z"
-    code, _, err = _cli(capsys, "--model", model_folder, "--lake", lake, "--at", at, "--controls", tmp_path / "c.csv",
-                        "--horizon", 10, "--out", tmp_path / "f.csv")
+    code, _, err = _cli(
+        capsys,
+        "--model",
+        model_folder,
+        "--lake",
+        lake,
+        "--at",
+        at,
+        "--controls",
+        tmp_path / "c.csv",
+        "--horizon",
+        10,
+        "--out",
+        tmp_path / "f.csv",
+    )
     assert code == 0, err
     assert "1 from their nearest raw record" in err and "note: no back-test: --at is not on a whole second" in err
     # the straight line moved on its own odometry to 08:00:30.25 is where it was then: as from an exact record
     x, y, theta, *_ = _line([T0 + 30.25])
     exact = pd.DataFrame({"robot_id": ["line"], "ts": [pd.Timestamp(at)], "x": x, "y": y, "theta": theta})
     expected = Forecaster.load(model_folder).predict(exact, controls=_controls(["line"], 10), horizon_s=10)
-    np.testing.assert_allclose(pd.read_csv(tmp_path / "f.csv")[["x", "y", "theta"]].to_numpy(),
-                               expected[["x", "y", "theta"]].to_numpy(), atol=1e-5)
+    np.testing.assert_allclose(
+        pd.read_csv(tmp_path / "f.csv")[["x", "y", "theta"]].to_numpy(),
+        expected[["x", "y", "theta"]].to_numpy(),
+        atol=1e-5,
+    )
     code, _, err = _cli(capsys, "--model", model_folder, "--lake", lake, "--at", at, "--out", tmp_path / "f.csv")
     assert code == 2 and "not on a whole second" in err and "--controls / --waypoints" in err
 
@@ -292,21 +423,36 @@ def test_a_100_robot_floor_answers_and_backtests(tmp_path_factory, capsys, model
     robots = {}
     for r in range(100):
         centre, radius, omega = (8.0 * (r % 10), 6.0 * (r // 10)), 2.0 + 0.02 * r, 0.05 + 0.001 * r
-        robots[f"r{r:03d}"] = (T0 + np.arange(n) + rng.uniform(0, 0.9) + rng.uniform(0, 0.1, n),
-                               lambda t, c=centre, rad=radius, om=omega: _circle(t, c, rad, om))
+        robots[f"r{r:03d}"] = (
+            T0 + np.arange(n) + rng.uniform(0, 0.9) + rng.uniform(0, 0.1, n),
+            lambda t, c=centre, rad=radius, om=omega: _circle(t, c, rad, om),
+        )
     root = tmp_path_factory.mktemp("lake100")
     lake100 = _build_lake(root, robots)
     started = time.perf_counter()
-    code, stdout, err = _cli(capsys, "--model", model_folder, "--lake", lake100, "--at", "2026-01-05T08:02:00Z",
-                             "--out", root / "f.parquet", "--json", root / "f.json")
+    code, stdout, err = _cli(
+        capsys,
+        "--model",
+        model_folder,
+        "--lake",
+        lake100,
+        "--at",
+        "2026-01-05T08:02:00Z",
+        "--out",
+        root / "f.parquet",
+        "--json",
+        root / "f.json",
+    )
     seconds = time.perf_counter() - started
     assert code == 0, err
     doc = json.loads((root / "f.json").read_text())
     assert len(doc["robots"]) == 100 and doc["backtest"]["robots"] == 100
     assert doc["backtest"]["models"]["unicycle"]["ade_m"]["60"] < 1e-2
     with capsys.disabled():
-        print(f"\n[bench] pincode forecast --lake --at: 100 robots x 60 s with back-test in {seconds:.2f} s "
-              f"(model {doc['model_seconds']:.3f} s; tiny untrained per_robot model)")
+        print(
+            f"\n[bench] pincode forecast --lake --at: 100 robots x 60 s with back-test in {seconds:.2f} s "
+            f"(model {doc['model_seconds']:.3f} s; tiny untrained per_robot model)"
+        )
 
 
 def test_the_readme_lake_command_runs(tmp_path, capsys, lake, model_folder):
@@ -315,8 +461,14 @@ def test_the_readme_lake_command_runs(tmp_path, capsys, lake, model_folder):
     text = section.replace("\\\n", " ")
     command = next(line for line in text.splitlines() if line.startswith("pincode forecast") and "--lake" in line)
     argv = shlex.split(command.split("#", 1)[0])[2:]
-    swap = {"--model": model_folder, "--lake": lake, "--at": "2026-01-05T08:00:30Z", "--out": tmp_path / "f.parquet",
-            "--plot": tmp_path / "f.png", "--json": tmp_path / "f.json"}
+    swap = {
+        "--model": model_folder,
+        "--lake": lake,
+        "--at": "2026-01-05T08:00:30Z",
+        "--out": tmp_path / "f.parquet",
+        "--plot": tmp_path / "f.png",
+        "--json": tmp_path / "f.json",
+    }
     for option, value in swap.items():
         argv[argv.index(option) + 1] = str(value)
     code, stdout, err = _cli(capsys, *argv)

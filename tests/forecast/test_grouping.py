@@ -49,11 +49,14 @@ def test_permuting_robots_permutes_groups():
     assert groups == permuted_groups
 
 
-@pytest.mark.parametrize(("positions", "size", "match"), [
-    (np.zeros((5, 2)), 10, "cannot fill a group"),
-    (np.zeros((5, 3)), 2, "must be \\(robots, 2\\)"),
-    (np.full((12, 2), np.nan), 10, "NaN"),
-])
+@pytest.mark.parametrize(
+    ("positions", "size", "match"),
+    [
+        (np.zeros((5, 2)), 10, "cannot fill a group"),
+        (np.zeros((5, 3)), 2, "must be \\(robots, 2\\)"),
+        (np.full((12, 2), np.nan), 10, "NaN"),
+    ],
+)
 def test_bad_input_is_refused(positions, size, match):
     with pytest.raises(ValueError, match=match):
         balanced_groups(positions, group_size=size)

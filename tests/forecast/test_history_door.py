@@ -23,9 +23,21 @@ H = 20
 @pytest.fixture(scope="module")
 def history_model(tmp_path_factory):
     torch.manual_seed(0)
-    config = ModelConfig(layout="per_robot", n_robots=4, latent_per_robot=4, ae_hidden=8, ae_layers=2, ae_skip=True,
-                         field_hidden=8, field_hidden_layers=1, unicycle_prior=True, field_inputs="latent_controls",
-                         history_s=H, history_hidden=8, history_features=3)
+    config = ModelConfig(
+        layout="per_robot",
+        n_robots=4,
+        latent_per_robot=4,
+        ae_hidden=8,
+        ae_layers=2,
+        ae_skip=True,
+        field_hidden=8,
+        field_hidden_layers=1,
+        unicycle_prior=True,
+        field_inputs="latent_controls",
+        history_s=H,
+        history_hidden=8,
+        history_features=3,
+    )
     model = PINCoDE(config, STATS)
     with torch.no_grad():  # a field that is not zero, so the history visibly matters
         for p in model.vector_field.parameters():
@@ -35,14 +47,16 @@ def history_model(tmp_path_factory):
 
 def _past(robot: str, seconds: range, shift: float = 0.0) -> pd.DataFrame:
     x, y, theta, v, omega = _line(T0 + 60 + np.array(list(seconds), dtype=float))
-    return pd.DataFrame({"robot_id": robot, "step": list(seconds), "x": x + shift, "y": y, "theta": theta, "v": v,
-                         "omega": omega})
+    return pd.DataFrame(
+        {"robot_id": robot, "step": list(seconds), "x": x + shift, "y": y, "theta": theta, "v": v, "omega": omega}
+    )
 
 
 def _request():
     initial = pd.DataFrame({"robot_id": ["a", "b"], "x": [62.0, 5.0], "y": [3.0, 1.0], "theta": [0.0, 1.0]})
-    controls = pd.DataFrame([{"robot_id": r, "step": k, "v": 1.0, "omega": 0.1 * (r == "b")}
-                             for r in ("a", "b") for k in range(31)])
+    controls = pd.DataFrame(
+        [{"robot_id": r, "step": k, "v": 1.0, "omega": 0.1 * (r == "b")} for r in ("a", "b") for k in range(31)]
+    )
     return initial, controls
 
 
@@ -51,19 +65,25 @@ def test_history_table_becomes_the_array_with_nan_where_not_logged():
     out = history_array(table, np.array(["b", "a", "c"]), H)
     assert out.shape == (3, H, 5)
     assert np.isfinite(out[1]).all() and np.isnan(out[2]).all()
-    assert np.isnan(out[0, :H - 5]).all() and np.isfinite(out[0, H - 5:]).all()
+    assert np.isnan(out[0, : H - 5]).all() and np.isfinite(out[0, H - 5 :]).all()
     assert out[1, -1, 0] == pytest.approx(_line(T0 + 59)[0])
     older = pd.concat([table, _past("a", range(-H - 10, -H))])
     assert np.array_equal(history_array(older, np.array(["b", "a", "c"]), H), out, equal_nan=True)
 
 
-@pytest.mark.parametrize("bad, message", [
-    (_past("a", range(-3, 1)), "step 0 is not before the start"),
-    (_past("zz", range(-3, 0)), "zz are not in the request"),
-    (pd.concat([_past("a", range(-3, 0)), _past("a", range(-1, 0))]), "has step -1 twice"),
-    (_past("a", range(-3, 0)).assign(v=[1.0, np.nan, 1.0]), "history row 1 .robot 'a', step -2.: x, y, theta, v, omega"),
-    (_past("a", range(-3, 0)).drop(columns="omega"), "missing column.s. omega"),
-])
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        (_past("a", range(-3, 1)), "step 0 is not before the start"),
+        (_past("zz", range(-3, 0)), "zz are not in the request"),
+        (pd.concat([_past("a", range(-3, 0)), _past("a", range(-1, 0))]), "has step -1 twice"),
+        (
+            _past("a", range(-3, 0)).assign(v=[1.0, np.nan, 1.0]),
+            "history row 1 .robot 'a', step -2.: x, y, theta, v, omega",
+        ),
+        (_past("a", range(-3, 0)).drop(columns="omega"), "missing column.s. omega"),
+    ],
+)
 def test_a_bad_history_row_is_named(bad, message):
     with pytest.raises(PincodeError, match=message):
         history_array(bad, np.array(["a"]), H)
@@ -87,12 +107,26 @@ def test_python_door_needs_history_and_uses_it(history_model):
     moved = forecaster.predict(initial, controls=controls, horizon_s=30, history=history.assign(v=2.0))
     assert not np.allclose(moved[["x", "y"]].to_numpy(), answer[["x", "y"]].to_numpy())
     # the serving frame: the same tables stacked, history included, give the same answer
-    frame = pd.concat([initial.assign(table="initial"), controls.assign(table="controls"), history.assign(table="history")])
+    frame = pd.concat(
+        [initial.assign(table="initial"), controls.assign(table="controls"), history.assign(table="history")]
+    )
     served = forecaster.predict_frame(frame.reset_index(drop=True), horizon_s=30)
     assert np.allclose(served[["x", "y", "theta"]].to_numpy(), answer[["x", "y", "theta"]].to_numpy(), atol=1e-6)
     with pytest.raises(PincodeError, match="send stacked tables with a 'history' table"):
-        forecaster.predict_frame(pd.DataFrame({"window_id": [0], "robot": [0], "step": [0], "v": [0.0], "omega": [0.0],
-                                               "x0": [0.0], "y0": [0.0], "theta0": [0.0]}))
+        forecaster.predict_frame(
+            pd.DataFrame(
+                {
+                    "window_id": [0],
+                    "robot": [0],
+                    "step": [0],
+                    "v": [0.0],
+                    "omega": [0.0],
+                    "x0": [0.0],
+                    "y0": [0.0],
+                    "theta0": [0.0],
+                }
+            )
+        )
 
 
 def test_cli_door_reads_a_history_file(tmp_path, capsys, history_model):
@@ -100,15 +134,28 @@ def test_cli_door_reads_a_history_file(tmp_path, capsys, history_model):
     history = pd.concat([_past("a", range(-H, 0)), _past("b", range(-8, 0))])
     for name, table in (("initial", initial), ("controls", controls), ("history", history)):
         table.to_csv(tmp_path / f"{name}.csv", index=False)
-    args = ("--model", history_model, "--initial", tmp_path / "initial.csv", "--controls", tmp_path / "controls.csv",
-            "--horizon", "30", "--out", tmp_path / "out.csv")
+    args = (
+        "--model",
+        history_model,
+        "--initial",
+        tmp_path / "initial.csv",
+        "--controls",
+        tmp_path / "controls.csv",
+        "--horizon",
+        "30",
+        "--out",
+        tmp_path / "out.csv",
+    )
     code, _, err = _cli(capsys, *args)
     assert code != 0 and "give a history table" in err
     code, _, err = _cli(capsys, *args, "--history", tmp_path / "history.csv")
     assert code == 0, err
     want = Forecaster.load(history_model).predict(initial, controls=controls, horizon_s=30, history=history)
-    assert np.allclose(pd.read_csv(tmp_path / "out.csv")[["x", "y", "theta"]].to_numpy(),
-                       want[["x", "y", "theta"]].to_numpy(), atol=1e-5)
+    assert np.allclose(
+        pd.read_csv(tmp_path / "out.csv")[["x", "y", "theta"]].to_numpy(),
+        want[["x", "y", "theta"]].to_numpy(),
+        atol=1e-5,
+    )
 
 
 def test_lake_door_reads_the_past_from_poses_1hz(lake, history_model):  # noqa: F811

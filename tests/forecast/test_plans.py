@@ -60,28 +60,33 @@ def _integrate(controls, pose):
 
 def test_rest_to_rest_straight_line_covers_the_leg_and_rests_on_time():
     kin = PlanKinematics()
-    controls = controls_from_waypoints(np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), np.array([0.0, 10.0]), 0.0, 12, kin)
+    controls = controls_from_waypoints(
+        np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), np.array([0.0, 10.0]), 0.0, 12, kin
+    )
     assert controls[:, 0].sum() == pytest.approx(10.0)
     assert np.allclose(controls[:, 1], 0.0)
     assert np.allclose(controls[11:, 0], 0.0) and controls[10, 0] < 0.1  # at rest on arrival
     assert controls[:, 0].max() <= kin.v_mps + 1e-9  # the leg has time to spare: within the limits
     assert controls[0, 0] > 0.0  # 10 / 1.35 + 1.5 = 8.9 s at the limits, stretched to 10 s: no wait
-    waiting = controls_from_waypoints(np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), np.array([0.0, 10.0]), 0.0, 12,
-                                      PlanKinematics(max_stretch=1.0))
+    waiting = controls_from_waypoints(
+        np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), np.array([0.0, 10.0]), 0.0, 12, PlanKinematics(max_stretch=1.0)
+    )
     assert waiting[0, 0] == pytest.approx(0.0) and waiting[:, 0].sum() == pytest.approx(10.0)  # waits 1.1 s first
 
 
 def test_rest_to_rest_long_dwell_waits_then_moves():
     # 1.2 m in 30 s (a station dwell): stand, then the move at the slowest plausible profile, arriving on time
-    controls = controls_from_waypoints(np.array([[0.0, 0.0, 0.0], [1.2, 0.0, 0.0]]), np.array([0.0, 30.0]), 0.0, 31,
-                                       PlanKinematics())
+    controls = controls_from_waypoints(
+        np.array([[0.0, 0.0, 0.0], [1.2, 0.0, 0.0]]), np.array([0.0, 30.0]), 0.0, 31, PlanKinematics()
+    )
     assert np.allclose(controls[:25, 0], 0.0) and controls[:, 0].sum() == pytest.approx(1.2)
     assert np.allclose(controls[31:, 0], 0.0) and controls[30, 0] < 0.1
 
 
 def test_rest_to_rest_turn_in_place():
-    controls = controls_from_waypoints(np.array([[2.0, 3.0, 0.0], [2.0, 3.0, np.pi / 2]]), np.array([5.0, 8.0]), 5.0, 4,
-                                       PlanKinematics())
+    controls = controls_from_waypoints(
+        np.array([[2.0, 3.0, 0.0], [2.0, 3.0, np.pi / 2]]), np.array([5.0, 8.0]), 5.0, 4, PlanKinematics()
+    )
     assert np.allclose(controls[:, 0], 0.0)
     assert controls[:, 1].sum() == pytest.approx(np.pi / 2)
     assert controls[4:, 1] == pytest.approx([0.0])
@@ -100,8 +105,9 @@ def test_rest_to_rest_turn_then_drive_ends_on_the_waypoint():
 
 
 def test_rest_to_rest_short_leg_runs_faster_to_arrive_on_time():
-    controls = controls_from_waypoints(np.array([[0.0, 0.0, 0.0], [6.0, 0.0, 0.0]]), np.array([0.0, 3.0]), 0.0, 4,
-                                       PlanKinematics())
+    controls = controls_from_waypoints(
+        np.array([[0.0, 0.0, 0.0], [6.0, 0.0, 0.0]]), np.array([0.0, 3.0]), 0.0, 4, PlanKinematics()
+    )
     assert controls[:, 0].sum() == pytest.approx(6.0)
     assert np.allclose(controls[4:, 0], 0.0) and controls[:, 0].max() > PlanKinematics().v_mps  # faster than the limit
 

@@ -21,8 +21,9 @@ STATS = {"x_mean": 20.0, "y_mean": 10.0, "pos_std": 8.0, "v_std": 0.5, "omega_st
 
 def _model_folder(tmp_path, layout: str):
     torch.manual_seed(0)
-    config = ModelConfig(layout=layout, n_robots=4, latent_per_robot=3, ae_hidden=8, ae_layers=2,
-                         field_hidden=8, field_hidden_layers=1)
+    config = ModelConfig(
+        layout=layout, n_robots=4, latent_per_robot=3, ae_hidden=8, ae_layers=2, field_hidden=8, field_hidden_layers=1
+    )
     folder = tmp_path / f"model-{layout}"
     save_artifact(PINCoDE(config, STATS), folder)
     return folder
@@ -31,10 +32,17 @@ def _model_folder(tmp_path, layout: str):
 def _floor(n: int, horizon: int, seed: int = 0):
     rng = np.random.default_rng(seed)
     ids = [f"r{i:03d}" for i in range(n)]
-    initial = pd.DataFrame({"robot_id": ids, "x": rng.uniform(0, 40, n), "y": rng.uniform(0, 20, n),
-                            "theta": rng.uniform(-3, 3, n)})
-    controls = pd.DataFrame({"robot_id": np.repeat(ids, horizon + 1), "step": np.tile(np.arange(horizon + 1), n),
-                             "v": rng.uniform(0, 1.2, n * (horizon + 1)), "omega": rng.uniform(-0.3, 0.3, n * (horizon + 1))})
+    initial = pd.DataFrame(
+        {"robot_id": ids, "x": rng.uniform(0, 40, n), "y": rng.uniform(0, 20, n), "theta": rng.uniform(-3, 3, n)}
+    )
+    controls = pd.DataFrame(
+        {
+            "robot_id": np.repeat(ids, horizon + 1),
+            "step": np.tile(np.arange(horizon + 1), n),
+            "v": rng.uniform(0, 1.2, n * (horizon + 1)),
+            "omega": rng.uniform(-0.3, 0.3, n * (horizon + 1)),
+        }
+    )
     return initial, controls
 
 
@@ -49,21 +57,37 @@ def test_any_number_of_robots_and_row_order_does_not_matter(tmp_path, layout):
     shuffled = forecaster.predict(initial.iloc[perm], controls=controls.sample(frac=1, random_state=1), horizon_s=8)
     merged = out.merge(shuffled, on=["robot_id", "step"], suffixes=("", "_p"))
     assert len(merged) == len(out)
-    np.testing.assert_allclose(merged[["x", "y", "theta"]].to_numpy(), merged[["x_p", "y_p", "theta_p"]].to_numpy(), atol=1e-5)
+    np.testing.assert_allclose(
+        merged[["x", "y", "theta"]].to_numpy(), merged[["x_p", "y_p", "theta_p"]].to_numpy(), atol=1e-5
+    )
     assert list(shuffled["robot_id"].unique()) == list(initial.iloc[perm]["robot_id"])
 
 
 def test_waypoints_give_the_same_forecast_as_their_controls(tmp_path):
     forecaster = Forecaster.load(_model_folder(tmp_path, "per_robot"))
     initial = pd.DataFrame({"robot_id": ["a", "b"], "x": [0.0, 5.0], "y": [0.0, 5.0], "theta": [0.0, 1.0]})
-    waypoints = pd.DataFrame({"robot_id": ["a", "a", "b", "b"], "x": [0.0, 6.0, 5.0, 5.0], "y": [0.0, 0.0, 5.0, 5.0],
-                              "theta": [0.0, 0.0, 1.0, 2.0], "ts": [0.0, 6.0, 0.0, 2.0]})
-    controls = pd.DataFrame({"robot_id": ["a"] * 7 + ["b"] * 7, "step": list(range(7)) * 2,
-                             "v": [0.5] + [1.0] * 5 + [0.5] + [0.0] * 7,
-                             "omega": [0.0] * 7 + [0.25, 0.5, 0.25] + [0.0] * 4})
+    waypoints = pd.DataFrame(
+        {
+            "robot_id": ["a", "a", "b", "b"],
+            "x": [0.0, 6.0, 5.0, 5.0],
+            "y": [0.0, 0.0, 5.0, 5.0],
+            "theta": [0.0, 0.0, 1.0, 2.0],
+            "ts": [0.0, 6.0, 0.0, 2.0],
+        }
+    )
+    controls = pd.DataFrame(
+        {
+            "robot_id": ["a"] * 7 + ["b"] * 7,
+            "step": list(range(7)) * 2,
+            "v": [0.5] + [1.0] * 5 + [0.5] + [0.0] * 7,
+            "omega": [0.0] * 7 + [0.25, 0.5, 0.25] + [0.0] * 4,
+        }
+    )
     from_plan = forecaster.predict(initial, waypoints=waypoints, horizon_s=6, plan=None)
     from_controls = forecaster.predict(initial, controls=controls, horizon_s=6)
-    np.testing.assert_allclose(from_plan[["x", "y", "theta"]].to_numpy(), from_controls[["x", "y", "theta"]].to_numpy(), atol=1e-6)
+    np.testing.assert_allclose(
+        from_plan[["x", "y", "theta"]].to_numpy(), from_controls[["x", "y", "theta"]].to_numpy(), atol=1e-6
+    )
 
 
 def test_start_time_gives_timestamps(tmp_path):
@@ -76,13 +100,16 @@ def test_start_time_gives_timestamps(tmp_path):
     assert out["ts"].iloc[-1] == start + pd.Timedelta(seconds=4)
 
 
-@pytest.mark.parametrize(("mutate", "match"), [
-    (lambda i, c: (i, c[c.robot_id != "r002"]), "no controls for robot\\(s\\) r002"),
-    (lambda i, c: (i, c[c.step <= 5]), "has no finite \\(v, omega\\) at step 6"),
-    (lambda i, c: (i.assign(x=[np.nan] + [1.0] * 4), c), "NaN or infinite values for robot 'r000'"),
-    (lambda i, c: (i.drop(columns="theta"), c), "missing column\\(s\\) theta"),
-    (lambda i, c: (pd.concat([i, i.iloc[:1]]), c), "robot 'r000' appears more than once"),
-])
+@pytest.mark.parametrize(
+    ("mutate", "match"),
+    [
+        (lambda i, c: (i, c[c.robot_id != "r002"]), "no controls for robot\\(s\\) r002"),
+        (lambda i, c: (i, c[c.step <= 5]), "has no finite \\(v, omega\\) at step 6"),
+        (lambda i, c: (i.assign(x=[np.nan] + [1.0] * 4), c), "NaN or infinite values for robot 'r000'"),
+        (lambda i, c: (i.drop(columns="theta"), c), "missing column\\(s\\) theta"),
+        (lambda i, c: (pd.concat([i, i.iloc[:1]]), c), "robot 'r000' appears more than once"),
+    ],
+)
 def test_bad_input_is_a_clear_error(tmp_path, mutate, match):
     forecaster = Forecaster.load(_model_folder(tmp_path, "per_robot"))
     initial, controls = _floor(5, 8)
@@ -106,9 +133,28 @@ def test_cli_round_trip_with_plot(tmp_path):
     initial.to_parquet(tmp_path / "initial.parquet")
     controls.to_csv(tmp_path / "controls.csv", index=False)
     out, png = tmp_path / "forecast.csv", tmp_path / "floor.png"
-    done = subprocess.run([sys.executable, "-m", "pincode", "forecast", "--model", str(folder), "--initial",
-                           str(tmp_path / "initial.parquet"), "--controls", str(tmp_path / "controls.csv"),
-                           "--horizon", "10", "--out", str(out), "--plot", str(png)], capture_output=True, text=True)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pincode",
+            "forecast",
+            "--model",
+            str(folder),
+            "--initial",
+            str(tmp_path / "initial.parquet"),
+            "--controls",
+            str(tmp_path / "controls.csv"),
+            "--horizon",
+            "10",
+            "--out",
+            str(out),
+            "--plot",
+            str(png),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 0, done.stderr
     result = pd.read_csv(out)
     assert len(result) == 12 * 11 and set(result.robot_id) == set(initial.robot_id)
@@ -118,6 +164,20 @@ def test_cli_round_trip_with_plot(tmp_path):
 
 
 def test_cli_needs_exactly_one_control_source(tmp_path):
-    done = subprocess.run([sys.executable, "-m", "pincode", "forecast", "--model", "m", "--initial", "i.csv",
-                           "--out", str(tmp_path / "o.csv")], capture_output=True, text=True)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pincode",
+            "forecast",
+            "--model",
+            "m",
+            "--initial",
+            "i.csv",
+            "--out",
+            str(tmp_path / "o.csv"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 2 and "exactly one of --controls or --waypoints" in done.stderr

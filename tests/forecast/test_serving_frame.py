@@ -18,16 +18,34 @@ STATS = {"x_mean": 20.0, "y_mean": 10.0, "pos_std": 8.0, "v_std": 0.5, "omega_st
 
 def _model(layout):
     torch.manual_seed(0)
-    return PINCoDE(ModelConfig(layout=layout, n_robots=4, latent_per_robot=3, ae_hidden=8, ae_layers=2, field_hidden=8,
-                               field_hidden_layers=1), STATS)
+    return PINCoDE(
+        ModelConfig(
+            layout=layout,
+            n_robots=4,
+            latent_per_robot=3,
+            ae_hidden=8,
+            ae_layers=2,
+            field_hidden=8,
+            field_hidden_layers=1,
+        ),
+        STATS,
+    )
 
 
 def _tables(n=9, horizon=6, seed=0):
     rng = np.random.default_rng(seed)
     ids = [f"r{i:02d}" for i in range(n)]
-    initial = pd.DataFrame({"robot_id": ids, "x": rng.uniform(0, 40, n), "y": rng.uniform(0, 20, n), "theta": rng.uniform(-3, 3, n)})
-    controls = pd.DataFrame({"robot_id": np.repeat(ids, horizon + 1), "step": np.tile(np.arange(horizon + 1), n),
-                             "v": rng.uniform(0, 1.2, n * (horizon + 1)), "omega": rng.uniform(-0.3, 0.3, n * (horizon + 1))})
+    initial = pd.DataFrame(
+        {"robot_id": ids, "x": rng.uniform(0, 40, n), "y": rng.uniform(0, 20, n), "theta": rng.uniform(-3, 3, n)}
+    )
+    controls = pd.DataFrame(
+        {
+            "robot_id": np.repeat(ids, horizon + 1),
+            "step": np.tile(np.arange(horizon + 1), n),
+            "v": rng.uniform(0, 1.2, n * (horizon + 1)),
+            "omega": rng.uniform(-0.3, 0.3, n * (horizon + 1)),
+        }
+    )
     return initial, controls
 
 
@@ -42,11 +60,19 @@ def test_stacked_tables_answer_as_predict(layout):
     expected = forecaster.predict(initial, controls=controls, horizon_s=6)
     got = forecaster.predict_frame(_stacked(initial=initial, controls=controls).sample(frac=1.0, random_state=0))
     key = ["robot_id", "step"]  # rows follow the initial rows' order, here shuffled
-    pd.testing.assert_frame_equal(got.sort_values(key).reset_index(drop=True), expected.sort_values(key).reset_index(drop=True),
-                                  atol=1e-5)
+    pd.testing.assert_frame_equal(
+        got.sort_values(key).reset_index(drop=True), expected.sort_values(key).reset_index(drop=True), atol=1e-5
+    )
     start = pd.Timestamp("2026-01-05 08:00:00", tz="UTC")
-    waypoints = pd.DataFrame({"robot_id": initial["robot_id"], "x": initial["x"] + 2, "y": initial["y"], "theta": 0.0,
-                              "ts": (start + pd.Timedelta(seconds=4)).strftime("%Y-%m-%dT%H:%M:%SZ")})
+    waypoints = pd.DataFrame(
+        {
+            "robot_id": initial["robot_id"],
+            "x": initial["x"] + 2,
+            "y": initial["y"],
+            "theta": 0.0,
+            "ts": (start + pd.Timedelta(seconds=4)).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        }
+    )
     timed = initial.assign(ts=start.strftime("%Y-%m-%dT%H:%M:%SZ"))
     out = forecaster.predict_frame(_stacked(initial=timed, waypoints=waypoints), horizon_s=5)
     assert out["ts"].iloc[-1] == "2026-01-05T08:00:05Z" and len(out) == 9 * 6
@@ -92,8 +118,13 @@ def test_the_pyfunc_answers_stacked_tables_through_its_signature(tmp_path):
         "import mlflow\nfrom pincode.forecast.pyfunc import ForecasterPyfunc\n\n"
         "mlflow.models.set_model(ForecasterPyfunc())\n"
     )
-    mlflow.pyfunc.save_model(tmp_path / "logged", python_model=str(code), artifacts={MODEL_ARTIFACT: str(folder)},
-                             signature=pyfunc_signature(), pip_requirements=["torch"])
+    mlflow.pyfunc.save_model(
+        tmp_path / "logged",
+        python_model=str(code),
+        artifacts={MODEL_ARTIFACT: str(folder)},
+        signature=pyfunc_signature(),
+        pip_requirements=["torch"],
+    )
     served = mlflow.pyfunc.load_model(str(tmp_path / "logged"))
     initial, controls = _tables(n=6, horizon=5)
     got = served.predict(_stacked(initial=initial, controls=controls), params={"horizon_s": 5})

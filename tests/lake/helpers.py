@@ -9,20 +9,27 @@ import numpy as np
 import pandas as pd
 
 
-def poses_frame(day: str = "2025-01-03", robots: tuple[str, ...] = ("r1", "r2"), seconds: int = 20,
-                start_s: int = 0, controls: bool = True) -> pd.DataFrame:
+def poses_frame(
+    day: str = "2025-01-03",
+    robots: tuple[str, ...] = ("r1", "r2"),
+    seconds: int = 20,
+    start_s: int = 0,
+    controls: bool = True,
+) -> pd.DataFrame:
     """``robots`` x ``seconds`` records at 1 Hz from ``day`` 00:00:00 + ``start_s``; robot k moves at k m/s along x."""
     rows = []
     t0 = pd.Timestamp(day, tz="UTC") + pd.Timedelta(seconds=start_s)
     for k, rid in enumerate(robots):
         t = np.arange(seconds)
-        frame = pd.DataFrame({
-            "robot_id": rid,
-            "ts": t0 + pd.to_timedelta(t, unit="s"),
-            "x": k * t.astype(float),
-            "y": float(k),
-            "theta": 0.1 * k,
-        })
+        frame = pd.DataFrame(
+            {
+                "robot_id": rid,
+                "ts": t0 + pd.to_timedelta(t, unit="s"),
+                "x": k * t.astype(float),
+                "y": float(k),
+                "theta": 0.1 * k,
+            }
+        )
         if controls:
             frame["v"] = float(k)
             frame["omega"] = 0.0

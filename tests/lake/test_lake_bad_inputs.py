@@ -19,8 +19,10 @@ from tests.lake.helpers import lake_bytes, poses_frame, write
 def _quarantine(lake, where: str = "true") -> list[tuple]:
     con = open_lake(lake)
     try:
-        return con.sql(f"select rule, action, file_row, source_file from quarantine where {where} "
-                       "order by source_file, file_row nulls first").fetchall()
+        return con.sql(
+            f"select rule, action, file_row, source_file from quarantine where {where} "
+            "order by source_file, file_row nulls first"
+        ).fetchall()
     finally:
         con.close()
 
@@ -36,8 +38,11 @@ def _count(lake, table: str = "poses", where: str = "true") -> int:
 def _file_status(lake, name: str) -> tuple:
     con = open_catalog(lake)
     try:
-        return con.execute("select status, reason, rows_in, rows_kept, rows_duplicate, rows_quarantined, warnings "
-                           "from files where path like ? order by ingested_at", [f"%/{name}"]).fetchall()[-1]
+        return con.execute(
+            "select status, reason, rows_in, rows_kept, rows_duplicate, rows_quarantined, warnings "
+            "from files where path like ? order by ingested_at",
+            [f"%/{name}"],
+        ).fetchall()[-1]
     finally:
         con.close()
 
@@ -73,15 +78,23 @@ def test_csv_renamed_parquet(tmp_path, good_day, config, caplog):
     poses_frame("2025-01-03").to_csv(path, index=False)
     with caplog.at_level(logging.WARNING, "pincode.lake"):
         ingest(good_day, tmp_path / "lake", config)
-    assert _quarantine(tmp_path / "lake", "rule like 'file_%'") == [("file_wrong_format", "quarantined", None, str(path))]
+    assert _quarantine(tmp_path / "lake", "rule like 'file_%'") == [
+        ("file_wrong_format", "quarantined", None, str(path))
+    ]
     status, reason, *_ = _file_status(tmp_path / "lake", path.name)
     assert status == "quarantined" and "looks like text" in reason
     assert "file_wrong_format" in caplog.text
     _assert_good_day_kept(tmp_path / "lake")
 
 
-@pytest.mark.parametrize("name,content", [("poses_2025-01-03.parquet", b""), ("poses_2025-01-03.csv", b""),
-                                          ("poses_2025-01-03.csv", b"robot_id,ts,x,y,theta\n")])
+@pytest.mark.parametrize(
+    "name,content",
+    [
+        ("poses_2025-01-03.parquet", b""),
+        ("poses_2025-01-03.csv", b""),
+        ("poses_2025-01-03.csv", b"robot_id,ts,x,y,theta\n"),
+    ],
+)
 def test_empty_file(tmp_path, good_day, config, caplog, name, content):
     (good_day / name).write_bytes(content)
     with caplog.at_level(logging.WARNING, "pincode.lake"):
@@ -125,7 +138,9 @@ def test_x_as_text(tmp_path, good_day, config, caplog, suffix):
     with caplog.at_level(logging.WARNING, "pincode.lake"):
         ingest(good_day, tmp_path / "lake", config)
     assert _quarantine(tmp_path / "lake", "rule = 'not_numeric'") == [
-        ("not_numeric", "quarantined", 3, str(path)), ("not_numeric", "quarantined", 25, str(path))]
+        ("not_numeric", "quarantined", 3, str(path)),
+        ("not_numeric", "quarantined", 25, str(path)),
+    ]
     assert "not_numeric 2" in caplog.text
     assert _count(tmp_path / "lake", where="date = DATE '2025-01-03'") == 38
     _assert_good_day_kept(tmp_path / "lake")
@@ -155,15 +170,19 @@ def test_nan_and_inf(tmp_path, good_day, config):
     write(frame, good_day / "poses_2025-01-03.parquet")
     ingest(good_day, tmp_path / "lake", config)
     assert [(r[0], r[2]) for r in _quarantine(tmp_path / "lake", "rule = 'not_finite'")] == [
-        ("not_finite", 2), ("not_finite", 4), ("not_finite", 6), ("not_finite", 8)]
+        ("not_finite", 2),
+        ("not_finite", 4),
+        ("not_finite", 6),
+        ("not_finite", 8),
+    ]
     assert _count(tmp_path / "lake", where="date = DATE '2025-01-03'") == 36
     assert _count(tmp_path / "lake", where="omega is null") == 1
 
 
 def test_out_of_order_and_duplicate_timestamps(tmp_path, good_day, config):
     frame = poses_frame("2025-01-03")
-    conflict = frame.iloc[[7]].assign(x=99.0)          # same key, different values -> both quarantined
-    dup = frame.iloc[[5, 30]]                            # exact duplicates -> dropped and counted
+    conflict = frame.iloc[[7]].assign(x=99.0)  # same key, different values -> both quarantined
+    dup = frame.iloc[[5, 30]]  # exact duplicates -> dropped and counted
     frame = pd.concat([frame.iloc[::-1], dup, conflict], ignore_index=True)  # reversed: out of order
     path = write(frame, good_day / "poses_2025-01-03.parquet")
     ingest(good_day, tmp_path / "lake", config)
@@ -195,15 +214,16 @@ def test_late_file_merges_into_an_ingested_day(tmp_path, good_day, config):
     ingest(good_day, tmp_path / "lake", config)
     before = lake_bytes(tmp_path / "lake")
     late = poses_frame("2025-01-03", robots=("r3",), start_s=0)
-    overlap = poses_frame("2025-01-03", robots=("r1", "r2")).iloc[[0]]   # a row the lake already has
+    overlap = poses_frame("2025-01-03", robots=("r1", "r2")).iloc[[0]]  # a row the lake already has
     write(pd.concat([late, overlap]), good_day / "late" / "poses_2025-01-03.csv.gz")
     summary = ingest(good_day, tmp_path / "lake", config)
     assert summary.days_published == ("2025-01-03",)
     after = lake_bytes(tmp_path / "lake")
     assert after["poses/date=2025-01-02/part-0.parquet"] == before["poses/date=2025-01-02/part-0.parquet"]
     con = open_lake(tmp_path / "lake")
-    assert con.sql("select robot_id, count(*) from poses where date = DATE '2025-01-03' group by 1 order by 1").fetchall() \
-        == [("r1", 20), ("r2", 20), ("r3", 20)]
+    assert con.sql(
+        "select robot_id, count(*) from poses where date = DATE '2025-01-03' group by 1 order by 1"
+    ).fetchall() == [("r1", 20), ("r2", 20), ("r3", 20)]
     assert con.sql("select rule, source_file like '%.csv.gz' from quarantine").fetchall() == [("duplicate_exact", True)]
 
 
@@ -235,5 +255,7 @@ def test_sentinel_coordinates_are_outside_the_default_site_bounds(tmp_path, good
     write(frame, good_day / "poses_2025-01-03.parquet")
     ingest(good_day, tmp_path / "lake", config)
     assert [(r[0], r[2]) for r in _quarantine(tmp_path / "lake", "rule = 'outside_site_bounds'")] == [
-        ("outside_site_bounds", 3), ("outside_site_bounds", 9)]
+        ("outside_site_bounds", 3),
+        ("outside_site_bounds", 9),
+    ]
     assert _count(tmp_path / "lake", where="date = DATE '2025-01-03'") == 38

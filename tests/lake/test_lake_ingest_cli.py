@@ -36,9 +36,11 @@ def test_ingest_cli_summary_and_json(tmp_path):
 
 
 def test_ingest_cli_user_errors_exit_2(tmp_path, capsys):
-    for argv in (["ingest", str(tmp_path / "nope"), "--lake", str(tmp_path / "lake")],
-                 ["ingest", str(tmp_path), "--month", "2025-13"],
-                 ["ingest", str(tmp_path), "--month", "2025-01", "--from", "2025-01-02"]):
+    for argv in (
+        ["ingest", str(tmp_path / "nope"), "--lake", str(tmp_path / "lake")],
+        ["ingest", str(tmp_path), "--month", "2025-13"],
+        ["ingest", str(tmp_path), "--month", "2025-01", "--from", "2025-01-02"],
+    ):
         try:
             main(argv)
         except SystemExit as exc:
@@ -56,10 +58,14 @@ def test_a_second_ingest_is_refused_while_one_holds_the_lake(tmp_path):
     from pincode.lake.catalog import open_catalog
 
     write(poses_frame("2025-01-03"), tmp_path / "src" / "poses_2025-01-03.parquet")
-    con = open_catalog(tmp_path / "lake")          # what a running ingest holds
+    con = open_catalog(tmp_path / "lake")  # what a running ingest holds
     try:
-        out = subprocess.run([sys.executable, "-m", "pincode", "ingest", str(tmp_path / "src"), "--lake",
-                              str(tmp_path / "lake")], capture_output=True, text=True, timeout=60)
+        out = subprocess.run(
+            [sys.executable, "-m", "pincode", "ingest", str(tmp_path / "src"), "--lake", str(tmp_path / "lake")],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
     finally:
         con.close()
     assert out.returncode == 2

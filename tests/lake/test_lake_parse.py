@@ -26,8 +26,15 @@ def test_timestamps_iso_epoch_and_parquet_agree():
 
 
 def test_mixed_text_marks_only_bad_rows():
-    table = pa.table({"robot_id": ["a", "b", "c"], "ts": ["2025-01-03T00:00:00Z", "1735862401", "yesterday"],
-                      "x": ["1.5", "one", "nan"], "y": [0.0, 0.0, 0.0], "theta": [0.0, 0.0, 0.0]})
+    table = pa.table(
+        {
+            "robot_id": ["a", "b", "c"],
+            "ts": ["2025-01-03T00:00:00Z", "1735862401", "yesterday"],
+            "x": ["1.5", "one", "nan"],
+            "y": [0.0, 0.0, 0.0],
+            "theta": [0.0, 0.0, 0.0],
+        }
+    )
     parsed = parse_chunk(table, 100)
     assert list(parsed.frame["file_row"]) == [100, 101, 102]
     assert list(parsed.rule) == [None, "not_numeric", "ts_unparseable"]

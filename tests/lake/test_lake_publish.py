@@ -24,7 +24,7 @@ def _mixed_source(src):
     write(poses_frame("2025-01-02", controls=False), src / "poses_2025-01-02.csv")
     bad = poses_frame("2025-01-03")
     bad.loc[1, "x"] = np.nan
-    bad.loc[2, "v"] = 50.0                                    # |v| above the physical limit
+    bad.loc[2, "v"] = 50.0  # |v| above the physical limit
     bad = pd.concat([bad, bad.iloc[[3, 4]], bad.iloc[[5]].assign(y=-1.0)], ignore_index=True)
     write(bad, src / "poses_2025-01-03.parquet")
     write(poses_frame("2025-01-03", robots=("r9",)), src / "extra" / "fleet_b_2025-01-03.csv.gz")
@@ -42,12 +42,15 @@ def _catalog(lake, query, params=None):
 def test_row_accounting_per_file_and_lake(tmp_path, config):
     src = _mixed_source(tmp_path / "src")
     summary = ingest(src, tmp_path / "lake", config)
-    rows = _catalog(tmp_path / "lake", "select path, rows_in, rows_kept, rows_duplicate, rows_quarantined, status from files order by path")
+    rows = _catalog(
+        tmp_path / "lake",
+        "select path, rows_in, rows_kept, rows_duplicate, rows_quarantined, status from files order by path",
+    )
     for path, rows_in, kept, dup, quar, status in rows:
         assert rows_in == kept + dup + quar, path
         assert status == "ingested"
     by_name = {os.path.basename(r[0]): r[1:5] for r in rows}
-    assert by_name["poses_2025-01-03.parquet"] == (43, 37, 2, 4)   # nan, v limit, 2 conflicting
+    assert by_name["poses_2025-01-03.parquet"] == (43, 37, 2, 4)  # nan, v limit, 2 conflicting
     assert by_name["fleet_b_2025-01-03.csv.gz"] == (20, 20, 0, 0)
     assert by_name["poses_2025-01-02.csv"] == (40, 40, 0, 0)
     landing = 40 + 40 + 43 + 20
@@ -67,9 +70,11 @@ def test_ingest_twice_is_a_noop_and_output_is_byte_deterministic(tmp_path, confi
     summary = ingest(src, tmp_path / "lake", config)
     assert summary.files_unchanged == 4 and summary.files_new == 0 and summary.days_published == ()
     assert lake_bytes(tmp_path / "lake") == first
-    ingest(src, tmp_path / "other", config)       # a fresh lake: the same poses bytes (quarantine names its run)
+    ingest(src, tmp_path / "other", config)  # a fresh lake: the same poses bytes (quarantine names its run)
     other = lake_bytes(tmp_path / "other")
-    assert {k: v for k, v in other.items() if k.startswith("poses/")} == {k: v for k, v in first.items() if k.startswith("poses/")}
+    assert {k: v for k, v in other.items() if k.startswith("poses/")} == {
+        k: v for k, v in first.items() if k.startswith("poses/")
+    }
     query = "select * exclude (run_id) from quarantine order by all"
     assert open_lake(tmp_path / "other").sql(query).fetchall() == open_lake(tmp_path / "lake").sql(query).fetchall()
 
@@ -86,7 +91,9 @@ def test_changed_file_replaces_that_day_only(tmp_path, config):
     assert changed == {"poses/date=2025-01-02/part-0.parquet"}
     con = open_lake(tmp_path / "lake")
     assert con.sql("select count(*) from poses where date = DATE '2025-01-02'").fetchall()[0][0] == 5
-    statuses = _catalog(tmp_path / "lake", "select status from files where path like '%poses_2025-01-02.csv' order by ingested_at")
+    statuses = _catalog(
+        tmp_path / "lake", "select status from files where path like '%poses_2025-01-02.csv' order by ingested_at"
+    )
     assert [s[0] for s in statuses] == ["superseded", "ingested"]
 
 
@@ -95,7 +102,7 @@ def test_changed_file_that_is_rejected_keeps_the_previous_version(tmp_path, conf
     path = write(poses_frame("2025-01-01"), src / "poses_2025-01-01.parquet")
     ingest(src, tmp_path / "lake", config)
     before = lake_bytes(tmp_path / "lake")
-    path.write_bytes(path.read_bytes()[:100])                    # re-delivered truncated
+    path.write_bytes(path.read_bytes()[:100])  # re-delivered truncated
     summary = ingest(src, tmp_path / "lake", config)
     assert summary.files_quarantined == 1 and summary.files_changed == 0 and summary.days_published == ()
     assert {k: v for k, v in lake_bytes(tmp_path / "lake").items() if k.startswith("poses/")} == before
@@ -123,15 +130,15 @@ def test_crash_between_staging_and_publish_keeps_old_state_and_rerun_converges(t
     write(poses_frame("2025-01-04"), src / "poses_2025-01-04.parquet")
 
     def crash(day, staged):
-        assert (staged / "poses" / f"date={day}" / "part-0.parquet").is_file()   # staged and verified
+        assert (staged / "poses" / f"date={day}" / "part-0.parquet").is_file()  # staged and verified
         raise KeyboardInterrupt("power cut")
 
     monkeypatch.setattr(publish, "before_swap", crash)
     with pytest.raises(KeyboardInterrupt):
         ingest(src, tmp_path / "lake", config)
-    assert lake_bytes(tmp_path / "lake") == old                    # nothing half-published
+    assert lake_bytes(tmp_path / "lake") == old  # nothing half-published
     con = open_lake(tmp_path / "lake")
-    assert con.sql("select count(*) from poses").fetchall()[0][0] == 137   # previous state readable
+    assert con.sql("select count(*) from poses").fetchall()[0][0] == 137  # previous state readable
     monkeypatch.setattr(publish, "before_swap", lambda day, staged: None)
     summary = ingest(src, tmp_path / "lake", config)
     assert summary.days_published == ("2025-01-02", "2025-01-04")
@@ -174,10 +181,12 @@ def test_crash_after_swap_before_catalog_is_repaired(tmp_path, config, monkeypat
 def test_error_threshold_fails_and_publishes_nothing(tmp_path):
     src = tmp_path / "src"
     frame = poses_frame("2025-01-01")
-    frame.loc[:9, "x"] = np.inf                                  # 10 of 40 rows bad: 25%
+    frame.loc[:9, "x"] = np.inf  # 10 of 40 rows bad: 25%
     write(frame, src / "poses_2025-01-01.parquet")
     strict = IngestConfig(quarantine_warn_fraction=0.01, quarantine_error_fraction=0.2)
-    with pytest.raises(DataError, match=r"10 of 40 rows \(25.00%\) broke row rules.*not_finite 10.*nothing was published"):
+    with pytest.raises(
+        DataError, match=r"10 of 40 rows \(25.00%\) broke row rules.*not_finite 10.*nothing was published"
+    ):
         ingest(src, tmp_path / "lake", strict)
     assert lake_bytes(tmp_path / "lake") == {}
     assert _catalog(tmp_path / "lake", "select count(*) from files") == [(0,)]

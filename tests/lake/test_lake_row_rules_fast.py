@@ -19,12 +19,28 @@ from pincode.lake.parse import parse_chunk
 from schemas.raw_log import raw_log_schema, raw_log_suspects
 
 NOW = dt.datetime(2025, 1, 10, tzinfo=dt.timezone.utc)
-LIMITS = dict(site_bounds_m=(-100.0, -50.0, 100.0, 50.0), max_abs_v_mps=3.0, max_abs_omega_radps=6.0,
-              ts_min=dt.datetime(2000, 1, 1, tzinfo=dt.timezone.utc), ts_future=NOW + dt.timedelta(seconds=300),
-              declared=(dt.datetime(2025, 1, 3, tzinfo=dt.timezone.utc) - dt.timedelta(seconds=60),
-                        dt.datetime(2025, 1, 4, tzinfo=dt.timezone.utc) + dt.timedelta(seconds=60)))
-BAD_TS = ["", "not a time", "1999-12-31T23:59:59Z", "2030-01-01T00:00:00Z", "2025-01-02T12:00:00Z",
-          "2025-01-04T00:00:59Z", "2025-01-04T00:01:00Z", "2025-01-02T23:59:00Z", "1e20"]
+LIMITS = dict(
+    site_bounds_m=(-100.0, -50.0, 100.0, 50.0),
+    max_abs_v_mps=3.0,
+    max_abs_omega_radps=6.0,
+    ts_min=dt.datetime(2000, 1, 1, tzinfo=dt.timezone.utc),
+    ts_future=NOW + dt.timedelta(seconds=300),
+    declared=(
+        dt.datetime(2025, 1, 3, tzinfo=dt.timezone.utc) - dt.timedelta(seconds=60),
+        dt.datetime(2025, 1, 4, tzinfo=dt.timezone.utc) + dt.timedelta(seconds=60),
+    ),
+)
+BAD_TS = [
+    "",
+    "not a time",
+    "1999-12-31T23:59:59Z",
+    "2030-01-01T00:00:00Z",
+    "2025-01-02T12:00:00Z",
+    "2025-01-04T00:00:59Z",
+    "2025-01-04T00:01:00Z",
+    "2025-01-02T23:59:00Z",
+    "1e20",
+]
 BAD_NUM = ["nan", "inf", "-inf", "abc", "", "1e6", "100.0", "100.0001", "-100.5", "50.0", "51"]
 BAD_CTL = ["nan", "inf", "-inf", "3.0", "3.0001", "-7", "6.0", "", "x"]
 
@@ -36,13 +52,21 @@ def _chunk(n: int, seed: int, bad_fraction: float) -> pa.Table:
     cols = {
         "robot_id": np.array([f"r{k}" for k in rng.integers(0, 5, n)], dtype=object),
         "ts": np.array([f"2025-01-03T{s // 3600:02d}:{s // 60 % 60:02d}:{s % 60:02d}.25Z" for s in sec], dtype=object),
-        "x": rng.uniform(-99, 99, n).astype(str).astype(object), "y": rng.uniform(-49, 49, n).astype(str).astype(object),
+        "x": rng.uniform(-99, 99, n).astype(str).astype(object),
+        "y": rng.uniform(-49, 49, n).astype(str).astype(object),
         "theta": rng.uniform(-7, 7, n).astype(str).astype(object),
         "v": rng.uniform(-2.9, 2.9, n).astype(str).astype(object),
         "omega": rng.uniform(-5.9, 5.9, n).astype(str).astype(object),
     }
-    for name, values in (("robot_id", ["", None]), ("ts", BAD_TS + [None]), ("x", BAD_NUM), ("y", BAD_NUM),
-                         ("theta", ["nan", "inf", "abc", "", "12.5"]), ("v", BAD_CTL), ("omega", BAD_CTL)):
+    for name, values in (
+        ("robot_id", ["", None]),
+        ("ts", BAD_TS + [None]),
+        ("x", BAD_NUM),
+        ("y", BAD_NUM),
+        ("theta", ["nan", "inf", "abc", "", "12.5"]),
+        ("v", BAD_CTL),
+        ("omega", BAD_CTL),
+    ):
         broken = rng.random(n) < bad_fraction
         cols[name][broken] = rng.choice(np.array(values, dtype=object), int(broken.sum()))
     return pa.table({k: pa.array(list(v), pa.string()) for k, v in cols.items()})

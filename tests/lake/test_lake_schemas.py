@@ -22,18 +22,29 @@ UTC = dt.timezone.utc
 
 
 def _raw(n=4):
-    return pd.DataFrame({
-        "file_row": np.arange(n, dtype=np.int64),
-        "robot_id": pd.Series([f"r{i}" for i in range(n)], dtype="str"),
-        "ts": pd.Series(pd.date_range("2025-01-03", periods=n, freq="s", tz="UTC")).astype("datetime64[us, UTC]"),
-        "x": np.zeros(n), "y": np.zeros(n), "theta": np.zeros(n), "v": np.zeros(n), "omega": np.zeros(n),
-    })
+    return pd.DataFrame(
+        {
+            "file_row": np.arange(n, dtype=np.int64),
+            "robot_id": pd.Series([f"r{i}" for i in range(n)], dtype="str"),
+            "ts": pd.Series(pd.date_range("2025-01-03", periods=n, freq="s", tz="UTC")).astype("datetime64[us, UTC]"),
+            "x": np.zeros(n),
+            "y": np.zeros(n),
+            "theta": np.zeros(n),
+            "v": np.zeros(n),
+            "omega": np.zeros(n),
+        }
+    )
 
 
 def _schema(**kw):
-    args = dict(site_bounds_m=(-10, -10, 10, 10), max_abs_v_mps=3.0, max_abs_omega_radps=6.0,
-                ts_min=dt.datetime(2000, 1, 1, tzinfo=UTC), ts_future=dt.datetime(2026, 1, 1, tzinfo=UTC),
-                declared=(dt.datetime(2025, 1, 3, tzinfo=UTC), dt.datetime(2025, 1, 4, tzinfo=UTC)))
+    args = dict(
+        site_bounds_m=(-10, -10, 10, 10),
+        max_abs_v_mps=3.0,
+        max_abs_omega_radps=6.0,
+        ts_min=dt.datetime(2000, 1, 1, tzinfo=UTC),
+        ts_future=dt.datetime(2026, 1, 1, tzinfo=UTC),
+        declared=(dt.datetime(2025, 1, 3, tzinfo=UTC), dt.datetime(2025, 1, 4, tzinfo=UTC)),
+    )
     args.update(kw)
     return raw_log_schema(**args)
 
@@ -49,13 +60,21 @@ def test_good_raw_frame_passes():
     assert _rules(_raw()) == [None] * 4
 
 
-@pytest.mark.parametrize("column,value,rule", [
-    ("x", 11.0, "outside_site_bounds"), ("y", -10.5, "outside_site_bounds"), ("v", -3.5, "v_above_limit"),
-    ("omega", 6.5, "omega_above_limit"), ("x", np.inf, "not_finite"), ("theta", np.nan, "not_finite"),
-    ("robot_id", "", "missing_robot_id"), ("ts", pd.Timestamp("1999-12-31", tz="UTC"), "ts_too_early"),
-    ("ts", pd.Timestamp("2027-01-01", tz="UTC"), "ts_in_future"),
-    ("ts", pd.Timestamp("2025-01-05", tz="UTC"), "ts_outside_declared_range"),
-])
+@pytest.mark.parametrize(
+    "column,value,rule",
+    [
+        ("x", 11.0, "outside_site_bounds"),
+        ("y", -10.5, "outside_site_bounds"),
+        ("v", -3.5, "v_above_limit"),
+        ("omega", 6.5, "omega_above_limit"),
+        ("x", np.inf, "not_finite"),
+        ("theta", np.nan, "not_finite"),
+        ("robot_id", "", "missing_robot_id"),
+        ("ts", pd.Timestamp("1999-12-31", tz="UTC"), "ts_too_early"),
+        ("ts", pd.Timestamp("2027-01-01", tz="UTC"), "ts_in_future"),
+        ("ts", pd.Timestamp("2025-01-05", tz="UTC"), "ts_outside_declared_range"),
+    ],
+)
 def test_each_row_rule_rejects_its_row(column, value, rule):
     frame = _raw()
     frame.loc[2, column] = value
@@ -79,16 +98,29 @@ def test_no_bounds_configured_accepts_far_positions():
 def _poses(rows):
     robot, ts, x = zip(*rows)
     n = len(rows)
-    return pa.table({"robot_id": list(robot), "ts": pa.array([dt.datetime(2025, 1, 3, 0, 0, s, tzinfo=UTC) for s in ts],
-                                                               pa.timestamp("us", tz="UTC")),
-                     "x": list(x), "y": [0.0] * n, "theta": [0.0] * n, "v": [None] * n, "omega": [0.0] * n,
-                     "source_file": ["f"] * n}, schema=POSES_SCHEMA)
+    return pa.table(
+        {
+            "robot_id": list(robot),
+            "ts": pa.array([dt.datetime(2025, 1, 3, 0, 0, s, tzinfo=UTC) for s in ts], pa.timestamp("us", tz="UTC")),
+            "x": list(x),
+            "y": [0.0] * n,
+            "theta": [0.0] * n,
+            "v": [None] * n,
+            "omega": [0.0] * n,
+            "source_file": ["f"] * n,
+        },
+        schema=POSES_SCHEMA,
+    )
 
 
 def test_poses_sorted_unique_finite():
     Poses.validate(_poses([("a", 0, 0.0), ("a", 1, 0.0), ("b", 0, 0.0)]))
-    for bad in ([("a", 1, 0.0), ("a", 0, 0.0)], [("a", 0, 0.0), ("a", 0, 0.0)], [("b", 0, 0.0), ("a", 1, 0.0)],
-                [("a", 0, math.inf)]):
+    for bad in (
+        [("a", 1, 0.0), ("a", 0, 0.0)],
+        [("a", 0, 0.0), ("a", 0, 0.0)],
+        [("b", 0, 0.0), ("a", 1, 0.0)],
+        [("a", 0, math.inf)],
+    ):
         with pytest.raises(pandera.errors.SchemaError):
             Poses.validate(_poses(bad))
 

@@ -18,7 +18,7 @@ def _shuffled_day(tmp_path):
     """Robots with ids that sort differently as text and as numbers, rows shuffled, plus duplicates."""
     frame = poses_frame("2025-01-03", robots=("r10", "r2", "R1", "r1", "é-robot", "r1 "), seconds=50).assign(v=0.5)
     frame = frame.sample(frac=1.0, random_state=0).reset_index(drop=True)
-    frame = pd.concat([frame, frame.iloc[:7]], ignore_index=True)       # exact duplicates
+    frame = pd.concat([frame, frame.iloc[:7]], ignore_index=True)  # exact duplicates
     src = tmp_path / "src"
     write(frame.iloc[:200], src / "a_2025-01-03.parquet")
     write(frame.iloc[200:], src / "b_2025-01-03.csv")
@@ -38,17 +38,22 @@ def test_memory_and_duckdb_sorts_publish_the_same_rows_in_key_order(tmp_path):
     got = tables["memory"].to_pandas()
     assert len(got) == frame.drop_duplicates(["robot_id", "ts"]).shape[0]
     keys = list(zip(got["robot_id"].map(lambda s: s.encode()), got["ts"]))
-    assert keys == sorted(keys) and len(set(keys)) == len(keys)   # UTF-8 byte order, as DuckDB sorts
+    assert keys == sorted(keys) and len(set(keys)) == len(keys)  # UTF-8 byte order, as DuckDB sorts
 
 
 def test_sort_day_keeps_nulls_and_every_column():
-    table = pa.table({
-        "robot_id": ["b", "a", "b", "a"],
-        "ts": pa.array([3, 2, 1, 5], pa.timestamp("us", tz="UTC")),
-        "x": [1.0, 2.0, 3.0, 4.0], "y": [0.0, 0.0, 0.0, 1.0], "theta": [0.1, 0.2, 0.3, 0.4],
-        "v": pa.array([None, 1.0, 2.0, None], pa.float64()), "omega": pa.array([0.0, None, 1.0, 2.0], pa.float64()),
-        "source_file": ["f2", "f1", "f1", "f2"],
-    })
+    table = pa.table(
+        {
+            "robot_id": ["b", "a", "b", "a"],
+            "ts": pa.array([3, 2, 1, 5], pa.timestamp("us", tz="UTC")),
+            "x": [1.0, 2.0, 3.0, 4.0],
+            "y": [0.0, 0.0, 0.0, 1.0],
+            "theta": [0.1, 0.2, 0.3, 0.4],
+            "v": pa.array([None, 1.0, 2.0, None], pa.float64()),
+            "omega": pa.array([0.0, None, 1.0, 2.0], pa.float64()),
+            "source_file": ["f2", "f1", "f1", "f2"],
+        }
+    )
     out = sort_day(table)
     assert out.schema.equals(POSES_SCHEMA)
     assert out["robot_id"].to_pylist() == ["a", "a", "b", "b"]

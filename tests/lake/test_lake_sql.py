@@ -24,8 +24,17 @@ DAY4 = pd.Timestamp("2025-01-04", tz="UTC")
 
 
 def _rows(robot, t0, seconds, xs, v):
-    return pd.DataFrame({"robot_id": robot, "ts": [t0 + pd.Timedelta(seconds=s) for s in seconds],
-                         "x": xs, "y": 0.0, "theta": 0.0, "v": v, "omega": 0.0})
+    return pd.DataFrame(
+        {
+            "robot_id": robot,
+            "ts": [t0 + pd.Timedelta(seconds=s) for s in seconds],
+            "x": xs,
+            "y": 0.0,
+            "theta": 0.0,
+            "v": v,
+            "omega": 0.0,
+        }
+    )
 
 
 @pytest.fixture(scope="module")
@@ -65,16 +74,22 @@ def test_quality_daily(tiny_lake):
 
 def test_activity_per_minute(tiny_lake):
     rows = [(m.isoformat(), n, k, f) for m, n, k, f in _named(tiny_lake, "activity_per_minute")]
-    assert rows == [("2025-01-03T00:00:00+00:00", 2, 1, 0.5), ("2025-01-03T00:01:00+00:00", 1, 1, 1.0),
-                    ("2025-01-04T00:00:00+00:00", 1, 1, 1.0)]
+    assert rows == [
+        ("2025-01-03T00:00:00+00:00", 2, 1, 0.5),
+        ("2025-01-03T00:01:00+00:00", 1, 1, 1.0),
+        ("2025-01-04T00:00:00+00:00", 1, 1, 1.0),
+    ]
     rows = _named(tiny_lake, "activity_per_minute", start="2025-01-04", end="2025-01-05")
     assert len(rows) == 1
 
 
 def test_distance_per_robot_day(tiny_lake):
     assert _named(tiny_lake, "distance_per_robot_day") == [
-        (dt.date(2025, 1, 3), "o'brien", 1.0, 3, 0), (dt.date(2025, 1, 3), "r1", 10.0, 11, 0),
-        (dt.date(2025, 1, 3), "r2", 0.0, 4, 0), (dt.date(2025, 1, 4), "r1", 8.0, 5, 0)]
+        (dt.date(2025, 1, 3), "o'brien", 1.0, 3, 0),
+        (dt.date(2025, 1, 3), "r1", 10.0, 11, 0),
+        (dt.date(2025, 1, 3), "r2", 0.0, 4, 0),
+        (dt.date(2025, 1, 4), "r1", 8.0, 5, 0),
+    ]
 
 
 def test_top_movers(tiny_lake):
@@ -83,8 +98,18 @@ def test_top_movers(tiny_lake):
 
 
 def test_robot_id_with_a_quote_as_a_parameter(tiny_lake):
-    result = CliRunner().invoke(sql_command, ["select count(*) as n, max(x) as x from poses where robot_id = $robot",
-                                              "--lake", str(tiny_lake), "--param", "robot=o'brien", "--format", "json"])
+    result = CliRunner().invoke(
+        sql_command,
+        [
+            "select count(*) as n, max(x) as x from poses where robot_id = $robot",
+            "--lake",
+            str(tiny_lake),
+            "--param",
+            "robot=o'brien",
+            "--format",
+            "json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert json.loads(result.output) == [{"n": 3, "x": 1.0}]
 
@@ -92,7 +117,13 @@ def test_robot_id_with_a_quote_as_a_parameter(tiny_lake):
 def test_formats(tiny_lake):
     query = "select date, count(*) as rows from poses group by 1 order by 1"
     table = CliRunner().invoke(sql_command, [query, "--lake", str(tiny_lake)]).output
-    assert table.splitlines() == ["date        rows", "----------  ----", "2025-01-03    18", "2025-01-04     5", "(2 rows)"]
+    assert table.splitlines() == [
+        "date        rows",
+        "----------  ----",
+        "2025-01-03    18",
+        "2025-01-04     5",
+        "(2 rows)",
+    ]
     csv = CliRunner().invoke(sql_command, [query, "--lake", str(tiny_lake), "--format", "csv"]).output
     assert csv.splitlines() == ["date,rows", "2025-01-03,18", "2025-01-04,5"]
 
@@ -124,10 +155,24 @@ def test_view_columns_match_the_empty_declaration(tiny_lake, tmp_path):
 
 
 def test_sql_runs_while_an_ingest_holds_the_catalog(tiny_lake):
-    con = open_catalog(tiny_lake)        # what a running ingest holds: the catalog, read-write
+    con = open_catalog(tiny_lake)  # what a running ingest holds: the catalog, read-write
     try:
-        out = subprocess.run([sys.executable, "-m", "pincode", "sql", "select count(*) as n from poses",
-                              "--lake", str(tiny_lake), "--format", "csv"], capture_output=True, text=True, timeout=60)
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pincode",
+                "sql",
+                "select count(*) as n from poses",
+                "--lake",
+                str(tiny_lake),
+                "--format",
+                "csv",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
     finally:
         con.close()
     assert out.returncode == 0, out.stderr

@@ -32,8 +32,11 @@ def lake(tmp_path_factory) -> Path:
 
 def every_file(root: Path) -> dict[str, str]:
     """Relative path -> SHA-256 of every file under ``root`` (catalog included)."""
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(root.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
 
 
 def _refused(lake: Path, statement: str) -> str:
@@ -84,13 +87,19 @@ def test_the_engine_lock_holds_without_the_statement_check(lake, tmp_path):
     try:
         lock_read_only(con, lake)
         assert con.sql("select count(*) from poses").fetchall() == [(40,)]
-        for statement in (f"copy (select 1 as a) to '{tmp_path.as_posix()}/x.csv'",
-                          f"attach '{tmp_path.as_posix()}/x.duckdb' as other",
-                          "select * from read_csv('/etc/passwd')", "load httpfs"):
+        for statement in (
+            f"copy (select 1 as a) to '{tmp_path.as_posix()}/x.csv'",
+            f"attach '{tmp_path.as_posix()}/x.duckdb' as other",
+            "select * from read_csv('/etc/passwd')",
+            "load httpfs",
+        ):
             with pytest.raises(duckdb.PermissionException):
                 con.execute(statement)
-        for statement in ("set enable_external_access = true", "set lock_configuration = false",
-                          "set allowed_directories = ['/']"):
+        for statement in (
+            "set enable_external_access = true",
+            "set lock_configuration = false",
+            "set allowed_directories = ['/']",
+        ):
             with pytest.raises(duckdb.InvalidInputException, match="locked"):
                 con.execute(statement)
     finally:
@@ -98,16 +107,19 @@ def test_the_engine_lock_holds_without_the_statement_check(lake, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("statement", [
-    "select count(*) as n from poses",
-    "from poses select robot_id, count(*) as n group by all order by 1",
-    "describe poses",
-    "summarize poses",
-    "show tables",
-    "with q as (select * from quarantine) select count(*) as n from q",
-    "explain select count(*) from poses",
-    "explain analyze select count(*) from poses",
-])
+@pytest.mark.parametrize(
+    "statement",
+    [
+        "select count(*) as n from poses",
+        "from poses select robot_id, count(*) as n group by all order by 1",
+        "describe poses",
+        "summarize poses",
+        "show tables",
+        "with q as (select * from quarantine) select count(*) as n from q",
+        "explain select count(*) from poses",
+        "explain analyze select count(*) from poses",
+    ],
+)
 def test_read_statements_still_run(lake, statement):
     before = every_file(lake)
     result = CliRunner().invoke(sql_command, [statement, "--lake", str(lake), "--format", "csv"])
@@ -123,10 +135,23 @@ def test_named_analyst_queries_run_on_the_locked_connection(lake):
 
 
 def test_the_cli_prints_one_error_line_and_exits_2(lake, tmp_path):
-    out = subprocess.run([sys.executable, "-m", "pincode", "sql", f"copy (select 1) to '{tmp_path.as_posix()}/x.csv'",
-                          "--lake", str(lake)], capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pincode",
+            "sql",
+            f"copy (select 1) to '{tmp_path.as_posix()}/x.csv'",
+            "--lake",
+            str(lake),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert out.returncode == 2, out.stderr
     assert out.stderr.strip().splitlines() == [
         "error: pincode sql is read-only: refused COPY "
-        "(it runs only SELECT, DESCRIBE, SHOW, SUMMARIZE and EXPLAIN of a SELECT)"]
+        "(it runs only SELECT, DESCRIBE, SHOW, SUMMARIZE and EXPLAIN of a SELECT)"
+    ]
     assert list(tmp_path.iterdir()) == []

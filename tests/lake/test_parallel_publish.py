@@ -38,8 +38,10 @@ CATALOG = {  # the catalog's rows, less the clock
 @pytest.fixture(autouse=True)
 def pinned_run_ids(monkeypatch):
     """Run ids ``…-000001``, ``…-000002`` in each lake (the next after the lake's last), sorting in run order."""
+
     def next_id(now, previous=None):
         return f"20250101T000000.000000Z-{int(previous.rsplit('-', 1)[1]) + 1 if previous else 1:06d}"
+
     monkeypatch.setattr("pincode.lake.ingest.new_run_id", next_id)
 
 
@@ -48,12 +50,14 @@ def _source(src):
     for k, day in enumerate(DAYS):
         frame = poses_frame(day, robots=("r1", "r2", "r3"), seconds=30, start_s=60 * k)
         if k == 2:
-            frame.loc[1, "x"] = np.nan                                   # not_finite
-            frame.loc[2, "v"] = 50.0                                     # v_above_limit
+            frame.loc[1, "x"] = np.nan  # not_finite
+            frame.loc[2, "v"] = 50.0  # v_above_limit
         write(frame, src / f"poses_{day}.parquet")
     write(poses_frame(DAYS[1], robots=("r9", "r2"), seconds=10, start_s=60), src / "b" / f"fleet_b_{DAYS[1]}.csv")
-    write(poses_frame(DAYS[2], robots=("r1", "r2", "r3"), seconds=5, start_s=120, controls=False),
-          src / "b" / f"fleet_b_{DAYS[2]}.parquet")                      # copies without controls: merged
+    write(
+        poses_frame(DAYS[2], robots=("r1", "r2", "r3"), seconds=5, start_s=120, controls=False),
+        src / "b" / f"fleet_b_{DAYS[2]}.parquet",
+    )  # copies without controls: merged
     conflict = poses_frame(DAYS[3], robots=("r1",), seconds=3, start_s=180).assign(y=-1.0)
     write(conflict, src / "b" / f"fleet_b_{DAYS[3]}.csv.gz")
     return src
@@ -73,8 +77,10 @@ def _summary(summary) -> dict:
 
 def _in_workers_only(monkeypatch):
     """Make publishing a day in the ingesting process fail: the parallel run must leave it to its workers."""
+
     def refuse(*args, **kwargs):
         raise AssertionError("a day was published in the ingesting process")
+
     monkeypatch.setattr("pincode.lake.ingest.publish_day", refuse)
 
 
@@ -88,7 +94,7 @@ def _both(src, tmp_path, config, monkeypatch) -> dict:
             progress = Progress("ingest", enabled=False)
             summary = ingest(src, tmp_path / name, dataclasses.replace(config, workers=workers), progress=progress)
         out[name] = summary, progress
-    assert multiprocessing.active_children() == []                       # the pool is gone
+    assert multiprocessing.active_children() == []  # the pool is gone
     return out
 
 
@@ -96,25 +102,25 @@ def test_two_workers_publish_the_serial_bytes_and_catalog(tmp_path, config, monk
     src = _source(tmp_path / "src")
     runs = _both(src, tmp_path, config, monkeypatch)
     (serial, serial_progress), (parallel, parallel_progress) = runs["serial"], runs["parallel"]
-    assert serial.days_published == DAYS and serial.rows_merged == 13        # 15 copies, 2 of bad rows
+    assert serial.days_published == DAYS and serial.rows_merged == 13  # 15 copies, 2 of bad rows
     assert serial.quarantined_by_rule == {"conflicting_duplicate": 6, "not_finite": 1, "v_above_limit": 1}
     expected = lake_bytes(tmp_path / "serial")
     assert {k.split("/")[0] for k in expected} == {"poses", "quarantine"}
     assert lake_bytes(tmp_path / "parallel") == expected
     assert _catalog(tmp_path / "parallel") == _catalog(tmp_path / "serial")
     assert _summary(parallel) == _summary(serial)
-    assert parallel_progress.done == serial_progress.done == 7 + 4         # files, then days
+    assert parallel_progress.done == serial_progress.done == 7 + 4  # files, then days
 
 
 def test_a_rerun_republishes_and_removes_days_as_the_serial_run(tmp_path, config, monkeypatch):
     """Also with small row groups and DuckDB's sort (the options reach the workers)."""
     config = dataclasses.replace(config, row_group_rows=7, memory_sort_rows=0)
     src = _source(tmp_path / "src")
-    write(poses_frame("2025-01-08", robots=("r7",)), src / "fleet.csv")      # a name without a date
-    for name in ("serial", "parallel"):                                      # the same lake twice
+    write(poses_frame("2025-01-08", robots=("r7",)), src / "fleet.csv")  # a name without a date
+    for name in ("serial", "parallel"):  # the same lake twice
         ingest(src, tmp_path / name, config)
     write(poses_frame(DAYS[0], robots=("r1", "r4"), seconds=12), src / f"poses_{DAYS[0]}.parquet")  # changed
-    write(poses_frame("2025-01-09", robots=("r7",)), src / "fleet.csv")      # moved: day 8 goes, day 9 comes
+    write(poses_frame("2025-01-09", robots=("r7",)), src / "fleet.csv")  # moved: day 8 goes, day 9 comes
     runs = _both(src, tmp_path, config, monkeypatch)
     (serial, _), (parallel, _) = runs["serial"], runs["parallel"]
     assert serial.days_published == (DAYS[0], "2025-01-09") and serial.days_removed == ("2025-01-08",)
@@ -127,7 +133,7 @@ def test_a_failing_worker_stops_the_pool_and_the_next_run_converges(tmp_path, co
     src = _source(tmp_path / "src")
     ingest(src, tmp_path / "clean", config)
     parallel = dataclasses.replace(config, workers=2)
-    monkeypatch.setenv("PINCODE_FAULT", "lake.publish.between_swaps:eio")   # each worker's first day fails
+    monkeypatch.setenv("PINCODE_FAULT", "lake.publish.between_swaps:eio")  # each worker's first day fails
     with pytest.raises(OSError, match="injected at fault point lake.publish.between_swaps"):
         ingest(src, tmp_path / "lake", parallel)
     assert multiprocessing.active_children() == []
@@ -139,8 +145,8 @@ def test_a_failing_worker_stops_the_pool_and_the_next_run_converges(tmp_path, co
     assert poses == {k: v for k, v in lake_bytes(tmp_path / "clean").items() if k.startswith("poses/")}
     tables = [_catalog(lake) for lake in (tmp_path / "lake", tmp_path / "clean")]
     assert tables[0]["dirty_days"] == []
-    assert [r[:8] for r in tables[0]["partitions"]] == [r[:8] for r in tables[1]["partitions"]]   # less the run id
-    query = "select * exclude (run_id) from quarantine order by all"      # the run that landed a row differs
+    assert [r[:8] for r in tables[0]["partitions"]] == [r[:8] for r in tables[1]["partitions"]]  # less the run id
+    query = "select * exclude (run_id) from quarantine order by all"  # the run that landed a row differs
     assert open_lake(tmp_path / "lake").sql(query).fetchall() == open_lake(tmp_path / "clean").sql(query).fetchall()
 
 
@@ -173,7 +179,8 @@ def test_the_ingest_cli_takes_workers_and_refuses_a_bad_count(tmp_path, monkeypa
     def fake_ingest(source, lake, config, **kwargs):
         seen.append(config)
         raise RuntimeError("stop here")
+
     monkeypatch.setattr("pincode.lake.ingest.ingest", fake_ingest)
     CliRunner().invoke(command, [str(src), "--lake", str(tmp_path / "lake"), "--workers", "2", "--quiet"])
     CliRunner().invoke(command, [str(src), "--lake", str(tmp_path / "lake"), "--quiet"])
-    assert [c.workers for c in seen] == [2, 1]                               # the option, else the profile's
+    assert [c.workers for c in seen] == [2, 1]  # the option, else the profile's

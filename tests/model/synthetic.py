@@ -24,9 +24,14 @@ def euler_unicycle(initial: torch.Tensor, controls: torch.Tensor, dt_s: float) -
     state = initial
     for k in range(controls.shape[2] - 1):
         v, w = controls[:, :, k, 0], controls[:, :, k, 1]
-        state = torch.stack((state[..., 0] + dt_s * v * torch.cos(state[..., 2]),
-                             state[..., 1] + dt_s * v * torch.sin(state[..., 2]),
-                             state[..., 2] + dt_s * w), dim=-1)
+        state = torch.stack(
+            (
+                state[..., 0] + dt_s * v * torch.cos(state[..., 2]),
+                state[..., 1] + dt_s * v * torch.sin(state[..., 2]),
+                state[..., 2] + dt_s * w,
+            ),
+            dim=-1,
+        )
         poses.append(state)
     return torch.stack(poses, dim=2)
 
@@ -44,14 +49,22 @@ def fleet(n_windows: int, n_robots: int, horizon_s: int, seed: int = 0) -> tuple
             moving = g.random() > 0.25
             while k < t:
                 n = int(g.integers(5, 21))
-                v[i, r, k:k + n] = g.uniform(0.2, 1.2) * moving
-                w[i, r, k:k + n] = g.uniform(-0.3, 0.3) * moving
+                v[i, r, k : k + n] = g.uniform(0.2, 1.2) * moving
+                w[i, r, k : k + n] = g.uniform(-0.3, 0.3) * moving
                 k += n
     true = torch.from_numpy(np.stack((v, w), -1))
-    initial = torch.from_numpy(np.stack((g.uniform(0, 50, (n_windows, n_robots)), g.uniform(0, 30, (n_windows, n_robots)),
-                                         g.uniform(-np.pi, np.pi, (n_windows, n_robots))), -1))
+    initial = torch.from_numpy(
+        np.stack(
+            (
+                g.uniform(0, 50, (n_windows, n_robots)),
+                g.uniform(0, 30, (n_windows, n_robots)),
+                g.uniform(-np.pi, np.pi, (n_windows, n_robots)),
+            ),
+            -1,
+        )
+    )
     # integrate the truth at 10 substeps per second, keep every 10th sample
-    fine = true.repeat_interleave(10, dim=2)[:, :, :(t - 1) * 10 + 1]
+    fine = true.repeat_interleave(10, dim=2)[:, :, : (t - 1) * 10 + 1]
     poses = euler_unicycle(initial, fine, 0.1)[:, :, ::10]
     poses = torch.cat((poses[..., :2], torch.atan2(torch.sin(poses[..., 2:]), torch.cos(poses[..., 2:]))), -1)
     logged = torch.stack(((true[..., 0] / V_GAIN), (true[..., 1] - OMEGA_BIAS * (true[..., 0] > 0)) / OMEGA_GAIN), -1)
@@ -59,8 +72,9 @@ def fleet(n_windows: int, n_robots: int, horizon_s: int, seed: int = 0) -> tuple
     return poses.float(), logged.float()
 
 
-def write_dataset(folder: Path, n_train: int = 24, n_val: int = 8, n_robots: int = 3, window_s: int = 40,
-                  seed: int = 0) -> Path:
+def write_dataset(
+    folder: Path, n_train: int = 24, n_val: int = 8, n_robots: int = 3, window_s: int = 40, seed: int = 0
+) -> Path:
     """A tiny dataset folder (manifest, series.npy, windows_{train,val}.npy) of :func:`fleet` windows."""
     folder.mkdir(parents=True, exist_ok=True)
     poses, controls = fleet(n_train + n_val, n_robots, window_s, seed)
@@ -71,12 +85,26 @@ def write_dataset(folder: Path, n_train: int = 24, n_val: int = 8, n_robots: int
     np.save(folder / "windows_train.npy", offsets[:n_train])
     np.save(folder / "windows_val.npy", offsets[n_train:])
     train = series[: n_train * n_robots * t]
-    stats = {"x_mean": float(train[:, 0].mean()), "y_mean": float(train[:, 1].mean()),
-             "pos_std": float(np.sqrt(((train[:, 0] - train[:, 0].mean()) ** 2 + (train[:, 1] - train[:, 1].mean()) ** 2).mean() / 2)),
-             "v_std": float(train[:, 3].std()), "omega_std": float(train[:, 4].std())}
-    manifest = {"format": "pincode-dataset/1", "id": f"synthetic-{seed}", "window_s": window_s, "slide_s": 10,
-                "top_n": n_robots, "stats": stats,
-                "splits": {"train": {"windows": n_train, "first_window_id": 0},
-                           "val": {"windows": n_val, "first_window_id": n_train}}}
+    stats = {
+        "x_mean": float(train[:, 0].mean()),
+        "y_mean": float(train[:, 1].mean()),
+        "pos_std": float(
+            np.sqrt(((train[:, 0] - train[:, 0].mean()) ** 2 + (train[:, 1] - train[:, 1].mean()) ** 2).mean() / 2)
+        ),
+        "v_std": float(train[:, 3].std()),
+        "omega_std": float(train[:, 4].std()),
+    }
+    manifest = {
+        "format": "pincode-dataset/1",
+        "id": f"synthetic-{seed}",
+        "window_s": window_s,
+        "slide_s": 10,
+        "top_n": n_robots,
+        "stats": stats,
+        "splits": {
+            "train": {"windows": n_train, "first_window_id": 0},
+            "val": {"windows": n_val, "first_window_id": n_train},
+        },
+    }
     (folder / "manifest.json").write_text(json.dumps(manifest), encoding="utf-8")
     return folder

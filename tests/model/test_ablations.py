@@ -12,8 +12,18 @@ from pincode.model.ablations import ablate, applicable_ablations, uses_prior
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
 
-BASE = ModelConfig(layout="per_robot", latent_per_robot=4, ae_skip=True, ae_hidden=8, ae_layers=2, field_hidden=8,
-                   field_hidden_layers=1, unicycle_prior=True, w_uni=10.0, w_acc=10.0)
+BASE = ModelConfig(
+    layout="per_robot",
+    latent_per_robot=4,
+    ae_skip=True,
+    ae_hidden=8,
+    ae_layers=2,
+    field_hidden=8,
+    field_hidden_layers=1,
+    unicycle_prior=True,
+    w_uni=10.0,
+    w_acc=10.0,
+)
 
 
 def test_no_physics_has_no_physics_losses_and_no_prior():

@@ -26,7 +26,9 @@ def arc_poses(v: torch.Tensor, w: torch.Tensor, dt: float) -> torch.Tensor:
         th.append(t0 + wk * dt)
     th_t = torch.tensor(th, dtype=torch.float64)
     th_w = torch.atan2(torch.sin(th_t), torch.cos(th_t))
-    return torch.stack((torch.tensor(x, dtype=torch.float64), torch.tensor(y, dtype=torch.float64), th_w), -1)[None, None]
+    return torch.stack((torch.tensor(x, dtype=torch.float64), torch.tensor(y, dtype=torch.float64), th_w), -1)[
+        None, None
+    ]
 
 
 def test_trapezoid_residual_is_zero_on_exact_arcs_where_euler_is_not():
@@ -56,9 +58,19 @@ def test_distance_loss_is_the_mean_euclidean_error_plus_heading():
     assert terms["loss"].item() == pytest.approx(5.5, abs=1e-5)
 
 
-BASE = ModelConfig(layout="per_robot", latent_per_robot=4, ae_skip=True, ae_hidden=8, ae_layers=2, field_hidden=16,
-                   field_hidden_layers=1, unicycle_prior=True, zero_init_field=False, field_inputs="latent_controls",
-                   step_s=0.5)
+BASE = ModelConfig(
+    layout="per_robot",
+    latent_per_robot=4,
+    ae_skip=True,
+    ae_hidden=8,
+    ae_layers=2,
+    field_hidden=16,
+    field_hidden_layers=1,
+    unicycle_prior=True,
+    zero_init_field=False,
+    field_inputs="latent_controls",
+    step_s=0.5,
+)
 
 
 def test_a_field_that_reads_the_controls_changes_with_them_and_only_from_then_on():
@@ -95,8 +107,15 @@ def test_relative_loss_is_one_for_the_unicycle_itself_and_weighs_every_step_alik
     assert prediction_loss(uni, target, "relative", controls, 1.0).item() == pytest.approx(2.0, rel=1e-4)
     # halving the error at every step halves the loss, whatever the step's size
     half = target + 0.5 * (uni - target)
-    half = torch.cat((half[..., :2], target[..., 2:] + 0.5 * torch.remainder(uni[..., 2:] - target[..., 2:] + math.pi,
-                                                                               2 * math.pi) - 0.5 * math.pi), -1)
+    half = torch.cat(
+        (
+            half[..., :2],
+            target[..., 2:]
+            + 0.5 * torch.remainder(uni[..., 2:] - target[..., 2:] + math.pi, 2 * math.pi)
+            - 0.5 * math.pi,
+        ),
+        -1,
+    )
     assert prediction_loss(half, target, "relative", controls, 1.0).item() == pytest.approx(1.0, rel=1e-3)
     with pytest.raises(ValueError, match="needs the controls"):
         prediction_loss(uni, target, "relative")

@@ -11,8 +11,19 @@ from pincode.model.pincode_model import PINCoDE
 from pincode.model.solver import TorchcdeRK4
 from pincode.train.objectives import ForecastObjective
 
-DEMO_LIKE = dict(layout="per_robot", n_robots=3, latent_per_robot=4, ae_hidden=16, ae_layers=3, ae_skip=True,
-                 field_hidden=16, field_hidden_layers=2, step_s=0.5, unicycle_prior=True, zero_init_field=False)
+DEMO_LIKE = dict(
+    layout="per_robot",
+    n_robots=3,
+    latent_per_robot=4,
+    ae_hidden=16,
+    ae_layers=3,
+    ae_skip=True,
+    field_hidden=16,
+    field_hidden_layers=2,
+    step_s=0.5,
+    unicycle_prior=True,
+    zero_init_field=False,
+)
 
 
 def _pair(config: ModelConfig):
@@ -29,13 +40,17 @@ def _grads(model, loss):
     return {n: p.grad.clone() for n, p in model.named_parameters() if p.grad is not None}
 
 
-@pytest.mark.parametrize("overrides", [
-    {},
-    {"field_inputs": "latent_controls", "pred_loss": "distance", "physics_rule": "trapezoid"},
-    {"step_s": 1.0, "interaction": True},
-    {"layout": "joint", "latent_per_robot": 3, "unicycle_prior": False},
-    {"layout": "joint", "latent_per_robot": 4, "unicycle_prior": False, "joint_unicycle_prior": True},
-], ids=["per_robot", "latent_controls", "interaction", "joint", "joint_prior"])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"field_inputs": "latent_controls", "pred_loss": "distance", "physics_rule": "trapezoid"},
+        {"step_s": 1.0, "interaction": True},
+        {"layout": "joint", "latent_per_robot": 3, "unicycle_prior": False},
+        {"layout": "joint", "latent_per_robot": 4, "unicycle_prior": False, "joint_unicycle_prior": True},
+    ],
+    ids=["per_robot", "latent_controls", "interaction", "joint", "joint_prior"],
+)
 def test_same_forecast_loss_and_gradients_as_torchcde(overrides):
     config = ModelConfig(**{**DEMO_LIKE, **overrides})
     plain, fixed = _pair(config)

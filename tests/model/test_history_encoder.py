@@ -17,9 +17,21 @@ H = 20
 
 
 def _config(**kw) -> ModelConfig:
-    base = dict(layout="per_robot", latent_per_robot=4, ae_hidden=16, ae_layers=2, ae_skip=True, field_hidden=16,
-                field_hidden_layers=1, unicycle_prior=True, field_inputs="latent_controls", history_s=H,
-                history_hidden=16, history_features=4, zero_init_field=False)
+    base = dict(
+        layout="per_robot",
+        latent_per_robot=4,
+        ae_hidden=16,
+        ae_layers=2,
+        ae_skip=True,
+        field_hidden=16,
+        field_hidden_layers=1,
+        unicycle_prior=True,
+        field_inputs="latent_controls",
+        history_s=H,
+        history_hidden=16,
+        history_features=4,
+        zero_init_field=False,
+    )
     base.update(kw)
     return ModelConfig(**base)
 
@@ -61,7 +73,7 @@ def test_forecast_needs_history_and_uses_only_the_past():
     with pytest.raises(DataError, match=f"last {H} s"):
         model.forecast(pose0, controls, 1.0)
     with pytest.raises(DataError, match=f">= {H}"):
-        model.forecast(pose0, controls, 1.0, history=history[:, :, :H - 1])
+        model.forecast(pose0, controls, 1.0, history=history[:, :, : H - 1])
     with torch.no_grad():
         base = model.forecast(pose0, controls, 1.0, history=history)
         # only the last H samples are read: older ones change nothing
@@ -91,8 +103,10 @@ def test_the_odometry_correction_starts_as_none_and_scales_the_controls():
     pose0, controls = torch.randn(2, 3, 3), 0.5 * torch.rand(2, 3, 11, 2)
     history = torch.randn(2, 3, H, 5)
     with torch.no_grad():
-        assert torch.equal(corrected.forecast(pose0, controls, 1.0, history=history),
-                           plain.forecast(pose0, controls, 1.0, history=history))
+        assert torch.equal(
+            corrected.forecast(pose0, controls, 1.0, history=history),
+            plain.forecast(pose0, controls, 1.0, history=history),
+        )
         last = corrected.history_encoder.correction[-2]  # the zeroed linear layer before the tanh
         last.bias.copy_(torch.tensor([0.2, -0.1, 0.3]))
         summary, fit = corrected._history_summary(history, pose0, controls, 1.0)
@@ -142,8 +156,9 @@ def test_online_calibration_recovers_a_robots_odometry_error_and_falls_back_to_t
 
     torch.manual_seed(1)
     steps = 8000  # long enough that the ridge prior (PRIOR_STEPS) barely pulls
-    true = torch.stack((0.5 + 0.3 * torch.sin(torch.arange(steps + 1) / 17.0),
-                        0.4 * torch.sin(torch.arange(steps + 1) / 9.0)), -1)[None, None]  # (1, 1, T, 2)
+    true = torch.stack(
+        (0.5 + 0.3 * torch.sin(torch.arange(steps + 1) / 17.0), 0.4 * torch.sin(torch.arange(steps + 1) / 9.0)), -1
+    )[None, None]  # (1, 1, T, 2)
     poses = integrate_unicycle(torch.zeros(1, 1, 3), true, 1.0)
     a, b, c = 0.9, 1.1, 0.02  # the robot moves a * v_logged and turns b * omega_logged + c
     logged = torch.stack((true[..., 0] / a, (true[..., 1] - c) / b), -1)
@@ -159,5 +174,6 @@ def test_online_calibration_recovers_a_robots_odometry_error_and_falls_back_to_t
     # a localisation jump in the log is gated out, not fitted
     jumped = seq.clone()
     jumped[0, 0, 4000:, 0] += 5.0
-    assert fit_recent(jumped, torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64), 1.0)[0][0, 0, 0] == \
-        pytest.approx(a, abs=0.01)
+    assert fit_recent(jumped, torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64), 1.0)[0][0, 0, 0] == pytest.approx(
+        a, abs=0.01
+    )

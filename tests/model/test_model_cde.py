@@ -69,8 +69,18 @@ def test_frozen_autoencoder_gets_no_gradient():
 def test_unicycle_prior_with_zero_residual_is_the_unicycle():
     from pincode.baselines.unicycle import integrate_unicycle
 
-    model = PINCoDE(ModelConfig(ae_hidden=8, field_hidden=8, latent_per_robot=4, ae_skip=True, zero_init_field=True,
-                                unicycle_prior=True, step_s=0.25), STATS)
+    model = PINCoDE(
+        ModelConfig(
+            ae_hidden=8,
+            field_hidden=8,
+            latent_per_robot=4,
+            ae_skip=True,
+            zero_init_field=True,
+            unicycle_prior=True,
+            step_s=0.25,
+        ),
+        STATS,
+    )
     initial = torch.tensor([[[3.0, 4.0, 0.5], [-2.0, 1.0, -3.0]]])
     controls = torch.tensor([1.0, 0.3]).expand(1, 2, 21, 2)  # constant: an exact arc
     out = model.forecast(initial, controls, 1.0)
@@ -80,8 +90,20 @@ def test_unicycle_prior_with_zero_residual_is_the_unicycle():
 def test_joint_fleet_prior_with_zero_residual_is_every_robots_unicycle():
     from pincode.baselines.unicycle import integrate_unicycle
 
-    model = PINCoDE(ModelConfig(layout="joint", n_robots=3, ae_hidden=8, field_hidden=8, latent_per_robot=4, ae_skip=True,
-                                zero_init_field=True, joint_unicycle_prior=True, step_s=0.25), STATS)
+    model = PINCoDE(
+        ModelConfig(
+            layout="joint",
+            n_robots=3,
+            ae_hidden=8,
+            field_hidden=8,
+            latent_per_robot=4,
+            ae_skip=True,
+            zero_init_field=True,
+            joint_unicycle_prior=True,
+            step_s=0.25,
+        ),
+        STATS,
+    )
     initial = torch.tensor([[[3.0, 4.0, 0.5], [-2.0, 1.0, -3.0], [12.0, 7.0, 1.5]]])
     # each robot its own arc: robot i must follow its own channels only (the block-diagonal prior)
     controls = torch.tensor([[1.0, 0.3], [0.5, -0.6], [0.0, 0.4]]).view(1, 3, 1, 2).expand(1, 3, 21, 2)
@@ -96,8 +118,8 @@ def test_fleet_unicycle_field_is_block_diagonal_in_the_joint_channel_order():
     field = fleet_unicycle_field(z, 3)
     assert field.shape == (5, 12, 7)
     for i in range(3):
-        block = unicycle_field(z[:, 4 * i:4 * i + 4])  # (5, 4, 3) over (t, D_i/s, Theta_i)
-        rows = field[:, 4 * i:4 * i + 4]
+        block = unicycle_field(z[:, 4 * i : 4 * i + 4])  # (5, 4, 3) over (t, D_i/s, Theta_i)
+        rows = field[:, 4 * i : 4 * i + 4]
         assert torch.equal(rows[..., [0, 1 + 2 * i, 2 + 2 * i]], block)
         others = [c for c in range(7) if c not in (0, 1 + 2 * i, 2 + 2 * i)]
         assert torch.count_nonzero(rows[..., others]) == 0
@@ -115,5 +137,9 @@ def test_unicycle_prior_needs_the_feature_latent():
     assert not ModelConfig(controls=False, unicycle_prior=True, latent_per_robot=4, ae_skip=True).uses_unicycle_prior
     with pytest.raises(ConfigError, match="joint_unicycle_prior"):
         ModelConfig(layout="joint", joint_unicycle_prior=True, latent_per_robot=3, ae_skip=True)
-    assert not ModelConfig(layout="per_robot", joint_unicycle_prior=True, latent_per_robot=4, ae_skip=True).uses_joint_unicycle_prior
-    assert ModelConfig(layout="joint", joint_unicycle_prior=True, latent_per_robot=4, ae_skip=True).uses_joint_unicycle_prior
+    assert not ModelConfig(
+        layout="per_robot", joint_unicycle_prior=True, latent_per_robot=4, ae_skip=True
+    ).uses_joint_unicycle_prior
+    assert ModelConfig(
+        layout="joint", joint_unicycle_prior=True, latent_per_robot=4, ae_skip=True
+    ).uses_joint_unicycle_prior

@@ -37,9 +37,9 @@ def test_prediction_loss_wraps_heading_and_ignores_t0():
     pred = target.clone()
     pred[..., 2] = -math.pi + 0.01  # 0.02 rad apart across the cut
     pred[:, :, 0, 0] = 100.0  # t = 0 is given, not scored
-    assert abs(prediction_loss(pred, target).item() - 0.02 ** 2) < 1e-6
+    assert abs(prediction_loss(pred, target).item() - 0.02**2) < 1e-6
     pred[:, :, 1:, 0] = 3.0
-    assert abs(prediction_loss(pred, target).item() - (9 + 0.02 ** 2)) < 1e-4
+    assert abs(prediction_loss(pred, target).item() - (9 + 0.02**2)) < 1e-4
 
 
 def test_acceleration_loss_zero_at_constant_speed_and_known_otherwise():
@@ -50,7 +50,7 @@ def test_acceleration_loss_zero_at_constant_speed_and_known_otherwise():
     loss = acceleration_loss(standing, 1.0)
     loss.backward()
     assert torch.isfinite(standing.grad).all()  # sqrt at standstill keeps a finite gradient
-    speeding = torch.stack((t ** 2, torch.zeros(6), torch.zeros(6)), -1).view(1, 1, 6, 3)  # speed 1,3,5,7,9
+    speeding = torch.stack((t**2, torch.zeros(6), torch.zeros(6)), -1).view(1, 1, 6, 3)  # speed 1,3,5,7,9
     assert abs(acceleration_loss(speeding, 1.0).item() - 4.0) < 1e-4
 
 

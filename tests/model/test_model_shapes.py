@@ -18,11 +18,14 @@ def tiny(**kw) -> ModelConfig:
     return ModelConfig(**{"ae_hidden": 8, "field_hidden": 8, "ae_layers": 3, "field_hidden_layers": 1, **kw})
 
 
-@pytest.mark.parametrize("kw", [
-    {"layout": "per_robot", "latent_per_robot": 4},
-    {"layout": "per_robot", "interaction": True, "interaction_features": 3},
-    {"layout": "per_robot", "controls": False},
-])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"layout": "per_robot", "latent_per_robot": 4},
+        {"layout": "per_robot", "interaction": True, "interaction_features": 3},
+        {"layout": "per_robot", "controls": False},
+    ],
+)
 def test_per_robot_any_batch_robots_time(kw):
     rng = random.Random(0)
     model = PINCoDE(tiny(**kw), STATS)

@@ -12,7 +12,11 @@ from pincode.tracking import CHAMPION, PREVIOUS
 
 
 def run(tracker, *args):
-    result = CliRunner().invoke(cli, ["registry", *args, "--tracking-uri", tracker.uri, "--model", tracker.config.model_name], catch_exceptions=False)
+    result = CliRunner().invoke(
+        cli,
+        ["registry", *args, "--tracking-uri", tracker.uri, "--model", tracker.config.model_name],
+        catch_exceptions=False,
+    )
     assert result.exit_code == 0, result.output
     return result.output
 
@@ -21,8 +25,17 @@ def test_status_promote_rollback(tracker, model_folder):
     versions = []
     for ade, verdict in ((0.5, "promote"), (0.7, "reject")):
         run_id = tracker.start_run("cli", {"x": 1})
-        v = tracker.register(log_forecaster(tracker, run_id, model_folder), run_id,
-                             {"ade_m.60s": ade, "unicycle_ade_m.60s": 1.5, "dataset_id": "ds-cli", "gate.verdict": verdict, "gate.reason": f"r{ade}"})
+        v = tracker.register(
+            log_forecaster(tracker, run_id, model_folder),
+            run_id,
+            {
+                "ade_m.60s": ade,
+                "unicycle_ade_m.60s": 1.5,
+                "dataset_id": "ds-cli",
+                "gate.verdict": verdict,
+                "gate.reason": f"r{ade}",
+            },
+        )
         versions.append(v)
     v1, v2 = versions
     tracker.promote(v1, "gate says so")
@@ -44,7 +57,23 @@ def test_status_promote_rollback(tracker, model_folder):
 
 
 def test_unknown_version_is_a_one_line_error(tracker):
-    proc = subprocess.run([sys.executable, "-m", "pincode", "registry", "promote", "42", "--reason", "x", "--tracking-uri", tracker.uri,
-                           "--model", tracker.config.model_name],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pincode",
+            "registry",
+            "promote",
+            "42",
+            "--reason",
+            "x",
+            "--tracking-uri",
+            tracker.uri,
+            "--model",
+            tracker.config.model_name,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and f"error: registry: {tracker.config.model_name} has no version '42'" in proc.stderr

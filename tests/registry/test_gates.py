@@ -11,8 +11,14 @@ CFG = GateConfig(horizon_s=60, max_ade_m=2.0, unicycle_margin=0.1, champion_marg
 
 
 def ev(ade, uni=1.5, champ_version=None, champ_ade=None, champ_ds="d1", ds="d1"):
-    return GateEvidence(dataset_id=ds, challenger_ade_m=ade, unicycle_ade_m=uni,
-                        champion_version=champ_version, champion_ade_m=champ_ade, champion_dataset_id=champ_ds)
+    return GateEvidence(
+        dataset_id=ds,
+        challenger_ade_m=ade,
+        unicycle_ade_m=uni,
+        champion_version=champ_version,
+        champion_ade_m=champ_ade,
+        champion_dataset_id=champ_ds,
+    )
 
 
 def test_first_run_without_champion_promotes_when_absolute_and_unicycle_pass():
@@ -95,9 +101,19 @@ def test_ade_at_reads_design_json_and_tolerates_gaps():
     assert ade_at({}, "pincode", 60) is None
 
 
-@pytest.mark.parametrize("kw", [{"horizon_s": 0}, {"max_ade_m": math.nan}, {"max_ade_m": -1.0},
-                                {"unicycle_margin": 1.0}, {"unicycle_margin": math.inf}, {"unicycle_margin": -0.01},
-                                {"unicycle_margin": -100.0}, {"champion_margin": -0.1}])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"horizon_s": 0},
+        {"max_ade_m": math.nan},
+        {"max_ade_m": -1.0},
+        {"unicycle_margin": 1.0},
+        {"unicycle_margin": math.inf},
+        {"unicycle_margin": -0.01},
+        {"unicycle_margin": -100.0},
+        {"champion_margin": -0.1},
+    ],
+)
 def test_config_validation_names_the_field(kw):
     with pytest.raises(ConfigError) as err:
         GateConfig(**kw)
@@ -115,15 +131,20 @@ def test_the_production_profile_gates_for_real():
 
     cfg = load_section("production", "gates", GateConfig)
     assert cfg.unicycle_margin >= 0.05 and cfg.champion_margin > 0 and cfg.reference == "calibrated_unicycle"
-    assert cfg.max_ade_m <= 1.0   # from the data: the raw unicycle's 60 s interval on the demo test days
-    assert decide(ev(0.96, uni=1.0), cfg).verdict == "reject"   # 4 % better is not enough
+    assert cfg.max_ade_m <= 1.0  # from the data: the raw unicycle's 60 s interval on the demo test days
+    assert decide(ev(0.96, uni=1.0), cfg).verdict == "reject"  # 4 % better is not enough
 
 
 def test_calibrated_reference_takes_the_stronger_calibrated_row_and_fails_closed_without_one():
     from pincode.gates import reference_ade
 
-    report = {"models": {"unicycle": {"ade_m": {"60": 1.0}}, "calibrated_unicycle": {"ade_m": {"60": 0.92}},
-                         "calibrated_unicycle_per_robot": {"ade_m": {"60": 0.85}}}}
+    report = {
+        "models": {
+            "unicycle": {"ade_m": {"60": 1.0}},
+            "calibrated_unicycle": {"ade_m": {"60": 0.92}},
+            "calibrated_unicycle_per_robot": {"ade_m": {"60": 0.85}},
+        }
+    }
     cal = GateConfig(horizon_s=60, max_ade_m=2.0, unicycle_margin=0.05, reference="calibrated_unicycle")
     assert reference_ade(report, cal) == ("calibrated_unicycle_per_robot", 0.85)
     assert reference_ade(report, CFG) == ("unicycle", 1.0)

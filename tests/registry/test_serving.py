@@ -66,13 +66,31 @@ def test_champion_is_served_by_mlflow_models_serve(model_dir, mlflow_server, tmp
     tracker.promote(version, "serving test")
 
     env = dict(os.environ, MLFLOW_TRACKING_URI=mlflow_server)
-    proc = subprocess.run([sys.executable, str(ROOT / "infra" / "serve_check.py"), "--model-uri",
-                           "models:/pincode-forecaster-serve@champion", "--robots", "2", "--steps", "5",
-                           "--out", str(tmp_path), "--log", str(tmp_path / "serve.log")],
-                          env=env, capture_output=True, text=True, timeout=400)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "infra" / "serve_check.py"),
+            "--model-uri",
+            "models:/pincode-forecaster-serve@champion",
+            "--robots",
+            "2",
+            "--steps",
+            "5",
+            "--out",
+            str(tmp_path),
+            "--log",
+            str(tmp_path / "serve.log"),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=400,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr + (tmp_path / "serve.log").read_text()[-3000:]
     assert "answered 10 poses" in proc.stdout
     request = json.loads((tmp_path / "request.json").read_text())["dataframe_split"]
     served = pd.DataFrame(json.loads((tmp_path / "response.json").read_text())["predictions"])
     expected = forecast_frame(load_artifact(model_dir), pd.DataFrame(request["data"], columns=request["columns"]))
-    np.testing.assert_allclose(served[["x", "y", "theta"]].to_numpy(), expected[["x", "y", "theta"]].to_numpy(), atol=1e-5)
+    np.testing.assert_allclose(
+        served[["x", "y", "theta"]].to_numpy(), expected[["x", "y", "theta"]].to_numpy(), atol=1e-5
+    )

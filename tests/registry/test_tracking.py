@@ -26,8 +26,16 @@ def test_run_logs_config_metrics_dataset_and_evaluation(tracker, tmp_path):
     tracker.log_dataset(run_id, "abc123", tmp_path, {"counts": {"train": 4, "val": 2}})
     plot = tmp_path / "ade.png"
     plot.write_bytes(b"png")
-    report = {"dataset": "abc123", "split": "val", "windows": 2, "horizons_s": [60],
-              "models": {"pincode": {"ade_m": {"60": 0.4}, "fde_m": {"60": 0.9}}, "unicycle": {"ade_m": {"60": float("nan")}}}}
+    report = {
+        "dataset": "abc123",
+        "split": "val",
+        "windows": 2,
+        "horizons_s": [60],
+        "models": {
+            "pincode": {"ade_m": {"60": 0.4}, "fde_m": {"60": 0.9}},
+            "unicycle": {"ade_m": {"60": float("nan")}},
+        },
+    }
     tracker.log_evaluation(run_id, report, [plot])
     tracker.end_run(run_id)
 
@@ -41,7 +49,13 @@ def test_run_logs_config_metrics_dataset_and_evaluation(tracker, tmp_path):
     assert run.inputs.dataset_inputs[0].dataset.name == "abc123"
     names = {a.path for a in tracker.client.list_artifacts(run_id, "evaluation")}
     assert names == {"evaluation/evaluation.json", "evaluation/ade.png"}
-    assert json.loads(tracker.client.download_artifacts(run_id, "config.json", str(tmp_path)) and (tmp_path / "config.json").read_text())["seed"] == 3
+    assert (
+        json.loads(
+            tracker.client.download_artifacts(run_id, "config.json", str(tmp_path))
+            and (tmp_path / "config.json").read_text()
+        )["seed"]
+        == 3
+    )
     assert run.info.status == "FINISHED"
 
 
@@ -74,7 +88,9 @@ def test_register_promote_previous_champion_and_rollback(tracker, model_folder, 
 
 def fresh(tracker, name):
     """Another Tracker (its own client) on the same store, for a model of its own."""
-    return Tracker(TrackingConfig(tracking_uri=tracker.uri, artifact_location=tracker.config.artifact_location, model_name=name))
+    return Tracker(
+        TrackingConfig(tracking_uri=tracker.uri, artifact_location=tracker.config.artifact_location, model_name=name)
+    )
 
 
 def versions_of(tracker, model_folder, n):

@@ -36,12 +36,19 @@ def robot_frame(day: str, robots: tuple[str, ...], seconds: int = 120, seed: int
         v = 0.8 + 0.3 * np.sin(t / 30 + k)
         omega = 0.2 * np.sin(t / 20 + 2 * k)
         theta = np.cumsum(omega) + k
-        frames.append(pd.DataFrame({
-            "robot_id": rid,
-            "ts": t0 + pd.to_timedelta(t + rng.uniform(0, 0.2, seconds), unit="s"),
-            "x": 4.0 * k + np.cumsum(v * np.cos(theta)), "y": np.cumsum(v * np.sin(theta)),
-            "theta": np.angle(np.exp(1j * theta)), "v": v, "omega": omega,
-        }))
+        frames.append(
+            pd.DataFrame(
+                {
+                    "robot_id": rid,
+                    "ts": t0 + pd.to_timedelta(t + rng.uniform(0, 0.2, seconds), unit="s"),
+                    "x": 4.0 * k + np.cumsum(v * np.cos(theta)),
+                    "y": np.cumsum(v * np.sin(theta)),
+                    "theta": np.angle(np.exp(1j * theta)),
+                    "v": v,
+                    "omega": omega,
+                }
+            )
+        )
     out = pd.concat(frames, ignore_index=True)
     out["ts"] = out["ts"].astype("datetime64[us, UTC]")
     return out

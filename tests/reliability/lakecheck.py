@@ -20,7 +20,7 @@ from pincode.lake.duck import connect
 #: catalog table -> columns that identify content (run ids and wall-clock times left out)
 CATALOG_COLUMNS = {
     "files": "path, sha256, size_bytes, status, reason, warnings, rows_in, rows_kept, rows_duplicate, "
-             "rows_quarantined, first_ts, last_ts",
+    "rows_quarantined, first_ts, last_ts",
     "file_days": "sha256, date, rows_in, rows_kept, rows_duplicate, rows_quarantined",
     "partitions": "date, rows, robots, rows_quarantined, rows_duplicate, bytes, content_sha256, files",
     "dirty_days": "date",
@@ -33,16 +33,20 @@ def catalog_rows(lake: Path) -> dict[str, list[tuple]]:
     """Content rows of each catalog table, sorted (read-only connection)."""
     con = connect(layout.catalog_path(lake), read_only=True)
     try:
-        return {table: sorted(con.execute(f"select {cols} from {table}").fetchall(), key=repr)
-                for table, cols in CATALOG_COLUMNS.items()}
+        return {
+            table: sorted(con.execute(f"select {cols} from {table}").fetchall(), key=repr)
+            for table, cols in CATALOG_COLUMNS.items()
+        }
     finally:
         con.close()
 
 
 def published_files(lake: Path) -> list[Path]:
     """Every file a reader's glob can reach (``poses/date=*/part-*``, ``quarantine/*/part-*``)."""
-    return sorted(list((lake / layout.POSES).glob("date=*/part-*.parquet"))
-                  + list((lake / layout.QUARANTINE).glob("*/part-*.parquet")))
+    return sorted(
+        list((lake / layout.POSES).glob("date=*/part-*.parquet"))
+        + list((lake / layout.QUARANTINE).glob("*/part-*.parquet"))
+    )
 
 
 def _rows_digest(path: Path) -> str:
@@ -95,8 +99,10 @@ def invariants(lake: Path) -> list[str]:
     try:
         glob = str(lake / layout.POSES / "date=*" / "part-*.parquet")
         if list((lake / layout.POSES).glob("date=*/part-*.parquet")):
-            dups = con.execute("select count(*) from (select robot_id, ts from read_parquet(?) "
-                               "group by all having count(*) > 1)", [glob]).fetchall()[0][0]
+            dups = con.execute(
+                "select count(*) from (select robot_id, ts from read_parquet(?) group by all having count(*) > 1)",
+                [glob],
+            ).fetchall()[0][0]
             if dups:
                 problems.append(f"poses: {dups} duplicate (robot_id, ts) keys")
     finally:
@@ -106,12 +112,15 @@ def invariants(lake: Path) -> list[str]:
         problems.append(f"leftovers: {leftovers[:5]}")
     cat = connect(layout.catalog_path(lake), read_only=True)
     try:
-        dup_files = cat.execute("select count(*) from (select path, sha256 from files group by all "
-                                "having count(*) > 1)").fetchall()[0][0]
+        dup_files = cat.execute(
+            "select count(*) from (select path, sha256 from files group by all having count(*) > 1)"
+        ).fetchall()[0][0]
         if dup_files:
             problems.append(f"files: {dup_files} duplicate (path, sha256) rows")
-        bad_sum = cat.execute("select path from files where rows_in <> rows_kept + rows_duplicate + rows_quarantined "
-                              "and status in ('ingested', 'landed')").fetchall()
+        bad_sum = cat.execute(
+            "select path from files where rows_in <> rows_kept + rows_duplicate + rows_quarantined "
+            "and status in ('ingested', 'landed')"
+        ).fetchall()
         if bad_sum:
             problems.append(f"files: accounting does not add up for {bad_sum[:3]}")
         dirty = cat.execute("select date from dirty_days").fetchall()
@@ -120,12 +129,20 @@ def invariants(lake: Path) -> list[str]:
         not_ingested = cat.execute("select path, status from files where status = 'landed'").fetchall()
         if not_ingested:
             problems.append(f"files still 'landed' (never marked ingested): {not_ingested[:3]}")
-        parts = {row[0].isoformat(): (row[1], row[2]) for row in
-                 cat.execute("select date, rows, content_sha256 from partitions").fetchall()}
-        live = {row[0] for row in cat.execute("select sha256 from files where status in ('landed', 'ingested')").fetchall()}
-        live_days = {(row[0], row[1].isoformat()) for row in cat.execute(
-            "select d.sha256, d.date from file_days d join files f using (sha256) "
-            "where f.status in ('landed', 'ingested') and d.date is not null").fetchall()}
+        parts = {
+            row[0].isoformat(): (row[1], row[2])
+            for row in cat.execute("select date, rows, content_sha256 from partitions").fetchall()
+        }
+        live = {
+            row[0] for row in cat.execute("select sha256 from files where status in ('landed', 'ingested')").fetchall()
+        }
+        live_days = {
+            (row[0], row[1].isoformat())
+            for row in cat.execute(
+                "select d.sha256, d.date from file_days d join files f using (sha256) "
+                "where f.status in ('landed', 'ingested') and d.date is not null"
+            ).fetchall()
+        }
     finally:
         cat.close()
     on_disk = {}
@@ -136,8 +153,9 @@ def invariants(lake: Path) -> list[str]:
         problems.append(f"catalog partitions {parts} differ from the files on disk {on_disk}")
     fragments = {(p.stem, p.parent.name.removeprefix("date=")) for p in (lake / layout.LANDED).glob("date=*/*.parquet")}
     if fragments != live_days:
-        problems.append(f"landed fragments {sorted(fragments - live_days)[:3]} unowned, "
-                        f"{sorted(live_days - fragments)[:3]} missing")
+        problems.append(
+            f"landed fragments {sorted(fragments - live_days)[:3]} unowned, {sorted(live_days - fragments)[:3]} missing"
+        )
     if {sha for sha, _ in fragments} - live:
         problems.append("landed fragments of file versions that are not live")
     return problems

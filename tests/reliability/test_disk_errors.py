@@ -23,10 +23,10 @@ from tests.reliability.lakecheck import catalog_rows, invariants, lake_fingerpri
 # (point@hit, action, what must be unchanged afterwards: "all" published files, the published
 # "days" (the run's file commit already recorded its undated quarantine), or each day "old-or-new")
 LAKE_FAULTS = [
-    ("lake.land.write@2", "enospc", "all"),             # landing a chunk
+    ("lake.land.write@2", "enospc", "all"),  # landing a chunk
     ("atomic.file.before_replace@1", "eacces", "all"),  # the undated-quarantine file
     ("lake.catalog.before_commit@1", "enospc", "all"),  # the commit transaction of the files
-    ("lake.publish.write_group@1", "enospc", "days"),   # the staged partition of day 1
+    ("lake.publish.write_group@1", "enospc", "days"),  # the staged partition of day 1
     ("atomic.dir.before_swap@3", "enospc", "old-or-new"),  # day 2's swap: day 1 is already published
 ]
 
@@ -43,8 +43,14 @@ def lakes(tmp_path_factory):
     clean = root / "clean"
     shutil.copytree(first, clean)
     ingest(source, clean, config)
-    return dict(root=root, source=source, config=config, first=first, clean=lake_fingerprint(clean),
-                clean_files=_published(clean))
+    return dict(
+        root=root,
+        source=source,
+        config=config,
+        first=first,
+        clean=lake_fingerprint(clean),
+        clean_files=_published(clean),
+    )
 
 
 def _published(lake):
@@ -52,8 +58,9 @@ def _published(lake):
 
 
 @pytest.mark.parametrize("point,action,untouched", LAKE_FAULTS, ids=[f[0] for f in LAKE_FAULTS])
-def test_lake_write_error_fails_loudly_and_keeps_the_previous_version(lakes, tmp_path, monkeypatch, point,
-                                                                       action, untouched):
+def test_lake_write_error_fails_loudly_and_keeps_the_previous_version(
+    lakes, tmp_path, monkeypatch, point, action, untouched
+):
     """Pass: the ingest raises the injected OSError (no summary is returned); the run is recorded
     as failed with the error text; for faults before the files commit every published file is
     byte-identical to before (a failed run removes the undated quarantine it wrote before its files
@@ -100,8 +107,11 @@ def test_cli_reports_a_disk_error_and_no_summary(lakes, tmp_path, runner):
     shutil.copytree(lakes["first"], lake)
     log = tmp_path / "ingest.log"
     profile = fleet.write_profile(tmp_path)
-    status = runner.run(["ingest", str(lakes["source"]), "--lake", str(lake), "--profile", str(profile)],
-                        {faults.ENV: "lake.publish.write_group@1:enospc"}, log)
+    status = runner.run(
+        ["ingest", str(lakes["source"]), "--lake", str(lake), "--profile", str(profile)],
+        {faults.ENV: "lake.publish.write_group@1:enospc"},
+        log,
+    )
     text = log.read_text()
     assert status not in (0, -9) and "No space left on device" in text
     assert "days published" not in text
@@ -152,8 +162,12 @@ def test_training_stops_on_a_failing_checkpoint_save(tmp_path, monkeypatch):
     monkeypatch.setenv(faults.ENV, "train.checkpoint.write@2:enospc")
     faults.reset()
     with pytest.raises(OSError):
-        train_loop(objective, TensorSource(poses, controls, batch_size=4, seed=0),
-                   LoopSettings(lr=1e-3, lr_min=1e-5, epochs=3, eval_every=2), checkpoint_path=tmp_path / "run.pt")
+        train_loop(
+            objective,
+            TensorSource(poses, controls, batch_size=4, seed=0),
+            LoopSettings(lr=1e-3, lr_min=1e-5, epochs=3, eval_every=2),
+            checkpoint_path=tmp_path / "run.pt",
+        )
     monkeypatch.delenv(faults.ENV)
     state = load_checkpoint(tmp_path / "run.pt")
     assert 0 < state["step"] < 6 and not state["finished"]

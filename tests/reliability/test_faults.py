@@ -63,8 +63,10 @@ def test_trace_records_every_hit_in_order(monkeypatch, tmp_path):
 def test_kill_is_a_real_sigkill_that_skips_finally(tmp_path):
     """Pass: the child dies by SIGKILL at the point; its ``finally`` block never runs."""
     marker = tmp_path / "finally-ran"
-    code = ("from pincode.faults import fault_point\n"
-            f"try:\n    fault_point('p')\nfinally:\n    open({str(marker)!r}, 'w').close()\n")
+    code = (
+        "from pincode.faults import fault_point\n"
+        f"try:\n    fault_point('p')\nfinally:\n    open({str(marker)!r}, 'w').close()\n"
+    )
     proc = subprocess.run([sys.executable, "-c", code], env={faults.ENV: "p:kill", "PATH": ""}, timeout=60)
     assert proc.returncode == -signal.SIGKILL
     assert not marker.exists()

@@ -41,8 +41,12 @@ def _catalog(lake):
 
     con = open_catalog(lake)
     try:
-        return {row[0].rsplit("/", 1)[-1]: row[1:] for row in con.execute(
-            "select path, status, reason, rows_in, rows_kept, rows_duplicate, rows_quarantined from files").fetchall()}
+        return {
+            row[0].rsplit("/", 1)[-1]: row[1:]
+            for row in con.execute(
+                "select path, status, reason, rows_in, rows_kept, rows_duplicate, rows_quarantined from files"
+            ).fetchall()
+        }
     finally:
         con.close()
 
@@ -65,8 +69,11 @@ def test_bit_flipped_parquet_is_rejected_or_fully_accounted(tmp_path):
     rng = np.random.default_rng(7)
     for k in range(1, FLIPS + 1):
         path = source / f"poses_{_day(k)}.parquet"
-        pq.write_table(pa.Table.from_pandas(fleet.robot_frame(_day(k), ("a", "b"), seconds=30, seed=k),
-                                            preserve_index=False), path, compression="snappy")
+        pq.write_table(
+            pa.Table.from_pandas(fleet.robot_frame(_day(k), ("a", "b"), seconds=30, seed=k), preserve_index=False),
+            path,
+            compression="snappy",
+        )
         data = bytearray(path.read_bytes())
         position = int(rng.integers(0, len(data)))
         data[position] ^= 1 << int(rng.integers(0, 8))
@@ -92,8 +99,9 @@ def test_bit_flipped_parquet_is_rejected_or_fully_accounted(tmp_path):
             outcomes["ingested, rows quarantined"] += 1
             continue
         original = fleet.robot_frame(_day(k), ("a", "b"), seconds=30, seed=k)
-        stored = _query(lake, "select x, y, theta, v, omega from poses where source_file like ? order by robot_id, ts",
-                        [f"%{name}"])
+        stored = _query(
+            lake, "select x, y, theta, v, omega from poses where source_file like ? order by robot_id, ts", [f"%{name}"]
+        )
         same = np.allclose(np.array(stored), original[["x", "y", "theta", "v", "omega"]].to_numpy(), rtol=0, atol=1e-12)
         outcomes["ingested, identical" if same else "ingested, values silently changed"] += 1
     print("bit flips:", dict(outcomes))
@@ -109,20 +117,40 @@ def _hostile_source(folder):
     base.to_parquet(folder / f"poses_{_day(0)}.parquet", index=False)
     # timestamp units and time zones: the same instants, written four ways (robot per way)
     instants = base["ts"]
-    t_ns = pa.table({"robot_id": ["ns"] * 20, "ts": pa.array(instants.astype("datetime64[ns, UTC]")),
-                     "x": base["x"], "y": base["y"], "theta": base["theta"]})
+    t_ns = pa.table(
+        {
+            "robot_id": ["ns"] * 20,
+            "ts": pa.array(instants.astype("datetime64[ns, UTC]")),
+            "x": base["x"],
+            "y": base["y"],
+            "theta": base["theta"],
+        }
+    )
     pq.write_table(t_ns, folder / f"poses_{_day(0)}_ns.parquet")
-    t_ms = pa.table({"robot_id": ["ms_naive"] * 20,
-                     "ts": pa.array(instants.dt.tz_localize(None).astype("datetime64[ms]")),
-                     "x": base["x"], "y": base["y"], "theta": base["theta"]})
+    t_ms = pa.table(
+        {
+            "robot_id": ["ms_naive"] * 20,
+            "ts": pa.array(instants.dt.tz_localize(None).astype("datetime64[ms]")),
+            "x": base["x"],
+            "y": base["y"],
+            "theta": base["theta"],
+        }
+    )
     pq.write_table(t_ms, folder / f"poses_{_day(0)}_ms.parquet")
     local = base.assign(robot_id="offset", ts=instants.dt.tz_convert("Asia/Tokyo").map(lambda t: t.isoformat()))
     local.to_csv(folder / f"poses_{_day(0)}_tokyo.csv", index=False)
     epoch = base.assign(robot_id="epoch_s", ts=instants.astype("int64") / 1e6)
     epoch.to_csv(folder / f"poses_{_day(0)}_epoch.csv", index=False)
     # schema drift that is still the contract: float32 and int columns, another column order
-    drift = pa.table({"theta": pa.array(base["theta"], pa.float32()), "x": pa.array(base["x"].round(), pa.int64()),
-                      "robot_id": ["drift"] * 20, "y": pa.array(base["y"], pa.float32()), "ts": pa.array(instants)})
+    drift = pa.table(
+        {
+            "theta": pa.array(base["theta"], pa.float32()),
+            "x": pa.array(base["x"].round(), pa.int64()),
+            "robot_id": ["drift"] * 20,
+            "y": pa.array(base["y"], pa.float32()),
+            "ts": pa.array(instants),
+        }
+    )
     pq.write_table(drift, folder / f"poses_{_day(0)}_drift.parquet")
     # huge or nonsense values, one row each, in an otherwise good file of day 1
     day1 = fleet.robot_frame(_day(1), ("hostile",), seconds=12, seed=3)
@@ -144,8 +172,17 @@ def _hostile_source(folder):
     shifted = fleet.robot_frame(_day(2), ("shifted",), seconds=10, start_h=20)
     shifted["ts"] = shifted["ts"] + pd.Timedelta(hours=7)
     shifted.to_parquet(folder / f"poses_{_day(2)}.parquet", index=False)
-    return {0: "outside_site_bounds", 1: "outside_site_bounds", 2: "v_above_limit", 3: "omega_above_limit",
-            4: "missing_robot_id", 5: "ts_in_future", 6: "ts_too_early", 7: "not_numeric", 8: "ts_unparseable"}
+    return {
+        0: "outside_site_bounds",
+        1: "outside_site_bounds",
+        2: "v_above_limit",
+        3: "omega_above_limit",
+        4: "missing_robot_id",
+        5: "ts_in_future",
+        6: "ts_too_early",
+        7: "not_numeric",
+        8: "ts_unparseable",
+    }
 
 
 def test_hostile_values_units_time_zones_and_drift(tmp_path):
@@ -167,13 +204,16 @@ def test_hostile_values_units_time_zones_and_drift(tmp_path):
         assert got == ref, robot
     drift_x = _query(lake, "select x from poses where robot_id = 'drift' order by ts")
     assert [r[0] for r in drift_x] == [round(float(v)) for v in fleet.robot_frame(_day(0), ("ref",), seconds=20)["x"]]
-    rules = dict(_query(lake, "select file_row, rule from quarantine where source_file like '%' || ? ",
-                        [f"poses_{_day(1)}.csv"]))
+    rules = dict(
+        _query(lake, "select file_row, rule from quarantine where source_file like '%' || ? ", [f"poses_{_day(1)}.csv"])
+    )
     assert rules == expected
     kept = _query(lake, "select count(*), max(abs(theta)) from poses where robot_id = 'hostile'")[0]
     assert kept[0] == 3 and kept[1] <= np.pi
-    shifted = Counter(r[0] for r in _query(lake, "select rule from quarantine where source_file like ?",
-                                           [f"%poses_{_day(2)}.parquet"]))
+    shifted = Counter(
+        r[0]
+        for r in _query(lake, "select rule from quarantine where source_file like ?", [f"%poses_{_day(2)}.parquet"])
+    )
     kept_shifted = _query(lake, "select count(*) from poses where robot_id = 'shifted'")[0][0]
     assert set(shifted) == {"ts_outside_declared_range"} and shifted["ts_outside_declared_range"] + kept_shifted == 10
     assert kept_shifted < 10
@@ -191,8 +231,10 @@ def test_shuffled_rows_give_the_same_lake(tmp_path):
         rows.to_parquet(source / f"poses_{_day(0)}.parquet", index=False)
         ingest(source, tmp_path / f"lake-{name}", RELAXED)
         lakes.append(tmp_path / f"lake-{name}")
-    tables = [pq.read_table(lake / "poses" / f"date={_day(0)}" / "part-0.parquet").drop_columns(["source_file"])
-              for lake in lakes]
+    tables = [
+        pq.read_table(lake / "poses" / f"date={_day(0)}" / "part-0.parquet").drop_columns(["source_file"])
+        for lake in lakes
+    ]
     assert tables[0].num_rows == 120 and tables[0].equals(tables[1])
 
 

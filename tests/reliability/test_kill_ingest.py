@@ -27,15 +27,34 @@ from tests.reliability.lakecheck import invariants, lake_fingerprint, readable_e
 PHASES = {
     "read": ("lake.ingest.recovered", "lake.ingest.planned", "lake.land.read"),
     "validate": ("lake.land.validate",),
-    "write": ("lake.land.write", "lake.land.undated", "lake.ingest.landed", "lake.commit.move_fragment",
-              "atomic.file.before_replace", "lake.publish.write_group"),
-    "publish": ("lake.publish.staged", "lake.publish.before_swap", "atomic.dir.before_swap",
-                "lake.publish.between_swaps", "lake.publish.swapped"),
-    "catalog": ("lake.commit.before_catalog", "lake.catalog.before_commit", "lake.commit.after_catalog",
-                "lake.ingest.committed", "lake.publish.before_catalog", "lake.publish.recorded",
-                "lake.ingest.published", "lake.ingest.marked", "lake.ingest.before_finish"),
+    "write": (
+        "lake.land.write",
+        "lake.land.undated",
+        "lake.ingest.landed",
+        "lake.commit.move_fragment",
+        "atomic.file.before_replace",
+        "lake.publish.write_group",
+    ),
+    "publish": (
+        "lake.publish.staged",
+        "lake.publish.before_swap",
+        "atomic.dir.before_swap",
+        "lake.publish.between_swaps",
+        "lake.publish.swapped",
+    ),
+    "catalog": (
+        "lake.commit.before_catalog",
+        "lake.catalog.before_commit",
+        "lake.commit.after_catalog",
+        "lake.ingest.committed",
+        "lake.publish.before_catalog",
+        "lake.publish.recorded",
+        "lake.ingest.published",
+        "lake.ingest.marked",
+        "lake.ingest.before_finish",
+    ),
 }
-SIGNATURE_SQL = ("select date, count(*), sum(hash(robot_id, ts, x, y, theta, v, omega)) from poses group by date")
+SIGNATURE_SQL = "select date, count(*), sum(hash(robot_id, ts, x, y, theta, v, omega)) from poses group by date"
 QUARANTINE_SQL = "select date, count(*) from quarantine where date is not null group by date"
 
 
@@ -154,8 +173,16 @@ def world(tmp_path_factory, runner):
     before, after = signatures(first), signatures(clean)
     allowed_poses = {day: {before[0].get(day), after[0].get(day)} for day in set(before[0]) | set(after[0])}
     allowed_quarantine = {day: {before[1].get(day), after[1].get(day)} for day in set(before[1]) | set(after[1])}
-    return dict(root=root, source=source, profile=profile, first=first, fingerprint=lake_fingerprint(clean),
-                points=points, allowed=(allowed_poses, allowed_quarantine), changed=before != after)
+    return dict(
+        root=root,
+        source=source,
+        profile=profile,
+        first=first,
+        fingerprint=lake_fingerprint(clean),
+        points=points,
+        allowed=(allowed_poses, allowed_quarantine),
+        changed=before != after,
+    )
 
 
 def test_clean_second_run_changes_every_day_kind(world):
@@ -219,8 +246,10 @@ def test_kill_at_seeded_points_then_rerun_equals_the_clean_lake(world, runner, r
         reader.join(timeout=30)
     phases = {phase: sum(1 for d in drawn if d[0] == phase) for phase in PHASES}
     fewest = min((reader.polls_by_lake.get(f"lake-kill-{k:03d}", 0) for k in range(len(drawn))), default=0)
-    print(f"kill points survived: {survived} of {len(drawn)} {phases}; reader polls: {reader.polls} "
-          f"(fewest in one kill round: {fewest}), reader errors: {len(reader.errors)}")
+    print(
+        f"kill points survived: {survived} of {len(drawn)} {phases}; reader polls: {reader.polls} "
+        f"(fewest in one kill round: {fewest}), reader errors: {len(reader.errors)}"
+    )
     assert not failures, "\n".join(failures)
     assert not reader.errors, "\n".join(reader.errors[:10])
     assert unseen == [], f"no reader poll began after these kills: {unseen}"

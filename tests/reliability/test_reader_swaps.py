@@ -26,9 +26,14 @@ def _version(folder, k):
     folder.mkdir(parents=True)
     n = SIZES[k % len(SIZES)]
     ts = pa.array(np.arange(n) * 1_000_000 + 1_767_600_000_000_000, type=pa.timestamp("us", tz="UTC"))
-    table = pa.table({"robot_id": pa.array([f"r{k % len(SIZES)}"] * n), "ts": ts,
-                      **{c: np.full(n, float(k % len(SIZES))) for c in ("x", "y", "theta", "v", "omega")},
-                      "source_file": pa.array(["s"] * n)})
+    table = pa.table(
+        {
+            "robot_id": pa.array([f"r{k % len(SIZES)}"] * n),
+            "ts": ts,
+            **{c: np.full(n, float(k % len(SIZES))) for c in ("x", "y", "theta", "v", "omega")},
+            "source_file": pa.array(["s"] * n),
+        }
+    )
     pq.write_table(table, folder / "part-0.parquet", row_group_size=100)
 
 

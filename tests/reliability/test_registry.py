@@ -34,8 +34,9 @@ PROMOTIONS = 10
 def model_folder(tmp_path_factory):
     torch.manual_seed(0)
     stats = NormStats(x_mean=1.0, y_mean=2.0, pos_std=3.0, v_std=0.5, omega_std=0.2)
-    return save_artifact(PINCoDE(ModelConfig(n_robots=2, ae_hidden=8, field_hidden=8), stats),
-                         tmp_path_factory.mktemp("reg") / "model")
+    return save_artifact(
+        PINCoDE(ModelConfig(n_robots=2, ae_hidden=8, field_hidden=8), stats), tmp_path_factory.mktemp("reg") / "model"
+    )
 
 
 def test_two_processes_registering_get_distinct_versions_and_one_champion(mlflow_server, model_folder, tmp_path):
@@ -48,10 +49,23 @@ def test_two_processes_registering_get_distinct_versions_and_one_champion(mlflow
     while two overlap one can write from a stale view, so a poll can see both aliases on one version
     for a moment; counted and printed.)"""
     name = "pincode-forecaster-concurrency"
-    procs = [subprocess.Popen([sys.executable, str(Path(__file__).with_name("registry_worker.py")), mlflow_server, name,
-                               str(model_folder), str(PER_PROCESS), who, str(tmp_path / f"{who}.json")], cwd=ROOT,
-                              stderr=open(tmp_path / f"{who}.log", "wb"))
-             for who in ("alice", "bob")]
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                str(Path(__file__).with_name("registry_worker.py")),
+                mlflow_server,
+                name,
+                str(model_folder),
+                str(PER_PROCESS),
+                who,
+                str(tmp_path / f"{who}.json"),
+            ],
+            cwd=ROOT,
+            stderr=open(tmp_path / f"{who}.log", "wb"),
+        )
+        for who in ("alice", "bob")
+    ]
     tracker = Tracker(TrackingConfig(tracking_uri=mlflow_server, model_name=name))
     snapshots = []
     deadline = time.monotonic() + 400
@@ -78,11 +92,15 @@ def test_two_processes_registering_get_distinct_versions_and_one_champion(mlflow
     champion = tracker.champion()
     assert champion.tags["alias.by"] in ("alice", "bob")
     assert champion.version == got[champion.tags["alias.by"]][-1], f"champion {champion.version}, promoted {got}"
-    print(f"registry: {len(versions)} versions from 2 processes, {len(snapshots)} alias polls, "
-          f"{transient} polls inside a promotion (previous-champion = champion)")
+    print(
+        f"registry: {len(versions)} versions from 2 processes, {len(snapshots)} alias polls, "
+        f"{transient} polls inside a promotion (previous-champion = champion)"
+    )
 
 
-def test_two_processes_promoting_at_once_lose_no_version_from_the_rollback_history(mlflow_server, model_folder, tmp_path):
+def test_two_processes_promoting_at_once_lose_no_version_from_the_rollback_history(
+    mlflow_server, model_folder, tmp_path
+):
     """Pass: two processes promote versions of their own (``PROMOTIONS`` each, in order) against one
     real MLflow server, starting at the same instant; afterwards every version either promoted is
     in ``history()`` (none lost), in each process's order; champion is the last version of one of
@@ -98,10 +116,24 @@ def test_two_processes_promoting_at_once_lose_no_version_from_the_rollback_histo
     mine = {who: [tracker.register(uri, run_id, {"who": who}) for _ in range(PROMOTIONS)] for who in ("alice", "bob")}
     tracker.end_run(run_id)
     go = tmp_path / "go"
-    procs = [subprocess.Popen([sys.executable, str(Path(__file__).with_name("registry_worker.py")), "promote", mlflow_server, name,
-                               who, str(tmp_path / f"{who}.json"), str(go), *mine[who]], cwd=ROOT,
-                              stderr=open(tmp_path / f"{who}.log", "wb"))
-             for who in ("alice", "bob")]
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                str(Path(__file__).with_name("registry_worker.py")),
+                "promote",
+                mlflow_server,
+                name,
+                who,
+                str(tmp_path / f"{who}.json"),
+                str(go),
+                *mine[who],
+            ],
+            cwd=ROOT,
+            stderr=open(tmp_path / f"{who}.log", "wb"),
+        )
+        for who in ("alice", "bob")
+    ]
     deadline = time.monotonic() + 300
     while not all((tmp_path / f"{who}.json.ready").exists() for who in mine):
         assert all(p.poll() is None for p in procs) and time.monotonic() < deadline, "a worker died before starting"
@@ -119,7 +151,9 @@ def test_two_processes_promoting_at_once_lose_no_version_from_the_rollback_histo
 
     history = tracker.history()
     promoted = [base] + mine["alice"] + mine["bob"]
-    assert set(history) == set(promoted), f"lost from the rollback history: {sorted(set(promoted) - set(history), key=int)}"
+    assert set(history) == set(promoted), (
+        f"lost from the rollback history: {sorted(set(promoted) - set(history), key=int)}"
+    )
     for who, versions in mine.items():
         places = [history.index(v) for v in versions]
         assert places == sorted(places, reverse=True), f"{who}'s promotions out of order in {history}"
@@ -128,16 +162,23 @@ def test_two_processes_promoting_at_once_lose_no_version_from_the_rollback_histo
     assert aliases[PREVIOUS] == history[1] != aliases[CHAMPION]
     assert tracker.rollback("undo the last promotion") == (history[1], history[0])
     assert tracker.aliases()[CHAMPION] == history[1]
-    print(f"registry: 2 x {PROMOTIONS} concurrent promotions, {polls} alias polls, "
-          f"{both} with both aliases on one version")
+    print(
+        f"registry: 2 x {PROMOTIONS} concurrent promotions, {polls} alias polls, "
+        f"{both} with both aliases on one version"
+    )
 
 
 def test_downloaded_weights_are_checked_against_the_version_tag(model_folder, tmp_path):
     """Pass: a registered version carries ``weights_sha256`` = the artifact's hash; downloaded as
     stored it passes; after one byte of the stored weights.safetensors is flipped in the artifact
     store, downloading that version is refused with a clear error (nothing loads the weights)."""
-    tracker = Tracker(TrackingConfig(tracking_uri=f"sqlite:///{tmp_path}/mlflow.db",
-                                     artifact_location=(tmp_path / "artifacts").as_uri(), model_name="tamper"))
+    tracker = Tracker(
+        TrackingConfig(
+            tracking_uri=f"sqlite:///{tmp_path}/mlflow.db",
+            artifact_location=(tmp_path / "artifacts").as_uri(),
+            model_name="tamper",
+        )
+    )
     run_id = tracker.start_run("tamper", {"n": 1})
     version = tracker.register(log_forecaster(tracker, run_id, model_folder), run_id, {})
     tracker.end_run(run_id)

@@ -56,9 +56,24 @@ def _keyword(call: ast.Call, name: str):
     return None
 
 
-UNSAFE_CALLS = {"pickle.load", "pickle.loads", "cPickle.load", "cPickle.loads", "dill.load", "dill.loads",
-                "cloudpickle.load", "cloudpickle.loads", "joblib.load", "marshal.load", "marshal.loads",
-                "shelve.open", "pd.read_pickle", "pandas.read_pickle", "yaml.unsafe_load", "jsonpickle.decode"}
+UNSAFE_CALLS = {
+    "pickle.load",
+    "pickle.loads",
+    "cPickle.load",
+    "cPickle.loads",
+    "dill.load",
+    "dill.loads",
+    "cloudpickle.load",
+    "cloudpickle.loads",
+    "joblib.load",
+    "marshal.load",
+    "marshal.loads",
+    "shelve.open",
+    "pd.read_pickle",
+    "pandas.read_pickle",
+    "yaml.unsafe_load",
+    "jsonpickle.decode",
+}
 UNSAFE_MODULES = {"pickle", "cPickle", "dill", "cloudpickle", "joblib", "marshal", "shelve", "jsonpickle"}
 
 
@@ -108,10 +123,12 @@ def test_the_scan_catches_what_it_looks_for(tmp_path):
     for folder in SCANNED:
         shutil.copytree(ROOT / folder, copy / folder, ignore=shutil.ignore_patterns("__pycache__"))
     probe = Path("pincode") / "_reliability_scan_probe.py"
-    (copy / probe).write_text("import pickle\nimport torch, numpy as np\n"
-                              "a = pickle.loads(b'')\nb = torch.load('x')\nc = torch.load('x', weights_only=False)\n"
-                              "d = eval('1')\nexec('x = 1')\ne = np.load('f', allow_pickle=True)\n"
-                              "ok = torch.load('x', weights_only=True)\n# pickle.load(f) in a comment is fine\n")
+    (copy / probe).write_text(
+        "import pickle\nimport torch, numpy as np\n"
+        "a = pickle.loads(b'')\nb = torch.load('x')\nc = torch.load('x', weights_only=False)\n"
+        "d = eval('1')\nexec('x = 1')\ne = np.load('f', allow_pickle=True)\n"
+        "ok = torch.load('x', weights_only=True)\n# pickle.load(f) in a comment is fine\n"
+    )
     found = [p for path in _python_files(copy) for p in unsafe_calls(path, copy) if p.startswith(f"{probe}:")]
     lines = sorted(int(p.split(": ", 1)[0].rpartition(":")[2]) for p in found)
     assert lines == [1, 3, 4, 5, 6, 7, 8], found  # pickle import, loads, 2 unsafe torch.load, eval, exec, np.load
@@ -147,8 +164,13 @@ def test_malicious_pickle_as_a_checkpoint_does_not_execute(tmp_path):
     objective = ForecastObjective(PINCoDE(ModelConfig(ae_hidden=8, field_hidden=8), STATS), LossWeights())
     poses, controls = synthetic_fleet(4, 2, 6, seed=1)
     with pytest.raises(DataError, match="cannot be read"):
-        train_loop(objective, TensorSource(poses, controls, batch_size=2, seed=0), LoopSettings(epochs=1),
-                   checkpoint_path=ckpt, resume=True)
+        train_loop(
+            objective,
+            TensorSource(poses, controls, batch_size=2, seed=0),
+            LoopSettings(epochs=1),
+            checkpoint_path=ckpt,
+            resume=True,
+        )
     assert not marker.exists()
     raw = tmp_path / "raw.pkl"
     raw.write_bytes(pickle.dumps(Payload(marker)))
@@ -211,8 +233,9 @@ def test_services_bind_loopback_by_default_and_docs_say_how_to_open_up(tmp_path)
     assert "0.0.0.0" not in "\n".join(line for line in script.splitlines() if not line.lstrip().startswith("#"))
     env = {k: v for k, v in os.environ.items() if k != "PINCODE_HOST"}
     env["PINCODE_STATE_DIR"] = str(tmp_path / "state")
-    out = subprocess.run(["bash", str(ROOT / "infra" / "services.sh"), "env"], env=env, capture_output=True,
-                         text=True, timeout=60)
+    out = subprocess.run(
+        ["bash", str(ROOT / "infra" / "services.sh"), "env"], env=env, capture_output=True, text=True, timeout=60
+    )
     assert out.returncode == 0, out.stderr
     urls = [line for line in out.stdout.splitlines() if "_URL=" in line or "_URI=" in line]
     assert urls and all("127.0.0.1" in line for line in urls), urls
@@ -234,9 +257,18 @@ def test_robot_id_with_quotes_goes_through_ingest_views_and_sql_as_a_value(tmp_p
     summary = ingest(source, tmp_path / "lake", IngestConfig())
     assert summary.rows_kept == 90
     for rid in evil:
-        result = CliRunner().invoke(sql_command, ["select count(*) as n from poses where robot_id = $robot",
-                                                  "--lake", str(tmp_path / "lake"), "--param", f"robot={rid}",
-                                                  "--format", "json"])
+        result = CliRunner().invoke(
+            sql_command,
+            [
+                "select count(*) as n from poses where robot_id = $robot",
+                "--lake",
+                str(tmp_path / "lake"),
+                "--param",
+                f"robot={rid}",
+                "--format",
+                "json",
+            ],
+        )
         assert result.exit_code == 0, result.output
         assert json.loads(result.output) == [{"n": 30}], rid
     con = open_lake(tmp_path / "lake")

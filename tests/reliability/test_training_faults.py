@@ -36,8 +36,13 @@ TOTAL_STEPS = 9  # 3 epochs x 3 batches
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     out = tmp_path_factory.mktemp("train-kill")
-    proc = subprocess.run([sys.executable, str(Path(__file__).with_name("train_driver.py")), str(out)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, str(Path(__file__).with_name("train_driver.py")), str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out, json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -53,8 +58,11 @@ def _assert_same_weights(out: Path, name: str) -> None:
         assert torch.equal(full[key], resumed[key]), key
 
 
-@pytest.mark.parametrize("killed,resumed,checkpoint_step", [("mid", "mid-resume", 4), ("ckpt", "ckpt-resume", 2)],
-                         ids=["mid-epoch", "in-checkpoint-write"])
+@pytest.mark.parametrize(
+    "killed,resumed,checkpoint_step",
+    [("mid", "mid-resume", 4), ("ckpt", "ckpt-resume", 2)],
+    ids=["mid-epoch", "in-checkpoint-write"],
+)
 def test_sigkill_then_resume_equals_the_uninterrupted_run(runs, killed, resumed, checkpoint_step):
     """Pass: the run died by SIGKILL (after step 5, mid-epoch; or inside the step-4 checkpoint
     write, leaving the step-2 checkpoint); the resumed process starts at the step after the
@@ -98,8 +106,12 @@ def test_nan_window_stops_the_stage_at_its_step(tmp_path):
     source = TensorSource(poses, controls, batch_size=2, seed=0, shuffle=False)  # window 5 is in batch 2
     objective = _objective()
     with pytest.raises(NonFiniteError, match="step 2 "):
-        train_loop(objective, source, LoopSettings(lr=1e-3, lr_min=0.0, epochs=3, eval_every=1),
-                   checkpoint_path=tmp_path / "c.pt")
+        train_loop(
+            objective,
+            source,
+            LoopSettings(lr=1e-3, lr_min=0.0, epochs=3, eval_every=1),
+            checkpoint_path=tmp_path / "c.pt",
+        )
     assert all(torch.isfinite(p).all() for p in objective.parameters())
     assert _finite_checkpoints(tmp_path) == [2]
 
@@ -112,9 +124,14 @@ def test_exploding_learning_rate_stops_within_one_step(tmp_path):
     poses, controls = fleet(8, 2, 6, seed=1)
     objective, logger = _objective(), MemoryLogger()
     with pytest.raises(NonFiniteError, match=r"^step 1 \(epoch 0, batch 1\): non-finite loss") as stop:
-        train_loop(objective, TensorSource(poses, controls, batch_size=2, seed=0),
-                   LoopSettings(lr=1e30, lr_min=0.0, epochs=3, eval_every=1), checkpoint_path=tmp_path / "c.pt",
-                   logger=logger, log_every=1)
+        train_loop(
+            objective,
+            TensorSource(poses, controls, batch_size=2, seed=0),
+            LoopSettings(lr=1e30, lr_min=0.0, epochs=3, eval_every=1),
+            checkpoint_path=tmp_path / "c.pt",
+            logger=logger,
+            log_every=1,
+        )
     assert str(stop.value).endswith("the last checkpoint is from step 1")
     assert [step for step, _ in logger.series("loss")] == [1]
     assert max(float(p.detach().abs().max()) for p in objective.parameters()) > 1e20

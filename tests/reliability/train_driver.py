@@ -57,8 +57,9 @@ def _run(out: Path, name: str, checkpoint: str, resume: bool, kill_at_step: int 
                     os.kill(os.getpid(), signal.SIGKILL)
 
     settings = LoopSettings(lr=3e-3, lr_min=1e-4, epochs=3, eval_every=2, seed=5)
-    train_loop(objective, source, settings, checkpoint_path=out / checkpoint, logger=StepLog(), log_every=1,
-               resume=resume)
+    train_loop(
+        objective, source, settings, checkpoint_path=out / checkpoint, logger=StepLog(), log_every=1, resume=resume
+    )
     save_file({k: v.contiguous() for k, v in objective.state_dict().items()}, str(out / f"{name}.safetensors"))
 
 

@@ -19,12 +19,15 @@ def run_cli(args, capsys):
     return exc.value.code, out.out, out.err
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--robots", "0"], "robots (--robots) must be an integer >= 1, got 0"),
-    (["--days", "-2"], "days (--days) must be an integer >= 1, got -2"),
-    (["--profile", "nope"], "--profile: unknown profile 'nope'"),
-    (["--start", "2026-02-30"], "start (--start) must be a date"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--robots", "0"], "robots (--robots) must be an integer >= 1, got 0"),
+        (["--days", "-2"], "days (--days) must be an integer >= 1, got -2"),
+        (["--profile", "nope"], "--profile: unknown profile 'nope'"),
+        (["--start", "2026-02-30"], "start (--start) must be a date"),
+    ],
+)
 def test_impossible_options_fail_with_one_line_naming_the_option(tmp_path, capsys, args, message):
     code, _, err = run_cli(["--out", str(tmp_path / "o"), *args], capsys)
     assert code == 2
@@ -39,7 +42,21 @@ def test_out_path_that_is_a_file_is_refused(tmp_path, capsys):
 
 
 def test_cli_writes_files_and_a_summary(tmp_path, capsys):
-    main(["simulate", "--out", str(tmp_path), "--robots", "2", "--days", "1", "--workers", "1", "--json", str(tmp_path / "s.json")])
+    main(
+        [
+            "simulate",
+            "--out",
+            str(tmp_path),
+            "--robots",
+            "2",
+            "--days",
+            "1",
+            "--workers",
+            "1",
+            "--json",
+            str(tmp_path / "s.json"),
+        ]
+    )
     out = capsys.readouterr()
     assert "rows/s" in out.out and "simulate: 1/1 days" in out.err
     assert (tmp_path / "poses" / "poses_2026-01-05.parquet").is_file()

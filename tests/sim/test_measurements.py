@@ -14,7 +14,7 @@ def test_logging_is_irregular_with_per_robot_phases(small_run):
     assert stats["robot_phase_spread_s"] > 0.2
     p = stats["percentiles_s"]
     assert 0.95 < p["50"] < 1.05 and p["5"] < 0.85 and p["95"] > 1.15
-    assert 0.001 < stats["share_over_2s"] < 0.05     # drops and outages
+    assert 0.001 < stats["share_over_2s"] < 0.05  # drops and outages
 
 
 def test_duplicates_and_corrupt_rows_are_present(small_run):
@@ -28,16 +28,16 @@ def test_unicycle_drift_is_non_trivial_but_physical(small_run):
     rec = load_poses(small_run.out_dir / "poses")
     drift = unicycle_drift(rec, horizons_s=(10, 60))
     d10, d60 = drift["10s"]["mean_m_moving"], drift["60s"]["mean_m_moving"]
-    assert 0.05 < d10 < d60                           # the logged controls do not reproduce the poses
+    assert 0.05 < d10 < d60  # the logged controls do not reproduce the poses
     assert d60 > 0.3
-    assert d60 < 20.0                                 # but stay far below v_max * 60 s = 90 m
+    assert d60 < 20.0  # but stay far below v_max * 60 s = 90 m
 
 
 def test_at_most_about_half_the_fleet_moves_in_a_minute(small_run):
     rec = load_poses(small_run.out_dir / "poses")
     frac = mobile_fraction(rec)
     assert 0.1 < frac["mean"] <= 0.55
-    assert frac["max"] > 0.5                          # busy moments exist
+    assert frac["max"] > 0.5  # busy moments exist
 
 
 def test_stats_read_csv_and_parquet_alike(tmp_path):

@@ -42,7 +42,7 @@ def test_same_seed_gives_identical_bytes_and_other_seed_differs(tmp_path, small_
         assert (again.out_dir / sub / name).read_bytes() == (small_run.out_dir / sub / name).read_bytes()
     other = simulate(SimConfig(robots=2, days=1, seed=4, workers=1), tmp_path / "other")
     first = simulate(SimConfig(robots=2, days=1, seed=3, workers=1), tmp_path / "first")
-    assert (other.pose_files()[0].read_bytes() != first.pose_files()[0].read_bytes())
+    assert other.pose_files()[0].read_bytes() != first.pose_files()[0].read_bytes()
     assert not list(tmp_path.rglob(".tmp-*"))
 
 

@@ -33,7 +33,10 @@ def test_kinematic_limits_are_never_exceeded(day):
         assert np.abs(omega).max() <= config.omega_max
         assert np.abs(np.diff(omega)).max() / dt <= config.alpha_max
         # the limits are actually approached (the test would catch a sloppy profile)
-    assert max(np.hypot(np.diff(t.x), np.diff(t.y)).max() / t.dt_s for t in trajs) > 0.8 * config.v_max * config.plan_margin
+    assert (
+        max(np.hypot(np.diff(t.x), np.diff(t.y)).max() / t.dt_s for t in trajs)
+        > 0.8 * config.v_max * config.plan_margin
+    )
     assert max(np.abs(np.diff(t.theta)).max() / t.dt_s for t in trajs) > 0.8 * config.omega_max * config.plan_margin
 
 
@@ -42,17 +45,17 @@ def test_motion_is_non_holonomic_and_rotations_are_in_place(day):
     for tr in trajs:
         mid = 0.5 * (tr.theta[1:] + tr.theta[:-1])
         lateral = (-np.diff(tr.x) * np.sin(mid) + np.diff(tr.y) * np.cos(mid)) / tr.dt_s
-        assert np.abs(lateral).max() < 0.02          # m/s sideways: essentially none
+        assert np.abs(lateral).max() < 0.02  # m/s sideways: essentially none
         v, w = tr.velocities()
         spinning = np.abs(w) > 0.5
-        assert spinning.any() and np.abs(v[spinning]).max() < 0.1   # turning happens (almost) on the spot
+        assert spinning.any() and np.abs(v[spinning]).max() < 0.1  # turning happens (almost) on the spot
 
 
 def test_no_two_robots_ever_share_a_cell(day):
     _, layout, _, trajs = day
     x = np.stack([t.x for t in trajs])
     y = np.stack([t.y for t in trajs])
-    cells = layout.cell_of(x, y)                     # (robots, ticks) at 10 Hz
+    cells = layout.cell_of(x, y)  # (robots, ticks) at 10 Hz
     assert (cells >= 0).all()
     ordered = np.sort(cells, axis=0)
     assert not (np.diff(ordered, axis=0) == 0).any()
@@ -77,6 +80,6 @@ def test_plan_waypoints_are_reached_at_their_planned_times(day):
     assert {"fetch", "carry", "dwell", "return"} <= {r[6] for r in plan.waypoints}
     for robot, _, _, t_s, cell, _, _ in rows:
         tr = trajs[robot]
-        k = int(round((t_s + 0.5) / tr.dt_s))        # half a second after arrival: the lag has settled
+        k = int(round((t_s + 0.5) / tr.dt_s))  # half a second after arrival: the lag has settled
         cx, cy = layout.centre(cell)
         assert np.hypot(tr.x[k] - cx, tr.y[k] - cy) < 0.15

@@ -30,12 +30,22 @@ def main(out: Path) -> None:
     objective = ForecastObjective(model, LossWeights())
     initial = {k: v.clone() for k, v in objective.state_dict().items()}
     poses, controls = fleet(16, 3, 6, seed=2)
-    result = train_loop(objective, TensorSource(poses, controls, batch_size=8, seed=1),
-                        LoopSettings(lr=1e-2, epochs=2, eval_every=100, seed=0),
-                        checkpoint_path=out / "checkpoint.pt", dist_info=info)
-    save_file({k: v.contiguous() for k, v in objective.state_dict().items()}, str(out / f"rank{info.rank}.safetensors"),
-              metadata={"steps": str(result.steps), "world": str(info.world),
-                        "moved": str(max(float((v - initial[k]).abs().max()) for k, v in objective.state_dict().items()))})
+    result = train_loop(
+        objective,
+        TensorSource(poses, controls, batch_size=8, seed=1),
+        LoopSettings(lr=1e-2, epochs=2, eval_every=100, seed=0),
+        checkpoint_path=out / "checkpoint.pt",
+        dist_info=info,
+    )
+    save_file(
+        {k: v.contiguous() for k, v in objective.state_dict().items()},
+        str(out / f"rank{info.rank}.safetensors"),
+        metadata={
+            "steps": str(result.steps),
+            "world": str(info.world),
+            "moved": str(max(float((v - initial[k]).abs().max()) for k, v in objective.state_dict().items())),
+        },
+    )
 
 
 if __name__ == "__main__":

@@ -15,8 +15,12 @@ def _stage(name: str, **ade: float) -> dict:
     return {"stage": name, "artifact": f"/runs/{name}/model", "metrics": {f"ade_m@{h[1:]}": v for h, v in ade.items()}}
 
 
-STAGES = [_stage("ae"), _stage("cde_60", h60=0.87), _stage("curriculum_120", h60=0.91, h120=2.0),
-          _stage("curriculum_240", h60=1.03, h240=3.8)]
+STAGES = [
+    _stage("ae"),
+    _stage("cde_60", h60=0.87),
+    _stage("curriculum_120", h60=0.91, h120=2.0),
+    _stage("curriculum_240", h60=1.03, h240=3.8),
+]
 
 
 def test_best_picks_the_lowest_ade_at_the_horizon_and_says_why():

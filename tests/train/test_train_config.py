@@ -19,13 +19,19 @@ seed = 3
 precision = "bf16"
 clip_norm = 2.0
 """
-SCHEDULES = {"cde": Schedule(lr=2e-3, lr_min=3e-6, epochs=20, max_steps=100, batch_size=128),
-             "curriculum": Schedule(lr=1e-4, lr_min=3e-6, epochs=1, max_steps=10, batch_size=128),
-             "autoencoder": Schedule(lr=3e-3, lr_min=3e-6, epochs=5, max_steps=300, batch_size=4)}
-NESTED = SHARED + "".join(f"[train.{name}]\n" + "".join(f"{k} = {v!r}\n" for k, v in dataclasses.asdict(schedule).items())
-                          for name, schedule in SCHEDULES.items())
+SCHEDULES = {
+    "cde": Schedule(lr=2e-3, lr_min=3e-6, epochs=20, max_steps=100, batch_size=128),
+    "curriculum": Schedule(lr=1e-4, lr_min=3e-6, epochs=1, max_steps=10, batch_size=128),
+    "autoencoder": Schedule(lr=3e-3, lr_min=3e-6, epochs=5, max_steps=300, batch_size=4),
+}
+NESTED = SHARED + "".join(
+    f"[train.{name}]\n" + "".join(f"{k} = {v!r}\n" for k, v in dataclasses.asdict(schedule).items())
+    for name, schedule in SCHEDULES.items()
+)
 
-FLAT = SHARED + """lr = 2e-3
+FLAT = (
+    SHARED
+    + """lr = 2e-3
 lr_min = 3e-6
 batch_size = 128
 epochs = 20
@@ -38,6 +44,7 @@ ae_epochs = 5
 ae_max_steps = 300
 ae_batch_size = 4
 """
+)
 
 
 def _load(tmp_path, text: str, name: str = "p.toml") -> TrainConfig:
@@ -74,8 +81,10 @@ def test_old_flat_keys_load_the_same_config_with_a_warning_naming_the_new_key(tm
     messages = [str(w.message) for w in caught]
     assert any("'curriculum_lr' is deprecated" in m and "[train.curriculum] lr" in m for m in messages)
     assert any("'ae_max_steps' is deprecated" in m and "[train.autoencoder] max_steps" in m for m in messages)
-    assert any("'batch_size' is deprecated" in m and "[train.cde] batch_size and [train.curriculum] batch_size" in m
-               for m in messages)
+    assert any(
+        "'batch_size' is deprecated" in m and "[train.cde] batch_size and [train.curriculum] batch_size" in m
+        for m in messages
+    )
 
 
 def test_the_old_shared_lr_min_is_capped_at_each_stages_lr_as_before(tmp_path):
@@ -114,6 +123,7 @@ def test_nested_overrides_win_key_by_key(tmp_path):
 def test_loop_settings_are_a_schedule_plus_the_shared_fields():
     tc = TrainConfig(clip_norm=2.0, precision="bf16", eval_every=7, seed=3)
     assert LoopSettings.from_schedule(tc.autoencoder, tc) == LoopSettings(
-        lr=1e-3, lr_min=3e-7, epochs=20, max_steps=0, clip_norm=2.0, precision="bf16", eval_every=7, seed=3)
+        lr=1e-3, lr_min=3e-7, epochs=20, max_steps=0, clip_norm=2.0, precision="bf16", eval_every=7, seed=3
+    )
     with pytest.raises(ConfigError, match="precision: 'fp16' is not one of fp32, bf16"):
         LoopSettings(precision="fp16")

@@ -21,8 +21,12 @@ STATS = NormStats(x_mean=25.0, y_mean=15.0, pos_std=15.0, v_std=0.5, omega_std=0
 
 def make_objective(seed=0):
     torch.manual_seed(seed)
-    model = PINCoDE(ModelConfig(ae_hidden=8, field_hidden=16, ae_layers=3, field_hidden_layers=2,
-                                interaction=True, interaction_features=4), STATS)
+    model = PINCoDE(
+        ModelConfig(
+            ae_hidden=8, field_hidden=16, ae_layers=3, field_hidden_layers=2, interaction=True, interaction_features=4
+        ),
+        STATS,
+    )
     return ForecastObjective(model, LossWeights())
 
 
@@ -104,8 +108,15 @@ def test_non_finite_loss_stops_with_a_clear_error_and_no_bad_checkpoint(tmp_path
 
 def test_bf16_trains_and_logs_every_term(tmp_path):
     logger = MemoryLogger()
-    result = train_loop(make_objective(), source(), LoopSettings(epochs=1, eval_every=2, precision="bf16"),
-                        logger=logger, evaluate=evaluate, log_every=1, checkpoint_path=tmp_path / "c.pt")
+    result = train_loop(
+        make_objective(),
+        source(),
+        LoopSettings(epochs=1, eval_every=2, precision="bf16"),
+        logger=logger,
+        evaluate=evaluate,
+        log_every=1,
+        checkpoint_path=tmp_path / "c.pt",
+    )
     assert result.steps == 3 and result.windows == 12 and result.windows_per_s > 0
     assert {"loss", "pred", "uni", "acc", "lr", "grad_norm", "windows_per_s"} <= set(logger.metrics[0][1])
     assert [s for s, m in logger.metrics if "val_loss" in m] == [2, 3]
@@ -114,9 +125,16 @@ def test_bf16_trains_and_logs_every_term(tmp_path):
 
 def test_stop_when_ends_the_run_and_is_remembered(tmp_path):
     calls = []
-    result = train_loop(make_objective(), source(), LoopSettings(epochs=3, eval_every=2), evaluate=evaluate,
-                        stop_when=lambda m: calls.append(m) or len(calls) == 2, checkpoint_path=tmp_path / "c.pt")
+    result = train_loop(
+        make_objective(),
+        source(),
+        LoopSettings(epochs=3, eval_every=2),
+        evaluate=evaluate,
+        stop_when=lambda m: calls.append(m) or len(calls) == 2,
+        checkpoint_path=tmp_path / "c.pt",
+    )
     assert result.stopped_early and result.steps == 2 and len(calls) == 2  # checked before step 0 and at step 2
-    again = train_loop(make_objective(), source(), LoopSettings(epochs=3, eval_every=2), checkpoint_path=tmp_path / "c.pt",
-                       resume=True)
+    again = train_loop(
+        make_objective(), source(), LoopSettings(epochs=3, eval_every=2), checkpoint_path=tmp_path / "c.pt", resume=True
+    )
     assert again.steps == 2 and again.stopped_early

@@ -97,15 +97,45 @@ def test_cli_trains_both_layouts_with_json_output(setup, tmp_path):
     for layout in ("joint", "per_robot"):
         target = tmp_path / layout
         for stage in ("ae", "cde"):
-            done = runner.invoke(command, [stage, "--dataset", str(dataset), "--profile", str(profile), "--out", str(target),
-                                           "--layout", layout, "--max-steps", "2", "--json", "-", "--quiet"])
+            done = runner.invoke(
+                command,
+                [
+                    stage,
+                    "--dataset",
+                    str(dataset),
+                    "--profile",
+                    str(profile),
+                    "--out",
+                    str(target),
+                    "--layout",
+                    layout,
+                    "--max-steps",
+                    "2",
+                    "--json",
+                    "-",
+                    "--quiet",
+                ],
+            )
             assert done.exit_code == 0, done.output
             result = json.loads(done.output)
             assert result["steps"] == 2
         assert load_artifact(target / "model").config.layout == layout
     # the curriculum command says which stage the profile's rule makes the run's model
-    done = runner.invoke(command, ["curriculum", "--dataset", str(dataset), "--profile", str(profile), "--out",
-                                   str(tmp_path / "per_robot"), "--max-steps", "1", "--quiet"])
+    done = runner.invoke(
+        command,
+        [
+            "curriculum",
+            "--dataset",
+            str(dataset),
+            "--profile",
+            str(profile),
+            "--out",
+            str(tmp_path / "per_robot"),
+            "--max-steps",
+            "1",
+            "--quiet",
+        ],
+    )
     assert done.exit_code == 0, done.output
     line = next(x for x in done.output.splitlines() if x.startswith("model of this run: "))
     assert "has the lowest validation ADE at 10 s" in line and "cde_10" in line and "curriculum_40" in line
