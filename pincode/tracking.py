@@ -197,7 +197,9 @@ class Tracker:
                 except MlflowException as exc:  # another process created it first
                     if "RESOURCE_ALREADY_EXISTS" not in str(exc.error_code):
                         raise
-                    self._experiment_id = self.client.get_experiment_by_name(self.config.experiment).experiment_id
+                    existing = self.client.get_experiment_by_name(self.config.experiment)
+                    assert existing is not None  # the server just said it exists
+                    self._experiment_id = existing.experiment_id
             else:
                 self._experiment_id = exp.experiment_id
         return self._experiment_id

@@ -78,6 +78,7 @@ class CalibratedUnicycleForecaster:
         batch = int(window_id.shape[0])
         if not self.per_robot or self._codes is None:
             return self._params[0].expand(batch, robots, 3)
+        assert self._slots is not None  # set together with _codes
         wid = window_id.detach().cpu().numpy().astype(np.int64).reshape(-1)
         known = (wid >= 0) & (wid < self._codes.shape[0])
         known[known] = self._slots[wid[known]] >= 0

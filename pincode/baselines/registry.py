@@ -12,14 +12,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from torch import nn
-
 from pincode.baselines.constant_velocity import ConstantVelocityForecaster
 from pincode.baselines.spec import NetSpec
 from pincode.baselines.unicycle import UnicycleForecaster
 from pincode.errors import ConfigError
 
 if TYPE_CHECKING:
+    from pincode.baselines.residual import ResidualForecaster
     from pincode.data.loader import Dataset
 
 ANALYTIC = ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity")
@@ -84,7 +83,7 @@ def analytic_baseline(name: str, dataset: "Dataset | str | Path | None" = None):
     raise ConfigError(f"{name!r} is not an analytical baseline; those are {', '.join(ANALYTIC)}")
 
 
-def build_learned(spec: NetSpec) -> nn.Module:
+def build_learned(spec: NetSpec) -> ResidualForecaster:
     """A freshly initialised learned baseline (a ``ResidualForecaster``) for ``spec``."""
     if spec.name in ("gru", "lstm"):
         from pincode.baselines.recurrent import RecurrentForecaster

@@ -30,6 +30,9 @@ class ResidualForecaster(nn.Module):
     """Base class: subclasses implement :meth:`core`; ``forecast`` follows the models'
     ``forecast(initial_pose, controls, dt_s)`` contract."""
 
+    trained_horizon_s: int
+    """Horizon [s] a loaded artifact was trained for, set by the evaluation's loaders (absent otherwise)."""
+
     def __init__(self, spec: NetSpec) -> None:
         super().__init__()
         self.spec = spec

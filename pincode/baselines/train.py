@@ -17,7 +17,7 @@ import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import torch
 
@@ -141,9 +141,10 @@ def train_baseline(
     settings = LoopSettings.from_schedule(tc.cde, tc)
     horizons = sorted({h for h in (5, 10, 60) if h <= tc.horizon_s} | {tc.horizon_s})
 
-    def evaluate(obj: ForecastObjective) -> dict[str, float]:
+    def evaluate(obj: torch.nn.Module) -> dict[str, float]:  # train_loop passes it `objective`
         val = limited(dataset.batches("val", tc.horizon_s, tc.cde.batch_size, shuffle=False), tc.eval_windows)
-        return {f"ade_m@{h}": v for h, v in ade_by_horizon(obj.model.forecast, val, horizons).items()}
+        forecast = cast(ForecastObjective, obj).model.forecast
+        return {f"ade_m@{h}": v for h, v in ade_by_horizon(forecast, val, horizons).items()}
 
     log = PrefixLogger(logger or NullLogger(), f"baseline_{name}/")
     log.log_params({"baseline": spec.to_dict(), "train": as_dict(tc), "target_params": target})

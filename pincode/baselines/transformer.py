@@ -13,6 +13,7 @@ shorter horizon is evaluated by reading the prefix of the longest forecast.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import torch
 from torch import nn
@@ -130,7 +131,7 @@ class TransformerForecaster(ResidualForecaster):
         n = steps.shape[1]
         pos = sinusoidal_positions(n, self.spec.width, steps.device, steps.dtype)  # (T-1, W)
         memory = self.encoder(self.embed_controls(steps) + pos)
-        memory_kv = [layer.memory_kv(memory) for layer in self.decoder]
+        memory_kv = [cast(_DecoderLayer, layer).memory_kv(memory) for layer in self.decoder]
         step_tokens = self.embed_step(steps) + pos  # (S, T-1, W)
         start = self.embed_init(init)[:, None]  # (S, 1, W)
         if not torch.is_grad_enabled():  # inference: decode step by step

@@ -316,7 +316,7 @@ def evaluate(
     window_s = dataset_window_s(dataset)
     horizons = check_horizons(horizons_s, window_s)
     history_s = max((history_needed_s(m) for m in models.values()), default=0)
-    extra = {"history_s": history_s} if history_s else {}
+    extra: dict[str, Any] = {"history_s": history_s} if history_s else {}
     if config.stride > 1:
         batches = _strided(dataset, split, max(horizons), config.batch_size, config.stride, history_s)
     else:
@@ -334,6 +334,7 @@ def evaluate(
         progress=progress,
     )
     days = list(dataset.manifest["splits"].get(split, {}).get("days", []))
+    assert result.window_ids is not None  # evaluate_batches always records them
     return with_intervals(
         dataclasses.replace(result, split_days=days), window_start_s(dataset, result.window_ids), config
     )
@@ -394,6 +395,9 @@ def with_intervals(
             a = np.stack([result.window_errors(main, h) for h in hs], axis=1)
             b = np.stack([result.window_errors(other, h) for h in hs], axis=1)
             cmp = compare(a, b, labels, draws=config.interval_draws, level=config.interval_level, seed=0)
+            # compare() always has a reference, so every paired field is set
+            assert cmp.diff is not None and cmp.diff_ci is not None and cmp.ratio is not None
+            assert cmp.ratio_ci is not None and cmp.significant is not None
             paired[other] = {
                 "diff_m": {str(h): float(cmp.diff[j]) for j, h in enumerate(hs)},
                 "diff_ci_m": {str(h): [float(v) for v in cmp.diff_ci[j]] for j, h in enumerate(hs)},

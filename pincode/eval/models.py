@@ -231,11 +231,11 @@ def load_models(
     selected = run_selection(path, train_config) if train_config is not None and Path(path).is_dir() else None
     for name, cand in name_candidates(discover(path), selected).items():
         if cand.kind == "pincode":
-            model = load_artifact(cand.folder).to(device).eval()
+            models[name] = load_artifact(cand.folder).to(device).eval()
         else:
-            model = load_baseline(cand.folder, device)
+            baseline = load_baseline(cand.folder, device)
             if cand.horizon_s:
-                model.trained_horizon_s = cand.horizon_s  # scored up to the horizon it was trained for
-        models[name] = model
+                baseline.trained_horizon_s = cand.horizon_s  # scored up to the horizon it was trained for
+            models[name] = baseline
         info[name] = cand.info
     return models, pincode_alias(list(models), layout), info

@@ -47,7 +47,7 @@ def plot_trajectories(
     truth: np.ndarray,
     predictions: dict[str, np.ndarray],
     path: str | Path,
-    window_ids: Sequence[int] | None = None,
+    window_ids: Sequence[int] | np.ndarray | None = None,
     arrow_every_s: int = 5,
     dt_s: float = 1.0,
 ) -> Path:

@@ -166,24 +166,26 @@ def fleet_table(fleet: FleetResult, ten: EvalResult | None = None) -> str:
     logged = fleet.logged
     hs = [h for h in TABLE_HORIZONS if h in logged.horizons_s] or list(logged.horizons_s)
     ten_hs = [h for h in hs if ten is not None and h in ten.horizons_s]
+    ten_robots = ten.robots if ten is not None else 10
+    ten_models = ten.models if ten is not None else {}  # only read for ten_hs, empty without ten
     bases = [n for n in logged.models if not n.endswith(FINETUNED)]
     header = (
         ["model"]
-        + [f"{ten.robots if ten else 10} robots @{h}s" for h in ten_hs]
+        + [f"{ten_robots} robots @{h}s" for h in ten_hs]
         + [f"{logged.robots} zero-shot @{h}s" for h in hs]
         + [f"{logged.robots} fine-tuned @{h}s" for h in hs]
-        + ([f"{ten.robots} moving only @{hs[-1]}s"] if hs[-1] in ten_hs else [])
+        + ([f"{ten_robots} moving only @{hs[-1]}s"] if hs[-1] in ten_hs else [])
         + [f"{logged.robots} moving only @{hs[-1]}s"]
     )
     rows = []
     for name in bases:
         row = [name]
-        row += [_m(ten.models[name].metrics[h].ade_m) if name in ten.models else "-" for h in ten_hs]
+        row += [_m(ten_models[name].metrics[h].ade_m) if name in ten_models else "-" for h in ten_hs]
         row += [_m(logged.models[name].metrics[h].ade_m) for h in hs]
         tuned = logged.models.get(name + FINETUNED)
         row += [_m(tuned.metrics[h].ade_m) if tuned else "-" for h in hs]
         if hs[-1] in ten_hs:
-            row.append(_m(ten.models[name].metrics[hs[-1]].ade_moving_m) if name in ten.models else "-")
+            row.append(_m(ten_models[name].metrics[hs[-1]].ade_moving_m) if name in ten_models else "-")
         best = tuned or logged.models[name]
         row.append(_m(best.metrics[hs[-1]].ade_moving_m))
         rows.append(row)

@@ -453,7 +453,7 @@ def strongest_baseline_line(doc: Mapping, horizon_s: int) -> str:
     text = f"Strongest baseline at {horizon_s} s: `{best}` ({_cell(doc, best, horizon_s)} m)."
     chosen = chosen_model(doc)
     a_ade = None if chosen is None else _get(models[chosen], "ade_m", horizon_s)
-    if a_ade is None:
+    if chosen is None or a_ade is None:
         return text + " No PINCoDE model was scored at this horizon."
     a = models[chosen]
     b_ade = float(_get(b, "ade_m", horizon_s))

@@ -134,6 +134,9 @@ class BootstrapResult:
                 )
             entry = {"ade_m": _by_key(keys, m.mean), "ade_ci_m": _by_key(keys, m.ci)}
             if m.ratio is not None:
+                # bootstrap() sets the ratio, diff and significant fields together or leaves all None
+                assert m.ratio_ci is not None and m.diff is not None and m.diff_ci is not None
+                assert m.significant is not None
                 entry["ratio_to_reference"] = _by_key(keys, m.ratio)
                 entry["ratio_to_reference_ci"] = _by_key(keys, m.ratio_ci)
                 entry["diff_to_reference_m"] = _by_key(keys, m.diff)
@@ -238,7 +241,10 @@ def bootstrap(
     point = (sums.sum(axis=0) / w).reshape(m, h)
     q = np.array([(1 - level) / 2, 1 - (1 - level) / 2])
     ci = np.moveaxis(np.quantile(means, q, axis=0), 0, -1)  # (M, H, 2)
-    ratio = ratio_ci = diff = diff_ci = None
+    ratio: np.ndarray | None = None
+    ratio_ci: np.ndarray | None = None
+    diff: np.ndarray | None = None
+    diff_ci: np.ndarray | None = None
     if ref is not None:
         r = names.index(ref)
         with np.errstate(divide="ignore", invalid="ignore"):  # a reference mean of 0 gives nan/inf
@@ -251,6 +257,7 @@ def bootstrap(
         if ratio is None or name == ref:
             models[name] = ModelBootstrap(point[i], ci[i], None, None, None, None, None)
         else:
+            assert ratio_ci is not None and diff is not None and diff_ci is not None  # set with ratio above
             sig = (diff_ci[i, :, 0] > 0) | (diff_ci[i, :, 1] < 0)
             models[name] = ModelBootstrap(point[i], ci[i], ratio[i], ratio_ci[i], diff[i], diff_ci[i], sig)
     return BootstrapResult(kind=kind, n_blocks=n_blocks, draws=draws, level=level, reference=ref, models=models)

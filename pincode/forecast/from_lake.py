@@ -510,6 +510,7 @@ def forecast_from_lake(
                 notes.append(f"no back-test: {what}")
                 logged = None
     if use_logged:
+        assert logged is not None  # read above whenever use_logged (or it raised)
         controls = logged.controls_table(keep)
     initial = initial[keep].reset_index(drop=True)
     request = prepare_request(

@@ -15,8 +15,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import mlflow.pyfunc
 import pandas as pd
+from mlflow.pyfunc import PythonModel
 
 from pincode.checksums import sha256_file
 from pincode.errors import PincodeError
@@ -102,7 +102,7 @@ def forecast_frame(model: Any, frame: pd.DataFrame, dt_s: float = 1.0, horizon_s
     return forecaster.predict_frame(frame, horizon_s=horizon_s, dt_s=dt_s)
 
 
-class ForecasterPyfunc(mlflow.pyfunc.PythonModel):
+class ForecasterPyfunc(PythonModel):
     """MLflow pyfunc: loads our model folder with ``load_artifact`` and answers :func:`forecast_frame` requests."""
 
     def load_context(self, context: Any) -> None:

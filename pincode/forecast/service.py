@@ -283,8 +283,8 @@ class Forecaster:
         init = df[["x0", "y0", "theta0"]].to_numpy(np.float32).reshape(B, R, T, 3)[:, :, 0]
         if not (np.isfinite(controls).all() and np.isfinite(init).all()):
             raise PincodeError("request: controls and initial poses must be finite numbers")
-        poses = self.forecast(torch.from_numpy(init.copy()), torch.from_numpy(controls.copy()), float(dt_s))
-        poses = poses.detach().cpu().numpy().reshape(B * R * T, 3).astype(np.float64)
+        predicted = self.forecast(torch.from_numpy(init.copy()), torch.from_numpy(controls.copy()), float(dt_s))
+        poses = predicted.detach().cpu().numpy().reshape(B * R * T, 3).astype(np.float64)
         return pd.DataFrame(
             {
                 "window_id": df["window_id"].to_numpy(np.int64),
@@ -331,6 +331,7 @@ class Forecaster:
                     return self.model.forecast(initial_pose, controls, dt_s, history=history)
                 return self.model.forecast(initial_pose, controls, dt_s)
             n, (n_floors, n_robots) = self.group_size, initial_pose.shape[:2]
+            assert n is not None  # set for every joint model
             if n_robots < n:
                 raise PincodeError(
                     f"the joint model forecasts groups of {n} robots; got only {n_robots} "

@@ -41,11 +41,12 @@ def ablate(base: ModelConfig, ablation: str) -> ModelConfig:
         raise ConfigError(f"unknown ablation {ablation!r}; known: {', '.join(ABLATIONS)}")
     if base.ablation:
         raise ConfigError(f"the model to ablate is itself the ablation {base.ablation!r}")
-    off = {"unicycle_prior": False, "joint_unicycle_prior": False}
     if ablation == "no_physics":
-        return dataclasses.replace(base, w_uni=0.0, w_acc=0.0, ablation=ablation, **off)
+        return dataclasses.replace(
+            base, w_uni=0.0, w_acc=0.0, ablation=ablation, unicycle_prior=False, joint_unicycle_prior=False
+        )
     if ablation == "no_prior":
         if not uses_prior(base):
             raise ConfigError("ablation no_prior: the model has no unicycle prior to remove")
-        return dataclasses.replace(base, ablation=ablation, **off)
+        return dataclasses.replace(base, ablation=ablation, unicycle_prior=False, joint_unicycle_prior=False)
     return dataclasses.replace(base, controls=False, field_inputs="latent", ablation=ablation)

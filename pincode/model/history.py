@@ -100,6 +100,8 @@ class HistoryEncoder(nn.Module):
         calibrate: first correct the controls by the robot's calibration fitted on its history.
     """
 
+    prior: torch.Tensor  # the buffer registered in __init__
+
     def __init__(
         self,
         history_s: int,

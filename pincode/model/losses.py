@@ -14,6 +14,7 @@ Used by PINCoDE and by every trainable baseline (anything with ``forecast``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import torch
 
@@ -133,7 +134,11 @@ def forecast_losses(
         "uni": unicycle_loss(pred, controls.float(), dt_s, weights.physics_rule),
         "acc": acceleration_loss(pred, dt_s),
     }
-    total = sum(w * terms[k] for k, w in (("pred", weights.pred), ("uni", weights.uni), ("acc", weights.acc)) if w > 0)
+    # sum()'s start 0 widens the type; a Tensor whenever a weight is > 0 (ModelConfig requires one)
+    total = cast(
+        torch.Tensor,
+        sum(w * terms[k] for k, w in (("pred", weights.pred), ("uni", weights.uni), ("acc", weights.acc)) if w > 0),
+    )
     return {"loss": total, **{k: v.detach() for k, v in terms.items()}}
 
 

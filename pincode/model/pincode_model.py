@@ -139,7 +139,9 @@ class PINCoDE(nn.Module):
         self, history: torch.Tensor | None, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The history encoder's per-robot summary (:meth:`HistoryEncoder.summary`), after checking ``history``."""
-        need = self.history_encoder.history_s
+        encoder = self.history_encoder
+        assert encoder is not None  # called only for a model that reads history
+        need = encoder.history_s
         if history is None:
             raise DataError(
                 f"this model reads each robot's last {need} s before the forecast start (history_s = {need}); "
@@ -155,7 +157,7 @@ class PINCoDE(nn.Module):
                 f"history must be (batch, robot, >= {need}, 5) matching initial_pose "
                 f"{tuple(initial_pose.shape[:2])}, got {tuple(history.shape)}"
             )
-        return self.history_encoder.summary(history.float(), initial_pose, controls[:, :, 0].float(), dt_s)
+        return encoder.summary(history.float(), initial_pose, controls[:, :, 0].float(), dt_s)
 
     def forward(
         self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float, history: torch.Tensor | None = None

@@ -10,6 +10,8 @@ The loop (and DDP) call ``objective(poses, controls, dt_s) -> {"loss": ..., <ter
 
 from __future__ import annotations
 
+from typing import Callable, cast
+
 import torch
 from torch import nn
 
@@ -35,7 +37,9 @@ class ForecastObjective(nn.Module):
     ) -> dict[str, torch.Tensor]:
         """``history`` (the window's past, for a model with a history encoder) is passed to ``forecast``."""
         extra = {} if history is None else {"history": history}
-        pred = self.model.forecast(poses[:, :, 0], controls, dt_s, **extra)
+        # any model with ``forecast``; nn.Module.__getattr__ types the attribute as Tensor | Module
+        forecast = cast(Callable[..., torch.Tensor], self.model.forecast)
+        pred = forecast(poses[:, :, 0], controls, dt_s, **extra)
         return forecast_losses(pred, poses, controls, dt_s, self.weights)
 
 

@@ -41,9 +41,9 @@ class Selection:
 
 
 def _ade(stage: Mapping[str, Any], horizon_s: int) -> float | None:
-    value = (stage.get("metrics") or {}).get(f"ade_m@{horizon_s}")
+    raw: Any = (stage.get("metrics") or {}).get(f"ade_m@{horizon_s}")  # float() below rejects a non-number
     try:
-        value = float(value)
+        value = float(raw)
     except (TypeError, ValueError):
         return None
     return value if math.isfinite(value) else None
