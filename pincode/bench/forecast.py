@@ -89,7 +89,13 @@ def run_forecast_bench(
         ``{"robots", "horizon_s", "threads", "load_average", "models": {name: measure(...)},
         "load_average_after"}`` (load averages: ``os.getloadavg()`` before and after).
     """
-    doc = {"robots": robots, "horizon_s": horizon_s, "threads": threads, "load_average": os.getloadavg(), "models": {}}
+    doc: dict[str, Any] = {
+        "robots": robots,
+        "horizon_s": horizon_s,
+        "threads": threads,
+        "load_average": os.getloadavg(),
+        "models": {},
+    }
     for name, f in forecasters.items():
         res = measure(f, robots, horizon_s, batches, repeats)
         doc["models"][name] = res

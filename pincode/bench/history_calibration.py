@@ -53,8 +53,10 @@ def sweep(
 
     rows = [scored("unicycle", 1.0, 1.0, 0.0), scored("fleet calibration", *fleet.tolist())]
     now = torch.cat((batch.initial_pose, batch.controls[:, :, 0]), -1).unsqueeze(2)
+    history = batch.history
+    assert history is not None  # taken with history_s=longest
     for hh in histories:
-        seq = torch.cat((batch.history[:, :, longest - hh :], now), dim=2).double()
+        seq = torch.cat((history[:, :, longest - hh :], now), dim=2).double()
         for prior in priors:
             fit, _ = fit_recent(seq, fleet, 1.0, prior)
             rows.append(

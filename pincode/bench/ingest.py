@@ -13,6 +13,7 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from pincode.bench.child import emit, run_child, usage
 from pincode.lake.config import IngestConfig
@@ -40,11 +41,11 @@ def _main(argv: list[str]) -> None:
     from pincode.lake.ingest import ingest
 
     source, lake = argv[0], argv[1]
-    config = (
-        IngestConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(argv[2]).items()})
-        if len(argv) > 2
-        else IngestConfig()
-    )
+    if len(argv) > 2:
+        fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(argv[2]).items()}
+        config = IngestConfig(**fields)
+    else:
+        config = IngestConfig()
     summary = ingest(source, lake, config)
     seconds = dict(summary.seconds)
     rows = summary.rows_in

@@ -83,8 +83,12 @@ class BenchProgress:
         runs = [s for step in self.steps.values() for s in step.seconds]
         if not runs:
             return None
-        rated = [step for step in self.steps.values() if step.seconds and step.work]
-        per_work = (sum(sum(s.seconds) for s in rated) / sum(s.work * len(s.seconds) for s in rated)) if rated else None
+        rated = [
+            (sum(step.seconds), step.work * len(step.seconds))
+            for step in self.steps.values()
+            if step.seconds and step.work
+        ]
+        per_work = (sum(seconds for seconds, _ in rated) / sum(work for _, work in rated)) if rated else None
         mean_run = statistics.fmean(runs)
         left = 0.0
         for step in self.steps.values():

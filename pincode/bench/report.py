@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 
 def _fmt(value, digits: int = 3) -> str:
     if value is None:
@@ -34,9 +36,9 @@ def format_inference(inf: dict) -> str:
         "x matmul bound",
         "x torchcde",
     ]
-    rows = []
+    rows: list[list] = []
     for precision in ("fp32", "bf16"):
-        entry = inf.get(precision)
+        entry: Any = inf.get(precision)  # the reason string or the timings: the bench JSON is untyped
         if isinstance(entry, str):  # not timed: the reason
             rows.append([precision, "not run: no native bf16"] + ["-"] * (len(header) - 2))  # the reason below
             continue
@@ -106,7 +108,7 @@ def format_inference(inf: dict) -> str:
             f"{lib['max_difference_vs_torchcde']['position_m']:.2g} m"
         )
     lines.append(f"champion ({champ['model']}; {champ['source']}): {cf['robot_seconds_per_s']:,.0f} robot-s/s")
-    bf16 = inf.get("bf16")
+    bf16: Any = inf.get("bf16")
     if isinstance(bf16, str):
         lines.append(
             f"bf16: {bf16}: bf16 would be emulated (slower than fp32), so nothing bf16 was run or timed, "

@@ -27,10 +27,14 @@ from __future__ import annotations
 
 import copy
 import time
+from typing import TYPE_CHECKING
 
 import torch
 import torchcde
 from torch import nn
+
+if TYPE_CHECKING:
+    from pincode.model.pincode_model import PINCoDE
 
 
 class ReferenceField(nn.Module):
@@ -56,7 +60,7 @@ class TorchcdeReference:
         ValueError: ``model`` is not a joint model without the fleet unicycle prior.
     """
 
-    def __init__(self, model: nn.Module) -> None:
+    def __init__(self, model: PINCoDE) -> None:
         config = model.config
         if config.layout != "joint" or config.uses_joint_unicycle_prior or not config.controls:
             raise ValueError(

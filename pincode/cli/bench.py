@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -134,8 +135,10 @@ def _figures(
     if kind in ("inference", "all"):
         from pincode.bench.inference import InferenceCase, run_inference_bench
 
-        quick_case = dict(batch=16, horizon_s=10, repeats=1, peak_n=256, train_s=2.0, ade_batch=16) if quick else {}
-        given = {"batch": batch, "horizon_s": horizon_s, "repeats": repeats, "train_s": train_seconds}
+        quick_case: dict[str, Any] = (
+            dict(batch=16, horizon_s=10, repeats=1, peak_n=256, train_s=2.0, ade_batch=16) if quick else {}
+        )
+        given: dict[str, Any] = {"batch": batch, "horizon_s": horizon_s, "repeats": repeats, "train_s": train_seconds}
         for option, value in (("--batch", batch), ("--horizon", horizon_s), ("--repeats", repeats)):
             if value is not None and value < 1:
                 raise PincodeError(f"{option}: must be >= 1, got {value}")

@@ -16,9 +16,7 @@ if TYPE_CHECKING:
     from pincode.settings import Settings
 
 
-def _horizons(text: str | None) -> tuple[int, ...] | None:
-    if text is None:
-        return None
+def _horizons(text: str) -> tuple[int, ...]:
     try:
         return tuple(int(h) for h in text.split(",") if h.strip())
     except ValueError as exc:

@@ -204,6 +204,7 @@ def command(
     forecaster = Forecaster.load(model_uri, profile=profile)
     truth = None
     if lake_path is None:
+        assert initial_path is not None  # exactly one of --initial and --lake, checked above
         initial = read_table(initial_path, "initial")
         history = read_table(history_path, "history") if history_path else None
         request = prepare_request(
