@@ -150,10 +150,12 @@ def build_layout(config: SimConfig) -> Layout:
                     r = h_rows[bj] + 1 + dr
                     kind[cid(c, r)] = POD
                     if dr == 0:  # touches the aisle below: enter heading north
-                        add(c, r - 1, N), add(c, r, S)
+                        add(c, r - 1, N)
+                        add(c, r, S)
                         pod_entry.append(N)
                     else:  # touches the aisle above: enter heading south
-                        add(c, r + 1, S), add(c, r, N)
+                        add(c, r + 1, S)
+                        add(c, r, N)
                         pod_entry.append(S)
                     pods.append(cid(c, r))
 
@@ -177,19 +179,22 @@ def build_layout(config: SimConfig) -> Layout:
     east = [(c_east + 1, r) for r in range(r0, r_north + 1)]
     for c, r in east:
         kind[cid(c, r)] = BAY
-        add(c - 1, r, E), add(c, r, W)
+        add(c - 1, r, E)
+        add(c, r, W)
     north = [(c, r_north + 1) for c in range(c0, c_east + 1)]
     south = [(c, r0 - 1) for c in range(c0, c_east + 1)]
     for c, r in north:
         kind[cid(c, r)] = BAY
-        add(c, r - 1, N), add(c, r, S)
+        add(c, r - 1, N)
+        add(c, r, S)
     for c, r in south:
         kind[cid(c, r)] = BAY
-        add(c, r + 1, S), add(c, r, N)
+        add(c, r + 1, S)
+        add(c, r, N)
     # chargers spread over the east bays; homes: north and south bays alternately, then the rest
     east_ids = [cid(c, r) for c, r in east]
-    pick = np.linspace(0, len(east_ids) - 1, n_ch).round().astype(int) if n_ch > 1 else np.array([len(east_ids) // 2])
-    pick = sorted(set(int(i) for i in pick))
+    spread = np.linspace(0, len(east_ids) - 1, n_ch).round().astype(int) if n_ch > 1 else np.array([len(east_ids) // 2])
+    pick = sorted(set(int(i) for i in spread))
     chargers = [east_ids[i] for i in pick]
     home_pool: list[tuple[int, int]] = []
     for a, b in zip(north, south):

@@ -46,6 +46,9 @@ SLOW_SPEEDS = (0.6, 0.35)
 PRIVATE = (POD, BAY)
 """Cell kinds only one robot ever uses: waiting there never blocks anyone."""
 
+Lookahead = tuple[list[int], list[float], list[float]]
+"""``(cells, from, to)``: cells that must be free, each from/until seconds after a stop."""
+
 
 class PlanBuilder:
     """Accumulates one robot's committed motion for one task; ``rollback`` undoes it all."""
@@ -136,7 +139,7 @@ class PlanBuilder:
             total += trapezoid(run * self.layout.cell_m, v, a)[0] + self.settle_s
         return total
 
-    def _dry_run(self, cells: list[int], delay: float, factor: float) -> tuple[list[int], list[float], list[float]]:
+    def _dry_run(self, cells: list[int], delay: float, factor: float) -> Lookahead:
         """Cells and hold intervals (relative to the stop) of driving ``cells`` at full speed
         ``delay`` seconds after a stop: what must be free for the robot to go on without waiting."""
         L = self.layout.cell_m
@@ -170,10 +173,10 @@ class PlanBuilder:
         factor: float,
         kind: str,
         extra: float,
-        ahead: tuple[int, float, float] | None = None,
+        ahead: Lookahead | None = None,
     ) -> float:
         """Drive straight along ``cells``; the last cell is also held ``extra`` seconds (the next
-        rotation), and ``ahead = (cell, from, to)`` (seconds after the stop, settle included) must
+        rotation), and ``ahead = (cells, from, to)`` (seconds after the stop, settle included) must
         be free then, else the robot stops short or waits where it is."""
         L = self.layout.cell_m
         v, a = self.limits["v"] * factor, self.limits["a"] * factor
@@ -184,7 +187,7 @@ class PlanBuilder:
         kinds = self.layout.kind
         res, me = self.res, self.me
 
-        def attempt(end: int, speed: float, hold_after: float, look: tuple | None, until: float = 0.0):
+        def attempt(end: int, speed: float, hold_after: float, look: Lookahead | None, until: float = 0.0):
             m = end - pos
             tp = passage_times(m, L, v * speed, a)
             t_in = [t] + [t + x for x in tp[:-1]]
@@ -207,6 +210,7 @@ class PlanBuilder:
                 self.waypoints.append((t + tp[-1], cells[end], theta, stop_kind))
                 return -1, stop, 0.0
             if first > m:  # the way on after the stop is blocked
+                assert look is not None  # without a look-ahead the segment has m + 1 cells: first <= m
                 j = first - k
                 enter, need, cell = stop + look[1][j], look[2][j] - look[1][j], look[0][j]
                 first = m

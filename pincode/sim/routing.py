@@ -58,14 +58,20 @@ class Router:
 def build_router(layout: Layout) -> Router:
     """Next-hop tables for every pod, station, home and charger of ``layout``."""
     n_states = layout.n_cells * 4
-    src, dst, cost = [], [], []
+    src: list[int] = []
+    dst: list[int] = []
+    cost: list[float] = []
     for a, b, d in layout.edges:
-        src.append(a * 4 + d), dst.append(b * 4 + d), cost.append(MOVE_COST)
+        src.append(a * 4 + d)
+        dst.append(b * 4 + d)
+        cost.append(MOVE_COST)
     used = np.flatnonzero(layout.kind != EMPTY)
     for c in used:
         for d in range(4):
             for dd, w in ((1, TURN_COST), (3, TURN_COST), (2, UTURN_COST)):
-                src.append(c * 4 + d), dst.append(c * 4 + (d + dd) % 4), cost.append(w)
+                src.append(int(c) * 4 + d)
+                dst.append(int(c) * 4 + (d + dd) % 4)
+                cost.append(w)
     # reversed graph: an edge b <- a becomes a -> b reversed
     reverse = csr_matrix((np.array(cost), (np.array(dst), np.array(src))), shape=(n_states, n_states))
     targets = [(int(c), int(d)) for c, d in zip(layout.pods, layout.pod_entry)]

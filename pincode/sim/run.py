@@ -8,11 +8,11 @@ import datetime as dt
 import functools
 import time
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from pincode.errors import PincodeError
+from pincode.progress import Progress
 from pincode.sim.config import SimConfig
 from pincode.sim.dynamics import TrueTrajectory, true_trajectory
 from pincode.sim.fleet import DayPlan, simulate_day_plan
@@ -156,9 +156,7 @@ def check_out_dir(out_dir: str | Path) -> Path:
     return out
 
 
-def simulate(
-    config: SimConfig, out_dir: str | Path, progress: Callable[..., None] | object | None = None
-) -> SimSummary:
+def simulate(config: SimConfig, out_dir: str | Path, progress: Progress | None = None) -> SimSummary:
     """Simulate ``config.days`` days of ``config.robots`` robots into ``out_dir``.
 
     Writes ``out_dir/poses/poses_YYYY-MM-DD.parquet`` (or ``.csv``) and

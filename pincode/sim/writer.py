@@ -80,8 +80,7 @@ def plan_table(rows: list[tuple], names: list[str], day_start_us: int, cell_xy) 
     else:
         robot, task, wp, t_s, cell, theta, kind = ([] for _ in range(7))
     x, y = cell_xy(np.array(cell, dtype=np.int64))
-    theta = np.array(theta, dtype=np.float64)
-    theta = np.pi - np.mod(np.pi - theta, 2.0 * np.pi)
+    heading = np.pi - np.mod(np.pi - np.array(theta, dtype=np.float64), 2.0 * np.pi)
     ts = day_start_us + np.round(np.array(t_s, dtype=np.float64) * 1e6).astype(np.int64)
     order = np.lexsort((np.array(wp), np.array(task), ts)) if rows else np.array([], dtype=np.int64)
     arrays = [
@@ -90,7 +89,7 @@ def plan_table(rows: list[tuple], names: list[str], day_start_us: int, cell_xy) 
         pa.array(np.array(wp, dtype=np.int32)[order]),
         pa.array(np.asarray(x, dtype=np.float64)[order]),
         pa.array(np.asarray(y, dtype=np.float64)[order]),
-        pa.array(theta[order]),
+        pa.array(heading[order]),
         pa.array(ts[order], pa.int64()).cast(TS),
         pa.array(np.array(kind, dtype=object)[order], pa.string()),
     ]
