@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from pincode.errors import DataError
 
@@ -61,7 +61,7 @@ class NormStats:
         (extra keys or attributes are ignored); a missing field is a :class:`DataError`."""
         if isinstance(stats, cls):
             return stats
-        get = stats.get if isinstance(stats, Mapping) else (lambda k, d=None: getattr(stats, k, d))
+        get: Callable[..., Any] = stats.get if isinstance(stats, Mapping) else (lambda k, d=None: getattr(stats, k, d))
         missing = [name for name in FIELDS if get(name, None) is None]
         if missing:
             raise DataError(f"normalisation stats: missing field(s) {', '.join(missing)}; need {', '.join(FIELDS)}")

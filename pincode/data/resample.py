@@ -29,7 +29,7 @@ import logging
 import shutil
 import time
 import uuid
-from collections.abc import Iterable, Iterator
+from collections.abc import Generator, Iterable
 from contextlib import closing
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -427,7 +427,7 @@ def is_unchanged(lake: Path, day: dt.date, fingerprint: str) -> bool:
 
 def _serial_days(
     con, lake: Path, raw_days: dict[dt.date, list[Path]], todo: Iterable[dt.date], config: DatasetConfig
-) -> Iterator[tuple[dt.date, DayCounts | None]]:
+) -> Generator[tuple[dt.date, DayCounts | None], None, None]:
     """Each day of ``todo`` in order, resampled here: ``(day, counts)``, ``counts`` None when unchanged."""
     for day in todo:
         fingerprint = _fingerprint(lake, raw_days, day, config)

@@ -34,7 +34,7 @@ import datetime as dt
 import multiprocessing
 import signal
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 
@@ -156,14 +156,15 @@ class _Schedule:
     def top_up(self) -> None:
         """Submit chunks until ``window`` are in flight or none may be submitted yet."""
         while not self._exhausted and len(self.queued) < self.window:
-            job = next(self._jobs, StopIteration)
-            if job is StopIteration:
+            try:
+                job = next(self._jobs)
+            except StopIteration:
                 self._exhausted = True
-            elif job is None:
+                break
+            if job is None:
                 return
-            else:
-                day, chunk = job
-                self.queued.append((day, self.pool.submit(_run_chunk, self.specs[day], chunk, self.config)))
+            day, chunk = job
+            self.queued.append((day, self.pool.submit(_run_chunk, self.specs[day], chunk, self.config)))
 
     def results(self, day: dt.date, carry: dict[str, tuple[int, int]]) -> Iterator[ChunkResult]:
         """The chunks of ``day`` in order, carried; more chunks are submitted as each arrives."""
@@ -188,7 +189,7 @@ class _Schedule:
 
 def parallel_days(
     con, lake: Path, raw_days: dict[dt.date, list[Path]], days: list[dt.date], config: DatasetConfig
-) -> Iterator[tuple[dt.date, DayCounts | None]]:
+) -> Generator[tuple[dt.date, DayCounts | None], None, None]:
     """Each day of ``days`` (in order) resampled with ``config.workers`` worker processes and written
     here: ``(day, counts)``, ``counts`` None when the day was unchanged (skipped).
 
