@@ -34,9 +34,11 @@ import os
 import shutil
 import time
 import uuid
-from collections import Counter
+from collections import Counter, defaultdict
+from collections.abc import Generator
 from contextlib import closing
 from pathlib import Path
+from typing import cast
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -213,7 +215,7 @@ def ingest(
     lake.mkdir(parents=True, exist_ok=True)
     con = catalog.open_catalog(lake)
     run_id = new_run_id(now, catalog.last_run_id(con))
-    seconds: Counter[str] = Counter()
+    seconds: defaultdict[str, float] = defaultdict(float)  # phase -> seconds
     try:
         con.execute(
             load_sql("catalog_insert_run"),
@@ -314,7 +316,7 @@ class _Plan:
     """``(path, old sha256, new sha256)``."""
 
 
-def _plan(con, files: list[SourceFile], seconds: Counter) -> _Plan:
+def _plan(con, files: list[SourceFile], seconds: defaultdict[str, float]) -> _Plan:
     records = catalog.file_records(con)
     known = {(r.path, r.sha256) for r in records}
     holder = {r.sha256: r.path for r in records if r.status in LIVE + ("quarantined",)}
@@ -379,7 +381,7 @@ def _gate(landed: list[Landed], config: IngestConfig) -> list[str]:
         if not x.rejected:
             rules.update(x.rules)
     top = ", ".join(f"{k} {v}" for k, v in rules.most_common(5))
-    files_text = "; ".join(f"{x.src.path.name}: {x.rejected[0]}" for x in rejected[:5])
+    files_text = "; ".join(f"{x.src.path.name}: {x.rejected[0]}" for x in rejected[:5] if x.rejected)
     if row_fraction > config.quarantine_error_fraction:
         raise DataError(
             f"ingest failed: {rows_bad} of {rows_in} rows ({row_fraction:.2%}) broke row rules, above "
@@ -502,8 +504,8 @@ def _commit(lake: Path, con, plan: _Plan, landed: list[Landed], run_id: str, now
             con.execute(load_sql("catalog_mark_dirty"), {"date": day})
     fault_point("lake.commit.after_catalog")
     for _, old, _ in plan.superseded:
-        for path in (lake / layout.LANDED).glob(f"date=*/{old}.parquet"):
-            path.unlink()
+        for fragment in (lake / layout.LANDED).glob(f"date=*/{old}.parquet"):
+            fragment.unlink()
         layout.undated_quarantine(lake, old).unlink(missing_ok=True)
 
 
@@ -526,7 +528,9 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
         from pincode.lake.publish_pool import publish_days
 
         jobs = [(day, catalog.live_fragments(con, day)) for day in days]
-        with closing(publish_days(lake, jobs, run_id, config.workers, **options)) as published:
+        # publish_days is a generator function (annotated Iterator there): closing() stops its workers
+        stream = cast(Generator[DayResult, None, None], publish_days(lake, jobs, run_id, config.workers, **options))
+        with closing(stream) as published:
             for result in published:  # an error here stops the workers before the caller cleans up
                 fault_point("lake.publish.before_catalog")
                 results.append(_record(con, result, run_id, progress))
@@ -598,7 +602,7 @@ def _summary(
     landed: list[Landed],
     results: list[DayResult],
     warnings: list[str],
-    seconds: Counter,
+    seconds: defaultdict[str, float],
     t_total: float,
 ) -> IngestSummary:
     _, rows_in, kept, dup, quar = con.execute(load_sql("catalog_run_totals"), {"run_id": run_id}).fetchall()[0]

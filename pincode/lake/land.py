@@ -16,6 +16,7 @@ import logging
 import time
 from collections import Counter
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 import pandas as pd
@@ -38,6 +39,17 @@ log = logging.getLogger("pincode.lake")
 
 _PRIORITY = {name: i for i, name in enumerate(ROW_RULES)}
 _NULL_RULE = {"robot_id": "missing_robot_id", "ts": "ts_unparseable"}
+
+
+class _RowLimits(TypedDict):
+    """The keyword arguments that :func:`raw_log_schema` and :func:`raw_log_suspects` share."""
+
+    site_bounds_m: tuple[float, ...]
+    max_abs_v_mps: float
+    max_abs_omega_radps: float
+    ts_min: dt.datetime
+    ts_future: dt.datetime
+    declared: tuple[dt.datetime, dt.datetime] | None
 
 
 @dataclasses.dataclass
@@ -158,7 +170,7 @@ def land_file(
     folder.mkdir(parents=True, exist_ok=True)
     result = Landed(src=src, sha256=sha256, folder=folder)
     accepted = accepted_range(src, run_range, config.declared_range_slack_s)
-    limits = dict(
+    limits = _RowLimits(
         site_bounds_m=config.site_bounds_m,
         max_abs_v_mps=config.max_abs_v_mps,
         max_abs_omega_radps=config.max_abs_omega_radps,
@@ -269,7 +281,7 @@ def _write_chunk(
 
 def _file_row(src: SourceFile, sha256: str, run_id: str, rule: str, detail: str) -> pa.Table:
     """The one undated row that records a file rejected whole (schema: the landed fragment's)."""
-    row = {name: [None] for name in LANDED_SCHEMA.names}
+    row: dict[str, list[str | None]] = {name: [None] for name in LANDED_SCHEMA.names}
     row.update(rule=[rule], detail=[detail], source_file=[str(src.path)], sha256=[sha256], run_id=[run_id])
     return pa.table(row, schema=LANDED_SCHEMA)
 
