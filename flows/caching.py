@@ -178,7 +178,7 @@ def _stored_record(store: Any, key: str) -> bytes | None:
     if store.metadata_storage is not None:
         raise PincodeError("results with separate metadata storage are not supported by the trusted cache")
     if store.result_storage is None:
-        store.result_storage = get_default_result_storage(_sync=True)
+        store.result_storage = get_default_result_storage(_sync=True)  # type: ignore[call-arg]  # async_dispatch takes _sync
     try:
         content = call_explicitly_sync_block_method(store.result_storage, "read_path", (key,), {})
     except (ValueError, OSError):  # LocalFileSystem: ValueError "Path ... does not exist"

@@ -211,7 +211,7 @@ class Follower:
         from prefect.client.schemas.sorting import LogSort
 
         # logs reach the API in batches, so a late one may be older than the newest seen: re-read a margin
-        after = LogFilterTimestamp(after_=self._since - dt.timedelta(seconds=60)) if self._since else None
+        after = LogFilterTimestamp(after_=self._since - dt.timedelta(seconds=60)) if self._since else None  # type: ignore[arg-type]  # pydantic coerces datetime
         flt = LogFilter(
             flow_run_id=LogFilterFlowRunId(any_=list(self.flow_runs)),
             level=LogFilterLevel(ge_=logging.INFO),
