@@ -13,10 +13,11 @@ import calendar
 import dataclasses
 import datetime as dt
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
+from prefect.futures import PrefectFuture
 
 from flows.caching import files_fingerprint, lake_snapshot, output_checked_key, retry_transient
 from flows.runners import make_task_runner
@@ -40,7 +41,7 @@ def _summary(value: Any) -> dict[str, Any]:
     if hasattr(value, "to_dict"):
         return value.to_dict()
     if dataclasses.is_dataclass(value):
-        return dataclasses.asdict(value)
+        return dataclasses.asdict(cast(Any, value))  # an instance: the library's summaries
     return {"summary": str(value)}
 
 
@@ -170,10 +171,12 @@ def ingest_month(
         month,
         {c["day"]: c["poses_rows"] for c in checks if c["poses_rows"]},
     )
-    previous = None
+    previous: PrefectFuture[dict[str, Any]] | None = None
     futures = []
     for day in with_data:
-        previous = resample_day.submit(lake, day, profile, wait_for=[previous] if previous else None)
+        previous = resample_day.submit(
+            lake, day, profile, return_state=False, wait_for=[previous] if previous else None
+        )
         futures.append(previous)
     resampled = [f.result() for f in futures]
     logger.info("resampled %d day(s)", sum(1 for r in resampled if r["outputs"]))

@@ -121,7 +121,7 @@ def _parts(p: dict[str, Any]) -> Any:
     )
 
 
-_TASK = dict(
+_TASK: dict[str, Any] = dict(  # the task options the three stage tasks share
     cache_key_fn=output_checked_key(_parts, *TRAIN_CODE),
     persist_result=True,
     result_serializer="json",
@@ -195,6 +195,7 @@ def train_curriculum_task(
 
     if _launched(launcher):
         return launch_stage(launcher, "curriculum", dataset_path, out_dir, profile, run_id)
+    assert curriculum is not None  # None only with a launcher (returned above)
     cfg = stage_config(profile, tuple(curriculum))
     return _result(
         train_curriculum(dataset_path, cfg, out_dir, logger=_logger(run_id, profile), resume=True, progress=True)
@@ -261,7 +262,7 @@ def train_forecaster(
     launcher = check_launcher(launcher)
     logger = get_run_logger()
     out_dir = training_folder(runs_root, dataset_id, profile)
-    common = dict(
+    common: dict[str, Any] = dict(
         dataset_path=dataset_path,
         dataset_id=dataset_id,
         out_dir=out_dir,
