@@ -165,13 +165,5 @@ def finetune_fleet(
         dist_info=info,
     )
     if not info.is_main:
-        return StageResult(
-            stage,
-            folder,
-            folder / "model",
-            result.steps,
-            result.last_eval,
-            result.windows_per_s,
-            time.monotonic() - started,
-        )
+        return StageResult.of_worker(stage, folder, result, started)
     return _finish(stage, folder, model, result, started, chunks, config)

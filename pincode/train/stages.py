@@ -91,6 +91,23 @@ class StageResult:
     stages: list["StageResult"] = field(default_factory=list)
     """``train_curriculum``: the result of each curriculum stage."""
 
+    @classmethod
+    def of_worker(
+        cls, stage: str, folder: Path, result: Any, started: float, stopped_early: bool = False
+    ) -> "StageResult":
+        """What a DDP worker other than rank 0 returns: the loop's counts, nothing saved (rank 0 writes the
+        artifact); ``result`` is the :class:`~pincode.train.loop.LoopResult`, ``started`` a ``time.monotonic()``."""
+        return cls(
+            stage,
+            folder,
+            folder / MODEL,
+            result.steps,
+            result.last_eval,
+            result.windows_per_s,
+            time.monotonic() - started,
+            stopped_early,
+        )
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (what ``metrics.json`` and ``pincode train --json`` hold)."""
         return {
@@ -333,16 +350,7 @@ def train_autoencoder(
         dist_info=info,
     )
     if not info.is_main:
-        return StageResult(
-            stage,
-            folder,
-            folder / MODEL,
-            result.steps,
-            result.last_eval,
-            result.windows_per_s,
-            time.monotonic() - started,
-            result.stopped_early,
-        )
+        return StageResult.of_worker(stage, folder, result, started, result.stopped_early)
     return _finish(stage, folder, model, result, started, dataset, config)
 
 
@@ -416,15 +424,7 @@ def _forecast_stage(
         dist_info=info,
     )
     if not info.is_main:
-        return StageResult(
-            stage,
-            folder,
-            folder / MODEL,
-            result.steps,
-            result.last_eval,
-            result.windows_per_s,
-            time.monotonic() - started,
-        )
+        return StageResult.of_worker(stage, folder, result, started)
     return _finish(stage, folder, model, result, started, dataset, config, extra_artifact=out_dir / MODEL)
 
 
