@@ -33,6 +33,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "pincode.workers",
         "pincode.sqlfiles",
         "pincode.faults",
+        "pincode.lazy",
     ),
     ("pincode.sim", "pincode.lake"),
     # spatial groups and controls from plans shape a floor's inputs: training and evaluation use them too
