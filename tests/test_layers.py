@@ -34,6 +34,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "pincode.sqlfiles",
         "pincode.faults",
         "pincode.lazy",
+        "pincode.memory",
     ),
     ("pincode.sim", "pincode.lake"),
     # spatial groups and controls from plans shape a floor's inputs: training and evaluation use them too

@@ -15,6 +15,8 @@ import subprocess
 import sys
 from collections.abc import Mapping, Sequence
 
+from pincode.memory import peak_rss_mb
+
 
 def run_child(
     module: str, args: Sequence[str], what: str, timeout_s: float, env: Mapping[str, str] | None = None
@@ -46,10 +48,13 @@ def usage(children: bool = False, prefix: str = "") -> dict[str, float]:
 
     ``cpu_s`` is user + system seconds (every thread, DuckDB's and torch's included; on a shared
     machine far less dependent on the wait for a core than wall seconds); ``peak_rss_mb`` the
-    peak resident memory [MiB] (of the largest child with ``children``).
+    peak resident memory [MiB]: this process's own (:func:`pincode.memory.peak_rss_mb`), or with
+    ``children`` the largest child's ``ru_maxrss``, an upper bound that includes this process's
+    resident memory when the child was forked.
     """
     found = resource.getrusage(resource.RUSAGE_CHILDREN if children else resource.RUSAGE_SELF)
-    return {f"{prefix}cpu_s": found.ru_utime + found.ru_stime, f"{prefix}peak_rss_mb": found.ru_maxrss / 1024.0}
+    peak = found.ru_maxrss / 1024.0 if children else peak_rss_mb()
+    return {f"{prefix}cpu_s": found.ru_utime + found.ru_stime, f"{prefix}peak_rss_mb": peak}
 
 
 def emit(doc: dict) -> None:

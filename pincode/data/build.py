@@ -18,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 import datetime as dt
 import json
-import resource
 import shutil
 import time
 import uuid
@@ -43,6 +42,7 @@ from pincode.data.stats import stats_from_rows
 from pincode.data.windows import select_windows
 from pincode.errors import DataError
 from pincode.lake.duck import connect
+from pincode.memory import peak_rss_mb
 from pincode.progress import Progress
 from schemas.window_index import validate_window_index
 
@@ -96,10 +96,6 @@ class DatasetInfo:
         )
 
 
-def _peak_rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-
-
 def _folder_bytes(folder: Path) -> int:
     return sum(p.stat().st_size for p in folder.iterdir() if p.is_file())
 
@@ -151,7 +147,7 @@ def _info_from_manifest(path: Path, built: bool, seconds: dict[str, float]) -> D
         skipped=m["skipped"],
         bytes=m["bytes"],
         seconds=seconds,
-        peak_rss_mb=_peak_rss_mb(),
+        peak_rss_mb=peak_rss_mb(),
     )
 
 
@@ -265,7 +261,7 @@ def build_dataset(
         }
         seconds["write"] = time.monotonic() - t0
         manifest["seconds"] = seconds
-        manifest["peak_rss_mb"] = _peak_rss_mb()
+        manifest["peak_rss_mb"] = peak_rss_mb()
         manifest["bytes"] = _folder_bytes(stage)
         write_text_atomic(stage / MANIFEST, json.dumps(manifest, indent=1))
         manifest["bytes"] = _folder_bytes(stage)  # the manifest counts itself (within a few bytes)
