@@ -161,7 +161,13 @@ def load_section(profile: str | Path, section: str, cls: type[C], **overrides: A
     An override for a nested config is a mapping (``cde={"max_steps": 5}``): it overrides the
     sub-table key by key, and its None values are ignored too.
     """
-    table = _merge(dict(load_profile(profile).get(section, {})), _without_none(overrides))
+    return section_of(load_profile(profile), profile, section, cls, **overrides)
+
+
+def section_of(tables: dict[str, Any], profile: str | Path, section: str, cls: type[C], **overrides: Any) -> C:
+    """:func:`load_section` on the tables a profile was already read into (:func:`load_profile`), so that
+    several sections are built from one read of the file."""
+    table = _merge(dict(tables.get(section, {})), _without_none(overrides))
     return from_mapping(cls, table, f"profile {profile} [{section}]", file=profile_path(profile))
 
 

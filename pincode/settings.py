@@ -19,13 +19,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from pincode.config import as_dict, load_profile, load_section
+from pincode.config import as_dict, load_profile, section_of
 from pincode.data.config import DatasetConfig
 from pincode.eval.config import EvalConfig
 from pincode.gates import GateConfig
 from pincode.lake.config import IngestConfig
+from pincode.model.config import ModelConfig
 from pincode.tracking import TrackingConfig
-from pincode.train.stages import StageConfig, load_stage_config
+from pincode.train.config import TrainConfig
+from pincode.train.stages import StageConfig
 
 if TYPE_CHECKING:
     from pincode.tracking import Tracker
@@ -91,15 +93,17 @@ class Settings:
     @classmethod
     def load(cls, profile: str | Path) -> "Settings":
         """Read ``profile`` once and build every section (unknown keys and bad values raise ``ConfigError``)."""
-        load_profile(profile)  # a missing file or invalid TOML fails here, once, naming the file
+        tables = load_profile(profile)  # the one read: a missing file or invalid TOML fails here, naming the file
         return cls(
             profile=str(profile),
-            ingest=load_section(profile, "ingest", IngestConfig),
-            dataset=load_section(profile, "dataset", DatasetConfig),
-            stage=load_stage_config(profile),
-            evaluate=load_section(profile, "evaluate", EvalConfig),
-            gates=load_section(profile, "gates", GateConfig),
-            tracking=load_section(profile, "tracking", TrackingConfig),
+            ingest=section_of(tables, profile, "ingest", IngestConfig),
+            dataset=section_of(tables, profile, "dataset", DatasetConfig),
+            stage=StageConfig(
+                section_of(tables, profile, "model", ModelConfig), section_of(tables, profile, "train", TrainConfig)
+            ),
+            evaluate=section_of(tables, profile, "evaluate", EvalConfig),
+            gates=section_of(tables, profile, "gates", GateConfig),
+            tracking=section_of(tables, profile, "tracking", TrackingConfig),
         )
 
     def tracker(self) -> "Tracker":
