@@ -25,6 +25,7 @@ from pincode.eval.config import EvalConfig
 from pincode.gates import GateConfig
 from pincode.lake.config import IngestConfig
 from pincode.model.config import ModelConfig
+from pincode.sim.config import SimConfig
 from pincode.tracking import TrackingConfig
 from pincode.train.config import TrainConfig
 from pincode.train.stages import StageConfig
@@ -89,6 +90,9 @@ class Settings:
     """``[gates]``."""
     tracking: TrackingConfig
     """``[tracking]``."""
+    simulate: SimConfig = SimConfig()
+    """``[simulate]``: the simulator run the profile describes (what the diagnostic ``unicycle_true_controls``
+    recomputes the truth from)."""
 
     @classmethod
     def load(cls, profile: str | Path) -> "Settings":
@@ -104,6 +108,7 @@ class Settings:
             evaluate=section_of(tables, profile, "evaluate", EvalConfig),
             gates=section_of(tables, profile, "gates", GateConfig),
             tracking=section_of(tables, profile, "tracking", TrackingConfig),
+            simulate=section_of(tables, profile, "simulate", SimConfig),
         )
 
     def tracker(self) -> "Tracker":

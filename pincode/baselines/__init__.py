@@ -8,6 +8,8 @@ Public API:
 - :class:`~pincode.baselines.constant_velocity.ConstantVelocityForecaster`
 - :class:`~pincode.baselines.calibrated_unicycle.CalibratedUnicycleForecaster`: the unicycle on controls corrected
   by the dataset's odometry calibration (:mod:`pincode.data.calibration`, fitted on the train days)
+- :class:`~pincode.baselines.true_controls.TrueControlsUnicycle`: diagnostic ``unicycle_true_controls``, the
+  unicycle on the simulator's noise-free controls (simulated lakes, evaluation only)
 - :data:`~pincode.baselines.registry.BASELINES`, :func:`~pincode.baselines.registry.parse_baselines`,
   :func:`~pincode.baselines.registry.analytic_baseline`, :func:`~pincode.baselines.registry.build_learned`
 - :class:`~pincode.baselines.spec.NetSpec`, :class:`~pincode.baselines.config.BaselineConfig`
@@ -27,7 +29,9 @@ _EXPORTS = {
     "UnicycleForecaster": "pincode.baselines.unicycle",
     "ConstantVelocityForecaster": "pincode.baselines.constant_velocity",
     "CalibratedUnicycleForecaster": "pincode.baselines.calibrated_unicycle",
+    "TrueControlsUnicycle": "pincode.baselines.true_controls",
     "BASELINES": "pincode.baselines.registry",
+    "DIAGNOSTIC": "pincode.baselines.registry",
     "parse_baselines": "pincode.baselines.registry",
     "analytic_baseline": "pincode.baselines.registry",
     "build_learned": "pincode.baselines.registry",

@@ -2,9 +2,10 @@
 
 Analytical baselines (``unicycle``, ``constant_velocity``) need nothing; the calibrated unicycles
 (``calibrated_unicycle``, ``calibrated_unicycle_per_robot``) need the opened dataset, whose train
-split their odometry calibration is fitted on (stored as ``calibration.json`` beside it); learned
-ones (``gru``, ``lstm``, ``tcn``, ``transformer``) are built from a
-:class:`~pincode.baselines.spec.NetSpec`.
+split their odometry calibration is fitted on (stored as ``calibration.json`` beside it); the
+diagnostic ``unicycle_true_controls`` (simulated lakes only, never part of ``all``) needs the dataset
+and the ``[simulate]`` config that wrote the lake; learned ones (``gru``, ``lstm``, ``tcn``,
+``transformer``) are built from a :class:`~pincode.baselines.spec.NetSpec`.
 """
 
 from __future__ import annotations
@@ -20,13 +21,18 @@ from pincode.errors import ConfigError
 if TYPE_CHECKING:
     from pincode.baselines.residual import ResidualForecaster
     from pincode.data.loader import Dataset
+    from pincode.sim.config import SimConfig
 
 ANALYTIC = ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity")
 CALIBRATED = ("calibrated_unicycle", "calibrated_unicycle_per_robot")
 """The analytical baselines that need the dataset (their calibration is fitted on its train split)."""
 LEARNED = ("gru", "lstm", "tcn", "transformer")
 BASELINES = ANALYTIC + LEARNED
+"""What ``all`` means: every baseline that any lake supports."""
+DIAGNOSTIC = ("unicycle_true_controls",)
+"""Evaluation-only rows that read the simulator's truth (asked for by name, never part of ``all``)."""
 ALIASES = {
+    "true": "unicycle_true_controls",
     "cv": "constant_velocity",
     "uni": "unicycle",
     "cal": "calibrated_unicycle",
@@ -35,35 +41,40 @@ ALIASES = {
 
 
 def parse_baselines(text: str) -> tuple[str, ...]:
-    """``"all"``, ``"none"`` or a comma list (aliases ``cv``, ``uni``, ``cal``, ``cal_robot``) -> canonical
-    names, in registry order."""
+    """``"all"``, ``"none"`` or a comma list (``all`` may be one item: ``all,true``; aliases ``cv``, ``uni``,
+    ``cal``, ``cal_robot``, ``true``) -> canonical names, in registry order, diagnostics last."""
     text = text.strip()
     if text in ("all", ""):
         return BASELINES
     if text == "none":
         return ()
-    names = []
+    known = BASELINES + DIAGNOSTIC
+    names: list[str] = []
     for raw in text.split(","):
         name = ALIASES.get(raw.strip(), raw.strip())
-        if name not in BASELINES:
+        if name == "all":
+            names.extend(BASELINES)
+            continue
+        if name not in known:
             raise ConfigError(
                 f"--baselines: unknown baseline {raw.strip()!r}; known: all, none, "
-                f"{', '.join(BASELINES)}, {', '.join(ALIASES)}"
+                f"{', '.join(known)}, {', '.join(ALIASES)}"
             )
         names.append(name)
-    return tuple(n for n in BASELINES if n in names)
+    return tuple(n for n in known if n in names)
 
 
-def analytic_baseline(name: str, dataset: "Dataset | str | Path | None" = None):
+def analytic_baseline(name: str, dataset: "Dataset | str | Path | None" = None, sim_config: "SimConfig | None" = None):
     """A ready forecaster (the ``forecast(initial_pose, controls, dt_s)`` contract) for an analytical baseline
-    (see ``ANALYTIC``).
+    (see ``ANALYTIC``) or a diagnostic (``DIAGNOSTIC``).
 
     ``dataset`` (an opened :class:`~pincode.data.loader.Dataset` or its folder) is needed by the
     calibrated unicycles: their calibration is read from (or fitted on and stored in) it, and the
-    per-robot one reads every window's robot ids from its ``index.parquet``.
+    per-robot one reads every window's robot ids from its ``index.parquet``. ``unicycle_true_controls``
+    needs it too, and ``sim_config``: the ``[simulate]`` config that wrote the dataset's lake.
 
     Raises:
-        ConfigError: an unknown name, or a calibrated baseline without ``dataset``.
+        ConfigError: an unknown name, or a baseline without the dataset or config it needs.
     """
     if name == "unicycle":
         return UnicycleForecaster()
@@ -80,7 +91,18 @@ def analytic_baseline(name: str, dataset: "Dataset | str | Path | None" = None):
 
         ds = dataset if isinstance(dataset, Dataset) else open_dataset(dataset)
         return CalibratedUnicycleForecaster.for_dataset(ds, per_robot=name == "calibrated_unicycle_per_robot")
-    raise ConfigError(f"{name!r} is not an analytical baseline; those are {', '.join(ANALYTIC)}")
+    if name in DIAGNOSTIC:
+        if dataset is None or sim_config is None:
+            raise ConfigError(
+                f"{name!r} needs the dataset and the [simulate] config that wrote its lake: "
+                "analytic_baseline(name, dataset=..., sim_config=SimConfig(...))"
+            )
+        from pincode.baselines.true_controls import TrueControlsUnicycle
+        from pincode.data.loader import Dataset, open_dataset
+
+        ds = dataset if isinstance(dataset, Dataset) else open_dataset(dataset)
+        return TrueControlsUnicycle.for_dataset(ds, sim_config)
+    raise ConfigError(f"{name!r} is not an analytical baseline; those are {', '.join(ANALYTIC + DIAGNOSTIC)}")
 
 
 def build_learned(spec: NetSpec) -> ResidualForecaster:

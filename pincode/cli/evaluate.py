@@ -42,7 +42,9 @@ def _horizons(text: str) -> tuple[int, ...]:
     "--baselines",
     "baselines",
     default=None,
-    help="all, none, or a comma list of unicycle, constant_velocity (cv), gru, lstm, tcn, transformer "
+    help="all, none, or a comma list of unicycle (uni), calibrated_unicycle (cal), calibrated_unicycle_per_robot "
+    "(cal_robot), constant_velocity (cv), gru, lstm, tcn, transformer, and the simulator-only diagnostic "
+    "unicycle_true_controls (true; needs the profile that simulated the lake), e.g. all,true "
     "(profile default: all).",
 )
 @click.option(
@@ -149,7 +151,7 @@ def command(
     the --finetuned ones and the unicycle are also scored on the fleet's windows (paper Table III), and
     with --plans from the simulator's plans as well.
     """
-    from pincode.baselines.registry import ANALYTIC, LEARNED, analytic_baseline, parse_baselines
+    from pincode.baselines.registry import ANALYTIC, DIAGNOSTIC, LEARNED, analytic_baseline, parse_baselines
     from pincode.data.loader import open_dataset
     from pincode.eval.evaluate import check_horizons, dataset_window_s, evaluate
     from pincode.eval.models import load_models, resolve_uri
@@ -164,7 +166,7 @@ def command(
         torch.set_num_threads(config.threads)
     layout = settings.stage.model.layout
     wanted = parse_baselines(baselines if baselines is not None else config.baselines)
-    explicit = baselines not in (None, "all")
+    explicit = baselines is not None and "all" not in [b.strip() for b in baselines.split(",")]
     if model is None and not wanted:
         raise PincodeError("nothing to evaluate: give --model and/or --baselines")
 
@@ -200,8 +202,8 @@ def command(
                 if name in LEARNED and name in wanted and name not in models:
                     models[name], info[name] = m, found_info[name]
         for name in wanted:
-            if name in ANALYTIC:
-                models[name] = analytic_baseline(name, dataset=ds)
+            if name in ANALYTIC or name in DIAGNOSTIC:
+                models[name] = analytic_baseline(name, dataset=ds, sim_config=settings.simulate)
         missing = [n for n in wanted if n in LEARNED and n not in models]
         if missing and train_missing:
             if baselines_dir is None:

@@ -94,10 +94,11 @@ def true_day(config: SimConfig, day_index: int) -> tuple[Layout, DayPlan, list[T
     """The plan and every robot's true trajectory (internal rate) for one day: for tests and analysis."""
     layout, router = world(config)
     plan = simulate_day_plan(config, layout, router, day_index)
-    return layout, plan, [_trajectory(config, layout, plan, r) for r in range(config.robots)]
+    return layout, plan, [trajectory_of(config, layout, plan, r) for r in range(config.robots)]
 
 
-def _trajectory(config: SimConfig, layout: Layout, plan: DayPlan, robot: int) -> TrueTrajectory:
+def trajectory_of(config: SimConfig, layout: Layout, plan: DayPlan, robot: int) -> TrueTrajectory:
+    """Robot ``robot``'s true trajectory for ``plan`` (internal rate, from its home pose)."""
     rd = plan.robots[robot]
     hx, hy = layout.centre(rd.home_cell)
     dt_s = 1.0 / config.internal_hz
@@ -123,7 +124,7 @@ def simulate_day(config: SimConfig, day_index: int, out_dir: Path) -> DayResult:
     day_start_us = int(dt.datetime(date.year, date.month, date.day, tzinfo=dt.timezone.utc).timestamp()) * 1_000_000
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ("robot", "t_s", "x", "y", "theta", "v", "omega")}
     for r in range(config.robots):
-        traj = _trajectory(config, layout, plan, r)
+        traj = trajectory_of(config, layout, plan, r)
         rng = np.random.default_rng(np.random.SeedSequence([config.seed, 4, day_index, r]))
         rec = record_robot_day(traj, robot_params(config, r), config, layout, slippery, rng)
         del traj
