@@ -36,6 +36,7 @@ from pincode.errors import DataError
 from pincode.eval.config import EvalConfig
 from pincode.eval.evaluate import EvalResult, _strided, check_horizons, dataset_window_s, evaluate_batches
 from pincode.forecast.plans import PlanKinematics, controls_from_waypoints
+from pincode.model.history import history_needed_s
 
 FINETUNED = "_finetuned"
 """Suffix of a fine-tuned model's name (``pincode_joint_finetuned``)."""
@@ -130,9 +131,10 @@ def evaluate_fleet(
         raise DataError(
             f"the joint model needs groups of {group_size} robots; dataset {dataset.id} has {dataset.top_n} per window"
         )
+    history_s = max((history_needed_s(m) for m in wrapped.values()), default=0)
     logged = evaluate_batches(
         wrapped,
-        _batches(dataset, split, max(horizons), config),
+        _batches(dataset, split, max(horizons), config, history_s),
         horizons,
         dataset_id=dataset.id,
         split=split,
@@ -149,7 +151,9 @@ def evaluate_fleet(
         readings = {"plan_rest": kinematics or PlanKinematics(), "plan_constant": None}
         for reading, kin in readings.items():
             stats: dict[str, int] = {}
-            batches = _planned_batches(_batches(dataset, split, max(horizons), config), index, plans, kin, stats)
+            batches = _planned_batches(
+                _batches(dataset, split, max(horizons), config, history_s), index, plans, kin, stats
+            )
             planned[reading] = evaluate_batches(
                 chosen,
                 batches,
@@ -165,10 +169,12 @@ def evaluate_fleet(
     return FleetResult(logged, planned, groups, group_size, coverage)
 
 
-def _batches(dataset: Any, split: str, horizon_s: int, config: EvalConfig) -> Iterator[WindowBatch]:
+def _batches(dataset: Any, split: str, horizon_s: int, config: EvalConfig, history_s: int = 0) -> Iterator[WindowBatch]:
+    """The evaluated windows of ``split`` (every ``config.stride``-th), with ``history_s`` of each robot's past."""
     if config.stride > 1:
-        return _strided(dataset, split, horizon_s, config.batch_size, config.stride)
-    return dataset.batches(split, horizon_s, config.batch_size, shuffle=False)
+        return _strided(dataset, split, horizon_s, config.batch_size, config.stride, history_s)
+    extra = {"history_s": history_s} if history_s else {}
+    return dataset.batches(split, horizon_s, config.batch_size, shuffle=False, **extra)
 
 
 # ---- plans -----------------------------------------------------------------------------------------------
@@ -266,7 +272,7 @@ def _planned_batches(
             controls[b], covered = plan_controls(plans, robots, float(row["start_s"]), horizon, kinematics)
             stats["pairs"] += len(robots)
             stats["covered"] += covered
-        yield WindowBatch(batch.poses, torch.from_numpy(controls), batch.window_id, batch.dt_s)
+        yield WindowBatch(batch.poses, torch.from_numpy(controls), batch.window_id, batch.dt_s, batch.history)
 
 
 # ---- the CLI's entry (pincode evaluate --fleet-dataset) ---------------------------------------------------

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from pincode.data.batch import WindowBatch
-from pincode.data.loader import Dataset, _gather
+from pincode.data.loader import Dataset, _gather, _gather_history
 from pincode.errors import DataError
 from pincode.forecast.grouping import balanced_groups
 from pincode.model.artifact import load_artifact
@@ -82,12 +82,10 @@ class SpatialChunks(Dataset):
         return self._members[key]
 
     def take(self, split: str, idx: np.ndarray, horizon_s: int, history_s: int = 0) -> WindowBatch:
-        if history_s:
-            raise DataError(
-                "finetune on spatial chunks does not carry the robots' history yet; fine-tune a model "
-                "with [model] history_s = 0"
-            )
+        """Chunks ``idx`` (positions within ``split``) as one N-robot :class:`WindowBatch`; ``history_s > 0``
+        adds each chunk robot's past (as :meth:`Dataset.take`)."""
         horizon_s = self._check_horizon(horizon_s)
+        history_s = self._check_history(history_s)
         idx = np.asarray(idx, dtype=np.int64)
         windows, group = idx // self.groups, idx % self.groups
         base = np.asarray(self.offsets(split)[windows])  # (B, R)
@@ -98,8 +96,12 @@ class SpatialChunks(Dataset):
         )
         offsets = np.take_along_axis(base, slots, axis=1)  # (B, N)
         poses, controls = _gather(self.series, offsets, horizon_s)
+        history = _gather_history(self.series, offsets, history_s) if history_s else None
         return WindowBatch(
-            poses=poses, controls=controls, window_id=torch.from_numpy(windows + self.first_window_id(split))
+            poses=poses,
+            controls=controls,
+            window_id=torch.from_numpy(windows + self.first_window_id(split)),
+            history=history,
         )
 
 
@@ -151,7 +153,7 @@ def finetune_fleet(
     model.train()
     objective = ForecastObjective(model, weights_of(model.config))
     schedule = dataclasses.replace(tc.cde, lr=tc.curriculum.lr, lr_min=tc.curriculum.lr_min)
-    source = DatasetSource(chunks, "train", horizon, schedule.batch_size, seed=tc.seed)
+    source = DatasetSource(chunks, "train", horizon, schedule.batch_size, seed=tc.seed, history_s=model.history_s)
     settings = LoopSettings.from_schedule(schedule, tc)
     result = train_loop(
         objective,
