@@ -111,8 +111,9 @@ def train_baseline(
     from pincode.train.data import DatasetSource
     from pincode.train.logger import NullLogger, PrefixLogger
     from pincode.train.loop import total_steps, train_loop
-    from pincode.train.metrics import ade_by_horizon, limited
+    from pincode.train.metrics import ade_by_horizon
     from pincode.train.objectives import ForecastObjective
+    from pincode.train.stages import validation_batches
 
     if config.model is None or config.train is None:
         raise ConfigError("train_baseline: config needs the [model] and [train] configs (load_baseline_training)")
@@ -142,7 +143,7 @@ def train_baseline(
     horizons = sorted({h for h in (5, 10, 60) if h <= tc.horizon_s} | {tc.horizon_s})
 
     def evaluate(obj: torch.nn.Module) -> dict[str, float]:  # train_loop passes it `objective`
-        val = limited(dataset.batches("val", tc.horizon_s, tc.cde.batch_size, shuffle=False), tc.eval_windows)
+        val = validation_batches(dataset, tc.horizon_s, tc)  # PINCoDE's subset (not the first windows: the idle night)
         forecast = cast(ForecastObjective, obj).model.forecast
         return {f"ade_m@{h}": v for h, v in ade_by_horizon(forecast, val, horizons).items()}
 

@@ -176,7 +176,10 @@ VAL_SEED = 20240917
 of a split are the night's idle fleet, not a fair sample)."""
 
 
-def _val_batches(dataset, horizon_s: int, config: TrainConfig, history_s: int = 0):
+def validation_batches(dataset, horizon_s: int, config: TrainConfig, history_s: int = 0):
+    """The trainer's validation subset: ``config.eval_windows`` val windows drawn with :data:`VAL_SEED` (all of
+    them when there are fewer), in batches of ``config.cde.batch_size``; the same windows for every stage and
+    every learned baseline, so their logged validation ADEs compare."""
     shuffle = bool(config.eval_windows) and config.eval_windows < dataset.n_windows("val")
     extra = {"history_s": history_s} if history_s else {}
     return limited(
@@ -193,7 +196,7 @@ def _forecast_evaluator(dataset, horizon_s: int, config: TrainConfig):
     if dataset.n_windows("val") == 0:
         return None
     try:
-        reference = ade_by_horizon(unicycle_forecast, _val_batches(dataset, horizon_s, config), horizons)
+        reference = ade_by_horizon(unicycle_forecast, validation_batches(dataset, horizon_s, config), horizons)
     except ImportError:
         reference = {}
 
@@ -203,13 +206,13 @@ def _forecast_evaluator(dataset, horizon_s: int, config: TrainConfig):
         out = {
             f"ade_m@{h}": v
             for h, v in ade_by_horizon(
-                model.forecast, _val_batches(dataset, horizon_s, config, history_s), horizons
+                model.forecast, validation_batches(dataset, horizon_s, config, history_s), horizons
             ).items()
         }
         out.update({f"unicycle_ade_m@{h}": v for h, v in reference.items()})
         sums: dict[str, float] = {}
         n = 0
-        for batch in _val_batches(dataset, horizon_s, config, history_s):
+        for batch in validation_batches(dataset, horizon_s, config, history_s):
             for k, v in objective(batch.poses, batch.controls, batch.dt_s, **history_kwargs(batch)).items():
                 sums[k] = sums.get(k, 0.0) + float(v.detach()) * batch.poses.shape[0]
             n += batch.poses.shape[0]
@@ -225,7 +228,7 @@ def _autoencoder_evaluator(dataset, horizon_s: int, config: TrainConfig):
 
     def evaluate(objective: AutoencoderObjective) -> dict[str, float]:
         sums, n = {"loss": 0.0, "recon_m": 0.0}, 0
-        for batch in _val_batches(dataset, horizon_s, config):
+        for batch in validation_batches(dataset, horizon_s, config):
             terms = objective(batch.poses, batch.controls, batch.dt_s)
             for k in sums:
                 sums[k] += float(terms[k]) * batch.poses.shape[0]

@@ -45,7 +45,7 @@ def test_train_baseline_uses_the_shared_loop_and_writes_a_loadable_artifact(data
     config = BaselineTraining(
         model=ModelConfig(field_hidden=16, field_hidden_layers=1, ae_hidden=8, ae_layers=2),
         train=TrainConfig(
-            cde=Schedule(batch_size=4, epochs=1, max_steps=3), eval_every=2, horizon_s=10, eval_windows=4
+            cde=Schedule(batch_size=4, epochs=1, max_steps=3), eval_every=3, horizon_s=10, eval_windows=4
         ),
         learned=BaselineConfig(layers=1, tcn_layers=2),
     )
@@ -57,6 +57,14 @@ def test_train_baseline_uses_the_shared_loop_and_writes_a_loadable_artifact(data
     models, aliases, info = load_models(tmp_path / "baselines")
     assert list(models) == ["gru"] and aliases == {}
     assert evaluate(models, dataset, (5, 10)).models["gru"].params == summary["params"]
+    # the logged validation ADE is on PINCoDE's validation subset (a seeded draw), not on the first windows
+    from pincode.data.loader import open_dataset
+    from pincode.train.metrics import ade_by_horizon
+    from pincode.train.stages import validation_batches
+
+    assert config.train is not None
+    shared = ade_by_horizon(models["gru"].forecast, validation_batches(open_dataset(dataset), 10, config.train), [10])
+    assert summary["metrics"]["ade_m@10"] == pytest.approx(shared[10], rel=1e-5)
 
 
 def _pincode_artifact(folder, stage, seed, **model):
