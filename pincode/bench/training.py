@@ -25,6 +25,7 @@ from pincode.bench.inference import BENCH_STATS, synthetic_inputs
 from pincode.bench.progress import BenchProgress
 from pincode.config import load_section
 from pincode.model.config import ModelConfig
+from pincode.model.history import standing_history
 from pincode.model.losses import weights_of
 from pincode.model.pincode_model import PINCoDE
 from pincode.train.config import LoopSettings
@@ -39,21 +40,31 @@ def windows_per_s(
 ) -> float:
     """Windows per second over ``steps`` optimisation steps of the profile's model (this process's group).
 
-    ``layout`` (``joint`` or ``per_robot``) replaces the profile's ``model.layout`` when given.
+    ``layout`` (``joint`` or ``per_robot``) replaces the profile's ``model.layout`` when given; the joint
+    layout has no history encoder, so it is timed without one (``history_s = 0``). A history model reads a
+    standing past of ``history_s`` seconds (its cost does not depend on the values).
     """
     info = init_distributed()
-    config = load_section(profile, "model", ModelConfig, layout=layout)
+    config = bench_model_config(profile, layout)
     if quick:
         config = replace(config, ae_hidden=16, field_hidden=16)
     torch.manual_seed(0)
     model = PINCoDE(config, BENCH_STATS)
     model.freeze_autoencoder()
     pose0, controls, truth = synthetic_inputs(batch * (steps + 1), config.n_robots, horizon_s)
-    source = TensorSource(truth, controls, batch_size=batch, shuffle=False)
+    history = standing_history(model, pose0).get("history")
+    source = TensorSource(truth, controls, batch_size=batch, shuffle=False, history=history)
     settings = LoopSettings(epochs=1, max_steps=steps + 1, precision=precision, eval_every=10**6)
     # the first step warms the allocator and thread pool; the loop's own seconds then cover all steps
     result = train_loop(ForecastObjective(model, weights_of(config)), source, settings, dist_info=info, log_every=10**6)
     return result.windows / result.seconds
+
+
+def bench_model_config(profile: str, layout: str | None = None) -> ModelConfig:
+    """The profile's ``[model]`` with ``layout`` (None: the profile's); ``history_s = 0`` for the joint layout."""
+    config = load_section(profile, "model", ModelConfig)
+    chosen = layout or config.layout
+    return replace(config, layout=chosen, history_s=config.history_s if chosen == "per_robot" else 0)
 
 
 def run_training_bench(

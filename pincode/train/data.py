@@ -33,6 +33,7 @@ class TensorSource:
     Args:
         poses: ``(N, R, T, 3)`` window poses; controls: ``(N, R, T, 2)``.
         batch_size: windows per batch; seed: shuffling seed; shuffle: ``False`` keeps the order.
+        history: ``(N, R, Hh, 5)`` each window's past (for a model with a history encoder), or None.
     """
 
     def __init__(
@@ -43,10 +44,15 @@ class TensorSource:
         seed: int = 0,
         shuffle: bool = True,
         dt_s: float = 1.0,
+        history: torch.Tensor | None = None,
     ) -> None:
         if poses.shape[0] < batch_size:
             raise ValueError(f"TensorSource: {poses.shape[0]} windows are fewer than one batch of {batch_size}")
-        self.poses, self.controls = poses, controls
+        if history is not None and history.shape[:2] != poses.shape[:2]:
+            raise ValueError(
+                f"TensorSource: history {tuple(history.shape)} does not match poses {tuple(poses.shape[:2])}"
+            )
+        self.poses, self.controls, self.history = poses, controls, history
         self.batch_size, self.seed, self.shuffle, self.dt_s = batch_size, seed, shuffle, dt_s
 
     def batches_per_epoch(self) -> int:
@@ -60,7 +66,8 @@ class TensorSource:
             order = torch.arange(n)
         for k in range(start_batch, self.batches_per_epoch()):
             idx = order[k * self.batch_size : (k + 1) * self.batch_size]
-            yield WindowBatch(self.poses[idx], self.controls[idx], idx.to(torch.int64), self.dt_s)
+            history = self.history[idx] if self.history is not None else None
+            yield WindowBatch(self.poses[idx], self.controls[idx], idx.to(torch.int64), self.dt_s, history)
 
 
 class DatasetSource:
