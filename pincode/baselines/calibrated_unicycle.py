@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from pincode.baselines.unicycle import check_forecast_inputs, integrate_unicycle
+from pincode.baselines.window_lookup import known_window_ids
 from pincode.data.calibration import FleetCalibration, load_or_fit_calibration, window_robot_ids
 from pincode.errors import DataError
 
@@ -79,14 +80,7 @@ class CalibratedUnicycleForecaster:
         if not self.per_robot or self._codes is None:
             return self._params[0].expand(batch, robots, 3)
         assert self._slots is not None  # set together with _codes
-        wid = window_id.detach().cpu().numpy().astype(np.int64).reshape(-1)
-        known = (wid >= 0) & (wid < self._codes.shape[0])
-        known[known] = self._slots[wid[known]] >= 0
-        if not known.all():
-            raise DataError(
-                f"{self.name}: window ids {sorted(set(wid[~known].tolist()))[:5]} are not in the "
-                "window index it was built with (another dataset?)"
-            )
+        wid = known_window_ids(window_id, self._slots, self.name, "it was built with (another dataset?)")
         if (self._slots[wid] != robots).any():
             raise DataError(
                 f"{self.name}: the window index lists {sorted(set(self._slots[wid].tolist()))} robots per "

@@ -87,10 +87,10 @@ def analytic_baseline(name: str, dataset: "Dataset | str | Path | None" = None, 
                 "train split): call analytic_baseline(name, dataset=open_dataset(path))"
             )
         from pincode.baselines.calibrated_unicycle import CalibratedUnicycleForecaster
-        from pincode.data.loader import Dataset, open_dataset
 
-        ds = dataset if isinstance(dataset, Dataset) else open_dataset(dataset)
-        return CalibratedUnicycleForecaster.for_dataset(ds, per_robot=name == "calibrated_unicycle_per_robot")
+        return CalibratedUnicycleForecaster.for_dataset(
+            _opened(dataset), per_robot=name == "calibrated_unicycle_per_robot"
+        )
     if name in DIAGNOSTIC:
         if dataset is None or sim_config is None:
             raise ConfigError(
@@ -98,11 +98,16 @@ def analytic_baseline(name: str, dataset: "Dataset | str | Path | None" = None, 
                 "analytic_baseline(name, dataset=..., sim_config=SimConfig(...))"
             )
         from pincode.baselines.true_controls import TrueControlsUnicycle
-        from pincode.data.loader import Dataset, open_dataset
 
-        ds = dataset if isinstance(dataset, Dataset) else open_dataset(dataset)
-        return TrueControlsUnicycle.for_dataset(ds, sim_config)
+        return TrueControlsUnicycle.for_dataset(_opened(dataset), sim_config)
     raise ConfigError(f"{name!r} is not an analytical baseline; those are {', '.join(ANALYTIC + DIAGNOSTIC)}")
+
+
+def _opened(dataset: "Dataset | str | Path") -> "Dataset":
+    """``dataset`` as an opened :class:`~pincode.data.loader.Dataset` (a folder is opened)."""
+    from pincode.data.loader import Dataset, open_dataset
+
+    return dataset if isinstance(dataset, Dataset) else open_dataset(dataset)
 
 
 def build_learned(spec: NetSpec) -> ResidualForecaster:

@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from pincode.baselines.unicycle import check_forecast_inputs, integrate_unicycle
+from pincode.baselines.window_lookup import known_window_ids
 from pincode.errors import DataError
 
 if TYPE_CHECKING:
@@ -101,14 +102,7 @@ class TrueControlsUnicycle:
         Raises:
             DataError: a window id the index does not know, or a window with fewer robots.
         """
-        wid = window_id.detach().cpu().numpy().astype(np.int64).reshape(-1)
-        known = (wid >= 0) & (wid < self._start_s.shape[0])
-        known[known] = self._start_s[wid[known]] >= 0
-        if not known.all():
-            raise DataError(
-                f"{self.name}: window ids {sorted(set(wid[~known].tolist()))[:5]} are not in the window "
-                f"index of dataset {self.dataset_id}"
-            )
+        wid = known_window_ids(window_id, self._start_s, self.name, f"of dataset {self.dataset_id}")
         if robots > self._robots.shape[1]:
             raise DataError(f"{self.name}: the batch has {robots} robots, the index lists {self._robots.shape[1]}")
         seconds = self._start_s[wid][:, None] + np.arange(steps)[None, :] - self._epoch0_s  # (batch, steps)
@@ -119,7 +113,7 @@ class TrueControlsUnicycle:
         for d in np.unique(day):
             truth = self._day(int(d))
             b, k = np.nonzero(day == d)
-            out[b, :, k] = truth[sim_robot[b], second[b, k][:, None]].reshape(len(b), robots, 5)
+            out[b, :, k] = truth[sim_robot[b], second[b, k][:, None]]  # (pairs, robot, 5)
         return out
 
     def forecast(self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:

@@ -109,7 +109,7 @@ def run_training_bench(
     started = time.perf_counter()
     ddp = ddp_windows_per_s(profile, horizons_s[0], steps, batch, quick, layout)
     progress.done(f"{horizons_s[0]} s DDP 2 processes", time.perf_counter() - started, note=f"{ddp:.3g} windows/s")
-    used = layout or load_section(profile, "model", ModelConfig).layout
+    used = bench_model_config(profile, layout).layout
     return {
         "profile": profile,
         "layout": used,
