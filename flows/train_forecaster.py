@@ -12,6 +12,7 @@ stage's progress line (step, losses, windows/s, ETA: ``pincode.progress``) goes 
 from __future__ import annotations
 
 import dataclasses
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -53,18 +54,43 @@ def _result(res: Any) -> dict[str, Any]:
     return out
 
 
+CHILD_TAIL_LINES = 200
+"""Lines of a launched stage's output kept for its error message."""
+
+
+def run_forwarding(cmd: list[str], log: logging.Logger) -> tuple[int, list[str]]:
+    """Run ``cmd`` with stdout and stderr merged, each non-empty line an INFO record of ``log`` as it
+    arrives; the exit status and the last :data:`CHILD_TAIL_LINES` lines."""
+    import subprocess
+    from collections import deque
+
+    tail: deque[str] = deque(maxlen=CHILD_TAIL_LINES)
+    with subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1, errors="replace"
+    ) as proc:
+        assert proc.stdout is not None
+        for raw in proc.stdout:
+            line = raw.rstrip()
+            if line:
+                tail.append(line)
+                log.info("%s", line)
+        returncode = proc.wait()
+    return returncode, list(tail)
+
+
 def launch_stage(
     launcher: str, stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None
 ) -> dict[str, Any]:
     """Run ``pincode train STAGE`` under the launcher named ``launcher`` (``subprocess``, ``torchrun-N``:
     ``flows.runners``); its result.
 
-    The stage's final metrics go to the MLflow run (per-step metrics stay in the stage folder).
-    A ``PincodeError`` in the child (exit status 2, or its ``error:`` line under torchrun) becomes a
-    ``DataError``, which is not retried.
+    The child's output (its progress line: step, losses, windows/s, ETA) is forwarded line by line to
+    the ``pincode.train.launched`` logger as it comes, so a flow run's logs and ``flows.follow`` show
+    the stage's progress as with the in-process launcher. The stage's final metrics go to the MLflow
+    run (per-step metrics stay in the stage folder). A ``PincodeError`` in the child (exit status 2,
+    or its ``error:`` line under torchrun) becomes a ``DataError``, which is not retried.
     """
     import json
-    import subprocess
     import tempfile
 
     from flows.runners import launcher_argv
@@ -88,16 +114,15 @@ def launch_stage(
             "--profile",
             profile,
             "--resume",
-            "--quiet",
             "--json",
             str(doc),
         ]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            tail = (proc.stderr or proc.stdout)[-2000:]
-            user_error = proc.returncode == 2 or any(line.startswith("error: ") for line in proc.stderr.splitlines())
+        returncode, lines = run_forwarding(cmd, logging.getLogger("pincode.train.launched"))
+        if returncode != 0:
+            tail = "\n".join(lines)[-2000:]
+            user_error = returncode == 2 or any(line.startswith("error: ") for line in lines)
             error = DataError if user_error else RuntimeError
-            raise error(f"train {stage} under {launcher!r} failed with exit status {proc.returncode}: {tail}")
+            raise error(f"train {stage} under {launcher!r} failed with exit status {returncode}: {tail}")
         result = json.loads(doc.read_text())
     logger = _logger(run_id, profile)
     if logger is not None:

@@ -1,11 +1,13 @@
 """Training stages under `torchrun` (2 processes, DDP on gloo) through the flow's launcher option."""
 
 import json
+import logging
+import sys
 from pathlib import Path
 
 import pytest
 
-from flows.train_forecaster import launch_stage, stage_config
+from flows.train_forecaster import launch_stage, run_forwarding, stage_config
 from pincode.config import load_section
 from pincode.errors import DataError
 from tests.flows.tiny import write_profile, write_source
@@ -32,10 +34,13 @@ def dataset(tmp_path_factory):
     return root, profile, str(info.path)
 
 
-def test_a_stage_runs_under_torchrun(dataset):
+def test_a_stage_runs_under_torchrun(dataset, caplog):
     root, profile, path = dataset
     out = str(root / "run")
-    ae = launch_stage(TORCHRUN, "ae", path, out, str(profile), run_id=None)
+    with caplog.at_level(logging.INFO, logger="pincode.train.launched"):
+        ae = launch_stage(TORCHRUN, "ae", path, out, str(profile), run_id=None)
+    forwarded = [r.getMessage() for r in caplog.records if r.name == "pincode.train.launched"]
+    assert any(m.startswith("train ae: ") and "steps" in m for m in forwarded), forwarded  # rank 0's progress line
     assert ae["stage"] == "ae" and ae["steps"] >= 1 and ae["outputs"] == [ae["artifact"]]
     assert Path(ae["artifact"], "config.json").is_file()
     assert json.loads(Path(out, "ae", "metrics.json").read_text())["stage"] == "ae"
@@ -46,3 +51,12 @@ def test_a_failing_stage_is_a_data_error(dataset):
     root, profile, path = dataset
     with pytest.raises(DataError, match="curriculum"):  # no CDE stage in this run folder yet
         launch_stage("subprocess", "curriculum", path, str(root / "empty-run"), str(profile), run_id=None)
+
+
+def test_a_childs_lines_are_forwarded_as_they_come_and_kept_for_the_error(caplog):
+    script = "import sys; print('one', flush=True); print('two', file=sys.stderr, flush=True); print(); sys.exit(3)"
+    with caplog.at_level(logging.INFO, logger="pincode.test.child"):
+        returncode, lines = run_forwarding([sys.executable, "-c", script], logging.getLogger("pincode.test.child"))
+    assert returncode == 3
+    assert lines == ["one", "two"]  # both streams, in order, blank lines dropped
+    assert [r.getMessage() for r in caplog.records if r.name == "pincode.test.child"] == ["one", "two"]
