@@ -86,9 +86,10 @@ def launch_stage(
 
     The child's output (its progress line: step, losses, windows/s, ETA) is forwarded line by line to
     the ``pincode.train.launched`` logger as it comes, so a flow run's logs and ``flows.follow`` show
-    the stage's progress as with the in-process launcher. The stage's final metrics go to the MLflow
-    run (per-step metrics stay in the stage folder). A ``PincodeError`` in the child (exit status 2,
-    or its ``error:`` line under torchrun) becomes a ``DataError``, which is not retried.
+    the stage's progress as with the in-process launcher. The child logs the stage's per-step metrics
+    into the MLflow run ``run_id`` (``--tracking-run``), and its final metrics follow. A
+    ``PincodeError`` in the child (exit status 2, or its ``error:`` line under torchrun) becomes a
+    ``DataError``, which is not retried.
     """
     import json
     import tempfile
@@ -116,6 +117,7 @@ def launch_stage(
             "--resume",
             "--json",
             str(doc),
+            *(["--tracking-run", run_id] if run_id else []),
         ]
         returncode, lines = run_forwarding(cmd, logging.getLogger("pincode.train.launched"))
         if returncode != 0:

@@ -63,6 +63,12 @@ def _options(func):
             help="Write the stage result as JSON to this file ('-' for stdout).",
         ),
         click.option("--quiet", is_flag=True, help="No progress line."),
+        click.option(
+            "--tracking-run",
+            default=None,
+            metavar="RUN_ID",
+            help="Log the stage's per-step metrics into this MLflow run (profile [tracking]; rank 0 only).",
+        ),
     ]
     for option in reversed(options):
         func = option(func)
@@ -80,6 +86,7 @@ def _run(
     max_steps: int | None,
     json_path: Path | None,
     quiet: bool,
+    tracking_run: str | None,
 ) -> None:
     from pincode.train import stages
 
@@ -87,12 +94,21 @@ def _run(
     config = stages.load_stage_config(
         profile, {"layout": layout}, {"precision": precision, schedule: {"max_steps": max_steps}}
     )
-    result = getattr(stages, STAGES[stage])(dataset, config, out, resume=resume, progress=not quiet)
-    if int(os.environ.get("RANK", "0")) != 0:
+    main = int(os.environ.get("RANK", "0")) == 0
+    logger = _tracking_logger(profile, tracking_run) if (tracking_run and main) else None
+    result = getattr(stages, STAGES[stage])(dataset, config, out, logger=logger, resume=resume, progress=not quiet)
+    if not main:
         return
     _report(result, json_path)
     if stage == "curriculum" and (json_path is None or str(json_path) != "-"):
         _report_selection(result, out, config.train)
+
+
+def _tracking_logger(profile: str, run_id: str):
+    """The per-step metrics logger of MLflow run ``run_id`` on the profile's tracking server."""
+    from pincode.settings import Settings
+
+    return Settings.load(profile).tracker().logger(run_id)
 
 
 def _report_selection(result, out: Path, train_config) -> None:

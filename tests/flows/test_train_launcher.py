@@ -60,3 +60,19 @@ def test_a_childs_lines_are_forwarded_as_they_come_and_kept_for_the_error(caplog
     assert returncode == 3
     assert lines == ["one", "two"]  # both streams, in order, blank lines dropped
     assert [r.getMessage() for r in caplog.records if r.name == "pincode.test.child"] == ["one", "two"]
+
+
+def test_a_launched_stage_logs_its_per_step_metrics_into_the_flows_mlflow_run(dataset, tmp_path, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    from pincode.tracking import Tracker, TrackingConfig
+
+    root, profile, path = dataset
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)  # the child reads the profile's [tracking], i.e. this
+    run_id = Tracker(TrackingConfig(tracking_uri=uri)).start_run("launched", {})
+    launch_stage("subprocess", "ae", path, str(root / "tracked-run"), str(profile), run_id=run_id)
+    logged = MlflowClient(uri).get_run(run_id).data.metrics
+    per_step = [k for k in logged if k.startswith("ae/") and not k.startswith("ae/final_")]
+    assert per_step, sorted(logged)  # the child's own per-step metrics, not only the parent's final ones
+    assert any(k.startswith("ae/final_") for k in logged)
