@@ -39,11 +39,11 @@ from pincode.train.stages import (
     StageResult,
     _check_horizon,
     _done,
-    _finish,
     _forecast_evaluator,
     _fresh,
     _progress,
     _setup,
+    finish_on_every_rank,
 )
 
 
@@ -166,6 +166,4 @@ def finetune_fleet(
         progress=_progress(f"train {stage}", total_steps(settings, source), info.is_main and progress),
         dist_info=info,
     )
-    if not info.is_main:
-        return StageResult.of_worker(stage, folder, result, started)
-    return _finish(stage, folder, model, result, started, chunks, config)
+    return finish_on_every_rank(info, stage, folder, model, result, started, chunks, config)

@@ -278,6 +278,29 @@ def _finish(
     return result
 
 
+def finish_on_every_rank(
+    info: DistInfo,
+    stage: str,
+    folder: Path,
+    model: PINCoDE,
+    loop_result,
+    started: float,
+    dataset,
+    config: StageConfig,
+    extra_artifact: Path | None = None,
+) -> StageResult:
+    """The stage's result on every process: rank 0 writes the artifact and ``metrics.json``
+    (:func:`_finish`), then every rank waits for it, since the next stage (the curriculum's next
+    horizon) reads that artifact on every rank; the other ranks return the loop's counts."""
+    finished = None
+    if info.is_main:
+        finished = _finish(stage, folder, model, loop_result, started, dataset, config, extra_artifact)
+    barrier(info)
+    if finished is not None:
+        return finished
+    return StageResult.of_worker(stage, folder, loop_result, started, loop_result.stopped_early)
+
+
 def _done(folder: Path, resume: bool) -> StageResult | None:
     path = folder / METRICS
     if resume and path.is_file() and (folder / MODEL).is_dir():
@@ -352,9 +375,7 @@ def train_autoencoder(
         progress=_progress("train ae", total_steps(settings, source), info.is_main and progress),
         dist_info=info,
     )
-    if not info.is_main:
-        return StageResult.of_worker(stage, folder, result, started, result.stopped_early)
-    return _finish(stage, folder, model, result, started, dataset, config)
+    return finish_on_every_rank(info, stage, folder, model, result, started, dataset, config)
 
 
 @dataclass(frozen=True)
@@ -426,9 +447,9 @@ def _forecast_stage(
         progress=_progress(f"train {stage}", total_steps(settings, source), info.is_main and progress),
         dist_info=info,
     )
-    if not info.is_main:
-        return StageResult.of_worker(stage, folder, result, started)
-    return _finish(stage, folder, model, result, started, dataset, config, extra_artifact=out_dir / MODEL)
+    return finish_on_every_rank(
+        info, stage, folder, model, result, started, dataset, config, extra_artifact=out_dir / MODEL
+    )
 
 
 def train_cde(

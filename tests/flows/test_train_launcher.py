@@ -47,6 +47,21 @@ def test_a_stage_runs_under_torchrun(dataset, caplog):
     assert stage_config(str(profile)).train.autoencoder.max_steps == 2
 
 
+def test_every_stage_and_each_curriculum_horizon_runs_under_torchrun(dataset):
+    """Each curriculum stage starts from the previous one's artifact, which rank 0 writes: every rank
+    must wait for it (before, rank 1 raced ahead: "curriculum_60: no model at .../curriculum_40/model")."""
+    root, profile, path = dataset
+    out = str(root / "ddp-run")
+    for stage in ("ae", "cde"):
+        launch_stage(TORCHRUN, stage, path, out, str(profile), run_id=None)
+    last = launch_stage(TORCHRUN, "curriculum", path, out, str(profile), run_id=None)
+    horizons = stage_config(str(profile)).train.curriculum_horizons_s
+    assert len(horizons) >= 2  # the race needs a stage that starts from another curriculum stage
+    assert [s["stage"] for s in last["stages"]] == [f"curriculum_{h}" for h in horizons]
+    for h in horizons:
+        assert Path(out, f"curriculum_{h}", "model", "config.json").is_file()
+
+
 def test_a_failing_stage_is_a_data_error(dataset):
     root, profile, path = dataset
     with pytest.raises(DataError, match="curriculum"):  # no CDE stage in this run folder yet
