@@ -238,7 +238,8 @@ def _autoencoder_evaluator(dataset, horizon_s: int, config: TrainConfig):
     return evaluate
 
 
-def _finish(
+def finish_on_every_rank(
+    info: DistInfo,
     stage: str,
     folder: Path,
     model: PINCoDE,
@@ -248,6 +249,12 @@ def _finish(
     config: StageConfig,
     extra_artifact: Path | None = None,
 ) -> StageResult:
+    """The stage's result on every process: rank 0 writes the artifact (and ``extra_artifact``) and
+    ``metrics.json``, then every rank waits for it, since the next stage (the curriculum's next
+    horizon) reads that artifact on every rank; the other ranks return the loop's counts."""
+    if not info.is_main:
+        barrier(info)
+        return StageResult.of_worker(stage, folder, loop_result, started, loop_result.stopped_early)
     artifact = save_artifact(
         model,
         folder / MODEL,
@@ -275,30 +282,8 @@ def _finish(
         loop_result.stopped_early,
     )
     write_text_atomic(folder / METRICS, json.dumps(result.to_dict(), indent=2, sort_keys=True) + "\n")
-    return result
-
-
-def finish_on_every_rank(
-    info: DistInfo,
-    stage: str,
-    folder: Path,
-    model: PINCoDE,
-    loop_result,
-    started: float,
-    dataset,
-    config: StageConfig,
-    extra_artifact: Path | None = None,
-) -> StageResult:
-    """The stage's result on every process: rank 0 writes the artifact and ``metrics.json``
-    (:func:`_finish`), then every rank waits for it, since the next stage (the curriculum's next
-    horizon) reads that artifact on every rank; the other ranks return the loop's counts."""
-    finished = None
-    if info.is_main:
-        finished = _finish(stage, folder, model, loop_result, started, dataset, config, extra_artifact)
     barrier(info)
-    if finished is not None:
-        return finished
-    return StageResult.of_worker(stage, folder, loop_result, started, loop_result.stopped_early)
+    return result
 
 
 def _done(folder: Path, resume: bool) -> StageResult | None:
