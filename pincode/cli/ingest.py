@@ -38,8 +38,8 @@ def month_range(month: str) -> tuple[dt.date, dt.date]:
     "--workers",
     type=int,
     default=None,
-    help="Worker processes publishing days side by side (profile [ingest] workers, default 1: none); "
-    "the lake's bytes do not depend on it.",
+    help="Worker processes landing files and publishing days side by side (profile [ingest] workers, "
+    "default 1: none); the lake's bytes do not depend on it.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 @click.option("--quiet", is_flag=True, help="No progress line; warnings only.")

@@ -44,10 +44,12 @@ class IngestConfig:
     threads: int = 2
     """DuckDB threads used while publishing a day (in each worker when ``workers`` > 1)."""
     workers: int = 1
-    """Worker processes publishing dirty days side by side (:mod:`pincode.lake.publish_pool`); 1: one
-    day after the other in the ingesting process, as before. The published bytes, the catalog and
-    the summary do not depend on it. Each worker holds one day (up to ~3 GB for 100 robots at 1 Hz,
-    sorted in memory), runs ``threads`` DuckDB threads and starts its own Python (a second or two)."""
+    """Worker processes landing new files (:mod:`pincode.lake.land_pool`) and publishing dirty days
+    (:mod:`pincode.lake.publish_pool`) side by side; 1: one file, then one day, after the other in the
+    ingesting process, as before. The published bytes, the catalog and the summary do not depend on it.
+    A landing worker holds one chunk (``chunk_rows``); a publishing worker one day (up to ~3 GB for 100
+    robots at 1 Hz, sorted in memory) and ``threads`` DuckDB threads. Each starts its own Python (a
+    second or two)."""
     publish_memory_mb: int = 2048
     """DuckDB memory limit while publishing a day [MiB]; a larger day's sort spills to ``LAKE/.staging``
     (if DuckDB still runs out, the day is retried once with twice the limit and one thread)."""

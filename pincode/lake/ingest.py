@@ -7,7 +7,8 @@ One run, in visible phases:
    a hash already ingested under another path is recorded as a ``duplicate`` (no rows); a known
    path with new content *supersedes* its old version (that version's days are re-published);
 3. *land* each new file (:func:`pincode.lake.land.land_file`): chunked read, typing, pandera row
-   rules, rows written per day into staging;
+   rules, rows written per day into staging; with ``IngestConfig.workers > 1``, several files at
+   once in worker processes (:mod:`pincode.lake.land_pool`), taken back here in plan order;
 4. *gate*: dbt-style thresholds (``IngestConfig.*_warn_fraction`` / ``*_error_fraction``) on the
    quarantined-row and rejected-file fractions of this run's new files; above an error fraction the
    run fails with :class:`~pincode.errors.DataError` and the lake is left exactly as it was;
@@ -228,16 +229,7 @@ def ingest(
         staging = layout.staging_root(lake) / f"run-{run_id}"
         if progress is not None and progress.total is None:
             progress.total = len(plan.new)
-        landed: list[Landed] = []
-        for src, sha in plan.new:
-            item = land_file(src, sha, config, run_id, staging / sha, (lo, hi), now)
-            _log_landed(item)
-            fault_point("lake.ingest.landed")
-            for phase, value in item.seconds.items():
-                seconds[phase] += value
-            landed.append(item)
-            if progress is not None:
-                progress.update(1, note=f"{sum(x.rows_in for x in landed)} rows")
+        landed = _land_new(plan.new, config, run_id, staging, (lo, hi), now, seconds, progress)
         warnings = _gate(landed, config)
         _commit(lake, con, plan, landed, run_id, now)
         fault_point("lake.ingest.committed")
@@ -350,6 +342,49 @@ def _plan(con, files: list[SourceFile], seconds: defaultdict[str, float]) -> _Pl
         known.add((path, sha))
     seconds["hash"] += time.perf_counter() - t0
     return plan
+
+
+def _land_new(
+    jobs: list[tuple[SourceFile, str]],
+    config: IngestConfig,
+    run_id: str,
+    staging: Path,
+    run_range: tuple[dt.datetime | None, dt.datetime | None],
+    now: dt.datetime,
+    seconds: defaultdict[str, float],
+    progress: Progress | None,
+) -> list[Landed]:
+    """Land every new file into ``staging / sha``, in plan order, each logged and counted as it comes back.
+
+    With ``config.workers > 1`` and several files, the files are landed in worker processes
+    (:func:`pincode.lake.land_pool.land_files`; in a daemonic process, which may not start processes,
+    here, with a warning). The phase seconds are summed over files (with workers: more than the wall time).
+    """
+    landed: list[Landed] = []
+
+    def take(item: Landed) -> None:
+        _log_landed(item)
+        fault_point("lake.ingest.landed")
+        for phase, value in item.seconds.items():
+            seconds[phase] += value
+        landed.append(item)
+        if progress is not None:
+            progress.update(1, note=f"{sum(x.rows_in for x in landed)} rows")
+
+    if config.workers > 1 and len(jobs) > 1 and may_start_workers(config.workers, log, "landing"):
+        from pincode.lake.land_pool import land_files
+
+        # land_files is a generator function (annotated Iterator there): closing() stops its workers
+        stream = cast(
+            Generator[Landed, None, None], land_files(jobs, config, run_id, staging, run_range, now, config.workers)
+        )
+        with closing(stream) as results:
+            for item in results:  # an error here stops the workers before the caller removes staging
+                take(item)
+        return landed
+    for src, sha in jobs:
+        take(land_file(src, sha, config, run_id, staging / sha, run_range, now))
+    return landed
 
 
 def _log_landed(item: Landed) -> None:

@@ -1,9 +1,9 @@
-"""Publishing days in worker processes (``IngestConfig.workers = 2``) against the serial ingest.
+"""Landing files and publishing days in worker processes (``IngestConfig.workers = 2``) against the serial ingest.
 
 Two lakes take the same sources, one with ``workers = 1`` and one with ``workers = 2``, with the
 run ids pinned (the quarantine rows carry them). Pass: every published Parquet file (poses and
 quarantine) byte-identical, the catalog and the summary equal, one progress step per file and
-per day; the days were published in the workers, not in the ingesting process; a worker's
+per day; the files were landed and the days published in the workers, not in the ingesting process; a worker's
 failure stops the pool and the next run converges.
 """
 
@@ -76,12 +76,17 @@ def _summary(summary) -> dict:
 
 
 def _in_workers_only(monkeypatch):
-    """Make publishing a day in the ingesting process fail: the parallel run must leave it to its workers."""
+    """Make landing a file or publishing a day in the ingesting process fail: the parallel run must
+    leave both to its workers."""
 
-    def refuse(*args, **kwargs):
-        raise AssertionError("a day was published in the ingesting process")
+    def refuse(what):
+        def refused(*args, **kwargs):
+            raise AssertionError(f"{what} in the ingesting process")
 
-    monkeypatch.setattr("pincode.lake.ingest.publish_day", refuse)
+        return refused
+
+    monkeypatch.setattr("pincode.lake.ingest.land_file", refuse("a file was landed"))
+    monkeypatch.setattr("pincode.lake.ingest.publish_day", refuse("a day was published"))
 
 
 def _both(src, tmp_path, config, monkeypatch) -> dict:
@@ -148,6 +153,28 @@ def test_a_failing_worker_stops_the_pool_and_the_next_run_converges(tmp_path, co
     assert [r[:8] for r in tables[0]["partitions"]] == [r[:8] for r in tables[1]["partitions"]]  # less the run id
     query = "select * exclude (run_id) from quarantine order by all"  # the run that landed a row differs
     assert open_lake(tmp_path / "lake").sql(query).fetchall() == open_lake(tmp_path / "clean").sql(query).fetchall()
+
+
+def test_a_failing_landing_worker_stops_the_pool_commits_nothing_and_the_next_run_converges(
+    tmp_path, config, monkeypatch
+):
+    src = _source(tmp_path / "src")
+    (src / "broken.csv").write_text("robot_id,ts\nr1,not-a-time\n")  # rejected whole, in a worker
+    ingest(src, tmp_path / "clean", config)
+    parallel = dataclasses.replace(config, workers=2)
+    monkeypatch.setenv("PINCODE_FAULT", "lake.land.read@2:eio")  # a worker's second chunk read fails
+    with pytest.raises(OSError, match="injected at fault point lake.land.read"):
+        ingest(src, tmp_path / "lake", parallel)
+    assert multiprocessing.active_children() == []
+    assert not (tmp_path / "lake" / ".staging").exists()
+    assert _catalog(tmp_path / "lake")["files"] == []  # nothing committed
+    assert not any((tmp_path / "lake").glob("poses/**/*.parquet"))
+    monkeypatch.delenv("PINCODE_FAULT")
+    summary = ingest(src, tmp_path / "lake", parallel)
+    assert summary.files_new == 8 and summary.days_published == DAYS
+    assert summary.files_quarantined == 1
+    poses = {k: v for k, v in lake_bytes(tmp_path / "lake").items() if k.startswith("poses/")}
+    assert poses == {k: v for k, v in lake_bytes(tmp_path / "clean").items() if k.startswith("poses/")}
 
 
 def test_a_daemonic_process_publishes_here_with_a_warning(tmp_path, config, monkeypatch, caplog):
