@@ -61,11 +61,14 @@ class FixedRK4:
         knot_step = _knot_steps(grid, path.times)
         times = stage_times(grid)  # (S, 4)
         steps = times.shape[0]
-        dx = spline.derivative(times.reshape(-1)).unflatten(-2, (steps, 4))  # (*batch, S, 4, C)
+        # (*batch, C) per stage, stage 4 k + j; one unbind, not 4 S slices: when the controls carry a
+        # gradient (a learnt correction), each slice's backward would write a zero tensor of the whole
+        # (*batch, 4 S, C) and copy its part in; unbind's backward stacks the stages' gradients once
+        dxs = spline.derivative(times.reshape(-1)).unbind(-2)
         with_controls = getattr(field, "at_controls", None)
 
         def f(k: int, j: int, z: torch.Tensor) -> torch.Tensor:
-            d = dx[..., k, j, :]
+            d = dxs[4 * k + j]
             matrix = with_controls(times[k, j], z, d) if with_controls is not None else field(times[k, j], z)
             return (matrix @ d.unsqueeze(-1)).squeeze(-1)
 
