@@ -42,6 +42,7 @@ from pincode.train.logger import Logger, NullLogger, PrefixLogger
 from pincode.train.loop import train_loop
 from pincode.train.metrics import DEFAULT_HORIZONS_S, ade_by_horizon, limited, unicycle_forecast
 from pincode.train.objectives import AutoencoderObjective, ForecastObjective
+from pincode.train.precision import require_native_precision
 
 CHECKPOINT = "checkpoint.pt"
 METRICS = "metrics.json"
@@ -303,6 +304,7 @@ def _fresh(folder: Path, resume: bool, info: DistInfo) -> None:
 
 
 def _setup(config: StageConfig, logger: Logger | None, stage: str, info: DistInfo) -> Logger:
+    require_native_precision(config.train.precision, info.device)
     torch.set_num_threads(config.train.threads)
     inner = logger if (logger is not None and info.is_main) else NullLogger()
     log = PrefixLogger(inner, f"{stage}/")

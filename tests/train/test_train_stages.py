@@ -7,7 +7,7 @@ import torch
 from click.testing import CliRunner
 
 from pincode.cli.train import command
-from pincode.errors import DataError
+from pincode.errors import ConfigError, DataError
 from pincode.model.artifact import load_artifact
 from pincode.train.logger import MemoryLogger
 from pincode.train.selection import select_stage
@@ -148,3 +148,36 @@ def test_implausible_dataset_stats_are_refused(setup):
     (dataset / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(DataError, match="v_std = 5805 m/s"):
         train_autoencoder(dataset, load_stage_config(profile), out)
+
+
+AVX2_CPUINFO = "model name\t: AMD EPYC\nflags\t\t: fpu sse2 avx2 fma\n"
+BF16_CPUINFO = "model name\t: AMD EPYC\nflags\t\t: fpu sse2 avx2 fma avx512f avx512_bf16\n"
+
+
+def test_bf16_is_refused_on_a_cpu_without_native_bf16_before_any_training(setup, monkeypatch):
+    """Emulated bf16 is many times slower than fp32: the stage says so and writes nothing."""
+    from pincode.bench import machine
+
+    dataset, profile, out = setup
+    monkeypatch.setattr(machine, "_cpuinfo_text", lambda: AVX2_CPUINFO)
+    config = load_stage_config(profile, None, {"precision": "bf16"})
+    with pytest.raises(ConfigError, match=r"precision = 'bf16' on a CPU whose bf16 is unsupported on this CPU \(no "):
+        train_autoencoder(dataset, config, out)
+    assert not (out / "ae" / "metrics.json").exists()
+    result = CliRunner().invoke(
+        command, ["ae", "--dataset", str(dataset), "--out", str(out), "--profile", str(profile), "--precision", "bf16"]
+    )
+    assert result.exit_code != 0 and "use precision = 'fp32'" in (result.output + str(result.exception))
+
+
+def test_bf16_trains_where_the_cpu_has_native_bf16_and_fp32_anywhere(setup, monkeypatch):
+    from pincode.bench import machine
+    from pincode.train.precision import require_native_precision
+
+    dataset, profile, out = setup
+    monkeypatch.setattr(machine, "_cpuinfo_text", lambda: AVX2_CPUINFO)
+    require_native_precision("fp32", "cpu")
+    require_native_precision("bf16", "cuda:0")  # GPUs are not the CPU flags' business
+    monkeypatch.setattr(machine, "_cpuinfo_text", lambda: BF16_CPUINFO)
+    ae = train_autoencoder(dataset, load_stage_config(profile, None, {"precision": "bf16"}), out)
+    assert ae.steps > 0 and (out / "ae" / "metrics.json").exists()
