@@ -176,9 +176,16 @@ def format_tables(out: dict) -> str:
     if "training" in out:
         tr = out["training"]
         rows = [[h, v["fp32"], v["bf16"]] for h, v in tr["by_horizon_s"].items()]
+        at = tr["windows_per_s_horizon_s"]
         parts.append(
-            f"\ntraining windows/s (profile {tr['profile']}, layout {tr.get('layout', '?')}, batch {tr['batch']})\n"
+            f"\ntraining windows/s (profile {tr['profile']}, layout {tr.get('layout', '?')}, "
+            f"solver {tr.get('solver', '?')}, batch {tr['batch']})\n"
             + table(["horizon s", "fp32", "bf16"], rows)
-            + f"\nDDP 2 processes at {tr['windows_per_s_horizon_s']} s: {_fmt(tr['windows_per_s']['ddp2'])} windows/s"
+            + f"\nDDP 2 processes at {at} s: {_fmt(tr['windows_per_s']['ddp2'])} windows/s"
         )
+        if "torchcde_windows_per_s" in tr:
+            parts.append(
+                f"plain torchcde.cdeint at {at} s (fp32, the same model): {_fmt(tr['torchcde_windows_per_s'])} "
+                f"windows/s; {tr.get('solver', '?')} {_fmt(tr['speedup_over_torchcde'])}x that"
+            )
     return "\n".join(parts)

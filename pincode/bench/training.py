@@ -1,7 +1,12 @@
 """Training benchmark (DESIGN §8): windows per second of optimisation steps, fp32 and bf16, 1 and 2 processes.
 
 The model is the profile's (``bench`` by default: the CPU yardstick); the data are synthetic
-unicycle windows (speed does not depend on values). Each case runs the real loop,
+unicycle windows (speed does not depend on values). bf16 is timed only where the CPU has native
+bf16 (:func:`pincode.bench.machine.bf16_support`); elsewhere its entries are the reason string.
+At the first horizon the same model also trains through plain ``torchcde.cdeint``
+(``solver = "torchcde"``, :class:`~pincode.model.solver.TorchcdeRK4`: the same numbers to float
+rounding, ``tests/model/test_fixed_rk4.py``), the *before* of the profile's solver: the JSON's
+``torchcde_windows_per_s`` and ``speedup_over_torchcde``. Each case runs the real loop,
 :func:`pincode.train.loop.train_loop`, for a few steps and divides the windows it trained on by the
 seconds of its forward/backward/step phases. DDP runs the same loop under ``torchrun`` with 2
 processes (gloo on the CPU), each process its shard of the global batch, as a child of
@@ -13,6 +18,7 @@ By hand (one DDP worker): ``torchrun --nproc_per_node 2 -m pincode.bench.trainin
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -22,6 +28,7 @@ import torch
 
 from pincode.bench.child import emit, run_child
 from pincode.bench.inference import BENCH_STATS, synthetic_inputs
+from pincode.bench.machine import bf16_support
 from pincode.bench.progress import BenchProgress
 from pincode.config import load_section
 from pincode.model.config import ModelConfig
@@ -36,16 +43,26 @@ from pincode.train.objectives import ForecastObjective
 
 
 def windows_per_s(
-    profile: str, horizon_s: int, precision: str, steps: int, batch: int, quick: bool = False, layout: str | None = None
+    profile: str,
+    horizon_s: int,
+    precision: str,
+    steps: int,
+    batch: int,
+    quick: bool = False,
+    layout: str | None = None,
+    solver: str | None = None,
 ) -> float:
     """Windows per second over ``steps`` optimisation steps of the profile's model (this process's group).
 
     ``layout`` (``joint`` or ``per_robot``) replaces the profile's ``model.layout`` when given; the joint
     layout has no history encoder, so it is timed without one (``history_s = 0``). A history model reads a
-    standing past of ``history_s`` seconds (its cost does not depend on the values).
+    standing past of ``history_s`` seconds (its cost does not depend on the values). ``solver``
+    (``torchcde`` or ``fixed_rk4``) replaces the profile's ``model.solver`` when given.
     """
     info = init_distributed()
     config = bench_model_config(profile, layout)
+    if solver is not None:
+        config = replace(config, solver=solver)
     if quick:
         config = replace(config, ae_hidden=16, field_hidden=16)
     torch.manual_seed(0)
@@ -85,14 +102,18 @@ def run_training_bench(
     if quick:
         horizons_s, steps, batch = (10,), 1, 4
     progress = progress or BenchProgress("bench training", enabled=False)
+    bf16 = bf16_support()
+    precisions = ("fp32", "bf16") if bf16.native else ("fp32",)
+    first = str(horizons_s[0])
     for horizon in horizons_s:
-        for precision in ("fp32", "bf16"):
+        for precision in precisions:
             progress.plan(f"{horizon} s {precision}", repeats, work=horizon * (steps + 1) * batch)
-    progress.plan(f"{horizons_s[0]} s DDP 2 processes", 1, work=horizons_s[0] * (steps + 1) * batch)
-    per_horizon: dict[str, dict[str, float]] = {}
+    progress.plan(f"{first} s solver torchcde", repeats, work=horizons_s[0] * (steps + 1) * batch)
+    progress.plan(f"{first} s DDP 2 processes", 1, work=horizons_s[0] * (steps + 1) * batch)
+    per_horizon: dict[str, dict[str, float | str]] = {}
     for horizon in horizons_s:
-        per_horizon[str(horizon)] = {}
-        for precision in ("fp32", "bf16"):
+        per_horizon[str(horizon)] = {} if bf16.native else {"bf16": bf16.reason}
+        for precision in precisions:
             rates = []
             for repeat in range(1, repeats + 1):
                 started = time.perf_counter()
@@ -105,19 +126,34 @@ def run_training_bench(
                     note=f"{rates[-1]:.3g} windows/s",
                 )
             per_horizon[str(horizon)][precision] = max(rates)
-    first = str(horizons_s[0])
+    used = bench_model_config(profile, layout)
+    plain = []
+    for repeat in range(1, repeats + 1):  # the same model and numerics through plain torchcde.cdeint
+        started = time.perf_counter()
+        plain.append(windows_per_s(profile, horizons_s[0], "fp32", steps, batch, quick, layout, solver="torchcde"))
+        progress.done(
+            f"{first} s solver torchcde",
+            time.perf_counter() - started,
+            repeat,
+            repeats,
+            note=f"{plain[-1]:.3g} windows/s",
+        )
     started = time.perf_counter()
     ddp = ddp_windows_per_s(profile, horizons_s[0], steps, batch, quick, layout)
-    progress.done(f"{horizons_s[0]} s DDP 2 processes", time.perf_counter() - started, note=f"{ddp:.3g} windows/s")
-    used = bench_model_config(profile, layout).layout
+    progress.done(f"{first} s DDP 2 processes", time.perf_counter() - started, note=f"{ddp:.3g} windows/s")
+    fp32 = float(per_horizon[first]["fp32"])
     return {
         "profile": profile,
-        "layout": used,
+        "layout": used.layout,
+        "solver": used.solver,
         "batch": batch,
         "steps": steps,
+        "bf16_support": bf16.to_dict(),
         "by_horizon_s": per_horizon,
-        "windows_per_s": {"fp32": per_horizon[first]["fp32"], "bf16": per_horizon[first]["bf16"], "ddp2": ddp},
+        "windows_per_s": {"fp32": fp32, "bf16": per_horizon[first]["bf16"], "ddp2": ddp},
         "windows_per_s_horizon_s": horizons_s[0],
+        "torchcde_windows_per_s": max(plain),
+        "speedup_over_torchcde": fp32 / max(plain) if max(plain) > 0 else math.nan,
     }
 
 

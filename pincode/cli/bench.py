@@ -35,7 +35,12 @@ _FIGURE_OPTIONS = [
         is_flag=True,
         help="Tiny cases that run in seconds (checks that the bench works; not figures to report).",
     ),
-    click.option("--batch", type=int, default=None, help="inference: sequences per forward pass (default 2048)."),
+    click.option(
+        "--batch",
+        type=int,
+        default=None,
+        help="inference: sequences per forward pass (default 2048); training: windows per step (default 64).",
+    ),
     click.option("--horizon", "horizon_s", type=int, default=None, help="inference: seconds forecast (default 60)."),
     click.option(
         "--model",
@@ -131,6 +136,9 @@ def _figures(
         if threads < 1:
             raise PincodeError(f"--threads: must be >= 1, got {threads}")
         torch.set_num_threads(threads)
+    for option, value in (("--batch", batch), ("--repeats", repeats)):
+        if value is not None and value < 1:
+            raise PincodeError(f"{option}: must be >= 1, got {value}")
     out: dict = {"machine": machine_info()}
     if kind in ("inference", "all"):
         from pincode.bench.inference import InferenceCase, run_inference_bench
@@ -167,6 +175,7 @@ def _figures(
 
         out["training"] = run_training_bench(
             profile,
+            batch=batch if batch is not None and kind == "training" else 64,
             quick=quick,
             repeats=repeats or (1 if quick else 3),
             layout=layout,

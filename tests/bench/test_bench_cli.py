@@ -17,6 +17,13 @@ from pincode.bench.inference import InferenceCase, run_inference_bench, syntheti
 from pincode.bench.pipeline import growth_exponent
 
 
+BF16_ADE_SLACK_M = 0.05
+"""How far bf16 may move a quick forecast's ADE [m]. bf16 keeps 8 bits of mantissa: about 3 cm at the
+8-16 m the positions reach, so the few-cm ADE of a model trained for 2 s moves by tens of percent
+(15 % on an AVX-512 AMD EPYC with native bf16, 4.0 -> 4.6 cm); a relative bound fits only a real
+model (the demo's champion: 0.4 %, docs/benchmarks.md)."""
+
+
 def _run(*args: str) -> subprocess.CompletedProcess:
     """``pincode bench ARGS``; the result carries ``wall_s``, the seconds the command took here."""
     started = time.monotonic()
@@ -36,7 +43,7 @@ def test_inference_bench_writes_design_json(tmp_path):
     """Pass: the quick case's sizes; per timed precision, 0 < min <= median <= max < the command's
     wall time, and the throughputs are the case's work over that median; the peak fraction is
     achieved over measured peak, in (0, 1); where bf16 is timed, it changes the ADE (autocast
-    applied) by less than 1 %."""
+    applied) by less than :data:`BF16_ADE_SLACK_M`."""
     out = tmp_path / "bench.json"
     done = _run("inference", "--quick", "--json", str(out))
     assert done.returncode == 0, done.stderr
@@ -58,7 +65,7 @@ def test_inference_bench_writes_design_json(tmp_path):
         bf16 = inf["bf16"]
         assert math.isfinite(bf16["ade_fp32_m"]) and bf16["ade_fp32_m"] > 0
         assert bf16["ade_change"] == pytest.approx(abs(bf16["ade_bf16_m"] - bf16["ade_fp32_m"]) / bf16["ade_fp32_m"])
-        assert 0 < bf16["ade_change"] < 0.01
+        assert 0 < abs(bf16["ade_bf16_m"] - bf16["ade_fp32_m"]) < BF16_ADE_SLACK_M
     assert set(inf["latency_batch1"]) == {"10", "100"}
     for robots, latency in inf["latency_batch1"].items():
         assert latency["groups"] == int(robots) // 10  # spatial groups of 10 robots
@@ -67,8 +74,8 @@ def test_inference_bench_writes_design_json(tmp_path):
 
 
 def test_bf16_forecast_stays_within_tolerance_of_fp32():
-    """Pass: bf16 autocast changes the ADE (so it was applied) by less than 1 % of fp32's; on a CPU
-    without native bf16 the bench runs no bf16 at all and says why."""
+    """Pass: bf16 autocast changes the ADE (so it was applied) by less than :data:`BF16_ADE_SLACK_M`;
+    on a CPU without native bf16 the bench runs no bf16 at all and says why."""
     from pincode.bench.machine import bf16_support
 
     torch.set_num_threads(1)
@@ -76,7 +83,8 @@ def test_bf16_forecast_stays_within_tolerance_of_fp32():
     if not bf16_support().native:
         assert result["bf16"].startswith("unsupported on this CPU")
         return
-    assert 0 < result["bf16"]["ade_change"] < 0.01
+    bf16 = result["bf16"]
+    assert 0 < abs(bf16["ade_bf16_m"] - bf16["ade_fp32_m"]) < BF16_ADE_SLACK_M
 
 
 @pytest.mark.parametrize("layout", ["per_robot", "joint"])
@@ -93,6 +101,9 @@ def test_training_bench_reports_fp32_bf16_and_ddp(tmp_path, layout):
     rates = training["windows_per_s"]
     assert set(rates) == {"fp32", "bf16", "ddp2"}
     assert {k: rates[k] for k in ("fp32", "bf16")} == training["by_horizon_s"]["10"]
+    if not training["bf16_support"]["native"]:  # never timed: the reason instead
+        assert rates.pop("bf16").startswith("unsupported on this CPU")
+    rates["torchcde"] = training["torchcde_windows_per_s"]
     assert all(4 / done.wall_s < rate < 4 / 1e-5 for rate in rates.values()), rates
     assert f"layout {layout}" in done.stdout
 

@@ -20,6 +20,7 @@ import torch
 from pincode.bench import inference, machine, peak
 from pincode.bench.inference import BENCH_STATS, PAPER_MODEL, InferenceCase, run_inference_bench, synthetic_inputs
 from pincode.bench.progress import BenchProgress
+from pincode.bench.report import format_tables
 from pincode.bench.timing import timed_runs
 from pincode.bench.torchcde_reference import TorchcdeReference
 from pincode.model.config import ModelConfig
@@ -257,15 +258,38 @@ def test_pipeline_and_training_benches_report_each_run(monkeypatch, tmp_path):
         "bench pipeline [1/2] 1 d x 3 robots",
         "bench pipeline [2/2] 2 d x 3 robots",
     ]
-    monkeypatch.setattr(training, "windows_per_s", lambda *a, **k: 7.0)
+    monkeypatch.setattr(training, "windows_per_s", lambda *a, solver=None, **k: 4.0 if solver == "torchcde" else 8.0)
     monkeypatch.setattr(training, "ddp_windows_per_s", lambda *a, **k: 5.0)
+    monkeypatch.setattr(training, "bf16_support", lambda: machine.bf16_support(frozenset({"avx512_bf16"})))
     progress = BenchProgress("bench training", enabled=False)
     out = training.run_training_bench("demo", horizons_s=(10, 20), repeats=2, layout="per_robot", progress=progress)
-    assert out["windows_per_s"] == {"fp32": 7.0, "bf16": 7.0, "ddp2": 5.0}
-    heads = [line.split(" 7 windows/s")[0].split(" 5 windows/s")[0] for line in progress.lines]
-    assert len(heads) == 2 * 2 * 2 + 1
-    assert progress.lines[0].startswith("bench training [1/5] 10 s fp32: repeat 1/2 ")
-    assert progress.lines[-1].startswith("bench training [5/5] 10 s DDP 2 processes: ") and "done" in progress.lines[-1]
+    assert out["windows_per_s"] == {"fp32": 8.0, "bf16": 8.0, "ddp2": 5.0}
+    assert (out["solver"], out["torchcde_windows_per_s"], out["speedup_over_torchcde"]) == ("fixed_rk4", 4.0, 2.0)
+    assert len(progress.lines) == 2 * 2 * 2 + 2 + 1
+    assert progress.lines[0].startswith("bench training [1/6] 10 s fp32: repeat 1/2 ")
+    assert progress.lines[-3].startswith("bench training [5/6] 10 s solver torchcde: repeat 1/2 ")
+    assert progress.lines[-1].startswith("bench training [6/6] 10 s DDP 2 processes: ") and "done" in progress.lines[-1]
+
+
+def test_the_training_bench_never_times_bf16_without_native_bf16(monkeypatch):
+    """Pass: on a CPU without amx_bf16/avx512_bf16 no bf16 case runs; its entries are the reason."""
+    from pincode.bench import training
+
+    seen = []
+
+    def fake(profile, horizon, precision, *a, **k):
+        seen.append(precision)
+        return 8.0
+
+    monkeypatch.setattr(training, "windows_per_s", fake)
+    monkeypatch.setattr(training, "ddp_windows_per_s", lambda *a, **k: 5.0)
+    monkeypatch.setattr(training, "bf16_support", lambda: machine.bf16_support(frozenset({"avx2", "fma"})))
+    out = training.run_training_bench("demo", horizons_s=(10, 20), repeats=1)
+    assert seen == ["fp32", "fp32", "fp32"]  # two horizons, then torchcde
+    reason = "unsupported on this CPU (no amx_bf16/avx512_bf16 flag)"
+    assert out["windows_per_s"]["bf16"] == reason and out["by_horizon_s"]["20"] == {"bf16": reason, "fp32": 8.0}
+    assert out["bf16_support"]["native"] is False
+    assert "unsupported on this CPU" in format_tables({"machine": machine.machine_info(), "training": out})
 
 
 # --- the command, end to end ---------------------------------------------------------------------------
