@@ -1,4 +1,5 @@
-"""``pincode dataset build``: resample the lake to 1 Hz, select windows, split, write a dataset."""
+"""``pincode dataset build``: resample the lake to 1 Hz, select windows, split, write a dataset;
+``pincode dataset resample``: the 1 Hz step alone; ``pincode dataset verify``."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from pincode.progress import Progress
 
 @click.group("dataset")
 def command() -> None:
-    """Build training datasets (1 Hz resampling, windows, split)."""
+    """Build training datasets (1 Hz resampling, windows, split), or resample alone."""
 
 
 @command.command("build")
@@ -105,6 +106,70 @@ def build(
     click.echo(info.summary())
     if json_path is not None:
         json_path.write_text(json.dumps(info.to_dict(), indent=1) + "\n", encoding="utf-8")
+
+
+@command.command("resample")
+@click.option(
+    "--lake",
+    "lake",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Lake root (holds poses/date=*/ from `pincode ingest`).",
+)
+@click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
+@click.option(
+    "--max-gap", "max_gap_s", type=float, default=None, help="Longest raw gap a spline bridges [s] (default 5)."
+)
+@click.option("--start", default=None, help="First day YYYY-MM-DD to resample (inclusive).")
+@click.option("--end", default=None, help="Last day YYYY-MM-DD to resample (inclusive).")
+@click.option(
+    "--workers",
+    type=int,
+    default=None,
+    help="Worker processes resampling robot chunks (profile [dataset] workers, default 1: none); "
+    "the partitions do not depend on it.",
+)
+@click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Also write the summary as JSON to this file ('-' for stdout).",
+)
+@click.option("--quiet", is_flag=True, help="No progress lines.")
+def resample(
+    lake: Path,
+    profile: str,
+    max_gap_s: float | None,
+    start: str | None,
+    end: str | None,
+    workers: int | None,
+    json_path: Path | None,
+    quiet: bool,
+) -> None:
+    """Resample LAKE's raw poses to 1 Hz (LAKE/poses_1hz) without building a dataset.
+
+    What `pincode forecast --lake` and SQL over `poses_1hz` read; `dataset build` runs the same step
+    first (unchanged days are skipped either way), but needs days enough to split.
+    """
+    from pincode.data.config import DatasetConfig
+    from pincode.data.resample import resample_lake
+
+    config = load_section(profile, "dataset", DatasetConfig, max_gap_s=max_gap_s, start=start, end=end, workers=workers)
+    progress = Progress("resample", unit="days", enabled=not quiet)
+    summary = resample_lake(lake, config, progress=progress)
+    progress.close()
+    if json_path is not None and str(json_path) == "-":
+        click.echo(json.dumps(summary.to_dict(), indent=1))
+        return
+    skipped = ", ".join(f"{k} {v}" for k, v in summary.skipped.items() if v) or "none"
+    click.echo(
+        f"resampled {lake}/poses_1hz: {summary.days_written} day(s) written, {summary.days_unchanged} unchanged; "
+        f"{summary.robots} robots, {summary.input_rows:,} raw records -> {summary.output_rows:,} samples at 1 Hz "
+        f"in {summary.segments:,} segments; skipped: {skipped}; {summary.seconds:.1f} s"
+    )
+    if json_path is not None:
+        json_path.write_text(json.dumps(summary.to_dict(), indent=1) + "\n", encoding="utf-8")
 
 
 @command.command("verify")

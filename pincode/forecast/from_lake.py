@@ -490,7 +490,9 @@ def forecast_from_lake(
                 f"for {int(uncovered.sum())} robot(s): {_coverage_text(logged, uncovered)}"
             )
             if (logged.covered_s < 0).all():
-                what += f" (the lake has no poses_1hz at {format_ts(at)}: `pincode dataset build` resamples it)"
+                what += (
+                    f" (the lake has no poses_1hz at {format_ts(at)}: `pincode dataset resample --lake LAKE` writes it)"
+                )
             if use_logged and (named or uncovered.all()):
                 raise PincodeError(
                     f"{what}; give --controls or --waypoints, a shorter --horizon or an earlier --at"

@@ -16,7 +16,6 @@ import torch
 from pincode.bench.inference import InferenceCase, run_inference_bench, synthetic_inputs
 from pincode.bench.pipeline import growth_exponent
 
-
 BF16_ADE_SLACK_M = 0.05
 """How far bf16 may move a quick forecast's ADE [m]. bf16 keeps 8 bits of mantissa: about 3 cm at the
 8-16 m the positions reach, so the few-cm ADE of a model trained for 2 s moves by tens of percent

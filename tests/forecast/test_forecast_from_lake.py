@@ -474,3 +474,26 @@ def test_the_readme_lake_command_runs(tmp_path, capsys, lake, model_folder):
     code, stdout, err = _cli(capsys, *argv)
     assert code == 0, (command, err)
     assert "back-test against" in stdout and (tmp_path / "f.json").is_file() and (tmp_path / "f.png").is_file()
+
+
+def test_a_lake_not_yet_resampled_is_named_and_dataset_resample_makes_it_answer(tmp_path, capsys, model_folder):
+    """The operator's path on a fresh lake of one day (too few days for a dataset): ingest, forecast
+    (refused, naming the command), `pincode dataset resample`, forecast with its back-test."""
+    root = tmp_path
+    _write_logs(root / "src", {"line": (T0 + np.arange(200) + 0.4, _line), "arc": (T0 + np.arange(200) + 0.7, _circle)})
+    ingest(root / "src", root / "lake", IngestConfig())
+    base = ("--model", model_folder, "--lake", root / "lake", "--at", "2026-01-05T08:01:00Z", "--out", root / "f.csv")
+    code, _, err = _cli(capsys, *base)
+    assert code == 2 and "the lake has no poses_1hz at 2026-01-05T08:01:00Z" in err
+    assert "`pincode dataset resample --lake LAKE` writes it" in err
+    try:
+        main(["dataset", "resample", "--lake", str(root / "lake"), "--quiet", "--json", str(root / "r.json")])
+    except SystemExit as exc:
+        assert not exc.code
+    said = capsys.readouterr().out
+    summary = json.loads((root / "r.json").read_text())
+    assert summary["days_written"] == 1 and summary["robots"] == 2 and summary["output_rows"] > 2 * 190
+    assert f"resampled {root / 'lake'}/poses_1hz: 1 day(s) written, 0 unchanged; 2 robots" in said
+    code, stdout, err = _cli(capsys, *base)
+    assert code == 0, err
+    assert "back-test against" in stdout and set(pd.read_csv(root / "f.csv")["robot_id"]) == {"line", "arc"}
