@@ -1,11 +1,18 @@
-"""Worker-process counts (``[ingest] workers``, ``[dataset] workers``): their check and where they may start."""
+"""Worker processes (``[ingest] workers``, ``[dataset] workers``): their count's check, where they may
+start, and the one ordered pool that lands files and publishes days."""
 
 from __future__ import annotations
 
 import logging
 import multiprocessing
+import signal
+from collections.abc import Callable, Generator
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, TypeVar
 
 from pincode.config import require
+
+T = TypeVar("T")
 
 
 def require_workers(workers) -> None:
@@ -28,3 +35,31 @@ def may_start_workers(workers: int, log: logging.Logger, doing: str) -> bool:
         )
         return False
     return True
+
+
+def _ignore_sigint() -> None:
+    """Worker start: Ctrl-C is the parent's to handle (it stops the pool)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def in_order(
+    function: Callable[..., T], jobs: list[tuple[Any, ...]], workers: int, **options: Any
+) -> Generator[T, None, None]:
+    """``function(*job, **options)`` for each job, ``workers`` at a time in ``spawn``ed worker processes;
+    yields the results in the order of ``jobs``.
+
+    A job's error is raised when its turn comes (the jobs before it are yielded first). Closing the
+    generator, or an error, cancels the jobs not started and waits for the running ones, so nothing a
+    job writes lands after it returns. ``function`` must be importable by name (a module-level function).
+    """
+    if not jobs:
+        return
+    pool = ProcessPoolExecutor(
+        min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"), initializer=_ignore_sigint
+    )
+    try:
+        futures = [pool.submit(function, *job, **options) for job in jobs]
+        for future in futures:
+            yield future.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)

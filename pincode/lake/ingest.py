@@ -36,10 +36,8 @@ import shutil
 import time
 import uuid
 from collections import Counter, defaultdict
-from collections.abc import Generator
 from contextlib import closing
 from pathlib import Path
-from typing import cast
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -374,11 +372,8 @@ def _land_new(
     if config.workers > 1 and len(jobs) > 1 and may_start_workers(config.workers, log, "landing"):
         from pincode.lake.land_pool import land_files
 
-        # land_files is a generator function (annotated Iterator there): closing() stops its workers
-        stream = cast(
-            Generator[Landed, None, None], land_files(jobs, config, run_id, staging, run_range, now, config.workers)
-        )
-        with closing(stream) as results:
+        # closing() stops the workers (cancels what has not started, waits for the rest)
+        with closing(land_files(jobs, config, run_id, staging, run_range, now, config.workers)) as results:
             for item in results:  # an error here stops the workers before the caller removes staging
                 take(item)
         return landed
@@ -563,9 +558,8 @@ def _publish_dirty(lake: Path, con, run_id: str, config: IngestConfig, progress:
         from pincode.lake.publish_pool import publish_days
 
         jobs = [(day, catalog.live_fragments(con, day)) for day in days]
-        # publish_days is a generator function (annotated Iterator there): closing() stops its workers
-        stream = cast(Generator[DayResult, None, None], publish_days(lake, jobs, run_id, config.workers, **options))
-        with closing(stream) as published:
+        # closing() stops the workers (cancels what has not started, waits for the rest)
+        with closing(publish_days(lake, jobs, run_id, config.workers, **options)) as published:
             for result in published:  # an error here stops the workers before the caller cleans up
                 fault_point("lake.publish.before_catalog")
                 results.append(_record(con, result, run_id, progress))

@@ -16,20 +16,13 @@ which the run's cleanup (or the next run's recovery) removes.
 from __future__ import annotations
 
 import datetime as dt
-import multiprocessing
-import signal
-from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Generator
 from pathlib import Path
 
 from pincode.lake.config import IngestConfig
 from pincode.lake.land import Landed, land_file
 from pincode.lake.sources import SourceFile
-
-
-def _init_worker() -> None:
-    """Worker start: Ctrl-C is the parent's to handle (it stops the pool)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+from pincode.workers import in_order
 
 
 def land_files(
@@ -40,7 +33,7 @@ def land_files(
     run_range: tuple[dt.datetime | None, dt.datetime | None],
     now: dt.datetime,
     workers: int,
-) -> Iterator[Landed]:
+) -> Generator[Landed, None, None]:
     """``land_file(src, sha, config, run_id, staging / sha, run_range, now)`` for each ``(src, sha)`` of
     ``jobs``, ``workers`` files at a time in worker processes; yields the results in the order of ``jobs``.
 
@@ -48,14 +41,6 @@ def land_files(
     the generator, or an error, cancels the files not started and waits for the running ones, so
     nothing writes into staging once it returns (the caller may then remove it).
     """
-    if not jobs:
-        return
-    pool = ProcessPoolExecutor(
-        min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker
+    return in_order(
+        land_file, [(src, sha, config, run_id, staging / sha, run_range, now) for src, sha in jobs], workers
     )
-    try:
-        futures = [pool.submit(land_file, src, sha, config, run_id, staging / sha, run_range, now) for src, sha in jobs]
-        for future in futures:
-            yield future.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)

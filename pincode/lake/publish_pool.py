@@ -15,23 +15,16 @@ again, byte for byte.
 from __future__ import annotations
 
 import datetime as dt
-import multiprocessing
-import signal
-from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Generator
 from pathlib import Path
 
 from pincode.lake.publish import DayResult, publish_day
-
-
-def _init_worker() -> None:
-    """Worker start: Ctrl-C is the parent's to handle (it stops the pool)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+from pincode.workers import in_order
 
 
 def publish_days(
     lake: Path, jobs: list[tuple[dt.date, list[str]]], run_id: str, workers: int, **options
-) -> Iterator[DayResult]:
+) -> Generator[DayResult, None, None]:
     """``publish_day(lake, day, shas, run_id, **options)`` for each ``(day, shas)`` of ``jobs``,
     ``workers`` days at a time in worker processes; yields the results in the order of ``jobs``.
 
@@ -39,14 +32,4 @@ def publish_days(
     the generator, or an error, cancels the days not started and waits for the running ones, so
     nothing writes into the lake once it returns.
     """
-    if not jobs:
-        return
-    pool = ProcessPoolExecutor(
-        min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker
-    )
-    try:
-        futures = [pool.submit(publish_day, lake, day, shas, run_id, **options) for day, shas in jobs]
-        for future in futures:
-            yield future.result()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    return in_order(publish_day, [(lake, day, shas, run_id) for day, shas in jobs], workers, **options)
