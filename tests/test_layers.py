@@ -35,6 +35,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "pincode.faults",
         "pincode.lazy",
         "pincode.memory",
+        "pincode.cpu",
     ),
     ("pincode.sim", "pincode.lake"),
     # spatial groups and controls from plans shape a floor's inputs: training and evaluation use them too

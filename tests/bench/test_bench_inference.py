@@ -17,6 +17,7 @@ from dataclasses import replace
 import pytest
 import torch
 
+from pincode import cpu
 from pincode.bench import inference, machine, peak
 from pincode.bench.inference import BENCH_STATS, PAPER_MODEL, InferenceCase, run_inference_bench, synthetic_inputs
 from pincode.bench.progress import BenchProgress
@@ -59,13 +60,13 @@ def test_bf16_support_reads_the_flags(flags, native, found):
 def test_cpu_flags_come_from_the_first_flags_line(monkeypatch):
     """Pass: the flags of /proc/cpuinfo's first ``flags`` line; unreadable flags count as unsupported."""
     text = "processor\t: 0\nmodel name\t: Fake CPU\nflags\t\t: fpu avx2 amx_bf16\n\nprocessor\t: 1\nflags\t\t: fpu\n"
-    monkeypatch.setattr(machine, "_cpuinfo_text", lambda: text)
+    monkeypatch.setattr(cpu, "_cpuinfo_text", lambda: text)
     assert machine.cpu_flags() == frozenset({"fpu", "avx2", "amx_bf16"})
     assert machine.cpu_model() == "Fake CPU"
     assert machine.bf16_support().native
     info = machine.machine_info()
     assert info["cpu_flags"] == ["avx2", "amx_bf16"] and info["bf16"]["native"] is True
-    monkeypatch.setattr(machine, "_cpuinfo_text", lambda: None)
+    monkeypatch.setattr(cpu, "_cpuinfo_text", lambda: None)
     assert machine.cpu_flags() is None
     support = machine.bf16_support()
     assert not support.native and support.reason.startswith("unsupported on this CPU (its flags could not be read")
@@ -73,7 +74,7 @@ def test_cpu_flags_come_from_the_first_flags_line(monkeypatch):
 
 def test_bf16_peak_probe_refuses_an_emulated_cpu(monkeypatch):
     """Pass: without a bf16 flag the probe raises instead of timing the emulation; fp32 still measures."""
-    monkeypatch.setattr(machine, "cpu_flags", lambda: frozenset({"avx2"}))
+    monkeypatch.setattr(cpu, "cpu_flags", lambda: frozenset({"avx2"}))
     with pytest.raises(ValueError, match=re.escape(UNSUPPORTED)):
         peak.matmul_flops_per_s(32, torch.bfloat16, repeats=1)
     assert peak.matmul_flops_per_s(32, torch.float32, repeats=1) > 0
@@ -114,7 +115,7 @@ class _Recorder:
 def test_unsupported_cpu_never_runs_bf16(monkeypatch):
     """Pass: with the flags of an AVX2-only CPU nothing bf16 is timed, probed, run or trained; the JSON's
     ``bf16`` is the reason, the progress says it was skipped, and the fp32 figures are all there."""
-    monkeypatch.setattr(machine, "cpu_flags", lambda: frozenset({"avx2", "fma", "avx512f"}))
+    monkeypatch.setattr(cpu, "cpu_flags", lambda: frozenset({"avx2", "fma", "avx512f"}))
     monkeypatch.setattr(
         inference, "train_briefly", lambda *a, **k: pytest.fail("trained a model for an unmeasured bf16")
     )
@@ -140,7 +141,7 @@ def test_supported_cpu_times_bf16_and_its_ade_change(monkeypatch):
     """Pass: with an avx512_bf16 flag the bf16 library and torchcde forecasts are timed and probed, some
     forecasts run under autocast, and the ADE change is measured on weights trained in the bench
     (at least 3 steps): non-zero (autocast was applied) and below half a metre."""
-    monkeypatch.setattr(machine, "cpu_flags", lambda: frozenset({"avx2", "avx512f", "avx512_bf16"}))
+    monkeypatch.setattr(cpu, "cpu_flags", lambda: frozenset({"avx2", "avx512f", "avx512_bf16"}))
     torch.set_num_threads(1)
     seen = _Recorder(monkeypatch)
     result = run_inference_bench(TINY, quick=True)

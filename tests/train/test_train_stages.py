@@ -156,10 +156,10 @@ BF16_CPUINFO = "model name\t: AMD EPYC\nflags\t\t: fpu sse2 avx2 fma avx512f avx
 
 def test_bf16_is_refused_on_a_cpu_without_native_bf16_before_any_training(setup, monkeypatch):
     """Emulated bf16 is many times slower than fp32: the stage says so and writes nothing."""
-    from pincode.bench import machine
+    from pincode import cpu
 
     dataset, profile, out = setup
-    monkeypatch.setattr(machine, "_cpuinfo_text", lambda: AVX2_CPUINFO)
+    monkeypatch.setattr(cpu, "_cpuinfo_text", lambda: AVX2_CPUINFO)
     config = load_stage_config(profile, None, {"precision": "bf16"})
     with pytest.raises(ConfigError, match=r"precision = 'bf16' on a CPU whose bf16 is unsupported on this CPU \(no "):
         train_autoencoder(dataset, config, out)
@@ -171,13 +171,13 @@ def test_bf16_is_refused_on_a_cpu_without_native_bf16_before_any_training(setup,
 
 
 def test_bf16_trains_where_the_cpu_has_native_bf16_and_fp32_anywhere(setup, monkeypatch):
-    from pincode.bench import machine
+    from pincode import cpu
     from pincode.train.precision import require_native_precision
 
     dataset, profile, out = setup
-    monkeypatch.setattr(machine, "_cpuinfo_text", lambda: AVX2_CPUINFO)
+    monkeypatch.setattr(cpu, "_cpuinfo_text", lambda: AVX2_CPUINFO)
     require_native_precision("fp32", "cpu")
     require_native_precision("bf16", "cuda:0")  # GPUs are not the CPU flags' business
-    monkeypatch.setattr(machine, "_cpuinfo_text", lambda: BF16_CPUINFO)
+    monkeypatch.setattr(cpu, "_cpuinfo_text", lambda: BF16_CPUINFO)
     ae = train_autoencoder(dataset, load_stage_config(profile, None, {"precision": "bf16"}), out)
     assert ae.steps > 0 and (out / "ae" / "metrics.json").exists()
