@@ -8,6 +8,8 @@ position is the same everywhere and the averaged gradient equals the single-proc
 
 from __future__ import annotations
 
+import atexit
+import gc
 import os
 from dataclasses import dataclass
 
@@ -40,9 +42,23 @@ def init_distributed() -> DistInfo:
     cuda = torch.cuda.is_available()
     if not dist.is_initialized():
         dist.init_process_group(backend="nccl" if cuda else "gloo")
+        atexit.register(_leave_group)
     if cuda:
         torch.cuda.set_device(local)
     return DistInfo(rank=rank, world=world, device=f"cuda:{local}" if cuda else "cpu")
+
+
+def _leave_group() -> None:
+    """At exit: free what holds the process group, then destroy it, before the interpreter tears down.
+
+    Left to the teardown (a DDP wrapper in a reference cycle keeps the gloo group alive until then),
+    gloo's threads sometimes outlived their owner and aborted a rank after its work was done
+    ("terminate called without an active exception", SIGABRT): 3 of 36 torchrun runs of the DDP
+    bench child on the AVX-512 AMD EPYC of 2026-12-24, 0 of 60 with this handler."""
+    gc.collect()  # a DDP wrapper left in a reference cycle holds the group: free it first
+    if dist.is_initialized():
+        dist.destroy_process_group()
+    gc.collect()
 
 
 def shard(batch: WindowBatch, info: DistInfo) -> WindowBatch:
