@@ -22,7 +22,9 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
+from functools import partial
 
 import torch
 
@@ -114,30 +116,19 @@ def run_training_bench(
     for horizon in horizons_s:
         per_horizon[str(horizon)] = {} if bf16.native else {"bf16": bf16.reason}
         for precision in precisions:
-            rates = []
-            for repeat in range(1, repeats + 1):
-                started = time.perf_counter()
-                rates.append(windows_per_s(profile, horizon, precision, steps, batch, quick, layout))
-                progress.done(
-                    f"{horizon} s {precision}",
-                    time.perf_counter() - started,
-                    repeat,
-                    repeats,
-                    note=f"{rates[-1]:.3g} windows/s",
-                )
-            per_horizon[str(horizon)][precision] = max(rates)
+            per_horizon[str(horizon)][precision] = _best_of(
+                progress,
+                f"{horizon} s {precision}",
+                repeats,
+                partial(windows_per_s, profile, horizon, precision, steps, batch, quick, layout),
+            )
     used = bench_model_config(profile, layout)
-    plain = []
-    for repeat in range(1, repeats + 1):  # the same model and numerics through plain torchcde.cdeint
-        started = time.perf_counter()
-        plain.append(windows_per_s(profile, horizons_s[0], "fp32", steps, batch, quick, layout, solver="torchcde"))
-        progress.done(
-            f"{first} s solver torchcde",
-            time.perf_counter() - started,
-            repeat,
-            repeats,
-            note=f"{plain[-1]:.3g} windows/s",
-        )
+    plain = _best_of(  # the same model and numerics through plain torchcde.cdeint
+        progress,
+        f"{first} s solver torchcde",
+        repeats,
+        partial(windows_per_s, profile, horizons_s[0], "fp32", steps, batch, quick, layout, solver="torchcde"),
+    )
     started = time.perf_counter()
     ddp = ddp_windows_per_s(profile, horizons_s[0], steps, batch, quick, layout)
     progress.done(f"{first} s DDP 2 processes", time.perf_counter() - started, note=f"{ddp:.3g} windows/s")
@@ -152,9 +143,19 @@ def run_training_bench(
         "by_horizon_s": per_horizon,
         "windows_per_s": {"fp32": fp32, "bf16": per_horizon[first]["bf16"], "ddp2": ddp},
         "windows_per_s_horizon_s": horizons_s[0],
-        "torchcde_windows_per_s": max(plain),
-        "speedup_over_torchcde": fp32 / max(plain) if max(plain) > 0 else math.nan,
+        "torchcde_windows_per_s": plain,
+        "speedup_over_torchcde": fp32 / plain if plain > 0 else math.nan,
     }
+
+
+def _best_of(progress: BenchProgress, label: str, repeats: int, run: Callable[[], float]) -> float:
+    """The largest of ``repeats`` runs of ``run`` (windows/s), each reported to ``progress`` under ``label``."""
+    rates = []
+    for repeat in range(1, repeats + 1):
+        started = time.perf_counter()
+        rates.append(run())
+        progress.done(label, time.perf_counter() - started, repeat, repeats, note=f"{rates[-1]:.3g} windows/s")
+    return max(rates)
 
 
 def ddp_windows_per_s(

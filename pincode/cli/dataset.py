@@ -11,6 +11,47 @@ import click
 from pincode.config import load_section
 from pincode.progress import Progress
 
+_LAKE = click.option(
+    "--lake",
+    "lake",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="Lake root (holds poses/date=*/ from `pincode ingest`).",
+)
+_PROFILE = click.option(
+    "--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path."
+)
+_MAX_GAP = click.option(
+    "--max-gap", "max_gap_s", type=float, default=None, help="Longest raw gap a spline bridges [s] (default 5)."
+)
+_JSON = click.option(
+    "--json",
+    "json_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="Also write the summary as JSON to this file ('-' for stdout).",
+)
+_QUIET = click.option("--quiet", is_flag=True, help="No progress lines.")
+
+
+def _workers_option(what: str):
+    return click.option(
+        "--workers",
+        type=int,
+        default=None,
+        help=f"Worker processes resampling robot chunks (profile [dataset] workers, default 1: none); {what}.",
+    )
+
+
+def _report(doc: dict, text: str, json_path: Path | None) -> None:
+    """``text`` on stdout, and ``doc`` as JSON in ``json_path``; with ``json_path`` ``-``, the JSON alone on stdout."""
+    if json_path is not None and str(json_path) == "-":
+        click.echo(json.dumps(doc, indent=1))
+        return
+    click.echo(text)
+    if json_path is not None:
+        json_path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+
 
 @click.group("dataset")
 def command() -> None:
@@ -18,13 +59,7 @@ def command() -> None:
 
 
 @command.command("build")
-@click.option(
-    "--lake",
-    "lake",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Lake root (holds poses/date=*/ from `pincode ingest`).",
-)
+@_LAKE
 @click.option(
     "--out",
     "out",
@@ -32,13 +67,11 @@ def command() -> None:
     required=True,
     help="Datasets root; the dataset goes to OUT/<id>.",
 )
-@click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
+@_PROFILE
 @click.option("--top-n", type=int, default=None, help="Robots per window (profile default: 10).")
 @click.option("--window", "window_s", type=int, default=None, help="Window length [s] (profile default: 240).")
 @click.option("--slide", "slide_s", type=int, default=None, help="Seconds between window starts (default: 10).")
-@click.option(
-    "--max-gap", "max_gap_s", type=float, default=None, help="Longest raw gap a spline bridges [s] (default 5)."
-)
+@_MAX_GAP
 @click.option("--start", default=None, help="First day YYYY-MM-DD to use (inclusive).")
 @click.option("--end", default=None, help="Last day YYYY-MM-DD to use (inclusive).")
 @click.option("--train-fraction", type=float, default=None, help="Share of the non-test days that train (default 0.8).")
@@ -48,21 +81,9 @@ def command() -> None:
     default=None,
     help="Share of the days held out as test, the last ones (profile default; 0: no test split).",
 )
-@click.option(
-    "--workers",
-    type=int,
-    default=None,
-    help="Worker processes resampling robot chunks (profile [dataset] workers, default 1: none); "
-    "the partitions and the dataset id do not depend on it.",
-)
-@click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Also write the summary as JSON to this file ('-' for stdout).",
-)
-@click.option("--quiet", is_flag=True, help="No progress lines.")
+@_workers_option("the partitions and the dataset id do not depend on it")
+@_JSON
+@_QUIET
 def build(
     lake: Path,
     out: Path,
@@ -100,43 +121,18 @@ def build(
     progress = Progress("dataset build", unit="day steps (resample, then windows)", enabled=not quiet)
     info = build_dataset(lake, out, config, progress=progress)
     progress.close()
-    if json_path is not None and str(json_path) == "-":
-        click.echo(json.dumps(info.to_dict(), indent=1))
-        return
-    click.echo(info.summary())
-    if json_path is not None:
-        json_path.write_text(json.dumps(info.to_dict(), indent=1) + "\n", encoding="utf-8")
+    _report(info.to_dict(), info.summary(), json_path)
 
 
 @command.command("resample")
-@click.option(
-    "--lake",
-    "lake",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="Lake root (holds poses/date=*/ from `pincode ingest`).",
-)
-@click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
-@click.option(
-    "--max-gap", "max_gap_s", type=float, default=None, help="Longest raw gap a spline bridges [s] (default 5)."
-)
+@_LAKE
+@_PROFILE
+@_MAX_GAP
 @click.option("--start", default=None, help="First day YYYY-MM-DD to resample (inclusive).")
 @click.option("--end", default=None, help="Last day YYYY-MM-DD to resample (inclusive).")
-@click.option(
-    "--workers",
-    type=int,
-    default=None,
-    help="Worker processes resampling robot chunks (profile [dataset] workers, default 1: none); "
-    "the partitions do not depend on it.",
-)
-@click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Also write the summary as JSON to this file ('-' for stdout).",
-)
-@click.option("--quiet", is_flag=True, help="No progress lines.")
+@_workers_option("the partitions do not depend on it")
+@_JSON
+@_QUIET
 def resample(
     lake: Path,
     profile: str,
@@ -159,17 +155,13 @@ def resample(
     progress = Progress("resample", unit="days", enabled=not quiet)
     summary = resample_lake(lake, config, progress=progress)
     progress.close()
-    if json_path is not None and str(json_path) == "-":
-        click.echo(json.dumps(summary.to_dict(), indent=1))
-        return
     skipped = ", ".join(f"{k} {v}" for k, v in summary.skipped.items() if v) or "none"
-    click.echo(
+    text = (
         f"resampled {lake}/poses_1hz: {summary.days_written} day(s) written, {summary.days_unchanged} unchanged; "
         f"{summary.robots} robots, {summary.input_rows:,} raw records -> {summary.output_rows:,} samples at 1 Hz "
         f"in {summary.segments:,} segments; skipped: {skipped}; {summary.seconds:.1f} s"
     )
-    if json_path is not None:
-        json_path.write_text(json.dumps(summary.to_dict(), indent=1) + "\n", encoding="utf-8")
+    _report(summary.to_dict(), text, json_path)
 
 
 @command.command("verify")
