@@ -7,7 +7,10 @@ one of the four evaluations of a step, evaluates the spline's derivative ``X'(t)
 four gathers and a polynomial) before the field. The evaluation times do not depend on the
 latent, so this backend evaluates ``X'`` at all ``4 S`` times of the ``S`` steps in one vectorised
 call up front, then runs the steps with the same formulas. A field that reads the current
-controls (``PathFeatures``) receives the precomputed ``X'(t)`` instead of evaluating the spline.
+controls (``PathFeatures``) receives the precomputed ``X'(t)`` instead of evaluating the spline, and
+a :class:`~pincode.model.vector_field.BoundField` without an interaction term is evaluated as one
+product ``f(z) X'(t)`` (:mod:`pincode.model.field_product`: its constant inputs folded into the first
+layer once per solve, the unicycle prior's product written out).
 
 The grid, the stage times, the spline and the stage arithmetic are torchdiffeq's and torchcde's
 own, op for op, so both backends agree to float rounding (``tests/model/test_fixed_rk4.py``:
@@ -20,6 +23,7 @@ import torch
 from torch import nn
 
 from pincode.model.control_path import ControlPath
+from pincode.model.field_product import field_product
 from pincode.model.solver import path_spline
 
 _ONE_THIRD = 1 / 3
@@ -65,10 +69,13 @@ class FixedRK4:
         # gradient (a learnt correction), each slice's backward would write a zero tensor of the whole
         # (*batch, 4 S, C) and copy its part in; unbind's backward stacks the stages' gradients once
         dxs = spline.derivative(times.reshape(-1)).unbind(-2)
+        product = field_product(field)
         with_controls = getattr(field, "at_controls", None)
 
         def f(k: int, j: int, z: torch.Tensor) -> torch.Tensor:
             d = dxs[4 * k + j]
+            if product is not None:
+                return product(z, d)
             matrix = with_controls(times[k, j], z, d) if with_controls is not None else field(times[k, j], z)
             return (matrix @ d.unsqueeze(-1)).squeeze(-1)
 

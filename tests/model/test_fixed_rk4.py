@@ -6,6 +6,7 @@ import torch
 from pincode.bench.inference import BENCH_STATS, synthetic_inputs
 from pincode.model.config import ModelConfig
 from pincode.model.fixed_rk4 import FixedRK4, rk4_grid, stage_times
+from pincode.model.history import standing_history
 from pincode.model.losses import weights_of
 from pincode.model.pincode_model import PINCoDE
 from pincode.model.solver import TorchcdeRK4
@@ -48,18 +49,31 @@ def _grads(model, loss):
         {"step_s": 1.0, "interaction": True},
         {"layout": "joint", "latent_per_robot": 3, "unicycle_prior": False},
         {"layout": "joint", "latent_per_robot": 4, "unicycle_prior": False, "joint_unicycle_prior": True},
+        {
+            "field_inputs": "latent_controls",
+            "step_s": 1.0,
+            "history_s": 12,
+            "history_correction": True,
+            "history_calibration": True,
+        },
     ],
-    ids=["per_robot", "latent_controls", "interaction", "joint", "joint_prior"],
+    ids=["per_robot", "latent_controls", "interaction", "joint", "joint_prior", "demo_history"],
 )
 def test_same_forecast_loss_and_gradients_as_torchcde(overrides):
     config = ModelConfig(**{**DEMO_LIKE, **overrides})
     plain, fixed = _pair(config)
     pose0, controls, truth = synthetic_inputs(4, config.n_robots, 20, seed=1)
-    a, b = plain.forecast(pose0, controls, 1.0), fixed.forecast(pose0, controls, 1.0)
+    past = {}
+    if config.history_s:  # a logged past: the robots wandering near their start, some seconds not logged
+        torch.manual_seed(2)
+        history = standing_history(plain, pose0)["history"] + 0.05 * torch.randn(4, config.n_robots, 12, 5)
+        history[0, 1, :4] = float("nan")
+        past = {"history": history}
+    a, b = plain.forecast(pose0, controls, 1.0, **past), fixed.forecast(pose0, controls, 1.0, **past)
     assert a.shape == b.shape == (4, config.n_robots, 21, 3)
     torch.testing.assert_close(b, a, rtol=1e-5, atol=1e-5)
-    la = ForecastObjective(plain, weights_of(config))(truth, controls, 1.0)["loss"]
-    lb = ForecastObjective(fixed, weights_of(config))(truth, controls, 1.0)["loss"]
+    la = ForecastObjective(plain, weights_of(config))(truth, controls, 1.0, **past)["loss"]
+    lb = ForecastObjective(fixed, weights_of(config))(truth, controls, 1.0, **past)["loss"]
     torch.testing.assert_close(lb, la, rtol=1e-5, atol=1e-6)
     ga, gb = _grads(plain, la), _grads(fixed, lb)
     assert ga.keys() == gb.keys() and len(ga) > 0
