@@ -188,4 +188,13 @@ def format_tables(out: dict) -> str:
                 f"plain torchcde.cdeint at {at} s (fp32, the same model): {_fmt(tr['torchcde_windows_per_s'])} "
                 f"windows/s; {tr.get('solver', '?')} {_fmt(tr['speedup_over_torchcde'])}x that"
             )
+        if "before_after" in tr:
+            ba = tr["before_after"]
+            b, a = ba["before"], ba["after"]
+            rows = [[h, v["before"], v["after"], v["speedup"]] for h, v in ba["by_horizon_s"].items()]
+            parts.append(
+                f"before (issue 16: batch {b['batch']}, {b['solver']}, history per step) against after (batch "
+                f"{a['batch']}, {a['solver']}, history pooled), fp32, {ba['threads']} threads, windows/s\n"
+                + table(["horizon s", "before", "after", "speedup"], rows)
+            )
     return "\n".join(parts)

@@ -6,7 +6,11 @@ bf16 (:func:`pincode.bench.machine.bf16_support`); elsewhere its entries are the
 At the first horizon the same model also trains through plain ``torchcde.cdeint``
 (``solver = "torchcde"``, :class:`~pincode.model.solver.TorchcdeRK4`: the same numbers to float
 rounding, ``tests/model/test_fixed_rk4.py``), the *before* of the profile's solver: the JSON's
-``torchcde_windows_per_s`` and ``speedup_over_torchcde``. Each case runs the real loop,
+``torchcde_windows_per_s`` and ``speedup_over_torchcde``. At every horizon the trainer as issue 16
+found it (:mod:`pincode.bench.training_before`: batches of 16, plain torchcde, the history encoder's
+step MLP run on every step) trains the same model on the same threads: the JSON's ``before_after``,
+``speedup`` = the profile's fp32 windows/s over it. The batch is the profile's ``[train.cde]
+batch_size`` unless given. Each case runs the real loop,
 :func:`pincode.train.loop.train_loop`, for a few steps and divides the windows it trained on by the
 seconds of its forward/backward/step phases. DDP runs the same loop under ``torchrun`` with 2
 processes (gloo on the CPU), each process its shard of the global batch, as a child of
@@ -32,12 +36,13 @@ from pincode.bench.child import emit, run_child
 from pincode.bench.inference import BENCH_STATS, synthetic_inputs
 from pincode.bench.machine import bf16_support
 from pincode.bench.progress import BenchProgress
+from pincode.bench.training_before import BEFORE_BATCH, BEFORE_SOLVER, use_per_step_history
 from pincode.config import load_section
 from pincode.model.config import ModelConfig
 from pincode.model.history import standing_history
 from pincode.model.losses import weights_of
 from pincode.model.pincode_model import PINCoDE
-from pincode.train.config import LoopSettings
+from pincode.train.config import LoopSettings, TrainConfig
 from pincode.train.data import TensorSource
 from pincode.train.distributed import init_distributed
 from pincode.train.loop import train_loop
@@ -53,16 +58,21 @@ def windows_per_s(
     quick: bool = False,
     layout: str | None = None,
     solver: str | None = None,
+    before: bool = False,
 ) -> float:
     """Windows per second over ``steps`` optimisation steps of the profile's model (this process's group).
 
     ``layout`` (``joint`` or ``per_robot``) replaces the profile's ``model.layout`` when given; the joint
     layout has no history encoder, so it is timed without one (``history_s = 0``). A history model reads a
     standing past of ``history_s`` seconds (its cost does not depend on the values). ``solver``
-    (``torchcde`` or ``fixed_rk4``) replaces the profile's ``model.solver`` when given.
+    (``torchcde`` or ``fixed_rk4``) replaces the profile's ``model.solver`` when given. ``before``: the
+    trainer as issue 16 found it (plain torchcde, the history's step MLP on every step; the caller picks
+    :data:`~pincode.bench.training_before.BEFORE_BATCH`).
     """
     info = init_distributed()
     config = bench_model_config(profile, layout)
+    if before:
+        solver = BEFORE_SOLVER
     if solver is not None:
         config = replace(config, solver=solver)
     if quick:
@@ -70,6 +80,8 @@ def windows_per_s(
     torch.manual_seed(0)
     model = PINCoDE(config, BENCH_STATS)
     model.freeze_autoencoder()
+    if before:
+        use_per_step_history(model)
     pose0, controls, truth = synthetic_inputs(batch * (steps + 1), config.n_robots, horizon_s)
     history = standing_history(model, pose0).get("history")
     source = TensorSource(truth, controls, batch_size=batch, shuffle=False, history=history)
@@ -86,11 +98,16 @@ def bench_model_config(profile: str, layout: str | None = None) -> ModelConfig:
     return replace(config, layout=chosen, history_s=config.history_s if chosen == "per_robot" else 0)
 
 
+def profile_batch(profile: str) -> int:
+    """Windows per step of the profile's CDE stage (``[train.cde] batch_size``): the bench's default batch."""
+    return load_section(profile, "train", TrainConfig).cde.batch_size
+
+
 def run_training_bench(
     profile: str = "bench",
     horizons_s: tuple[int, ...] = (60, 240),
     steps: int = 3,
-    batch: int = 64,
+    batch: int | None = None,
     quick: bool = False,
     repeats: int = 1,
     layout: str | None = None,
@@ -98,11 +115,16 @@ def run_training_bench(
 ) -> dict:
     """The ``training`` object of the benchmark JSON: windows/s per horizon and precision, and DDP with 2 processes.
 
-    ``layout`` replaces the profile's ``model.layout`` (None: the profile's). ``progress`` gets a
-    line per run (horizon, precision, repeat, ETA; work estimated as horizon x windows).
+    ``batch``: windows per step (None: the profile's, :func:`profile_batch`). ``layout`` replaces the
+    profile's ``model.layout`` (None: the profile's). ``progress`` gets a line per run (horizon,
+    precision, repeat, ETA; work estimated as horizon x windows). The *before* runs as many windows as
+    the *after* (``steps x batch / 16`` steps of 16).
     """
     if quick:
         horizons_s, steps, batch = (10,), 1, 4
+    batch = batch or profile_batch(profile)
+    before_batch = min(BEFORE_BATCH, batch)
+    before_steps = max(steps, steps * batch // before_batch)
     progress = progress or BenchProgress("bench training", enabled=False)
     bf16 = bf16_support()
     precisions = ("fp32", "bf16") if bf16.native else ("fp32",)
@@ -110,6 +132,8 @@ def run_training_bench(
     for horizon in horizons_s:
         for precision in precisions:
             progress.plan(f"{horizon} s {precision}", repeats, work=horizon * (steps + 1) * batch)
+    for horizon in horizons_s:
+        progress.plan(f"{horizon} s before", repeats, work=horizon * (before_steps + 1) * before_batch)
     progress.plan(f"{first} s solver torchcde", repeats, work=horizons_s[0] * (steps + 1) * batch)
     progress.plan(f"{first} s DDP 2 processes", 1, work=horizons_s[0] * (steps + 1) * batch)
     per_horizon: dict[str, dict[str, float | str]] = {}
@@ -122,6 +146,15 @@ def run_training_bench(
                 repeats,
                 partial(windows_per_s, profile, horizon, precision, steps, batch, quick, layout),
             )
+    before = {
+        str(horizon): _best_of(
+            progress,
+            f"{horizon} s before",
+            repeats,
+            partial(windows_per_s, profile, horizon, "fp32", before_steps, before_batch, quick, layout, before=True),
+        )
+        for horizon in horizons_s
+    }
     used = bench_model_config(profile, layout)
     plain = _best_of(  # the same model and numerics through plain torchcde.cdeint
         progress,
@@ -145,7 +178,24 @@ def run_training_bench(
         "windows_per_s_horizon_s": horizons_s[0],
         "torchcde_windows_per_s": plain,
         "speedup_over_torchcde": fp32 / plain if plain > 0 else math.nan,
+        "before_after": {
+            "before": {"batch": before_batch, "solver": BEFORE_SOLVER, "history_pool": "per_step"},
+            "after": {"batch": batch, "solver": used.solver, "history_pool": "pooled"},
+            "threads": torch.get_num_threads(),
+            "by_horizon_s": {
+                h: {
+                    "before": rate,
+                    "after": float(per_horizon[h]["fp32"]),
+                    "speedup": _ratio(per_horizon[h]["fp32"], rate),
+                }
+                for h, rate in before.items()
+            },
+        },
     }
+
+
+def _ratio(after: float | str, before: float) -> float:
+    return float(after) / before if before > 0 else math.nan
 
 
 def _best_of(progress: BenchProgress, label: str, repeats: int, run: Callable[[], float]) -> float:

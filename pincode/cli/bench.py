@@ -39,7 +39,8 @@ _FIGURE_OPTIONS = [
         "--batch",
         type=int,
         default=None,
-        help="inference: sequences per forward pass (default 2048); training: windows per step (default 64).",
+        help="inference: sequences per forward pass (default 2048); "
+        "training: windows per step (default: the profile's [train.cde] batch_size).",
     ),
     click.option("--horizon", "horizon_s", type=int, default=None, help="inference: seconds forecast (default 60)."),
     click.option(
@@ -175,7 +176,7 @@ def _figures(
 
         out["training"] = run_training_bench(
             profile,
-            batch=batch if batch is not None and kind == "training" else 64,
+            batch=batch if kind == "training" else None,
             quick=quick,
             repeats=repeats or (1 if quick else 3),
             layout=layout,

@@ -28,12 +28,15 @@ window's future (tested by shifting the future).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from torch import nn
 
 from pincode.core.angles import wrap_angle
 from pincode.model.mlp import mlp, zero_last
 from pincode.model.online_calibration import fit_recent, step_pairs
+from pincode.model.pooled_silu import pooled_silu_sum
 
 STEP_FEATURES = 7
 """Per-step inputs: ``dx, dy, dtheta, v, omega, dx - v dt, dtheta - omega dt`` (scaled)."""
@@ -83,6 +86,52 @@ def _step_features(seq: torch.Tensor, dt_s: float, v_std: float, omega_std: floa
     return feats, valid
 
 
+def pooled_mean(step: nn.Sequential, feats: torch.Tensor, weight: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The mean of ``step(feats)`` over the steps with weight 1, and the number of such steps.
+
+    Args:
+        step: an MLP ending in an ``nn.Linear`` (:func:`~pincode.model.mlp.mlp`).
+        feats: ``(B, R, Hh, F)`` per-step inputs; weight: ``(B, R, Hh)`` 1 for a logged step, 0 otherwise.
+
+    Returns:
+        ``(B, R, out)`` the mean (zero for a robot with no logged step) and ``(B, R, 1)`` the count.
+
+    The last layer is affine, so the mean commutes with it: the hidden activations are pooled first
+    (one batched product over the steps; for a Linear + SiLU body, chunked in one autograd function,
+    :mod:`pincode.model.pooled_silu`) and the last layer runs once per robot instead of once per step.
+    The same function as pooling the MLP's outputs, to float rounding (``tests/model/test_history_encoder.py``);
+    at the demo's 300 s a training step 1.2x faster at 60 s (docs/training.md).
+    """
+    last = step[-1]
+    if not isinstance(last, nn.Linear):
+        raise TypeError(f"pooled_mean needs an MLP ending in nn.Linear, got {type(last).__name__}")
+    count = weight.sum(dim=-1, keepdim=True)  # (B, R, 1)
+    first = step[0]
+    if _fusable(step, feats, weight):  # Linear + SiLU + Linear: the first two chunked in one function
+        assert isinstance(first, nn.Linear)
+        summed = pooled_silu_sum(feats, weight, first.weight, first.bias)
+    else:
+        summed = (weight.unsqueeze(-2) @ step[:-1](feats)).squeeze(-2)  # (B, R, hidden)
+    logged = count.clamp_max(1.0)  # 1 where a step was logged: the bias enters the mean once
+    mean = nn.functional.linear(summed / count.clamp_min(1.0), last.weight) + last.bias * logged
+    return mean, count
+
+
+def _fusable(step: nn.Sequential, feats: torch.Tensor, weight: torch.Tensor) -> bool:
+    """Whether :func:`pooled_silu_sum` computes ``step[:-1]``'s pooled sum: a Linear then SiLU, inputs
+    without gradient, autocast off (bf16 runs the plain ops)."""
+    return (
+        len(step) == 3
+        and isinstance(step[0], nn.Linear)
+        and isinstance(step[1], nn.SiLU)
+        and not (feats.requires_grad or weight.requires_grad)
+        and not torch.is_autocast_enabled(feats.device.type)
+    )
+
+
+PoolSteps = Callable[[nn.Sequential, torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
+"""``(step MLP, feats (B, R, Hh, F), weight (B, R, Hh)) -> (mean (B, R, out), count (B, R, 1))``."""
+
 MAX_LOG_SCALE = 0.5
 """The correction's speed and turn-rate scales lie in ``exp(+-0.5)`` (0.61 .. 1.65)."""
 MAX_BIAS_STDS = 0.5
@@ -118,6 +167,9 @@ class HistoryEncoder(nn.Module):
         self.calibrate = calibrate
         width = hidden + 1 + (4 if calibrate else 0)
         self.step = mlp(STEP_FEATURES, hidden, hidden, 2)
+        self.pool: PoolSteps = pooled_mean
+        """How :meth:`summary` averages ``step`` over the logged steps (:func:`pooled_mean`; the training
+        bench swaps in its per-step reference, :func:`pincode.bench.training_before.per_step_mean`)."""
         self.head = mlp(width, hidden, features, 2, final=nn.Tanh())
         self.correction = mlp(width, hidden, 3, 2, final=nn.Tanh()) if correction else None
         if self.correction is not None:
@@ -142,9 +194,8 @@ class HistoryEncoder(nn.Module):
         """
         seq = recent(history[:, :, history.shape[2] - self.history_s :], initial_pose, initial_controls)
         feats, valid = _step_features(seq, dt_s, self.v_std, self.omega_std)
-        weight = valid.to(feats.dtype).unsqueeze(-1)
-        count = weight.sum(dim=2)
-        pooled = (self.step(feats) * weight).sum(dim=2) / count.clamp_min(1.0)
+        weight = valid.to(feats.dtype)
+        pooled, count = self.pool(self.step, feats, weight)
         parts = [pooled, count / self.history_s]
         fit = None
         if self.calibrate:

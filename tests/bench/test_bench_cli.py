@@ -103,6 +103,10 @@ def test_training_bench_reports_fp32_bf16_and_ddp(tmp_path, layout):
     if not training["bf16_support"]["native"]:  # never timed: the reason instead
         assert rates.pop("bf16").startswith("unsupported on this CPU")
     rates["torchcde"] = training["torchcde_windows_per_s"]
+    before_after = training["before_after"]["by_horizon_s"]["10"]
+    assert before_after["after"] == rates["fp32"]
+    assert before_after["speedup"] == pytest.approx(rates["fp32"] / before_after["before"])
+    rates["before"] = before_after["before"]
     assert all(4 / done.wall_s < rate < 4 / 1e-5 for rate in rates.values()), rates
     assert f"layout {layout}" in done.stdout
 

@@ -259,17 +259,25 @@ def test_pipeline_and_training_benches_report_each_run(monkeypatch, tmp_path):
         "bench pipeline [1/2] 1 d x 3 robots",
         "bench pipeline [2/2] 2 d x 3 robots",
     ]
-    monkeypatch.setattr(training, "windows_per_s", lambda *a, solver=None, **k: 4.0 if solver == "torchcde" else 8.0)
+    def fake(*a, solver=None, before=False, **k):
+        return 2.0 if before else 4.0 if solver == "torchcde" else 8.0
+
+    monkeypatch.setattr(training, "windows_per_s", fake)
     monkeypatch.setattr(training, "ddp_windows_per_s", lambda *a, **k: 5.0)
     monkeypatch.setattr(training, "bf16_support", lambda: machine.bf16_support(frozenset({"avx512_bf16"})))
     progress = BenchProgress("bench training", enabled=False)
     out = training.run_training_bench("demo", horizons_s=(10, 20), repeats=2, layout="per_robot", progress=progress)
     assert out["windows_per_s"] == {"fp32": 8.0, "bf16": 8.0, "ddp2": 5.0}
     assert (out["solver"], out["torchcde_windows_per_s"], out["speedup_over_torchcde"]) == ("fixed_rk4", 4.0, 2.0)
-    assert len(progress.lines) == 2 * 2 * 2 + 2 + 1
-    assert progress.lines[0].startswith("bench training [1/6] 10 s fp32: repeat 1/2 ")
-    assert progress.lines[-3].startswith("bench training [5/6] 10 s solver torchcde: repeat 1/2 ")
-    assert progress.lines[-1].startswith("bench training [6/6] 10 s DDP 2 processes: ") and "done" in progress.lines[-1]
+    assert out["before_after"]["by_horizon_s"] == {
+        h: {"before": 2.0, "after": 8.0, "speedup": 4.0} for h in ("10", "20")
+    }
+    assert (out["batch"], out["before_after"]["before"]["batch"]) == (128, 16)  # the demo's [train.cde] batch
+    assert len(progress.lines) == 2 * 2 * 2 + 2 * 2 + 2 + 1
+    assert progress.lines[0].startswith("bench training [1/8] 10 s fp32: repeat 1/2 ")
+    assert progress.lines[8].startswith("bench training [5/8] 10 s before: repeat 1/2 ")
+    assert progress.lines[-3].startswith("bench training [7/8] 10 s solver torchcde: repeat 1/2 ")
+    assert progress.lines[-1].startswith("bench training [8/8] 10 s DDP 2 processes: ") and "done" in progress.lines[-1]
 
 
 def test_the_training_bench_never_times_bf16_without_native_bf16(monkeypatch):
@@ -286,7 +294,7 @@ def test_the_training_bench_never_times_bf16_without_native_bf16(monkeypatch):
     monkeypatch.setattr(training, "ddp_windows_per_s", lambda *a, **k: 5.0)
     monkeypatch.setattr(training, "bf16_support", lambda: machine.bf16_support(frozenset({"avx2", "fma"})))
     out = training.run_training_bench("demo", horizons_s=(10, 20), repeats=1)
-    assert seen == ["fp32", "fp32", "fp32"]  # two horizons, then torchcde
+    assert seen == ["fp32"] * 5  # two horizons, their befores, then torchcde
     reason = "unsupported on this CPU (no amx_bf16/avx512_bf16 flag)"
     assert out["windows_per_s"]["bf16"] == reason and out["by_horizon_s"]["20"] == {"bf16": reason, "fp32": 8.0}
     assert out["bf16_support"]["native"] is False

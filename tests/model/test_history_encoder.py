@@ -177,3 +177,69 @@ def test_online_calibration_recovers_a_robots_odometry_error_and_falls_back_to_t
     assert fit_recent(jumped, torch.tensor([1.0, 1.0, 0.0], dtype=torch.float64), 1.0)[0][0, 0, 0] == pytest.approx(
         a, abs=0.01
     )
+
+
+@pytest.mark.parametrize("chunk_rows", [16384, 70], ids=["one_chunk", "chunks_of_2_robots"])
+def test_pooling_before_the_last_layer_is_the_per_step_mean_with_its_gradients(monkeypatch, chunk_rows):
+    """Pass: :func:`pooled_mean` (hidden activations pooled in chunks of robots, the last layer run once
+    per robot) gives the per-step reference's mean, count and parameter gradients within 1e-5, robots
+    with no logged step (mean 0) and partly logged ones included, in one chunk and in 6 (the last short)."""
+    from pincode.bench.training_before import per_step_mean
+    from pincode.model import pooled_silu
+    from pincode.model.history import STEP_FEATURES, pooled_mean
+    from pincode.model.mlp import mlp
+
+    monkeypatch.setattr(pooled_silu, "CHUNK_ROWS", chunk_rows)
+    assert len(pooled_silu._chunks(12, 30)) == (1 if chunk_rows > 360 else 6)
+
+    torch.manual_seed(3)
+    step = mlp(STEP_FEATURES, 16, 16, 2)
+    feats = torch.randn(3, 4, 30, STEP_FEATURES)
+    weight = (torch.rand(3, 4, 30) > 0.3).float()
+    weight[0, 1] = 0.0  # a robot with no logged step
+    weight[2, 3, 1:] = 0.0  # one logged step
+    results = []
+    for pool in (pooled_mean, per_step_mean):
+        step.zero_grad()
+        mean, count = pool(step, feats, weight)
+        (mean * torch.linspace(-1, 1, 16)).square().sum().backward()
+        results.append((mean.detach(), count, [p.grad.clone() for p in step.parameters()]))
+    (mean, count, grads), (ref_mean, ref_count, ref_grads) = results
+    assert mean.shape == (3, 4, 16) and torch.equal(count, ref_count)
+    assert torch.equal(mean[0, 1], torch.zeros(16))
+    assert torch.allclose(mean, ref_mean, atol=1e-5)
+    for g, ref in zip(grads, ref_grads):
+        assert torch.allclose(g, ref, atol=1e-5, rtol=1e-5)
+
+
+def test_the_models_loss_and_gradients_do_not_depend_on_how_the_history_is_pooled():
+    """Pass: a history model's training loss and every parameter's gradient agree within 1e-5 between the
+    pooled encoder and the per-step reference (the bench's *before*), on a partly logged history."""
+    from pincode.bench.training_before import use_per_step_history
+    from pincode.model.losses import weights_of
+    from pincode.train.objectives import ForecastObjective
+
+    config = _config(history_correction=True, history_calibration=True)
+    torch.manual_seed(0)
+    b, r, t = 3, 2, 11
+    gain = torch.tensor([[1.1, 0.9], [1.0, 1.2], [0.8, 1.0]])
+    past, _ = _drive(gain, H, torch.zeros(b, r))
+    history = past[:, :, :-1].clone()
+    history[0, 1, :7] = float("nan")  # not logged
+    future, _ = _drive(gain, t - 1, torch.zeros(b, r))
+    poses = future[..., :3] - future[:, :, :1, :3] + past[:, :, -1:, :3]  # the window starts where the past ends
+    controls = torch.stack((torch.full((b, r, t), 0.6), torch.zeros(b, r, t)), dim=-1)
+    results = []
+    for per_step in (False, True):
+        torch.manual_seed(1)
+        model = PINCoDE(config, STATS)
+        if per_step:
+            use_per_step_history(model)
+        loss = ForecastObjective(model, weights_of(config))(poses, controls, 1.0, history)["loss"]
+        loss.backward()
+        results.append((loss.detach(), {n: p.grad for n, p in model.named_parameters() if p.grad is not None}))
+    (loss, grads), (ref_loss, ref_grads) = results
+    assert torch.allclose(loss, ref_loss, rtol=1e-5) and grads.keys() == ref_grads.keys()
+    assert any(n.startswith("history_encoder.step") for n in grads)
+    for name, grad in grads.items():
+        assert torch.allclose(grad, ref_grads[name], atol=1e-5, rtol=1e-5), name
