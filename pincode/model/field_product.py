@@ -7,7 +7,9 @@ inputs, arranged so that each RK4 evaluation does less:
   enter the first linear layer once per solve: ``W [z, timed, c] + b = W_zt [z, timed] + (W_c c + b)``,
   so an evaluation multiplies ``4 + 6`` input columns instead of ``4 + 6 + K`` and appends nothing;
 - the unicycle prior's product is written out: ``U(z) X' = (cos dD, sin dD, -sin dTheta, cos dTheta)``
-  (:func:`~pincode.model.vector_field.unicycle_field`) instead of a ``(L, C)`` matrix of stacks.
+  (:func:`~pincode.model.vector_field.unicycle_field`) instead of a ``(L, C)`` matrix of stacks;
+- where :func:`~pincode.model.fused_field.fused_applies` (the per_robot field in fp32), one
+  evaluation is one autograd node with a hand-written backward (:mod:`pincode.model.fused_field`).
 
 Float rounding differs (the sums run in another order); ``tests/model/test_fixed_rk4.py`` holds
 the forecasts, losses and gradients within 1e-5 of plain torchcde's, history models included.
@@ -18,6 +20,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from pincode.model.fused_field import FusedSpec, fused_applies, fused_product, fused_spec
 from pincode.model.vector_field import BoundField, PathFeatures, VectorField, fleet_unicycle_field
 
 
@@ -46,15 +49,23 @@ class FieldProduct:
         k = 0 if constant is None else constant.shape[-1]
         n_var = first.in_features - k
         self.field, self.features = field, features
-        self.weight_t = first.weight[:, :n_var].t()  # (n_var, H): sliced once, its gradient summed once
+        self.first_weight = first.weight[:, :n_var]  # (H, n_var): sliced once, its gradient summed once
+        self.weight_t = self.first_weight.t()
         self.offset = (
             first.bias if constant is None else nn.functional.linear(constant, first.weight[:, n_var:], first.bias)
         )
         self.rest = field.net[1:]
+        self.fused = fused_applies(field, features)
+        self.params = [t for m in list(field.net)[1:] if isinstance(m, nn.Linear) for t in (m.weight, m.bias)]
+        self.spec: FusedSpec | None = None
 
     def __call__(self, z: torch.Tensor, dx: torch.Tensor) -> torch.Tensor:
         """``z (*batch, L)``, ``dx (*batch, C)`` (``X'`` at the evaluation time) -> ``(*batch, L)``."""
         field = self.field
+        if self.fused and not torch.is_autocast_enabled("cpu"):
+            if self.spec is None:
+                self.spec = fused_spec(field, self.features, z.shape[:-1].numel())
+            return fused_product(self.spec, z, dx, self.offset, self.first_weight, self.params)
         inputs = z
         if self.features is not None:
             inputs = torch.cat((z, self.features.at_controls(dx, z).to(z.dtype)), dim=-1)
