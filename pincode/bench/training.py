@@ -11,9 +11,10 @@ found it (:mod:`pincode.bench.training_before`: batches of 16, plain torchcde, t
 step MLP run on every step) trains the same model on the same threads: the JSON's ``before_after``,
 ``speedup`` = the profile's fp32 windows/s over it. The batch is the profile's ``[train.cde]
 batch_size`` unless given. Each case runs the real loop,
-:func:`pincode.train.loop.train_loop`, for a few steps and divides the windows it trained on by the
-seconds of its forward/backward/step phases. DDP runs the same loop under ``torchrun`` with 2
-processes (gloo on the CPU), each process its shard of the global batch, as a child of
+:func:`pincode.train.loop.train_loop`, for one warm-up step and a few timed steps, and divides the
+windows of the timed steps by the seconds of their forward/backward/step phases. DDP runs the
+same loop under ``torchrun`` with 2 processes (gloo on the CPU), each process its shard of the
+global batch, as a child of
 :func:`pincode.bench.child.run_child` (rank 0 prints the JSON line it reads back).
 
 By hand (one DDP worker): ``torchrun --nproc_per_node 2 -m pincode.bench.training PROFILE HORIZON STEPS BATCH QUICK
@@ -45,6 +46,7 @@ from pincode.model.pincode_model import PINCoDE
 from pincode.train.config import LoopSettings, TrainConfig
 from pincode.train.data import TensorSource
 from pincode.train.distributed import init_distributed
+from pincode.train.logger import MemoryLogger
 from pincode.train.loop import train_loop
 from pincode.train.objectives import ForecastObjective
 
@@ -60,7 +62,8 @@ def windows_per_s(
     solver: str | None = None,
     before: bool = False,
 ) -> float:
-    """Windows per second over ``steps`` optimisation steps of the profile's model (this process's group).
+    """Windows per second over ``steps`` optimisation steps of the profile's model (this process's group),
+    after one untimed warm-up step (:func:`steady_windows_per_s`).
 
     ``layout`` (``joint`` or ``per_robot``) replaces the profile's ``model.layout`` when given; the joint
     layout has no history encoder, so it is timed without one (``history_s = 0``). A history model reads a
@@ -86,9 +89,23 @@ def windows_per_s(
     history = standing_history(model, pose0).get("history")
     source = TensorSource(truth, controls, batch_size=batch, shuffle=False, history=history)
     settings = LoopSettings(epochs=1, max_steps=steps + 1, precision=precision, eval_every=10**6)
-    # the first step warms the allocator and thread pool; the loop's own seconds then cover all steps
-    result = train_loop(ForecastObjective(model, weights_of(config)), source, settings, dist_info=info, log_every=10**6)
-    return result.windows / result.seconds
+    logger = MemoryLogger()
+    train_loop(
+        ForecastObjective(model, weights_of(config)), source, settings, dist_info=info, logger=logger, log_every=1
+    )
+    return steady_windows_per_s(logger, batch) if info.is_main else math.nan  # only rank 0 logs
+
+
+def steady_windows_per_s(logger: MemoryLogger, batch: int) -> float:
+    """Windows/s of the logged steps after the first (which warms the allocator and the thread pool).
+
+    ``logger`` holds the loop's per-step ``windows_per_s`` (``log_every = 1``; rank 0 under DDP, global
+    batches of ``batch`` windows): the steps' windows over the sum of their seconds.
+    """
+    rates = [rate for step, rate in logger.series("windows_per_s") if step > 1]
+    if not rates:
+        raise ValueError("steady_windows_per_s: no step after the first was logged (steps must be >= 1)")
+    return len(rates) * batch / sum(batch / rate for rate in rates)
 
 
 def bench_model_config(profile: str, layout: str | None = None) -> ModelConfig:

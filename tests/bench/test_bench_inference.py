@@ -259,6 +259,7 @@ def test_pipeline_and_training_benches_report_each_run(monkeypatch, tmp_path):
         "bench pipeline [1/2] 1 d x 3 robots",
         "bench pipeline [2/2] 2 d x 3 robots",
     ]
+
     def fake(*a, solver=None, before=False, **k):
         return 2.0 if before else 4.0 if solver == "torchcde" else 8.0
 
@@ -372,3 +373,16 @@ def test_inference_command_quick_json_table_and_progress(tmp_path):
     assert {name for _, _, name, _ in runs} == {"fp32 library", "fp32 torchcde", "champion per_robot fp32"}, done.stderr
     assert all(int(i) <= int(n) for i, n, _, _ in runs)
     assert done.stderr.rstrip().endswith("elapsed, done")
+
+
+def test_training_rates_leave_out_the_warm_up_step():
+    """Pass: the first logged step (cold allocator) is not counted; the others weigh by their seconds."""
+    from pincode.bench.training import steady_windows_per_s
+    from pincode.train.logger import MemoryLogger
+
+    logger = MemoryLogger()
+    for step, rate in ((1, 1.0), (2, 10.0), (3, 20.0)):
+        logger.log_metrics({"loss": 0.5, "windows_per_s": rate}, step)
+    assert steady_windows_per_s(logger, 10) == pytest.approx(20 / 1.5)  # 20 windows in 1 s + 0.5 s
+    with pytest.raises(ValueError, match="no step after the first"):
+        steady_windows_per_s(MemoryLogger(), 10)
