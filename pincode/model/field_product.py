@@ -55,14 +55,14 @@ class FieldProduct:
             first.bias if constant is None else nn.functional.linear(constant, first.weight[:, n_var:], first.bias)
         )
         self.rest = field.net[1:]
-        self.fused = fused_applies(field, features)
+        self.fused = fused_applies(field, features, first.weight.device.type)
         self.params = [t for m in list(field.net)[1:] if isinstance(m, nn.Linear) for t in (m.weight, m.bias)]
         self.spec: FusedSpec | None = None
 
     def __call__(self, z: torch.Tensor, dx: torch.Tensor) -> torch.Tensor:
         """``z (*batch, L)``, ``dx (*batch, C)`` (``X'`` at the evaluation time) -> ``(*batch, L)``."""
         field = self.field
-        if self.fused and not torch.is_autocast_enabled("cpu"):
+        if self.fused and not torch.is_autocast_enabled(z.device.type):
             if self.spec is None:
                 self.spec = fused_spec(field, self.features, z.shape[:-1].numel())
             return fused_product(self.spec, z, dx, self.offset, self.first_weight, self.params)
@@ -91,4 +91,6 @@ def field_product(field: nn.Module) -> FieldProduct | None:
     if not isinstance(field, BoundField) or field.field.message is not None or field.context is not None:
         return None
     constant = field.constant
-    return FieldProduct(field.field, field.features, None if constant is None else constant.float())
+    first = field.field.net[0]
+    dtype = first.weight.dtype if isinstance(first, nn.Linear) else torch.float32
+    return FieldProduct(field.field, field.features, None if constant is None else constant.to(dtype))

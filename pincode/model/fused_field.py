@@ -14,6 +14,7 @@ in Linear and Tanh) + the unicycle prior, exactly; the same numbers to float rou
 (``tests/model/test_fused_field.py``: ``gradcheck`` in float64, and the model's forecasts,
 losses and gradients against the autograd path and plain torchcde). :func:`fused_applies` says
 where it is used; elsewhere (bf16 autocast, other MLPs, the joint prior) the autograd path runs.
+Any float dtype works (the tests run it in float64); the model runs it in float32.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from typing import Any
 
 import torch
 from torch import nn
+from torch.autograd.function import once_differentiable
 
 from pincode.model.vector_field import PathFeatures, VectorField
 
@@ -49,9 +51,10 @@ class FusedSpec:
     w_gain: float
 
 
-def fused_applies(field: VectorField, features: PathFeatures | None) -> bool:
+def fused_applies(field: VectorField, features: PathFeatures | None, device_type: str = "cpu") -> bool:
     """Whether :func:`fused_product` computes this field: Linear/SiLU layers ending in Linear + Tanh, no
-    interaction term, no fleet prior, the unicycle prior only on latent 4 and 3 channels, autocast off."""
+    interaction term, no fleet prior, the unicycle prior only on latent 4 and 3 channels, and autocast
+    off on ``device_type`` (the tensors' device: under bf16 autocast the autograd path runs)."""
     layers = list(field.net)
     if len(layers) < 3 or not isinstance(layers[-1], nn.Tanh) or not isinstance(layers[-2], nn.Linear):
         return False
@@ -62,7 +65,7 @@ def fused_applies(field: VectorField, features: PathFeatures | None) -> bool:
         and field.message is None
         and not field.fleet_prior_robots
         and (features is None or (field.latent, field.channels) == (4, 3))
-        and not torch.is_autocast_enabled("cpu")
+        and not torch.is_autocast_enabled(device_type)
     )
 
 
@@ -147,6 +150,7 @@ class _FusedProduct(torch.autograd.Function):
         return y.view(shape)
 
     @staticmethod
+    @once_differentiable  # the saved activations carry no graph: a double backward raises instead of lying
     def backward(ctx: Any, grad: torch.Tensor):
         spec: FusedSpec = ctx.spec
         saved = ctx.saved_tensors

@@ -125,6 +125,7 @@ def _fusable(step: nn.Sequential, feats: torch.Tensor, weight: torch.Tensor) -> 
         and isinstance(step[0], nn.Linear)
         and isinstance(step[1], nn.SiLU)
         and not (feats.requires_grad or weight.requires_grad)
+        and feats.shape[2] > 0
         and not torch.is_autocast_enabled(feats.device.type)
     )
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 from typing import Any
 
 import torch
+from torch.autograd.function import once_differentiable
 
 CHUNK_ROWS = 16384
 """Steps (rows of ``feats``) per chunk: ``CHUNK_ROWS x H`` activations, 2 MiB at H = 32."""
@@ -58,6 +59,7 @@ class _PooledSiLUSum(torch.autograd.Function):
         return out.view(b, r, -1)
 
     @staticmethod
+    @once_differentiable  # the backward recomputes without a graph: a double backward raises
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[None, None, torch.Tensor, torch.Tensor]:
         flat, pool, w, bias = ctx.saved_tensors
         n_robots, steps, n_in = flat.shape

@@ -76,3 +76,18 @@ def test_used_only_where_it_computes_the_same_function():
     other = VectorField(4, 3, 8, 2)
     other.net[1] = torch.nn.ReLU()
     assert not fused_applies(other, None)
+
+
+def test_under_autocast_the_product_takes_the_autograd_path_and_a_double_backward_refuses():
+    """Pass: inside bf16 autocast a FieldProduct's forward and backward run (the autograd path, not the
+    fused one, whose saved activations would be bf16); a double backward through the fused node raises
+    instead of dropping its second-order terms."""
+    field, path, const, z, dx = _field(torch.float32, True)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        out = FieldProduct(field, path, const)(z, dx)
+    out.float().sum().backward()
+    assert z.grad is not None and torch.isfinite(z.grad).all()
+    field, path, const, z, dx = _field(torch.float32, True)
+    (grad_z,) = torch.autograd.grad(FieldProduct(field, path, const)(z, dx).sum(), z, create_graph=True)
+    with pytest.raises(RuntimeError, match="does not require grad|once_differentiable"):
+        grad_z.sum().backward()

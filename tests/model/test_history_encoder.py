@@ -179,18 +179,18 @@ def test_online_calibration_recovers_a_robots_odometry_error_and_falls_back_to_t
     )
 
 
-@pytest.mark.parametrize("chunk_rows", [16384, 70], ids=["one_chunk", "chunks_of_2_robots"])
+@pytest.mark.parametrize("chunk_rows", [16384, 150], ids=["one_chunk", "chunks_of_5_robots"])
 def test_pooling_before_the_last_layer_is_the_per_step_mean_with_its_gradients(monkeypatch, chunk_rows):
     """Pass: :func:`pooled_mean` (hidden activations pooled in chunks of robots, the last layer run once
     per robot) gives the per-step reference's mean, count and parameter gradients within 1e-5, robots
-    with no logged step (mean 0) and partly logged ones included, in one chunk and in 6 (the last short)."""
+    with no logged step (mean 0) and partly logged ones included, in one chunk and in 3 (5, 5, 2 robots)."""
     from pincode.bench.training_before import per_step_mean
     from pincode.model import pooled_silu
     from pincode.model.history import STEP_FEATURES, pooled_mean
     from pincode.model.mlp import mlp
 
     monkeypatch.setattr(pooled_silu, "CHUNK_ROWS", chunk_rows)
-    assert len(pooled_silu._chunks(12, 30)) == (1 if chunk_rows > 360 else 6)
+    assert pooled_silu._chunks(12, 30) == ([(0, 12)] if chunk_rows > 360 else [(0, 5), (5, 10), (10, 12)])
 
     torch.manual_seed(3)
     step = mlp(STEP_FEATURES, 16, 16, 2)
