@@ -30,6 +30,7 @@ from pincode.baselines.spec import NetSpec
 from pincode.config import as_dict, load_section
 from pincode.core.stats import NormStats
 from pincode.errors import ConfigError, DataError
+from pincode.train.host_memory import keep_freed_memory
 
 MODEL = "model"
 CHECKPOINT = "checkpoint.pt"
@@ -126,6 +127,8 @@ def train_baseline(
     folder.mkdir(parents=True, exist_ok=True)
     started = time.monotonic()
     torch.set_num_threads(tc.threads)
+    if tc.keep_freed_memory:
+        keep_freed_memory()
     dataset = open_dataset(dataset_path)
     if tc.horizon_s > dataset.window_s:
         raise DataError(

@@ -46,6 +46,7 @@ from pincode.model.pincode_model import PINCoDE
 from pincode.train.config import LoopSettings, TrainConfig
 from pincode.train.data import TensorSource
 from pincode.train.distributed import init_distributed
+from pincode.train.host_memory import keep_freed_memory
 from pincode.train.logger import MemoryLogger
 from pincode.train.loop import train_loop
 from pincode.train.objectives import ForecastObjective
@@ -73,6 +74,8 @@ def windows_per_s(
     :data:`~pincode.bench.training_before.BEFORE_BATCH`).
     """
     info = init_distributed()
+    if load_section(profile, "train", TrainConfig).keep_freed_memory:  # as the profile's trainer runs
+        keep_freed_memory()
     config = bench_model_config(profile, layout)
     if before:
         solver = BEFORE_SOLVER

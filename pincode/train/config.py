@@ -82,6 +82,10 @@ class TrainConfig:
     """Validation windows scored at each evaluation (0: the whole split)."""
     threads: int = 1
     """torch intra-op threads per process (1 is fastest for small models on a shared 2-core CPU)."""
+    keep_freed_memory: bool = True
+    """Keep the host memory a step frees in the process for the next step (glibc's malloc thresholds,
+    :mod:`pincode.train.host_memory`: 1.2x at 240 s on the demo model); the process keeps its peak
+    memory until it exits. No effect off Linux/glibc."""
     horizon_s: int = 60
     """Horizon of the CDE stage [s] (paper 60)."""
     curriculum_horizons_s: tuple[int, ...] = (120, 180, 240)

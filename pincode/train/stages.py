@@ -38,6 +38,7 @@ from pincode.progress import Progress
 from pincode.train.config import LoopSettings, Schedule, TrainConfig
 from pincode.train.data import DatasetSource
 from pincode.train.distributed import DistInfo, barrier, init_distributed
+from pincode.train.host_memory import keep_freed_memory
 from pincode.train.logger import Logger, NullLogger, PrefixLogger
 from pincode.train.loop import train_loop
 from pincode.train.metrics import DEFAULT_HORIZONS_S, ade_by_horizon, limited, unicycle_forecast
@@ -306,6 +307,8 @@ def _fresh(folder: Path, resume: bool, info: DistInfo) -> None:
 def _setup(config: StageConfig, logger: Logger | None, stage: str, info: DistInfo) -> Logger:
     require_native_precision(config.train.precision, info.device)
     torch.set_num_threads(config.train.threads)
+    if config.train.keep_freed_memory:
+        keep_freed_memory()
     inner = logger if (logger is not None and info.is_main) else NullLogger()
     log = PrefixLogger(inner, f"{stage}/")
     log.log_params({"model": as_dict(config.model), "train": as_dict(config.train)})
