@@ -260,7 +260,11 @@ def test_pipeline_and_training_benches_report_each_run(monkeypatch, tmp_path):
         "bench pipeline [2/2] 2 d x 3 robots",
     ]
 
-    def fake(*a, solver=None, before=False, **k):
+    befores = []
+
+    def fake(profile, horizon, precision, steps, batch, *a, solver=None, before=False, **k):
+        if before:
+            befores.append((horizon, steps, batch))
         return 2.0 if before else 4.0 if solver == "torchcde" else 8.0
 
     monkeypatch.setattr(training, "windows_per_s", fake)
@@ -274,6 +278,8 @@ def test_pipeline_and_training_benches_report_each_run(monkeypatch, tmp_path):
         h: {"before": 2.0, "after": 8.0, "speedup": 4.0} for h in ("10", "20")
     }
     assert (out["batch"], out["before_after"]["before"]["batch"]) == (128, 16)  # the demo's [train.cde] batch
+    # the before trains as many windows as the after: 3 steps of 128 = 24 steps of 16, at each horizon, each repeat
+    assert befores == [(10, 24, 16), (10, 24, 16), (20, 24, 16), (20, 24, 16)]
     assert len(progress.lines) == 2 * 2 * 2 + 2 * 2 + 2 + 1
     assert progress.lines[0].startswith("bench training [1/8] 10 s fp32: repeat 1/2 ")
     assert progress.lines[8].startswith("bench training [5/8] 10 s before: repeat 1/2 ")
