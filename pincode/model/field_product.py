@@ -21,14 +21,13 @@ import torch
 from torch import nn
 
 from pincode.model.fused_field import FusedSpec, fused_applies, fused_product, fused_spec
-from pincode.model.vector_field import BoundField, PathFeatures, VectorField, fleet_unicycle_field
-
-
-def unicycle_product(z: torch.Tensor, dx: torch.Tensor) -> torch.Tensor:
-    """``unicycle_field(z) @ dx``: ``(..., 4)`` for ``z (..., 4)`` and ``dx (..., 3)`` = ``(dt, dD, dTheta)``."""
-    c, s = z[..., 2], z[..., 3]
-    d, th = dx[..., 1], dx[..., 2]
-    return torch.stack((c * d, s * d, -s * th, c * th), dim=-1)
+from pincode.model.vector_field import (
+    BoundField,
+    PathFeatures,
+    VectorField,
+    fleet_unicycle_field,
+    unicycle_product,
+)
 
 
 class FieldProduct:

@@ -26,9 +26,7 @@ import torch
 from torch import nn
 from torch.autograd.function import once_differentiable
 
-from pincode.model.vector_field import PathFeatures, VectorField
-
-_NORM_EPS = 1e-12  # PathFeatures.at_controls' guard in the heading's norm
+from pincode.model.vector_field import PathFeatures, VectorField, heading_terms, unicycle_product
 
 
 @dataclass(frozen=True)
@@ -101,19 +99,6 @@ def fused_product(
     return out
 
 
-def _heading(spec: FusedSpec, z: torch.Tensor) -> tuple[torch.Tensor, ...]:
-    """``(n, uc, us, c, s, c2, s2, c4, s4)`` of :meth:`PathFeatures.at_controls` for ``z (N, L)``."""
-    assert spec.c0 is not None and spec.s0 is not None
-    zc, zs = z[:, 2], z[:, 3]
-    n = torch.sqrt(zc * zc + zs * zs + _NORM_EPS)
-    uc, us = zc / n, zs / n
-    c = spec.c0 * uc - spec.s0 * us
-    s = spec.s0 * uc + spec.c0 * us
-    c2, s2 = c * c - s * s, 2 * c * s
-    c4, s4 = c2 * c2 - s2 * s2, 2 * c2 * s2
-    return n, uc, us, c, s, c2, s2, c4, s4
-
-
 class _FusedProduct(torch.autograd.Function):
     @staticmethod
     def forward(ctx: Any, spec: FusedSpec, z: torch.Tensor, dx: torch.Tensor, offset: torch.Tensor, *weights):
@@ -124,7 +109,8 @@ class _FusedProduct(torch.autograd.Function):
         heading: tuple[torch.Tensor, ...] = ()
         x = zf
         if spec.c0 is not None:
-            heading = _heading(spec, zf)
+            assert spec.s0 is not None
+            heading = heading_terms(spec.c0, spec.s0, zf[:, 2], zf[:, 3])
             _, _, _, c, s, _, _, c4, s4 = heading
             timed = torch.stack((d[:, 1] * spec.v_gain, d[:, 2] * spec.w_gain, c, s, c4, s4), dim=-1)
             x = torch.cat((zf, timed.to(zf.dtype)), dim=-1)
@@ -143,7 +129,7 @@ class _FusedProduct(torch.autograd.Function):
             m = m * spec.scale
         y = torch.bmm(m, d.unsqueeze(-1)).squeeze(-1)
         if spec.unicycle:
-            y = y + torch.stack((zf[:, 2] * d[:, 1], zf[:, 3] * d[:, 1], -zf[:, 3] * d[:, 2], zf[:, 2] * d[:, 2]), -1)
+            y = y + unicycle_product(zf, d)
         ctx.spec, ctx.shape, ctx.dx_shape, ctx.offset_shape = spec, shape, dx.shape, offset.shape
         ctx.n_pre = len(pre)
         ctx.save_for_backward(zf, d, o, first_weight, *params, *inputs, *pre, *heading)

@@ -70,11 +70,9 @@ class _PooledSiLUSum(torch.autograd.Function):
         for start, end in _chunks(n_robots, steps):
             x = flat[start:end].reshape(-1, n_in)
             a = torch.addmm(bias, x, wt)  # recomputed, not saved
-            s = torch.sigmoid(a)
-            d = s * (1 + a * (1 - s))  # silu'(a)
-            # d silu / d a times the pooled gradient spread over the steps: w[t] g
+            # the pooled gradient spread over the steps (w[t] g), through SiLU's derivative
             upstream = pool[start:end].transpose(1, 2) * grad[start:end]  # (n, steps, H)
-            ga = d.view(end - start, steps, -1).mul_(upstream).view(-1, d.shape[-1])
+            ga = torch.ops.aten.silu_backward(upstream.view(-1, a.shape[-1]), a)
             grad_w_t.addmm_(x.t(), ga)
             grad_b += ga.sum(0)
         return None, None, grad_w_t.t(), grad_b

@@ -61,6 +61,14 @@ def unicycle_field(z: torch.Tensor) -> torch.Tensor:
     return torch.stack(rows, dim=-2)
 
 
+def unicycle_product(z: torch.Tensor, dx: torch.Tensor) -> torch.Tensor:
+    """``unicycle_field(z) @ dx`` written out: ``(..., 4)`` for ``z (..., 4)`` and ``dx (..., 3)`` =
+    ``(dt, dD, dTheta)``: ``(cos dD, sin dD, -sin dTheta, cos dTheta)``."""
+    c, s = z[..., 2], z[..., 3]
+    d, th = dx[..., 1], dx[..., 2]
+    return torch.stack((c * d, s * d, -s * th, c * th), dim=-1)
+
+
 def fleet_unicycle_field(z: torch.Tensor, n_robots: int) -> torch.Tensor:
     """The unicycle of every robot as one joint CDE field: ``(..., 4N) -> (..., 4N, 1 + 2N)``.
 
@@ -184,14 +192,22 @@ class PathFeatures:
     def at_controls(self, dx: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """The features for path derivative ``dx`` ``(B, R, 3)`` = ``[1 / time_scale, v / pos_std, omega]``
         at the current time (a solver that evaluated ``X'(t)`` already passes it here)."""
-        zc, zs = z[..., 2], z[..., 3]
-        norm = torch.sqrt(zc * zc + zs * zs + 1e-12)
-        zc, zs = zc / norm, zs / norm
-        c = self.c0 * zc - self.s0 * zs
-        s = self.s0 * zc + self.c0 * zs
-        c2, s2 = c * c - s * s, 2 * c * s
-        c4, s4 = c2 * c2 - s2 * s2, 2 * c2 * s2
+        _, _, _, c, s, _, _, c4, s4 = heading_terms(self.c0, self.s0, z[..., 2], z[..., 3])
         return torch.stack((dx[..., 1] * self.v_gain, dx[..., 2] * self.w_gain, c, s, c4, s4), dim=-1)
+
+
+def heading_terms(c0: torch.Tensor, s0: torch.Tensor, zc: torch.Tensor, zs: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """``(n, uc, us, c, s, c2, s2, c4, s4)``: the site heading ``theta0 + atan2(zs, zc)`` as ``c, s``
+    (cos, sin) and ``c4, s4`` (of ``4 theta``), with the intermediates a hand-written backward needs:
+    ``n`` the norm of ``(zc, zs)`` (guarded by 1e-12 under the root), ``(uc, us)`` the unit vector,
+    ``c2, s2`` of ``2 theta``. All of the shape of ``zc``; ``c0, s0`` cos and sin of ``theta0``."""
+    n = torch.sqrt(zc * zc + zs * zs + 1e-12)
+    uc, us = zc / n, zs / n
+    c = c0 * uc - s0 * us
+    s = s0 * uc + c0 * us
+    c2, s2 = c * c - s * s, 2 * c * s
+    c4, s4 = c2 * c2 - s2 * s2, 2 * c2 * s2
+    return n, uc, us, c, s, c2, s2, c4, s4
 
 
 class BoundField(nn.Module):
