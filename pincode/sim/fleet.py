@@ -83,8 +83,10 @@ class DayPlan:
     """Everything the planner decided for one day."""
 
     robots: list[RobotDay]
-    waypoints: list[tuple[int, int, int, float, int, float, str]]
-    """(robot, task_id, waypoint index, time [s], cell, heading [rad], kind)."""
+    waypoints: list[tuple[int, int, int, float, int, float, str, float]]
+    """(robot, task_id, waypoint index, time [s], cell, heading [rad], kind, issued [s]): ``issued`` is the
+    instant the plan part holding the waypoint was committed (a part that failed was rolled back before
+    anything of it was issued, so no issued waypoint is ever withdrawn)."""
     tasks: int
     failed_plans: int
 
@@ -141,7 +143,7 @@ class _Day:
         self.idle: set[int] = set(range(config.robots))
         self.events: list[tuple[float, int, str, int]] = []
         self.seq = 0
-        self.waypoints: list[tuple[int, int, int, float, int, float, str]] = []
+        self.waypoints: list[tuple[int, int, int, float, int, float, str, float]] = []
         self.task_counter = 0
         self.failed = 0
         self.tasks = 0
@@ -302,7 +304,7 @@ class _Day:
             rb.next_waypoint = 0
             self.task_counter += 1
         for k, (tw, cell, th, kind) in enumerate(b.waypoints):
-            self.waypoints.append((rb.index, rb.task_id, rb.next_waypoint + k, tw, cell, th, kind))
+            self.waypoints.append((rb.index, rb.task_id, rb.next_waypoint + k, tw, cell, th, kind, t))
         rb.next_waypoint += len(b.waypoints)
         rb.prims.extend(b.prims)
         rb.battery -= b.moving_s / (cfg.battery_motion_h * 3600.0) + (t_end - t) / (IDLE_DRAIN_H * 3600.0)

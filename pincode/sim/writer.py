@@ -3,7 +3,8 @@
 Pose files follow DESIGN §2: ``robot_id`` string, ``ts`` timestamp[us, UTC], ``x, y, theta, v,
 omega`` float64, one robot after another, each in time order (duplicates adjacent). CSV writes ``ts`` as ISO-8601
 with ``Z``. Plan files:
-``robot_id, task_id, waypoint, x, y, theta, planned_ts, kind``.
+``robot_id, task_id, waypoint, x, y, theta, planned_ts, kind, issued_ts`` (``issued_ts``: the instant
+the plan part holding the waypoint was issued, never after ``planned_ts``).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ PLAN_SCHEMA = pa.schema(
         ("theta", pa.float64()),
         ("planned_ts", TS),
         ("kind", pa.string()),
+        ("issued_ts", TS),
     ]
 )
 
@@ -74,14 +76,15 @@ def write_poses(table: pa.Table, path: Path, fmt: str) -> None:
 
 
 def plan_table(rows: list[tuple], names: list[str], day_start_us: int, cell_xy) -> pa.Table:
-    """Plans table from ``(robot, task_id, waypoint, t_s, cell, theta, kind)`` rows."""
+    """Plans table from ``(robot, task_id, waypoint, t_s, cell, theta, kind, issued_s)`` rows (seconds of the day)."""
     if rows:
-        robot, task, wp, t_s, cell, theta, kind = (list(c) for c in zip(*rows))
+        robot, task, wp, t_s, cell, theta, kind, issued_s = (list(c) for c in zip(*rows))
     else:
-        robot, task, wp, t_s, cell, theta, kind = ([] for _ in range(7))
+        robot, task, wp, t_s, cell, theta, kind, issued_s = ([] for _ in range(8))
     x, y = cell_xy(np.array(cell, dtype=np.int64))
     heading = np.pi - np.mod(np.pi - np.array(theta, dtype=np.float64), 2.0 * np.pi)
     ts = day_start_us + np.round(np.array(t_s, dtype=np.float64) * 1e6).astype(np.int64)
+    issued = day_start_us + np.floor(np.array(issued_s, dtype=np.float64) * 1e6).astype(np.int64)
     order = np.lexsort((np.array(wp), np.array(task), ts)) if rows else np.array([], dtype=np.int64)
     arrays = [
         _strings(np.array(robot, dtype=np.int32)[order], names),
@@ -92,6 +95,7 @@ def plan_table(rows: list[tuple], names: list[str], day_start_us: int, cell_xy) 
         pa.array(heading[order]),
         pa.array(ts[order], pa.int64()).cast(TS),
         pa.array(np.array(kind, dtype=object)[order], pa.string()),
+        pa.array(issued[order], pa.int64()).cast(TS),
     ]
     return pa.Table.from_arrays(arrays, schema=PLAN_SCHEMA)
 

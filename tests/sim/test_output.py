@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
@@ -30,7 +32,17 @@ def test_pose_file_has_the_design_schema(small_run):
 
 def test_plans_have_waypoints_with_kinds(small_run):
     plans = pq.read_table(small_run.out_dir / "plans" / "plans_2026-01-05.parquet")
-    assert plans.schema.names == ["robot_id", "task_id", "waypoint", "x", "y", "theta", "planned_ts", "kind"]
+    assert plans.schema.names == [
+        "robot_id",
+        "task_id",
+        "waypoint",
+        "x",
+        "y",
+        "theta",
+        "planned_ts",
+        "kind",
+        "issued_ts",
+    ]
     kinds = set(plans.column("kind").to_pylist())
     assert {"fetch", "carry", "dwell", "return", "park"} <= kinds
     assert plans.num_rows == small_run.plan_rows > 100
@@ -67,3 +79,31 @@ def test_a_crash_while_writing_leaves_no_complete_looking_file(tmp_path, monkeyp
     except OSError:
         pass
     assert not [p for p in tmp_path.rglob("*") if p.is_file()]
+
+
+def test_every_motion_is_covered_by_a_plan_issued_before_it(small_run, small_config):
+    """``issued_ts`` is when a plan part became known: no waypoint is issued after its planned arrival,
+    every second of true motion lies inside a plan part issued at or before it, and robots are at rest
+    when a part is issued (parts start from rest)."""
+    from pincode.sim.truth import true_day_1hz
+
+    plans = pq.read_table(small_run.out_dir / "plans" / "plans_2026-01-05.parquet").to_pandas()
+    day0 = pd.Timestamp("2026-01-05", tz="UTC")
+    issued = (plans["issued_ts"] - day0).dt.total_seconds().to_numpy()
+    planned = (plans["planned_ts"] - day0).dt.total_seconds().to_numpy()
+    assert (issued <= planned).all()
+    assert (issued >= 0).all() and (planned < 86400 + 600).all()
+    truth = true_day_1hz(small_config, 0)
+    checked = 0
+    for r in range(small_config.robots):
+        mine = plans["robot_id"].to_numpy() == f"R{r:03d}"
+        parts = pd.DataFrame({"issued": issued[mine], "planned": planned[mine]}).groupby("issued")["planned"].max()
+        moving = np.flatnonzero(np.abs(truth[r, :, 3]) > 0.05)
+        # the part known at second s: the latest issued at or before s; it must still run at s
+        k = np.searchsorted(parts.index.to_numpy(), moving, side="right") - 1
+        assert (k >= 0).all(), f"R{r:03d} moves before its first plan part was issued"
+        assert (parts.to_numpy()[k] >= moving - 1).all(), f"R{r:03d} moves outside every known plan part"
+        at_issue = np.clip(np.round(parts.index.to_numpy()).astype(int), 0, 86399)
+        assert np.median(np.abs(truth[r, at_issue, 3])) < 0.05
+        checked += moving.size
+    assert checked > 1000

@@ -78,7 +78,7 @@ def test_plan_waypoints_are_reached_at_their_planned_times(day):
     _, layout, plan, trajs = day
     rows = plan.waypoints[::7]
     assert {"fetch", "carry", "dwell", "return"} <= {r[6] for r in plan.waypoints}
-    for robot, _, _, t_s, cell, _, _ in rows:
+    for robot, _, _, t_s, cell, _, _, _ in rows:
         tr = trajs[robot]
         k = int(round((t_s + 0.5) / tr.dt_s))  # half a second after arrival: the lag has settled
         cx, cy = layout.centre(cell)
