@@ -13,6 +13,11 @@ Residual modes (``NetSpec.residual``):
   increment is rotated by the mid-step heading (a learned discrete-time unicycle).
 - ``unicycle``: the same residuals, accumulated in each robot's initial frame, correct the unicycle
   integration of the controls.
+
+The initial state is read in the site's frame (``NetSpec.scales``: position relative to the train
+mean rotated by ``-phi``, heading ``theta - phi``, :mod:`pincode.core.frame`); the residuals are in
+body or initial frames. So rotating and translating a lake, scales recomputed, rotates and
+translates the forecasts (``tests/model/test_frame_invariance.py``); ``phi = 0`` reads the map's frame.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from pincode.baselines.spec import NetSpec
 from pincode.baselines.unicycle import check_forecast_inputs, integrate_unicycle
 from pincode.core.angles import wrap_angle
 from pincode.errors import DataError
+from pincode.model.geometry import to_frame
 
 
 class ResidualForecaster(nn.Module):
@@ -52,12 +58,16 @@ class ResidualForecaster(nn.Module):
         """
         sc = self.spec.scales
         batch, robots, steps_n, _ = controls.shape
+        pose = initial_pose
+        x0, y0 = sc.x_mean, sc.y_mean
+        if sc.phi != 0.0:  # the site's frame (phi = 0: the map's, exactly as before phi existed)
+            pose, x0, y0 = to_frame(initial_pose, sc.x_mean, sc.y_mean, sc.phi), 0.0, 0.0
         init = torch.stack(
             (
-                (initial_pose[..., 0] - sc.x_mean) / sc.pos_std,
-                (initial_pose[..., 1] - sc.y_mean) / sc.pos_std,
-                torch.cos(initial_pose[..., 2]),
-                torch.sin(initial_pose[..., 2]),
+                (pose[..., 0] - x0) / sc.pos_std,
+                (pose[..., 1] - y0) / sc.pos_std,
+                torch.cos(pose[..., 2]),
+                torch.sin(pose[..., 2]),
             ),
             dim=-1,
         )  # (B, R, 4)

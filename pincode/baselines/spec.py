@@ -20,8 +20,9 @@ class NetSpec:
     """One learned baseline's architecture.
 
     The network reads, per robot, the initial state ``[(x0 - x_mean)/pos_std, (y0 - y_mean)/pos_std,
-    cos theta0, sin theta0]`` and, per step ``k -> k+1``, the controls ``[v_k, omega_k, v_{k+1},
-    omega_{k+1}]`` (scaled by their stds), and emits a per-step residual ``(dx, dy, dtheta)``.
+    cos theta0, sin theta0]`` in the site's frame (position rotated by ``-scales.phi`` about the mean,
+    ``theta0 - scales.phi``: :mod:`pincode.core.frame`) and, per step ``k -> k+1``, the controls
+    ``[v_k, omega_k, v_{k+1}, omega_{k+1}]`` (scaled by their stds), and emits a per-step residual ``(dx, dy, dtheta)``.
     """
 
     name: str

@@ -110,6 +110,7 @@ def train_baseline(
     from pincode.progress import Progress
     from pincode.train.config import LoopSettings
     from pincode.train.data import DatasetSource
+    from pincode.train.frame import training_stats
     from pincode.train.logger import NullLogger, PrefixLogger
     from pincode.train.loop import total_steps, train_loop
     from pincode.train.metrics import ade_by_horizon
@@ -134,7 +135,7 @@ def train_baseline(
         raise DataError(
             f"train_baseline {name}: horizon {tc.horizon_s} s is longer than the dataset's {dataset.window_s} s windows"
         )
-    st = dataset.stats
+    st = training_stats(dataset)  # phi estimated here for a dataset built before it existed
     scales = NormStats.coerce(st)
     target = learned.target_params or cde_active_parameters(mc, dataset.top_n, st)
     torch.manual_seed(tc.seed)

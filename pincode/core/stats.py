@@ -10,14 +10,17 @@ from typing import Any, Callable, Mapping
 from pincode.errors import DataError
 
 FIELDS = ("x_mean", "y_mean", "pos_std", "v_std", "omega_std")
-"""The five statistics, in the order of the dataclass and of ``stats.json``/``manifest.json``."""
+"""The five statistics every stats mapping has, in the order of the dataclass and of ``manifest.json``."""
+
+OPTIONAL = ("phi",)
+"""Statistics added later: a mapping written before them lacks them and gets the default (0)."""
 
 SPREADS = ("pos_std", "v_std", "omega_std")
 
 
 @dataclass(frozen=True)
 class NormStats:
-    """Means and spreads of the train split's 1 Hz samples (SI units, DESIGN §4).
+    """Means, spreads and orientation of the train split's 1 Hz samples (SI units, DESIGN §4).
 
     The dataset computes them (:func:`pincode.data.stats.stats_from_rows`), the model keeps a frozen
     copy in its artifact so that loading needs no dataset; the defaults are the identity (no shift,
@@ -34,9 +37,14 @@ class NormStats:
     """Standard deviation of the linear velocity [m/s]."""
     omega_std: float = 1.0
     """Standard deviation of the angular velocity [rad/s]."""
+    phi: float = 0.0
+    """The site's orientation [rad] in ``(-pi, pi]``: its aisle direction (:mod:`pincode.core.frame`).
+    The models read headings as ``theta - phi`` (and site positions rotated by ``-phi`` about the
+    mean), so a change of map coordinates changes their inputs not at all. 0 (the map's frame) for
+    stats computed before it existed: such a dataset or model reads the map's frame as before."""
 
     def __post_init__(self) -> None:
-        for name in FIELDS:
+        for name in FIELDS + OPTIONAL:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise DataError(f"normalisation stats: {name} must be a finite number, got {value!r}")
@@ -50,19 +58,25 @@ class NormStats:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "NormStats":
-        """Inverse of :meth:`to_dict`; an unknown or a missing key is a :class:`DataError`."""
-        if set(values) != set(FIELDS):
-            raise DataError(f"normalisation stats: keys must be {sorted(FIELDS)}, got {sorted(values)}")
-        return cls(**{k: float(values[k]) for k in FIELDS})
+        """Inverse of :meth:`to_dict`; an unknown or a missing key is a :class:`DataError` (a key of
+        :data:`OPTIONAL` may be missing: stats written before it existed)."""
+        if not set(FIELDS) <= set(values) <= set(FIELDS + OPTIONAL):
+            raise DataError(
+                f"normalisation stats: keys must be {sorted(FIELDS)} (and optionally {sorted(OPTIONAL)}), "
+                f"got {sorted(values)}"
+            )
+        return cls(**{k: float(values[k]) for k in FIELDS + OPTIONAL if k in values})
 
     @classmethod
     def coerce(cls, stats: Any) -> "NormStats":
         """A :class:`NormStats` from a ``NormStats``, a mapping or any object with the five fields
-        (extra keys or attributes are ignored); a missing field is a :class:`DataError`."""
+        (extra keys or attributes are ignored; a missing :data:`OPTIONAL` one gets its default); a
+        missing field is a :class:`DataError`."""
         if isinstance(stats, cls):
             return stats
         get: Callable[..., Any] = stats.get if isinstance(stats, Mapping) else (lambda k, d=None: getattr(stats, k, d))
         missing = [name for name in FIELDS if get(name, None) is None]
         if missing:
             raise DataError(f"normalisation stats: missing field(s) {', '.join(missing)}; need {', '.join(FIELDS)}")
-        return cls(**{name: float(get(name)) for name in FIELDS})
+        optional = {name: float(get(name)) for name in OPTIONAL if get(name, None) is not None}
+        return cls(**{name: float(get(name)) for name in FIELDS}, **optional)

@@ -1,7 +1,9 @@
 """Pose geometry shared by the model and the losses: angle wrapping, frames, pose features.
 
 Poses are ``(..., 3)`` tensors ``x, y, theta`` [m, m, rad]. The autoencoder sees a pose as four
-features ``((x - x0) / s, (y - y0) / s, cos theta, sin theta)`` and decodes heading with atan2.
+features ``((x - x0) / s, (y - y0) / s, cos theta, sin theta)`` and decodes heading with atan2;
+:func:`to_frame` / :func:`from_frame` turn site poses into the site's own frame (its orientation
+``phi``) and back.
 """
 
 from __future__ import annotations
@@ -36,6 +38,22 @@ def to_site(local: torch.Tensor, origin: torch.Tensor) -> torch.Tensor:
     x = o[..., 0] + c * local[..., 0] - s * local[..., 1]
     y = o[..., 1] + s * local[..., 0] + c * local[..., 1]
     return torch.stack((x, y, wrap_angle(local[..., 2] + o[..., 2])), dim=-1)
+
+
+def to_frame(poses: torch.Tensor, x0: float, y0: float, phi: float) -> torch.Tensor:
+    """``(..., 3)`` poses in the frame at ``(x0, y0)`` [m] turned by ``phi`` [rad] (the site's frame,
+    :mod:`pincode.core.frame`): position rotated by ``-phi`` about ``(x0, y0)``, heading ``theta - phi``
+    (not wrapped: the models read its cos and sin)."""
+    c, s = math.cos(phi), math.sin(phi)
+    dx, dy = poses[..., 0] - x0, poses[..., 1] - y0
+    return torch.stack((c * dx + s * dy, -s * dx + c * dy, poses[..., 2] - phi), dim=-1)
+
+
+def from_frame(poses: torch.Tensor, x0: float, y0: float, phi: float) -> torch.Tensor:
+    """Inverse of :func:`to_frame` for ``(..., 3)`` poses; headings wrapped to ``(-pi, pi]``."""
+    c, s = math.cos(phi), math.sin(phi)
+    x, y = poses[..., 0], poses[..., 1]
+    return torch.stack((x0 + c * x - s * y, y0 + s * x + c * y, wrap_angle(poses[..., 2] + phi)), dim=-1)
 
 
 def pose_features(poses: torch.Tensor, x0: float, y0: float, scale: float) -> torch.Tensor:

@@ -8,6 +8,14 @@ follows, docs/architecture.md). Both layouts run the same steps:
 2. build the control path (joint ``(B, T, 1 + 2N)``, per_robot ``(B, R, T, 3)``) and integrate
    ``dz = f(z) dX`` with the solver, the latent at every sample;
 3. decode every latent to poses (per_robot: back from each robot's initial frame to the site).
+
+Nothing depends on the map's frame but through ``stats`` (the train split's mean position and the
+site's orientation ``phi``, :mod:`pincode.core.frame`): per_robot positions are relative to each
+robot's start (and its neighbours' to its start pose), the history is read as steps in the frame of
+each step's first pose, and the path features' heading is ``theta - phi``; the joint autoencoder
+reads positions relative to the train mean rotated by ``-phi`` and headings ``theta - phi``. Rotating
+and translating every pose of a lake, stats recomputed, rotates and translates the forecasts
+(``tests/model/test_frame_invariance.py``).
 """
 
 from __future__ import annotations
@@ -131,7 +139,8 @@ class PINCoDE(nn.Module):
             context = neighbourhood(initial_pose, self.config.interaction_radius_m, self.stats.pos_std)
         features = None
         if self.config.uses_path_features:
-            features = PathFeatures(initial_pose[..., 2], self.stats.pos_std, self.stats.v_std, self.stats.omega_std)
+            theta0 = initial_pose[..., 2] - self.stats.phi if self.stats.phi else initial_pose[..., 2]  # site frame
+            features = PathFeatures(theta0, self.stats.pos_std, self.stats.v_std, self.stats.omega_std)
         z = self.solver.integrate(BoundField(self.vector_field, context, features, past), z0, path)  # (B, R, T, L)
         return to_site(self.autoencoder.decode(z), initial_pose)
 

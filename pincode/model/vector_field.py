@@ -172,9 +172,11 @@ class PathFeatures:
     (``v / v_std``, ``omega / omega_std``; the path's distance channel is ``v / pos_std``), and the
     robot's site-frame heading ``theta = theta0 + atan2(z_sin, z_cos)`` as ``cos, sin`` of ``theta``
     and of ``4 theta`` (the four aisle directions of a grid site are one value of ``4 theta``).
+    The site frame is the map's turned by the site's orientation ``phi`` (:mod:`pincode.core.frame`):
+    the model passes ``theta0 = initial heading - phi``.
 
     Args:
-        theta0: ``(B, R)`` initial site headings [rad].
+        theta0: ``(B, R)`` initial headings in the site's frame [rad].
         pos_std, v_std, omega_std: the train stats [m, m/s, rad/s].
     """
 

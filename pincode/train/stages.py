@@ -38,6 +38,7 @@ from pincode.progress import Progress
 from pincode.train.config import LoopSettings, Schedule, TrainConfig
 from pincode.train.data import DatasetSource
 from pincode.train.distributed import DistInfo, barrier, init_distributed
+from pincode.train.frame import training_stats
 from pincode.train.host_memory import keep_freed_memory
 from pincode.train.logger import Logger, NullLogger, PrefixLogger
 from pincode.train.loop import train_loop
@@ -344,7 +345,7 @@ def train_autoencoder(
     tc = config.train
     horizon = min(tc.ae_horizon_s, int(getattr(dataset, "window_s", tc.ae_horizon_s)))
     torch.manual_seed(tc.seed)
-    model = PINCoDE(_fit_model_config(config.model, dataset), dataset.stats)
+    model = PINCoDE(_fit_model_config(config.model, dataset), training_stats(dataset))
     for p in model.vector_field.parameters():
         p.requires_grad_(False)
     objective = AutoencoderObjective(model)
@@ -404,7 +405,10 @@ def _forecast_stage(
     tc = config.train
     previous = load_artifact(init)
     torch.manual_seed(tc.seed)
-    model = PINCoDE(_fit_model_config(config.model, dataset), dataset.stats)
+    # the site orientation is the one the model it starts from was trained in (the joint
+    # autoencoder reads poses in that frame); the ae stage estimated it (pincode.train.frame)
+    stats = dataclasses.replace(dataset.stats, phi=previous.stats.phi)
+    model = PINCoDE(_fit_model_config(config.model, dataset), stats)
     try:
         if from_autoencoder:
             model.autoencoder.load_state_dict(previous.autoencoder.state_dict())
