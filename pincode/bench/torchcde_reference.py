@@ -15,17 +15,19 @@ The forecast, for ``initial_pose`` ``(B, R, 3)`` [m, m, rad] and ``controls`` ``
 [m/s, rad/s] at spacing ``dt`` [s]:
 
 1. ``S_0 = ((x - x_mean) / s, (y - y_mean) / s, cos th, sin th)`` per robot, flattened to
-   ``(B, 4R)``; ``z0 = E(S_0)`` ``(B, L)``;
+   ``(B, 4R)``; ``z0 = E(S_0)`` ``(B, L)`` (with the stats' site orientation ``phi != 0``, the
+   position is first rotated by ``-phi`` about the mean and ``th`` is ``th - phi``, as the model does);
 2. ``X(t_k) = [t_k / tau, D_1 / s, Th_1, ..., D_R / s, Th_R]`` ``(B, T, 1 + 2R)``, ``D`` and ``Th``
    the trapezoidal integrals of ``v`` and ``omega`` (``s = pos_std``, ``tau = time_scale_s``);
 3. ``dz = f(z) dX`` with ``f(z) = scale * tanh(MLP(z))`` viewed ``(B, L, 1 + 2R)``, RK4 at the
    model's fixed step, the latent at every knot ``(B, T, L)``;
-4. ``D(z)`` ``(B, T, 4R)`` back to poses, heading by atan2: ``(B, R, T, 3)``.
+4. ``D(z)`` ``(B, T, 4R)`` back to poses, heading by atan2 (rotated back by ``phi``): ``(B, R, T, 3)``.
 """
 
 from __future__ import annotations
 
 import copy
+import math
 import time
 from typing import TYPE_CHECKING
 
@@ -74,6 +76,7 @@ class TorchcdeReference:
         self.step_s, self.time_scale_s = config.step_s, config.time_scale_s
         stats = model.stats
         self.x_mean, self.y_mean, self.pos_std = stats.x_mean, stats.y_mean, stats.pos_std
+        self.phi = stats.phi
         self.encoder = copy.deepcopy(model.autoencoder.encoder).eval()
         self.decoder = copy.deepcopy(model.autoencoder.decoder).eval()
         self.field = ReferenceField(
@@ -92,6 +95,10 @@ class TorchcdeReference:
         seconds = {}
         b, r, t, _ = controls.shape
         x, y, th = initial_pose.float().unbind(-1)
+        if self.phi:  # the site's frame: rotated by -phi about the mean
+            c, s = math.cos(self.phi), math.sin(self.phi)
+            dx, dy = x - self.x_mean, y - self.y_mean
+            x, y, th = self.x_mean + c * dx + s * dy, self.y_mean - s * dx + c * dy, th - self.phi
         features = torch.stack(
             ((x - self.x_mean) / self.pos_std, (y - self.y_mean) / self.pos_std, torch.cos(th), torch.sin(th)), dim=-1
         ).reshape(b, 4 * r)
@@ -127,6 +134,11 @@ class TorchcdeReference:
             ),
             dim=-1,
         )
+        if self.phi:
+            c, s = math.cos(self.phi), math.sin(self.phi)
+            dx, dy = poses[..., 0] - self.x_mean, poses[..., 1] - self.y_mean
+            heading = torch.atan2(torch.sin(poses[..., 2] + self.phi), torch.cos(poses[..., 2] + self.phi))
+            poses = torch.stack((self.x_mean + c * dx - s * dy, self.y_mean + s * dx + c * dy, heading), dim=-1)
         seconds["decode"] = time.perf_counter() - clock
         self.last_seconds = seconds
         return poses.permute(0, 2, 1, 3)

@@ -283,3 +283,18 @@ def test_training_stats_estimate_phi_for_a_dataset_built_before_it(tmp_path):
 def test_train_rows_merge_overlapping_windows_and_keep_gaps():
     offsets = np.array([[0, 100], [5, 200], [300, 105]])
     assert train_rows(offsets, 9).tolist() == [[0, 15], [100, 115], [200, 210], [300, 310]]
+
+
+def test_the_plain_torchcde_reference_reads_the_site_frame_as_the_joint_model_does():
+    from pincode.bench.torchcde_reference import TorchcdeReference
+
+    config = ModelConfig(**{**JOINT, "solver": "torchcde"})
+    stats = both_stats(2.1)[1]
+    assert stats.phi != 0.0
+    torch.manual_seed(0)
+    model = perturb(PINCoDE(config, stats)).eval()
+    initial, controls, _, _ = windows()
+    with torch.no_grad():
+        ours, theirs = model.forecast(initial, controls, 1.0), TorchcdeReference(model).forecast(initial, controls, 1.0)
+    assert float((ours[..., :2] - theirs[..., :2]).abs().max()) < 1e-4
+    assert float(wrap_angle(ours[..., 2] - theirs[..., 2]).abs().max()) < 1e-4
