@@ -96,9 +96,9 @@ class TorchcdeReference:
         b, r, t, _ = controls.shape
         x, y, th = initial_pose.float().unbind(-1)
         if self.phi:  # the site's frame: rotated by -phi about the mean
-            c, s = math.cos(self.phi), math.sin(self.phi)
+            cp, sp = math.cos(self.phi), math.sin(self.phi)
             dx, dy = x - self.x_mean, y - self.y_mean
-            x, y, th = self.x_mean + c * dx + s * dy, self.y_mean - s * dx + c * dy, th - self.phi
+            x, y, th = self.x_mean + cp * dx + sp * dy, self.y_mean - sp * dx + cp * dy, th - self.phi
         features = torch.stack(
             ((x - self.x_mean) / self.pos_std, (y - self.y_mean) / self.pos_std, torch.cos(th), torch.sin(th)), dim=-1
         ).reshape(b, 4 * r)
@@ -135,10 +135,10 @@ class TorchcdeReference:
             dim=-1,
         )
         if self.phi:
-            c, s = math.cos(self.phi), math.sin(self.phi)
+            cp, sp = math.cos(self.phi), math.sin(self.phi)
             dx, dy = poses[..., 0] - self.x_mean, poses[..., 1] - self.y_mean
             heading = torch.atan2(torch.sin(poses[..., 2] + self.phi), torch.cos(poses[..., 2] + self.phi))
-            poses = torch.stack((self.x_mean + c * dx - s * dy, self.y_mean + s * dx + c * dy, heading), dim=-1)
+            poses = torch.stack((self.x_mean + cp * dx - sp * dy, self.y_mean + sp * dx + cp * dy, heading), dim=-1)
         seconds["decode"] = time.perf_counter() - clock
         self.last_seconds = seconds
         return poses.permute(0, 2, 1, 3)
