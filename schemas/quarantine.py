@@ -17,8 +17,18 @@ import pyarrow as pa_
 import pyarrow.compute as pc
 from pandera.api.pyarrow.types import PyArrowData
 
-#: Rules for files rejected whole (DESIGN §2 file rules).
-FILE_RULES = ("file_empty", "file_wrong_format", "file_truncated", "file_unreadable", "file_missing_columns")
+#: Rules for files rejected whole (docs/input-format.md): unreadable files (:mod:`pincode.lake.read`)
+#: and files in the wrong units (:mod:`pincode.lake.units`).
+FILE_RULES = (
+    "file_empty",
+    "file_wrong_format",
+    "file_truncated",
+    "file_unreadable",
+    "file_missing_columns",
+    "file_ts_not_seconds",
+    "file_xy_not_metres",
+    "file_theta_not_radians",
+)
 #: Rules decided per day across all of the day's files.
 KEY_RULES = ("duplicate_exact", "duplicate_merged", "conflicting_duplicate")
 ACTIONS = ("dropped", "quarantined")

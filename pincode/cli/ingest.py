@@ -1,4 +1,6 @@
-"""``pincode ingest SOURCE --lake LAKE [--month YYYY-MM | --from DATE --to DATE]`` (DESIGN §2, §3).
+"""``pincode ingest SOURCE --lake LAKE [--month YYYY-MM | --from DATE --to DATE] [--map canonical=Source,...]``.
+
+The pose-log format: docs/input-format.md; the lake: docs/lake.md.
 
 Progress (files, rows, ETA) goes to stderr with one log line per notable file (quarantined,
 extra columns, duplicate content); the end summary (days published, rows kept, quarantined by
@@ -41,6 +43,14 @@ def month_range(month: str) -> tuple[dt.date, dt.date]:
     help="Worker processes landing files and publishing days side by side (profile [ingest] workers, "
     "default 1: none); the lake's bytes do not depend on it.",
 )
+@click.option(
+    "--map",
+    "column_map",
+    default=None,
+    metavar="NAME=COLUMN,...",
+    help="Read the pose-log columns from the source's own names, e.g. robot_id=RobotName,ts=Timestamp "
+    "(over the profile's [ingest] columns, key by key; names are case-sensitive; docs/input-format.md).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 @click.option("--quiet", is_flag=True, help="No progress line; warnings only.")
 def command(
@@ -51,11 +61,16 @@ def command(
     end: str | None,
     profile: str,
     workers: int | None,
+    column_map: str | None,
     as_json: bool,
     quiet: bool,
 ) -> None:
-    """Ingest pose logs (Parquet, CSV, CSV.gz) from SOURCE (folder, file or glob) into the lake."""
+    """Ingest pose logs (Parquet, CSV, CSV.gz) from SOURCE (folder, file or glob) into the lake.
+
+    The columns, units and bad-row rules: docs/input-format.md.
+    """
     from pincode.config import load_section
+    from pincode.lake.columns import parse_map_option
     from pincode.lake.config import IngestConfig
     from pincode.lake.ingest import ingest
     from pincode.progress import Progress
@@ -70,7 +85,11 @@ def command(
     logger = logging.getLogger("pincode.lake")
     logger.addHandler(handler)
     logger.setLevel(logging.WARNING if quiet else logging.INFO)
-    config = load_section(profile, "ingest", IngestConfig, workers=workers)
+    try:
+        columns = parse_map_option(column_map) if column_map else None
+    except ValueError as exc:
+        raise PincodeError(str(exc)) from exc
+    config = load_section(profile, "ingest", IngestConfig, workers=workers, columns=columns)
     progress = Progress("ingest", unit="files+days", enabled=not quiet)
     summary = ingest(source, lake, config, start=start, end=end, progress=progress)
     if as_json:

@@ -7,13 +7,23 @@ import datetime as dt
 import math
 
 from pincode.config import require
+from pincode.lake.columns import check_mapping
 from pincode.workers import require_workers
 
 
 @dataclasses.dataclass(frozen=True)
 class IngestConfig:
-    """How pose logs are read, validated and published into the lake (DESIGN §2, §3)."""
+    """How pose logs are read, validated and published into the lake (docs/input-format.md, docs/lake.md)."""
 
+    columns: dict[str, str] = dataclasses.field(default_factory=dict, hash=False)
+    """Column mapping, canonical name -> the source's column name (``{ robot_id = "RobotName", ts =
+    "Timestamp" }``); a canonical name not mapped is read under its own name. Applied to every file
+    of a run; a file lacking a mapped column is rejected (``file_missing_columns``). ``pincode ingest
+    --map robot_id=RobotName,ts=Timestamp`` overrides it key by key (:mod:`pincode.lake.columns`)."""
+    unit_checks: bool = True
+    """Per-file unit sanity checks (:mod:`pincode.lake.units`): a file whose timestamps are epoch
+    milliseconds, whose positions are not metres or whose headings are degrees is rejected whole
+    (``file_ts_not_seconds``, ``file_xy_not_metres``, ``file_theta_not_radians``); false: row rules only."""
     chunk_rows: int = 1_000_000
     """Rows read from a source file at a time; bounds memory for files of any size."""
     site_bounds_m: tuple[float, ...] = (-10_000.0, -10_000.0, 10_000.0, 10_000.0)
@@ -60,6 +70,13 @@ class IngestConfig:
     DuckDB under ``publish_memory_mb``, spilling to disk (slower, bounded memory)."""
 
     def __post_init__(self) -> None:
+        require(
+            isinstance(self.columns, dict), f"columns must be a table of name = source column, got {self.columns!r}"
+        )
+        try:
+            object.__setattr__(self, "columns", check_mapping(self.columns))
+        except ValueError as exc:
+            raise_config(str(exc), exc)
         require(self.chunk_rows >= 1, f"chunk_rows must be >= 1, got {self.chunk_rows}")
         require(self.row_group_rows >= 1, f"row_group_rows must be >= 1, got {self.row_group_rows}")
         require(self.threads >= 1, f"threads must be >= 1, got {self.threads}")

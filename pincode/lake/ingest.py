@@ -228,7 +228,7 @@ def ingest(
         if progress is not None and progress.total is None:
             progress.total = len(plan.new)
         landed = _land_new(plan.new, config, run_id, staging, (lo, hi), now, seconds, progress)
-        warnings = _gate(landed, config)
+        warnings = _gate(landed, config) + [f"{x.src.path.name}: {w}" for x in landed for w in x.warnings]
         _commit(lake, con, plan, landed, run_id, now)
         fault_point("lake.ingest.committed")
         shutil.rmtree(staging, ignore_errors=True)
@@ -389,6 +389,8 @@ def _log_landed(item: Landed) -> None:
         return
     if item.extra_columns:
         log.warning("%s: ignoring extra column(s) %s", path, ", ".join(item.extra_columns))
+    for text in item.warnings:
+        log.warning("%s: %s", path, text)
     if item.rules:
         rules = ", ".join(f"{k} {v}" for k, v in sorted(item.rules.items()))
         log.warning("%s: %d rows, %d quarantined by row rules (%s)", path, item.rows_in, item.rows_quarantined, rules)
@@ -411,7 +413,9 @@ def _gate(landed: list[Landed], config: IngestConfig) -> list[str]:
         if not x.rejected:
             rules.update(x.rules)
     top = ", ".join(f"{k} {v}" for k, v in rules.most_common(5))
-    files_text = "; ".join(f"{x.src.path.name}: {x.rejected[0]}" for x in rejected[:5] if x.rejected)
+    files_text = "; ".join(
+        f"{x.src.path.name}: {x.rejected[0]} ({x.rejected[1][:160]})" for x in rejected[:5] if x.rejected
+    )
     if row_fraction > config.quarantine_error_fraction:
         raise DataError(
             f"ingest failed: {rows_bad} of {rows_in} rows ({row_fraction:.2%}) broke row rules, above "
@@ -466,7 +470,8 @@ def _commit(lake: Path, con, plan: _Plan, landed: list[Landed], run_id: str, now
             )
             con.execute(load_sql("catalog_delete_file_days"), {"sha256": old})
         for item in landed:
-            warnings = f"ignored extra column(s) {', '.join(item.extra_columns)}" if item.extra_columns else None
+            notes = [f"ignored extra column(s) {', '.join(item.extra_columns)}"] if item.extra_columns else []
+            warnings = "; ".join([*notes, *item.warnings]) or None
             status, reason = (
                 ("quarantined", f"{item.rejected[0]}: {item.rejected[1]}") if item.rejected else ("landed", None)
             )

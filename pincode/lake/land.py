@@ -4,8 +4,9 @@ Every row of the file ends up in exactly one place: a per-day *landed fragment* 
 the row rules have ``rule`` null; rows that broke one carry it), or the file's *undated
 quarantine* (rows whose timestamp is unusable, so their day is unknown). Key rules (duplicates)
 need all of a day's files and are applied when the day is published (:mod:`pincode.lake.publish`).
-A file that cannot be read is rejected whole (:class:`~pincode.lake.read.FileRejected`), and any
-fragment already written for it is discarded with its staging folder.
+A file that cannot be read, or whose units are wrong (:mod:`pincode.lake.units`, judged once the
+whole file is read), is rejected whole (:class:`~pincode.lake.read.FileRejected`), and any fragment
+already written for it is discarded with its staging folder.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from pincode.lake.config import IngestConfig
 from pincode.lake.parse import parse_chunk, raw_text
 from pincode.lake.read import FileRejected, open_source
 from pincode.lake.sources import SourceFile
+from pincode.lake.units import UnitEvidence, verdict
 from schemas.quarantine import LANDED_SCHEMA
 from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
 from schemas.raw_log import ROW_RULES, SAMPLE_ROWS, TS_RULES, raw_log_schema, raw_log_suspects
@@ -69,6 +71,8 @@ class Landed:
     rejected: tuple[str, str] | None = None
     """``(rule, detail)`` when the whole file was rejected."""
     extra_columns: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+    """Unit-check evidence that did not reject the file (:func:`pincode.lake.units.verdict`)."""
     first_ts: dt.datetime | None = None
     last_ts: dt.datetime | None = None
     seconds: dict[str, float] = dataclasses.field(default_factory=lambda: {"read": 0.0, "validate": 0.0, "land": 0.0})
@@ -183,8 +187,9 @@ def land_file(
     undated: list[pa.Table] = []
     try:
         clock = time.perf_counter()
-        opened = open_source(src, config.chunk_rows)
+        opened = open_source(src, config.chunk_rows, config.columns)
         result.extra_columns = opened.extra
+        evidence = UnitEvidence()
         for table in opened.chunks:
             parsed = parse_chunk(table, result.rows_in)
             result.rows_in += table.num_rows
@@ -194,6 +199,10 @@ def land_file(
             clock = now_t
             frame, rule, detail = parsed.frame, parsed.rule, parsed.detail
             row_rules(frame, schema, rule, detail, raw_log_suspects(frame, **limits))
+            if config.unit_checks:
+                evidence.add(
+                    frame, parsed.theta_raw, parsed.ts_number, config.max_abs_v_mps, config.max_abs_omega_radps
+                )
             fault_point("lake.land.validate")
             now_t = time.perf_counter()
             result.seconds["validate"] += now_t - clock
@@ -205,6 +214,11 @@ def land_file(
             clock = now_t
         if result.rows_in == 0:
             raise FileRejected("file_empty", "the file has no data rows")
+        if config.unit_checks:
+            judged = verdict(evidence, config.max_abs_v_mps, config.max_abs_omega_radps)
+            result.warnings = judged.warnings
+            if judged.rejected is not None:
+                raise FileRejected(*judged.rejected)
     except FileRejected as exc:
         for writer in writers.values():
             writer.close()

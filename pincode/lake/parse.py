@@ -34,6 +34,11 @@ class ParsedChunk:
     """Object array: the parse rule each row broke, or None."""
     detail: np.ndarray
     """Object array: a reason for each marked row, or None."""
+    theta_raw: np.ndarray
+    """float64 headings as read, before wrapping [rad if the source is right; NaN: unparsed]."""
+    ts_number: np.ndarray
+    """float64 epoch values of a ``ts`` given as numbers, as read [s if the source is right]; NaN where
+    ``ts`` was a timestamp, ISO-8601 text or missing (what :mod:`pincode.lake.units` checks the unit of)."""
 
 
 def _mark(rule: np.ndarray, detail: np.ndarray, mask: np.ndarray, name: str, text: str) -> None:
@@ -71,24 +76,31 @@ def _epoch_seconds(seconds: np.ndarray, rule: np.ndarray, detail: np.ndarray) ->
     return ts
 
 
-def _timestamps(column: pa.ChunkedArray, rule: np.ndarray, detail: np.ndarray) -> pd.Series:
-    """UTC microsecond timestamps from a Parquet timestamp, ISO-8601 text or epoch seconds."""
+def _timestamps(column: pa.ChunkedArray, rule: np.ndarray, detail: np.ndarray) -> tuple[pd.Series, np.ndarray]:
+    """UTC microsecond timestamps from a Parquet timestamp, ISO-8601 text or epoch seconds, and the
+    epoch numbers as given (NaN where a value was not a number)."""
+    none = np.full(len(column), np.nan)
     if pa.types.is_timestamp(column.type):
         typed = column if column.type.tz is not None else pc.assume_timezone(column, "UTC")
-        return pd.Series(pc.cast(typed, pa.timestamp("us", tz="UTC")).to_pandas()).astype("datetime64[us, UTC]")
+        ts = pd.Series(pc.cast(typed, pa.timestamp("us", tz="UTC")).to_pandas()).astype("datetime64[us, UTC]")
+        return ts, none
     if pa.types.is_date(column.type):
-        return pd.Series(pc.cast(pc.cast(column, pa.timestamp("us")), pa.timestamp("us")).to_pandas()).dt.tz_localize(
+        ts = pd.Series(pc.cast(pc.cast(column, pa.timestamp("us")), pa.timestamp("us")).to_pandas()).dt.tz_localize(
             "UTC"
         )
+        return ts, none
     if pa.types.is_integer(column.type) or pa.types.is_floating(column.type):
-        return _epoch_seconds(pc.cast(column, pa.float64()).to_numpy(zero_copy_only=False), rule, detail)
+        numbers = pc.cast(column, pa.float64()).to_numpy(zero_copy_only=False).astype(np.float64, copy=False)
+        return _epoch_seconds(numbers, rule, detail), numbers
     text = pc.utf8_trim_whitespace(pc.cast(column, pa.string()))
     try:  # fast path: every value is ISO-8601 with an offset or Z
-        return pd.Series(pc.cast(text, pa.timestamp("us", tz="UTC")).to_pandas()).astype("datetime64[us, UTC]")
+        ts = pd.Series(pc.cast(text, pa.timestamp("us", tz="UTC")).to_pandas()).astype("datetime64[us, UTC]")
+        return ts, none
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
         pass
     try:  # fast path: every value is epoch seconds
-        return _epoch_seconds(pc.cast(text, pa.float64()).to_numpy(zero_copy_only=False), rule, detail)
+        numbers = pc.cast(text, pa.float64()).to_numpy(zero_copy_only=False).astype(np.float64, copy=False)
+        return _epoch_seconds(numbers, rule, detail), numbers
     except pa.ArrowInvalid:
         pass
     series = pd.Series(text.to_numpy(zero_copy_only=False), dtype=object)
@@ -100,7 +112,7 @@ def _timestamps(column: pa.ChunkedArray, rule: np.ndarray, detail: np.ndarray) -
     out = out.where(is_number, iso)
     bad = series.notna().to_numpy() & out.isna().to_numpy()
     _mark(rule, detail, bad, "ts_unparseable", "ts is neither ISO-8601 nor epoch seconds")
-    return out
+    return out, np.where(is_number, numbers, np.nan)
 
 
 def parse_chunk(table: pa.Table, first_row: int) -> ParsedChunk:
@@ -111,19 +123,23 @@ def parse_chunk(table: pa.Table, first_row: int) -> ParsedChunk:
     names = set(table.column_names)
     rid = table["robot_id"]
     rid = pc.cast(rid, pa.string()) if not pa.types.is_string(rid.type) else rid
+    ts, ts_number = _timestamps(table["ts"], rule, detail)
     frame = pd.DataFrame(
         {
             "file_row": np.arange(first_row, first_row + n, dtype=np.int64),
             "robot_id": pd.Series(rid.to_pandas(), dtype="str"),
-            "ts": _timestamps(table["ts"], rule, detail),
+            "ts": ts,
         }
     )
+    theta_raw = np.full(n, np.nan)
     for name in NUMERIC:
         values = _numeric(table[name], name, rule, detail) if name in names else np.full(n, np.nan)
+        if name == "theta":
+            theta_raw = values
         frame[name] = wrap_angle(values) if name == "theta" else values
     nulls = frame["ts"].isna().to_numpy()
     _mark(rule, detail, nulls, "ts_unparseable", "ts is missing")
-    return ParsedChunk(frame=frame, rule=rule, detail=detail)
+    return ParsedChunk(frame=frame, rule=rule, detail=detail, theta_raw=theta_raw, ts_number=ts_number)
 
 
 def raw_text(table: pa.Table, rows: np.ndarray) -> pa.Array:

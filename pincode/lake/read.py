@@ -2,9 +2,10 @@
 
 A file is rejected whole (:class:`FileRejected`) when it is empty, not in the format its suffix
 says (a CSV renamed ``.parquet``), truncated, otherwise unreadable, or missing a required column
-(names are case-sensitive; a renamed column counts as missing). Extra columns are dropped with a
-warning. Chunks are Arrow tables with the source's own column types; :mod:`pincode.lake.parse`
-turns them into typed rows.
+(names are case-sensitive; a renamed column counts as missing unless the column mapping,
+:mod:`pincode.lake.columns`, names it; a mapped column the file lacks rejects it too). Extra columns
+are dropped with a warning. Chunks are Arrow tables with the source's own column types under the
+canonical column names; :mod:`pincode.lake.parse` turns them into typed rows.
 """
 
 from __future__ import annotations
@@ -13,16 +14,15 @@ import csv
 import dataclasses
 import gzip
 import io
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 
 import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
+from pincode.lake.columns import MissingColumns, Resolved, resolve
 from pincode.lake.sources import SourceFile
 
-REQUIRED = ("robot_id", "ts", "x", "y", "theta")
-OPTIONAL = ("v", "omega")
 PARQUET_MAGIC = b"PAR1"
 
 
@@ -39,39 +39,41 @@ class OpenedFile:
     """A readable source file: its usable columns and an iterator over chunks of rows."""
 
     columns: tuple[str, ...]
-    """The required and optional columns present, in :data:`REQUIRED` + :data:`OPTIONAL` order."""
+    """The canonical columns present, in :data:`pincode.lake.columns.CANONICAL` order."""
     extra: tuple[str, ...]
-    """Columns that are ignored (DESIGN §2: extra columns are ignored with a warning)."""
+    """Source columns that are ignored (with a warning; docs/input-format.md)."""
     chunks: Iterator[pa.Table]
     """Tables of at most ``chunk_rows`` rows; raises :class:`FileRejected` if the file breaks mid-way."""
 
 
-def _check_columns(names: list[str]) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    missing = [c for c in REQUIRED if c not in names]
-    extra = tuple(c for c in names if c not in REQUIRED + OPTIONAL)
-    if missing:
-        hint = ""
-        near = [e for e in extra if e.lower() in [m.lower() for m in missing]]
-        if near:
-            hint = f" (found {', '.join(near)}: names are case-sensitive)"
-        raise FileRejected(
-            "file_missing_columns",
-            f"missing required column(s) {', '.join(missing)}{hint}; columns are {', '.join(names)}",
-        )
-    present = tuple(c for c in REQUIRED + OPTIONAL if c in names)
-    return present, extra
+def _check_columns(src: SourceFile, names: list[str], mapping: Mapping[str, str]) -> Resolved:
+    try:
+        return resolve(names, mapping, src.path.name)
+    except MissingColumns as exc:
+        raise FileRejected("file_missing_columns", str(exc)) from exc
 
 
-def open_source(src: SourceFile, chunk_rows: int) -> OpenedFile:
-    """Open ``src`` for chunked reading, or raise :class:`FileRejected` naming why it cannot be."""
+def _canonical(table: pa.Table, resolved: Resolved) -> pa.Table:
+    """``table`` (the source columns of ``resolved``, in that order) under the canonical names."""
+    if not resolved.renamed:
+        return table
+    return table.select(list(resolved.source)).rename_columns(list(resolved.canonical))
+
+
+def open_source(src: SourceFile, chunk_rows: int, columns: Mapping[str, str] | None = None) -> OpenedFile:
+    """Open ``src`` for chunked reading, or raise :class:`FileRejected` naming why it cannot be.
+
+    ``columns``: the column mapping ``{canonical: source column}`` (``IngestConfig.columns``).
+    """
+    mapping = columns or {}
     if src.size_bytes == 0:
         raise FileRejected("file_empty", "the file has 0 bytes")
     if src.fmt == "parquet":
-        return _open_parquet(src, chunk_rows)
-    return _open_csv(src, chunk_rows)
+        return _open_parquet(src, chunk_rows, mapping)
+    return _open_csv(src, chunk_rows, mapping)
 
 
-def _open_parquet(src: SourceFile, chunk_rows: int) -> OpenedFile:
+def _open_parquet(src: SourceFile, chunk_rows: int, mapping: Mapping[str, str]) -> OpenedFile:
     with open(src.path, "rb") as handle:
         head = handle.read(4)
         handle.seek(max(src.size_bytes - 4, 0))
@@ -89,20 +91,20 @@ def _open_parquet(src: SourceFile, chunk_rows: int) -> OpenedFile:
         parquet = pq.ParquetFile(src.path)
     except (pa.ArrowException, OSError) as exc:
         raise FileRejected("file_unreadable", f"cannot read the Parquet footer: {exc}") from exc
-    columns, extra = _check_columns(parquet.schema_arrow.names)
+    resolved = _check_columns(src, parquet.schema_arrow.names, mapping)
     if parquet.metadata.num_rows == 0:
         raise FileRejected("file_empty", "the Parquet file has no rows")
 
     def chunks() -> Iterator[pa.Table]:
         try:
-            for batch in parquet.iter_batches(batch_size=chunk_rows, columns=list(columns)):
-                yield pa.Table.from_batches([batch])
+            for batch in parquet.iter_batches(batch_size=chunk_rows, columns=list(resolved.source)):
+                yield _canonical(pa.Table.from_batches([batch]), resolved)
         except (pa.ArrowException, OSError) as exc:
             raise FileRejected("file_truncated", f"Parquet data is corrupt or truncated: {exc}") from exc
         finally:
             parquet.close()
 
-    return OpenedFile(columns=columns, extra=extra, chunks=chunks())
+    return OpenedFile(columns=resolved.canonical, extra=resolved.extra, chunks=chunks())
 
 
 def _looks_like_text(src: SourceFile) -> bool:
@@ -121,7 +123,7 @@ def _csv_stream(src: SourceFile) -> io.BufferedIOBase:
     return open(src.path, "rb")
 
 
-def _open_csv(src: SourceFile, chunk_rows: int) -> OpenedFile:
+def _open_csv(src: SourceFile, chunk_rows: int, mapping: Mapping[str, str]) -> OpenedFile:
     try:
         with _csv_stream(src) as handle:
             first = handle.readline(1 << 20)
@@ -132,14 +134,14 @@ def _open_csv(src: SourceFile, chunk_rows: int) -> OpenedFile:
     header = [h.strip() for h in header]
     if not header or header == [""]:
         raise FileRejected("file_empty", "the CSV file has no header")
-    columns, extra = _check_columns(header)
+    resolved = _check_columns(src, header, mapping)
     if not more:
         raise FileRejected("file_empty", "the CSV file has a header but no rows")
     # Every column is read as text; parse.py converts with a fast path and a per-row fallback,
     # so one bad value quarantines its row rather than the whole file.
     convert = pacsv.ConvertOptions(
         column_types={c: pa.string() for c in header},
-        include_columns=list(columns),
+        include_columns=list(resolved.source),
         strings_can_be_null=True,
         null_values=[""],
         quoted_strings_can_be_null=False,
@@ -156,10 +158,10 @@ def _open_csv(src: SourceFile, chunk_rows: int) -> OpenedFile:
                 pending.append(batch)
                 rows += batch.num_rows
                 if rows >= chunk_rows:
-                    yield pa.Table.from_batches(pending)
+                    yield _canonical(pa.Table.from_batches(pending), resolved)
                     pending, rows = [], 0
             if pending:
-                yield pa.Table.from_batches(pending)
+                yield _canonical(pa.Table.from_batches(pending), resolved)
         except (pa.ArrowException, OSError, EOFError, gzip.BadGzipFile, UnicodeDecodeError) as exc:
             rule = (
                 "file_truncated"
@@ -170,4 +172,4 @@ def _open_csv(src: SourceFile, chunk_rows: int) -> OpenedFile:
         finally:
             stream.close()
 
-    return OpenedFile(columns=columns, extra=extra, chunks=chunks())
+    return OpenedFile(columns=resolved.canonical, extra=resolved.extra, chunks=chunks())
