@@ -6,7 +6,7 @@ PIP := $(VENV)/bin/pip
 TORCH_VERSION ?= 2.13.0
 PYTEST_ARGS ?=
 
-.PHONY: setup test demo down clean
+.PHONY: setup test test-fast demo down clean
 
 # Create the virtual environment: torch first (the CPU build on this disk), then the project.
 $(VENV)/.installed: pyproject.toml
@@ -25,6 +25,11 @@ test: setup
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
 	$(VENV)/bin/pytest $(PYTEST_ARGS)
+
+# The suite without the tests that start servers (Prefect, MLflow, the worker), run benchmarks or are
+# marked slow (markers: pyproject.toml; set from fixtures and folders in tests/conftest.py). No lint.
+test-fast: setup
+	$(VENV)/bin/pytest -m "not services and not bench and not slow" $(PYTEST_ARGS)
 
 # The main job, as far as it exists.
 demo: setup

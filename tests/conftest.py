@@ -1,6 +1,7 @@
 """Shared test settings: small thread counts so the suite behaves on a 2-core machine (one torch thread
-for the tiny models of tests/baselines, eval, model, train); the one
-real MLflow server of a session (tests/registry serving, tests/reliability registry concurrency)."""
+for the tiny models of tests/baselines, eval, model, train) and torch's global state restored after
+every test; the markers of ``make test-fast``; the one real MLflow server of a session
+(tests/registry serving, tests/reliability registry concurrency)."""
 
 import os
 from pathlib import Path
@@ -15,19 +16,72 @@ ONE_TORCH_THREAD = {"baselines", "eval", "model", "train"}
 """Test folders of tiny models: one torch thread each (on the shared 2-core machine two threads contend
 with the other processes; measured 7-10x slower under load)."""
 
+SERVICE_FIXTURES = {"services", "on_services", "mlflow_server"}
+"""Fixtures that start real servers (Prefect server and worker, MLflow server): their tests are marked
+``services`` and left out of ``make test-fast``."""
+
+BENCH_FOLDERS = {"bench"}
+"""Test folders that run the benchmarks (``pincode bench ...``): their tests are marked ``bench``."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test that uses a service fixture (directly or through another fixture) ``services``,
+    and every test under tests/bench ``bench``, so ``-m "not services and not bench"`` selects the rest."""
+    for item in items:
+        if SERVICE_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.services)
+        if Path(item.path).parent.name in BENCH_FOLDERS:
+            item.add_marker(pytest.mark.bench)
+
+
+def _torch_state(torch) -> dict:
+    """The process-wide torch settings a test can change and the next test would inherit."""
+    return {
+        "num_threads": torch.get_num_threads(),
+        "default_dtype": torch.get_default_dtype(),
+        "grad_enabled": torch.is_grad_enabled(),
+        "deterministic": (
+            torch.are_deterministic_algorithms_enabled(),
+            torch.is_deterministic_algorithms_warn_only_enabled(),
+        ),
+        "anomaly": torch.is_anomaly_enabled(),
+        "matmul_precision": torch.get_float32_matmul_precision(),
+    }
+
+
+def _restore_torch_state(torch, state: dict) -> None:
+    torch.set_num_threads(state["num_threads"])
+    torch.set_default_dtype(state["default_dtype"])
+    torch.set_grad_enabled(state["grad_enabled"])
+    enabled, warn_only = state["deterministic"]
+    torch.use_deterministic_algorithms(enabled, warn_only=warn_only)
+    torch.autograd.set_detect_anomaly(state["anomaly"])
+    torch.set_float32_matmul_precision(state["matmul_precision"])
+
 
 @pytest.fixture(autouse=True)
-def _one_torch_thread(request):
-    """In the folders of :data:`ONE_TORCH_THREAD`, run the test on one torch thread and restore the count after."""
-    if Path(request.node.path).parent.name not in ONE_TORCH_THREAD:
-        yield
-        return
+def _torch_global_state(request):
+    """Restore torch's global settings after every test (thread count, default dtype, grad mode,
+    deterministic algorithms, anomaly detection, float32 matmul precision); in the folders of
+    :data:`ONE_TORCH_THREAD` run the test on one torch thread.
+
+    ``torch.set_num_interop_threads`` cannot be undone (torch refuses a second call once parallel
+    work has run), so a test that changes the inter-op thread count fails here: run such code in a
+    subprocess."""
     import torch
 
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
+    before = _torch_state(torch)
+    interop = torch.get_num_interop_threads()
+    if Path(request.node.path).parent.name in ONE_TORCH_THREAD:
+        torch.set_num_threads(1)
     yield
-    torch.set_num_threads(before)
+    after = _torch_state(torch)
+    if after != before:
+        _restore_torch_state(torch, before)
+    assert torch.get_num_interop_threads() == interop, (
+        f"the test changed torch's inter-op threads {interop} -> {torch.get_num_interop_threads()}, which "
+        "cannot be restored for the tests after it: run that code in a subprocess"
+    )
 
 
 def pytest_addoption(parser):
@@ -35,20 +89,20 @@ def pytest_addoption(parser):
     parser.addoption("--count", type=int, default=None, help="kill points drawn by tests/reliability (default 20)")
 
 
-@pytest.fixture(scope="session")
-def mlflow_server(tmp_path_factory):
-    """A real ``mlflow server`` on a free loopback port (SQLite store, local artifacts); its URI."""
-    import signal
+PORT_TAKEN = ("address already in use", "errno 98", "taken by another process")
+"""What a server's log says when the free port picked for it was taken before it could bind it."""
+
+
+def port_was_taken(log: str) -> bool:
+    """True when ``log`` reports that a server could not bind its port (another process got it first)."""
+    return any(sign in log.lower() for sign in PORT_TAKEN)
+
+
+def _start_mlflow_server(root: Path, port: int):
     import subprocess
     import sys
-    import time
-    import urllib.request
 
-    from tests.flows.conftest import free_port
-
-    root = tmp_path_factory.mktemp("mlflow-server")
-    port = free_port()
-    proc = subprocess.Popen(
+    return subprocess.Popen(
         [
             str(Path(sys.executable).parent / "mlflow"),
             "server",
@@ -65,24 +119,69 @@ def mlflow_server(tmp_path_factory):
             "--uvicorn-opts",
             "--timeout-keep-alive 120",
         ],  # as infra/services.sh
-        stdout=open(root / "server.log", "wb"),
+        stdout=open(root / "server.log", "ab"),
         stderr=subprocess.STDOUT,
         start_new_session=True,
     )
-    uri = f"http://127.0.0.1:{port}"
+
+
+def _stop(proc) -> None:
+    import signal
+    import subprocess
+
+    if proc.poll() is not None:
+        return
+    os.killpg(proc.pid, signal.SIGTERM)
     try:
-        for _ in range(240):
+        proc.wait(timeout=3)
+    except subprocess.TimeoutExpired:  # its graceful shutdown can take 10+ s; the store is a temp dir
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+
+
+MLFLOW_START_S = 180.0
+"""Seconds the MLflow server gets to answer ``/health`` (it imports for 10-60 s on the loaded machine)."""
+
+
+@pytest.fixture(scope="session")
+def mlflow_server(tmp_path_factory):
+    """A real ``mlflow server`` on a free loopback port (SQLite store, local artifacts); its URI.
+
+    The port is picked free and then bound by the server, so another process can take it in between:
+    then the server is started again on another port (3 tries). A server that dies or never answers
+    its health check fails the session's tests that need it, with the tail of its log."""
+    import time
+    import urllib.request
+
+    from tests.flows.conftest import free_port
+
+    root = tmp_path_factory.mktemp("mlflow-server")
+    log = root / "server.log"
+    for attempt in range(3):
+        port = free_port()
+        log.write_bytes(b"")
+        proc = _start_mlflow_server(root, port)
+        uri = f"http://127.0.0.1:{port}"
+        up, deadline = False, time.monotonic() + MLFLOW_START_S
+        while proc.poll() is None and time.monotonic() < deadline:
             try:
                 with urllib.request.urlopen(f"{uri}/health", timeout=2):
+                    up = True
                     break
             except OSError:
-                assert proc.poll() is None, (root / "server.log").read_text()[-2000:]
                 time.sleep(0.5)
+        if up:
+            time.sleep(0.5)  # a server that lost the port to another one answering /health dies now
+            up = proc.poll() is None
+        if up:
+            break
+        died = proc.poll() is not None
+        how = f"exited with {proc.returncode}" if died else f"gave no /health in {MLFLOW_START_S:.0f} s"
+        _stop(proc)
+        tail = log.read_text(errors="replace")[-3000:]
+        if not (port_was_taken(tail) and attempt < 2):
+            pytest.fail(f"mlflow server on port {port} {how} (try {attempt + 1}); its log ends:\n{tail}")
+    try:
         yield uri
     finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=3)
-        except subprocess.TimeoutExpired:  # its graceful shutdown can take 10+ s; the store is a temp dir
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=30)
+        _stop(proc)

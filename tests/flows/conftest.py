@@ -16,10 +16,25 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def free_ports(n: int) -> list[int]:
+    """``n`` distinct loopback ports that were free a moment ago (all bound at once, then released).
+
+    The server that gets one binds it later, so another process can take it in between: the
+    fixtures that start servers retry on another port when the server's log says so
+    (:func:`tests.conftest.port_was_taken`)."""
+    sockets = [socket.socket() for _ in range(n)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
+
+
 def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    """One loopback port that was free a moment ago (see :func:`free_ports`)."""
+    return free_ports(1)[0]
 
 
 @dataclass
@@ -41,18 +56,34 @@ class Services:
 
 @pytest.fixture(scope="session")
 def services(tmp_path_factory):
-    state = tmp_path_factory.mktemp("state")
-    env = {
-        **os.environ,
-        "PINCODE_STATE_DIR": str(state),
-        "PREFECT_PORT": str(free_port()),
-        "MLFLOW_PORT": str(free_port()),
-    }
-    env.pop("PREFECT_API_URL", None)
-    env.pop("MLFLOW_TRACKING_URI", None)
-    svc = Services(env, f"http://127.0.0.1:{env['PREFECT_PORT']}/api", f"http://127.0.0.1:{env['MLFLOW_PORT']}", state)
-    started = svc.sh("start")
-    assert started.returncode == 0, started.stdout + started.stderr
+    """The session's Prefect server, process worker and MLflow server (``infra/services.sh start``).
+
+    Started on free ports; when one was taken before its server bound it (the script's port check,
+    or a server that died with "address already in use", or one that stopped being healthy), the
+    services are stopped and started again on other ports (3 tries). Any other failure fails here
+    with the script's output (it ends with the failing service's log lines)."""
+    from tests.conftest import port_was_taken
+
+    for attempt in range(3):
+        state = tmp_path_factory.mktemp("state")  # fresh logs and pid files per try
+        prefect_port, mlflow_port = free_ports(2)
+        env = {**os.environ, "PINCODE_STATE_DIR": str(state), "PREFECT_PORT": str(prefect_port)}
+        env["MLFLOW_PORT"] = str(mlflow_port)
+        env.pop("PREFECT_API_URL", None)
+        env.pop("MLFLOW_TRACKING_URI", None)
+        svc = Services(env, f"http://127.0.0.1:{prefect_port}/api", f"http://127.0.0.1:{mlflow_port}", state)
+        started = svc.sh("start")
+        said = started.stdout + started.stderr
+        if started.returncode == 0:
+            status = svc.sh("status")  # each server still up and answering: none lost its port to another
+            if status.returncode == 0:
+                break
+            said += status.stdout + status.stderr
+            for name in ("prefect", "mlflow"):
+                said += (state / f"{name}.log").read_text(errors="replace")[-2000:]
+        svc.sh("stop", timeout=120)
+        if not (port_was_taken(said) and attempt < 2):
+            pytest.fail(f"infra/services.sh start failed (try {attempt + 1}):\n{said[-6000:]}")
     try:
         yield svc
     finally:

@@ -1,6 +1,7 @@
 """Cache keys (hashed, input- and code-sensitive) and the transient-only retry rule."""
 
 import dataclasses
+import os
 import re
 
 from flows.caching import content_hash, digest, files_fingerprint, is_transient, lake_snapshot
@@ -30,7 +31,28 @@ def test_fingerprints_follow_the_files(tmp_path):
     (part / "part-0.parquet").write_bytes(b"two!")
     assert lake_snapshot(tmp_path / "lake", "poses") != snap
     assert content_hash(tmp_path / "lake", ["poses"]) != content
-    assert files_fingerprint([]) == files_fingerprint([])
+
+    # files_fingerprint: the set of files, each one's name, size and mtime, not the order given
+    a, b = tmp_path / "a.parquet", tmp_path / "b.parquet"
+    a.write_bytes(b"aaaa")
+    b.write_bytes(b"bbbb")
+    os.utime(a, ns=(10**18, 10**18))
+    os.utime(b, ns=(10**18, 10**18))
+    both = files_fingerprint([a, b])
+    assert re.fullmatch(r"[0-9a-f]{64}", both) and files_fingerprint([b, a]) == both
+    assert files_fingerprint([a]) != both and files_fingerprint([]) not in (both, files_fingerprint([a]))
+    b.write_bytes(b"bbbbb")  # size
+    os.utime(b, ns=(10**18, 10**18))
+    assert files_fingerprint([a, b]) != both
+    b.write_bytes(b"bbbb")
+    os.utime(b, ns=(10**18, 10**18))
+    assert files_fingerprint([a, b]) == both  # back to the same name, size and mtime
+    os.utime(b, ns=(10**18 + 1, 10**18 + 1))  # mtime alone
+    assert files_fingerprint([a, b]) != both
+    os.utime(b, ns=(10**18, 10**18))
+    c = tmp_path / "c.parquet"
+    b.rename(c)  # name alone
+    assert files_fingerprint([a, c]) != both
 
 
 def test_only_transient_errors_are_retried():

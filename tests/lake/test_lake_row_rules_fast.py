@@ -89,11 +89,12 @@ def test_suspect_path_marks_the_same_rules_and_details(seed, bad_fraction):
     marked = np.array([r is not None for r in full.rule])
     assert marked.sum() > 30  # the chunk really exercises the rules
     assert len({r for r in full.rule if r is not None}) >= 8
-    try:  # every row pandera rejects on the whole frame is a suspect (the superset property)
+    with pytest.raises(pandera.errors.SchemaErrors) as exc:  # the chunk has rows the whole-frame schema rejects
         raw_log_schema(**LIMITS).validate(full.frame, lazy=True)
-    except pandera.errors.SchemaErrors as exc:
-        rejected = exc.failure_cases["index"].dropna().astype(int).unique()
-        assert suspects[rejected].all()
+    rejected = exc.value.failure_cases["index"].dropna().astype(int).unique()
+    assert len(rejected) > 10
+    assert suspects[rejected].all()  # every row pandera rejects on the whole frame is a suspect (the superset)
+    assert marked[rejected].all()  # and has a rule
 
 
 def test_clean_chunk_has_no_suspects_and_still_checks_dtypes():

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -63,4 +62,5 @@ def test_sort_day_keeps_nulls_and_every_column():
     assert out["omega"].to_pylist() == [None, 2.0, 1.0, 0.0]
     assert out["source_file"].to_pylist() == ["f1", "f2", "f1", "f2"]
     assert sort_day(table.slice(0, 0)).num_rows == 0
-    assert np.all(np.diff(out["y"].to_numpy()) >= -1)  # the columns stay aligned with their rows
+    assert out["y"].to_pylist() == [0.0, 1.0, 0.0, 0.0]  # every column moves with its row
+    assert out["theta"].to_pylist() == [0.2, 0.4, 0.3, 0.1]

@@ -60,10 +60,12 @@ def test_run_logs_config_metrics_dataset_and_evaluation(tracker, tmp_path):
 
 
 def test_register_promote_previous_champion_and_rollback(tracker, model_folder, tmp_path):
-    assert tracker.champion() is None or tracker.champion().version  # module may hold earlier versions
+    tracker = fresh(tracker, "pincode-forecaster-promote")  # a model of its own: no earlier versions
+    assert tracker.champion() is None and tracker.aliases() == {}
     _, v1 = new_version(tracker, model_folder, 0.5)
-    assert tracker.aliases()[CHALLENGER] == v1
-    assert tracker.promote(v1, "first champion") in (None, tracker.aliases().get(PREVIOUS))
+    assert tracker.aliases() == {CHALLENGER: v1} and tracker.champion() is None  # registered, not promoted
+    assert tracker.promote(v1, "first champion") is None  # the first champion replaces nothing
+    assert tracker.aliases() == {CHALLENGER: v1, CHAMPION: v1} and tracker.champion().version == v1
     _, v2 = new_version(tracker, model_folder, 0.4)
     al = tracker.aliases()
     assert al[CHALLENGER] == v2 and al[CHAMPION] == v1
@@ -78,8 +80,7 @@ def test_register_promote_previous_champion_and_rollback(tracker, model_folder, 
     al = tracker.aliases()
     assert (al[CHAMPION], al[PREVIOUS]) == (v1, v2)
     assert tracker.version(v1).tags["alias.reason"] == "rollback: v2 misbehaves"
-    listed = [v.version for v in tracker.versions()]
-    assert listed == sorted(listed, key=int, reverse=True) and {v1, v2} <= set(listed)
+    assert [v.version for v in tracker.versions()] == [v2, v1]  # newest first
 
     folder = tracker.download_forecaster(v1, tmp_path / "dl")
     assert (folder / "config.json").read_text() == '{"layout": "per_robot"}'

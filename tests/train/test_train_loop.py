@@ -1,5 +1,7 @@
 """The training loop: bitwise resume after a kill, the non-finite guard, bf16, logging."""
 
+import math
+
 import pytest
 import torch
 from torch import nn
@@ -108,8 +110,10 @@ def test_non_finite_loss_stops_with_a_clear_error_and_no_bad_checkpoint(tmp_path
 
 def test_bf16_trains_and_logs_every_term(tmp_path):
     logger = MemoryLogger()
+    objective = make_objective()
+    initial = {k: v.clone() for k, v in objective.state_dict().items()}
     result = train_loop(
-        make_objective(),
+        objective,
         source(),
         LoopSettings(epochs=1, eval_every=2, precision="bf16"),
         logger=logger,
@@ -120,7 +124,10 @@ def test_bf16_trains_and_logs_every_term(tmp_path):
     assert result.steps == 3 and result.windows == 12 and result.windows_per_s > 0
     assert {"loss", "pred", "uni", "acc", "lr", "grad_norm", "windows_per_s"} <= set(logger.metrics[0][1])
     assert [s for s, m in logger.metrics if "val_loss" in m] == [2, 3]
-    assert all(torch.isfinite(p).all() for p in make_objective().parameters())
+    trained = objective.state_dict()
+    assert all(torch.isfinite(v).all() for v in trained.values())  # the trained weights, not a fresh model's
+    assert [k for k, v in trained.items() if torch.equal(v, initial[k])] == []  # the bf16 steps moved every weight
+    assert all(math.isfinite(m["loss"]) for _, m in logger.metrics if "loss" in m)
 
 
 def test_stop_when_ends_the_run_and_is_remembered(tmp_path):
