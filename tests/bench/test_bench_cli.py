@@ -59,7 +59,8 @@ def test_inference_bench_writes_design_json(tmp_path):
         assert timing["robot_seconds_per_s"] == pytest.approx(16 * 10 * 10 / timing["median_s"])
         assert timing["flops_per_s"] == pytest.approx(inf["flops_per_forward"] / timing["median_s"])
         assert timing["peak_fraction"] == pytest.approx(timing["flops_per_s"] / timing["matmul_peak_flops_per_s"])
-        assert 0 < timing["peak_fraction"] < 1
+        assert math.isfinite(timing["peak_fraction"]) and timing["peak_fraction"] > 0  # a ratio of two timings:
+        # above 1 when the load drops between the peak's measurement and the forecast's (the bench prints it)
     if "bf16" in timed:
         bf16 = inf["bf16"]
         assert math.isfinite(bf16["ade_fp32_m"]) and bf16["ade_fp32_m"] > 0
@@ -73,16 +74,18 @@ def test_inference_bench_writes_design_json(tmp_path):
 
 
 def test_bf16_forecast_stays_within_tolerance_of_fp32():
-    """Pass: bf16 autocast changes the ADE (so it was applied) by less than :data:`BF16_ADE_SLACK_M`;
-    on a CPU without native bf16 the bench runs no bf16 at all and says why."""
+    """Pass: on a CPU with native bf16, bf16 autocast changes the ADE (so it was applied) by less than
+    :data:`BF16_ADE_SLACK_M`. Skipped elsewhere: there the bench runs no bf16 at all, which
+    tests/bench/test_bench_inference.py::test_unsupported_cpu_never_runs_bf16 checks on any CPU."""
     from pincode.bench.machine import bf16_support
 
+    support = bf16_support()
+    if not support.native:
+        pytest.skip(f"needs native bf16, this CPU: {support.reason}")
     torch.set_num_threads(1)
     result = run_inference_bench(InferenceCase(batch=8, horizon_s=10, repeats=1, peak_n=128, train_s=2.0), quick=True)
-    if not bf16_support().native:
-        assert result["bf16"].startswith("unsupported on this CPU")
-        return
     bf16 = result["bf16"]
+    assert isinstance(bf16, dict), bf16  # timed and measured, not a reason string
     assert 0 < abs(bf16["ade_bf16_m"] - bf16["ade_fp32_m"]) < BF16_ADE_SLACK_M
 
 

@@ -337,13 +337,13 @@ def test_inference_command_quick_json_table_and_progress(tmp_path):
         assert 0 < timing["min_s"] <= timing["median_s"] <= timing["max_s"] < wall
         assert timing["robot_seconds_per_s"] == pytest.approx(work / timing["median_s"])
     assert fp32["flops_per_s"] == pytest.approx(inf["flops_per_forward"] / fp32["median_s"])
+    # ratios of two timings (peak fraction, x matmul bound, x torchcde) are what the bench prints and
+    # docs/benchmarks.md reports; here only that each is the ratio of the figures it names (two
+    # timings on a loaded machine may come out either way round)
     assert fp32["peak_fraction"] == pytest.approx(fp32["flops_per_s"] / fp32["matmul_peak_flops_per_s"])
-    assert 0 < fp32["peak_fraction"] < 1
+    assert math.isfinite(fp32["peak_fraction"]) and fp32["peak_fraction"] > 0
     assert fp32["matmul_bound_s"] == pytest.approx(inf["flops_per_forward"] / fp32["matmul_peak_flops_per_s"])
-    assert (
-        fp32["x_matmul_bound"] == pytest.approx(fp32["median_s"] / fp32["matmul_bound_s"])
-        and fp32["x_matmul_bound"] > 1
-    )
+    assert fp32["x_matmul_bound"] == pytest.approx(fp32["median_s"] / fp32["matmul_bound_s"])
     assert fp32["x_torchcde"] == pytest.approx(fp32["median_s"] / fp32["torchcde"]["median_s"])
     assert fp32["x_torchcde_cpu"] == pytest.approx(fp32["cpu_median_s"] / fp32["torchcde"]["cpu_median_s"])
     assert fp32["x_matmul_bound_cpu"] == pytest.approx(fp32["cpu_median_s"] / inf["threads"] / fp32["matmul_bound_s"])
