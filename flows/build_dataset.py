@@ -13,7 +13,7 @@ from typing import Any
 
 from prefect import flow, get_run_logger, task
 
-from flows.caching import lake_snapshot, output_checked_key, retry_transient
+from flows.caching import OutputChecked, lake_snapshot, retry_transient
 
 DATASET_CODE = ("pincode/data", "sql")
 
@@ -36,7 +36,7 @@ def _parts(p: dict[str, Any]) -> Any:
 
 @task(
     name="build-dataset",
-    cache_key_fn=output_checked_key(_parts, *DATASET_CODE),
+    cache_policy=OutputChecked(parts=_parts, code=DATASET_CODE),
     persist_result=True,
     result_serializer="json",
     retries=2,

@@ -12,21 +12,28 @@ something deleted since).
 
 Stored results are JSON and nothing else. Prefect decodes a stored record with the serializer
 *named in the record*, so a pickle record planted under ``.state/prefect-results`` would be
-unpickled on a cache hit even though every task here writes JSON. :func:`output_checked_key`
-therefore reads the record's raw bytes first (:func:`untrusted_reason`): unless it is plain JSON
-written by Prefect's default JSON serializer, with no object or exception markers outside a few
-value types, the key gets a nonce, the task recomputes and the planted file is never decoded.
+unpickled on a cache hit even though every task here writes JSON. The cache policy
+:class:`OutputChecked` (a subclass of Prefect's public ``CachePolicy``) therefore reads the
+record's raw bytes first (:func:`untrusted_reason`): unless it is plain JSON written by Prefect's
+default JSON serializer, with no object or exception markers outside a few value types, the key
+gets a nonce, the task recomputes and the planted file is never decoded. What this cannot close:
+on a trusted key Prefect's own lookup reads the file once more, so a record swapped in between
+the check and that read (milliseconds) would be decoded; the result folder must be writable by
+the worker's user only (docs/operations.md).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+import inspect
 import json
 import uuid
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
+
+from prefect.cache_policies import CachePolicy
 
 from pincode.errors import PincodeError
 
@@ -170,45 +177,70 @@ def untrusted_reason(content: bytes) -> str | None:
 def _stored_record(store: Any, key: str) -> bytes | None:
     """Raw bytes of the record under ``key`` in ``store`` (a Prefect ``ResultStore``); None if none.
 
-    Never ``store.exists``: Prefect's ``exists`` decodes the whole record to read its expiry.
+    Read through the storage block's public ``read_path`` (``LocalFileSystem`` and the other
+    ``WritableFileSystem`` blocks), never ``store.exists`` or ``store.read``: both decode the record.
     """
-    from prefect._internal.compatibility.blocks import call_explicitly_sync_block_method
-    from prefect.results import get_default_result_storage
-
     if store.metadata_storage is not None:
         raise PincodeError("results with separate metadata storage are not supported by the trusted cache")
-    if store.result_storage is None:
-        store.result_storage = get_default_result_storage(_sync=True)  # type: ignore[call-arg]  # async_dispatch takes _sync
+    storage = store.result_storage
+    if storage is None:
+        from prefect.results import get_default_result_storage
+
+        storage = get_default_result_storage()
     try:
-        content = call_explicitly_sync_block_method(store.result_storage, "read_path", (key,), {})
+        content = storage.read_path(key)
     except (ValueError, OSError):  # LocalFileSystem: ValueError "Path ... does not exist"
         return None
+    if inspect.isawaitable(content):  # an async task: this policy reads synchronously only
+        getattr(content, "close", lambda: None)()
+        raise PincodeError("OutputChecked is a cache policy for sync tasks (the record was read asynchronously)")
     return content or None
 
 
-def _trusted_record(store: Any, key: str, content: bytes) -> Any:
-    """Decode checked ``content`` once and hand the record to the store's memory cache, so Prefect's
-    lookup uses these bytes, not whatever the file holds a moment later."""
-    from prefect._internal.result_records import ResultRecord
+def _trusted_value(content: bytes) -> Any:
+    """The result held by trusted record ``content`` (:func:`untrusted_reason` is None), decoded by
+    Prefect's plain JSON serializer (only the markers of :data:`SAFE_JSON_CLASSES` remain to decode)."""
+    from prefect.serializers import JSONSerializer
 
-    record: Any = ResultRecord.deserialize(content)
-    cache = getattr(store, "cache", None)
-    if isinstance(cache, dict) and getattr(store, "cache_result_in_memory", False):
-        cache[store._resolved_key_path(key)] = record
-    return record
+    record = json.loads(content)
+    legacy = "data" in record and "serializer" in record
+    payload = record["data"] if legacy else record["result"]
+    return JSONSerializer().loads(payload.encode())
 
 
-def output_checked_key(parts: Callable[[dict[str, Any]], Any], *code: str) -> Callable[[Any, dict[str, Any]], str]:
-    """A Prefect ``cache_key_fn``: ``digest(task name, parts(params), code_version(*code))``.
+@dataclasses.dataclass(kw_only=True)
+class OutputChecked(CachePolicy):
+    """A Prefect cache policy (``@task(cache_policy=OutputChecked(parts=..., code=(...)))``): the key is
+    ``digest(task name, parts(inputs), code_version(*code))``.
 
-    If a record is stored under that key but is not trusted JSON (:func:`untrusted_reason`), or
-    one of its ``"outputs"`` is gone, or it cannot be read, returns a fresh key instead, so the task
-    recomputes and the record is never decoded.
+    If a record is stored under that key but is not trusted JSON (:func:`untrusted_reason`), or one
+    of its ``"outputs"`` is gone, or it cannot be read, :meth:`compute_key` returns a fresh key
+    instead, so the task recomputes and the record is never decoded by Prefect. Only Prefect's
+    public API is used: ``CachePolicy.compute_key``, the task context's ``result_store`` and its
+    storage block's ``read_path``.
     """
 
-    def key_fn(ctx: Any, params: dict[str, Any]) -> str:
-        key = digest(ctx.task.name, parts(params), code_version(*code) if code else "")
-        store = getattr(ctx, "result_store", None)
+    parts: Callable[[dict[str, Any]], Any]
+    """What of the task's inputs the key holds: fingerprints, resolved paths, configs (JSON-able,
+    dataclasses allowed); called with the task's parameters by name."""
+
+    code: tuple[str, ...] = ()
+    """Folders or files under the repo whose source is hashed into the key (:func:`code_version`)."""
+
+    def key(self, task_name: str, inputs: dict[str, Any]) -> str:
+        """The key of ``inputs`` before any check of what is stored under it."""
+        return digest(task_name, self.parts(inputs), code_version(*self.code) if self.code else "")
+
+    def compute_key(
+        self,
+        task_ctx: Any,
+        inputs: dict[str, Any],
+        flow_parameters: dict[str, Any],
+        **kwargs: Any,
+    ) -> str | None:
+        name = task_ctx.task.name
+        key = self.key(name, inputs)
+        store = getattr(task_ctx, "result_store", None)
         if store is None:
             return key
         try:
@@ -217,15 +249,14 @@ def output_checked_key(parts: Callable[[dict[str, Any]], Any], *code: str) -> Ca
                 return key
             reason = untrusted_reason(content)
             if reason is not None:
-                _warn(f"stored result {key[:12]}... of task {ctx.task.name!r} ignored: {reason}")
+                _warn(f"stored result {key[:12]}... of task {name!r} ignored: {reason}")
                 return digest(key, "untrusted", uuid.uuid4().hex)
-            if not _outputs_exist(_trusted_record(store, key, content).result):
+            if not _outputs_exist(_trusted_value(content)):
                 return digest(key, "outputs-missing", uuid.uuid4().hex)
-        except Exception:  # an unreadable record is a cache miss, never a failure
+        except Exception as exc:  # an unreadable record is a cache miss, never a failure
+            _warn(f"stored result {key[:12]}... of task {name!r} unreadable ({type(exc).__name__}): recomputing")
             return digest(key, "unreadable", uuid.uuid4().hex)
         return key
-
-    return key_fn
 
 
 def _warn(message: str) -> None:
@@ -271,9 +302,14 @@ def is_transient(exc: BaseException | None) -> bool:
 
 
 def retry_transient(task: Any, task_run: Any, state: Any) -> bool:
-    """Prefect ``retry_condition_fn``: retry only when the failure was transient."""
+    """Prefect ``retry_condition_fn``: retry only when the failure was transient.
+
+    A task that ran past its own ``timeout_seconds`` (``[timeouts]``) is not retried: a hung stage would
+    most likely hang again, and its retries would hold the deployment's one slot as long again."""
+    from prefect.task_engine import TaskRunTimeoutError
+
     try:
         state.result()
     except BaseException as exc:  # noqa: BLE001 - we classify whatever the task raised
-        return is_transient(exc)
+        return not isinstance(exc, TaskRunTimeoutError) and is_transient(exc)
     return False

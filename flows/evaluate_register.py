@@ -12,6 +12,8 @@ Each task calls one function of ``pincode.eval.retrain`` (the report's text: ``p
 4. ``gate``: ``pincode.gates.judge`` (fail closed); tags the verdict and reason; moves
    ``champion`` only on ``promote`` (the old one becomes ``previous-champion``).
 5. a Markdown artifact ``retrain-report`` with the ADE table and the verdict, linked to the run.
+6. on ``reject``: ``gate-reject-alert`` (``flows.alerts``), a line in the profile's alerts file and a
+   ``retrain-alert`` artifact.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ from typing import Any
 from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 
-from flows.caching import output_checked_key, retry_transient
+from flows.alerts import gate_reject_alert
+from flows.caching import OutputChecked, retry_transient
 from flows.train_forecaster import artifact_digest
 
 EVAL_CODE = (
@@ -61,7 +64,7 @@ def _challenger_parts(p: dict[str, Any]) -> Any:
 
 @task(
     name="evaluate-challenger",
-    cache_key_fn=output_checked_key(_challenger_parts, *EVAL_CODE),
+    cache_policy=OutputChecked(parts=_challenger_parts, code=EVAL_CODE),
     persist_result=True,
     result_serializer="json",
     retries=1,
@@ -202,4 +205,6 @@ def evaluate_and_register(
     path = publish_report(markdown, out_dir)
     tracker.log_artifact(run_id, path, "evaluation")
     logger.info("gate: %s (%s); champion now %s", decision["verdict"], decision["reason"], decision["champion"])
+    if decision["verdict"] != "promote":
+        gate_reject_alert(decision, month, profile, run_id, path)
     return {**decision, "report": path, "markdown": markdown, "run_id": run_id}

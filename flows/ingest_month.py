@@ -19,7 +19,7 @@ from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 from prefect.futures import PrefectFuture
 
-from flows.caching import files_fingerprint, lake_snapshot, output_checked_key, retry_transient
+from flows.caching import OutputChecked, files_fingerprint, lake_snapshot, retry_transient
 from flows.runners import make_task_runner
 from pincode.errors import ConfigError, DataError
 
@@ -69,7 +69,7 @@ def _ingest_parts(p: dict[str, Any]) -> Any:
 
 @task(
     name="ingest",
-    cache_key_fn=output_checked_key(_ingest_parts, *LAKE_CODE),
+    cache_policy=OutputChecked(parts=_ingest_parts, code=LAKE_CODE),
     persist_result=True,
     result_serializer="json",
     retries=2,
@@ -125,7 +125,7 @@ def _resample_parts(p: dict[str, Any]) -> Any:
 
 @task(
     name="resample-day",
-    cache_key_fn=output_checked_key(_resample_parts, *RESAMPLE_CODE),
+    cache_policy=OutputChecked(parts=_resample_parts, code=RESAMPLE_CODE),
     persist_result=True,
     result_serializer="json",
     retries=2,

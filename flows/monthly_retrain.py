@@ -18,6 +18,7 @@ from typing import Any
 from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 
+from flows.alerts import on_run_crashed, on_run_failed
 from flows.build_dataset import build_dataset_flow
 from flows.caching import retry_transient
 from flows.evaluate_register import evaluate_and_register
@@ -70,6 +71,30 @@ def library_logs(level: int = logging.INFO):
         lib.setLevel(before)
 
 
+class RetrainTimedOut(TimeoutError):
+    """The monthly retrain ran past its profile's ``[timeouts] retrain_s``."""
+
+
+@contextlib.contextmanager
+def run_limit(seconds: float, profile: str):
+    """Fail the block with :class:`RetrainTimedOut` once it has run ``seconds``.
+
+    The flow's own ``timeout_seconds`` is fixed when the deployment loads the flow, before the run's
+    ``profile`` is known, so the retrain bounds its body with Prefect's ``timeout`` scope instead (an
+    alarm in the run's main thread; the sub-flows' and tasks' limits nest inside it). The run then
+    ends ``Failed`` (``TimedOut``) and its failure hook writes the alert.
+    """
+    from prefect.utilities.timeout import timeout
+
+    try:
+        with timeout(seconds=seconds, timeout_exc_type=RetrainTimedOut):
+            yield
+    except RetrainTimedOut as exc:
+        raise RetrainTimedOut(
+            f"monthly-retrain ran past [timeouts] retrain_s = {seconds:g} s of profile {profile}"
+        ) from exc
+
+
 @task(
     name="start-mlflow-run",
     cache_policy=NO_CACHE,
@@ -104,7 +129,7 @@ def end_mlflow_run(run_id: str, profile: str, ok: bool) -> None:
     Settings.load(profile).tracker().end_run(run_id, ok)
 
 
-@flow(name="monthly-retrain", log_prints=True)
+@flow(name="monthly-retrain", log_prints=True, on_failure=[on_run_failed], on_crashed=[on_run_crashed])
 def monthly_retrain(
     month: str | None = None,
     source: str = "data/source/poses",
@@ -131,27 +156,30 @@ def monthly_retrain(
     from pincode.settings import DataPaths, Settings
 
     task_runner, train_launcher = check_task_runner(task_runner), check_launcher(train_launcher)
-    Settings.load(profile)  # every section of the profile validated before any work, naming a bad key
+    limits = Settings.load(profile).timeouts  # every section validated before any work, naming a bad key
     paths = DataPaths(Path(data_root))
     logger = get_run_logger()
     learned = [name for name in parse_baselines(baselines) if name in LEARNED]
     month = month or default_month()
     days = month_days(month)
     lake = str(paths.lake)
-    with library_logs():
+    with library_logs(), run_limit(limits.retrain_s, profile):
         logger.info("monthly retrain of %s from %s (profile %s)", month, source, profile)
-        ingested = ingest_month.with_options(task_runner=make_task_runner(task_runner))(month, source, lake, profile)
-        dataset = build_dataset_flow(lake, str(paths.datasets), profile, start=days[0], end=days[-1])
+        ingest = ingest_month.with_options(task_runner=make_task_runner(task_runner), timeout_seconds=limits.ingest_s)
+        ingested = ingest(month, source, lake, profile)
+        dataset = build_dataset_flow.with_options(timeout_seconds=limits.dataset_s)(
+            lake, str(paths.datasets), profile, start=days[0], end=days[-1]
+        )
         run_id = start_mlflow_run(month, profile, source)
         ok = False
         try:
             _log_dataset(run_id, dataset, profile)
-            trained = train_forecaster(
+            trained = train_forecaster.with_options(timeout_seconds=limits.train_s)(
                 dataset["path"], dataset["id"], str(paths.runs), profile, run_id, train_launcher, learned
             )
             out_dir = str(paths.retrains / f"{month}-{run_id[:8]}")
             selection = (trained.get("selection") or {}).get("reason")
-            result = evaluate_and_register(
+            result = evaluate_and_register.with_options(timeout_seconds=limits.evaluate_s)(
                 run_id,
                 dataset["path"],
                 dataset["id"],

@@ -18,7 +18,7 @@ from typing import Any
 
 from prefect import flow, get_run_logger, task
 
-from flows.caching import digest, files_fingerprint, output_checked_key, retry_transient
+from flows.caching import OutputChecked, digest, files_fingerprint, retry_transient
 
 TRAIN_CODE = ("pincode/model", "pincode/train", "pincode/data/loader.py", "pincode/baselines")
 
@@ -149,7 +149,7 @@ def _parts(p: dict[str, Any]) -> Any:
 
 
 _TASK: dict[str, Any] = dict(  # the task options the three stage tasks share
-    cache_key_fn=output_checked_key(_parts, *TRAIN_CODE),
+    cache_policy=OutputChecked(parts=_parts, code=TRAIN_CODE),
     persist_result=True,
     result_serializer="json",
     retries=1,
@@ -237,7 +237,7 @@ def _baseline_parts(p: dict[str, Any]) -> Any:
 
 @task(
     name="train-baseline",
-    cache_key_fn=output_checked_key(_baseline_parts, *TRAIN_CODE),
+    cache_policy=OutputChecked(parts=_baseline_parts, code=TRAIN_CODE),
     persist_result=True,
     result_serializer="json",
     retries=1,
@@ -289,6 +289,7 @@ def train_forecaster(
     launcher = check_launcher(launcher)
     logger = get_run_logger()
     out_dir = training_folder(runs_root, dataset_id, profile)
+    stage_limit = _stage_limit(profile)
     common: dict[str, Any] = dict(
         dataset_path=dataset_path,
         dataset_id=dataset_id,
@@ -297,18 +298,22 @@ def train_forecaster(
         run_id=run_id,
         launcher=launcher,
     )
-    stages = [train_autoencoder_task(**common)]
+    stages = [train_autoencoder_task.with_options(timeout_seconds=stage_limit)(**common)]
     logger.info("autoencoder: %s", stages[-1]["metrics"])
-    stages.append(train_cde_task(**common, init_digest=artifact_digest(stages[-1]["artifact"])))
+    cde_task = train_cde_task.with_options(timeout_seconds=stage_limit)
+    stages.append(cde_task(**common, init_digest=artifact_digest(stages[-1]["artifact"])))
     logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
     horizons = list(stage_config(profile).train.curriculum_horizons_s)
     if _launched(launcher):
-        last = train_curriculum_task(**common, curriculum=None, init_digest=artifact_digest(stages[-1]["artifact"]))
+        curriculum_task = train_curriculum_task.with_options(timeout_seconds=stage_limit)
+        last = curriculum_task(**common, curriculum=None, init_digest=artifact_digest(stages[-1]["artifact"]))
         stages.extend(last.get("stages") or [last])
         logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
     else:
         for i in range(len(horizons)):
-            stage_task = train_curriculum_task.with_options(task_run_name=f"train-curriculum-{horizons[i]}")
+            stage_task = train_curriculum_task.with_options(
+                task_run_name=f"train-curriculum-{horizons[i]}", timeout_seconds=stage_limit
+            )
             stages.append(
                 stage_task(**common, curriculum=horizons[: i + 1], init_digest=artifact_digest(stages[-1]["artifact"]))
             )
@@ -317,7 +322,7 @@ def train_forecaster(
     logger.info("model of this run: %s", chosen["reason"])
     baselines = {}
     for name in learned_baselines or []:
-        summary = train_baseline_task.with_options(task_run_name=f"train-baseline-{name}")(
+        summary = train_baseline_task.with_options(task_run_name=f"train-baseline-{name}", timeout_seconds=stage_limit)(
             name, dataset_path, dataset_id, out_dir, profile
         )
         logger.info("baseline %s: %s parameters, %s", name, summary["params"], summary["metrics"])
@@ -330,6 +335,13 @@ def train_forecaster(
         "stages": stages,
         "baselines": baselines,
     }
+
+
+def _stage_limit(profile: str) -> float:
+    """``[timeouts] train_stage_s`` of the profile: each training task's ``timeout_seconds``."""
+    from pincode.settings import Settings
+
+    return Settings.load(profile).timeouts.train_stage_s
 
 
 def choose_model(stages: list[dict[str, Any]], profile: str, run_id: str | None) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
+from pincode.alerts import AlertConfig
 from pincode.config import as_dict, load_profile, section_of
 from pincode.data.config import DatasetConfig
 from pincode.eval.config import EvalConfig
@@ -26,6 +27,7 @@ from pincode.gates import GateConfig
 from pincode.lake.config import IngestConfig
 from pincode.model.config import ModelConfig
 from pincode.sim.config import SimConfig
+from pincode.timeouts import TimeoutConfig
 from pincode.tracking import TrackingConfig
 from pincode.train.config import TrainConfig
 from pincode.train.stages import StageConfig
@@ -93,6 +95,10 @@ class Settings:
     simulate: SimConfig = SimConfig()
     """``[simulate]``: the simulator run the profile describes (what the diagnostic ``unicycle_true_controls``
     recomputes the truth from)."""
+    timeouts: TimeoutConfig = TimeoutConfig()
+    """``[timeouts]``: how long each part of an unattended retrain may run (``flows/`` applies them)."""
+    alerts: AlertConfig = AlertConfig()
+    """``[alerts]``: where a failed run's or a rejected challenger's alert goes (``pincode.alerts``)."""
 
     @classmethod
     def load(cls, profile: str | Path) -> "Settings":
@@ -109,6 +115,8 @@ class Settings:
             gates=section_of(tables, profile, "gates", GateConfig),
             tracking=section_of(tables, profile, "tracking", TrackingConfig),
             simulate=section_of(tables, profile, "simulate", SimConfig),
+            timeouts=section_of(tables, profile, "timeouts", TimeoutConfig),
+            alerts=section_of(tables, profile, "alerts", AlertConfig),
         )
 
     def tracker(self) -> "Tracker":

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from prefect import flow, task
 
-from flows.caching import output_checked_key, untrusted_reason, untrusted_records
+from flows.caching import OutputChecked, untrusted_reason, untrusted_records
 
 pytestmark = pytest.mark.slow
 
@@ -22,7 +22,7 @@ def _parts(p):
     return p["value"]
 
 
-@task(name="trust-probe", cache_key_fn=output_checked_key(_parts), persist_result=True, result_serializer="json")
+@task(name="trust-probe", cache_policy=OutputChecked(parts=_parts), persist_result=True, result_serializer="json")
 def doubled(value: int, out: str) -> dict:
     RUNS["count"] += 1
     Path(out).write_text(str(2 * value))
@@ -137,7 +137,7 @@ def test_every_task_that_persists_writes_json_through_the_checked_key():
             if isinstance(obj, Task) and obj.__module__ == name and obj.persist_result:
                 persisting.append(obj.name)
                 assert obj.result_serializer == "json", obj.name
-                assert obj.cache_key_fn.__qualname__.startswith("output_checked_key"), obj.name
+                assert isinstance(obj.cache_policy, OutputChecked) and obj.cache_key_fn is None, obj.name
             elif isinstance(obj, Task) and obj.__module__ == name:
                 assert obj.cache_policy is NO_CACHE, f"{obj.name}: a cache policy persists results (pickle by default)"
     assert len(persisting) == 8, persisting  # ingest, resample, dataset, 4 training tasks, evaluate

@@ -7,6 +7,7 @@ whole pipeline (ingest, resample, windows, training, evaluation) has real work t
 from __future__ import annotations
 
 import datetime as dt
+import json
 from pathlib import Path
 
 import numpy as np
@@ -135,13 +136,24 @@ def write_profile(
     horizon_s: int = 20,
     unicycle_margin: float = 0.05,
     model_name: str = "pincode-forecaster",
+    alerts: dict | None = None,
+    timeouts: dict | None = None,
 ) -> Path:
     """A tiny profile at ``path``: ``steps`` CDE steps, ``ae_steps`` autoencoder steps.
 
     ``horizon_s`` longer than the 60 s windows makes the CDE stage fail with a DataError (after the
     autoencoder trained). The gate has a real margin (``unicycle_margin``, default 5 %), so the tiny,
-    undertrained model is rejected on quality, as a production gate would reject it.
+    undertrained model is rejected on quality, as a production gate would reject it. Alerts go to
+    ``alerts.jsonl`` beside the profile unless ``alerts`` (the ``[alerts]`` keys) says otherwise, never
+    into the checkout's ``.state``; ``timeouts`` are ``[timeouts]`` keys.
     """
     text = PROFILE.format(steps=steps, ae_steps=ae_steps, horizon_s=horizon_s, unicycle_margin=unicycle_margin)
-    path.write_text(text + f'\n[tracking]\nmodel_name = "{model_name}"\n')
+    text += f'\n[tracking]\nmodel_name = "{model_name}"\n'
+    for table, values in (
+        ("alerts", {"file": str(path.parent / "alerts.jsonl"), **(alerts or {})}),
+        ("timeouts", timeouts),
+    ):
+        if values:
+            text += f"\n[{table}]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in values.items())
+    path.write_text(text)
     return path
