@@ -1,6 +1,6 @@
 """The baseline names, how to parse a ``--baselines`` list, and how to build each one.
 
-Analytical baselines (``unicycle``, ``constant_velocity``) need nothing; the calibrated unicycles
+Analytical baselines (``unicycle``, ``constant_velocity``, ``stationary``) need nothing; the calibrated unicycles
 (``calibrated_unicycle``, ``calibrated_unicycle_per_robot``) need the opened dataset, whose train
 split their odometry calibration is fitted on (stored as ``calibration.json`` beside it); the
 diagnostic ``unicycle_true_controls`` (simulated lakes only, never part of ``all``) needs the dataset
@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from pincode.baselines.constant_velocity import ConstantVelocityForecaster
 from pincode.baselines.spec import NetSpec
+from pincode.baselines.stationary import StationaryForecaster
 from pincode.baselines.unicycle import UnicycleForecaster
 from pincode.errors import ConfigError
 
@@ -23,7 +24,7 @@ if TYPE_CHECKING:
     from pincode.data.loader import Dataset
     from pincode.sim.config import SimConfig
 
-ANALYTIC = ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity")
+ANALYTIC = ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity", "stationary")
 CALIBRATED = ("calibrated_unicycle", "calibrated_unicycle_per_robot")
 """The analytical baselines that need the dataset (their calibration is fitted on its train split)."""
 LEARNED = ("gru", "lstm", "tcn", "transformer")
@@ -37,6 +38,7 @@ ALIASES = {
     "uni": "unicycle",
     "cal": "calibrated_unicycle",
     "cal_robot": "calibrated_unicycle_per_robot",
+    "stay": "stationary",
 }
 
 
@@ -80,6 +82,8 @@ def analytic_baseline(name: str, dataset: "Dataset | str | Path | None" = None, 
         return UnicycleForecaster()
     if name == "constant_velocity":
         return ConstantVelocityForecaster()
+    if name == "stationary":
+        return StationaryForecaster()
     if name in CALIBRATED:
         if dataset is None:
             raise ConfigError(

@@ -1,4 +1,4 @@
-"""``pincode evaluate``: a model (or a tree of models) against the baselines; JSON (DESIGN §6) and a report."""
+"""``pincode evaluate``: a model (or a tree of models) against the baselines; JSON (docs/evaluation.md) and a report."""
 
 from __future__ import annotations
 
@@ -43,7 +43,8 @@ def _horizons(text: str) -> tuple[int, ...]:
     "baselines",
     default=None,
     help="all, none, or a comma list of unicycle (uni), calibrated_unicycle (cal), calibrated_unicycle_per_robot "
-    "(cal_robot), constant_velocity (cv), gru, lstm, tcn, transformer, and the simulator-only diagnostic "
+    "(cal_robot), constant_velocity (cv), stationary (stay), gru, lstm, tcn, transformer, and the simulator-only "
+    "diagnostic "
     "unicycle_true_controls (true; needs the profile that simulated the lake), e.g. all,true "
     "(profile default: all).",
 )
@@ -122,6 +123,14 @@ def _horizons(text: str) -> tuple[int, ...]:
     help="Simulator plans folder (OUT/plans) of the fleet dataset: forecasts from planned vs logged controls.",
 )
 @click.option("--fleet-stride", type=int, default=None, help="Every K-th fleet window (default: --stride).")
+@click.option(
+    "--controls",
+    type=click.Choice(["known", "logged"]),
+    default=None,
+    help="Inputs of every model: known (a live forecast: the causal start and history, the references of the plans "
+    "known at each window's start) or logged (the paper's protocol: the logged future odometry, hindsight only). "
+    "Default: the profile's [evaluate] controls.",
+)
 @click.option("--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path.")
 @click.option("--quiet", is_flag=True, help="No progress lines.")
 def command(
@@ -142,6 +151,7 @@ def command(
     finetuned: tuple[Path, ...],
     plans_dir: Path | None,
     fleet_stride: int | None,
+    controls: str | None,
     profile: str,
     quiet: bool,
 ) -> None:
@@ -159,7 +169,7 @@ def command(
     from pincode.settings import Settings, overridden
 
     settings = Settings.load(profile)
-    config = overridden(settings.evaluate, split=split, max_windows=max_windows, stride=stride)
+    config = overridden(settings.evaluate, split=split, max_windows=max_windows, stride=stride, controls=controls)
     if config.threads:
         import torch
 
@@ -171,6 +181,11 @@ def command(
         raise PincodeError("nothing to evaluate: give --model and/or --baselines")
 
     ds = open_dataset(dataset)
+    if config.controls == "known" and not ds.has_plans:
+        raise PincodeError(
+            f"--controls known: dataset {ds.id} has no plans (its lake had no plans table when it was built); "
+            "ingest the source's plans (`pincode ingest --plans DIR`) and rebuild it, or use --controls logged"
+        )
     if config.split not in ds.splits:
         raise PincodeError(
             f"dataset {ds.id} has no {config.split!r} split (it has {', '.join(ds.splits)}); rebuild it "
@@ -311,7 +326,12 @@ def summary_table(doc: dict) -> str:
     unc = doc.get("uncertainty")
     lines = [
         f"dataset {doc['dataset']} split {doc['split']} ({', '.join(doc.get('split_days', [])) or 'days n/a'}): "
-        f"{doc['windows']} windows x {doc['robots']} robots",
+        f"{doc['windows']} windows x {doc['robots']} robots; controls {doc.get('controls', 'logged')}"
+        + (
+            f" (a known plan covers {100 * doc['plan_coverage']:.0f} % of the horizon on average)"
+            if doc.get("plan_coverage") is not None
+            else " (the logged future odometry: hindsight, the paper's protocol)"
+        ),
         f"{'model':<32}" + "".join(f"{'ADE@' + h + 's':>16}" for h in hs) + f"{'params':>10}",
     ]
     for name, m in doc["models"].items():

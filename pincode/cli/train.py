@@ -1,4 +1,4 @@
-"""``pincode train ae|cde|curriculum|finetune``: the training stages from the command line.
+"""``pincode train all|ae|cde|curriculum|finetune``: the training stages from the command line.
 
 Runs under ``torchrun`` unchanged (``torchrun --nproc_per_node 2 -m pincode train cde ...``): each
 process trains on its shard of every batch and rank 0 writes checkpoints, artifacts and output.
@@ -50,6 +50,14 @@ def _options(func):
             "--layout", type=click.Choice(["joint", "per_robot"]), default=None, help="Model layout (profile default)."
         ),
         click.option(
+            "--inputs",
+            type=click.Choice(["logged", "known"]),
+            default=None,
+            help="What the CDE and curriculum stages train on: known (the causal start and the references of the "
+            "plans known at each window's start: a live forecast's inputs) or logged (the logged future odometry, "
+            "the paper's protocol). Profile default: [train] inputs.",
+        ),
+        click.option(
             "--max-steps",
             type=int,
             default=None,
@@ -83,6 +91,7 @@ def _run(
     resume: bool,
     precision: str | None,
     layout: str | None,
+    inputs: str | None,
     max_steps: int | None,
     json_path: Path | None,
     quiet: bool,
@@ -90,18 +99,34 @@ def _run(
 ) -> None:
     from pincode.train import stages
 
-    schedule = {"ae": "autoencoder", "cde": "cde", "curriculum": "curriculum"}[stage]
-    config = stages.load_stage_config(
-        profile, {"layout": layout}, {"precision": precision, schedule: {"max_steps": max_steps}}
-    )
+    names = list(STAGES) if stage == "all" else [stage]
     main = int(os.environ.get("RANK", "0")) == 0
     logger = _tracking_logger(profile, tracking_run) if (tracking_run and main) else None
-    result = getattr(stages, STAGES[stage])(dataset, config, out, logger=logger, resume=resume, progress=not quiet)
-    if not main:
-        return
-    _report(result, json_path)
-    if stage == "curriculum" and (json_path is None or str(json_path) != "-"):
-        _report_selection(result, out, config.train)
+    documents = []
+    for name in names:
+        schedule = {"ae": "autoencoder", "cde": "cde", "curriculum": "curriculum"}[name]
+        config = stages.load_stage_config(
+            profile,
+            {"layout": layout},
+            {"precision": precision, "inputs": inputs, schedule: {"max_steps": max_steps}},
+        )
+        result = getattr(stages, STAGES[name])(dataset, config, out, logger=logger, resume=resume, progress=not quiet)
+        if not main:
+            continue
+        if stage == "all":
+            documents.append(result.to_dict())
+            if json_path is None or str(json_path) != "-":
+                _report(result, None)
+        else:
+            _report(result, json_path)
+        if name == "curriculum" and (json_path is None or str(json_path) != "-"):
+            _report_selection(result, out, config.train)
+    if main and stage == "all" and json_path is not None:
+        document = json.dumps({"stages": documents}, indent=1, sort_keys=True)
+        if str(json_path) == "-":
+            click.echo(document)
+        else:
+            json_path.write_text(document + "\n", encoding="utf-8")
 
 
 def _tracking_logger(profile: str, run_id: str):
@@ -134,6 +159,16 @@ def _report(result, json_path: Path | None) -> None:
     )
     if json_path is not None:
         json_path.write_text(document + "\n", encoding="utf-8")
+
+
+@command.command("all")
+@_options
+def all_stages(**kwargs) -> None:
+    """Every stage of the profile in the monthly retrain's order: the autoencoder, the CDE (60 s), the curriculum.
+
+    --max-steps caps each stage; --resume skips the stages already finished.
+    """
+    _run("all", **kwargs)
 
 
 @command.command("ae")

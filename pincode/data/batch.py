@@ -27,6 +27,8 @@ class WindowBatch:
         history: ``(batch, robot, history_s, 5)`` float32 or None: each robot's logged
             ``x, y, theta, v, omega`` at ``t = -history_s .. -1`` (the recent past before the window;
             NaN where the log has no sample). Only batches read for a model with a history encoder carry it.
+        plan_coverage: ``(batch, robot)`` float32 or None: in a batch of known-at-t0 inputs
+            (``inputs="known"``), the share of the horizon a plan known at the start covers, in ``[0, 1]``.
     """
 
     poses: torch.Tensor
@@ -34,6 +36,7 @@ class WindowBatch:
     window_id: torch.Tensor
     dt_s: float = DT_S
     history: torch.Tensor | None = None
+    plan_coverage: torch.Tensor | None = None
 
     def __post_init__(self) -> None:
         if self.poses.ndim != 4 or self.poses.shape[-1] != 3:
@@ -66,12 +69,15 @@ class WindowBatch:
         if horizon_s > self.horizon_s:
             raise ValueError(f"horizon {horizon_s} s is longer than the batch's {self.horizon_s} s")
         n = horizon_s + 1
-        return WindowBatch(self.poses[:, :, :n], self.controls[:, :, :n], self.window_id, self.dt_s, self.history)
+        return WindowBatch(
+            self.poses[:, :, :n], self.controls[:, :, :n], self.window_id, self.dt_s, self.history, self.plan_coverage
+        )
 
     def windows(self, index) -> "WindowBatch":
         """The windows ``index`` (a slice or index tensor over the batch axis), history included."""
         history = self.history[index] if self.history is not None else None
-        return WindowBatch(self.poses[index], self.controls[index], self.window_id[index], self.dt_s, history)
+        coverage = self.plan_coverage[index] if self.plan_coverage is not None else None
+        return WindowBatch(self.poses[index], self.controls[index], self.window_id[index], self.dt_s, history, coverage)
 
     def to(self, device: torch.device | str, dtype: torch.dtype | None = None) -> "WindowBatch":
         """The same batch on ``device`` (and float dtype, if given)."""
@@ -81,4 +87,5 @@ class WindowBatch:
             self.window_id.to(device),
             self.dt_s,
             None if self.history is None else self.history.to(device=device, dtype=dtype or self.history.dtype),
+            None if self.plan_coverage is None else self.plan_coverage.to(device),
         )

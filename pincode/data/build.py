@@ -33,7 +33,9 @@ import pyarrow.parquet as pq
 from pincode.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
 from pincode.checksums import sha256_file
 from pincode.core.channels import SERIES
+from pincode.data.causal import CAUSAL_SERIES, write_causal_series
 from pincode.data.config import DatasetConfig
+from pincode.data.known_plans import PLANS_FILE
 from pincode.data.partitions import digest, in_range, list_days
 from pincode.data.resample import SIDECAR, resample_lake
 from pincode.data.series import plan_runs, write_series
@@ -42,11 +44,15 @@ from pincode.data.stats import stats_from_rows
 from pincode.data.windows import select_windows
 from pincode.errors import DataError
 from pincode.lake.duck import connect
+from pincode.lake.plans import PLANS, read_lake_plans
 from pincode.memory import peak_rss_mb
 from pincode.progress import Progress
 from schemas.window_index import validate_window_index
 
 FORMAT = "pincode-dataset/1"
+DEPLOYABLE = 1
+"""Version of the deployable inputs every build stores (``causal_series.npy``; ``plans.parquet`` when
+the lake has plans), part of the dataset id."""
 MANIFEST = "manifest.json"
 
 
@@ -115,8 +121,25 @@ def lake_snapshot(days: dict[dt.date, list[Path]]) -> list[list]:
     return out
 
 
-def dataset_id(snapshot: list[list], config: DatasetConfig) -> str:
-    """16 hex digits identifying (lake snapshot, config, format).
+def plans_snapshot(lake: Path, days: list[dt.date]) -> list[list]:
+    """``[[day, file, size, mtime_ns], ...]`` of the lake's ``plans`` parts from the day before the
+    first of ``days`` to the day after the last (empty: the lake has no plans there)."""
+    if not days:
+        return []
+    out = []
+    day, last = min(days) - dt.timedelta(days=1), max(days) + dt.timedelta(days=1)
+    while day <= last:
+        folder = lake / PLANS / f"date={day.isoformat()}"
+        if folder.is_dir():
+            for path in sorted(folder.glob("part-*.parquet")):
+                st = path.stat()
+                out.append([day.isoformat(), path.name, st.st_size, st.st_mtime_ns])
+        day += dt.timedelta(days=1)
+    return out
+
+
+def dataset_id(snapshot: list[list], config: DatasetConfig, plans: list[list] | None = None) -> str:
+    """16 hex digits identifying (lake snapshot, config, format, the plans known to the lake).
 
     ``history_s = 0`` is left out of the hash, so datasets built before history existed keep their id;
     ``workers`` always is (the resampler's partitions do not depend on it).
@@ -125,7 +148,10 @@ def dataset_id(snapshot: list[list], config: DatasetConfig) -> str:
     del settings["workers"]
     if not settings["history_s"]:
         del settings["history_s"]
-    return digest({"format": FORMAT, "snapshot": snapshot, "config": settings})
+    doc = {"format": FORMAT, "snapshot": snapshot, "config": settings, "deployable": DEPLOYABLE}
+    if plans:
+        doc["plans"] = plans
+    return digest(doc)
 
 
 def _rows_of(files: list[Path]) -> int:
@@ -170,7 +196,8 @@ def build_dataset(
     if not days:
         raise DataError(f"lake {lake}: resampling left no 1 Hz samples in the range (every segment a single record?)")
     snapshot = lake_snapshot(days)
-    ds_id = dataset_id(snapshot, config)
+    plans = plans_snapshot(lake, list(days))
+    ds_id = dataset_id(snapshot, config, plans)
     final = out_root / ds_id
     if (final / MANIFEST).is_file():
         return _info_from_manifest(final, built=False, seconds=seconds)
@@ -200,6 +227,11 @@ def build_dataset(
         runs = plan_runs(start_s, split, robot_ids, segment_ids, config.window_s, SPLITS, config.history_s)
         write_series(con, stage / "series.npy", runs, days)
         seconds["series"] = time.monotonic() - t0
+
+        t0 = time.monotonic()
+        causal_rows = write_causal_series(lake, runs, stage / CAUSAL_SERIES, config.max_gap_s)
+        plan_rows = _store_plans(lake, stage, list(days), robot_ids) if plans else 0
+        seconds["deployable"] = time.monotonic() - t0
 
         t0 = time.monotonic()
         series = np.load(stage / "series.npy", mmap_mode="r")
@@ -258,6 +290,14 @@ def build_dataset(
             "skipped": sel.skipped,
             "stats": stats.to_dict(),
             "resample": resampled.to_dict(),
+            "deployable": {
+                "version": DEPLOYABLE,
+                "causal_series": CAUSAL_SERIES,
+                "causal_rows": causal_rows,
+                "plans": PLANS_FILE if plans else None,
+                "plan_rows": plan_rows,
+                "plans_snapshot": digest(plans) if plans else None,
+            },
         }
         seconds["write"] = time.monotonic() - t0
         manifest["seconds"] = seconds
@@ -273,6 +313,15 @@ def build_dataset(
             shutil.rmtree(stage, ignore_errors=True)
     _store_calibration(final)
     return _info_from_manifest(final, built=True, seconds=seconds)
+
+
+def _store_plans(lake: Path, stage: Path, days: list[dt.date], robot_ids: np.ndarray) -> int:
+    """Copy the lake's plan waypoints of the dataset's robots and days (one day either side) to
+    ``stage/plans.parquet``; returns the rows written."""
+    frame = read_lake_plans(lake, min(days) - dt.timedelta(days=1), max(days) + dt.timedelta(days=1))
+    frame = frame[frame["robot_id"].isin(set(np.unique(robot_ids.astype(str))))]
+    pq.write_table(pa.Table.from_pandas(frame, preserve_index=False), stage / PLANS_FILE)
+    return len(frame)
 
 
 def _store_calibration(folder: Path) -> None:

@@ -14,12 +14,21 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import torch
 
 from pincode.core.stats import NormStats
 from pincode.data.batch import WindowBatch
 from pincode.data.build import FORMAT, MANIFEST
+from pincode.data.causal import CAUSAL_SERIES
+from pincode.data.known_plans import PLANS_FILE, KnownPlans
 from pincode.errors import DataError
+
+INPUTS = ("logged", "known")
+"""What a batch's inputs are: ``logged`` (the paper's protocol: the spline start, its history and the
+logged future odometry, known only in hindsight) or ``known`` (a live forecast's: the causal start
+and history, :mod:`pincode.data.causal`, and the references of the plans known at the start,
+:mod:`pincode.data.known_plans`)."""
 
 
 def _gather(series: np.ndarray, offsets: np.ndarray, horizon_s: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -61,6 +70,9 @@ class Dataset:
         self.top_n: int = int(self.manifest["top_n"])
         self.history_s: int = int(self.manifest.get("history_s", 0))
         self._series: np.ndarray | None = None
+        self._causal: np.ndarray | None = None
+        self._plans: KnownPlans | None = None
+        self._index: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._offsets: dict[str, np.ndarray] = {}
 
     @property
@@ -74,6 +86,49 @@ class Dataset:
         if self._series is None:
             self._series = np.load(self.path / "series.npy", mmap_mode="r")
         return self._series
+
+    @property
+    def causal_series(self) -> np.ndarray:
+        """``(rows, 5)`` float32 memory map of the causal series (:mod:`pincode.data.causal`), rows as series.npy."""
+        if self._causal is None:
+            path = self.path / CAUSAL_SERIES
+            if not path.is_file():
+                raise DataError(
+                    f"dataset {self.id} was built before causal inputs existed (no {CAUSAL_SERIES}); "
+                    "rebuild it with `pincode dataset build` for known-at-t0 inputs"
+                )
+            self._causal = np.load(path, mmap_mode="r")
+        return self._causal
+
+    @property
+    def known_plans(self) -> KnownPlans:
+        """The plan waypoints stored with the dataset (:mod:`pincode.data.known_plans`); refuses a dataset without."""
+        if self._plans is None:
+            path = self.path / PLANS_FILE
+            if not path.is_file():
+                raise DataError(
+                    f"dataset {self.id} has no plans ({PLANS_FILE}): its lake had no plans table when it was "
+                    "built; ingest the source's plans (`pincode ingest --plans DIR`) and rebuild the dataset"
+                )
+            self._plans = KnownPlans.read(path)
+        return self._plans
+
+    @property
+    def has_plans(self) -> bool:
+        """True when the dataset stores plan waypoints (known-at-t0 references can be read)."""
+        return (self.path / PLANS_FILE).is_file()
+
+    def slots(self, split: str) -> tuple[np.ndarray, np.ndarray]:
+        """``(start_s (n,) int64 epoch seconds, robot_ids (n, N) str)`` of the windows of ``split``."""
+        self._check_split(split)
+        if split not in self._index:
+            index = pd.read_parquet(self.path / "index.parquet", columns=["window_id", "start_ts", "robot_ids"])
+            first, n = self.first_window_id(split), self.n_windows(split)
+            index = index.iloc[first : first + n]
+            start = (pd.to_datetime(index["start_ts"], utc=True) - pd.Timestamp(0, tz="UTC")).dt.total_seconds()
+            ids = np.array([list(r) for r in index["robot_ids"]], dtype=str).reshape(n, self.top_n)
+            self._index[split] = (start.to_numpy().astype(np.int64), ids)
+        return self._index[split]
 
     def offsets(self, split: str) -> np.ndarray:
         """``(n_windows, N)`` int64 memory map: series row of each slot's ``t = 0``."""
@@ -108,23 +163,54 @@ class Dataset:
             )
         return int(history_s)
 
-    def window(self, split: str, i: int, horizon_s: int | None = None, history_s: int = 0) -> WindowBatch:
+    def window(
+        self, split: str, i: int, horizon_s: int | None = None, history_s: int = 0, inputs: str = "logged"
+    ) -> WindowBatch:
         """Window ``i`` of ``split`` as a batch of one."""
-        return self.take(split, np.array([i]), horizon_s or self.window_s, history_s)
+        return self.take(split, np.array([i]), horizon_s or self.window_s, history_s, inputs)
 
-    def take(self, split: str, idx: np.ndarray, horizon_s: int, history_s: int = 0) -> WindowBatch:
+    def take(
+        self, split: str, idx: np.ndarray, horizon_s: int, history_s: int = 0, inputs: str = "logged"
+    ) -> WindowBatch:
         """Windows ``idx`` (positions within ``split``) as one :class:`WindowBatch`.
 
         ``history_s > 0`` adds the ``history_s`` seconds before each window (``WindowBatch.history``).
+        ``inputs`` (:data:`INPUTS`): ``logged`` gives the spline start, history and logged controls;
+        ``known`` gives, for the same windows and the same truth ``poses[:, :, 1:]``, the causal start
+        ``poses[:, :, 0]`` and history, the odometry of the newest record at ``controls[:, :, 0]`` and
+        the plans' references known at the start at ``controls[:, :, 1:]``, and ``plan_coverage``.
         """
+        if inputs not in INPUTS:
+            raise ValueError(f"inputs must be one of {', '.join(INPUTS)}, got {inputs!r}")
         horizon_s = self._check_horizon(horizon_s)
         history_s = self._check_history(history_s)
         idx = np.asarray(idx, dtype=np.int64)
         offsets = np.asarray(self.offsets(split)[idx])
         poses, controls = _gather(self.series, offsets, horizon_s)
-        history = _gather_history(self.series, offsets, history_s) if history_s else None
         window_id = torch.from_numpy(idx + self.first_window_id(split))
-        return WindowBatch(poses=poses, controls=controls, window_id=window_id, history=history)
+        if inputs == "logged":
+            history = _gather_history(self.series, offsets, history_s) if history_s else None
+            return WindowBatch(poses=poses, controls=controls, window_id=window_id, history=history)
+        causal = self.causal_series
+        start = np.asarray(causal[offsets], dtype=np.float64)  # (B, N, 5) at t0
+        if not np.isfinite(start).all():
+            raise DataError(
+                f"dataset {self.id}: a window of split {split!r} has no record within max_gap_s before its start "
+                "(no causal start); this should not happen for a selected window"
+            )
+        plans = self.known_plans
+        start_s, robot_ids = self.slots(split)
+        known, coverage = plans.references(robot_ids[idx], start_s[idx], horizon_s, start[..., :3])
+        known[:, :, 0] = start[..., 3:]
+        poses[:, :, 0] = torch.from_numpy(start[..., :3].astype(np.float32))
+        history = _gather_history(causal, offsets, history_s) if history_s else None
+        return WindowBatch(
+            poses=poses,
+            controls=torch.from_numpy(known),
+            window_id=window_id,
+            history=history,
+            plan_coverage=torch.from_numpy(coverage),
+        )
 
     def order(self, split: str, shuffle: bool = False, seed: int = 0) -> np.ndarray:
         """The epoch's window order: ``arange(n)`` or a permutation fixed by ``seed``."""
@@ -146,12 +232,13 @@ class Dataset:
         start_batch: int = 0,
         drop_last: bool = False,
         history_s: int = 0,
+        inputs: str = "logged",
     ) -> Iterator[WindowBatch]:
         """One epoch of ``split`` as :class:`WindowBatch` es of prefix ``horizon_s``.
 
         Batch ``k`` of a given ``(shuffle, seed, batch_size)`` is always the same windows;
         ``start_batch = k`` resumes the epoch at batch ``k``. The last batch is partial unless
-        ``drop_last``. ``history_s > 0``: each batch carries that much history (:meth:`take`).
+        ``drop_last``. ``history_s > 0``: each batch carries that much history; ``inputs``: :meth:`take`.
         """
         horizon_s = self._check_horizon(horizon_s)
         self._check_history(history_s)
@@ -159,7 +246,7 @@ class Dataset:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         order = self.order(split, shuffle, seed)
         for k in range(start_batch, self.n_batches(split, batch_size, drop_last)):
-            yield self.take(split, order[k * batch_size : (k + 1) * batch_size], horizon_s, history_s)
+            yield self.take(split, order[k * batch_size : (k + 1) * batch_size], horizon_s, history_s, inputs)
 
     def torch_dataset(self, split: str, horizon_s: int) -> "WindowDataset":
         """A ``torch.utils.data.Dataset`` of single windows of ``split`` (use with :func:`collate_windows`)."""

@@ -48,6 +48,10 @@ class EvalConfig:
     """Resample whole days when the split has at least this many, else blocks of ``interval_block_s``."""
     interval_block_s: int = 3600
     """Block length [s] of window start times when there are too few days (1 h: 15 disjoint 240 s windows)."""
+    controls: str = "logged"
+    """Which inputs every model is fed: ``known`` (a live forecast's: the causal start and history and the
+    references of the plans known at each window's start; needs a dataset built from a lake with plans)
+    or ``logged`` (the paper's protocol: the spline start and the logged future odometry, hindsight only)."""
     learned: BaselineConfig = field(default_factory=BaselineConfig)
     """How the learned baselines are built and sized (table ``[evaluate.learned]``)."""
 
@@ -61,6 +65,7 @@ class EvalConfig:
             f"curriculum_horizons_s must be positive seconds, got {self.curriculum_horizons_s}",
         )
         require(self.split in ("train", "val", "test"), f"split must be train, val or test, got {self.split!r}")
+        require(self.controls in ("known", "logged"), f"controls must be known or logged, got {self.controls!r}")
         require(
             self.interval_draws == 0 or self.interval_draws >= 100,
             f"interval_draws must be 0 (off) or >= 100, got {self.interval_draws}",

@@ -86,6 +86,10 @@ class EvalResult:
     """The intervals (:meth:`pincode.eval.uncertainty.BootstrapResult.to_json`), None when off."""
     split_days: list[str] = field(default_factory=list)
     """Days (``YYYY-MM-DD``) of the split, from the dataset manifest."""
+    controls: str = "logged"
+    """The inputs every model was fed: ``known`` (at the forecast start) or ``logged`` (hindsight)."""
+    plan_coverage: float | None = None
+    """With ``known`` inputs: the mean share of the horizon that a plan known at the start covered."""
 
     def window_errors(self, name: str, horizon_s: int) -> np.ndarray:
         """``(windows,)`` per-window ADE@``horizon_s`` [m] of model ``name`` (mean over the window's robots)."""
@@ -126,10 +130,13 @@ class EvalResult:
             "robots": self.robots,
             "trajectories": self.windows * self.robots,
             "horizons_s": list(self.horizons_s),
+            "controls": self.controls,
             "dt_s": self.dt_s,
             "moving_threshold_m": self.moving_threshold_m,
             "models": models,
         }
+        if self.plan_coverage is not None:
+            doc["plan_coverage"] = self.plan_coverage
         if self.uncertainty is not None:
             doc["uncertainty"] = {k: v for k, v in self.uncertainty.items() if k != "models"}
         return doc
@@ -204,6 +211,7 @@ def evaluate_batches(
     seconds = dict.fromkeys(models, 0.0)
     windows, robots, dt_s = 0, 0, 1.0
     window_ids: list[np.ndarray] = []
+    coverage: list[float] = []
     candidates: list[tuple[float, np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
     for batch in batches:
         if window_s is None and not accs:
@@ -245,6 +253,8 @@ def evaluate_batches(
             candidates.append(_most_moving(batch, predictions))
         windows += batch.poses.shape[0]
         window_ids.append(batch.window_id.cpu().numpy().astype(np.int64))
+        if batch.plan_coverage is not None:
+            coverage.append(float(batch.plan_coverage.sum()))
         if progress is not None:
             progress(batch.poses.shape[0])
     if windows == 0:
@@ -267,6 +277,8 @@ def evaluate_batches(
         dict(aliases or {}),
         examples,
         np.concatenate(window_ids),
+        controls="known" if coverage else "logged",
+        plan_coverage=sum(coverage) / (windows * robots) if coverage else None,
     )
 
 
@@ -317,8 +329,10 @@ def evaluate(
     horizons = check_horizons(horizons_s, window_s)
     history_s = max((history_needed_s(m) for m in models.values()), default=0)
     extra: dict[str, Any] = {"history_s": history_s} if history_s else {}
+    if config.controls != "logged":
+        extra["inputs"] = config.controls
     if config.stride > 1:
-        batches = _strided(dataset, split, max(horizons), config.batch_size, config.stride, history_s)
+        batches = _strided(dataset, split, max(horizons), config.batch_size, config.stride, history_s, config.controls)
     else:
         batches = dataset.batches(split, max(horizons), config.batch_size, shuffle=False, **extra)
     result = evaluate_batches(
@@ -409,10 +423,15 @@ def with_intervals(
     return dataclasses.replace(result, uncertainty=doc)
 
 
-def _strided(dataset: Any, split: str, horizon_s: int, batch_size: int, stride: int, history_s: int = 0):
-    """Batches of every ``stride``-th window of ``split`` (in index order), with ``history_s`` of history."""
+def _strided(
+    dataset: Any, split: str, horizon_s: int, batch_size: int, stride: int, history_s: int = 0, inputs: str = "logged"
+):
+    """Batches of every ``stride``-th window of ``split`` (in index order), with ``history_s`` of history,
+    fed ``inputs`` (:data:`pincode.data.loader.INPUTS`)."""
     idx = np.arange(0, dataset.n_windows(split), stride)
-    extra = {"history_s": history_s} if history_s else {}
+    extra: dict[str, Any] = {"history_s": history_s} if history_s else {}
+    if inputs != "logged":
+        extra["inputs"] = inputs
     for start in range(0, idx.shape[0], batch_size):
         yield dataset.take(split, idx[start : start + batch_size], horizon_s, **extra)
 

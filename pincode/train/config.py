@@ -94,6 +94,11 @@ class TrainConfig:
     """Stop the autoencoder once its mean validation reconstruction error is below this [m]."""
     ae_horizon_s: int = 240
     """Window length whose poses the autoencoder learns from [s] (per_robot: the longest curriculum horizon)."""
+    inputs: str = "logged"
+    """Inputs the CDE and curriculum stages train and validate on (``pincode.data.loader.INPUTS``):
+    ``logged`` (the paper's: the spline start and the logged future odometry, hindsight only) or
+    ``known`` (a live forecast's: the causal start and history and the references of the plans known at
+    each window's start; needs a dataset built from a lake with plans). The autoencoder reads poses only."""
     select_stage: str = "best"
     """Which forecasting stage is the run's model (``pincode.train.selection``): ``best`` (lowest
     validation ADE at ``select_horizon_s``) or ``last`` (the longest curriculum stage, as the paper)."""
@@ -137,6 +142,7 @@ class TrainConfig:
         )
         require_positive(self, "ae_target_m", unit=" m")
         require_at_least(self, 1, "ae_horizon_s", unit=" s")
+        require(self.inputs in ("logged", "known"), f"inputs: {self.inputs!r} is not one of logged, known")
         require(self.select_stage in ("best", "last"), f"select_stage: {self.select_stage!r} is not one of best, last")
         require(
             0 <= self.select_horizon_s <= self.horizon_s,

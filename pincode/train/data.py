@@ -77,6 +77,7 @@ class DatasetSource:
         dataset: an opened dataset (``.batches``, ``.n_windows``).
         split: ``"train"`` or ``"val"``; horizon_s: prefix length [s]; batch_size: windows per batch.
         history_s: seconds of history each batch carries (0: none; a model with a history encoder).
+        inputs: ``logged`` or ``known`` (:data:`pincode.data.loader.INPUTS`).
     """
 
     def __init__(
@@ -88,8 +89,10 @@ class DatasetSource:
         seed: int = 0,
         shuffle: bool = True,
         history_s: int = 0,
+        inputs: str = "logged",
     ) -> None:
         self.dataset, self.split, self.horizon_s, self.history_s = dataset, split, horizon_s, history_s
+        self.inputs = inputs
         self.batch_size, self.seed, self.shuffle = batch_size, seed, shuffle
 
     @property
@@ -111,4 +114,5 @@ class DatasetSource:
             start_batch=start_batch,
             drop_last=self.drop_last,
             **({"history_s": self.history_s} if self.history_s else {}),
+            **({"inputs": self.inputs} if self.inputs != "logged" else {}),
         )

@@ -81,9 +81,13 @@ class SpatialChunks(Dataset):
             self._members[key] = balanced_groups(start, self.group_size).members
         return self._members[key]
 
-    def take(self, split: str, idx: np.ndarray, horizon_s: int, history_s: int = 0) -> WindowBatch:
+    def take(
+        self, split: str, idx: np.ndarray, horizon_s: int, history_s: int = 0, inputs: str = "logged"
+    ) -> WindowBatch:
         """Chunks ``idx`` (positions within ``split``) as one N-robot :class:`WindowBatch`; ``history_s > 0``
-        adds each chunk robot's past (as :meth:`Dataset.take`)."""
+        adds each chunk robot's past (as :meth:`Dataset.take`). Logged inputs only (the fleet fine-tune)."""
+        if inputs != "logged":
+            raise ValueError(f"the fleet fine-tune reads logged inputs only, got inputs={inputs!r}")
         horizon_s = self._check_horizon(horizon_s)
         history_s = self._check_history(history_s)
         idx = np.asarray(idx, dtype=np.int64)

@@ -184,7 +184,9 @@ def validation_batches(dataset, horizon_s: int, config: TrainConfig, history_s: 
     them when there are fewer), in batches of ``config.cde.batch_size``; the same windows for every stage and
     every learned baseline, so their logged validation ADEs compare."""
     shuffle = bool(config.eval_windows) and config.eval_windows < dataset.n_windows("val")
-    extra = {"history_s": history_s} if history_s else {}
+    extra: dict[str, Any] = {"history_s": history_s} if history_s else {}
+    if config.inputs != "logged":
+        extra["inputs"] = config.inputs
     return limited(
         dataset.batches("val", horizon_s, config.cde.batch_size, shuffle=shuffle, seed=VAL_SEED, **extra),
         config.eval_windows,
@@ -231,7 +233,7 @@ def _autoencoder_evaluator(dataset, horizon_s: int, config: TrainConfig):
 
     def evaluate(objective: AutoencoderObjective) -> dict[str, float]:
         sums, n = {"loss": 0.0, "recon_m": 0.0}, 0
-        for batch in validation_batches(dataset, horizon_s, config):
+        for batch in validation_batches(dataset, horizon_s, dataclasses.replace(config, inputs="logged")):
             terms = objective(batch.poses, batch.controls, batch.dt_s)
             for k in sums:
                 sums[k] += float(terms[k]) * batch.poses.shape[0]
@@ -425,7 +427,13 @@ def _forecast_stage(
     model.train()
     objective = ForecastObjective(model, weights_of(model.config))
     source = DatasetSource(
-        dataset, "train", horizon_s, spec.schedule.batch_size, seed=tc.seed, history_s=model.history_s
+        dataset,
+        "train",
+        horizon_s,
+        spec.schedule.batch_size,
+        seed=tc.seed,
+        history_s=model.history_s,
+        inputs=tc.inputs,
     )
     settings = LoopSettings.from_schedule(spec.schedule, tc)
     from pincode.train.loop import total_steps

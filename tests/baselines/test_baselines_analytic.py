@@ -74,3 +74,15 @@ def test_bad_shapes_are_refused_by_name(forecaster):
         forecaster.forecast(torch.zeros(2, 3), torch.zeros(2, 3, 5, 2), 1.0)
     with pytest.raises(DataError, match="controls must be"):
         forecaster.forecast(torch.zeros(2, 3, 3), torch.zeros(2, 4, 5, 2), 1.0)
+
+
+def test_stationary_holds_the_initial_pose_whatever_the_controls():
+    from pincode.baselines.registry import analytic_baseline
+
+    initial = torch.tensor([[[1.0, -2.0, 0.3], [4.0, 5.0, -3.0]]])
+    controls = torch.randn(1, 2, 11, 2)
+    poses = analytic_baseline("stationary").forecast(initial, controls, 1.0)
+    assert poses.shape == (1, 2, 11, 3)
+    assert torch.equal(poses, initial[:, :, None].expand(-1, -1, 11, -1))
+    poses[0, 0, 3, 0] = 99.0  # a copy, not a view of the input
+    assert initial[0, 0, 0] == 1.0

@@ -328,7 +328,14 @@ def test_calibration_json_round_trips_and_is_reused(corrupted_dataset, tmp_path,
 
 
 def test_registry_names_aliases_and_the_missing_dataset():
-    assert ANALYTIC == ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity")
+    assert ANALYTIC == (
+        "unicycle",
+        "calibrated_unicycle",
+        "calibrated_unicycle_per_robot",
+        "constant_velocity",
+        "stationary",
+    )
+    assert parse_baselines("stay,cv") == ("constant_velocity", "stationary")
     assert parse_baselines("cal_robot,uni,cal") == ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot")
     for name in ("calibrated_unicycle", "calibrated_unicycle_per_robot"):
         with pytest.raises(ConfigError, match="needs the dataset"):

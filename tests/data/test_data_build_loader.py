@@ -29,6 +29,7 @@ def test_layout_manifest_and_second_build_is_a_noop(built, two_day_lake, tmp_pat
     names = sorted(p.name for p in built.path.iterdir())
     assert names == [
         "calibration.json",
+        "causal_series.npy",
         "index.parquet",
         "manifest.json",
         "series.npy",

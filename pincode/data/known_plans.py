@@ -1,0 +1,157 @@
+"""Reference controls known at a forecast's start: from the plan waypoints issued at or before t0.
+
+For a window starting at ``t0`` and one robot, the plan *known at t0* is every waypoint whose
+plan part was issued at or before ``t0`` (``issued_s <= t0``), less the waypoints a newer part
+issued before their arrival superseded (a re-plan: waypoint ``w`` is dropped when some part was
+issued in ``(issued_w, min(planned_w, t0)]``). Its waypoints and planned arrival times become
+``(v, omega)`` at 1 Hz through :func:`pincode.forecast.plans.controls_from_waypoints`, read rest to
+rest (:class:`~pincode.forecast.plans.PlanKinematics`): the robot follows its known plan and, after
+its last known waypoint, stands still. When no known waypoint lies at or before ``t0`` (the first
+plan of the day) the robot's start pose at ``t0`` is the leg's origin.
+
+``coverage`` is the share of the horizon that a known plan covers: ``clip((last known planned
+arrival - t0) / H, 0, 1)``; 0 for a robot with no known plan ahead (parked, idle, or its next part
+not issued yet).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from pincode.forecast.plans import PlanKinematics, controls_from_waypoints
+
+PLANS_FILE = "plans.parquet"
+"""File name of a dataset's plan waypoints (``robot_id, x, y, theta, planned_s, issued_s``)."""
+LOOKBACK_S = 6 * 3600.0
+"""How far before ``t0`` a known waypoint is looked for [s] (the robot's reference position)."""
+
+
+@dataclass(frozen=True)
+class RobotPlan:
+    """One robot's waypoints, sorted by planned arrival.
+
+    Attributes:
+        pose: ``(K, 3)`` float64 ``x, y, theta`` [m, m, rad].
+        planned_s: ``(K,)`` float64 planned arrivals [s since the epoch].
+        issued_s: ``(K,)`` float64 issue instants of their plan parts [s since the epoch].
+        superseded_at: ``(K,)`` float64 the first issue instant after ``issued_s`` and before the
+            planned arrival (a newer part that replaces the waypoint), ``inf`` when none.
+    """
+
+    pose: np.ndarray
+    planned_s: np.ndarray
+    issued_s: np.ndarray
+    superseded_at: np.ndarray
+
+
+class KnownPlans:
+    """Every robot's plan, queried for what was known at an instant."""
+
+    def __init__(self, frame: pd.DataFrame) -> None:
+        """``frame``: ``robot_id, x, y, theta, planned_s, issued_s`` (any order)."""
+        self.by_robot: dict[str, RobotPlan] = {}
+        if frame.empty:
+            return
+        frame = frame.sort_values(["robot_id", "planned_s", "issued_s"], kind="stable")
+        for robot, g in frame.groupby("robot_id", sort=False):
+            issued = g["issued_s"].to_numpy(np.float64)
+            planned = g["planned_s"].to_numpy(np.float64)
+            issues = np.unique(issued)
+            nxt_idx = np.searchsorted(issues, issued, side="right")
+            nxt = np.where(nxt_idx < issues.shape[0], issues[np.minimum(nxt_idx, issues.shape[0] - 1)], np.inf)
+            superseded = np.where(nxt < planned, nxt, np.inf)
+            self.by_robot[str(robot)] = RobotPlan(
+                g[["x", "y", "theta"]].to_numpy(np.float64), planned, issued, superseded
+            )
+
+    @classmethod
+    def read(cls, path) -> "KnownPlans":
+        """From a dataset's ``plans.parquet``."""
+        return cls(pd.read_parquet(path))
+
+    def __bool__(self) -> bool:
+        return bool(self.by_robot)
+
+    def robot(
+        self,
+        robot_id: str,
+        t0: float,
+        horizon_s: int,
+        start_pose: np.ndarray | None = None,
+        kinematics: PlanKinematics | None = None,
+    ) -> tuple[np.ndarray, float]:
+        """``(H + 1, 2)`` known reference ``v, omega`` of one robot from ``t0``, and its plan coverage.
+
+        Args:
+            robot_id: the robot.
+            t0: the forecast start [s since the epoch].
+            horizon_s: seconds forecast (``H``).
+            start_pose: ``(3,)`` the robot's (causal) pose at ``t0``: the origin of the first known leg
+                when no known waypoint lies at or before ``t0``; None: that leg is dropped.
+            kinematics: limits of the rest-to-rest reading (default :class:`PlanKinematics`).
+        """
+        out = np.zeros((horizon_s + 1, 2))
+        plan = self.by_robot.get(str(robot_id))
+        if plan is None:
+            return out, 0.0
+        lo = int(np.searchsorted(plan.planned_s, t0 - LOOKBACK_S, side="left"))
+        hi = int(np.searchsorted(plan.planned_s, t0 + horizon_s + 1.0, side="right")) + 8
+        sl = slice(lo, min(hi, plan.planned_s.shape[0]))
+        issued, planned = plan.issued_s[sl], plan.planned_s[sl]
+        known = (issued <= t0) & ~(plan.superseded_at[sl] <= t0)
+        if not known.any():
+            return out, 0.0
+        pose, planned = plan.pose[sl][known], planned[known]
+        ahead = planned > t0
+        if not ahead.any():
+            return out, 0.0
+        first_ahead = int(np.argmax(ahead))
+        last = int(np.searchsorted(planned, t0 + horizon_s + 1.0, side="right"))
+        last = min(last + 1, planned.shape[0])
+        if first_ahead > 0:
+            wp, times = pose[first_ahead - 1 : last], planned[first_ahead - 1 : last]
+        elif start_pose is not None and np.isfinite(start_pose).all():
+            wp = np.vstack([np.asarray(start_pose, dtype=np.float64)[None], pose[:last]])
+            times = np.r_[min(t0, issued[known][0]), planned[:last]]
+        else:
+            wp, times = pose[:last], planned[:last]
+        keep = np.r_[np.diff(times) > 0, True]  # equal planned instants: the later waypoint wins
+        wp, times = wp[keep], times[keep]
+        if times.shape[0] >= 2:
+            out = controls_from_waypoints(wp, times, t0, horizon_s, kinematics or PlanKinematics())
+        coverage = float(np.clip((planned[-1] - t0) / max(horizon_s, 1), 0.0, 1.0))
+        return out, coverage
+
+    def references(
+        self,
+        robot_ids: np.ndarray,
+        start_s: np.ndarray,
+        horizon_s: int,
+        start_pose: np.ndarray | None = None,
+        kinematics: PlanKinematics | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Known references of a batch of windows.
+
+        Args:
+            robot_ids: ``(B, N)`` robot ids in slot order.
+            start_s: ``(B,)`` window starts [s since the epoch].
+            horizon_s: seconds forecast (``H``).
+            start_pose: ``(B, N, 3)`` causal start poses, or None.
+            kinematics: as :meth:`robot`.
+
+        Returns:
+            ``(B, N, H + 1, 2)`` float32 ``v, omega`` and ``(B, N)`` float32 plan coverage in ``[0, 1]``.
+        """
+        b, n = robot_ids.shape
+        controls = np.zeros((b, n, horizon_s + 1, 2), dtype=np.float32)
+        coverage = np.zeros((b, n), dtype=np.float32)
+        for i in range(b):
+            for j in range(n):
+                pose = None if start_pose is None else start_pose[i, j]
+                controls[i, j], coverage[i, j] = self.robot(
+                    str(robot_ids[i, j]), float(start_s[i]), horizon_s, pose, kinematics
+                )
+        return controls, coverage

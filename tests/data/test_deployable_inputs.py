@@ -1,0 +1,165 @@
+"""Known-at-t0 inputs: plans issued after a window's start never reach it; the causal start and history
+depend on no record after the start, bit for bit (the spline's do: the look-ahead is measured here).
+
+A small simulated fleet goes through the real ingest (poses and plans) and the real dataset build;
+each test then changes the lake after one window's start and builds the dataset again.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import shutil
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+import pytest
+
+from pincode.data.build import build_dataset
+from pincode.data.config import DatasetConfig
+from pincode.data.loader import open_dataset
+from pincode.lake.config import IngestConfig
+from pincode.lake.ingest import ingest
+from pincode.lake.plans import SCHEMA as PLAN_SCHEMA
+from pincode.lake.plans import ingest_plans
+from pincode.sim import SimConfig, simulate
+
+CONFIG = DatasetConfig(top_n=3, history_s=120, test_fraction=0.34)
+H = 60
+
+
+@pytest.fixture(scope="module")
+def fleet_lake(tmp_path_factory):
+    root = tmp_path_factory.mktemp("deployable")
+    simulate(SimConfig(robots=5, days=3, seed=11, workers=1), root / "sim")
+    ingest(root / "sim" / "poses", root / "lake", IngestConfig())
+    ingest_plans(root / "sim" / "plans", root / "lake")
+    return root / "lake"
+
+
+@pytest.fixture(scope="module")
+def base(fleet_lake, tmp_path_factory):
+    return open_dataset(build_dataset(fleet_lake, tmp_path_factory.mktemp("ds"), CONFIG).path)
+
+
+def _slot(ds, split: str, start_s: int, robot: str) -> tuple[int, int]:
+    starts, ids = ds.slots(split)
+    for i in np.flatnonzero(starts == start_s):
+        row = list(ids[i])
+        if robot in row:
+            return int(i), row.index(robot)
+    raise AssertionError(f"no window of {split} starts at {start_s} with {robot}")
+
+
+def _moving_slot(ds, split: str) -> tuple[int, int, int, str]:
+    """A window and slot whose robot has a known plan ahead and moves in the first minute."""
+    starts, ids = ds.slots(split)
+    for i in range(0, ds.n_windows(split), 37):
+        batch = ds.take(split, np.array([i]), H, inputs="known")
+        for j in range(ds.top_n):
+            travel = float(np.abs(batch.controls[0, j, :, 0]).sum())
+            if batch.plan_coverage[0, j] > 0.5 and travel > 10.0:
+                return i, j, int(starts[i]), str(ids[i, j])
+    raise AssertionError("no moving window with a known plan")
+
+
+def test_a_plan_part_issued_one_second_after_the_start_does_not_reach_the_window(base, fleet_lake, tmp_path):
+    i, j, t0, robot = _moving_slot(base, "test")
+    lake = tmp_path / "lake"
+    shutil.copytree(fleet_lake, lake)
+    # a re-plan issued at t0 + 1 s that sends the robot 30 m away: known from t0 + 1 on, never at t0
+    day = dt.datetime.fromtimestamp(t0, dt.timezone.utc).date()
+    pose = base.take("test", np.array([i]), H, inputs="known").poses[0, j, 0].numpy().astype(np.float64)
+    planted = pd.DataFrame(
+        {
+            "robot_id": [robot] * 2,
+            "task_id": [999, 999],
+            "waypoint": [0, 1],
+            "x": [pose[0] + 30.0, pose[0] + 30.0],
+            "y": [pose[1], pose[1] + 10.0],
+            "theta": [0.0, np.pi / 2],
+            "planned_ts": pd.to_datetime([t0 + 25, t0 + 40], unit="s", utc=True).as_unit("us"),
+            "issued_ts": pd.to_datetime([t0 + 1, t0 + 1], unit="s", utc=True).as_unit("us"),
+            "kind": ["fetch", "fetch"],
+            "source_file": ["planted"] * 2,
+        }
+    )
+    pq.write_table(
+        pa.Table.from_pandas(planted, schema=PLAN_SCHEMA, preserve_index=False),
+        lake / "plans" / f"date={day.isoformat()}" / "part-planted.parquet",
+    )
+    other = open_dataset(build_dataset(lake, tmp_path / "ds", CONFIG).path)
+    assert other.id != base.id, "the plans are part of the dataset id"
+    before = base.take("test", np.array([i]), H, inputs="known")
+    after = other.take("test", np.array([_slot(other, "test", t0, robot)[0]]), H, inputs="known")
+    k = _slot(other, "test", t0, robot)[1]
+    assert np.array_equal(before.controls[0, j].numpy(), after.controls[0, k].numpy())
+    assert before.plan_coverage[0, j] == after.plan_coverage[0, k]
+    # ten seconds later the re-plan is known and changes the references (the plant is real)
+    later = [(s, r) for s, r in zip(*other.slots("test")) if s == t0 + 10 and robot in list(r)]
+    assert later, "the next window keeps the robot"
+    wi, wk = _slot(other, "test", t0 + 10, robot)
+    bi, bk = _slot(base, "test", t0 + 10, robot)
+    moved = other.take("test", np.array([wi]), H, inputs="known").controls[0, wk]
+    unmoved = base.take("test", np.array([bi]), H, inputs="known").controls[0, bk]
+    assert not np.allclose(moved.numpy(), unmoved.numpy(), atol=1e-3)
+
+
+def test_records_after_the_start_change_neither_the_causal_start_nor_the_history(base, fleet_lake, tmp_path):
+    i, j, t0, robot = _moving_slot(base, "val")
+    lake = tmp_path / "lake"
+    shutil.copytree(fleet_lake, lake)
+    day = dt.datetime.fromtimestamp(t0, dt.timezone.utc).date()
+    part = lake / "poses" / f"date={day.isoformat()}" / "part-0.parquet"
+    table = pq.read_table(part)
+    after_t0 = pc.and_(
+        pc.equal(table["robot_id"], robot),
+        pc.greater(pc.cast(table["ts"], pa.int64()), pa.scalar(t0 * 1_000_000, pa.int64())),
+    )
+    assert pc.sum(pc.cast(after_t0, pa.int64())).as_py() > 100
+    x = pc.if_else(after_t0, pc.add(table["x"], 0.5), table["x"])
+    pq.write_table(table.set_column(table.schema.get_field_index("x"), "x", x), part)
+    other = open_dataset(build_dataset(lake, tmp_path / "ds", CONFIG).path)
+    assert other.id != base.id
+    k_i, k_j = _slot(other, "val", t0, robot)
+    hist = CONFIG.history_s
+    known = (base.take("val", np.array([i]), H, hist, "known"), other.take("val", np.array([k_i]), H, hist, "known"))
+    assert np.array_equal(known[0].poses[0, j, 0].numpy(), known[1].poses[0, k_j, 0].numpy())
+    assert np.array_equal(known[0].history[0, j].numpy(), known[1].history[0, k_j].numpy(), equal_nan=True)
+    assert np.array_equal(known[0].controls[0, j, 0].numpy(), known[1].controls[0, k_j, 0].numpy())
+    # the truth after the start did move, and the spline's start and last history samples moved with it:
+    # that is the look-ahead the causal inputs remove
+    logged = (base.take("val", np.array([i]), H, hist), other.take("val", np.array([k_i]), H, hist))
+    shift = logged[1].poses[0, k_j, 1:, 0] - logged[0].poses[0, j, 1:, 0]
+    assert float(shift[10:].mean()) == pytest.approx(0.5, abs=0.05)
+    spline_start = abs(float(logged[1].poses[0, k_j, 0, 0] - logged[0].poses[0, j, 0, 0]))
+    spline_last = abs(float(logged[1].history[0, k_j, -1, 0] - logged[0].history[0, j, -1, 0]))
+    assert spline_start > 1e-3 and spline_last > 1e-4
+
+
+def test_the_causal_start_is_the_newest_record_advanced_on_its_odometry(base, fleet_lake):
+    starts, ids = base.slots("train")
+    i = base.n_windows("train") // 2
+    batch = base.take("train", np.array([i]), H, inputs="known")
+    t0 = int(starts[i])
+    day = dt.datetime.fromtimestamp(t0, dt.timezone.utc).date()
+    raw = pq.read_table(fleet_lake / "poses" / f"date={day.isoformat()}" / "part-0.parquet").to_pandas()
+    for j, robot in enumerate(ids[i]):
+        mine = raw[raw["robot_id"] == robot]
+        ts = (mine["ts"] - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
+        k = int(np.searchsorted(ts, t0, side="right")) - 1
+        rec = mine.iloc[k]
+        dt_s = t0 - ts[k]
+        assert 0 <= dt_s <= CONFIG.max_gap_s
+        # independent arc: integrate the record's rates in 1000 small steps
+        x, y, th = rec["x"], rec["y"], rec["theta"]
+        for _ in range(1000):
+            x += rec["v"] * np.cos(th) * dt_s / 1000
+            y += rec["v"] * np.sin(th) * dt_s / 1000
+            th += rec["omega"] * dt_s / 1000
+        got = batch.poses[0, j, 0].numpy()
+        assert got[:2] == pytest.approx([x, y], abs=2e-3)
+        assert np.isclose(np.cos(got[2] - th), 1.0, atol=1e-5)
+        assert batch.controls[0, j, 0].numpy() == pytest.approx([rec["v"], rec["omega"]], abs=1e-5)
