@@ -172,7 +172,7 @@ def test_cli_map_over_a_profile_that_extends_production(tmp_path):
     )
     config = load_section(profile, "ingest", IngestConfig, columns={"x": "PosX"})
     assert config.columns == {"robot_id": "RobotName", "ts": "Timestamp", "x": "PosX"}
-    assert config.chunk_rows == 2_000_000  # from bench, through production
+    assert config.chunk_rows == load_section("production", "ingest", IngestConfig).chunk_rows  # inherited
     src = tmp_path / "exports"
     write(_site_export(fleet("2025-03-01")), src / "fleet_2025-03-01.parquet")
     mm = _site_export(fleet("2025-03-02"))
@@ -205,3 +205,61 @@ def test_mapping_rules():
     assert swapped.source == ("robot_id", "ts", "y", "x", "theta")
     with pytest.raises(MissingColumns, match=r"f.csv: missing required column\(s\) ts"):
         resolve(["robot_id", "ts", "x", "y", "theta"], {"x": "ts"}, "f.csv")  # ts is x's source now
+
+
+def _load_examples_script():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "docs" / "examples" / "make_examples.py"
+    spec = importlib.util.spec_from_file_location("make_examples", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module, path.parent
+
+
+def test_the_documented_examples_are_current_and_ingest_to_the_same_rows(tmp_path, config):
+    """docs/examples/poses.{csv,csv.gz,parquet} are what make_examples.py writes, and each is ten kept rows."""
+    import pyarrow.parquet as pq
+
+    script, folder = _load_examples_script()
+    fresh = script.write_examples(tmp_path / "fresh")
+    for path in fresh[:2]:
+        assert path.read_bytes() == (folder / path.name).read_bytes(), f"docs/examples/{path.name} is stale"
+    assert pq.read_table(fresh[2]).equals(pq.read_table(folder / "poses.parquet"))
+    contents = []
+    for name in ("poses.csv", "poses.csv.gz", "poses.parquet"):
+        summary = ingest(folder / name, tmp_path / name, config)
+        assert (summary.rows_in, summary.rows_kept, summary.files_quarantined, summary.warnings) == (10, 10, 0, ())
+        con = open_lake(tmp_path / name)
+        try:
+            contents.append(
+                con.sql("select robot_id, ts, x, y, theta, v, omega from poses order by robot_id, ts").fetchall()
+            )
+        finally:
+            con.close()
+    assert contents[0] == contents[1] == contents[2]
+    assert [row[5:] for row in contents[0] if row[0] == "amr-02"][2] == (None, None)  # empty v, omega: null
+
+
+def test_readme_bring_your_own_logs_profile_loads_and_its_flow_parameters_exist(tmp_path):
+    """The README's profile is a valid profile extending production; its ``-p`` names are parameters of the flow."""
+    import ast
+    import re
+    from pathlib import Path
+
+    from pincode.settings import Settings
+
+    root = Path(__file__).resolve().parents[2]
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Bring your own logs", 1)[1].split("\n## ", 1)[0]
+    toml = section.split("```toml\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "mysite.toml").write_text(toml)
+    settings = Settings.load(tmp_path / "mysite.toml")
+    assert settings.ingest.columns == SITE_NAMES and settings.gates == Settings.load("production").gates
+    tree = ast.parse((root / "flows" / "monthly_retrain.py").read_text(encoding="utf-8"))
+    flow = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "monthly_retrain")
+    parameters = {a.arg for a in flow.args.args}
+    used = set(re.findall(r"-p (\w+)=", section))
+    assert used == {"source", "month", "profile"} and used <= parameters
