@@ -1,4 +1,4 @@
-"""The ADE gate: should a freshly trained challenger replace the champion? (issue 7, DESIGN §6)
+"""The ADE gate: should a freshly trained challenger replace the champion? (issue 7; docs/operations.md)
 
 A pure decision. Every input is a plain number taken from an evaluation on the *new month's
 validation windows*; nothing here talks to MLflow. The challenger is promoted only if all hold:
@@ -202,7 +202,7 @@ def decide(evidence: GateEvidence, config: GateConfig) -> GateDecision:
 
 
 def ade_at(report: Mapping[str, Any], model: str, horizon_s: int) -> float | None:
-    """ADE [m] of ``model`` at ``horizon_s`` from an evaluation JSON (DESIGN §6), or None if absent.
+    """ADE [m] of ``model`` at ``horizon_s`` from an evaluation JSON (docs/evaluation.md), or None if absent.
 
     Tolerates a missing model, a missing horizon or a null value (the gate then fails closed);
     a non-numeric value is returned as NaN so that :func:`decide` rejects it.
@@ -248,7 +248,7 @@ def judge(
     """Gate a challenger from its evaluation JSON and the champion's re-evaluation (pure: no registry call).
 
     Args:
-        report: the challenger's evaluation JSON (DESIGN §6), model ``pincode`` beside the baselines.
+        report: the challenger's evaluation JSON (docs/evaluation.md), model ``pincode`` beside the baselines.
         config: the ``[gates]`` thresholds.
         champion: ``{"version", "json", "dataset_id"[, "error"]}`` of the champion re-evaluated on the
             same windows (``json`` a path to its evaluation JSON), or None before the first champion.

@@ -1,4 +1,4 @@
-"""The one module that talks to MLflow: runs, metrics, the model, the registry (DESIGN §6, issue 7).
+"""The one module that talks to MLflow: runs, metrics, the model, the registry (issue 7; docs/operations.md).
 
 Everything goes through a :class:`Tracker` built from a :class:`TrackingConfig`; runs are addressed
 by id through ``MlflowClient`` (no reliance on a thread-local active run), so Prefect tasks in any
@@ -71,7 +71,7 @@ class TrackingConfig:
     """Experiment that holds every training run."""
 
     model_name: str = "pincode-forecaster"
-    """Registered model name (DESIGN §6)."""
+    """Registered model name (docs/operations.md)."""
 
     artifact_location: str = ""
     """Artifact root for a newly created experiment (empty: the server's default)."""
@@ -252,7 +252,7 @@ class Tracker:
         self.client.set_tag(run_id, "dataset_id", dataset_id)
 
     def log_evaluation(self, run_id: str, report: Mapping[str, Any], files: Iterable[Path | str] = ()) -> None:
-        """Log an evaluation JSON (DESIGN §6) as ``evaluation.json`` plus metrics ``<model>.ade_m.<h>s``."""
+        """Log an evaluation JSON (docs/evaluation.md) as ``evaluation.json`` plus metrics ``<model>.ade_m.<h>s``."""
         import time
 
         from mlflow.entities import Metric
@@ -323,7 +323,7 @@ class Tracker:
 
         name = self.config.model_name
         try:
-            self.client.create_registered_model(name, description="PINCoDE fleet forecaster (DESIGN §6)")
+            self.client.create_registered_model(name, description="PINCoDE fleet forecaster (docs/operations.md)")
         except MlflowException as exc:
             if "RESOURCE_ALREADY_EXISTS" not in str(exc.error_code):
                 raise

@@ -1,4 +1,4 @@
-"""``RawLog``: a chunk of a source pose log after type parsing, before it enters the lake (DESIGN §2).
+"""``RawLog``: a chunk of a source pose log after type parsing, before it enters the lake (docs/input-format.md).
 
 The static model states the contract that holds for every source (types, nullability, finite
 values); :func:`raw_log_schema` adds the rules that depend on the ingest config and the file

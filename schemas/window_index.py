@@ -1,4 +1,4 @@
-"""``WindowIndex``: a dataset's ``index.parquet``, one row per window (DESIGN §4).
+"""``WindowIndex``: a dataset's ``index.parquet``, one row per window (docs/dataset.md).
 
 Checked with pandera's pandas backend before a dataset is published. Rules fixed by the table are
 in :class:`WindowIndex`; the ones that depend on the build (N robots per window, the slide) are

@@ -1,4 +1,4 @@
-"""Benchmarks a user can run on their own hardware (DESIGN §8; docs/benchmarks.md), ``pincode bench ...``.
+"""Benchmarks a user can run on their own hardware (docs/benchmarks.md), ``pincode bench ...``.
 
 Public API:
 

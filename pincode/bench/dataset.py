@@ -1,4 +1,4 @@
-"""Timing of the dataset stages (resample, select, series, write) for ``pincode bench`` (DESIGN §8).
+"""Timing of the dataset stages (resample, select, series, write) for ``pincode bench`` (docs/benchmarks.md).
 
 :func:`time_build` runs :func:`pincode.data.build.build_dataset` in a fresh Python process
 (:func:`pincode.bench.child.run_child`) so that its peak resident memory is the build's own, and

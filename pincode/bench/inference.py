@@ -1,4 +1,4 @@
-"""Inference benchmark (DESIGN §8): the paper-size model on 2048 sequences x 10 robots x 60 s, honestly.
+"""Inference benchmark (docs/benchmarks.md): the paper-size model on 2048 sequences x 10 robots x 60 s, honestly.
 
 In one run:
 
@@ -291,7 +291,7 @@ def run_inference_bench(
     champion: ModelConfig | None = None,
     progress: BenchProgress | None = None,
 ) -> dict:
-    """The ``inference`` object of the benchmark JSON (DESIGN §8 keys, plus the torchcde reference and the champion).
+    """The ``inference`` object of the benchmark JSON (docs/benchmarks.md; plus the torchcde reference, the champion).
 
     Args:
         case: sizes and repeats.

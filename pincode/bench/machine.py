@@ -48,7 +48,7 @@ def usable_cores() -> int:
 
 
 def machine_info() -> dict:
-    """The ``machine`` object of the benchmark JSON (DESIGN §8) plus a few extras.
+    """The ``machine`` object of the benchmark JSON (docs/benchmarks.md) plus a few extras.
 
     Extras: ``cpu_flags`` (which of :data:`REPORTED_FLAGS` the CPU has; None where unreadable) and
     ``bf16`` (:meth:`Bf16Support.to_dict`).

@@ -1,4 +1,4 @@
-"""Pipeline benchmark (DESIGN §8): ingest -> validate -> resample -> window for days x robots.
+"""Pipeline benchmark (docs/benchmarks.md): ingest -> validate -> resample -> window for days x robots.
 
 Each case simulates ``days x robots`` of pose logs with ``pincode simulate`` (the embedded source;
 kept in ``WORKDIR/pipeline-<days>d-<robots>r/logs`` and reused by a later run with the same
@@ -19,8 +19,8 @@ folder, with ``IngestConfig.workers`` and ``DatasetConfig.workers`` set (days pu
 chunks resampled in worker processes): the case's ``parallel`` object has the same timings, CPU
 seconds of the process tree (the step's process and its workers), the speed-up over the serial
 run, and whether the two lakes have the same content hash (the bytes of every ``poses`` and
-``poses_1hz`` partition) and the two builds the same dataset id. The serial figures stay where
-DESIGN §8 reads them.
+``poses_1hz`` partition) and the two builds the same dataset id. The serial figures stay under
+the JSON's documented keys (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -267,7 +267,7 @@ def run_pipeline_bench(
     progress: BenchProgress | None = None,
     workers: int = 2,
 ) -> dict:
-    """The ``pipeline`` object of the benchmark JSON (DESIGN §8); ``source`` is one of :data:`SOURCES`.
+    """The ``pipeline`` object of the benchmark JSON (docs/benchmarks.md); ``source`` is one of :data:`SOURCES`.
 
     ``workers > 1``: each case also runs with that many worker processes (its ``parallel`` object);
     1: serial only. ``progress`` gets a line per case (its seconds and the ETA, estimated from robot-days).

@@ -8,7 +8,7 @@ own weights (its encoder, vector-field and decoder MLPs, copied) and the same ma
 the same work, FLOP for FLOP, and the ratio of their times is what the library's layers cost
 (or save). The bench checks that both give the same poses on the run it times.
 
-Only the joint layout without the fleet unicycle prior (the paper's model, DESIGN §5): this is a
+Only the joint layout without the fleet unicycle prior (the paper's model, docs/model.md): this is a
 reference for the paper-size figure, not a second implementation of every option.
 
 The forecast, for ``initial_pose`` ``(B, R, 3)`` [m, m, rad] and ``controls`` ``(B, R, T, 2)``

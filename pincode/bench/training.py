@@ -1,4 +1,4 @@
-"""Training benchmark (DESIGN §8): windows per second of optimisation steps, fp32 and bf16, 1 and 2 processes.
+"""Training benchmark (docs/benchmarks.md): windows per second of optimisation steps, fp32 and bf16, 1 and 2 processes.
 
 The model is the profile's (``bench`` by default: the CPU yardstick); the data are synthetic
 unicycle windows (speed does not depend on values). bf16 is timed only where the CPU has native

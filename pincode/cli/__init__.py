@@ -17,9 +17,9 @@ import click
 from pincode import __version__
 from pincode.errors import PincodeError
 
-#: subcommand -> (module, one-line help); DESIGN §6.
+#: subcommand -> (module, one-line help).
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
-    "simulate": ("pincode.cli.simulate", "Write simulated warehouse-fleet pose logs (DESIGN §2 format)."),
+    "simulate": ("pincode.cli.simulate", "Write simulated warehouse-fleet pose logs (docs/input-format.md)."),
     "ingest": ("pincode.cli.ingest", "Ingest pose logs into the lake, validating and quarantining."),
     "sql": ("pincode.cli.sql", "Run SQL over the lake's views (read-only)."),
     "dataset": ("pincode.cli.dataset", "Build training datasets (1 Hz resampling, windows, split)."),

@@ -1,7 +1,7 @@
 """``pincode bench inference | pipeline | training | all [--json FILE]``: figures for this machine;
 ``pincode bench forecast --model DIR ...``: a floor's forecast latency and throughput.
 
-Each figures kind prints a table and, with ``--json``, writes DESIGN §8's JSON with the machine
+Each figures kind prints a table and, with ``--json``, writes the benchmark JSON (docs/benchmarks.md) with the machine
 beside the figures; while it runs, a progress line per timed run (step, repeat, ETA) goes to stderr.
 ``--quick`` shrinks every case to seconds (for the test suite and a first look), never for reporting.
 ``forecast`` (:mod:`pincode.bench.forecast`) prints a line per model and, with ``--json``, its own JSON.
@@ -23,7 +23,7 @@ KINDS = ("inference", "pipeline", "training", "all")
 
 @click.group(name="bench")
 def command() -> None:
-    """Benchmark this machine (DESIGN §8): inference, pipeline, training, all (figures), forecast (latency)."""
+    """Benchmark this machine (docs/benchmarks.md): inference, pipeline, training, all (figures), forecast (latency)."""
 
 
 _FIGURE_OPTIONS = [
@@ -91,10 +91,10 @@ _FIGURE_OPTIONS = [
 
 
 FIGURES_HELP = {
-    "inference": "Benchmark inference on this machine (DESIGN §8) and print a table.",
-    "pipeline": "Benchmark the pipeline (ingest, dataset) on this machine (DESIGN §8) and print a table.",
-    "training": "Benchmark training on this machine (DESIGN §8) and print a table.",
-    "all": "Benchmark inference, pipeline and training on this machine (DESIGN §8) and print a table.",
+    "inference": "Benchmark inference on this machine (docs/benchmarks.md) and print a table.",
+    "pipeline": "Benchmark the pipeline (ingest, dataset) on this machine (docs/benchmarks.md) and print a table.",
+    "training": "Benchmark training on this machine (docs/benchmarks.md) and print a table.",
+    "all": "Benchmark inference, pipeline and training on this machine (docs/benchmarks.md) and print a table.",
 }
 
 

@@ -1,4 +1,4 @@
-"""``pincode simulate``: write simulated warehouse-fleet pose logs and task plans (DESIGN §7)."""
+"""``pincode simulate``: write simulated warehouse-fleet pose logs and task plans (docs/simulator.md)."""
 
 from __future__ import annotations
 

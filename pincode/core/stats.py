@@ -20,7 +20,7 @@ SPREADS = ("pos_std", "v_std", "omega_std")
 
 @dataclass(frozen=True)
 class NormStats:
-    """Means, spreads and orientation of the train split's 1 Hz samples (SI units, DESIGN §4).
+    """Means, spreads and orientation of the train split's 1 Hz samples (SI units; docs/dataset.md).
 
     The dataset computes them (:func:`pincode.data.stats.stats_from_rows`), the model keeps a frozen
     copy in its artifact so that loading needs no dataset; the defaults are the identity (no shift,

@@ -137,7 +137,7 @@ class Backtest:
         return rows
 
     def to_json(self) -> dict:
-        """The evaluation JSON's shape (DESIGN §6): ``{"horizons_s", "robots", "models": {NAME: {"ade_m",
+        """The evaluation JSON's shape (docs/evaluation.md): ``{"horizons_s", "robots", "models": {NAME: {"ade_m",
         "fde_m"}}}``."""
         return {
             "horizons_s": list(self.horizons_s),

@@ -2,7 +2,7 @@
 
 A model with a history encoder (``[model] history_s > 0``, :mod:`pincode.model.history`) needs each
 robot's logged poses and odometry over the ``history_s`` seconds before the start. The table has
-one row per robot and second, DESIGN §2's column names:
+one row per robot and second, the pose-log column names (docs/input-format.md):
 
 ``robot_id, x, y, theta, v, omega`` [m, m, rad, m/s, rad/s] and either ``step`` (whole seconds
 relative to the start, ``-history_s .. -1``) or ``ts`` (UTC, on whole seconds before the start).

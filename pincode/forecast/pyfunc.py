@@ -1,4 +1,4 @@
-"""The model ``mlflow models serve`` serves: columns, signature and ``ForecasterPyfunc`` (DESIGN §6).
+"""The model ``mlflow models serve`` serves: columns, signature and ``ForecasterPyfunc`` (docs/forecast.md).
 
 The model is logged as a pyfunc "model from code" whose only artifact is our model folder
 (safetensors + config.json, loaded with ``pincode.model.artifact.load_artifact``; never pickled),
@@ -49,7 +49,7 @@ def _requirements() -> list[str]:
 
 def pyfunc_signature():
     """Request: the columns of both request frames of :meth:`pincode.forecast.service.Forecaster.predict_frame`
-    (every column optional: stacked DESIGN §2 tables with ``table``, or :data:`INPUT_COLUMNS`); params
+    (every column optional: stacked pose-log tables (docs/forecast.md) with ``table``, or :data:`INPUT_COLUMNS`); params
     ``dt_s`` [s] and ``horizon_s`` [s] (0: the controls' last step). No output schema: the answer's
     columns follow the request (``robot_id, step, [ts,] x, y, theta`` or :data:`OUTPUT_COLUMNS`)."""
     from mlflow.models import ModelSignature
@@ -86,7 +86,7 @@ def forecast_frame(model: Any, frame: pd.DataFrame, dt_s: float = 1.0, horizon_s
     """Answer one request frame with ``model`` through the one forecast implementation,
     :meth:`pincode.forecast.service.Forecaster.predict_frame` (the CLI's and Python's too).
 
-    Request, either: the DESIGN §2 tables of ``pincode forecast`` stacked with a column ``table``
+    Request, either: the tables of ``pincode forecast`` stacked with a column ``table``
     (``initial`` rows ``robot_id, x, y, theta[, ts]``; ``controls`` rows ``robot_id, step|ts, v, omega``
     or ``waypoints`` rows ``robot_id, x, y, theta, ts|step``; for a model with a history encoder also
     ``history`` rows ``robot_id, step (negative)|ts, x, y, theta, v, omega``), answered with ``robot_id, step[, ts],

@@ -1,7 +1,7 @@
 """The forecast interface for the floor: ``Forecaster.load(uri).predict(initial, controls | waypoints, horizon_s)``.
 
 One implementation behind three doors (Python here, ``pincode forecast``, the MLflow pyfunc). Tables
-use DESIGN §2's column names:
+use the pose-log column names (docs/input-format.md):
 
 - ``initial``: one row per robot: ``robot_id, x, y, theta`` [m, m, rad], optionally ``ts`` (the
   record's time, UTC; without it steps count from 0) and ``v, omega`` (its logged odometry). The

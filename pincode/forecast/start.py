@@ -1,7 +1,7 @@
 """One forecast start for a floor whose robots were logged at different instants.
 
 A fleet database answers "the latest pose of every robot" with records a few hundred ms apart
-(DESIGN §2: about 1 Hz per robot, each robot at its own phase, with jitter). The forecast needs
+(docs/input-format.md: about 1 Hz per robot, each robot at its own phase, with jitter). The forecast needs
 every robot at one start time ``t0``. Each robot's record at ``t_r`` is brought to ``t0`` on its
 own logged odometry, ``(v, omega)`` held constant over ``dt = t0 - t_r`` (either sign), which is
 exact for the unicycle::
@@ -10,7 +10,7 @@ exact for the unicycle::
     x(t0) = x + v / omega (sin(theta + omega dt) - sin theta)    (x + v cos(theta) dt when omega -> 0)
     y(t0) = y - v / omega (cos(theta + omega dt) - cos theta)    (y + v sin(theta) dt when omega -> 0)
 
-A record without odometry (``v``/``omega`` are optional in DESIGN §2) is moved on the forecast's
+A record without odometry (``v``/``omega`` are optional in docs/input-format.md) is moved on the forecast's
 own reference controls at step 0 when the caller has them, else it is held where it was logged.
 Over the default tolerance of 1 s at warehouse speeds (<= 1.5 m/s) a wrong rate costs at most a
 metre, and the tolerance is what keeps it that small: a record farther than ``tolerance_s`` from
@@ -97,7 +97,7 @@ def parse_ts(value, what: str = "--at") -> pd.Timestamp:
 
 def to_utc(values: pd.Series, what: str = "initial poses") -> pd.Series:
     """Times of a column as UTC timestamps: ISO-8601 text (mixed precision, naive is UTC), epoch
-    seconds (numbers, as DESIGN §2 allows in CSV) or timestamps."""
+    seconds (numbers, as docs/input-format.md allows in CSV) or timestamps."""
     try:
         if pd.api.types.is_numeric_dtype(values):
             return pd.to_datetime(values.astype(np.float64), unit="s", utc=True)

@@ -1,4 +1,4 @@
-"""``ingest``: pose-log files in, the lake of DESIGN §3 out (``pincode ingest``).
+"""``ingest``: pose-log files in (docs/input-format.md), the lake of docs/lake.md out (``pincode ingest``).
 
 One run, in visible phases:
 
@@ -242,7 +242,7 @@ def ingest(
         con.execute(load_sql("catalog_update_file_counts"))
         con.execute(load_sql("catalog_mark_ingested"))
         fault_point("lake.ingest.marked")
-        for name in view_names():  # DESIGN §3: the catalog also carries the views, for readers of the file
+        for name in view_names():  # docs/lake.md: the catalog also carries the views, for readers of the file
             try:
                 create_view(con, name, lake)
             except DataError as exc:  # a broken view file must not fail an ingest that has published

@@ -1,4 +1,4 @@
-"""Where things live under a lake root (DESIGN §3, docs/architecture.md "Lake layout").
+"""Where things live under a lake root (docs/lake.md, docs/architecture.md "Lake layout").
 
 ```
 LAKE/

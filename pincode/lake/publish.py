@@ -1,6 +1,6 @@
 """Publishing one day: classify its landed rows, stage the partition, verify it, swap it in.
 
-The steps, for day ``D`` (DESIGN §3):
+The steps, for day ``D`` (docs/lake.md):
 
 1. *classify* the landed rows of ``D`` from all live file versions: keys held by more than one
    valid row are found with a hash aggregate (``sql/publish_dup_keys.sql``) and only those rows

@@ -7,7 +7,7 @@ in ``spawn``ed worker processes and hands the results back **in day order**; the
 catalog's only writer, records each one as it comes (:func:`pincode.lake.ingest._publish_dirty`).
 
 The bytes of a day do not depend on which process published it (its output is a function of its
-fragments and the run id, DESIGN §3), so the lake is the serial run's. A crash anywhere leaves
+fragments and the run id, docs/lake.md), so the lake is the serial run's. A crash anywhere leaves
 days swapped but not recorded still dirty, as in the serial run: the next ingest publishes them
 again, byte for byte.
 """

@@ -1,4 +1,4 @@
-"""Finding source files, hashing them, and the time range each declares in its name (DESIGN §2).
+"""Finding source files, hashing them, and the time range each declares in its name (docs/input-format.md).
 
 A source is a folder (searched recursively), a single file, or a glob. Accepted suffixes:
 ``.parquet``, ``.csv``, ``.csv.gz``. A file's *declared range* comes from a date in its name:

@@ -8,7 +8,7 @@ run's model is then the stage that is best there, not blindly the last one. ``se
 "last"`` keeps the paper's rule (the 240 s stage), for budgets where the curriculum has converged.
 
 The chosen stage's ADE is still only a training-time estimate; the registry gate re-evaluates the
-model on every validation window against the unicycle and the champion (DESIGN §6).
+model on every validation window against the unicycle and the champion (docs/evaluation.md).
 """
 
 from __future__ import annotations
