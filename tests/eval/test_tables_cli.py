@@ -72,8 +72,19 @@ def test_tables_from_one_command_on_a_tiny_trained_run(tmp_path, capsys):
     }
     assert expected <= names, expected - names
     assert doc["uncertainty"]["n_blocks"] >= 2
-    lo, hi = doc["models"]["unicycle"]["ade_ci_m"]["20"]
-    assert lo <= doc["models"]["unicycle"]["ade_m"]["20"] <= hi
+    ref = doc["models"][doc["uncertainty"]["reference"]]
+    for name, m in doc["models"].items():  # every scored model and horizon has a resampled interval
+        assert set(m["ade_ci_m"]) == set(m["ade_m"]), name
+        for h, (lo, hi) in m["ade_ci_m"].items():
+            # the blocks' errors differ, so the draws spread: a strict interval around the point,
+            # not [ade, ade] (what no resampling, or one block drawn every time, gives)
+            assert lo < m["ade_m"][h] < hi and hi - lo > 1e-3 * m["ade_m"][h], (name, h, lo, hi)
+        if m is not ref:  # paired with the reference: the point figures are those of the two ADEs
+            for h, ade in m["ade_m"].items():
+                assert m["diff_to_reference_m"][h] == pytest.approx(ade - ref["ade_m"][h]), (name, h)
+                assert m["ratio_to_reference"][h] == pytest.approx(ade / ref["ade_m"][h]), (name, h)
+                lo, hi = m["diff_to_reference_ci_m"][h]
+                assert lo <= m["diff_to_reference_m"][h] <= hi and lo < hi, (name, h)
     assert "60" not in doc["models"]["gru"]["ade_m"]  # trained at 20 s: not scored at 40/60 s
     text = results.read_text()
     for heading in ("Table I", "Table II", "Curriculum", "Moving and standing"):
