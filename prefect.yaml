@@ -1,5 +1,6 @@
-# Prefect deployments of pincode. `prefect --no-prompt deploy --all` from the repo root registers two
-# deployments of flow `monthly-retrain`, each run on a worker of the process pool (infra/services.sh):
+# Prefect deployments of pincode: two deployments of flow `monthly-retrain`, each run on a worker of the
+# process pool (infra/services.sh). `prefect --no-prompt deploy --name monthly` from the repo root registers
+# production's (`--all` both); `make demo` registers only `monthly-demo` (infra/deploy_demo.sh):
 #   monthly       the production retrain: profile `production` (the bench model, a gate with real
 #                 margins: 5 % below the calibrated unicycle, 2 % below the champion), scheduled monthly;
 #                 prefect deployment run 'monthly-retrain/monthly' [-p month=2026-11]

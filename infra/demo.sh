@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# `make demo`: services up, simulate the demo month, deploy, run the monthly retrain through the
-# deployment on the worker, follow it, print the ADE table, verdict, champion and UI addresses.
+# `make demo`: services up, simulate the demo month, deploy monthly-demo (only: infra/deploy_demo.sh),
+# run the monthly retrain through that deployment on the worker, follow it, print the ADE table, verdict,
+# champion and UI addresses.
 #
 # Settings (environment): PINCODE_DEMO_PROFILE (demo), PINCODE_DATA (data), PINCODE_DEMO_SERVE
 # (1: also serve the champion with `mlflow models serve` and ask it for a forecast), PINCODE_DEMO_TIMEOUT
@@ -50,9 +51,9 @@ else
 fi
 stage "simulate"
 
-say "deploy (prefect.yaml: monthly-retrain/monthly and monthly-retrain/monthly-demo on pool pincode-process)"
-prefect --no-prompt deploy --all >"$STATE/deploy.log" 2>&1 || { cat "$STATE/deploy.log"; exit 1; }
-grep -E "Deployment '.*' successfully" "$STATE/deploy.log" || true
+say "deploy (prefect.yaml: only monthly-retrain/monthly-demo, unscheduled, on pool pincode-process; not production's cron)"
+bash infra/deploy_demo.sh >"$STATE/deploy.log" 2>&1 || { cat "$STATE/deploy.log"; exit 1; }
+grep -E "Deployment '.*' successfully|paused schedule" "$STATE/deploy.log" || true
 stage "deploy"
 
 say "prefect deployment run 'monthly-retrain/monthly-demo' -p month=$MONTH -p profile=$PROFILE (followed until it finishes)"
