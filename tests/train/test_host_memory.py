@@ -1,4 +1,10 @@
-"""Keeping freed host memory: after keep_freed_memory a step's large blocks stop faulting in afresh."""
+"""Keeping freed host memory: after keep_freed_memory a step's large blocks come from the heap and stay there.
+
+What is checked is the mechanism, glibc's two thresholds, not a page-fault count (which depends on
+transparent huge pages and the kernel): a 64 MiB block, from ``malloc`` and from a torch tensor, is
+served by its own ``mmap`` without :func:`keep_freed_memory` and from the heap with it (mmap
+threshold raised), and the heap keeps the block's pages after it is freed (trim threshold raised).
+"""
 
 import subprocess
 import sys
@@ -6,34 +12,44 @@ import sys
 import pytest
 
 CHILD = """
-import resource, sys, torch
+import ctypes, sys, torch
 from pincode.train.host_memory import keep_freed_memory
+
+libc = ctypes.CDLL(None)
+libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+libc.free.argtypes = [ctypes.c_void_p]
+
+def heap():
+    for line in open("/proc/self/maps"):
+        if line.rstrip().endswith("[heap]"):
+            return tuple(int(v, 16) for v in line.split()[0].split("-"))
+    return (0, 0)
+
 applied = keep_freed_memory() if sys.argv[1] == "keep" else None
-def faults():
-    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-x = torch.ones(8 << 20)  # warm torch's own first allocations
-del x
-start = faults()
-for _ in range(40):  # 40 "steps", each allocating and touching 64 MiB, then freeing it
-    x = torch.ones(16 << 20)
-    del x
-print(applied, faults() - start)
+size = 64 << 20
+p = libc.malloc(size)
+ctypes.memset(p, 1, size)
+lo, hi = heap()
+malloc_in_heap = lo <= p and p + size <= hi
+libc.free(p)
+kept_after_free = heap()[1] >= p + size  # not trimmed: the freed pages stay in the process
+x = torch.ones(size // 4)  # what a training step allocates: a large float32 activation
+lo, hi = heap()
+tensor_in_heap = lo <= x.data_ptr() and x.data_ptr() + size <= hi
+print(applied, malloc_in_heap, kept_after_free, tensor_in_heap)
 """
 
 
-def _faults(mode: str) -> tuple[str, int]:
-    done = subprocess.run([sys.executable, "-c", CHILD, mode], capture_output=True, text=True, check=True)
-    applied, count = done.stdout.split()
-    return applied, int(count)
+def _child(mode: str) -> list[str]:
+    done = subprocess.run([sys.executable, "-c", CHILD, mode], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.split()
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc thresholds are Linux-only")
-def test_freed_blocks_are_reused_instead_of_faulted_in_again():
-    """Pass: on Linux, keep_freed_memory applies, and 40 alloc/free cycles of 64 MiB fault in less than a
-    third of the pages they fault in without it (without it each cycle faults its 16384 pages in; with
-    it, here, the first 7 cycles do and then none)."""
-    _, plain = _faults("plain")
-    applied, kept = _faults("keep")
-    assert applied == "True"
-    assert plain > 40 * 16384 * 0.9  # every cycle faulted its 64 MiB in again
-    assert kept < plain / 3
+def test_large_blocks_come_from_the_heap_and_stay_there_after_keep_freed_memory():
+    """Pass: without keep_freed_memory a 64 MiB block (malloc or a torch tensor) is not in the heap
+    (glibc mmaps blocks above its threshold, at most 32 MiB); with it, keep_freed_memory applies,
+    both blocks lie in the heap, and freeing the malloc'd one does not shrink the heap below it."""
+    assert _child("plain") == ["None", "False", "False", "False"]
+    assert _child("keep") == ["True", "True", "True", "True"]
