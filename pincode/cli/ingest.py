@@ -10,10 +10,12 @@ rule) goes to stdout, or as JSON with ``--json``.
 from __future__ import annotations
 
 import calendar
+import dataclasses
 import datetime as dt
 import json
 import logging
 import sys
+from pathlib import Path
 
 import click
 
@@ -51,6 +53,15 @@ def month_range(month: str) -> tuple[dt.date, dt.date]:
     help="Read the pose-log columns from the source's own names, e.g. robot_id=RobotName,ts=Timestamp "
     "(over the profile's [ingest] columns, key by key; names are case-sensitive; docs/input-format.md).",
 )
+@click.option(
+    "--plans",
+    "plans",
+    default=None,
+    metavar="DIR",
+    help="Also ingest the optional plans table (waypoints with planned_ts and issued_ts) from this folder or glob: "
+    "what known-at-t0 forecasts read (docs/input-format.md). Default: SOURCE's sibling folder 'plans' when it "
+    "exists (the simulator's layout OUT/poses, OUT/plans); 'none' skips it.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
 @click.option("--quiet", is_flag=True, help="No progress line; warnings only.")
 def command(
@@ -62,6 +73,7 @@ def command(
     profile: str,
     workers: int | None,
     column_map: str | None,
+    plans: str | None,
     as_json: bool,
     quiet: bool,
 ) -> None:
@@ -92,8 +104,28 @@ def command(
     config = load_section(profile, "ingest", IngestConfig, workers=workers, columns=columns)
     progress = Progress("ingest", unit="files+days", enabled=not quiet)
     summary = ingest(source, lake, config, start=start, end=end, progress=progress)
+    plan_source = default_plans(source) if plans is None else (None if plans == "none" else Path(plans))
+    planned = None
+    if plan_source is not None:
+        from pincode.lake.plans import ingest_plans
+
+        if not plan_source.exists():
+            raise PincodeError(f"--plans: {plan_source} does not exist")
+        planned = ingest_plans(plan_source, lake, run_id=summary.to_dict().get("run_id"))
     if as_json:
-        click.echo(json.dumps(summary.to_dict(), indent=2, default=str))
+        doc = summary.to_dict()
+        if planned is not None:
+            doc["plans"] = dataclasses.asdict(planned)
+        click.echo(json.dumps(doc, indent=2, default=str))
     else:
         for line in summary.lines():
             click.echo(line)
+        if planned is not None:
+            click.echo(planned.summary())
+
+
+def default_plans(source: str) -> Path | None:
+    """The simulator's plan folder beside a pose folder (``OUT/poses`` -> ``OUT/plans``), when it exists."""
+    path = Path(source)
+    sibling = (path if path.is_dir() else path.parent).parent / "plans"
+    return sibling if sibling.is_dir() and sibling.resolve() != path.resolve() else None

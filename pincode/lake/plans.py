@@ -147,7 +147,10 @@ def _rules(frame: pd.DataFrame, rule: np.ndarray) -> np.ndarray:
         cases = exc.failure_cases
         rank = {name: i for i, name in enumerate(PLAN_ROW_RULES)}
         first: dict[int, str] = {}
-        for check, index in zip(cases["check"].astype(str), cases["index"]):
+        null_rule = {"robot_id": "missing_robot_id", "planned_ts": "ts_unparseable", "issued_ts": "ts_unparseable"}
+        for check, column, index in zip(cases["check"].astype(str), cases["column"], cases["index"]):
+            if check == "not_nullable":  # a null value: the rule of its column
+                check = null_rule.get(str(column), "not_finite")
             if index is None or pd.isna(index) or check not in rank:
                 continue
             pos = int(index)  # the frame has a RangeIndex: the label is the position
