@@ -1,35 +1,51 @@
 """The ingest sub-flow on a local 2-worker Dask cluster writes the same lake as the default runner."""
 
 import json
+import subprocess
+import sys
 
 import pytest
 
 from flows.caching import content_hash
+from tests.flows.conftest import ROOT
 from tests.flows.tiny import DAYS, MONTH, write_profile, write_source
 
 pytestmark = pytest.mark.slow
 
 
-def test_dask_runner_gives_the_same_lake_content_and_the_bench_times_both(on_services, tmp_path, capsys):
+def test_dask_runner_gives_the_same_lake_content_and_the_bench_times_both(services, tmp_path):
     """Through ``python -m flows.bench_runners``: both runners timed, their lakes byte-identical (the
-    hash of a non-empty lake), each lake removed once hashed. (One flow process: a ``local`` flow run
-    after a ``dask`` one in the same process crashed with a RecursionError inside Prefect, so the
-    runners go in this order and no other test runs flows after it.)"""
-    from flows.bench_runners import main
-
+    hash of a non-empty lake), each lake removed once hashed. The command runs in a child process
+    against the session's servers: a ``local`` flow run after a ``dask`` one in the same process
+    crashed with a RecursionError inside Prefect, so no flow of this process may follow a Dask one,
+    and the child keeps that state (and the Dask cluster) out of the test process."""
     source = write_source(tmp_path / "source", robots=2, minutes=6)
     profile = str(write_profile(tmp_path / "tiny.toml"))
     bench = tmp_path / "bench"
     args = [MONTH, str(source), str(bench), "--runners", "local,dask:2", "--profile", profile]
-    assert main([*args, "--json", str(tmp_path / "b.json")]) == 0
+    env = {
+        **services.env,
+        "PREFECT_API_URL": services.api_url,
+        "PREFECT_HOME": str(services.state / "prefect"),
+        "PREFECT_RESULTS_LOCAL_STORAGE_PATH": str(tmp_path / "results"),
+        "MLFLOW_TRACKING_URI": services.mlflow_uri,
+    }
+    done = subprocess.run(
+        [sys.executable, "-m", "flows.bench_runners", *args, "--json", str(tmp_path / "b.json")],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr[-4000:]
     out = json.loads((tmp_path / "b.json").read_text())
     assert out["same_content_hash"] is True and set(out["runners"]) == {"local", "dask:2"}
     for figures in out["runners"].values():
         assert figures["days"] == len(DAYS) and figures["seconds"] > 0
         assert figures["content_hash"] != content_hash(tmp_path / "no-such-lake")  # not the empty lake's
     assert list(bench.iterdir()) == []  # removed once hashed (no --keep)
-    said = capsys.readouterr()
-    assert "same content hash: true" in said.out and "bench runners: dask:2: " in said.err
+    assert "same content hash: true" in done.stdout and "bench runners: dask:2: " in done.stderr
 
 
 def test_the_runner_bench_refuses_a_bad_runner_before_writing(tmp_path):
