@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
+import pytest
 
 from pincode.sim import SimConfig, simulate
 
@@ -68,16 +70,23 @@ def test_csv_format_writes_iso_timestamps(tmp_path):
 
 
 def test_a_crash_while_writing_leaves_no_complete_looking_file(tmp_path, monkeypatch):
+    """Pass: the Parquet writer dies (disk full) after writing half a file under the name it was
+    given; the error reaches the caller, that name was a temporary one, not the day's file, and no
+    file is left anywhere: not the half file, not a day's file."""
     import pincode.sim.writer as writer
 
-    def boom(*args, **kwargs):
+    written = []
+
+    def boom(table, where, *args, **kwargs):
+        written.append(Path(where))
+        Path(where).write_bytes(b"PAR1" + b"\0" * 1000)  # half a file, then the disk is full
         raise OSError("disk full")
 
     monkeypatch.setattr(writer.pq, "write_table", boom)
-    try:
+    with pytest.raises(OSError, match="disk full"):
         simulate(SimConfig(robots=1, days=1, workers=1), tmp_path)
-    except OSError:
-        pass
+    assert len(written) == 1 and written[0].parent.is_relative_to(tmp_path)
+    assert written[0].name.startswith(".tmp-poses_")  # a hidden temporary name, not the day's file
     assert not [p for p in tmp_path.rglob("*") if p.is_file()]
 
 
