@@ -205,6 +205,8 @@ def evaluate_and_register(
     path = publish_report(markdown, out_dir)
     tracker.log_artifact(run_id, path, "evaluation")
     logger.info("gate: %s (%s); champion now %s", decision["verdict"], decision["reason"], decision["champion"])
-    if decision["verdict"] != "promote":
-        gate_reject_alert(decision, month, profile, run_id, path)
+    if decision["verdict"] != "promote":  # the alert never fails the run: the decision stands either way
+        alerted = gate_reject_alert(decision, month, profile, run_id, path, return_state=True)
+        if not alerted.is_completed():
+            logger.warning("the gate-reject alert could not be written: %s", alerted.message)
     return {**decision, "report": path, "markdown": markdown, "run_id": run_id}
