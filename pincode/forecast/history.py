@@ -8,8 +8,9 @@ one row per robot and second, the pose-log column names (docs/input-format.md):
 relative to the start, ``-history_s .. -1``) or ``ts`` (UTC, on whole seconds before the start).
 
 Seconds a robot did not log are simply absent (they become NaN, which the encoder masks); a robot
-absent from the table gets an empty history (a robot that just started logging). Rows older than
-``history_s`` are ignored. Rows at or after the start are refused: they would be the future.
+absent from the table, or every robot of a request without the table, gets an empty history (a
+robot that just started logging). Rows older than ``history_s`` are ignored. Rows at or after the
+start are refused: they would be the future.
 """
 
 from __future__ import annotations
@@ -25,12 +26,20 @@ HISTORY_VALUES = SERIES
 
 
 def require_history(history, history_s: int, source: str = "") -> None:
-    """Refuse a missing history (None) for a model that reads ``history_s`` s of it; the message says how to give it."""
+    """Log that a model which reads ``history_s`` s of each robot's past got none (``history`` None).
+
+    Not an error: such a request is forecast as for robots that just started logging (an all-missing
+    history, which the encoder masks; docs/results.md reports what that costs). Kept as the one place
+    that says so.
+    """
     if history_s and history is None:
-        raise PincodeError(
-            f"{source or 'this model'} reads each robot's last {history_s} s before the start: give a "
-            f"history table (robot_id, step -{history_s}..-1 or ts, x, y, theta, v, omega; "
-            "`pincode forecast --history FILE`), or forecast from the lake (`--lake LAKE --at T`), which reads it"
+        import logging
+
+        logging.getLogger("pincode.forecast").info(
+            "%s reads each robot's last %d s before the start and got no history table: every robot is "
+            "forecast as one without a past (give --history FILE, or --lake LAKE --at T, for better forecasts)",
+            source or "this model",
+            history_s,
         )
 
 

@@ -267,10 +267,7 @@ class Forecaster:
                 "or stacked tables with a 'table' column"
             )
         if self.history_s:
-            raise PincodeError(
-                f"request: the window frame carries no history and this model reads each robot's last "
-                f"{self.history_s} s; send stacked tables with a 'history' table instead"
-            )
+            require_history(None, self.history_s, self.source)  # forecast as robots without a past
         df = frame.sort_values(["window_id", "robot", "step"]).reset_index(drop=True)
         B, R, T = (df[c].nunique() for c in ("window_id", "robot", "step"))
         steps = np.unique(df["step"].to_numpy())

@@ -107,7 +107,8 @@ class PINCoDE(nn.Module):
             controls: ``(B, R, T, 2)`` reference ``v, omega`` [m/s, rad/s], ``T >= 2``.
             dt_s: sample spacing [s].
             history: ``(B, R, Hh, 5)`` logged ``x, y, theta, v, omega`` at ``t = -Hh .. -1`` (NaN where
-                not logged), ``Hh >= history_s``; required when :attr:`history_s` > 0, ignored otherwise.
+                not logged), ``Hh >= history_s``; None: nothing logged (every robot forecast as a new one);
+                ignored when :attr:`history_s` is 0.
 
         Returns:
             ``(B, R, T, 3)`` predicted poses; ``[:, :, 0]`` is the decoded initial state.
@@ -151,11 +152,8 @@ class PINCoDE(nn.Module):
         encoder = self.history_encoder
         assert encoder is not None  # called only for a model that reads history
         need = encoder.history_s
-        if history is None:
-            raise DataError(
-                f"this model reads each robot's last {need} s before the forecast start (history_s = {need}); "
-                f"pass history (batch, robot, >= {need}, 5) of logged x, y, theta, v, omega, NaN where missing"
-            )
+        if history is None:  # nothing logged before the start (a new robot): every step masked
+            history = torch.full((*initial_pose.shape[:2], need, 5), float("nan"), device=initial_pose.device)
         if (
             history.ndim != 4
             or history.shape[:2] != initial_pose.shape[:2]

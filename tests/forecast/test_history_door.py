@@ -93,8 +93,10 @@ def test_python_door_needs_history_and_uses_it(history_model):
     forecaster = Forecaster.load(history_model)
     assert forecaster.history_s == H
     initial, controls = _request()
-    with pytest.raises(PincodeError, match=f"last {H} s before the start: give a history table"):
-        forecaster.predict(initial, controls=controls, horizon_s=30)
+    # no history table: every robot is forecast as one that just started logging (an empty history)
+    blank = forecaster.predict(initial, controls=controls, horizon_s=30)
+    empty = forecaster.predict(initial, controls=controls, horizon_s=30, history=_past("a", range(-H, 0)).iloc[:0])
+    assert np.array_equal(blank[["x", "y", "theta"]].to_numpy(), empty[["x", "y", "theta"]].to_numpy())
     history = pd.concat([_past("a", range(-H, 0)), _past("b", range(-8, 0))])
     answer = forecaster.predict(initial, controls=controls, horizon_s=30, history=history)
     pose0 = torch.tensor(initial[["x", "y", "theta"]].to_numpy(np.float32))[None]
@@ -112,21 +114,23 @@ def test_python_door_needs_history_and_uses_it(history_model):
     )
     served = forecaster.predict_frame(frame.reset_index(drop=True), horizon_s=30)
     assert np.allclose(served[["x", "y", "theta"]].to_numpy(), answer[["x", "y", "theta"]].to_numpy(), atol=1e-6)
-    with pytest.raises(PincodeError, match="send stacked tables with a 'history' table"):
-        forecaster.predict_frame(
-            pd.DataFrame(
-                {
-                    "window_id": [0],
-                    "robot": [0],
-                    "step": [0],
-                    "v": [0.0],
-                    "omega": [0.0],
-                    "x0": [0.0],
-                    "y0": [0.0],
-                    "theta0": [0.0],
-                }
-            )
-        )
+    assert not np.allclose(blank[["x", "y"]].to_numpy(), answer[["x", "y"]].to_numpy()), "the history is read"
+    # a window frame carries no history: forecast as robots without a past, like the request without one
+    steps = np.arange(31)
+    window = pd.DataFrame(
+        {
+            "window_id": 0,
+            "robot": np.repeat([0, 1], 31),
+            "step": np.tile(steps, 2),
+            "v": controls["v"].to_numpy(),
+            "omega": controls["omega"].to_numpy(),
+            "x0": np.repeat(initial["x"].to_numpy(), 31),
+            "y0": np.repeat(initial["y"].to_numpy(), 31),
+            "theta0": np.repeat(initial["theta"].to_numpy(), 31),
+        }
+    )
+    framed = forecaster.predict_frame(window)
+    assert np.allclose(framed[["x", "y"]].to_numpy(), blank[["x", "y"]].to_numpy(), atol=1e-5)
 
 
 def test_cli_door_reads_a_history_file(tmp_path, capsys, history_model):
@@ -147,7 +151,11 @@ def test_cli_door_reads_a_history_file(tmp_path, capsys, history_model):
         tmp_path / "out.csv",
     )
     code, _, err = _cli(capsys, *args)
-    assert code != 0 and "give a history table" in err
+    assert code == 0, err  # no history: forecast as robots without a past
+    blank = Forecaster.load(history_model).predict(initial, controls=controls, horizon_s=30)
+    assert np.allclose(
+        pd.read_csv(tmp_path / "out.csv")[["x", "y"]].to_numpy(), blank[["x", "y"]].to_numpy(), atol=1e-5
+    )
     code, _, err = _cli(capsys, *args, "--history", tmp_path / "history.csv")
     assert code == 0, err
     want = Forecaster.load(history_model).predict(initial, controls=controls, horizon_s=30, history=history)

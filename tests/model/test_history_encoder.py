@@ -62,7 +62,7 @@ def test_steps_see_the_odometry_error_and_mask_missing_samples():
     assert torch.isfinite(feats).all() and (feats[0, 1, :5] == 0).all()
 
 
-def test_forecast_needs_history_and_uses_only_the_past():
+def test_forecast_without_history_is_a_new_robot_and_uses_only_the_past():
     torch.manual_seed(0)
     model = PINCoDE(_config(), STATS).eval()
     b, r, t = 2, 3, 31
@@ -70,8 +70,9 @@ def test_forecast_needs_history_and_uses_only_the_past():
     controls = 0.5 * torch.rand(b, r, t, 2)
     history = torch.randn(b, r, H + 5, 5)
     history[0, 0, :7] = float("nan")
-    with pytest.raises(DataError, match=f"last {H} s"):
-        model.forecast(pose0, controls, 1.0)
+    with torch.no_grad():  # no history given: the same as a history with nothing logged
+        blank = torch.full((b, r, H, 5), float("nan"))
+        assert torch.equal(model.forecast(pose0, controls, 1.0), model.forecast(pose0, controls, 1.0, history=blank))
     with pytest.raises(DataError, match=f">= {H}"):
         model.forecast(pose0, controls, 1.0, history=history[:, :, : H - 1])
     with torch.no_grad():
