@@ -113,7 +113,10 @@ def load_artifact(folder: str | Path) -> PINCoDE:
     if not weights.is_file():
         raise DataError(f"model artifact {folder}: {WEIGHTS} not found")
     if sha256_file(weights) != document.get("weights_sha256"):
-        raise DataError(f"model artifact {folder}: {WEIGHTS} does not match the SHA-256 recorded in {CONFIG}")
+        raise DataError(
+            f"model artifact {folder}: {WEIGHTS} does not match the SHA-256 recorded in {CONFIG} "
+            f"(truncated or changed since it was saved; {weights.stat().st_size} bytes now)"
+        )
     config = from_mapping(ModelConfig, document["model"], f"model artifact {folder / CONFIG} [model]")
     stats = from_mapping(NormStats, document["stats"], f"model artifact {folder / CONFIG} [stats]")
     model = PINCoDE(config, stats)
