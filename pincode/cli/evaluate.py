@@ -299,14 +299,16 @@ def _write_tables(doc: dict, path: Path, profile: str) -> None:
     import sys
 
     from pincode.bench.machine import machine_info
-    from pincode.eval.results_doc import render_results, write_results
+    from pincode.eval.results_doc import render_results, section_name, write_results
 
     command = "pincode " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     info = machine_info()
     machine = f"{info['cpu']}, {info['cores']} cores, torch {info['torch']}, {cpu_flags_note()}"
     name = Path(profile).stem
-    write_results(path, name, render_results(doc, profile=name, command=command, machine=machine))
-    click.echo(f"tables: {path} (section {name})", err=True)
+    section = section_name(name, doc)
+    body = render_results(doc, profile=name, command=command, machine=machine)
+    write_results(path, section, body, before=name if section != name else None)
+    click.echo(f"tables: {path} (section {section})", err=True)
 
 
 def cpu_flags_note() -> str:

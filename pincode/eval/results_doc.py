@@ -368,8 +368,29 @@ def _intro(doc: Mapping, profile: str, command: str, machine: str) -> str:
     days = list(doc.get("split_days") or [])
     trajectories = doc.get("trajectories", doc["windows"] * doc.get("robots", 0))
     chosen = chosen_model(doc)
+    known = doc.get("controls") == "known"
+    title = (
+        "deployable forecast (inputs known at the start)" if known else "the paper's protocol (logged future odometry)"
+    )
+    if known:
+        coverage = doc.get("plan_coverage")
+        controls = (
+            "known at each window's start: the causal start and history (records at or before the start), "
+            "the newest record's odometry and the references of the plans issued by then"
+            + (
+                f" (a known plan covers {100 * coverage:.0f} % of the horizon on average)"
+                if coverage is not None
+                else ""
+            )
+            + "; every model, baselines included, reads the same"
+        )
+    else:
+        controls = (
+            "logged: the spline start and the logged future odometry over the horizon, known only in hindsight "
+            "(the paper's protocol; no live forecast has them)"
+        )
     lines = [
-        f"## {profile} profile",
+        f"## {profile} profile: {title}",
         "",
         "Command:",
         "",
@@ -381,6 +402,7 @@ def _intro(doc: Mapping, profile: str, command: str, machine: str) -> str:
         f"- Dataset: `{doc['dataset']}`, split `{doc['split']}` (days: {', '.join(days) if days else 'not recorded'})",
         f"- Windows: {doc['windows']} x {doc.get('robots', '?')} robots ({trajectories} trajectories); "
         f"horizons {', '.join(str(h) for h in doc['horizons_s'])} s; ADE in metres",
+        f"- Controls: {controls}",
         f"- {intervals_note(doc)}",
     ]
     if chosen is not None:
@@ -711,12 +733,18 @@ def _header(title: str) -> str:
     )
 
 
-def write_results(path: Path, section: str, body: str, title: str = "# Results") -> Path:
+def section_name(profile: str, doc: Mapping) -> str:
+    """The results section of an evaluation: ``PROFILE-deployable`` for known-at-t0 inputs, ``PROFILE`` for logged."""
+    return f"{profile}-deployable" if doc.get("controls") == "known" else profile
+
+
+def write_results(path: Path, section: str, body: str, title: str = "# Results", before: str | None = None) -> Path:
     """Put ``body`` as section ``section`` of the results file at ``path``; other sections are kept.
 
     The file holds a header and one block per section between ``<!-- results:<section> begin -->`` and
     ``<!-- results:<section> end -->``; an existing block of ``section`` is replaced in place, a new
-    one appended. The file is created when missing and written atomically.
+    one appended (or put before section ``before`` when the file has it). The file is created when
+    missing and written atomically.
 
     Raises:
         ValueError: ``section`` is not a plain name (letters, digits, ``_ . -``) or ``body`` holds a
@@ -734,7 +762,10 @@ def write_results(path: Path, section: str, body: str, title: str = "# Results")
     if GENERATED not in text:
         text = _header(title) + ("\n" + text.lstrip("\n") if text.strip() else "")
     n_begin, n_end = text.count(begin), text.count(end)
-    if n_begin == n_end == 0:
+    if n_begin == n_end == 0 and before is not None and _markers(before)[0] in text:
+        at = text.index(_markers(before)[0])
+        text = text[:at] + block + "\n" + text[at:]
+    elif n_begin == n_end == 0:
         text = text.rstrip("\n") + "\n\n" + block
     elif n_begin == n_end == 1 and text.index(begin) < text.index(end):
         start, stop = text.index(begin), text.index(end) + len(end)

@@ -13,6 +13,7 @@ from pincode.eval.results_doc import (
     PAPER,
     PaperFigures,
     render_results,
+    section_name,
     strongest_baseline,
     write_results,
 )
@@ -185,7 +186,8 @@ def _header(md: str, heading: str) -> list[str]:
 
 def test_every_table_heading_and_the_run_description_are_present():
     md = _render(make_doc())
-    assert md.startswith("## demo profile\n")
+    assert md.startswith("## demo profile: the paper's protocol (logged future odometry)\n")
+    assert "- Controls: logged" in md
     for heading in TABLE_HEADINGS:
         assert heading in md, heading
     assert "### Table III" not in md  # no fleet key
@@ -394,6 +396,23 @@ def test_write_results_replaces_only_its_own_section(tmp_path):
     assert text.index("results:demo begin") < text.index("results:bench begin")  # kept in place
     assert text.count("# Results\n") == 1
     assert not [p for p in path.parent.iterdir() if p.name.startswith(".tmp-")]
+
+
+def test_a_deployable_section_goes_first_and_says_its_controls(tmp_path):
+    path = tmp_path / "results.md"
+    logged = make_doc()
+    known = dict(make_doc(tcn_60=0.97), controls="known", plan_coverage=0.23)
+    assert section_name("demo", logged) == "demo" and section_name("demo", known) == "demo-deployable"
+    write_results(path, "demo", _render(logged, "demo"))
+    write_results(path, "demo-deployable", _render(known, "demo"), before="demo")
+    text = path.read_text()
+    assert text.index("results:demo-deployable begin") < text.index("results:demo begin")
+    deployable = text[text.index("results:demo-deployable begin") : text.index("results:demo-deployable end")]
+    assert "## demo profile: deployable forecast (inputs known at the start)" in deployable
+    assert "a known plan covers 23 % of the horizon" in deployable
+    # regenerated, it stays where it is
+    write_results(path, "demo-deployable", _render(known, "demo"), before="demo")
+    assert path.read_text() == text
 
 
 def test_write_results_refuses_bad_names_and_broken_markers(tmp_path):
