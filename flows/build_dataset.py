@@ -28,6 +28,7 @@ def _parts(p: dict[str, Any]) -> Any:
     cfg = _config(p["profile"], p.get("start"), p.get("end"))
     return (
         lake_snapshot(p["lake"], "poses_1hz"),
+        lake_snapshot(p["lake"], "plans"),
         str(Path(p["lake"]).resolve()),
         str(Path(p["out_root"]).resolve()),
         cfg,

@@ -95,6 +95,19 @@ def ingest_range(source: str, lake: str, first: str, last: str, profile: str) ->
     return {"summary": _summary(summary), "outputs": [str(p) for p in parts if p.exists()]}
 
 
+@task(name="ingest-plans", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10])
+def ingest_plans_range(plans: str, lake: str, first: str, last: str) -> dict[str, Any]:
+    """``pincode.lake.plans.ingest_plans`` of the plan files of days ``first..last`` (one day either side).
+
+    Not cached: the files are small and a re-ingest rewrites the same rows.
+    """
+    from pincode.lake.plans import ingest_plans
+
+    lo = dt.date.fromisoformat(first) - dt.timedelta(days=1)
+    hi = dt.date.fromisoformat(last) + dt.timedelta(days=1)
+    return dataclasses.asdict(ingest_plans(plans, lake, start=lo, end=hi))
+
+
 @task(name="check-day", cache_policy=NO_CACHE)
 def check_day(lake: str, day: str) -> dict[str, Any]:
     """Read-only check of one published day: rows and files of ``poses`` and ``quarantine`` (Parquet footers)."""
@@ -145,9 +158,17 @@ def resample_day(lake: str, day: str, profile: str) -> dict[str, Any]:
 
 @flow(name="ingest-month", log_prints=True)
 def ingest_month(
-    month: str, source: str = "data/source/poses", lake: str = "data/lake", profile: str = "demo"
+    month: str,
+    source: str = "data/source/poses",
+    lake: str = "data/lake",
+    profile: str = "demo",
+    plans: str = "",
 ) -> dict[str, Any]:
     """Ingest ``month`` (``YYYY-MM``) of ``source`` into ``lake``, check each day, resample each day.
+
+    ``plans``: the folder of the optional plans table (waypoints with ``planned_ts`` and ``issued_ts``,
+    docs/input-format.md); ``""`` (default) reads ``source``'s sibling folder ``plans`` when it exists,
+    ``"none"`` skips it.
 
     ``ingest`` is one task (the library holds a lock on the lake's catalog while it writes);
     ``check-day`` runs per day in parallel (read-only); ``resample-day`` runs per day in date
@@ -160,6 +181,10 @@ def ingest_month(
     state = ingest_range(source, lake, days[0], days[-1], profile, return_state=True)
     ingested = state.result()
     logger.info("ingest (%s): %s", state.name, ingested["summary"])
+    plan_source = _plan_source(source, plans)
+    if plan_source is not None:
+        planned = ingest_plans_range(plan_source, lake, days[0], days[-1])
+        logger.info("plans: %s waypoints kept, quarantined %s", planned["rows_kept"], planned["rows_quarantined"])
     published = [d for d in days if (Path(lake) / "poses" / f"date={d}").is_dir()]
     checks = [f.result() for f in check_day.map(lake, published)]
     with_data = [c["day"] for c in checks if c["poses_rows"] > 0]
@@ -187,6 +212,18 @@ def ingest_month(
         "ingest_cached": state.name == "Cached",
         "ingest_run_id": ingested["summary"].get("run_id"),
     }
+
+
+def _plan_source(source: str, plans: str) -> str | None:
+    """The plans folder to ingest: ``plans``, or ``source``'s sibling ``plans`` when ``plans`` is empty."""
+    if plans == "none":
+        return None
+    if plans:
+        return plans
+    from pincode.lake.plans import sibling_plans
+
+    found = sibling_plans(source)
+    return None if found is None else str(found)
 
 
 def run_with(task_runner: str):

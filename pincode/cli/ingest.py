@@ -85,6 +85,7 @@ def command(
     from pincode.lake.columns import parse_map_option
     from pincode.lake.config import IngestConfig
     from pincode.lake.ingest import ingest
+    from pincode.lake.plans import ingest_plans, sibling_plans
     from pincode.progress import Progress
 
     if month and (start or end):
@@ -104,14 +105,18 @@ def command(
     config = load_section(profile, "ingest", IngestConfig, workers=workers, columns=columns)
     progress = Progress("ingest", unit="files+days", enabled=not quiet)
     summary = ingest(source, lake, config, start=start, end=end, progress=progress)
-    plan_source = default_plans(source) if plans is None else (None if plans == "none" else Path(plans))
+    plan_source = sibling_plans(source) if plans is None else (None if plans == "none" else Path(plans))
     planned = None
     if plan_source is not None:
-        from pincode.lake.plans import ingest_plans
-
         if not plan_source.exists():
             raise PincodeError(f"--plans: {plan_source} does not exist")
-        planned = ingest_plans(plan_source, lake, run_id=summary.to_dict().get("run_id"))
+        planned = ingest_plans(
+            plan_source,
+            lake,
+            run_id=summary.to_dict().get("run_id"),
+            start=dt.date.fromisoformat(start) if start else None,
+            end=dt.date.fromisoformat(end) if end else None,
+        )
     if as_json:
         doc = summary.to_dict()
         if planned is not None:
@@ -122,10 +127,3 @@ def command(
             click.echo(line)
         if planned is not None:
             click.echo(planned.summary())
-
-
-def default_plans(source: str) -> Path | None:
-    """The simulator's plan folder beside a pose folder (``OUT/poses`` -> ``OUT/plans``), when it exists."""
-    path = Path(source)
-    sibling = (path if path.is_dir() else path.parent).parent / "plans"
-    return sibling if sibling.is_dir() and sibling.resolve() != path.resolve() else None

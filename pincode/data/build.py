@@ -122,7 +122,7 @@ def lake_snapshot(days: dict[dt.date, list[Path]]) -> list[list]:
 
 
 def plans_snapshot(lake: Path, days: list[dt.date]) -> list[list]:
-    """``[[day, file, size, mtime_ns], ...]`` of the lake's ``plans`` parts from the day before the
+    """``[[day, file, size, sha256], ...]`` of the lake's ``plans`` parts from the day before the
     first of ``days`` to the day after the last (empty: the lake has no plans there)."""
     if not days:
         return []
@@ -132,8 +132,7 @@ def plans_snapshot(lake: Path, days: list[dt.date]) -> list[list]:
         folder = lake / PLANS / f"date={day.isoformat()}"
         if folder.is_dir():
             for path in sorted(folder.glob("part-*.parquet")):
-                st = path.stat()
-                out.append([day.isoformat(), path.name, st.st_size, st.st_mtime_ns])
+                out.append([day.isoformat(), path.name, path.stat().st_size, sha256_file(path)])
         day += dt.timedelta(days=1)
     return out
 

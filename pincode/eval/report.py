@@ -343,6 +343,9 @@ def version_tags(report: dict[str, Any], champion: dict[str, Any] | None) -> dic
     models = report.get("models", {})
     tags["split"] = str(report.get("split"))
     tags["split_days"] = ",".join(report.get("split_days") or [])
+    tags["controls"] = str(report.get("controls", "logged"))  # known at the start, or logged (hindsight)
+    if report.get("plan_coverage") is not None:
+        tags["plan_coverage"] = f"{report['plan_coverage']:.4f}"
     for name, prefix in TAGGED:
         for h, v in (models.get(name, {}).get("ade_m") or {}).items():
             tags[f"{prefix}.{h}s"] = str(v)

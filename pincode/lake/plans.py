@@ -9,10 +9,10 @@ Each file is validated on its own (pandera, lazily, every rule at once): a row t
 goes to ``LAKE/quarantine_plans/date=YYYY-MM-DD/part-<stem>.parquet`` (the day of its planned
 arrival, ``undated`` when that is unreadable) with the rule, the source file and the run id; the
 kept rows go to ``LAKE/plans/date=YYYY-MM-DD/part-<stem>.parquet``, one file per source file and
-day, written atomically. Re-ingesting a file rewrites its parts with the same bytes (a no-op for
-readers); a changed file replaces its parts. A file without a required column (``issued_ts``
-above all: without it nobody can tell what was known when) is quarantined whole, with the
-missing columns named, and the other files still go in.
+day, written atomically. Re-ingesting a file leaves its parts untouched when their bytes would not
+change (nothing downstream sees a change); a changed file replaces its parts. A file without a
+required column (``issued_ts`` above all: without it nobody can tell what was known when) is
+quarantined whole, with the missing columns named, and the other files still go in.
 """
 
 from __future__ import annotations
@@ -166,10 +166,18 @@ def _day_of(ts: pd.Series) -> np.ndarray:
 
 
 def _write(lake: Path, table_name: str, day: str, stem: str, frame: pd.DataFrame, schema: pa.Schema) -> None:
+    """Write one part atomically, unless the file already holds exactly these bytes (a re-ingest: left
+    untouched, so nothing downstream sees a change)."""
     folder = lake / table_name / (f"date={day}" if day != "undated" else "undated")
     folder.mkdir(parents=True, exist_ok=True)
-    with atomic_path(folder / f"part-{stem}.parquet") as tmp:
-        pq.write_table(pa.Table.from_pandas(frame, schema=schema, preserve_index=False), tmp)
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.Table.from_pandas(frame, schema=schema, preserve_index=False), sink)
+    data = sink.getvalue().to_pybytes()
+    target = folder / f"part-{stem}.parquet"
+    if target.is_file() and target.stat().st_size == len(data) and target.read_bytes() == data:
+        return
+    with atomic_path(target) as tmp:
+        Path(tmp).write_bytes(data)
 
 
 def _stem(path: Path) -> str:
@@ -180,16 +188,38 @@ def _stem(path: Path) -> str:
     return name
 
 
-def ingest_plans(source: str | Path, lake: str | Path, run_id: str | None = None) -> PlanIngestResult:
+def sibling_plans(source: str | Path) -> Path | None:
+    """The plan folder beside a pose folder (the simulator's ``OUT/poses`` -> ``OUT/plans``), when it exists."""
+    path = Path(source)
+    sibling = (path if path.is_dir() else path.parent).parent / PLANS
+    return sibling if sibling.is_dir() and sibling.resolve() != path.resolve() else None
+
+
+def ingest_plans(
+    source: str | Path,
+    lake: str | Path,
+    run_id: str | None = None,
+    start: dt.date | None = None,
+    end: dt.date | None = None,
+) -> PlanIngestResult:
     """Validate the plan files of ``source`` into ``lake`` (module docstring).
+
+    ``start``/``end`` (inclusive UTC days): files whose name declares a day or month outside them
+    are not read (as for poses); undeclared files always are.
 
     Raises:
         DataError: ``source`` holds no plan file.
     """
+    from pincode.lake.sources import declared_range, overlaps
+
     lake, run_id = Path(lake), run_id or uuid.uuid4().hex[:12]
     files = plan_files(source)
     if not files:
         raise DataError(f"plans: no .parquet, .csv or .csv.gz file in {source}")
+    lo = None if start is None else dt.datetime(start.year, start.month, start.day, tzinfo=dt.timezone.utc)
+    hi = None if end is None else dt.datetime(end.year, end.month, end.day, tzinfo=dt.timezone.utc)
+    hi = None if hi is None else hi + dt.timedelta(days=1)
+    files = [f for f in files if overlaps(declared_range(f.name), lo, hi)]
     result = PlanIngestResult(files=len(files))
     days: set[str] = set()
     quarantine_schema = pa.schema([*SCHEMA, ("rule", pa.string()), ("run_id", pa.string())])

@@ -58,8 +58,11 @@ def test_bad_rows_are_quarantined_by_rule_and_good_rows_kept(tmp_path):
     assert sorted(quarantine.column("rule").to_pylist()) == ["issued_after_planned", "missing_robot_id", "not_finite"]
     assert set(quarantine.column("run_id").to_pylist()) == {"r1"}
     assert (tmp_path / "lake" / "quarantine_plans" / "undated" / "part-plans_a.parquet").is_file()
-    # the same file again rewrites its parts: same rows, no duplicates
+    # the same file again leaves its parts untouched: same rows, no duplicates, not even a new mtime
+    part = tmp_path / "lake" / "plans" / "date=2026-01-05" / "part-plans_a.parquet"
+    mtime = part.stat().st_mtime_ns
     again = ingest_plans(src, tmp_path / "lake")
+    assert part.stat().st_mtime_ns == mtime
     assert again.rows_kept == 3
     kept2 = read_lake_plans(tmp_path / "lake", pd.Timestamp("2026-01-05").date(), pd.Timestamp("2026-01-05").date())
     assert kept2.equals(kept)
