@@ -7,7 +7,10 @@ switches here too, named by ``ablation`` (:mod:`pincode.model.ablations` builds 
 it ablates): ``no_controls`` is ``node_no_controls`` (a neural ODE on the latent, time as the only
 path channel), ``no_physics`` is ``pincode_no_physics`` (``w_uni = w_acc = 0`` and no unicycle
 prior: the paper's "without physics"), ``no_prior`` is ``pincode_no_prior`` (the physics losses,
-no prior).
+no prior), ``no_controls_no_physics`` is ``node_no_controls_no_physics`` (the paper's row without
+either); one per input: ``no_history`` (``pincode_no_history``: no history encoder),
+``no_calibration`` (``pincode_no_calibration``: the encoder without the online calibration) and
+``no_heading`` (``pincode_no_heading``: the field without the site-heading features).
 """
 
 from __future__ import annotations
@@ -20,8 +23,16 @@ LAYOUTS = ("joint", "per_robot")
 FIELD_INPUTS = ("latent", "latent_controls")
 PRED_LOSSES = ("mse", "distance", "relative")
 PHYSICS_RULES = ("euler", "trapezoid")
-ABLATIONS = {"no_physics": "pincode_no_physics", "no_prior": "pincode_no_prior", "no_controls": "node_no_controls"}
-"""Ablation switch -> the evaluation name of the model it gives (DESIGN §6)."""
+ABLATIONS = {
+    "no_physics": "pincode_no_physics",
+    "no_prior": "pincode_no_prior",
+    "no_controls": "node_no_controls",
+    "no_controls_no_physics": "node_no_controls_no_physics",
+    "no_history": "pincode_no_history",
+    "no_calibration": "pincode_no_calibration",
+    "no_heading": "pincode_no_heading",
+}
+"""Ablation switch -> the evaluation name of the model it gives (DESIGN §6; issue 28 for the inputs' ones)."""
 
 
 SOLVERS = ("torchcde", "fixed_rk4")
@@ -80,6 +91,9 @@ class ModelConfig:
     spline, scaled by their train stds, and the robot's site-frame heading as ``cos, sin`` of
     ``theta`` and ``4 theta``: a CDE is linear in ``dX``, so ``f(z)`` alone cannot express slip only
     while turning, or a rest that snaps; the site heading lets it learn grid-aligned aisles)."""
+    field_heading: bool = True
+    """With ``field_inputs = latent_controls``: the field also sees the site heading (``cos, sin`` of ``theta``
+    and ``4 theta``); ``False`` is the ``pincode_no_heading`` ablation (the current controls only)."""
     pred_loss: str = "mse"
     """L_pred: ``mse`` (the paper: squared position + heading error, dominated by the late steps) or
     ``distance`` (Euclidean position error + absolute heading error, the quantity ADE averages) or
@@ -120,8 +134,9 @@ class ModelConfig:
     w_acc: float = 10.0
     """Weight of L_acc (squared change of predicted speed between steps)."""
     ablation: str = ""
-    """``""`` (the model itself) or the ablation this config is: ``no_physics``, ``no_prior`` or
-    ``no_controls``; checked against the switches it names (:func:`pincode.model.ablations.ablate`)."""
+    """``""`` (the model itself) or the ablation this config is (a key of :data:`ABLATIONS`: ``no_physics``,
+    ``no_prior``, ``no_controls``, ``no_controls_no_physics``, ``no_history``, ``no_calibration``,
+    ``no_heading``); checked against the switches it names (:func:`pincode.model.ablations.ablate`)."""
 
     def __post_init__(self) -> None:
         require_one_of(self, "layout", LAYOUTS)
@@ -187,6 +202,18 @@ class ModelConfig:
             "ablation no_prior: needs the physics losses (w_uni or w_acc > 0) and no unicycle prior",
         )
         require(self.ablation != "no_controls" or not self.controls, "ablation no_controls: needs controls = false")
+        require(
+            self.ablation != "no_controls_no_physics" or (not self.controls and not self.physics),
+            "ablation no_controls_no_physics: needs controls = false and w_uni = w_acc = 0",
+        )
+        require(self.ablation != "no_history" or not self.uses_history, "ablation no_history: needs history_s = 0")
+        require(
+            self.ablation != "no_calibration" or (self.uses_history and not self.history_calibration),
+            "ablation no_calibration: needs history_s > 0 and history_calibration = false",
+        )
+        require(
+            self.ablation != "no_heading" or not self.field_heading, "ablation no_heading: needs field_heading = false"
+        )
 
     @property
     def latent_size(self) -> int:
@@ -207,6 +234,11 @@ class ModelConfig:
     def uses_path_features(self) -> bool:
         """Whether the field reads ``X'(t)`` and the site heading (per_robot with controls only)."""
         return self.field_inputs == "latent_controls" and self.layout == "per_robot" and self.controls
+
+    @property
+    def uses_heading_features(self) -> bool:
+        """Whether the field reads the site heading (path features with ``field_heading``)."""
+        return self.uses_path_features and self.field_heading
 
     @property
     def uses_history(self) -> bool:

@@ -34,6 +34,7 @@ import torch
 from torch import nn
 
 from pincode.core.angles import wrap_angle
+from pincode.errors import DataError
 from pincode.model.mlp import mlp, zero_last
 from pincode.model.online_calibration import fit_recent, step_pairs
 from pincode.model.pooled_silu import pooled_silu_sum
@@ -231,6 +232,41 @@ class HistoryEncoder(nn.Module):
             v = v * torch.exp(MAX_LOG_SCALE * c[..., 0:1])
             w = w * torch.exp(MAX_LOG_SCALE * c[..., 1:2]) + MAX_BIAS_STDS * self.omega_std * c[..., 2:3]
         return torch.stack((v, w), dim=-1)
+
+
+def history_summary(
+    encoder: HistoryEncoder,
+    history: torch.Tensor | None,
+    initial_pose: torch.Tensor,
+    initial_controls: torch.Tensor,
+    dt_s: float,
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """:meth:`HistoryEncoder.summary` of a forecast's ``history``, after checking it (PINCoDE and the
+    ``*_full`` learned baselines).
+
+    Args:
+        encoder: the model's history encoder.
+        history: ``(B, R, Hh, 5)`` logged ``x, y, theta, v, omega`` at ``t = -Hh .. -1`` (NaN: not logged),
+            ``Hh >= encoder.history_s``; None: nothing logged (a new robot), every step masked.
+        initial_pose: ``(B, R, 3)``; initial_controls: ``(B, R, 2)`` at ``t = 0``; dt_s: spacing [s].
+
+    Raises:
+        DataError: ``history`` of the wrong shape (naming the shape expected and the one given).
+    """
+    need = encoder.history_s
+    if history is None:
+        history = torch.full((*initial_pose.shape[:2], need, 5), float("nan"), device=initial_pose.device)
+    if (
+        history.ndim != 4
+        or history.shape[:2] != initial_pose.shape[:2]
+        or history.shape[-1] != 5
+        or history.shape[2] < need
+    ):
+        raise DataError(
+            f"history must be (batch, robot, >= {need}, 5) matching initial_pose "
+            f"{tuple(initial_pose.shape[:2])}, got {tuple(history.shape)}"
+        )
+    return encoder.summary(history.float(), initial_pose.float(), initial_controls.float(), dt_s)
 
 
 def history_needed_s(model) -> int:

@@ -29,9 +29,9 @@ from pincode.model.autoencoder import PoseAutoencoder
 from pincode.model.config import ModelConfig
 from pincode.model.control_path import control_path, path_channels
 from pincode.model.geometry import to_local, to_site
-from pincode.model.history import HistoryEncoder
+from pincode.model.history import HistoryEncoder, history_summary
 from pincode.model.solver import LatentSolver, TorchcdeRK4
-from pincode.model.vector_field import PATH_FEATURES, BoundField, PathFeatures, VectorField, neighbourhood
+from pincode.model.vector_field import BoundField, PathFeatures, VectorField, neighbourhood, path_features_width
 
 
 def make_solver(config: ModelConfig) -> LatentSolver:
@@ -69,7 +69,7 @@ class PINCoDE(nn.Module):
             scale=config.field_scale,
             unicycle_prior=config.uses_unicycle_prior,
             fleet_prior_robots=config.n_robots if config.uses_joint_unicycle_prior else 0,
-            extra_features=(PATH_FEATURES if config.uses_path_features else 0)
+            extra_features=(path_features_width(config.field_heading) if config.uses_path_features else 0)
             + (config.history_features if config.uses_history else 0),
         )
         self.history_encoder = (
@@ -141,30 +141,18 @@ class PINCoDE(nn.Module):
         features = None
         if self.config.uses_path_features:
             theta0 = initial_pose[..., 2] - self.stats.phi if self.stats.phi else initial_pose[..., 2]  # site frame
-            features = PathFeatures(theta0, self.stats.pos_std, self.stats.v_std, self.stats.omega_std)
+            features = PathFeatures(
+                theta0, self.stats.pos_std, self.stats.v_std, self.stats.omega_std, self.config.field_heading
+            )
         z = self.solver.integrate(BoundField(self.vector_field, context, features, past), z0, path)  # (B, R, T, L)
         return to_site(self.autoencoder.decode(z), initial_pose)
 
     def _history_summary(
         self, history: torch.Tensor | None, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float
     ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """The history encoder's per-robot summary (:meth:`HistoryEncoder.summary`), after checking ``history``."""
-        encoder = self.history_encoder
-        assert encoder is not None  # called only for a model that reads history
-        need = encoder.history_s
-        if history is None:  # nothing logged before the start (a new robot): every step masked
-            history = torch.full((*initial_pose.shape[:2], need, 5), float("nan"), device=initial_pose.device)
-        if (
-            history.ndim != 4
-            or history.shape[:2] != initial_pose.shape[:2]
-            or history.shape[-1] != 5
-            or history.shape[2] < need
-        ):
-            raise DataError(
-                f"history must be (batch, robot, >= {need}, 5) matching initial_pose "
-                f"{tuple(initial_pose.shape[:2])}, got {tuple(history.shape)}"
-            )
-        return encoder.summary(history.float(), initial_pose, controls[:, :, 0].float(), dt_s)
+        """The history encoder's per-robot summary (:func:`~pincode.model.history.history_summary`)."""
+        assert self.history_encoder is not None  # called only for a model that reads history
+        return history_summary(self.history_encoder, history, initial_pose, controls[:, :, 0], dt_s)
 
     def forward(
         self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float, history: torch.Tensor | None = None
@@ -183,6 +171,14 @@ class PINCoDE(nn.Module):
         return to_local(poses, poses[:, :, 0]).reshape(-1, 3)
 
     def n_parameters(self, part: str = "all") -> int:
-        """Parameter count of ``"all"``, ``"autoencoder"`` or ``"vector_field"``."""
-        module = {"all": self, "autoencoder": self.autoencoder, "vector_field": self.vector_field}[part]
+        """Parameter count of ``"all"``, ``"autoencoder"``, ``"vector_field"``, ``"history_encoder"`` (0
+        without one) or ``"active"``: what the CDE stage trains, everything but the frozen autoencoder
+        (the vector field and the history encoder; the learned baselines are sized to it)."""
+        if part == "active":
+            return self.n_parameters("all") - self.n_parameters("autoencoder")
+        if part == "history_encoder" and self.history_encoder is None:
+            return 0
+        modules = {"all": self, "autoencoder": self.autoencoder, "vector_field": self.vector_field}
+        module = self.history_encoder if part == "history_encoder" else modules[part]
+        assert module is not None
         return sum(p.numel() for p in module.parameters())

@@ -163,6 +163,13 @@ class VectorField(nn.Module):
 
 PATH_FEATURES = 6
 """Width of :class:`PathFeatures`' output."""
+HEADING_FEATURES = 4
+"""Of those, the site heading's ``cos, sin`` of ``theta`` and ``4 theta`` (dropped by ``heading=False``)."""
+
+
+def path_features_width(heading: bool = True) -> int:
+    """Width of :class:`PathFeatures`' output: 6, or 2 (the controls alone) without the heading."""
+    return PATH_FEATURES if heading else PATH_FEATURES - HEADING_FEATURES
 
 
 class PathFeatures:
@@ -178,15 +185,21 @@ class PathFeatures:
     Args:
         theta0: ``(B, R)`` initial headings in the site's frame [rad].
         pos_std, v_std, omega_std: the train stats [m, m/s, rad/s].
+        heading: include the four heading features (``False``: the ``pincode_no_heading`` ablation,
+            ``(B, R, 2)`` controls only).
     """
 
-    def __init__(self, theta0: torch.Tensor, pos_std: float, v_std: float, omega_std: float) -> None:
+    def __init__(
+        self, theta0: torch.Tensor, pos_std: float, v_std: float, omega_std: float, heading: bool = True
+    ) -> None:
         self.c0, self.s0 = torch.cos(theta0), torch.sin(theta0)
         self.v_gain, self.w_gain = pos_std / v_std, 1.0 / omega_std
+        self.heading = heading
         self.spline = None
 
     def __call__(self, t: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
-        """``(B, R, 6)`` features at ``t`` for latents ``z`` ``(B, R, 4+)``; needs a bound spline."""
+        """``(B, R, 6)`` (``(B, R, 2)`` without the heading) features at ``t`` for latents ``z`` ``(B, R, 4+)``;
+        needs a bound spline."""
         if self.spline is None:
             raise ValueError("PathFeatures: no spline bound (the solver binds the control path's spline)")
         return self.at_controls(self.spline.derivative(t), z)
@@ -194,6 +207,8 @@ class PathFeatures:
     def at_controls(self, dx: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """The features for path derivative ``dx`` ``(B, R, 3)`` = ``[1 / time_scale, v / pos_std, omega]``
         at the current time (a solver that evaluated ``X'(t)`` already passes it here)."""
+        if not self.heading:
+            return torch.stack((dx[..., 1] * self.v_gain, dx[..., 2] * self.w_gain), dim=-1)
         _, _, _, c, s, _, _, c4, s4 = heading_terms(self.c0, self.s0, z[..., 2], z[..., 3])
         return torch.stack((dx[..., 1] * self.v_gain, dx[..., 2] * self.w_gain, c, s, c4, s4), dim=-1)
 

@@ -61,9 +61,9 @@ def test_no_controls_drops_the_control_path_and_names_itself():
 
 
 def test_applicable_ablations_and_refusals():
-    assert applicable_ablations(BASE) == ("no_physics", "no_prior", "no_controls")
+    assert applicable_ablations(BASE) == ("no_physics", "no_prior", "no_controls", "no_controls_no_physics")
     plain = dataclasses.replace(BASE, unicycle_prior=False)
-    assert applicable_ablations(plain) == ("no_physics", "no_controls")
+    assert applicable_ablations(plain) == ("no_physics", "no_controls", "no_controls_no_physics")
     with pytest.raises(ConfigError, match="no unicycle prior"):
         ablate(plain, "no_prior")
     with pytest.raises(ConfigError, match="unknown ablation"):
