@@ -15,14 +15,14 @@ from pincode.baselines.spec import NetSpec
 
 
 class RecurrentForecaster(ResidualForecaster):
-    """GRU (``spec.name == "gru"``) or LSTM (``"lstm"``) residual forecaster."""
+    """GRU (``spec.arch == "gru"``: ``gru``, ``gru_full``) or LSTM (``"lstm"``) residual forecaster."""
 
     def __init__(self, spec: NetSpec) -> None:
         super().__init__(spec)
-        if spec.name not in ("gru", "lstm"):
+        if spec.arch not in ("gru", "lstm"):
             raise ValueError(f"RecurrentForecaster builds gru or lstm, got {spec.name!r}")
-        cell = nn.GRU if spec.name == "gru" else nn.LSTM
-        states = 1 if spec.name == "gru" else 2
+        cell = nn.GRU if spec.arch == "gru" else nn.LSTM
+        states = 1 if spec.arch == "gru" else 2
         self.init_state = nn.Linear(spec.init_features, states * spec.layers * spec.width)
         self.rnn = cell(spec.step_features, spec.width, num_layers=spec.layers, batch_first=True)
         self.head = zero_head(spec.width, spec.out_features)
@@ -32,6 +32,6 @@ class RecurrentForecaster(ResidualForecaster):
         s = init.shape[0]
         layers, width = self.spec.layers, self.spec.width
         h = torch.tanh(self.init_state(init)).reshape(s, -1, layers, width).permute(1, 2, 0, 3).contiguous()
-        state = h[0] if self.spec.name == "gru" else (h[0], h[1])  # (layers, S, width) each
+        state = h[0] if self.spec.arch == "gru" else (h[0], h[1])  # (layers, S, width) each
         hidden, _ = self.rnn(steps, state)
         return self.head(hidden)

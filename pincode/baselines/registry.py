@@ -5,7 +5,8 @@ Analytical baselines (``unicycle``, ``constant_velocity``, ``stationary``) need 
 split their odometry calibration is fitted on (stored as ``calibration.json`` beside it); the
 diagnostic ``unicycle_true_controls`` (simulated lakes only, never part of ``all``) needs the dataset
 and the ``[simulate]`` config that wrote the lake; learned ones (``gru``, ``lstm``, ``tcn``,
-``transformer``) are built from a :class:`~pincode.baselines.spec.NetSpec`.
+``transformer`` and their ``*_full`` twins on PINCoDE's inputs) are built from a
+:class:`~pincode.baselines.spec.NetSpec`.
 """
 
 from __future__ import annotations
@@ -27,7 +28,10 @@ if TYPE_CHECKING:
 ANALYTIC = ("unicycle", "calibrated_unicycle", "calibrated_unicycle_per_robot", "constant_velocity", "stationary")
 CALIBRATED = ("calibrated_unicycle", "calibrated_unicycle_per_robot")
 """The analytical baselines that need the dataset (their calibration is fitted on its train split)."""
-LEARNED = ("gru", "lstm", "tcn", "transformer")
+LEARNED = ("gru", "lstm", "tcn", "transformer", "gru_full", "lstm_full", "tcn_full", "transformer_full")
+"""The learned baselines: each network on the controls and initial state alone, then (``*_full``) on
+PINCoDE's inputs as well (its history encoder and online calibration, the site-heading features;
+:mod:`pincode.baselines.inputs`)."""
 BASELINES = ANALYTIC + LEARNED
 """What ``all`` means: every baseline that any lake supports."""
 DIAGNOSTIC = ("unicycle_true_controls",)
@@ -116,15 +120,15 @@ def _opened(dataset: "Dataset | str | Path") -> "Dataset":
 
 def build_learned(spec: NetSpec) -> ResidualForecaster:
     """A freshly initialised learned baseline (a ``ResidualForecaster``) for ``spec``."""
-    if spec.name in ("gru", "lstm"):
+    if spec.arch in ("gru", "lstm"):
         from pincode.baselines.recurrent import RecurrentForecaster
 
         return RecurrentForecaster(spec)
-    if spec.name == "tcn":
+    if spec.arch == "tcn":
         from pincode.baselines.tcn import TCNForecaster
 
         return TCNForecaster(spec)
-    if spec.name == "transformer":
+    if spec.arch == "transformer":
         from pincode.baselines.transformer import TransformerForecaster
 
         return TransformerForecaster(spec)

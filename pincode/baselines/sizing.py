@@ -1,6 +1,9 @@
 """Parameter counts, and widths chosen so that a baseline's parameter count matches a target.
 
-The paper matches each discrete-time baseline to the CDE's active parameters (1.1 M there);
+The paper matches each discrete-time baseline to the CDE's active parameters (1.1 M there); here
+the target is every parameter PINCoDE's CDE stage trains (its vector field and its history encoder:
+:func:`pincode.baselines.train.cde_active_parameters`) and the count every trainable parameter of the
+baseline (a ``*_full`` baseline's own history encoder included, so its network is the narrower);
 :func:`match_width` finds the width whose count is closest to the target (counts grow
 monotonically with width; candidate models are built on the ``meta`` device, so no memory is
 allocated). The transformer's ``d_model`` must be a multiple of its heads, which is coarse, so its
@@ -53,7 +56,7 @@ def match_width(spec: NetSpec, target: int, tolerance: float = 0.05, max_width: 
     """
     if target <= 0:
         raise ConfigError(f"target parameter count must be > 0, got {target}")
-    if spec.name == "transformer":
+    if spec.arch == "transformer":
         step = spec.heads
 
         def by_width(u: int) -> int:

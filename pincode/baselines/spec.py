@@ -2,6 +2,10 @@
 
 A :class:`NetSpec` is plain data (JSON-able), so an artifact's ``config.json`` holds it whole and
 loading needs nothing else. The normalisation scales come from the training dataset's stats.
+
+A name ending in ``_full`` (``gru_full``, ...) is the same network on PINCoDE's inputs
+(:mod:`pincode.baselines.inputs`): the heading features always, and the history encoder when
+``history_s > 0``; a plain name reads neither, so a row's name says what it saw.
 """
 
 from __future__ import annotations
@@ -13,6 +17,14 @@ from pincode.core.stats import NormStats
 
 LAYOUTS = ("per_robot", "joint")
 RESIDUALS = ("increments", "unicycle")
+ARCHITECTURES = ("gru", "lstm", "tcn", "transformer")
+FULL = "_full"
+"""Suffix of a baseline on PINCoDE's inputs (history encoder, online calibration, heading features)."""
+
+
+def architecture_of(name: str) -> str:
+    """``"gru_full" -> "gru"``: the network a baseline name builds."""
+    return name.removesuffix(FULL)
 
 
 @dataclass(frozen=True)
@@ -23,10 +35,11 @@ class NetSpec:
     cos theta0, sin theta0]`` in the site's frame (position rotated by ``-scales.phi`` about the mean,
     ``theta0 - scales.phi``: :mod:`pincode.core.frame`) and, per step ``k -> k+1``, the controls
     ``[v_k, omega_k, v_{k+1}, omega_{k+1}]`` (scaled by their stds), and emits a per-step residual ``(dx, dy, dtheta)``.
+    A ``*_full`` spec reads PINCoDE's inputs besides (:mod:`pincode.baselines.inputs`).
     """
 
     name: str
-    """Baseline name: ``gru``, ``lstm``, ``tcn`` or ``transformer``."""
+    """Baseline name: ``gru``, ``lstm``, ``tcn`` or ``transformer``, or one with ``_full`` (PINCoDE's inputs)."""
     width: int
     """Hidden width (GRU/LSTM hidden size, TCN channels, transformer ``d_model``)."""
     layers: int = 2
@@ -47,11 +60,34 @@ class NetSpec:
     """Transformer feed-forward hidden width; 0 means ``2 * width`` (tuned to match parameter counts)."""
     scales: NormStats = NormStats()
     """Input and output scales (train-split stats)."""
+    history_s: int = 0
+    """``*_full`` only: seconds of each robot's past its history encoder reads (PINCoDE's ``history_s``;
+    0: no encoder, as for a PINCoDE without one)."""
+    history_hidden: int = 32
+    """Width of the history encoder's MLPs (PINCoDE's ``history_hidden``)."""
+    history_features: int = 8
+    """Width K of the history context appended to the initial state (PINCoDE's ``history_features``)."""
+    history_calibration: bool = False
+    """Correct the controls by each robot's odometry calibration fitted online on its history."""
+    history_correction: bool = False
+    """Also learn a per-robot odometry correction from the history (zero at initialisation)."""
 
     def __post_init__(self) -> None:
         require(
-            self.name in ("gru", "lstm", "tcn", "transformer"),
-            f"name must be gru, lstm, tcn or transformer, got {self.name!r}",
+            architecture_of(self.name) in ARCHITECTURES,
+            f"name must be gru, lstm, tcn or transformer (optionally with {FULL}), got {self.name!r}",
+        )
+        require(
+            isinstance(self.history_s, int) and 0 <= self.history_s <= 3600,
+            f"history_s must be an integer in [0, 3600] seconds, got {self.history_s!r}",
+        )
+        require(
+            self.full or not (self.history_s or self.history_calibration or self.history_correction),
+            f"{self.name}: only a {FULL} baseline reads history (name it {self.name}{FULL})",
+        )
+        require(
+            self.history_hidden >= 1 and self.history_features >= 1,
+            f"history_hidden, history_features must be >= 1, got {self.history_hidden}, {self.history_features}",
         )
         require(self.width >= 1, f"width must be >= 1, got {self.width}")
         require(self.layers >= 1, f"layers must be >= 1, got {self.layers}")
@@ -62,9 +98,29 @@ class NetSpec:
         require(self.heads >= 1, f"heads must be >= 1, got {self.heads}")
         require(self.ff_width >= 0, f"ff_width must be >= 0, got {self.ff_width}")
         require(
-            self.name != "transformer" or self.width % self.heads == 0,
+            self.arch != "transformer" or self.width % self.heads == 0,
             f"width ({self.width}) must be a multiple of heads ({self.heads}) for the transformer",
         )
+
+    @property
+    def arch(self) -> str:
+        """The network: ``gru``, ``lstm``, ``tcn`` or ``transformer``."""
+        return architecture_of(self.name)
+
+    @property
+    def full(self) -> bool:
+        """Whether it reads PINCoDE's inputs (a ``*_full`` name)."""
+        return self.name.endswith(FULL)
+
+    @property
+    def heading(self) -> bool:
+        """Whether it reads the site-heading features (every ``*_full`` baseline)."""
+        return self.full
+
+    @property
+    def uses_history(self) -> bool:
+        """Whether it has a history encoder (``*_full`` with ``history_s > 0``)."""
+        return self.full and self.history_s > 0
 
     @property
     def group(self) -> int:
@@ -73,18 +129,33 @@ class NetSpec:
 
     @property
     def init_features(self) -> int:
-        """Channels of the initial-state vector (4 per robot in the sequence)."""
-        return 4 * self.group
+        """Channels of the initial-state vector per robot in the sequence: 4, plus 2 with the heading
+        (``cos, sin 4 theta0``) and K with the history context."""
+        extra = (2 if self.heading else 0) + (self.history_features if self.uses_history else 0)
+        return (4 + extra) * self.group
 
     @property
     def step_features(self) -> int:
-        """Channels of one step's control features (4 per robot in the sequence)."""
-        return 4 * self.group
+        """Channels of one step's features per robot in the sequence: 4 controls, plus 4 with the heading."""
+        return (4 + (4 if self.heading else 0)) * self.group
 
     @property
     def out_features(self) -> int:
         """Channels of one step's residual (3 per robot in the sequence)."""
         return 3 * self.group
+
+    def inputs(self) -> dict[str, bool | int]:
+        """What it sees, as :func:`pincode.model.ablations.inputs_of` says of PINCoDE (the evaluation JSON's
+        ``info.inputs``): the controls always; no physics losses' switch of its own (it is trained with
+        PINCoDE's) and no prior; the history, calibration, correction and heading of a ``*_full`` spec."""
+        history = self.uses_history
+        return {
+            "controls": True,
+            "history_s": self.history_s if history else 0,
+            "calibration": history and self.history_calibration,
+            "correction": history and self.history_correction,
+            "heading": self.heading,
+        }
 
     def to_dict(self) -> dict:
         """Plain data for ``config.json``."""

@@ -1,12 +1,17 @@
 """Train a learned baseline with the SAME dataset, loss, schedule and loop as PINCoDE.
 
-:func:`train_baseline` builds the baseline sized to the CDE's active parameters (the vector field of
-the PINCoDE model the profile's ``[model]`` table describes, on this dataset), wraps it in the
+:func:`train_baseline` builds the baseline sized to the CDE's active parameters (every parameter the
+CDE stage of the PINCoDE model the profile's ``[model]`` table describes trains on this dataset: its
+vector field and its history encoder; the baseline's count includes its own history encoder), with,
+for a ``*_full`` baseline, PINCoDE's inputs (its ``history_s``, encoder widths, online calibration and
+learnt correction; the heading features; :mod:`pincode.baselines.inputs`), wraps it in the
 training area's :class:`~pincode.train.objectives.ForecastObjective` with the model config's loss
 weights (``W_pred, W_uni, W_acc``), and runs :func:`pincode.train.loop.train_loop` on the train
 split at ``[train] horizon_s`` with ``[train.cde]``'s learning rate, cosine schedule, epochs, step cap,
-batch size, clipping and seed. Output ``OUT/<name>/``: ``checkpoint.pt`` (resumable), ``metrics.json``,
-``model/`` (safetensors artifact).
+batch size, clipping and seed, on the batches PINCoDE reads (``[train] inputs``, and each robot's
+history for a baseline with a history encoder, whose calibration prior is the fleet's train-day fit as
+PINCoDE's is). Output ``OUT/<name>/``: ``checkpoint.pt`` (resumable), ``metrics.json``, ``model/``
+(safetensors artifact).
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from pincode.baselines.artifact import save_baseline
 from pincode.baselines.config import BaselineConfig
 from pincode.baselines.registry import LEARNED, build_learned
 from pincode.baselines.sizing import count_parameters, match_width
-from pincode.baselines.spec import NetSpec
+from pincode.baselines.spec import NetSpec, architecture_of
 from pincode.config import as_dict, load_section
 from pincode.core.stats import NormStats
 from pincode.errors import ConfigError, DataError
@@ -63,30 +68,49 @@ def load_baseline_training(profile: str | Path, **train_overrides: Any) -> Basel
 
 
 def cde_active_parameters(model_config: Any, robots: int, stats: Any) -> int:
-    """Trainable parameters of the CDE vector field of the PINCoDE model ``model_config`` describes."""
+    """Parameters the CDE stage trains of the PINCoDE model ``model_config`` describes: all but the frozen
+    autoencoder (the vector field and the history encoder; ``PINCoDE.n_parameters("active")``)."""
     from pincode.model.pincode_model import PINCoDE
 
     config = dataclasses.replace(model_config, n_robots=robots) if model_config.n_robots != robots else model_config
     with torch.device("meta"):
-        return PINCoDE(config, stats).n_parameters("vector_field")
+        return PINCoDE(config, stats).n_parameters("active")
 
 
-def baseline_spec(name: str, learned: BaselineConfig, robots: int, scales: NormStats, target: int) -> NetSpec:
-    """The spec of baseline ``name`` sized to ``target`` parameters (``learned.width`` when target is 0)."""
+def full_inputs(model_config: Any) -> dict[str, Any]:
+    """The :class:`NetSpec` history fields of a ``*_full`` baseline: PINCoDE's (none when it reads no history)."""
+    if model_config is None or not model_config.uses_history:
+        return {}
+    return {
+        "history_s": model_config.history_s,
+        "history_hidden": model_config.history_hidden,
+        "history_features": model_config.history_features,
+        "history_calibration": model_config.history_calibration,
+        "history_correction": model_config.history_correction,
+    }
+
+
+def baseline_spec(
+    name: str, learned: BaselineConfig, robots: int, scales: NormStats, target: int, model_config: Any = None
+) -> NetSpec:
+    """The spec of baseline ``name`` sized to ``target`` parameters (``learned.width`` when target is 0);
+    a ``*_full`` one reads the history as ``model_config`` (PINCoDE's ``ModelConfig``) does."""
     if name not in LEARNED:
         raise ConfigError(f"train_baseline: {name!r} is not a learned baseline; choose one of {', '.join(LEARNED)}")
+    arch = architecture_of(name)
     spec = NetSpec(
         name=name,
         width=max(learned.width, learned.heads) // learned.heads * learned.heads
-        if name == "transformer"
+        if arch == "transformer"
         else learned.width,
-        layers=learned.tcn_layers if name == "tcn" else learned.layers,
+        layers=learned.tcn_layers if arch == "tcn" else learned.layers,
         layout=learned.layout,
         residual=learned.residual,
         robots=robots if learned.layout == "joint" else 0,
         kernel_size=learned.kernel_size,
         heads=learned.heads,
         scales=scales,
+        **(full_inputs(model_config) if name.endswith("_full") else {}),
     )
     return match_width(spec, target, learned.param_tolerance) if target > 0 else spec
 
@@ -102,8 +126,8 @@ def train_baseline(
 ) -> dict[str, Any]:
     """Train baseline ``name`` on the dataset's train split; returns the ``metrics.json`` content.
 
-    ``metrics.json``: ``{"name", "folder", "artifact", "params", "target_params", "width", "steps",
-    "metrics" (last validation), "windows_per_s", "seconds"}``.
+    ``metrics.json``: ``{"name", "folder", "artifact", "params", "target_params", "width", "history_s",
+    "steps", "metrics" (last validation), "windows_per_s", "seconds"}``.
     """
     from pincode.data.loader import open_dataset
     from pincode.model.losses import weights_of
@@ -139,15 +163,23 @@ def train_baseline(
     scales = NormStats.coerce(st)
     target = learned.target_params or cde_active_parameters(mc, dataset.top_n, st)
     torch.manual_seed(tc.seed)
-    spec = baseline_spec(name, learned, dataset.top_n, scales, target)
+    spec = baseline_spec(name, learned, dataset.top_n, scales, target, mc)
     model = build_learned(spec)
+    encoder = model.inputs.history_encoder
+    if encoder is not None and encoder.calibrate:
+        from pincode.data.calibration import load_or_fit_calibration
+
+        encoder.set_prior(*load_or_fit_calibration(dataset).fleet.as_tuple())  # as PINCoDE's CDE stage does
     objective = ForecastObjective(model, weights_of(mc))
-    source = DatasetSource(dataset, "train", tc.horizon_s, tc.cde.batch_size, seed=tc.seed)
+    source = DatasetSource(
+        dataset, "train", tc.horizon_s, tc.cde.batch_size, seed=tc.seed, history_s=model.history_s, inputs=tc.inputs
+    )
     settings = LoopSettings.from_schedule(tc.cde, tc)
     horizons = sorted({h for h in (5, 10, 60) if h <= tc.horizon_s} | {tc.horizon_s})
 
     def evaluate(obj: torch.nn.Module) -> dict[str, float]:  # train_loop passes it `objective`
-        val = validation_batches(dataset, tc.horizon_s, tc)  # PINCoDE's subset (not the first windows: the idle night)
+        # PINCoDE's subset (not the first windows: the idle night), with the history the model reads
+        val = validation_batches(dataset, tc.horizon_s, tc, model.history_s)
         forecast = cast(ForecastObjective, obj).model.forecast
         return {f"ade_m@{h}": v for h, v in ade_by_horizon(forecast, val, horizons).items()}
 
@@ -173,6 +205,7 @@ def train_baseline(
         "params": params,
         "target_params": target,
         "width": spec.width,
+        "history_s": model.history_s,
         "steps": result.steps,
         "metrics": result.last_eval,
         "windows_per_s": result.windows_per_s,

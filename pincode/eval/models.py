@@ -12,7 +12,10 @@
   :mod:`pincode.tracking` (the one module that talks to MLflow).
 
 Naming (DESIGN §6): a PINCoDE artifact is named by its config (``pincode_per_robot``,
-``pincode_joint``, ``node_no_controls``, ``pincode_no_physics``), a baseline by its kind (``gru``, ...).
+``pincode_joint``, or its ablation: ``node_no_controls``, ``pincode_no_physics``, ``pincode_no_history``,
+...), a baseline by its kind (``gru``, ``gru_full``, ...). Each one's provenance carries ``inputs``:
+what it sees (controls, physics losses, prior, history, online calibration, learnt correction, heading
+features), read from its artifact's config.
 Autoencoder-only stages (``stage == "ae"``) are skipped; copies with identical weights (``OUT/model``
 is a copy of the last stage) are loaded once. When several artifacts share a name, the one trained to
 the longest horizon (``cde_60`` < ``curriculum_120`` < ... < ``curriculum_240``) keeps the plain name
@@ -31,9 +34,10 @@ from pathlib import Path
 from typing import Any
 
 from pincode.errors import DataError, PincodeError
+from pincode.model.config import ABLATIONS as _ABLATION_NAMES
 
 MAX_DEPTH = 4
-ABLATIONS = ("node_no_controls", "pincode_no_physics", "pincode_no_prior")
+ABLATIONS = tuple(_ABLATION_NAMES.values())
 
 
 @dataclass
@@ -95,6 +99,7 @@ def _candidate(folder: Path, root: Path) -> Candidate | None:
                     (doc.get("model") or {}).get("unicycle_prior")
                     or (doc.get("model") or {}).get("joint_unicycle_prior")
                 ),
+                **_model_inputs(doc.get("model"), path),
             },
         )
     if kind == "baseline":
@@ -106,9 +111,37 @@ def _candidate(folder: Path, root: Path) -> Candidate | None:
             "",
             int(trained.get("horizon_s", 0) or 0),
             f"baseline:{folder.resolve()}",
-            {"folder": str(folder), "trained_on": trained.get("dataset", ""), "relative": rel},
+            {
+                "folder": str(folder),
+                "trained_on": trained.get("dataset", ""),
+                "relative": rel,
+                **_baseline_inputs(doc.get("spec"), path),
+            },
         )
     return None
+
+
+def _model_inputs(model: Any, path: Path) -> dict[str, Any]:
+    """``{"inputs": ...}`` of a PINCoDE artifact's ``[model]`` table (:func:`pincode.model.ablations.inputs_of`),
+    ``{}`` when it is not a valid config (the loader then names the problem)."""
+    from pincode.config import from_mapping
+    from pincode.model.ablations import inputs_of
+    from pincode.model.config import ModelConfig
+
+    try:
+        return {"inputs": inputs_of(from_mapping(ModelConfig, model or {}, f"{path} [model]"))}
+    except (PincodeError, TypeError, ValueError):
+        return {}
+
+
+def _baseline_inputs(spec: Any, path: Path) -> dict[str, Any]:
+    """``{"inputs": ...}`` of a baseline artifact's spec (:meth:`pincode.baselines.spec.NetSpec.inputs`), or ``{}``."""
+    from pincode.baselines.spec import NetSpec
+
+    try:
+        return {"inputs": NetSpec.from_dict(spec or {}).inputs()}
+    except (PincodeError, TypeError, ValueError):
+        return {}
 
 
 def discover(path: str | Path) -> list[Candidate]:
