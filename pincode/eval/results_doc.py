@@ -8,7 +8,8 @@ intervals), then
 - Table I: every model's ADE at 5, 10 and 60 s with its interval, its ratio to the unicycle at
   60 s (paired interval, `` *`` where the paired difference excludes 0), its parameters, and the
   paper's figures beside; a line naming the strongest baseline and whether PINCoDE beats it;
-- Table II: the ablations (what each switches off) beside the paper's Table II;
+- Table II: the ablations (what each switches off: goal controls, physics, prior, and PINCoDE's inputs,
+  history, online calibration and heading features) beside the paper's Table II;
 - the curriculum table: the 60 s stage, the 240 s stage, the chosen model, the unicycle and the
   calibrated unicycle at 60 to 240 s, and chosen / unicycle beside the paper's ratio;
 - Table III (with ``"fleet"``): 10 robots, zero-shot and fine-tuned on the fleet's windows, unicycle;
@@ -34,6 +35,13 @@ from typing import Any
 
 from pincode.atomic import write_text_atomic
 from pincode.errors import DataError
+from pincode.eval.model_inputs import (
+    ABLATION_ROWS,
+    INPUT_COLUMNS,
+    full_baselines_note,
+    input_cells,
+    recorded_inputs,
+)
 from pincode.eval.report import markdown_table, params_label
 from pincode.model.config import ABLATIONS
 
@@ -45,14 +53,13 @@ HEADLINE_S = 60
 """The horizon [s] of the ratio column, the strongest-baseline line and the moving / standing table."""
 REFERENCE = "unicycle"
 CALIBRATED = ("calibrated_unicycle", "calibrated_unicycle_per_robot")
-LEARNED = ("gru", "lstm", "tcn", "transformer")
+LEARNED = ("gru", "lstm", "tcn", "transformer", "gru_full", "lstm_full", "tcn_full", "transformer_full")
 DIAGNOSTICS = ("unicycle_true_controls",)
 """Models that are not forecasters in the paper's sense (they read what a forecaster may not)."""
-SWITCHES = {  # evaluation name -> (goal controls, physics losses, unicycle prior); pincode.model.ablations
-    ABLATIONS["no_physics"]: (True, False, False),  # the losses and the prior removed
-    ABLATIONS["no_prior"]: (True, True, False),
-    ABLATIONS["no_controls"]: (False, True, False),  # losses of the base kept; the prior needs controls
+SWITCHES = {  # evaluation name -> (goal controls, physics losses, unicycle prior; None: the chosen model's)
+    name: (row.controls, row.physics, row.prior) for name, row in ABLATION_ROWS.items()
 }
+"""The ablations (pincode.model.ablations; their inputs' switches in pincode.eval.model_inputs.ABLATION_ROWS)."""
 FINETUNED = "_finetuned"  # pincode.eval.fleet.FINETUNED (not imported: fleet pulls in pandas and torch)
 MARK = "*"
 """Appended (after a space) to a ratio whose paired difference to the unicycle excludes 0."""
@@ -447,6 +454,7 @@ def baselines_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
         f'{_paper_m(paper.unicycle_ade_m.get(60))} m, is from its Curriculum Learning text (marked "text"), '
         "and the paper's ratios divide by it.\n"
     )
+    text += full_baselines_note(doc["models"])
     return text + "\n" + strongest_baseline_line(doc, head) + "\n"
 
 
@@ -510,49 +518,73 @@ def _prior_of_chosen(doc: Mapping, name: str) -> str:
     for key in ("unicycle_prior", "prior"):
         if isinstance(info.get(key), bool):
             return "yes" if info[key] else "no"
+    recorded = recorded_inputs(doc["models"][_target(doc, name)])
+    if recorded is not None and isinstance(recorded.get("prior"), bool):
+        return "yes" if recorded["prior"] else "no"
     # pincode_no_prior only exists for a model with a prior (pincode.model.ablations.applicable_ablations)
     return "yes" if ABLATIONS["no_prior"] in doc["models"] else "not recorded"
 
 
 def ablation_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
-    """Table II: the chosen model and its ablations, what each switches off, the paper's Table II beside."""
+    """Table II: the chosen model and its ablations, what each switches off, the paper's Table II beside,
+    then PINCoDE's inputs each row sees (:mod:`pincode.eval.model_inputs`)."""
     hs = _horizons(doc, TABLE_HORIZONS)
     chosen = chosen_model(doc)
+    models = doc["models"]
+    chosen_entry = models[_target(doc, chosen)] if chosen is not None else None
     yn = {True: "yes", False: "no"}
     header = (
         ["model", "goal controls", "physics losses", "unicycle prior"]
         + [f"ADE {h} s" for h in hs]
-        + ["paper ADE 5 / 10 / 60 s"]
+        + ["paper ADE 5 / 10 / 60 s", *INPUT_COLUMNS]
     )
     rows = []
     if chosen is not None:
+        assert chosen_entry is not None
         rows.append(
             [_label(doc, chosen), "yes", "yes", _prior_of_chosen(doc, chosen)]
             + [_cell(doc, chosen, h) for h in hs]
-            + [paper.table2[(True, True)].text()]
+            + [paper.table2[(True, True)].text(), *input_cells(chosen_entry, None, None)]
         )
-    for name, (controls, physics, prior) in SWITCHES.items():
-        if name in doc["models"]:
-            prow = paper.table2.get((controls, physics)) if name != ABLATIONS["no_prior"] else None
+    for name, row in ABLATION_ROWS.items():
+        if name in models:
+            prow = paper.table2.get(row.paper) if row.paper is not None else None
+            own = recorded_inputs(models[name])
+            if row.prior is not None:
+                prior = yn[row.prior]
+            elif own is not None and isinstance(own.get("prior"), bool):
+                prior = yn[own["prior"]]
+            else:
+                prior = _prior_of_chosen(doc, chosen) if chosen is not None else "-"
             rows.append(
-                [_label(doc, name), yn[controls], yn[physics], yn[prior]]
+                [_label(doc, name), yn[row.controls], yn[row.physics], prior]
                 + [_cell(doc, name, h) for h in hs]
-                + [prow.text() if prow else "- (no such row)"]
+                + [prow.text() if prow else "- (no such row)", *input_cells(models[name], row, chosen_entry)]
             )
-    if (False, False) in paper.table2:
-        rows.append(["(not run here)", "no", "no", "no"] + ["-" for _ in hs] + [paper.table2[(False, False)].text()])
+    if (False, False) in paper.table2 and ABLATIONS["no_controls_no_physics"] not in models:
+        rows.append(
+            ["(not run here)", "no", "no", "no"]
+            + ["-" for _ in hs]
+            + [paper.table2[(False, False)].text()]
+            + ["-" for _ in INPUT_COLUMNS]
+        )
     text = "### Table II: ablations\n\n" + markdown_table(header, rows)
-    missing = [n for n in SWITCHES if n not in doc["models"]]
+    missing = [n for n in SWITCHES if n not in models]
     if missing:
         text += (
             f"\nNot evaluated: {', '.join(f'`{n}`' for n in missing)} (`pincode evaluate --train-ablations` "
             f"trains those that apply; `{ABLATIONS['no_prior']}` only exists for a model with a unicycle "
-            "prior).\n"
+            f"prior, `{ABLATIONS['no_history']}` for one with a history encoder, `{ABLATIONS['no_calibration']}` "
+            f"for one that also calibrates online, `{ABLATIONS['no_heading']}` for one whose field reads the "
+            "site heading).\n"
         )
     text += (
         '\nThe paper\'s Table II switches goal controls and physics (its "without physics" is '
         f"`{ABLATIONS['no_physics']}`: no physics losses and no prior); it has no unicycle-prior switch, so "
-        f"`{ABLATIONS['no_prior']}` has no paper row.\n"
+        f"`{ABLATIONS['no_prior']}` has no paper row, and no history or heading inputs, so neither have "
+        f"`{ABLATIONS['no_history']}`, `{ABLATIONS['no_calibration']}` and `{ABLATIONS['no_heading']}`. "
+        "The last three columns say what each row reads of PINCoDE's inputs (from its artifact's config; an "
+        "ablation switches off only what its name says).\n"
     )
     return text
 
