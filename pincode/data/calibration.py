@@ -28,10 +28,14 @@ Robust fitting (the logged poses hold localisation jumps):
 The band is wide on purpose, and there is no Huber reweighting: the forecast's drift over minutes
 follows the *mean* error per step, and the odometry's errors are one-sided (slip: the wheels report
 more than the robot moves; the 0.3 s trailing average lags at the start and end of every turn), so
-anything that pulls toward the median biases the scales. On the simulator (demo sensors, 20 robots,
-one train day, scored on the val and test days) a tight band (``5 s0 + 0.5 |prediction|``, 1.3 % of
-the steps) gave 0.94x / 0.87x the unicycle's ADE@60 (fleet / per robot), no trimming 0.905x /
-0.83x, this band (0.04 % of the steps) 0.903x / 0.83x.
+anything that pulls toward the median biases the scales. The band is a choice, so it was chosen on
+validation days only (test days serve only reported and gated figures, docs/dataset.md): on the
+simulator (demo sensors, 20 robots, seed 0, three days: one train day, the fit's, and two val days,
+scored every 60 s of window starts; ``python -m pincode.bench.calibration_band --dataset DS
+--stride 6``, which refuses ``--split test``) a tight band (``5 s0 + 0.5 |prediction|``, 1.26 % of
+the steps) gave 0.942x / 0.870x the unicycle's ADE@60 (fleet / per robot), no trimming 0.905x /
+0.832x, this band (0.04 % of the steps) 0.903x / 0.830x. (An earlier measurement had also scored
+the test days; on the val days alone the ranking and the choice are the same.)
 
 Each sample should count once, while a dataset's windows overlap (240 s windows sliding 10 s): the
 fit reads train windows that do not overlap, chosen greedily by ``start_ts`` from
@@ -73,7 +77,8 @@ HEADING_GATE_RAD = 1.0
 LENGTH_GATE_FACTOR, LENGTH_GATE_M = 3.0, 0.5
 """Gross gate: a step longer than ``3 max(|v|) dt + 0.5 m`` is a localisation jump."""
 TRIM_SIGMAS, TRIM_RELATIVE = 10.0, 1.0
-"""Refit band: residuals beyond ``10 s0 + 1.0 |prediction|`` are dropped before the refit."""
+"""Refit band: residuals beyond ``10 s0 + 1.0 |prediction|`` are dropped before the refit (chosen on val
+days, :mod:`pincode.bench.calibration_band`; the module docstring gives the figures)."""
 MOVING_V, MOVING_OMEGA = 0.05, 0.05
 """A step is *moving* when ``|v_avg| > 0.05 m/s`` or ``|omega_avg| > 0.05 rad/s``."""
 SCALE_RANGE = (0.5, 2.0)

@@ -60,6 +60,7 @@ def verify_dataset(lake: str | Path, dataset: str | Path) -> VerifyResult:
     manifest = json.loads((Path(dataset) / "manifest.json").read_text(encoding="utf-8"))
     w, slide, n = manifest["window_s"], manifest["slide_s"], manifest["top_n"]
     split_of = {d: s for s, meta in manifest["splits"].items() for d in meta["days"]}
+    pad, history_s = int(manifest["config"].get("edge_pad_s", 0)), int(manifest.get("history_s") or 0)
     con = open_lake(lake)
     frames = []
     try:
@@ -71,6 +72,13 @@ def verify_dataset(lake: str | Path, dataset: str | Path) -> VerifyResult:
             ).df()
             end_day = pd.to_datetime(df["start"] + w, unit="s", utc=True).dt.date.astype(str)
             df = df[((end_day == day) | (end_day.map(split_of) == split_of[day])) & (df["n_eligible"] >= n)]
+            # the guard band at a midnight between two splits (pincode.data.windows: edge_pad_s, history)
+            one = dt.timedelta(days=1)
+            here = dt.date.fromisoformat(day)
+            if split_of.get((here + one).isoformat(), split_of[day]) != split_of[day]:
+                df = df[df["start"] + w < start + 86400 - pad]
+            if split_of.get((here - one).isoformat(), split_of[day]) != split_of[day]:
+                df = df[df["start"] - history_s >= start + pad]
             frames.append(df.assign(split=split_of[day], top=df["ranked"].map(lambda r: list(r[:n]))))
     finally:
         con.close()

@@ -4,7 +4,11 @@ The ranking itself is ``sql/window_top_n.sql`` run by DuckDB one start day at a 
 partition plus the next day's, for windows ending after midnight), so memory holds a day. This
 module applies the split rules and counts every start it skips, by reason:
 
-- ``crosses_split``: the window's last sample lies on a day of another split;
+- ``crosses_split``: the window's last sample lies on a day of another split, or the window (its
+  history included) comes within ``edge_pad_s`` of a midnight that another split's day lies across:
+  the resampler splines a segment across midnight from ``edge_pad_s`` of the neighbouring day's
+  records (:mod:`pincode.data.resample`), so such samples depend on the other split's logs (a test
+  day's poses moved the last seconds of the val day before it: ``tests/data/test_holdout_poison.py``);
 - ``ends_outside_range``: the window's last sample lies on a day without data or outside the range;
 - ``no_eligible_robot``: some robot logged at the start, none with a complete segment over the window;
 - ``fewer_than_n_eligible``: between 1 and N - 1 robots had a complete segment.
@@ -113,9 +117,16 @@ def select_windows(
         start_s = table["start_s"].to_numpy()
         same_day = start_s + W < end
         end_day_ok = same_day | (splits.get(nxt) == split)
+        skipped["crosses_split" if nxt in splits else "ends_outside_range"] += int((~end_day_ok).sum())
+        # a guard band at a midnight between two splits: no sample within edge_pad_s of the other split
+        pad, prv, guarded = config.edge_pad_s, day - dt.timedelta(days=1), end_day_ok.copy()
+        if nxt in splits and splits[nxt] != split:
+            guarded &= start_s + W < end - pad
+        if prv in splits and splits[prv] != split:
+            guarded &= start_s - config.history_s >= start + pad
+        skipped["crosses_split"] += int((end_day_ok & ~guarded).sum())
+        end_day_ok = guarded
         n_eligible = table["n_eligible"].to_numpy()
-        crossing = int((~end_day_ok).sum())
-        skipped["crosses_split" if nxt in splits else "ends_outside_range"] += crossing
         skipped["no_eligible_robot"] += int((end_day_ok & (n_eligible == 0)).sum())
         skipped["fewer_than_n_eligible"] += int((end_day_ok & (n_eligible > 0) & (n_eligible < N)).sum())
         keep = end_day_ok & (n_eligible >= N)

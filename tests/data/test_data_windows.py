@@ -95,9 +95,12 @@ def test_train_and_val_share_no_day_and_no_second(three_days, tmp_path):
     val_days = set(day(s[val])) | set(day(s[val] + W))
     assert not train_days & val_days
     assert (s[train] + W).max() < s[val].min()
-    # train windows may cross the train-train midnight (day 0 -> 1); none cross train -> val
+    # train windows may cross the train-train midnight (day 0 -> 1); none cross train -> val, and none
+    # comes within edge_pad_s of it on either side (the resampler reads that much of the other day)
     assert ((s[train] // 86400) != ((s[train] + W) // 86400)).any()
-    assert info.skipped["crosses_split"] == W // 10
+    pad, midnight = DatasetConfig().edge_pad_s, int(epoch_s(DAY0 + dt.timedelta(days=2)))
+    assert (s[train] + W).max() == midnight - pad - 10 and s[val].min() == midnight + pad
+    assert info.skipped["crosses_split"] == W // 10 + 2 * pad // 10
     manifest = info.path / "manifest.json"
     import json
 
@@ -127,7 +130,8 @@ def test_independent_sql_over_poses_1hz_reproduces_counts_split_and_top_n(three_
         group by start order by start""").df()
     con.close()
     last_train_day = int(epoch_s(DAY0 + dt.timedelta(days=1)) // 86400)
-    keep = ~((brute.start // 86400 == last_train_day) & ((brute.start + W) // 86400 == last_train_day + 1))
+    midnight, pad = (last_train_day + 1) * 86400, config.edge_pad_s
+    keep = ~((brute.start + W >= midnight - pad) & (brute.start < midnight + pad))  # the guard band
     brute = brute[keep]
     ours = pd.DataFrame({"start": starts(index), "top": index["robot_ids"].map(lambda r: r[0])})
     assert len(ours) == len(brute)
