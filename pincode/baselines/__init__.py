@@ -1,6 +1,7 @@
 """Baselines behind the models' ``forecast(initial_pose, controls, dt_s)`` contract: analytical
 (``unicycle``, ``calibrated_unicycle``, ``calibrated_unicycle_per_robot``, ``constant_velocity``) and learned
-discrete-time residual forecasters (``gru``, ``lstm``, ``tcn``, ``transformer``).
+discrete-time residual forecasters (``gru``, ``lstm``, ``tcn``, ``transformer``, and their ``*_full`` twins on
+PINCoDE's inputs, which also take ``history=``: :mod:`pincode.baselines.inputs`).
 
 Public API:
 
