@@ -116,6 +116,16 @@ def _robot_list(values: tuple[str, ...]) -> list[str] | None:
     "the horizon; always when the controls are the logged ones).",
 )
 @click.option(
+    "--inputs",
+    "inputs",
+    type=click.Choice(["known", "logged"]),
+    default="known",
+    show_default=True,
+    help="With --lake and neither --controls nor --waypoints: known = a live forecast from what was known at --at "
+    "(each robot's newest record at or before it, its causal history, the lake's plans issued by then); logged = "
+    "a back-test of the paper's protocol on the controls the lake logged after --at (hindsight only).",
+)
+@click.option(
     "--plan-reading",
     type=click.Choice(["rest", "constant"]),
     default="rest",
@@ -164,6 +174,7 @@ def command(
     horizon_s: int,
     start_tolerance_s: float,
     backtest: bool | None,
+    inputs: str,
     plan_reading: str,
     out_path: Path,
     plot_path: Path | None,
@@ -174,8 +185,11 @@ def command(
     """Forecast every robot of --initial (or of --lake at --at) for --horizon seconds.
 
     From files: --initial with exactly one of --controls or --waypoints. From the lake: --lake and
-    --at; without --controls/--waypoints the controls the lake logged after --at are used and the
-    forecast is scored against the poses it logged (a back-test), beside the unicycle.
+    --at (a time, or `latest` for the lake's newest record); without --controls/--waypoints the
+    forecast reads only what was known at --at (--inputs known: the newest records, the plans issued
+    by then, and says how much of each robot's horizon a plan covers), or, with --inputs logged, the
+    controls the lake logged after --at (the paper's protocol). Where the lake holds the horizon the
+    forecast is scored against the poses it logged (a back-test), beside the unicycle on the same inputs.
     """
     if (initial_path is None) == (lake_path is None):
         raise PincodeError("give exactly one of --initial (a file of start poses) or --lake with --at")
@@ -238,6 +252,7 @@ def command(
             plan=plan,
             backtest=backtest,
             report=lambda line: click.echo(line, err=True),
+            inputs=inputs,
         )
         request, result, seconds, truth = answer.request, answer.forecast, answer.model_seconds, answer.logged
         for note in answer.notes:
@@ -248,6 +263,11 @@ def command(
         f"in {seconds:.3f} s -> {out_path}"
     )
     if lake_path is not None:
+        if answer.plan_coverage is not None:
+            shown = sorted(answer.plan_coverage.items())
+            cells = ", ".join(f"{r} {100 * c:.0f} %" for r, c in shown[:12])
+            more = f", ... ({len(shown) - 12} more in --json)" if len(shown) > 12 else ""
+            click.echo(f"plan coverage of the {horizon_s} s horizon: {cells}{more}")
         if answer.backtest is not None:
             click.echo(
                 f"back-test against what {lake_path} logged ({answer.backtest.robots} robots, "
@@ -278,6 +298,7 @@ def _write_json(path: Path, answer, lake: Path, horizon_s: int, model: str) -> N
         "horizon_s": horizon_s,
         "robots": [str(r) for r in answer.request.robot_ids],
         "controls": answer.controls_from,
+        "plan_coverage": answer.plan_coverage,
         "model_seconds": answer.model_seconds,
         "notes": answer.notes,
         "backtest": answer.backtest.to_json() if answer.backtest is not None else None,

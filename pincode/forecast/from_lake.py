@@ -1,5 +1,12 @@
 """Forecast a floor straight from the lake at a time ``at`` (``pincode forecast --lake LAKE --at T``).
 
+Two kinds of inputs. ``inputs="known"`` (the command's default) is a live forecast: only what was
+known at ``at`` (:mod:`pincode.forecast.live`): each robot's newest record at or before ``at``
+brought to it on its odometry, its causal history, and the references of the plans issued by
+``at`` (with how much of the horizon they cover); scored against what the lake logged when it
+holds the horizon. ``inputs="logged"`` (``--inputs logged``) is the paper's protocol, described
+below: the 1 Hz start and the controls the lake logged after ``at``, known only in hindsight.
+
 1. *The floor at* ``at``: on a whole second, each robot's pose is read from ``poses_1hz`` (the
    resampled grid, the state the models were trained on); a robot without a 1 Hz row there (a
    segment edge, a day not resampled yet), or any robot when ``at`` is not on a whole second, gets
@@ -27,6 +34,7 @@ forecast does not grow with the lake's length.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import time
 from dataclasses import dataclass, field
@@ -39,6 +47,7 @@ import torch
 
 from pincode.core.channels import SERIES
 from pincode.errors import DataError, PincodeError
+from pincode.forecast.live import DEFAULT_MAX_AGE_S
 from pincode.forecast.plans import PlanKinematics
 from pincode.forecast.service import REST_TO_REST, FloorRequest, Forecaster, forecast_table, prepare_request
 from pincode.forecast.start import DEFAULT_TOLERANCE_S, format_ts, parse_ts
@@ -159,7 +168,7 @@ class LakeForecast:
         request: the checked request that was forecast (its robots: the floor's, less those left out).
         forecast: the answer table ``robot_id, step, ts, x, y, theta``.
         model_seconds: wall time of the model call [s].
-        controls_from: ``"logged"`` or ``"given"``.
+        controls_from: ``"known"`` (the plans known at ``at``), ``"logged"`` or ``"given"``.
         backtest: the scores, or None when not scored.
         logged: the logged poses over the horizon (``robot_id, step, ts, x, y, theta``) of the scored
             robots, or None.
@@ -174,6 +183,8 @@ class LakeForecast:
     backtest: Backtest | None
     logged: pd.DataFrame | None
     notes: list[str] = field(default_factory=list)
+    plan_coverage: dict[str, float] | None = None
+    """With known inputs: robot -> share of the horizon a plan known at the start covers."""
 
 
 def _days(first: pd.Timestamp, last: pd.Timestamp) -> tuple[dt.date, dt.date]:
@@ -409,6 +420,8 @@ def forecast_from_lake(
     backtest: bool | None = None,
     dt_s: float = 1.0,
     report: Callable[[str], None] | None = None,
+    inputs: str = "logged",
+    max_age_s: float = DEFAULT_MAX_AGE_S,
 ) -> LakeForecast:
     """Forecast the floor of ``lake`` at ``at`` and, where the lake can tell, score it (module docstring).
 
@@ -423,6 +436,13 @@ def forecast_from_lake(
         plan: how waypoints are read (:mod:`pincode.forecast.plans`).
         backtest: True: score (an error if the lake cannot); False: never; None: whenever it can.
         report: called with a line per stage (progress), e.g. ``click.echo``.
+        inputs: without ``controls``/``waypoints``, what the forecast reads: ``known`` (a live
+            forecast: the causal start and history and the plans known at ``at``,
+            :mod:`pincode.forecast.live`) or ``logged`` (a back-test of the paper's protocol: the
+            1 Hz start and the controls the lake logged after ``at``).
+        max_age_s: with ``known``, the oldest record [s] a robot's start may come from.
+
+    ``at`` may be ``"latest"``: the lake's newest record, on its whole second.
 
     Raises:
         PincodeError: ``at`` outside the lake, named robots not near ``at``, logged controls or
@@ -437,30 +457,59 @@ def forecast_from_lake(
         raise PincodeError(f"horizon_s: must be >= 1, got {horizon_s}")
     say = report or (lambda line: None)
     lake = Path(lake)
+    if inputs not in ("known", "logged"):
+        raise PincodeError(f"inputs: must be known or logged, got {inputs!r}")
+    live_inputs = inputs == "known" and controls is None and waypoints is None
+    if isinstance(at, str) and at.strip().lower() == "latest":
+        from pincode.lake.views import open_lake as _open
+
+        con = _open(lake)
+        try:
+            at = lake_time_range(con, lake)[1].floor("s")
+        finally:
+            con.close()
+        say(f"--at latest: the lake's newest record, {format_ts(at)}")
     at = parse_ts(at)
     if robots is None and controls is not None and "robot_id" in controls.columns:
         robots = sorted(controls["robot_id"].astype(str).unique())  # the table names the floor
     named = robots is not None
     notes: list[str] = []
     started = time.perf_counter()
-    use_logged = controls is None and waypoints is None
+    use_logged = controls is None and waypoints is None and not live_inputs
     want_score = backtest is not False
     con = open_lake(lake)
     history = None
+    live = None
     try:
+        if live_inputs:
+            from pincode.forecast.live import read_live_inputs
+
+            live = read_live_inputs(con, lake, at, robots, horizon_s, forecaster.history_s, max_age_s)
+            robots, start_tolerance_s = list(live.initial["robot_id"]), max(start_tolerance_s, max_age_s)
         floor = read_floor(
             con, lake, at, robots, start_tolerance_s, follow_s=horizon_s if use_logged or want_score else 0
         )
-        if forecaster.history_s:
+        if live is not None:
+            history, controls = live.history, live.controls
+            floor = dataclasses.replace(floor, initial=live.initial.assign(source="poses"))
+        elif forecaster.history_s:
             history = read_history(con, at, list(floor.initial["robot_id"]), forecaster.history_s, floor.series)
     finally:
         con.close()
     by = floor.initial["source"].value_counts()
-    say(
-        f"lake {lake}: {len(floor.initial)} robots at {format_ts(at)} "
-        f"({int(by.get('poses_1hz', 0))} from poses_1hz, {int(by.get('poses', 0))} from their nearest raw record) "
-        f"in {time.perf_counter() - started:.2f} s"
-    )
+    if live is not None:
+        say(
+            f"lake {lake}: {len(floor.initial)} robots at {format_ts(at)} from their newest record at or before it "
+            f"(at most {max_age_s:g} s old) in {time.perf_counter() - started:.2f} s"
+        )
+        say(live.summary())
+        notes.append(live.summary())
+    else:
+        say(
+            f"lake {lake}: {len(floor.initial)} robots at {format_ts(at)} "
+            f"({int(by.get('poses_1hz', 0))} from poses_1hz, {int(by.get('poses', 0))} from their nearest raw "
+            f"record) in {time.perf_counter() - started:.2f} s"
+        )
     if floor.absent:
         notes.append(
             f"{len(floor.absent)} robot(s) logged that day have no record within {start_tolerance_s:g} s "
@@ -508,6 +557,8 @@ def forecast_from_lake(
                     f"{int(uncovered.sum())} robot(s) left out (logged series shorter than the horizon): "
                     f"{_coverage_text(logged, uncovered)}"
                 )
+            elif not uncovered.all():
+                notes.append(f"back-test of the {int((~uncovered).sum())} robot(s) the lake covers only: {what}")
             else:
                 notes.append(f"no back-test: {what}")
                 logged = None
@@ -528,14 +579,15 @@ def forecast_from_lake(
     )
     if request.history is not None:
         seconds = np.isfinite(request.history).all(axis=-1).sum(axis=1)
+        where = "its records at or before the start" if live is not None else "poses_1hz"
         say(
-            f"history: the last {forecaster.history_s} s of each robot from poses_1hz "
+            f"history: the last {forecaster.history_s} s of each robot from {where} "
             f"({int((seconds == forecaster.history_s).sum())} "
             f"of {len(seconds)} robots complete, {int((seconds == 0).sum())} without any)"
         )
     say(
         f"forecasting {len(request.robot_ids)} robots x {horizon_s} s "
-        f"on {'logged' if use_logged else 'given'} controls "
+        f"on {'logged' if use_logged else 'known (plans at the start)' if live is not None else 'given'} controls "
         f"({request.alignment.summary()})"
     )
     t = time.perf_counter()
@@ -545,18 +597,22 @@ def forecast_from_lake(
     scores, truth_table = None, None
     if logged is not None and want_score:
         truth = logged.poses[keep]
+        scored = np.isfinite(truth).all(axis=(1, 2))  # with given or known controls: the robots the lake covers
         unicycle = integrate_unicycle(torch.tensor(request.pose0[None]), torch.tensor(request.controls[None]), dt_s)[
             0
         ].numpy()
-        scores = score(poses, unicycle, truth, horizon_s)
-        truth_table = forecast_table(request.robot_ids, truth, request.start)
+        scores = score(poses[scored], unicycle[scored], truth[scored], horizon_s)
+        truth_table = forecast_table(request.robot_ids[scored], truth[scored], request.start)
     return LakeForecast(
         floor=floor,
         request=request,
         forecast=result,
         model_seconds=model_seconds,
-        controls_from="logged" if use_logged else "given",
+        controls_from="logged" if use_logged else "known" if live is not None else "given",
         backtest=scores,
         logged=truth_table,
         notes=notes,
+        plan_coverage=None
+        if live is None
+        else dict(zip(map(str, live.initial["robot_id"]), map(float, live.coverage))),
     )

@@ -163,3 +163,35 @@ def test_the_causal_start_is_the_newest_record_advanced_on_its_odometry(base, fl
         assert got[:2] == pytest.approx([x, y], abs=2e-3)
         assert np.isclose(np.cos(got[2] - th), 1.0, atol=1e-5)
         assert batch.controls[0, j, 0].numpy() == pytest.approx([rec["v"], rec["omega"]], abs=1e-5)
+
+
+def test_a_live_forecast_from_the_lake_reads_what_the_dataset_window_reads(base, fleet_lake):
+    """``pincode forecast --lake --at T`` (known inputs) and a dataset window starting at T see the same
+    start, history, references and plan coverage: the product is evaluated on what it serves."""
+    from pincode.core.arcs import propagate
+    from pincode.forecast.live import read_live_inputs
+    from pincode.lake.views import open_lake
+
+    i, _, t0, _ = _moving_slot(base, "test")
+    batch = base.take("test", np.array([i]), H, CONFIG.history_s, "known")
+    robots = [str(r) for r in base.slots("test")[1][i]]
+    con = open_lake(fleet_lake)
+    try:
+        live = read_live_inputs(
+            con, fleet_lake, pd.Timestamp(t0, unit="s", tz="UTC"), robots, H, CONFIG.history_s, CONFIG.max_gap_s
+        )
+    finally:
+        con.close()
+    ts = (live.initial["ts"] - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
+    rates = live.initial[["v", "omega"]].to_numpy()
+    start = propagate(live.initial[["x", "y", "theta"]].to_numpy(), rates, t0 - ts)
+    assert np.allclose(start[:, :2], batch.poses[0, :, 0, :2].numpy(), atol=1e-4)
+    assert np.allclose(live.coverage, batch.plan_coverage[0].numpy(), atol=1e-6)
+    for j, robot in enumerate(robots):
+        mine = live.controls[live.controls["robot_id"] == robot].sort_values("step")
+        assert np.allclose(mine[["v", "omega"]].to_numpy(), batch.controls[0, j].numpy(), atol=1e-5)
+        past = live.history[live.history["robot_id"] == robot]
+        want = batch.history[0, j].numpy()
+        got = np.full_like(want, np.nan)
+        got[past["step"].to_numpy() + CONFIG.history_s] = past[["x", "y", "theta", "v", "omega"]].to_numpy()
+        assert np.allclose(got, want, atol=1e-4, equal_nan=True)

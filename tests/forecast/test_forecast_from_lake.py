@@ -120,10 +120,12 @@ def model_folder(tmp_path_factory):
     return save_artifact(PINCoDE(config, STATS), tmp_path_factory.mktemp("model") / "model")
 
 
-def _cli(capsys, *args) -> tuple[int, str, str]:
-    """``pincode ARGS`` in this process: (exit status, stdout, stderr)."""
+def _cli(capsys, *args, inputs: str | None = "logged") -> tuple[int, str, str]:
+    """``pincode forecast ARGS`` in this process: (exit status, stdout, stderr). These tests back-test the
+    logged-controls path (``--inputs logged``) unless ``inputs`` says otherwise (None: the command's default)."""
+    extra = [] if inputs is None or "--inputs" in map(str, args) else ["--inputs", inputs]
     try:
-        main(["forecast", *map(str, args)])  # --threads 1, the default: a shared machine
+        main(["forecast", *map(str, args), *extra])  # --threads 1, the default: a shared machine
         code = 0
     except SystemExit as exc:
         code = int(exc.code or 0)
@@ -372,14 +374,16 @@ def test_logged_controls_that_do_not_cover_the_horizon_are_a_clear_error(tmp_pat
     assert "give --controls or --waypoints" in err
     code, _, err = _cli(capsys, *base, "--at", "2026-01-05T08:04:30Z")  # the lake ends 30 s later
     assert code == 2 and "for 3 robot(s)" in err and "give --controls" in err
-    # given controls forecast the same floor; a back-test asked for is refused, an automatic one left out
+    # given controls forecast the same floor; a back-test asked for is refused, an automatic one scores the
+    # robots the lake covers only, and says so
     _controls(["line", "late"], 40).to_csv(tmp_path / "c.csv", index=False)
     given = (*base, "--at", "2026-01-05T08:00:30Z", "--controls", tmp_path / "c.csv", "--horizon", 40)
     code, _, err = _cli(capsys, *given, "--backtest")
     assert code == 2 and "cannot back-test" in err and "'late' (logged to +29 s)" in err
     code, stdout, err = _cli(capsys, *given)
     assert code == 0, err
-    assert "note: no back-test" in err and "back-test against" not in stdout
+    assert "note: back-test of the 1 robot(s) the lake covers only" in err and "'late' (logged to +29 s)" in err
+    assert "back-test against what" in stdout and "(1 robots, given controls)" in stdout
     assert set(pd.read_csv(tmp_path / "f.csv")["robot_id"]) == {"line", "late"}
 
 
@@ -471,7 +475,7 @@ def test_the_readme_lake_command_runs(tmp_path, capsys, lake, model_folder):
     }
     for option, value in swap.items():
         argv[argv.index(option) + 1] = str(value)
-    code, stdout, err = _cli(capsys, *argv)
+    code, stdout, err = _cli(capsys, *argv, inputs=None)
     assert code == 0, (command, err)
     assert "back-test against" in stdout and (tmp_path / "f.json").is_file() and (tmp_path / "f.png").is_file()
 
@@ -497,3 +501,21 @@ def test_a_lake_not_yet_resampled_is_named_and_dataset_resample_makes_it_answer(
     code, stdout, err = _cli(capsys, *base)
     assert code == 0, err
     assert "back-test against" in stdout and set(pd.read_csv(root / "f.csv")["robot_id"]) == {"line", "arc"}
+
+
+def test_the_live_default_reads_only_the_past_and_at_latest_is_the_newest_record(tmp_path, capsys, lake, model_folder):
+    """Without --inputs the forecast is a live one: newest records at or before --at, the plans known then
+    (this lake has none: every robot stands still, coverage 0 %, said so); --at latest is the newest record."""
+    args = ("--model", model_folder, "--lake", lake, "--out", tmp_path / "f.csv", "--json", tmp_path / "f.json")
+    code, stdout, err = _cli(capsys, *args, "--at", "2026-01-05T08:00:30Z", inputs=None)
+    assert code == 0, err
+    assert "from their newest record at or before it" in err and "the lake has no plans table" in err
+    assert "plan coverage of the 60 s horizon:" in stdout and "0 %" in stdout
+    doc = json.loads((tmp_path / "f.json").read_text())
+    assert doc["controls"] == "known" and set(doc["plan_coverage"].values()) == {0.0}
+    # no plans: the references are zero after step 0, so the forecast is the unicycle's on them
+    out = pd.read_csv(tmp_path / "f.csv")
+    assert len(out) == 61 * len(doc["robots"])
+    code, stdout, err = _cli(capsys, *args, "--at", "latest", inputs=None)
+    assert code == 0, err
+    assert "--at latest: the lake's newest record, 2026-01-05T08:0" in err
