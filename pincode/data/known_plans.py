@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from pincode.forecast.plans import PlanKinematics, controls_from_waypoints
+from pincode.forecast.plans import PlanKinematics, controls_from_waypoints, rest_to_rest_batch
 
 PLANS_FILE = "plans.parquet"
 """File name of a dataset's plan waypoints (``robot_id, x, y, theta, planned_s, issued_s``)."""
@@ -75,6 +75,42 @@ class KnownPlans:
     def __bool__(self) -> bool:
         return bool(self.by_robot)
 
+    def _legs(
+        self, robot_id: str, t0: float, horizon_s: int, start_pose: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, float] | None:
+        """The known waypoints and arrivals of one robot from ``t0`` (``(K, 3)``, ``(K,)``, ``K >= 2``) and its
+        plan coverage, or None when no known plan lies ahead (the robot stands still)."""
+        plan = self.by_robot.get(str(robot_id))
+        if plan is None:
+            return None
+        lo = int(np.searchsorted(plan.planned_s, t0 - LOOKBACK_S, side="left"))
+        hi = int(np.searchsorted(plan.planned_s, t0 + horizon_s + 1.0, side="right")) + 8
+        sl = slice(lo, min(hi, plan.planned_s.shape[0]))
+        issued, planned = plan.issued_s[sl], plan.planned_s[sl]
+        known = (issued <= t0) & ~(plan.superseded_at[sl] <= t0)
+        if not known.any():
+            return None
+        pose, planned = plan.pose[sl][known], planned[known]
+        ahead = planned > t0
+        if not ahead.any():
+            return None
+        first_ahead = int(np.argmax(ahead))
+        last = int(np.searchsorted(planned, t0 + horizon_s + 1.0, side="right"))
+        last = min(last + 1, planned.shape[0])
+        if first_ahead > 0:
+            wp, times = pose[first_ahead - 1 : last], planned[first_ahead - 1 : last]
+        elif start_pose is not None and np.isfinite(start_pose).all():
+            wp = np.vstack([np.asarray(start_pose, dtype=np.float64)[None], pose[:last]])
+            times = np.r_[min(t0, issued[known][0]), planned[:last]]
+        else:
+            wp, times = pose[:last], planned[:last]
+        keep = np.r_[np.diff(times) > 0, True]  # equal planned instants: the later waypoint wins
+        wp, times = wp[keep], times[keep]
+        coverage = float(np.clip((planned[-1] - t0) / max(horizon_s, 1), 0.0, 1.0))
+        if times.shape[0] < 2:
+            return np.zeros((0, 3)), np.zeros(0), coverage
+        return wp, times, coverage
+
     def robot(
         self,
         robot_id: str,
@@ -93,37 +129,13 @@ class KnownPlans:
                 when no known waypoint lies at or before ``t0``; None: that leg is dropped.
             kinematics: limits of the rest-to-rest reading (default :class:`PlanKinematics`).
         """
-        out = np.zeros((horizon_s + 1, 2))
-        plan = self.by_robot.get(str(robot_id))
-        if plan is None:
-            return out, 0.0
-        lo = int(np.searchsorted(plan.planned_s, t0 - LOOKBACK_S, side="left"))
-        hi = int(np.searchsorted(plan.planned_s, t0 + horizon_s + 1.0, side="right")) + 8
-        sl = slice(lo, min(hi, plan.planned_s.shape[0]))
-        issued, planned = plan.issued_s[sl], plan.planned_s[sl]
-        known = (issued <= t0) & ~(plan.superseded_at[sl] <= t0)
-        if not known.any():
-            return out, 0.0
-        pose, planned = plan.pose[sl][known], planned[known]
-        ahead = planned > t0
-        if not ahead.any():
-            return out, 0.0
-        first_ahead = int(np.argmax(ahead))
-        last = int(np.searchsorted(planned, t0 + horizon_s + 1.0, side="right"))
-        last = min(last + 1, planned.shape[0])
-        if first_ahead > 0:
-            wp, times = pose[first_ahead - 1 : last], planned[first_ahead - 1 : last]
-        elif start_pose is not None and np.isfinite(start_pose).all():
-            wp = np.vstack([np.asarray(start_pose, dtype=np.float64)[None], pose[:last]])
-            times = np.r_[min(t0, issued[known][0]), planned[:last]]
-        else:
-            wp, times = pose[:last], planned[:last]
-        keep = np.r_[np.diff(times) > 0, True]  # equal planned instants: the later waypoint wins
-        wp, times = wp[keep], times[keep]
-        if times.shape[0] >= 2:
-            out = controls_from_waypoints(wp, times, t0, horizon_s, kinematics or PlanKinematics())
-        coverage = float(np.clip((planned[-1] - t0) / max(horizon_s, 1), 0.0, 1.0))
-        return out, coverage
+        legs = self._legs(robot_id, t0, horizon_s, start_pose)
+        if legs is None:
+            return np.zeros((horizon_s + 1, 2)), 0.0
+        wp, times, coverage = legs
+        if times.shape[0] < 2:
+            return np.zeros((horizon_s + 1, 2)), coverage
+        return controls_from_waypoints(wp, times, t0, horizon_s, kinematics or PlanKinematics()), coverage
 
     def references(
         self,
@@ -148,10 +160,29 @@ class KnownPlans:
         b, n = robot_ids.shape
         controls = np.zeros((b, n, horizon_s + 1, 2), dtype=np.float32)
         coverage = np.zeros((b, n), dtype=np.float32)
+        slots, plans = [], []
         for i in range(b):
             for j in range(n):
                 pose = None if start_pose is None else start_pose[i, j]
-                controls[i, j], coverage[i, j] = self.robot(
-                    str(robot_ids[i, j]), float(start_s[i]), horizon_s, pose, kinematics
-                )
+                legs = self._legs(str(robot_ids[i, j]), float(start_s[i]), horizon_s, pose)
+                if legs is None:
+                    continue
+                coverage[i, j] = legs[2]
+                if legs[1].shape[0] >= 2:
+                    slots.append((i, j))
+                    plans.append(legs)
+        if not plans:
+            return controls, coverage
+        # one padded batch through the rest-to-rest reading: a padded leg repeats the last waypoint
+        k = max(p[1].shape[0] for p in plans)
+        wp = np.empty((len(plans), k, 3))
+        times = np.empty((len(plans), k))
+        for p, (w, t, _) in enumerate(plans):
+            wp[p, : t.shape[0]], wp[p, t.shape[0] :] = w, w[-1]
+            times[p, : t.shape[0]], times[p, t.shape[0] :] = t, t[-1]
+        rows, cols = np.array(slots).T
+        refs = rest_to_rest_batch(
+            wp, times, start_s[rows].astype(np.float64), horizon_s, kinematics or PlanKinematics()
+        )
+        controls[rows, cols] = refs.astype(np.float32)
         return controls, coverage

@@ -160,3 +160,51 @@ def controls_from_waypoints(
     out[:, 0] = overlap @ speed
     out[:, 1] = overlap @ turn
     return out
+
+
+def rest_to_rest_batch(
+    waypoints: np.ndarray, arrival_s: np.ndarray, start_s: np.ndarray, horizon_s: int, kinematics: PlanKinematics
+) -> np.ndarray:
+    """:func:`controls_from_waypoints` read rest to rest for ``P`` plans at once (padded legs).
+
+    Args:
+        waypoints: ``(P, K, 3)`` ``x, y, theta`` per plan; a plan with fewer waypoints repeats its last
+            one (a padded leg has no turn and no drive, so it adds nothing).
+        arrival_s: ``(P, K)`` planned arrivals, non-decreasing; padded ones repeat the last.
+        start_s: ``(P,)`` each plan's forecast start [s].
+        horizon_s: seconds to forecast.
+        kinematics: the rest-to-rest limits.
+
+    Returns:
+        ``(P, horizon_s + 1, 2)`` float64 ``v, omega``, equal to :func:`controls_from_waypoints` of each plan.
+    """
+    waypoints = np.asarray(waypoints, dtype=np.float64)
+    arrival_s = np.asarray(arrival_s, dtype=np.float64)
+    kin = kinematics
+    turn = wrap_angle(np.diff(waypoints[..., 2], axis=1))  # (P, legs)
+    heading = waypoints[:, 1:, 2]
+    step = np.diff(waypoints[..., :2], axis=1)
+    drive = step[..., 0] * np.cos(heading) + step[..., 1] * np.sin(heading)
+    t_rot, ta_rot, vp_rot = _trapezoid(np.abs(turn), kin.omega_radps, kin.alpha_radps2)
+    t_drv, ta_drv, vp_drv = _trapezoid(np.abs(drive), kin.v_mps, kin.a_mps2)
+    available = np.diff(arrival_s, axis=1)
+    need = t_rot + t_drv
+    safe = np.where(need > 0, need, 1.0)
+    stretch = np.where(need > 0, np.minimum(available / safe, kin.max_stretch), 1.0)
+    begin = arrival_s[:, 1:] - need * stretch  # (P, legs)
+    boundaries = np.asarray(start_s, dtype=np.float64)[:, None] - 0.5 + np.arange(horizon_s + 2, dtype=np.float64)
+    local = (boundaries[:, :, None] - begin[:, None, :]) / stretch[:, None, :]  # (P, samples, legs)
+
+    def expand(a: np.ndarray) -> np.ndarray:
+        return a[:, None, :]
+
+    angle = np.sign(expand(turn)) * _progress(
+        local, expand(np.abs(turn)), expand(t_rot), expand(ta_rot), expand(vp_rot), kin.alpha_radps2
+    )
+    dist = np.sign(expand(drive)) * _progress(
+        local - expand(t_rot), expand(np.abs(drive)), expand(t_drv), expand(ta_drv), expand(vp_drv), kin.a_mps2
+    )
+    out = np.empty((waypoints.shape[0], horizon_s + 1, 2))
+    out[..., 0] = np.diff(dist.sum(axis=2), axis=1)
+    out[..., 1] = np.diff(angle.sum(axis=2), axis=1)
+    return out

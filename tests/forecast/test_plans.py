@@ -115,3 +115,24 @@ def test_rest_to_rest_short_leg_runs_faster_to_arrive_on_time():
 def test_plan_kinematics_validates_its_fields():
     with pytest.raises(Exception, match="v_mps"):
         PlanKinematics(v_mps=0.0)
+
+
+def test_the_batched_rest_to_rest_reading_equals_the_per_plan_one():
+    """``rest_to_rest_batch`` (padded legs, used for every dataset batch) gives each plan's
+    ``controls_from_waypoints`` exactly, whatever the number of legs."""
+    from pincode.forecast.plans import PlanKinematics, controls_from_waypoints, rest_to_rest_batch
+
+    rng = np.random.default_rng(4)
+    kin = PlanKinematics()
+    plans = []
+    for k in (2, 3, 5, 8):
+        times = 100.0 + np.cumsum(rng.uniform(1.0, 20.0, k))
+        way = np.column_stack([rng.uniform(0, 30, k), rng.uniform(0, 30, k), rng.uniform(-3, 3, k)])
+        plans.append((way, times, float(times[0] + rng.uniform(-5, 10))))
+    width = max(p[1].shape[0] for p in plans)
+    wp = np.stack([np.vstack([w, np.repeat(w[-1:], width - len(t), 0)]) for w, t, _ in plans])
+    tt = np.stack([np.r_[t, np.repeat(t[-1], width - len(t))] for _, t, _ in plans])
+    got = rest_to_rest_batch(wp, tt, np.array([s for *_, s in plans]), 60, kin)
+    for p, (w, t, s) in enumerate(plans):
+        assert np.allclose(got[p], controls_from_waypoints(w, t, s, 60, kin), atol=1e-12)
+    assert np.abs(got).sum() > 1.0
