@@ -90,7 +90,9 @@ def _horizons(text: str) -> tuple[int, ...]:
 @click.option(
     "--train-ablations",
     is_flag=True,
-    help="Train the ablations (pincode_no_physics, pincode_no_prior, node_no_controls) into MODEL/ablations "
+    help="Train the ablations (pincode_no_physics, pincode_no_prior, node_no_controls, node_no_controls_no_physics, "
+    "pincode_no_history, pincode_no_calibration, pincode_no_heading: those that change the run's model) into "
+    "MODEL/ablations "
     "with the run's data, budget and schedule, when missing; --model must be a training run folder.",
 )
 @click.option(

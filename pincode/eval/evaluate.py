@@ -158,9 +158,13 @@ def scored_horizons(model: Any, horizons: tuple[int, ...]) -> tuple[int, ...]:
 
 
 def parameters_of(model: Any) -> int | None:
-    """Active parameters: a PINCoDE's vector field, a module's trainable parameters, None otherwise."""
+    """Active parameters: what a PINCoDE's CDE stage trains (its vector field and history encoder: the count
+    the learned baselines are matched to), a module's trainable parameters, None otherwise."""
     if hasattr(model, "n_parameters") and hasattr(model, "vector_field"):
-        return int(model.n_parameters("vector_field"))
+        try:
+            return int(model.n_parameters("active"))
+        except (KeyError, TypeError):  # a model without the "active" count
+            return int(model.n_parameters("vector_field"))
     if isinstance(model, torch.nn.Module):
         return sum(p.numel() for p in model.parameters())
     return None
