@@ -107,13 +107,18 @@ def evaluate_champion(
     ``download(folder) -> folder`` fetches its artifact (``Tracker.download_forecaster``); the result is
     saved as ``out_dir/champion-v<version>.json``. Returns ``{"version", "json", "dataset_id"}``; any
     failure to load or evaluate it raises (the caller decides what is transient and what fails the gate).
+    An artefact that downloads but cannot be loaded (bad ``config.json``, missing, unreadable or
+    mis-shaped weights) raises :class:`~pincode.errors.DataError` naming the version and the cause.
     """
+    from pincode.errors import DataError
     from pincode.model.artifact import load_artifact
 
     folder = download(Path(out_dir) / f"champion-v{version}")
-    result = evaluate_models(
-        {"champion": load_artifact(folder)}, dataset_path, config, horizons_s, label="evaluate champion"
-    )
+    try:
+        model = load_artifact(folder)
+    except Exception as exc:  # noqa: BLE001 - a torch size mismatch is a RuntimeError: name it as bad data
+        raise DataError(f"champion v{version} cannot be loaded: {type(exc).__name__}: {exc}") from exc
+    result = evaluate_models({"champion": model}, dataset_path, config, horizons_s, label="evaluate champion")
     path = result.save_json(Path(out_dir) / f"champion-v{version}.json")
     return {"version": version, "json": str(path), "dataset_id": result.dataset}
 

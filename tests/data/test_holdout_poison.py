@@ -36,6 +36,8 @@ from pincode.train.selection import select_stage
 from pincode.train.stages import train_autoencoder, train_cde, train_curriculum
 from tests.flows.tiny import write_profile
 
+pytestmark = pytest.mark.slow  # two simulated lakes and datasets: about 50 s
+
 SIM = SimConfig(robots=5, days=3, seed=11, workers=1)
 CONFIG = DatasetConfig(window_s=60, slide_s=10, top_n=3, history_s=30, test_fraction=0.34, workers=1)
 SHIFT = (60.0, 80.0)
