@@ -50,8 +50,9 @@ from pincode.progress import Progress
 from schemas.window_index import validate_window_index
 
 FORMAT = "pincode-dataset/1"
-DEPLOYABLE = 1
-"""Version of the deployable inputs every build stores (``causal_series.npy``; ``plans.parquet`` when
+DEPLOYABLE = 2
+"""Version of the deployable inputs and window rules every build stores (2: windows clear of split
+midnights by ``edge_pad_s``) (``causal_series.npy``; ``plans.parquet`` when
 the lake has plans), part of the dataset id."""
 MANIFEST = "manifest.json"
 
@@ -311,7 +312,19 @@ def build_dataset(
         if stage.exists():
             shutil.rmtree(stage, ignore_errors=True)
     _store_calibration(final)
+    if plans:
+        t0 = time.monotonic()
+        _store_plan_reading(final)
+        seconds["plan_reading"] = time.monotonic() - t0
     return _info_from_manifest(final, built=True, seconds=seconds)
+
+
+def _store_plan_reading(folder: Path) -> None:
+    """Fit how the plans are read (lag, slowest run) on the train days, stored as ``plan_reading.json``."""
+    from pincode.data.loader import open_dataset
+    from pincode.data.plan_reading import load_or_fit_plan_reading
+
+    load_or_fit_plan_reading(open_dataset(folder))
 
 
 def _store_plans(lake: Path, stage: Path, days: list[dt.date], robot_ids: np.ndarray) -> int:

@@ -23,6 +23,7 @@ from pincode.data.build import FORMAT, MANIFEST
 from pincode.data.causal import CAUSAL_SERIES
 from pincode.data.known_plans import PLANS_FILE, KnownPlans
 from pincode.errors import DataError
+from pincode.forecast.plans import PlanKinematics
 
 INPUTS = ("logged", "known")
 """What a batch's inputs are: ``logged`` (the paper's protocol: the spline start, its history and the
@@ -72,6 +73,7 @@ class Dataset:
         self._series: np.ndarray | None = None
         self._causal: np.ndarray | None = None
         self._plans: KnownPlans | None = None
+        self._reading: PlanKinematics | None = None
         self._index: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._offsets: dict[str, np.ndarray] = {}
 
@@ -112,6 +114,15 @@ class Dataset:
                 )
             self._plans = KnownPlans.read(path)
         return self._plans
+
+    @property
+    def plan_reading(self) -> PlanKinematics:
+        """How this dataset's plans are read (fitted on its train days and stored on first use)."""
+        if self._reading is None:
+            from pincode.data.plan_reading import load_or_fit_plan_reading
+
+            self._reading = load_or_fit_plan_reading(self)
+        return self._reading
 
     @property
     def has_plans(self) -> bool:
@@ -170,7 +181,13 @@ class Dataset:
         return self.take(split, np.array([i]), horizon_s or self.window_s, history_s, inputs)
 
     def take(
-        self, split: str, idx: np.ndarray, horizon_s: int, history_s: int = 0, inputs: str = "logged"
+        self,
+        split: str,
+        idx: np.ndarray,
+        horizon_s: int,
+        history_s: int = 0,
+        inputs: str = "logged",
+        kinematics: PlanKinematics | None = None,
     ) -> WindowBatch:
         """Windows ``idx`` (positions within ``split``) as one :class:`WindowBatch`.
 
@@ -179,6 +196,8 @@ class Dataset:
         ``known`` gives, for the same windows and the same truth ``poses[:, :, 1:]``, the causal start
         ``poses[:, :, 0]`` and history, the odometry of the newest record at ``controls[:, :, 0]`` and
         the plans' references known at the start at ``controls[:, :, 1:]``, and ``plan_coverage``.
+        ``kinematics``: how the plans are read (default: the dataset's fit on its train days,
+        :mod:`pincode.data.plan_reading`).
         """
         if inputs not in INPUTS:
             raise ValueError(f"inputs must be one of {', '.join(INPUTS)}, got {inputs!r}")
@@ -200,7 +219,8 @@ class Dataset:
             )
         plans = self.known_plans
         start_s, robot_ids = self.slots(split)
-        known, coverage = plans.references(robot_ids[idx], start_s[idx], horizon_s, start[..., :3])
+        kinematics = kinematics or self.plan_reading
+        known, coverage = plans.references(robot_ids[idx], start_s[idx], horizon_s, start[..., :3], kinematics)
         known[:, :, 0] = start[..., 3:]
         poses[:, :, 0] = torch.from_numpy(start[..., :3].astype(np.float32))
         history = _gather_history(causal, offsets, history_s) if history_s else None

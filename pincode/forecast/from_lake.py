@@ -484,7 +484,16 @@ def forecast_from_lake(
         if live_inputs:
             from pincode.forecast.live import read_live_inputs
 
-            live = read_live_inputs(con, lake, at, robots, horizon_s, forecaster.history_s, max_age_s)
+            live = read_live_inputs(
+                con,
+                lake,
+                at,
+                robots,
+                horizon_s,
+                forecaster.history_s,
+                max_age_s,
+                getattr(forecaster, "plan_reading", None),
+            )
             robots, start_tolerance_s = list(live.initial["robot_id"]), max(start_tolerance_s, max_age_s)
         floor = read_floor(
             con, lake, at, robots, start_tolerance_s, follow_s=horizon_s if use_logged or want_score else 0

@@ -28,6 +28,7 @@ from pincode.core.channels import SERIES
 from pincode.data.causal import causal_samples
 from pincode.data.known_plans import KnownPlans
 from pincode.errors import PincodeError
+from pincode.forecast.plans import PlanKinematics
 from pincode.forecast.start import format_ts
 
 DEFAULT_MAX_AGE_S = 5.0
@@ -76,9 +77,12 @@ def read_live_inputs(
     horizon_s: int,
     history_s: int = 0,
     max_age_s: float = DEFAULT_MAX_AGE_S,
+    kinematics: PlanKinematics | None = None,
 ) -> LiveInputs:
     """The known-at-``at`` inputs of ``robots`` (None: every robot with a record at most ``max_age_s``
     before ``at``).
+
+    ``kinematics``: how the plans are read (the model's stored reading; None: the default).
 
     Raises:
         PincodeError: a named robot without a record in ``[at - max_age_s, at]``, or no robot at all.
@@ -115,7 +119,9 @@ def read_live_inputs(
     day = at.tz_convert("UTC").date()
     known = KnownPlans(read_lake_plans(lake, day - dt.timedelta(days=1), day + dt.timedelta(days=1)))
     start_pose = _advanced(initial, at_s)
-    refs, coverage = known.references(np.array([wanted], dtype=str), np.array([at_s]), horizon_s, start_pose[None])
+    refs, coverage = known.references(
+        np.array([wanted], dtype=str), np.array([at_s]), horizon_s, start_pose[None], kinematics
+    )
     refs, coverage = refs[0].astype(np.float64), coverage[0].astype(np.float64)
     refs[:, 0] = np.nan_to_num(initial[["v", "omega"]].to_numpy(np.float64), nan=0.0)
     steps = np.arange(horizon_s + 1)

@@ -50,11 +50,19 @@ class PlanKinematics:
     """Slowest plausible run of a leg, as a multiple of its duration at the limits: a leg with more
     time than that waits first for the excess (a queue, a dwell), one with less runs its profile
     stretched to fill the time (slower). The simulator runs loaded robots at 0.7 of the limits: 1/0.7."""
+    lag_s: float = 0.0
+    """How far a robot runs behind its plan [s] (controller and actuator lag, the settle at each stop):
+    the reference at ``t`` is the plan's at ``t - lag_s``. 0 reads the plan as timed;
+    :mod:`pincode.data.plan_reading` fits it on a dataset's train days."""
 
     def __post_init__(self) -> None:
         require(
             np.isfinite(self.max_stretch) and self.max_stretch >= 1.0,
             f"max_stretch must be a number >= 1, got {self.max_stretch!r}",
+        )
+        require(
+            np.isfinite(self.lag_s) and 0.0 <= self.lag_s <= 10.0,
+            f"lag_s must be a number of seconds in [0, 10], got {self.lag_s!r}",
         )
         for name in ("v_mps", "a_mps2", "omega_radps", "alpha_radps2"):
             value = getattr(self, name)
@@ -143,7 +151,7 @@ def controls_from_waypoints(
         bad = int(np.flatnonzero(durations <= 0)[0]) + 1
         raise ValueError(f"arrival times must strictly increase; waypoint {bad} does not")
     if kinematics is not None:
-        boundaries = start_s - 0.5 + np.arange(horizon_s + 2, dtype=np.float64)
+        boundaries = start_s - kinematics.lag_s - 0.5 + np.arange(horizon_s + 2, dtype=np.float64)
         dist, angle = _rest_to_rest(waypoints, arrival_s, boundaries, kinematics)
         out[:, 0], out[:, 1] = np.diff(dist), np.diff(angle)
         return out
@@ -192,7 +200,9 @@ def rest_to_rest_batch(
     safe = np.where(need > 0, need, 1.0)
     stretch = np.where(need > 0, np.minimum(available / safe, kin.max_stretch), 1.0)
     begin = arrival_s[:, 1:] - need * stretch  # (P, legs)
-    boundaries = np.asarray(start_s, dtype=np.float64)[:, None] - 0.5 + np.arange(horizon_s + 2, dtype=np.float64)
+    boundaries = (
+        np.asarray(start_s, dtype=np.float64)[:, None] - kin.lag_s - 0.5 + np.arange(horizon_s + 2, dtype=np.float64)
+    )
     local = (boundaries[:, :, None] - begin[:, None, :]) / stretch[:, None, :]  # (P, samples, legs)
 
     def expand(a: np.ndarray) -> np.ndarray:

@@ -121,6 +121,24 @@ def prepare_request(
     return FloorRequest(robot_ids=robot_ids, pose0=alignment.pose, controls=ctrl, alignment=alignment, history=past)
 
 
+def stored_plan_reading(folder: Path) -> PlanKinematics | None:
+    """The plan reading a model artifact (or a training folder's ``model``) was trained with, if recorded."""
+    import dataclasses
+    import json
+
+    for config in (Path(folder) / "config.json", Path(folder) / "model" / "config.json"):
+        if config.is_file():
+            try:
+                stored = json.loads(config.read_text(encoding="utf-8")).get("extra", {}).get("plan_reading")
+            except ValueError:
+                return None
+            if not isinstance(stored, dict):
+                return None
+            names = {f.name for f in dataclasses.fields(PlanKinematics)}
+            return PlanKinematics(**{k: float(v) for k, v in stored.items() if k in names})
+    return None
+
+
 class Forecaster:
     """A loaded model that forecasts a floor of robots.
 
@@ -137,6 +155,9 @@ class Forecaster:
         self.joint = getattr(config, "layout", "per_robot") == "joint"
         self.group_size = int(getattr(config, "n_robots", 1)) if self.joint else None
         self.history_s = history_needed_s(model)  # seconds of each robot's past it reads (0: a history is ignored)
+        self.plan_reading: PlanKinematics | None = None
+        """How plans are read into known-at-t0 references for this model (stored at training, fitted on its
+        dataset's train days); None: the default reading."""
 
     @classmethod
     def load(cls, uri: str | Path, profile: str = "demo", download_dir: str | Path | None = None) -> "Forecaster":
@@ -158,7 +179,9 @@ class Forecaster:
         if name is None:
             found = ", ".join(sorted(models)) or "none"
             raise PincodeError(f"--model: {uri} holds no single PINCoDE model to forecast with (found: {found})")
-        return cls(models[name], source=f"{uri} ({name})")
+        forecaster = cls(models[name], source=f"{uri} ({name})")
+        forecaster.plan_reading = stored_plan_reading(folder)
+        return forecaster
 
     def predict(
         self,

@@ -260,6 +260,7 @@ def finish_on_every_rank(
     if not info.is_main:
         barrier(info)
         return StageResult.of_worker(stage, folder, loop_result, started, loop_result.stopped_early)
+    reading = _plan_reading(dataset)
     artifact = save_artifact(
         model,
         folder / MODEL,
@@ -268,13 +269,14 @@ def finish_on_every_rank(
             "dataset": getattr(dataset, "id", ""),
             "metrics": loop_result.last_eval,
             "train": as_dict(config.train),
+            **reading,
         },
     )
     if extra_artifact is not None:
         save_artifact(
             model,
             extra_artifact,
-            extra={"stage": stage, "dataset": getattr(dataset, "id", ""), "metrics": loop_result.last_eval},
+            extra={"stage": stage, "dataset": getattr(dataset, "id", ""), "metrics": loop_result.last_eval, **reading},
         )
     result = StageResult(
         stage,
@@ -289,6 +291,14 @@ def finish_on_every_rank(
     write_text_atomic(folder / METRICS, json.dumps(result.to_dict(), indent=2, sort_keys=True) + "\n")
     barrier(info)
     return result
+
+
+def _plan_reading(dataset) -> dict[str, Any]:
+    """``{"plan_reading": {...}}``: how the dataset's plans are read (fitted on its train days), stored
+    with the model so that a live forecast reads plans as training did; empty without plans."""
+    if not getattr(dataset, "has_plans", False):
+        return {}
+    return {"plan_reading": dataclasses.asdict(dataset.plan_reading)}
 
 
 def _done(folder: Path, resume: bool) -> StageResult | None:

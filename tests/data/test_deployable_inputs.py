@@ -177,9 +177,8 @@ def test_a_live_forecast_from_the_lake_reads_what_the_dataset_window_reads(base,
     robots = [str(r) for r in base.slots("test")[1][i]]
     con = open_lake(fleet_lake)
     try:
-        live = read_live_inputs(
-            con, fleet_lake, pd.Timestamp(t0, unit="s", tz="UTC"), robots, H, CONFIG.history_s, CONFIG.max_gap_s
-        )
+        at = pd.Timestamp(t0, unit="s", tz="UTC")
+        live = read_live_inputs(con, fleet_lake, at, robots, H, CONFIG.history_s, CONFIG.max_gap_s, base.plan_reading)
     finally:
         con.close()
     ts = (live.initial["ts"] - pd.Timestamp(0, tz="UTC")).dt.total_seconds().to_numpy()
@@ -195,3 +194,18 @@ def test_a_live_forecast_from_the_lake_reads_what_the_dataset_window_reads(base,
         got = np.full_like(want, np.nan)
         got[past["step"].to_numpy() + CONFIG.history_s] = past[["x", "y", "theta", "v", "omega"]].to_numpy()
         assert np.allclose(got, want, atol=1e-4, equal_nan=True)
+
+
+def test_the_plan_reading_is_fitted_on_train_days_and_beats_the_plain_one_there(base):
+    """``plan_reading.json``: the (lag, slowest run) grid point with the lowest unicycle ADE on the train
+    days' known references; stored at the build, read by every known batch."""
+    import json
+
+    from pincode.data.plan_reading import PLAN_READING
+
+    doc = json.loads((base.path / PLAN_READING).read_text())
+    assert doc["split"] == "train" and doc["dataset"] == base.id
+    best = min(g["ade_m"] for g in doc["grid"])
+    plain = next(g["ade_m"] for g in doc["grid"] if g["lag_s"] == 0.0 and abs(g["max_stretch"] - 1 / 0.7) < 1e-9)
+    assert doc["ade_m"] == best <= plain
+    assert base.plan_reading.lag_s == doc["lag_s"] and base.plan_reading.max_stretch == doc["max_stretch"]
