@@ -11,7 +11,8 @@ Each task calls one function of ``pincode.eval.retrain`` (the report's text: ``p
    version of ``pincode-forecaster`` (alias ``challenger``) tagged with the ADEs and provenance.
 4. ``gate``: ``pincode.gates.judge`` (fail closed); tags the verdict and reason; moves
    ``champion`` only on ``promote`` (the old one becomes ``previous-champion``).
-5. a Markdown artifact ``retrain-report`` with the ADE table and the verdict, linked to the run.
+5. a Markdown artifact ``retrain-report`` with the ADE table, the verdict and the month's "Data health"
+   table (when the retrain passes its ``data-health`` document), linked to the run.
 6. on ``reject``: ``gate-reject-alert`` (``flows.alerts``), a line in the profile's alerts file and a
    ``retrain-alert`` artifact.
 """
@@ -183,11 +184,13 @@ def evaluate_and_register(
     month: str | None = None,
     selection: str | None = None,
     learned: dict[str, str] | None = None,
+    health: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Evaluate the new model, register it as ``challenger`` and gate it; returns the decision and report.
 
     ``selection`` (why this training stage is the model) goes into the report; ``learned``
-    (baseline name -> artifact folder) are evaluated beside the analytic baselines.
+    (baseline name -> artifact folder) are evaluated beside the analytic baselines; ``health`` (the
+    ``data-health`` document of the month) becomes the report's "Data health" table.
     """
     logger = get_run_logger()
     Path(out_dir).mkdir(parents=True, exist_ok=True)
@@ -201,7 +204,7 @@ def evaluate_and_register(
 
     tracker = _settings(profile).tracker()
     report = json.loads(Path(evaluation["json"]).read_text())
-    markdown = markdown_report(month, report, champion, decision, tracker.run_url(run_id), selection)
+    markdown = markdown_report(month, report, champion, decision, tracker.run_url(run_id), selection, health)
     path = publish_report(markdown, out_dir)
     tracker.log_artifact(run_id, path, "evaluation")
     logger.info("gate: %s (%s); champion now %s", decision["verdict"], decision["reason"], decision["champion"])

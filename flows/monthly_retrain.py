@@ -1,6 +1,7 @@
 """Flow ``monthly-retrain`` (deployment ``monthly``): last month's logs -> a gated new model.
 
-ingest-month -> build-dataset -> train-forecaster -> evaluate-and-register, as sub-flows, all
+ingest-month -> build-dataset -> data-health -> train-forecaster -> evaluate-and-register (sub-flows
+but data-health, a task that fails the run before training when the month is too damaged), all
 logging into one MLflow run of experiment ``pincode``. ``month`` defaults to the month before
 the run's *scheduled* start (so a run scheduled for 03:00 on 1 December retrains on November,
 even if it starts late). Paths are relative to the working directory (the checkout, set by
@@ -21,6 +22,7 @@ from prefect.cache_policies import NO_CACHE
 from flows.alerts import on_run_crashed, on_run_failed
 from flows.build_dataset import build_dataset_flow
 from flows.caching import retry_transient
+from flows.data_health import data_health
 from flows.evaluate_register import evaluate_and_register
 from flows.ingest_month import ingest_month, month_days
 from flows.runners import make_task_runner
@@ -174,10 +176,13 @@ def monthly_retrain(
         ok = False
         try:
             _log_dataset(run_id, dataset, profile)
+            out_dir = str(paths.retrains / f"{month}-{run_id[:8]}")
+            health = data_health(  # fails the run before training when the month is too damaged ([health])
+                run_id, lake, dataset["path"], month, days[0], days[-1], out_dir, data_root, profile
+            )
             trained = train_forecaster.with_options(timeout_seconds=limits.train_s)(
                 dataset["path"], dataset["id"], str(paths.runs), profile, run_id, train_launcher, learned
             )
-            out_dir = str(paths.retrains / f"{month}-{run_id[:8]}")
             selection = (trained.get("selection") or {}).get("reason")
             result = evaluate_and_register.with_options(timeout_seconds=limits.evaluate_s)(
                 run_id,
@@ -189,6 +194,7 @@ def monthly_retrain(
                 month,
                 selection,
                 trained.get("baselines"),
+                health,
             )
             ok = True
         finally:

@@ -25,6 +25,7 @@ from pincode.data.config import DatasetConfig
 from pincode.eval.config import EvalConfig
 from pincode.gates import GateConfig
 from pincode.lake.config import IngestConfig
+from pincode.lake.health_config import HealthConfig
 from pincode.model.config import ModelConfig
 from pincode.sim.config import SimConfig
 from pincode.timeouts import TimeoutConfig
@@ -99,6 +100,8 @@ class Settings:
     """``[timeouts]``: how long each part of an unattended retrain may run (``flows/`` applies them)."""
     alerts: AlertConfig = AlertConfig()
     """``[alerts]``: where a failed run's or a rejected challenger's alert goes (``pincode.alerts``)."""
+    health: HealthConfig = HealthConfig()
+    """``[health]``: how damaged a month's data may be and still be trained on (``pincode.lake.health_config``)."""
 
     @classmethod
     def load(cls, profile: str | Path) -> "Settings":
@@ -117,6 +120,7 @@ class Settings:
             simulate=section_of(tables, profile, "simulate", SimConfig),
             timeouts=section_of(tables, profile, "timeouts", TimeoutConfig),
             alerts=section_of(tables, profile, "alerts", AlertConfig),
+            health=section_of(tables, profile, "health", HealthConfig),
         )
 
     def tracker(self) -> "Tracker":

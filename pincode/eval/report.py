@@ -389,11 +389,14 @@ def markdown_report(
     decision: dict[str, Any],
     run_url: str | None,
     selection: str | None = None,
+    health: dict[str, Any] | None = None,
 ) -> str:
-    """The Markdown of a retrain: the ADE table with intervals, the verdict, the champion now, the run's link.
+    """The Markdown of a retrain: the ADE table with intervals, the verdict, the champion now, the
+    "Data health" table (when ``health`` is given) and the run's link.
 
     ``decision``: ``{"verdict", "version", "reason", "champion"}`` of the gate; ``selection``: why this
-    training stage is the run's model (``pincode.train.selection``), when known.
+    training stage is the run's model (``pincode.train.selection``), when known; ``health``: the
+    month's :func:`pincode.data.health.month_health` document.
     """
     hs, rows = ade_table(report, champion)
     head = "| model | " + " | ".join(f"ADE@{h}s [m]" for h in hs) + " |"
@@ -430,6 +433,16 @@ def markdown_report(
         "",
         f"Champion now: version {decision['champion'] or 'none'}.",
     ]
+    if health is not None:
+        lines += ["", health_markdown(health).rstrip("\n")]
     if run_url:
         lines += ["", f"MLflow run: [{run_url}]({run_url})"]
     return "\n".join(lines) + "\n"
+
+
+def health_markdown(health: dict[str, Any]) -> str:
+    """The retrain report's "Data health" section: a figure / value table (:func:`pincode.data.health.health_rows`)."""
+    from pincode.data.health import health_rows
+
+    rows = [[r["figure"], r["value"]] for r in health_rows(health)]
+    return "## Data health\n\n" + markdown_table(["figure", "value"], rows)

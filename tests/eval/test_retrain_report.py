@@ -103,3 +103,57 @@ def test_ade_table_adds_the_champion_row_and_leaves_aliases_out(tmp_path):
     assert md.startswith("# Monthly retrain\n") and "**Verdict: reject** for version 8: why" in md
     assert "Champion now: version none." in md and "Model of this run: lowest validation ADE." in md
     assert "[http://mlflow/#/runs/1](http://mlflow/#/runs/1)" in md
+
+
+def _health(previous=None, drift_robots=()):
+    return {
+        "month": "2026-01",
+        "dataset_path": "data/datasets/ds1",
+        "lake": {
+            "start": "2026-01-01",
+            "end": "2026-01-31",
+            "max_gap_s": 5.0,
+            "days": 2,
+            "rows_in": 24,
+            "rows_kept": 21,
+            "rows_duplicate": 1,
+            "rows_quarantined": 2,
+            "quarantined_fraction": 2 / 24,
+            "quarantined_by_rule": {"not_finite": 1, "v_above_limit": 1},
+            "gaps": 2,
+            "gap_s": 28.0,
+            "robots_seen": 2,
+            "min_coverage": 0.25,
+            "robots": [
+                {"robot_id": "r1", "records": 16, "days": 2, "gaps": 0, "gap_s": 0.0, "coverage": 0.5},
+                {"robot_id": "r2", "records": 5, "days": 1, "gaps": 2, "gap_s": 28.0, "coverage": 0.25},
+            ],
+        },
+        "calibration_drift": {
+            "previous": previous,
+            "note": None if previous else "no previous month",
+            "max_abs": {"v_scale": 0.1 if previous else None, "omega_scale": None, "gyro_bias_radps": None},
+            "robots": list(drift_robots),
+        },
+    }
+
+
+def test_the_retrain_report_has_a_data_health_table():
+    decision = {"verdict": "promote", "version": "1", "reason": "r", "champion": "1"}
+    without = markdown_report("2026-01", _doc(0.5), None, decision, None)
+    assert "Data health" not in without
+    md = markdown_report("2026-01", _doc(0.5), None, decision, "http://mlflow/#/runs/1", health=_health())
+    assert "\n## Data health\n\n| figure | value |\n| --- | --- |\n" in md
+    assert "| rows in | 24 |" in md and "| rows kept | 21 |" in md and "| duplicates dropped | 1 |" in md
+    assert "| rows quarantined | 2 (8.33%): not_finite 1, v_above_limit 1 |" in md
+    assert "| gaps > 5 s | 2 (28 s in all) |" in md and "| robots seen | 2 |" in md
+    assert "| lowest robot coverage | 25.0% |" in md and "| calibration drift | no previous month |" in md
+    assert "| robot r2 | coverage 25.0%, 2 gaps (28 s), 1 days |" in md
+    assert md.index("## Data health") < md.index("MLflow run:")
+    drifted = _health(
+        "data/datasets/ds0",
+        [{"robot_id": "r1", "v_scale": 0.1, "omega_scale": -0.02, "gyro_bias_radps": 0.001}],
+    )
+    md = markdown_report("2026-01", _doc(0.5), None, decision, None, health=drifted)
+    assert "| calibration drift (largest change) | v_scale 0.1000 against ds0 |" in md
+    assert "drift v +0.1000, omega -0.0200, bias +0.0010 rad/s" in md
