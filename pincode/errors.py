@@ -1,7 +1,8 @@
 """Exceptions that carry an actionable, one-line message for the user.
 
-``PincodeError`` is what the CLI turns into ``error: <message>`` and exit status 2; anything
-else is a bug and keeps its traceback.
+``PincodeError`` is what the CLI turns into ``error: <message>``, with exit status 1 for a
+``DataError`` and 2 for the others (usage: ``ConfigError``, a bad option); anything else is a bug
+and keeps its traceback.
 """
 
 

@@ -3,7 +3,15 @@
 Each subcommand lives in ``pincode/cli/<name>.py`` and exposes a click command named ``command``.
 Modules are imported only when their command runs (``pincode --help`` stays fast and torch is not
 loaded for ``pincode sql``). A :class:`~pincode.errors.PincodeError` becomes a one-line
-``error: ...`` on stderr with exit status 2.
+``error: ...`` on stderr. Exit status (:data:`EXIT_DATA`, :data:`EXIT_USAGE`):
+
+- 0: success;
+- 1: a data failure (:class:`~pincode.errors.DataError`: an input, lake or dataset breaks a contract)
+  or a gate rejection where a command reports one;
+- 2: a usage error: click's (unknown option, missing argument, bad value), a
+  :class:`~pincode.errors.ConfigError` (bad profile or option value) or another
+  :class:`~pincode.errors.PincodeError` (an option that names something that is not there);
+- 130: interrupted.
 """
 
 from __future__ import annotations
@@ -15,7 +23,12 @@ import sys
 import click
 
 from pincode import __version__
-from pincode.errors import PincodeError
+from pincode.errors import DataError, PincodeError
+
+EXIT_DATA = 1
+"""Exit status of a data failure (``DataError``) or a gate rejection."""
+EXIT_USAGE = 2
+"""Exit status of a usage error (click's usage errors, ``ConfigError``, other ``PincodeError``)."""
 
 #: subcommand -> (module, one-line help).
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -59,12 +72,15 @@ def cli() -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point: run the CLI, turning user-facing errors into one line and exit status 2."""
+    """Entry point: run the CLI, turning user-facing errors into one line and exit status 1 (data) or 2 (usage)."""
     try:
         cli.main(args=argv, prog_name="pincode", standalone_mode=False)
+    except DataError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(EXIT_DATA)
     except PincodeError as exc:
         click.echo(f"error: {exc}", err=True)
-        sys.exit(2)
+        sys.exit(EXIT_USAGE)
     except click.exceptions.Abort:
         click.echo("aborted", err=True)
         sys.exit(130)

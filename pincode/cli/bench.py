@@ -9,13 +9,13 @@ beside the figures; while it runs, a progress line per timed run (step, repeat, 
 
 from __future__ import annotations
 
-import json
 import tempfile
 from pathlib import Path
 from typing import Any
 
 import click
 
+from pincode.cli.json_out import emit, json_option, to_stdout
 from pincode.errors import PincodeError
 
 KINDS = ("inference", "pipeline", "training", "all")
@@ -27,9 +27,7 @@ def command() -> None:
 
 
 _FIGURE_OPTIONS = [
-    click.option(
-        "--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), help="Write the figures as JSON here."
-    ),
+    json_option("the figures"),
     click.option(
         "--quick",
         is_flag=True,
@@ -182,10 +180,8 @@ def _figures(
             layout=layout,
             progress=BenchProgress("bench training"),
         )
-    click.echo(format_tables(out))
-    if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(out, indent=2) + "\n")
+    emit(out, json_path, format_tables(out))
+    if json_path is not None and not to_stdout(json_path):
         click.echo(f"wrote {json_path}")
 
 
@@ -201,13 +197,7 @@ for _kind in KINDS:
 @click.option("--batches", default="1,2,4,8,16,32,64", show_default=True, help="Comma-separated floors per call.")
 @click.option("--repeats", type=int, default=5, show_default=True, help="Timed calls per batch (halved above 8).")
 @click.option("--threads", type=int, default=2, show_default=True, help="torch intra-op threads.")
-@click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Write the figures as JSON here.",
-)
+@json_option("the figures")
 def forecast(
     models: tuple[str, ...],
     paper: bool,
@@ -232,10 +222,14 @@ def forecast(
     if paper:
         forecasters.update(paper_models())
     doc = run_forecast_bench(
-        forecasters, robots, horizon_s, _int_list(batches, "--batches"), repeats, threads, echo=click.echo
+        forecasters, robots, horizon_s, _int_list(batches, "--batches"), repeats, threads, echo=_echo(json_path)
     )
-    if json_path is not None:
-        json_path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    emit(doc, json_path, indent=1)
+
+
+def _echo(json_path: Path | None):
+    """Progress lines: stdout, or stderr when ``--json -`` keeps stdout for the JSON."""
+    return (lambda line: click.echo(line, err=True)) if to_stdout(json_path) else click.echo
 
 
 def _int_list(text: str | None, option: str) -> list[int]:

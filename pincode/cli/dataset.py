@@ -3,11 +3,11 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
 
+from pincode.cli.json_out import emit, json_option
 from pincode.config import load_section
 from pincode.progress import Progress
 
@@ -24,13 +24,7 @@ _PROFILE = click.option(
 _MAX_GAP = click.option(
     "--max-gap", "max_gap_s", type=float, default=None, help="Longest raw gap a spline bridges [s] (default 5)."
 )
-_JSON = click.option(
-    "--json",
-    "json_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="Also write the summary as JSON to this file ('-' for stdout).",
-)
+_JSON = json_option("the summary")
 _QUIET = click.option("--quiet", is_flag=True, help="No progress lines.")
 
 
@@ -45,12 +39,7 @@ def _workers_option(what: str):
 
 def _report(doc: dict, text: str, json_path: Path | None) -> None:
     """``text`` on stdout, and ``doc`` as JSON in ``json_path``; with ``json_path`` ``-``, the JSON alone on stdout."""
-    if json_path is not None and str(json_path) == "-":
-        click.echo(json.dumps(doc, indent=1))
-        return
-    click.echo(text)
-    if json_path is not None:
-        json_path.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    emit(doc, json_path, text, indent=1)
 
 
 @click.group("dataset")
@@ -173,20 +162,18 @@ def resample(
     required=True,
     help="A dataset folder OUT/<id> built from that lake.",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
-def verify(lake: Path, dataset: Path, as_json: bool) -> None:
+@json_option("the result")
+def verify(lake: Path, dataset: Path, json_path: Path | None) -> None:
     """Recompute the windows of DATASET with an independent SQL query over LAKE's poses_1hz."""
     from pincode.data.verify import verify_dataset
     from pincode.errors import DataError
 
     result = verify_dataset(lake, dataset)
-    if as_json:
-        click.echo(json.dumps(result.to_dict(), indent=1))
-    else:
-        click.echo(
-            f"windows per split: dataset {result.windows}, independent query {result.expected}; "
-            f"only in dataset {result.only_in_dataset}, only in query {result.only_in_query}, "
-            f"top-N mismatches {result.top_n_mismatches}"
-        )
+    text = (
+        f"windows per split: dataset {result.windows}, independent query {result.expected}; "
+        f"only in dataset {result.only_in_dataset}, only in query {result.only_in_query}, "
+        f"top-N mismatches {result.top_n_mismatches}"
+    )
+    emit(result.to_dict(), json_path, text, indent=1)
     if not result.ok:
         raise DataError(f"dataset {dataset} is not reproduced by an independent query over {lake}/poses_1hz")

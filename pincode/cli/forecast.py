@@ -150,7 +150,9 @@ def _robot_list(values: tuple[str, ...]) -> list[str] | None:
     "--json",
     "json_path",
     type=click.Path(dir_okay=False, path_type=Path),
-    help="With --lake: also write the start, the floor and the back-test scores as JSON.",
+    metavar="FILE",
+    help="With --lake: also write the start, the floor and the back-test scores as JSON to FILE ('-' for stdout, "
+    "after the printed lines).",
 )
 @click.option(
     "--threads",
@@ -277,7 +279,8 @@ def command(
                 click.echo("  " + line)
         if json_path is not None:
             _write_json(json_path, answer, lake_path, horizon_s, forecaster.source)
-            click.echo(f"json -> {json_path}")
+            if str(json_path) != "-":
+                click.echo(f"json -> {json_path}")
     if plot_path is not None:
         from pincode.forecast.plot import plot_floor
 
@@ -288,7 +291,7 @@ def command(
 def _write_json(path: Path, answer, lake: Path, horizon_s: int, model: str) -> None:
     import json
 
-    from pincode.atomic import write_text_atomic
+    from pincode.cli.json_out import write_json_text
     from pincode.forecast.start import format_ts
 
     doc = {
@@ -303,4 +306,4 @@ def _write_json(path: Path, answer, lake: Path, horizon_s: int, model: str) -> N
         "notes": answer.notes,
         "backtest": answer.backtest.to_json() if answer.backtest is not None else None,
     }
-    write_text_atomic(path, json.dumps(doc, indent=1) + "\n")
+    write_json_text(json.dumps(doc, indent=1), path)

@@ -4,7 +4,7 @@ The pose-log format: docs/input-format.md; the lake: docs/lake.md.
 
 Progress (files, rows, ETA) goes to stderr with one log line per notable file (quarantined,
 extra columns, duplicate content); the end summary (days published, rows kept, quarantined by
-rule) goes to stdout, or as JSON with ``--json``.
+rule) goes to stdout, and as JSON to ``--json FILE`` (``-``: stdout, the JSON alone).
 """
 
 from __future__ import annotations
@@ -12,13 +12,13 @@ from __future__ import annotations
 import calendar
 import dataclasses
 import datetime as dt
-import json
 import logging
 import sys
 from pathlib import Path
 
 import click
 
+from pincode.cli.json_out import emit, json_option
 from pincode.errors import PincodeError
 
 
@@ -62,7 +62,7 @@ def month_range(month: str) -> tuple[dt.date, dt.date]:
     "what known-at-t0 forecasts read (docs/input-format.md). Default: SOURCE's sibling folder 'plans' when it "
     "exists (the simulator's layout OUT/poses, OUT/plans); 'none' skips it.",
 )
-@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
+@json_option("the summary")
 @click.option("--quiet", is_flag=True, help="No progress line; warnings only.")
 def command(
     source: str,
@@ -74,7 +74,7 @@ def command(
     workers: int | None,
     column_map: str | None,
     plans: str | None,
-    as_json: bool,
+    json_path: Path | None,
     quiet: bool,
 ) -> None:
     """Ingest pose logs (Parquet, CSV, CSV.gz) from SOURCE (folder, file or glob) into the lake.
@@ -117,13 +117,8 @@ def command(
             start=dt.date.fromisoformat(start) if start else None,
             end=dt.date.fromisoformat(end) if end else None,
         )
-    if as_json:
-        doc = summary.to_dict()
-        if planned is not None:
-            doc["plans"] = dataclasses.asdict(planned)
-        click.echo(json.dumps(doc, indent=2, default=str))
-    else:
-        for line in summary.lines():
-            click.echo(line)
-        if planned is not None:
-            click.echo(planned.summary())
+    doc = summary.to_dict()
+    if planned is not None:
+        doc["plans"] = dataclasses.asdict(planned)
+    lines = summary.lines() + ([planned.summary()] if planned is not None else [])
+    emit(doc, json_path, "\n".join(lines))

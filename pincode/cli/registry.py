@@ -1,6 +1,7 @@
 """``pincode registry status | promote VERSION | rollback``: the MLflow registry for people.
 
-``status`` lists the versions of ``pincode-forecaster`` with their aliases, ADE at the gated
+``status`` lists the versions of the profile's model (``[tracking] model_name``;
+``--model`` wins) with their aliases, ADE at the gated
 horizon, the unicycle's ADE on the same windows, the dataset and the gate verdict with its reason.
 ``promote`` and ``rollback`` move ``champion`` by hand and record why (tags ``alias.reason``,
 ``alias.by``). The tracking server comes from ``--tracking-uri`` or ``$MLFLOW_TRACKING_URI``.
@@ -9,24 +10,40 @@ horizon, the unicycle's ADE on the same windows, the dataset and the gate verdic
 from __future__ import annotations
 
 import getpass
-import json
+from pathlib import Path
 
 import click
 
+from pincode.cli.json_out import emit, json_option, to_stdout
 
-def _tracker(tracking_uri: str | None, model: str | None):
-    from pincode.tracking import Tracker, TrackingConfig
 
-    kwargs = {"tracking_uri": tracking_uri or ""}
+def _tracker(tracking_uri: str | None, model: str | None, profile: str = "demo"):
+    """The registry client of ``profile``'s ``[tracking]`` (its ``model_name``), ``--model`` and
+    ``--tracking-uri`` winning over it."""
+    import dataclasses
+
+    from pincode.settings import Settings
+    from pincode.tracking import Tracker
+
+    config = Settings.load(profile).tracking
+    changes = {"tracking_uri": tracking_uri} if tracking_uri else {}
     if model:
-        kwargs["model_name"] = model
-    return Tracker(TrackingConfig(**kwargs))
+        changes["model_name"] = model
+    return Tracker(dataclasses.replace(config, **changes))
 
 
 _uri = click.option(
     "--tracking-uri", envvar="MLFLOW_TRACKING_URI", help="MLflow tracking URI [env MLFLOW_TRACKING_URI]."
 )
-_model = click.option("--model", default=None, help="Registered model name [default: pincode-forecaster].")
+_model = click.option(
+    "--model", default=None, help="Registered model name [default: the profile's [tracking] model_name]."
+)
+_profile = click.option(
+    "--profile",
+    default="demo",
+    show_default=True,
+    help="Profile whose [tracking] names the model (demo: pincode-forecaster-demo, production: pincode-forecaster).",
+)
 
 
 @click.group(name="registry")
@@ -38,10 +55,11 @@ def command() -> None:
 @_uri
 @_model
 @click.option("--horizon", "horizon_s", default=60, show_default=True, help="Horizon [s] whose ADE is shown.")
-@click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON instead of a table.")
-def status(tracking_uri: str | None, model: str | None, horizon_s: int, as_json: bool) -> None:
+@_profile
+@json_option("the versions")
+def status(tracking_uri: str | None, model: str | None, horizon_s: int, profile: str, json_path: Path | None) -> None:
     """List versions (newest first) with aliases, ADEs, dataset and gate verdict."""
-    tracker = _tracker(tracking_uri, model)
+    tracker = _tracker(tracking_uri, model, profile)
     versions = tracker.versions()
     rows = [
         {
@@ -57,11 +75,10 @@ def status(tracking_uri: str | None, model: str | None, horizon_s: int, as_json:
         }
         for v in versions
     ]
-    if as_json:
-        click.echo(
-            json.dumps({"model": tracker.config.model_name, "aliases": tracker.aliases(), "versions": rows}, indent=2)
-        )
-        return
+    if json_path is not None:
+        emit({"model": tracker.config.model_name, "aliases": tracker.aliases(), "versions": rows}, json_path)
+        if to_stdout(json_path):
+            return
     click.echo(
         f"{tracker.config.model_name} at {tracker.uri}: {len(rows)} version(s); aliases {tracker.aliases() or 'none'}"
     )
@@ -82,11 +99,12 @@ def status(tracking_uri: str | None, model: str | None, horizon_s: int, as_json:
 @command.command()
 @_uri
 @_model
+@_profile
 @click.argument("version")
 @click.option("--reason", required=True, help="Why (stored as tag alias.reason on the version).")
-def promote(tracking_uri: str | None, model: str | None, version: str, reason: str) -> None:
+def promote(tracking_uri: str | None, model: str | None, profile: str, version: str, reason: str) -> None:
     """Point champion at VERSION by hand; the old champion becomes previous-champion."""
-    tracker = _tracker(tracking_uri, model)
+    tracker = _tracker(tracking_uri, model, profile)
     old = tracker.promote(version, reason, by=_who())
     click.echo(
         f"champion: v{version} (was {('v' + old) if old else 'none'}); "
@@ -97,10 +115,11 @@ def promote(tracking_uri: str | None, model: str | None, version: str, reason: s
 @command.command()
 @_uri
 @_model
+@_profile
 @click.option("--reason", required=True, help="Why (stored as tag alias.reason on the restored version).")
-def rollback(tracking_uri: str | None, model: str | None, reason: str) -> None:
+def rollback(tracking_uri: str | None, model: str | None, profile: str, reason: str) -> None:
     """Swap champion and previous-champion (a second rollback undoes the first)."""
-    tracker = _tracker(tracking_uri, model)
+    tracker = _tracker(tracking_uri, model, profile)
     new, old = tracker.rollback(reason, by=_who())
     click.echo(f"champion: v{new} (was v{old}); previous-champion: v{old}")
 

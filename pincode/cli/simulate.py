@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import json
-
 import click
 
+from pincode.cli.json_out import emit, json_option, to_stdout
 from pincode.config import as_dict, load_section
 from pincode.progress import Progress
 
@@ -25,9 +24,7 @@ from pincode.progress import Progress
 @click.option("--seed", type=int, default=None, help="Master seed (overrides the profile).")
 @click.option("--format", "fmt", type=click.Choice(["parquet", "csv"]), default=None, help="Pose file format.")
 @click.option("--workers", type=int, default=None, help="Processes simulating days in parallel (output is the same).")
-@click.option(
-    "--json", "json_path", type=click.Path(dir_okay=False), default=None, help="Also write the summary as JSON here."
-)
+@json_option("the summary")
 def command(profile, out_dir, robots, days, start, seed, fmt, workers, json_path) -> None:
     """Simulate a warehouse fleet and write its pose logs (one file per day) and task plans."""
     from pincode.sim import SimConfig, simulate
@@ -43,10 +40,12 @@ def command(profile, out_dir, robots, days, start, seed, fmt, workers, json_path
     progress = Progress("simulate", config.days, "days", interval_s=0.0)
     summary = simulate(config, out_dir, progress)
     click.echo(
-        f"wrote {summary.rows:,} pose rows and {summary.plan_rows:,} plan waypoints in {len(summary.days)} days, "
-        f"{summary.seconds:.1f}s ({summary.rows_per_s:,.0f} rows/s) -> {summary.out_dir}"
+        err=to_stdout(json_path),
+        message=f"wrote {summary.rows:,} pose rows and {summary.plan_rows:,} plan waypoints in "
+        f"{len(summary.days)} days, "
+        f"{summary.seconds:.1f}s ({summary.rows_per_s:,.0f} rows/s) -> {summary.out_dir}",
     )
-    if json_path:
+    if json_path is not None:
         payload = {
             "config": as_dict(config),
             "out_dir": str(summary.out_dir),
@@ -56,5 +55,4 @@ def command(profile, out_dir, robots, days, start, seed, fmt, workers, json_path
             "rows_per_s": summary.rows_per_s,
             "days": [d.__dict__ for d in summary.days],
         }
-        with open(json_path, "w", encoding="utf-8") as handle:
-            json.dump(payload, handle, indent=2)
+        emit(payload, json_path)

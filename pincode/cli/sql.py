@@ -23,6 +23,7 @@ from pathlib import Path
 
 import click
 
+from pincode.cli.json_out import json_option, to_stdout, write_json_text
 from pincode.errors import PincodeError
 
 ANALYST_PREFIXES = ("quality_", "activity_", "distance_", "top_movers")
@@ -160,6 +161,7 @@ def run_query(lake: str | Path, text: str, params: dict[str, str]) -> tuple[list
 @click.option("--lake", default="data/lake", show_default=True, help="Lake root folder.")
 @click.option("--format", "fmt", type=click.Choice(["table", "csv", "json"]), default="table", show_default=True)
 @click.option("--param", "params", multiple=True, help="Bind $NAME: --param NAME=VALUE (repeatable).")
+@json_option("the rows (a list of objects, as --format json)")
 def command(
     query: str | None,
     file: str | None,
@@ -168,6 +170,7 @@ def command(
     lake: str,
     fmt: str,
     params: tuple[str, ...],
+    json_path: Path | None,
 ) -> None:
     """Run one SQL statement over the lake's views (read-only: SELECT only, no file outside the lake)."""
     from pincode.sqlfiles import SQL_DIR, load_sql
@@ -193,6 +196,12 @@ def command(
         text = query or ""
     columns, rows = run_query(lake, text, parse_params(params))
     if not columns:
+        return
+    if json_path is not None:
+        if not to_stdout(json_path):
+            formatter = {"table": format_table, "csv": format_csv, "json": format_json}[fmt]
+            click.echo(formatter(columns, rows))
+        write_json_text(format_json(columns, rows), json_path)
         return
     formatter = {"table": format_table, "csv": format_csv, "json": format_json}[fmt]
     click.echo(formatter(columns, rows))

@@ -174,7 +174,7 @@ def test_cli_build_prints_summary_and_errors_cleanly(two_day_lake, tmp_path, cap
                 "0",
             ]
         )
-    assert exit_info.value.code == 2
+    assert exit_info.value.code == 1  # a DataError (the lake has fewer robots): exit status 1
     assert "error: top_n = 9" in capsys.readouterr().err
     main(["dataset", "verify", "--lake", str(two_day_lake), "--dataset", str(out / summary["id"])])
     assert "top-N mismatches 0" in capsys.readouterr().out

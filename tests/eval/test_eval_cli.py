@@ -67,7 +67,7 @@ def test_evaluate_refuses_long_horizons_and_missing_baselines(dataset, tmp_path,
         ["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "unicycle", "--horizons", "5,60"],
         capsys,
     )
-    assert code == 2 and "error: horizon(s) 60 s are longer than the dataset's 30 s windows" in err
+    assert code == 1 and "error: horizon(s) 60 s are longer than the dataset's 30 s windows" in err  # DataError
     code, _, err = _run(
         ["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "tcn", "--horizons", "5"], capsys
     )
@@ -82,7 +82,7 @@ def test_evaluate_refuses_long_horizons_and_missing_baselines(dataset, tmp_path,
         ["evaluate", "--split", "val", "--dataset", str(dataset), "--model", str(tmp_path / "none"), "--horizons", "5"],
         capsys,
     )
-    assert code == 2 and "does not exist" in err
+    assert code == 1 and "does not exist" in err  # a DataError: exit status 1
 
 
 def test_default_horizons_need_the_profile_horizons_to_fit(dataset, capsys):

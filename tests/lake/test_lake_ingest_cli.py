@@ -29,22 +29,22 @@ def test_ingest_cli_summary_and_json(tmp_path):
     assert "rows: 40 in, 40 kept, 0 duplicates dropped, 0 quarantined" in result.stdout
     assert "ingest: 2/2 files+days" in result.stderr
     assert "quarantined whole file: file_wrong_format" in result.stderr
-    result = runner.invoke(ingest_command, [str(src), "--lake", str(tmp_path / "lake"), "--json", "--quiet"])
+    result = runner.invoke(ingest_command, [str(src), "--lake", str(tmp_path / "lake"), "--json", "-", "--quiet"])
     summary = json.loads(result.stdout)
     assert summary["files_unchanged"] == 2 and summary["files_new"] == 1
     assert summary["days_published"] == ["2025-02-01"]
 
 
 def test_ingest_cli_user_errors_exit_2(tmp_path, capsys):
-    for argv in (
-        ["ingest", str(tmp_path / "nope"), "--lake", str(tmp_path / "lake")],
-        ["ingest", str(tmp_path), "--month", "2025-13"],
-        ["ingest", str(tmp_path), "--month", "2025-01", "--from", "2025-01-02"],
+    for argv, code in (
+        (["ingest", str(tmp_path / "nope"), "--lake", str(tmp_path / "lake")], 1),  # a DataError: exit 1
+        (["ingest", str(tmp_path), "--month", "2025-13"], 2),
+        (["ingest", str(tmp_path), "--month", "2025-01", "--from", "2025-01-02"], 2),
     ):
         try:
             main(argv)
         except SystemExit as exc:
-            assert exc.code == 2
+            assert exc.code == code, argv
         else:
             raise AssertionError(f"{argv} did not fail")
     err = capsys.readouterr().err
@@ -68,5 +68,5 @@ def test_a_second_ingest_is_refused_while_one_holds_the_lake(tmp_path):
         )
     finally:
         con.close()
-    assert out.returncode == 2
+    assert out.returncode == 1  # a DataError: exit status 1 (pincode.cli)
     assert "another ingest is running" in out.stderr

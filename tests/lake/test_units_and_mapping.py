@@ -180,7 +180,7 @@ def test_cli_map_over_a_profile_that_extends_production(tmp_path):
     write(mm, src / "fleet_2025-03-02.parquet")
     lake = tmp_path / "lake"
     argv = [str(src), "--lake", str(lake), "--profile", str(profile), "--map", "x=PosX, y=PosY,theta=Heading"]
-    result = CliRunner().invoke(ingest_command, [*argv, "--json", "--quiet"])
+    result = CliRunner().invoke(ingest_command, [*argv, "--json", "-", "--quiet"])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert summary["rows_kept"] == 180 and summary["quarantined_by_rule"] == {"file_xy_not_metres": 1}

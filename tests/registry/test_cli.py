@@ -42,7 +42,7 @@ def test_status_promote_rollback(tracker, model_folder):
 
     out = run(tracker, "status")
     assert tracker.config.model_name in out and "0.500" in out and "0.700" in out and "reject" in out
-    data = json.loads(run(tracker, "status", "--json"))
+    data = json.loads(run(tracker, "status", "--json", "-"))
     rows = {r["version"]: r for r in data["versions"]}
     assert rows[v1]["aliases"] == [CHAMPION] and rows[v2]["aliases"] == ["challenger"]
     assert rows[v2]["ade_m_60s"] == 0.7 and rows[v2]["unicycle_ade_m_60s"] == 1.5 and rows[v2]["verdict"] == "reject"
@@ -77,3 +77,14 @@ def test_unknown_version_is_a_one_line_error(tracker):
         timeout=120,
     )
     assert proc.returncode == 2 and f"error: registry: {tracker.config.model_name} has no version '42'" in proc.stderr
+
+
+def test_status_reads_the_model_name_of_the_profile(tracker, tmp_path):
+    profile = tmp_path / "p.toml"
+    profile.write_text(f'extends = "demo"\n[tracking]\nmodel_name = "{tracker.config.model_name}"\n')
+    args = ["registry", "status", "--tracking-uri", tracker.uri, "--json", "-"]
+    result = CliRunner().invoke(cli, [*args, "--profile", str(profile)], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output)["model"] == tracker.config.model_name
+    demo = CliRunner().invoke(cli, args, catch_exceptions=False)  # the default profile, demo
+    assert json.loads(demo.output)["model"] == "pincode-forecaster-demo"
