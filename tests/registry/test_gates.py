@@ -128,10 +128,13 @@ def test_a_zero_margin_is_strict_at_the_bar():
 
 def test_the_production_profile_gates_for_real():
     from pincode.config import load_section
+    from pincode.eval.config import EvalConfig
 
     cfg = load_section("production", "gates", GateConfig)
     assert cfg.unicycle_margin >= 0.05 and cfg.champion_margin > 0 and cfg.reference == "calibrated_unicycle"
-    assert cfg.max_ade_m <= 1.0  # from the data: the raw unicycle's 60 s interval on the demo test days
+    # the production gate judges deployable figures (known inputs): its bar is below standing still
+    assert load_section("production", "evaluate", EvalConfig).controls == "known"
+    assert cfg.max_ade_m <= 3.0  # from the data: the stationary baseline's 3.46 m at 60 s on the demo test days
     assert decide(ev(0.96, uni=1.0), cfg).verdict == "reject"  # 4 % better is not enough
 
 
