@@ -5,10 +5,11 @@ reading (:class:`pincode.forecast.plans.PlanKinematics`). Two of its settings de
 how far robots run behind their plans (``lag_s``: controller and actuator lag, the settle at each
 stop) and how slow a leg may still be driven rather than waited out (``max_stretch``: a robot
 following a slower one drives its whole leg slowly). They are chosen on the **train** days (never
-on validation or test days) by the unicycle's ADE at ``horizon_s`` on the known references, from
-the causal start, over a grid; the result is stored as ``plan_reading.json`` beside the dataset's
-stats and read by every known-input batch (:meth:`pincode.data.loader.Dataset.take`), so training,
-evaluation and the live forecast read the plans the same way.
+on validation or test days) by the ADE at ``horizon_s`` of dead reckoning on the known references
+from the causal start (:func:`dead_reckon`, the unicycle's reading to second order), over a grid;
+the result is stored as ``plan_reading.json`` beside the dataset's stats and read by every
+known-input batch (:meth:`pincode.data.loader.Dataset.take`), so training, evaluation and the
+live forecast read the plans the same way.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from pincode.atomic import write_text_atomic
+from pincode.core.arcs import propagate
 from pincode.forecast.plans import PlanKinematics
 
 PLAN_READING = "plan_reading.json"
@@ -35,10 +37,6 @@ FIT_HORIZON_S = 60
 def fit_plan_reading(dataset: Any, windows: int = FIT_WINDOWS, horizon_s: int = FIT_HORIZON_S) -> dict[str, Any]:
     """The grid point of (``lag_s``, ``max_stretch``) with the lowest unicycle ADE@``horizon_s`` on the train
     windows' known references; returns ``{"lag_s", "max_stretch", "ade_m", "grid": [...], "windows"}``."""
-    import torch
-
-    from pincode.baselines.unicycle import integrate_unicycle
-
     n = dataset.n_windows("train")
     idx = np.unique(np.linspace(0, n - 1, min(windows, n)).astype(np.int64))
     horizon_s = min(horizon_s, dataset.window_s)
@@ -51,11 +49,24 @@ def fit_plan_reading(dataset: Any, windows: int = FIT_WINDOWS, horizon_s: int = 
             kin = dataclasses.replace(PlanKinematics(), lag_s=lag, max_stretch=stretch)
             refs, _ = dataset.known_plans.references(ids[idx], starts[idx], horizon_s, start_pose, kin)
             refs[:, :, 0] = base.controls[:, :, 0].numpy()
-            pred = integrate_unicycle(base.initial_pose.double(), torch.from_numpy(refs).double(), 1.0)
-            err = (pred[..., 1:, :2] - base.poses[..., 1:, :2].double()).norm(dim=-1).mean()
+            pred = dead_reckon(start_pose, refs.astype(np.float64))
+            err = np.linalg.norm(pred[..., 1:, :2] - base.poses[..., 1:, :2].numpy(), axis=-1).mean()
             grid.append({"lag_s": lag, "max_stretch": stretch, "ade_m": float(err)})
     best = min(grid, key=lambda g: g["ade_m"])
     return {**best, "grid": grid, "windows": int(idx.shape[0]), "horizon_s": horizon_s, "split": "train"}
+
+
+def dead_reckon(start: np.ndarray, controls: np.ndarray) -> np.ndarray:
+    """``(..., T, 3)`` poses from ``start (..., 3)`` and 1 Hz ``controls (..., T, 2)``: each second an exact arc
+    at the mean of the rates at its ends (the unicycle's reading of the same samples, to second order)."""
+    poses = np.empty((*controls.shape[:-1], 3))
+    poses[..., 0, :] = start
+    lead = start.shape[:-1]
+    for k in range(controls.shape[-2] - 1):
+        rates = 0.5 * (controls[..., k, :] + controls[..., k + 1, :])
+        moved = propagate(poses[..., k, :].reshape(-1, 3), rates.reshape(-1, 2), np.ones(int(np.prod(lead))))
+        poses[..., k + 1, :] = moved.reshape(*lead, 3)
+    return poses
 
 
 def load_or_fit_plan_reading(dataset: Any) -> PlanKinematics:

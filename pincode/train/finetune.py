@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -82,7 +83,13 @@ class SpatialChunks(Dataset):
         return self._members[key]
 
     def take(
-        self, split: str, idx: np.ndarray, horizon_s: int, history_s: int = 0, inputs: str = "logged"
+        self,
+        split: str,
+        idx: np.ndarray,
+        horizon_s: int,
+        history_s: int = 0,
+        inputs: str = "logged",
+        kinematics: Any = None,
     ) -> WindowBatch:
         """Chunks ``idx`` (positions within ``split``) as one N-robot :class:`WindowBatch`; ``history_s > 0``
         adds each chunk robot's past (as :meth:`Dataset.take`). Logged inputs only (the fleet fine-tune)."""
