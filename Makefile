@@ -6,7 +6,7 @@ PIP := $(VENV)/bin/pip
 TORCH_VERSION ?= 2.13.0
 PYTEST_ARGS ?=
 
-.PHONY: setup test test-fast demo down clean
+.PHONY: setup setup-locked lock test test-fast demo down clean
 
 # Create the virtual environment: torch first (the CPU build on this disk), then the project.
 $(VENV)/.installed: pyproject.toml
@@ -17,6 +17,22 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 setup: $(VENV)/.installed
+
+# The production environment from requirements.lock (docs/operations.md, "Installing"): torch pinned and
+# installed first (never resolved by pip from a bare requirement), then every run-time package at its
+# locked version, then pincode itself as a regular (not editable) install without dependencies; pip check
+# fails when the lock misses one. Another folder: make setup-locked VENV=/srv/pincode/venv
+setup-locked: requirements.lock
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet torch==$(TORCH_VERSION)
+	$(PIP) install --quiet -r requirements.lock
+	$(PIP) install --quiet --no-deps .
+	$(PIP) check
+
+# Rewrite requirements.lock from the development environment (after a dependency change passed make test).
+lock: setup
+	$(PY) infra/lock.py
 
 # Lint, format check and types (seconds), then the whole test suite. pytest exits 5 when it
 # collects no test: that fails here, as it should.

@@ -291,13 +291,15 @@ class Tracker:
         signature: Any,
         pip_requirements: list[str],
         name: str,
+        code_paths: list[str] | None = None,
     ) -> str:
         """Log a pyfunc "model from code" named ``name`` to run ``run_id``; returns its ``models:/m-…`` URI.
 
         ``code`` is the source of the model file (it ends with ``mlflow.models.set_model(...)``), stored
         with the model and run again whenever MLflow loads it; ``artifacts`` maps keys to local paths the
-        model reads through ``context.artifacts``; ``signature`` is an ``mlflow.models.ModelSignature``.
-        The run stays ``RUNNING``.
+        model reads through ``context.artifacts``; ``signature`` is an ``mlflow.models.ModelSignature``;
+        ``code_paths`` are folders or files stored under the model's ``code/``, which MLflow puts first
+        on ``sys.path`` before it runs ``code``. The run stays ``RUNNING``.
         """
         mlflow.set_tracking_uri(self.uri)
         mlflow.set_registry_uri(self.uri)
@@ -312,6 +314,7 @@ class Tracker:
                     artifacts=dict(artifacts),
                     signature=signature,
                     pip_requirements=pip_requirements,
+                    code_paths=list(code_paths) if code_paths else None,
                 )
             self.client.update_run(run_id, status="RUNNING")
         return info.model_uri

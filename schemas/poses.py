@@ -14,7 +14,8 @@ import pyarrow.compute as pc
 from pandera.api.pyarrow.types import PyArrowData
 
 from pincode.core.channels import SERIES
-from schemas.arrow_checks import sorted_unique_by_robot_ts
+
+from .arrow_checks import sorted_unique_by_robot_ts
 
 
 def _finite(table: pa_.Table, column: str) -> bool:

@@ -47,7 +47,7 @@ from pincode.lake.duck import connect
 from pincode.lake.plans import PLANS, read_lake_plans
 from pincode.memory import peak_rss_mb
 from pincode.progress import Progress
-from schemas.window_index import validate_window_index
+from pincode.schemas.window_index import validate_window_index
 
 FORMAT = "pincode-dataset/1"
 DEPLOYABLE = 2

@@ -48,9 +48,9 @@ from pincode.data.spline import dedupe_sorted, resample_segment, segment_bounds,
 from pincode.errors import DataError
 from pincode.lake.duck import connect
 from pincode.progress import Progress
+from pincode.schemas.poses_1hz import SCHEMA, Poses1Hz
 from pincode.sqlfiles import load_sql
 from pincode.workers import may_start_workers
-from schemas.poses_1hz import SCHEMA, Poses1Hz
 
 RESAMPLE_VERSION = 2
 """Bumped when the resampling maths change, so every day is recomputed."""

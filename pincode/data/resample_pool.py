@@ -54,7 +54,7 @@ from pincode.data.resample import (
     write_day,
 )
 from pincode.lake.duck import connect
-from schemas.poses_1hz import SCHEMA
+from pincode.schemas.poses_1hz import SCHEMA
 
 _CON: duckdb.DuckDBPyConnection | None = None
 """The worker process's DuckDB connection (set by :func:`_init_worker`; None in the parent)."""

@@ -4,14 +4,21 @@ The model is logged as a pyfunc "model from code" whose only artifact is our mod
 (safetensors + config.json, loaded with ``pincode.model.artifact.load_artifact``; never pickled),
 so ``mlflow models serve -m models:/pincode-forecaster@champion --env-manager local`` serves it.
 The stored code is :data:`MODEL_CODE`: it imports :class:`ForecasterPyfunc` from this module by
-name whenever MLflow loads the model. Its request/response frames are described in
-:func:`forecast_frame`, which hands them to the one forecast implementation,
-:mod:`pincode.forecast.service` (also behind ``pincode forecast``). It is logged with
+name whenever MLflow loads the model. The model carries that code: a clean copy of the ``pincode``
+package that logged it (schemas and SQL included, :func:`package_code`) is logged as its
+``code_paths``, which MLflow puts first on ``sys.path`` before it runs the model code: a serving
+process that had not imported pincode yet runs the logged copy, so a host without pincode installed
+serves the version (a process that already imported pincode, such as a retrain, keeps its own).
+Its request/response frames are described in :func:`forecast_frame`, which hands them to the one
+forecast implementation, :mod:`pincode.forecast.service` (also behind ``pincode forecast``). It is logged with
 :func:`log_forecaster` through :class:`pincode.tracking.Tracker`, the one module that talks to MLflow.
 """
 
 from __future__ import annotations
 
+import importlib.util
+import shutil
+import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -36,15 +43,45 @@ MODEL_CODE = (
 
 
 def _requirements() -> list[str]:
+    """The pins of what serving the model imports besides the logged pincode code (that code is not
+    pip-installed where MLflow builds an environment, so its run-time needs are listed here)."""
     import importlib.metadata as md
 
     pins = []
-    for pkg in ("torch", "torchcde", "safetensors", "numpy", "pandas", "mlflow"):
+    for pkg in ("torch", "torchcde", "torchsde", "safetensors", "numpy", "scipy", "pandas", "pyarrow", "mlflow"):
         try:
             pins.append(f"{pkg}=={md.version(pkg)}")
         except md.PackageNotFoundError:
             pins.append(pkg)
     return pins
+
+
+#: subpackages an installed wheel holds inside ``pincode/`` that a checkout maps from its top-level folders
+#: (``schemas/``, ``sql/``: setup.py); :func:`package_code` copies them in from wherever they import from
+MAPPED_SUBPACKAGES = ("schemas", "_sql")
+
+
+def package_code(dest: Path | str) -> Path:
+    """A clean copy of the importable ``pincode`` package at ``dest/pincode``, as a wheel would install it.
+
+    The package folder is copied without ``__pycache__``; the subpackages of :data:`MAPPED_SUBPACKAGES`
+    that a checkout keeps outside it (``schemas/`` -> ``pincode/schemas``, ``sql/`` -> ``pincode/_sql``)
+    are copied in from where they import from. Raises ``PincodeError`` when one cannot be found.
+    """
+    import pincode
+
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    target = Path(dest) / "pincode"
+    shutil.copytree(Path(pincode.__file__).resolve().parent, target, ignore=ignore)
+    for sub in MAPPED_SUBPACKAGES:
+        if (target / sub).is_dir():
+            continue
+        spec = importlib.util.find_spec(f"pincode.{sub}")
+        where = list(spec.submodule_search_locations or []) if spec is not None else []
+        if not where:
+            raise PincodeError(f"tracking: package pincode.{sub} not found; cannot log the model's code")
+        shutil.copytree(Path(where[0]), target / sub, ignore=ignore)
+    return target
 
 
 def pyfunc_signature():
@@ -67,16 +104,25 @@ def pyfunc_signature():
 def log_forecaster(tracker: "Tracker", run_id: str, model_folder: Path | str) -> str:
     """Log ``model_folder`` as run ``run_id``'s pyfunc model; returns its ``models:/m-…`` URI.
 
-    The run also gets the tag ``pincode.weights_sha256`` (SHA-256 of ``weights.safetensors``), which
+    The model's code is the ``pincode`` package that logs it (:func:`package_code`, under the model's
+    ``code/``). The run also gets the tag ``pincode.weights_sha256`` (SHA-256 of ``weights.safetensors``), which
     :meth:`pincode.tracking.Tracker.register` copies onto the version. Raises ``PincodeError`` when
     ``model_folder`` has no ``config.json``.
     """
     folder = Path(model_folder)
     if not (folder / "config.json").is_file():
         raise PincodeError(f"tracking: {folder} is not a model folder (no config.json)")
-    uri = tracker.log_python_model(
-        run_id, MODEL_CODE, {MODEL_ARTIFACT: str(folder)}, pyfunc_signature(), _requirements(), name="forecaster"
-    )
+    with tempfile.TemporaryDirectory(prefix="pincode-code-") as tmp:
+        code = package_code(tmp)
+        uri = tracker.log_python_model(
+            run_id,
+            MODEL_CODE,
+            {MODEL_ARTIFACT: str(folder)},
+            pyfunc_signature(),
+            _requirements(),
+            name="forecaster",
+            code_paths=[str(code)],
+        )
     if (folder / "weights.safetensors").is_file():
         tracker.set_run_tags(run_id, {f"pincode.{WEIGHTS_TAG}": sha256_file(folder / "weights.safetensors")})
     return uri

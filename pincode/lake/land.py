@@ -33,9 +33,9 @@ from pincode.lake.parse import parse_chunk, raw_text
 from pincode.lake.read import FileRejected, open_source
 from pincode.lake.sources import SourceFile
 from pincode.lake.units import UnitEvidence, verdict
-from schemas.quarantine import LANDED_SCHEMA
-from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
-from schemas.raw_log import ROW_RULES, SAMPLE_ROWS, TS_RULES, raw_log_schema, raw_log_suspects
+from pincode.schemas.quarantine import LANDED_SCHEMA
+from pincode.schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
+from pincode.schemas.raw_log import ROW_RULES, SAMPLE_ROWS, TS_RULES, raw_log_schema, raw_log_suspects
 
 log = logging.getLogger("pincode.lake")
 

@@ -31,7 +31,7 @@ import pyarrow.parquet as pq
 
 from pincode.atomic import atomic_path
 from pincode.errors import DataError
-from schemas.plans import PLAN_REQUIRED, PLAN_ROW_RULES, Plans
+from pincode.schemas.plans import PLAN_REQUIRED, PLAN_ROW_RULES, Plans
 
 PLANS = "plans"
 QUARANTINE_PLANS = "quarantine_plans"

@@ -50,11 +50,11 @@ from pincode.errors import DataError
 from pincode.faults import fault_point
 from pincode.lake import layout
 from pincode.lake.duck import connect
+from pincode.schemas.poses import SCHEMA as POSES_SCHEMA
+from pincode.schemas.poses import Poses
+from pincode.schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
+from pincode.schemas.quarantine import Quarantine
 from pincode.sqlfiles import load_sql, sql_string_literal
-from schemas.poses import SCHEMA as POSES_SCHEMA
-from schemas.poses import Poses
-from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
-from schemas.quarantine import Quarantine
 
 
 @dataclasses.dataclass(frozen=True)

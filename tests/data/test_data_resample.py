@@ -13,7 +13,7 @@ from pincode.core.angles import wrap_angle
 from pincode.data.config import DatasetConfig
 from pincode.data.resample import resample_lake
 from pincode.errors import DataError
-from schemas.poses_1hz import SCHEMA, Poses1Hz
+from pincode.schemas.poses_1hz import SCHEMA, Poses1Hz
 
 
 def read_1hz(lake, day=DAY0):

@@ -4,7 +4,7 @@ import pandas as pd
 import pandera.errors
 import pytest
 
-from schemas.window_index import validate_window_index
+from pincode.schemas.window_index import validate_window_index
 
 
 def good():

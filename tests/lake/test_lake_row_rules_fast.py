@@ -16,7 +16,7 @@ import pytest
 
 from pincode.lake.land import row_rules
 from pincode.lake.parse import parse_chunk
-from schemas.raw_log import raw_log_schema, raw_log_suspects
+from pincode.schemas.raw_log import raw_log_schema, raw_log_suspects
 
 NOW = dt.datetime(2025, 1, 10, tzinfo=dt.timezone.utc)
 LIMITS = dict(

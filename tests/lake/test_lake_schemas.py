@@ -12,11 +12,11 @@ import pyarrow as pa
 import pytest
 
 from pincode.lake.land import row_rules
-from schemas.poses import SCHEMA as POSES_SCHEMA
-from schemas.poses import Poses
-from schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
-from schemas.quarantine import Quarantine
-from schemas.raw_log import raw_log_schema
+from pincode.schemas.poses import SCHEMA as POSES_SCHEMA
+from pincode.schemas.poses import Poses
+from pincode.schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
+from pincode.schemas.quarantine import Quarantine
+from pincode.schemas.raw_log import raw_log_schema
 
 UTC = dt.timezone.utc
 

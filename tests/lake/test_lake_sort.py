@@ -9,7 +9,7 @@ import pyarrow.parquet as pq
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest
 from pincode.lake.publish import sort_day
-from schemas.poses import SCHEMA as POSES_SCHEMA
+from pincode.schemas.poses import SCHEMA as POSES_SCHEMA
 from tests.lake.helpers import poses_frame, write
 
 

@@ -20,7 +20,7 @@ import pyarrow.parquet as pq
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest
 from pincode.lake.views import open_lake
-from schemas.quarantine import FILE_RULES
+from pincode.schemas.quarantine import FILE_RULES
 from tests.reliability import fleet
 from tests.reliability.lakecheck import invariants
 
