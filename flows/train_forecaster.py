@@ -203,6 +203,22 @@ def train_cde_task(
     return _run_stage(train_cde, "cde", dataset_path, out_dir, profile, run_id, launcher)
 
 
+@task(name="train-known", **_TASK)
+def train_known_task(
+    dataset_path: str,
+    dataset_id: str,
+    out_dir: str,
+    profile: str,
+    run_id: str | None = None,
+    init_digest: str = "none",
+    launcher: str = "",
+) -> dict[str, Any]:
+    """``train_known``: the CDE stage of ``out_dir`` fine-tuned on known-at-t0 inputs (``[train] inputs = "known"``)."""
+    from pincode.train.stages import train_known
+
+    return _run_stage(train_known, "known", dataset_path, out_dir, profile, run_id, launcher)
+
+
 @task(name="train-curriculum-stage", **_TASK)
 def train_curriculum_task(
     dataset_path: str,
@@ -303,7 +319,12 @@ def train_forecaster(
     cde_task = train_cde_task.with_options(timeout_seconds=stage_limit)
     stages.append(cde_task(**common, init_digest=artifact_digest(stages[-1]["artifact"])))
     logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
-    horizons = list(stage_config(profile).train.curriculum_horizons_s)
+    config = stage_config(profile)
+    if config.train.inputs == "known":  # fine-tune the CDE stage on known-at-t0 inputs; choose among those
+        known_task = train_known_task.with_options(timeout_seconds=stage_limit)
+        stages.append(known_task(**common, init_digest=artifact_digest(stages[-1]["artifact"])))
+        logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
+    horizons = list(config.train.curriculum_horizons_s)
     if _launched(launcher):
         curriculum_task = train_curriculum_task.with_options(timeout_seconds=stage_limit)
         last = curriculum_task(**common, curriculum=None, init_digest=artifact_digest(stages[-1]["artifact"]))
@@ -318,7 +339,9 @@ def train_forecaster(
                 stage_task(**common, curriculum=horizons[: i + 1], init_digest=artifact_digest(stages[-1]["artifact"]))
             )
             logger.info("%s: %s", stages[-1]["stage"], stages[-1]["metrics"])
-    chosen = choose_model(stages, profile, run_id)
+    # with known inputs the CDE stage validated on the logged odometry: not comparable, not a candidate
+    logged_cde = f"cde_{config.train.horizon_s}" if config.train.inputs == "known" else None
+    chosen = choose_model([s for s in stages if s["stage"] != logged_cde], profile, run_id)
     logger.info("model of this run: %s", chosen["reason"])
     baselines = {}
     for name in learned_baselines or []:

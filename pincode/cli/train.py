@@ -1,4 +1,4 @@
-"""``pincode train all|ae|cde|curriculum|finetune``: the training stages from the command line.
+"""``pincode train all|ae|cde|known|curriculum|finetune``: the training stages from the command line.
 
 Runs under ``torchrun`` unchanged (``torchrun --nproc_per_node 2 -m pincode train cde ...``): each
 process trains on its shard of every batch and rank 0 writes checkpoints, artifacts and output.
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-STAGES = {"ae": "train_autoencoder", "cde": "train_cde", "curriculum": "train_curriculum"}
+STAGES = {"ae": "train_autoencoder", "cde": "train_cde", "known": "train_known", "curriculum": "train_curriculum"}
 
 
 @click.group("train")
@@ -104,12 +104,14 @@ def _run(
     logger = _tracking_logger(profile, tracking_run) if (tracking_run and main) else None
     documents = []
     for name in names:
-        schedule = {"ae": "autoencoder", "cde": "cde", "curriculum": "curriculum"}[name]
+        schedule = {"ae": "autoencoder", "cde": "cde", "known": "known", "curriculum": "curriculum"}[name]
         config = stages.load_stage_config(
             profile,
             {"layout": layout},
             {"precision": precision, "inputs": inputs, schedule: {"max_steps": max_steps}},
         )
+        if name == "known" and stage == "all" and stages.known_stage_name(config) is None:
+            continue  # trained for logged inputs: no known-input fine-tune
         result = getattr(stages, STAGES[name])(dataset, config, out, logger=logger, resume=resume, progress=not quiet)
         if not main:
             continue
@@ -140,7 +142,8 @@ def _report_selection(result, out: Path, train_config) -> None:
     """Which stage the profile's rule makes the run's model (what the monthly flow registers)."""
     from pincode.train.selection import select_stage
 
-    cde_metrics = out / f"cde_{train_config.horizon_s}" / "metrics.json"
+    first = f"known_{train_config.horizon_s}" if train_config.inputs == "known" else f"cde_{train_config.horizon_s}"
+    cde_metrics = out / first / "metrics.json"  # the stage the curriculum started from, on the same inputs
     stages = [json.loads(cde_metrics.read_text(encoding="utf-8"))] if cde_metrics.is_file() else []
     stages += [s.to_dict() for s in result.stages]
     chosen = select_stage(stages, train_config.selection_horizon_s, train_config.select_stage)
@@ -164,7 +167,8 @@ def _report(result, json_path: Path | None) -> None:
 @command.command("all")
 @_options
 def all_stages(**kwargs) -> None:
-    """Every stage of the profile in the monthly retrain's order: the autoencoder, the CDE (60 s), the curriculum.
+    """Every stage of the profile in the monthly retrain's order: the autoencoder, the CDE (60 s), the known-input
+    fine-tune (with [train] inputs = known), the curriculum.
 
     --max-steps caps each stage; --resume skips the stages already finished.
     """
@@ -183,6 +187,13 @@ def ae(**kwargs) -> None:
 def cde(**kwargs) -> None:
     """Train the latent CDE at 60 s on the frozen autoencoder (needs `pincode train ae`)."""
     _run("cde", **kwargs)
+
+
+@command.command("known")
+@_options
+def known(**kwargs) -> None:
+    """Fine-tune the CDE stage on known-at-t0 inputs ([train] inputs = known; needs `pincode train cde`)."""
+    _run("known", **kwargs)
 
 
 @command.command("curriculum")

@@ -68,6 +68,10 @@ class TrainConfig:
     curriculum: Schedule = field(default_factory=lambda: Schedule(lr=1e-4, epochs=2))
     """Schedule of each curriculum stage (fine-tuning; profile ``[train.curriculum]``); ``pincode train
     finetune`` uses its ``lr`` and ``lr_min`` with the CDE stage's budget and batch."""
+    known: Schedule = field(default_factory=lambda: Schedule(lr=1e-3, lr_min=3e-6, epochs=1, max_steps=200))
+    """Schedule of the known-input fine-tune (stage ``known_<H>``, profile ``[train.known]``): with
+    ``inputs = "known"`` the CDE stage trained on the logged odometry (the paper's proxy) is fine-tuned
+    at ``horizon_s`` on known-at-t0 inputs, and the curriculum continues from it on known inputs."""
     autoencoder: Schedule = field(default_factory=lambda: Schedule(lr=1e-3, epochs=20))
     """Schedule of the autoencoder (profile ``[train.autoencoder]``): a budget that ``ae_target_m`` may end early."""
     clip_norm: float = 1.0
@@ -95,10 +99,13 @@ class TrainConfig:
     ae_horizon_s: int = 240
     """Window length whose poses the autoencoder learns from [s] (per_robot: the longest curriculum horizon)."""
     inputs: str = "logged"
-    """Inputs the CDE and curriculum stages train and validate on (``pincode.data.loader.INPUTS``):
-    ``logged`` (the paper's: the spline start and the logged future odometry, hindsight only) or
-    ``known`` (a live forecast's: the causal start and history and the references of the plans known at
-    each window's start; needs a dataset built from a lake with plans). The autoencoder reads poses only."""
+    """The inputs the run's model is trained for (``pincode.data.loader.INPUTS``): ``logged`` (the paper's:
+    the spline start and the logged future odometry, hindsight only; every stage trains and validates
+    on them) or ``known`` (a live forecast's: the causal start and history and the references of the
+    plans known at each window's start; needs a dataset built from a lake with plans): the CDE stage
+    still pretrains on the logged odometry, stage ``known_<H>`` fine-tunes it on known inputs
+    (``[train.known]``; from scratch on known inputs did worse on the demo's validation day), and the
+    curriculum and the stage selection use known inputs. The autoencoder reads poses only."""
     select_stage: str = "best"
     """Which forecasting stage is the run's model (``pincode.train.selection``): ``best`` (lowest
     validation ADE at ``select_horizon_s``) or ``last`` (the longest curriculum stage, as the paper)."""
@@ -124,7 +131,7 @@ class TrainConfig:
     release): the flat ``lr_min`` was shared by every stage and ``batch_size`` by the CDE and curriculum."""
 
     def __post_init__(self) -> None:
-        for name in ("cde", "curriculum", "autoencoder"):
+        for name in ("cde", "curriculum", "autoencoder", "known"):
             require(
                 isinstance(getattr(self, name), Schedule), f"{name}: must be a Schedule, got {getattr(self, name)!r}"
             )

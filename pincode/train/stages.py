@@ -395,12 +395,15 @@ class ForecastStage:
     """Rates, budget and batch (``train.cde`` or ``train.curriculum``)."""
     from_autoencoder: bool
     """Take only the autoencoder from ``init`` (the CDE stage) rather than the whole model."""
+    inputs: str = "logged"
+    """The inputs it trains and validates on (``pincode.data.loader.INPUTS``)."""
 
 
 def _forecast_stage(
     spec: ForecastStage, dataset_path, config: StageConfig, out_dir: Path, logger, resume: bool, progress: bool
 ) -> StageResult:
     stage, init, horizon_s, from_autoencoder = spec.name, spec.init, spec.horizon_s, spec.from_autoencoder
+    config = dataclasses.replace(config, train=dataclasses.replace(config.train, inputs=spec.inputs))
     info = init_distributed()
     folder = out_dir / stage
     if (done := _done(folder, resume)) is not None:
@@ -482,6 +485,35 @@ def train_cde(
     return _forecast_stage(spec, dataset_path, config, out_dir, logger, resume, progress)
 
 
+def known_stage_name(config: StageConfig) -> str | None:
+    """``known_<H>`` when the profile trains for known inputs (``[train] inputs = "known"``), else None."""
+    return f"known_{config.train.horizon_s}" if config.train.inputs == "known" else None
+
+
+def train_known(
+    dataset_path: str | Path,
+    config: StageConfig,
+    out_dir: str | Path,
+    logger: Logger | None = None,
+    resume: bool = False,
+    progress: bool = False,
+) -> StageResult:
+    """Fine-tune ``OUT/cde_<H>`` (trained on the logged odometry) at ``horizon_s`` on known-at-t0 inputs
+    (``[train.known]``): the paper's deployment advice, a model for the references a live forecast has.
+
+    Writes ``OUT/known_<H>/`` and ``OUT/model``. Raises :class:`DataError` when the profile does not train
+    for known inputs or the CDE stage is missing.
+    """
+    out_dir, tc = Path(out_dir), config.train
+    name = known_stage_name(config)
+    if name is None:
+        raise DataError('train known: the profile trains for logged inputs ([train] inputs = "known" to use it)')
+    spec = ForecastStage(
+        name, out_dir / f"cde_{tc.horizon_s}" / MODEL, tc.horizon_s, tc.known, from_autoencoder=False, inputs="known"
+    )
+    return _forecast_stage(spec, dataset_path, config, out_dir, logger, resume, progress)
+
+
 def train_curriculum(
     dataset_path: str | Path,
     config: StageConfig,
@@ -492,15 +524,16 @@ def train_curriculum(
 ) -> StageResult:
     """Fine-tune the CDE stage by stage over ``train.curriculum_horizons_s`` (120 -> 180 -> 240 s).
 
-    Each stage starts from the previous one's model (the first from ``OUT/cde_<H>``), has its own
+    Each stage starts from the previous one's model (the first from ``OUT/cde_<H>``, or ``OUT/known_<H>``
+    when the profile trains for known inputs, on which the stages then train), has its own
     folder, checkpoint and metrics; returns the last stage's result with every stage in ``stages``.
     """
     out_dir, tc = Path(out_dir), config.train
-    init = out_dir / f"cde_{tc.horizon_s}" / MODEL
+    init = out_dir / (known_stage_name(config) or f"cde_{tc.horizon_s}") / MODEL
     results: list[StageResult] = []
     for horizon in tc.curriculum_horizons_s:
         stage = f"curriculum_{horizon}"
-        spec = ForecastStage(stage, init, horizon, tc.curriculum, from_autoencoder=False)
+        spec = ForecastStage(stage, init, horizon, tc.curriculum, from_autoencoder=False, inputs=tc.inputs)
         result = _forecast_stage(spec, dataset_path, config, out_dir, logger, resume, progress)
         results.append(result)
         init = out_dir / stage / MODEL

@@ -16,6 +16,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
+import torch
 
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
@@ -209,3 +210,35 @@ def test_the_plan_reading_is_fitted_on_train_days_and_beats_the_plain_one_there(
     plain = next(g["ade_m"] for g in doc["grid"] if g["lag_s"] == 0.0 and abs(g["max_stretch"] - 1 / 0.7) < 1e-9)
     assert doc["ade_m"] == best <= plain
     assert base.plan_reading.lag_s == doc["lag_s"] and base.plan_reading.max_stretch == doc["max_stretch"]
+
+
+def test_train_all_for_known_inputs_fine_tunes_the_logged_cde_stage(base, tmp_path):
+    """``pincode train all --inputs known``: the CDE stage on the logged odometry, ``known_60`` fine-tuned from
+    it on known inputs, the curriculum from ``known_60``; every model records the plan reading it was trained
+    with, and the run's model is chosen among the known-input stages only."""
+    import json
+
+    from pincode.cli import main
+    from pincode.forecast.service import stored_plan_reading
+
+    out = tmp_path / "run"
+    profile = tmp_path / "tiny.toml"
+    profile.write_text(
+        f'extends = "demo"\n[model]\nhistory_s = {CONFIG.history_s}\n'
+        "[train]\neval_windows = 16\ncurriculum_horizons_s = [120]\n",
+        encoding="utf-8",
+    )
+    argv = ["train", "all", "--dataset", str(base.path), "--out", str(out), "--profile", str(profile)]
+    main([*argv, "--inputs", "known", "--max-steps", "2", "--quiet"])
+    assert {"ae", "cde_60", "known_60", "curriculum_120"} <= {p.name for p in out.iterdir()}
+    known = json.loads((out / "known_60" / "model" / "config.json").read_text())["extra"]
+    assert known["train"]["inputs"] == "known" and known["plan_reading"]["lag_s"] == base.plan_reading.lag_s
+    cde = json.loads((out / "cde_60" / "model" / "config.json").read_text())["extra"]
+    assert cde["train"]["inputs"] == "logged"  # the proxy pretraining
+    assert stored_plan_reading(out / "known_60" / "model") == base.plan_reading
+    # the fine-tune starts from the CDE stage: its first weights are the CDE stage's, then they move
+    from pincode.model.artifact import load_artifact
+
+    a, b = load_artifact(out / "cde_60" / "model"), load_artifact(out / "known_60" / "model")
+    moved = [k for k, v in a.state_dict().items() if not torch.equal(v, b.state_dict()[k])]
+    assert moved and all(not k.startswith("autoencoder") for k in moved)
