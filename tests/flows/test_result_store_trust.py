@@ -140,4 +140,4 @@ def test_every_task_that_persists_writes_json_through_the_checked_key():
                 assert isinstance(obj.cache_policy, OutputChecked) and obj.cache_key_fn is None, obj.name
             elif isinstance(obj, Task) and obj.__module__ == name:
                 assert obj.cache_policy is NO_CACHE, f"{obj.name}: a cache policy persists results (pickle by default)"
-    assert len(persisting) == 8, persisting  # ingest, resample, dataset, 4 training tasks, evaluate
+    assert len(persisting) == 9, persisting  # ingest, resample, dataset, 5 training tasks (known_60 too), evaluate
