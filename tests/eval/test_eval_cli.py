@@ -89,7 +89,7 @@ def test_default_horizons_need_the_profile_horizons_to_fit(dataset, capsys):
     code, _, err = _run(
         ["evaluate", "--split", "val", "--dataset", str(dataset), "--baselines", "unicycle", "--quiet"], capsys
     )
-    assert code == 2 and "60 s are longer than the dataset's 30 s windows" in err
+    assert code == 1 and "60 s are longer than the dataset's 30 s windows" in err  # a DataError: exit 1
 
 
 def test_evaluate_refuses_a_missing_test_split_by_name(dataset, capsys):

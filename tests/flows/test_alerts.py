@@ -230,6 +230,9 @@ def test_a_rejected_challenger_and_a_stage_past_its_limit_alert(on_services, tmp
         _retrain(tmp_path, slow, source)
     timed_out = read_alerts(tmp_path / "alerts.jsonl")[1]
     assert timed_out["kind"] == "run-failed" and "0.2 second" in timed_out["details"]
-    task_run = _run(_latest_task_run("train-autoencoder"))
-    assert task_run.state.name == "TimedOut" and task_run.run_count == 1
+    # the first training stage that runs (the autoencoder, or the CDE stage when the autoencoder's task is a
+    # cache hit from the first run) is the one past its limit, and it was not retried
+    stages = [_run(_latest_task_run(name)) for name in ("train-autoencoder", "train-cde")]
+    timed = [t for t in stages if t.state.name == "TimedOut"]
+    assert len(timed) == 1 and timed[0].run_count == 1, [(t.name, t.state.name) for t in stages]
     assert _run(_artifacts([timed_out["flow_run_id"]]))

@@ -61,7 +61,7 @@ def test_the_policy_is_a_public_cache_policy_used_by_every_persisting_task():
                 assert obj.cache_key_fn is None, obj.name
                 # with_options (task_run_name, timeouts) keeps the policy
                 assert obj.with_options(timeout_seconds=5).cache_policy is obj.cache_policy, obj.name
-    assert len(seen) == 8, seen
+    assert len(seen) == 9, seen  # the stage tasks include train-known
 
 
 def test_caching_uses_no_private_prefect_name():

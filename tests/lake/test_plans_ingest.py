@@ -74,7 +74,7 @@ def test_ingest_reads_the_simulators_sibling_plans_folder(tmp_path):
     res = runner.invoke(cli, ["simulate", "--robots", "3", "--days", "1", "--out", str(out)])
     assert res.exit_code == 0, res.output
     lake = tmp_path / "lake"
-    res = runner.invoke(cli, ["ingest", str(out / "poses"), "--lake", str(lake), "--quiet", "--json"])
+    res = runner.invoke(cli, ["ingest", str(out / "poses"), "--lake", str(lake), "--quiet", "--json", "-"])
     assert res.exit_code == 0, res.output
     doc = json.loads(res.stdout)
     plan_rows = pq.read_table(next((out / "plans").glob("*.parquet"))).num_rows
