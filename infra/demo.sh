@@ -97,7 +97,7 @@ REPORT="$(ls -t "$DATA"/retrains/"$MONTH"-*/retrain_report.md 2>/dev/null | head
 
 if [[ "$SERVE" == "1" ]]; then
   say "mlflow models serve -m models:/$MODEL@champion (one forecast request)"
-  if "$ROOT/.venv/bin/pincode" registry status --model "$MODEL" --json | "$PY" -c "import json,sys; sys.exit(0 if 'champion' in json.load(sys.stdin)['aliases'] else 1)"; then
+  if "$ROOT/.venv/bin/pincode" registry status --model "$MODEL" --json - | "$PY" -c "import json,sys; sys.exit(0 if 'champion' in json.load(sys.stdin)['aliases'] else 1)"; then
     "$PY" infra/serve_check.py --model-uri "models:/$MODEL@champion" --log "$STATE/serve.log"
   else
     echo "no champion yet (the gate rejected this version), nothing to serve"
