@@ -29,7 +29,7 @@ from typing import Any, Literal, Mapping
 from pincode.config import require
 
 Verdict = Literal["promote", "reject"]
-REFERENCES = ("unicycle", "calibrated_unicycle")
+REFERENCES = ("unicycle", "calibrated_unicycle", "strongest_unicycle")
 CALIBRATED = ("calibrated_unicycle", "calibrated_unicycle_per_robot")
 
 
@@ -53,7 +53,9 @@ class GateConfig:
     reference: str = "unicycle"
     """The baseline of check 2: ``unicycle`` (raw odometry) or ``calibrated_unicycle`` (the stronger of
     ``calibrated_unicycle`` and ``calibrated_unicycle_per_robot`` on the same windows: the bar a
-    fleet engineer gets in seconds, :func:`reference_ade`)."""
+    fleet engineer gets in seconds, :func:`reference_ade`) or ``strongest_unicycle`` (the strongest of
+    all three: on known-at-t0 references the odometry calibration makes the unicycle worse, so the
+    calibrated rows alone would be a lower bar than the plain one)."""
 
     def __post_init__(self) -> None:
         require(
@@ -222,14 +224,16 @@ def ade_at(report: Mapping[str, Any], model: str, horizon_s: int) -> float | Non
 def reference_ade(report: Mapping[str, Any], config: GateConfig) -> tuple[str, float | None]:
     """``(name, ADE [m])`` of the gate's reference baseline at ``config.horizon_s`` in an evaluation JSON.
 
-    ``reference = "calibrated_unicycle"``: the lower of the two calibrated rows present; when neither
-    was evaluated, ``(calibrated_unicycle, None)`` so the gate fails closed rather than fall back.
+    ``reference = "calibrated_unicycle"``: the lower of the two calibrated rows present;
+    ``"strongest_unicycle"``: the lowest of the plain and the calibrated rows; when none was evaluated,
+    ``(reference, None)`` so the gate fails closed rather than fall back.
     """
     if config.reference == "unicycle":
         return "unicycle", ade_at(report, "unicycle", config.horizon_s)
-    found = [(v, n) for n in CALIBRATED if (v := ade_at(report, n, config.horizon_s)) is not None]
+    names = ("unicycle", *CALIBRATED) if config.reference == "strongest_unicycle" else CALIBRATED
+    found = [(v, n) for n in names if (v := ade_at(report, n, config.horizon_s)) is not None]
     if not found:
-        return "calibrated_unicycle", None
+        return config.reference, None
     value, name = min(found)
     return name, value
 

@@ -131,7 +131,7 @@ def test_the_production_profile_gates_for_real():
     from pincode.eval.config import EvalConfig
 
     cfg = load_section("production", "gates", GateConfig)
-    assert cfg.unicycle_margin >= 0.05 and cfg.champion_margin > 0 and cfg.reference == "calibrated_unicycle"
+    assert cfg.unicycle_margin >= 0.05 and cfg.champion_margin > 0 and cfg.reference == "strongest_unicycle"
     # the production gate judges deployable figures (known inputs): its bar is below standing still
     assert load_section("production", "evaluate", EvalConfig).controls == "known"
     assert cfg.max_ade_m <= 3.0  # from the data: the stationary baseline's 3.46 m at 60 s on the demo test days
@@ -162,3 +162,19 @@ def test_calibrated_reference_takes_the_stronger_calibrated_row_and_fails_closed
     assert ade is None and d.verdict == "reject" and "calibrated_unicycle ADE@60s is missing" in d.reason
     with pytest.raises(ConfigError, match="gates.reference"):
         GateConfig(reference="kalman")
+
+
+def test_the_strongest_unicycle_reference_takes_the_lowest_of_all_three():
+    from pincode.gates import reference_ade
+
+    report = {
+        "models": {
+            "unicycle": {"ade_m": {"60": 1.09}},
+            "calibrated_unicycle": {"ade_m": {"60": 1.16}},
+            "calibrated_unicycle_per_robot": {"ade_m": {"60": 1.22}},
+        }
+    }
+    cfg = GateConfig(reference="strongest_unicycle")
+    assert reference_ade(report, cfg) == ("unicycle", 1.09)
+    assert reference_ade(report, GateConfig(reference="calibrated_unicycle")) == ("calibrated_unicycle", 1.16)
+    assert reference_ade({"models": {}}, cfg) == ("strongest_unicycle", None)  # fails closed
