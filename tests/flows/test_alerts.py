@@ -225,14 +225,17 @@ def test_a_rejected_challenger_and_a_stage_past_its_limit_alert(on_services, tmp
     assert artifacts and "# Challenger rejected" in artifacts[0].data
 
     # a stage that runs past [timeouts] train_stage_s fails the run (not retried) instead of holding the slot
-    slow = write_profile(tmp_path / "slow.toml", steps=3, model_name=MODEL, timeouts={"train_stage_s": 0.2})
+    # other budgets than the first run's (no stage is a cache hit of it), far too long for the limit on any machine
+    slow = write_profile(
+        tmp_path / "slow.toml", steps=2000, ae_steps=2000, model_name=MODEL, timeouts={"train_stage_s": 0.5}
+    )
     with pytest.raises(Exception, match="(?i)timed? ?out"):
         _retrain(tmp_path, slow, source)
     timed_out = read_alerts(tmp_path / "alerts.jsonl")[1]
-    assert timed_out["kind"] == "run-failed" and "0.2 second" in timed_out["details"]
-    # the first training stage that runs (the autoencoder, or the CDE stage when the autoencoder's task is a
-    # cache hit from the first run) is the one past its limit, and it was not retried
+    assert timed_out["kind"] == "run-failed" and "0.5 second" in timed_out["details"]
+    # the first training stage (the autoencoder) is the one past its limit, and it was not retried
     stages = [_run(_latest_task_run(name)) for name in ("train-autoencoder", "train-cde")]
-    timed = [t for t in stages if t.state.name == "TimedOut"]
+    # TimedOut, or RolledBack when Prefect's transaction records the failure after the timeout
+    timed = [t for t in stages if t.state.name in ("TimedOut", "RolledBack")]
     assert len(timed) == 1 and timed[0].run_count == 1, [(t.name, t.state.name) for t in stages]
     assert _run(_artifacts([timed_out["flow_run_id"]]))
