@@ -4,8 +4,8 @@ For a window starting at ``t0`` and one robot, the plan *known at t0* is every w
 plan part was issued at or before ``t0`` (``issued_s <= t0``), less the waypoints a newer part
 issued before their arrival superseded (a re-plan: waypoint ``w`` is dropped when some part was
 issued in ``(issued_w, min(planned_w, t0)]``). Its waypoints and planned arrival times become
-``(v, omega)`` at 1 Hz through :func:`pincode.forecast.plans.controls_from_waypoints`, read rest to
-rest (:class:`~pincode.forecast.plans.PlanKinematics`): the robot follows its known plan and, after
+``(v, omega)`` at 1 Hz through :func:`pincode.data.plan_controls.controls_from_waypoints`, read rest to
+rest (:class:`~pincode.data.plan_controls.PlanKinematics`): the robot follows its known plan and, after
 its last known waypoint, stands still. When no known waypoint lies at or before ``t0`` (the first
 plan of the day) the robot's start pose at ``t0`` is the leg's origin.
 
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from pincode.forecast.plans import PlanKinematics, controls_from_waypoints, rest_to_rest_batch
+from pincode.data.plan_controls import PlanKinematics, controls_from_waypoints, rest_to_rest_batch
 
 PLANS_FILE = "plans.parquet"
 """File name of a dataset's plan waypoints (``robot_id, x, y, theta, planned_s, issued_s``)."""

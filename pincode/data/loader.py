@@ -22,8 +22,8 @@ from pincode.data.batch import WindowBatch
 from pincode.data.build import FORMAT, MANIFEST
 from pincode.data.causal import CAUSAL_SERIES
 from pincode.data.known_plans import PLANS_FILE, KnownPlans
+from pincode.data.plan_controls import PlanKinematics
 from pincode.errors import DataError
-from pincode.forecast.plans import PlanKinematics
 
 INPUTS = ("logged", "known")
 """What a batch's inputs are: ``logged`` (the paper's protocol: the spline start, its history and the

@@ -1,7 +1,7 @@
 """How a dataset's plans are read into known-at-t0 references, fitted on its train days.
 
 A plan says where and when a robot is to come to rest; how it gets there between waypoints is a
-reading (:class:`pincode.forecast.plans.PlanKinematics`). Two of its settings depend on the fleet:
+reading (:class:`pincode.data.plan_controls.PlanKinematics`). Two of its settings depend on the fleet:
 how far robots run behind their plans (``lag_s``: controller and actuator lag, the settle at each
 stop) and how slow a leg may still be driven rather than waited out (``max_stretch``: a robot
 following a slower one drives its whole leg slowly). They are chosen on the **train** days (never
@@ -22,7 +22,7 @@ import numpy as np
 
 from pincode.atomic import write_text_atomic
 from pincode.core.arcs import propagate
-from pincode.forecast.plans import PlanKinematics
+from pincode.data.plan_controls import PlanKinematics
 
 PLAN_READING = "plan_reading.json"
 LAGS_S = (0.0, 0.5, 1.0, 1.5)
