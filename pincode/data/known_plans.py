@@ -76,10 +76,12 @@ class KnownPlans:
         return bool(self.by_robot)
 
     def _legs(
-        self, robot_id: str, t0: float, horizon_s: int, start_pose: np.ndarray | None
+        self, robot_id: str, t0: float, horizon_s: int, start_pose: np.ndarray | None, anchor: bool = False
     ) -> tuple[np.ndarray, np.ndarray, float] | None:
         """The known waypoints and arrivals of one robot from ``t0`` (``(K, 3)``, ``(K,)``, ``K >= 2``) and its
-        plan coverage, or None when no known plan lies ahead (the robot stands still)."""
+        plan coverage, or None when no known plan lies ahead (the robot stands still). ``anchor``: the leg in
+        progress starts from ``start_pose`` at ``t0`` instead of its planned origin
+        (:attr:`~pincode.data.plan_controls.PlanKinematics.anchor_below_mps`)."""
         plan = self.by_robot.get(str(robot_id))
         if plan is None:
             return None
@@ -104,6 +106,9 @@ class KnownPlans:
             times = np.r_[min(t0, issued[known][0]), planned[:last]]
         else:
             wp, times = pose[:last], planned[:last]
+        if anchor and times[0] < t0 and start_pose is not None and np.isfinite(start_pose).all():
+            wp = np.vstack([np.asarray(start_pose, dtype=np.float64)[None], wp[1:]])
+            times = np.r_[t0, times[1:]]
         keep = np.r_[np.diff(times) > 0, True]  # equal planned instants: the later waypoint wins
         wp, times = wp[keep], times[keep]
         coverage = float(np.clip((planned[-1] - t0) / max(horizon_s, 1), 0.0, 1.0))
@@ -118,6 +123,7 @@ class KnownPlans:
         horizon_s: int,
         start_pose: np.ndarray | None = None,
         kinematics: PlanKinematics | None = None,
+        start_speed: float | None = None,
     ) -> tuple[np.ndarray, float]:
         """``(H + 1, 2)`` known reference ``v, omega`` of one robot from ``t0``, and its plan coverage.
 
@@ -128,14 +134,17 @@ class KnownPlans:
             start_pose: ``(3,)`` the robot's (causal) pose at ``t0``: the origin of the first known leg
                 when no known waypoint lies at or before ``t0``; None: that leg is dropped.
             kinematics: limits of the rest-to-rest reading (default :class:`PlanKinematics`).
+            start_speed: the newest record's speed ``v`` [m/s] at ``t0``, or None (the leg in progress is never
+                re-anchored; :attr:`PlanKinematics.anchor_below_mps`).
         """
-        legs = self._legs(robot_id, t0, horizon_s, start_pose)
+        kinematics = kinematics or PlanKinematics()
+        legs = self._legs(robot_id, t0, horizon_s, start_pose, _anchors(kinematics, start_speed))
         if legs is None:
             return np.zeros((horizon_s + 1, 2)), 0.0
         wp, times, coverage = legs
         if times.shape[0] < 2:
             return np.zeros((horizon_s + 1, 2)), coverage
-        return controls_from_waypoints(wp, times, t0, horizon_s, kinematics or PlanKinematics()), coverage
+        return controls_from_waypoints(wp, times, t0, horizon_s, kinematics), coverage
 
     def references(
         self,
@@ -144,6 +153,7 @@ class KnownPlans:
         horizon_s: int,
         start_pose: np.ndarray | None = None,
         kinematics: PlanKinematics | None = None,
+        start_speed: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Known references of a batch of windows.
 
@@ -153,10 +163,12 @@ class KnownPlans:
             horizon_s: seconds forecast (``H``).
             start_pose: ``(B, N, 3)`` causal start poses, or None.
             kinematics: as :meth:`robot`.
+            start_speed: ``(B, N)`` the newest records' speeds ``v`` at the starts [m/s], or None; as :meth:`robot`.
 
         Returns:
             ``(B, N, H + 1, 2)`` float32 ``v, omega`` and ``(B, N)`` float32 plan coverage in ``[0, 1]``.
         """
+        kinematics = kinematics or PlanKinematics()
         b, n = robot_ids.shape
         controls = np.zeros((b, n, horizon_s + 1, 2), dtype=np.float32)
         coverage = np.zeros((b, n), dtype=np.float32)
@@ -164,7 +176,8 @@ class KnownPlans:
         for i in range(b):
             for j in range(n):
                 pose = None if start_pose is None else start_pose[i, j]
-                legs = self._legs(str(robot_ids[i, j]), float(start_s[i]), horizon_s, pose)
+                speed = None if start_speed is None else float(start_speed[i, j])
+                legs = self._legs(str(robot_ids[i, j]), float(start_s[i]), horizon_s, pose, _anchors(kinematics, speed))
                 if legs is None:
                     continue
                 coverage[i, j] = legs[2]
@@ -181,8 +194,12 @@ class KnownPlans:
             wp[p, : t.shape[0]], wp[p, t.shape[0] :] = w, w[-1]
             times[p, : t.shape[0]], times[p, t.shape[0] :] = t, t[-1]
         rows, cols = np.array(slots).T
-        refs = rest_to_rest_batch(
-            wp, times, start_s[rows].astype(np.float64), horizon_s, kinematics or PlanKinematics()
-        )
+        refs = rest_to_rest_batch(wp, times, start_s[rows].astype(np.float64), horizon_s, kinematics)
         controls[rows, cols] = refs.astype(np.float32)
         return controls, coverage
+
+
+def _anchors(kinematics: PlanKinematics, start_speed: float | None) -> bool:
+    """True when the leg in progress is read from the robot's own pose: its newest record's speed is known,
+    finite and below ``kinematics.anchor_below_mps``."""
+    return start_speed is not None and bool(np.isfinite(start_speed)) and abs(start_speed) < kinematics.anchor_below_mps

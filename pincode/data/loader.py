@@ -220,7 +220,9 @@ class Dataset:
         plans = self.known_plans
         start_s, robot_ids = self.slots(split)
         kinematics = kinematics or self.plan_reading
-        known, coverage = plans.references(robot_ids[idx], start_s[idx], horizon_s, start[..., :3], kinematics)
+        known, coverage = plans.references(
+            robot_ids[idx], start_s[idx], horizon_s, start[..., :3], kinematics, start_speed=start[..., 3]
+        )
         known[:, :, 0] = start[..., 3:]
         poses[:, :, 0] = torch.from_numpy(start[..., :3].astype(np.float32))
         history = _gather_history(causal, offsets, history_s) if history_s else None

@@ -54,6 +54,16 @@ class PlanKinematics:
     """How far a robot runs behind its plan [s] (controller and actuator lag, the settle at each stop):
     the reference at ``t`` is the plan's at ``t - lag_s``. 0 reads the plan as timed;
     :mod:`pincode.data.plan_reading` fits it on a dataset's train days."""
+    anchor_below_mps: float = 0.0
+    """Re-anchor the leg in progress at ``t0`` on the robot's own pose when its newest record's speed
+    ``|v|`` is below this [m/s]: a robot standing (or turning in place) while its plan has it under way
+    runs behind the plan, so the rest of that leg is read from where it is, from ``t0`` to the leg's
+    planned arrival (its remaining turn from its own heading, its remaining drive from its own
+    position). 0 never re-anchors (the leg is read from its planned origin and time, which also suits a
+    robot cruising on schedule); :mod:`pincode.data.plan_reading` fits it on the train days."""
+    half_turn_sign: float = 1.0
+    """Direction of a half turn (a heading change of ``pi``, ambiguous in headings wrapped to
+    ``(-pi, pi]``): ``+1`` counter-clockwise (the simulator's planner), ``-1`` clockwise."""
 
     def __post_init__(self) -> None:
         require(
@@ -64,9 +74,25 @@ class PlanKinematics:
             np.isfinite(self.lag_s) and 0.0 <= self.lag_s <= 10.0,
             f"lag_s must be a number of seconds in [0, 10], got {self.lag_s!r}",
         )
+        require(
+            np.isfinite(self.anchor_below_mps) and self.anchor_below_mps >= 0.0,
+            f"anchor_below_mps must be a speed >= 0 [m/s], got {self.anchor_below_mps!r}",
+        )
+        require(self.half_turn_sign in (-1.0, 1.0), f"half_turn_sign must be +1 or -1, got {self.half_turn_sign!r}")
         for name in ("v_mps", "a_mps2", "omega_radps", "alpha_radps2"):
             value = getattr(self, name)
             require(np.isfinite(value) and value > 0, f"{name} must be a positive number, got {value!r}")
+
+
+HALF_TURN_TOL_RAD = 1e-3
+"""A wrapped heading change within this of ``pi`` is a half turn (:attr:`PlanKinematics.half_turn_sign`)."""
+
+
+def _turns(headings: np.ndarray, sign: float) -> np.ndarray:
+    """``(..., K - 1)`` rotation of each leg from ``(..., K)`` arrival headings [rad]: the wrapped difference,
+    a half turn read in the direction ``sign``."""
+    turn = wrap_angle(np.diff(headings, axis=-1))
+    return np.where(np.abs(np.abs(turn) - np.pi) < HALF_TURN_TOL_RAD, sign * np.pi, turn)
 
 
 def _trapezoid(distance: np.ndarray, rate: float, accel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -93,7 +119,7 @@ def _rest_to_rest(
     waypoints: np.ndarray, arrival_s: np.ndarray, boundaries: np.ndarray, kin: PlanKinematics
 ) -> tuple[np.ndarray, np.ndarray]:
     """Signed distance [m] and angle [rad] covered by ``boundaries`` [s] (wait, rotate, drive per leg)."""
-    turn = wrap_angle(np.diff(waypoints[:, 2]))  # (legs,) rotation at the start of each leg
+    turn = _turns(waypoints[:, 2], kin.half_turn_sign)  # (legs,) rotation at the start of each leg
     heading = waypoints[1:, 2]
     step = np.diff(waypoints[:, :2], axis=0)
     drive = step[:, 0] * np.cos(heading) + step[:, 1] * np.sin(heading)  # signed, along the arrival heading
@@ -189,7 +215,7 @@ def rest_to_rest_batch(
     waypoints = np.asarray(waypoints, dtype=np.float64)
     arrival_s = np.asarray(arrival_s, dtype=np.float64)
     kin = kinematics
-    turn = wrap_angle(np.diff(waypoints[..., 2], axis=1))  # (P, legs)
+    turn = _turns(waypoints[..., 2], kin.half_turn_sign)  # (P, legs)
     heading = waypoints[:, 1:, 2]
     step = np.diff(waypoints[..., :2], axis=1)
     drive = step[..., 0] * np.cos(heading) + step[..., 1] * np.sin(heading)

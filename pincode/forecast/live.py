@@ -119,8 +119,9 @@ def read_live_inputs(
     day = at.tz_convert("UTC").date()
     known = KnownPlans(read_lake_plans(lake, day - dt.timedelta(days=1), day + dt.timedelta(days=1)))
     start_pose = _advanced(initial, at_s)
+    speed = initial["v"].to_numpy(np.float64)[None]
     refs, coverage = known.references(
-        np.array([wanted], dtype=str), np.array([at_s]), horizon_s, start_pose[None], kinematics
+        np.array([wanted], dtype=str), np.array([at_s]), horizon_s, start_pose[None], kinematics, start_speed=speed
     )
     refs, coverage = refs[0].astype(np.float64), coverage[0].astype(np.float64)
     refs[:, 0] = np.nan_to_num(initial[["v", "omega"]].to_numpy(np.float64), nan=0.0)

@@ -198,18 +198,36 @@ def test_a_live_forecast_from_the_lake_reads_what_the_dataset_window_reads(base,
 
 
 def test_the_plan_reading_is_fitted_on_train_days_and_beats_the_plain_one_there(base):
-    """``plan_reading.json``: the (lag, slowest run) grid point with the lowest unicycle ADE on the train
-    days' known references; stored at the build, read by every known batch."""
+    """``plan_reading.json``: the (lag, slowest run, anchor) grid point with the lowest unicycle ADE on the
+    train days' known references; stored at the build, read by every known batch; a stored fit of an
+    older reading is refitted, not read with the new one."""
     import json
 
-    from pincode.data.plan_reading import PLAN_READING
+    from pincode.data.plan_reading import PLAN_READING, READING_VERSION, load_or_fit_plan_reading
 
-    doc = json.loads((base.path / PLAN_READING).read_text())
-    assert doc["split"] == "train" and doc["dataset"] == base.id
+    path = base.path / PLAN_READING
+    doc = json.loads(path.read_text())
+    assert doc["split"] == "train" and doc["dataset"] == base.id and doc["version"] == READING_VERSION
     best = min(g["ade_m"] for g in doc["grid"])
-    plain = next(g["ade_m"] for g in doc["grid"] if g["lag_s"] == 0.0 and abs(g["max_stretch"] - 1 / 0.7) < 1e-9)
+    plain = next(
+        g["ade_m"]
+        for g in doc["grid"]
+        if g["lag_s"] == 0.0 and abs(g["max_stretch"] - 1 / 0.7) < 1e-9 and g["anchor_below_mps"] == 0.0
+    )
     assert doc["ade_m"] == best <= plain
-    assert base.plan_reading.lag_s == doc["lag_s"] and base.plan_reading.max_stretch == doc["max_stretch"]
+    reading = base.plan_reading
+    assert (reading.lag_s, reading.max_stretch, reading.anchor_below_mps) == (
+        doc["lag_s"],
+        doc["max_stretch"],
+        doc["anchor_below_mps"],
+    )
+    stale = {**doc, "version": READING_VERSION - 1, "lag_s": 9.0}
+    path.write_text(json.dumps(stale))
+    try:
+        assert load_or_fit_plan_reading(base) == reading
+        assert json.loads(path.read_text())["version"] == READING_VERSION
+    finally:
+        path.write_text(json.dumps(doc))
 
 
 def test_train_all_for_known_inputs_fine_tunes_the_logged_cde_stage(base, tmp_path):

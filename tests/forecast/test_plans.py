@@ -136,3 +136,69 @@ def test_the_batched_rest_to_rest_reading_equals_the_per_plan_one():
     for p, (w, t, s) in enumerate(plans):
         assert np.allclose(got[p], controls_from_waypoints(w, t, s, 60, kin), atol=1e-12)
     assert np.abs(got).sum() > 1.0
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_half_turn_is_read_in_the_configured_direction(sign):
+    """Headings -pi/2 -> pi/2 wrap to +pi or -pi by rounding alone: the reading turns ``half_turn_sign * pi``,
+    per plan and batched alike (the simulator's planner always turns counter-clockwise)."""
+    from pincode.forecast.plans import rest_to_rest_batch
+
+    waypoints = np.array([[1.0, 1.0, -np.pi / 2], [1.0, 1.0, np.pi / 2]])
+    arrival = np.array([0.0, 6.0])
+    kin = PlanKinematics(half_turn_sign=sign)
+    single = controls_from_waypoints(waypoints, arrival, 0.0, 8, kin)
+    batched = rest_to_rest_batch(waypoints[None], arrival[None], np.array([0.0]), 8, kin)[0]
+    assert single[:, 1].sum() == pytest.approx(sign * np.pi)
+    assert np.allclose(single, batched)
+    quarter = np.array([[1.0, 1.0, -np.pi / 2], [1.0, 1.0, -np.pi]])  # never ambiguous: the short way
+    assert controls_from_waypoints(quarter, arrival, 0.0, 8, kin)[:, 1].sum() == pytest.approx(-np.pi / 2)
+
+
+def test_plan_kinematics_rejects_a_bad_anchor_or_half_turn():
+    from pincode.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="anchor_below_mps"):
+        PlanKinematics(anchor_below_mps=-0.1)
+    with pytest.raises(ConfigError, match="half_turn_sign"):
+        PlanKinematics(half_turn_sign=0.0)
+
+
+def _standing_behind_its_plan():
+    """A robot whose plan part (issued at 0) turns it a quarter and drives 6 m east, to arrive at 20 s: at
+    ``t0 = 12`` the plan has it well under way, but it still stands at the origin facing north."""
+    import pandas as pd
+
+    from pincode.data.known_plans import KnownPlans
+
+    frame = pd.DataFrame(
+        {
+            "robot_id": ["r1", "r1"],
+            "x": [0.0, 6.0],
+            "y": [0.0, 0.0],
+            "theta": [np.pi / 2, 0.0],
+            "planned_s": [0.0, 20.0],
+            "issued_s": [0.0, 0.0],
+        }
+    )
+    return KnownPlans(frame), np.array([0.0, 0.0, np.pi / 2])
+
+
+def test_a_robot_standing_behind_its_plan_is_read_from_where_it_stands():
+    """Anchored (``|v| < anchor_below_mps``): the reference from t0 turns the whole quarter and drives the
+    whole 6 m, so integrated from the robot's pose it ends on the waypoint; not anchored (no speed, or a
+    robot moving faster than the threshold) it only runs the rest of the leg as planned, and misses it."""
+    plans, pose = _standing_behind_its_plan()
+    kin = PlanKinematics(anchor_below_mps=0.3)
+    anchored, coverage = plans.robot("r1", 12.0, 12, pose, kin, start_speed=0.0)
+    end = _integrate(anchored, pose)
+    assert np.linalg.norm(end[:2] - [6.0, 0.0]) < 0.2 and end[2] == pytest.approx(0.0, abs=1e-6)
+    assert coverage == pytest.approx(8.0 / 12.0)
+    as_planned, _ = plans.robot("r1", 12.0, 12, pose, kin, start_speed=None)
+    cruising, _ = plans.robot("r1", 12.0, 12, pose, kin, start_speed=0.8)
+    assert np.array_equal(as_planned, cruising)
+    # as planned, the turn was due before t0: from a robot still facing north it drives the wrong way
+    assert as_planned[:, 1].sum() < np.pi / 2 - 0.5
+    assert np.linalg.norm(_integrate(as_planned, pose)[:2] - [6.0, 0.0]) > 3
+    batch, _ = plans.references(np.array([["r1"]]), np.array([12.0]), 12, pose[None, None], kin, np.array([[0.0]]))
+    assert np.allclose(batch[0, 0], anchored)
