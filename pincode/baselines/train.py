@@ -10,7 +10,10 @@ weights (``W_pred, W_uni, W_acc``), and runs :func:`pincode.train.loop.train_loo
 split at ``[train] horizon_s`` with ``[train.cde]``'s learning rate, cosine schedule, epochs, step cap,
 batch size, clipping and seed, on the batches PINCoDE reads (``[train] inputs``, and each robot's
 history for a baseline with a history encoder, whose calibration prior is the fleet's train-day fit as
-PINCoDE's is). Output ``OUT/<name>/``: ``checkpoint.pt`` (resumable), ``metrics.json``, ``model/``
+PINCoDE's is). With ``[train] inputs = "known"`` the baseline is trained as PINCoDE is: on the logged
+odometry with ``[train.cde]``, then fine-tuned on known-at-t0 inputs with ``[train.known]``'s schedule
+(PINCoDE's stage ``known_<H>``), so both see the same inputs for the same steps. Output ``OUT/<name>/``:
+``checkpoint.pt`` (resumable; ``checkpoint_known.pt`` for the fine-tune), ``metrics.json``, ``model/``
 (safetensors artifact).
 """
 
@@ -39,6 +42,7 @@ from pincode.train.host_memory import keep_freed_memory
 
 MODEL = "model"
 CHECKPOINT = "checkpoint.pt"
+KNOWN_CHECKPOINT = "checkpoint_known.pt"
 METRICS = "metrics.json"
 
 
@@ -171,8 +175,9 @@ def train_baseline(
 
         encoder.set_prior(*load_or_fit_calibration(dataset).fleet.as_tuple())  # as PINCoDE's CDE stage does
     objective = ForecastObjective(model, weights_of(mc))
+    pretrain = "logged" if tc.inputs == "known" else tc.inputs  # known: pretrained on logged, as PINCoDE is
     source = DatasetSource(
-        dataset, "train", tc.horizon_s, tc.cde.batch_size, seed=tc.seed, history_s=model.history_s, inputs=tc.inputs
+        dataset, "train", tc.horizon_s, tc.cde.batch_size, seed=tc.seed, history_s=model.history_s, inputs=pretrain
     )
     settings = LoopSettings.from_schedule(tc.cde, tc)
     horizons = sorted({h for h in (5, 10, 60) if h <= tc.horizon_s} | {tc.horizon_s})
@@ -196,6 +201,27 @@ def train_baseline(
         resume=resume,
         progress=Progress(f"train {name}", total=steps, unit="steps", interval_s=10.0) if progress else None,
     )
+    done = result.steps
+    if tc.inputs == "known":
+        known = DatasetSource(
+            dataset, "train", tc.horizon_s, tc.known.batch_size, seed=tc.seed, history_s=model.history_s, inputs="known"
+        )
+        known_settings = LoopSettings.from_schedule(tc.known, tc)
+        result = train_loop(
+            objective,
+            known,
+            known_settings,
+            checkpoint_path=folder / KNOWN_CHECKPOINT,
+            logger=PrefixLogger(log, "known/"),
+            evaluate=evaluate if dataset.n_windows("val") else None,
+            resume=resume,
+            progress=(
+                Progress(f"train {name} known", total=total_steps(known_settings, known), unit="steps", interval_s=10.0)
+                if progress
+                else None
+            ),
+        )
+        done += result.steps
     model.eval()
     params = count_parameters(model)
     summary = {
@@ -206,7 +232,7 @@ def train_baseline(
         "target_params": target,
         "width": spec.width,
         "history_s": model.history_s,
-        "steps": result.steps,
+        "steps": done,
         "metrics": result.last_eval,
         "windows_per_s": result.windows_per_s,
         "seconds": time.monotonic() - started,
@@ -217,7 +243,7 @@ def train_baseline(
         trained={
             "dataset": dataset.id,
             "horizon_s": tc.horizon_s,
-            "steps": result.steps,
+            "steps": done,
             "target_params": target,
             "metrics": result.last_eval,
             "train": as_dict(tc),

@@ -217,6 +217,7 @@ def command(
             found, _, found_info = load_models(baselines_dir, None, config.device)
             for name, m in found.items():
                 if name in LEARNED and name in wanted and name not in models:
+                    _check_trained_inputs(baselines_dir, name, config.controls)
                     models[name], info[name] = m, found_info[name]
         for name in wanted:
             if name in ANALYTIC or name in DIAGNOSTIC:
@@ -227,7 +228,8 @@ def command(
                 raise PincodeError("--train-missing needs --baselines-dir (where the trained baselines go)")
             from pincode.baselines.train import load_baseline_training, train_baseline
 
-            training = load_baseline_training(profile)
+            # trained for the inputs they are judged on: --controls known trains on known-at-t0 inputs
+            training = load_baseline_training(profile, inputs=config.controls)
             for name in missing:
                 summary = train_baseline(name, dataset, training, baselines_dir, progress=not quiet)
                 click.echo(
@@ -280,6 +282,23 @@ def command(
             from pincode.eval.report import fleet_table
 
             click.echo(fleet_table(fleet, result))
+
+
+def _check_trained_inputs(baselines_dir: Path, name: str, controls: str) -> None:
+    """Refuse a learned baseline trained on other inputs than the evaluation feeds (``[train] inputs`` in its
+    artifact's ``trained`` record; a baseline from before that record is taken as trained on logged inputs)."""
+    path = baselines_dir / name / "model" / "config.json"
+    try:
+        trained = json.loads(path.read_text(encoding="utf-8")).get("trained", {})
+    except (OSError, ValueError):
+        return  # the loader already read it; nothing more to say
+    inputs = (trained.get("train") or {}).get("inputs", "logged")
+    if inputs != controls:
+        raise PincodeError(
+            f"{path}: {name} was trained on {inputs} inputs, and this evaluation feeds {controls} ones "
+            f"(--controls {controls}); give a --baselines-dir of baselines trained for them "
+            "(--train-missing trains them there)"
+        )
 
 
 def _train_ablations(run: Path, dataset: Path, settings: Settings, quiet: bool) -> None:

@@ -260,3 +260,38 @@ def test_train_all_for_known_inputs_fine_tunes_the_logged_cde_stage(base, tmp_pa
     a, b = load_artifact(out / "cde_60" / "model"), load_artifact(out / "known_60" / "model")
     moved = [k for k, v in a.state_dict().items() if not torch.equal(v, b.state_dict()[k])]
     assert moved and all(not k.startswith("autoencoder") for k in moved)
+
+
+def test_a_learned_baseline_for_known_inputs_is_pretrained_on_logged_then_fine_tuned_on_known(base, tmp_path):
+    """As PINCoDE: ``[train.cde]`` steps on the logged odometry, then ``[train.known]`` steps on known inputs
+    (both counted); the artifact records the inputs, and an evaluation on other inputs refuses it."""
+    import json
+
+    from pincode.baselines.config import BaselineConfig
+    from pincode.baselines.train import KNOWN_CHECKPOINT, BaselineTraining, train_baseline
+    from pincode.cli.evaluate import _check_trained_inputs
+    from pincode.errors import PincodeError
+    from pincode.model.config import ModelConfig
+    from pincode.train.config import Schedule, TrainConfig
+
+    def config(inputs: str) -> BaselineTraining:
+        train = TrainConfig(
+            cde=Schedule(batch_size=4, epochs=1, max_steps=2),
+            known=Schedule(batch_size=4, epochs=1, max_steps=3),
+            eval_every=50,
+            horizon_s=10,
+            eval_windows=4,
+            inputs=inputs,
+        )
+        return BaselineTraining(model=ModelConfig(), train=train, learned=BaselineConfig(layers=1, param_tolerance=0.2))
+
+    out = tmp_path / "baselines"
+    summary = train_baseline("gru", base.path, config("known"), out)
+    assert summary["steps"] == 2 + 3 and (out / "gru" / KNOWN_CHECKPOINT).is_file()
+    trained = json.loads((out / "gru" / "model" / "config.json").read_text())["trained"]
+    assert trained["train"]["inputs"] == "known" and trained["steps"] == 5
+    _check_trained_inputs(out, "gru", "known")
+    with pytest.raises(PincodeError, match="trained on known inputs"):
+        _check_trained_inputs(out, "gru", "logged")
+    logged = train_baseline("gru", base.path, config("logged"), tmp_path / "logged")
+    assert logged["steps"] == 2 and not (tmp_path / "logged" / "gru" / KNOWN_CHECKPOINT).exists()
