@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import tempfile
 from pathlib import Path
@@ -209,8 +210,12 @@ def command(
         if model is not None:
             path = resolve_uri(model, Path(tmp), profile) if model.startswith("models:/") else Path(model)
             if train_ablations:
-                _train_ablations(path, dataset, settings, quiet)
-            models, aliases, info = load_models(path, layout, config.device, train_config=train_config)
+                _train_ablations(path, dataset, settings, config.controls, quiet)
+            # the run's stage trained for the inputs fed here (known_<H>, not the cde_<H> it started from)
+            selection = dataclasses.replace(train_config, inputs=config.controls)
+            models, aliases, info = load_models(
+                path, layout, config.device, train_config=selection, inputs=config.controls
+            )
             for name in [n for n in models if n in LEARNED and n not in wanted]:
                 del models[name], info[name]  # learned baselines not asked for
         if baselines_dir is not None and baselines_dir.exists():
@@ -301,8 +306,9 @@ def _check_trained_inputs(baselines_dir: Path, name: str, controls: str) -> None
         )
 
 
-def _train_ablations(run: Path, dataset: Path, settings: Settings, quiet: bool) -> None:
-    """Train the ablations missing under ``run/ablations`` (resume skips the finished ones)."""
+def _train_ablations(run: Path, dataset: Path, settings: Settings, controls: str, quiet: bool) -> None:
+    """Train the ablations missing under ``run/ablations`` (resume skips the finished ones) for the inputs the
+    evaluation feeds (``controls``: known adds each ablation's ``known_<H>`` fine-tune)."""
     from pincode.train.ablations import train_ablations
 
     if not (run / "ae" / "model").is_dir():
@@ -310,7 +316,8 @@ def _train_ablations(run: Path, dataset: Path, settings: Settings, quiet: bool) 
             f"--train-ablations: {run} is not a training run folder (no ae/model); "
             "give the folder `pincode train` wrote"
         )
-    for name, result in train_ablations(dataset, settings.stage, run, resume=True, progress=not quiet).items():
+    stage = dataclasses.replace(settings.stage, train=dataclasses.replace(settings.stage.train, inputs=controls))
+    for name, result in train_ablations(dataset, stage, run, resume=True, progress=not quiet).items():
         click.echo(f"ablation {name}: {result.steps} steps, {result.seconds:.0f} s", err=True)
 
 

@@ -94,6 +94,7 @@ def _candidate(folder: Path, root: Path) -> Candidate | None:
                 "folder": str(folder),
                 "stage": stage,
                 "trained_on": extra.get("dataset", ""),
+                "trained_inputs": str((extra.get("train") or {}).get("inputs", "logged")),
                 "layout": (doc.get("model") or {}).get("layout", ""),
                 "unicycle_prior": bool(
                     (doc.get("model") or {}).get("unicycle_prior")
@@ -193,16 +194,28 @@ def run_selection(root: str | Path, train_config: Any) -> Path | None:
     return Path(chosen.artifact)
 
 
-def name_candidates(cands: list[Candidate], selected: Path | None = None) -> dict[str, Candidate]:
-    """Evaluation names: the ``selected`` artifact, else the longest-trained one of a name keeps it;
-    the others get ``@stage``."""
+def name_candidates(
+    cands: list[Candidate], selected: Path | None = None, inputs: str | None = None
+) -> dict[str, Candidate]:
+    """Evaluation names: the ``selected`` artifact, else the one of a name trained on ``inputs`` (the
+    evaluation's controls; a stage ``known_<H>`` beside the ``cde_<H>`` it was fine-tuned from), else the
+    longest-trained one keeps it; the others get ``@stage``."""
     by_name: dict[str, list[Candidate]] = {}
     for c in cands:
         by_name.setdefault(c.name, []).append(c)
     named: dict[str, Candidate] = {}
     chosen = selected.resolve() if selected is not None else None
     for name, group in by_name.items():
-        group = sorted(group, key=lambda c: (c.folder.resolve() == chosen, c.horizon_s, str(c.folder)), reverse=True)
+        group = sorted(
+            group,
+            key=lambda c: (
+                c.folder.resolve() == chosen,
+                inputs is not None and c.info.get("trained_inputs", "logged") == inputs,
+                c.horizon_s,
+                str(c.folder),
+            ),
+            reverse=True,
+        )
         named[name] = group[0]
         for c in group[1:]:
             folder_tag = c.folder.parent.name if c.folder.name == "model" else c.folder.name
@@ -249,12 +262,18 @@ def resolve_uri(uri: str, download_dir: Path, profile: str) -> Path:
 
 
 def load_models(
-    path: str | Path, layout: str | None = None, device: str = "cpu", train_config: Any = None
+    path: str | Path,
+    layout: str | None = None,
+    device: str = "cpu",
+    train_config: Any = None,
+    inputs: str | None = None,
 ) -> tuple[dict[str, Any], dict[str, str], dict[str, dict[str, Any]]]:
     """Load everything under ``path``: ``(name -> model, aliases, name -> provenance)``.
 
     With ``train_config`` (the profile's ``TrainConfig``) and ``path`` a training run folder, the
     stage the run selected is named plainly (and aliased ``pincode``), as in the retrain's report.
+    ``inputs`` (the evaluation's controls): of artifacts sharing a name, the one trained on them keeps it
+    (:func:`name_candidates`).
     """
     from pincode.baselines.artifact import load_baseline
     from pincode.model.artifact import load_artifact
@@ -262,7 +281,7 @@ def load_models(
     models: dict[str, Any] = {}
     info: dict[str, dict[str, Any]] = {}
     selected = run_selection(path, train_config) if train_config is not None and Path(path).is_dir() else None
-    for name, cand in name_candidates(discover(path), selected).items():
+    for name, cand in name_candidates(discover(path), selected, inputs).items():
         if cand.kind == "pincode":
             models[name] = load_artifact(cand.folder).to(device).eval()
         else:

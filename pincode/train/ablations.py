@@ -2,13 +2,15 @@
 
 :func:`train_ablations` takes a training folder ``RUN`` (with ``RUN/ae/model``, the run's frozen
 autoencoder) and trains, for each ablation of :func:`pincode.model.ablations.applicable_ablations`,
-the CDE stage at ``[train] horizon_s`` with the run's ``[train]`` config unchanged (same windows,
+the CDE stage at ``[train] horizon_s`` (and, for a run trained for known inputs, its ``known_<H>``
+fine-tune) with the run's ``[train]`` config unchanged (same windows,
 seed, batch size, learning rate, steps) and the model config changed only by
 :func:`~pincode.model.ablations.ablate`. The autoencoder is the run's own (copied, not retrained:
 no ablation touches it), so the ablated CDE is the only difference::
 
     RUN/ablations/<ablation>/ae/       copy of RUN/ae
     RUN/ablations/<ablation>/cde_60/   checkpoint.pt, metrics.json, model/ (named by the ablation)
+    RUN/ablations/<ablation>/known_60/ the same, fine-tuned on known inputs ([train] inputs = "known")
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from pathlib import Path
 from pincode.errors import DataError
 from pincode.model.ablations import ablate, applicable_ablations
 from pincode.train.logger import Logger
-from pincode.train.stages import MODEL, StageConfig, StageResult, train_cde
+from pincode.train.stages import MODEL, StageConfig, StageResult, known_stage_name, train_cde, train_known
 
 FOLDER = "ablations"
 
@@ -56,4 +58,6 @@ def train_ablations(
             shutil.copytree(ae, out / "ae", dirs_exist_ok=True)
         ablated = dataclasses.replace(config, model=ablate(config.model, name))
         results[name] = train_cde(dataset_path, ablated, out, logger=logger, resume=resume, progress=progress)
+        if known_stage_name(ablated) is not None:  # trained for known inputs: fine-tuned as the full model is
+            results[name] = train_known(dataset_path, ablated, out, logger=logger, resume=resume, progress=progress)
     return results

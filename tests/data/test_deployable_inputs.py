@@ -7,6 +7,7 @@ each test then changes the lake after one window's start and builds the dataset 
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import shutil
 
@@ -260,6 +261,24 @@ def test_train_all_for_known_inputs_fine_tunes_the_logged_cde_stage(base, tmp_pa
     a, b = load_artifact(out / "cde_60" / "model"), load_artifact(out / "known_60" / "model")
     moved = [k for k, v in a.state_dict().items() if not torch.equal(v, b.state_dict()[k])]
     assert moved and all(not k.startswith("autoencoder") for k in moved)
+    # an ablation of this run is trained as it is: the logged CDE stage, then the known fine-tune
+    from pincode.train.ablations import train_ablations
+    from pincode.train.stages import load_stage_config
+
+    stage = load_stage_config(profile, train_overrides={"inputs": "known"})
+    stage = dataclasses.replace(
+        stage,
+        train=dataclasses.replace(
+            stage.train,
+            cde=dataclasses.replace(stage.train.cde, max_steps=2),
+            known=dataclasses.replace(stage.train.known, max_steps=2),
+        ),
+    )
+    result = train_ablations(base.path, stage, out, ablations=("no_history",))["no_history"]
+    ablation = out / "ablations" / "no_history"
+    assert result.stage == "known_60" and (ablation / "cde_60" / "model").is_dir()
+    extra = json.loads((ablation / "known_60" / "model" / "config.json").read_text())["extra"]
+    assert extra["train"]["inputs"] == "known"
 
 
 def test_a_learned_baseline_for_known_inputs_is_pretrained_on_logged_then_fine_tuned_on_known(base, tmp_path):

@@ -134,3 +134,20 @@ def test_learned_baselines_are_scored_only_up_to_their_training_horizon(dataset)
     doc = evaluate({"transformer": model, "unicycle": analytic_baseline("unicycle")}, dataset, (5, 30)).to_json()
     assert list(doc["models"]["transformer"]["ade_m"]) == ["5"]
     assert list(doc["models"]["unicycle"]["ade_m"]) == ["5", "30"]
+
+
+def test_of_two_stages_of_one_name_the_one_trained_on_the_evaluations_inputs_keeps_it(tmp_path):
+    """``known_60`` beside the ``cde_60`` it was fine-tuned from (same name, same horizon): under known
+    controls the known stage is named plainly, under logged ones the logged stage; without inputs the
+    tie falls to the folder order, as before."""
+    from pincode.eval.models import Candidate
+
+    def cand(stage: str, inputs: str) -> Candidate:
+        folder = tmp_path / stage / "model"
+        return Candidate(folder, "pincode", "pincode_per_robot", stage, 60, stage, {"trained_inputs": inputs})
+
+    cands = [cand("cde_60", "logged"), cand("known_60", "known")]
+    assert name_candidates(cands, inputs="known")["pincode_per_robot"].stage == "known_60"
+    assert name_candidates(cands, inputs="known")["pincode_per_robot@cde_60"].stage == "cde_60"
+    assert name_candidates(cands, inputs="logged")["pincode_per_robot"].stage == "cde_60"
+    assert name_candidates(list(reversed(cands)), inputs="logged")["pincode_per_robot"].stage == "cde_60"
