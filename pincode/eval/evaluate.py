@@ -90,6 +90,21 @@ class EvalResult:
     """The inputs every model was fed: ``known`` (at the forecast start) or ``logged`` (hindsight)."""
     plan_coverage: float | None = None
     """With ``known`` inputs: the mean share of the horizon that a plan known at the start covered."""
+    partial_history: np.ndarray | None = None
+    """``(windows * robots,)`` bool in trajectory order: the robot's history before the start (what the
+    models with a history encoder read) has a gap (a new robot, the first minutes of a day or after a
+    gap); None when no model read a history."""
+
+    def history_split(self, name: str, horizon_s: int) -> tuple[float | None, float | None]:
+        """ADE@``horizon_s`` of model ``name`` over the robots with a partial and with a full history."""
+        if self.partial_history is None:
+            return None, None
+        traj = self.models[name].metrics[horizon_s].trajectory_ade_m
+        mask = self.partial_history
+        return (
+            float(traj[mask].mean()) if mask.any() else None,
+            float(traj[~mask].mean()) if (~mask).any() else None,
+        )
 
     def window_errors(self, name: str, horizon_s: int) -> np.ndarray:
         """``(windows,)`` per-window ADE@``horizon_s`` [m] of model ``name`` (mean over the window's robots)."""
@@ -112,6 +127,14 @@ class EvalResult:
                 "ade_moving_m": {h: m.ade_moving_m for h, m in per.items()},
                 "ade_standing_m": {h: m.ade_standing_m for h, m in per.items()},
                 "moving_trajectories": {h: m.moving for h, m in per.items()},
+                **(
+                    {
+                        "ade_partial_history_m": {str(h): self.history_split(name, h)[0] for h in res.metrics},
+                        "ade_full_history_m": {str(h): self.history_split(name, h)[1] for h in res.metrics},
+                    }
+                    if self.partial_history is not None
+                    else {}
+                ),
                 "trajectory_ade_m": {h: m.quantiles() for h, m in per.items()},
                 "params": res.params,
                 "seconds": res.seconds,
@@ -137,6 +160,8 @@ class EvalResult:
         }
         if self.plan_coverage is not None:
             doc["plan_coverage"] = self.plan_coverage
+        if self.partial_history is not None:
+            doc["partial_history_trajectories"] = int(self.partial_history.sum())
         if self.uncertainty is not None:
             doc["uncertainty"] = {k: v for k, v in self.uncertainty.items() if k != "models"}
         return doc
@@ -216,6 +241,7 @@ def evaluate_batches(
     windows, robots, dt_s = 0, 0, 1.0
     window_ids: list[np.ndarray] = []
     coverage: list[float] = []
+    partial: list[np.ndarray] = []
     candidates: list[tuple[float, np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
     for batch in batches:
         if window_s is None and not accs:
@@ -259,6 +285,9 @@ def evaluate_batches(
         window_ids.append(batch.window_id.cpu().numpy().astype(np.int64))
         if batch.plan_coverage is not None:
             coverage.append(float(batch.plan_coverage.sum()))
+        if batch.history is not None:
+            gaps = ~torch.isfinite(batch.history).all(dim=-1).all(dim=-1)  # (B, R): a gap in the robot's past
+            partial.append(gaps.reshape(-1).cpu().numpy())
         if progress is not None:
             progress(batch.poses.shape[0])
     if windows == 0:
@@ -283,6 +312,9 @@ def evaluate_batches(
         np.concatenate(window_ids),
         controls="known" if coverage else "logged",
         plan_coverage=sum(coverage) / (windows * robots) if coverage else None,
+        partial_history=np.concatenate(partial)
+        if partial and sum(p.size for p in partial) == windows * robots
+        else None,
     )
 
 

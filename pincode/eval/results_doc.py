@@ -712,7 +712,38 @@ def moving_section(doc: Mapping) -> str:
         f"### Moving and standing robots at {head} s\n\n"
         + markdown_table(header, rows)
         + f"\nA robot is moving when its true position gets farther than {threshold} m from its start within "
-        "the horizon; the moving and standing ADEs are point estimates (no intervals).\n"
+        "the horizon; the moving and standing ADEs are point estimates (no intervals).\n" + history_section(doc, head)
+    )
+
+
+def history_section(doc: Mapping, head: int) -> str:
+    """ADE at ``head`` s over the robots with a partial history (a gap in what the history encoder reads)
+    and over those with a full one; empty when the evaluation read no history."""
+    partial = doc.get("partial_history_trajectories")
+    if partial is None:
+        return ""
+    total = doc.get("trajectories", doc["windows"] * doc.get("robots", 0))
+    rows = []
+    for name in model_order(doc):
+        e = doc["models"][name]
+        if _get(e, "ade_m", head) is None:
+            continue
+        rows.append(
+            [
+                _label(doc, name),
+                _cell(doc, name, head),
+                fmt_m(_get(e, "ade_partial_history_m", head)),
+                fmt_m(_get(e, "ade_full_history_m", head)),
+            ]
+        )
+    header = ["model", f"ADE {head} s", "partial history", "full history"]
+    return (
+        f"\n### Robots with a partial history at {head} s\n\n"
+        + markdown_table(header, rows)
+        + f"\n{partial} of {total} trajectories start with a gap in the robot's history (no record within the "
+        "dataset's `max_gap_s` at some second of the history window: a new robot, the first minutes of a day "
+        "or after an outage); every model forecasts them, the models with a history encoder from the part "
+        "they have (point estimates, no intervals).\n"
     )
 
 
