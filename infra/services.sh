@@ -37,6 +37,9 @@ export PREFECT_RESULTS_LOCAL_STORAGE_PATH="$STATE/prefect-results"
 export PREFECT_RESULTS_DEFAULT_SERIALIZER=json
 export PREFECT_LOGGING_EXTRA_LOGGERS=pincode
 export PATH="$VENV/bin:$PATH"
+# MLflow's job runner (GenAI jobs, trace rollups: huey consumers, 6+ processes importing mlflow, ~20 s of
+# CPU at every start on 2 cores) serves nothing pincode uses: the tracking server runs without it.
+export MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false
 # The security middleware of MLflow allows only localhost; keep it that way unless documented otherwise.
 
 log() { echo "[services] $*"; }

@@ -1,9 +1,13 @@
 """Shared test settings: small thread counts so the suite behaves on a 2-core machine (one torch thread
 for the tiny models of tests/baselines, eval, model, train) and torch's global state restored after
-every test; the markers of ``make test-fast``; the one real MLflow server of a session
-(tests/registry serving, tests/reliability registry concurrency)."""
+every test; the markers of ``make test-fast`` and the xdist group of the service tests; the real
+services of a session (``services``: Prefect server, worker and MLflow server; ``mlflow_server``: the
+same MLflow server, or one of its own where the session starts no ``services``)."""
 
 import os
+import socket
+import subprocess
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -24,12 +28,19 @@ BENCH_FOLDERS = {"bench"}
 """Test folders that run the benchmarks (``pincode bench ...``): their tests are marked ``bench``."""
 
 
+SERVICES_GROUP = "services"
+"""The pytest-xdist group of every test marked ``services``: under ``-n 2 --dist loadgroup`` (``make
+test``) they all run in one worker, so the session's servers start once, in that worker."""
+
+
 def pytest_collection_modifyitems(config, items):
-    """Mark every test that uses a service fixture (directly or through another fixture) ``services``,
-    and every test under tests/bench ``bench``, so ``-m "not services and not bench"`` selects the rest."""
+    """Mark every test that uses a service fixture (directly or through another fixture) ``services``
+    (and put it in the xdist group :data:`SERVICES_GROUP`), and every test under tests/bench ``bench``,
+    so ``-m "not services and not bench"`` selects the rest."""
     for item in items:
         if SERVICE_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.services)
+            item.add_marker(pytest.mark.xdist_group(SERVICES_GROUP))
         if Path(item.path).parent.name in BENCH_FOLDERS:
             item.add_marker(pytest.mark.bench)
 
@@ -119,6 +130,7 @@ def _start_mlflow_server(root: Path, port: int):
             "--uvicorn-opts",
             "--timeout-keep-alive 120",
         ],  # as infra/services.sh
+        env={**os.environ, "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"},  # as infra/services.sh
         stdout=open(root / "server.log", "ab"),
         stderr=subprocess.STDOUT,
         start_new_session=True,
@@ -139,22 +151,123 @@ def _stop(proc) -> None:
         proc.wait(timeout=30)
 
 
+# The real local services (`infra/services.sh start` on free loopback ports): one Prefect server, one
+# process worker and one MLflow server (SQLite, local artifacts) per test session, in a temporary
+# state folder; each test of ``on_services`` gets its own Prefect result storage, so no cached result
+# leaks in from ~/.prefect or from another test. ``mlflow_server`` is that MLflow server whenever the
+# session runs a test of ``services`` too (one MLflow server per pytest run).
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def free_ports(n: int) -> list[int]:
+    """``n`` distinct loopback ports that were free a moment ago (all bound at once, then released).
+
+    The server that gets one binds it later, so another process can take it in between: the
+    fixtures that start servers retry on another port when the server's log says so
+    (:func:`tests.conftest.port_was_taken`)."""
+    sockets = [socket.socket() for _ in range(n)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
+
+
+def free_port() -> int:
+    """One loopback port that was free a moment ago (see :func:`free_ports`)."""
+    return free_ports(1)[0]
+
+
+@dataclass
+class Services:
+    env: dict
+    api_url: str
+    mlflow_uri: str
+    state: Path
+
+    def sh(self, *args, timeout=600):
+        return subprocess.run(
+            ["bash", str(ROOT / "infra" / "services.sh"), *args],
+            env=self.env,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
+
+
+@pytest.fixture(scope="session")
+def services(tmp_path_factory):
+    """The session's Prefect server, process worker and MLflow server (``infra/services.sh start``).
+
+    Started on free ports; when one was taken before its server bound it (the script's port check,
+    or a server that died with "address already in use", or one that stopped being healthy), the
+    services are stopped and started again on other ports (3 tries). Any other failure fails here
+    with the script's output (it ends with the failing service's log lines)."""
+    for attempt in range(3):
+        state = tmp_path_factory.mktemp("state")  # fresh logs and pid files per try
+        prefect_port, mlflow_port = free_ports(2)
+        env = {**os.environ, "PINCODE_STATE_DIR": str(state), "PREFECT_PORT": str(prefect_port)}
+        env["MLFLOW_PORT"] = str(mlflow_port)
+        env.pop("PREFECT_API_URL", None)
+        env.pop("MLFLOW_TRACKING_URI", None)
+        svc = Services(env, f"http://127.0.0.1:{prefect_port}/api", f"http://127.0.0.1:{mlflow_port}", state)
+        started = svc.sh("start")
+        said = started.stdout + started.stderr
+        if started.returncode == 0:
+            status = svc.sh("status")  # each server still up and answering: none lost its port to another
+            if status.returncode == 0:
+                break
+            said += status.stdout + status.stderr
+            for name in ("prefect", "mlflow"):
+                said += (state / f"{name}.log").read_text(errors="replace")[-2000:]
+        svc.sh("stop", timeout=120)
+        if not (port_was_taken(said) and attempt < 2):
+            pytest.fail(f"infra/services.sh start failed (try {attempt + 1}):\n{said[-6000:]}")
+    try:
+        yield svc
+    finally:
+        svc.sh("stop", timeout=120)
+
+
+@pytest.fixture
+def on_services(services, tmp_path, monkeypatch):
+    """Point this process at the session's servers, with fresh result storage under tmp_path."""
+    from prefect.settings import PREFECT_API_URL, PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
+
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", services.mlflow_uri)
+    with temporary_settings(
+        updates={PREFECT_API_URL: services.api_url, PREFECT_RESULTS_LOCAL_STORAGE_PATH: str(tmp_path / "results")}
+    ):
+        yield services
+
+
 MLFLOW_START_S = 180.0
 """Seconds the MLflow server gets to answer ``/health`` (it imports for 10-60 s on the loaded machine)."""
 
 
+def _session_starts_services(session) -> bool:
+    """True when a collected test of ``session`` uses the ``services`` fixture (directly or not)."""
+    return any("services" in getattr(item, "fixturenames", ()) for item in session.items)
+
+
 @pytest.fixture(scope="session")
-def mlflow_server(tmp_path_factory):
+def mlflow_server(request, tmp_path_factory):
     """A real ``mlflow server`` on a free loopback port (SQLite store, local artifacts); its URI.
 
-    The port is picked free and then bound by the server, so another process can take it in between:
-    then the server is started again on another port (3 tries). A server that dies or never answers
-    its health check fails the session's tests that need it, with the tail of its log."""
+    When the session also runs tests of ``services`` (``make test``), it is that fixture's MLflow
+    server: one tracking server per pytest run (tests register under their own model names). Else
+    one of its own: the port is picked free and then bound by the server, so another process can take
+    it in between: then the server is started again on another port (3 tries). A server that dies or
+    never answers its health check fails the session's tests that need it, with the tail of its log."""
     import time
     import urllib.request
 
-    from tests.flows.conftest import free_port
-
+    if _session_starts_services(request.session):
+        yield request.getfixturevalue("services").mlflow_uri
+        return
     root = tmp_path_factory.mktemp("mlflow-server")
     log = root / "server.log"
     for attempt in range(3):
