@@ -4,9 +4,14 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 TORCH_VERSION ?= 2.13.0
-PYTEST_ARGS ?=
+# make test runs pytest on 2 workers (pytest-xdist); the tests that start servers are one xdist group
+# (tests/conftest.py), so one worker runs them all on one set of servers. PYTEST_ARGS= runs it serially.
+PYTEST_ARGS ?= -n 2 --dist loadgroup
+# make test-shuffled: pytest-randomly on (off in pyproject's addopts), with the seed it prints in the header;
+# repeat an order with  make test-shuffled SHUFFLE_ARGS=--randomly-seed=N
+SHUFFLE_ARGS ?=
 
-.PHONY: setup setup-locked lock test test-fast demo down clean
+.PHONY: setup setup-locked lock test test-shuffled test-fast demo down clean
 
 # Create the virtual environment: torch first (the CPU build on this disk), then the project.
 $(VENV)/.installed: pyproject.toml
@@ -41,6 +46,10 @@ test: setup
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
 	$(VENV)/bin/pytest $(PYTEST_ARGS)
+
+# The same suite (no lint) in a random order: a test that leans on what another one left fails here.
+test-shuffled: setup
+	$(VENV)/bin/pytest -p randomly $(SHUFFLE_ARGS) $(PYTEST_ARGS)
 
 # The suite without the tests that start servers (Prefect, MLflow, the worker), run benchmarks or are
 # marked slow (markers: pyproject.toml; set from fixtures and folders in tests/conftest.py). No lint.
