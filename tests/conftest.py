@@ -232,6 +232,23 @@ def services(tmp_path_factory):
         svc.sh("stop", timeout=120)
 
 
+@pytest.fixture(scope="session")
+def deployed(services):
+    """``prefect deploy --all`` from prefect.yaml onto the session's Prefect server, once per session
+    (its tests read the deployments or trigger them: one deployment per pytest run); the services."""
+    env = {**services.env, "PREFECT_API_URL": services.api_url, "PREFECT_HOME": str(services.state / "prefect")}
+    out = subprocess.run(
+        [str(ROOT / ".venv" / "bin" / "prefect"), "--no-prompt", "deploy", "--all"],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    return services
+
+
 @pytest.fixture
 def on_services(services, tmp_path, monkeypatch):
     """Point this process at the session's servers, with fresh result storage under tmp_path."""

@@ -61,20 +61,11 @@ def test_month_defaults_to_the_month_before_the_scheduled_start():
 
 
 @pytest.mark.slow
-def test_prefect_deploy_registers_monthly_on_the_server(services):
+def test_prefect_deploy_registers_monthly_on_the_server(deployed):
+    """``prefect deploy --all`` ran once for the session (the ``deployed`` fixture, exit 0)."""
     import asyncio
-    import subprocess
 
-    env = {**services.env, "PREFECT_API_URL": services.api_url, "PREFECT_HOME": str(services.state / "prefect")}
-    out = subprocess.run(
-        [str(ROOT / ".venv" / "bin" / "prefect"), "--no-prompt", "deploy", "--all"],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert out.returncode == 0, out.stdout + out.stderr
+    services = deployed
 
     async def read():
         from prefect.client.orchestration import get_client

@@ -1,7 +1,8 @@
 """Two overlapping `prefect deployment run 'monthly-retrain/monthly'` triggers never train at once.
 
-The real path: `prefect deploy --all` from prefect.yaml onto the session's server, two triggers
-through the CLI a moment apart, the process worker of `infra/services.sh` running them. Pass
+The real path: `prefect deploy --all` from prefect.yaml onto the session's server (once per session:
+the ``deployed`` fixture), two triggers through the CLI a moment apart, the process worker of
+`infra/services.sh` running them. Pass
 criterion: both runs complete, their running intervals do not overlap, and the second one waited
 in ``AwaitingConcurrencySlot`` (the deployment's ``concurrency_limit: 1`` with ``ENQUEUE``).
 """
@@ -48,11 +49,10 @@ async def _runs(api_url: str, ids: list[str], timeout_s: float = 900.0):
             return runs, histories
 
 
-def test_overlapping_triggers_queue_and_never_run_together(services, tmp_path):
+def test_overlapping_triggers_queue_and_never_run_together(deployed, tmp_path):
+    services = deployed  # `prefect deploy --all` ran once for the session
     source = write_source(tmp_path / "source", robots=3, minutes=8)
     profile = write_profile(tmp_path / "tiny.toml", steps=2, ae_steps=2, model_name="pincode-forecaster-queue")
-    deployed = _prefect(services, "deploy", "--all")
-    assert deployed.returncode == 0, deployed.stdout + deployed.stderr
 
     ids = []
     for _ in range(2):

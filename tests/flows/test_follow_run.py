@@ -374,11 +374,10 @@ def _follow(services, run_id: str, timeout_s: int = 900) -> subprocess.Completed
 
 
 @pytest.mark.slow
-def test_follower_prints_every_stage_of_a_tiny_demo_retrain(services, tmp_path):
+def test_follower_prints_every_stage_of_a_tiny_demo_retrain(deployed, tmp_path):
+    services = deployed  # `prefect deploy --all` ran once for the session
     source = write_source(tmp_path / "source", robots=2, minutes=6)
     profile = write_profile(tmp_path / "tiny.toml", steps=2, ae_steps=2, model_name="pincode-forecaster-follow")
-    deployed = _prefect(services, "deploy", "--all")
-    assert deployed.returncode == 0, deployed.stdout + deployed.stderr
     started = _prefect(
         services,
         "deployment",
