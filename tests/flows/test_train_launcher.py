@@ -34,12 +34,37 @@ def dataset(tmp_path_factory):
     return root, profile, str(info.path)
 
 
-def test_a_stage_runs_under_torchrun(dataset, caplog):
+class _Lines(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.INFO)
+        self.lines: list[str] = []
+
+    def emit(self, record):
+        self.lines.append(record.getMessage())
+
+
+@pytest.fixture(scope="module")
+def ddp_ae(dataset):
+    """The autoencoder stage launched once under torchrun into ``root/ddp-run`` (the next stages of
+    :func:`test_every_stage_and_each_curriculum_horizon_runs_under_torchrun` start from it); its
+    result and the lines forwarded from the children at INFO."""
     root, profile, path = dataset
-    out = str(root / "run")
-    with caplog.at_level(logging.INFO, logger="pincode.train.launched"):
+    out = str(root / "ddp-run")
+    logger, handler = logging.getLogger("pincode.train.launched"), _Lines()
+    level = logger.level
+    logger.setLevel(logging.INFO)
+    logger.addHandler(handler)
+    try:
         ae = launch_stage(TORCHRUN, "ae", path, out, str(profile), run_id=None)
-    forwarded = [r.getMessage() for r in caplog.records if r.name == "pincode.train.launched"]
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    return out, ae, handler.lines
+
+
+def test_a_stage_runs_under_torchrun(dataset, ddp_ae):
+    root, profile, path = dataset
+    out, ae, forwarded = ddp_ae
     assert any(m.startswith("train ae: ") and "steps" in m for m in forwarded), forwarded  # rank 0's progress line
     assert ae["stage"] == "ae" and ae["steps"] >= 1 and ae["outputs"] == [ae["artifact"]]
     assert Path(ae["artifact"], "config.json").is_file()
@@ -47,13 +72,13 @@ def test_a_stage_runs_under_torchrun(dataset, caplog):
     assert stage_config(str(profile)).train.autoencoder.max_steps == 2
 
 
-def test_every_stage_and_each_curriculum_horizon_runs_under_torchrun(dataset):
+def test_every_stage_and_each_curriculum_horizon_runs_under_torchrun(dataset, ddp_ae):
     """Each curriculum stage starts from the previous one's artifact, which rank 0 writes: every rank
-    must wait for it (before, rank 1 raced ahead: "curriculum_60: no model at .../curriculum_40/model")."""
+    must wait for it (before, rank 1 raced ahead: "curriculum_60: no model at .../curriculum_40/model").
+    The autoencoder stage ran under torchrun in the same run folder (``ddp_ae``)."""
     root, profile, path = dataset
-    out = str(root / "ddp-run")
-    for stage in ("ae", "cde"):
-        launch_stage(TORCHRUN, stage, path, out, str(profile), run_id=None)
+    out = ddp_ae[0]
+    launch_stage(TORCHRUN, "cde", path, out, str(profile), run_id=None)
     last = launch_stage(TORCHRUN, "curriculum", path, out, str(profile), run_id=None)
     horizons = stage_config(str(profile)).train.curriculum_horizons_s
     assert len(horizons) >= 2  # the race needs a stage that starts from another curriculum stage
