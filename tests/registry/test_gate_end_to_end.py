@@ -79,6 +79,9 @@ def source(tmp_path_factory):
     ingest(root / "source", root / "lake", IngestConfig())
     settings = profile(root / "base.toml", 1)
     info = build_dataset(root / "lake", root / "datasets", settings.dataset)
+    # the autoencoder once: every retrain's profile has the same [train.autoencoder], so the flow's
+    # train-autoencoder task is a cache hit after the first retrain; each retrain copies this one
+    train_autoencoder(info.path, settings.stage, root / "autoencoder")
     return root, info
 
 
@@ -88,7 +91,7 @@ def retrain(tracker, root, info, steps: int, name: str) -> dict:
     horizons = settings.gate_horizons_s()
     out = root / "runs" / name
     run_id = tracker.start_run(name, {"train.cde.max_steps": steps})
-    train_autoencoder(info.path, settings.stage, out)
+    shutil.copytree(root / "autoencoder" / "ae", out / "ae")  # the cached autoencoder (see ``source``)
     model_dir = train_cde(info.path, settings.stage, out).artifact
     evaluation = evaluate_challenger(info.path, model_dir, out / "report", settings.evaluate, horizons)
     champ = tracker.champion()
