@@ -6,6 +6,10 @@ PIP := $(VENV)/bin/pip
 TORCH_VERSION ?= 2.13.0
 # make test runs pytest on 2 workers (pytest-xdist); the tests that start servers are one xdist group
 # (tests/conftest.py), so one worker runs them all on one set of servers. PYTEST_ARGS= runs it serially.
+# Measured 2026-12-24 on the shared 2-core AMD EPYC (AVX2, AVX-512; another engineer's training kept
+# the load average at 6-7, so these are noisy): make test 14 min 31 s (pytest 865 s, 998 tests; lint and
+# a cold mypy about 30 s), pytest alone serially before 820 s; the suite used 680 s of CPU, 78 % of
+# one core, so on an idle machine the two workers have room the loaded one did not give them.
 PYTEST_ARGS ?= -n 2 --dist loadgroup
 # make test-shuffled: pytest-randomly on (off in pyproject's addopts), with the seed it prints in the header;
 # repeat an order with  make test-shuffled SHUFFLE_ARGS=--randomly-seed=N
