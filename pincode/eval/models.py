@@ -174,14 +174,17 @@ def run_selection(root: str | Path, train_config: Any) -> Path | None:
     """The artifact folder of the stage the training run at ``root`` selected, or None (not a run folder).
 
     The same rule the retrain applies before registering (``pincode.train.selection.select_stage`` with
-    ``[train] select_stage`` and ``selection_horizon_s`` on ``root/cde_<H>`` and ``root/curriculum_*``).
+    ``[train] select_stage`` and ``selection_horizon_s`` on ``root/cde_<H>`` and ``root/curriculum_*``; for
+    a run trained for known inputs on ``root/known_<H>`` instead of the logged ``cde_<H>`` it started from,
+    as ``pincode train all`` reports it).
     """
     from pincode.train.selection import select_stage
 
     root = Path(root)
+    first = "known" if getattr(train_config, "inputs", "logged") == "known" else "cde"
     stages = []
     for path in [
-        root / f"cde_{train_config.horizon_s}" / "metrics.json",
+        root / f"{first}_{train_config.horizon_s}" / "metrics.json",
         *(root / f"curriculum_{h}" / "metrics.json" for h in train_config.curriculum_horizons_s),
     ]:
         if path.is_file():

@@ -71,3 +71,20 @@ def test_config_validates_the_rule_and_defaults_the_horizon_to_the_cde_stage():
         TrainConfig(select_stage="worst")
     with pytest.raises(ConfigError, match="select_horizon_s"):
         TrainConfig(horizon_s=60, select_horizon_s=120)
+
+
+@pytest.mark.parametrize("inputs, expected", [("known", "known_60"), ("logged", "cde_60")])
+def test_a_run_folder_selects_among_the_stages_trained_for_its_inputs(tmp_path, inputs, expected):
+    """A run trained for known inputs starts its choice from ``known_60``, never the logged ``cde_60`` it was
+    fine-tuned from (which reads other inputs), even when that one scored better on its own inputs."""
+    import dataclasses
+    import json
+
+    from pincode.eval.models import run_selection
+
+    for name, ade in (("cde_60", 0.30), ("known_60", 1.20), ("curriculum_120", 1.25)):
+        (tmp_path / name).mkdir()
+        doc = {"stage": name, "metrics": {"ade_m@60": ade}}
+        (tmp_path / name / "metrics.json").write_text(json.dumps(doc))
+    config = dataclasses.replace(TrainConfig(), inputs=inputs, curriculum_horizons_s=(120,))
+    assert run_selection(tmp_path, config) == tmp_path / expected / "model"
