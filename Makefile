@@ -9,7 +9,10 @@ TORCH_VERSION ?= 2.13.0
 # Measured 2026-12-24 on the shared 2-core AMD EPYC (AVX2, AVX-512; another engineer's training kept
 # the load average at 6-7, so these are noisy): make test 14 min 31 s (pytest 865 s, 998 tests; lint and
 # a cold mypy about 30 s), pytest alone serially before 820 s; the suite used 680 s of CPU, 78 % of
-# one core, so on an idle machine the two workers have room the loaded one did not give them.
+# one core, so on an idle machine the two workers have room the loaded one did not give them. On the same
+# CPU idle, the same day (commit 7ff19a1, 1000 tests): `.ci/run` from a fresh clone 7 min 32 s (venv
+# install and lint with a cold mypy about 86 s, pytest 366 s); make test in a set-up tree 6 min 5 s
+# (pytest 364 s); make test-shuffled (seed 4043852644) 6 min 13 s, all passed.
 PYTEST_ARGS ?= -n 2 --dist loadgroup
 # make test-shuffled: pytest-randomly on (off in pyproject's addopts), with the seed it prints in the header;
 # repeat an order with  make test-shuffled SHUFFLE_ARGS=--randomly-seed=N
