@@ -175,11 +175,6 @@ def train_baseline(
 
         encoder.set_prior(*load_or_fit_calibration(dataset).fleet.as_tuple())  # as PINCoDE's CDE stage does
     objective = ForecastObjective(model, weights_of(mc))
-    pretrain = "logged" if tc.inputs == "known" else tc.inputs  # known: pretrained on logged, as PINCoDE is
-    source = DatasetSource(
-        dataset, "train", tc.horizon_s, tc.cde.batch_size, seed=tc.seed, history_s=model.history_s, inputs=pretrain
-    )
-    settings = LoopSettings.from_schedule(tc.cde, tc)
     horizons = sorted({h for h in (5, 10, 60) if h <= tc.horizon_s} | {tc.horizon_s})
 
     def evaluate(obj: torch.nn.Module) -> dict[str, float]:  # train_loop passes it `objective`
@@ -190,36 +185,26 @@ def train_baseline(
 
     log = PrefixLogger(logger or NullLogger(), f"baseline_{name}/")
     log.log_params({"baseline": spec.to_dict(), "train": as_dict(tc), "target_params": target})
-    steps = total_steps(settings, source)
-    result = train_loop(
-        objective,
-        source,
-        settings,
-        checkpoint_path=folder / CHECKPOINT,
-        logger=log,
-        evaluate=evaluate if dataset.n_windows("val") else None,
-        resume=resume,
-        progress=Progress(f"train {name}", total=steps, unit="steps", interval_s=10.0) if progress else None,
-    )
-    done = result.steps
+    # (inputs, schedule, checkpoint, logger, label): known inputs pretrain on logged first, as PINCoDE does
+    phases = [("logged" if tc.inputs == "known" else tc.inputs, tc.cde, CHECKPOINT, log, f"train {name}")]
     if tc.inputs == "known":
-        known = DatasetSource(
-            dataset, "train", tc.horizon_s, tc.known.batch_size, seed=tc.seed, history_s=model.history_s, inputs="known"
+        phases.append(("known", tc.known, KNOWN_CHECKPOINT, PrefixLogger(log, "known/"), f"train {name} known"))
+    done = 0
+    for inputs, schedule, checkpoint, phase_log, label in phases:
+        source = DatasetSource(
+            dataset, "train", tc.horizon_s, schedule.batch_size, seed=tc.seed, history_s=model.history_s, inputs=inputs
         )
-        known_settings = LoopSettings.from_schedule(tc.known, tc)
+        settings = LoopSettings.from_schedule(schedule, tc)
+        steps = total_steps(settings, source)
         result = train_loop(
             objective,
-            known,
-            known_settings,
-            checkpoint_path=folder / KNOWN_CHECKPOINT,
-            logger=PrefixLogger(log, "known/"),
+            source,
+            settings,
+            checkpoint_path=folder / checkpoint,
+            logger=phase_log,
             evaluate=evaluate if dataset.n_windows("val") else None,
             resume=resume,
-            progress=(
-                Progress(f"train {name} known", total=total_steps(known_settings, known), unit="steps", interval_s=10.0)
-                if progress
-                else None
-            ),
+            progress=Progress(label, total=steps, unit="steps", interval_s=10.0) if progress else None,
         )
         done += result.steps
     model.eval()
