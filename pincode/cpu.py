@@ -74,3 +74,13 @@ def bf16_support(flags: frozenset[str] | set[str] | None = None) -> Bf16Support:
     if not found:
         return Bf16Support(False, (), f"unsupported on this CPU (no {needs} flag)")
     return Bf16Support(True, found, f"native ({', '.join(found)})")
+
+
+def usable_cores() -> int:
+    """CPU cores this process may run on (its affinity mask where the OS has one, else the machine's count)."""
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS, Windows
+        return os.cpu_count() or 1

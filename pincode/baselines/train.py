@@ -23,6 +23,7 @@ import dataclasses
 import json
 import shutil
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
@@ -236,3 +237,25 @@ def train_baseline(
     )
     write_text_atomic(folder / METRICS, json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
+
+
+def train_baselines(
+    names: list[str],
+    dataset_path: str | Path,
+    config: BaselineTraining,
+    out_dir: str | Path,
+    workers: int = 0,
+    progress: bool = False,
+) -> Iterator[dict[str, Any]]:
+    """:func:`train_baseline` for each of ``names``, ``workers`` at a time (0: as many as the cores allow at
+    ``[train] threads`` each, :func:`pincode.train.side_by_side.trainings_at_once`); yields each summary in
+    the order of ``names`` as it is done. Side by side, each training's threads are cut to share the cores."""
+    from pincode.train.side_by_side import side_by_side, threads_each, trainings_at_once
+
+    if config.train is None:
+        raise ConfigError("train_baselines: config needs the [train] config (load_baseline_training)")
+    at_once = trainings_at_once(config.train.threads, len(names), workers)
+    threads = threads_each(at_once, config.train.threads)
+    each = dataclasses.replace(config, train=dataclasses.replace(config.train, threads=threads))
+    jobs = [(name, str(dataset_path), each, str(out_dir)) for name in names]
+    yield from side_by_side(train_baseline, jobs, at_once, progress=progress)

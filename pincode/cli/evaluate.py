@@ -97,6 +97,15 @@ def _horizons(text: str) -> tuple[int, ...]:
     "with the run's data, budget and schedule, when missing; --model must be a training run folder.",
 )
 @click.option(
+    "--train-workers",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Trainings of --train-missing and --train-ablations run this many at a time, one process each (0: as many "
+    "as the usable cores allow at the profile's [train] threads each: two at a time on 2 cores for the bench "
+    "profile's threads = 1, one for the demo's threads = 2).",
+)
+@click.option(
     "--tables",
     "tables_path",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -149,6 +158,7 @@ def command(
     json_path: Path | None,
     report_dir: Path | None,
     train_ablations: bool,
+    train_workers: int,
     tables_path: Path | None,
     fleet_dataset: Path | None,
     finetuned: tuple[Path, ...],
@@ -210,7 +220,7 @@ def command(
         if model is not None:
             path = resolve_uri(model, Path(tmp), profile) if model.startswith("models:/") else Path(model)
             if train_ablations:
-                _train_ablations(path, dataset, settings, config.controls, quiet)
+                _train_ablations(path, dataset, settings, config.controls, quiet, train_workers)
             # the run's stage trained for the inputs fed here (known_<H>, not the cde_<H> it started from)
             selection = dataclasses.replace(train_config, inputs=config.controls)
             models, aliases, info = load_models(
@@ -231,12 +241,13 @@ def command(
         if missing and train_missing:
             if baselines_dir is None:
                 raise PincodeError("--train-missing needs --baselines-dir (where the trained baselines go)")
-            from pincode.baselines.train import load_baseline_training, train_baseline
+            from pincode.baselines.train import load_baseline_training, train_baselines
 
             # trained for the inputs they are judged on: --controls known trains on known-at-t0 inputs
             training = load_baseline_training(profile, inputs=config.controls)
-            for name in missing:
-                summary = train_baseline(name, dataset, training, baselines_dir, progress=not quiet)
+            for name, summary in zip(
+                missing, train_baselines(missing, dataset, training, baselines_dir, train_workers, progress=not quiet)
+            ):
                 click.echo(
                     f"trained {name}: {summary['params']} parameters (target {summary['target_params']}), "
                     f"{summary['steps']} steps, {summary['seconds']:.0f} s",
@@ -306,9 +317,9 @@ def _check_trained_inputs(baselines_dir: Path, name: str, controls: str) -> None
         )
 
 
-def _train_ablations(run: Path, dataset: Path, settings: Settings, controls: str, quiet: bool) -> None:
+def _train_ablations(run: Path, dataset: Path, settings: Settings, controls: str, quiet: bool, workers: int) -> None:
     """Train the ablations missing under ``run/ablations`` (resume skips the finished ones) for the inputs the
-    evaluation feeds (``controls``: known adds each ablation's ``known_<H>`` fine-tune)."""
+    evaluation feeds (``controls``: known adds each ablation's ``known_<H>`` fine-tune), ``workers`` at a time."""
     from pincode.train.ablations import train_ablations
 
     if not (run / "ae" / "model").is_dir():
@@ -317,7 +328,7 @@ def _train_ablations(run: Path, dataset: Path, settings: Settings, controls: str
             "give the folder `pincode train` wrote"
         )
     stage = dataclasses.replace(settings.stage, train=dataclasses.replace(settings.stage.train, inputs=controls))
-    for name, result in train_ablations(dataset, stage, run, resume=True, progress=not quiet).items():
+    for name, result in train_ablations(dataset, stage, run, resume=True, progress=not quiet, workers=workers).items():
         click.echo(f"ablation {name}: {result.steps} steps, {result.seconds:.0f} s", err=True)
 
 

@@ -22,6 +22,7 @@ from pathlib import Path
 from pincode.errors import DataError
 from pincode.model.ablations import ablate, applicable_ablations
 from pincode.train.logger import Logger
+from pincode.train.side_by_side import side_by_side, threads_each, trainings_at_once
 from pincode.train.stages import MODEL, StageConfig, StageResult, known_stage_name, train_cde, train_known
 
 FOLDER = "ablations"
@@ -35,10 +36,13 @@ def train_ablations(
     logger: Logger | None = None,
     resume: bool = False,
     progress: bool = False,
+    workers: int = 1,
 ) -> dict[str, StageResult]:
-    """Ablation name -> the result of its CDE stage, trained under ``run_dir/ablations/<name>``.
+    """Ablation name -> the result of its last stage (CDE, or its known fine-tune), under ``run_dir/ablations/<name>``.
 
-    ``ablations`` None trains every ablation that changes ``config.model``.
+    ``ablations`` None trains every ablation that changes ``config.model``. ``workers`` ablations train at
+    once in their own processes (0: as many as the cores allow at ``[train] threads`` each,
+    :func:`pincode.train.side_by_side.trainings_at_once`; 1: here, one after the other).
 
     Raises:
         DataError: ``run_dir`` has no trained autoencoder (``run_dir/ae/model``).
@@ -48,16 +52,35 @@ def train_ablations(
     if not (ae / MODEL / "config.json").is_file():
         raise DataError(f"ablations: no autoencoder at {ae / MODEL} (train the run first: `pincode train ae`)")
     names = applicable_ablations(config.model) if ablations is None else ablations
-    results: dict[str, StageResult] = {}
-    for name in names:
-        out = run_dir / FOLDER / name
-        if not resume and out.exists():
-            shutil.rmtree(out)
-        out.mkdir(parents=True, exist_ok=True)
-        if not (out / "ae" / MODEL / "config.json").is_file():
-            shutil.copytree(ae, out / "ae", dirs_exist_ok=True)
-        ablated = dataclasses.replace(config, model=ablate(config.model, name))
-        results[name] = train_cde(dataset_path, ablated, out, logger=logger, resume=resume, progress=progress)
-        if known_stage_name(ablated) is not None:  # trained for known inputs: fine-tuned as the full model is
-            results[name] = train_known(dataset_path, ablated, out, logger=logger, resume=resume, progress=progress)
-    return results
+    # a logger lives in this process (an MLflow run): with one, the ablations train here, one after the other
+    at_once = 1 if logger is not None else trainings_at_once(config.train.threads, len(names), workers)
+    threads = threads_each(at_once, config.train.threads)
+    each = dataclasses.replace(config, train=dataclasses.replace(config.train, threads=threads))
+    jobs = [(str(dataset_path), each, str(run_dir), name) for name in names]
+    results = side_by_side(train_ablation, jobs, at_once, logger=logger, resume=resume, progress=progress)
+    return dict(zip(names, results))
+
+
+def train_ablation(
+    dataset_path: str | Path,
+    config: StageConfig,
+    run_dir: str | Path,
+    name: str,
+    logger: Logger | None = None,
+    resume: bool = False,
+    progress: bool = False,
+) -> StageResult:
+    """Ablation ``name`` of ``config.model`` trained under ``run_dir/ablations/<name>`` (its CDE stage, then its
+    ``known_<H>`` fine-tune for a run trained for known inputs); returns the last stage's result."""
+    ae = Path(run_dir) / "ae"
+    out = Path(run_dir) / FOLDER / name
+    if not resume and out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / "ae" / MODEL / "config.json").is_file():
+        shutil.copytree(ae, out / "ae", dirs_exist_ok=True)
+    ablated = dataclasses.replace(config, model=ablate(config.model, name))
+    result = train_cde(dataset_path, ablated, out, logger=logger, resume=resume, progress=progress)
+    if known_stage_name(ablated) is not None:  # trained for known inputs: fine-tuned as the full model is
+        result = train_known(dataset_path, ablated, out, logger=logger, resume=resume, progress=progress)
+    return result
