@@ -19,32 +19,15 @@ from pincode.baselines.train import BaselineTraining, baseline_spec, cde_active_
 from pincode.baselines.unicycle import integrate_unicycle
 from pincode.core.stats import NormStats
 from pincode.errors import ConfigError, DataError
-from pincode.model.config import ModelConfig
 from pincode.model.history import history_needed_s
 from pincode.model.pincode_model import PINCoDE
 from pincode.train.config import Schedule, TrainConfig
-from tests.model.synthetic_history import write_history_dataset
+from tests.model.synthetic_history import full_model_config, write_history_dataset
 
 H = 8
 FULL = ("gru_full", "lstm_full", "tcn_full", "transformer_full")
 SCALES = NormStats(x_mean=1.0, y_mean=-2.0, pos_std=10.0, v_std=0.7, omega_std=0.3, phi=0.3)
-MODEL = ModelConfig(
-    layout="per_robot",
-    n_robots=3,
-    latent_per_robot=4,
-    ae_skip=True,
-    ae_hidden=8,
-    ae_layers=2,
-    field_hidden=24,
-    field_hidden_layers=2,
-    unicycle_prior=True,
-    field_inputs="latent_controls",
-    history_s=H,
-    history_hidden=8,
-    history_features=4,
-    history_correction=True,
-    history_calibration=True,
-)
+MODEL = full_model_config(H, field_hidden=24, field_hidden_layers=2)
 
 
 def _spec(name, **kw):

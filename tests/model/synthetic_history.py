@@ -13,7 +13,32 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from pincode.model.config import ModelConfig
 from tests.model.synthetic import fleet
+
+
+def full_model_config(history_s: int, **overrides) -> ModelConfig:
+    """A tiny per_robot PINCoDE for 3 robots that reads every input (controls, heading, ``history_s`` s of
+    history with the online calibration and the learnt correction) on the unicycle prior; ``overrides``
+    change any field."""
+    fields = dict(
+        layout="per_robot",
+        n_robots=3,
+        latent_per_robot=4,
+        ae_skip=True,
+        ae_hidden=8,
+        ae_layers=2,
+        field_hidden=8,
+        field_hidden_layers=1,
+        unicycle_prior=True,
+        field_inputs="latent_controls",
+        history_s=history_s,
+        history_hidden=8,
+        history_features=4,
+        history_correction=True,
+        history_calibration=True,
+    )
+    return ModelConfig(**{**fields, **overrides})
 
 
 def write_history_dataset(

@@ -12,34 +12,15 @@ from pincode.core.stats import NormStats
 from pincode.errors import ConfigError
 from pincode.model.ablations import ablate, applicable_ablations, inputs_of
 from pincode.model.artifact import load_artifact
-from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
 from pincode.model.vector_field import PathFeatures
 from pincode.train.config import Schedule, TrainConfig
 from pincode.train.stages import StageConfig, train_autoencoder
-from tests.model.synthetic_history import write_history_dataset
+from tests.model.synthetic_history import full_model_config, write_history_dataset
 
 H = 10
 STATS = NormStats(x_mean=1.0, y_mean=-2.0, pos_std=5.0, v_std=0.5, omega_std=0.3, phi=0.4)
-FULL = ModelConfig(
-    layout="per_robot",
-    n_robots=3,
-    latent_per_robot=4,
-    ae_skip=True,
-    ae_hidden=8,
-    ae_layers=2,
-    field_hidden=8,
-    field_hidden_layers=1,
-    unicycle_prior=True,
-    field_inputs="latent_controls",
-    history_s=H,
-    history_hidden=8,
-    history_features=4,
-    history_correction=True,
-    history_calibration=True,
-    w_uni=1.0,
-    w_acc=1.0,
-)
+FULL = full_model_config(H, w_uni=1.0, w_acc=1.0)
 NEW = ("no_controls_no_physics", "no_history", "no_calibration", "no_heading")
 
 

@@ -11,31 +11,14 @@ from pincode.baselines.config import BaselineConfig
 from pincode.baselines.train import BaselineTraining, train_baselines
 from pincode.errors import ConfigError
 from pincode.model.artifact import load_artifact
-from pincode.model.config import ModelConfig
 from pincode.train.ablations import train_ablations
 from pincode.train.config import Schedule, TrainConfig
 from pincode.train.side_by_side import threads_each, trainings_at_once
 from pincode.train.stages import StageConfig, train_autoencoder
-from tests.model.synthetic_history import write_history_dataset
+from tests.model.synthetic_history import full_model_config, write_history_dataset
 
 H = 8
-MODEL = ModelConfig(
-    layout="per_robot",
-    n_robots=3,
-    latent_per_robot=4,
-    ae_skip=True,
-    ae_hidden=8,
-    ae_layers=2,
-    field_hidden=16,
-    field_hidden_layers=2,
-    unicycle_prior=True,
-    field_inputs="latent_controls",
-    history_s=H,
-    history_hidden=8,
-    history_features=4,
-    history_correction=True,
-    history_calibration=True,
-)
+MODEL = full_model_config(H, field_hidden=16, field_hidden_layers=2)
 TRAIN = TrainConfig(
     horizon_s=10,
     ae_horizon_s=20,
