@@ -1,10 +1,10 @@
 """Pipeline benchmark (docs/benchmarks.md): ingest -> validate -> resample -> window for days x robots.
 
 Each case simulates ``days x robots`` of pose logs with ``pincode simulate`` (the embedded source;
-kept in ``WORKDIR/pipeline-<days>d-<robots>r/logs`` and reused by a later run with the same
-workdir, so a rerun times the pipeline only), ingests them (:func:`pincode.bench.ingest.bench_ingest`,
-a child process, so peak memory is its own) into a fresh lake and builds the dataset
-(:func:`pincode.bench.dataset.time_build`, another child). Every case uses the same dataset config
+written in ``WORKDIR/pipeline-<days>d-<robots>r/logs``; with ``keep`` ``logs`` or ``all`` kept
+there and reused by a later run with the same workdir, so a rerun times the pipeline only),
+ingests them (:func:`pincode.bench.ingest.bench_ingest`, a child process, so peak memory is its
+own) into a fresh lake, resamples it and builds the dataset (two more children). Every case uses the same dataset config
 (``train_fraction = 1``, so that a one-day case builds too; the split costs nothing measurable).
 
 Beside each case, the raw scan speed of the same Parquet bytes with DuckDB (``count(*)`` and
@@ -20,7 +20,36 @@ chunks resampled in worker processes): the case's ``parallel`` object has the sa
 seconds of the process tree (the step's process and its workers), the speed-up over the serial
 run, and whether the two lakes have the same content hash (the bytes of every ``poses`` and
 ``poses_1hz`` partition) and the two builds the same dataset id. The serial figures stay under
-the JSON's documented keys (docs/benchmarks.md).
+the JSON's documented keys (docs/benchmarks.md). ``--no-serial`` (``serial=False``) runs the
+parallel pass alone, under the case's own keys (``workers`` says which pass they are).
+
+Where the minutes and bytes go. Each pass runs three child processes, one per stage: ``ingest``
+(:func:`pincode.bench.ingest.bench_ingest`), ``resample`` (:func:`pincode.bench.dataset.time_resample`:
+the lake's ``poses_1hz``) and ``dataset`` (:func:`pincode.bench.dataset.time_build`: the build
+after resampling, which finds every day resampled: window selection, series, deployable inputs,
+write, calibration, plan reading). ``stage_s["dataset"]`` is resample + dataset (as before the
+split). Each case (and its ``parallel``) carries ``stages: {stage: usage}`` for ``logs`` (writing
+or reusing the pose logs, in this process; the case's only), ``ingest``, ``resample``, ``dataset``,
+each usage being :func:`pincode.bench.usage.stage_usage`:
+
+- ``wall_s``; ``cpu_s`` (user + system of the stage's process tree, workers included);
+  ``cores_busy`` (``cpu_s / wall_s``); ``off_cpu_s`` (``wall_s - cpu_s / cores``, at least 0:
+  waiting for a core or the disk, or a serial part leaving a core idle);
+- ``read_bytes``, ``write_bytes`` (block layer), ``rchar``, ``wchar`` (read/write calls),
+  ``cancelled_write_bytes`` [bytes], of the process tree;
+- machine-wide over the stage: ``io_pressure_some_s``, ``io_pressure_full_s``,
+  ``cpu_pressure_some_s`` (``/proc/pressure``), ``iowait_s`` (``/proc/stat``), ``load_avg_1m``
+  ``[start, end]``: the I/O-wait estimate and how shared the machine was;
+- ``peak_rss_mb`` (the stage's own process; None for ``logs``), ``disk_bytes`` (the case folder
+  on disk after the stage), ``reused`` (``logs`` only).
+
+Beside them: ``content_hash`` (:func:`lake_content_hash`) and ``dataset_id`` of the case's pass (to
+compare runs across commits), ``disk_bytes_by_folder`` (``{".", "logs", "logs/poses", "lake",
+"lake/landed", "lake/poses", "lake/poses_1hz", "datasets", ...}``: bytes on disk at the end, before
+cleaning up), ``disk_peak_bytes`` (the largest ``disk_bytes`` after any stage), ``keep`` and
+``disk_left_bytes`` (what the cleanup left). Cleaning up (:func:`clean_case`, ``--keep``, default
+``none``): the lake and datasets always go unless ``all``; the logs stay (and are reused by a later
+run with the same sizes and source) with ``logs`` or ``all``.
 """
 
 from __future__ import annotations
@@ -29,16 +58,16 @@ import dataclasses
 import hashlib
 import json
 import math
-import resource
 import shutil
 import time
 from pathlib import Path
 
 import numpy as np
 
-from pincode.bench.dataset import time_build
+from pincode.bench.dataset import time_build, time_resample
 from pincode.bench.ingest import bench_ingest
 from pincode.bench.progress import BenchProgress
+from pincode.bench.usage import disk_bytes, folder_sizes, snapshot, stage_usage
 from pincode.data.config import DatasetConfig
 from pincode.lake.config import IngestConfig
 from pincode.lake.duck import connect
@@ -158,89 +187,210 @@ def lake_content_hash(lake: Path, tables: tuple[str, ...] = ("poses", "poses_1hz
     return digest.hexdigest()
 
 
-def _tree_cpu_s() -> float:
-    """User + system seconds of this process's finished children and theirs (the steps' workers)."""
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
+def format_stage(name: str, usage: dict) -> str:
+    """One line of a stage's usage (:func:`_timed_stage`), for the progress stream."""
+    gb = 1e9
+
+    def size(value: int | None) -> str:
+        return "?" if value is None else f"{value / gb:.2f} GB"
+
+    load = usage.get("load_avg_1m") or [None, None]
+    return (
+        f"{name}: {usage['wall_s']:.1f} s wall, {usage['cpu_s']:.1f} s CPU ({usage['cores_busy'] or 0:.2f} cores), "
+        f"off-CPU {usage['off_cpu_s']:.1f} s, I/O pressure {usage['io_pressure_some_s'] or 0:.1f} s, "
+        f"wrote {size(usage['write_bytes'])}, read {size(usage['read_bytes'])}, "
+        f"folder {size(usage['disk_bytes'])}, load {load[0]} -> {load[1]}"
+    )
 
 
-def _steps(logs: Path, lake: Path, datasets: Path, ingest_config: IngestConfig, dataset_config: DatasetConfig) -> dict:
-    """Ingest ``logs`` into a fresh ``lake`` and build into a fresh ``datasets``, each in a child process."""
+def _timed_stage(root: Path, progress: BenchProgress | None, name: str, step, *args) -> tuple[dict, dict]:
+    """Run ``step(*args)`` (a child-process step) and account for it: ``(its result, its usage)``,
+    the usage being :func:`pincode.bench.usage.stage_usage` plus the child's ``peak_rss_mb`` and
+    the case folder's ``disk_bytes`` after the stage; ``progress`` gets a line (:func:`format_stage`)."""
+    before = snapshot()
+    result = step(*args)
+    usage = stage_usage(before, snapshot())
+    usage["peak_rss_mb"] = result.get("peak_rss_mb")
+    usage["disk_bytes"] = disk_bytes(root)
+    if progress is not None:
+        progress.note(format_stage(name, usage))
+    return result, usage
+
+
+def _steps(
+    root: Path,
+    logs: Path,
+    lake: Path,
+    datasets: Path,
+    ingest_config: IngestConfig,
+    dataset_config: DatasetConfig,
+    progress: BenchProgress | None = None,
+) -> dict:
+    """Ingest ``logs`` into a fresh ``lake``, resample it and build into a fresh ``datasets``, each
+    in a child process, each accounted for (:func:`_timed_stage`)."""
     for stale in (lake, datasets):
         shutil.rmtree(stale, ignore_errors=True)
-    cpu0 = _tree_cpu_s()
-    ingest = bench_ingest(logs, lake, ingest_config)
-    cpu1 = _tree_cpu_s()
-    build = time_build(lake, datasets, dataset_config)
-    cpu2 = _tree_cpu_s()
+    tag = f"{root.name} workers={ingest_config.workers}"
+    ingest, ingest_usage = _timed_stage(root, progress, f"{tag} ingest", bench_ingest, logs, lake, ingest_config)
+    resample, resample_usage = _timed_stage(root, progress, f"{tag} resample", time_resample, lake, dataset_config)
+    build, build_usage = _timed_stage(root, progress, f"{tag} dataset", time_build, lake, datasets, dataset_config)
     seconds = {f"ingest_{k}": v for k, v in ingest["seconds"].items() if k != "total"}
-    seconds.update({f"dataset_{k}": v for k, v in build["seconds"].items() if k != "total"})
-    stages = {"ingest": ingest["seconds"]["total"], "dataset": build["seconds"]["total"]}
+    seconds["dataset_resample"] = resample["seconds"]["resample"]
+    seconds.update({f"dataset_{k}": v for k, v in build["seconds"].items() if k not in ("total", "resample")})
+    seconds["dataset_resample_check"] = build["seconds"]["resample"]  # the build finds every day resampled
+    stages = {
+        "ingest": ingest["seconds"]["total"],
+        "dataset": resample["seconds"]["total"] + build["seconds"]["total"],
+    }
+    if build.get("rows") is None:
+        build["rows"] = resample["summary"]["input_rows"]
     return {
         "ingest": ingest,
+        "resample": resample,
         "build": build,
         "seconds": seconds,
         "stage_s": stages,
         "total_s": sum(stages.values()),
-        "tree_cpu_s": {"ingest": cpu1 - cpu0, "dataset": cpu2 - cpu1},
+        "tree_cpu_s": {
+            "ingest": ingest_usage["cpu_s"],
+            "dataset": resample_usage["cpu_s"] + build_usage["cpu_s"],
+        },
+        "stages": {"ingest": ingest_usage, "resample": resample_usage, "dataset": build_usage},
+        "content_hash": lake_content_hash(lake),
+        "dataset_id": build["id"],
     }
+
+
+KEEP = ("none", "logs", "all")
+"""What a case leaves in its folder: nothing (default), the pose logs (reused by a later run with
+the same sizes and source), or everything (logs, lake, datasets)."""
+
+
+def case_root(workdir: Path, days: int, robots: int, source: str) -> Path:
+    """The folder of one case: ``WORKDIR/pipeline-<days>d-<robots>r`` (``pipeline-<source>-...``
+    for a source other than ``simulate``)."""
+    name = f"pipeline-{days}d-{robots}r" if source == "simulate" else f"pipeline-{source}-{days}d-{robots}r"
+    return Path(workdir) / name
+
+
+def clean_case(root: Path, keep: str) -> int:
+    """Remove what ``keep`` (:data:`KEEP`) does not keep of a case folder; returns its disk bytes after."""
+    if keep not in KEEP:
+        raise ValueError(f"keep must be one of {', '.join(KEEP)}, got {keep!r}")
+    if keep != "all":
+        for bulky in ("lake", "datasets"):
+            shutil.rmtree(root / bulky, ignore_errors=True)
+    if keep == "none":
+        shutil.rmtree(root, ignore_errors=True)
+    return disk_bytes(root)
 
 
 def run_case(
-    days: int, robots: int, workdir: Path, dataset_config: DatasetConfig, source: str = "simulate", workers: int = 2
+    days: int,
+    robots: int,
+    workdir: Path,
+    dataset_config: DatasetConfig,
+    source: str = "simulate",
+    workers: int = 2,
+    serial: bool = True,
+    keep: str = "none",
+    progress: BenchProgress | None = None,
 ) -> dict:
-    """One ``pipeline.cases`` entry: generate (or reuse) the logs, scan, ingest and build ``days x robots``;
-    with ``workers > 1`` the same again with that many worker processes (the entry's ``parallel``)."""
-    root = (
-        Path(workdir) / f"pipeline-{days}d-{robots}r"
-        if source == "simulate"
-        else Path(workdir) / f"pipeline-{source}-{days}d-{robots}r"
-    )
-    simulate_s, reused = cached_source(root / "logs", days, robots, source=source)
-    scan_s = raw_scan_seconds(root / "logs" / "poses")
-    run = _steps(root / "logs" / "poses", root / "lake", root / "datasets", IngestConfig(), dataset_config)
-    ingest, build, total = run["ingest"], run["build"], run["total_s"]
-    rows = int(ingest["rows_in"])
-    case = {
-        "days": days,
-        "robots": robots,
-        "rows": rows,
-        "seconds": run["seconds"],
-        "stage_s": run["stage_s"],
-        "total_s": total,
-        "cpu_s": {"ingest": ingest.get("cpu_s"), "dataset": build.get("cpu_s")},
-        "rows_per_s": rows / total if total > 0 else math.nan,
-        "peak_rss_mb": max(ingest["peak_rss_mb"], build["peak_rss_mb"]),
-        "peak_rss_mb_by_step": {"ingest": ingest["peak_rss_mb"], "dataset": build["peak_rss_mb"]},
-        "raw_scan_s": scan_s,
-        "raw_scan_rows_per_s": rows / scan_s if scan_s > 0 else math.nan,
-        "source": source,
-        "simulate_s": simulate_s,
-        "simulate_reused": reused,
-        "windows": build["windows"],
-    }
-    if workers > 1:
-        case["parallel"] = parallel_case(root, dataset_config, workers, run, lake_content_hash(root / "lake"))
+    """One ``pipeline.cases`` entry: generate (or reuse) the logs, scan, ingest, resample and build
+    ``days x robots``; with ``workers > 1`` the same again with that many worker processes (the
+    entry's ``parallel``), or with ``serial`` False that run alone (the entry's own figures, no
+    ``parallel``). Then the folder is cleaned up as ``keep`` says (:func:`clean_case`)."""
+    if keep not in KEEP:
+        raise ValueError(f"keep must be one of {', '.join(KEEP)}, got {keep!r}")
+    root = case_root(workdir, days, robots, source)
+    try:
+        before = snapshot()
+        simulate_s, reused = cached_source(root / "logs", days, robots, source=source)
+        logs_usage = stage_usage(before, snapshot())
+        logs_usage.update(reused=reused, peak_rss_mb=None, disk_bytes=disk_bytes(root))
+        if progress is not None:
+            progress.note(format_stage(f"{root.name} logs ({'reused' if reused else source})", logs_usage))
+        scan_s = raw_scan_seconds(root / "logs" / "poses")
+        first_workers = 1 if serial else workers
+        run = _steps(
+            root,
+            root / "logs" / "poses",
+            root / "lake",
+            root / "datasets",
+            IngestConfig(workers=first_workers),
+            dataclasses.replace(dataset_config, workers=first_workers),
+            progress,
+        )
+        ingest, build, total = run["ingest"], run["build"], run["total_s"]
+        rows = int(ingest["rows_in"])
+        case = {
+            "days": days,
+            "robots": robots,
+            "rows": rows,
+            "workers": first_workers,
+            "seconds": run["seconds"],
+            "stage_s": run["stage_s"],
+            "total_s": total,
+            "cpu_s": {
+                "ingest": ingest.get("cpu_s"),
+                "dataset": _sum_or_none(run["resample"].get("cpu_s"), build.get("cpu_s")),
+            },
+            "tree_cpu_s": run["tree_cpu_s"],
+            "stages": {"logs": logs_usage, **run["stages"]},
+            "rows_per_s": rows / total if total > 0 else math.nan,
+            "peak_rss_mb": max(ingest["peak_rss_mb"], run["resample"]["peak_rss_mb"], build["peak_rss_mb"]),
+            "peak_rss_mb_by_step": {
+                "ingest": ingest["peak_rss_mb"],
+                "dataset": max(run["resample"]["peak_rss_mb"], build["peak_rss_mb"]),
+            },
+            "raw_scan_s": scan_s,
+            "raw_scan_rows_per_s": rows / scan_s if scan_s > 0 else math.nan,
+            "source": source,
+            "simulate_s": simulate_s,
+            "simulate_reused": reused,
+            "windows": build["windows"],
+            "content_hash": run["content_hash"],
+            "dataset_id": run["dataset_id"],
+        }
+        if workers > 1 and serial:
+            case["parallel"] = parallel_case(root, dataset_config, workers, run, progress)
+        case["disk_bytes_by_folder"] = folder_sizes(root)
+        case["disk_peak_bytes"] = max(
+            [stage["disk_bytes"] for stage in case["stages"].values()]
+            + [stage["disk_bytes"] for stage in case.get("parallel", {}).get("stages", {}).values()]
+        )
+    except BaseException:
+        clean_case(root, keep)  # a failed or interrupted case cleans up too
+        raise
+    case["keep"] = keep
+    case["disk_left_bytes"] = clean_case(root, keep)
     return case
 
 
-def parallel_case(root: Path, dataset_config: DatasetConfig, workers: int, serial: dict, serial_hash: str) -> dict:
-    """The case's ``parallel`` object: ingest and build of ``root/logs`` with ``workers`` worker
-    processes, into ``root/lake`` and ``root/datasets`` again (the serial run's are removed first:
-    a month's lake is tens of GB), against ``serial`` (:func:`_steps` of the serial run) and the
-    serial lake's :func:`lake_content_hash` ``serial_hash``.
+def _sum_or_none(*values: float | None) -> float | None:
+    return None if any(v is None for v in values) else float(sum(values))  # type: ignore[arg-type]
+
+
+def parallel_case(
+    root: Path, dataset_config: DatasetConfig, workers: int, serial: dict, progress: BenchProgress | None = None
+) -> dict:
+    """The case's ``parallel`` object: ingest, resample and build of ``root/logs`` with ``workers``
+    worker processes, into ``root/lake`` and ``root/datasets`` again (the serial run's are removed
+    first: a month's lake is tens of GB), against ``serial`` (:func:`_steps` of the serial run).
 
     Returns ``{"workers", "seconds": {STAGE: s}, "stage_s", "total_s", "cpu_s": {step: s of the
-    process tree}, "peak_rss_mb_by_step" (the steps' own processes; ingest workers' largest in
-    ``ingest_workers_peak_rss_mb``), "speedup" (serial total / parallel total), "same_content_hash",
-    "same_dataset_id", "dataset_id"}``.
+    process tree}, "stages": {stage: usage}, "peak_rss_mb_by_step" (the steps' own processes;
+    ingest workers' largest in ``ingest_workers_peak_rss_mb``), "speedup" (serial total / parallel
+    total), "same_content_hash", "same_dataset_id", "content_hash", "dataset_id"}``.
     """
     run = _steps(
+        root,
         root / "logs" / "poses",
         root / "lake",
         root / "datasets",
         IngestConfig(workers=workers),
         dataclasses.replace(dataset_config, workers=workers),
+        progress,
     )
     ingest, build = run["ingest"], run["build"]
     return {
@@ -249,12 +399,17 @@ def parallel_case(root: Path, dataset_config: DatasetConfig, workers: int, seria
         "stage_s": run["stage_s"],
         "total_s": run["total_s"],
         "cpu_s": run["tree_cpu_s"],
-        "peak_rss_mb_by_step": {"ingest": ingest["peak_rss_mb"], "dataset": build["peak_rss_mb"]},
+        "stages": run["stages"],
+        "peak_rss_mb_by_step": {
+            "ingest": ingest["peak_rss_mb"],
+            "dataset": max(run["resample"]["peak_rss_mb"], build["peak_rss_mb"]),
+        },
         "ingest_workers_peak_rss_mb": ingest.get("workers_peak_rss_mb"),
         "speedup": serial["total_s"] / run["total_s"] if run["total_s"] > 0 else math.nan,
-        "same_content_hash": lake_content_hash(root / "lake") == serial_hash,
-        "same_dataset_id": build["id"] == serial["build"]["id"],
-        "dataset_id": build["id"],
+        "same_content_hash": run["content_hash"] == serial["content_hash"],
+        "same_dataset_id": run["dataset_id"] == serial["dataset_id"],
+        "content_hash": run["content_hash"],
+        "dataset_id": run["dataset_id"],
     }
 
 
@@ -266,14 +421,21 @@ def run_pipeline_bench(
     source: str = "simulate",
     progress: BenchProgress | None = None,
     workers: int = 2,
+    serial: bool = True,
+    keep: str = "none",
 ) -> dict:
     """The ``pipeline`` object of the benchmark JSON (docs/benchmarks.md); ``source`` is one of :data:`SOURCES`.
 
-    ``workers > 1``: each case also runs with that many worker processes (its ``parallel`` object);
-    1: serial only. ``progress`` gets a line per case (its seconds and the ETA, estimated from robot-days).
+    ``workers > 1``: each case also runs with that many worker processes (its ``parallel`` object),
+    or only so with ``serial`` False (no serial run, no ``parallel`` object: half the time of a
+    large case, without the serial-vs-parallel check); 1: serial only. ``keep`` (:data:`KEEP`):
+    what each case leaves in ``workdir``. ``progress`` gets a line per case (its seconds and the
+    ETA, estimated from robot-days).
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be a whole number >= 1 (1: serial only), got {workers!r}")
+    if keep not in KEEP:
+        raise ValueError(f"keep must be one of {', '.join(KEEP)}, got {keep!r}")
     workdir = Path(workdir)
     if quick:
         dataset_config = DatasetConfig(window_s=60, slide_s=10, top_n=2, train_fraction=1.0)
@@ -286,7 +448,19 @@ def run_pipeline_bench(
     cases = []
     for days, robots in plan:
         started = time.perf_counter()
-        cases.append(run_case(days, robots, workdir, dataset_config, source, workers=workers))
+        cases.append(
+            run_case(
+                days,
+                robots,
+                workdir,
+                dataset_config,
+                source,
+                workers=workers,
+                serial=serial,
+                keep=keep,
+                progress=progress,
+            )
+        )
         parallel = cases[-1].get("parallel")
         note = f"({cases[-1]['rows']:,} rows" + (
             f"; serial {cases[-1]['total_s']:.1f} s, {workers} workers {parallel['total_s']:.1f} s)"
@@ -305,13 +479,16 @@ def run_pipeline_bench(
         "quick": quick,
         "source": source,
         "workers": workers,
+        "serial": serial,
+        "keep": keep,
     }
 
 
 def _main(argv: list[str] | None = None) -> None:
     """``python -m pincode.bench.pipeline --source synthetic --days 1,3,7 --robots 10,100 --workdir W --json F
-    [--workers 2]``: the pipeline bench with a choice of log source (the same as ``pincode bench pipeline
-    --source``) and of the parallel run's worker count."""
+    [--workers 2] [--no-serial] [--keep none|logs|all]``: the pipeline bench with a choice of log source
+    (the same as ``pincode bench pipeline --source``), of the parallel run's worker count, of
+    skipping the serial run and of what stays in the work folder."""
     import argparse
 
     from pincode.bench.machine import machine_info
@@ -324,6 +501,12 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--workdir", type=Path, required=True)
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--workers", type=int, default=2, help="worker processes of the parallel run (1: serial only)")
+    parser.add_argument(
+        "--no-serial", action="store_true", help="with --workers > 1, the parallel run alone (no serial run to compare)"
+    )
+    parser.add_argument(
+        "--keep", choices=KEEP, default="none", help="what each case leaves in the work folder (default: nothing)"
+    )
     args = parser.parse_args(argv)
     out = {
         "machine": machine_info(),
@@ -333,6 +516,8 @@ def _main(argv: list[str] | None = None) -> None:
             args.workdir,
             source=args.source,
             workers=args.workers,
+            serial=not args.no_serial,
+            keep=args.keep,
             progress=BenchProgress("bench pipeline"),
         ),
     }

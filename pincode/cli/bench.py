@@ -76,6 +76,14 @@ _FIGURE_OPTIONS = [
         help="pipeline: pose logs from `pincode simulate` or the fast synthetic writer (large fleets).",
     ),
     click.option(
+        "--keep",
+        type=click.Choice(["none", "logs", "all"]),
+        default="none",
+        show_default=True,
+        help="pipeline: what each case leaves in --workdir (logs: the pose logs, reused by a later run; all: also "
+        "the lake and datasets).",
+    ),
+    click.option(
         "--profile", default="bench", show_default=True, help="training: the profile whose [model] is trained."
     ),
     click.option(
@@ -121,6 +129,7 @@ def _figures(
     days_list: str | None,
     robots_list: str | None,
     source: str,
+    keep: str,
     profile: str,
     layout: str | None,
 ) -> None:
@@ -167,7 +176,13 @@ def _figures(
         robots = _int_list(robots_list, "--robots") or ([2] if quick else [10, 100])
         with tempfile.TemporaryDirectory(prefix="pincode-bench-") as tmp:
             out["pipeline"] = run_pipeline_bench(
-                days, robots, workdir or Path(tmp), quick=quick, source=source, progress=BenchProgress("bench pipeline")
+                days,
+                robots,
+                workdir or Path(tmp),
+                quick=quick,
+                source=source,
+                keep=keep,
+                progress=BenchProgress("bench pipeline"),
             )
     if kind in ("training", "all"):
         from pincode.bench.training import run_training_bench

@@ -143,10 +143,15 @@ def test_pipeline_bench_runs_simulate_ingest_and_build(tmp_path):
     (run one after another) are positive and add up to at most the stage; the growth exponent is
     the fit of the cases' own rows and seconds."""
     out = tmp_path / "pipe.json"
-    done = _run("pipeline", "--quick", "--json", str(out), "--workdir", str(tmp_path / "work"))
+    done = _run("pipeline", "--quick", "--json", str(out), "--workdir", str(tmp_path / "work"), "--keep", "logs")
     assert done.returncode == 0, done.stderr
     pipe = json.loads(out.read_text())["pipeline"]
     assert [(c["days"], c["robots"]) for c in pipe["cases"]] == [(1, 2), (2, 2)]
+    assert pipe["keep"] == "logs" and sorted(p.name for p in (tmp_path / "work").iterdir()) == [
+        "pipeline-1d-2r",
+        "pipeline-2d-2r",
+    ]
+    assert all(sorted(p.name for p in folder.iterdir()) == ["logs"] for folder in (tmp_path / "work").iterdir())
     for case in pipe["cases"]:
         case_dir = tmp_path / "work" / f"pipeline-{case['days']}d-{case['robots']}r"
         assert case["rows"] == _log_rows(case_dir / "logs" / "poses")
@@ -178,6 +183,8 @@ def test_pipeline_bench_takes_the_synthetic_source(tmp_path):
         str(out),
         "--workdir",
         str(tmp_path / "work"),
+        "--keep",
+        "logs",
     )
     assert done.returncode == 0, done.stderr
     pipe = json.loads(out.read_text())["pipeline"]

@@ -10,6 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from pincode.bench.pipeline import cached_source, growth_exponents, run_pipeline_bench
+from pincode.bench.usage import disk_bytes
 
 
 def _case(days: int, robots: int, seconds: float) -> dict:
@@ -64,9 +65,13 @@ def test_synthetic_pipeline_bench_times_every_stage(tmp_path):
     """Pass: the one case's rows are the rows of its log files (86400 per robot-day plus 0.4 %
     duplicates); its stage seconds add up to a total below the call's wall time, and each stage's
     CPU seconds lie between 0 and wall time x usable cores; one window of 2 robots per 10 s start
-    of the day (60 s windows; a few starts lost near midnight or gaps at most)."""
+    of the day (60 s windows; a few starts lost near midnight or gaps at most). Each stage's usage:
+    its CPU within its wall time x cores, the bytes it wrote through write calls at least the
+    bytes on disk of what it makes (the lake's poses, the 1 Hz table), the case folder growing
+    stage by stage to its peak; with ``keep="logs"`` only the logs are left, and what is left is
+    on disk."""
     started = time.monotonic()
-    pipe = run_pipeline_bench([1], [2], tmp_path, quick=True, source="synthetic")
+    pipe = run_pipeline_bench([1], [2], tmp_path, quick=True, source="synthetic", keep="logs")
     wall_s = time.monotonic() - started
     assert pipe["source"] == "synthetic"
     (case,) = pipe["cases"]
@@ -83,3 +88,19 @@ def test_synthetic_pipeline_bench_times_every_stage(tmp_path):
     assert 0.95 * starts < case["windows"]["train"] <= starts
     assert pipe["growth_exponent"] is None
     assert pipe["cpu_growth_exponents"] == {"all": None, "days": {}, "robots": {}}
+    stages = case["stages"]
+    assert list(stages) == ["logs", "ingest", "resample", "dataset"]
+    for name, usage in stages.items():
+        assert 0 < usage["cpu_s"] <= usage["wall_s"] * cores + 0.05, (name, usage)
+        assert usage["off_cpu_s"] >= 0 and usage["disk_bytes"] > 0, (name, usage)
+    folders = case["disk_bytes_by_folder"]
+    assert stages["ingest"]["wchar"] >= 0.9 * folders["lake/poses"] > 0
+    assert stages["resample"]["wchar"] >= 0.9 * folders["lake/poses_1hz"] > 0
+    disk = [stages[name]["disk_bytes"] for name in stages]
+    assert disk == sorted(disk) and case["disk_peak_bytes"] >= disk[-1]
+    assert folders["."] >= folders["logs"] + folders["lake"] + folders["datasets"]
+    root = tmp_path / "pipeline-synthetic-1d-2r"
+    assert [p.name for p in root.iterdir()] == ["logs"]
+    assert case["disk_left_bytes"] == disk_bytes(root) < folders["."]
+    assert len(case["content_hash"]) == 64 and case["dataset_id"] == case["parallel"]["dataset_id"]
+    assert case["parallel"]["same_content_hash"] and case["parallel"]["same_dataset_id"]
