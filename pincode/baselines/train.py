@@ -247,14 +247,14 @@ def train_baselines(
     workers: int = 0,
     progress: bool = False,
 ) -> Iterator[dict[str, Any]]:
-    """:func:`train_baseline` for each of ``names``, ``workers`` at a time (0: as many as the cores allow at
-    ``[train] threads`` each, :func:`pincode.train.side_by_side.trainings_at_once`); yields each summary in
-    the order of ``names`` as it is done. Side by side, each training's threads are cut to share the cores."""
+    """:func:`train_baseline` for each of ``names``, ``workers`` at a time in their own processes (0: one per
+    usable core, :func:`pincode.train.side_by_side.trainings_at_once`; 1: here, one after the other); yields
+    each summary in the order of ``names``. Side by side, each training's threads are cut to share the cores."""
     from pincode.train.side_by_side import side_by_side, threads_each, trainings_at_once
 
     if config.train is None:
         raise ConfigError("train_baselines: config needs the [train] config (load_baseline_training)")
-    at_once = trainings_at_once(config.train.threads, len(names), workers)
+    at_once = trainings_at_once(len(names), workers)
     threads = threads_each(at_once, config.train.threads)
     each = dataclasses.replace(config, train=dataclasses.replace(config.train, threads=threads))
     jobs = [(name, str(dataset_path), each, str(out_dir)) for name in names]

@@ -101,9 +101,9 @@ def _horizons(text: str) -> tuple[int, ...]:
     type=click.IntRange(min=0),
     default=0,
     show_default=True,
-    help="Trainings of --train-missing and --train-ablations run this many at a time, one process each (0: as many "
-    "as the usable cores allow at the profile's [train] threads each: two at a time on 2 cores for the bench "
-    "profile's threads = 1, one for the demo's threads = 2).",
+    help="Trainings of --train-missing and --train-ablations run this many at a time, one process each, sharing "
+    "the cores (0: one per usable core: two at a time, one thread each, on 2 cores; 1: one after the other at the "
+    "profile's [train] threads).",
 )
 @click.option(
     "--tables",

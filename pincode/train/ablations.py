@@ -41,8 +41,8 @@ def train_ablations(
     """Ablation name -> the result of its last stage (CDE, or its known fine-tune), under ``run_dir/ablations/<name>``.
 
     ``ablations`` None trains every ablation that changes ``config.model``. ``workers`` ablations train at
-    once in their own processes (0: as many as the cores allow at ``[train] threads`` each,
-    :func:`pincode.train.side_by_side.trainings_at_once`; 1: here, one after the other).
+    once in their own processes (0: one per usable core, :func:`pincode.train.side_by_side.trainings_at_once`;
+    1: here, one after the other).
 
     Raises:
         DataError: ``run_dir`` has no trained autoencoder (``run_dir/ae/model``).
@@ -53,7 +53,7 @@ def train_ablations(
         raise DataError(f"ablations: no autoencoder at {ae / MODEL} (train the run first: `pincode train ae`)")
     names = applicable_ablations(config.model) if ablations is None else ablations
     # a logger lives in this process (an MLflow run): with one, the ablations train here, one after the other
-    at_once = 1 if logger is not None else trainings_at_once(config.train.threads, len(names), workers)
+    at_once = 1 if logger is not None else trainings_at_once(len(names), workers)
     threads = threads_each(at_once, config.train.threads)
     each = dataclasses.replace(config, train=dataclasses.replace(config.train, threads=threads))
     jobs = [(str(dataset_path), each, str(run_dir), name) for name in names]

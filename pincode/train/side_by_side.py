@@ -1,11 +1,12 @@
 """Independent trainings (learned baselines, ablations) run side by side, one process each.
 
 At the widths of the demo and bench models the trainer is dispatch-bound: a second thread buys a
-process little, a second process nearly doubles the throughput (docs/training.md, the bench run:
-two one-thread processes trained at 68 windows/s each against 59-63 for one two-thread process on
-the 2-core AMD EPYC). So a profile's ``[train] threads`` says how many threads one training uses,
-and :func:`trainings_at_once` fills the usable cores with trainings of that many threads: the bench
-profile (``threads = 1``) trains two at a time on 2 cores, the demo profile (``threads = 2``) one.
+training little, a second process nearly doubles the throughput. Measured on the quiet 2-core AMD
+EPYC (docs/training.md): one training of 2 threads 69.7 windows/s, of 1 thread 52.8, DDP on 2
+processes 78.8; two one-thread trainings side by side 68 each, 136 together. So independent
+trainings fill the usable cores with processes (:func:`trainings_at_once`), each with the cores
+left to it (:func:`threads_each`, at most the profile's ``[train] threads``, which is what a
+training alone uses): on 2 cores two at a time, one thread each.
 """
 
 from __future__ import annotations
@@ -20,19 +21,11 @@ from pincode.workers import in_order
 T = TypeVar("T")
 
 
-def trainings_at_once(threads: int, trainings: int, requested: int = 0, cores: int | None = None) -> int:
-    """How many of ``trainings`` independent trainings to run at once.
-
-    Args:
-        threads: torch threads one training uses (``[train] threads``).
-        trainings: how many are to be trained.
-        requested: the user's choice (``--train-workers``); 0 chooses: the usable ``cores`` (default:
-            this process's) divided by ``threads``.
-    Returns:
-        A count in ``[1, max(trainings, 1)]``.
-    """
-    require(requested >= 0, f"train workers must be >= 0 (0: as many as the cores allow), got {requested}")
-    chosen = requested or (cores if cores is not None else usable_cores()) // max(threads, 1)
+def trainings_at_once(trainings: int, requested: int = 0, cores: int | None = None) -> int:
+    """How many of ``trainings`` independent trainings to run at once: ``requested`` (``--train-workers``), or
+    (0) one per usable core (``cores``, default: this process's); a count in ``[1, max(trainings, 1)]``."""
+    require(requested >= 0, f"train workers must be >= 0 (0: one per usable core), got {requested}")
+    chosen = requested or (cores if cores is not None else usable_cores())
     return max(1, min(chosen, trainings))
 
 

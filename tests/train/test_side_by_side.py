@@ -31,18 +31,17 @@ TRAIN = TrainConfig(
 
 
 @pytest.mark.parametrize(
-    ("threads", "trainings", "requested", "cores", "expected"),
+    ("trainings", "requested", "cores", "expected"),
     [
-        (1, 5, 0, 2, 2),  # bench profile on 2 cores: two at a time
-        (2, 5, 0, 2, 1),  # demo profile (2 threads each) on 2 cores: one
-        (1, 1, 0, 16, 1),  # never more than there are trainings
-        (1, 0, 0, 2, 1),
-        (2, 4, 3, 2, 3),  # the user's count wins, capped by the trainings
-        (4, 3, 0, 2, 1),  # more threads than cores: still one
+        (5, 0, 2, 2),  # 2 cores: two at a time
+        (1, 0, 16, 1),  # never more than there are trainings
+        (0, 0, 2, 1),
+        (4, 3, 2, 3),  # the user's count wins, capped by the trainings
+        (4, 1, 2, 1),  # one after the other
     ],
 )
-def test_trainings_at_once_fills_the_cores_at_the_profile_threads(threads, trainings, requested, cores, expected):
-    assert trainings_at_once(threads, trainings, requested, cores) == expected
+def test_trainings_at_once_is_one_per_core_or_the_users_count(trainings, requested, cores, expected):
+    assert trainings_at_once(trainings, requested, cores) == expected
 
 
 def test_side_by_side_trainings_share_the_cores_instead_of_oversubscribing():
@@ -51,7 +50,7 @@ def test_side_by_side_trainings_share_the_cores_instead_of_oversubscribing():
     assert threads_each(2, 8, cores=8) == 4
     assert threads_each(1, 2, cores=2) == 2  # alone: the profile's threads
     with pytest.raises(ConfigError, match="train workers"):
-        trainings_at_once(1, 2, -1)
+        trainings_at_once(2, -1)
 
 
 def _same_weights(a: torch.nn.Module, b: torch.nn.Module) -> bool:
