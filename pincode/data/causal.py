@@ -67,14 +67,31 @@ def causal_samples(ts_s: np.ndarray, records: np.ndarray, grid_s: np.ndarray, ma
     return out
 
 
-def _read_day(path_list: list[Path]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A ``poses`` day partition as ``(robot_ids (K,) str, ts_s (K,) float64, values (K, 5))``, sorted."""
+def _read_day(path_list: list[Path]) -> tuple[dict[str, tuple[int, int]], np.ndarray, np.ndarray]:
+    """A ``poses`` day partition sorted by ``(robot_id, ts)``: ``(bounds, ts_s (K,) float64, values (K, 5))``,
+    ``bounds`` robot -> its rows ``[lo, hi)``.
+
+    The robot ids are sorted as codes (their rank among the day's distinct ids, which numpy orders
+    as it orders the strings), so no string array of the day is built or sorted; a partition
+    already in that order (the lake's are) is not reordered.
+    """
     table = pq.read_table(path_list, columns=["robot_id", "ts", *SERIES])
     ts_us = pc.cast(table.column("ts"), "int64").to_numpy(zero_copy_only=False)
-    robots = table.column("robot_id").to_numpy(zero_copy_only=False).astype(str)
+    encoded = pc.dictionary_encode(table.column("robot_id")).combine_chunks()
+    names = encoded.dictionary.to_numpy(zero_copy_only=False).astype(str)
+    by_name = np.argsort(names, kind="stable")
+    rank = np.empty(by_name.shape[0], dtype=np.int64)
+    rank[by_name] = np.arange(by_name.shape[0])
+    code = rank[encoded.indices.to_numpy(zero_copy_only=False)]
     values = np.column_stack([table.column(c).to_numpy(zero_copy_only=False).astype(np.float64) for c in SERIES])
-    order = np.lexsort((ts_us, robots))
-    return robots[order], ts_us[order] / 1e6, values[order]
+    dc, dt_us = np.diff(code), np.diff(ts_us)
+    if not ((dc > 0) | ((dc == 0) & (dt_us > 0))).all():
+        order = np.lexsort((ts_us, code))
+        code, ts_us, values = code[order], ts_us[order], values[order]
+    first = np.flatnonzero(np.r_[True, code[1:] != code[:-1]]) if code.size else np.zeros(0, np.int64)
+    ends = np.r_[first[1:], code.shape[0]]
+    bounds = {str(names[by_name[code[a]]]): (int(a), int(b)) for a, b in zip(first, ends)}
+    return bounds, ts_us / 1e6, values
 
 
 def _epoch(day: dt.date) -> int:
@@ -98,9 +115,8 @@ def write_causal_series(lake: Path, runs: Runs, path: Path, max_age_s: float) ->
     pose_days = list_days(Path(lake), "poses")
     first_day = dt.datetime.fromtimestamp(int(runs.start_s.min()), dt.timezone.utc).date()
     last_day = dt.datetime.fromtimestamp(int(runs.end_s.max()), dt.timezone.utc).date()
-    by_robot: dict[str, np.ndarray] = {}
-    for robot in np.unique(runs.robot_id.astype(str)):
-        by_robot[robot] = np.flatnonzero(runs.robot_id.astype(str) == robot)
+    run_robots, run_code = np.unique(runs.robot_id.astype(str), return_inverse=True)
+    by_robot = {str(robot): np.flatnonzero(run_code == k) for k, robot in enumerate(run_robots)}
     carry: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # robot -> its newest records of the previous day
     filled = 0
     day = first_day - dt.timedelta(days=1)
@@ -111,9 +127,7 @@ def write_causal_series(lake: Path, runs: Runs, path: Path, max_age_s: float) ->
             carry = {}
             day += dt.timedelta(days=1)
             continue
-        robots, ts_s, values = _read_day(files)
-        names, first = np.unique(robots, return_index=True)
-        bounds = dict(zip(names, zip(first, np.r_[first[1:], robots.shape[0]])))
+        bounds, ts_s, values = _read_day(files)
         next_carry: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for robot, run_idx in by_robot.items():
             lo, hi = bounds.get(robot, (0, 0))
