@@ -20,8 +20,12 @@ chunks resampled in worker processes): the case's ``parallel`` object has the sa
 seconds of the process tree (the step's process and its workers), the speed-up over the serial
 run, and whether the two lakes have the same content hash (the bytes of every ``poses`` and
 ``poses_1hz`` partition) and the two builds the same dataset id. The serial figures stay under
-the JSON's documented keys (docs/benchmarks.md). ``--no-serial`` (``serial=False``) runs the
-parallel pass alone, under the case's own keys (``workers`` says which pass they are).
+the JSON's documented keys (docs/benchmarks.md). The serial pass is a check, and it doubles a
+large case's time (a serial month of 100 robots alone takes longer than 20 minutes on 2 cores):
+by default (``serial=None``, ``--serial auto``) it runs only for cases of at most
+:data:`SERIAL_MAX_ROBOT_DAYS` robot-days; a larger case runs the parallel pass alone, under the
+case's own keys (its ``workers`` says which pass they are, ``serial_skipped`` why).
+``--serial yes|no`` forces either.
 
 Where the minutes and bytes go. Each pass runs three child processes, one per stage: ``ingest``
 (:func:`pincode.bench.ingest.bench_ingest`), ``resample`` (:func:`pincode.bench.dataset.time_resample`:
@@ -261,6 +265,9 @@ def _steps(
     }
 
 
+SERIAL_MAX_ROBOT_DAYS = 300
+"""Largest case (days x robots) whose serial comparison pass runs by default (3 days of 100 robots)."""
+
 KEEP = ("none", "logs", "all")
 """What a case leaves in its folder: nothing (default), the pose logs (reused by a later run with
 the same sizes and source), or everything (logs, lake, datasets)."""
@@ -292,16 +299,24 @@ def run_case(
     dataset_config: DatasetConfig,
     source: str = "simulate",
     workers: int = 2,
-    serial: bool = True,
+    serial: bool | None = None,
     keep: str = "none",
     progress: BenchProgress | None = None,
 ) -> dict:
     """One ``pipeline.cases`` entry: generate (or reuse) the logs, scan, ingest, resample and build
     ``days x robots``; with ``workers > 1`` the same again with that many worker processes (the
-    entry's ``parallel``), or with ``serial`` False that run alone (the entry's own figures, no
-    ``parallel``). Then the folder is cleaned up as ``keep`` says (:func:`clean_case`)."""
+    entry's ``parallel``), or with ``serial`` False (None: when the case is larger than
+    :data:`SERIAL_MAX_ROBOT_DAYS`) that run alone (the entry's own figures, no ``parallel``). Then
+    the folder is cleaned up as ``keep`` says (:func:`clean_case`)."""
     if keep not in KEEP:
         raise ValueError(f"keep must be one of {', '.join(KEEP)}, got {keep!r}")
+    skipped = None
+    if workers == 1:
+        serial = True
+    elif serial is None:
+        serial = days * robots <= SERIAL_MAX_ROBOT_DAYS
+        if not serial:
+            skipped = f"{days * robots} robot-days > {SERIAL_MAX_ROBOT_DAYS}: the {workers}-worker pass alone"
     root = case_root(workdir, days, robots, source)
     try:
         before = snapshot()
@@ -351,6 +366,7 @@ def run_case(
             "windows": build["windows"],
             "content_hash": run["content_hash"],
             "dataset_id": run["dataset_id"],
+            "serial_skipped": skipped if skipped else (None if serial else "asked (serial=False)"),
         }
         if workers > 1 and serial:
             case["parallel"] = parallel_case(root, dataset_config, workers, run, progress)
@@ -421,14 +437,15 @@ def run_pipeline_bench(
     source: str = "simulate",
     progress: BenchProgress | None = None,
     workers: int = 2,
-    serial: bool = True,
+    serial: bool | None = None,
     keep: str = "none",
 ) -> dict:
     """The ``pipeline`` object of the benchmark JSON (docs/benchmarks.md); ``source`` is one of :data:`SOURCES`.
 
     ``workers > 1``: each case also runs with that many worker processes (its ``parallel`` object),
     or only so with ``serial`` False (no serial run, no ``parallel`` object: half the time of a
-    large case, without the serial-vs-parallel check); 1: serial only. ``keep`` (:data:`KEEP`):
+    large case, without the serial-vs-parallel check); None (default): False for the cases larger
+    than :data:`SERIAL_MAX_ROBOT_DAYS` robot-days; 1: serial only. ``keep`` (:data:`KEEP`):
     what each case leaves in ``workdir``. ``progress`` gets a line per case (its seconds and the
     ETA, estimated from robot-days).
     """
@@ -486,7 +503,7 @@ def run_pipeline_bench(
 
 def _main(argv: list[str] | None = None) -> None:
     """``python -m pincode.bench.pipeline --source synthetic --days 1,3,7 --robots 10,100 --workdir W --json F
-    [--workers 2] [--no-serial] [--keep none|logs|all]``: the pipeline bench with a choice of log source
+    [--workers 2] [--serial auto|yes|no] [--keep none|logs|all]``: the pipeline bench with a choice of log source
     (the same as ``pincode bench pipeline --source``), of the parallel run's worker count, of
     skipping the serial run and of what stays in the work folder."""
     import argparse
@@ -502,7 +519,11 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--workers", type=int, default=2, help="worker processes of the parallel run (1: serial only)")
     parser.add_argument(
-        "--no-serial", action="store_true", help="with --workers > 1, the parallel run alone (no serial run to compare)"
+        "--serial",
+        choices=("auto", "yes", "no"),
+        default="auto",
+        help=f"with --workers > 1, also a serial pass to compare (auto: for cases up to {SERIAL_MAX_ROBOT_DAYS} "
+        "robot-days)",
     )
     parser.add_argument(
         "--keep", choices=KEEP, default="none", help="what each case leaves in the work folder (default: nothing)"
@@ -516,7 +537,7 @@ def _main(argv: list[str] | None = None) -> None:
             args.workdir,
             source=args.source,
             workers=args.workers,
-            serial=not args.no_serial,
+            serial={"auto": None, "yes": True, "no": False}[args.serial],
             keep=args.keep,
             progress=BenchProgress("bench pipeline"),
         ),

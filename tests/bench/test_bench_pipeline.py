@@ -104,3 +104,19 @@ def test_synthetic_pipeline_bench_times_every_stage(tmp_path):
     assert case["disk_left_bytes"] == disk_bytes(root) < folders["."]
     assert len(case["content_hash"]) == 64 and case["dataset_id"] == case["parallel"]["dataset_id"]
     assert case["parallel"]["same_content_hash"] and case["parallel"]["same_dataset_id"]
+
+
+def test_a_case_above_the_serial_limit_runs_the_parallel_pass_alone_and_leaves_nothing(tmp_path, monkeypatch):
+    """Pass: with the serial limit below the case (2 robot-days > 1), the default runs the 2-worker
+    pass alone (the case's own figures, no ``parallel``, the reason recorded); its stages are
+    accounted for; ``keep="none"`` (the default) leaves the work folder empty."""
+    import pincode.bench.pipeline as pipeline
+
+    monkeypatch.setattr(pipeline, "SERIAL_MAX_ROBOT_DAYS", 1)
+    pipe = run_pipeline_bench([1], [2], tmp_path, quick=True, source="synthetic", workers=2)
+    (case,) = pipe["cases"]
+    assert case["workers"] == 2 and "parallel" not in case
+    assert case["serial_skipped"] == "2 robot-days > 1: the 2-worker pass alone"
+    assert set(case["stages"]) == {"logs", "ingest", "resample", "dataset"}
+    assert case["stages"]["ingest"]["cpu_s"] > 0 and case["disk_peak_bytes"] > 0
+    assert pipe["keep"] == "none" and case["disk_left_bytes"] == 0 and list(tmp_path.iterdir()) == []
