@@ -53,7 +53,8 @@ compare runs across commits), ``disk_bytes_by_folder`` (``{".", "logs", "logs/po
 cleaning up), ``disk_peak_bytes`` (the largest ``disk_bytes`` after any stage), ``keep`` and
 ``disk_left_bytes`` (what the cleanup left). Cleaning up (:func:`clean_case`, ``--keep``, default
 ``none``): the lake and datasets always go unless ``all``; the logs stay (and are reused by a later
-run with the same sizes and source) with ``logs`` or ``all``.
+run with the same sizes and source) with ``logs`` or ``all``; with ``none`` they go right after the
+case's last ingest (so the peak disk holds the lake and datasets, not the logs too).
 """
 
 from __future__ import annotations
@@ -229,13 +230,17 @@ def _steps(
     ingest_config: IngestConfig,
     dataset_config: DatasetConfig,
     progress: BenchProgress | None = None,
+    drop_logs: bool = False,
 ) -> dict:
     """Ingest ``logs`` into a fresh ``lake``, resample it and build into a fresh ``datasets``, each
-    in a child process, each accounted for (:func:`_timed_stage`)."""
+    in a child process, each accounted for (:func:`_timed_stage`); ``drop_logs``: remove ``logs``
+    once ingested (nothing after the ingest reads them: the case's peak disk is a copy lower)."""
     for stale in (lake, datasets):
         shutil.rmtree(stale, ignore_errors=True)
     tag = f"{root.name} workers={ingest_config.workers}"
     ingest, ingest_usage = _timed_stage(root, progress, f"{tag} ingest", bench_ingest, logs, lake, ingest_config)
+    if drop_logs:
+        shutil.rmtree(logs.parent, ignore_errors=True)
     resample, resample_usage = _timed_stage(root, progress, f"{tag} resample", time_resample, lake, dataset_config)
     build, build_usage = _timed_stage(root, progress, f"{tag} dataset", time_build, lake, datasets, dataset_config)
     seconds = {f"ingest_{k}": v for k, v in ingest["seconds"].items() if k != "total"}
@@ -335,6 +340,7 @@ def run_case(
             IngestConfig(workers=first_workers),
             dataclasses.replace(dataset_config, workers=first_workers),
             progress,
+            drop_logs=keep == "none" and not (workers > 1 and serial),
         )
         ingest, build, total = run["ingest"], run["build"], run["total_s"]
         rows = int(ingest["rows_in"])
@@ -369,7 +375,7 @@ def run_case(
             "serial_skipped": skipped if skipped else (None if serial else "asked (serial=False)"),
         }
         if workers > 1 and serial:
-            case["parallel"] = parallel_case(root, dataset_config, workers, run, progress)
+            case["parallel"] = parallel_case(root, dataset_config, workers, run, progress, drop_logs=keep == "none")
         case["disk_bytes_by_folder"] = folder_sizes(root)
         case["disk_peak_bytes"] = max(
             [stage["disk_bytes"] for stage in case["stages"].values()]
@@ -388,7 +394,12 @@ def _sum_or_none(*values: float | None) -> float | None:
 
 
 def parallel_case(
-    root: Path, dataset_config: DatasetConfig, workers: int, serial: dict, progress: BenchProgress | None = None
+    root: Path,
+    dataset_config: DatasetConfig,
+    workers: int,
+    serial: dict,
+    progress: BenchProgress | None = None,
+    drop_logs: bool = False,
 ) -> dict:
     """The case's ``parallel`` object: ingest, resample and build of ``root/logs`` with ``workers``
     worker processes, into ``root/lake`` and ``root/datasets`` again (the serial run's are removed
@@ -407,6 +418,7 @@ def parallel_case(
         IngestConfig(workers=workers),
         dataclasses.replace(dataset_config, workers=workers),
         progress,
+        drop_logs=drop_logs,
     )
     ingest, build = run["ingest"], run["build"]
     return {

@@ -109,7 +109,8 @@ def test_synthetic_pipeline_bench_times_every_stage(tmp_path):
 def test_a_case_above_the_serial_limit_runs_the_parallel_pass_alone_and_leaves_nothing(tmp_path, monkeypatch):
     """Pass: with the serial limit below the case (2 robot-days > 1), the default runs the 2-worker
     pass alone (the case's own figures, no ``parallel``, the reason recorded); its stages are
-    accounted for; ``keep="none"`` (the default) leaves the work folder empty."""
+    accounted for; ``keep="none"`` (the default) removes the logs once ingested and leaves the work
+    folder empty."""
     import pincode.bench.pipeline as pipeline
 
     monkeypatch.setattr(pipeline, "SERIAL_MAX_ROBOT_DAYS", 1)
@@ -119,4 +120,5 @@ def test_a_case_above_the_serial_limit_runs_the_parallel_pass_alone_and_leaves_n
     assert case["serial_skipped"] == "2 robot-days > 1: the 2-worker pass alone"
     assert set(case["stages"]) == {"logs", "ingest", "resample", "dataset"}
     assert case["stages"]["ingest"]["cpu_s"] > 0 and case["disk_peak_bytes"] > 0
+    assert "logs" not in case["disk_bytes_by_folder"] and "lake/poses_1hz" in case["disk_bytes_by_folder"]
     assert pipe["keep"] == "none" and case["disk_left_bytes"] == 0 and list(tmp_path.iterdir()) == []
