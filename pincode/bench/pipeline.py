@@ -33,8 +33,9 @@ the lake's ``poses_1hz``) and ``dataset`` (:func:`pincode.bench.dataset.time_bui
 after resampling, which finds every day resampled: window selection, series, deployable inputs,
 write, calibration, plan reading). ``stage_s["dataset"]`` is resample + dataset (as before the
 split). Each case (and its ``parallel``) carries ``stages: {stage: usage}`` for ``logs`` (writing
-or reusing the pose logs, in this process; the case's only), ``ingest``, ``resample``, ``dataset``,
-each usage being :func:`pincode.bench.usage.stage_usage`:
+or reusing the pose logs, in this process; the case's only), ``scan`` (the raw scan, in this
+process; the case's only; not a pipeline stage), ``ingest``, ``resample``, ``dataset``, each usage
+being :func:`pincode.bench.usage.stage_usage`:
 
 - ``wall_s``; ``cpu_s`` (user + system of the stage's process tree, workers included);
   ``cores_busy`` (``cpu_s / wall_s``); ``off_cpu_s`` (``wall_s - cpu_s / cores``, at least 0:
@@ -135,12 +136,17 @@ def cached_source(out: Path, days: int, robots: int, seed: int = 0, source: str 
 
 
 def raw_scan_seconds(folder: Path) -> float:
-    """Seconds DuckDB takes to scan every Parquet file under ``folder`` (all columns read)."""
+    """Seconds DuckDB takes to scan every Parquet file under ``folder`` (all columns read).
+
+    ``min``/``max`` of ``robot_id``, not ``count(distinct robot_id)``: DuckDB's distinct count held
+    about 1.5 GB per 26 M rows (14 GB for a month of 100 robots, which thrashed a 24 GB machine for
+    ten minutes), the extremes read the same column in constant memory.
+    """
     con = connect()
     glob = sql_string_literal(folder / "**" / "*.parquet")
     started = time.monotonic()
     con.sql(
-        f"select count(*), sum(x), sum(y), sum(theta), sum(v), sum(omega), count(distinct robot_id), "
+        f"select count(*), sum(x), sum(y), sum(theta), sum(v), sum(omega), min(robot_id), max(robot_id), "
         f"max(ts) from read_parquet({glob})"
     ).fetchall()
     return time.monotonic() - started
@@ -330,7 +336,12 @@ def run_case(
         logs_usage.update(reused=reused, peak_rss_mb=None, disk_bytes=disk_bytes(root))
         if progress is not None:
             progress.note(format_stage(f"{root.name} logs ({'reused' if reused else source})", logs_usage))
+        before = snapshot()
         scan_s = raw_scan_seconds(root / "logs" / "poses")
+        scan_usage = stage_usage(before, snapshot())
+        scan_usage.update(peak_rss_mb=None, disk_bytes=disk_bytes(root))
+        if progress is not None:
+            progress.note(format_stage(f"{root.name} raw scan", scan_usage))
         first_workers = 1 if serial else workers
         run = _steps(
             root,
@@ -357,7 +368,7 @@ def run_case(
                 "dataset": _sum_or_none(run["resample"].get("cpu_s"), build.get("cpu_s")),
             },
             "tree_cpu_s": run["tree_cpu_s"],
-            "stages": {"logs": logs_usage, **run["stages"]},
+            "stages": {"logs": logs_usage, "scan": scan_usage, **run["stages"]},
             "rows_per_s": rows / total if total > 0 else math.nan,
             "peak_rss_mb": max(ingest["peak_rss_mb"], run["resample"]["peak_rss_mb"], build["peak_rss_mb"]),
             "peak_rss_mb_by_step": {

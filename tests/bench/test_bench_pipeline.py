@@ -89,7 +89,7 @@ def test_synthetic_pipeline_bench_times_every_stage(tmp_path):
     assert pipe["growth_exponent"] is None
     assert pipe["cpu_growth_exponents"] == {"all": None, "days": {}, "robots": {}}
     stages = case["stages"]
-    assert list(stages) == ["logs", "ingest", "resample", "dataset"]
+    assert list(stages) == ["logs", "scan", "ingest", "resample", "dataset"]
     for name, usage in stages.items():
         assert 0 < usage["cpu_s"] <= usage["wall_s"] * cores + 0.05, (name, usage)
         assert usage["off_cpu_s"] >= 0 and usage["disk_bytes"] > 0, (name, usage)
@@ -118,7 +118,7 @@ def test_a_case_above_the_serial_limit_runs_the_parallel_pass_alone_and_leaves_n
     (case,) = pipe["cases"]
     assert case["workers"] == 2 and "parallel" not in case
     assert case["serial_skipped"] == "2 robot-days > 1: the 2-worker pass alone"
-    assert set(case["stages"]) == {"logs", "ingest", "resample", "dataset"}
+    assert set(case["stages"]) == {"logs", "scan", "ingest", "resample", "dataset"}
     assert case["stages"]["ingest"]["cpu_s"] > 0 and case["disk_peak_bytes"] > 0
     assert "logs" not in case["disk_bytes_by_folder"] and "lake/poses_1hz" in case["disk_bytes_by_folder"]
     assert pipe["keep"] == "none" and case["disk_left_bytes"] == 0 and list(tmp_path.iterdir()) == []
