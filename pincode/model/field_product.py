@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from pincode.model.fused_field import FusedSpec, fused_applies, fused_product, fused_spec
+from pincode.model.packed_mlp import packed_mlp
 from pincode.model.vector_field import (
     BoundField,
     PathFeatures,
@@ -57,10 +58,16 @@ class FieldProduct:
         self.fused = fused_applies(field, features, first.weight.device.type)
         self.params = [t for m in list(field.net)[1:] if isinstance(m, nn.Linear) for t in (m.weight, m.bias)]
         self.spec: FusedSpec | None = None
+        self.reads_z_alone = features is None and constant is None  # the MLP's input is z: packable whole
 
     def __call__(self, z: torch.Tensor, dx: torch.Tensor) -> torch.Tensor:
         """``z (*batch, L)``, ``dx (*batch, C)`` (``X'`` at the evaluation time) -> ``(*batch, L)``."""
         field = self.field
+        if self.reads_z_alone:
+            flat = z.reshape(-1, field.latent)
+            packed = packed_mlp(field.net, flat)
+            if packed is not None:  # inference: oneDNN with packed weights (pincode.model.packed_mlp)
+                return self._product(z, packed(flat).view(*z.shape[:-1], field.latent, field.channels), dx)
         if self.fused and not torch.is_autocast_enabled(z.device.type):
             if self.spec is None:
                 self.spec = fused_spec(field, self.features, z.shape[:-1].numel())
@@ -72,7 +79,11 @@ class FieldProduct:
         flat = inputs.reshape(-1, inputs.shape[-1])
         offset = self.offset if self.offset.ndim == 1 else self.offset.reshape(flat.shape[0], -1)
         hidden = torch.addmm(offset, flat, self.weight_t)
-        matrix = self.rest(hidden).view(*batch, field.latent, field.channels)
+        return self._product(z, self.rest(hidden).view(*batch, field.latent, field.channels), dx)
+
+    def _product(self, z: torch.Tensor, matrix: torch.Tensor, dx: torch.Tensor) -> torch.Tensor:
+        """``(scale matrix + priors(z)) dx`` for the MLP's output ``matrix`` ``(*batch, L, C)``."""
+        field = self.field
         if field.scale != 1.0:
             matrix = matrix * field.scale
         out = (matrix @ dx.unsqueeze(-1)).squeeze(-1)

@@ -15,6 +15,7 @@ from torch import nn
 
 from pincode.model.geometry import pose_features, to_local
 from pincode.model.mlp import mlp, zero_last
+from pincode.model.packed_mlp import packed_mlp
 
 
 @dataclass(frozen=True)
@@ -136,6 +137,15 @@ class VectorField(nn.Module):
             zero_last(self.net)
         self.message = mlp(latent + 4, hidden, interaction_features, 2) if interaction_features else None
 
+    def net_output(self, inputs: torch.Tensor) -> torch.Tensor:
+        """``net(inputs)`` ``(*batch, in) -> (*batch, L C)``: in inference by oneDNN with packed weights
+        (:mod:`pincode.model.packed_mlp`), else as the module."""
+        flat = inputs.reshape(-1, inputs.shape[-1])
+        packed = packed_mlp(self.net, flat)
+        if packed is None:
+            return self.net(inputs)
+        return packed(flat).view(*inputs.shape[:-1], -1)
+
     def forward(
         self, t: torch.Tensor, z: torch.Tensor, context: Neighbourhood | None = None, extra: torch.Tensor | None = None
     ) -> torch.Tensor:
@@ -152,7 +162,7 @@ class VectorField(nn.Module):
             if extra is None:
                 raise ValueError("this vector field reads path features (field_inputs = latent_controls); none given")
             inputs = torch.cat((inputs, extra.to(inputs.dtype)), dim=-1)
-        out = self.net(inputs).view(*z.shape[:-1], self.latent, self.channels)
+        out = self.net_output(inputs).view(*z.shape[:-1], self.latent, self.channels)
         out = out * self.scale if self.scale != 1.0 else out
         if self.unicycle_prior:
             return out + unicycle_field(z)
