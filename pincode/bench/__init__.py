@@ -8,7 +8,9 @@ Public API:
 - ``run_training_bench`` (``pincode bench training``): windows per second of the trainer;
 - ``run_forecast_bench`` (``pincode bench forecast``): ``Forecaster.forecast`` end to end;
 - ``bench_ingest``, ``time_build``: one ingest / one dataset build timed in a child process (``run_child``);
-- ``write_landing_files``: the benches' synthetic pose logs; ``machine_info``, ``bf16_support``: the machine.
+- ``write_landing_files``: the benches' synthetic pose logs; ``machine_info``, ``bf16_support``: the machine;
+- ``append_record``, ``read_history`` (:mod:`pincode.bench.history`): the JSON history of runs, from which
+  ``regenerate`` (:mod:`pincode.bench.history_doc`, ``pincode bench report``) writes docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ _EXPORTS = {
     "write_landing_files": "pincode.bench.synthetic",
     "machine_info": "pincode.bench.machine",
     "bf16_support": "pincode.bench.machine",
+    "append_record": "pincode.bench.history",
+    "read_history": "pincode.bench.history",
+    "regenerate": "pincode.bench.history_doc",
 }
 """Public name -> the module that defines it (imported on first use)."""
 

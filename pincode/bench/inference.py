@@ -4,12 +4,16 @@ In one run:
 
 1. FLOPs of one forecast (counted by :class:`torch.utils.flop_counter.FlopCounterMode` on a slice
    of 16 sequences, scaled to the batch) and this machine's matmul peak, measured before and after
-   the timings (the best of both): the peak fraction and the *matmul-bound limit*
+   the timings (the best of both) through both of torch's CPU matmul engines, MKL (``torch.matmul``)
+   and oneDNN (:mod:`pincode.bench.onednn_peak`; the best engine is the peak, each is in
+   ``fp32.matmul_peak_by_engine``, and ``x_matmul_bound_mkl`` is the bound of MKL alone, as the bench
+   had it before): the peak fraction and the *matmul-bound limit*
    ``flops / peak`` [s], the time the forecast would take if every FLOP ran at the matmul peak
    (``x_matmul_bound``: wall seconds over it; ``x_matmul_bound_cpu``: CPU seconds per thread over it);
 2. the paper-size joint model through the library (``PINCoDE.forecast``) beside
    :class:`~pincode.bench.torchcde_reference.TorchcdeReference`, the same weights through plain
-   ``torchcde.cdeint`` (same spline, RK4, step): timed in turns after an untimed warm-up on a slice,
+   ``torchcde.cdeint`` (same spline, RK4, step): timed in turns after an untimed warm-up of each at
+   the full batch over 2 s (every matrix shape of the timed runs; :attr:`InferenceCase.warmup_batch`),
    the ratio library / torchcde of the whole forecast (wall and CPU seconds) and of the CDE solve
    alone, and the largest difference of their poses (the check that both did the same work);
 3. the same under bf16 autocast, only where the CPU has native bf16 (``amx_bf16`` or
@@ -38,6 +42,7 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from pincode.bench import machine
+from pincode.bench.onednn_peak import onednn_matmul_flops_per_s
 from pincode.bench.peak import matmul_flops_per_s
 from pincode.bench.progress import BenchProgress
 from pincode.bench.timing import median_seconds, timed_runs
@@ -84,11 +89,15 @@ class InferenceCase:
     horizon_s: int = 60
     """Seconds forecast (controls at 1 Hz)."""
     repeats: int = 3
-    """Timed repeats of each model after one untimed warm-up on a slice of ``warmup_batch`` sequences."""
+    """Timed repeats of each model after one untimed warm-up (``warmup_batch`` x ``warmup_horizon_s``)."""
     peak_n: int = 2048
     """Side of the square matmul that measures the peak."""
-    warmup_batch: int = 16
-    """Sequences of the untimed warm-up forecast (thread pool, kernels); the full batch is never run untimed."""
+    warmup_batch: int | None = None
+    """Sequences of the untimed warm-up forecast (None: the full batch). At the full batch the warm-up
+    meets every matrix shape of the timed runs (oneDNN creates a primitive per shape, the allocator
+    grows to the batch's tensors), so the model timed first does not pay for them alone."""
+    warmup_horizon_s: int = 2
+    """Seconds forecast by the warm-up (the shapes of a field evaluation do not depend on it)."""
     train_s: float = 20.0
     """Seconds to train a model for the bf16 ADE change when no trained model is given (0: none is trained)."""
     ade_batch: int = 256
@@ -97,8 +106,11 @@ class InferenceCase:
     """Also measure batch-1 latency (10 and 100 robots)."""
 
     def __post_init__(self) -> None:
-        for name in ("batch", "robots", "horizon_s", "repeats", "peak_n", "warmup_batch", "ade_batch"):
+        for name in ("batch", "robots", "horizon_s", "repeats", "peak_n", "warmup_horizon_s", "ade_batch"):
             require(getattr(self, name) >= 1, f"{name}: must be >= 1, got {getattr(self, name)}")
+        require(
+            self.warmup_batch is None or self.warmup_batch >= 1, f"warmup_batch: must be >= 1, got {self.warmup_batch}"
+        )
         require(self.train_s >= 0, f"train_s: must be >= 0 seconds, got {self.train_s}")
 
 
@@ -139,13 +151,16 @@ def forward_flops(model, pose0: torch.Tensor, controls: torch.Tensor) -> int:
     """FLOPs of one forecast, counted on a slice of 16 sequences and scaled to the batch.
 
     The count runs on one thread: it is the same on any number, and the counter's per-op Python
-    overhead makes its many small kernels wait on each other's threads on a loaded machine.
+    overhead makes its many small kernels wait on each other's threads on a loaded machine. It runs
+    with autograd on (nothing is kept: no backward follows), so the field runs as ``addmm`` kernels:
+    the counter does not see the oneDNN layers of the inference path (:mod:`pincode.model.packed_mlp`),
+    the same FLOPs (without this it counted 0.209 of the paper model's 1.32 TFLOP).
     """
     sub = min(16, pose0.shape[0])
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        with torch.no_grad(), FlopCounterMode(display=False) as counter:
+        with torch.enable_grad(), FlopCounterMode(display=False) as counter:
             model.forecast(pose0[:sub], controls[:sub], 1.0, **standing_history(model, pose0[:sub]))
     finally:
         torch.set_num_threads(threads)
@@ -337,7 +352,8 @@ def run_inference_bench(
             progress.plan(f"{precision} {name}", case.repeats, work=flops)
     progress.plan("champion per_robot fp32", case.repeats, work=champ_flops)
     peaks: dict[str, list[float]] = {p: [] for p in precisions}
-    _probe_peaks(progress, case.peak_n, peaks)
+    engines: dict[str, list[float]] = {"mkl": [], "onednn": []}
+    _probe_peaks(progress, case.peak_n, peaks, engines)
     c = model.config
     result: dict = {
         "batch": case.batch,
@@ -352,6 +368,7 @@ def run_inference_bench(
         },
         "flops_per_forward": flops,
         "threads": torch.get_num_threads(),
+        "cpu_capability": machine.cpu_capability(),
         "bf16_support": support.to_dict(),
     }
     work = case.batch * case.robots * case.horizon_s  # robot-seconds forecast by one forward
@@ -379,7 +396,7 @@ def run_inference_bench(
 
     # 4. the peak again (the best of both: the load on a shared machine drifts) and the fractions of it
     # (CPU seconds over threads against the bound: the figure that depends less on the wait for a core)
-    _probe_peaks(progress, case.peak_n, peaks)
+    _probe_peaks(progress, case.peak_n, peaks, engines)
     threads = torch.get_num_threads()
     for precision in precisions:
         peak, entry = max(peaks[precision]), result[precision]
@@ -390,6 +407,9 @@ def run_inference_bench(
             x_matmul_bound=entry["median_s"] * peak / flops,
             x_matmul_bound_cpu=entry["cpu_median_s"] / threads * peak / flops,
         )
+    fp32_engines = {name: max(found) for name, found in engines.items() if found}
+    result["fp32"]["matmul_peak_by_engine"] = fp32_engines
+    result["fp32"]["x_matmul_bound_mkl"] = result["fp32"]["median_s"] * fp32_engines["mkl"] / flops
     cf["peak_fraction"] = cf["flops_per_s"] / max(peaks["fp32"])
 
     # 5. bf16: its ADE change on trained weights, or the reason nothing bf16 ran
@@ -438,6 +458,14 @@ def _plan(
         progress.plan("batch-1 latency", 4)
 
 
+def _warmup_inputs(
+    case: InferenceCase, pose0: torch.Tensor, controls: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The warm-up's poses and controls: ``case.warmup_batch`` sequences (all by default), ``warmup_horizon_s``."""
+    rows = pose0.shape[0] if case.warmup_batch is None else case.warmup_batch
+    return pose0[:rows], controls[:rows, :, : case.warmup_horizon_s + 1]
+
+
 def _counted(progress: BenchProgress, label: str, model, pose0: torch.Tensor, controls: torch.Tensor) -> int:
     started = time.perf_counter()
     flops = forward_flops(model, pose0, controls)
@@ -445,13 +473,28 @@ def _counted(progress: BenchProgress, label: str, model, pose0: torch.Tensor, co
     return flops
 
 
-def _probe_peaks(progress: BenchProgress, n: int, peaks: dict[str, list[float]]) -> None:
-    """Append one matmul peak measurement per precision of ``peaks`` (only those this CPU runs natively)."""
+def _probe_peaks(
+    progress: BenchProgress, n: int, peaks: dict[str, list[float]], engines: dict[str, list[float]] | None = None
+) -> None:
+    """Append one matmul peak measurement per precision of ``peaks`` (only those this CPU runs natively).
+
+    ``torch.matmul`` (MKL) for each precision; in fp32 also oneDNN (:mod:`pincode.bench.onednn_peak`),
+    kept per engine in ``engines`` (``"mkl"``, ``"onednn"``), and the best of both in ``peaks["fp32"]``.
+    """
     dtypes = {"fp32": torch.float32, "bf16": torch.bfloat16}
     for precision, found in peaks.items():
         started = time.perf_counter()
-        found.append(matmul_flops_per_s(n, dtypes[precision]))
-        progress.done("matmul peak", time.perf_counter() - started, note=f"{precision} {found[-1] / 1e9:.4g} GFLOP/s")
+        rate = matmul_flops_per_s(n, dtypes[precision])
+        note = f"{precision} {rate / 1e9:.4g} GFLOP/s"
+        if precision == "fp32" and engines is not None:
+            engines["mkl"].append(rate)
+            onednn = onednn_matmul_flops_per_s(n)
+            if onednn is not None:
+                engines["onednn"].append(onednn)
+                rate = max(rate, onednn)
+                note = f"fp32 MKL {engines['mkl'][-1] / 1e9:.4g}, oneDNN {onednn / 1e9:.4g} GFLOP/s"
+        found.append(rate)
+        progress.done("matmul peak", time.perf_counter() - started, note=note)
 
 
 def time_joint(
@@ -466,7 +509,7 @@ def time_joint(
 ) -> dict:
     """The library's forecast (its default CDE backend and ``others``) and the reference's, timed in turns.
 
-    Each gets an untimed warm-up on ``case.warmup_batch`` sequences, then ``case.repeats`` timed
+    Each gets an untimed warm-up (:func:`_warmup_inputs`), then ``case.repeats`` timed
     runs at the full batch. Returns the library's ``{"min_s", "median_s", "max_s", "cpu_median_s",
     "solve_median_s", "x_torchcde", "x_torchcde_min", "x_torchcde_cpu", "x_torchcde_solve",
         "max_difference_vs_torchcde", "torchcde":
@@ -495,7 +538,7 @@ def time_joint(
             if who is model:
                 model.solver = solvers[key]
             started = time.perf_counter()
-            _forecast_fn(who, pose0[: case.warmup_batch], controls[: case.warmup_batch], bf16, {}, "-")()
+            _forecast_fn(who, *_warmup_inputs(case, pose0, controls), bf16, {}, "-")()
             progress.done(f"{precision} warm-up", time.perf_counter() - started, note=key)
         for timed in solvers.values():
             timed.seconds.clear()  # the warm-up's solve is not a timed one
@@ -533,7 +576,7 @@ def time_champion(
     """The champion layout's forecast at the bench's batch (fp32): ``{"layout", "source", "model", ..., "fp32":
     {...}}``."""
     started = time.perf_counter()
-    _forecast_fn(champ, pose0[: case.warmup_batch], controls[: case.warmup_batch], False, {}, "-")()
+    _forecast_fn(champ, *_warmup_inputs(case, pose0, controls), False, {}, "-")()
     progress.done("champion warm-up", time.perf_counter() - started)
     name = "champion per_robot fp32"
     timing = timed_runs(

@@ -107,6 +107,13 @@ def format_inference(inf: dict) -> str:
             f"largest pose difference "
             f"{lib['max_difference_vs_torchcde']['position_m']:.2g} m"
         )
+    engines = fp32.get("matmul_peak_by_engine")
+    if engines:
+        lines.append(
+            "fp32 matmul peak by engine: "
+            + ", ".join(f"{name} {rate / 1e9:.4g} GFLOP/s" for name, rate in engines.items())
+            + f" (the bound takes the best; x MKL bound {fp32.get('x_matmul_bound_mkl', float('nan')):.3g})"
+        )
     lines.append(f"champion ({champ['model']}; {champ['source']}): {cf['robot_seconds_per_s']:,.0f} robot-s/s")
     bf16: Any = inf.get("bf16")
     if isinstance(bf16, str):
@@ -151,6 +158,10 @@ def format_tables(out: dict) -> str:
         line += f" | flags {' '.join(m['cpu_flags']) or '-'}"
     if m.get("bf16"):
         line += f" | bf16 {m['bf16']['reason']}"
+    if m.get("cpu_kind"):
+        line += f" | kernels {m['cpu_kind']}"
+    if m.get("isa_emulation"):
+        line += " (" + " ".join(f"{k}={v}" for k, v in m["isa_emulation"].items()) + ")"
     parts = [line]
     if "inference" in out:
         parts.append(format_inference(out["inference"]))

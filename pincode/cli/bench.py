@@ -1,5 +1,10 @@
 """``pincode bench inference | pipeline | training | all [--json FILE]``: figures for this machine;
-``pincode bench forecast --model DIR ...``: a floor's forecast latency and throughput.
+``pincode bench forecast --model DIR ...``: a floor's forecast latency and throughput;
+``pincode bench report``: docs/benchmarks.md regenerated from the history of runs.
+
+Every run of a figures kind and of ``forecast`` appends a record to the JSON history
+(:mod:`pincode.bench.history`; ``--history FILE|none``), ``--isa avx2`` runs the command again with
+torch's kernels held to AVX2 (:data:`pincode.bench.machine.AVX2_EMULATION`).
 
 Each figures kind prints a table and, with ``--json``, writes the benchmark JSON (docs/benchmarks.md) with the machine
 beside the figures; while it runs, a progress line per timed run (step, repeat, ETA) goes to stderr.
@@ -9,6 +14,9 @@ beside the figures; while it runs, a progress line per timed run (step, repeat, 
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -25,6 +33,16 @@ KINDS = ("inference", "pipeline", "training", "all")
 def command() -> None:
     """Benchmark this machine (docs/benchmarks.md): inference, pipeline, training, all (figures), forecast (latency)."""
 
+
+_HISTORY_OPTION = click.option(
+    "--history",
+    "history",
+    default=None,
+    metavar="FILE|none",
+    help="Append this run's record to FILE, the JSON history docs/benchmarks.md is generated from (default "
+    "$PINCODE_BENCH_HISTORY, else docs/benchmarks/history.jsonl of the source tree; none: not recorded). "
+    "--quick runs are recorded only when FILE is given.",
+)
 
 _FIGURE_OPTIONS = [
     json_option("the figures"),
@@ -87,6 +105,16 @@ _FIGURE_OPTIONS = [
         "--profile", default="bench", show_default=True, help="training: the profile whose [model] is trained."
     ),
     click.option(
+        "--isa",
+        type=click.Choice(["native", "avx2"]),
+        default="native",
+        show_default=True,
+        help="avx2: run again in a child process with torch's kernels held to AVX2 (ATEN_CPU_CAPABILITY=avx2, "
+        "ONEDNN_MAX_CPU_ISA=AVX2, MKL_ENABLE_INSTRUCTIONS=AVX2; read when torch is imported), an "
+        "approximation of an AVX2-only CPU on an AVX-512 one; the figures say so.",
+    ),
+    _HISTORY_OPTION,
+    click.option(
         "--layout",
         type=click.Choice(["joint", "per_robot"]),
         default=None,
@@ -108,7 +136,12 @@ def _figures_command(kind: str) -> click.Command:
     """``pincode bench KIND`` for KIND in :data:`KINDS`: :func:`_figures` with :data:`_FIGURE_OPTIONS`."""
 
     def run(**options) -> None:
-        _figures(kind, **options)
+        if options["isa"] == "avx2" and not _emulating_avx2():
+            _run_with_avx2_kernels()
+            return
+        load_before = _load()
+        out = _figures(kind, **{k: v for k, v in options.items() if k not in ("isa", "history")})
+        _record(out, options, load_before, quick=options["quick"])
 
     for option in reversed(_FIGURE_OPTIONS):  # click lists the options in decorator order
         run = option(run)
@@ -132,8 +165,8 @@ def _figures(
     keep: str,
     profile: str,
     layout: str | None,
-) -> None:
-    """Run the benchmarks of ``kind`` (one of :data:`KINDS`) and print (and write) their figures."""
+) -> dict:
+    """Run the benchmarks of ``kind`` (one of :data:`KINDS`), print (and write) their figures, return the JSON."""
     import torch
 
     from pincode.bench.machine import machine_info
@@ -198,6 +231,72 @@ def _figures(
     emit(out, json_path, format_tables(out))
     if json_path is not None and not to_stdout(json_path):
         click.echo(f"wrote {json_path}")
+    return out
+
+
+def _emulating_avx2() -> bool:
+    """Whether this process already runs with :data:`pincode.bench.machine.AVX2_EMULATION` set."""
+    from pincode.bench.machine import AVX2_EMULATION
+
+    return all(os.environ.get(name) == value for name, value in AVX2_EMULATION.items())
+
+
+def _run_with_avx2_kernels() -> None:
+    """Run this very command again as ``python -m pincode ...`` with the AVX2 variables set (torch reads
+    them when it is imported, so they cannot be set in this process); exit with its status."""
+    from pincode.bench.machine import AVX2_EMULATION
+
+    ctx = click.get_current_context()
+    args = _command_args(ctx)
+    click.echo(
+        "bench: torch's kernels held to AVX2 (" + " ".join(f"{k}={v}" for k, v in AVX2_EMULATION.items()) + ")",
+        err=True,
+    )
+    done = subprocess.run([sys.executable, "-m", "pincode", *args], env={**os.environ, **AVX2_EMULATION}, check=False)
+    ctx.exit(done.returncode)
+
+
+def _command_args(ctx: click.Context) -> list[str]:
+    """The arguments after ``pincode`` that give ``ctx``'s command with its parsed options again."""
+    path = ctx.command_path.split()[1:]  # without the program name
+    args = list(path)
+    for param in ctx.command.params:
+        if not isinstance(param, click.Option) or param.name is None:
+            continue
+        value = ctx.params.get(param.name)
+        if value is None or (value == param.default and not param.is_flag):
+            continue
+        if param.is_flag:
+            if value:
+                args.append(param.opts[0])
+            continue
+        args += [param.opts[0], str(value)]
+    return args
+
+
+def _load() -> list[float] | None:
+    from pincode.bench.history import load_average
+
+    return load_average()
+
+
+def _record(out: dict, options: dict, load_before: list[float] | None, quick: bool) -> None:
+    """Append one history record per bench in ``out`` (``pincode.bench.history``); a quick run only to a
+    ``--history`` FILE given, ``--history none`` never."""
+    from pincode.bench.history import append_record, history_path, make_record
+
+    given = options.get("history")
+    if given == "none" or (quick and given is None):
+        return
+    path = history_path(given)
+    if path is None:
+        click.echo("history: not recorded (no source tree here; --history FILE or $PINCODE_BENCH_HISTORY)", err=True)
+        return
+    kept = {k: (str(v) if isinstance(v, Path) else v) for k, v in options.items() if k != "history"}
+    for kind in ("inference", "pipeline", "training", "forecast"):
+        if kind in out:
+            append_record(path, make_record(kind, out[kind], out["machine"], kept, load_before=load_before))
+    click.echo(f"history: recorded in {path}", err=True)
 
 
 for _kind in KINDS:
@@ -213,6 +312,7 @@ for _kind in KINDS:
 @click.option("--repeats", type=int, default=5, show_default=True, help="Timed calls per batch (halved above 8).")
 @click.option("--threads", type=int, default=2, show_default=True, help="torch intra-op threads.")
 @json_option("the figures")
+@_HISTORY_OPTION
 def forecast(
     models: tuple[str, ...],
     paper: bool,
@@ -222,13 +322,16 @@ def forecast(
     repeats: int,
     threads: int,
     json_path: Path | None,
+    history: str | None,
 ) -> None:
     """Forecast latency of a floor and throughput against batch size, end to end through Forecaster."""
     import torch
 
     from pincode.bench.forecast import paper_models, run_forecast_bench
+    from pincode.bench.machine import machine_info
     from pincode.forecast.service import Forecaster
 
+    load_before = _load()
     torch.set_num_threads(threads)
     forecasters = {}
     for uri in models:
@@ -240,6 +343,52 @@ def forecast(
         forecasters, robots, horizon_s, _int_list(batches, "--batches"), repeats, threads, echo=_echo(json_path)
     )
     emit(doc, json_path, indent=1)
+    options = dict(
+        models=list(models),
+        paper=paper,
+        robots=robots,
+        horizon_s=horizon_s,
+        batches=batches,
+        repeats=repeats,
+        threads=threads,
+        json_path=json_path,
+        history=history,
+    )
+    _record({"machine": machine_info(), "forecast": doc}, options, load_before, quick=False)
+
+
+@command.command(name="report")
+@click.option(
+    "--history",
+    "history",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="The JSON history (default $PINCODE_BENCH_HISTORY, else docs/benchmarks/history.jsonl of the source tree).",
+)
+@click.option(
+    "--template",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="The page's fixed parts with a <!-- bench-history: KIND --> line per table (default "
+    "docs/benchmarks/template.md).",
+)
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="The page written (default docs/benchmarks.md of the source tree).",
+)
+def report(history: Path | None, template: Path | None, out: Path | None) -> None:
+    """Regenerate docs/benchmarks.md from the bench history: a row per run, grouped by CPU kind."""
+    from pincode.bench.history import history_path
+    from pincode.bench.history_doc import DEFAULT_PAGE, DEFAULT_TEMPLATE, regenerate
+
+    path = history_path(history)
+    if path is None:
+        raise PincodeError("--history: no history given and no source tree here (or set $PINCODE_BENCH_HISTORY)")
+    page = out or DEFAULT_PAGE
+    count = regenerate(path, template or DEFAULT_TEMPLATE, page)
+    click.echo(f"wrote {page} from {count} records of {path}")
 
 
 def _echo(json_path: Path | None):
