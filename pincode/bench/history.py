@@ -96,18 +96,22 @@ def make_record(
     load_before: list[float] | None = None,
     date: str | None = None,
     source: str = "bench",
+    commit: tuple[str | None, bool | None] | None = None,
 ) -> dict:
-    """A history record of one run of ``kind`` (see the module doc); commit, date and load filled in here."""
+    """A history record of one run of ``kind`` (see the module doc); date and load filled in here, and the
+    commit (``(commit, dirty)`` as :func:`git_commit` gives it when the run started; default: now)."""
     if kind not in KINDS:
         raise ValueError(f"history record: kind must be one of {', '.join(KINDS)}, got {kind!r}")
-    commit, dirty = git_commit() if source == "bench" else (None, None)
+    if commit is None:
+        commit = git_commit() if source == "bench" else (None, None)
+    head, dirty = commit
     return {
         "schema": SCHEMA,
         "kind": kind,
         "date": date or dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "command": command if command is not None else shlex.join(["pincode", *sys.argv[1:]]),
         "options": dict(options or {}),
-        "commit": commit,
+        "commit": head,
         "dirty": dirty,
         "machine": dict(machine),
         "load_before": load_before,

@@ -139,9 +139,9 @@ def _figures_command(kind: str) -> click.Command:
         if options["isa"] == "avx2" and not _emulating_avx2():
             _run_with_avx2_kernels()
             return
-        load_before = _load()
+        load_before, commit = _load(), _commit()
         out = _figures(kind, **{k: v for k, v in options.items() if k not in ("isa", "history")})
-        _record(out, options, load_before, quick=options["quick"])
+        _record(out, options, load_before, quick=options["quick"], commit=commit)
 
     for option in reversed(_FIGURE_OPTIONS):  # click lists the options in decorator order
         run = option(run)
@@ -280,7 +280,20 @@ def _load() -> list[float] | None:
     return load_average()
 
 
-def _record(out: dict, options: dict, load_before: list[float] | None, quick: bool) -> None:
+def _commit() -> tuple[str | None, bool | None]:
+    """The source tree's ``(commit, dirty)`` as the run starts (the record names the code that ran)."""
+    from pincode.bench.history import git_commit
+
+    return git_commit()
+
+
+def _record(
+    out: dict,
+    options: dict,
+    load_before: list[float] | None,
+    quick: bool,
+    commit: tuple[str | None, bool | None] | None = None,
+) -> None:
     """Append one history record per bench in ``out`` (``pincode.bench.history``); a quick run only to a
     ``--history`` FILE given, ``--history none`` never."""
     from pincode.bench.history import append_record, history_path, make_record
@@ -295,7 +308,8 @@ def _record(out: dict, options: dict, load_before: list[float] | None, quick: bo
     kept = {k: (str(v) if isinstance(v, Path) else v) for k, v in options.items() if k != "history"}
     for kind in ("inference", "pipeline", "training", "forecast"):
         if kind in out:
-            append_record(path, make_record(kind, out[kind], out["machine"], kept, load_before=load_before))
+            record = make_record(kind, out[kind], out["machine"], kept, load_before=load_before, commit=commit)
+            append_record(path, record)
     click.echo(f"history: recorded in {path}", err=True)
 
 
@@ -331,7 +345,7 @@ def forecast(
     from pincode.bench.machine import machine_info
     from pincode.forecast.service import Forecaster
 
-    load_before = _load()
+    load_before, commit = _load(), _commit()
     torch.set_num_threads(threads)
     forecasters = {}
     for uri in models:
@@ -354,7 +368,7 @@ def forecast(
         json_path=json_path,
         history=history,
     )
-    _record({"machine": machine_info(), "forecast": doc}, options, load_before, quick=False)
+    _record({"machine": machine_info(), "forecast": doc}, options, load_before, quick=False, commit=commit)
 
 
 @command.command(name="report")
