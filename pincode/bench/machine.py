@@ -18,7 +18,7 @@ import platform
 import torch
 
 from pincode import cpu
-from pincode.cpu import BF16_FLAGS, CPUINFO, Bf16Support, cpu_flags, cpu_model
+from pincode.cpu import BF16_FLAGS, CPUINFO, Bf16Support, cpu_flags, cpu_model, usable_cores
 
 __all__ = [
     "BF16_FLAGS",
@@ -84,14 +84,6 @@ def bf16_support(flags: frozenset[str] | set[str] | None = None) -> Bf16Support:
     if support.native and held.startswith("AVX2"):
         return Bf16Support(False, (), f"unsupported with the AVX2 kernels (ONEDNN_MAX_CPU_ISA={held})")
     return support
-
-
-def usable_cores() -> int:
-    """Cores this process may run on (the affinity mask, not the host's count)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
 
 
 def machine_info() -> dict:
