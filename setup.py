@@ -6,7 +6,7 @@ top-level name (docs/operations.md, "Installing"):
 
 - ``schemas/`` installs as ``pincode.schemas`` (the library imports ``pincode.schemas.*``; an editable
   install resolves that name to the folder in the checkout);
-- ``sql/`` installs as ``pincode._sql``, the statements as package data (``pincode.sqlfiles`` reads
+- ``sql/`` installs as ``pincode._sql``, the statements as package data (``pincode.core.sqlfiles`` reads
   them through ``importlib.resources``).
 
 ``flows/`` is not in the wheel: it is the Prefect deployment's code, which runs from a checkout

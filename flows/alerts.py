@@ -3,7 +3,7 @@
 ``monthly-retrain`` runs :func:`on_run_failed` when it ends ``Failed`` (also ``TimedOut``: a stage past
 its ``[timeouts]`` limit) and :func:`on_run_crashed` when it ends ``Crashed``; ``evaluate-and-register``
 runs the task ``gate-reject-alert`` when the gate rejects the challenger. Each builds a
-``pincode.alerts.Alert``, which the library appends to the profile's alerts file (``[alerts] file``)
+``pincode.retrain.alerts.Alert``, which the library appends to the profile's alerts file (``[alerts] file``)
 and POSTs to its webhook (``[alerts] webhook_url``), and publishes it here as the Markdown artifact
 ``retrain-alert`` of the run. A hook never raises: Prefect would log it and carry on anyway, and the
 run's own state must stay what it was.
@@ -19,7 +19,7 @@ from typing import Any
 from prefect import task
 from prefect.cache_policies import NO_CACHE
 
-from pincode.alerts import Alert, AlertConfig, AlertKind, Delivery, alert_markdown, write_alert
+from pincode.retrain.alerts import Alert, AlertConfig, AlertKind, Delivery, alert_markdown, write_alert
 
 ARTIFACT_KEY = "retrain-alert"
 """Key of the Markdown artifact of every alert (the Artifacts page of the Prefect UI lists them by key)."""
@@ -48,7 +48,7 @@ def _ui_url(flow_run_id: str) -> str | None:
 
 
 def publish(alert: Alert, config: AlertConfig) -> Delivery:
-    """Write ``alert`` (file, webhook: ``pincode.alerts.write_alert``) and create its ``retrain-alert``
+    """Write ``alert`` (file, webhook: ``pincode.retrain.alerts.write_alert``) and create its ``retrain-alert``
     Markdown artifact, on the current flow or task run, else on the alert's flow run."""
     delivery = write_alert(config, alert)
     markdown = alert_markdown(alert)

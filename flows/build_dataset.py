@@ -50,8 +50,8 @@ def build_dataset_task(
     """``build_dataset`` for days ``start..end`` of ``lake``; returns id, path and manifest counts."""
     import json
 
+    from pincode.core.progress import Progress
     from pincode.data.build import build_dataset
-    from pincode.progress import Progress
 
     progress = Progress("dataset build", unit="day steps (resample, then windows)")
     info = build_dataset(lake, out_root, _config(profile, start, end), progress=progress)

@@ -35,7 +35,7 @@ from typing import Any, Callable, Iterable, Mapping
 
 from prefect.cache_policies import CachePolicy
 
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -41,7 +41,7 @@ def data_health(
     """Measure, record and check days ``start..end``; the health document (raises DataError past ``[health]``)."""
     from prefect.artifacts import create_table_artifact
 
-    from pincode.atomic import write_text_atomic
+    from pincode.core.atomic import write_text_atomic
     from pincode.data.calibration_drift import HEALTH_FILE
     from pincode.data.health import health_metrics, health_rows, month_health
     from pincode.lake.health_config import check_health, health_failures

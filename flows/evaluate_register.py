@@ -1,15 +1,16 @@
 """Flow ``evaluate-and-register``: evaluate, log to MLflow, register, gate, report.
 
-Each task calls one function of ``pincode.eval.retrain`` (the report's text: ``pincode.eval.report``).
+Each task calls one function of ``pincode.retrain.evaluate_register`` (the report's text:
+``pincode.report.evaluation_report``).
 
 1. ``evaluate-challenger``: the new model and the analytic baselines (unicycle, constant
    velocity) on the dataset's validation windows (``pincode.eval.evaluate``), report folder
-   written by ``pincode.eval.report.write_report``; cached on (dataset, model, config, code).
+   written by ``pincode.report.evaluation_report.write_report``; cached on (dataset, model, config, code).
 2. ``evaluate-champion``: the current ``champion`` (if any) downloaded from the registry and
    re-evaluated on the *same* windows. Never cached: the champion moves.
 3. ``register-challenger``: log the evaluation JSON, report and model to the run; register a
    version of ``pincode-forecaster`` (alias ``challenger``) tagged with the ADEs and provenance.
-4. ``gate``: ``pincode.gates.judge`` (fail closed); tags the verdict and reason; moves
+4. ``gate``: ``pincode.registry.gates.judge`` (fail closed); tags the verdict and reason; moves
    ``champion`` only on ``promote`` (the old one becomes ``previous-champion``).
 5. a Markdown artifact ``retrain-report`` with the ADE table, the verdict and the month's "Data health"
    table (when the retrain passes its ``data-health`` document), linked to the run.
@@ -81,8 +82,8 @@ def evaluate_challenger(
     learned: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Evaluate the new model beside the analytic baselines and the ``learned`` ones (name -> artifact
-    folder); writes ``out_dir`` (report + JSON). ``pincode.eval.retrain.evaluate_challenger``."""
-    from pincode.eval.retrain import evaluate_challenger as run
+    folder); writes ``out_dir`` (report + JSON). ``pincode.retrain.evaluate_register.evaluate_challenger``."""
+    from pincode.retrain.evaluate_register import evaluate_challenger as run
 
     settings = _settings(profile)
     return run(dataset_path, model_dir, out_dir, settings.evaluate, settings.gate_horizons_s(), learned)
@@ -102,7 +103,7 @@ def evaluate_champion(dataset_path: str, out_dir: str, profile: str) -> dict[str
     ``"error"`` and no numbers, so the gate fails closed; transient errors are raised (and retried).
     """
     from flows.caching import is_transient
-    from pincode.eval.retrain import evaluate_champion as run
+    from pincode.retrain.evaluate_register import evaluate_champion as run
 
     settings = _settings(profile)
     tracker = settings.tracker()
@@ -146,15 +147,15 @@ def register_challenger(
     profile: str,
 ) -> str:
     """Log evaluation and model to run ``run_id``, register a version (alias ``challenger``); its number."""
-    from pincode.eval.retrain import register_challenger as run
+    from pincode.retrain.evaluate_register import register_challenger as run
 
     return run(_settings(profile).tracker(), run_id, model_dir, evaluation, champion, dataset_id)
 
 
 @task(name="gate", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
 def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | None, profile: str) -> dict[str, Any]:
-    """Decide with ``pincode.gates.judge``; tag the version; promote on ``promote``. Fails closed."""
-    from pincode.eval.retrain import gate_challenger
+    """Decide with ``pincode.registry.gates.judge``; tag the version; promote on ``promote``. Fails closed."""
+    from pincode.retrain.evaluate_register import gate_challenger
 
     settings = _settings(profile)
     return gate_challenger(settings.tracker(), version, evaluation, champion, settings.gates)
@@ -165,7 +166,7 @@ def publish_report(markdown: str, out_dir: str) -> str:
     """Create the ``retrain-report`` Markdown artifact and write it to ``out_dir/retrain_report.md``."""
     from prefect.artifacts import create_markdown_artifact
 
-    from pincode.atomic import write_text_atomic
+    from pincode.core.atomic import write_text_atomic
 
     path = Path(out_dir) / "retrain_report.md"
     write_text_atomic(path, markdown)
@@ -200,7 +201,7 @@ def evaluate_and_register(
     champion = evaluate_champion(dataset_path, out_dir, profile)
     version = register_challenger(run_id, model_dir, evaluation, champion, dataset_id, profile)
     decision = gate(version, evaluation, champion, profile)
-    from pincode.eval.report import markdown_report
+    from pincode.report.evaluation_report import markdown_report
 
     tracker = _settings(profile).tracker()
     report = json.loads(Path(evaluation["json"]).read_text())

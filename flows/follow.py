@@ -7,7 +7,7 @@ sub-flow) is final, it prints one compact line (local time, where, what) for
   ``[train-forecaster]``, ``[evaluate-and-register]``: flows in brackets) and their task runs
   (``train-cde  Running``, ``train-cde  Completed in 42 s``);
 - each log line worth reading, from the run and its sub-flows: the library's (``pincode.*``: the
-  stages' progress lines with ETA, ``pincode.progress``), the flows' own INFO lines (a stage's
+  stages' progress lines with ETA, ``pincode.core.progress``), the flows' own INFO lines (a stage's
   summary: ``gate: promote (...)``), and every WARNING or worse (first and last line);
 
 and nothing else: not Prefect's bookkeeping ("Created task run", "Finished in state", the worker's

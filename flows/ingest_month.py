@@ -21,7 +21,7 @@ from prefect.futures import PrefectFuture
 
 from flows.caching import OutputChecked, files_fingerprint, lake_snapshot, retry_transient
 from flows.runners import make_task_runner
-from pincode.errors import ConfigError, DataError
+from pincode.core.errors import ConfigError, DataError
 
 LAKE_CODE = ("pincode/lake", "schemas", "sql")
 RESAMPLE_CODE = ("pincode/data", "sql")
@@ -78,8 +78,8 @@ def _ingest_parts(p: dict[str, Any]) -> Any:
 )
 def ingest_range(source: str, lake: str, first: str, last: str, profile: str) -> dict[str, Any]:
     """``pincode.lake.ingest.ingest`` of days ``first..last``: the lake's single writer (it locks the catalog)."""
+    from pincode.core.progress import Progress
     from pincode.lake.ingest import ingest
-    from pincode.progress import Progress
     from pincode.settings import Settings
 
     cfg = Settings.load(profile).ingest

@@ -56,7 +56,7 @@ def whole_config(profile: str) -> dict[str, Any]:
 @contextlib.contextmanager
 def library_logs(level: int = logging.INFO):
     """Let the library's records at ``level`` and above (the stages' progress and ETA lines of
-    ``pincode.progress``) reach this run's logs while the block runs.
+    ``pincode.core.progress``) reach this run's logs while the block runs.
 
     Prefect attaches its API handler to the ``pincode`` logger (``PREFECT_LOGGING_EXTRA_LOGGERS``,
     set by ``infra/services.sh``) but leaves its level unset, so it inherits the root's WARNING and

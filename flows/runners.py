@@ -29,7 +29,7 @@ import re
 import sys
 from typing import Any
 
-from pincode.errors import ConfigError
+from pincode.core.errors import ConfigError
 
 SCHEDULER_ENV = "PINCODE_DASK_SCHEDULER"
 MAX_WORKERS = 64

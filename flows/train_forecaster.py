@@ -6,7 +6,7 @@ and the model/training code), with ``resume=True`` so a crashed stage restarts f
 checkpoint. A stage's cache key also holds the fingerprint of the model it starts from, so
 retraining the autoencoder retrains everything after it, and nothing else. Per-step metrics go to
 the MLflow run ``run_id`` under the stage's prefix (``ae/``, ``cde_60/``, ``curriculum_120/``); each
-stage's progress line (step, losses, windows/s, ETA: ``pincode.progress``) goes to the run's logs.
+stage's progress line (step, losses, windows/s, ETA: ``pincode.core.progress``) goes to the run's logs.
 """
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ def launch_stage(
     import tempfile
 
     from flows.runners import launcher_argv
-    from pincode.errors import DataError
+    from pincode.core.errors import DataError
 
     prefix = launcher_argv(launcher)
     if not prefix:
@@ -246,9 +246,14 @@ def train_curriculum_task(
 
 
 def _baseline_parts(p: dict[str, Any]) -> Any:
-    from pincode.baselines.train import load_baseline_training
+    from pincode.settings import Settings
 
-    return p["name"], p["dataset_id"], str(Path(p["out_dir"]).resolve()), load_baseline_training(p["profile"])
+    return (
+        p["name"],
+        p["dataset_id"],
+        str(Path(p["out_dir"]).resolve()),
+        Settings.load(p["profile"]).baseline_training(),
+    )
 
 
 @task(
@@ -262,11 +267,17 @@ def _baseline_parts(p: dict[str, Any]) -> Any:
 )
 def train_baseline_task(name: str, dataset_path: str, dataset_id: str, out_dir: str, profile: str) -> dict[str, Any]:
     """Train learned baseline ``name`` (GRU, LSTM, TCN, transformer) into ``out_dir/baselines/<name>``,
-    with PINCoDE's loss, schedule and parameter budget (``pincode.baselines.train``); its summary."""
-    from pincode.baselines.train import load_baseline_training, train_baseline
+    with PINCoDE's loss, schedule and parameter budget (``pincode.train.baselines``); its summary."""
+    from pincode.settings import Settings
+    from pincode.train.baselines import train_baseline
 
     summary = train_baseline(
-        name, dataset_path, load_baseline_training(profile), Path(out_dir) / "baselines", resume=True, progress=True
+        name,
+        dataset_path,
+        Settings.load(profile).baseline_training(),
+        Path(out_dir) / "baselines",
+        resume=True,
+        progress=True,
     )
     summary["outputs"] = [str(summary["artifact"])]
     return summary

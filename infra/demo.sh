@@ -35,12 +35,12 @@ eval "$(bash infra/services.sh env)"
 stage "services"
 
 MONTH="$("$PY" -c "
-from pincode.config import load_section
+from pincode.core.config import load_section
 from pincode.sim.config import SimConfig
 print(load_section('$PROFILE', 'simulate', SimConfig).start[:7])")"
 MODEL="$("$PY" -c "
-from pincode.config import load_section
-from pincode.tracking import TrackingConfig
+from pincode.core.config import load_section
+from pincode.registry.tracking import TrackingConfig
 print(load_section('$PROFILE', 'tracking', TrackingConfig).model_name)")"
 
 say "simulate the $PROFILE profile's fleet ($MONTH)"

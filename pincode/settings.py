@@ -19,22 +19,23 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from pincode.alerts import AlertConfig
-from pincode.config import as_dict, load_profile, section_of
+from pincode.core.config import as_dict, load_profile, section_of
 from pincode.data.config import DatasetConfig
 from pincode.eval.config import EvalConfig
-from pincode.gates import GateConfig
 from pincode.lake.config import IngestConfig
 from pincode.lake.health_config import HealthConfig
 from pincode.model.config import ModelConfig
+from pincode.registry.gates import GateConfig
+from pincode.registry.tracking import TrackingConfig
+from pincode.retrain.alerts import AlertConfig
+from pincode.retrain.timeouts import TimeoutConfig
 from pincode.sim.config import SimConfig
-from pincode.timeouts import TimeoutConfig
-from pincode.tracking import TrackingConfig
 from pincode.train.config import TrainConfig
 from pincode.train.stages import StageConfig
 
 if TYPE_CHECKING:
-    from pincode.tracking import Tracker
+    from pincode.registry.tracking import Tracker
+    from pincode.train.baselines import BaselineTraining
 
 
 C = TypeVar("C")
@@ -42,7 +43,7 @@ C = TypeVar("C")
 
 def overridden(config: C, **overrides: Any) -> C:
     """``config`` with the fields of ``overrides`` that are not None replaced (validated again), as
-    :func:`pincode.config.load_section` applies command-line options over a profile's table."""
+    :func:`pincode.core.config.load_section` applies command-line options over a profile's table."""
     changes = {k: v for k, v in overrides.items() if v is not None}
     return dataclasses.replace(config, **changes) if changes else config  # type: ignore[type-var]
 
@@ -99,7 +100,7 @@ class Settings:
     timeouts: TimeoutConfig = TimeoutConfig()
     """``[timeouts]``: how long each part of an unattended retrain may run (``flows/`` applies them)."""
     alerts: AlertConfig = AlertConfig()
-    """``[alerts]``: where a failed run's or a rejected challenger's alert goes (``pincode.alerts``)."""
+    """``[alerts]``: where a failed run's or a rejected challenger's alert goes (``pincode.retrain.alerts``)."""
     health: HealthConfig = HealthConfig()
     """``[health]``: how damaged a month's data may be and still be trained on (``pincode.lake.health_config``)."""
 
@@ -125,9 +126,17 @@ class Settings:
 
     def tracker(self) -> "Tracker":
         """An MLflow client for ``[tracking]`` (no server call until it is used)."""
-        from pincode.tracking import Tracker
+        from pincode.registry.tracking import Tracker
 
         return Tracker(self.tracking)
+
+    def baseline_training(self, **train_overrides: Any) -> "BaselineTraining":
+        """What a learned baseline trains with: ``[model]``, ``[train]`` (``train_overrides`` win) and
+        ``[evaluate.learned]``, PINCoDE's loss, schedule and parameter budget."""
+        from pincode.train.baselines import BaselineTraining
+
+        train = overridden(self.stage.train, **train_overrides)
+        return BaselineTraining(self.stage.model, train, self.evaluate.learned)
 
     def dataset_for(self, start: Any = None, end: Any = None) -> DatasetConfig:
         """``[dataset]`` restricted to the days ``start..end`` (``None``: the profile's value)."""

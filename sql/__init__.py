@@ -1,1 +1,1 @@
-"""The SQL statements, one per file; installed as package data of ``pincode._sql`` (setup.py), read by ``pincode.sqlfiles``."""
+"""The SQL statements, one per file; installed as package data of ``pincode._sql`` (setup.py), read by ``pincode.core.sqlfiles``."""

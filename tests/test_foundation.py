@@ -9,10 +9,10 @@ import sys
 import pytest
 import torch
 
-from pincode.atomic import atomic_path, replace_dir_atomic, write_text_atomic
-from pincode.config import PROFILES, from_mapping, load_profile, require
+from pincode.core.atomic import atomic_path, replace_dir_atomic, write_text_atomic
+from pincode.core.config import PROFILES, from_mapping, load_profile, require
+from pincode.core.errors import ConfigError
 from pincode.data.batch import WindowBatch
-from pincode.errors import ConfigError
 
 
 @dataclasses.dataclass(frozen=True)

@@ -5,7 +5,7 @@ class bodies included) or only when a function is called, and without ``if TYPE_
 (annotations only). The rules (STYLE.md, issue #18):
 
 - ``pincode/`` never imports Prefect, not even inside a function;
-- ``pincode.tracking`` (the MLflow client) never reaches ``pincode.forecast`` at import time;
+- ``pincode.registry.tracking`` (the MLflow client) never reaches ``pincode.forecast`` at import time;
 - the import-time graph of ``pincode`` has no cycle;
 - a module imports only from its own layer of :data:`LAYERS` or a lower one.
 """
@@ -21,38 +21,30 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("pincode", "flows")
 
 LAYERS: tuple[tuple[str, ...], ...] = (
-    # foundation: the vocabulary (channels, angles, stats), config, errors, atomic writes
-    (
-        "pincode",
-        "pincode.core",
-        "pincode.config",
-        "pincode.errors",
-        "pincode.atomic",
-        "pincode.checksums",
-        "pincode.progress",
-        "pincode.workers",
-        "pincode.sqlfiles",
-        "pincode.faults",
-        "pincode.lazy",
-        "pincode.memory",
-        "pincode.cpu",
-    ),
+    # foundation: the vocabulary (channels, angles, stats, the unicycle integrator), config, errors, atomic writes
+    ("pincode", "pincode.core"),
+    # sources: the simulator, the lake
     ("pincode.sim", "pincode.lake"),
-    # spatial groups and controls from plans shape a floor's inputs: training and evaluation use them too
-    ("pincode.data", "pincode.forecast.grouping", "pincode.forecast.plans"),
-    ("pincode.model", "pincode.baselines"),
-    # training a learned baseline runs the training loop; the registry client is below what loads models
-    ("pincode.train", "pincode.baselines.train", "pincode.eval", "pincode.tracking", "pincode.gates"),
-    # the Forecaster facade; the 100-robot evaluation and the reports go through it
-    (
-        "pincode.forecast",
-        "pincode.eval.fleet",
-        "pincode.eval.report",
-        "pincode.eval.results_doc",
-        "pincode.eval.retrain",
-        "pincode.bench",
-        "pincode.settings",
-    ),
+    # data: 1 Hz series, windows, datasets, plans read into known-at-t0 references, spatial groups
+    ("pincode.data",),
+    # models: autoencoder, latent CDE, history encoder, losses
+    ("pincode.model",),
+    # baselines: analytic and learned forecasters
+    ("pincode.baselines",),
+    # the MLflow client and the ADE gate (below everything that loads or judges a model)
+    ("pincode.registry",),
+    # training: the one loop, the stages, the learned baselines' training
+    ("pincode.train",),
+    # scoring: metrics, evaluation, intervals, models loaded for it
+    ("pincode.eval",),
+    # the Forecaster facade, the served pyfunc, the live and 100-robot forecasts
+    ("pincode.forecast",),
+    # reports: Table III, plots, docs/results.md
+    ("pincode.report",),
+    # products: the retrain's evaluate/register/gate/alerts; benchmarks
+    ("pincode.retrain", "pincode.bench"),
+    # the one composition point: a profile read into every section's config
+    ("pincode.settings",),
     ("pincode.cli", "pincode.__main__"),
     ("flows",),
 )
@@ -203,13 +195,13 @@ def test_tracking_does_not_reach_forecast_at_import():
     for imp in _graph():
         if imp.at_import:
             edges.setdefault(imp.importer, []).append(imp)
-    seen, stack = {"pincode.tracking"}, [("pincode.tracking", [])]
+    seen, stack = {"pincode.registry.tracking"}, [("pincode.registry.tracking", [])]
     while stack:
         node, via = stack.pop()
         for imp in edges.get(node, []):
             chain = via + [imp.where()]
             assert not imp.imported.startswith("pincode.forecast"), (
-                "pincode.tracking must not import pincode.forecast:\n" + "\n".join(chain)
+                "pincode.registry.tracking must not import pincode.forecast:\n" + "\n".join(chain)
             )
             if imp.imported not in seen:
                 seen.add(imp.imported)
@@ -220,10 +212,11 @@ def test_tracking_does_not_import_forecast_anywhere():
     bad = [
         imp.where()
         for imp in _graph()
-        if imp.importer == "pincode.tracking" and imp.imported.startswith("pincode.forecast")
+        if imp.importer == "pincode.registry.tracking" and imp.imported.startswith("pincode.forecast")
     ]
     assert not bad, (
-        "pincode.tracking is the MLflow client only; the served model is pincode.forecast.pyfunc:\n" + "\n".join(bad)
+        "pincode.registry.tracking is the MLflow client only; the served model is pincode.forecast.pyfunc:\n"
+        + "\n".join(bad)
     )
 
 
@@ -250,20 +243,29 @@ def test_modules_import_only_their_own_layer_or_below():
 
 def test_the_graph_sees_lazy_imports_and_skips_type_checking():
     source = (
-        "from typing import TYPE_CHECKING\nimport pincode.config\nif TYPE_CHECKING:\n    import pincode.errors\n"
+        "from typing import TYPE_CHECKING\nimport pincode.core.config\n"
+        "if TYPE_CHECKING:\n    import pincode.core.errors\n"
         "class A:\n    from pincode.lake import read\n"
-        "def f():\n    from pincode import atomic\n    import prefect\n"
+        "def f():\n    from pincode.core import atomic\n    import prefect\n"
     )
     modules = dict.fromkeys(
-        ("pincode", "pincode.config", "pincode.errors", "pincode.atomic", "pincode.lake", "pincode.lake.read"), ROOT
+        (
+            "pincode",
+            "pincode.core.config",
+            "pincode.core.errors",
+            "pincode.core.atomic",
+            "pincode.lake",
+            "pincode.lake.read",
+        ),
+        ROOT,
     )
     found = [
         (imp.imported, imp.line, imp.at_import) for imp in _imports_of("pincode.x", source, "pincode/x.py", modules)
     ]
     assert found == [
-        ("pincode.config", 2, True),
+        ("pincode.core.config", 2, True),
         ("pincode.lake.read", 6, True),
-        ("pincode.atomic", 8, False),
+        ("pincode.core.atomic", 8, False),
         ("prefect", 9, False),
     ]
 

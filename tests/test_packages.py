@@ -1,4 +1,4 @@
-"""Every package exposes its public names the same way (``pincode.lazy``): each name resolves, none is
+"""Every package exposes its public names the same way (``pincode.core.lazy``): each name resolves, none is
 shadowed by a submodule of the same name, and importing the packages loads no heavy library."""
 
 import importlib
@@ -8,7 +8,21 @@ import sys
 
 import pytest
 
-PACKAGES = ("core", "sim", "lake", "data", "model", "baselines", "train", "eval", "forecast", "bench")
+PACKAGES = (
+    "core",
+    "sim",
+    "lake",
+    "data",
+    "model",
+    "baselines",
+    "registry",
+    "train",
+    "eval",
+    "forecast",
+    "report",
+    "retrain",
+    "bench",
+)
 
 
 @pytest.mark.parametrize("name", PACKAGES)

@@ -2,11 +2,11 @@
 
 import pytest
 
-from pincode.config import load_section
+from pincode.core.config import load_section
+from pincode.core.errors import ConfigError
 from pincode.data.config import DatasetConfig
-from pincode.errors import ConfigError
 from pincode.eval.config import EvalConfig
-from pincode.gates import GateConfig
+from pincode.registry.gates import GateConfig
 from pincode.settings import DataPaths, Settings, overridden
 from pincode.train.stages import load_stage_config
 

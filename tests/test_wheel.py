@@ -49,11 +49,11 @@ def test_the_library_imports_schemas_as_pincode_schemas_and_never_flows():
 
 
 def test_sql_and_schemas_resolve_through_the_package_names():
-    """Pass: ``pincode.sqlfiles`` finds the statements through ``importlib.resources`` (package
+    """Pass: ``pincode.core.sqlfiles`` finds the statements through ``importlib.resources`` (package
     ``pincode._sql``), here the checkout's sql/ through the editable install's mapping, and
     ``pincode.schemas`` is the checkout's schemas/."""
     import pincode.schemas.poses
-    from pincode.sqlfiles import SQL_DIR, load_sql
+    from pincode.core.sqlfiles import SQL_DIR, load_sql
 
     assert SQL_DIR == Path(str(files("pincode._sql"))).resolve()
     assert sorted(p.name for p in SQL_DIR.glob("*.sql")) == sorted(p.name for p in (ROOT / "sql").glob("*.sql"))
@@ -170,7 +170,7 @@ import pandas as pd
 import pincode
 from pincode.forecast.pyfunc import forecast_frame, log_forecaster
 from pincode.model.artifact import load_artifact
-from pincode.tracking import Tracker, TrackingConfig
+from pincode.registry.tracking import Tracker, TrackingConfig
 
 uri, model_dir, out = sys.argv[1], Path(sys.argv[2]), Path(sys.argv[3])
 tracker = Tracker(TrackingConfig(tracking_uri=uri, artifact_location=str(out / "artifacts")))
@@ -309,7 +309,7 @@ def test_the_pipeline_runs_from_the_wheel_outside_the_checkout(wheel_env):
             str(python),
             "-I",
             "-c",
-            "import importlib.util as u, json, pincode, pincode.sqlfiles as s, pincode.config as c\n"
+            "import importlib.util as u, json, pincode, pincode.core.sqlfiles as s, pincode.core.config as c\n"
             "print(json.dumps([pincode.__file__, str(s.SQL_DIR), str(c.PROFILE_DIR),"
             " [m for m in ('schemas', 'flows', 'sql') if u.find_spec(m)]]))",
         ],

@@ -15,13 +15,13 @@ from typing import Any
 import torch
 from safetensors.torch import load_file, save_file
 
-from pincode.atomic import TMP_PREFIX, replace_dir_atomic
 from pincode.baselines.registry import build_learned
 from pincode.baselines.residual import ResidualForecaster
 from pincode.baselines.sizing import count_parameters
 from pincode.baselines.spec import NetSpec
-from pincode.checksums import sha256_file
-from pincode.errors import DataError
+from pincode.core.atomic import TMP_PREFIX, replace_dir_atomic
+from pincode.core.checksums import sha256_file
+from pincode.core.errors import DataError
 
 KIND = "baseline"
 WEIGHTS = "weights.safetensors"

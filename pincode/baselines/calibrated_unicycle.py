@@ -3,7 +3,7 @@
 The logged controls are corrected by an :class:`~pincode.data.calibration.OdometryCalibration`
 (``v' = a v``, ``omega' = b omega + c``, fitted on the train split, see
 :mod:`pincode.data.calibration`) and integrated by
-:func:`~pincode.baselines.unicycle.integrate_unicycle`. The fleet-wide baseline applies one
+:func:`~pincode.core.unicycle.integrate_unicycle`. The fleet-wide baseline applies one
 ``(a, b, c)`` to every robot; the per-robot one looks up each slot's robot id from the window index
 and applies that robot's own fit (the fleet's for a robot with too little training data or never
 seen). Knowing the robots needs the window ids, so the per-robot entry point is
@@ -19,10 +19,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from pincode.baselines.unicycle import check_forecast_inputs, integrate_unicycle
 from pincode.baselines.window_lookup import known_window_ids
+from pincode.core.errors import DataError
+from pincode.core.unicycle import check_forecast_inputs, integrate_unicycle
 from pincode.data.calibration import FleetCalibration, load_or_fit_calibration, window_robot_ids
-from pincode.errors import DataError
 
 if TYPE_CHECKING:
     from pincode.data.loader import Dataset

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from pincode.baselines.spec import LAYOUTS, RESIDUALS
-from pincode.config import require, require_at_least
+from pincode.core.config import require, require_at_least
 
 
 @dataclass(frozen=True)

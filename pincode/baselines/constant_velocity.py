@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import torch
 
-from pincode.baselines.unicycle import check_forecast_inputs
 from pincode.core.angles import wrap_angle
+from pincode.core.unicycle import check_forecast_inputs
 
 
 class ConstantVelocityForecaster:

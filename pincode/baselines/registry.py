@@ -18,7 +18,7 @@ from pincode.baselines.constant_velocity import ConstantVelocityForecaster
 from pincode.baselines.spec import NetSpec
 from pincode.baselines.stationary import StationaryForecaster
 from pincode.baselines.unicycle import UnicycleForecaster
-from pincode.errors import ConfigError
+from pincode.core.errors import ConfigError
 
 if TYPE_CHECKING:
     from pincode.baselines.residual import ResidualForecaster

@@ -37,9 +37,9 @@ from torch import nn
 
 from pincode.baselines.inputs import EqualInputs, dead_reckoned_heading
 from pincode.baselines.spec import NetSpec
-from pincode.baselines.unicycle import check_forecast_inputs, integrate_unicycle
 from pincode.core.angles import wrap_angle
-from pincode.errors import DataError
+from pincode.core.errors import DataError
+from pincode.core.unicycle import check_forecast_inputs, integrate_unicycle
 from pincode.model.geometry import to_frame
 
 

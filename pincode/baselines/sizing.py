@@ -2,7 +2,7 @@
 
 The paper matches each discrete-time baseline to the CDE's active parameters (1.1 M there); here
 the target is every parameter PINCoDE's CDE stage trains (its vector field and its history encoder:
-:func:`pincode.baselines.train.cde_active_parameters`) and the count every trainable parameter of the
+:func:`pincode.train.baselines.cde_active_parameters`) and the count every trainable parameter of the
 baseline (a ``*_full`` baseline's own history encoder included, so its network is the narrower);
 :func:`match_width` finds the width whose count is closest to the target (counts grow
 monotonically with width; candidate models are built on the ``meta`` device, so no memory is
@@ -20,7 +20,7 @@ from torch import nn
 
 from pincode.baselines.registry import build_learned
 from pincode.baselines.spec import NetSpec
-from pincode.errors import ConfigError
+from pincode.core.errors import ConfigError
 
 
 def count_parameters(module: nn.Module, trainable_only: bool = True) -> int:

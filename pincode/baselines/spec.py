@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from pincode.config import require
+from pincode.core.config import require
 from pincode.core.stats import NormStats
 
 LAYOUTS = ("per_robot", "joint")

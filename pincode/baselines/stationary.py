@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import torch
 
-from pincode.baselines.unicycle import check_forecast_inputs
+from pincode.core.unicycle import check_forecast_inputs
 
 
 class StationaryForecaster:

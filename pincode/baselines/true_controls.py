@@ -3,7 +3,7 @@
 Evaluation only, simulated lakes only, never a model input. Each window's logged controls are
 replaced by the true ``(v, omega)`` of its robots at the same whole seconds (recomputed from the
 ``[simulate]`` config that wrote the logs, :func:`pincode.sim.truth.true_day_1hz`) and integrated by
-:func:`~pincode.baselines.unicycle.integrate_unicycle` from the logged initial pose, as the plain
+:func:`~pincode.core.unicycle.integrate_unicycle` from the logged initial pose, as the plain
 unicycle is. Its ADE is the floor of what better odometry (a calibration, a robot's history) can
 buy; what stays is 1 Hz sampling of accelerations and turns, and the localisation noise and jumps of
 the logged poses the forecasts are scored against.
@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from pincode.baselines.unicycle import check_forecast_inputs, integrate_unicycle
 from pincode.baselines.window_lookup import known_window_ids
-from pincode.errors import DataError
+from pincode.core.errors import DataError
+from pincode.core.unicycle import check_forecast_inputs, integrate_unicycle
 
 if TYPE_CHECKING:
     from pincode.data.calibration import IndexColumns

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 
 
 def known_window_ids(window_id: torch.Tensor, lookup: np.ndarray, name: str, where: str) -> np.ndarray:

@@ -41,7 +41,7 @@ def sweep(
         ValueError: ``split`` is ``test`` (a choice is never made on test days).
     """
     from pincode.baselines.calibrated_unicycle import CalibratedUnicycleForecaster
-    from pincode.baselines.unicycle import integrate_unicycle
+    from pincode.core.unicycle import integrate_unicycle
     from pincode.data import calibration as cal
     from pincode.data.loader import open_dataset
 

@@ -15,7 +15,7 @@ import subprocess
 import sys
 from collections.abc import Mapping, Sequence
 
-from pincode.memory import peak_rss_mb
+from pincode.core.memory import peak_rss_mb
 
 
 def run_child(
@@ -48,7 +48,7 @@ def usage(children: bool = False, prefix: str = "") -> dict[str, float]:
 
     ``cpu_s`` is user + system seconds (every thread, DuckDB's and torch's included; on a shared
     machine far less dependent on the wait for a core than wall seconds); ``peak_rss_mb`` the
-    peak resident memory [MiB]: this process's own (:func:`pincode.memory.peak_rss_mb`), or with
+    peak resident memory [MiB]: this process's own (:func:`pincode.core.memory.peak_rss_mb`), or with
     ``children`` the largest child's ``ru_maxrss``, an upper bound that includes this process's
     resident memory when the child was forked.
     """

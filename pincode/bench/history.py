@@ -16,7 +16,7 @@ A record (:func:`make_record`) holds:
 - ``source``: ``"bench"``, or ``"imported from docs/benchmarks.md"`` for the figures of runs made before
   the history existed (seeded once with their date and CPU, ``result`` holding what the doc printed).
 
-:func:`append_record` rewrites the file through :func:`pincode.atomic.write_text_atomic` under an
+:func:`append_record` rewrites the file through :func:`pincode.core.atomic.write_text_atomic` under an
 exclusive lock on its folder, so a reader never sees half a line and two benches finishing at once both land.
 :func:`read_history` names the file and line of anything that is not a record.
 """
@@ -34,8 +34,8 @@ from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
-from pincode.atomic import write_text_atomic
-from pincode.errors import DataError
+from pincode.core.atomic import write_text_atomic
+from pincode.core.errors import DataError
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 """The source tree this package was imported from (holds ``docs/`` in a checkout)."""

@@ -30,7 +30,7 @@ def sweep(
     priors: tuple[float, ...] = (20.0, 100.0, 400.0),
 ) -> list[dict]:
     """Rows ``{"case", "history_s", "prior_steps", "ade5_m", "ade60_m"}`` (see the module docstring)."""
-    from pincode.baselines.unicycle import integrate_unicycle
+    from pincode.core.unicycle import integrate_unicycle
     from pincode.data.calibration import load_or_fit_calibration
     from pincode.data.loader import open_dataset
     from pincode.model.online_calibration import fit_recent

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from pincode.bench.history import KINDS, REPO_ROOT
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 
 DEFAULT_TEMPLATE = REPO_ROOT / "docs" / "benchmarks" / "template.md"
 """The page's fixed parts (edit this, not docs/benchmarks.md)."""
@@ -247,8 +247,8 @@ def regenerate(history: Path, template: Path = DEFAULT_TEMPLATE, out: Path = DEF
     Raises:
         DataError: the history has a bad line (file and line named) or the template is missing.
     """
-    from pincode.atomic import write_text_atomic
     from pincode.bench.history import read_history
+    from pincode.core.atomic import write_text_atomic
 
     records = read_history(history)
     if not template.is_file():

@@ -47,9 +47,9 @@ from pincode.bench.peak import matmul_flops_per_s
 from pincode.bench.progress import BenchProgress
 from pincode.bench.timing import median_seconds, timed_runs
 from pincode.bench.torchcde_reference import TorchcdeReference
-from pincode.config import load_section, require
+from pincode.core.config import load_section, require
 from pincode.core.stats import NormStats
-from pincode.forecast.grouping import balanced_groups
+from pincode.data.grouping import balanced_groups
 from pincode.model.config import ModelConfig
 from pincode.model.history import standing_history
 from pincode.model.pincode_model import PINCoDE

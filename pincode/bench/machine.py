@@ -1,6 +1,6 @@
 """What machine a figure was measured on: CPU model and flags, cores, torch version, threads, accelerator.
 
-The CPU's model, flags and native bf16 support come from :mod:`pincode.cpu` (re-exported here for
+The CPU's model, flags and native bf16 support come from :mod:`pincode.core.cpu` (re-exported here for
 the benches); a bench never times an emulated bf16 path and says why instead.
 
 The kernels torch runs can be held below what the CPU has: :data:`AVX2_EMULATION` (set before torch
@@ -17,8 +17,8 @@ import platform
 
 import torch
 
-from pincode import cpu
-from pincode.cpu import BF16_FLAGS, CPUINFO, Bf16Support, cpu_flags, cpu_model, usable_cores
+from pincode.core import cpu
+from pincode.core.cpu import BF16_FLAGS, CPUINFO, Bf16Support, cpu_flags, cpu_model, usable_cores
 
 __all__ = [
     "BF16_FLAGS",
@@ -77,7 +77,7 @@ def cpu_kind(flags: frozenset[str] | None = None, capability: str | None = None)
 
 
 def bf16_support(flags: frozenset[str] | set[str] | None = None) -> Bf16Support:
-    """:func:`pincode.cpu.bf16_support`, and unsupported while oneDNN is held to AVX2 (:data:`AVX2_EMULATION`):
+    """:func:`pincode.core.cpu.bf16_support`, and unsupported while oneDNN is held to AVX2 (:data:`AVX2_EMULATION`):
     the CPU's bf16 instructions are then out of oneDNN's reach and bf16 would run emulated."""
     support = cpu.bf16_support(flags)
     held = os.environ.get("ONEDNN_MAX_CPU_ISA", "").upper()

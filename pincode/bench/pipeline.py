@@ -74,10 +74,10 @@ from pincode.bench.dataset import time_build, time_resample
 from pincode.bench.ingest import bench_ingest
 from pincode.bench.progress import BenchProgress
 from pincode.bench.usage import disk_bytes, folder_sizes, snapshot, stage_usage
+from pincode.core.sqlfiles import sql_string_literal
 from pincode.data.config import DatasetConfig
 from pincode.lake.config import IngestConfig
 from pincode.lake.duck import connect
-from pincode.sqlfiles import sql_string_literal
 
 SIM_MARKER = "simulated.json"
 """Written beside the simulated logs once they are complete: ``{"days", "robots", "seed", "seconds"}``."""
@@ -85,7 +85,7 @@ SIM_MARKER = "simulated.json"
 
 def simulate_source(out: Path, days: int, robots: int, seed: int = 0) -> float:
     """Write ``days x robots`` of simulated logs (demo profile's dynamics) into ``out``; returns seconds."""
-    from pincode.config import load_section
+    from pincode.core.config import load_section
     from pincode.sim import simulate
     from pincode.sim.config import SimConfig
 

@@ -7,7 +7,7 @@ work where it has one) and reports every run::
 
 The ETA adds up the plan's remaining runs: a step that has run at its own mean seconds, one that
 has not at its work (e.g. FLOPs) times the seconds per unit of work measured so far, else at the
-mean of every run so far. Unlike :class:`pincode.progress.Progress` it never throttles: a bench
+mean of every run so far. Unlike :class:`pincode.core.progress.Progress` it never throttles: a bench
 run is seconds to minutes, and each line is what a waiting user needs.
 """
 
@@ -19,7 +19,7 @@ import time
 from dataclasses import dataclass, field
 from typing import TextIO
 
-from pincode.progress import format_seconds
+from pincode.core.progress import format_seconds
 
 
 @dataclass

@@ -16,7 +16,7 @@ import time
 import torch
 
 from pincode.bench.inference import BENCH_STATS, synthetic_inputs
-from pincode.config import load_section
+from pincode.core.config import load_section
 from pincode.model.config import SOLVERS, ModelConfig
 from pincode.model.losses import weights_of
 from pincode.model.pincode_model import PINCoDE

@@ -38,7 +38,7 @@ from pincode.bench.inference import BENCH_STATS, synthetic_inputs
 from pincode.bench.machine import bf16_support
 from pincode.bench.progress import BenchProgress
 from pincode.bench.training_before import BEFORE_BATCH, BEFORE_SOLVER, use_per_step_history
-from pincode.config import load_section
+from pincode.core.config import load_section
 from pincode.model.config import ModelConfig
 from pincode.model.history import standing_history
 from pincode.model.losses import weights_of

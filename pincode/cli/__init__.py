@@ -2,15 +2,15 @@
 
 Each subcommand lives in ``pincode/cli/<name>.py`` and exposes a click command named ``command``.
 Modules are imported only when their command runs (``pincode --help`` stays fast and torch is not
-loaded for ``pincode sql``). A :class:`~pincode.errors.PincodeError` becomes a one-line
+loaded for ``pincode sql``). A :class:`~pincode.core.errors.PincodeError` becomes a one-line
 ``error: ...`` on stderr. Exit status (:data:`EXIT_DATA`, :data:`EXIT_USAGE`):
 
 - 0: success;
-- 1: a data failure (:class:`~pincode.errors.DataError`: an input, lake or dataset breaks a contract)
+- 1: a data failure (:class:`~pincode.core.errors.DataError`: an input, lake or dataset breaks a contract)
   or a gate rejection where a command reports one;
 - 2: a usage error: click's (unknown option, missing argument, bad value), a
-  :class:`~pincode.errors.ConfigError` (bad profile or option value) or another
-  :class:`~pincode.errors.PincodeError` (an option that names something that is not there);
+  :class:`~pincode.core.errors.ConfigError` (bad profile or option value) or another
+  :class:`~pincode.core.errors.PincodeError` (an option that names something that is not there);
 - 130: interrupted.
 """
 
@@ -23,7 +23,7 @@ import sys
 import click
 
 from pincode import __version__
-from pincode.errors import DataError, PincodeError
+from pincode.core.errors import DataError, PincodeError
 
 EXIT_DATA = 1
 """Exit status of a data failure (``DataError``) or a gate rejection."""

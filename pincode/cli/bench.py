@@ -24,7 +24,7 @@ from typing import Any
 import click
 
 from pincode.cli.json_out import emit, json_option, to_stdout
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 
 KINDS = ("inference", "pipeline", "training", "all")
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import click
 
 from pincode.cli.json_out import emit, json_option
-from pincode.config import load_section
-from pincode.progress import Progress
+from pincode.core.config import load_section
+from pincode.core.progress import Progress
 
 _LAKE = click.option(
     "--lake",
@@ -165,8 +165,8 @@ def resample(
 @json_option("the result")
 def verify(lake: Path, dataset: Path, json_path: Path | None) -> None:
     """Recompute the windows of DATASET with an independent SQL query over LAKE's poses_1hz."""
+    from pincode.core.errors import DataError
     from pincode.data.verify import verify_dataset
-    from pincode.errors import DataError
 
     result = verify_dataset(lake, dataset)
     text = (

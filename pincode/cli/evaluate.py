@@ -10,8 +10,8 @@ from typing import TYPE_CHECKING
 
 import click
 
-from pincode.errors import PincodeError
-from pincode.progress import Progress
+from pincode.core.errors import PincodeError
+from pincode.core.progress import Progress
 
 if TYPE_CHECKING:
     from pincode.settings import Settings
@@ -178,7 +178,7 @@ def command(
     from pincode.data.loader import open_dataset
     from pincode.eval.evaluate import check_horizons, dataset_window_s, evaluate
     from pincode.eval.models import load_models, resolve_uri
-    from pincode.eval.report import write_report
+    from pincode.report.evaluation_report import write_report
     from pincode.settings import Settings, overridden
 
     settings = Settings.load(profile)
@@ -241,10 +241,10 @@ def command(
         if missing and train_missing:
             if baselines_dir is None:
                 raise PincodeError("--train-missing needs --baselines-dir (where the trained baselines go)")
-            from pincode.baselines.train import load_baseline_training, train_baselines
+            from pincode.train.baselines import train_baselines
 
             # trained for the inputs they are judged on: --controls known trains on known-at-t0 inputs
-            training = load_baseline_training(profile, inputs=config.controls)
+            training = settings.baseline_training(inputs=config.controls)
             for name, summary in zip(
                 missing, train_baselines(missing, dataset, training, baselines_dir, train_workers, progress=not quiet)
             ):
@@ -276,7 +276,7 @@ def command(
         )
         fleet = None
         if fleet_dataset is not None:
-            from pincode.eval.fleet import run_fleet
+            from pincode.forecast.fleet import run_fleet
 
             fleet = run_fleet(models, finetuned, fleet_dataset, config, plans_dir, fleet_stride, quiet)
     doc = result.to_json()
@@ -285,7 +285,7 @@ def command(
     if json_path is not None and str(json_path) == "-":
         click.echo(json.dumps(doc, indent=2))
     elif json_path is not None:
-        from pincode.atomic import write_text_atomic
+        from pincode.core.atomic import write_text_atomic
 
         write_text_atomic(json_path, json.dumps(doc, indent=2) + "\n")
     if report_dir is not None:
@@ -295,7 +295,7 @@ def command(
     if json_path is None or str(json_path) != "-":
         click.echo(summary_table(doc))
         if fleet is not None:
-            from pincode.eval.report import fleet_table
+            from pincode.report.evaluation_report import fleet_table
 
             click.echo(fleet_table(fleet, result))
 
@@ -338,7 +338,7 @@ def _write_tables(doc: dict, path: Path, profile: str) -> None:
     import sys
 
     from pincode.bench.machine import machine_info
-    from pincode.eval.results_doc import render_results, section_name, write_results
+    from pincode.report.results_doc import render_results, section_name, write_results
 
     command = "pincode " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     info = machine_info()

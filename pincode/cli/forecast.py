@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 
 
 def read_table(path: Path, what: str):
@@ -29,7 +29,7 @@ def read_table(path: Path, what: str):
 
 def write_table(frame, path: Path) -> None:
     """Write ``frame`` as Parquet or CSV by the suffix, atomically."""
-    from pincode.atomic import atomic_path
+    from pincode.core.atomic import atomic_path
 
     name = path.name.lower()
     with atomic_path(path) as tmp:

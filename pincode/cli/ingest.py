@@ -19,7 +19,7 @@ from pathlib import Path
 import click
 
 from pincode.cli.json_out import emit, json_option
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 
 
 def month_range(month: str) -> tuple[dt.date, dt.date]:
@@ -81,12 +81,12 @@ def command(
 
     The columns, units and bad-row rules: docs/input-format.md.
     """
-    from pincode.config import load_section
+    from pincode.core.config import load_section
+    from pincode.core.progress import Progress
     from pincode.lake.columns import parse_map_option
     from pincode.lake.config import IngestConfig
     from pincode.lake.ingest import ingest
     from pincode.lake.plans import ingest_plans, sibling_plans
-    from pincode.progress import Progress
 
     if month and (start or end):
         raise PincodeError("give either --month or --from/--to, not both")

@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 import click
 
-from pincode.atomic import write_text_atomic
+from pincode.core.atomic import write_text_atomic
 
 
 def json_option(what: str = "the result") -> Callable:

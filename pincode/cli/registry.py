@@ -22,8 +22,8 @@ def _tracker(tracking_uri: str | None, model: str | None, profile: str = "demo")
     ``--tracking-uri`` winning over it."""
     import dataclasses
 
+    from pincode.registry.tracking import Tracker
     from pincode.settings import Settings
-    from pincode.tracking import Tracker
 
     config = Settings.load(profile).tracking
     changes = {"tracking_uri": tracking_uri} if tracking_uri else {}

@@ -5,8 +5,8 @@ from __future__ import annotations
 import click
 
 from pincode.cli.json_out import emit, json_option, to_stdout
-from pincode.config import as_dict, load_section
-from pincode.progress import Progress
+from pincode.core.config import as_dict, load_section
+from pincode.core.progress import Progress
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})

@@ -24,7 +24,7 @@ from pathlib import Path
 import click
 
 from pincode.cli.json_out import json_option, to_stdout, write_json_text
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 
 ANALYST_PREFIXES = ("quality_", "activity_", "distance_", "top_movers")
 _PARAM = re.compile(r"(?<![\w$:])\$([A-Za-z_]\w*)")
@@ -173,7 +173,7 @@ def command(
     json_path: Path | None,
 ) -> None:
     """Run one SQL statement over the lake's views (read-only: SELECT only, no file outside the lake)."""
-    from pincode.sqlfiles import SQL_DIR, load_sql
+    from pincode.core.sqlfiles import SQL_DIR, load_sql
 
     if list_queries:
         for path in sorted(SQL_DIR.glob("*.sql")):

@@ -1,31 +1,39 @@
-"""The project's vocabulary, defined once: channels and their units, headings, normalisation stats.
+"""The project's foundation, defined once: channels and units, headings, normalisation stats, the unicycle
+integrator, errors, config loading, atomic writes, progress lines, worker pools, fault points.
 
-Every layer may import it; it imports only numpy and :mod:`pincode.errors` (no torch, no DuckDB).
+Every layer may import it; it imports only the standard library, numpy and (the integrator) torch.
+What users import:
 
-- :mod:`pincode.core.channels`: ``POSE``, ``CONTROL``, ``SERIES`` channel names, their indices
-  ``X, Y, THETA, V, OMEGA``, the 1 Hz grid ``SAMPLE_RATE_HZ``/``DT_S``;
-- :func:`pincode.core.angles.wrap_angle`: headings to ``(-pi, pi]`` for numpy and torch alike;
-- :class:`pincode.core.stats.NormStats`: the train split's normalisation statistics.
+- ``PincodeError``: user errors; the CLI prints them and exits 2
+- ``ConfigError``
+- ``DataError``
+- ``POSE``: channel names, ``DT_S`` the 1 Hz grid [s]
+- ``CONTROL``
+- ``SERIES``
+- ``DT_S``
+- ``wrap_angle``: headings to ``(-pi, pi]``, numpy and torch
+- ``NormStats``: the train split's normalisation statistics
+- ``integrate_unicycle``: ``(B, R, 3)`` start poses and ``(B, R, T, 2)`` controls to ``(B, R, T, 3)`` poses (RK4)
+
+Everything else is reachable by its module (``pincode.core.<module>``); the list above is the
+package's promise.
 """
 
 from __future__ import annotations
 
-from pincode.lazy import lazy_exports
+from pincode.core.lazy import lazy_exports
 
 _EXPORTS = {
-    "wrap_angle": "pincode.core.angles",
-    "TWO_PI": "pincode.core.angles",
+    "PincodeError": "pincode.core.errors",
+    "ConfigError": "pincode.core.errors",
+    "DataError": "pincode.core.errors",
     "POSE": "pincode.core.channels",
     "CONTROL": "pincode.core.channels",
     "SERIES": "pincode.core.channels",
-    "X": "pincode.core.channels",
-    "Y": "pincode.core.channels",
-    "THETA": "pincode.core.channels",
-    "V": "pincode.core.channels",
-    "OMEGA": "pincode.core.channels",
-    "SAMPLE_RATE_HZ": "pincode.core.channels",
     "DT_S": "pincode.core.channels",
+    "wrap_angle": "pincode.core.angles",
     "NormStats": "pincode.core.stats",
+    "integrate_unicycle": "pincode.core.unicycle",
 }
 """Public name -> the module that defines it (imported on first use)."""
 

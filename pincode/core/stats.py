@@ -7,7 +7,7 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, Callable, Mapping
 
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 
 FIELDS = ("x_mean", "y_mean", "pos_std", "v_std", "omega_std")
 """The five statistics every stats mapping has, in the order of the dataclass and of ``manifest.json``."""

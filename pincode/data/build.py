@@ -30,9 +30,12 @@ import pandera.errors
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pincode.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
-from pincode.checksums import sha256_file
+from pincode.core.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
 from pincode.core.channels import SERIES
+from pincode.core.checksums import sha256_file
+from pincode.core.errors import DataError
+from pincode.core.memory import peak_rss_mb
+from pincode.core.progress import Progress
 from pincode.data.causal import CAUSAL_SERIES, write_causal_series
 from pincode.data.config import DatasetConfig
 from pincode.data.known_plans import PLANS_FILE
@@ -42,11 +45,8 @@ from pincode.data.series import plan_runs, write_series
 from pincode.data.split import SPLITS, split_days
 from pincode.data.stats import stats_from_rows
 from pincode.data.windows import select_windows
-from pincode.errors import DataError
 from pincode.lake.duck import connect
 from pincode.lake.plans import PLANS, read_lake_plans
-from pincode.memory import peak_rss_mb
-from pincode.progress import Progress
 from pincode.schemas.window_index import validate_window_index
 
 FORMAT = "pincode-dataset/1"

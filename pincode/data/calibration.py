@@ -4,7 +4,7 @@ The logged odometry is corrected by ``v' = a * v`` and ``omega' = b * omega + c`
 the scale of ``v`` [-], ``b`` the scale of ``omega`` [-] and ``c`` a constant gyro bias [rad/s].
 The three numbers are fitted by least squares on the **train split only**, one step
 ``k -> k + 1`` of one trajectory (one robot slot of one window) at a time, matching how
-:func:`~pincode.baselines.unicycle.integrate_unicycle` integrates (controls linear in a step):
+:func:`~pincode.core.unicycle.integrate_unicycle` integrates (controls linear in a step):
 
 - heading: ``dtheta_k = wrap(theta_{k+1} - theta_k) ~ b * omega_avg_k * dt + c * dt``;
 - distance: ``ds_k = (p_{k+1} - p_k) . (cos theta_mid, sin theta_mid) ~ a * v_avg_k * dt * sinc(dtheta_k / 2)``,
@@ -61,13 +61,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from pincode.atomic import write_text_atomic
 from pincode.core.angles import wrap_angle
-from pincode.errors import DataError
+from pincode.core.atomic import write_text_atomic
+from pincode.core.errors import DataError
 
 if TYPE_CHECKING:
+    from pincode.core.progress import Progress
     from pincode.data.loader import Dataset
-    from pincode.progress import Progress
 
 CALIBRATION_FILE = "calibration.json"
 FORMAT = "pincode-calibration/1"

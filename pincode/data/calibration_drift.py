@@ -18,8 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pincode.core.errors import DataError
 from pincode.data.calibration import CALIBRATION_FILE, FleetCalibration
-from pincode.errors import DataError
 
 HEALTH_FILE = "health.json"
 """What a retrain writes into its folder: the data health, with the dataset folder it was built on."""

@@ -11,8 +11,8 @@ from __future__ import annotations
 import datetime as dt
 from dataclasses import dataclass
 
-from pincode.config import require
-from pincode.workers import require_workers
+from pincode.core.config import require
+from pincode.core.workers import require_workers
 
 
 def parse_day(value: str | None, field: str) -> dt.date | None:

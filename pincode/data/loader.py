@@ -17,13 +17,13 @@ import numpy as np
 import pandas as pd
 import torch
 
+from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
 from pincode.data.batch import WindowBatch
 from pincode.data.build import FORMAT, MANIFEST
 from pincode.data.causal import CAUSAL_SERIES
 from pincode.data.known_plans import PLANS_FILE, KnownPlans
 from pincode.data.plan_controls import PlanKinematics
-from pincode.errors import DataError
 
 INPUTS = ("logged", "known")
 """What a batch's inputs are: ``logged`` (the paper's protocol: the spline start, its history and the

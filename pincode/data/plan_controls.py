@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pincode.config import require
 from pincode.core.angles import wrap_angle
+from pincode.core.config import require
 
 
 @dataclass(frozen=True)

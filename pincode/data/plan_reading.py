@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from pincode.atomic import write_text_atomic
 from pincode.core.arcs import propagate
+from pincode.core.atomic import write_text_atomic
 from pincode.data.plan_controls import PlanKinematics
 
 PLAN_READING = "plan_reading.json"

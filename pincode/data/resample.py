@@ -39,18 +39,18 @@ import pandera.errors
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pincode.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
-from pincode.checksums import sha256_file
+from pincode.core.atomic import TMP_PREFIX, replace_dir_atomic, write_text_atomic
 from pincode.core.channels import POSE
+from pincode.core.checksums import sha256_file
+from pincode.core.errors import DataError
+from pincode.core.progress import Progress
+from pincode.core.sqlfiles import load_sql
+from pincode.core.workers import may_start_workers
 from pincode.data.config import DatasetConfig
 from pincode.data.partitions import day_folder, digest, file_stat_fingerprint, in_range, list_days
 from pincode.data.spline import dedupe_sorted, resample_segment, segment_bounds, spikes, step_speed
-from pincode.errors import DataError
 from pincode.lake.duck import connect
-from pincode.progress import Progress
 from pincode.schemas.poses_1hz import SCHEMA, Poses1Hz
-from pincode.sqlfiles import load_sql
-from pincode.workers import may_start_workers
 
 RESAMPLE_VERSION = 2
 """Bumped when the resampling maths change, so every day is recomputed."""

@@ -25,8 +25,8 @@ import numpy as np
 import pyarrow as pa
 
 from pincode.core.channels import SERIES
-from pincode.errors import DataError
-from pincode.sqlfiles import load_sql
+from pincode.core.errors import DataError
+from pincode.core.sqlfiles import load_sql
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ from __future__ import annotations
 import datetime as dt
 import math
 
+from pincode.core.errors import DataError
 from pincode.data.config import DatasetConfig
-from pincode.errors import DataError
 
 SPLITS = ("train", "val", "test")
 """Split names, in the order their windows are numbered."""

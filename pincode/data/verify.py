@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from pincode.core.sqlfiles import load_sql
 from pincode.lake.views import open_lake
-from pincode.sqlfiles import load_sql
 
 
 @dataclass(frozen=True)

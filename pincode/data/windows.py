@@ -24,10 +24,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from pincode.core.errors import DataError
+from pincode.core.progress import Progress
+from pincode.core.sqlfiles import load_sql
 from pincode.data.config import DatasetConfig
-from pincode.errors import DataError
-from pincode.progress import Progress
-from pincode.sqlfiles import load_sql
 
 SKIP_REASONS = ("crosses_split", "ends_outside_range", "no_eligible_robot", "fewer_than_n_eligible")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from pincode.baselines.config import BaselineConfig
-from pincode.config import require, require_at_least
+from pincode.core.config import require, require_at_least
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from pincode.atomic import write_text_atomic
+from pincode.core.atomic import write_text_atomic
+from pincode.core.errors import DataError
 from pincode.data.batch import WindowBatch
-from pincode.errors import DataError
 from pincode.eval.config import EvalConfig
 from pincode.eval.metrics import HorizonMetrics, MetricAccumulator, horizon_steps
 from pincode.model.history import history_needed_s

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from pincode.core.angles import wrap_angle
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 
 QUANTILES = (0.5, 0.9, 0.99)
 

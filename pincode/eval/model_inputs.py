@@ -7,7 +7,7 @@ for PINCoDE, :meth:`pincode.baselines.spec.NetSpec.inputs` for a learned baselin
 before it existed has none: an ablation's row then says what its :data:`ABLATION_ROWS` entry switches
 off and takes the rest from the chosen model (``not recorded`` where that is unknown too).
 
-Plain data only (no torch): :mod:`pincode.eval.results_doc` renders from it.
+Plain data only (no torch): :mod:`pincode.report.results_doc` renders from it.
 """
 
 from __future__ import annotations

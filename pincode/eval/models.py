@@ -9,7 +9,7 @@
   (``OUT/ae``, ``OUT/cde_60/model``, ``OUT/curriculum_*/model``, ``OUT/model``), several of them
   (per layout, per ablation) and trained baselines (``OUT/baselines/<name>/model``);
 - ``models:/<registered name>/<version>`` or ``models:/<registered name>@<alias>``: downloaded through
-  :mod:`pincode.tracking` (the one module that talks to MLflow).
+  :mod:`pincode.registry.tracking` (the one module that talks to MLflow).
 
 Naming (DESIGN §6): a PINCoDE artifact is named by its config (``pincode_per_robot``,
 ``pincode_joint``, or its ablation: ``node_no_controls``, ``pincode_no_physics``, ``pincode_no_history``,
@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pincode.errors import DataError, PincodeError
+from pincode.core.errors import DataError, PincodeError
 from pincode.model.config import ABLATIONS as _ABLATION_NAMES
 
 MAX_DEPTH = 4
@@ -125,7 +125,7 @@ def _candidate(folder: Path, root: Path) -> Candidate | None:
 def _model_inputs(model: Any, path: Path) -> dict[str, Any]:
     """``{"inputs": ...}`` of a PINCoDE artifact's ``[model]`` table (:func:`pincode.model.ablations.inputs_of`),
     ``{}`` when it is not a valid config (the loader then names the problem)."""
-    from pincode.config import from_mapping
+    from pincode.core.config import from_mapping
     from pincode.model.ablations import inputs_of
     from pincode.model.config import ModelConfig
 
@@ -246,8 +246,8 @@ def resolve_uri(uri: str, download_dir: Path, profile: str) -> Path:
     m = re.fullmatch(r"models:/([^/@]+)(?:/(\d+)|@([\w-]+))", uri)
     if not m:
         raise PincodeError(f"--model: {uri!r} is neither a folder nor models:/NAME/VERSION or models:/NAME@ALIAS")
-    from pincode.config import load_section
-    from pincode.tracking import Tracker, TrackingConfig
+    from pincode.core.config import load_section
+    from pincode.registry.tracking import Tracker, TrackingConfig
 
     config = load_section(profile, "tracking", TrackingConfig)
     if m.group(1) != config.model_name:

@@ -20,7 +20,7 @@ a window-level bootstrap would claim far too much precision. The intervals here 
 Errors are per-window ADE [m] (mean over the window's robots), ``(windows, horizons)`` per model;
 the point estimate equals the ADE when every window has the same number of robots.
 Input errors raise :class:`UncertaintyError`, a :class:`ValueError` (and a
-:class:`~pincode.errors.DataError`, so the CLI prints its message).
+:class:`~pincode.core.errors.DataError`, so the CLI prints its message).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 
 DAY_S = 86400
 

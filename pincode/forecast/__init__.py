@@ -1,38 +1,26 @@
-"""Forecasting for the floor (docs/forecast.md): the ``Forecaster`` facade, spatial grouping (10 -> 100
-robots), controls from plans, the robots' recent past, forecasts straight from the lake, the served pyfunc.
+"""The forecast for the floor: the ``Forecaster`` facade, the live forecast from a lake, the served MLflow
+pyfunc and the 100-robot evaluation (docs/forecast.md).
 
-Public API:
+What users import:
 
-- ``Forecaster`` (``.load(uri)``, ``.predict``, ``.predict_frame``, ``.forecast``), ``prepare_request``,
-  ``FloorRequest``, ``forecast_table`` (:mod:`~pincode.forecast.service`);
-- ``balanced_groups``, ``Grouping``: spatial groups of a large floor;
-- ``PlanKinematics``, ``controls_from_waypoints``: reference controls from a plan;
-- ``history_array``, ``require_history``: a robot's logged past as the history encoder reads it;
-- ``forecast_from_lake``, ``LakeForecast``: ``pincode forecast --lake --at`` (with a back-test);
-- ``ForecasterPyfunc``, ``pyfunc_signature``, ``log_forecaster``, ``forecast_frame``: the MLflow pyfunc.
+- ``Forecaster``: ``Forecaster.load(uri).predict(initial, controls | waypoints, horizon_s)``
+- ``forecast_from_lake``: a forecast at a time (or the newest records) of a lake
+- ``log_forecaster``: the served model
+- ``evaluate_fleet``: the 100-robot floor against the baselines
+
+Everything else is reachable by its module (``pincode.forecast.<module>``); the list above is the
+package's promise.
 """
 
 from __future__ import annotations
 
-from pincode.lazy import lazy_exports
+from pincode.core.lazy import lazy_exports
 
 _EXPORTS = {
     "Forecaster": "pincode.forecast.service",
-    "prepare_request": "pincode.forecast.service",
-    "FloorRequest": "pincode.forecast.service",
-    "forecast_table": "pincode.forecast.service",
-    "balanced_groups": "pincode.forecast.grouping",
-    "Grouping": "pincode.forecast.grouping",
-    "PlanKinematics": "pincode.forecast.plans",
-    "controls_from_waypoints": "pincode.forecast.plans",
-    "history_array": "pincode.forecast.history",
-    "require_history": "pincode.forecast.history",
     "forecast_from_lake": "pincode.forecast.from_lake",
-    "LakeForecast": "pincode.forecast.from_lake",
-    "ForecasterPyfunc": "pincode.forecast.pyfunc",
-    "pyfunc_signature": "pincode.forecast.pyfunc",
     "log_forecaster": "pincode.forecast.pyfunc",
-    "forecast_frame": "pincode.forecast.pyfunc",
+    "evaluate_fleet": "pincode.forecast.fleet",
 }
 """Public name -> the module that defines it (imported on first use)."""
 

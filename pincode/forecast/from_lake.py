@@ -46,9 +46,9 @@ import pandas as pd
 import torch
 
 from pincode.core.channels import SERIES
-from pincode.errors import DataError, PincodeError
+from pincode.core.errors import DataError, PincodeError
+from pincode.data.plan_controls import PlanKinematics
 from pincode.forecast.live import DEFAULT_MAX_AGE_S
-from pincode.forecast.plans import PlanKinematics
 from pincode.forecast.service import REST_TO_REST, FloorRequest, Forecaster, forecast_table, prepare_request
 from pincode.forecast.start import DEFAULT_TOLERANCE_S, format_ts, parse_ts
 
@@ -196,8 +196,8 @@ def _us(ts: pd.Timestamp) -> int:
 
 
 def _frame(con, name: str, params: dict) -> pd.DataFrame:
+    from pincode.core.sqlfiles import load_sql
     from pincode.lake.views import fetch_consistent
-    from pincode.sqlfiles import load_sql
 
     columns, rows = fetch_consistent(con, load_sql(name), params)
     frame = pd.DataFrame(rows, columns=columns)
@@ -433,7 +433,7 @@ def forecast_from_lake(
         robots: the floor (None: every robot present at ``at``, or the robots of ``controls``).
         start_tolerance_s: largest ``|record time - at|`` of a present robot [s].
         controls, waypoints: the controls to forecast on (at most one); neither: the logged ones.
-        plan: how waypoints are read (:mod:`pincode.forecast.plans`).
+        plan: how waypoints are read (:mod:`pincode.data.plan_controls`).
         backtest: True: score (an error if the lake cannot); False: never; None: whenever it can.
         report: called with a line per stage (progress), e.g. ``click.echo``.
         inputs: without ``controls``/``waypoints``, what the forecast reads: ``known`` (a live
@@ -448,7 +448,7 @@ def forecast_from_lake(
         PincodeError: ``at`` outside the lake, named robots not near ``at``, logged controls or
             poses that do not cover the horizon where they are needed (each message says what to give).
     """
-    from pincode.baselines.unicycle import integrate_unicycle
+    from pincode.core.unicycle import integrate_unicycle
     from pincode.lake.views import open_lake
 
     if controls is not None and waypoints is not None:

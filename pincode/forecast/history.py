@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from pincode.core.channels import SERIES
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 
 HISTORY_VALUES = SERIES
 """The value columns of a history row, in the order the model reads them."""

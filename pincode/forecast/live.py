@@ -25,10 +25,10 @@ import numpy as np
 import pandas as pd
 
 from pincode.core.channels import SERIES
+from pincode.core.errors import PincodeError
 from pincode.data.causal import causal_samples
 from pincode.data.known_plans import KnownPlans
-from pincode.errors import PincodeError
-from pincode.forecast.plans import PlanKinematics
+from pincode.data.plan_controls import PlanKinematics
 from pincode.forecast.start import format_ts
 
 DEFAULT_MAX_AGE_S = 5.0
@@ -139,8 +139,8 @@ def read_live_inputs(
 
 
 def _records(con, lo: pd.Timestamp, at: pd.Timestamp) -> pd.DataFrame:
+    from pincode.core.sqlfiles import load_sql
     from pincode.lake.views import fetch_consistent
-    from pincode.sqlfiles import load_sql
 
     params = {
         "lo_us": int(lo.value // 1000),

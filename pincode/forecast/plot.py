@@ -19,7 +19,7 @@ def plot_floor(forecast: pd.DataFrame, path: str | Path, logged: pd.DataFrame | 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from pincode.atomic import atomic_path
+    from pincode.core.atomic import atomic_path
 
     fig, ax = plt.subplots(figsize=(9, 6), dpi=110)
     truth = dict(tuple(logged.sort_values("step").groupby("robot_id", sort=False))) if logged is not None else {}

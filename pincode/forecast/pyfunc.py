@@ -11,7 +11,7 @@ process that had not imported pincode yet runs the logged copy, so a host withou
 serves the version (a process that already imported pincode, such as a retrain, keeps its own).
 Its request/response frames are described in :func:`forecast_frame`, which hands them to the one
 forecast implementation, :mod:`pincode.forecast.service` (also behind ``pincode forecast``). It is logged with
-:func:`log_forecaster` through :class:`pincode.tracking.Tracker`, the one module that talks to MLflow.
+:func:`log_forecaster` through :class:`pincode.registry.tracking.Tracker`, the one module that talks to MLflow.
 """
 
 from __future__ import annotations
@@ -25,12 +25,12 @@ from typing import TYPE_CHECKING, Any
 import pandas as pd
 from mlflow.pyfunc import PythonModel
 
-from pincode.checksums import sha256_file
-from pincode.errors import PincodeError
-from pincode.tracking import MODEL_ARTIFACT, WEIGHTS_TAG
+from pincode.core.checksums import sha256_file
+from pincode.core.errors import PincodeError
+from pincode.registry.tracking import MODEL_ARTIFACT, WEIGHTS_TAG
 
 if TYPE_CHECKING:  # pragma: no cover
-    from pincode.tracking import Tracker
+    from pincode.registry.tracking import Tracker
 
 #: the window request frame and its answer (also defined, and answered, in pincode.forecast.service)
 INPUT_COLUMNS = ("window_id", "robot", "step", "v", "omega", "x0", "y0", "theta0")
@@ -106,7 +106,7 @@ def log_forecaster(tracker: "Tracker", run_id: str, model_folder: Path | str) ->
 
     The model's code is the ``pincode`` package that logs it (:func:`package_code`, under the model's
     ``code/``). The run also gets the tag ``pincode.weights_sha256`` (SHA-256 of ``weights.safetensors``), which
-    :meth:`pincode.tracking.Tracker.register` copies onto the version. Raises ``PincodeError`` when
+    :meth:`pincode.registry.tracking.Tracker.register` copies onto the version. Raises ``PincodeError`` when
     ``model_folder`` has no ``config.json``.
     """
     folder = Path(model_folder)

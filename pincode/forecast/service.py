@@ -12,7 +12,7 @@ use the pose-log column names (docs/input-format.md):
   seconds from the start), steps ``0 .. horizon_s`` for every robot;
 - ``waypoints``: ``robot_id, x, y, theta, ts`` (planned arrival, UTC or seconds from the start; or
   ``step``: seconds from the start), turned into 1 Hz reference controls by
-  :func:`pincode.forecast.plans.controls_from_waypoints`, read rest to rest (``plan=PlanKinematics()``,
+  :func:`pincode.data.plan_controls.controls_from_waypoints`, read rest to rest (``plan=PlanKinematics()``,
   the default) or at constant rates per leg (``plan=None``).
 
 - ``history`` (only for a model with a history encoder, ``[model] history_s > 0``): each robot's
@@ -28,7 +28,7 @@ tables stacked in one frame with a column ``table`` (``initial``, ``controls`` o
 the window frame of :data:`WINDOW_COLUMNS` (many windows of a fixed fleet at once).
 
 Any number of robots: a ``per_robot`` model takes them in one call; a ``joint`` model of N robots
-gets them in balanced spatial groups of N (:mod:`pincode.forecast.grouping`), all groups in one
+gets them in balanced spatial groups of N (:mod:`pincode.data.grouping`), all groups in one
 batched call, each group's robots in ``robot_id`` order so the forecast does not depend on the
 order of the input rows.
 """
@@ -44,10 +44,10 @@ import pandas as pd
 import torch
 
 from pincode.core.channels import POSE
-from pincode.errors import PincodeError
-from pincode.forecast.grouping import balanced_groups
+from pincode.core.errors import PincodeError
+from pincode.data.grouping import balanced_groups
+from pincode.data.plan_controls import PlanKinematics, controls_from_waypoints
 from pincode.forecast.history import history_array, require_history
-from pincode.forecast.plans import PlanKinematics, controls_from_waypoints
 from pincode.forecast.start import DEFAULT_TOLERANCE_S, StartAlignment, align_starts, common_start, format_ts, to_utc
 from pincode.model.history import history_needed_s
 
@@ -197,7 +197,7 @@ class Forecaster:
     ) -> pd.DataFrame:
         """Forecast every robot of ``initial`` for ``horizon_s`` seconds; see the module docstring for tables.
 
-        ``plan`` is how waypoints are read (:mod:`pincode.forecast.plans`): rest to rest with these
+        ``plan`` is how waypoints are read (:mod:`pincode.data.plan_controls`): rest to rest with these
         limits, or None for constant rates per leg. ``start`` is the forecast's start time (default:
         the newest ``ts`` of ``initial``); records within ``start_tolerance_s`` [s] of it are brought to it.
         ``history``: the robots' past (module docstring), required by a model with ``history_s > 0``.
@@ -339,7 +339,7 @@ class Forecaster:
         Returns:
             ``(B, R, T, 3)`` forecast poses. A ``per_robot`` model takes the floors as they are; a
             ``joint`` model of N robots gets each floor in balanced spatial groups of N on the initial
-            positions (:func:`pincode.forecast.grouping.balanced_groups`), the groups of every floor in
+            positions (:func:`pincode.data.grouping.balanced_groups`), the groups of every floor in
             one batched call, each robot's answer from its primary slot.
         """
         initial_pose = torch.as_tensor(initial_pose, dtype=torch.float32)

@@ -29,7 +29,7 @@ import pandas as pd
 
 from pincode.core.arcs import propagate
 from pincode.core.channels import POSE
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 
 DEFAULT_TOLERANCE_S = 1.0
 """Largest ``|t_r - t0|`` [s] accepted by default for a robot's start record."""

@@ -1,42 +1,23 @@
-"""The pose-log lake: ingest, validation, quarantine, atomic publishing, catalog and views (docs/lake.md).
+"""Ingest, validation, quarantine and the DuckDB/Parquet lake (docs/lake.md).
 
-Public API:
+What users import:
 
-- :func:`pincode.lake.ingest.ingest` ``(source, lake, config, start=None, end=None, progress=None)
-  -> IngestSummary``: pose-log files into the lake (``pincode ingest``; import it from its module: the
-  package attribute ``ingest`` is that module).
-- :class:`~pincode.lake.config.IngestConfig`: rules and thresholds (profile table ``[ingest]``).
-- :func:`~pincode.lake.views.open_lake` ``(lake_root) -> duckdb connection``: in-memory DuckDB with
-  every ``sql/views_<name>.sql`` over the lake (``pincode sql``); :func:`~pincode.lake.views.fetch_consistent`
-  reruns a read that raced an ingest.
-- :func:`~pincode.lake.readonly.lock_read_only` ``(con, lake_root)`` and
-  :func:`~pincode.lake.readonly.check_read_statement` ``(con, text)``: what makes ``pincode sql``
-  read-only (an engine lock to the lake's files, and SELECT / EXPLAIN-of-SELECT only).
-- :func:`~pincode.lake.publish.publish_day`: staging, verification and atomic swap of one day;
-  :func:`~pincode.lake.publish_pool.publish_days`: several days at once in worker processes
-  (``IngestConfig.workers > 1``), results in day order.
+- ``IngestConfig``: profile ``[ingest]``
+- ``IngestSummary``: what ``pincode.lake.ingest.ingest`` (pose logs and plans into the lake) did
+- ``open_lake``: a read-only DuckDB connection with the lake's views (SQL)
 
-Modules: :mod:`~pincode.lake.catalog` (the ``catalog.duckdb`` tables), :mod:`~pincode.lake.layout` (where
-everything lives under a lake root); internals: :mod:`~pincode.lake.sources` (finding and hashing files),
-:mod:`~pincode.lake.read` (chunked reading, file rules), :mod:`~pincode.lake.parse` (typing),
-:mod:`~pincode.lake.land` (row rules, per-day fragments), :mod:`~pincode.lake.duck` (the one place that
-opens DuckDB).
+Everything else is reachable by its module (``pincode.lake.<module>``); the list above is the
+package's promise.
 """
 
 from __future__ import annotations
 
-from pincode.lazy import lazy_exports
+from pincode.core.lazy import lazy_exports
 
 _EXPORTS = {
-    "IngestSummary": "pincode.lake.ingest",
     "IngestConfig": "pincode.lake.config",
+    "IngestSummary": "pincode.lake.ingest",
     "open_lake": "pincode.lake.views",
-    "fetch_consistent": "pincode.lake.views",
-    "lock_read_only": "pincode.lake.readonly",
-    "check_read_statement": "pincode.lake.readonly",
-    "publish_day": "pincode.lake.publish",
-    "DayResult": "pincode.lake.publish",
-    "publish_days": "pincode.lake.publish_pool",
 }
 """Public name -> the module that defines it (imported on first use)."""
 

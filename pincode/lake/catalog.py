@@ -22,11 +22,11 @@ from pathlib import Path
 
 import duckdb
 
-from pincode.errors import DataError
-from pincode.faults import fault_point
+from pincode.core.errors import DataError
+from pincode.core.faults import fault_point
+from pincode.core.sqlfiles import load_sql
 from pincode.lake import layout
 from pincode.lake.duck import connect
-from pincode.sqlfiles import load_sql
 
 TABLES = ("runs", "files", "file_days", "partitions", "dirty_days")
 

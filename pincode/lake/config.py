@@ -6,9 +6,9 @@ import dataclasses
 import datetime as dt
 import math
 
-from pincode.config import require
+from pincode.core.config import require
+from pincode.core.workers import require_workers
 from pincode.lake.columns import check_mapping
-from pincode.workers import require_workers
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,7 +116,7 @@ class IngestConfig:
 
 
 def raise_config(message: str, cause: Exception) -> None:
-    """Raise :class:`~pincode.errors.ConfigError` from ``cause``."""
-    from pincode.errors import ConfigError
+    """Raise :class:`~pincode.core.errors.ConfigError` from ``cause``."""
+    from pincode.core.errors import ConfigError
 
     raise ConfigError(message) from cause

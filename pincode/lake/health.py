@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pincode.core.sqlfiles import load_sql
 from pincode.lake.views import fetch_consistent, open_lake
-from pincode.sqlfiles import load_sql
 
 DAY_S = 86_400
 
@@ -131,7 +131,7 @@ class LakeHealth:
 def lake_health(lake: str | Path, start: dt.date | str, end: dt.date | str, max_gap_s: float = 5.0) -> LakeHealth:
     """Rows in / kept / quarantined by rule, gaps over ``max_gap_s`` and coverage per robot, days ``start..end``.
 
-    Raises :class:`~pincode.errors.DataError` if ``lake`` is not a folder.
+    Raises :class:`~pincode.core.errors.DataError` if ``lake`` is not a folder.
     """
     first, last = _day(start), _day(end)
     params = {"start": first, "end": last}

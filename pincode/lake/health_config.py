@@ -1,7 +1,7 @@
 """``HealthConfig``: how damaged a month may be and still be trained on (profile table ``[health]``).
 
 :func:`health_failures` names each threshold a :class:`~pincode.lake.health.LakeHealth` breaks;
-:func:`check_health` raises :class:`~pincode.errors.DataError` with all of them. The monthly
+:func:`check_health` raises :class:`~pincode.core.errors.DataError` with all of them. The monthly
 retrain checks after the dataset build and before any training. The defaults let everything pass.
 """
 
@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from pincode.config import require
-from pincode.errors import DataError
+from pincode.core.config import require
+from pincode.core.errors import DataError
 from pincode.lake.health import LakeHealth
 
 

@@ -11,7 +11,7 @@ One run, in visible phases:
    once in worker processes (:mod:`pincode.lake.land_pool`), taken back here in plan order;
 4. *gate*: dbt-style thresholds (``IngestConfig.*_warn_fraction`` / ``*_error_fraction``) on the
    quarantined-row and rejected-file fractions of this run's new files; above an error fraction the
-   run fails with :class:`~pincode.errors.DataError` and the lake is left exactly as it was;
+   run fails with :class:`~pincode.core.errors.DataError` and the lake is left exactly as it was;
 5. *commit*: fragments move into ``LAKE/landed``, then one catalog transaction records the files,
    their days, and marks those days dirty;
 6. *publish* every dirty day (:func:`pincode.lake.publish.publish_day`: staging, verify, atomic
@@ -42,19 +42,19 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pincode.atomic import TMP_PREFIX, write_bytes_atomic
-from pincode.checksums import sha256_file
-from pincode.errors import DataError
-from pincode.faults import fault_point
+from pincode.core.atomic import TMP_PREFIX, write_bytes_atomic
+from pincode.core.checksums import sha256_file
+from pincode.core.errors import DataError
+from pincode.core.faults import fault_point
+from pincode.core.progress import Progress
+from pincode.core.sqlfiles import load_sql
+from pincode.core.workers import may_start_workers
 from pincode.lake import catalog, layout
 from pincode.lake.config import IngestConfig
 from pincode.lake.land import Landed, land_file, undated_quarantine
 from pincode.lake.publish import DayResult, publish_day
 from pincode.lake.sources import SourceFile, discover, overlaps
 from pincode.lake.views import create_view, view_names
-from pincode.progress import Progress
-from pincode.sqlfiles import load_sql
-from pincode.workers import may_start_workers
 
 log = logging.getLogger("pincode.lake")
 UTC = dt.timezone.utc

@@ -27,7 +27,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from pincode.core.channels import SERIES
-from pincode.faults import fault_point
+from pincode.core.faults import fault_point
 from pincode.lake.config import IngestConfig
 from pincode.lake.parse import parse_chunk, raw_text
 from pincode.lake.read import FileRejected, open_source

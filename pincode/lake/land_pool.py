@@ -19,10 +19,10 @@ import datetime as dt
 from collections.abc import Generator
 from pathlib import Path
 
+from pincode.core.workers import in_order
 from pincode.lake.config import IngestConfig
 from pincode.lake.land import Landed, land_file
 from pincode.lake.sources import SourceFile
-from pincode.workers import in_order
 
 
 def land_files(

@@ -29,8 +29,8 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
-from pincode.atomic import atomic_path
-from pincode.errors import DataError
+from pincode.core.atomic import atomic_path
+from pincode.core.errors import DataError
 from pincode.schemas.plans import PLAN_REQUIRED, PLAN_ROW_RULES, Plans
 
 PLANS = "plans"

@@ -18,7 +18,7 @@ The steps, for day ``D`` (docs/lake.md):
    the day's quarantine is checked against ``schemas.quarantine.Quarantine`` and staged beside it;
 3. *verify* the staged files read back from disk: schema and row count against the per-file
    accounting;
-4. *swap* each staged folder into place with :func:`pincode.atomic.replace_dir_atomic` (an
+4. *swap* each staged folder into place with :func:`pincode.core.atomic.replace_dir_atomic` (an
    atomic exchange: readers see the old day or the new one, never a mix or a gap);
 5. the caller records the partition and the per-file counts in the catalog in one transaction.
 
@@ -44,17 +44,17 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from pincode.atomic import remove_dir_atomic, replace_dir_atomic
+from pincode.core.atomic import remove_dir_atomic, replace_dir_atomic
 from pincode.core.channels import SERIES
-from pincode.errors import DataError
-from pincode.faults import fault_point
+from pincode.core.errors import DataError
+from pincode.core.faults import fault_point
+from pincode.core.sqlfiles import load_sql, sql_string_literal
 from pincode.lake import layout
 from pincode.lake.duck import connect
 from pincode.schemas.poses import SCHEMA as POSES_SCHEMA
 from pincode.schemas.poses import Poses
 from pincode.schemas.quarantine import SCHEMA as QUARANTINE_SCHEMA
 from pincode.schemas.quarantine import Quarantine
-from pincode.sqlfiles import load_sql, sql_string_literal
 
 
 @dataclasses.dataclass(frozen=True)

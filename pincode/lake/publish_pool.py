@@ -18,8 +18,8 @@ import datetime as dt
 from collections.abc import Generator
 from pathlib import Path
 
+from pincode.core.workers import in_order
 from pincode.lake.publish import DayResult, publish_day
-from pincode.workers import in_order
 
 
 def publish_days(

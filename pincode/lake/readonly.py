@@ -21,8 +21,8 @@ from pathlib import Path
 
 import duckdb
 
-from pincode.errors import PincodeError
-from pincode.sqlfiles import sql_string_literal
+from pincode.core.errors import PincodeError
+from pincode.core.sqlfiles import sql_string_literal
 
 READ_TYPES = (duckdb.StatementType.SELECT,)
 """Statement types ``pincode sql`` runs (``EXPLAIN`` is admitted when what it explains is one)."""

@@ -14,7 +14,7 @@ import glob
 import re
 from pathlib import Path
 
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 
 SUFFIXES = (".parquet", ".csv", ".csv.gz")
 _DAY = re.compile(r"(?<!\d)(\d{4})-(\d{2})-(\d{2})(?!\d)")

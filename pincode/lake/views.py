@@ -27,9 +27,9 @@ from pathlib import Path
 
 import duckdb
 
-from pincode.errors import DataError
+from pincode.core.errors import DataError
+from pincode.core.sqlfiles import SQL_DIR, load_sql, sql_string_literal
 from pincode.lake.duck import connect
-from pincode.sqlfiles import SQL_DIR, load_sql, sql_string_literal
 
 log = logging.getLogger("pincode.lake")
 _COLUMNS = re.compile(r"^--\s*columns:\s*(.+)$", re.MULTILINE)

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from pincode.errors import ConfigError
+from pincode.core.errors import ConfigError
 from pincode.model.config import ABLATIONS, ModelConfig
 
 

@@ -26,11 +26,11 @@ import torch
 from safetensors.torch import load_file, save_file
 
 import pincode
-from pincode.atomic import replace_dir_atomic, temporary_sibling
-from pincode.checksums import sha256_file
-from pincode.config import from_mapping
+from pincode.core.atomic import replace_dir_atomic, temporary_sibling
+from pincode.core.checksums import sha256_file
+from pincode.core.config import from_mapping
+from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
-from pincode.errors import DataError
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from pincode.config import require, require_at_least, require_one_of, require_positive
+from pincode.core.config import require, require_at_least, require_one_of, require_positive
 
 LAYOUTS = ("joint", "per_robot")
 FIELD_INPUTS = ("latent", "latent_controls")

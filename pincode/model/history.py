@@ -34,7 +34,7 @@ import torch
 from torch import nn
 
 from pincode.core.angles import wrap_angle
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 from pincode.model.mlp import mlp, zero_last
 from pincode.model.online_calibration import fit_recent, step_pairs
 from pincode.model.pooled_silu import pooled_silu_sum

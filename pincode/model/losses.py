@@ -64,7 +64,7 @@ def prediction_loss(
     position = ((p[..., :2] - q[..., :2]) ** 2).sum(-1)
     heading = wrap_angle(p[..., 2] - q[..., 2])
     if kind == "relative":
-        from pincode.baselines.unicycle import integrate_unicycle  # the reference the errors are scaled by
+        from pincode.core.unicycle import integrate_unicycle  # the reference the errors are scaled by
 
         if controls is None:
             raise ValueError("pred_loss = relative needs the controls (the unicycle's error scales each step)")

@@ -23,8 +23,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
-from pincode.errors import DataError
 from pincode.model.autoencoder import PoseAutoencoder
 from pincode.model.config import ModelConfig
 from pincode.model.control_path import control_path, path_channels

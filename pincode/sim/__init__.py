@@ -1,26 +1,25 @@
-"""The warehouse fleet simulator (DESIGN §7): seeded pose logs in the DESIGN §2 format.
+"""The warehouse fleet simulator, the embedded default source (docs/simulator.md).
 
-Public API:
+What users import:
 
-- :func:`simulate` (``config, out_dir, progress=None -> SimSummary``): write a run's files.
-- :class:`SimConfig`, :class:`SimSummary`.
-- :func:`true_day`: one day's plan and the true (noise-free) trajectories, for tests and analysis.
-- :func:`build_layout`, :class:`Layout`: the warehouse floor for a config.
+- ``SimConfig``: profile ``[simulate]``
+- ``simulate``: write a fleet's pose logs and plans
+- ``true_day``: a day's noise-free truth
+- ``build_layout``: the warehouse floor
 
-See ``docs/simulator.md`` for the model.
+Everything else is reachable by its module (``pincode.sim.<module>``); the list above is the
+package's promise.
 """
 
 from __future__ import annotations
 
-from pincode.lazy import lazy_exports
+from pincode.core.lazy import lazy_exports
 
 _EXPORTS = {
     "SimConfig": "pincode.sim.config",
-    "Layout": "pincode.sim.layout",
-    "build_layout": "pincode.sim.layout",
-    "SimSummary": "pincode.sim.run",
     "simulate": "pincode.sim.run",
     "true_day": "pincode.sim.run",
+    "build_layout": "pincode.sim.layout",
 }
 """Public name -> the module that defines it (imported on first use)."""
 

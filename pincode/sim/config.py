@@ -1,7 +1,7 @@
 """``SimConfig``: every parameter of the warehouse fleet simulator, with units and reasons.
 
 Loaded from the ``[simulate]`` table of a profile (``pincode/profiles/<name>.toml``) by
-:func:`pincode.config.load_section`; CLI options override single fields. All lengths in metres,
+:func:`pincode.core.config.load_section`; CLI options override single fields. All lengths in metres,
 times in seconds, angles in radians.
 """
 
@@ -10,8 +10,8 @@ from __future__ import annotations
 import dataclasses
 import datetime as dt
 
-from pincode.config import require
-from pincode.errors import ConfigError
+from pincode.core.config import require
+from pincode.core.errors import ConfigError
 
 FORMATS = ("parquet", "csv")
 

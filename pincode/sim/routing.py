@@ -16,7 +16,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 from pincode.sim.layout import EMPTY, Layout
 
 MOVE_COST = 1.0

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pincode.errors import PincodeError
-from pincode.progress import Progress
+from pincode.core.errors import PincodeError
+from pincode.core.progress import Progress
 from pincode.sim.config import SimConfig
 from pincode.sim.dynamics import TrueTrajectory, true_trajectory
 from pincode.sim.fleet import DayPlan, simulate_day_plan
@@ -162,7 +162,7 @@ def simulate(config: SimConfig, out_dir: str | Path, progress: Progress | None =
 
     Writes ``out_dir/poses/poses_YYYY-MM-DD.parquet`` (or ``.csv``) and
     ``out_dir/plans/plans_YYYY-MM-DD.parquet`` per day; each file appears complete or not at all.
-    ``progress``: a :class:`pincode.progress.Progress` (``update(1, note)`` per finished day) or None.
+    ``progress``: a :class:`pincode.core.progress.Progress` (``update(1, note)`` per finished day) or None.
     Deterministic: the files depend only on ``config`` (not on ``workers``).
     """
     out = check_out_dir(out_dir)

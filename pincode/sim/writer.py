@@ -17,7 +17,7 @@ import pyarrow.compute as pc
 import pyarrow.csv as pacsv
 import pyarrow.parquet as pq
 
-from pincode.atomic import atomic_path
+from pincode.core.atomic import atomic_path
 from pincode.core.channels import SERIES
 
 TS = pa.timestamp("us", tz="UTC")

@@ -1,55 +1,33 @@
-"""Training: the one loop, checkpoints, DDP, objectives and the stages (docs/training.md).
+"""Training: the one loop, checkpoints, DDP, the stages and the learned baselines' training (docs/training.md).
 
-Public API:
+What users import:
 
-- ``TrainConfig`` (profile ``[train]``) with one ``Schedule`` per stage kind (``[train.cde]``,
-  ``[train.curriculum]``, ``[train.autoencoder]``), ``LoopSettings`` (``LoopSettings.from_schedule``);
-- ``train_loop``, ``LoopResult``, ``total_steps``: the one loop every trainable forecaster uses;
-- ``ForecastObjective`` (any ``forecast`` module), ``AutoencoderObjective``;
-- ``BatchSource``, ``DatasetSource``, ``TensorSource``: what the loop draws batches from;
-- ``save_checkpoint``, ``load_checkpoint``, ``NonFiniteError``;
-- ``Logger``, ``MemoryLogger``, ``NullLogger``, ``PrefixLogger``: the loop's logging interface;
-- ``train_autoencoder``, ``train_cde``, ``train_curriculum``, ``load_stage_config``, ``StageConfig``,
-  ``StageResult``: the stages; ``select_stage``, ``Selection``: which stage is the run's model;
-- ``finetune_fleet`` (100-robot fine-tuning), ``train_ablations``.
+- ``TrainConfig``: profile ``[train]``
+- ``StageConfig``: ``[model]`` with ``[train]``
+- ``train_autoencoder``: the stages, in the retrain's order
+- ``train_cde``
+- ``train_curriculum``
+- ``train_ablations``
+- ``train_baseline``: a learned baseline, PINCoDE's schedule and budget
+- ``select_stage``: which stage is the run's model
 
-Also :mod:`~pincode.train.distributed` (``init_distributed``, ``DistInfo``, ``shard``) and
-:mod:`~pincode.train.metrics` (training-time ADE per horizon).
+Everything else is reachable by its module (``pincode.train.<module>``); the list above is the
+package's promise.
 """
 
 from __future__ import annotations
 
-from pincode.lazy import lazy_exports
+from pincode.core.lazy import lazy_exports
 
 _EXPORTS = {
     "TrainConfig": "pincode.train.config",
-    "Schedule": "pincode.train.config",
-    "LoopSettings": "pincode.train.config",
-    "train_loop": "pincode.train.loop",
-    "LoopResult": "pincode.train.loop",
-    "total_steps": "pincode.train.loop",
-    "ForecastObjective": "pincode.train.objectives",
-    "AutoencoderObjective": "pincode.train.objectives",
-    "BatchSource": "pincode.train.data",
-    "DatasetSource": "pincode.train.data",
-    "TensorSource": "pincode.train.data",
-    "save_checkpoint": "pincode.train.checkpoint",
-    "load_checkpoint": "pincode.train.checkpoint",
-    "NonFiniteError": "pincode.train.checkpoint",
-    "Logger": "pincode.train.logger",
-    "MemoryLogger": "pincode.train.logger",
-    "NullLogger": "pincode.train.logger",
-    "PrefixLogger": "pincode.train.logger",
+    "StageConfig": "pincode.train.stages",
     "train_autoencoder": "pincode.train.stages",
     "train_cde": "pincode.train.stages",
     "train_curriculum": "pincode.train.stages",
-    "load_stage_config": "pincode.train.stages",
-    "StageConfig": "pincode.train.stages",
-    "StageResult": "pincode.train.stages",
-    "select_stage": "pincode.train.selection",
-    "Selection": "pincode.train.selection",
-    "finetune_fleet": "pincode.train.finetune",
     "train_ablations": "pincode.train.ablations",
+    "train_baseline": "pincode.train.baselines",
+    "select_stage": "pincode.train.selection",
 }
 """Public name -> the module that defines it (imported on first use)."""
 

@@ -19,7 +19,7 @@ import dataclasses
 import shutil
 from pathlib import Path
 
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 from pincode.model.ablations import ablate, applicable_ablations
 from pincode.train.logger import Logger
 from pincode.train.side_by_side import side_by_side, threads_each, trainings_at_once

@@ -14,9 +14,9 @@ from typing import Any
 import torch
 from torch import nn
 
-from pincode.atomic import atomic_path
-from pincode.errors import DataError
-from pincode.faults import fault_point
+from pincode.core.atomic import atomic_path
+from pincode.core.errors import DataError
+from pincode.core.faults import fault_point
 
 
 class NonFiniteError(DataError):

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
-from pincode.config import renamed_keys, require, require_at_least, require_one_of, require_positive
+from pincode.core.config import renamed_keys, require, require_at_least, require_one_of, require_positive
 
 PRECISIONS = ("fp32", "bf16")
 
@@ -160,7 +160,7 @@ class TrainConfig:
     @classmethod
     def upgrade_keys(cls, values: dict[str, Any]) -> tuple[dict[str, Any], list[tuple[str, str]]]:
         """A ``[train]`` table with the previous release's flat keys moved into the sub-tables
-        (:data:`RENAMED`); the moved ``(old, new)`` pairs (``pincode.config.from_mapping`` warns).
+        (:data:`RENAMED`); the moved ``(old, new)`` pairs (``pincode.core.config.from_mapping`` warns).
 
         As before, the flat ``lr_min`` is capped at the curriculum's and the autoencoder's ``lr``.
         """

@@ -5,7 +5,7 @@ groups of 10 by the robots' initial positions and the same weights run on every 
 trains those shared weights on 10-robot chunks of the 100-robot data. Here a fleet dataset (built
 with ``--top-n 100``) is seen through :class:`SpatialChunks`: each window of R robots becomes
 ``G = ceil(R / N)`` windows of N robots, the balanced spatial groups at t = 0 of
-:func:`pincode.forecast.grouping.balanced_groups` (passengers of a topped-up group train too).
+:func:`pincode.data.grouping.balanced_groups` (passengers of a topped-up group train too).
 The stage then is the CDE stage's loop (frozen autoencoder, the model's own loss weights and
 normalisation stats) started from the given model::
 
@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from pincode.core.errors import DataError
 from pincode.data.batch import WindowBatch
+from pincode.data.grouping import balanced_groups
 from pincode.data.loader import Dataset, _gather, _gather_history
-from pincode.errors import DataError
-from pincode.forecast.grouping import balanced_groups
 from pincode.model.artifact import load_artifact
 from pincode.model.losses import weights_of
 from pincode.train.config import LoopSettings

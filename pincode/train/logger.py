@@ -1,4 +1,4 @@
-"""The small logging interface the training loop writes to (an MLflow logger lives in pincode.tracking)."""
+"""The small logging interface the training loop writes to (an MLflow logger lives in pincode.registry.tracking)."""
 
 from __future__ import annotations
 

@@ -29,8 +29,8 @@ import torch
 from torch import nn
 from torch.nn.parallel import DistributedDataParallel
 
+from pincode.core.progress import Progress
 from pincode.model.history import history_kwargs
-from pincode.progress import Progress
 from pincode.train.checkpoint import NonFiniteError, load_checkpoint, save_checkpoint
 from pincode.train.config import LoopSettings
 from pincode.train.data import BatchSource

@@ -56,6 +56,6 @@ def ade_by_horizon(forecast, batches: Iterable[WindowBatch], horizons_s: Iterabl
 
 def unicycle_forecast(initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor:
     """The ``unicycle`` baseline (controls integrated from the initial pose, RK4)."""
-    from pincode.baselines.unicycle import integrate_unicycle  # evaluation area; imported on use
+    from pincode.core.unicycle import integrate_unicycle  # evaluation area; imported on use
 
     return integrate_unicycle(initial_pose, controls, dt_s)

@@ -2,14 +2,14 @@
 
 bf16 autocast on a CPU without native bf16 (no ``amx_bf16`` / ``avx512_bf16`` flag) is emulated
 through fp32 conversions and runs many times *slower* than fp32 (a bf16 matmul at about 1 GFLOP/s
-against 126 for fp32 on an AVX2-only AMD EPYC, :mod:`pincode.cpu`), so a stage refuses it
+against 126 for fp32 on an AVX2-only AMD EPYC, :mod:`pincode.core.cpu`), so a stage refuses it
 up front instead of training for hours at a fraction of the speed. GPUs are not checked here.
 """
 
 from __future__ import annotations
 
-from pincode.cpu import bf16_support
-from pincode.errors import ConfigError
+from pincode.core.cpu import bf16_support
+from pincode.core.errors import ConfigError
 
 
 def require_native_precision(precision: str, device: str) -> None:

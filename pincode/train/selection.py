@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 
 RULES = ("best", "last")
 

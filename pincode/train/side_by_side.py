@@ -14,9 +14,9 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
-from pincode.config import require
-from pincode.cpu import usable_cores
-from pincode.workers import in_order
+from pincode.core.config import require
+from pincode.core.cpu import usable_cores
+from pincode.core.workers import in_order
 
 T = TypeVar("T")
 
@@ -39,7 +39,7 @@ def threads_each(workers: int, threads: int, cores: int | None = None) -> int:
 
 def side_by_side(function: Callable[..., T], jobs: list[tuple[Any, ...]], workers: int, **options: Any) -> Iterator[T]:
     """``function(*job, **options)`` for each job, in order; ``workers > 1`` runs them in that many spawned
-    processes (:func:`pincode.workers.in_order`: ``function`` must be a module-level function and the jobs
+    processes (:func:`pincode.core.workers.in_order`: ``function`` must be a module-level function and the jobs
     picklable), 1 in this process, one after the other."""
     if workers <= 1:
         for job in jobs:

@@ -26,15 +26,15 @@ from typing import Any
 
 import torch
 
-from pincode.atomic import write_text_atomic
-from pincode.config import as_dict, load_section
-from pincode.errors import DataError
+from pincode.core.atomic import write_text_atomic
+from pincode.core.config import as_dict, load_section
+from pincode.core.errors import DataError
+from pincode.core.progress import Progress
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.history import history_kwargs, history_needed_s
 from pincode.model.losses import weights_of
 from pincode.model.pincode_model import PINCoDE
-from pincode.progress import Progress
 from pincode.train.config import LoopSettings, Schedule, TrainConfig
 from pincode.train.data import DatasetSource
 from pincode.train.distributed import DistInfo, barrier, init_distributed

@@ -8,9 +8,10 @@ import pytest
 import torch
 
 from pincode.baselines.constant_velocity import ConstantVelocityForecaster
-from pincode.baselines.unicycle import UnicycleForecaster, integrate_unicycle
+from pincode.baselines.unicycle import UnicycleForecaster
 from pincode.core.angles import wrap_angle
-from pincode.errors import DataError
+from pincode.core.errors import DataError
+from pincode.core.unicycle import integrate_unicycle
 
 
 def _arc(x0, y0, th0, v, w, t):

@@ -15,12 +15,12 @@ from pincode.baselines.config import BaselineConfig
 from pincode.baselines.registry import LEARNED, build_learned, parse_baselines
 from pincode.baselines.sizing import count_parameters
 from pincode.baselines.spec import NetSpec
-from pincode.baselines.train import BaselineTraining, baseline_spec, cde_active_parameters, train_baseline
-from pincode.baselines.unicycle import integrate_unicycle
+from pincode.core.errors import ConfigError, DataError
 from pincode.core.stats import NormStats
-from pincode.errors import ConfigError, DataError
+from pincode.core.unicycle import integrate_unicycle
 from pincode.model.history import history_needed_s
 from pincode.model.pincode_model import PINCoDE
+from pincode.train.baselines import BaselineTraining, baseline_spec, cde_active_parameters, train_baseline
 from pincode.train.config import Schedule, TrainConfig
 from tests.model.synthetic_history import full_model_config, write_history_dataset
 

@@ -12,9 +12,9 @@ from pincode.baselines.artifact import is_baseline_artifact, load_baseline, save
 from pincode.baselines.registry import LEARNED, build_learned, parse_baselines
 from pincode.baselines.sizing import count_parameters, match_width
 from pincode.baselines.spec import NetSpec
-from pincode.baselines.unicycle import integrate_unicycle
+from pincode.core.errors import ConfigError, DataError
 from pincode.core.stats import NormStats
-from pincode.errors import ConfigError, DataError
+from pincode.core.unicycle import integrate_unicycle
 
 
 def _inputs(batch=3, robots=4, steps=13, seed=0):

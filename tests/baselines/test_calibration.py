@@ -20,7 +20,9 @@ import torch
 
 from pincode.baselines.calibrated_unicycle import CalibratedUnicycleForecaster
 from pincode.baselines.registry import ANALYTIC, analytic_baseline, parse_baselines
-from pincode.baselines.unicycle import UnicycleForecaster, integrate_unicycle
+from pincode.baselines.unicycle import UnicycleForecaster
+from pincode.core.errors import ConfigError, DataError
+from pincode.core.unicycle import integrate_unicycle
 from pincode.data import calibration as calibration_module
 from pincode.data.build import build_dataset
 from pincode.data.calibration import (
@@ -34,7 +36,6 @@ from pincode.data.calibration import (
 )
 from pincode.data.config import DatasetConfig
 from pincode.data.loader import open_dataset
-from pincode.errors import ConfigError, DataError
 
 TRUTH = {
     "r0": (1.06, 0.94, 0.004),

@@ -9,9 +9,9 @@ import pytest
 import torch
 
 from pincode.baselines.registry import BASELINES, DIAGNOSTIC, analytic_baseline, parse_baselines
-from pincode.baselines.unicycle import integrate_unicycle
+from pincode.core.errors import ConfigError, DataError
+from pincode.core.unicycle import integrate_unicycle
 from pincode.data.config import DatasetConfig
-from pincode.errors import ConfigError, DataError
 from pincode.eval.evaluate import evaluate
 from pincode.sim import SimConfig, simulate, true_day
 from pincode.sim.truth import true_day_1hz

@@ -14,7 +14,7 @@ import pytest
 
 from pincode.bench import history as hist
 from pincode.bench import machine
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 
 AVX512 = {"cpu": "AMD EPYC", "threads": 2, "cpu_flags": ["avx2", "avx512f"], "cpu_kind": "AVX-512"}
 AVX2 = {"cpu": "Old EPYC", "threads": 1, "cpu_flags": ["avx2", "fma"], "cpu_kind": "AVX2"}

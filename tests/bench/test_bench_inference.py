@@ -17,13 +17,13 @@ from dataclasses import replace
 import pytest
 import torch
 
-from pincode import cpu
 from pincode.bench import inference, machine, peak
 from pincode.bench.inference import BENCH_STATS, PAPER_MODEL, InferenceCase, run_inference_bench, synthetic_inputs
 from pincode.bench.progress import BenchProgress
 from pincode.bench.report import format_tables
 from pincode.bench.timing import timed_runs
 from pincode.bench.torchcde_reference import TorchcdeReference
+from pincode.core import cpu
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
 

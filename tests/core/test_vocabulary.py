@@ -12,7 +12,7 @@ import torch
 
 from pincode.core import SERIES, NormStats, wrap_angle
 from pincode.core.channels import CONTROL, OMEGA, POSE, THETA
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 
 RAW = [math.pi, -math.pi, 3 * math.pi, -3 * math.pi + 1e-9, 0.5, -0.5 - 4 * math.pi, 0.0, 7.0, -7.0]
 WRAPPED = [math.pi, math.pi, math.pi, -math.pi + 1e-9, 0.5, -0.5, 0.0, 7.0 - 2 * math.pi, -7.0 + 2 * math.pi]

@@ -10,12 +10,12 @@ import torch
 from conftest import DAY0, lake_1hz_rows
 
 from pincode.cli import main
+from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
 from pincode.data.batch import WindowBatch
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.loader import collate_windows, open_dataset
-from pincode.errors import DataError
 
 W = 240
 

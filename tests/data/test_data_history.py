@@ -6,10 +6,10 @@ import pytest
 import torch
 from conftest import lake_1hz_rows
 
+from pincode.core.errors import DataError
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.loader import open_dataset
-from pincode.errors import DataError
 
 H = 30
 

@@ -10,9 +10,9 @@ import pytest
 from conftest import DAY0, epoch_s
 
 from pincode.core.angles import wrap_angle
+from pincode.core.errors import DataError
 from pincode.data.config import DatasetConfig
 from pincode.data.resample import resample_lake
-from pincode.errors import DataError
 from pincode.schemas.poses_1hz import SCHEMA, Poses1Hz
 
 

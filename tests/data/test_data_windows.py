@@ -7,10 +7,10 @@ import pandas as pd
 import pytest
 from conftest import DAY0, epoch_s, expected_top2, movers, straight
 
+from pincode.core.errors import ConfigError, DataError
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.split import split_days
-from pincode.errors import ConfigError, DataError
 from pincode.lake.duck import connect
 
 W = 240

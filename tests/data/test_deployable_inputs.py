@@ -287,10 +287,10 @@ def test_a_learned_baseline_for_known_inputs_is_pretrained_on_logged_then_fine_t
     import json
 
     from pincode.baselines.config import BaselineConfig
-    from pincode.baselines.train import KNOWN_CHECKPOINT, BaselineTraining, train_baseline
     from pincode.cli.evaluate import _check_trained_inputs
-    from pincode.errors import PincodeError
+    from pincode.core.errors import PincodeError
     from pincode.model.config import ModelConfig
+    from pincode.train.baselines import KNOWN_CHECKPOINT, BaselineTraining, train_baseline
     from pincode.train.config import Schedule, TrainConfig
 
     def config(inputs: str) -> BaselineTraining:

@@ -22,12 +22,12 @@ import pytest
 from conftest import DAY0, epoch_s
 
 from pincode.core.angles import wrap_angle
+from pincode.core.errors import ConfigError, DataError
+from pincode.core.progress import Progress
 from pincode.data import resample
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.resample import resample_lake
-from pincode.errors import ConfigError, DataError
-from pincode.progress import Progress
 
 DAYS = [DAY0 + dt.timedelta(days=k) for k in range(4)]
 

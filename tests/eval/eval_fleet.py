@@ -6,7 +6,7 @@ import math
 
 import torch
 
-from pincode.baselines.unicycle import integrate_unicycle
+from pincode.core.unicycle import integrate_unicycle
 from pincode.data.batch import WindowBatch
 
 

@@ -13,12 +13,12 @@ from pincode.baselines.artifact import save_baseline
 from pincode.baselines.config import BaselineConfig
 from pincode.baselines.registry import analytic_baseline, build_learned
 from pincode.baselines.spec import NetSpec
-from pincode.baselines.train import BaselineTraining, train_baseline
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 from pincode.eval.config import EvalConfig
 from pincode.eval.evaluate import evaluate
 from pincode.eval.models import discover, load_models, name_candidates
 from pincode.model.config import ModelConfig
+from pincode.train.baselines import BaselineTraining, train_baseline
 from pincode.train.config import Schedule, TrainConfig
 
 

@@ -10,7 +10,7 @@ from eval_fleet import Oracle, synthetic_batches
 
 from pincode.baselines.constant_velocity import ConstantVelocityForecaster
 from pincode.baselines.unicycle import UnicycleForecaster
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 from pincode.eval.config import EvalConfig
 from pincode.eval.evaluate import check_horizons, evaluate_batches
 from pincode.eval.metrics import ade

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 from pincode.eval.metrics import MetricAccumulator, ade, fde, heading_error
 
 

@@ -9,7 +9,7 @@ from eval_fleet import Oracle, synthetic_batches
 from pincode.baselines.constant_velocity import ConstantVelocityForecaster
 from pincode.baselines.unicycle import UnicycleForecaster
 from pincode.eval.evaluate import evaluate_batches
-from pincode.eval.report import write_report
+from pincode.report.evaluation_report import write_report
 
 
 def _rows(md: str) -> list[str]:

@@ -13,10 +13,10 @@ from eval_fleet import write_fake_dataset
 from pincode.baselines.registry import analytic_baseline
 from pincode.cli import main
 from pincode.data.batch import WindowBatch
+from pincode.data.grouping import balanced_groups
 from pincode.eval.config import EvalConfig
-from pincode.eval.fleet import evaluate_fleet
 from pincode.eval.metrics import position_error
-from pincode.forecast.grouping import balanced_groups
+from pincode.forecast.fleet import evaluate_fleet
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE

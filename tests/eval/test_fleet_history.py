@@ -10,7 +10,7 @@ from pincode.baselines.registry import analytic_baseline
 from pincode.data.config import DatasetConfig
 from pincode.data.loader import open_dataset
 from pincode.eval.config import EvalConfig
-from pincode.eval.fleet import evaluate_fleet
+from pincode.forecast.fleet import evaluate_fleet
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE

@@ -11,7 +11,7 @@ from eval_fleet import synthetic_batches
 
 from pincode.baselines.unicycle import UnicycleForecaster
 from pincode.eval.evaluate import evaluate_batches
-from pincode.eval.results_doc import history_section
+from pincode.report.results_doc import history_section
 
 
 def _with_history(batches, gaps: set[tuple[int, int, int]]):

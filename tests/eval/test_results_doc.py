@@ -7,8 +7,8 @@ import re
 
 import pytest
 
-from pincode.errors import DataError
-from pincode.eval.results_doc import (
+from pincode.core.errors import DataError
+from pincode.report.results_doc import (
     MARK,
     PAPER,
     PaperFigures,

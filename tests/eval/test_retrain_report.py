@@ -1,10 +1,10 @@
-"""The retrain report (``pincode.eval.report``) and the gate's judgement from evaluation JSONs
-(``pincode.gates.judge``): pure functions, no Prefect, no registry."""
+"""The retrain report (``pincode.report.evaluation_report``) and the gate's judgement from evaluation JSONs
+(``pincode.registry.gates.judge``): pure functions, no Prefect, no registry."""
 
 import json
 
-from pincode.eval.report import ade_table, markdown_report, version_tags
-from pincode.gates import GateConfig, champion_report, judge
+from pincode.registry.gates import GateConfig, champion_report, judge
+from pincode.report.evaluation_report import ade_table, markdown_report, version_tags
 
 
 def _doc(ade, uni=1.0, name="pincode", dataset="ds1", cal=None):

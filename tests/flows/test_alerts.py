@@ -2,7 +2,7 @@
 challenger each leave a line in the profile's alerts file, a ``retrain-alert`` Markdown artifact on
 the run and, when set, a POST to the profile's webhook.
 
-Fast: ``pincode.alerts`` on its own (config validation, the JSON line, the Markdown, a webhook on a
+Fast: ``pincode.retrain.alerts`` on its own (config validation, the JSON line, the Markdown, a webhook on a
 loopback HTTP server that answers or fails). Slow, on the session's real Prefect and MLflow servers:
 ``monthly-retrain`` failing on a month with no logs (its ``on_failure`` hook; the ``on_crashed`` hook
 on the same run), then one tiny retrain rejected by the gate and its rerun whose training stage runs
@@ -18,8 +18,8 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
-from pincode.alerts import Alert, AlertConfig, alert_markdown, read_alerts, write_alert
-from pincode.errors import ConfigError, DataError
+from pincode.core.errors import ConfigError, DataError
+from pincode.retrain.alerts import Alert, AlertConfig, alert_markdown, read_alerts, write_alert
 from tests.flows.tiny import MONTH, write_profile, write_source
 
 MODEL = "pincode-forecaster-alerts"

@@ -30,7 +30,7 @@ def _parts(p):
     return p["value"], str(Path(p["out"]).resolve())
 
 
-POLICY = OutputChecked(parts=_parts, code=("pincode/gates.py",))
+POLICY = OutputChecked(parts=_parts, code=("pincode/registry/gates.py",))
 
 
 def _ctx(folder: Path, name: str = "policy-probe"):
@@ -82,7 +82,7 @@ def test_key_is_the_digest_of_name_parts_and_code(tmp_path):
     ctx = _ctx(tmp_path / "results")
     inputs = {"value": 3, "out": str(tmp_path / "o")}
     key = POLICY.compute_key(ctx, inputs, {})
-    assert key == digest("policy-probe", _parts(inputs), code_version("pincode/gates.py"))
+    assert key == digest("policy-probe", _parts(inputs), code_version("pincode/registry/gates.py"))
     assert key == POLICY.compute_key(ctx, dict(inputs), {"any": "flow parameter"})  # flow parameters play no part
     assert POLICY.compute_key(ctx, {**inputs, "value": 4}, {}) != key
     assert POLICY.compute_key(_ctx(tmp_path / "results", name="other"), inputs, {}) != key

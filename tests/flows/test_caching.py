@@ -5,7 +5,7 @@ import os
 import re
 
 from flows.caching import content_hash, digest, files_fingerprint, is_transient, lake_snapshot
-from pincode.errors import ConfigError, DataError
+from pincode.core.errors import ConfigError, DataError
 
 
 @dataclasses.dataclass(frozen=True)

@@ -8,10 +8,10 @@ import pytest
 
 import flows.data_health as module
 from flows.data_health import data_health
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest
-from pincode.tracking import Tracker, TrackingConfig
+from pincode.registry.tracking import Tracker, TrackingConfig
 from tests.flows.tiny import write_profile
 from tests.lake.helpers import poses_frame, write
 

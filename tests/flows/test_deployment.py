@@ -39,9 +39,9 @@ def test_deployment_names_the_flow_schedule_pool_and_limit():
 
 
 def test_production_runs_the_production_profile_and_the_demo_its_own():
-    from pincode.config import load_section
-    from pincode.gates import GateConfig
-    from pincode.tracking import TrackingConfig
+    from pincode.core.config import load_section
+    from pincode.registry.gates import GateConfig
+    from pincode.registry.tracking import TrackingConfig
 
     deps = {d["name"]: d for d in load()["deployments"]}
     assert deps["monthly"]["parameters"]["profile"] == "production"

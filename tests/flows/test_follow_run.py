@@ -1,7 +1,7 @@
 """The demo's progress follower (``flows.follow``): which lines it prints, and a tiny retrain followed live.
 
 Fast: the filter and the line format on synthetic Prefect logs and runs, and the progress line's
-logging path (``pincode.progress``), which is how a stage's ETA reaches the flow run's logs.
+logging path (``pincode.core.progress``), which is how a stage's ETA reaches the flow run's logs.
 Slow: ``prefect deployment run 'monthly-retrain/monthly-demo'`` of tiny data on the session's
 worker (as ``make demo`` runs it), followed while it runs and once more after it finished: at
 least one line per stage, the stages' progress lines with their ETA, never a heartbeat.
@@ -21,7 +21,7 @@ import pytest
 from prefect.client.schemas.objects import Log, State, StateType, TaskRun
 
 from flows.follow import MAX_CHARS, WIDTH, follow, keep, log_line, state_lines, task_labels
-from pincode.progress import Progress
+from pincode.core.progress import Progress
 from tests.flows.conftest import ROOT
 from tests.flows.tiny import MONTH, write_profile, write_source
 
@@ -40,7 +40,7 @@ def _clock(seconds: float) -> str:
 
 def test_keeps_library_and_stage_lines_and_drops_prefect_bookkeeping():
     kept = [
-        ("pincode.progress", "train cde_60: 40/100 steps (2.1/s, 19.0s) ETA 28.6s loss=0.41"),
+        ("pincode.core.progress", "train cde_60: 40/100 steps (2.1/s, 19.0s) ETA 28.6s loss=0.41"),
         ("pincode.lake", "published 2026-01-05: 7200 rows, 2 robots"),
         ("prefect.flow_runs", "autoencoder: {'recon_m': 0.12}"),
         ("prefect.task_runs", "gate: reject (challenger 0.91 m is not below unicycle)"),
@@ -61,7 +61,7 @@ def test_keeps_library_and_stage_lines_and_drops_prefect_bookkeeping():
         assert keep(name, logging.INFO, message), (name, message)
     for name, message in dropped:
         assert not keep(name, logging.INFO, message), (name, message)
-    assert not keep("pincode.progress", logging.DEBUG, "train ae: 1/2 steps")
+    assert not keep("pincode.core.progress", logging.DEBUG, "train ae: 1/2 steps")
     # a warning or an error is always shown, whoever logs it
     assert keep("prefect.task_runs", logging.ERROR, "Finished in state Failed('Task run encountered an exception')")
     assert keep("mlflow", logging.WARNING, "model signature missing")
@@ -69,7 +69,7 @@ def test_keeps_library_and_stage_lines_and_drops_prefect_bookkeeping():
 
 def test_line_is_time_where_and_first_line_and_a_traceback_shows_its_exception():
     line = log_line(
-        _log("pincode.progress", "train ae: 1/2 steps (3.1/s, 0.3s) ETA 0.3s", seconds=5), "train-autoencoder"
+        _log("pincode.core.progress", "train ae: 1/2 steps (3.1/s, 0.3s) ETA 0.3s", seconds=5), "train-autoencoder"
     )
     assert line == f"{_clock(5)}  {'train-autoencoder':<{WIDTH}} train ae: 1/2 steps (3.1/s, 0.3s) ETA 0.3s"
     report = log_line(
@@ -172,7 +172,7 @@ def test_task_labels_drop_the_dynamic_key_of_a_task_run_alone_in_its_flow_run():
 
 def test_progress_logs_at_info_where_a_pincode_handler_listens_and_prints_otherwise():
     """Off a TTY, with a handler on ``pincode`` (Prefect's, in a flow run): INFO records of
-    ``pincode.progress``, rate-limited (here: the first, then each new tenth of the total), the final
+    ``pincode.core.progress``, rate-limited (here: the first, then each new tenth of the total), the final
     line from close(); with none (a CLI into a pipe): lines on the stream as before."""
     records: list[logging.LogRecord] = []
     handler = logging.Handler()
@@ -192,7 +192,7 @@ def test_progress_logs_at_info_where_a_pincode_handler_listens_and_prints_otherw
         lib.setLevel(before)
     lines = [r.getMessage() for r in records]
     assert stream.getvalue() == ""
-    assert all(r.name == "pincode.progress" and r.levelno == logging.INFO for r in records)
+    assert all(r.name == "pincode.core.progress" and r.levelno == logging.INFO for r in records)
     assert len(lines) == 11  # 1 step, 10 .. 90 steps, close()
     assert lines[0].startswith("train ae: 1/100 steps") and " ETA " in lines[0]
     assert lines[1].startswith("train ae: 10/100 steps") and lines[-2].startswith("train ae: 90/100 steps")
@@ -276,7 +276,7 @@ def test_follow_prints_a_failed_run_in_time_order_and_exits_1():
     ).model_copy(update={"flow_run_id": train.id})
     logs = [
         Log(
-            name="pincode.progress",
+            name="pincode.core.progress",
             level=logging.INFO,
             message="train cde_90: 3/10 steps (1/s, 3.0s) ETA 7.0s",
             timestamp=T0 + dt.timedelta(seconds=15),

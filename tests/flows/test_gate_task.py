@@ -5,9 +5,9 @@ import json
 import pytest
 
 from flows.evaluate_register import gate
-from pincode.eval.report import markdown_report, version_tags
 from pincode.forecast.pyfunc import log_forecaster
-from pincode.tracking import Tracker, TrackingConfig
+from pincode.registry.tracking import Tracker, TrackingConfig
+from pincode.report.evaluation_report import markdown_report, version_tags
 from tests.flows.tiny import write_profile
 
 MODEL = "pincode-forecaster-gate-task"

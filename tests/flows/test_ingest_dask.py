@@ -50,7 +50,7 @@ def test_dask_runner_gives_the_same_lake_content_and_the_bench_times_both(servic
 
 def test_the_runner_bench_refuses_a_bad_runner_before_writing(tmp_path):
     from flows.bench_runners import bench_runners
-    from pincode.errors import ConfigError
+    from pincode.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="not an allowed name"):
         bench_runners(MONTH, tmp_path / "source", tmp_path / "bench", ("spark",), "demo")
@@ -61,7 +61,7 @@ def test_the_runner_bench_refuses_a_bad_runner_before_writing(tmp_path):
 
 def test_runner_spec_errors_are_config_errors():
     from flows.runners import make_task_runner
-    from pincode.errors import ConfigError
+    from pincode.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="between 1 and 64"):
         make_task_runner("threads:0")

@@ -14,7 +14,7 @@ import json
 import pytest
 
 from flows.monthly_retrain import monthly_retrain
-from pincode.tracking import Tracker, TrackingConfig
+from pincode.registry.tracking import Tracker, TrackingConfig
 from tests.flows.tiny import MONTH, write_profile, write_source
 
 pytestmark = pytest.mark.slow

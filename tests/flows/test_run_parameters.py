@@ -6,7 +6,7 @@ import sys
 import pytest
 
 from flows.runners import check_launcher, check_task_runner, launcher_argv, make_task_runner
-from pincode.errors import ConfigError
+from pincode.core.errors import ConfigError
 from tests.flows.tiny import MONTH, write_profile, write_source
 
 

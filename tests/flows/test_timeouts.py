@@ -1,4 +1,4 @@
-"""``[timeouts]`` (``pincode.timeouts.TimeoutConfig``) and how the monthly retrain applies it.
+"""``[timeouts]`` (``pincode.retrain.timeouts.TimeoutConfig``) and how the monthly retrain applies it.
 
 Fast: validation, the profiles' values, the retrain's own limit (``run_limit``), and that a timed-out
 task is not retried. The limits reaching a real run (a stage past ``train_stage_s`` fails the run) are
@@ -14,9 +14,9 @@ import pytest
 
 from flows.caching import retry_transient
 from flows.monthly_retrain import RetrainTimedOut, run_limit
-from pincode.errors import ConfigError
+from pincode.core.errors import ConfigError
+from pincode.retrain.timeouts import TimeoutConfig
 from pincode.settings import Settings
-from pincode.timeouts import TimeoutConfig
 
 
 def test_profiles_give_the_demo_minutes_and_production_hours():

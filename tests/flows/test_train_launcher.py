@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from flows.train_forecaster import launch_stage, run_forwarding, stage_config
-from pincode.config import load_section
-from pincode.errors import DataError
+from pincode.core.config import load_section
+from pincode.core.errors import DataError
 from tests.flows.tiny import write_profile, write_source
 
 pytestmark = pytest.mark.slow
@@ -105,7 +105,7 @@ def test_a_childs_lines_are_forwarded_as_they_come_and_kept_for_the_error(caplog
 def test_a_launched_stage_logs_its_per_step_metrics_into_the_flows_mlflow_run(dataset, tmp_path, monkeypatch):
     from mlflow.tracking import MlflowClient
 
-    from pincode.tracking import Tracker, TrackingConfig
+    from pincode.registry.tracking import Tracker, TrackingConfig
 
     root, profile, path = dataset
     uri = f"sqlite:///{tmp_path}/mlflow.db"

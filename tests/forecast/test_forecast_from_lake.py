@@ -21,9 +21,9 @@ import pytest
 import torch
 
 from pincode.cli import main
+from pincode.core.errors import PincodeError
 from pincode.data.config import DatasetConfig
 from pincode.data.resample import resample_lake
-from pincode.errors import PincodeError
 from pincode.forecast.service import Forecaster
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pincode.forecast.grouping import balanced_groups
+from pincode.data.grouping import balanced_groups
 
 
 def _floor(n_robots: int, seed: int = 0) -> np.ndarray:

@@ -9,7 +9,7 @@ import pytest
 import torch
 from test_forecast_from_lake import START, STATS, T0, _cli, _line, lake  # noqa: F401  (lake: a module fixture)
 
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 from pincode.forecast.from_lake import forecast_from_lake
 from pincode.forecast.history import history_array
 from pincode.forecast.service import Forecaster

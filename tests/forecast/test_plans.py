@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pincode.forecast.plans import controls_from_waypoints
+from pincode.data.plan_controls import controls_from_waypoints
 
 
 def test_straight_line_plan_gives_constant_speed_and_no_turn():
@@ -44,7 +44,7 @@ def test_non_increasing_times_name_the_waypoint():
 
 
 # ---- rest to rest (PlanKinematics): wait, rotate in place, drive straight, arrive on time --------------------
-from pincode.forecast.plans import PlanKinematics  # noqa: E402
+from pincode.data.plan_controls import PlanKinematics  # noqa: E402
 
 
 def _integrate(controls, pose):
@@ -120,7 +120,7 @@ def test_plan_kinematics_validates_its_fields():
 def test_the_batched_rest_to_rest_reading_equals_the_per_plan_one():
     """``rest_to_rest_batch`` (padded legs, used for every dataset batch) gives each plan's
     ``controls_from_waypoints`` exactly, whatever the number of legs."""
-    from pincode.forecast.plans import PlanKinematics, controls_from_waypoints, rest_to_rest_batch
+    from pincode.data.plan_controls import PlanKinematics, controls_from_waypoints, rest_to_rest_batch
 
     rng = np.random.default_rng(4)
     kin = PlanKinematics()
@@ -142,7 +142,7 @@ def test_the_batched_rest_to_rest_reading_equals_the_per_plan_one():
 def test_a_half_turn_is_read_in_the_configured_direction(sign):
     """Headings -pi/2 -> pi/2 wrap to +pi or -pi by rounding alone: the reading turns ``half_turn_sign * pi``,
     per plan and batched alike (the simulator's planner always turns counter-clockwise)."""
-    from pincode.forecast.plans import rest_to_rest_batch
+    from pincode.data.plan_controls import rest_to_rest_batch
 
     waypoints = np.array([[1.0, 1.0, -np.pi / 2], [1.0, 1.0, np.pi / 2]])
     arrival = np.array([0.0, 6.0])
@@ -156,7 +156,7 @@ def test_a_half_turn_is_read_in_the_configured_direction(sign):
 
 
 def test_plan_kinematics_rejects_a_bad_anchor_or_half_turn():
-    from pincode.errors import ConfigError
+    from pincode.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="anchor_below_mps"):
         PlanKinematics(anchor_below_mps=-0.1)

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 import torch
 
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 from pincode.forecast.service import Forecaster
 from pincode.model.artifact import save_artifact
 from pincode.model.config import ModelConfig

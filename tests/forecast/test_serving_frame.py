@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 import torch
 
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 from pincode.forecast.service import WINDOW_COLUMNS, WINDOW_OUTPUT_COLUMNS, Forecaster
 from pincode.model.artifact import save_artifact
 from pincode.model.config import ModelConfig
@@ -110,7 +110,7 @@ def test_the_pyfunc_answers_stacked_tables_through_its_signature(tmp_path):
     import mlflow.pyfunc
 
     from pincode.forecast.pyfunc import pyfunc_signature
-    from pincode.tracking import MODEL_ARTIFACT
+    from pincode.registry.tracking import MODEL_ARTIFACT
 
     folder = save_artifact(_model("joint"), tmp_path / "model")
     code = tmp_path / "pyfunc_code.py"

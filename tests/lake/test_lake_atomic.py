@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from pincode import atomic
+from pincode.core import atomic
 
 
 def _folder(path, text):

@@ -7,10 +7,10 @@ import numpy as np
 import pandas as pd
 
 from pincode.cli.sql import run_query
+from pincode.core.sqlfiles import load_sql
 from pincode.lake.catalog import open_catalog
 from pincode.lake.ingest import ingest
 from pincode.lake.views import open_lake
-from pincode.sqlfiles import load_sql
 from tests.lake.helpers import poses_frame, write
 
 DAY = "2025-01-03"

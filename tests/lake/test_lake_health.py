@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pincode.errors import ConfigError, DataError
+from pincode.core.errors import ConfigError, DataError
 from pincode.lake.config import IngestConfig
 from pincode.lake.health import DAY_S, lake_health
 from pincode.lake.health_config import HealthConfig, check_health, health_failures

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pincode.errors import DataError
+from pincode.core.errors import DataError
 from pincode.lake import publish
 from pincode.lake.catalog import open_catalog
 from pincode.lake.config import IngestConfig

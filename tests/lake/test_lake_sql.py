@@ -59,7 +59,7 @@ def _config():
 
 def _named(lake, name, **params):
     from pincode.cli.sql import run_query
-    from pincode.sqlfiles import load_sql
+    from pincode.core.sqlfiles import load_sql
 
     return run_query(lake, load_sql(name), {k: str(v) for k, v in params.items()})[1]
 
@@ -129,7 +129,7 @@ def test_formats(tiny_lake):
 
 
 def test_missing_and_unused_params_are_clear_errors(tiny_lake):
-    from pincode.errors import PincodeError
+    from pincode.core.errors import PincodeError
 
     result = CliRunner().invoke(sql_command, ["select $a", "--lake", str(tiny_lake)])
     assert isinstance(result.exception, PincodeError) and "--param a=..." in str(result.exception)

@@ -13,7 +13,7 @@ import pytest
 from click.testing import CliRunner
 
 from pincode.cli.sql import command as sql_command
-from pincode.errors import PincodeError
+from pincode.core.errors import PincodeError
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest
 from pincode.lake.readonly import lock_read_only

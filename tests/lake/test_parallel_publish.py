@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from pincode.errors import ConfigError
+from pincode.core.errors import ConfigError
+from pincode.core.progress import Progress
 from pincode.lake.catalog import open_catalog
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest
 from pincode.lake.views import open_lake
-from pincode.progress import Progress
 from tests.lake.helpers import lake_bytes, poses_frame, write
 
 DAYS = ("2025-01-01", "2025-01-02", "2025-01-03", "2025-01-04")

@@ -13,8 +13,8 @@ import pytest
 from click.testing import CliRunner
 
 from pincode.cli.ingest import command as ingest_command
-from pincode.config import load_section
-from pincode.errors import ConfigError
+from pincode.core.config import load_section
+from pincode.core.errors import ConfigError
 from pincode.lake.catalog import open_catalog
 from pincode.lake.columns import MissingColumns, parse_map_option, resolve
 from pincode.lake.config import IngestConfig

@@ -6,8 +6,8 @@ import math
 import pytest
 import torch
 
+from pincode.core.errors import ConfigError
 from pincode.core.stats import NormStats
-from pincode.errors import ConfigError
 from pincode.model.ablations import ablate, applicable_ablations, uses_prior
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE

@@ -98,7 +98,7 @@ def test_latent_controls_needs_the_per_robot_pose_latent_and_is_ignored_by_joint
 
 
 def test_relative_loss_is_one_for_the_unicycle_itself_and_weighs_every_step_alike():
-    from pincode.baselines.unicycle import integrate_unicycle
+    from pincode.core.unicycle import integrate_unicycle
 
     torch.manual_seed(0)
     target = torch.cumsum(torch.randn(4, 3, 11, 3) * 0.3, dim=2)

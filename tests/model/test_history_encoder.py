@@ -6,8 +6,8 @@ import math
 import pytest
 import torch
 
+from pincode.core.errors import ConfigError, DataError
 from pincode.core.stats import NormStats
-from pincode.errors import ConfigError, DataError
 from pincode.model.config import ModelConfig
 from pincode.model.history import HistoryEncoder, history_steps
 from pincode.model.pincode_model import PINCoDE
@@ -152,7 +152,7 @@ def test_encoder_identifies_each_robots_speed_scale():
 
 
 def test_online_calibration_recovers_a_robots_odometry_error_and_falls_back_to_the_prior():
-    from pincode.baselines.unicycle import integrate_unicycle
+    from pincode.core.unicycle import integrate_unicycle
     from pincode.model.online_calibration import fit_recent
 
     torch.manual_seed(1)

@@ -8,8 +8,8 @@ import dataclasses
 import pytest
 import torch
 
+from pincode.core.errors import ConfigError
 from pincode.core.stats import NormStats
-from pincode.errors import ConfigError
 from pincode.model.ablations import ablate, applicable_ablations, inputs_of
 from pincode.model.artifact import load_artifact
 from pincode.model.pincode_model import PINCoDE

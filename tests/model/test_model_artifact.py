@@ -5,8 +5,8 @@ import json
 import pytest
 import torch
 
+from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
-from pincode.errors import DataError
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE

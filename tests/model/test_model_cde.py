@@ -67,7 +67,7 @@ def test_frozen_autoencoder_gets_no_gradient():
 
 
 def test_unicycle_prior_with_zero_residual_is_the_unicycle():
-    from pincode.baselines.unicycle import integrate_unicycle
+    from pincode.core.unicycle import integrate_unicycle
 
     model = PINCoDE(
         ModelConfig(
@@ -88,7 +88,7 @@ def test_unicycle_prior_with_zero_residual_is_the_unicycle():
 
 
 def test_joint_fleet_prior_with_zero_residual_is_every_robots_unicycle():
-    from pincode.baselines.unicycle import integrate_unicycle
+    from pincode.core.unicycle import integrate_unicycle
 
     model = PINCoDE(
         ModelConfig(
@@ -126,7 +126,7 @@ def test_fleet_unicycle_field_is_block_diagonal_in_the_joint_channel_order():
 
 
 def test_unicycle_prior_needs_the_feature_latent():
-    from pincode.errors import ConfigError
+    from pincode.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="unicycle_prior"):
         ModelConfig(unicycle_prior=True, latent_per_robot=3, ae_skip=True)

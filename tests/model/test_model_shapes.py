@@ -5,8 +5,8 @@ import random
 import pytest
 import torch
 
+from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
-from pincode.errors import DataError
 from pincode.model.config import ModelConfig
 from pincode.model.control_path import control_path
 from pincode.model.pincode_model import PINCoDE
@@ -77,7 +77,7 @@ def test_paper_size_vector_field_has_1_1_million_parameters():
 
 
 def test_config_validation_names_the_field():
-    from pincode.errors import ConfigError
+    from pincode.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="layout"):
         ModelConfig(layout="both")

@@ -5,7 +5,7 @@ Each test module gets its own registered-model name, so modules do not see each 
 
 import pytest
 
-from pincode.tracking import Tracker, TrackingConfig
+from pincode.registry.tracking import Tracker, TrackingConfig
 
 
 @pytest.fixture(scope="session")

@@ -8,7 +8,7 @@ from click.testing import CliRunner
 
 from pincode.cli import cli
 from pincode.forecast.pyfunc import log_forecaster
-from pincode.tracking import CHAMPION, PREVIOUS
+from pincode.registry.tracking import CHAMPION, PREVIOUS
 
 
 def run(tracker, *args):

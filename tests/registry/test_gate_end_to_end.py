@@ -28,17 +28,22 @@ import pytest
 import torch
 from safetensors.torch import load_file, save_file
 
-from pincode.checksums import sha256_file
+from pincode.core.checksums import sha256_file
+from pincode.core.errors import DataError
 from pincode.data.build import build_dataset
-from pincode.errors import DataError
-from pincode.eval.retrain import evaluate_challenger, evaluate_champion, gate_challenger, register_challenger
 from pincode.forecast.pyfunc import INPUT_COLUMNS, forecast_frame, log_forecaster
-from pincode.gates import ade_at
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest
 from pincode.model.artifact import load_artifact
+from pincode.registry.gates import ade_at
+from pincode.registry.tracking import Tracker, TrackingConfig
+from pincode.retrain.evaluate_register import (
+    evaluate_challenger,
+    evaluate_champion,
+    gate_challenger,
+    register_challenger,
+)
 from pincode.settings import Settings
-from pincode.tracking import Tracker, TrackingConfig
 from pincode.train.stages import train_autoencoder, train_cde
 from tests.flows.tiny import write_profile, write_source
 

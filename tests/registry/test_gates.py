@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from pincode.errors import ConfigError
-from pincode.gates import GateConfig, GateEvidence, ade_at, decide
+from pincode.core.errors import ConfigError
+from pincode.registry.gates import GateConfig, GateEvidence, ade_at, decide
 
 CFG = GateConfig(horizon_s=60, max_ade_m=2.0, unicycle_margin=0.1, champion_margin=0.05)
 
@@ -127,7 +127,7 @@ def test_a_zero_margin_is_strict_at_the_bar():
 
 
 def test_the_production_profile_gates_for_real():
-    from pincode.config import load_section
+    from pincode.core.config import load_section
     from pincode.eval.config import EvalConfig
 
     cfg = load_section("production", "gates", GateConfig)
@@ -139,7 +139,7 @@ def test_the_production_profile_gates_for_real():
 
 
 def test_calibrated_reference_takes_the_stronger_calibrated_row_and_fails_closed_without_one():
-    from pincode.gates import reference_ade
+    from pincode.registry.gates import reference_ade
 
     report = {
         "models": {
@@ -165,7 +165,7 @@ def test_calibrated_reference_takes_the_stronger_calibrated_row_and_fails_closed
 
 
 def test_the_strongest_unicycle_reference_takes_the_lowest_of_all_three():
-    from pincode.gates import reference_ade
+    from pincode.registry.gates import reference_ade
 
     report = {
         "models": {

@@ -15,13 +15,13 @@ import pandas as pd
 import pytest
 import torch
 
+from pincode.core.errors import PincodeError
 from pincode.core.stats import NormStats
-from pincode.errors import PincodeError
 from pincode.forecast.pyfunc import INPUT_COLUMNS, forecast_frame, log_forecaster
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.tracking import Tracker, TrackingConfig
+from pincode.registry.tracking import Tracker, TrackingConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 

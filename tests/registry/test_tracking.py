@@ -1,4 +1,4 @@
-"""pincode.tracking against a real MLflow store (SQLite backend, local artifacts; no mocks)."""
+"""pincode.registry.tracking against a real MLflow store (SQLite backend, local artifacts; no mocks)."""
 
 import json
 import threading
@@ -6,9 +6,9 @@ import time
 
 import pytest
 
-from pincode.errors import ConfigError, PincodeError
+from pincode.core.errors import ConfigError, PincodeError
 from pincode.forecast.pyfunc import log_forecaster
-from pincode.tracking import CHALLENGER, CHAMPION, PREVIOUS, Tracker, TrackingConfig, flatten
+from pincode.registry.tracking import CHALLENGER, CHAMPION, PREVIOUS, Tracker, TrackingConfig, flatten
 
 
 def new_version(tracker, model_folder, ade, dataset="ds1"):
@@ -213,7 +213,7 @@ def test_two_writes_of_one_new_tag_at_once_both_succeed(tracker, model_folder):
 def test_history_orders_promotions_even_when_the_clock_goes_back(tracker, model_folder, monkeypatch):
     """Pass: each promotion (and rollback) puts its version on top of ``history()``, also when this
     machine's clock reads earlier than the last stamp; champion/previous-champion are its first two."""
-    from pincode.tracking import SINCE_TAG
+    from pincode.registry.tracking import SINCE_TAG
 
     t = fresh(tracker, "pincode-forecaster-history")
     v1, v2, v3 = versions_of(t, model_folder, 3)

@@ -25,9 +25,9 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from pincode.checksums import sha256_file
+from pincode.core.checksums import sha256_file
+from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
-from pincode.errors import DataError
 from pincode.lake.catalog import open_catalog
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest

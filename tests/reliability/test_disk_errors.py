@@ -11,8 +11,8 @@ import shutil
 import pytest
 import torch
 
-from pincode import faults
-from pincode.config import load_section
+from pincode.core import faults
+from pincode.core.config import load_section
 from pincode.lake import layout
 from pincode.lake.config import IngestConfig
 from pincode.lake.duck import connect

@@ -1,4 +1,4 @@
-"""``pincode.faults``: the injection points themselves (rules, hit counting, actions, the trace)."""
+"""``pincode.core.faults``: the injection points themselves (rules, hit counting, actions, the trace)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from pincode import faults
+from pincode.core import faults
 
 
 @pytest.fixture(autouse=True)
@@ -64,7 +64,7 @@ def test_kill_is_a_real_sigkill_that_skips_finally(tmp_path):
     """Pass: the child dies by SIGKILL at the point; its ``finally`` block never runs."""
     marker = tmp_path / "finally-ran"
     code = (
-        "from pincode.faults import fault_point\n"
+        "from pincode.core.faults import fault_point\n"
         f"try:\n    fault_point('p')\nfinally:\n    open({str(marker)!r}, 'w').close()\n"
     )
     proc = subprocess.run([sys.executable, "-c", code], env={faults.ENV: "p:kill", "PATH": ""}, timeout=60)

@@ -14,8 +14,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pincode.atomic import replace_dir_atomic
 from pincode.cli.sql import run_query
+from pincode.core.atomic import replace_dir_atomic
 from pincode.lake.views import fetch_consistent, open_lake
 
 SIZES = (300, 450, 600)

@@ -17,13 +17,13 @@ from pathlib import Path
 import pytest
 import torch
 
+from pincode.core.errors import PincodeError
 from pincode.core.stats import NormStats
-from pincode.errors import PincodeError
 from pincode.forecast.pyfunc import log_forecaster
 from pincode.model.artifact import read_artifact_config, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.tracking import CHAMPION, PREVIOUS, WEIGHTS_TAG, Tracker, TrackingConfig
+from pincode.registry.tracking import CHAMPION, PREVIOUS, WEIGHTS_TAG, Tracker, TrackingConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 PER_PROCESS = 2

@@ -19,8 +19,8 @@ import pytest
 import torch
 from click.testing import CliRunner
 
+from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
-from pincode.errors import DataError
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest
 from pincode.lake.views import open_lake
@@ -188,7 +188,7 @@ def test_malicious_pickle_in_a_model_folder_does_not_execute(model_folder, tmp_p
     """Pass: a pickle placed as ``weights.safetensors`` (with config.json's SHA-256 forged to
     match it), and pickles beside it (``model.pt``, ``checkpoint.pt``), never run: loading fails
     with DataError or ignores them; the marker never appears."""
-    from pincode.checksums import sha256_file
+    from pincode.core.checksums import sha256_file
 
     marker = tmp_path / "pwned"
     for name in ("model.pt", "checkpoint.pt", "model.pkl"):

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from pincode.errors import ConfigError, DataError
+from pincode.core.errors import ConfigError, DataError
 from pincode.train.config import TrainConfig
 from pincode.train.selection import select_stage
 

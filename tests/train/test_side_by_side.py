@@ -8,10 +8,10 @@ import torch
 
 from pincode.baselines.artifact import load_baseline
 from pincode.baselines.config import BaselineConfig
-from pincode.baselines.train import BaselineTraining, train_baselines
-from pincode.errors import ConfigError
+from pincode.core.errors import ConfigError
 from pincode.model.artifact import load_artifact
 from pincode.train.ablations import train_ablations
+from pincode.train.baselines import BaselineTraining, train_baselines
 from pincode.train.config import Schedule, TrainConfig
 from pincode.train.side_by_side import threads_each, trainings_at_once
 from pincode.train.stages import StageConfig, train_autoencoder

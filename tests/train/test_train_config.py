@@ -8,8 +8,8 @@ import warnings
 
 import pytest
 
-from pincode.config import PROFILES, load_section
-from pincode.errors import ConfigError
+from pincode.core.config import PROFILES, load_section
+from pincode.core.errors import ConfigError
 from pincode.train.config import LoopSettings, Schedule, TrainConfig
 
 SHARED = """

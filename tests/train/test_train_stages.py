@@ -7,7 +7,7 @@ import torch
 from click.testing import CliRunner
 
 from pincode.cli.train import command
-from pincode.errors import ConfigError, DataError
+from pincode.core.errors import ConfigError, DataError
 from pincode.model.artifact import load_artifact
 from pincode.train.logger import MemoryLogger
 from pincode.train.selection import select_stage
@@ -156,7 +156,7 @@ BF16_CPUINFO = "model name\t: AMD EPYC\nflags\t\t: fpu sse2 avx2 fma avx512f avx
 
 def test_bf16_is_refused_on_a_cpu_without_native_bf16_before_any_training(setup, monkeypatch):
     """Emulated bf16 is many times slower than fp32: the stage says so and writes nothing."""
-    from pincode import cpu
+    from pincode.core import cpu
 
     dataset, profile, out = setup
     monkeypatch.setattr(cpu, "_cpuinfo_text", lambda: AVX2_CPUINFO)
@@ -171,7 +171,7 @@ def test_bf16_is_refused_on_a_cpu_without_native_bf16_before_any_training(setup,
 
 
 def test_bf16_trains_where_the_cpu_has_native_bf16_and_fp32_anywhere(setup, monkeypatch):
-    from pincode import cpu
+    from pincode.core import cpu
     from pincode.train.precision import require_native_precision
 
     dataset, profile, out = setup

@@ -21,7 +21,7 @@ def _sql_dir() -> Path:
     try:
         return Path(str(files("pincode._sql"))).resolve()
     except ModuleNotFoundError:  # a checkout on sys.path without the editable install's mapping
-        return Path(__file__).resolve().parent.parent / "sql"
+        return Path(__file__).resolve().parents[2] / "sql"
 
 
 SQL_DIR = _sql_dir()

@@ -16,9 +16,9 @@ import warnings
 from pathlib import Path
 from typing import Any, TypeVar
 
-from pincode.errors import ConfigError
+from pincode.core.errors import ConfigError
 
-PROFILE_DIR = Path(__file__).parent / "profiles"
+PROFILE_DIR = Path(__file__).resolve().parents[1] / "profiles"
 PROFILES = ("demo", "bench", "paper", "production")
 
 C = TypeVar("C")

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-from pincode.config import require
+from pincode.core.config import require
 
 HOUR_S = 3600.0
 

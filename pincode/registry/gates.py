@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Mapping
 
-from pincode.config import require
+from pincode.core.config import require
 
 Verdict = Literal["promote", "reject"]
 REFERENCES = ("unicycle", "calibrated_unicycle", "strongest_unicycle")

@@ -6,7 +6,7 @@ a PINCoDE model goes through :class:`pincode.forecast.service.Forecaster`, the s
 ``pincode forecast`` and the MLflow pyfunc:
 
 - ``joint`` (N robots): each window's floor in balanced spatial groups of N on the initial
-  positions, all groups in one batched call (:mod:`pincode.forecast.grouping`);
+  positions, all groups in one batched call (:mod:`pincode.data.grouping`);
 - ``per_robot``: the R robots of a window in one call.
 
 Zero-shot models are the 10-robot ones as trained; fine-tuned ones come from
@@ -14,8 +14,8 @@ Zero-shot models are the 10-robot ones as trained; fine-tuned ones come from
 
 Planned vs logged controls: with the simulator's plan folder (``plans/plans_YYYY-MM-DD.parquet``),
 each window's robots (``index.parquet``: ``start_ts`` and ``robot_ids`` in slot order) get reference
-controls from their plans (:mod:`pincode.forecast.plans`), read both ways (``plan_rest``: rest to rest
-with :class:`~pincode.forecast.plans.PlanKinematics`; ``plan_constant``: constant rates per leg), and
+controls from their plans (:mod:`pincode.data.plan_controls`), read both ways (``plan_rest``: rest to rest
+with :class:`~pincode.data.plan_controls.PlanKinematics`; ``plan_constant``: constant rates per leg), and
 the same models forecast from them; the truth stays the logged poses.
 """
 
@@ -31,18 +31,18 @@ import pandas as pd
 import torch
 
 from pincode.core.channels import POSE
+from pincode.core.errors import DataError
 from pincode.data.batch import WindowBatch
-from pincode.errors import DataError
+from pincode.data.plan_controls import PlanKinematics, controls_from_waypoints
 from pincode.eval.config import EvalConfig
 from pincode.eval.evaluate import EvalResult, _strided, check_horizons, dataset_window_s, evaluate_batches
-from pincode.forecast.plans import PlanKinematics, controls_from_waypoints
 from pincode.model.history import history_needed_s
 
 FINETUNED = "_finetuned"
 """Suffix of a fine-tuned model's name (``pincode_joint_finetuned``)."""
 EPOCH = pd.Timestamp(0, tz="UTC")
 READINGS = ("plan_rest", "plan_constant")
-"""The two readings of a plan (see :mod:`pincode.forecast.plans`)."""
+"""The two readings of a plan (see :mod:`pincode.data.plan_controls`)."""
 
 
 @dataclass(frozen=True)
@@ -290,9 +290,9 @@ def run_fleet(
     import dataclasses
 
     from pincode.baselines.registry import analytic_baseline
+    from pincode.core.progress import Progress
     from pincode.data.loader import open_dataset
     from pincode.eval.models import load_models
-    from pincode.progress import Progress
 
     chosen = {
         n: m for n, m in models.items() if n.startswith("pincode") and "@" not in n and hasattr(m, "vector_field")

@@ -1,7 +1,7 @@
 """``docs/results.md``: the paper's tables regenerated from the evaluation JSON, one section per profile.
 
 :func:`render_results` turns one evaluation JSON (:meth:`pincode.eval.evaluate.EvalResult.to_json`,
-DESIGN §6, with an optional ``"fleet"`` key from :meth:`pincode.eval.fleet.FleetResult.to_json`)
+DESIGN §6, with an optional ``"fleet"`` key from :meth:`pincode.forecast.fleet.FleetResult.to_json`)
 into one Markdown section: how it was made (command, machine, dataset, split days, windows,
 intervals), then
 
@@ -33,8 +33,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from pincode.atomic import write_text_atomic
-from pincode.errors import DataError
+from pincode.core.atomic import write_text_atomic
+from pincode.core.errors import DataError
 from pincode.eval.model_inputs import (
     ABLATION_ROWS,
     INPUT_COLUMNS,
@@ -42,8 +42,8 @@ from pincode.eval.model_inputs import (
     input_cells,
     recorded_inputs,
 )
-from pincode.eval.report import markdown_table, params_label
 from pincode.model.config import ABLATIONS
+from pincode.report.evaluation_report import markdown_table, params_label
 
 TABLE_HORIZONS = (5, 10, 60)
 """Horizons [s] of Tables I-III."""
@@ -60,7 +60,7 @@ SWITCHES = {  # evaluation name -> (goal controls, physics losses, unicycle prio
     name: (row.controls, row.physics, row.prior) for name, row in ABLATION_ROWS.items()
 }
 """The ablations (pincode.model.ablations; their inputs' switches in pincode.eval.model_inputs.ABLATION_ROWS)."""
-FINETUNED = "_finetuned"  # pincode.eval.fleet.FINETUNED (not imported: fleet pulls in pandas and torch)
+FINETUNED = "_finetuned"  # pincode.forecast.fleet.FINETUNED (not imported: fleet pulls in pandas and torch)
 MARK = "*"
 """Appended (after a space) to a ratio whose paired difference to the unicycle excludes 0."""
 

@@ -6,7 +6,7 @@ Library functions take an optional ``progress`` callback rather than printing; t
 - a TTY: one line rewritten in place (at most every 0.2 s);
 - otherwise, when a handler is attached to the ``pincode`` loggers (a Prefect run with
   ``PREFECT_LOGGING_EXTRA_LOGGERS=pincode``, or an application's own logging): an INFO record of
-  logger ``pincode.progress``, at most every ``max(interval_s, 10 s)`` or at each new tenth of
+  logger ``pincode.core.progress``, at most every ``max(interval_s, 10 s)`` or at each new tenth of
   ``total``, and the final line from :meth:`Progress.close`; so a flow run's logs, and the Prefect
   UI, show each stage's progress and ETA;
 - otherwise (a CLI run into a pipe or a file): a line on the stream at most every ``interval_s``
@@ -20,7 +20,7 @@ import sys
 import time
 from typing import TextIO
 
-log = logging.getLogger("pincode.progress")
+log = logging.getLogger("pincode.core.progress")
 
 LOG_INTERVAL_S = 10.0
 """Least seconds between two progress records on the logging path (tenths of ``total`` aside)."""
@@ -36,7 +36,7 @@ class Progress:
         interval_s: minimum seconds between two reports on a non-TTY stream.
         stream: where to write (default stderr).
         enabled: False reports nothing.
-        logger: the logger of the logging path (default ``pincode.progress``).
+        logger: the logger of the logging path (default ``pincode.core.progress``).
     """
 
     def __init__(

@@ -4,7 +4,7 @@ Each alert is one :class:`Alert` record, appended as one JSON line to the profil
 (``[alerts] file``) and, when ``[alerts] webhook_url`` is set, POSTed there as the same JSON. The
 Markdown of :func:`alert_markdown` is what ``flows/`` publishes as the run's ``retrain-alert``
 artifact (the library never talks to Prefect). Writing an alert never raises for a delivery
-problem: the file or the webhook failing is logged (``pincode.alerts``) and reported in the
+problem: the file or the webhook failing is logged (``pincode.retrain.alerts``) and reported in the
 returned :class:`Delivery`, so an alert never hides the failure it reports.
 """
 
@@ -22,14 +22,14 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from pincode.config import require
+from pincode.core.config import require
 
 KINDS = ("run-failed", "run-crashed", "gate-reject")
 AlertKind = Literal["run-failed", "run-crashed", "gate-reject"]
 MAX_DETAIL_CHARS = 4000
 """An alert's ``details`` is cut to this many characters (an exception message can be a whole log)."""
 
-log = logging.getLogger("pincode.alerts")
+log = logging.getLogger("pincode.retrain.alerts")
 
 
 @dataclass(frozen=True)

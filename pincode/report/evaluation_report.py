@@ -27,11 +27,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-from pincode.atomic import write_text_atomic
+from pincode.core.atomic import write_text_atomic
 from pincode.eval.evaluate import EvalResult
-from pincode.eval.fleet import FINETUNED, FleetResult, moving_fraction
-from pincode.eval.plots import plot_ade_vs_horizon, plot_error_histogram, plot_trajectories
-from pincode.gates import champion_report
+from pincode.forecast.fleet import FINETUNED, FleetResult, moving_fraction
+from pincode.registry.gates import champion_report
+from pincode.report.plots import plot_ade_vs_horizon, plot_error_histogram, plot_trajectories
 
 ABLATION = {  # name -> (goal controls, physics)
     "node_no_controls": (False, True),
@@ -246,7 +246,7 @@ def write_report(
 ) -> dict[str, Path]:
     """Write the report folder; returns ``{file name: path}`` of everything written.
 
-    With ``fleet`` (:func:`pincode.eval.fleet.evaluate_fleet`) it adds Table III and, when plans were
+    With ``fleet`` (:func:`pincode.forecast.fleet.evaluate_fleet`) it adds Table III and, when plans were
     evaluated, the planned-vs-logged table, and the JSON gets a ``fleet`` key.
     """
     out = Path(out_dir)

@@ -4,10 +4,10 @@ What the flow ``evaluate-and-register`` runs, one function per task, free of Pre
 
 - :func:`evaluate_challenger`: the new model, the analytic baselines (their calibrations fitted on the
   dataset's train days) and the learned baselines trained in the run, on the profile's split, with a
-  progress line; writes the report folder (:func:`pincode.eval.report.write_report`);
+  progress line; writes the report folder (:func:`pincode.report.evaluation_report.write_report`);
 - :func:`evaluate_champion`: the registry's champion, downloaded to a folder, on the same windows;
 - :func:`register_challenger`: the evaluation and the model logged to the run, a version registered;
-- :func:`gate_challenger`: the gate's verdict (:func:`pincode.gates.judge`) tagged and, on promote, applied.
+- :func:`gate_challenger`: the gate's verdict (:func:`pincode.registry.gates.judge`) tagged and, on promote, applied.
 """
 
 from __future__ import annotations
@@ -29,9 +29,9 @@ def evaluate_models(
 ):
     """:func:`pincode.eval.evaluate.evaluate` of ``models`` at the ``horizons_s`` the dataset's windows hold,
     on ``config.split``, with a progress line (windows, ETA); the ``EvalResult``."""
+    from pincode.core.progress import Progress
     from pincode.data.loader import open_dataset
     from pincode.eval.evaluate import dataset_window_s, evaluate
-    from pincode.progress import Progress
 
     dataset = open_dataset(dataset_path)
     window_s = dataset_window_s(dataset)
@@ -73,8 +73,8 @@ def evaluate_challenger(
 ) -> dict[str, Any]:
     """Evaluate the model in ``model_dir`` (reported as ``pincode``) beside :func:`baselines_for`; write the
     report folder ``out_dir``. Returns ``{"json": evaluation.json path, "report_dir", "outputs": [json]}``."""
-    from pincode.eval.report import write_report
     from pincode.model.artifact import load_artifact
+    from pincode.report.evaluation_report import write_report
 
     model = load_artifact(model_dir)
     name = f"pincode_{model.config.layout}"
@@ -108,9 +108,9 @@ def evaluate_champion(
     saved as ``out_dir/champion-v<version>.json``. Returns ``{"version", "json", "dataset_id"}``; any
     failure to load or evaluate it raises (the caller decides what is transient and what fails the gate).
     An artefact that downloads but cannot be loaded (bad ``config.json``, missing, unreadable or
-    mis-shaped weights) raises :class:`~pincode.errors.DataError` naming the version and the cause.
+    mis-shaped weights) raises :class:`~pincode.core.errors.DataError` naming the version and the cause.
     """
-    from pincode.errors import DataError
+    from pincode.core.errors import DataError
     from pincode.model.artifact import load_artifact
 
     folder = download(Path(out_dir) / f"champion-v{version}")
@@ -132,14 +132,14 @@ def register_challenger(
     dataset_id: str,
 ) -> str:
     """Log the evaluation (JSON, tables, figures) and the model to MLflow run ``run_id`` and register a
-    version (alias ``challenger``) tagged with :func:`pincode.eval.report.version_tags`, the git commit,
+    version (alias ``challenger``) tagged with :func:`pincode.report.evaluation_report.version_tags`, the git commit,
     the dataset and the run; the version's number.
 
-    ``tracker``: a :class:`pincode.tracking.Tracker`; ``evaluation``: :func:`evaluate_challenger`'s result.
+    ``tracker``: a :class:`pincode.registry.tracking.Tracker`; ``evaluation``: :func:`evaluate_challenger`'s result.
     """
-    from pincode.eval.report import version_tags
     from pincode.forecast.pyfunc import log_forecaster
-    from pincode.tracking import git_commit
+    from pincode.registry.tracking import git_commit
+    from pincode.report.evaluation_report import version_tags
 
     report = json.loads(Path(evaluation["json"]).read_text(encoding="utf-8"))
     files = [p for p in Path(evaluation["report_dir"]).iterdir() if p.is_file() and p.name != "evaluation.json"]
@@ -153,14 +153,14 @@ def register_challenger(
 def gate_challenger(
     tracker: Any, version: str, evaluation: Mapping[str, Any], champion: Mapping[str, Any] | None, config: Any
 ) -> dict[str, Any]:
-    """Gate version ``version`` (:func:`pincode.gates.judge`, fail closed), tag the version and its run with
+    """Gate version ``version`` (:func:`pincode.registry.gates.judge`, fail closed), tag the version and its run with
     the verdict and the thresholds, and move ``champion`` to it on ``promote`` (the old one becomes
     ``previous-champion``).
 
-    ``config``: the ``[gates]`` :class:`pincode.gates.GateConfig`. Returns the verdict, reason, version,
+    ``config``: the ``[gates]`` :class:`pincode.registry.gates.GateConfig`. Returns the verdict, reason, version,
     the champion now, the previous champion (on promote) and the three ADEs compared.
     """
-    from pincode.gates import judge
+    from pincode.registry.gates import judge
 
     report = json.loads(Path(evaluation["json"]).read_text(encoding="utf-8"))
     evidence, decision, tags = judge(report, config, champion)

@@ -7,7 +7,7 @@ a ``Tracker`` is made (``TrackingConfig.tracking_uri``, else ``$MLFLOW_TRACKING_
 
 Registry conventions (aliases, never stages):
 - every training run registers a version of ``pincode-forecaster`` and points ``challenger`` at it;
-- the gate (``pincode.gates``) moves ``champion``; the champion it replaces becomes
+- the gate (``pincode.registry.gates``) moves ``champion``; the champion it replaces becomes
   ``previous-champion``, so a rollback is one command. Both aliases are a view of the champion
   history: every promoted version carries a ``champion.since_ms`` stamp; ``champion`` is the newest,
   ``previous-champion`` the next (:meth:`Tracker.promote` says why, with concurrent promotions);
@@ -38,9 +38,9 @@ import mlflow
 import mlflow.pyfunc
 import numpy as np
 
-from pincode.checksums import sha256_file
-from pincode.config import require
-from pincode.errors import ConfigError, PincodeError
+from pincode.core.checksums import sha256_file
+from pincode.core.config import require
+from pincode.core.errors import ConfigError, PincodeError
 
 if TYPE_CHECKING:  # pragma: no cover
     from mlflow.tracking import MlflowClient
@@ -98,7 +98,7 @@ class VersionInfo:
 
 def git_commit(repo: Path | None = None) -> str:
     """The checkout's commit (``+dirty`` when tracked files changed), or ``unknown`` outside git."""
-    where = str(repo or Path(__file__).resolve().parent.parent)
+    where = str(repo or Path(__file__).resolve().parents[2])
     try:
         sha = subprocess.run(
             ["git", "-C", where, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, check=True

@@ -16,7 +16,7 @@ import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
-from pincode.faults import fault_point
+from pincode.core.faults import fault_point
 
 TMP_PREFIX = ".tmp-"
 

@@ -10,7 +10,7 @@ from collections.abc import Callable, Generator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, TypeVar
 
-from pincode.config import require
+from pincode.core.config import require
 
 T = TypeVar("T")
 

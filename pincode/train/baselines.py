@@ -30,15 +30,15 @@ from typing import Any, cast
 
 import torch
 
-from pincode.atomic import write_text_atomic
 from pincode.baselines.artifact import save_baseline
 from pincode.baselines.config import BaselineConfig
 from pincode.baselines.registry import LEARNED, build_learned
 from pincode.baselines.sizing import count_parameters, match_width
 from pincode.baselines.spec import NetSpec, architecture_of
-from pincode.config import as_dict, load_section
+from pincode.core.atomic import write_text_atomic
+from pincode.core.config import as_dict
+from pincode.core.errors import ConfigError, DataError
 from pincode.core.stats import NormStats
-from pincode.errors import ConfigError, DataError
 from pincode.train.host_memory import keep_freed_memory
 
 MODEL = "model"
@@ -57,19 +57,6 @@ class BaselineTraining:
     """The ``[train]`` config (``TrainConfig``): the same schedule, batch size and horizon as PINCoDE."""
     learned: BaselineConfig = field(default_factory=BaselineConfig)
     """How the learned baselines are built (``[evaluate.learned]``)."""
-
-
-def load_baseline_training(profile: str | Path, **train_overrides: Any) -> BaselineTraining:
-    """The ``[model]``, ``[train]`` and ``[evaluate.learned]`` tables of a profile (train overrides win)."""
-    from pincode.eval.config import EvalConfig
-    from pincode.model.config import ModelConfig
-    from pincode.train.config import TrainConfig
-
-    return BaselineTraining(
-        load_section(profile, "model", ModelConfig),
-        load_section(profile, "train", TrainConfig, **train_overrides),
-        load_section(profile, "evaluate", EvalConfig).learned,
-    )
 
 
 def cde_active_parameters(model_config: Any, robots: int, stats: Any) -> int:
@@ -134,9 +121,9 @@ def train_baseline(
     ``metrics.json``: ``{"name", "folder", "artifact", "params", "target_params", "width", "history_s",
     "steps", "metrics" (last validation), "windows_per_s", "seconds"}``.
     """
+    from pincode.core.progress import Progress
     from pincode.data.loader import open_dataset
     from pincode.model.losses import weights_of
-    from pincode.progress import Progress
     from pincode.train.config import LoopSettings
     from pincode.train.data import DatasetSource
     from pincode.train.frame import training_stats
@@ -147,7 +134,7 @@ def train_baseline(
     from pincode.train.stages import validation_batches
 
     if config.model is None or config.train is None:
-        raise ConfigError("train_baseline: config needs the [model] and [train] configs (load_baseline_training)")
+        raise ConfigError("train_baseline: config needs the [model] and [train] configs (Settings.baseline_training)")
     tc, mc, learned = config.train, config.model, config.learned
     folder = Path(out_dir) / name
     if resume and (folder / METRICS).is_file() and (folder / MODEL).is_dir():
@@ -253,7 +240,7 @@ def train_baselines(
     from pincode.train.side_by_side import side_by_side, threads_each, trainings_at_once
 
     if config.train is None:
-        raise ConfigError("train_baselines: config needs the [train] config (load_baseline_training)")
+        raise ConfigError("train_baselines: config needs the [train] config (Settings.baseline_training)")
     at_once = trainings_at_once(len(names), workers)
     threads = threads_each(at_once, config.train.threads)
     each = dataclasses.replace(config, train=dataclasses.replace(config.train, threads=threads))

@@ -26,7 +26,7 @@ def _figure(width: float, height: float):
 
 
 def _save(fig, path: str | Path) -> Path:
-    from pincode.atomic import atomic_path
+    from pincode.core.atomic import atomic_path
 
     path = Path(path)
     with atomic_path(path) as tmp:
