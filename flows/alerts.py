@@ -88,7 +88,7 @@ def _month(parameters: dict[str, Any], flow_run: Any) -> str | None:
     when = getattr(flow_run, "expected_start_time", None) or getattr(flow_run, "start_time", None)
     if when is None:
         return None
-    from flows.monthly_retrain import previous_month
+    from pincode.core.months import previous_month
 
     return previous_month(when)  # what the run retrained: the month before its scheduled start
 

@@ -9,7 +9,6 @@ finished days and a changed day recomputes only what reads it.
 
 from __future__ import annotations
 
-import calendar
 import dataclasses
 import datetime as dt
 from pathlib import Path
@@ -21,20 +20,11 @@ from prefect.futures import PrefectFuture
 
 from flows.caching import OutputChecked, files_fingerprint, lake_snapshot, retry_transient
 from flows.runners import make_task_runner
-from pincode.core.errors import ConfigError, DataError
+from pincode.core.errors import DataError
+from pincode.core.months import month_days
 
 LAKE_CODE = ("pincode/lake", "schemas", "sql")
 RESAMPLE_CODE = ("pincode/data", "sql")
-
-
-def month_days(month: str) -> list[str]:
-    """``YYYY-MM`` -> every day ``YYYY-MM-DD`` of that month; ConfigError naming the bad value."""
-    try:
-        year, mon = (int(p) for p in month.split("-"))
-        days = calendar.monthrange(year, mon)[1]
-    except (ValueError, calendar.IllegalMonthError) as exc:
-        raise ConfigError(f"month: expected YYYY-MM, got {month!r}") from exc
-    return [dt.date(year, mon, d).isoformat() for d in range(1, days + 1)]
 
 
 def _summary(value: Any) -> dict[str, Any]:
@@ -110,14 +100,11 @@ def ingest_plans_range(plans: str, lake: str, first: str, last: str) -> dict[str
 
 @task(name="check-day", cache_policy=NO_CACHE)
 def check_day(lake: str, day: str) -> dict[str, Any]:
-    """Read-only check of one published day: rows and files of ``poses`` and ``quarantine`` (Parquet footers)."""
-    import pyarrow.parquet as pq
+    """Read-only check of one published day: ``{"day", "poses_rows", "quarantine_rows"}``
+    (``pincode.lake.day_rows.day_rows``: the Parquet footers)."""
+    from pincode.lake.day_rows import day_rows
 
-    out: dict[str, Any] = {"day": day}
-    for table in ("poses", "quarantine"):
-        files = [f for f in (Path(lake) / table / f"date={day}").glob("*.parquet") if not f.name.startswith(".")]
-        out[f"{table}_rows"] = sum(pq.read_metadata(f).num_rows for f in files)
-    return out
+    return dataclasses.asdict(day_rows(lake, day))
 
 
 def _resample_parts(p: dict[str, Any]) -> Any:

@@ -9,7 +9,6 @@ rule) goes to stdout, and as JSON to ``--json FILE`` (``-``: stdout, the JSON al
 
 from __future__ import annotations
 
-import calendar
 import dataclasses
 import datetime as dt
 import logging
@@ -20,15 +19,7 @@ import click
 
 from pincode.cli.json_out import emit, json_option
 from pincode.core.errors import PincodeError
-
-
-def month_range(month: str) -> tuple[dt.date, dt.date]:
-    """``YYYY-MM`` to its first and last day."""
-    try:
-        first = dt.date.fromisoformat(f"{month}-01")
-    except ValueError as exc:
-        raise PincodeError(f"--month: expected YYYY-MM, got {month!r}") from exc
-    return first, first.replace(day=calendar.monthrange(first.year, first.month)[1])
+from pincode.core.months import month_bounds
 
 
 @click.command(name="ingest")
@@ -91,7 +82,7 @@ def command(
     if month and (start or end):
         raise PincodeError("give either --month or --from/--to, not both")
     if month:
-        start_d, end_d = month_range(month)
+        start_d, end_d = month_bounds(month, what="--month")
         start, end = start_d.isoformat(), end_d.isoformat()
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(levelname)s %(message)s"))

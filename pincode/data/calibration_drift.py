@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from pincode.core.errors import DataError
+from pincode.core.months import month_before
 from pincode.data.calibration import CALIBRATION_FILE, FleetCalibration
 
 HEALTH_FILE = "health.json"
@@ -90,15 +91,6 @@ def read_calibration(dataset_path: str | Path) -> FleetCalibration:
         return FleetCalibration.from_dict(json.loads(path.read_text(encoding="utf-8")))
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise DataError(f"{path}: cannot read the calibration: {exc}") from exc
-
-
-def month_before(month: str) -> str:
-    """``"2026-01"`` -> ``"2025-12"``."""
-    try:
-        year, mon = (int(p) for p in month.split("-"))
-    except ValueError as exc:
-        raise DataError(f"month {month!r}: expected YYYY-MM") from exc
-    return f"{year - 1:04d}-12" if mon == 1 else f"{year:04d}-{mon - 1:02d}"
 
 
 def previous_dataset(retrains: str | Path, datasets: str | Path, month: str) -> Path | None:

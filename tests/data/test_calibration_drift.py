@@ -8,12 +8,12 @@ import json
 import pandas as pd
 import pytest
 
+from pincode.core.months import month_before
 from pincode.data.calibration import CALIBRATION_FILE, FleetCalibration, OdometryCalibration
 from pincode.data.calibration_drift import (
     HEALTH_FILE,
     NO_PREVIOUS,
     calibration_drift,
-    month_before,
     previous_dataset,
 )
 from pincode.data.health import health_metrics, health_rows, month_health

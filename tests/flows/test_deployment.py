@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from flows.monthly_retrain import previous_month
+from pincode.core.months import previous_month
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -40,8 +40,8 @@ def test_deployment_names_the_flow_schedule_pool_and_limit():
 
 def test_production_runs_the_production_profile_and_the_demo_its_own():
     from pincode.core.config import load_section
+    from pincode.registry.config import TrackingConfig
     from pincode.registry.gates import GateConfig
-    from pincode.registry.tracking import TrackingConfig
 
     deps = {d["name"]: d for d in load()["deployments"]}
     assert deps["monthly"]["parameters"]["profile"] == "production"

@@ -8,12 +8,7 @@ from click.testing import CliRunner
 
 from pincode.cli import main
 from pincode.cli.ingest import command as ingest_command
-from pincode.cli.ingest import month_range
 from tests.lake.helpers import poses_frame, write
-
-
-def test_month_range():
-    assert [d.isoformat() for d in month_range("2024-02")] == ["2024-02-01", "2024-02-29"]
 
 
 def test_ingest_cli_summary_and_json(tmp_path):
