@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from pincode.core.config import as_dict, load_profile, section_of
+from pincode.core.config import as_dict, from_mapping, load_profile, profile_path
+from pincode.core.errors import ConfigError
 from pincode.data.config import DatasetConfig
 from pincode.eval.config import EvalConfig
 from pincode.lake.config import IngestConfig
@@ -108,21 +109,46 @@ class Settings:
     def load(cls, profile: str | Path) -> "Settings":
         """Read ``profile`` once and build every section (unknown keys and bad values raise ``ConfigError``)."""
         tables = load_profile(profile)  # the one read: a missing file or invalid TOML fails here, naming the file
-        return cls(
-            profile=str(profile),
-            ingest=section_of(tables, profile, "ingest", IngestConfig),
-            dataset=section_of(tables, profile, "dataset", DatasetConfig),
-            stage=StageConfig(
-                section_of(tables, profile, "model", ModelConfig), section_of(tables, profile, "train", TrainConfig)
-            ),
-            evaluate=section_of(tables, profile, "evaluate", EvalConfig),
-            gates=section_of(tables, profile, "gates", GateConfig),
-            tracking=section_of(tables, profile, "tracking", TrackingConfig),
-            simulate=section_of(tables, profile, "simulate", SimConfig),
-            timeouts=section_of(tables, profile, "timeouts", TimeoutConfig),
-            alerts=section_of(tables, profile, "alerts", AlertConfig),
-            health=section_of(tables, profile, "health", HealthConfig),
-        )
+        return cls._from_tables(tables, str(profile), "profile", profile_path(profile))
+
+    @classmethod
+    def from_plain(cls, plain: dict[str, Any]) -> "Settings":
+        """The :class:`Settings` that :meth:`to_plain` wrote ``plain`` from (also after a JSON round trip:
+        lists become tuples where a field is a tuple); a missing ``profile``, an unknown section or key,
+        or a bad value raises ``ConfigError`` naming the section."""
+        if not isinstance(plain, dict) or not isinstance(plain.get("profile"), str):
+            raise ConfigError(f"settings: expected a mapping with a 'profile' name, got {str(plain)[:80]!r}")
+        tables = {k: v for k, v in plain.items() if k != "profile"}
+        unknown = sorted(set(tables) - {name for name, _ in _TABLES} - {"model", "train"})
+        if unknown:
+            raise ConfigError(f"settings of profile {plain['profile']}: unknown section(s) {', '.join(unknown)}")
+        return cls._from_tables(tables, plain["profile"], "settings of profile", None)
+
+    @classmethod
+    def _from_tables(cls, tables: dict[str, Any], profile: str, source: str, file: Path | None) -> "Settings":
+        """Every section from ``tables`` (a profile's tables or :meth:`to_plain`'s); errors name
+        ``f"{source} {profile} [section]"`` and ``file``."""
+
+        def section(name: str, config: type[C]) -> C:
+            table = tables.get(name, {})
+            if not isinstance(table, dict):
+                raise ConfigError(f"{source} {profile} [{name}]: must be a table, got {table!r}")
+            return from_mapping(config, dict(table), f"{source} {profile} [{name}]", file=file)
+
+        sections: dict[str, Any] = {name: section(name, config) for name, config in _TABLES}
+        stage = StageConfig(section("model", ModelConfig), section("train", TrainConfig))
+        return cls(profile=profile, stage=stage, **sections)
+
+    def to_plain(self) -> dict[str, Any]:
+        """Every section as nested plain, JSON-able data keyed as the profile's tables (``model`` and
+        ``train`` for :attr:`stage`), with ``profile``: :meth:`from_plain` rebuilds these settings from it."""
+        plain: dict[str, Any] = {"profile": self.profile}
+        for name, _ in _TABLES:
+            plain[name] = as_dict(getattr(self, name))
+            if name == "dataset":  # the profile's table order
+                plain["model"] = as_dict(self.stage.model)
+                plain["train"] = as_dict(self.stage.train)
+        return plain
 
     def tracker(self) -> "Tracker":
         """An MLflow client for ``[tracking]`` (no server call until it is used)."""
@@ -148,13 +174,22 @@ class Settings:
         return sorted(set(cfg.horizons_s) | set(cfg.curriculum_horizons_s) | {self.gates.horizon_s})
 
     def whole_config(self) -> dict[str, Any]:
-        """Every section as nested plain data, as it is logged whole with a retrain's MLflow run."""
-        return {
-            "profile": self.profile,
-            "ingest": as_dict(self.ingest),
-            "dataset": as_dict(self.dataset),
-            "model": as_dict(self.stage.model),
-            "train": as_dict(self.stage.train),
-            "evaluate": as_dict(self.evaluate),
-            "gates": as_dict(self.gates),
-        }
+        """The sections logged whole with a retrain's MLflow run (:meth:`to_plain`'s ``profile``, ``ingest``,
+        ``dataset``, ``model``, ``train``, ``evaluate`` and ``gates``), as nested plain data."""
+        plain = self.to_plain()
+        return {k: plain[k] for k in ("profile", "ingest", "dataset", "model", "train", "evaluate", "gates")}
+
+
+_TABLES: tuple[tuple[str, type], ...] = (
+    ("ingest", IngestConfig),
+    ("dataset", DatasetConfig),
+    ("evaluate", EvalConfig),
+    ("gates", GateConfig),
+    ("tracking", TrackingConfig),
+    ("simulate", SimConfig),
+    ("timeouts", TimeoutConfig),
+    ("alerts", AlertConfig),
+    ("health", HealthConfig),
+)
+"""Each profile table that is one :class:`Settings` field of the same name, and its config class
+(``[model]`` and ``[train]`` together are :attr:`Settings.stage`)."""

@@ -1,5 +1,7 @@
 """``pincode.settings``: one profile read once into every section, as each section loads on its own."""
 
+import json
+
 import pytest
 
 from pincode.core.config import load_section
@@ -9,6 +11,7 @@ from pincode.eval.config import EvalConfig
 from pincode.registry.gates import GateConfig
 from pincode.settings import DataPaths, Settings, overridden
 from pincode.train.stages import load_stage_config
+from tests.flows.tiny import write_profile
 
 
 @pytest.mark.parametrize("profile", ["demo", "bench", "paper"])
@@ -60,3 +63,26 @@ def test_data_paths_name_the_folders_below_the_root(tmp_path):
         tmp_path / "runs",
         tmp_path / "retrains",
     )
+
+
+@pytest.mark.parametrize("profile", ["demo", "bench", "paper", "production", "tiny"])
+def test_plain_settings_survive_json_and_rebuild_the_same_settings(profile, tmp_path):
+    s = Settings.load(write_profile(tmp_path / "tiny.toml") if profile == "tiny" else profile)
+    plain = json.loads(json.dumps(s.to_plain()))
+    back = Settings.from_plain(plain)
+    assert back == s
+    assert isinstance(back.stage.train.curriculum_horizons_s, tuple) and isinstance(back.evaluate.horizons_s, tuple)
+    assert plain["profile"] == s.profile and plain["train"]["cde"]["batch_size"] == s.stage.train.cde.batch_size
+    assert {k: plain[k] for k in s.whole_config()} == json.loads(json.dumps(s.whole_config()))
+
+
+def test_plain_settings_with_a_bad_section_key_or_value_fail_naming_it():
+    plain = Settings.load("demo").to_plain()
+    with pytest.raises(ConfigError, match="profile"):
+        Settings.from_plain({k: v for k, v in plain.items() if k != "profile"})
+    with pytest.raises(ConfigError, match="unknown section.*gatez"):
+        Settings.from_plain({**plain, "gatez": {}})
+    with pytest.raises(ConfigError, match=r"\[gates\].*horizon_z"):
+        Settings.from_plain({**plain, "gates": {**plain["gates"], "horizon_z": 60}})
+    with pytest.raises(ConfigError, match=r"\[train.cde\].*batch_size"):
+        Settings.from_plain({**plain, "train": {**plain["train"], "cde": {**plain["train"]["cde"], "batch_size": 0}}})
