@@ -161,6 +161,20 @@ def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | No
     return gate_challenger(settings.tracker(), version, evaluation, champion, settings.gates)
 
 
+@task(name="run-url", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
+def run_url(run_id: str, profile: str) -> str | None:
+    """The MLflow UI's page of run ``run_id`` (the tracking server names its experiment); None off a server."""
+    return _settings(profile).tracker().run_url(run_id)
+
+
+@task(
+    name="log-report", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient
+)
+def log_report(run_id: str, path: str, profile: str) -> None:
+    """Log the retrain report at ``path`` to MLflow run ``run_id`` (artifact folder ``evaluation``)."""
+    _settings(profile).tracker().log_artifact(run_id, path, "evaluation")
+
+
 @task(name="retrain-report", cache_policy=NO_CACHE)
 def publish_report(markdown: str, out_dir: str) -> str:
     """Create the ``retrain-report`` Markdown artifact and write it to ``out_dir/retrain_report.md``."""
@@ -203,11 +217,10 @@ def evaluate_and_register(
     decision = gate(version, evaluation, champion, profile)
     from pincode.report.evaluation_report import markdown_report
 
-    tracker = _settings(profile).tracker()
     report = json.loads(Path(evaluation["json"]).read_text())
-    markdown = markdown_report(month, report, champion, decision, tracker.run_url(run_id), selection, health)
+    markdown = markdown_report(month, report, champion, decision, run_url(run_id, profile), selection, health)
     path = publish_report(markdown, out_dir)
-    tracker.log_artifact(run_id, path, "evaluation")
+    log_report(run_id, path, profile)
     logger.info("gate: %s (%s); champion now %s", decision["verdict"], decision["reason"], decision["champion"])
     if decision["verdict"] != "promote":  # the alert never fails the run: the decision stands either way
         alerted = gate_reject_alert(decision, month, profile, run_id, path, return_state=True)

@@ -24,21 +24,15 @@ from flows.build_dataset import build_dataset_flow
 from flows.caching import retry_transient
 from flows.data_health import data_health
 from flows.evaluate_register import evaluate_and_register
-from flows.ingest_month import ingest_month, month_days
+from flows.ingest_month import ingest_month
 from flows.runners import make_task_runner
 from flows.train_forecaster import train_forecaster
-
-
-def previous_month(when: dt.datetime) -> str:
-    """``YYYY-MM`` of the month before ``when`` (UTC)."""
-    when = when.astimezone(dt.timezone.utc) if when.tzinfo else when
-    first = when.date().replace(day=1)
-    last = first - dt.timedelta(days=1)
-    return f"{last.year:04d}-{last.month:02d}"
+from pincode.core.months import month_days, previous_month
 
 
 def default_month() -> str:
-    """The month before this flow run's scheduled start (now, outside a scheduled run)."""
+    """The month before this flow run's scheduled start (now, outside a scheduled run):
+    ``pincode.core.months.previous_month``."""
     from prefect.runtime import flow_run
 
     scheduled = flow_run.scheduled_start_time
@@ -153,9 +147,10 @@ def monthly_retrain(
     transformer) trained in this run with PINCoDE's loss and schedule.
     Returns the gate decision (verdict, reason, version, champion) and the report path.
     """
-    from flows.runners import check_launcher, check_task_runner
+    from flows.runners import check_task_runner
     from pincode.baselines.registry import LEARNED, parse_baselines
     from pincode.settings import DataPaths, Settings
+    from pincode.train.launch import check_launcher
 
     task_runner, train_launcher = check_task_runner(task_runner), check_launcher(train_launcher)
     limits = Settings.load(profile).timeouts  # every section validated before any work, naming a bad key
@@ -175,7 +170,7 @@ def monthly_retrain(
         run_id = start_mlflow_run(month, profile, source)
         ok = False
         try:
-            _log_dataset(run_id, dataset, profile)
+            log_dataset(run_id, dataset, profile)
             out_dir = str(paths.retrains / f"{month}-{run_id[:8]}")
             health = data_health(  # fails the run before training when the month is too damaged ([health])
                 run_id, lake, dataset["path"], month, days[0], days[-1], out_dir, data_root, profile
@@ -211,7 +206,15 @@ def monthly_retrain(
         }
 
 
-def _log_dataset(run_id: str, dataset: dict[str, Any], profile: str) -> None:
+@task(
+    name="log-dataset",
+    cache_policy=NO_CACHE,
+    retries=3,
+    retry_delay_seconds=[2, 5, 15],
+    retry_condition_fn=retry_transient,
+)
+def log_dataset(run_id: str, dataset: dict[str, Any], profile: str) -> None:
+    """Log the built ``dataset`` (id, path, its ``manifest.json``) as an input of MLflow run ``run_id``."""
     import json
 
     from pincode.settings import Settings

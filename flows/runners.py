@@ -14,19 +14,15 @@ started the worker. An unknown value fails before any work, with one line naming
 ``dask-cluster``           the existing ``distributed`` scheduler at ``$PINCODE_DASK_SCHEDULER``
                            (e.g. ``tcp://sched:8786``), set in the worker's environment.
 
-``train_launcher`` (how each training stage runs):
-
-``local`` (or empty)       in the task's own process.
-``subprocess``             ``python -m pincode train STAGE ...`` in a child process of this interpreter.
-``torchrun-N``             the same under ``torch.distributed.run --standalone --nproc_per_node N``
-                           (1..64): DDP on one host (docs/training.md).
+``train_launcher`` (how each training stage runs: ``local``, ``subprocess``, ``torchrun-N``) is checked
+and launched by the library, ``pincode.train.launch`` (no Prefect there); this module holds what is
+Prefect's: the task runners.
 """
 
 from __future__ import annotations
 
 import os
 import re
-import sys
 from typing import Any
 
 from pincode.core.errors import ConfigError
@@ -34,11 +30,9 @@ from pincode.core.errors import ConfigError
 SCHEDULER_ENV = "PINCODE_DASK_SCHEDULER"
 MAX_WORKERS = 64
 TASK_RUNNER_NAMES = "local, threads:N, dask-local, dask:N or dask-cluster (address from $" + SCHEDULER_ENV + ")"
-LAUNCHER_NAMES = "local, subprocess or torchrun-N"
 
 _THREADS = re.compile(r"threads:(\d+)")
 _DASK = re.compile(r"dask:(\d+)")
-_TORCHRUN = re.compile(r"torchrun-(\d+)")
 
 
 def _count(match: re.Match[str] | None, parameter: str, spec: str) -> int:
@@ -111,25 +105,3 @@ def local_cluster(**kwargs: Any) -> Any:
     kept = {k: v for k, v in environ.items() if k != "MALLOC_TRIM_THRESHOLD_"}
     with dask.config.set({"distributed.nanny.pre-spawn-environ": kept}):
         return distributed.LocalCluster(**kwargs)
-
-
-def check_launcher(name: str) -> str:
-    """``name`` normalised (empty means ``local``) if it is an allowed launcher name; ConfigError otherwise."""
-    name = (name or "local").strip()
-    if name in ("local", "subprocess"):
-        return name
-    if name.startswith("torchrun-"):
-        _count(_TORCHRUN.fullmatch(name), "train_launcher", name)
-        return name
-    raise ConfigError(f"train_launcher {name!r}: not an allowed name; use {LAUNCHER_NAMES}")
-
-
-def launcher_argv(name: str) -> list[str]:
-    """The interpreter prefix of a stage run under launcher ``name`` (``-m pincode ...`` follows); [] for ``local``."""
-    name = check_launcher(name)
-    if name == "local":
-        return []
-    if name == "subprocess":
-        return [sys.executable]
-    n = _count(_TORCHRUN.fullmatch(name), "train_launcher", name)
-    return [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", str(n)]

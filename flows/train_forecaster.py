@@ -12,11 +12,11 @@ stage's progress line (step, losses, windows/s, ETA: ``pincode.core.progress``) 
 from __future__ import annotations
 
 import dataclasses
-import logging
 from pathlib import Path
 from typing import Any
 
 from prefect import flow, get_run_logger, task
+from prefect.cache_policies import NO_CACHE
 
 from flows.caching import OutputChecked, digest, files_fingerprint, retry_transient
 
@@ -54,89 +54,24 @@ def _result(res: Any) -> dict[str, Any]:
     return out
 
 
-CHILD_TAIL_LINES = 200
-"""Lines of a launched stage's output kept for its error message."""
-
-
-def run_forwarding(cmd: list[str], log: logging.Logger) -> tuple[int, list[str]]:
-    """Run ``cmd`` with stdout and stderr merged, each non-empty line an INFO record of ``log`` as it
-    arrives; the exit status and the last :data:`CHILD_TAIL_LINES` lines."""
-    import subprocess
-    from collections import deque
-
-    tail: deque[str] = deque(maxlen=CHILD_TAIL_LINES)
-    with subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1, errors="replace"
-    ) as proc:
-        assert proc.stdout is not None
-        for raw in proc.stdout:
-            line = raw.rstrip()
-            if line:
-                tail.append(line)
-                log.info("%s", line)
-        returncode = proc.wait()
-    return returncode, list(tail)
-
-
 def launch_stage(
     launcher: str, stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None
 ) -> dict[str, Any]:
-    """Run ``pincode train STAGE`` under the launcher named ``launcher`` (``subprocess``, ``torchrun-N``:
-    ``flows.runners``); its result.
+    """``pincode.train.launch.launch_stage``: ``pincode train STAGE`` under ``launcher`` (``subprocess``,
+    ``torchrun-N``), its final metrics into the MLflow run ``run_id``; its result.
 
-    The child's output (its progress line: step, losses, windows/s, ETA) is forwarded line by line to
-    the ``pincode.train.launched`` logger as it comes, so a flow run's logs and ``flows.follow`` show
-    the stage's progress as with the in-process launcher. The child logs the stage's per-step metrics
-    into the MLflow run ``run_id`` (``--tracking-run``), and its final metrics follow. A
-    ``PincodeError`` in the child (exit status 2, or its ``error:`` line under torchrun) becomes a
-    ``DataError``, which is not retried.
+    The child's lines go to the ``pincode.train.launched`` logger, which reaches the flow run's logs
+    and ``flows.follow`` as the in-process stages' progress does.
     """
-    import json
-    import tempfile
+    from pincode.train.launch import launch_stage as launch
 
-    from flows.runners import launcher_argv
-    from pincode.core.errors import DataError
-
-    prefix = launcher_argv(launcher)
-    if not prefix:
-        raise ValueError("launch_stage needs a launcher that starts a process (subprocess or torchrun-N), not 'local'")
-    with tempfile.TemporaryDirectory() as tmp:
-        doc = Path(tmp) / "result.json"
-        cmd = [
-            *prefix,
-            "-m",
-            "pincode",
-            "train",
-            stage,
-            "--dataset",
-            dataset_path,
-            "--out",
-            out_dir,
-            "--profile",
-            profile,
-            "--resume",
-            "--json",
-            str(doc),
-            *(["--tracking-run", run_id] if run_id else []),
-        ]
-        returncode, lines = run_forwarding(cmd, logging.getLogger("pincode.train.launched"))
-        if returncode != 0:
-            tail = "\n".join(lines)[-2000:]
-            user_error = returncode == 2 or any(line.startswith("error: ") for line in lines)
-            error = DataError if user_error else RuntimeError
-            raise error(f"train {stage} under {launcher!r} failed with exit status {returncode}: {tail}")
-        result = json.loads(doc.read_text())
-    logger = _logger(run_id, profile)
-    if logger is not None:
-        logger.log_metrics(
-            {f"{result['stage']}/final_{k}": v for k, v in result["metrics"].items()}, step=int(result["steps"])
-        )
-    result["outputs"] = [result["artifact"]]
-    return result
+    return launch(launcher, stage, dataset_path, out_dir, profile, run_id, logger=_logger(run_id, profile))
 
 
 def _launched(launcher: str) -> bool:
-    return (launcher or "local") != "local"
+    from pincode.train.launch import is_launched
+
+    return is_launched(launcher)
 
 
 def _parts(p: dict[str, Any]) -> Any:
@@ -306,12 +241,12 @@ def train_forecaster(
     ``learned_baselines`` (names among gru, lstm, tcn, transformer) are trained after the stages,
     one task each, into ``folder/baselines/<name>`` (cached like the stages).
 
-    ``launcher`` is a name (``flows.runners``): ``local`` (or empty) runs each stage in the task's
+    ``launcher`` is a name (``pincode.train.launch``): ``local`` (or empty) runs each stage in the task's
     process; ``subprocess`` or ``torchrun-N`` (DDP on N processes, docs/training.md) runs each as
     ``python [-m torch.distributed.run ...] -m pincode train STAGE ...``, and the curriculum is one task.
     An unknown name fails before any work.
     """
-    from flows.runners import check_launcher
+    from pincode.train.launch import check_launcher
 
     launcher = check_launcher(launcher)
     logger = get_run_logger()
@@ -378,6 +313,13 @@ def _stage_limit(profile: str) -> float:
     return Settings.load(profile).timeouts.train_stage_s
 
 
+@task(
+    name="choose-model",
+    cache_policy=NO_CACHE,
+    retries=2,
+    retry_delay_seconds=[2, 10],
+    retry_condition_fn=retry_transient,
+)
 def choose_model(stages: list[dict[str, Any]], profile: str, run_id: str | None) -> dict[str, Any]:
     """``pincode.train.selection.select_stage`` by the profile's rule; tagged on the MLflow run."""
     from pincode.train.selection import select_stage

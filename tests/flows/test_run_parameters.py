@@ -5,8 +5,9 @@ import sys
 
 import pytest
 
-from flows.runners import check_launcher, check_task_runner, launcher_argv, make_task_runner
+from flows.runners import check_task_runner, make_task_runner
 from pincode.core.errors import ConfigError
+from pincode.train.launch import check_launcher, launcher_argv
 from tests.flows.tiny import MONTH, write_profile, write_source
 
 

@@ -2,12 +2,11 @@
 
 import json
 import logging
-import sys
 from pathlib import Path
 
 import pytest
 
-from flows.train_forecaster import launch_stage, run_forwarding, stage_config
+from flows.train_forecaster import launch_stage, stage_config
 from pincode.core.config import load_section
 from pincode.core.errors import DataError
 from tests.flows.tiny import write_profile, write_source
@@ -93,19 +92,11 @@ def test_a_failing_stage_is_a_data_error(dataset):
         launch_stage("subprocess", "curriculum", path, str(root / "empty-run"), str(profile), run_id=None)
 
 
-def test_a_childs_lines_are_forwarded_as_they_come_and_kept_for_the_error(caplog):
-    script = "import sys; print('one', flush=True); print('two', file=sys.stderr, flush=True); print(); sys.exit(3)"
-    with caplog.at_level(logging.INFO, logger="pincode.test.child"):
-        returncode, lines = run_forwarding([sys.executable, "-c", script], logging.getLogger("pincode.test.child"))
-    assert returncode == 3
-    assert lines == ["one", "two"]  # both streams, in order, blank lines dropped
-    assert [r.getMessage() for r in caplog.records if r.name == "pincode.test.child"] == ["one", "two"]
-
-
 def test_a_launched_stage_logs_its_per_step_metrics_into_the_flows_mlflow_run(dataset, tmp_path, monkeypatch):
     from mlflow.tracking import MlflowClient
 
-    from pincode.registry.tracking import Tracker, TrackingConfig
+    from pincode.registry.config import TrackingConfig
+    from pincode.registry.tracking import Tracker
 
     root, profile, path = dataset
     uri = f"sqlite:///{tmp_path}/mlflow.db"
