@@ -40,7 +40,7 @@ from pincode.sim.config import SimConfig
 print(load_section('$PROFILE', 'simulate', SimConfig).start[:7])")"
 MODEL="$("$PY" -c "
 from pincode.core.config import load_section
-from pincode.registry.tracking import TrackingConfig
+from pincode.registry.config import TrackingConfig
 print(load_section('$PROFILE', 'tracking', TrackingConfig).model_name)")"
 
 say "simulate the $PROFILE profile's fleet ($MONTH)"

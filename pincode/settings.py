@@ -26,13 +26,13 @@ from pincode.eval.config import EvalConfig
 from pincode.lake.config import IngestConfig
 from pincode.lake.health_config import HealthConfig
 from pincode.model.config import ModelConfig
+from pincode.registry.config import TrackingConfig
 from pincode.registry.gates import GateConfig
-from pincode.registry.tracking import TrackingConfig
 from pincode.retrain.alerts import AlertConfig
 from pincode.retrain.timeouts import TimeoutConfig
 from pincode.sim.config import SimConfig
 from pincode.train.config import TrainConfig
-from pincode.train.stages import StageConfig
+from pincode.train.stage_config import StageConfig
 
 if TYPE_CHECKING:
     from pincode.registry.tracking import Tracker

@@ -1,6 +1,8 @@
 """``pincode.settings``: one profile read once into every section, as each section loads on its own."""
 
 import json
+import subprocess
+import sys
 
 import pytest
 
@@ -86,3 +88,11 @@ def test_plain_settings_with_a_bad_section_key_or_value_fail_naming_it():
         Settings.from_plain({**plain, "gates": {**plain["gates"], "horizon_z": 60}})
     with pytest.raises(ConfigError, match=r"\[train.cde\].*batch_size"):
         Settings.from_plain({**plain, "train": {**plain["train"], "cde": {**plain["train"]["cde"], "batch_size": 0}}})
+
+
+def test_importing_settings_loads_no_heavy_library():
+    """A profile's settings are plain config (an ingest task's cache key builds them): no torch, MLflow, DuckDB."""
+    heavy = ("torch", "mlflow", "duckdb", "pandas", "pyarrow", "prefect")
+    code = f"import sys\nimport pincode.settings\nprint(sorted(m for m in {heavy!r} if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[]"

@@ -170,7 +170,8 @@ import pandas as pd
 import pincode
 from pincode.forecast.pyfunc import forecast_frame, log_forecaster
 from pincode.model.artifact import load_artifact
-from pincode.registry.tracking import Tracker, TrackingConfig
+from pincode.registry.config import TrackingConfig
+from pincode.registry.tracking import Tracker
 
 uri, model_dir, out = sys.argv[1], Path(sys.argv[2]), Path(sys.argv[3])
 tracker = Tracker(TrackingConfig(tracking_uri=uri, artifact_location=str(out / "artifacts")))

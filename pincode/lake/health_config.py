@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from pincode.core.config import require
 from pincode.core.errors import DataError
-from pincode.lake.health import LakeHealth
+
+if TYPE_CHECKING:  # annotations only: pincode.lake.health opens DuckDB, the config stays light
+    from pincode.lake.health import LakeHealth
 
 
 @dataclass(frozen=True)

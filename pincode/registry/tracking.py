@@ -39,8 +39,8 @@ import mlflow.pyfunc
 import numpy as np
 
 from pincode.core.checksums import sha256_file
-from pincode.core.config import require
 from pincode.core.errors import ConfigError, PincodeError
+from pincode.registry.config import TrackingConfig
 
 if TYPE_CHECKING:  # pragma: no cover
     from mlflow.tracking import MlflowClient
@@ -58,27 +58,6 @@ stamped versions, newest first, are the champion history (:meth:`Tracker.history
 WEIGHTS_TAG = "weights_sha256"
 """Version tag (and run tag ``pincode.weights_sha256``): SHA-256 of the registered weights.safetensors;
 a downloaded version whose weights differ is refused before anything loads them."""
-
-
-@dataclass(frozen=True)
-class TrackingConfig:
-    """Where runs and versions go (profile table ``[tracking]``; the URI usually from the environment)."""
-
-    tracking_uri: str = ""
-    """MLflow tracking URI (``http://127.0.0.1:5000``, ``sqlite:///…/mlflow.db``); empty: ``$MLFLOW_TRACKING_URI``."""
-
-    experiment: str = "pincode"
-    """Experiment that holds every training run."""
-
-    model_name: str = "pincode-forecaster"
-    """Registered model name (docs/operations.md)."""
-
-    artifact_location: str = ""
-    """Artifact root for a newly created experiment (empty: the server's default)."""
-
-    def __post_init__(self) -> None:
-        require(bool(self.experiment.strip()), "tracking.experiment must not be empty")
-        require(bool(self.model_name.strip()), "tracking.model_name must not be empty")
 
 
 @dataclass(frozen=True)

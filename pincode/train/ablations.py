@@ -23,7 +23,8 @@ from pincode.core.errors import DataError
 from pincode.model.ablations import ablate, applicable_ablations
 from pincode.train.logger import Logger
 from pincode.train.side_by_side import side_by_side, threads_each, trainings_at_once
-from pincode.train.stages import MODEL, StageConfig, StageResult, known_stage_name, train_cde, train_known
+from pincode.train.stage_config import StageConfig
+from pincode.train.stages import MODEL, StageResult, known_stage_name, train_cde, train_known
 
 FOLDER = "ablations"
 

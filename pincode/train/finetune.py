@@ -34,9 +34,9 @@ from pincode.train.distributed import init_distributed
 from pincode.train.logger import Logger
 from pincode.train.loop import total_steps, train_loop
 from pincode.train.objectives import ForecastObjective
+from pincode.train.stage_config import StageConfig
 from pincode.train.stages import (
     CHECKPOINT,
-    StageConfig,
     StageResult,
     _check_horizon,
     _done,

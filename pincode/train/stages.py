@@ -45,20 +45,11 @@ from pincode.train.loop import train_loop
 from pincode.train.metrics import DEFAULT_HORIZONS_S, ade_by_horizon, limited, unicycle_forecast
 from pincode.train.objectives import AutoencoderObjective, ForecastObjective
 from pincode.train.precision import require_native_precision
+from pincode.train.stage_config import StageConfig
 
 CHECKPOINT = "checkpoint.pt"
 METRICS = "metrics.json"
 MODEL = "model"
-
-
-@dataclass(frozen=True)
-class StageConfig:
-    """Everything a stage needs: the model and the training configs."""
-
-    model: ModelConfig = field(default_factory=ModelConfig)
-    """Architecture (profile ``[model]``)."""
-    train: TrainConfig = field(default_factory=TrainConfig)
-    """Optimisation and stages (profile ``[train]``)."""
 
 
 def load_stage_config(

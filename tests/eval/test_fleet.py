@@ -22,7 +22,7 @@ from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
 from pincode.train.config import Schedule, TrainConfig
 from pincode.train.finetune import SpatialChunks, finetune_fleet
-from pincode.train.stages import StageConfig
+from pincode.train.stage_config import StageConfig
 
 ROBOTS, WINDOW = 7, 20
 START = pd.Timestamp("2026-01-05 08:00:00", tz="UTC")

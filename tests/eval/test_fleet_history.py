@@ -17,7 +17,7 @@ from pincode.model.pincode_model import PINCoDE
 from pincode.sim import SimConfig, simulate
 from pincode.train.config import Schedule, TrainConfig
 from pincode.train.finetune import SpatialChunks, finetune_fleet
-from pincode.train.stages import StageConfig
+from pincode.train.stage_config import StageConfig
 
 HISTORY_S = 30
 

@@ -11,7 +11,8 @@ from flows.data_health import data_health
 from pincode.core.errors import DataError
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest
-from pincode.registry.tracking import Tracker, TrackingConfig
+from pincode.registry.config import TrackingConfig
+from pincode.registry.tracking import Tracker
 from tests.flows.tiny import write_profile
 from tests.lake.helpers import poses_frame, write
 

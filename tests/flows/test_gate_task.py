@@ -6,7 +6,8 @@ import pytest
 
 from flows.evaluate_register import gate
 from pincode.forecast.pyfunc import log_forecaster
-from pincode.registry.tracking import Tracker, TrackingConfig
+from pincode.registry.config import TrackingConfig
+from pincode.registry.tracking import Tracker
 from pincode.report.evaluation_report import markdown_report, version_tags
 from tests.flows.tiny import write_profile
 

@@ -14,7 +14,8 @@ import json
 import pytest
 
 from flows.monthly_retrain import monthly_retrain
-from pincode.registry.tracking import Tracker, TrackingConfig
+from pincode.registry.config import TrackingConfig
+from pincode.registry.tracking import Tracker
 from tests.flows.tiny import MONTH, write_profile, write_source
 
 pytestmark = pytest.mark.slow

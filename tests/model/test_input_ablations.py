@@ -15,7 +15,8 @@ from pincode.model.artifact import load_artifact
 from pincode.model.pincode_model import PINCoDE
 from pincode.model.vector_field import PathFeatures
 from pincode.train.config import Schedule, TrainConfig
-from pincode.train.stages import StageConfig, train_autoencoder
+from pincode.train.stage_config import StageConfig
+from pincode.train.stages import train_autoencoder
 from tests.model.synthetic_history import full_model_config, write_history_dataset
 
 H = 10

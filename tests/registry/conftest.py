@@ -5,7 +5,8 @@ Each test module gets its own registered-model name, so modules do not see each 
 
 import pytest
 
-from pincode.registry.tracking import Tracker, TrackingConfig
+from pincode.registry.config import TrackingConfig
+from pincode.registry.tracking import Tracker
 
 
 @pytest.fixture(scope="session")

@@ -35,8 +35,9 @@ from pincode.forecast.pyfunc import INPUT_COLUMNS, forecast_frame, log_forecaste
 from pincode.lake.config import IngestConfig
 from pincode.lake.ingest import ingest
 from pincode.model.artifact import load_artifact
+from pincode.registry.config import TrackingConfig
 from pincode.registry.gates import ade_at
-from pincode.registry.tracking import Tracker, TrackingConfig
+from pincode.registry.tracking import Tracker
 from pincode.retrain.evaluate_register import (
     evaluate_challenger,
     evaluate_champion,

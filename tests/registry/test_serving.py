@@ -21,7 +21,8 @@ from pincode.forecast.pyfunc import INPUT_COLUMNS, forecast_frame, log_forecaste
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.registry.tracking import Tracker, TrackingConfig
+from pincode.registry.config import TrackingConfig
+from pincode.registry.tracking import Tracker
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -8,7 +8,8 @@ import pytest
 
 from pincode.core.errors import ConfigError, PincodeError
 from pincode.forecast.pyfunc import log_forecaster
-from pincode.registry.tracking import CHALLENGER, CHAMPION, PREVIOUS, Tracker, TrackingConfig, flatten
+from pincode.registry.config import TrackingConfig
+from pincode.registry.tracking import CHALLENGER, CHAMPION, PREVIOUS, Tracker, flatten
 
 
 def new_version(tracker, model_folder, ade, dataset="ds1"):

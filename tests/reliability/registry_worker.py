@@ -20,7 +20,8 @@ from pathlib import Path
 
 def register(uri: str, name: str, folder: str, count: str, who: str, out: str) -> None:
     from pincode.forecast.pyfunc import log_forecaster
-    from pincode.registry.tracking import Tracker, TrackingConfig
+    from pincode.registry.config import TrackingConfig
+    from pincode.registry.tracking import Tracker
 
     tracker = Tracker(TrackingConfig(tracking_uri=uri, model_name=name))
     versions = []
@@ -34,7 +35,8 @@ def register(uri: str, name: str, folder: str, count: str, who: str, out: str) -
 
 
 def promote(uri: str, name: str, who: str, out: str, go: str, *versions: str) -> None:
-    from pincode.registry.tracking import Tracker, TrackingConfig
+    from pincode.registry.config import TrackingConfig
+    from pincode.registry.tracking import Tracker
 
     tracker = Tracker(TrackingConfig(tracking_uri=uri, model_name=name))
     tracker.aliases()  # connected

@@ -23,7 +23,8 @@ from pincode.forecast.pyfunc import log_forecaster
 from pincode.model.artifact import read_artifact_config, save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
-from pincode.registry.tracking import CHAMPION, PREVIOUS, WEIGHTS_TAG, Tracker, TrackingConfig
+from pincode.registry.config import TrackingConfig
+from pincode.registry.tracking import CHAMPION, PREVIOUS, WEIGHTS_TAG, Tracker
 
 ROOT = Path(__file__).resolve().parents[2]
 PER_PROCESS = 2

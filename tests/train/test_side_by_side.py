@@ -14,7 +14,8 @@ from pincode.train.ablations import train_ablations
 from pincode.train.baselines import BaselineTraining, train_baselines
 from pincode.train.config import Schedule, TrainConfig
 from pincode.train.side_by_side import threads_each, trainings_at_once
-from pincode.train.stages import StageConfig, train_autoencoder
+from pincode.train.stage_config import StageConfig
+from pincode.train.stages import train_autoencoder
 from tests.model.synthetic_history import full_model_config, write_history_dataset
 
 H = 8
