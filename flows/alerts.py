@@ -19,6 +19,7 @@ from typing import Any
 from prefect import task
 from prefect.cache_policies import NO_CACHE
 
+from flows.pinned import Profile, profile_name, settings_of
 from pincode.retrain.alerts import Alert, AlertConfig, AlertKind, Delivery, alert_markdown, write_alert
 
 ARTIFACT_KEY = "retrain-alert"
@@ -137,11 +138,9 @@ def on_run_crashed(flow: Any, flow_run: Any, state: Any) -> None:
 
 
 @task(name="gate-reject-alert", cache_policy=NO_CACHE)
-def gate_reject_alert(decision: dict[str, Any], month: str | None, profile: str, run_id: str, report: str) -> dict:
+def gate_reject_alert(decision: dict[str, Any], month: str | None, profile: Profile, run_id: str, report: str) -> dict:
     """Alert that the gate rejected the challenger (``decision``: the gate task's); where it went."""
     from prefect.runtime import flow_run
-
-    from pincode.settings import Settings
 
     root = str(flow_run.root_flow_run_id or flow_run.id)  # the monthly-retrain run when this is its sub-flow
     reason = str(decision.get("reason", ""))
@@ -152,7 +151,7 @@ def gate_reject_alert(decision: dict[str, Any], month: str | None, profile: str,
         flow_run_name=str(flow_run.name or "") if root == str(flow_run.id) else "",
         state="Completed",
         month=month,
-        profile=profile,
+        profile=profile_name(profile),
         details=reason,
         url=_ui_url(root),
         extra={
@@ -162,7 +161,7 @@ def gate_reject_alert(decision: dict[str, Any], month: str | None, profile: str,
             "report": report,
         },
     )
-    delivery = publish(alert, Settings.load(profile).alerts)
+    delivery = publish(alert, settings_of(profile).alerts)
     return {
         "file": str(delivery.file) if delivery.file else None,
         "webhook_status": delivery.webhook_status,

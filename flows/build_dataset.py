@@ -14,14 +14,14 @@ from typing import Any
 from prefect import flow, get_run_logger, task
 
 from flows.caching import OutputChecked, lake_snapshot, retry_transient
+from flows.pinned import Profile, pin, settings_of
 
 DATASET_CODE = ("pincode/data", "sql")
 
 
-def _config(profile: str, start: str | None, end: str | None):
-    from pincode.settings import Settings
+def _config(profile: Profile, start: str | None, end: str | None):
 
-    return Settings.load(profile).dataset_for(start, end)
+    return settings_of(profile).dataset_for(start, end)
 
 
 def _parts(p: dict[str, Any]) -> Any:
@@ -45,7 +45,7 @@ def _parts(p: dict[str, Any]) -> Any:
     retry_condition_fn=retry_transient,
 )
 def build_dataset_task(
-    lake: str, out_root: str, profile: str, start: str | None = None, end: str | None = None
+    lake: str, out_root: str, profile: Profile, start: str | None = None, end: str | None = None
 ) -> dict[str, Any]:
     """``build_dataset`` for days ``start..end`` of ``lake``; returns id, path and manifest counts."""
     import json
@@ -70,11 +70,12 @@ def build_dataset_task(
 def build_dataset_flow(
     lake: str = "data/lake",
     out_root: str = "data/datasets",
-    profile: str = "demo",
+    profile: Profile = "demo",
     start: str | None = None,
     end: str | None = None,
 ) -> dict[str, Any]:
     """Build (or reuse) the dataset of ``lake`` days ``start..end``; returns ``{"id", "path", "counts", "cached"}``."""
+    profile = pin(profile)  # read once: the task gets the resolved configuration
     state = build_dataset_task(lake, out_root, profile, start, end, return_state=True)
     result = state.result()
     get_run_logger().info("dataset %s at %s (%s): %s", result["id"], result["path"], state.name, result["counts"])

@@ -18,6 +18,7 @@ from prefect import get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 
 from flows.caching import retry_transient
+from flows.pinned import Profile, settings_of
 
 
 @task(
@@ -36,7 +37,7 @@ def data_health(
     end: str,
     out_dir: str,
     data_root: str,
-    profile: str,
+    profile: Profile,
 ) -> dict[str, Any]:
     """Measure, record and check days ``start..end``; the health document (raises DataError past ``[health]``)."""
     from prefect.artifacts import create_table_artifact
@@ -45,9 +46,9 @@ def data_health(
     from pincode.data.calibration_drift import HEALTH_FILE
     from pincode.data.health import health_metrics, health_rows, month_health
     from pincode.lake.health_config import check_health, health_failures
-    from pincode.settings import DataPaths, Settings
+    from pincode.settings import DataPaths
 
-    settings = Settings.load(profile)
+    settings = settings_of(profile)
     paths = DataPaths(Path(data_root))
     health = month_health(
         lake, start, end, settings.dataset.max_gap_s, dataset_path, paths.retrains, paths.datasets, month

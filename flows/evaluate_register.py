@@ -29,6 +29,7 @@ from prefect.cache_policies import NO_CACHE
 
 from flows.alerts import gate_reject_alert
 from flows.caching import OutputChecked, retry_transient
+from flows.pinned import Profile, pin, settings_of
 from flows.train_forecaster import artifact_digest
 
 EVAL_CODE = (
@@ -40,13 +41,12 @@ EVAL_CODE = (
 )
 
 
-def _settings(profile: str):
-    from pincode.settings import Settings
+def _settings(profile: Profile):
 
-    return Settings.load(profile)
+    return settings_of(profile)
 
 
-def horizons(profile: str) -> list[int]:
+def horizons(profile: Profile) -> list[int]:
     """The retrain's horizons [s]: the evaluation's, the curriculum's and the gate's."""
     return _settings(profile).gate_horizons_s()
 
@@ -78,7 +78,7 @@ def evaluate_challenger(
     dataset_id: str,
     model_dir: str,
     out_dir: str,
-    profile: str,
+    profile: Profile,
     learned: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Evaluate the new model beside the analytic baselines and the ``learned`` ones (name -> artifact
@@ -96,7 +96,7 @@ def evaluate_challenger(
     retry_delay_seconds=[2, 10],
     retry_condition_fn=retry_transient,
 )
-def evaluate_champion(dataset_path: str, out_dir: str, profile: str) -> dict[str, Any] | None:
+def evaluate_champion(dataset_path: str, out_dir: str, profile: Profile) -> dict[str, Any] | None:
     """Re-evaluate the registry's ``champion`` on the same windows; None before the first champion.
 
     A champion that cannot be loaded or evaluated (other layout, corrupt artifact) is reported with
@@ -144,7 +144,7 @@ def register_challenger(
     evaluation: dict[str, Any],
     champion: dict[str, Any] | None,
     dataset_id: str,
-    profile: str,
+    profile: Profile,
 ) -> str:
     """Log evaluation and model to run ``run_id``, register a version (alias ``challenger``); its number."""
     from pincode.retrain.evaluate_register import register_challenger as run
@@ -153,7 +153,7 @@ def register_challenger(
 
 
 @task(name="gate", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
-def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | None, profile: str) -> dict[str, Any]:
+def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | None, profile: Profile) -> dict[str, Any]:
     """Decide with ``pincode.registry.gates.judge``; tag the version; promote on ``promote``. Fails closed."""
     from pincode.retrain.evaluate_register import gate_challenger
 
@@ -162,7 +162,7 @@ def gate(version: str, evaluation: dict[str, Any], champion: dict[str, Any] | No
 
 
 @task(name="run-url", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient)
-def run_url(run_id: str, profile: str) -> str | None:
+def run_url(run_id: str, profile: Profile) -> str | None:
     """The MLflow UI's page of run ``run_id`` (the tracking server names its experiment); None off a server."""
     return _settings(profile).tracker().run_url(run_id)
 
@@ -170,7 +170,7 @@ def run_url(run_id: str, profile: str) -> str | None:
 @task(
     name="log-report", cache_policy=NO_CACHE, retries=2, retry_delay_seconds=[2, 10], retry_condition_fn=retry_transient
 )
-def log_report(run_id: str, path: str, profile: str) -> None:
+def log_report(run_id: str, path: str, profile: Profile) -> None:
     """Log the retrain report at ``path`` to MLflow run ``run_id`` (artifact folder ``evaluation``)."""
     _settings(profile).tracker().log_artifact(run_id, path, "evaluation")
 
@@ -195,7 +195,7 @@ def evaluate_and_register(
     dataset_id: str,
     model_dir: str,
     out_dir: str,
-    profile: str = "demo",
+    profile: Profile = "demo",
     month: str | None = None,
     selection: str | None = None,
     learned: dict[str, str] | None = None,
@@ -207,6 +207,7 @@ def evaluate_and_register(
     (baseline name -> artifact folder) are evaluated beside the analytic baselines; ``health`` (the
     ``data-health`` document of the month) becomes the report's "Data health" table.
     """
+    profile = pin(profile)  # read once (a name) or as the parent resolved it: every task below gets it
     logger = get_run_logger()
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     evaluation = evaluate_challenger(

@@ -19,6 +19,7 @@ from prefect.cache_policies import NO_CACHE
 from prefect.futures import PrefectFuture
 
 from flows.caching import OutputChecked, files_fingerprint, lake_snapshot, retry_transient
+from flows.pinned import Profile, pin, settings_of
 from flows.runners import make_task_runner
 from pincode.core.errors import DataError
 from pincode.core.months import month_days
@@ -45,9 +46,8 @@ def source_files_for(source: str, first: str, last: str) -> list[Path]:
 
 
 def _ingest_parts(p: dict[str, Any]) -> Any:
-    from pincode.settings import Settings
 
-    cfg = Settings.load(p["profile"]).ingest
+    cfg = settings_of(p["profile"]).ingest
     return (
         files_fingerprint(source_files_for(p["source"], p["first"], p["last"])),
         str(Path(p["lake"]).resolve()),
@@ -66,13 +66,12 @@ def _ingest_parts(p: dict[str, Any]) -> Any:
     retry_delay_seconds=[2, 10],
     retry_condition_fn=retry_transient,
 )
-def ingest_range(source: str, lake: str, first: str, last: str, profile: str) -> dict[str, Any]:
+def ingest_range(source: str, lake: str, first: str, last: str, profile: Profile) -> dict[str, Any]:
     """``pincode.lake.ingest.ingest`` of days ``first..last``: the lake's single writer (it locks the catalog)."""
     from pincode.core.progress import Progress
     from pincode.lake.ingest import ingest
-    from pincode.settings import Settings
 
-    cfg = Settings.load(profile).ingest
+    cfg = settings_of(profile).ingest
     summary = ingest(
         source,
         lake,
@@ -108,9 +107,8 @@ def check_day(lake: str, day: str) -> dict[str, Any]:
 
 
 def _resample_parts(p: dict[str, Any]) -> Any:
-    from pincode.settings import Settings
 
-    cfg = Settings.load(p["profile"]).dataset_for(p["day"], p["day"])
+    cfg = settings_of(p["profile"]).dataset_for(p["day"], p["day"])
     # the day and its neighbours: splines cross midnight and segments carry into the next day
     d = dt.date.fromisoformat(p["day"])
     near = [(d + dt.timedelta(days=k)).isoformat() for k in (-1, 0, 1)]
@@ -132,12 +130,11 @@ def _resample_parts(p: dict[str, Any]) -> Any:
     retry_delay_seconds=[2, 10],
     retry_condition_fn=retry_transient,
 )
-def resample_day(lake: str, day: str, profile: str) -> dict[str, Any]:
+def resample_day(lake: str, day: str, profile: Profile) -> dict[str, Any]:
     """``pincode.data.resample.resample_lake`` of one day (unchanged days are skipped by the library)."""
     from pincode.data.resample import resample_lake
-    from pincode.settings import Settings
 
-    cfg = Settings.load(profile).dataset_for(day, day)
+    cfg = settings_of(profile).dataset_for(day, day)
     summary = resample_lake(lake, cfg)
     part = Path(lake) / "poses_1hz" / f"date={day}"
     return {"day": day, "summary": _summary(summary), "outputs": [str(part)] if part.exists() else []}
@@ -148,7 +145,7 @@ def ingest_month(
     month: str,
     source: str = "data/source/poses",
     lake: str = "data/lake",
-    profile: str = "demo",
+    profile: Profile = "demo",
     plans: str = "",
 ) -> dict[str, Any]:
     """Ingest ``month`` (``YYYY-MM``) of ``source`` into ``lake``, check each day, resample each day.
@@ -163,6 +160,7 @@ def ingest_month(
     Returns ``{"days": [days with data], "lake", "snapshot": fingerprint of poses_1hz,
     "ingest_cached": whether the ingest task was a cache hit, "ingest_run_id": the lake's run id}``.
     """
+    profile = pin(profile)  # read once (a name) or as the parent resolved it: every task below gets it
     logger = get_run_logger()
     days = month_days(month)
     state = ingest_range(source, lake, days[0], days[-1], profile, return_state=True)

@@ -25,6 +25,7 @@ from flows.caching import retry_transient
 from flows.data_health import data_health
 from flows.evaluate_register import evaluate_and_register
 from flows.ingest_month import ingest_month
+from flows.pinned import Profile, pin, settings_of
 from flows.runners import make_task_runner
 from flows.train_forecaster import train_forecaster
 from pincode.core.months import month_days, previous_month
@@ -40,11 +41,10 @@ def default_month() -> str:
     return previous_month(when)
 
 
-def whole_config(profile: str) -> dict[str, Any]:
+def whole_config(profile: Profile) -> dict[str, Any]:
     """Every config of the profile as nested plain data (logged whole with the run)."""
-    from pincode.settings import Settings
 
-    return Settings.load(profile).whole_config()
+    return settings_of(profile).whole_config()
 
 
 @contextlib.contextmanager
@@ -98,13 +98,11 @@ def run_limit(seconds: float, profile: str):
     retry_delay_seconds=[2, 5, 15],
     retry_condition_fn=retry_transient,
 )
-def start_mlflow_run(month: str, profile: str, source: str) -> str:
+def start_mlflow_run(month: str, profile: Profile, source: str) -> str:
     """Create the MLflow run of this retrain (whole config, git commit, Prefect flow-run id); its id."""
     from prefect.runtime import flow_run
 
-    from pincode.settings import Settings
-
-    settings = Settings.load(profile)
+    settings = settings_of(profile)
     config = {**settings.whole_config(), "month": month, "source": source}
     tracker = settings.tracker()
     return tracker.start_run(
@@ -119,10 +117,9 @@ def start_mlflow_run(month: str, profile: str, source: str) -> str:
     retry_delay_seconds=[2, 5, 15],
     retry_condition_fn=retry_transient,
 )
-def end_mlflow_run(run_id: str, profile: str, ok: bool) -> None:
-    from pincode.settings import Settings
+def end_mlflow_run(run_id: str, profile: Profile, ok: bool) -> None:
 
-    Settings.load(profile).tracker().end_run(run_id, ok)
+    settings_of(profile).tracker().end_run(run_id, ok)
 
 
 @flow(name="monthly-retrain", log_prints=True, on_failure=[on_run_failed], on_crashed=[on_run_crashed])
@@ -137,7 +134,9 @@ def monthly_retrain(
 ) -> dict[str, Any]:
     """Retrain on ``month`` (``YYYY-MM``; default: the month before the scheduled start) of ``source``.
 
-    ``profile`` names the configs (``demo``, ``bench``, ``paper`` or a TOML path); ``data_root``
+    ``profile`` names the configs (``demo``, ``bench``, ``paper`` or a TOML path), read once as the run
+    starts: its sub-flows and tasks get that configuration (``flows.pinned``), so an edit of the file
+    during the run reaches the next run only; ``data_root``
     holds ``lake/``, ``datasets/``, ``runs/`` and ``retrains/``; ``task_runner`` names the runner of
     the per-day work (``local``, ``threads:N``, ``dask-local``, ``dask:N``, ``dask-cluster``) and
     ``train_launcher`` how each training stage runs (``local``, ``subprocess``, ``torchrun-N``): names
@@ -149,11 +148,12 @@ def monthly_retrain(
     """
     from flows.runners import check_task_runner
     from pincode.baselines.registry import LEARNED, parse_baselines
-    from pincode.settings import DataPaths, Settings
+    from pincode.settings import DataPaths
     from pincode.train.launch import check_launcher
 
     task_runner, train_launcher = check_task_runner(task_runner), check_launcher(train_launcher)
-    limits = Settings.load(profile).timeouts  # every section validated before any work, naming a bad key
+    config = pin(profile)  # the one read of the profile: every sub-flow and task below gets this configuration
+    limits = settings_of(config).timeouts
     paths = DataPaths(Path(data_root))
     logger = get_run_logger()
     learned = [name for name in parse_baselines(baselines) if name in LEARNED]
@@ -163,20 +163,20 @@ def monthly_retrain(
     with library_logs(), run_limit(limits.retrain_s, profile):
         logger.info("monthly retrain of %s from %s (profile %s)", month, source, profile)
         ingest = ingest_month.with_options(task_runner=make_task_runner(task_runner), timeout_seconds=limits.ingest_s)
-        ingested = ingest(month, source, lake, profile)
+        ingested = ingest(month, source, lake, config)
         dataset = build_dataset_flow.with_options(timeout_seconds=limits.dataset_s)(
-            lake, str(paths.datasets), profile, start=days[0], end=days[-1]
+            lake, str(paths.datasets), config, start=days[0], end=days[-1]
         )
-        run_id = start_mlflow_run(month, profile, source)
+        run_id = start_mlflow_run(month, config, source)
         ok = False
         try:
-            log_dataset(run_id, dataset, profile)
+            log_dataset(run_id, dataset, config)
             out_dir = str(paths.retrains / f"{month}-{run_id[:8]}")
             health = data_health(  # fails the run before training when the month is too damaged ([health])
-                run_id, lake, dataset["path"], month, days[0], days[-1], out_dir, data_root, profile
+                run_id, lake, dataset["path"], month, days[0], days[-1], out_dir, data_root, config
             )
             trained = train_forecaster.with_options(timeout_seconds=limits.train_s)(
-                dataset["path"], dataset["id"], str(paths.runs), profile, run_id, train_launcher, learned
+                dataset["path"], dataset["id"], str(paths.runs), config, run_id, train_launcher, learned
             )
             selection = (trained.get("selection") or {}).get("reason")
             result = evaluate_and_register.with_options(timeout_seconds=limits.evaluate_s)(
@@ -185,7 +185,7 @@ def monthly_retrain(
                 dataset["id"],
                 trained["model_dir"],
                 out_dir,
-                profile,
+                config,
                 month,
                 selection,
                 trained.get("baselines"),
@@ -193,7 +193,7 @@ def monthly_retrain(
             )
             ok = True
         finally:
-            end_mlflow_run(run_id, profile, ok)
+            end_mlflow_run(run_id, config, ok)
         print(result["markdown"])
         return {
             "month": month,
@@ -213,15 +213,13 @@ def monthly_retrain(
     retry_delay_seconds=[2, 5, 15],
     retry_condition_fn=retry_transient,
 )
-def log_dataset(run_id: str, dataset: dict[str, Any], profile: str) -> None:
+def log_dataset(run_id: str, dataset: dict[str, Any], profile: Profile) -> None:
     """Log the built ``dataset`` (id, path, its ``manifest.json``) as an input of MLflow run ``run_id``."""
     import json
 
-    from pincode.settings import Settings
-
     manifest_path = Path(dataset["path"]) / "manifest.json"
     manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
-    Settings.load(profile).tracker().log_dataset(run_id, dataset["id"], dataset["path"], manifest)
+    settings_of(profile).tracker().log_dataset(run_id, dataset["id"], dataset["path"], manifest)
 
 
 if __name__ == "__main__":  # pragma: no cover - `python flows/monthly_retrain.py 2026-01`

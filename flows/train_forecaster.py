@@ -19,15 +19,15 @@ from prefect import flow, get_run_logger, task
 from prefect.cache_policies import NO_CACHE
 
 from flows.caching import OutputChecked, digest, files_fingerprint, retry_transient
+from flows.pinned import Profile, pin, profile_name, settings_of
 
 TRAIN_CODE = ("pincode/model", "pincode/train", "pincode/data/loader.py", "pincode/baselines")
 
 
-def stage_config(profile: str, curriculum: tuple[int, ...] | None = None):
+def stage_config(profile: Profile, curriculum: tuple[int, ...] | None = None):
     """The profile's ``StageConfig``; ``curriculum`` replaces ``train.curriculum_horizons_s``."""
-    from pincode.settings import Settings
 
-    cfg = Settings.load(profile).stage
+    cfg = settings_of(profile).stage
     if curriculum is not None:
         cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, curriculum_horizons_s=tuple(curriculum)))
     return cfg
@@ -40,12 +40,11 @@ def artifact_digest(folder: str | Path | None) -> str:
     return files_fingerprint(p for p in Path(folder).rglob("*") if p.is_file())
 
 
-def _logger(run_id: str | None, profile: str):
+def _logger(run_id: str | None, profile: Profile):
     if not run_id:
         return None
-    from pincode.settings import Settings
 
-    return Settings.load(profile).tracker().logger(run_id)
+    return settings_of(profile).tracker().logger(run_id)
 
 
 def _result(res: Any) -> dict[str, Any]:
@@ -55,7 +54,7 @@ def _result(res: Any) -> dict[str, Any]:
 
 
 def launch_stage(
-    launcher: str, stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None
+    launcher: str, stage: str, dataset_path: str, out_dir: str, profile: Profile, run_id: str | None
 ) -> dict[str, Any]:
     """``pincode.train.launch.launch_stage``: ``pincode train STAGE`` under ``launcher`` (``subprocess``,
     ``torchrun-N``), its final metrics into the MLflow run ``run_id``; its result.
@@ -65,7 +64,8 @@ def launch_stage(
     """
     from pincode.train.launch import launch_stage as launch
 
-    return launch(launcher, stage, dataset_path, out_dir, profile, run_id, logger=_logger(run_id, profile))
+    name = profile_name(profile)  # the child reads its profile itself: a resolved one is not passed on
+    return launch(launcher, stage, dataset_path, out_dir, name, run_id, logger=_logger(run_id, profile))
 
 
 def _launched(launcher: str) -> bool:
@@ -94,7 +94,7 @@ _TASK: dict[str, Any] = dict(  # the task options the three stage tasks share
 
 
 def _run_stage(
-    train_fn: Any, cli_stage: str, dataset_path: str, out_dir: str, profile: str, run_id: str | None, launcher: str
+    train_fn: Any, cli_stage: str, dataset_path: str, out_dir: str, profile: Profile, run_id: str | None, launcher: str
 ) -> dict[str, Any]:
     """One stage task's body: ``pincode train CLI_STAGE`` under ``launcher``, or ``train_fn`` in this process."""
     if _launched(launcher):
@@ -111,7 +111,7 @@ def train_autoencoder_task(
     dataset_path: str,
     dataset_id: str,
     out_dir: str,
-    profile: str,
+    profile: Profile,
     run_id: str | None = None,
     init_digest: str = "none",
     launcher: str = "",
@@ -127,7 +127,7 @@ def train_cde_task(
     dataset_path: str,
     dataset_id: str,
     out_dir: str,
-    profile: str,
+    profile: Profile,
     run_id: str | None = None,
     init_digest: str = "none",
     launcher: str = "",
@@ -143,7 +143,7 @@ def train_known_task(
     dataset_path: str,
     dataset_id: str,
     out_dir: str,
-    profile: str,
+    profile: Profile,
     run_id: str | None = None,
     init_digest: str = "none",
     launcher: str = "",
@@ -159,7 +159,7 @@ def train_curriculum_task(
     dataset_path: str,
     dataset_id: str,
     out_dir: str,
-    profile: str,
+    profile: Profile,
     curriculum: list[int] | None,
     run_id: str | None = None,
     init_digest: str = "none",
@@ -181,13 +181,12 @@ def train_curriculum_task(
 
 
 def _baseline_parts(p: dict[str, Any]) -> Any:
-    from pincode.settings import Settings
 
     return (
         p["name"],
         p["dataset_id"],
         str(Path(p["out_dir"]).resolve()),
-        Settings.load(p["profile"]).baseline_training(),
+        settings_of(p["profile"]).baseline_training(),
     )
 
 
@@ -200,16 +199,17 @@ def _baseline_parts(p: dict[str, Any]) -> Any:
     retry_delay_seconds=[5],
     retry_condition_fn=retry_transient,
 )
-def train_baseline_task(name: str, dataset_path: str, dataset_id: str, out_dir: str, profile: str) -> dict[str, Any]:
+def train_baseline_task(
+    name: str, dataset_path: str, dataset_id: str, out_dir: str, profile: Profile
+) -> dict[str, Any]:
     """Train learned baseline ``name`` (GRU, LSTM, TCN, transformer) into ``out_dir/baselines/<name>``,
     with PINCoDE's loss, schedule and parameter budget (``pincode.train.baselines``); its summary."""
-    from pincode.settings import Settings
     from pincode.train.baselines import train_baseline
 
     summary = train_baseline(
         name,
         dataset_path,
-        Settings.load(profile).baseline_training(),
+        settings_of(profile).baseline_training(),
         Path(out_dir) / "baselines",
         resume=True,
         progress=True,
@@ -218,7 +218,7 @@ def train_baseline_task(name: str, dataset_path: str, dataset_id: str, out_dir: 
     return summary
 
 
-def training_folder(runs_root: str, dataset_id: str, profile: str) -> str:
+def training_folder(runs_root: str, dataset_id: str, profile: Profile) -> str:
     """``runs_root/<hash of dataset id, stage config, training code>``: one folder per distinct training."""
     from flows.caching import code_version
 
@@ -230,7 +230,7 @@ def train_forecaster(
     dataset_path: str,
     dataset_id: str,
     runs_root: str = "data/runs",
-    profile: str = "demo",
+    profile: Profile = "demo",
     run_id: str | None = None,
     launcher: str = "",
     learned_baselines: list[str] | None = None,
@@ -249,6 +249,7 @@ def train_forecaster(
     from pincode.train.launch import check_launcher
 
     launcher = check_launcher(launcher)
+    profile = pin(profile)  # read once (a name) or as the parent resolved it: every task below gets it
     logger = get_run_logger()
     out_dir = training_folder(runs_root, dataset_id, profile)
     stage_limit = _stage_limit(profile)
@@ -306,11 +307,10 @@ def train_forecaster(
     }
 
 
-def _stage_limit(profile: str) -> float:
+def _stage_limit(profile: Profile) -> float:
     """``[timeouts] train_stage_s`` of the profile: each training task's ``timeout_seconds``."""
-    from pincode.settings import Settings
 
-    return Settings.load(profile).timeouts.train_stage_s
+    return settings_of(profile).timeouts.train_stage_s
 
 
 @task(
@@ -320,7 +320,7 @@ def _stage_limit(profile: str) -> float:
     retry_delay_seconds=[2, 10],
     retry_condition_fn=retry_transient,
 )
-def choose_model(stages: list[dict[str, Any]], profile: str, run_id: str | None) -> dict[str, Any]:
+def choose_model(stages: list[dict[str, Any]], profile: Profile, run_id: str | None) -> dict[str, Any]:
     """``pincode.train.selection.select_stage`` by the profile's rule; tagged on the MLflow run."""
     from pincode.train.selection import select_stage
 
