@@ -10,9 +10,10 @@ from pincode.core.config import load_section
 from pincode.core.errors import ConfigError
 from pincode.data.config import DatasetConfig
 from pincode.eval.config import EvalConfig
+from pincode.model.config import ModelConfig
 from pincode.registry.gates import GateConfig
 from pincode.settings import DataPaths, Settings, overridden
-from pincode.train.stages import load_stage_config
+from pincode.train.config import TrainConfig
 from tests.flows.tiny import write_profile
 
 
@@ -22,7 +23,8 @@ def test_settings_equal_the_sections_loaded_one_by_one(profile):
     assert s.dataset == load_section(profile, "dataset", DatasetConfig)
     assert s.evaluate == load_section(profile, "evaluate", EvalConfig)
     assert s.gates == load_section(profile, "gates", GateConfig)
-    assert s.stage == load_stage_config(profile)
+    assert s.stage.model == load_section(profile, "model", ModelConfig)
+    assert s.stage.train == load_section(profile, "train", TrainConfig)
     assert s.dataset_for("2026-01-05", "2026-01-07") == load_section(
         profile, "dataset", DatasetConfig, start="2026-01-05", end="2026-01-07"
     )

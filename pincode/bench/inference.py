@@ -47,7 +47,7 @@ from pincode.bench.peak import matmul_flops_per_s
 from pincode.bench.progress import BenchProgress
 from pincode.bench.timing import median_seconds, timed_runs
 from pincode.bench.torchcde_reference import TorchcdeReference
-from pincode.core.config import load_section, require
+from pincode.core.config import require
 from pincode.core.stats import NormStats
 from pincode.data.grouping import balanced_groups
 from pincode.model.config import ModelConfig
@@ -67,7 +67,8 @@ PAPER_MODEL = ModelConfig(
 """The paper's model: AE 5 x 512, latent 30, vector field 4 x 512 (1.1 M parameters), RK4 at 1 s."""
 
 CHAMPION_PROFILE = "demo"
-"""The profile whose ``[model]`` is the champion layout the demo trains and promotes (per_robot)."""
+"""The profile whose ``[model]`` is the champion layout the demo trains and promotes (per_robot):
+``pincode bench`` passes its ``[model]`` as ``champion`` (named in the figures' sources)."""
 
 BENCH_STATS = NormStats(x_mean=50.0, y_mean=30.0, pos_std=20.0, v_std=0.6, omega_std=0.4)
 """Normalisation stats of a warehouse floor of about 100 x 60 m (only scales matter for speed)."""
@@ -234,9 +235,10 @@ def _forecast_fn(model, pose0: torch.Tensor, controls: torch.Tensor, bf16: bool,
     return run
 
 
-def champion_config(quick: bool = False) -> ModelConfig:
-    """The champion layout's architecture: the ``demo`` profile's ``[model]`` (per_robot); widths 16 if ``quick``."""
-    config = load_section(CHAMPION_PROFILE, "model", ModelConfig, layout="per_robot")
+def champion_config(model: ModelConfig, quick: bool = False) -> ModelConfig:
+    """The champion layout's architecture: ``model`` (the :data:`CHAMPION_PROFILE`'s ``[model]``) with the
+    per_robot layout; widths 16 if ``quick``."""
+    config = replace(model, layout="per_robot")
     return replace(config, ae_hidden=16, field_hidden=16) if quick else config
 
 
@@ -303,7 +305,8 @@ def run_inference_bench(
     seed: int = 0,
     quick: bool = False,
     trained: PINCoDE | None = None,
-    champion: ModelConfig | None = None,
+    *,
+    champion: ModelConfig,
     progress: BenchProgress | None = None,
 ) -> dict:
     """The ``inference`` object of the benchmark JSON (docs/benchmarks.md; plus the torchcde reference, the champion).
@@ -315,7 +318,8 @@ def run_inference_bench(
         quick: widths 32 (joint) and 16 (champion) so the whole bench runs in seconds (tests only).
         trained: a trained model (an artifact) for the bf16 ADE change; if per_robot it is also the
             champion timed. None: one is trained for ``case.train_s`` seconds where bf16 is timed.
-        champion: the champion's architecture (default :func:`champion_config`).
+        champion: the :data:`CHAMPION_PROFILE`'s ``[model]``: the champion timed is :func:`champion_config` of it
+            (untrained, unless ``trained`` is per_robot) and the one trained for the bf16 ADE change.
         progress: where each run is reported (default: collected, not printed).
 
     Returns:
@@ -340,7 +344,7 @@ def run_inference_bench(
             f"profile {CHAMPION_PROFILE} [model]{' (quick widths 16)' if quick else ''}, untrained weights (speed only)"
         )
     )
-    champ = (champ or PINCoDE(champion or champion_config(quick), BENCH_STATS)).eval()
+    champ = (champ or PINCoDE(champion_config(champion, quick), BENCH_STATS)).eval()
     pose0, controls, _ = synthetic_inputs(case.batch, case.robots, case.horizon_s, seed)
     _plan(progress, case, precisions, list(others), support)
 
@@ -415,7 +419,7 @@ def run_inference_bench(
     # 5. bf16: its ADE change on trained weights, or the reason nothing bf16 ran
     if support.native:
         started = time.perf_counter()
-        result["bf16"].update(bf16_ade_change(trained, case, seed, quick))
+        result["bf16"].update(bf16_ade_change(trained, case, champion, seed, quick))
         progress.done("bf16 ADE change", time.perf_counter() - started)
     else:
         result["bf16"] = support.reason  # nothing bf16 ran: not the forecasts, not the peak, not the ADE
@@ -599,10 +603,13 @@ def time_champion(
     }
 
 
-def bf16_ade_change(trained: PINCoDE | None, case: InferenceCase, seed: int = 0, quick: bool = False) -> dict:
+def bf16_ade_change(
+    trained: PINCoDE | None, case: InferenceCase, champion: ModelConfig, seed: int = 0, quick: bool = False
+) -> dict:
     """``{"ade_fp32_m", "ade_bf16_m", "ade_change", "ade_model"}``: bf16 autocast against fp32 on trained weights.
 
-    The weights are ``trained``'s, else the champion's config trained for ``case.train_s`` seconds
+    The weights are ``trained``'s, else :func:`champion_config` of ``champion`` (the
+    :data:`CHAMPION_PROFILE`'s ``[model]``) trained for ``case.train_s`` seconds
     (:func:`train_briefly`); with neither, ``ade_change`` is None and ``ade_model`` says so.
     Measured on ``case.ade_batch`` synthetic unicycle windows of ``case.horizon_s`` (fresh seed).
     Call only where bf16 is native (the caller checks; this does not).
@@ -610,7 +617,7 @@ def bf16_ade_change(trained: PINCoDE | None, case: InferenceCase, seed: int = 0,
     if trained is not None:
         model, described = trained, f"the given trained model ({trained.name}, layout {trained.config.layout})"
     elif case.train_s > 0:
-        config = champion_config(quick)
+        config = champion_config(champion, quick)
         model, info = train_briefly(config, case.train_s, case.robots, min(case.horizon_s, 30), seed=seed)
         losses = "" if info["loss_first"] is None else f", loss {info['loss_first']:.3g} -> {info['loss_last']:.3g}"
         described = (

@@ -78,18 +78,19 @@ from pincode.core.sqlfiles import sql_string_literal
 from pincode.data.config import DatasetConfig
 from pincode.lake.config import IngestConfig
 from pincode.lake.duck import connect
+from pincode.sim.config import SimConfig
 
 SIM_MARKER = "simulated.json"
 """Written beside the simulated logs once they are complete: ``{"days", "robots", "seed", "seconds"}``."""
 
 
-def simulate_source(out: Path, days: int, robots: int, seed: int = 0) -> float:
-    """Write ``days x robots`` of simulated logs (demo profile's dynamics) into ``out``; returns seconds."""
-    from pincode.core.config import load_section
+def simulate_source(out: Path, days: int, robots: int, seed: int = 0, simulation: SimConfig | None = None) -> float:
+    """Write ``days x robots`` of simulated logs into ``out``: ``simulation``'s dynamics (``pincode bench``
+    passes the demo profile's ``[simulate]``; None: ``SimConfig()``) with its ``robots``, ``days`` and
+    ``seed`` replaced; returns seconds."""
     from pincode.sim import simulate
-    from pincode.sim.config import SimConfig
 
-    config = load_section("demo", "simulate", SimConfig, robots=robots, days=days, seed=seed)
+    config = dataclasses.replace(simulation or SimConfig(), robots=robots, days=days, seed=seed)
     started = time.monotonic()
     simulate(config, out)
     return time.monotonic() - started
@@ -111,9 +112,11 @@ def synthetic_source(out: Path, days: int, robots: int, seed: int = 0) -> float:
     return time.monotonic() - started
 
 
-def cached_source(out: Path, days: int, robots: int, seed: int = 0, source: str = "simulate") -> tuple[float, bool]:
-    """Pose logs in ``out/poses`` from ``source`` (:data:`SOURCES`), reused when a complete earlier
-    run with the same sizes and source left them.
+def cached_source(
+    out: Path, days: int, robots: int, seed: int = 0, source: str = "simulate", simulation: SimConfig | None = None
+) -> tuple[float, bool]:
+    """Pose logs in ``out/poses`` from ``source`` (:data:`SOURCES`; ``simulate`` draws ``simulation``'s
+    dynamics, :func:`simulate_source`), reused when a complete earlier run with the same sizes and source left them.
 
     Returns ``(generation seconds, reused)``; the seconds are the original run's when reused.
     """
@@ -130,7 +133,10 @@ def cached_source(out: Path, days: int, robots: int, seed: int = 0, source: str 
         pass
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
-    seconds = (simulate_source if source == "simulate" else synthetic_source)(out, days, robots, seed)
+    if source == "simulate":
+        seconds = simulate_source(out, days, robots, seed, simulation)
+    else:
+        seconds = synthetic_source(out, days, robots, seed)
     marker.write_text(json.dumps({**want, "seconds": seconds}), encoding="utf-8")
     return seconds, False
 
@@ -313,12 +319,14 @@ def run_case(
     serial: bool | None = None,
     keep: str = "none",
     progress: BenchProgress | None = None,
+    simulation: SimConfig | None = None,
 ) -> dict:
     """One ``pipeline.cases`` entry: generate (or reuse) the logs, scan, ingest, resample and build
     ``days x robots``; with ``workers > 1`` the same again with that many worker processes (the
     entry's ``parallel``), or with ``serial`` False (None: when the case is larger than
     :data:`SERIAL_MAX_ROBOT_DAYS`) that run alone (the entry's own figures, no ``parallel``). Then
-    the folder is cleaned up as ``keep`` says (:func:`clean_case`)."""
+    the folder is cleaned up as ``keep`` says (:func:`clean_case`). ``simulation``: the ``[simulate]``
+    whose dynamics the ``simulate`` source draws (:func:`simulate_source`)."""
     if keep not in KEEP:
         raise ValueError(f"keep must be one of {', '.join(KEEP)}, got {keep!r}")
     skipped = None
@@ -331,7 +339,7 @@ def run_case(
     root = case_root(workdir, days, robots, source)
     try:
         before = snapshot()
-        simulate_s, reused = cached_source(root / "logs", days, robots, source=source)
+        simulate_s, reused = cached_source(root / "logs", days, robots, source=source, simulation=simulation)
         logs_usage = stage_usage(before, snapshot())
         logs_usage.update(reused=reused, peak_rss_mb=None, disk_bytes=disk_bytes(root))
         if progress is not None:
@@ -462,6 +470,7 @@ def run_pipeline_bench(
     workers: int = 2,
     serial: bool | None = None,
     keep: str = "none",
+    simulation: SimConfig | None = None,
 ) -> dict:
     """The ``pipeline`` object of the benchmark JSON (docs/benchmarks.md); ``source`` is one of :data:`SOURCES`.
 
@@ -469,7 +478,9 @@ def run_pipeline_bench(
     or only so with ``serial`` False (no serial run, no ``parallel`` object: half the time of a
     large case, without the serial-vs-parallel check); None (default): False for the cases larger
     than :data:`SERIAL_MAX_ROBOT_DAYS` robot-days; 1: serial only. ``keep`` (:data:`KEEP`):
-    what each case leaves in ``workdir``. ``progress`` gets a line per case (its seconds and the
+    what each case leaves in ``workdir``. ``simulation``: the ``[simulate]`` whose dynamics the ``simulate``
+    source draws (``pincode bench`` passes the demo profile's; robots, days and seed are each case's).
+    ``progress`` gets a line per case (its seconds and the
     ETA, estimated from robot-days).
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -499,6 +510,7 @@ def run_pipeline_bench(
                 serial=serial,
                 keep=keep,
                 progress=progress,
+                simulation=simulation,
             )
         )
         parallel = cases[-1].get("parallel")

@@ -1,6 +1,6 @@
 """Training-step time of the two CDE backends on one model, interleaved in one process.
 
-``python -m pincode.bench.solvers [PROFILE] [--batch B] [--horizon H] [--repeats N] [--threads T]``
+``pincode bench solvers [--profile P] [--batch B] [--horizon H] [--repeats N] [--threads T]``
 prints, per backend (``ModelConfig.solver``: ``torchcde``, ``fixed_rk4``), the median seconds of one
 forward + backward of the forecast loss on synthetic windows, windows per second, the loss (the same
 for both up to float rounding) and the speedup over ``torchcde``. Same weights, same batch; the
@@ -9,14 +9,12 @@ backends take turns every repeat, so load drift on a shared machine hits both.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import time
 
 import torch
 
 from pincode.bench.inference import BENCH_STATS, synthetic_inputs
-from pincode.core.config import load_section
 from pincode.model.config import SOLVERS, ModelConfig
 from pincode.model.losses import weights_of
 from pincode.model.pincode_model import PINCoDE
@@ -24,10 +22,11 @@ from pincode.train.objectives import ForecastObjective
 
 
 def solver_step_times(
-    profile: str = "demo", batch: int = 32, horizon_s: int = 60, repeats: int = 5, config: ModelConfig | None = None
+    config: ModelConfig, batch: int = 32, horizon_s: int = 60, repeats: int = 5
 ) -> dict[str, dict[str, float]]:
-    """``{solver: {"median_s", "windows_per_s", "loss", "speedup"}}`` of one training step per backend."""
-    base = config or load_section(profile, "model", ModelConfig)
+    """``{solver: {"median_s", "windows_per_s", "loss", "speedup"}}`` of one training step per backend of
+    model ``config`` (a profile's ``[model]``; its own ``solver`` is replaced by each backend's)."""
+    base = config
     pose0, controls, truth = synthetic_inputs(batch, base.n_robots, horizon_s)
     objectives = {}
     for solver in SOLVERS:
@@ -62,24 +61,3 @@ def solver_step_times(
         }
         for s in SOLVERS
     }
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m pincode.bench.solvers", description=__doc__.splitlines()[0])
-    parser.add_argument("profile", nargs="?", default="demo")
-    parser.add_argument("--batch", type=int, default=32)
-    parser.add_argument("--horizon", type=int, default=60)
-    parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--threads", type=int, default=1)
-    args = parser.parse_args(argv)
-    torch.set_num_threads(args.threads)
-    result = solver_step_times(args.profile, args.batch, args.horizon, args.repeats)
-    for solver, row in result.items():
-        print(
-            f"{solver:10s} {row['median_s']:.3f} s/step  {row['windows_per_s']:.1f} windows/s  "
-            f"loss {row['loss']:.6f}  speedup {row['speedup']:.2f}x"
-        )
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()

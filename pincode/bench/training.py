@@ -17,12 +17,13 @@ same loop under ``torchrun`` with 2 processes (gloo on the CPU), each process it
 global batch, as a child of
 :func:`pincode.bench.child.run_child` (rank 0 prints the JSON line it reads back).
 
-By hand (one DDP worker): ``torchrun --nproc_per_node 2 -m pincode.bench.training PROFILE HORIZON STEPS BATCH QUICK
-[LAYOUT]``.
+By hand (one DDP worker): ``torchrun --nproc_per_node 2 -m pincode.bench.training MODEL_JSON KEEP_MEMORY HORIZON
+STEPS BATCH QUICK`` (``MODEL_JSON``: a ``[model]`` as JSON, the layout already chosen; ``KEEP_MEMORY``: 1 or 0).
 """
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
@@ -38,45 +39,45 @@ from pincode.bench.inference import BENCH_STATS, synthetic_inputs
 from pincode.bench.machine import bf16_support
 from pincode.bench.progress import BenchProgress
 from pincode.bench.training_before import BEFORE_BATCH, BEFORE_SOLVER, use_per_step_history
-from pincode.core.config import load_section
+from pincode.core.config import as_dict, from_mapping
 from pincode.model.config import ModelConfig
 from pincode.model.history import standing_history
 from pincode.model.losses import weights_of
 from pincode.model.pincode_model import PINCoDE
-from pincode.train.config import LoopSettings, TrainConfig
+from pincode.train.config import LoopSettings
 from pincode.train.data import TensorSource
 from pincode.train.distributed import init_distributed
 from pincode.train.host_memory import keep_freed_memory
 from pincode.train.logger import MemoryLogger
 from pincode.train.loop import train_loop
 from pincode.train.objectives import ForecastObjective
+from pincode.train.stage_config import StageConfig
 
 
 def windows_per_s(
-    profile: str,
+    config: ModelConfig,
     horizon_s: int,
     precision: str,
     steps: int,
     batch: int,
     quick: bool = False,
-    layout: str | None = None,
     solver: str | None = None,
     before: bool = False,
+    keep_memory: bool = False,
 ) -> float:
-    """Windows per second over ``steps`` optimisation steps of the profile's model (this process's group),
+    """Windows per second over ``steps`` optimisation steps of model ``config`` (this process's group),
     after one untimed warm-up step (:func:`steady_windows_per_s`).
 
-    ``layout`` (``joint`` or ``per_robot``) replaces the profile's ``model.layout`` when given; the joint
-    layout has no history encoder, so it is timed without one (``history_s = 0``). A history model reads a
-    standing past of ``history_s`` seconds (its cost does not depend on the values). ``solver``
-    (``torchcde`` or ``fixed_rk4``) replaces the profile's ``model.solver`` when given. ``before``: the
+    ``config`` is the profile's ``[model]`` in the layout timed (:func:`bench_model_config`). A history
+    model reads a standing past of ``history_s`` seconds (its cost does not depend on the values).
+    ``solver`` (``torchcde`` or ``fixed_rk4``) replaces ``config.solver`` when given. ``before``: the
     trainer as issue 16 found it (plain torchcde, the history's step MLP on every step; the caller picks
-    :data:`~pincode.bench.training_before.BEFORE_BATCH`).
+    :data:`~pincode.bench.training_before.BEFORE_BATCH`). ``keep_memory``: the profile's ``[train]
+    keep_freed_memory``, applied as its trainer applies it.
     """
     info = init_distributed()
-    if load_section(profile, "train", TrainConfig).keep_freed_memory:  # as the profile's trainer runs
+    if keep_memory:  # as the profile's trainer runs
         keep_freed_memory()
-    config = bench_model_config(profile, layout)
     if before:
         solver = BEFORE_SOLVER
     if solver is not None:
@@ -111,20 +112,16 @@ def steady_windows_per_s(logger: MemoryLogger, batch: int) -> float:
     return len(rates) * batch / sum(batch / rate for rate in rates)
 
 
-def bench_model_config(profile: str, layout: str | None = None) -> ModelConfig:
-    """The profile's ``[model]`` with ``layout`` (None: the profile's); ``history_s = 0`` for the joint layout."""
-    config = load_section(profile, "model", ModelConfig)
+def bench_model_config(config: ModelConfig, layout: str | None = None) -> ModelConfig:
+    """A profile's ``[model]`` ``config`` with ``layout`` (None: its own); ``history_s = 0`` for the joint
+    layout (it has no history encoder)."""
     chosen = layout or config.layout
     return replace(config, layout=chosen, history_s=config.history_s if chosen == "per_robot" else 0)
 
 
-def profile_batch(profile: str) -> int:
-    """Windows per step of the profile's CDE stage (``[train.cde] batch_size``): the bench's default batch."""
-    return load_section(profile, "train", TrainConfig).cde.batch_size
-
-
 def run_training_bench(
-    profile: str = "bench",
+    stage: StageConfig,
+    profile: str = "",
     horizons_s: tuple[int, ...] = (60, 240),
     steps: int = 3,
     batch: int | None = None,
@@ -135,14 +132,17 @@ def run_training_bench(
 ) -> dict:
     """The ``training`` object of the benchmark JSON: windows/s per horizon and precision, and DDP with 2 processes.
 
-    ``batch``: windows per step (None: the profile's, :func:`profile_batch`). ``layout`` replaces the
-    profile's ``model.layout`` (None: the profile's). ``progress`` gets a line per run (horizon,
-    precision, repeat, ETA; work estimated as horizon x windows). The *before* runs as many windows as
-    the *after* (``steps x batch / 16`` steps of 16).
+    ``stage``: the profile's ``[model]`` and ``[train]`` (``pincode bench`` reads the ``bench`` profile);
+    ``profile``: its name, recorded in the JSON. ``batch``: windows per step (None: the profile's
+    ``[train.cde] batch_size``). ``layout`` replaces the profile's ``model.layout`` (None: the profile's).
+    ``progress`` gets a line per run (horizon, precision, repeat, ETA; work estimated as horizon x windows).
+    The *before* runs as many windows as the *after* (``steps x batch / 16`` steps of 16).
     """
     if quick:
         horizons_s, steps, batch = (10,), 1, 4
-    batch = batch or profile_batch(profile)
+    batch = batch or stage.train.cde.batch_size
+    used = bench_model_config(stage.model, layout)
+    keep = stage.train.keep_freed_memory
     before_batch = min(BEFORE_BATCH, batch)
     before_steps = max(steps, steps * batch // before_batch)
     progress = progress or BenchProgress("bench training", enabled=False)
@@ -164,26 +164,27 @@ def run_training_bench(
                 progress,
                 f"{horizon} s {precision}",
                 repeats,
-                partial(windows_per_s, profile, horizon, precision, steps, batch, quick, layout),
+                partial(windows_per_s, used, horizon, precision, steps, batch, quick, keep_memory=keep),
             )
     before = {
         str(horizon): _best_of(
             progress,
             f"{horizon} s before",
             repeats,
-            partial(windows_per_s, profile, horizon, "fp32", before_steps, before_batch, quick, layout, before=True),
+            partial(
+                windows_per_s, used, horizon, "fp32", before_steps, before_batch, quick, before=True, keep_memory=keep
+            ),
         )
         for horizon in horizons_s
     }
-    used = bench_model_config(profile, layout)
     plain = _best_of(  # the same model and numerics through plain torchcde.cdeint
         progress,
         f"{first} s solver torchcde",
         repeats,
-        partial(windows_per_s, profile, horizons_s[0], "fp32", steps, batch, quick, layout, solver="torchcde"),
+        partial(windows_per_s, used, horizons_s[0], "fp32", steps, batch, quick, solver="torchcde", keep_memory=keep),
     )
     started = time.perf_counter()
-    ddp = ddp_windows_per_s(profile, horizons_s[0], steps, batch, quick, layout)
+    ddp = ddp_windows_per_s(used, horizons_s[0], steps, batch, quick, keep_memory=keep)
     progress.done(f"{first} s DDP 2 processes", time.perf_counter() - started, note=f"{ddp:.3g} windows/s")
     fp32 = float(per_horizon[first]["fp32"])
     return {
@@ -229,30 +230,31 @@ def _best_of(progress: BenchProgress, label: str, repeats: int, run: Callable[[]
 
 
 def ddp_windows_per_s(
-    profile: str, horizon_s: int, steps: int, batch: int, quick: bool = False, layout: str | None = None
+    config: ModelConfig, horizon_s: int, steps: int, batch: int, quick: bool = False, keep_memory: bool = False
 ) -> float:
-    """Windows/s of the same loop under ``torchrun --nproc_per_node 2`` (1 thread per process)."""
+    """Windows/s of :func:`windows_per_s` (fp32) under ``torchrun --nproc_per_node 2`` (1 thread per process)."""
     args = [
         "--standalone",
         "--nproc_per_node",
         "2",
         "-m",
         "pincode.bench.training",
-        profile,
+        json.dumps(as_dict(config)),
+        "1" if keep_memory else "0",
         str(horizon_s),
         str(steps),
         str(batch),
         "1" if quick else "0",
-        layout or "",
     ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     return float(run_child("torch.distributed.run", args, "DDP benchmark", 1800, env=env)["windows_per_s"])
 
 
 def _main(argv: list[str]) -> None:
-    profile, horizon, steps, batch, quick = argv[0], int(argv[1]), int(argv[2]), int(argv[3]), argv[4] == "1"
-    layout = argv[5] if len(argv) > 5 and argv[5] else None
-    rate = windows_per_s(profile, horizon, "fp32", steps, batch, quick, layout)
+    """One DDP worker: ``MODEL_JSON KEEP_MEMORY HORIZON STEPS BATCH QUICK`` (:func:`ddp_windows_per_s` writes them)."""
+    config = from_mapping(ModelConfig, json.loads(argv[0]), "pincode.bench.training MODEL_JSON [model]")
+    keep, horizon, steps, batch, quick = argv[1] == "1", int(argv[2]), int(argv[3]), int(argv[4]), argv[5] == "1"
+    rate = windows_per_s(config, horizon, "fp32", steps, batch, quick, keep_memory=keep)
     if int(os.environ.get("RANK", "0")) == 0:
         emit({"windows_per_s": rate})
 

@@ -25,6 +25,7 @@ import click
 
 from pincode.cli.json_out import emit, json_option, to_stdout
 from pincode.core.errors import PincodeError
+from pincode.settings import Settings
 
 KINDS = ("inference", "pipeline", "training", "all")
 
@@ -182,7 +183,7 @@ def _figures(
             raise PincodeError(f"{option}: must be >= 1, got {value}")
     out: dict = {"machine": machine_info()}
     if kind in ("inference", "all"):
-        from pincode.bench.inference import InferenceCase, run_inference_bench
+        from pincode.bench.inference import CHAMPION_PROFILE, InferenceCase, run_inference_bench
 
         quick_case: dict[str, Any] = (
             dict(batch=16, horizon_s=10, repeats=1, peak_n=256, train_s=2.0, ade_batch=16) if quick else {}
@@ -200,7 +201,11 @@ def _figures(
 
             trained = load_artifact(model_dir)
         out["inference"] = run_inference_bench(
-            case, quick=quick, trained=trained, progress=BenchProgress("bench inference")
+            case,
+            quick=quick,
+            trained=trained,
+            champion=Settings.load(CHAMPION_PROFILE).stage.model,
+            progress=BenchProgress("bench inference"),
         )
     if kind in ("pipeline", "all"):
         from pincode.bench.pipeline import run_pipeline_bench
@@ -216,11 +221,13 @@ def _figures(
                 source=source,
                 keep=keep,
                 progress=BenchProgress("bench pipeline"),
+                simulation=Settings.load("demo").simulate,
             )
     if kind in ("training", "all"):
         from pincode.bench.training import run_training_bench
 
         out["training"] = run_training_bench(
+            Settings.load(profile).stage,
             profile,
             batch=batch if kind == "training" else None,
             quick=quick,
@@ -317,6 +324,27 @@ for _kind in KINDS:
     command.add_command(_figures_command(_kind))
 
 
+@command.command(name="solvers")
+@click.option("--profile", default="demo", show_default=True, help="The profile whose [model] is timed.")
+@click.option("--batch", type=int, default=32, show_default=True, help="Windows per step.")
+@click.option("--horizon", "horizon_s", type=int, default=60, show_default=True, help="Seconds per window.")
+@click.option("--repeats", type=int, default=5, show_default=True, help="Timed steps per backend.")
+@click.option("--threads", type=int, default=1, show_default=True, help="torch intra-op threads.")
+def solvers(profile: str, batch: int, horizon_s: int, repeats: int, threads: int) -> None:
+    """Training-step time of the two CDE backends on the profile's model, interleaved in one process."""
+    import torch
+
+    from pincode.bench.solvers import solver_step_times
+
+    torch.set_num_threads(threads)
+    result = solver_step_times(Settings.load(profile).stage.model, batch, horizon_s, repeats)
+    for solver, row in result.items():
+        click.echo(
+            f"{solver:10s} {row['median_s']:.3f} s/step  {row['windows_per_s']:.1f} windows/s  "
+            f"loss {row['loss']:.6f}  speedup {row['speedup']:.2f}x"
+        )
+
+
 @command.command(name="forecast")
 @click.option("--model", "models", multiple=True, help="Model folder or training output (repeatable).")
 @click.option("--paper", is_flag=True, help="Also the paper-size joint and per_robot models (untrained).")
@@ -348,8 +376,9 @@ def forecast(
     load_before, commit = _load(), _commit()
     torch.set_num_threads(threads)
     forecasters = {}
+    tracking = Settings.load("demo").tracking  # the registry a models:/ URI is read from
     for uri in models:
-        f = Forecaster.load(uri)
+        f = Forecaster.load(uri, tracking)
         forecasters[f.source] = f
     if paper:
         forecasters.update(paper_models())

@@ -218,7 +218,7 @@ def command(
     info: dict = {}
     with tempfile.TemporaryDirectory(prefix="pincode-eval-") as tmp:
         if model is not None:
-            path = resolve_uri(model, Path(tmp), profile) if model.startswith("models:/") else Path(model)
+            path = resolve_uri(model, Path(tmp), settings.tracking) if model.startswith("models:/") else Path(model)
             if train_ablations:
                 _train_ablations(path, dataset, settings, config.controls, quiet, train_workers)
             # the run's stage trained for the inputs fed here (known_<H>, not the cde_<H> it started from)

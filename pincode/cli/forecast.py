@@ -211,13 +211,14 @@ def command(
     import torch
 
     from pincode.forecast.service import REST_TO_REST, Forecaster, prepare_request
+    from pincode.settings import Settings
 
     if threads > 0:
         torch.set_num_threads(threads)
     plan = REST_TO_REST if plan_reading == "rest" else None
     controls = read_table(controls_path, "controls") if controls_path else None
     waypoints = read_table(waypoints_path, "waypoints") if waypoints_path else None
-    forecaster = Forecaster.load(model_uri, profile=profile)
+    forecaster = Forecaster.load(model_uri, Settings.load(profile).tracking)
     truth = None
     if lake_path is None:
         assert initial_path is not None  # exactly one of --initial and --lake, checked above

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import click
 
+from pincode.train.stage_config import StageConfig
+
 STAGES = {"ae": "train_autoencoder", "cde": "train_cde", "known": "train_known", "curriculum": "train_curriculum"}
 
 
@@ -105,11 +107,7 @@ def _run(
     documents = []
     for name in names:
         schedule = {"ae": "autoencoder", "cde": "cde", "known": "known", "curriculum": "curriculum"}[name]
-        config = stages.load_stage_config(
-            profile,
-            {"layout": layout},
-            {"precision": precision, "inputs": inputs, schedule: {"max_steps": max_steps}},
-        )
+        config = stage_config(profile, layout=layout, precision=precision, inputs=inputs, **{schedule: max_steps})
         if name == "known" and stage == "all" and stages.known_stage_name(config) is None:
             continue  # trained for logged inputs: no known-input fine-tune
         result = getattr(stages, STAGES[name])(dataset, config, out, logger=logger, resume=resume, progress=not quiet)
@@ -129,6 +127,26 @@ def _run(
             click.echo(document)
         else:
             json_path.write_text(document + "\n", encoding="utf-8")
+
+
+def stage_config(
+    profile: str,
+    layout: str | None = None,
+    precision: str | None = None,
+    inputs: str | None = None,
+    **max_steps: int | None,
+) -> StageConfig:
+    """The profile's ``[model]`` and ``[train]`` with the options given (None: the profile's value):
+    ``layout`` of the model, ``precision`` and ``inputs`` of the training, and ``max_steps`` of the
+    schedules named (``cde=5``: ``[train.cde] max_steps = 5``)."""
+    from pincode.settings import Settings, overridden
+
+    stage = Settings.load(profile).stage
+    train = stage.train
+    schedules = {name: overridden(getattr(train, name), max_steps=steps) for name, steps in max_steps.items()}
+    return StageConfig(
+        overridden(stage.model, layout=layout), overridden(train, precision=precision, inputs=inputs, **schedules)
+    )
 
 
 def _tracking_logger(profile: str, run_id: str):
@@ -251,10 +269,9 @@ def finetune(
     quiet: bool,
 ) -> None:
     """Fine-tune an N-robot model on N-robot spatial chunks (groups at t = 0) of a fleet dataset's windows."""
-    from pincode.train import stages
     from pincode.train.finetune import finetune_fleet
 
-    config = stages.load_stage_config(profile, None, {"precision": precision, "cde": {"max_steps": max_steps}})
+    config = stage_config(profile, precision=precision, cde=max_steps)
     result = finetune_fleet(dataset, init, config, out, horizon_s=horizon, resume=resume, progress=not quiet)
     if int(os.environ.get("RANK", "0")) != 0:
         return

@@ -35,6 +35,7 @@ from typing import Any
 
 from pincode.core.errors import DataError, PincodeError
 from pincode.model.config import ABLATIONS as _ABLATION_NAMES
+from pincode.registry.config import TrackingConfig
 
 MAX_DEPTH = 4
 ABLATIONS = tuple(_ABLATION_NAMES.values())
@@ -241,15 +242,14 @@ def pincode_alias(names: list[str], layout: str | None) -> dict[str, str]:
     return {}
 
 
-def resolve_uri(uri: str, download_dir: Path, profile: str) -> Path:
-    """A local folder for ``models:/name/version`` or ``models:/name@alias`` (downloaded via tracking)."""
+def resolve_uri(uri: str, download_dir: Path, config: TrackingConfig) -> Path:
+    """A local folder for ``models:/name/version`` or ``models:/name@alias``, downloaded into ``download_dir``
+    from the registry of ``config`` (a profile's ``[tracking]``), whose ``model_name`` the name must be."""
     m = re.fullmatch(r"models:/([^/@]+)(?:/(\d+)|@([\w-]+))", uri)
     if not m:
         raise PincodeError(f"--model: {uri!r} is neither a folder nor models:/NAME/VERSION or models:/NAME@ALIAS")
-    from pincode.core.config import load_section
-    from pincode.registry.tracking import Tracker, TrackingConfig
+    from pincode.registry.tracking import Tracker
 
-    config = load_section(profile, "tracking", TrackingConfig)
     if m.group(1) != config.model_name:
         raise PincodeError(f"--model: registered model {m.group(1)!r} is not this profile's {config.model_name!r}")
     tracker = Tracker(config)

@@ -50,6 +50,7 @@ from pincode.data.plan_controls import PlanKinematics, controls_from_waypoints
 from pincode.forecast.history import history_array, require_history
 from pincode.forecast.start import DEFAULT_TOLERANCE_S, StartAlignment, align_starts, common_start, format_ts, to_utc
 from pincode.model.history import history_needed_s
+from pincode.registry.config import TrackingConfig
 
 TABLES = ("initial", "controls", "waypoints", "history")
 """Values of the ``table`` column of a stacked request frame."""
@@ -160,15 +161,25 @@ class Forecaster:
         dataset's train days); None: the default reading."""
 
     @classmethod
-    def load(cls, uri: str | Path, profile: str = "demo", download_dir: str | Path | None = None) -> "Forecaster":
-        """Load ``models:/NAME@ALIAS``, ``models:/NAME/VERSION``, a model folder or a training output folder."""
+    def load(
+        cls, uri: str | Path, tracking: TrackingConfig | None = None, download_dir: str | Path | None = None
+    ) -> "Forecaster":
+        """Load ``models:/NAME@ALIAS``, ``models:/NAME/VERSION``, a model folder or a training output folder.
+
+        A ``models:/`` URI is downloaded (into ``download_dir``, else a fresh temporary folder) from the
+        registry ``tracking`` names (a profile's ``[tracking]``: ``Settings.load(profile).tracking``)."""
         from pincode.eval.models import load_models, resolve_uri
 
         text = str(uri)
         if text.startswith("models:/"):
             import tempfile
 
-            folder = resolve_uri(text, Path(download_dir or tempfile.mkdtemp(prefix="pincode-model-")), profile)
+            if tracking is None:
+                raise PincodeError(
+                    f"--model: {text} is a registry URI: Forecaster.load needs the profile's tracking config "
+                    "(tracking=Settings.load(profile).tracking)"
+                )
+            folder = resolve_uri(text, Path(download_dir or tempfile.mkdtemp(prefix="pincode-model-")), tracking)
         else:
             folder = Path(text)
             if not folder.exists():

@@ -27,7 +27,7 @@ from typing import Any
 import torch
 
 from pincode.core.atomic import write_text_atomic
-from pincode.core.config import as_dict, load_section
+from pincode.core.config import as_dict
 from pincode.core.errors import DataError
 from pincode.core.progress import Progress
 from pincode.model.artifact import load_artifact, save_artifact
@@ -50,16 +50,6 @@ from pincode.train.stage_config import StageConfig
 CHECKPOINT = "checkpoint.pt"
 METRICS = "metrics.json"
 MODEL = "model"
-
-
-def load_stage_config(
-    profile: str | Path, model_overrides: dict[str, Any] | None = None, train_overrides: dict[str, Any] | None = None
-) -> StageConfig:
-    """The ``[model]`` and ``[train]`` tables of a profile, with overrides (None values ignored)."""
-    return StageConfig(
-        load_section(profile, "model", ModelConfig, **(model_overrides or {})),
-        load_section(profile, "train", TrainConfig, **(train_overrides or {})),
-    )
 
 
 @dataclass

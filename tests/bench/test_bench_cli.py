@@ -13,8 +13,9 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from pincode.bench.inference import InferenceCase, run_inference_bench, synthetic_inputs
+from pincode.bench.inference import CHAMPION_PROFILE, InferenceCase, run_inference_bench, synthetic_inputs
 from pincode.bench.pipeline import growth_exponent
+from pincode.settings import Settings
 
 BF16_ADE_SLACK_M = 0.05
 """How far bf16 may move a quick forecast's ADE [m]. bf16 keeps 8 bits of mantissa: about 3 cm at the
@@ -83,7 +84,8 @@ def test_bf16_forecast_stays_within_tolerance_of_fp32():
     if not support.native:
         pytest.skip(f"needs native bf16, this CPU: {support.reason}")
     torch.set_num_threads(1)
-    result = run_inference_bench(InferenceCase(batch=8, horizon_s=10, repeats=1, peak_n=128, train_s=2.0), quick=True)
+    case = InferenceCase(batch=8, horizon_s=10, repeats=1, peak_n=128, train_s=2.0)
+    result = run_inference_bench(case, quick=True, champion=Settings.load(CHAMPION_PROFILE).stage.model)
     bf16 = result["bf16"]
     assert isinstance(bf16, dict), bf16  # timed and measured, not a reason string
     assert 0 < abs(bf16["ade_bf16_m"] - bf16["ade_fp32_m"]) < BF16_ADE_SLACK_M

@@ -26,8 +26,12 @@ from pincode.bench.torchcde_reference import TorchcdeReference
 from pincode.core import cpu
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
+from pincode.settings import Settings
 
 UNSUPPORTED = "unsupported on this CPU (no amx_bf16/avx512_bf16 flag)"
+DEMO_MODEL = Settings.load(inference.CHAMPION_PROFILE).stage.model
+"""The champion's profile ``[model]``, as ``pincode bench`` passes it."""
+
 TINY = InferenceCase(
     batch=4, horizon_s=5, repeats=1, peak_n=64, warmup_batch=2, train_s=1.0, ade_batch=4, latency=False
 )
@@ -121,7 +125,7 @@ def test_unsupported_cpu_never_runs_bf16(monkeypatch):
     )
     seen = _Recorder(monkeypatch)
     progress = BenchProgress("bench inference", enabled=False)
-    result = run_inference_bench(TINY, quick=True, progress=progress)
+    result = run_inference_bench(TINY, quick=True, champion=DEMO_MODEL, progress=progress)
     assert result["bf16"] == UNSUPPORTED
     assert result["bf16_support"] == {
         "native": False,
@@ -144,7 +148,7 @@ def test_supported_cpu_times_bf16_and_its_ade_change(monkeypatch):
     monkeypatch.setattr(cpu, "cpu_flags", lambda: frozenset({"avx2", "avx512f", "avx512_bf16"}))
     torch.set_num_threads(1)
     seen = _Recorder(monkeypatch)
-    result = run_inference_bench(TINY, quick=True)
+    result = run_inference_bench(TINY, quick=True, champion=DEMO_MODEL)
     assert {"bf16 library", "bf16 torchcde", "fp32 library", "fp32 torchcde"} <= set(seen.timed)
     assert torch.bfloat16 in seen.peak_dtypes
     assert seen.autocast_forecasts > 0
@@ -165,9 +169,9 @@ def test_bf16_ade_change_needs_trained_weights(monkeypatch):
     """Pass: no model and no training time: the ADE change is None and the note says what is missing;
     a given model is used as it is (no training)."""
     monkeypatch.setattr(inference, "train_briefly", lambda *a, **k: pytest.fail("trained although a model was given"))
-    untrained = inference.bf16_ade_change(None, replace(TINY, train_s=0.0), quick=True)
+    untrained = inference.bf16_ade_change(None, replace(TINY, train_s=0.0), DEMO_MODEL, quick=True)
     assert untrained["ade_change"] is None and untrained["ade_model"].startswith("needs trained weights")
-    given = inference.bf16_ade_change(_small_joint(), TINY, quick=True)
+    given = inference.bf16_ade_change(_small_joint(), TINY, DEMO_MODEL, quick=True)
     assert given["ade_model"].startswith("the given trained model (pincode_joint")
     assert given["ade_change"] >= 0 and given["ade_fp32_m"] > 0
 
@@ -271,7 +275,9 @@ def test_pipeline_and_training_benches_report_each_run(monkeypatch, tmp_path):
     monkeypatch.setattr(training, "ddp_windows_per_s", lambda *a, **k: 5.0)
     monkeypatch.setattr(training, "bf16_support", lambda: machine.bf16_support(frozenset({"avx512_bf16"})))
     progress = BenchProgress("bench training", enabled=False)
-    out = training.run_training_bench("demo", horizons_s=(10, 20), repeats=2, layout="per_robot", progress=progress)
+    out = training.run_training_bench(
+        Settings.load("demo").stage, "demo", horizons_s=(10, 20), repeats=2, layout="per_robot", progress=progress
+    )
     assert out["windows_per_s"] == {"fp32": 8.0, "bf16": 8.0, "ddp2": 5.0}
     assert (out["solver"], out["torchcde_windows_per_s"], out["speedup_over_torchcde"]) == ("fixed_rk4", 4.0, 2.0)
     assert out["before_after"]["by_horizon_s"] == {
@@ -300,7 +306,7 @@ def test_the_training_bench_never_times_bf16_without_native_bf16(monkeypatch):
     monkeypatch.setattr(training, "windows_per_s", fake)
     monkeypatch.setattr(training, "ddp_windows_per_s", lambda *a, **k: 5.0)
     monkeypatch.setattr(training, "bf16_support", lambda: machine.bf16_support(frozenset({"avx2", "fma"})))
-    out = training.run_training_bench("demo", horizons_s=(10, 20), repeats=1)
+    out = training.run_training_bench(Settings.load("demo").stage, "demo", horizons_s=(10, 20), repeats=1)
     assert seen == ["fp32"] * 5  # two horizons, their befores, then torchcde
     reason = "unsupported on this CPU (no amx_bf16/avx512_bf16 flag)"
     assert out["windows_per_s"]["bf16"] == reason and out["by_horizon_s"]["20"] == {"bf16": reason, "fp32": 8.0}

@@ -2,8 +2,12 @@
 
 import time
 
+from click.testing import CliRunner
+
 from pincode.bench.solvers import solver_step_times
+from pincode.cli.bench import command
 from pincode.model.config import ModelConfig
+from tests.flows.tiny import write_profile
 
 TINY = ModelConfig(
     n_robots=2,
@@ -29,3 +33,13 @@ def test_both_backends_give_the_same_loss_and_rates_within_the_wall_time():
     for row in result.values():
         assert 0 < row["median_s"] < wall / 3  # at least 3 timed steps of each fit in the call
         assert row["windows_per_s"] == 2 / row["median_s"]
+
+
+def test_the_cli_times_the_profiles_model_with_both_backends(tmp_path):
+    profile = write_profile(tmp_path / "tiny.toml")
+    args = ["solvers", "--profile", str(profile), "--batch", "2", "--horizon", "5", "--repeats", "1"]
+    result = CliRunner().invoke(command, args, catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    lines = result.output.splitlines()
+    assert [line.split()[0] for line in lines] == ["torchcde", "fixed_rk4"]
+    assert lines[0].endswith("speedup 1.00x") and "windows/s" in lines[1]

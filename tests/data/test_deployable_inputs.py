@@ -262,14 +262,15 @@ def test_train_all_for_known_inputs_fine_tunes_the_logged_cde_stage(base, tmp_pa
     moved = [k for k, v in a.state_dict().items() if not torch.equal(v, b.state_dict()[k])]
     assert moved and all(not k.startswith("autoencoder") for k in moved)
     # an ablation of this run is trained as it is: the logged CDE stage, then the known fine-tune
+    from pincode.settings import Settings
     from pincode.train.ablations import train_ablations
-    from pincode.train.stages import load_stage_config
 
-    stage = load_stage_config(profile, train_overrides={"inputs": "known"})
+    stage = Settings.load(profile).stage
     stage = dataclasses.replace(
         stage,
         train=dataclasses.replace(
             stage.train,
+            inputs="known",
             cde=dataclasses.replace(stage.train.cde, max_steps=2),
             known=dataclasses.replace(stage.train.known, max_steps=2),
         ),

@@ -15,6 +15,7 @@ from pincode.forecast.service import Forecaster
 from pincode.model.artifact import save_artifact
 from pincode.model.config import ModelConfig
 from pincode.model.pincode_model import PINCoDE
+from pincode.registry.config import TrackingConfig
 
 STATS = {"x_mean": 20.0, "y_mean": 10.0, "pos_std": 8.0, "v_std": 0.5, "omega_std": 0.3}
 
@@ -125,6 +126,13 @@ def test_joint_model_needs_a_full_group_and_unknown_models_are_refused(tmp_path)
         forecaster.predict(initial, controls=controls, horizon_s=4)
     with pytest.raises(PincodeError, match="does not exist"):
         Forecaster.load(tmp_path / "nowhere")
+
+
+def test_a_registry_uri_needs_the_tracking_config_and_its_model_name(tmp_path):
+    with pytest.raises(PincodeError, match="needs the profile's tracking config"):
+        Forecaster.load("models:/pincode-forecaster@champion", download_dir=tmp_path)
+    with pytest.raises(PincodeError, match="'pincode-forecaster' is not this profile's 'pincode-forecaster-demo'"):
+        Forecaster.load("models:/pincode-forecaster@champion", TrackingConfig(model_name="pincode-forecaster-demo"))
 
 
 def test_cli_round_trip_with_plot(tmp_path):

@@ -9,10 +9,17 @@ from click.testing import CliRunner
 from pincode.cli.train import command
 from pincode.core.errors import ConfigError, DataError
 from pincode.model.artifact import load_artifact
+from pincode.settings import Settings, overridden
 from pincode.train.logger import MemoryLogger
 from pincode.train.selection import select_stage
-from pincode.train.stages import load_stage_config, train_autoencoder, train_cde, train_curriculum
+from pincode.train.stage_config import StageConfig
+from pincode.train.stages import train_autoencoder, train_cde, train_curriculum
 from tests.model.synthetic import write_dataset
+
+
+def _in_bf16(stage: StageConfig) -> StageConfig:
+    return StageConfig(stage.model, overridden(stage.train, precision="bf16"))
+
 
 PROFILE = """
 [model]
@@ -56,7 +63,7 @@ def setup(tmp_path):
 
 def test_stages_write_their_folders_metrics_and_artifacts(setup):
     dataset, profile, out = setup
-    config = load_stage_config(profile)
+    config = Settings.load(profile).stage
     logger = MemoryLogger()
     ae = train_autoencoder(dataset, config, out, logger=logger)
     assert ae.stage == "ae" and ae.steps > 0 and "recon_m" in ae.metrics
@@ -88,7 +95,7 @@ def test_stages_write_their_folders_metrics_and_artifacts(setup):
 def test_cde_without_autoencoder_is_a_clear_error(setup):
     dataset, profile, out = setup
     with pytest.raises(DataError, match="pincode train ae"):
-        train_cde(dataset, load_stage_config(profile), out)
+        train_cde(dataset, Settings.load(profile).stage, out)
 
 
 def test_cli_trains_both_layouts_with_json_output(setup, tmp_path):
@@ -147,7 +154,7 @@ def test_implausible_dataset_stats_are_refused(setup):
     manifest["stats"]["v_std"] = 5805.0  # what an exploding resampling spline produced
     (dataset / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(DataError, match="v_std = 5805 m/s"):
-        train_autoencoder(dataset, load_stage_config(profile), out)
+        train_autoencoder(dataset, Settings.load(profile).stage, out)
 
 
 AVX2_CPUINFO = "model name\t: AMD EPYC\nflags\t\t: fpu sse2 avx2 fma\n"
@@ -160,7 +167,7 @@ def test_bf16_is_refused_on_a_cpu_without_native_bf16_before_any_training(setup,
 
     dataset, profile, out = setup
     monkeypatch.setattr(cpu, "_cpuinfo_text", lambda: AVX2_CPUINFO)
-    config = load_stage_config(profile, None, {"precision": "bf16"})
+    config = _in_bf16(Settings.load(profile).stage)
     with pytest.raises(ConfigError, match=r"precision = 'bf16' on a CPU whose bf16 is unsupported on this CPU \(no "):
         train_autoencoder(dataset, config, out)
     assert not (out / "ae" / "metrics.json").exists()
@@ -179,5 +186,5 @@ def test_bf16_trains_where_the_cpu_has_native_bf16_and_fp32_anywhere(setup, monk
     require_native_precision("fp32", "cpu")
     require_native_precision("bf16", "cuda:0")  # GPUs are not the CPU flags' business
     monkeypatch.setattr(cpu, "_cpuinfo_text", lambda: BF16_CPUINFO)
-    ae = train_autoencoder(dataset, load_stage_config(profile, None, {"precision": "bf16"}), out)
+    ae = train_autoencoder(dataset, _in_bf16(Settings.load(profile).stage), out)
     assert ae.steps > 0 and (out / "ae" / "metrics.json").exists()
