@@ -60,11 +60,16 @@ def launch_stage(
     ``torchrun-N``), its final metrics into the MLflow run ``run_id``; its result.
 
     The child's lines go to the ``pincode.train.launched`` logger, which reaches the flow run's logs
-    and ``flows.follow`` as the in-process stages' progress does.
+    and ``flows.follow`` as the in-process stages' progress does. A resolved ``profile`` (a pinned run)
+    reaches the child as a JSON file in ``out_dir`` (``pincode.settings.write_resolved``), so the child
+    trains on the configuration the run started with, whatever the profile file says by then.
     """
+    from pincode.settings import write_resolved
     from pincode.train.launch import launch_stage as launch
 
-    name = profile_name(profile)  # the child reads its profile itself: a resolved one is not passed on
+    name = profile_name(profile)
+    if isinstance(profile, dict):
+        name = str(write_resolved(settings_of(profile), Path(out_dir) / f".settings-{stage}.json"))
     return launch(launcher, stage, dataset_path, out_dir, name, run_id, logger=_logger(run_id, profile))
 
 

@@ -15,6 +15,7 @@ hash); each task builds its ``Settings`` from it. :class:`DataPaths` names the f
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -107,7 +108,12 @@ class Settings:
 
     @classmethod
     def load(cls, profile: str | Path) -> "Settings":
-        """Read ``profile`` once and build every section (unknown keys and bad values raise ``ConfigError``)."""
+        """Read ``profile`` once and build every section (unknown keys and bad values raise ``ConfigError``).
+
+        ``profile`` is a profile name, a TOML path, or a ``.json`` file of :meth:`to_plain` (what a pinned
+        run hands a stage it launches in a child process: :func:`write_resolved`)."""
+        if str(profile).endswith(".json"):
+            return cls.from_plain(read_resolved(profile))
         tables = load_profile(profile)  # the one read: a missing file or invalid TOML fails here, naming the file
         return cls._from_tables(tables, str(profile), "profile", profile_path(profile))
 
@@ -193,3 +199,27 @@ _TABLES: tuple[tuple[str, type], ...] = (
 )
 """Each profile table that is one :class:`Settings` field of the same name, and its config class
 (``[model]`` and ``[train]`` together are :attr:`Settings.stage`)."""
+
+
+def write_resolved(settings: Settings, path: str | Path) -> Path:
+    """Write ``settings`` as its resolved JSON (:meth:`Settings.to_plain`) to ``path``, atomically; ``path``.
+
+    ``Settings.load(path)`` reads it back unchanged: a child process handed this file runs on the
+    configuration its parent pinned, whatever the profile file says by then."""
+    from pincode.core.atomic import write_text_atomic
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, json.dumps(settings.to_plain(), indent=1, sort_keys=True) + "\n")
+    return path
+
+
+def read_resolved(path: str | Path) -> dict[str, Any]:
+    """The resolved configuration in JSON file ``path``; ``ConfigError`` naming the file if it is missing or
+    not JSON."""
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such resolved settings file") from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{path}: not a resolved settings file (JSON): {exc}") from None

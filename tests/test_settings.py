@@ -98,3 +98,16 @@ def test_importing_settings_loads_no_heavy_library():
     code = f"import sys\nimport pincode.settings\nprint(sorted(m for m in {heavy!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "[]"
+
+
+def test_a_resolved_settings_file_loads_back_the_same_settings_and_a_bad_one_names_the_file(tmp_path):
+    from pincode.settings import write_resolved
+
+    settings = Settings.load(write_profile(tmp_path / "tiny.toml", steps=2, ae_steps=2))
+    path = write_resolved(settings, tmp_path / "run" / "resolved.json")
+    assert Settings.load(path) == settings and Settings.load(str(path)).profile == settings.profile
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(ConfigError, match="bad.json"):
+        Settings.load(tmp_path / "bad.json")
+    with pytest.raises(ConfigError, match="missing.json"):
+        Settings.load(tmp_path / "missing.json")

@@ -39,7 +39,11 @@ def _options(func):
             help="Training folder: OUT/ae, OUT/cde_60, OUT/curriculum_*, OUT/model.",
         ),
         click.option(
-            "--profile", default="demo", show_default=True, help="Profile name (demo, bench, paper) or a .toml path."
+            "--profile",
+            default="demo",
+            show_default=True,
+            help="Profile name (demo, bench, paper), a .toml path, or a resolved .json (Settings.to_plain: what a "
+            "pinned retrain hands a stage it launches).",
         ),
         click.option("--resume", is_flag=True, help="Continue from the stage's checkpoint (skip finished stages)."),
         click.option(

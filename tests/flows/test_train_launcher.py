@@ -107,3 +107,24 @@ def test_a_launched_stage_logs_its_per_step_metrics_into_the_flows_mlflow_run(da
     per_step = [k for k in logged if k.startswith("ae/") and not k.startswith("ae/final_")]
     assert per_step, sorted(logged)  # the child's own per-step metrics, not only the parent's final ones
     assert any(k.startswith("ae/final_") for k in logged)
+
+
+def test_a_launched_stage_of_a_pinned_run_trains_on_the_pinned_configuration(dataset):
+    """A pinned run hands its child the resolved configuration, not the profile's name: the child trains
+    the autoencoder for the pinned 1 step although the profile file says 2 (and says 3 by the time it runs)."""
+    from flows.pinned import pin
+
+    root, profile, path = dataset
+    pinned = pin(str(profile))
+    pinned["train"]["autoencoder"]["max_steps"] = 1  # what the run started with
+    edited = profile.read_text().replace("max_steps = 2", "max_steps = 3")
+    assert edited != profile.read_text()
+    pinned_profile = root / "pinned.toml"
+    pinned_profile.write_text(edited)  # the profile as it reads mid-run
+    pinned["profile"] = str(pinned_profile)
+    out = root / "pinned-run"
+    ae = launch_stage("subprocess", "ae", path, str(out), pinned, run_id=None)
+    assert ae["steps"] == 1
+    assert json.loads(Path(out, ".settings-ae.json").read_text())["train"]["autoencoder"]["max_steps"] == 1
+    by_name = launch_stage("subprocess", "ae", path, str(root / "by-name-run"), str(pinned_profile), run_id=None)
+    assert by_name["steps"] == 3  # the same call with the name reads the file: the test would see a re-read
