@@ -229,6 +229,16 @@ def test_pincode_import_graph_has_no_cycle():
     assert cycle is None, "import cycle at import time:\n" + "\n".join(imp.where() for imp in cycle)
 
 
+def test_pincode_import_graph_has_no_cycle_even_through_function_level_imports():
+    """A function-level import is no excuse for a circle: the owner of a shared part sits below both users."""
+    edges: dict[str, list[Import]] = {}
+    for imp in _graph():
+        if imp.importer.startswith("pincode") and imp.imported.startswith("pincode"):
+            edges.setdefault(imp.importer, []).append(imp)
+    cycle = _cycle(edges)
+    assert cycle is None, "import cycle (function-level imports included):\n" + "\n".join(imp.where() for imp in cycle)
+
+
 def test_modules_import_only_their_own_layer_or_below():
     bad = []
     for imp in _graph():

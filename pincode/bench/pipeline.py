@@ -78,6 +78,7 @@ from pincode.core.sqlfiles import sql_string_literal
 from pincode.data.config import DatasetConfig
 from pincode.lake.config import IngestConfig
 from pincode.lake.duck import connect
+from pincode.lake.layout import DAY_GLOB
 from pincode.sim.config import SimConfig
 
 SIM_MARKER = "simulated.json"
@@ -194,7 +195,7 @@ def lake_content_hash(lake: Path, tables: tuple[str, ...] = ("poses", "poses_1hz
     (hidden staging names skipped; the quarantine is left out: its rows name the run)."""
     digest = hashlib.sha256()
     for table in tables:
-        for path in sorted((Path(lake) / table).glob("date=*/*.parquet")):
+        for path in sorted((Path(lake) / table).glob(f"{DAY_GLOB}/*.parquet")):
             if path.name.startswith(".") or path.parent.name.startswith("."):
                 continue
             digest.update(str(path.relative_to(lake)).encode())

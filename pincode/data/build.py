@@ -38,23 +38,24 @@ from pincode.core.memory import peak_rss_mb
 from pincode.core.progress import Progress
 from pincode.data.causal import CAUSAL_SERIES, write_causal_series
 from pincode.data.config import DatasetConfig
+from pincode.data.dataset_format import FORMAT, MANIFEST
+from pincode.data.day_resampling import SIDECAR
 from pincode.data.known_plans import PLANS_FILE
 from pincode.data.partitions import digest, in_range, list_days
-from pincode.data.resample import SIDECAR, resample_lake
+from pincode.data.resample import resample_lake
 from pincode.data.series import plan_runs, write_series
 from pincode.data.split import SPLITS, split_days
 from pincode.data.stats import stats_from_rows
 from pincode.data.windows import select_windows
 from pincode.lake.duck import connect
+from pincode.lake.layout import day_dir
 from pincode.lake.plans import PLANS, read_lake_plans
 from pincode.schemas.window_index import validate_window_index
 
-FORMAT = "pincode-dataset/1"
 DEPLOYABLE = 2
 """Version of the deployable inputs and window rules every build stores (2: windows clear of split
 midnights by ``edge_pad_s``) (``causal_series.npy``; ``plans.parquet`` when
 the lake has plans), part of the dataset id."""
-MANIFEST = "manifest.json"
 
 
 @dataclass(frozen=True)
@@ -130,7 +131,7 @@ def plans_snapshot(lake: Path, days: list[dt.date]) -> list[list]:
     out = []
     day, last = min(days) - dt.timedelta(days=1), max(days) + dt.timedelta(days=1)
     while day <= last:
-        folder = lake / PLANS / f"date={day.isoformat()}"
+        folder = day_dir(lake, PLANS, day)
         if folder.is_dir():
             for path in sorted(folder.glob("part-*.parquet")):
                 out.append([day.isoformat(), path.name, path.stat().st_size, sha256_file(path)])

@@ -20,8 +20,8 @@ import torch
 from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
 from pincode.data.batch import WindowBatch
-from pincode.data.build import FORMAT, MANIFEST
 from pincode.data.causal import CAUSAL_SERIES
+from pincode.data.dataset_format import FORMAT, MANIFEST
 from pincode.data.known_plans import PLANS_FILE, KnownPlans
 from pincode.data.plan_controls import PlanKinematics
 

@@ -1,4 +1,5 @@
-"""Day partitions of the lake (``LAKE/<table>/date=YYYY-MM-DD/*.parquet``) and their fingerprints.
+"""Day partitions of the lake (``LAKE/<table>/date=YYYY-MM-DD/*.parquet``, named by
+:func:`pincode.lake.layout.day_name`) and their fingerprints.
 
 Readers skip hidden names (``.tmp-*`` staging and trash folders), so a half-written day is never
 listed. A fingerprint is a short SHA-256 over what identifies a partition's content.
@@ -12,12 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-DATE_PREFIX = "date="
-
-
-def day_folder(lake: Path, table: str, day: dt.date) -> Path:
-    """``LAKE/<table>/date=YYYY-MM-DD``."""
-    return Path(lake) / table / f"{DATE_PREFIX}{day.isoformat()}"
+from pincode.lake.layout import day_of_name
 
 
 def list_days(lake: Path, table: str) -> dict[dt.date, list[Path]]:
@@ -30,11 +26,8 @@ def list_days(lake: Path, table: str) -> dict[dt.date, list[Path]]:
     if not root.is_dir():
         return days
     for folder in sorted(root.iterdir()):
-        if not folder.is_dir() or folder.name.startswith(".") or not folder.name.startswith(DATE_PREFIX):
-            continue
-        try:
-            day = dt.date.fromisoformat(folder.name[len(DATE_PREFIX) :])
-        except ValueError:
+        day = day_of_name(folder.name)
+        if day is None or not folder.is_dir():
             continue
         files = sorted(p for p in folder.glob("*.parquet") if not p.name.startswith("."))
         if files:

@@ -5,15 +5,15 @@
 :mod:`pincode.data.resample`) is split off, so that the costly part runs anywhere, in any order:
 
 - **workers** (``spawn``ed processes, one DuckDB connection each) read, clean, spline and validate
-  one 16-robot chunk of a day (:func:`pincode.data.resample.resample_chunk`) with an empty carry:
+  one 16-robot chunk of a day (:func:`pincode.data.day_resampling.resample_chunk`) with an empty carry:
   every segment gets its own id, and each piece reports the record times that bound its segment.
   Nothing there reads the previous day's output, so the chunks of day D+1 run while day D is
   still being written;
 - **this process** takes the days in order, as the serial loop does: the fingerprint (with the
   previous day's SHA-256, now final) decides skip or write, the carry is read from the previous
-  day's partition (:func:`pincode.data.resample._carry`), :func:`apply_carry` applies the serial
+  day's partition (:func:`pincode.data.day_resampling.previous_day_carry`), :func:`apply_carry` applies the serial
   rule to each piece (a piece whose segment holds the previous day's last sample takes that
-  sample's id), and :func:`pincode.data.resample.write_day` writes the chunks in robot order.
+  sample's id), and :func:`pincode.data.day_resampling.write_day` writes the chunks in robot order.
 
 The tables reaching the Parquet writer are therefore the serial run's, column for column and chunk
 for chunk (``segment_id`` is one int64 array either way; the schema has no rule on its values, so
@@ -42,14 +42,14 @@ import duckdb
 import pyarrow as pa
 
 from pincode.data.config import DatasetConfig
-from pincode.data.resample import (
+from pincode.data.day_resampling import (
     ChunkResult,
     DayCounts,
     DaySpec,
-    _carry,
-    _fingerprint,
+    day_fingerprint,
     day_spec,
     is_unchanged,
+    previous_day_carry,
     resample_chunk,
     write_day,
 )
@@ -68,14 +68,14 @@ def _init_worker() -> None:
 
 
 def _run_chunk(spec: DaySpec, chunk: tuple[str, ...], config: DatasetConfig) -> ChunkResult:
-    """In a worker: :func:`~pincode.data.resample.resample_chunk` with no carry."""
+    """In a worker: :func:`~pincode.data.day_resampling.resample_chunk` with no carry."""
     return resample_chunk(_CON, spec, chunk, config, carry={})
 
 
 def apply_carry(result: ChunkResult, carry: dict[str, tuple[int, int]]) -> ChunkResult:
     """``result`` (resampled with no carry) with the segment ids the serial run gives it.
 
-    The rule of :func:`pincode.data.resample._resample_robot`: a piece of robot ``r`` whose segment's
+    The rule of :func:`pincode.data.day_resampling._resample_robot`: a piece of robot ``r`` whose segment's
     records span ``[first_us, last_us]`` with ``first_us <= carry[r][0] <= last_us`` (the previous
     day's last sample of ``r``) takes ``carry[r][1]`` as its ``segment_id``.
 
@@ -134,7 +134,7 @@ class _Schedule:
         day = self.days[i]
         if day in self.decided:
             return self.decided[day]
-        dirty = not is_unchanged(self.lake, day, _fingerprint(self.lake, self.raw_days, day, self.config))
+        dirty = not is_unchanged(self.lake, day, day_fingerprint(self.lake, self.raw_days, day, self.config))
         if self._previous_final(i):
             self.decided[day] = dirty
             return dirty
@@ -208,8 +208,8 @@ def parallel_days(
                 schedule.written_through = i
                 yield day, None
                 continue
-            fingerprint = _fingerprint(lake, raw_days, day, config)
-            carry = _carry(con, lake, day)
+            fingerprint = day_fingerprint(lake, raw_days, day, config)
+            carry = previous_day_carry(con, lake, day)
             counts = write_day(lake, day, fingerprint, schedule.results(day, carry))
             schedule.written_through = i
             yield day, counts

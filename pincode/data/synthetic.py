@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 
 from pincode.core.angles import wrap_angle
 from pincode.core.channels import SERIES
-from pincode.data.partitions import day_folder
+from pincode.lake.layout import day_dir
 
 RAW_SCHEMA = pa.schema(
     [
@@ -84,7 +84,7 @@ def write_synthetic_lake(
                 )
             )
             total += n
-        folder = day_folder(Path(lake), "poses", day)
+        folder = day_dir(Path(lake), "poses", day)
         folder.mkdir(parents=True, exist_ok=True)
         pq.write_table(pa.concat_tables(tables), folder / "part-0.parquet", compression="zstd")
     return total

@@ -157,7 +157,7 @@ def recover(lake: Path, con) -> None:
     records = catalog.file_records(con)
     live = {r.sha256 for r in records if r.status in LIVE}
     owned = live | {r.sha256 for r in records if r.status == "quarantined"}
-    for path in (lake / layout.LANDED).glob("date=*/*.parquet"):
+    for path in (lake / layout.LANDED).glob(f"{layout.DAY_GLOB}/*.parquet"):
         if path.stem not in live:
             path.unlink()
     for path in (lake / layout.QUARANTINE / layout.UNDATED).glob("part-*.parquet"):
@@ -445,7 +445,7 @@ def _commit(lake: Path, con, plan: _Plan, landed: list[Landed], run_id: str, now
             target = layout.landed_fragment(lake, day, item.sha256)
             target.parent.mkdir(parents=True, exist_ok=True)
             fault_point("lake.commit.move_fragment")
-            os.replace(item.folder / f"date={day.isoformat()}.parquet", target)
+            os.replace(item.folder / f"{layout.day_name(day)}.parquet", target)
         undated = item.folder / "undated.parquet"
         if undated.exists():
             table = undated_quarantine(pq.read_table(undated))
@@ -539,7 +539,7 @@ def _commit(lake: Path, con, plan: _Plan, landed: list[Landed], run_id: str, now
             con.execute(load_sql("catalog_mark_dirty"), {"date": day})
     fault_point("lake.commit.after_catalog")
     for _, old, _ in plan.superseded:
-        for fragment in (lake / layout.LANDED).glob(f"date=*/{old}.parquet"):
+        for fragment in (lake / layout.LANDED).glob(f"{layout.DAY_GLOB}/{old}.parquet"):
             fragment.unlink()
         layout.undated_quarantine(lake, old).unlink(missing_ok=True)
 

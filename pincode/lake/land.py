@@ -28,6 +28,7 @@ import pyarrow.parquet as pq
 
 from pincode.core.channels import SERIES
 from pincode.core.faults import fault_point
+from pincode.lake import layout
 from pincode.lake.config import IngestConfig
 from pincode.lake.parse import parse_chunk, raw_text
 from pincode.lake.read import FileRejected, open_source
@@ -287,7 +288,7 @@ def _write_chunk(
         )
         if day not in writers:
             writers[day] = pq.ParquetWriter(
-                result.folder / f"date={day.isoformat()}.parquet", LANDED_SCHEMA, compression="lz4"
+                result.folder / f"{layout.day_name(day)}.parquet", LANDED_SCHEMA, compression="lz4"
             )  # internal and re-read once: speed over size
         writers[day].write_table(piece)
         result.day_rows[day] = result.day_rows.get(day, 0) + piece.num_rows

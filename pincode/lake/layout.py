@@ -26,11 +26,25 @@ UNDATED = "undated"
 STAGING = ".staging"
 CATALOG = "catalog.duckdb"
 PART = "part-0.parquet"
+DATE_PREFIX = "date="
+"""How a day partition's name starts (Hive style: ``date=YYYY-MM-DD``)."""
+DAY_GLOB = f"{DATE_PREFIX}*"
+"""Every day partition of a table (``LAKE/<table>/date=*``)."""
 
 
 def day_name(day: dt.date) -> str:
-    """``date=YYYY-MM-DD``."""
-    return f"date={day.isoformat()}"
+    """``date=YYYY-MM-DD``: the one spelling of a day partition's name (a folder, or a landed day's file stem)."""
+    return f"{DATE_PREFIX}{day.isoformat()}"
+
+
+def day_of_name(name: str) -> dt.date | None:
+    """The day of a partition named ``date=YYYY-MM-DD`` (:func:`day_name`); None for any other name."""
+    if not name.startswith(DATE_PREFIX):
+        return None
+    try:
+        return dt.date.fromisoformat(name[len(DATE_PREFIX) :])
+    except ValueError:
+        return None
 
 
 def day_dir(lake: Path, table: str, day: dt.date) -> Path:

@@ -31,6 +31,7 @@ import pyarrow.parquet as pq
 
 from pincode.core.atomic import atomic_path
 from pincode.core.errors import DataError
+from pincode.lake import layout
 from pincode.schemas.plans import PLAN_REQUIRED, PLAN_ROW_RULES, Plans
 
 PLANS = "plans"
@@ -168,7 +169,7 @@ def _day_of(ts: pd.Series) -> np.ndarray:
 def _write(lake: Path, table_name: str, day: str, stem: str, frame: pd.DataFrame, schema: pa.Schema) -> None:
     """Write one part atomically, unless the file already holds exactly these bytes (a re-ingest: left
     untouched, so nothing downstream sees a change)."""
-    folder = lake / table_name / (f"date={day}" if day != "undated" else "undated")
+    folder = lake / table_name / (layout.day_name(dt.date.fromisoformat(day)) if day != "undated" else "undated")
     folder.mkdir(parents=True, exist_ok=True)
     sink = pa.BufferOutputStream()
     pq.write_table(pa.Table.from_pandas(frame, schema=schema, preserve_index=False), sink)
@@ -267,7 +268,7 @@ def read_lake_plans(lake: str | Path, first_day: dt.date, last_day: dt.date) -> 
     files = []
     day = first_day
     while day <= last_day:
-        folder = root / f"date={day.isoformat()}"
+        folder = root / layout.day_name(day)
         if folder.is_dir():
             files += sorted(p for p in folder.glob("part-*.parquet"))
         day += dt.timedelta(days=1)
@@ -286,4 +287,4 @@ def read_lake_plans(lake: str | Path, first_day: dt.date, last_day: dt.date) -> 
 def has_plans(lake: str | Path) -> bool:
     """True when the lake holds at least one published plan part."""
     root = Path(lake) / PLANS
-    return root.is_dir() and any(root.glob("date=*/part-*.parquet"))
+    return root.is_dir() and any(root.glob(f"{layout.DAY_GLOB}/part-*.parquet"))

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as dt
-import hashlib
 import logging
 import shutil
 import uuid
@@ -46,6 +45,7 @@ import pyarrow.parquet as pq
 
 from pincode.core.atomic import remove_dir_atomic, replace_dir_atomic
 from pincode.core.channels import SERIES
+from pincode.core.checksums import sha256_file
 from pincode.core.errors import DataError
 from pincode.core.faults import fault_point
 from pincode.core.sqlfiles import load_sql, sql_string_literal
@@ -194,15 +194,6 @@ def write_poses(con, params: dict, path: Path, row_group_rows: int, in_memory: b
     return rows, len(robots)
 
 
-def sha256_of(path: Path) -> str:
-    """SHA-256 (hex) of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        while block := handle.read(1 << 20):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _classify(
     params: dict,
     poses_path: Path,
@@ -327,7 +318,7 @@ def publish_day(
         rows_conflicting=sum(c[5] for c in counts),
         rows_merged=sum(c[6] for c in counts),
         bytes=part.stat().st_size if rows else 0,
-        content_sha256=sha256_of(part) if rows else "",
+        content_sha256=sha256_file(part) if rows else "",
         counts=tuple((c[0], c[1], c[2], c[3], c[4], c[6]) for c in counts),
         quarantined_by_rule=by_rule,
     )

@@ -24,7 +24,7 @@ from conftest import DAY0, epoch_s
 from pincode.core.angles import wrap_angle
 from pincode.core.errors import ConfigError, DataError
 from pincode.core.progress import Progress
-from pincode.data import resample
+from pincode.data import day_resampling
 from pincode.data.build import build_dataset
 from pincode.data.config import DatasetConfig
 from pincode.data.resample import resample_lake
@@ -83,7 +83,7 @@ def _summary(s) -> dict:
 @pytest.fixture
 def chunks_of_two(monkeypatch):
     """Two robots per chunk (the chunks are cut in this process, so the workers get the same ones)."""
-    monkeypatch.setattr(resample, "ROBOTS_PER_CHUNK", 2)
+    monkeypatch.setattr(day_resampling, "ROBOTS_PER_CHUNK", 2)
 
 
 def _in_workers_only(monkeypatch):
@@ -92,7 +92,7 @@ def _in_workers_only(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("a chunk was resampled in the parent process")
 
-    monkeypatch.setattr(resample, "resample_chunk", refuse)
+    monkeypatch.setattr(day_resampling, "resample_chunk", refuse)
 
 
 def test_two_workers_publish_the_serial_bytes_and_dataset(raw_lake, chunks_of_two, tmp_path, monkeypatch):

@@ -61,7 +61,7 @@ def write_fake_dataset(root, train_batches, val_batches, dataset_id="fake-ds"):
 
     import numpy as np
 
-    from pincode.data.build import FORMAT
+    from pincode.data.dataset_format import FORMAT
 
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
