@@ -17,7 +17,7 @@ from __future__ import annotations
 from pincode.core.lazy import lazy_exports
 
 _EXPORTS = {
-    "TrackingConfig": "pincode.registry.tracking",
+    "TrackingConfig": "pincode.registry.config",
     "Tracker": "pincode.registry.tracking",
     "GateConfig": "pincode.registry.gates",
     "judge": "pincode.registry.gates",

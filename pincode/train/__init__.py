@@ -21,7 +21,7 @@ from pincode.core.lazy import lazy_exports
 
 _EXPORTS = {
     "TrainConfig": "pincode.train.config",
-    "StageConfig": "pincode.train.stages",
+    "StageConfig": "pincode.train.stage_config",
     "train_autoencoder": "pincode.train.stages",
     "train_cde": "pincode.train.stages",
     "train_curriculum": "pincode.train.stages",
