@@ -25,6 +25,7 @@ the worker's user only (docs/operations.md).
 from __future__ import annotations
 
 import dataclasses
+import datetime as dt
 import hashlib
 import inspect
 import json
@@ -36,6 +37,7 @@ from typing import Any, Callable, Iterable, Mapping
 from prefect.cache_policies import CachePolicy
 
 from pincode.core.errors import PincodeError
+from pincode.lake.layout import DAY_GLOB, day_name
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -80,14 +82,14 @@ def files_fingerprint(paths: Iterable[Path]) -> str:
 def partition_files(lake: Path | str, table: str) -> list[Path]:
     """Published Parquet files of one lake table (``poses``, ``poses_1hz``); hidden staging names skipped."""
     root = Path(lake) / table
-    return sorted(p for p in root.glob("date=*/*.parquet") if not p.name.startswith("."))
+    return sorted(p for p in root.glob(f"{DAY_GLOB}/*.parquet") if not p.name.startswith("."))
 
 
 def lake_snapshot(lake: Path | str, table: str, days: Iterable[str] | None = None) -> str:
     """Fingerprint of a lake table's published partitions (only ``days``' partitions if given)."""
     files = partition_files(lake, table)
     if days is not None:
-        wanted = {f"date={d}" for d in days}
+        wanted = {day_name(dt.date.fromisoformat(d)) for d in days}
         files = [f for f in files if f.parent.name in wanted]
     return files_fingerprint(files)
 

@@ -23,6 +23,7 @@ from flows.pinned import Profile, pin, settings_of
 from flows.runners import make_task_runner
 from pincode.core.errors import DataError
 from pincode.core.months import month_days
+from pincode.lake.layout import POSES, day_dir
 
 LAKE_CODE = ("pincode/lake", "schemas", "sql")
 RESAMPLE_CODE = ("pincode/data", "sql")
@@ -80,7 +81,7 @@ def ingest_range(source: str, lake: str, first: str, last: str, profile: Profile
         end=dt.date.fromisoformat(last),
         progress=Progress("ingest", unit="files+days"),
     )
-    parts = [Path(lake) / "poses" / f"date={d}" for d in month_days(first[:7]) if first <= d <= last]
+    parts = [day_dir(Path(lake), POSES, dt.date.fromisoformat(d)) for d in month_days(first[:7]) if first <= d <= last]
     return {"summary": _summary(summary), "outputs": [str(p) for p in parts if p.exists()]}
 
 
@@ -136,7 +137,7 @@ def resample_day(lake: str, day: str, profile: Profile) -> dict[str, Any]:
 
     cfg = settings_of(profile).dataset_for(day, day)
     summary = resample_lake(lake, cfg)
-    part = Path(lake) / "poses_1hz" / f"date={day}"
+    part = day_dir(Path(lake), "poses_1hz", dt.date.fromisoformat(day))
     return {"day": day, "summary": _summary(summary), "outputs": [str(part)] if part.exists() else []}
 
 
@@ -170,7 +171,7 @@ def ingest_month(
     if plan_source is not None:
         planned = ingest_plans_range(plan_source, lake, days[0], days[-1])
         logger.info("plans: %s waypoints kept, quarantined %s", planned["rows_kept"], planned["rows_quarantined"])
-    published = [d for d in days if (Path(lake) / "poses" / f"date={d}").is_dir()]
+    published = [d for d in days if day_dir(Path(lake), POSES, dt.date.fromisoformat(d)).is_dir()]
     checks = [f.result() for f in check_day.map(lake, published)]
     with_data = [c["day"] for c in checks if c["poses_rows"] > 0]
     if not with_data:
