@@ -50,6 +50,7 @@ class EqualInputs(nn.Module):
     def __init__(self, spec: NetSpec) -> None:
         super().__init__()
         self.heading = spec.heading
+        self.calibrate_controls = spec.calibrate_controls
         self.phi = float(spec.scales.phi)
         self.history_encoder = (
             HistoryEncoder(
@@ -88,6 +89,7 @@ class EqualInputs(nn.Module):
         if encoder is None:
             return controls, None
         summary, fit = history_summary(encoder, history, initial_pose, controls[:, :, 0], dt_s)
+        fit = fit if self.calibrate_controls else None
         corrected = encoder.correct(summary, fit, controls.float()).to(controls.dtype)
         return corrected, encoder.head(summary).to(controls.dtype)
 

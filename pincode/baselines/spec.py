@@ -71,6 +71,10 @@ class NetSpec:
     """Correct the controls by each robot's odometry calibration fitted online on its history."""
     history_correction: bool = False
     """Also learn a per-robot odometry correction from the history (zero at initialisation)."""
+    calibrate_controls: bool = True
+    """With ``history_calibration``: apply the online fit to the controls; False: the fit informs the
+    context only (PINCoDE's ``calibrate_controls``: the known phase's plan references, ``[train]
+    calibrate_references``)."""
 
     def __post_init__(self) -> None:
         require(

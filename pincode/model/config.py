@@ -127,6 +127,12 @@ class ModelConfig:
     """With ``history_s``: correct each robot's controls by its odometry calibration fitted on its own
     history (a ridge fit toward the fleet's train-day calibration, :mod:`pincode.model.online_calibration`)
     before the learnt parts see them."""
+    calibrate_controls: bool = True
+    """With ``history_calibration``: apply the online fit to the controls (``v a``, ``omega b + c``). False:
+    the fit still informs the history context, but the controls go to the learnt correction as given.
+    Right for logged odometry (the fit is of that odometry's error); a model for known inputs reads the
+    plans' references, the intended motion rather than an odometry reading, so the known stage sets
+    it from ``[train] calibrate_references`` (:func:`pincode.train.stages.train_known`)."""
     w_pred: float = 1.0
     """Weight of L_pred (position MSE plus wrapped heading error)."""
     w_uni: float = 10.0

@@ -127,6 +127,7 @@ class PINCoDE(nn.Module):
         if self.history_encoder is not None:
             summary, fit = self._history_summary(history, initial_pose, controls, dt_s)
             past = self.history_encoder.head(summary)
+            fit = fit if self.config.calibrate_controls else None
             controls = self.history_encoder.correct(summary, fit, controls.float())
         path = control_path(controls, dt_s, self.stats, self.config.time_scale_s, self.joint, self.config.controls)
         if self.joint:

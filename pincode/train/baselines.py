@@ -179,6 +179,8 @@ def train_baseline(
         phases.append(("known", tc.known, KNOWN_CHECKPOINT, PrefixLogger(log, "known/"), f"train {name} known"))
     done = 0
     for inputs, schedule, checkpoint, phase_log, label in phases:
+        if inputs == "known" and not tc.calibrate_references:
+            _read_references_uncalibrated(model)
         source = DatasetSource(
             dataset, "train", tc.horizon_s, schedule.batch_size, seed=tc.seed, history_s=model.history_s, inputs=inputs
         )
@@ -224,6 +226,13 @@ def train_baseline(
     )
     write_text_atomic(folder / METRICS, json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
+
+
+def _read_references_uncalibrated(model: Any) -> None:
+    """Let ``model``'s online odometry fit inform its context only (``[train] calibrate_references = false``):
+    its known phase reads plan references, which are not odometry (as PINCoDE's known stage)."""
+    model.inputs.calibrate_controls = False
+    model.spec = dataclasses.replace(model.spec, calibrate_controls=False)
 
 
 def train_baselines(

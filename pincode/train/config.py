@@ -106,6 +106,14 @@ class TrainConfig:
     still pretrains on the logged odometry, stage ``known_<H>`` fine-tunes it on known inputs
     (``[train.known]``; from scratch on known inputs did worse on the demo's validation day), and the
     curriculum and the stage selection use known inputs. The autoencoder reads poses only."""
+    calibrate_references: bool = False
+    """With ``inputs = "known"`` and a model with ``history_calibration``: whether the known stage (and
+    the curriculum that continues from it, and a ``*_full`` baseline's known phase) corrects the plans'
+    references by each robot's online odometry calibration, as the CDE stage corrects the logged
+    odometry. False (default): the fit still informs the history context, but the references reach the
+    learnt correction as planned: they are the intended motion, not an odometry reading, so an
+    odometry scale or gyro bias does not apply to them. Chosen on the validation days of both profiles
+    (docs/training.md): ADE@60 s 1.113 m against 1.197 (demo), 1.162 against 1.240 (bench)."""
     select_stage: str = "best"
     """Which forecasting stage is the run's model (``pincode.train.selection``): ``best`` (lowest
     validation ADE at ``select_horizon_s``) or ``last`` (the longest curriculum stage, as the paper)."""

@@ -404,7 +404,11 @@ def _forecast_stage(
     # the site orientation is the one the model it starts from was trained in (the joint
     # autoencoder reads poses in that frame); the ae stage estimated it (pincode.train.frame)
     stats = dataclasses.replace(dataset.stats, phi=previous.stats.phi)
-    model = PINCoDE(_fit_model_config(config.model, dataset), stats)
+    model_config = _fit_model_config(config.model, dataset)
+    if spec.inputs == "known":
+        # the references of plans are not odometry: the profile says whether the odometry fit applies to them
+        model_config = dataclasses.replace(model_config, calibrate_controls=tc.calibrate_references)
+    model = PINCoDE(model_config, stats)
     try:
         if from_autoencoder:
             model.autoencoder.load_state_dict(previous.autoencoder.state_dict())

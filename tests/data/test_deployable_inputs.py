@@ -244,7 +244,7 @@ def test_train_all_for_known_inputs_fine_tunes_the_logged_cde_stage(base, tmp_pa
     profile = tmp_path / "tiny.toml"
     profile.write_text(
         f'extends = "demo"\n[model]\nhistory_s = {CONFIG.history_s}\n'
-        "[train]\neval_windows = 16\ncurriculum_horizons_s = [120]\n",
+        "[train]\neval_windows = 16\ncurriculum_horizons_s = [120]\ncalibrate_references = false\n",
         encoding="utf-8",
     )
     argv = ["train", "all", "--dataset", str(base.path), "--out", str(out), "--profile", str(profile)]
@@ -255,6 +255,12 @@ def test_train_all_for_known_inputs_fine_tunes_the_logged_cde_stage(base, tmp_pa
     cde = json.loads((out / "cde_60" / "model" / "config.json").read_text())["extra"]
     assert cde["train"]["inputs"] == "logged"  # the proxy pretraining
     assert stored_plan_reading(out / "known_60" / "model") == base.plan_reading
+    # the odometry fit corrects the logged odometry only: the plans' references reach the known stages as planned
+    calibrates = {
+        s: json.loads((out / s / "model" / "config.json").read_text())["model"]["calibrate_controls"]
+        for s in ("cde_60", "known_60", "curriculum_120")
+    }
+    assert calibrates == {"cde_60": True, "known_60": False, "curriculum_120": False}
     # the fine-tune starts from the CDE stage: its first weights are the CDE stage's, then they move
     from pincode.model.artifact import load_artifact
 
@@ -315,3 +321,32 @@ def test_a_learned_baseline_for_known_inputs_is_pretrained_on_logged_then_fine_t
         _check_trained_inputs(out, "gru", "logged")
     logged = train_baseline("gru", base.path, config("logged"), tmp_path / "logged")
     assert logged["steps"] == 2 and not (tmp_path / "logged" / "gru" / KNOWN_CHECKPOINT).exists()
+
+
+def test_a_full_baselines_known_phase_reads_the_references_uncalibrated_when_the_profile_says_so(base, tmp_path):
+    """``[train] calibrate_references = false``: a ``*_full`` baseline's logged phase corrects the odometry by
+    the online fit, its known phase (and the saved artifact, so every later forecast) does not apply it to the
+    plans' references, as PINCoDE's known stage; the default keeps applying it."""
+    from pincode.baselines.artifact import load_baseline
+    from pincode.baselines.config import BaselineConfig
+    from pincode.model.config import ModelConfig
+    from pincode.train.baselines import BaselineTraining, train_baseline
+    from pincode.train.config import Schedule, TrainConfig
+
+    model = ModelConfig(history_s=CONFIG.history_s, history_calibration=True, history_correction=True)
+    seen = {}
+    for calibrate in (True, False):
+        train = TrainConfig(
+            cde=Schedule(batch_size=4, epochs=1, max_steps=1),
+            known=Schedule(batch_size=4, epochs=1, max_steps=1),
+            horizon_s=10,
+            eval_windows=4,
+            inputs="known",
+            calibrate_references=calibrate,
+        )
+        config = BaselineTraining(model=model, train=train, learned=BaselineConfig(layers=1, param_tolerance=0.2))
+        out = tmp_path / str(calibrate)
+        train_baseline("gru_full", base.path, config, out)
+        loaded = load_baseline(out / "gru_full" / "model")
+        seen[calibrate] = (loaded.spec.calibrate_controls, loaded.inputs.calibrate_controls)
+    assert seen == {True: (True, True), False: (False, False)}

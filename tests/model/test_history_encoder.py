@@ -244,3 +244,42 @@ def test_the_models_loss_and_gradients_do_not_depend_on_how_the_history_is_poole
     assert any(n.startswith("history_encoder.step") for n in grads)
     for name, grad in grads.items():
         assert torch.allclose(grad, ref_grads[name], atol=1e-5, rtol=1e-5), name
+
+
+@pytest.mark.parametrize("calibrate_controls", [True, False])
+def test_calibrate_controls_decides_whether_the_online_fit_reaches_the_control_path(monkeypatch, calibrate_controls):
+    """Pass: with ``calibrate_controls`` the controls the control path integrates are the given ones scaled by
+    the robot's online fit (a robot whose odometry under-reads by 0.8 gets ``v / 0.8``-ish, not ``v``);
+    without it (the known stage's reading of plan references) they reach the path exactly as given, while
+    the fit still enters the history summary, so both models have the same weights and widths."""
+    import pincode.model.pincode_model as pincode_model
+    from pincode.model.online_calibration import fit_recent
+
+    config = _config(history_calibration=True, history_correction=False, calibrate_controls=calibrate_controls)
+    torch.manual_seed(0)
+    model = PINCoDE(config, STATS).eval()
+    reference = PINCoDE(_config(history_calibration=True, history_correction=False), STATS)
+    assert model.state_dict().keys() == reference.state_dict().keys()
+    gain = torch.tensor([[0.8, 1.25]])
+    past, _ = _drive(gain, H, torch.zeros(1, 2))
+    history, pose0 = past[:, :, :-1], past[:, :, -1, :3]
+    controls = torch.tensor([0.6, 0.05]).expand(1, 2, 7, 2).clone()
+    seen = []
+
+    def spy(c, *args, **kwargs):
+        seen.append(c.detach().clone())
+        return control_path(c, *args, **kwargs)
+
+    control_path = pincode_model.control_path
+    monkeypatch.setattr(pincode_model, "control_path", spy)
+    with torch.no_grad():
+        model.forecast(pose0, controls, 1.0, history=history)
+    (integrated,) = seen
+    seq = torch.cat((history, torch.cat((pose0, controls[:, :, 0]), -1).unsqueeze(2)), 2)
+    fit, _ = fit_recent(seq, model.history_encoder.prior, 1.0)
+    assert not torch.allclose(fit[..., 0], torch.ones(1, 2), atol=1e-3)  # the fit sees each robot's error
+    if calibrate_controls:
+        assert torch.allclose(integrated[..., 0], controls[..., 0] * fit[..., 0:1], atol=1e-5)
+        assert torch.allclose(integrated[..., 1], controls[..., 1] * fit[..., 1:2] + fit[..., 2:3], atol=1e-5)
+    else:
+        assert torch.equal(integrated, controls)
