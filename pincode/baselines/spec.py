@@ -157,6 +157,7 @@ class NetSpec:
             "controls": True,
             "history_s": self.history_s if history else 0,
             "calibration": history and self.history_calibration,
+            "calibrates_controls": history and self.history_calibration and self.calibrate_controls,
             "correction": history and self.history_correction,
             "heading": self.heading,
         }

@@ -2,10 +2,11 @@
 from what its ablation switches off.
 
 ``info.inputs`` (:mod:`pincode.eval.models`, from each artifact's config) is ``{"controls", "physics",
-"prior", "history_s", "calibration", "correction", "heading"}`` (:func:`pincode.model.ablations.inputs_of`
-for PINCoDE, :meth:`pincode.baselines.spec.NetSpec.inputs` for a learned baseline). A JSON written
-before it existed has none: an ablation's row then says what its :data:`ABLATION_ROWS` entry switches
-off and takes the rest from the chosen model (``not recorded`` where that is unknown too).
+"prior", "history_s", "calibration", "calibrates_controls", "correction", "heading"}``
+(:func:`pincode.model.ablations.inputs_of` for PINCoDE, :meth:`pincode.baselines.spec.NetSpec.inputs` for
+a learned baseline). A JSON written before it existed has none: an ablation's row then says what its
+:data:`ABLATION_ROWS` entry switches off and takes the rest from the chosen model (``not recorded`` where
+that is unknown too).
 
 Plain data only (no torch): :mod:`pincode.report.results_doc` renders from it.
 """
@@ -67,6 +68,17 @@ def _yes(value: Any) -> str:
     return "yes" if value else "no"
 
 
+CONTEXT_ONLY = "fit in context"
+"""The online calibration's cell of a model that reads the fit as context without applying it to its
+controls (``calibrates_controls`` false: a model for known inputs, whose references are not odometry)."""
+
+
+def _calibration(inputs: Mapping) -> str:
+    if not inputs.get("calibration"):
+        return "no"
+    return CONTEXT_ONLY if inputs.get("calibrates_controls") is False else "yes"
+
+
 def _history(seconds: Any) -> str:
     return f"{int(seconds)} s" if seconds else "no"
 
@@ -79,10 +91,10 @@ def input_cells(entry: Mapping, switches: Switches | None, chosen: Mapping | Non
     """
     own = recorded_inputs(entry)
     if own is not None:
-        return [_history(own.get("history_s")), _yes(own.get("calibration")), _yes(own.get("heading"))]
+        return [_history(own.get("history_s")), _calibration(own), _yes(own.get("heading"))]
     base = recorded_inputs(chosen)
     cells = (
-        [_history(base.get("history_s")), _yes(base.get("calibration")), _yes(base.get("heading"))]
+        [_history(base.get("history_s")), _calibration(base), _yes(base.get("heading"))]
         if base is not None
         else [NOT_RECORDED] * 3
     )
@@ -110,6 +122,11 @@ def full_baselines_note(models: Mapping[str, Mapping]) -> str:
         history = (
             f"a history encoder over each robot's last {int(seen['history_s'])} s"
             + (" with the online odometry calibration" if seen.get("calibration") else "")
+            + (
+                " (read as context, not applied to the plans' references)"
+                if seen.get("calibrates_controls") is False
+                else ""
+            )
             + (" and a learnt correction" if seen.get("correction") else "")
             if seen.get("history_s")
             else "no history (the PINCoDE it mirrors reads none)"

@@ -32,13 +32,15 @@ from pincode.model.config import ABLATIONS, ModelConfig
 def inputs_of(config: ModelConfig) -> dict[str, bool | int]:
     """What a PINCoDE model of ``config`` sees and is trained with (the evaluation JSON's ``info.inputs``,
     Table II's columns): ``controls``, ``physics`` (losses), ``prior`` (unicycle), ``history_s`` (0: no
-    encoder), ``calibration`` (online), ``correction`` (learnt), ``heading`` (site-heading features)."""
+    encoder), ``calibration`` (online fit), ``calibrates_controls`` (that fit applied to the controls, not
+    only read as context), ``correction`` (learnt), ``heading`` (site-heading features)."""
     return {
         "controls": config.controls,
         "physics": config.physics,
         "prior": uses_prior(config),
         "history_s": config.history_s if config.uses_history else 0,
         "calibration": config.uses_history and config.history_calibration,
+        "calibrates_controls": config.uses_history and config.history_calibration and config.calibrate_controls,
         "correction": config.uses_history and config.history_correction,
         "heading": config.uses_heading_features,
     }

@@ -96,6 +96,7 @@ def test_evaluate_trains_and_scores_gru_full_with_the_windows_history(tmp_path, 
         "controls": True,
         "history_s": H,
         "calibration": True,
+        "calibrates_controls": True,
         "correction": True,
         "heading": True,
     }

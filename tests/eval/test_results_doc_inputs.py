@@ -105,3 +105,20 @@ def test_a_doc_without_the_new_rows_names_them_as_not_evaluated():
         assert f"`{name}`" in table2.split("Not evaluated:", 1)[1], name
     assert "(not run here)" in table2
     assert "`*_full` rows" not in md
+
+
+def test_a_model_that_reads_the_fit_as_context_only_says_so_in_table2_and_under_table1():
+    """A known-input model keeps the online fit in its history context but does not apply it to the plans'
+    references (``calibrates_controls`` false): its calibration cell says ``fit in context``, its ablation
+    without calibration still ``no``, and the ``*_full`` note says the references go uncalibrated."""
+    doc = _doc()
+    for entry in doc["models"].values():
+        inputs = entry.get("info", {}).get("inputs")
+        if inputs and inputs.get("calibration"):
+            inputs["calibrates_controls"] = False
+    md = _render(doc)
+    chosen = _row(md, "### Table II", "`pincode` (= `pincode_per_robot`), stage `curriculum_240`")
+    assert chosen[-3:] == ["300 s", "fit in context", "yes"]
+    assert _row(md, "### Table II", "`pincode_no_calibration`")[-3:] == ["300 s", "no", "yes"]
+    table1 = md.split("### Table I", 1)[1].split("\n### ", 1)[0]
+    assert "not applied to the plans' references" in table1

@@ -54,9 +54,13 @@ def test_each_ablation_switches_off_exactly_what_it_names():
         "prior": True,
         "history_s": H,
         "calibration": True,
+        "calibrates_controls": True,
         "correction": True,
         "heading": True,
     }
+    # the known stage's model keeps the fit as context but leaves the plans' references as planned
+    known = inputs_of(dataclasses.replace(FULL, calibrate_controls=False))
+    assert {k for k in full if known[k] != full[k]} == {"calibrates_controls"}
     changed = {}
     for name in NEW:
         cfg = ablate(FULL, name)
@@ -64,8 +68,8 @@ def test_each_ablation_switches_off_exactly_what_it_names():
         changed[cfg.name] = {k for k in full if seen[k] != full[k]}
     assert changed == {
         "node_no_controls_no_physics": {"controls", "physics", "prior", "heading"},  # heading needs controls
-        "pincode_no_history": {"history_s", "calibration", "correction"},
-        "pincode_no_calibration": {"calibration"},
+        "pincode_no_history": {"history_s", "calibration", "calibrates_controls", "correction"},
+        "pincode_no_calibration": {"calibration", "calibrates_controls"},
         "pincode_no_heading": {"heading"},
     }
     # the rest of the architecture is the model's own
