@@ -119,8 +119,24 @@ def train_baseline(
     """Train baseline ``name`` on the dataset's train split; returns the ``metrics.json`` content.
 
     ``metrics.json``: ``{"name", "folder", "artifact", "params", "target_params", "width", "history_s",
-    "steps", "metrics" (last validation), "windows_per_s", "seconds"}``.
+    "steps", "metrics" (last validation), "windows_per_s", "seconds"}``. Raises :class:`PincodeError`
+    when another process is training ``OUT/<name>``.
     """
+    from pincode.core.folder_lock import one_writer
+
+    with one_writer(out_dir, name, f"train baseline {name}"):
+        return _train_baseline_locked(name, dataset_path, config, out_dir, logger, resume, progress)
+
+
+def _train_baseline_locked(
+    name: str,
+    dataset_path: str | Path,
+    config: BaselineTraining,
+    out_dir: str | Path,
+    logger: Any,
+    resume: bool,
+    progress: bool,
+) -> dict[str, Any]:
     from pincode.core.progress import Progress
     from pincode.data.loader import open_dataset
     from pincode.model.losses import weights_of

@@ -29,6 +29,7 @@ import torch
 from pincode.core.atomic import write_text_atomic
 from pincode.core.config import as_dict
 from pincode.core.errors import DataError
+from pincode.core.folder_lock import one_writer
 from pincode.core.progress import Progress
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
@@ -324,10 +325,18 @@ def train_autoencoder(
     """Train the pose autoencoder until its mean validation reconstruction error is below
     ``train.ae_target_m`` or its budget (``train.autoencoder``: ``epochs`` / ``max_steps``) is spent.
 
-    Writes ``OUT/ae/`` and returns its :class:`StageResult` (``metrics["recon_m"]`` [m]).
+    Writes ``OUT/ae/`` and returns its :class:`StageResult` (``metrics["recon_m"]`` [m]). Raises
+    :class:`PincodeError` when another process is training the same folder.
     """
     info = init_distributed()
-    stage, folder = "ae", Path(out_dir) / "ae"
+    with one_writer(out_dir, "ae", "train ae", enabled=info.is_main):
+        return _autoencoder_stage(dataset_path, config, Path(out_dir), logger, resume, progress, info)
+
+
+def _autoencoder_stage(
+    dataset_path, config: StageConfig, out_dir: Path, logger, resume: bool, progress: bool, info: DistInfo
+) -> StageResult:
+    stage, folder = "ae", out_dir / "ae"
     if (done := _done(folder, resume)) is not None:
         return done
     _fresh(folder, resume, info)
@@ -383,9 +392,23 @@ class ForecastStage:
 def _forecast_stage(
     spec: ForecastStage, dataset_path, config: StageConfig, out_dir: Path, logger, resume: bool, progress: bool
 ) -> StageResult:
+    info = init_distributed()
+    with one_writer(out_dir, spec.name, f"train {spec.name}", enabled=info.is_main):
+        return _forecast_stage_locked(spec, dataset_path, config, out_dir, logger, resume, progress, info)
+
+
+def _forecast_stage_locked(
+    spec: ForecastStage,
+    dataset_path,
+    config: StageConfig,
+    out_dir: Path,
+    logger,
+    resume: bool,
+    progress: bool,
+    info: DistInfo,
+) -> StageResult:
     stage, init, horizon_s, from_autoencoder = spec.name, spec.init, spec.horizon_s, spec.from_autoencoder
     config = dataclasses.replace(config, train=dataclasses.replace(config.train, inputs=spec.inputs))
-    info = init_distributed()
     folder = out_dir / stage
     if (done := _done(folder, resume)) is not None:
         return done
