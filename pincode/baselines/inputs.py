@@ -50,7 +50,6 @@ class EqualInputs(nn.Module):
     def __init__(self, spec: NetSpec) -> None:
         super().__init__()
         self.heading = spec.heading
-        self.calibrate_controls = spec.calibrate_controls
         self.phi = float(spec.scales.phi)
         self.history_encoder = (
             HistoryEncoder(
@@ -61,6 +60,7 @@ class EqualInputs(nn.Module):
                 spec.scales.omega_std,
                 correction=spec.history_correction,
                 calibrate=spec.history_calibration,
+                calibrate_controls=spec.calibrate_controls,
             )
             if spec.uses_history
             else None
@@ -89,7 +89,6 @@ class EqualInputs(nn.Module):
         if encoder is None:
             return controls, None
         summary, fit = history_summary(encoder, history, initial_pose, controls[:, :, 0], dt_s)
-        fit = fit if self.calibrate_controls else None
         corrected = encoder.correct(summary, fit, controls.float()).to(controls.dtype)
         return corrected, encoder.head(summary).to(controls.dtype)
 

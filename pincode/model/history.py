@@ -148,7 +148,9 @@ class HistoryEncoder(nn.Module):
         hidden: width of the MLPs; features: K, the context width.
         v_std, omega_std: train stds [m/s, rad/s] that scale the inputs.
         correction: also learn the per-robot odometry correction (:meth:`correct`).
-        calibrate: first correct the controls by the robot's calibration fitted on its history.
+        calibrate: fit the robot's odometry calibration on its history (it enters the summary).
+        calibrate_controls: with ``calibrate``, :meth:`correct` also applies that fit to the controls
+            (False: the fit is context only, for controls that are not odometry: plan references).
     """
 
     prior: torch.Tensor  # the buffer registered in __init__
@@ -162,11 +164,13 @@ class HistoryEncoder(nn.Module):
         omega_std: float,
         correction: bool = False,
         calibrate: bool = False,
+        calibrate_controls: bool = True,
     ) -> None:
         super().__init__()
         self.history_s, self.features = history_s, features
         self.v_std, self.omega_std = float(v_std), float(omega_std)
         self.calibrate = calibrate
+        self.calibrate_controls = calibrate_controls
         width = hidden + 1 + (4 if calibrate else 0)
         self.step = mlp(STEP_FEATURES, hidden, hidden, 2)
         self.pool: PoolSteps = pooled_mean
@@ -219,12 +223,13 @@ class HistoryEncoder(nn.Module):
     def correct(self, summary: torch.Tensor, fit: torch.Tensor | None, controls: torch.Tensor) -> torch.Tensor:
         """``controls (B, R, T, 2)`` corrected for each robot's odometry error.
 
-        First by the online ``fit`` (``v a``, ``omega b + c``; none without ``calibrate``), then by the
+        First by the online ``fit`` (``v a``, ``omega b + c``; none without ``calibrate`` or with
+        ``calibrate_controls`` False), then by the
         learnt correction (identity at initialisation): ``v' = v exp(s_v)``, ``omega' = omega exp(s_w) + b``
         with ``|s| <= MAX_LOG_SCALE`` and ``|b| <= MAX_BIAS_STDS * omega_std``, per robot.
         """
         v, w = controls[..., 0], controls[..., 1]
-        if fit is not None:
+        if fit is not None and self.calibrate_controls:
             v = v * fit[..., 0:1]
             w = w * fit[..., 1:2] + fit[..., 2:3]
         if self.correction is not None:

@@ -81,6 +81,7 @@ class PINCoDE(nn.Module):
                 self.stats.omega_std,
                 config.history_correction,
                 config.history_calibration,
+                config.calibrate_controls,
             )
             if config.uses_history
             else None
@@ -127,7 +128,6 @@ class PINCoDE(nn.Module):
         if self.history_encoder is not None:
             summary, fit = self._history_summary(history, initial_pose, controls, dt_s)
             past = self.history_encoder.head(summary)
-            fit = fit if self.config.calibrate_controls else None
             controls = self.history_encoder.correct(summary, fit, controls.float())
         path = control_path(controls, dt_s, self.stats, self.config.time_scale_s, self.joint, self.config.controls)
         if self.joint:

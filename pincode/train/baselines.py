@@ -38,6 +38,7 @@ from pincode.baselines.spec import NetSpec, architecture_of
 from pincode.core.atomic import write_text_atomic
 from pincode.core.config import as_dict
 from pincode.core.errors import ConfigError, DataError
+from pincode.core.folder_lock import one_writer
 from pincode.core.stats import NormStats
 from pincode.train.host_memory import keep_freed_memory
 
@@ -122,8 +123,6 @@ def train_baseline(
     "steps", "metrics" (last validation), "windows_per_s", "seconds"}``. Raises :class:`PincodeError`
     when another process is training ``OUT/<name>``.
     """
-    from pincode.core.folder_lock import one_writer
-
     with one_writer(out_dir, name, f"train baseline {name}"):
         return _train_baseline_locked(name, dataset_path, config, out_dir, logger, resume, progress)
 
@@ -247,8 +246,10 @@ def _train_baseline_locked(
 def _read_references_uncalibrated(model: Any) -> None:
     """Let ``model``'s online odometry fit inform its context only (``[train] calibrate_references = false``):
     its known phase reads plan references, which are not odometry (as PINCoDE's known stage)."""
-    model.inputs.calibrate_controls = False
-    model.spec = dataclasses.replace(model.spec, calibrate_controls=False)
+    encoder = model.inputs.history_encoder
+    if encoder is not None and encoder.calibrate:
+        encoder.calibrate_controls = False
+        model.spec = dataclasses.replace(model.spec, calibrate_controls=False)
 
 
 def train_baselines(

@@ -348,5 +348,5 @@ def test_a_full_baselines_known_phase_reads_the_references_uncalibrated_when_the
         out = tmp_path / str(calibrate)
         train_baseline("gru_full", base.path, config, out)
         loaded = load_baseline(out / "gru_full" / "model")
-        seen[calibrate] = (loaded.spec.calibrate_controls, loaded.inputs.calibrate_controls)
+        seen[calibrate] = (loaded.spec.calibrate_controls, loaded.inputs.history_encoder.calibrate_controls)
     assert seen == {True: (True, True), False: (False, False)}
