@@ -25,6 +25,7 @@ from pincode.core.errors import DataError
 from pincode.data.batch import WindowBatch
 from pincode.eval.config import EvalConfig
 from pincode.eval.metrics import HorizonMetrics, MetricAccumulator, horizon_steps
+from pincode.eval.plan_situation import plan_ahead_s, plan_situations, situation_counts, split_by_situation
 from pincode.model.history import history_needed_s
 
 
@@ -90,6 +91,11 @@ class EvalResult:
     """The inputs every model was fed: ``known`` (at the forecast start) or ``logged`` (hindsight)."""
     plan_coverage: float | None = None
     """With ``known`` inputs: the mean share of the horizon that a plan known at the start covered."""
+    plan_ahead_s: np.ndarray | None = None
+    """With ``known`` inputs: ``(windows * robots,)`` seconds of known plan ahead of each trajectory's start
+    (``inf``: at least the horizon read), in trajectory order (:mod:`pincode.eval.plan_situation`)."""
+    start_speed_mps: np.ndarray | None = None
+    """With ``known`` inputs: ``(windows * robots,)`` the newest record's speed at each start [m/s]."""
     partial_history: np.ndarray | None = None
     """``(windows * robots,)`` bool in trajectory order: the robot's history before the start (what the
     models with a history encoder read) has a gap (a new robot, the first minutes of a day or after a
@@ -105,6 +111,20 @@ class EvalResult:
             float(traj[mask].mean()) if mask.any() else None,
             float(traj[~mask].mean()) if (~mask).any() else None,
         )
+
+    def plan_split(self, name: str, horizon_s: int) -> dict[str, float | None] | None:
+        """ADE@``horizon_s`` of model ``name`` in each plan situation
+        (:data:`~pincode.eval.plan_situation.PLAN_SITUATIONS`); None without known inputs."""
+        if self.plan_ahead_s is None or self.start_speed_mps is None:
+            return None
+        traj = self.models[name].metrics[horizon_s].trajectory_ade_m
+        return split_by_situation(traj, plan_situations(self.plan_ahead_s, self.start_speed_mps, horizon_s))
+
+    def plan_counts(self, horizon_s: int) -> dict[str, int] | None:
+        """Trajectories in each plan situation at ``horizon_s``; None without known inputs."""
+        if self.plan_ahead_s is None or self.start_speed_mps is None:
+            return None
+        return situation_counts(plan_situations(self.plan_ahead_s, self.start_speed_mps, horizon_s))
 
     def window_errors(self, name: str, horizon_s: int) -> np.ndarray:
         """``(windows,)`` per-window ADE@``horizon_s`` [m] of model ``name`` (mean over the window's robots)."""
@@ -135,6 +155,11 @@ class EvalResult:
                     if self.partial_history is not None
                     else {}
                 ),
+                **(
+                    {"ade_by_plan_m": {str(h): self.plan_split(name, h) for h in res.metrics}}
+                    if self.plan_ahead_s is not None
+                    else {}
+                ),
                 "trajectory_ade_m": {h: m.quantiles() for h, m in per.items()},
                 "params": res.params,
                 "seconds": res.seconds,
@@ -160,6 +185,8 @@ class EvalResult:
         }
         if self.plan_coverage is not None:
             doc["plan_coverage"] = self.plan_coverage
+        if self.plan_ahead_s is not None:
+            doc["plan_trajectories"] = {str(h): self.plan_counts(h) for h in self.horizons_s}
         if self.partial_history is not None:
             doc["partial_history_trajectories"] = int(self.partial_history.sum())
         if self.uncertainty is not None:
@@ -241,6 +268,8 @@ def evaluate_batches(
     windows, robots, dt_s = 0, 0, 1.0
     window_ids: list[np.ndarray] = []
     coverage: list[float] = []
+    ahead: list[np.ndarray] = []
+    start_speed: list[np.ndarray] = []
     partial: list[np.ndarray] = []
     candidates: list[tuple[float, np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
     for batch in batches:
@@ -259,6 +288,7 @@ def evaluate_batches(
                 batch = batch.windows(slice(0, keep))
         if batch.horizon_s < longest:
             raise DataError(f"a batch covers {batch.horizon_s} s, shorter than the longest horizon {longest} s")
+        read_s = batch.horizon_s  # the horizon the plan coverage is of (a prefix keeps it)
         batch = batch.prefix(longest).to(config.device)
         predictions = {}
         for name, model in models.items():
@@ -285,6 +315,8 @@ def evaluate_batches(
         window_ids.append(batch.window_id.cpu().numpy().astype(np.int64))
         if batch.plan_coverage is not None:
             coverage.append(float(batch.plan_coverage.sum()))
+            ahead.append(plan_ahead_s(batch.plan_coverage.reshape(-1).cpu().numpy(), read_s))
+            start_speed.append(batch.controls[:, :, 0, 0].reshape(-1).abs().cpu().numpy())
         if batch.history is not None:
             gaps = ~torch.isfinite(batch.history).all(dim=-1).all(dim=-1)  # (B, R): a gap in the robot's past
             partial.append(gaps.reshape(-1).cpu().numpy())
@@ -312,6 +344,10 @@ def evaluate_batches(
         np.concatenate(window_ids),
         controls="known" if coverage else "logged",
         plan_coverage=sum(coverage) / (windows * robots) if coverage else None,
+        plan_ahead_s=np.concatenate(ahead) if ahead and sum(a.size for a in ahead) == windows * robots else None,
+        start_speed_mps=np.concatenate(start_speed)
+        if start_speed and sum(a.size for a in start_speed) == windows * robots
+        else None,
         partial_history=np.concatenate(partial)
         if partial and sum(p.size for p in partial) == windows * robots
         else None,

@@ -42,6 +42,7 @@ from pincode.eval.model_inputs import (
     input_cells,
     recorded_inputs,
 )
+from pincode.eval.plan_situation import STANDING_BELOW_MPS
 from pincode.model.config import ABLATIONS
 from pincode.report.evaluation_report import markdown_table, params_label
 
@@ -712,7 +713,9 @@ def moving_section(doc: Mapping) -> str:
         f"### Moving and standing robots at {head} s\n\n"
         + markdown_table(header, rows)
         + f"\nA robot is moving when its true position gets farther than {threshold} m from its start within "
-        "the horizon; the moving and standing ADEs are point estimates (no intervals).\n" + history_section(doc, head)
+        "the horizon; the moving and standing ADEs are point estimates (no intervals).\n"
+        + history_section(doc, head)
+        + plan_section(doc, head)
     )
 
 
@@ -744,6 +747,41 @@ def history_section(doc: Mapping, head: int) -> str:
         "dataset's `max_gap_s` at some second of the history window: a new robot, the first minutes of a day "
         "or after an outage); every model forecasts them, the models with a history encoder from the part "
         "they have (point estimates, no intervals).\n"
+    )
+
+
+PLAN_COLUMNS = {
+    "covers_under_way": "plan covers it, under way",
+    "covers_standing": "plan covers it, standing",
+    "ends": "plan ends within it",
+    "none": "no plan ahead",
+}
+"""Column of each plan situation (:data:`pincode.eval.plan_situation.PLAN_SITUATIONS`)."""
+
+
+def plan_section(doc: Mapping, head: int) -> str:
+    """ADE at ``head`` s in each plan situation known at the start (known inputs), with counts; empty for an
+    evaluation without them."""
+    counts = (doc.get("plan_trajectories") or {}).get(str(head))
+    if not counts:
+        return ""
+    rows = []
+    for name in model_order(doc):
+        e = doc["models"][name]
+        split = _get(e, "ade_by_plan_m", head)
+        if _get(e, "ade_m", head) is None or split is None:
+            continue
+        rows.append([_label(doc, name), _cell(doc, name, head), *(fmt_m(split.get(k)) for k in PLAN_COLUMNS)])
+    total = doc.get("trajectories", doc["windows"] * doc.get("robots", 0))
+    rows.append(["trajectories", str(total), *(str(counts.get(k, 0)) for k in PLAN_COLUMNS)])
+    header = ["model", f"ADE {head} s", *PLAN_COLUMNS.values()]
+    return (
+        f"\n### What the plans known at the start tell, at {head} s\n\n"
+        + markdown_table(header, rows)
+        + f"\nEach trajectory by what was known at its start: a known plan covers the {head} s (the robot "
+        f"under way, or standing: its newest record below {STANDING_BELOW_MPS} m/s), a known plan ends within "
+        "them (what the robot does after it was not announced), or no plan lies ahead (parked, idle, or its "
+        "next part not issued yet). Point estimates (no intervals).\n"
     )
 
 
