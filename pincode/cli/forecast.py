@@ -271,6 +271,8 @@ def command(
             cells = ", ".join(f"{r} {100 * c:.0f} %" for r, c in shown[:12])
             more = f", ... ({len(shown) - 12} more in --json)" if len(shown) > 12 else ""
             click.echo(f"plan coverage of the {horizon_s} s horizon: {cells}{more}")
+        if answer.plan_situation is not None:
+            click.echo(situation_line(answer.plan_situation, horizon_s))
         if answer.backtest is not None:
             click.echo(
                 f"back-test against what {lake_path} logged ({answer.backtest.robots} robots, "
@@ -303,8 +305,30 @@ def _write_json(path: Path, answer, lake: Path, horizon_s: int, model: str) -> N
         "robots": [str(r) for r in answer.request.robot_ids],
         "controls": answer.controls_from,
         "plan_coverage": answer.plan_coverage,
+        "plan_situation": answer.plan_situation,
         "model_seconds": answer.model_seconds,
         "notes": answer.notes,
         "backtest": answer.backtest.to_json() if answer.backtest is not None else None,
     }
     write_json_text(json.dumps(doc, indent=1), path)
+
+
+SITUATION_WORDS = {
+    "covers_under_way": "a known plan covers it, under way",
+    "covers_standing": "a known plan covers it, standing",
+    "ends": "their known plan ends within it",
+    "none": "no known plan ahead",
+}
+"""How the operator's line names each plan situation (:data:`pincode.eval.plan_situation.PLAN_SITUATIONS`)."""
+
+
+def situation_line(situations: dict[str, str], horizon_s: int) -> str:
+    """One line: how many robots are in each plan situation over the horizon, and what it means for trust."""
+    counts = {k: sum(1 for v in situations.values() if v == k) for k in SITUATION_WORDS}
+    parts = [f"{n} {SITUATION_WORDS[k]}" for k, n in counts.items() if n]
+    return (
+        f"plan situation over the {horizon_s} s: "
+        + "; ".join(parts)
+        + " (a robot whose plan ends, or that has none, may start a move nobody announced: there every model's "
+        "error is largest, docs/results.md; per robot in --json)"
+    )

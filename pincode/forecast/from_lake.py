@@ -185,6 +185,8 @@ class LakeForecast:
     notes: list[str] = field(default_factory=list)
     plan_coverage: dict[str, float] | None = None
     """With known inputs: robot -> share of the horizon a plan known at the start covers."""
+    plan_situation: dict[str, str] | None = None
+    """With known inputs: robot -> its plan situation over the horizon (:meth:`LiveInputs.situations`)."""
 
 
 def _days(first: pd.Timestamp, last: pd.Timestamp) -> tuple[dt.date, dt.date]:
@@ -624,4 +626,7 @@ def forecast_from_lake(
         plan_coverage=None
         if live is None
         else dict(zip(map(str, live.initial["robot_id"]), map(float, live.coverage))),
+        plan_situation=None
+        if live is None
+        else dict(zip(map(str, live.initial["robot_id"]), live.situations(horizon_s))),
     )

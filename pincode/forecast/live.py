@@ -29,6 +29,7 @@ from pincode.core.errors import PincodeError
 from pincode.data.causal import causal_samples
 from pincode.data.known_plans import KnownPlans
 from pincode.data.plan_controls import PlanKinematics
+from pincode.eval.plan_situation import PLAN_SITUATIONS, plan_ahead_s, plan_situations
 from pincode.forecast.start import format_ts
 
 DEFAULT_MAX_AGE_S = 5.0
@@ -55,6 +56,14 @@ class LiveInputs:
     history: pd.DataFrame | None
     coverage: np.ndarray
     has_plans: bool
+
+    def situations(self, horizon_s: int) -> list[str]:
+        """Each robot's plan situation over the ``horizon_s`` these inputs were read for, in robot order: a
+        known plan covers it (the robot under way or standing), ends within it, or none lies ahead
+        (:mod:`pincode.eval.plan_situation`, the classes the deployable evaluation reports apart)."""
+        ahead = plan_ahead_s(self.coverage, horizon_s)
+        speed = np.nan_to_num(self.initial["v"].to_numpy(np.float64), nan=0.0)
+        return [PLAN_SITUATIONS[k] for k in plan_situations(ahead, speed, horizon_s)]
 
     def summary(self) -> str:
         """One line for the operator: how much of the horizon the known plans cover."""

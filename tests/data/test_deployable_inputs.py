@@ -188,6 +188,11 @@ def test_a_live_forecast_from_the_lake_reads_what_the_dataset_window_reads(base,
     start = propagate(live.initial[["x", "y", "theta"]].to_numpy(), rates, t0 - ts)
     assert np.allclose(start[:, :2], batch.poses[0, :, 0, :2].numpy(), atol=1e-4)
     assert np.allclose(live.coverage, batch.plan_coverage[0].numpy(), atol=1e-6)
+    # the plan situation the operator is told is the class the deployable evaluation scores the robot in
+    from pincode.eval.plan_situation import PLAN_SITUATIONS, plan_ahead_s, plan_situations
+
+    classes = plan_situations(plan_ahead_s(batch.plan_coverage[0].numpy(), H), batch.controls[0, :, 0, 0].numpy(), H)
+    assert live.situations(H) == [PLAN_SITUATIONS[k] for k in classes]
     for j, robot in enumerate(robots):
         mine = live.controls[live.controls["robot_id"] == robot].sort_values("step")
         assert np.allclose(mine[["v", "omega"]].to_numpy(), batch.controls[0, j].numpy(), atol=1e-5)

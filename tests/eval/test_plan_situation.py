@@ -89,3 +89,11 @@ def test_an_evaluation_on_logged_inputs_has_no_plan_split():
     doc = res.to_json()
     assert res.plan_ahead_s is None and "plan_trajectories" not in doc
     assert "ade_by_plan_m" not in doc["models"]["unicycle"] and plan_section(doc, 5) == ""
+
+
+def test_the_operators_line_counts_each_situation():
+    from pincode.cli.forecast import situation_line
+
+    line = situation_line({"a": "none", "b": "ends", "c": "none", "d": "covers_standing"}, 60)
+    assert line.startswith("plan situation over the 60 s: 1 a known plan covers it, standing; 1 their known plan")
+    assert "2 no known plan ahead" in line and "under way" not in line.split("(")[0]

@@ -513,6 +513,9 @@ def test_the_live_default_reads_only_the_past_and_at_latest_is_the_newest_record
     assert "plan coverage of the 60 s horizon:" in stdout and "0 %" in stdout
     doc = json.loads((tmp_path / "f.json").read_text())
     assert doc["controls"] == "known" and set(doc["plan_coverage"].values()) == {0.0}
+    # no plans: every robot has no known plan ahead, and the operator is told so
+    assert set(doc["plan_situation"]) == set(doc["robots"]) and set(doc["plan_situation"].values()) == {"none"}
+    assert f"plan situation over the 60 s: {len(doc['robots'])} no known plan ahead" in stdout
     # no plans: the references are zero after step 0, so the forecast is the unicycle's on them
     out = pd.read_csv(tmp_path / "f.csv")
     assert len(out) == 61 * len(doc["robots"])
