@@ -40,6 +40,9 @@ export PATH="$VENV/bin:$PATH"
 # MLflow's job runner (GenAI jobs, trace rollups: huey consumers, 6+ processes importing mlflow, ~20 s of
 # CPU at every start on 2 cores) serves nothing pincode uses: the tracking server runs without it.
 export MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false
+# no MLflow telemetry: its client churns an os.environ key from a thread (a KeyError in a process that
+# iterates os.environ meanwhile), and a loopback deployment has nowhere to send it
+export MLFLOW_DISABLE_TELEMETRY="${MLFLOW_DISABLE_TELEMETRY:-true}"
 # The security middleware of MLflow allows only localhost; keep it that way unless documented otherwise.
 
 log() { echo "[services] $*"; }
@@ -151,6 +154,7 @@ export PREFECT_HOME="$PREFECT_HOME"
 export PREFECT_API_URL="$PREFECT_API_URL"
 export MLFLOW_TRACKING_URI="$MLFLOW_TRACKING_URI"
 export PREFECT_SERVER_ANALYTICS_ENABLED=false
+export MLFLOW_DISABLE_TELEMETRY="$MLFLOW_DISABLE_TELEMETRY"
 export PREFECT_RESULTS_LOCAL_STORAGE_PATH="$PREFECT_RESULTS_LOCAL_STORAGE_PATH"
 export PREFECT_RESULTS_DEFAULT_SERIALIZER=json
 export PREFECT_LOGGING_EXTRA_LOGGERS=pincode

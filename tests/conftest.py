@@ -14,6 +14,10 @@ import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("OMP_NUM_THREADS", "2")
+# MLflow 3's telemetry client sets and unsets _MLFLOW_TELEMETRY_SESSION_ID in os.environ while another
+# thread may be iterating it (urllib's proxy lookup in the MLflow client): a KeyError failed a flow test
+# (tests/flows/test_alerts.py, 2026-12-25). Off for the suite and the services it starts (infra/services.sh).
+os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 
 ONE_TORCH_THREAD = {"baselines", "eval", "model", "train"}
