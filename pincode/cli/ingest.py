@@ -51,7 +51,8 @@ from pincode.core.months import month_bounds
     metavar="DIR",
     help="Also ingest the optional plans table (waypoints with planned_ts and issued_ts) from this folder or glob: "
     "what known-at-t0 forecasts read (docs/input-format.md). Default: SOURCE's sibling folder 'plans' when it "
-    "exists (the simulator's layout OUT/poses, OUT/plans); 'none' skips it.",
+    "exists (the simulator's layout OUT/poses, OUT/plans), or SOURCE/plans when SOURCE is the simulator's OUT "
+    "itself (its poses are then read from OUT/poses only); 'none' skips it.",
 )
 @json_option("the summary")
 @click.option("--quiet", is_flag=True, help="No progress line; warnings only.")
@@ -77,7 +78,7 @@ def command(
     from pincode.lake.columns import parse_map_option
     from pincode.lake.config import IngestConfig
     from pincode.lake.ingest import ingest
-    from pincode.lake.plans import ingest_plans, sibling_plans
+    from pincode.lake.plans import ingest_plans, sibling_plans, simulator_folders
 
     if month and (start or end):
         raise PincodeError("give either --month or --from/--to, not both")
@@ -95,8 +96,11 @@ def command(
         raise PincodeError(str(exc)) from exc
     config = load_section(profile, "ingest", IngestConfig, workers=workers, columns=columns)
     progress = Progress("ingest", unit="files+days", enabled=not quiet)
-    summary = ingest(source, lake, config, start=start, end=end, progress=progress)
-    plan_source = sibling_plans(source) if plans is None else (None if plans == "none" else Path(plans))
+    layout = simulator_folders(source)  # `pincode simulate --out OUT` then `pincode ingest OUT`
+    pose_source = str(layout[0]) if layout is not None else source
+    summary = ingest(pose_source, lake, config, start=start, end=end, progress=progress)
+    default_plans = layout[1] if layout is not None else sibling_plans(source)
+    plan_source = default_plans if plans is None else (None if plans == "none" else Path(plans))
     planned = None
     if plan_source is not None:
         if not plan_source.exists():

@@ -189,6 +189,15 @@ def _stem(path: Path) -> str:
     return name
 
 
+def simulator_folders(source: str | Path) -> tuple[Path, Path] | None:
+    """``(OUT/poses, OUT/plans)`` when ``source`` is a simulator's output folder ``OUT`` (both children are
+    folders), else None: its pose files are read from ``OUT/poses`` only, so the plan files are never
+    read as pose files (and quarantined as files without pose columns)."""
+    path = Path(source)
+    poses, plans = path / "poses", path / PLANS
+    return (poses, plans) if path.is_dir() and poses.is_dir() and plans.is_dir() else None
+
+
 def sibling_plans(source: str | Path) -> Path | None:
     """The plan folder beside a pose folder (the simulator's ``OUT/poses`` -> ``OUT/plans``), when it exists."""
     path = Path(source)

@@ -83,3 +83,25 @@ def test_ingest_reads_the_simulators_sibling_plans_folder(tmp_path):
         cli, ["ingest", str(out / "poses"), "--lake", str(tmp_path / "l2"), "--plans", "none", "--quiet"]
     )
     assert res.exit_code == 0 and not (tmp_path / "l2" / "plans").exists()
+
+
+def test_ingest_of_the_simulators_output_folder_reads_poses_and_plans_apart(tmp_path):
+    """``pincode ingest OUT`` on ``pincode simulate --out OUT``: the poses from OUT/poses, the plans from
+    OUT/plans, and no plan file read (and refused) as a pose file."""
+    runner = CliRunner()
+    out = tmp_path / "sim"
+    res = runner.invoke(cli, ["simulate", "--robots", "3", "--days", "1", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    from_root = runner.invoke(cli, ["ingest", str(out), "--lake", str(tmp_path / "a"), "--quiet", "--json", "-"])
+    from_poses = runner.invoke(
+        cli, ["ingest", str(out / "poses"), "--lake", str(tmp_path / "b"), "--quiet", "--json", "-"]
+    )
+    assert from_root.exit_code == 0 and from_poses.exit_code == 0, from_root.output + from_poses.output
+    root, poses = json.loads(from_root.stdout), json.loads(from_poses.stdout)
+    plan_rows = pq.read_table(next((out / "plans").glob("*.parquet"))).num_rows
+    assert root["plans"]["rows_kept"] == poses["plans"]["rows_kept"] == plan_rows > 0
+    for key in ("files_seen", "files_quarantined", "rows_in", "rows_kept", "rows_quarantined", "quarantined_by_rule"):
+        assert root[key] == poses[key], key
+    parts = sorted((tmp_path / "a" / "quarantine").rglob("*.parquet"))
+    sources = {f for part in parts for f in pq.read_table(part).column("source_file").to_pylist()}
+    assert sources and not [f for f in sources if "/plans/" in f]
