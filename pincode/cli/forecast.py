@@ -267,10 +267,7 @@ def command(
     )
     if lake_path is not None:
         if answer.plan_coverage is not None:
-            shown = sorted(answer.plan_coverage.items())
-            cells = ", ".join(f"{r} {100 * c:.0f} %" for r, c in shown[:12])
-            more = f", ... ({len(shown) - 12} more in --json)" if len(shown) > 12 else ""
-            click.echo(f"plan coverage of the {horizon_s} s horizon: {cells}{more}")
+            click.echo(coverage_line(answer.plan_coverage, horizon_s))
         if answer.plan_situation is not None:
             click.echo(situation_line(answer.plan_situation, horizon_s))
         if answer.backtest is not None:
@@ -320,6 +317,19 @@ SITUATION_WORDS = {
     "none": "no known plan ahead",
 }
 """How the operator's line names each plan situation (:data:`pincode.eval.plan_situation.PLAN_SITUATIONS`)."""
+
+
+COVERAGE_SHOWN = 12
+"""Robots the operator's coverage line names (the rest are in ``--json``)."""
+
+
+def coverage_line(coverage: dict[str, float], horizon_s: int, shown: int = COVERAGE_SHOWN) -> str:
+    """One line: each robot's share of the horizon a known plan covers (``coverage``: robot -> [0, 1]), the
+    best covered first (then by id), so the robots with a plan ahead are the ones named."""
+    ranked = sorted(coverage.items(), key=lambda rc: (-rc[1], rc[0]))
+    cells = ", ".join(f"{r} {100 * c:.0f} %" for r, c in ranked[:shown])
+    more = f", ... ({len(ranked) - shown} more in --json)" if len(ranked) > shown else ""
+    return f"plan coverage of the {horizon_s} s horizon: {cells}{more}"
 
 
 def situation_line(situations: dict[str, str], horizon_s: int) -> str:

@@ -97,3 +97,13 @@ def test_the_operators_line_counts_each_situation():
     line = situation_line({"a": "none", "b": "ends", "c": "none", "d": "covers_standing"}, 60)
     assert line.startswith("plan situation over the 60 s: 1 a known plan covers it, standing; 1 their known plan")
     assert "2 no known plan ahead" in line and "under way" not in line.split("(")[0]
+
+
+def test_the_operators_coverage_line_names_the_robots_with_a_plan_first():
+    from pincode.cli.forecast import coverage_line
+
+    coverage = {f"R{i:03d}": 0.0 for i in range(20)} | {"R017": 0.5, "R004": 1.0, "R009": 0.5}
+    line = coverage_line(coverage, 60)
+    assert line.startswith("plan coverage of the 60 s horizon: R004 100 %, R009 50 %, R017 50 %, R000 0 %, R001 0 %")
+    assert line.endswith(", ... (8 more in --json)") and line.count(" %") == 12
+    assert coverage_line({"a": 0.25}, 30) == "plan coverage of the 30 s horizon: a 25 %"
