@@ -152,8 +152,9 @@ def ingest_month(
     """Ingest ``month`` (``YYYY-MM``) of ``source`` into ``lake``, check each day, resample each day.
 
     ``plans``: the folder of the optional plans table (waypoints with ``planned_ts`` and ``issued_ts``,
-    docs/input-format.md); ``""`` (default) reads ``source``'s sibling folder ``plans`` when it exists,
-    ``"none"`` skips it.
+    docs/input-format.md); ``""`` (default) reads ``source``'s sibling folder ``plans`` when it exists, or
+    ``source/plans`` when ``source`` is a simulator's output folder (its poses then from ``source/poses``;
+    :func:`pincode.lake.plans.ingest_sources`), ``"none"`` skips it.
 
     ``ingest`` is one task (the library holds a lock on the lake's catalog while it writes);
     ``check-day`` runs per day in parallel (read-only); ``resample-day`` runs per day in date
@@ -161,15 +162,17 @@ def ingest_month(
     Returns ``{"days": [days with data], "lake", "snapshot": fingerprint of poses_1hz,
     "ingest_cached": whether the ingest task was a cache hit, "ingest_run_id": the lake's run id}``.
     """
+    from pincode.lake.plans import ingest_sources
+
     profile = pin(profile)  # read once (a name) or as the parent resolved it: every task below gets it
     logger = get_run_logger()
     days = month_days(month)
-    state = ingest_range(source, lake, days[0], days[-1], profile, return_state=True)
+    pose_source, plan_source = ingest_sources(source, plans)
+    state = ingest_range(pose_source, lake, days[0], days[-1], profile, return_state=True)
     ingested = state.result()
     logger.info("ingest (%s): %s", state.name, ingested["summary"])
-    plan_source = _plan_source(source, plans)
     if plan_source is not None:
-        planned = ingest_plans_range(plan_source, lake, days[0], days[-1])
+        planned = ingest_plans_range(str(plan_source), lake, days[0], days[-1])
         logger.info("plans: %s waypoints kept, quarantined %s", planned["rows_kept"], planned["rows_quarantined"])
     published = [d for d in days if day_dir(Path(lake), POSES, dt.date.fromisoformat(d)).is_dir()]
     checks = [f.result() for f in check_day.map(lake, published)]
@@ -198,18 +201,6 @@ def ingest_month(
         "ingest_cached": state.name == "Cached",
         "ingest_run_id": ingested["summary"].get("run_id"),
     }
-
-
-def _plan_source(source: str, plans: str) -> str | None:
-    """The plans folder to ingest: ``plans``, or ``source``'s sibling ``plans`` when ``plans`` is empty."""
-    if plans == "none":
-        return None
-    if plans:
-        return plans
-    from pincode.lake.plans import sibling_plans
-
-    found = sibling_plans(source)
-    return None if found is None else str(found)
 
 
 def run_with(task_runner: str):

@@ -78,7 +78,7 @@ def command(
     from pincode.lake.columns import parse_map_option
     from pincode.lake.config import IngestConfig
     from pincode.lake.ingest import ingest
-    from pincode.lake.plans import ingest_plans, sibling_plans, simulator_folders
+    from pincode.lake.plans import ingest_plans, ingest_sources
 
     if month and (start or end):
         raise PincodeError("give either --month or --from/--to, not both")
@@ -96,11 +96,8 @@ def command(
         raise PincodeError(str(exc)) from exc
     config = load_section(profile, "ingest", IngestConfig, workers=workers, columns=columns)
     progress = Progress("ingest", unit="files+days", enabled=not quiet)
-    layout = simulator_folders(source)  # `pincode simulate --out OUT` then `pincode ingest OUT`
-    pose_source = str(layout[0]) if layout is not None else source
+    pose_source, plan_source = ingest_sources(source, plans)
     summary = ingest(pose_source, lake, config, start=start, end=end, progress=progress)
-    default_plans = layout[1] if layout is not None else sibling_plans(source)
-    plan_source = default_plans if plans is None else (None if plans == "none" else Path(plans))
     planned = None
     if plan_source is not None:
         if not plan_source.exists():

@@ -189,13 +189,24 @@ def _stem(path: Path) -> str:
     return name
 
 
-def simulator_folders(source: str | Path) -> tuple[Path, Path] | None:
-    """``(OUT/poses, OUT/plans)`` when ``source`` is a simulator's output folder ``OUT`` (both children are
-    folders), else None: its pose files are read from ``OUT/poses`` only, so the plan files are never
-    read as pose files (and quarantined as files without pose columns)."""
+def ingest_sources(source: str | Path, plans: str | None = None) -> tuple[str, Path | None]:
+    """Where an ingest of ``source`` reads: ``(pose source, plan folder or None)``.
+
+    ``plans``: a folder or glob of plan files; ``None`` or ``""`` the default; ``"none"`` no plans. By
+    default a simulator's output folder ``OUT`` (children ``poses`` and ``plans``) is read as ``OUT/poses``
+    and ``OUT/plans``, so no plan file is read as a pose file (and quarantined as one without pose columns);
+    any other ``source`` is read as given, with its sibling ``plans`` folder when it exists
+    (:func:`sibling_plans`: the simulator's ``OUT/poses`` -> ``OUT/plans``).
+    """
     path = Path(source)
-    poses, plans = path / "poses", path / PLANS
-    return (poses, plans) if path.is_dir() and poses.is_dir() and plans.is_dir() else None
+    poses, folder = path / "poses", path / PLANS
+    simulator_out = path.is_dir() and poses.is_dir() and folder.is_dir()
+    pose_source = str(poses) if simulator_out else str(source)
+    if plans == "none":
+        return pose_source, None
+    if plans:
+        return pose_source, Path(plans)
+    return pose_source, folder if simulator_out else sibling_plans(source)
 
 
 def sibling_plans(source: str | Path) -> Path | None:

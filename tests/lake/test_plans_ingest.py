@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 from click.testing import CliRunner
 
 from pincode.cli import cli
-from pincode.lake.plans import ingest_plans, read_lake_plans
+from pincode.lake.plans import ingest_plans, ingest_sources, read_lake_plans
 
 HEADER = "robot_id,task_id,waypoint,x,y,theta,planned_ts,issued_ts,kind\n"
 
@@ -105,3 +105,16 @@ def test_ingest_of_the_simulators_output_folder_reads_poses_and_plans_apart(tmp_
     parts = sorted((tmp_path / "a" / "quarantine").rglob("*.parquet"))
     sources = {f for part in parts for f in pq.read_table(part).column("source_file").to_pylist()}
     assert sources and not [f for f in sources if "/plans/" in f]
+
+
+def test_ingest_sources_resolves_the_simulators_layout_for_the_cli_and_the_flow(tmp_path):
+    """The one resolution both ``pincode ingest`` (``--plans`` absent: None) and the ingest flow (``""``) use."""
+    out = tmp_path / "sim"
+    (out / "poses").mkdir(parents=True)
+    (out / "plans").mkdir()
+    for default in (None, ""):
+        assert ingest_sources(out, default) == (str(out / "poses"), out / "plans")
+        assert ingest_sources(out / "poses", default) == (str(out / "poses"), out / "plans")
+        assert ingest_sources(tmp_path / "elsewhere", default) == (str(tmp_path / "elsewhere"), None)
+    assert ingest_sources(out, "none") == (str(out / "poses"), None)
+    assert ingest_sources(out / "poses", str(tmp_path / "p")) == (str(out / "poses"), tmp_path / "p")
