@@ -2,7 +2,7 @@
 from what its ablation switches off.
 
 ``info.inputs`` (:mod:`pincode.eval.models`, from each artifact's config) is ``{"controls", "physics",
-"prior", "history_s", "calibration", "calibrates_controls", "correction", "heading"}``
+"prior", "history_s", "calibration", "calibrates_controls", "correction", "heading", "reader"}``
 (:func:`pincode.model.ablations.inputs_of` for PINCoDE, :meth:`pincode.baselines.spec.NetSpec.inputs` for
 a learned baseline). A JSON written before it existed has none: an ablation's row then says what its
 :data:`ABLATION_ROWS` entry switches off and takes the rest from the chosen model (``not recorded`` where
@@ -38,6 +38,8 @@ class Switches:
     """The encoder calibrates each robot's odometry online."""
     heading: bool | None = None
     """The field reads the site-heading features."""
+    reader: bool | None = None
+    """The reference reader reads the whole reference before the control path."""
     paper: tuple[bool, bool] | None = None
     """Its row of the paper's Table II, by (goal controls, physics); None: the paper has no such row."""
 
@@ -50,10 +52,11 @@ ABLATION_ROWS: Mapping[str, Switches] = {
     ABLATIONS["no_history"]: Switches(True, True, None, history=False, calibration=False),
     ABLATIONS["no_calibration"]: Switches(True, True, None, calibration=False),
     ABLATIONS["no_heading"]: Switches(True, True, None, heading=False),
+    ABLATIONS["no_reader"]: Switches(True, True, None, reader=False),
 }
 """Table II's ablation rows, in order (the heading features need controls, so ``no_controls`` lacks them)."""
 
-INPUT_COLUMNS = ("history", "online calibration", "heading features")
+INPUT_COLUMNS = ("history", "online calibration", "heading features", "reference reader")
 """Table II's columns of PINCoDE's inputs (after the paper's figures)."""
 
 
@@ -83,23 +86,25 @@ def _history(seconds: Any) -> str:
     return f"{int(seconds)} s" if seconds else "no"
 
 
+def _cells(inputs: Mapping) -> list[str]:
+    history, heading, reader = inputs.get("history_s"), inputs.get("heading"), inputs.get("reader")
+    return [_history(history), _calibration(inputs), _yes(heading), _yes(reader)]
+
+
 def input_cells(entry: Mapping, switches: Switches | None, chosen: Mapping | None) -> list[str]:
-    """The :data:`INPUT_COLUMNS` cells of one Table II row: ``"300 s"`` / ``"no"``, ``"yes"`` / ``"no"``.
+    """The :data:`INPUT_COLUMNS` cells of one Table II row: ``"300 s"`` / ``"no"``, ``"yes"`` / ``"no"`` (a
+    JSON written before the reference reader existed records no ``reader``: none).
 
     The row's own ``info.inputs`` when recorded; else the chosen model's with what ``switches`` turns off
     set to ``no`` (``not recorded`` where neither says).
     """
     own = recorded_inputs(entry)
     if own is not None:
-        return [_history(own.get("history_s")), _calibration(own), _yes(own.get("heading"))]
+        return _cells(own)
     base = recorded_inputs(chosen)
-    cells = (
-        [_history(base.get("history_s")), _calibration(base), _yes(base.get("heading"))]
-        if base is not None
-        else [NOT_RECORDED] * 3
-    )
+    cells = _cells(base) if base is not None else [NOT_RECORDED] * len(INPUT_COLUMNS)
     if switches is not None:
-        for i, off in enumerate((switches.history, switches.calibration, switches.heading)):
+        for i, off in enumerate((switches.history, switches.calibration, switches.heading, switches.reader)):
             if off is False:
                 cells[i] = "no"
     return cells

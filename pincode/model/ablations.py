@@ -18,7 +18,9 @@
   correction) without the online odometry calibration; only when ``base`` calibrates;
 - ``no_heading`` (``pincode_no_heading``): the vector field without the site-heading features
   (``cos, sin`` of ``theta - phi`` and ``4 (theta - phi)``), the current controls kept; only when
-  ``base``'s field reads them (``field_inputs = latent_controls``).
+  ``base``'s field reads them (``field_inputs = latent_controls``);
+- ``no_reader`` (``pincode_no_reader``): the controls go to the control path as given (after the history
+  encoder's correction), without the reference reader; only when ``base`` has one (``reference_reader > 0``).
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ def inputs_of(config: ModelConfig) -> dict[str, bool | int]:
     """What a PINCoDE model of ``config`` sees and is trained with (the evaluation JSON's ``info.inputs``,
     Table II's columns): ``controls``, ``physics`` (losses), ``prior`` (unicycle), ``history_s`` (0: no
     encoder), ``calibration`` (online fit), ``calibrates_controls`` (that fit applied to the controls, not
-    only read as context), ``correction`` (learnt), ``heading`` (site-heading features)."""
+    only read as context), ``correction`` (learnt), ``heading`` (site-heading features), ``reader`` (the
+    reference reader's width, 0: none)."""
     return {
         "controls": config.controls,
         "physics": config.physics,
@@ -43,6 +46,7 @@ def inputs_of(config: ModelConfig) -> dict[str, bool | int]:
         "calibrates_controls": config.uses_history and config.history_calibration and config.calibrate_controls,
         "correction": config.uses_history and config.history_correction,
         "heading": config.uses_heading_features,
+        "reader": config.reference_reader,
     }
 
 
@@ -61,6 +65,8 @@ def applies(base: ModelConfig, ablation: str) -> bool:
         return base.uses_history and base.history_calibration
     if ablation == "no_heading":
         return base.uses_heading_features
+    if ablation == "no_reader":
+        return base.reference_reader > 0
     return True
 
 
@@ -74,6 +80,7 @@ _LACKS = {
     "no_history": "the model has no history encoder to remove (history_s = 0)",
     "no_calibration": "the model has no online calibration to remove (history_s = 0 or history_calibration = false)",
     "no_heading": "the model's field reads no heading features (field_inputs = latent_controls, per_robot)",
+    "no_reader": "the model has no reference reader to remove (reference_reader = 0)",
 }
 
 
@@ -107,4 +114,6 @@ def ablate(base: ModelConfig, ablation: str) -> ModelConfig:
         )
     if ablation == "no_calibration":
         return dataclasses.replace(base, history_calibration=False, ablation=ablation)
+    if ablation == "no_reader":
+        return dataclasses.replace(base, reference_reader=0, ablation=ablation)
     return dataclasses.replace(base, field_heading=False, ablation=ablation)

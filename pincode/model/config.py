@@ -10,7 +10,8 @@ prior: the paper's "without physics"), ``no_prior`` is ``pincode_no_prior`` (the
 no prior), ``no_controls_no_physics`` is ``node_no_controls_no_physics`` (the paper's row without
 either); one per input: ``no_history`` (``pincode_no_history``: no history encoder),
 ``no_calibration`` (``pincode_no_calibration``: the encoder without the online calibration) and
-``no_heading`` (``pincode_no_heading``: the field without the site-heading features).
+``no_heading`` (``pincode_no_heading``: the field without the site-heading features) and ``no_reader``
+(``pincode_no_reader``: the controls go to the control path without the reference reader).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ ABLATIONS = {
     "no_history": "pincode_no_history",
     "no_calibration": "pincode_no_calibration",
     "no_heading": "pincode_no_heading",
+    "no_reader": "pincode_no_reader",
 }
 """Ablation switch -> the evaluation name of the model it gives (DESIGN §6; issue 28 for the inputs' ones)."""
 
@@ -133,6 +135,11 @@ class ModelConfig:
     Right for logged odometry (the fit is of that odometry's error); a model for known inputs reads the
     plans' references, the intended motion rather than an odometry reading, so the known stage sets
     it from ``[train] calibrate_references`` (:func:`pincode.train.stages.train_known`)."""
+    reference_reader: int = 0
+    """Width of the reference reader (:mod:`pincode.model.reference_reader`): a small non-causal convolution
+    over each robot's whole reference sequence (and its history context) that corrects the controls before
+    the control path is built (a plan's reference is the intended motion: robots start before it, slow before
+    its stops); zero at initialisation. 0: none (the paper's setting)."""
     w_pred: float = 1.0
     """Weight of L_pred (position MSE plus wrapped heading error)."""
     w_uni: float = 10.0
@@ -185,6 +192,10 @@ class ModelConfig:
             self.history_hidden >= 1 and self.history_features >= 1,
             f"history_hidden, history_features: must be >= 1, got {self.history_hidden}, {self.history_features}",
         )
+        require(
+            isinstance(self.reference_reader, int) and 0 <= self.reference_reader <= 1024,
+            f"reference_reader: must be an integer width in [0, 1024] (0: none), got {self.reference_reader!r}",
+        )
         require_at_least(self, 0, "w_pred", "w_uni", "w_acc")
         require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")
         require_one_of(self, "field_inputs", FIELD_INPUTS)
@@ -219,6 +230,9 @@ class ModelConfig:
         )
         require(
             self.ablation != "no_heading" or not self.field_heading, "ablation no_heading: needs field_heading = false"
+        )
+        require(
+            self.ablation != "no_reader" or not self.reference_reader, "ablation no_reader: needs reference_reader = 0"
         )
 
     @property

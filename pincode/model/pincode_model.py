@@ -5,8 +5,10 @@ follows, docs/architecture.md). Both layouts run the same steps:
 
 1. encode the initial state: joint ``z0 = E(S_0)`` ``(B, 3N)``; per_robot ``z0_i = E(s_i0)`` in
    robot i's initial frame ``(B, R, L)`` (robots are a batch dimension, never a Python loop);
-2. build the control path (joint ``(B, T, 1 + 2N)``, per_robot ``(B, R, T, 3)``) and integrate
-   ``dz = f(z) dX`` with the solver, the latent at every sample;
+2. read the whole reference with the reference reader when the model has one (per robot, non-causal,
+   identity at initialisation, :mod:`pincode.model.reference_reader`), then build the control path
+   (joint ``(B, T, 1 + 2N)``, per_robot ``(B, R, T, 3)``) and integrate ``dz = f(z) dX`` with the
+   solver, the latent at every sample;
 3. decode every latent to poses (per_robot: back from each robot's initial frame to the site).
 
 Nothing depends on the map's frame but through ``stats`` (the train split's mean position and the
@@ -30,6 +32,7 @@ from pincode.model.config import ModelConfig
 from pincode.model.control_path import control_path, path_channels
 from pincode.model.geometry import to_local, to_site
 from pincode.model.history import HistoryEncoder, history_summary
+from pincode.model.reference_reader import ReferenceReader
 from pincode.model.solver import LatentSolver, TorchcdeRK4
 from pincode.model.vector_field import BoundField, PathFeatures, VectorField, neighbourhood, path_features_width
 
@@ -86,6 +89,17 @@ class PINCoDE(nn.Module):
             if config.uses_history
             else None
         )
+        self.reference_reader = (
+            ReferenceReader(
+                config.reference_reader,
+                self.stats.v_std,
+                self.stats.omega_std,
+                config.time_scale_s,
+                config.history_features if config.uses_history else 0,
+            )
+            if config.reference_reader
+            else None
+        )
         self.solver: LatentSolver = solver or make_solver(config)
 
     def freeze_autoencoder(self, frozen: bool = True) -> None:
@@ -129,6 +143,8 @@ class PINCoDE(nn.Module):
             summary, fit = self._history_summary(history, initial_pose, controls, dt_s)
             past = self.history_encoder.head(summary)
             controls = self.history_encoder.correct(summary, fit, controls.float())
+        if self.reference_reader is not None:
+            controls = self.reference_reader(controls, dt_s, past)
         path = control_path(controls, dt_s, self.stats, self.config.time_scale_s, self.joint, self.config.controls)
         if self.joint:
             z0 = self.autoencoder.encode(initial_pose)  # (B, L)
@@ -174,7 +190,7 @@ class PINCoDE(nn.Module):
     def n_parameters(self, part: str = "all") -> int:
         """Parameter count of ``"all"``, ``"autoencoder"``, ``"vector_field"``, ``"history_encoder"`` (0
         without one) or ``"active"``: what the CDE stage trains, everything but the frozen autoencoder
-        (the vector field and the history encoder; the learned baselines are sized to it)."""
+        (the vector field, the history encoder and the reference reader; the learned baselines are sized to it)."""
         if part == "active":
             return self.n_parameters("all") - self.n_parameters("autoencoder")
         if part == "history_encoder" and self.history_encoder is None:

@@ -577,15 +577,15 @@ def ablation_section(doc: Mapping, paper: PaperFigures = PAPER) -> str:
             f"trains those that apply; `{ABLATIONS['no_prior']}` only exists for a model with a unicycle "
             f"prior, `{ABLATIONS['no_history']}` for one with a history encoder, `{ABLATIONS['no_calibration']}` "
             f"for one that also calibrates online, `{ABLATIONS['no_heading']}` for one whose field reads the "
-            "site heading).\n"
+            f"site heading, `{ABLATIONS['no_reader']}` for one with a reference reader).\n"
         )
     text += (
         '\nThe paper\'s Table II switches goal controls and physics (its "without physics" is '
         f"`{ABLATIONS['no_physics']}`: no physics losses and no prior); it has no unicycle-prior switch, so "
-        f"`{ABLATIONS['no_prior']}` has no paper row, and no history or heading inputs, so neither have "
-        f"`{ABLATIONS['no_history']}`, `{ABLATIONS['no_calibration']}` and `{ABLATIONS['no_heading']}`. "
-        "The last three columns say what each row reads of PINCoDE's inputs (from its artifact's config; an "
-        "ablation switches off only what its name says).\n"
+        f"`{ABLATIONS['no_prior']}` has no paper row, and no history, heading inputs or reference reader, so "
+        f"neither have `{ABLATIONS['no_history']}`, `{ABLATIONS['no_calibration']}`, `{ABLATIONS['no_heading']}` "
+        f"and `{ABLATIONS['no_reader']}`. The last four columns say what each row reads of PINCoDE's inputs "
+        "(from its artifact's config; an ablation switches off only what its name says).\n"
     )
     return text
 

@@ -69,18 +69,18 @@ def test_table2_has_a_row_per_input_ablation_with_what_each_row_reads():
     header = md.split("### Table II", 1)[1].split("\n", 3)[2]
     cells = [c.strip() for c in header.strip().strip("|").split("|")]
     assert cells[:4] == ["model", "goal controls", "physics losses", "unicycle prior"]
-    assert cells[-3:] == ["history", "online calibration", "heading features"]
+    assert cells[-4:] == ["history", "online calibration", "heading features", "reference reader"]
     chosen = _row(md, "### Table II", "`pincode` (= `pincode_per_robot`), stage `curriculum_240`")
-    assert chosen[-3:] == ["300 s", "yes", "yes"]
+    assert chosen[-4:-1] == ["300 s", "yes", "yes"]
     history = _row(md, "### Table II", "`pincode_no_history`")
     assert history[1:4] == ["yes", "yes", "yes"]  # the prior is the chosen model's
-    assert history[-4:] == ["- (no such row)", "no", "no", "yes"]
-    assert _row(md, "### Table II", "`pincode_no_calibration`")[-3:] == ["300 s", "no", "yes"]
-    assert _row(md, "### Table II", "`pincode_no_heading`")[-3:] == ["300 s", "yes", "no"]
+    assert history[-5:-1] == ["- (no such row)", "no", "no", "yes"]
+    assert _row(md, "### Table II", "`pincode_no_calibration`")[-4:-1] == ["300 s", "no", "yes"]
+    assert _row(md, "### Table II", "`pincode_no_heading`")[-4:-1] == ["300 s", "yes", "no"]
     both = _row(md, "### Table II", "`node_no_controls_no_physics`")
     assert both[1:4] == ["no", "no", "no"]
     assert both[7] == "0.59 / 1.28 / 7.31"  # the paper's row without goal controls and physics
-    assert both[-3:] == ["300 s", "yes", "no"]
+    assert both[-4:-1] == ["300 s", "yes", "no"]
     table2 = md.split("### Table II", 1)[1].split("\n### ", 1)[0]
     assert "(not run here)" not in table2  # the paper's last row is run now
     assert "Not evaluated: `pincode_no_prior`" in table2
@@ -89,11 +89,11 @@ def test_table2_has_a_row_per_input_ablation_with_what_each_row_reads():
 def test_table2_without_recorded_inputs_says_what_each_ablation_switches_off():
     md = _render(_doc(recorded=False))
     assert (
-        _row(md, "### Table II", "`pincode` (= `pincode_per_robot`), stage `curriculum_240`")[-3:]
+        _row(md, "### Table II", "`pincode` (= `pincode_per_robot`), stage `curriculum_240`")[-4:-1]
         == ["not recorded"] * 3
     )
-    assert _row(md, "### Table II", "`pincode_no_history`")[-3:] == ["no", "no", "not recorded"]
-    assert _row(md, "### Table II", "`pincode_no_heading`")[-3:] == ["not recorded", "not recorded", "no"]
+    assert _row(md, "### Table II", "`pincode_no_history`")[-4:-1] == ["no", "no", "not recorded"]
+    assert _row(md, "### Table II", "`pincode_no_heading`")[-4:-1] == ["not recorded", "not recorded", "no"]
     table1 = md.split("### Table I", 1)[1].split("\n### ", 1)[0]
     assert "its inputs were not recorded in this JSON" in table1
 
@@ -118,7 +118,25 @@ def test_a_model_that_reads_the_fit_as_context_only_says_so_in_table2_and_under_
             inputs["calibrates_controls"] = False
     md = _render(doc)
     chosen = _row(md, "### Table II", "`pincode` (= `pincode_per_robot`), stage `curriculum_240`")
-    assert chosen[-3:] == ["300 s", "fit in context", "yes"]
-    assert _row(md, "### Table II", "`pincode_no_calibration`")[-3:] == ["300 s", "no", "yes"]
+    assert chosen[-4:-1] == ["300 s", "fit in context", "yes"]
+    assert _row(md, "### Table II", "`pincode_no_calibration`")[-4:-1] == ["300 s", "no", "yes"]
     table1 = md.split("### Table I", 1)[1].split("\n### ", 1)[0]
     assert "not applied to the plans' references" in table1
+
+
+def test_a_model_with_a_reference_reader_and_its_ablation_say_so_in_table2():
+    """The chosen model records its reader's width (``info.inputs.reader``); ``pincode_no_reader`` has none; a
+    row whose JSON predates the reader (no ``reader`` key) reads ``no``."""
+    doc = _doc()
+    models = doc["models"]
+    for name in ("pincode", "pincode_per_robot"):
+        models[name]["info"]["inputs"] = {**models[name]["info"]["inputs"], "reader": 8}
+    models["pincode_no_reader"] = _model(
+        _ade(0.2, 0.25, 0.73), params=1_000_000, info={"inputs": {**FULL_INPUTS, "reader": 0}}
+    )
+    md = _render(doc)
+    assert _row(md, "### Table II", "`pincode` (= `pincode_per_robot`), stage `curriculum_240`")[-1] == "yes"
+    assert _row(md, "### Table II", "`pincode_no_reader`")[-4:] == ["300 s", "yes", "yes", "no"]
+    assert _row(md, "### Table II", "`pincode_no_heading`")[-1] == "no"  # recorded before the reader
+    not_evaluated = md.split("### Table II", 1)[1].split("Not evaluated:", 1)[1].split(" (`pincode evaluate", 1)[0]
+    assert "`pincode_no_prior`" in not_evaluated and "`pincode_no_reader`" not in not_evaluated

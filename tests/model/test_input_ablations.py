@@ -57,6 +57,7 @@ def test_each_ablation_switches_off_exactly_what_it_names():
         "calibrates_controls": True,
         "correction": True,
         "heading": True,
+        "reader": 0,
     }
     # the known stage's model keeps the fit as context but leaves the plans' references as planned
     known = inputs_of(dataclasses.replace(FULL, calibrate_controls=False))
@@ -75,6 +76,24 @@ def test_each_ablation_switches_off_exactly_what_it_names():
     # the rest of the architecture is the model's own
     assert dataclasses.replace(ablate(FULL, "no_heading"), field_heading=True, ablation="") == FULL
     assert dataclasses.replace(ablate(FULL, "no_calibration"), history_calibration=True, ablation="") == FULL
+
+
+def test_no_reader_applies_to_a_model_with_a_reader_and_removes_only_the_reader():
+    read = dataclasses.replace(FULL, reference_reader=6)
+    assert applicable_ablations(read)[-1] == "no_reader" and "no_reader" not in applicable_ablations(FULL)
+    with pytest.raises(ConfigError, match="no reference reader to remove"):
+        ablate(FULL, "no_reader")
+    cfg = ablate(read, "no_reader")
+    assert cfg.name == "pincode_no_reader" and dataclasses.replace(cfg, reference_reader=6, ablation="") == read
+    seen, full = inputs_of(cfg), inputs_of(read)
+    assert {k for k in full if seen[k] != full[k]} == {"reader"} and full["reader"] == 6
+    with_reader, without = PINCoDE(read, STATS), PINCoDE(cfg, STATS)
+    assert with_reader.reference_reader is not None and without.reference_reader is None
+    assert (
+        with_reader.n_parameters("active")
+        > without.n_parameters("active")
+        == PINCoDE(FULL, STATS).n_parameters("active")
+    )
 
 
 def test_the_built_ablations_lack_the_parts_they_name():
