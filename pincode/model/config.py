@@ -140,6 +140,12 @@ class ModelConfig:
     over each robot's whole reference sequence (and its history context) that corrects the controls before
     the control path is built (a plan's reference is the intended motion: robots start before it, slow before
     its stops); zero at initialisation. 0: none (the paper's setting)."""
+    idle_channel: bool = False
+    """per_robot with controls: a fourth control-path channel, the time after the controls' last motion over the
+    horizon (:func:`~pincode.model.control_path.idle_after_motion`: for known-at-t0 references, after the plans
+    known at the start end), with its own column of the field and, with ``field_inputs = latent_controls``, its
+    rate as a field input: what a robot does once its known plans end is then not what it does at a planned
+    stop. Ignored by joint and ``controls = false``."""
     w_pred: float = 1.0
     """Weight of L_pred (position MSE plus wrapped heading error)."""
     w_uni: float = 10.0
@@ -259,6 +265,11 @@ class ModelConfig:
     def uses_heading_features(self) -> bool:
         """Whether the field reads the site heading (path features with ``field_heading``)."""
         return self.uses_path_features and self.field_heading
+
+    @property
+    def uses_idle_channel(self) -> bool:
+        """Whether the control path has the idle channel (per_robot with controls only)."""
+        return self.idle_channel and self.layout == "per_robot" and self.controls
 
     @property
     def uses_history(self) -> bool:

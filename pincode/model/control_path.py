@@ -1,5 +1,8 @@
 """The control path that drives the latent CDE: ``X(t) = [t, cumsum(v dt), cumsum(omega dt)]``.
 
+With ``idle`` (per robot) a fourth channel counts the time after the controls' last motion over the
+horizon, so the field has its own column for what a robot does once the plans known at the start end.
+
 Normalisation puts the path in the units of the autoencoder's pose features, so that the unicycle
 is representable by a tanh-bounded vector field: the distance channel is divided by ``pos_std``
 (the scale of the normalised positions, so ``d(x / pos_std) / dX_v = cos(theta)``) and the
@@ -33,8 +36,31 @@ class ControlPath:
     times: torch.Tensor
 
 
+AT_REST = 1e-3
+"""A control sample with ``|v| <= AT_REST`` [m/s] and ``|omega| <= AT_REST`` [rad/s] is at rest."""
+
+
+def idle_after_motion(controls: torch.Tensor) -> torch.Tensor:
+    """``(B, R, T)`` 1.0 at the samples after the controls' last motion over the horizon, else 0.0.
+
+    For the references known at the start, the samples after the plans known then end (or after a
+    final stop); for a robot whose controls never move, every sample. ``controls``: ``(B, R, T, 2)``
+    ``v, omega`` [m/s, rad/s], read as given (before any correction: a learnt turn-rate bias would make
+    every sample move).
+    """
+    moving = (controls.abs() > AT_REST).any(dim=-1).to(controls.dtype)  # (B, R, T)
+    ahead = torch.flip(torch.cummax(torch.flip(moving, (-1,)), dim=-1).values, (-1,))  # motion now or later
+    return 1.0 - ahead
+
+
 def control_path(
-    controls: torch.Tensor, dt_s: float, stats: NormStats, time_scale_s: float, joint: bool, use_controls: bool = True
+    controls: torch.Tensor,
+    dt_s: float,
+    stats: NormStats,
+    time_scale_s: float,
+    joint: bool,
+    use_controls: bool = True,
+    idle: torch.Tensor | None = None,
 ) -> ControlPath:
     """Build the control path from reference controls.
 
@@ -46,6 +72,9 @@ def control_path(
         joint: ``True``: one path for the fleet, ``(B, T, 1 + 2R)`` channels
             ``[t, cv_1, comega_1, ..., cv_R, comega_R]``; ``False``: one per robot, ``(B, R, T, 3)``.
         use_controls: ``False`` keeps only the time channel (the ``node_no_controls`` ablation).
+        idle: ``(B, R, T)`` :func:`idle_after_motion` of the controls given, or None; per robot with controls
+            only: a fourth channel, the time spent after the controls' last motion ``/ time_scale_s``
+            (trapezoid), ``(B, R, T, 4)``.
 
     Returns:
         The :class:`ControlPath` (knots at ``t = 0, dt, ..., (T-1) dt``).
@@ -69,11 +98,17 @@ def control_path(
         return ControlPath(torch.cat((time_channel, fleet), dim=-1), times)
     if not use_controls:
         return ControlPath(time_channel.contiguous(), times)
-    return ControlPath(torch.cat((time_channel, cum), dim=-1), times)
+    if idle is None:
+        return ControlPath(torch.cat((time_channel, cum), dim=-1), times)
+    if idle.shape != (b, r, t):
+        raise ValueError(f"idle must be (batch, robot, time) = {(b, r, t)}, got {tuple(idle.shape)}")
+    rest = (idle[:, :, :-1] + idle[:, :, 1:]).float() * (0.5 * dt_s / time_scale_s)
+    idle_channel = torch.cat((torch.zeros_like(rest[:, :, :1]), torch.cumsum(rest, dim=2)), dim=2).unsqueeze(-1)
+    return ControlPath(torch.cat((time_channel, cum, idle_channel), dim=-1), times)
 
 
-def path_channels(n_robots: int, joint: bool, use_controls: bool) -> int:
-    """Number of path channels: 1 without controls, else 1 + 2N (joint) or 3 (per robot)."""
+def path_channels(n_robots: int, joint: bool, use_controls: bool, idle: bool = False) -> int:
+    """Number of path channels: 1 without controls, else 1 + 2N (joint) or 3 (per robot), 4 with ``idle``."""
     if not use_controls:
         return 1
-    return 1 + 2 * n_robots if joint else 3
+    return 1 + 2 * n_robots if joint else 3 + int(idle)

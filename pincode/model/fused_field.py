@@ -52,7 +52,8 @@ class FusedSpec:
 def fused_applies(field: VectorField, features: PathFeatures | None, device_type: str = "cpu") -> bool:
     """Whether :func:`fused_product` computes this field: Linear/SiLU layers ending in Linear + Tanh, no
     interaction term, no fleet prior, the unicycle prior only on latent 4 and 3 channels, path features
-    with the heading (the ``pincode_no_heading`` ablation runs the autograd path), and autocast
+    with the heading (the ``pincode_no_heading`` ablation runs the autograd path) and without the idle
+    channel (a model with one runs the autograd path), and autocast
     off on ``device_type`` (the tensors' device: under bf16 autocast the autograd path runs)."""
     layers = list(field.net)
     if len(layers) < 3 or not isinstance(layers[-1], nn.Tanh) or not isinstance(layers[-2], nn.Linear):
@@ -63,9 +64,18 @@ def fused_applies(field: VectorField, features: PathFeatures | None, device_type
         shaped
         and field.message is None
         and not field.fleet_prior_robots
-        and (features is None or ((field.latent, field.channels) == (4, 3) and features.heading))
+        and (not field.unicycle_prior or field.channels == 3)
+        and (
+            features is None
+            or ((field.latent, field.channels) == (4, 3) and features.heading and not features.idle_gain)
+        )
         and not torch.is_autocast_enabled(device_type)
     )
+
+
+def _fused_features(field: VectorField, features: PathFeatures) -> bool:
+    """Whether the fused product computes ``features`` itself: the heading's, on latent 4 and 3 channels."""
+    return (field.latent, field.channels) == (4, 3) and features.heading and not features.idle_gain
 
 
 def fused_spec(field: VectorField, features: PathFeatures | None, batch: int) -> FusedSpec:

@@ -7,8 +7,8 @@ follows, docs/architecture.md). Both layouts run the same steps:
    robot i's initial frame ``(B, R, L)`` (robots are a batch dimension, never a Python loop);
 2. read the whole reference with the reference reader when the model has one (per robot, non-causal,
    identity at initialisation, :mod:`pincode.model.reference_reader`), then build the control path
-   (joint ``(B, T, 1 + 2N)``, per_robot ``(B, R, T, 3)``) and integrate ``dz = f(z) dX`` with the
-   solver, the latent at every sample;
+   (joint ``(B, T, 1 + 2N)``, per_robot ``(B, R, T, 3)``, 4 with the idle channel) and integrate
+   ``dz = f(z) dX`` with the solver, the latent at every sample;
 3. decode every latent to poses (per_robot: back from each robot's initial frame to the site).
 
 Nothing depends on the map's frame but through ``stats`` (the train split's mean position and the
@@ -29,7 +29,7 @@ from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
 from pincode.model.autoencoder import PoseAutoencoder
 from pincode.model.config import ModelConfig
-from pincode.model.control_path import control_path, path_channels
+from pincode.model.control_path import control_path, idle_after_motion, path_channels
 from pincode.model.geometry import to_local, to_site
 from pincode.model.history import HistoryEncoder, history_summary
 from pincode.model.reference_reader import ReferenceReader
@@ -64,7 +64,7 @@ class PINCoDE(nn.Module):
         self.autoencoder = PoseAutoencoder(config, self.stats)
         self.vector_field = VectorField(
             config.latent_size,
-            path_channels(config.n_robots, self.joint, config.controls),
+            path_channels(config.n_robots, self.joint, config.controls, config.uses_idle_channel),
             config.field_hidden,
             config.field_hidden_layers,
             zero_init=config.zero_init_field,
@@ -72,7 +72,9 @@ class PINCoDE(nn.Module):
             scale=config.field_scale,
             unicycle_prior=config.uses_unicycle_prior,
             fleet_prior_robots=config.n_robots if config.uses_joint_unicycle_prior else 0,
-            extra_features=(path_features_width(config.field_heading) if config.uses_path_features else 0)
+            extra_features=(
+                path_features_width(config.field_heading, config.uses_idle_channel) if config.uses_path_features else 0
+            )
             + (config.history_features if config.uses_history else 0),
         )
         self.history_encoder = (
@@ -138,14 +140,18 @@ class PINCoDE(nn.Module):
                 " (use the per_robot layout for other fleet sizes)"
             )
         initial_pose = initial_pose.float()
+        given = controls.float()  # the reference as given, before any correction
+        idle = idle_after_motion(given) if self.config.uses_idle_channel else None
         past = None
         if self.history_encoder is not None:
             summary, fit = self._history_summary(history, initial_pose, controls, dt_s)
             past = self.history_encoder.head(summary)
             controls = self.history_encoder.correct(summary, fit, controls.float())
         if self.reference_reader is not None:
-            controls = self.reference_reader(controls, dt_s, past)
-        path = control_path(controls, dt_s, self.stats, self.config.time_scale_s, self.joint, self.config.controls)
+            controls = self.reference_reader(controls, dt_s, past, given)
+        path = control_path(
+            controls, dt_s, self.stats, self.config.time_scale_s, self.joint, self.config.controls, idle
+        )
         if self.joint:
             z0 = self.autoencoder.encode(initial_pose)  # (B, L)
             z = self.solver.integrate(BoundField(self.vector_field, None), z0, path)  # (B, T, L)
@@ -159,7 +165,12 @@ class PINCoDE(nn.Module):
         if self.config.uses_path_features:
             theta0 = initial_pose[..., 2] - self.stats.phi if self.stats.phi else initial_pose[..., 2]  # site frame
             features = PathFeatures(
-                theta0, self.stats.pos_std, self.stats.v_std, self.stats.omega_std, self.config.field_heading
+                theta0,
+                self.stats.pos_std,
+                self.stats.v_std,
+                self.stats.omega_std,
+                self.config.field_heading,
+                self.config.time_scale_s if self.config.uses_idle_channel else 0.0,
             )
         z = self.solver.integrate(BoundField(self.vector_field, context, features, past), z0, path)  # (B, R, T, L)
         return to_site(self.autoencoder.decode(z), initial_pose)

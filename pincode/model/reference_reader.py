@@ -24,6 +24,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from pincode.model.control_path import AT_REST, idle_after_motion
+
 READER_KERNEL = 5
 """Taps of each convolution."""
 READER_DILATIONS = (1, 2, 4)
@@ -34,11 +36,16 @@ MAX_CORRECTION_STDS = 2.0
 
 READER_FEATURES = 5
 """Per-step inputs: ``v / v_std``, ``omega / omega_std``, ``t / time_scale_s``, motion ahead, time at rest."""
-AT_REST = 1e-3
-"""A reference sample with ``|v| <= AT_REST`` [m/s] and ``|omega| <= AT_REST`` [rad/s] is at rest."""
 
 
-def reader_features(controls: torch.Tensor, dt_s: float, v_std: float, omega_std: float, time_scale_s: float):
+def reader_features(
+    controls: torch.Tensor,
+    dt_s: float,
+    v_std: float,
+    omega_std: float,
+    time_scale_s: float,
+    given: torch.Tensor | None = None,
+):
     """``(B * R, READER_FEATURES, T)`` per-step inputs, functions of the reference alone.
 
     ``v / v_std``, ``omega / omega_std``, ``t / time_scale_s``; ``ahead``: 1 while the reference moves at
@@ -48,13 +55,17 @@ def reader_features(controls: torch.Tensor, dt_s: float, v_std: float, omega_std
 
     Args:
         controls: ``(B, R, T, 2)`` reference ``v, omega`` [m/s, rad/s]; dt_s: spacing [s].
+        given: ``(B, R, T, 2)`` the reference as given, before any correction, from which ``ahead`` and
+            ``rest`` are read (a learnt turn-rate bias would make every corrected sample move); None:
+            ``controls``.
     """
     b, r, t, _ = controls.shape
     scaled = controls / controls.new_tensor([v_std, omega_std])
     steps = torch.arange(t, dtype=controls.dtype, device=controls.device)
     times = (steps * (dt_s / time_scale_s)).expand(b, r, t)
-    moving = (controls.abs() > AT_REST).any(dim=-1)  # (B, R, T)
-    ahead = torch.flip(torch.cummax(torch.flip(moving.to(controls.dtype), (-1,)), dim=-1).values, (-1,))
+    given = controls if given is None else given.to(controls.dtype)
+    ahead = 1.0 - idle_after_motion(given)
+    moving = (given.abs() > AT_REST).any(dim=-1)  # (B, R, T)
     last = torch.cummax(torch.where(moving, steps, torch.zeros_like(steps)), dim=-1).values
     rest = (steps - last) * (dt_s / time_scale_s)
     seq = torch.cat((scaled, torch.stack((times, ahead, rest), dim=-1)), dim=-1)  # (B, R, T, 5)
@@ -98,7 +109,13 @@ class ReferenceReader(nn.Module):
             out.bias.zero_()  # type: ignore[union-attr]  # Conv1d has a bias unless built without one
         self.net = nn.Sequential(*layers, out)
 
-    def forward(self, controls: torch.Tensor, dt_s: float, context: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        controls: torch.Tensor,
+        dt_s: float,
+        context: torch.Tensor | None = None,
+        given: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """``(B, R, T, 2)`` corrected ``v, omega`` [m/s, rad/s].
 
         Args:
@@ -106,9 +123,11 @@ class ReferenceReader(nn.Module):
             dt_s: sample spacing [s].
             context: ``(B, R, K)`` per-robot context (the history encoder's), required when the reader
                 was built with ``context_features = K > 0``, ignored otherwise.
+            given: ``(B, R, T, 2)`` the reference before any correction (:func:`reader_features`); None:
+                ``controls``.
         """
         b, r, t, _ = controls.shape
-        x = reader_features(controls.float(), dt_s, self.v_std, self.omega_std, self.time_scale_s)
+        x = reader_features(controls.float(), dt_s, self.v_std, self.omega_std, self.time_scale_s, given)
         if self.context_features:
             if context is None or context.shape != (b, r, self.context_features):
                 got = None if context is None else tuple(context.shape)

@@ -44,20 +44,21 @@ def neighbourhood(initial_pose: torch.Tensor, radius_m: float, scale_m: float) -
     return Neighbourhood(weights, pose_features(rel, 0.0, 0.0, scale_m))
 
 
-def unicycle_field(z: torch.Tensor) -> torch.Tensor:
-    """The unicycle as a CDE field on pose features: ``(..., 4) -> (..., 4, 3)``.
+def unicycle_field(z: torch.Tensor, channels: int = 3) -> torch.Tensor:
+    """The unicycle as a CDE field on pose features: ``(..., 4) -> (..., 4, channels)``.
 
     ``z = (x / s, y / s, cos theta, sin theta)`` driven by the path ``(t, D / s, Theta)`` (distance
     and heading integrals): ``d(x/s) = cos dD/s``, ``d(y/s) = sin dD/s``, ``dcos = -sin dTheta``,
-    ``dsin = cos dTheta``.
+    ``dsin = cos dTheta``; the columns of any further channel (the idle one) are zero.
     """
     c, s = z[..., 2], z[..., 3]
     zero = torch.zeros_like(c)
+    pad = (zero,) * (channels - 3)
     rows = (
-        torch.stack((zero, c, zero), -1),
-        torch.stack((zero, s, zero), -1),
-        torch.stack((zero, zero, -s), -1),
-        torch.stack((zero, zero, c), -1),
+        torch.stack((zero, c, zero, *pad), -1),
+        torch.stack((zero, s, zero, *pad), -1),
+        torch.stack((zero, zero, -s, *pad), -1),
+        torch.stack((zero, zero, c, *pad), -1),
     )
     return torch.stack(rows, dim=-2)
 
@@ -119,8 +120,8 @@ class VectorField(nn.Module):
         self.extra_features = extra_features
         self.unicycle_prior = unicycle_prior
         self.fleet_prior_robots = fleet_prior_robots
-        if unicycle_prior and (latent, channels) != (4, 3):
-            raise ValueError(f"the unicycle prior needs latent 4 and 3 channels, got {latent} and {channels}")
+        if unicycle_prior and (latent not in (4,) or channels not in (3, 4)):
+            raise ValueError(f"the unicycle prior needs latent 4 and 3 or 4 channels, got {latent} and {channels}")
         if fleet_prior_robots and (latent, channels) != (4 * fleet_prior_robots, 1 + 2 * fleet_prior_robots):
             raise ValueError(
                 f"the fleet unicycle prior for {fleet_prior_robots} robots needs latent "
@@ -165,7 +166,7 @@ class VectorField(nn.Module):
         out = self.net_output(inputs).view(*z.shape[:-1], self.latent, self.channels)
         out = out * self.scale if self.scale != 1.0 else out
         if self.unicycle_prior:
-            return out + unicycle_field(z)
+            return out + unicycle_field(z, self.channels)
         if self.fleet_prior_robots:
             return out + fleet_unicycle_field(z, self.fleet_prior_robots)
         return out
@@ -177,9 +178,10 @@ HEADING_FEATURES = 4
 """Of those, the site heading's ``cos, sin`` of ``theta`` and ``4 theta`` (dropped by ``heading=False``)."""
 
 
-def path_features_width(heading: bool = True) -> int:
-    """Width of :class:`PathFeatures`' output: 6, or 2 (the controls alone) without the heading."""
-    return PATH_FEATURES if heading else PATH_FEATURES - HEADING_FEATURES
+def path_features_width(heading: bool = True, idle: bool = False) -> int:
+    """Width of :class:`PathFeatures`' output: 6, or 2 (the controls alone) without the heading; one more
+    with the idle channel."""
+    return (PATH_FEATURES if heading else PATH_FEATURES - HEADING_FEATURES) + int(idle)
 
 
 class PathFeatures:
@@ -197,14 +199,24 @@ class PathFeatures:
         pos_std, v_std, omega_std: the train stats [m, m/s, rad/s].
         heading: include the four heading features (``False``: the ``pincode_no_heading`` ablation,
             ``(B, R, 2)`` controls only).
+        idle_gain: with the idle path channel (:func:`~pincode.model.control_path.control_path`), its
+            ``time_scale_s``: the features end with its rate times it, 1 after the controls' last motion and
+            0 before; 0: no idle channel.
     """
 
     def __init__(
-        self, theta0: torch.Tensor, pos_std: float, v_std: float, omega_std: float, heading: bool = True
+        self,
+        theta0: torch.Tensor,
+        pos_std: float,
+        v_std: float,
+        omega_std: float,
+        heading: bool = True,
+        idle_gain: float = 0.0,
     ) -> None:
         self.c0, self.s0 = torch.cos(theta0), torch.sin(theta0)
         self.v_gain, self.w_gain = pos_std / v_std, 1.0 / omega_std
         self.heading = heading
+        self.idle_gain = float(idle_gain)
         self.spline = None
 
     def __call__(self, t: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
@@ -216,11 +228,15 @@ class PathFeatures:
 
     def at_controls(self, dx: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         """The features for path derivative ``dx`` ``(B, R, 3)`` = ``[1 / time_scale, v / pos_std, omega]``
-        at the current time (a solver that evaluated ``X'(t)`` already passes it here)."""
-        if not self.heading:
-            return torch.stack((dx[..., 1] * self.v_gain, dx[..., 2] * self.w_gain), dim=-1)
-        _, _, _, c, s, _, _, c4, s4 = heading_terms(self.c0, self.s0, z[..., 2], z[..., 3])
-        return torch.stack((dx[..., 1] * self.v_gain, dx[..., 2] * self.w_gain, c, s, c4, s4), dim=-1)
+        at the current time (a solver that evaluated ``X'(t)`` already passes it here); ``(B, R, 4)`` with the
+        idle channel's rate last."""
+        parts = [dx[..., 1] * self.v_gain, dx[..., 2] * self.w_gain]
+        if self.heading:
+            _, _, _, c, s, _, _, c4, s4 = heading_terms(self.c0, self.s0, z[..., 2], z[..., 3])
+            parts += [c, s, c4, s4]
+        if self.idle_gain:
+            parts.append(dx[..., 3] * self.idle_gain)
+        return torch.stack(parts, dim=-1)
 
 
 def heading_terms(c0: torch.Tensor, s0: torch.Tensor, zc: torch.Tensor, zs: torch.Tensor) -> tuple[torch.Tensor, ...]:

@@ -111,3 +111,14 @@ def test_a_model_with_a_reader_round_trips_through_its_artifact(tmp_path):
 def test_the_reader_width_is_checked():
     with pytest.raises(Exception, match="reference_reader"):
         ModelConfig(reference_reader=-1)
+
+
+def test_the_motion_features_are_read_from_the_reference_as_given():
+    """A learnt turn-rate bias moves every corrected sample: whether the reference moves again is read from
+    the reference before the correction (``given``)."""
+    given = torch.zeros(1, 1, 10, 2)
+    given[0, 0, :3, 0] = 1.0
+    corrected = given + torch.tensor([0.0, 0.01])  # the history encoder's bias on omega
+    features = reader_features(corrected, 1.0, 0.5, 0.2, 60.0, given)[0]
+    assert features[3].tolist() == [1.0] * 3 + [0.0] * 7
+    assert reader_features(corrected, 1.0, 0.5, 0.2, 60.0)[0][3].min() == 1.0  # the corrected one moves throughout
