@@ -19,7 +19,11 @@ A ``*_full`` baseline (``gru_full``, ``lstm_full``, ``tcn_full``, ``transformer_
   controls, ``theta0 + sum of trapezoid omega dt`` (the unicycle's heading). PINCoDE reads the heading
   of its own latent; a network that is not autoregressive in its poses has the controls' heading.
 
-The plain baselines (``gru``, ...) read neither, so a row's name says what it saw.
+- **idle flag** (``spec.idle``, when PINCoDE has its ``idle_channel``): step ``k -> k+1`` gains whether the
+  controls move again at or after each of its two samples (``1 - idle_after_motion``, read from the
+  controls as given, before any correction), which PINCoDE's path reads over the whole horizon.
+
+The plain baselines (``gru``, ...) read none of these, so a row's name says what it saw.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import torch
 from torch import nn
 
 from pincode.baselines.spec import NetSpec
+from pincode.model.control_path import idle_after_motion
 from pincode.model.history import HistoryEncoder, history_summary
 
 
@@ -50,6 +55,7 @@ class EqualInputs(nn.Module):
     def __init__(self, spec: NetSpec) -> None:
         super().__init__()
         self.heading = spec.heading
+        self.idle = spec.idle
         self.phi = float(spec.scales.phi)
         self.history_encoder = (
             HistoryEncoder(
@@ -102,9 +108,17 @@ class EqualInputs(nn.Module):
             parts.append(context)
         return torch.cat(parts, dim=-1) if parts else None
 
-    def step_extra(self, theta0: torch.Tensor, controls: torch.Tensor, dt_s: float) -> torch.Tensor | None:
-        """``(B, R, T-1, 4)`` heading features of each step's mid heading (site frame), or None without them."""
-        if not self.heading:
-            return None
-        theta = dead_reckoned_heading(theta0 - self.phi, controls, dt_s)  # (B, R, T)
-        return heading_features(0.5 * (theta[..., :-1] + theta[..., 1:]))
+    def step_extra(
+        self, theta0: torch.Tensor, controls: torch.Tensor, dt_s: float, given: torch.Tensor | None = None
+    ) -> torch.Tensor | None:
+        """``(B, R, T-1, E)`` per-step extras, or None without any: the heading features of each step's mid
+        heading (site frame, 4), then with the idle flag whether the controls as ``given`` (``(B, R, T, 2)``,
+        before any correction; None: ``controls``) move again at or after the step's two samples (2)."""
+        parts = []
+        if self.heading:
+            theta = dead_reckoned_heading(theta0 - self.phi, controls, dt_s)  # (B, R, T)
+            parts.append(heading_features(0.5 * (theta[..., :-1] + theta[..., 1:])))
+        if self.idle:
+            ahead = 1.0 - idle_after_motion(controls if given is None else given).to(controls.dtype)  # (B, R, T)
+            parts.append(torch.stack((ahead[..., :-1], ahead[..., 1:]), dim=-1))
+        return torch.cat(parts, dim=-1) if parts else None

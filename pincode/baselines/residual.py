@@ -73,12 +73,14 @@ class ResidualForecaster(nn.Module):
         controls: torch.Tensor,
         dt_s: float = 1.0,
         context: torch.Tensor | None = None,
+        given: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Scaled inputs in the sequence layout.
 
         Args:
             initial_pose: ``(B, R, 3)``; controls: ``(B, R, T, 2)`` (already corrected for a ``*_full``
-                baseline with history); dt_s: spacing [s]; context: ``(B, R, K)`` history context or None.
+                baseline with history); dt_s: spacing [s]; context: ``(B, R, K)`` history context or None;
+            given: ``(B, R, T, 2)`` the controls before any correction (the idle flag's; None: ``controls``).
 
         Returns ``init (S, spec.init_features)`` and ``steps (S, T-1, spec.step_features)``, where ``S = B * R / G``
         for ``G`` robots per sequence.
@@ -103,9 +105,9 @@ class ResidualForecaster(nn.Module):
             init = torch.cat((init, extra.to(init.dtype)), dim=-1)  # (B, R, 4 + E0)
         scaled = controls / controls.new_tensor((sc.v_std, sc.omega_std))
         step = torch.cat((scaled[:, :, :-1], scaled[:, :, 1:]), dim=-1)  # (B, R, T-1, 4)
-        heading = self.inputs.step_extra(initial_pose[..., 2], controls, dt_s)
-        if heading is not None:
-            step = torch.cat((step, heading.to(step.dtype)), dim=-1)  # (B, R, T-1, 8)
+        extra_steps = self.inputs.step_extra(initial_pose[..., 2], controls, dt_s, given)
+        if extra_steps is not None:
+            step = torch.cat((step, extra_steps.to(step.dtype)), dim=-1)  # (B, R, T-1, 4 + E)
         group = self.spec.group
         if self.spec.layout == "joint":
             if robots != group:
@@ -135,8 +137,9 @@ class ResidualForecaster(nn.Module):
         batch, robots, steps_n, _ = controls.shape
         if steps_n == 1:
             return initial_pose[:, :, None].clone()
+        given = controls
         controls, context = self.inputs.prepare(history, initial_pose, controls, dt_s)
-        init, step = self.features(initial_pose, controls, dt_s, context)
+        init, step = self.features(initial_pose, controls, dt_s, context, given)
         out = self.core(init, step)  # (S, T-1, 3 G)
         if self.spec.layout == "joint":
             out = out.reshape(batch, steps_n - 1, robots, 3).permute(0, 2, 1, 3)

@@ -75,6 +75,10 @@ class NetSpec:
     """With ``history_calibration``: apply the online fit to the controls; False: the fit informs the
     context only (PINCoDE's ``calibrate_controls``: the known phase's plan references, ``[train]
     calibrate_references``)."""
+    idle: bool = False
+    """``*_full`` only: each step also reads whether the controls move again later, at its two samples
+    (:func:`~pincode.model.control_path.idle_after_motion` of the controls as given: PINCoDE's ``idle_channel``,
+    which a causal network could not compute from the controls it has seen)."""
 
     def __post_init__(self) -> None:
         require(
@@ -89,6 +93,7 @@ class NetSpec:
             self.full or not (self.history_s or self.history_calibration or self.history_correction),
             f"{self.name}: only a {FULL} baseline reads history (name it {self.name}{FULL})",
         )
+        require(self.full or not self.idle, f"{self.name}: only a {FULL} baseline reads the idle flag")
         require(
             self.history_hidden >= 1 and self.history_features >= 1,
             f"history_hidden, history_features must be >= 1, got {self.history_hidden}, {self.history_features}",
@@ -140,8 +145,9 @@ class NetSpec:
 
     @property
     def step_features(self) -> int:
-        """Channels of one step's features per robot in the sequence: 4 controls, plus 4 with the heading."""
-        return (4 + (4 if self.heading else 0)) * self.group
+        """Channels of one step's features per robot in the sequence: 4 controls, plus 4 with the heading and
+        2 with the idle flag."""
+        return (4 + (4 if self.heading else 0) + (2 if self.idle else 0)) * self.group
 
     @property
     def out_features(self) -> int:
@@ -151,7 +157,7 @@ class NetSpec:
     def inputs(self) -> dict[str, bool | int]:
         """What it sees, as :func:`pincode.model.ablations.inputs_of` says of PINCoDE (the evaluation JSON's
         ``info.inputs``): the controls always; no physics losses' switch of its own (it is trained with
-        PINCoDE's) and no prior; the history, calibration, correction and heading of a ``*_full`` spec."""
+        PINCoDE's) and no prior; the history, calibration, correction, heading and idle flag of a ``*_full`` spec."""
         history = self.uses_history
         return {
             "controls": True,
@@ -160,6 +166,7 @@ class NetSpec:
             "calibrates_controls": history and self.history_calibration and self.calibrate_controls,
             "correction": history and self.history_correction,
             "heading": self.heading,
+            "idle": self.idle,
         }
 
     def to_dict(self) -> dict:

@@ -136,11 +136,17 @@ def full_baselines_note(models: Mapping[str, Mapping]) -> str:
             if seen.get("history_s")
             else "no history (the PINCoDE it mirrors reads none)"
         )
-        what = (
-            f"PINCoDE's inputs: {history}, and the site-heading features (cos, sin of theta - phi and 4 (theta - phi))"
-        )
+        heading = "the site-heading features (cos, sin of theta - phi and 4 (theta - phi))"
+        if seen.get("idle"):
+            what = (
+                f"PINCoDE's inputs: {history}, {heading}, and at every step whether the controls move again later "
+                "(PINCoDE's idle channel)"
+            )
+        else:
+            what = f"PINCoDE's inputs: {history}, and {heading}"
     return (
         f"\n`*_full` rows ({', '.join(f'`{n}`' for n in full)}): the same network as the plain row on {what}. "
         "Every learned baseline's parameters, its own history encoder included, are matched to what PINCoDE's CDE "
-        "stage trains (its vector field and history encoder; the autoencoder is frozen).\n"
+        "stage trains (its vector field, history encoder and reference reader, where it has them; the autoencoder "
+        "is frozen).\n"
     )

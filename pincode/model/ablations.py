@@ -36,7 +36,7 @@ def inputs_of(config: ModelConfig) -> dict[str, bool | int]:
     Table II's columns): ``controls``, ``physics`` (losses), ``prior`` (unicycle), ``history_s`` (0: no
     encoder), ``calibration`` (online fit), ``calibrates_controls`` (that fit applied to the controls, not
     only read as context), ``correction`` (learnt), ``heading`` (site-heading features), ``reader`` (the
-    reference reader's width, 0: none)."""
+    reference reader's width, 0: none), ``idle`` (the idle channel)."""
     return {
         "controls": config.controls,
         "physics": config.physics,
@@ -47,6 +47,7 @@ def inputs_of(config: ModelConfig) -> dict[str, bool | int]:
         "correction": config.uses_history and config.history_correction,
         "heading": config.uses_heading_features,
         "reader": config.reference_reader,
+        "idle": config.uses_idle_channel,
     }
 
 

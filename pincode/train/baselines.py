@@ -71,15 +71,20 @@ def cde_active_parameters(model_config: Any, robots: int, stats: Any) -> int:
 
 
 def full_inputs(model_config: Any) -> dict[str, Any]:
-    """The :class:`NetSpec` history fields of a ``*_full`` baseline: PINCoDE's (none when it reads no history)."""
-    if model_config is None or not model_config.uses_history:
+    """The :class:`NetSpec` fields of a ``*_full`` baseline that follow PINCoDE's inputs: the history fields
+    (none when it reads no history) and the idle flag (with PINCoDE's ``idle_channel``)."""
+    if model_config is None:
         return {}
+    idle = {"idle": True} if model_config.uses_idle_channel else {}
+    if not model_config.uses_history:
+        return idle
     return {
         "history_s": model_config.history_s,
         "history_hidden": model_config.history_hidden,
         "history_features": model_config.history_features,
         "history_calibration": model_config.history_calibration,
         "history_correction": model_config.history_correction,
+        **idle,
     }
 
 

@@ -140,3 +140,12 @@ def test_a_model_with_a_reference_reader_and_its_ablation_say_so_in_table2():
     assert _row(md, "### Table II", "`pincode_no_heading`")[-1] == "no"  # recorded before the reader
     not_evaluated = md.split("### Table II", 1)[1].split("Not evaluated:", 1)[1].split(" (`pincode evaluate", 1)[0]
     assert "`pincode_no_prior`" in not_evaluated and "`pincode_no_reader`" not in not_evaluated
+
+
+def test_the_full_baselines_note_names_the_idle_flag_when_they_read_it():
+    doc = _doc()
+    for name in ("gru_full", "tcn_full"):
+        doc["models"][name]["info"]["inputs"]["idle"] = True
+    table1 = _render(doc).split("### Table I", 1)[1].split("\n### ", 1)[0]
+    assert "and at every step whether the controls move again later (PINCoDE's idle channel)" in table1
+    assert "whether the controls move again" not in _render(_doc()).split("### Table I", 1)[1].split("\n### ", 1)[0]

@@ -58,6 +58,7 @@ def test_each_ablation_switches_off_exactly_what_it_names():
         "correction": True,
         "heading": True,
         "reader": 0,
+        "idle": False,
     }
     # the known stage's model keeps the fit as context but leaves the plans' references as planned
     known = inputs_of(dataclasses.replace(FULL, calibrate_controls=False))
