@@ -46,7 +46,7 @@ def inputs_of(config: ModelConfig) -> dict[str, bool | int]:
         "calibrates_controls": config.uses_history and config.history_calibration and config.calibrate_controls,
         "correction": config.uses_history and config.history_correction,
         "heading": config.uses_heading_features,
-        "reader": config.reference_reader,
+        "reader": config.reference_reader if config.uses_reference_reader else 0,
         "idle": config.uses_idle_channel,
     }
 
@@ -67,7 +67,7 @@ def applies(base: ModelConfig, ablation: str) -> bool:
     if ablation == "no_heading":
         return base.uses_heading_features
     if ablation == "no_reader":
-        return base.reference_reader > 0
+        return base.uses_reference_reader
     return True
 
 

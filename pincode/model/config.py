@@ -139,7 +139,7 @@ class ModelConfig:
     """Width of the reference reader (:mod:`pincode.model.reference_reader`): a small non-causal convolution
     over each robot's whole reference sequence (and its history context) that corrects the controls before
     the control path is built (a plan's reference is the intended motion: robots start before it, slow before
-    its stops); zero at initialisation. 0: none (the paper's setting)."""
+    its stops); zero at initialisation. 0: none (the paper's setting). Ignored by ``controls = false``."""
     idle_channel: bool = False
     """per_robot with controls: a fourth control-path channel, the time after the controls' last motion over the
     horizon (:func:`~pincode.model.control_path.idle_after_motion`: for known-at-t0 references, after the plans
@@ -265,6 +265,12 @@ class ModelConfig:
     def uses_heading_features(self) -> bool:
         """Whether the field reads the site heading (path features with ``field_heading``)."""
         return self.uses_path_features and self.field_heading
+
+    @property
+    def uses_reference_reader(self) -> bool:
+        """Whether the controls pass the reference reader (``reference_reader > 0`` with controls: without a
+        control path there is nothing to read)."""
+        return self.reference_reader > 0 and self.controls
 
     @property
     def uses_idle_channel(self) -> bool:

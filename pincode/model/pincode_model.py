@@ -99,7 +99,7 @@ class PINCoDE(nn.Module):
                 config.time_scale_s,
                 config.history_features if config.uses_history else 0,
             )
-            if config.reference_reader
+            if config.uses_reference_reader
             else None
         )
         self.solver: LatentSolver = solver or make_solver(config)

@@ -122,3 +122,8 @@ def test_the_motion_features_are_read_from_the_reference_as_given():
     features = reader_features(corrected, 1.0, 0.5, 0.2, 60.0, given)[0]
     assert features[3].tolist() == [1.0] * 3 + [0.0] * 7
     assert reader_features(corrected, 1.0, 0.5, 0.2, 60.0)[0][3].min() == 1.0  # the corrected one moves throughout
+
+
+def test_a_model_without_controls_has_no_reader_to_train():
+    cfg = full_model_config(6, reference_reader=8, controls=False, field_inputs="latent", unicycle_prior=False)
+    assert not cfg.uses_reference_reader and PINCoDE(cfg, STATS).reference_reader is None
