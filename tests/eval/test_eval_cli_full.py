@@ -99,6 +99,7 @@ def test_evaluate_trains_and_scores_gru_full_with_the_windows_history(tmp_path, 
         "calibrates_controls": True,
         "correction": True,
         "heading": True,
+        "idle": False,
     }
     metrics = json.loads((tmp_path / "baselines" / "gru_full" / "metrics.json").read_text())
     assert metrics["steps"] == 2 and metrics["history_s"] == H
