@@ -40,6 +40,11 @@ AT_REST = 1e-3
 """A control sample with ``|v| <= AT_REST`` [m/s] and ``|omega| <= AT_REST`` [rad/s] is at rest."""
 
 
+def moving_samples(controls: torch.Tensor) -> torch.Tensor:
+    """``(B, R, T)`` bool: the samples of ``controls (B, R, T, 2)`` that move (above :data:`AT_REST`)."""
+    return (controls.abs() > AT_REST).any(dim=-1)
+
+
 def idle_after_motion(controls: torch.Tensor) -> torch.Tensor:
     """``(B, R, T)`` 1.0 at the samples after the controls' last motion over the horizon, else 0.0.
 
@@ -48,7 +53,7 @@ def idle_after_motion(controls: torch.Tensor) -> torch.Tensor:
     ``v, omega`` [m/s, rad/s], read as given (before any correction: a learnt turn-rate bias would make
     every sample move).
     """
-    moving = (controls.abs() > AT_REST).any(dim=-1).to(controls.dtype)  # (B, R, T)
+    moving = moving_samples(controls).to(controls.dtype)  # (B, R, T)
     ahead = torch.flip(torch.cummax(torch.flip(moving, (-1,)), dim=-1).values, (-1,))  # motion now or later
     return 1.0 - ahead
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from pincode.model.control_path import AT_REST, idle_after_motion
+from pincode.model.control_path import idle_after_motion, moving_samples
 
 READER_KERNEL = 5
 """Taps of each convolution."""
@@ -32,8 +32,6 @@ READER_DILATIONS = (1, 2, 4)
 """Dilations of the hidden convolutions: with 5 taps a receptive field of 29 samples (14 s either side at 1 Hz)."""
 MAX_CORRECTION_STDS = 2.0
 """Bound of the correction, in train stds of ``v`` and ``omega``."""
-
-
 READER_FEATURES = 5
 """Per-step inputs: ``v / v_std``, ``omega / omega_std``, ``t / time_scale_s``, motion ahead, time at rest."""
 
@@ -45,7 +43,7 @@ def reader_features(
     omega_std: float,
     time_scale_s: float,
     given: torch.Tensor | None = None,
-):
+) -> torch.Tensor:
     """``(B * R, READER_FEATURES, T)`` per-step inputs, functions of the reference alone.
 
     ``v / v_std``, ``omega / omega_std``, ``t / time_scale_s``; ``ahead``: 1 while the reference moves at
@@ -65,7 +63,7 @@ def reader_features(
     times = (steps * (dt_s / time_scale_s)).expand(b, r, t)
     given = controls if given is None else given.to(controls.dtype)
     ahead = 1.0 - idle_after_motion(given)
-    moving = (given.abs() > AT_REST).any(dim=-1)  # (B, R, T)
+    moving = moving_samples(given)  # (B, R, T)
     last = torch.cummax(torch.where(moving, steps, torch.zeros_like(steps)), dim=-1).values
     rest = (steps - last) * (dt_s / time_scale_s)
     seq = torch.cat((scaled, torch.stack((times, ahead, rest), dim=-1)), dim=-1)  # (B, R, T, 5)
