@@ -19,6 +19,8 @@ A ``*_full`` baseline (``gru_full``, ``lstm_full``, ``tcn_full``, ``transformer_
   controls, ``theta0 + sum of trapezoid omega dt`` (the unicycle's heading). PINCoDE reads the heading
   of its own latent; a network that is not autoregressive in its poses has the controls' heading.
 
+- **plan context** (``spec.plan_context``, when PINCoDE has its ``plan_context``): the initial state gains
+  each robot's plan context (:mod:`pincode.data.plan_context`), what PINCoDE's field and reader read.
 - **idle flag** (``spec.idle``, when PINCoDE has its ``idle_channel``): step ``k -> k+1`` gains whether the
   controls move again at or after each of its two samples (``1 - idle_after_motion``, read from the
   controls as given, before any correction), which PINCoDE's path reads over the whole horizon.
@@ -32,6 +34,7 @@ import torch
 from torch import nn
 
 from pincode.baselines.spec import NetSpec
+from pincode.data.plan_context import PLAN_CONTEXT_FEATURES, plan_context_tensor
 from pincode.model.control_path import idle_after_motion
 from pincode.model.history import HistoryEncoder, history_summary
 
@@ -56,6 +59,8 @@ class EqualInputs(nn.Module):
         super().__init__()
         self.heading = spec.heading
         self.idle = spec.idle
+        self.plan_context = spec.plan_context
+        self.plan_context_features = PLAN_CONTEXT_FEATURES if spec.plan_context else 0
         self.phi = float(spec.scales.phi)
         self.history_encoder = (
             HistoryEncoder(
@@ -98,14 +103,19 @@ class EqualInputs(nn.Module):
         corrected = encoder.correct(summary, fit, controls.float()).to(controls.dtype)
         return corrected, encoder.head(summary).to(controls.dtype)
 
-    def init_extra(self, theta0: torch.Tensor, context: torch.Tensor | None) -> torch.Tensor | None:
+    def init_extra(
+        self, theta0: torch.Tensor, context: torch.Tensor | None, plan_context: torch.Tensor | None = None
+    ) -> torch.Tensor | None:
         """``(B, R, E0)`` extra initial-state features: ``cos, sin 4 theta0`` (site frame, ``theta0 (B, R)``
-        [rad] in the map's frame) then the context; None when there are none."""
+        [rad] in the map's frame), the history context, then with :attr:`plan_context` each robot's plan
+        context (``(B, R, PLAN_CONTEXT_FEATURES)``; None: nothing known); None when there are none."""
         parts = []
         if self.heading:
             parts.append(heading_features(theta0 - self.phi, (4,)))
         if context is not None:
             parts.append(context)
+        if self.plan_context:
+            parts.append(plan_context_tensor(plan_context, theta0).to(theta0.dtype))
         return torch.cat(parts, dim=-1) if parts else None
 
     def step_extra(

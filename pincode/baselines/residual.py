@@ -61,6 +61,11 @@ class ResidualForecaster(nn.Module):
         """Seconds of history :meth:`forecast` reads before ``t = 0`` (0: none; ``*_full`` with an encoder)."""
         return self.inputs.history_s
 
+    @property
+    def plan_context_features(self) -> int:
+        """Width of the plan context :meth:`forecast` reads (0: none; a ``*_full`` with ``spec.plan_context``)."""
+        return self.inputs.plan_context_features
+
     # -- subclasses ---------------------------------------------------------------------------
     def core(self, init: torch.Tensor, steps: torch.Tensor) -> torch.Tensor:
         """``init (S, init_features)``, ``steps (S, T-1, step_features)`` -> residuals ``(S, T-1, out_features)``."""
@@ -74,6 +79,7 @@ class ResidualForecaster(nn.Module):
         dt_s: float = 1.0,
         context: torch.Tensor | None = None,
         given: torch.Tensor | None = None,
+        plan_context: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Scaled inputs in the sequence layout.
 
@@ -81,6 +87,8 @@ class ResidualForecaster(nn.Module):
             initial_pose: ``(B, R, 3)``; controls: ``(B, R, T, 2)`` (already corrected for a ``*_full``
                 baseline with history); dt_s: spacing [s]; context: ``(B, R, K)`` history context or None;
             given: ``(B, R, T, 2)`` the controls before any correction (the idle flag's; None: ``controls``).
+            plan_context: ``(B, R, PLAN_CONTEXT_FEATURES)`` each robot's plan context, or None (nothing known);
+                read only by a spec with ``plan_context``.
 
         Returns ``init (S, spec.init_features)`` and ``steps (S, T-1, spec.step_features)``, where ``S = B * R / G``
         for ``G`` robots per sequence.
@@ -100,7 +108,7 @@ class ResidualForecaster(nn.Module):
             ),
             dim=-1,
         )  # (B, R, 4)
-        extra = self.inputs.init_extra(initial_pose[..., 2], context)
+        extra = self.inputs.init_extra(initial_pose[..., 2], context, plan_context)
         if extra is not None:
             init = torch.cat((init, extra.to(init.dtype)), dim=-1)  # (B, R, 4 + E0)
         scaled = controls / controls.new_tensor((sc.v_std, sc.omega_std))
@@ -120,7 +128,12 @@ class ResidualForecaster(nn.Module):
         return init, step
 
     def forecast(
-        self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float, history: torch.Tensor | None = None
+        self,
+        initial_pose: torch.Tensor,
+        controls: torch.Tensor,
+        dt_s: float,
+        history: torch.Tensor | None = None,
+        plan_context: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Poses over the horizon.
 
@@ -129,6 +142,9 @@ class ResidualForecaster(nn.Module):
                 [m/s, rad/s]; dt_s: sample spacing [s].
             history: ``(B, R, Hh, 5)`` logged ``x, y, theta, v, omega`` at ``t = -Hh .. -1`` (NaN where not
                 logged), ``Hh >= history_s``; None: nothing logged; ignored when :attr:`history_s` is 0.
+            plan_context: ``(B, R, PLAN_CONTEXT_FEATURES)`` each robot's plan context
+                (:mod:`pincode.data.plan_context`), None: nothing known; ignored when
+                :attr:`plan_context_features` is 0.
 
         Returns:
             ``(B, R, T, 3)`` poses; ``[:, :, 0]`` is ``initial_pose``; headings in ``(-pi, pi]``.
@@ -139,7 +155,7 @@ class ResidualForecaster(nn.Module):
             return initial_pose[:, :, None].clone()
         given = controls
         controls, context = self.inputs.prepare(history, initial_pose, controls, dt_s)
-        init, step = self.features(initial_pose, controls, dt_s, context, given)
+        init, step = self.features(initial_pose, controls, dt_s, context, given, plan_context)
         out = self.core(init, step)  # (S, T-1, 3 G)
         if self.spec.layout == "joint":
             out = out.reshape(batch, steps_n - 1, robots, 3).permute(0, 2, 1, 3)

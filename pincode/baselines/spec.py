@@ -79,6 +79,9 @@ class NetSpec:
     """``*_full`` only: each step also reads whether the controls move again later, at its two samples
     (:func:`~pincode.model.control_path.idle_after_motion` of the controls as given: PINCoDE's ``idle_channel``,
     which a causal network could not compute from the controls it has seen)."""
+    plan_context: bool = False
+    """``*_full`` only: the initial state also reads each robot's plan context
+    (:mod:`pincode.data.plan_context`: PINCoDE's ``plan_context``)."""
 
     def __post_init__(self) -> None:
         require(
@@ -94,6 +97,7 @@ class NetSpec:
             f"{self.name}: only a {FULL} baseline reads history (name it {self.name}{FULL})",
         )
         require(self.full or not self.idle, f"{self.name}: only a {FULL} baseline reads the idle flag")
+        require(self.full or not self.plan_context, f"{self.name}: only a {FULL} baseline reads the plan context")
         require(
             self.history_hidden >= 1 and self.history_features >= 1,
             f"history_hidden, history_features must be >= 1, got {self.history_hidden}, {self.history_features}",
@@ -139,8 +143,14 @@ class NetSpec:
     @property
     def init_features(self) -> int:
         """Channels of the initial-state vector per robot in the sequence: 4, plus 2 with the heading
-        (``cos, sin 4 theta0``) and K with the history context."""
-        extra = (2 if self.heading else 0) + (self.history_features if self.uses_history else 0)
+        (``cos, sin 4 theta0``), K with the history context and ``PLAN_CONTEXT_FEATURES`` with the plan context."""
+        from pincode.data.plan_context import PLAN_CONTEXT_FEATURES  # numpy, torch: not at settings import
+
+        extra = (
+            (2 if self.heading else 0)
+            + (self.history_features if self.uses_history else 0)
+            + (PLAN_CONTEXT_FEATURES if self.plan_context else 0)
+        )
         return (4 + extra) * self.group
 
     @property
@@ -167,6 +177,7 @@ class NetSpec:
             "correction": history and self.history_correction,
             "heading": self.heading,
             "idle": self.idle,
+            "plan_context": self.plan_context,
         }
 
     def to_dict(self) -> dict:

@@ -29,6 +29,9 @@ class WindowBatch:
             NaN where the log has no sample). Only batches read for a model with a history encoder carry it.
         plan_coverage: ``(batch, robot)`` float32 or None: in a batch of known-at-t0 inputs
             (``inputs="known"``), the share of the horizon a plan known at the start covers, in ``[0, 1]``.
+        plan_context: ``(batch, robot, PLAN_CONTEXT_FEATURES)`` float32 or None: what the plans known at
+            the start say of each robot's plan end (:mod:`pincode.data.plan_context`), in a batch of a
+            dataset with plans; None: not read.
     """
 
     poses: torch.Tensor
@@ -37,6 +40,7 @@ class WindowBatch:
     dt_s: float = DT_S
     history: torch.Tensor | None = None
     plan_coverage: torch.Tensor | None = None
+    plan_context: torch.Tensor | None = None
 
     def __post_init__(self) -> None:
         if self.poses.ndim != 4 or self.poses.shape[-1] != 3:
@@ -52,6 +56,13 @@ class WindowBatch:
             raise ValueError(
                 f"history must be (batch, robot, history_s, 5) matching poses {tuple(self.poses.shape[:2])}, "
                 f"got {tuple(self.history.shape)}"
+            )
+        if self.plan_context is not None and (
+            self.plan_context.ndim != 3 or self.plan_context.shape[:2] != self.poses.shape[:2]
+        ):
+            raise ValueError(
+                f"plan_context must be (batch, robot, features) matching poses {tuple(self.poses.shape[:2])}, "
+                f"got {tuple(self.plan_context.shape)}"
             )
 
     @property
@@ -70,14 +81,23 @@ class WindowBatch:
             raise ValueError(f"horizon {horizon_s} s is longer than the batch's {self.horizon_s} s")
         n = horizon_s + 1
         return WindowBatch(
-            self.poses[:, :, :n], self.controls[:, :, :n], self.window_id, self.dt_s, self.history, self.plan_coverage
+            self.poses[:, :, :n],
+            self.controls[:, :, :n],
+            self.window_id,
+            self.dt_s,
+            self.history,
+            self.plan_coverage,
+            self.plan_context,
         )
 
     def windows(self, index) -> "WindowBatch":
         """The windows ``index`` (a slice or index tensor over the batch axis), history included."""
         history = self.history[index] if self.history is not None else None
         coverage = self.plan_coverage[index] if self.plan_coverage is not None else None
-        return WindowBatch(self.poses[index], self.controls[index], self.window_id[index], self.dt_s, history, coverage)
+        context = self.plan_context[index] if self.plan_context is not None else None
+        return WindowBatch(
+            self.poses[index], self.controls[index], self.window_id[index], self.dt_s, history, coverage, context
+        )
 
     def to(self, device: torch.device | str, dtype: torch.dtype | None = None) -> "WindowBatch":
         """The same batch on ``device`` (and float dtype, if given)."""
@@ -88,4 +108,5 @@ class WindowBatch:
             self.dt_s,
             None if self.history is None else self.history.to(device=device, dtype=dtype or self.history.dtype),
             None if self.plan_coverage is None else self.plan_coverage.to(device),
+            None if self.plan_context is None else self.plan_context.to(device=device, dtype=dtype or torch.float32),
         )

@@ -52,10 +52,10 @@ from pincode.lake.layout import day_dir
 from pincode.lake.plans import PLANS, read_lake_plans
 from pincode.schemas.window_index import validate_window_index
 
-DEPLOYABLE = 2
+DEPLOYABLE = 3
 """Version of the deployable inputs and window rules every build stores (2: windows clear of split
-midnights by ``edge_pad_s``) (``causal_series.npy``; ``plans.parquet`` when
-the lake has plans), part of the dataset id."""
+midnights by ``edge_pad_s``; 3: ``plans.parquet`` keeps the waypoints' ``kind``) (``causal_series.npy``;
+``plans.parquet`` when the lake has plans), part of the dataset id."""
 
 
 @dataclass(frozen=True)

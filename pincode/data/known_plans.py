@@ -11,7 +11,8 @@ plan of the day) the robot's start pose at ``t0`` is the leg's origin.
 
 ``coverage`` is the share of the horizon that a known plan covers: ``clip((last known planned
 arrival - t0) / H, 0, 1)``; 0 for a robot with no known plan ahead (parked, idle, or its next part
-not issued yet).
+not issued yet). :meth:`KnownPlans.context` reads the kind and time of the known plan's last waypoint
+(:mod:`pincode.data.plan_context`).
 """
 
 from __future__ import annotations
@@ -21,10 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from pincode.data.plan_context import PLAN_CONTEXT_FEATURES, context_of, kind_codes, no_context
 from pincode.data.plan_controls import PlanKinematics, controls_from_waypoints, rest_to_rest_batch
 
 PLANS_FILE = "plans.parquet"
-"""File name of a dataset's plan waypoints (``robot_id, x, y, theta, planned_s, issued_s``)."""
+"""File name of a dataset's plan waypoints (``robot_id, x, y, theta, planned_s, issued_s``, optional ``kind``)."""
 LOOKBACK_S = 6 * 3600.0
 """How far before ``t0`` a known waypoint is looked for [s] (the robot's reference position)."""
 
@@ -39,19 +41,22 @@ class RobotPlan:
         issued_s: ``(K,)`` float64 issue instants of their plan parts [s since the epoch].
         superseded_at: ``(K,)`` float64 the first issue instant after ``issued_s`` and before the
             planned arrival (a newer part that replaces the waypoint), ``inf`` when none.
+        kind: ``(K,)`` int8 waypoint kinds (:func:`~pincode.data.plan_context.kind_codes`; all unknown
+            without a ``kind`` column).
     """
 
     pose: np.ndarray
     planned_s: np.ndarray
     issued_s: np.ndarray
     superseded_at: np.ndarray
+    kind: np.ndarray
 
 
 class KnownPlans:
     """Every robot's plan, queried for what was known at an instant."""
 
     def __init__(self, frame: pd.DataFrame) -> None:
-        """``frame``: ``robot_id, x, y, theta, planned_s, issued_s`` (any order)."""
+        """``frame``: ``robot_id, x, y, theta, planned_s, issued_s`` and optionally ``kind`` (any order)."""
         self.by_robot: dict[str, RobotPlan] = {}
         if frame.empty:
             return
@@ -63,8 +68,9 @@ class KnownPlans:
             nxt_idx = np.searchsorted(issues, issued, side="right")
             nxt = np.where(nxt_idx < issues.shape[0], issues[np.minimum(nxt_idx, issues.shape[0] - 1)], np.inf)
             superseded = np.where(nxt < planned, nxt, np.inf)
+            kinds = kind_codes(g["kind"].to_numpy(object) if "kind" in g else None, len(g))
             self.by_robot[str(robot)] = RobotPlan(
-                g[["x", "y", "theta"]].to_numpy(np.float64), planned, issued, superseded
+                g[["x", "y", "theta"]].to_numpy(np.float64), planned, issued, superseded, kinds
             )
 
     @classmethod
@@ -197,6 +203,36 @@ class KnownPlans:
         refs = rest_to_rest_batch(wp, times, start_s[rows].astype(np.float64), horizon_s, kinematics)
         controls[rows, cols] = refs.astype(np.float32)
         return controls, coverage
+
+    def plan_end(self, robot_id: str, t0: float) -> tuple[int, float] | None:
+        """The known plan's last waypoint of one robot at ``t0``, among those planned from ``t0 - LOOKBACK_S``
+        on: its kind code (:func:`~pincode.data.plan_context.kind_codes`) and its planned arrival minus ``t0``
+        [s] (negative: before the start); None when no waypoint is known."""
+        plan = self.by_robot.get(str(robot_id))
+        if plan is None:
+            return None
+        lo = int(np.searchsorted(plan.planned_s, t0 - LOOKBACK_S, side="left"))
+        known = (plan.issued_s[lo:] <= t0) & ~(plan.superseded_at[lo:] <= t0)
+        if not known.any():
+            return None
+        last = lo + int(np.flatnonzero(known)[-1])  # sorted by planned arrival: the known plan's end
+        return int(plan.kind[last]), float(plan.planned_s[last] - t0)
+
+    def robot_context(self, robot_id: str, t0: float) -> np.ndarray:
+        """``(PLAN_CONTEXT_FEATURES,)`` float32 plan context of one robot at ``t0``
+        (:mod:`pincode.data.plan_context`) from its :meth:`plan_end`; :func:`no_context` when none is known."""
+        end = self.plan_end(robot_id, t0)
+        return no_context(()) if end is None else context_of(*end)
+
+    def context(self, robot_ids: np.ndarray, start_s: np.ndarray) -> np.ndarray:
+        """``(B, N, PLAN_CONTEXT_FEATURES)`` float32 plan contexts of ``robot_ids (B, N)`` at the window
+        starts ``start_s (B,)`` [s since the epoch] (:meth:`robot_context`)."""
+        b, n = robot_ids.shape
+        out = np.empty((b, n, PLAN_CONTEXT_FEATURES), dtype=np.float32)
+        for i in range(b):
+            for j in range(n):
+                out[i, j] = self.robot_context(str(robot_ids[i, j]), float(start_s[i]))
+        return out
 
 
 def _anchors(kinematics: PlanKinematics, start_speed: float | None) -> bool:

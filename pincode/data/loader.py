@@ -195,7 +195,8 @@ class Dataset:
         ``inputs`` (:data:`INPUTS`): ``logged`` gives the spline start, history and logged controls;
         ``known`` gives, for the same windows and the same truth ``poses[:, :, 1:]``, the causal start
         ``poses[:, :, 0]`` and history, the odometry of the newest record at ``controls[:, :, 0]`` and
-        the plans' references known at the start at ``controls[:, :, 1:]``, and ``plan_coverage``.
+        the plans' references known at the start at ``controls[:, :, 1:]``, and ``plan_coverage``. Either
+        carries the ``plan_context`` of each robot (:mod:`pincode.data.plan_context`) when the dataset has plans.
         ``kinematics``: how the plans are read (default: the dataset's fit on its train days,
         :mod:`pincode.data.plan_reading`).
         """
@@ -207,9 +208,15 @@ class Dataset:
         offsets = np.asarray(self.offsets(split)[idx])
         poses, controls = _gather(self.series, offsets, horizon_s)
         window_id = torch.from_numpy(idx + self.first_window_id(split))
+        context = None
+        if self.has_plans:
+            start_s, robot_ids = self.slots(split)
+            context = torch.from_numpy(self.known_plans.context(robot_ids[idx], start_s[idx]))
         if inputs == "logged":
             history = _gather_history(self.series, offsets, history_s) if history_s else None
-            return WindowBatch(poses=poses, controls=controls, window_id=window_id, history=history)
+            return WindowBatch(
+                poses=poses, controls=controls, window_id=window_id, history=history, plan_context=context
+            )
         causal = self.causal_series
         start = np.asarray(causal[offsets], dtype=np.float64)  # (B, N, 5) at t0
         if not np.isfinite(start).all():
@@ -232,6 +239,7 @@ class Dataset:
             window_id=window_id,
             history=history,
             plan_coverage=torch.from_numpy(coverage),
+            plan_context=context,
         )
 
     def order(self, split: str, shuffle: bool = False, seed: int = 0) -> np.ndarray:

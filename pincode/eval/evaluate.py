@@ -26,7 +26,7 @@ from pincode.data.batch import WindowBatch
 from pincode.eval.config import EvalConfig
 from pincode.eval.metrics import HorizonMetrics, MetricAccumulator, horizon_steps
 from pincode.eval.plan_situation import plan_ahead_s, plan_situations, situation_counts, split_by_situation
-from pincode.model.history import history_needed_s
+from pincode.model.history import history_kwargs, history_needed_s, reads_plan_context
 
 
 @dataclass(frozen=True)
@@ -297,8 +297,10 @@ def evaluate_batches(
             with torch.no_grad():
                 if hasattr(model, "forecast_windows"):  # needs the windows' robot ids (per-robot calibration)
                     pred = model.forecast_windows(own.initial_pose, own.controls, own.dt_s, own.window_id)
-                elif history_needed_s(model):  # reads each robot's past (a history encoder; it refuses None)
-                    pred = model.forecast(own.initial_pose, own.controls, own.dt_s, history=own.history)
+                elif history_needed_s(model) or reads_plan_context(model):  # each robot's past, its plans' context
+                    pred = model.forecast(
+                        own.initial_pose, own.controls, own.dt_s, **history_kwargs(own, reads_plan_context(model))
+                    )
                 else:
                     pred = model.forecast(own.initial_pose, own.controls, own.dt_s)
             seconds[name] += time.perf_counter() - started

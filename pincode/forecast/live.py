@@ -9,7 +9,10 @@
   before it advanced to it (:func:`pincode.data.causal.causal_samples`, what the datasets store);
 - the **known controls**: the references of the plan waypoints issued at or before ``at``
   (:class:`pincode.data.known_plans.KnownPlans`, the lake's ``plans`` table), with each robot's
-  newest odometry at step 0, and how much of the horizon a known plan covers.
+  newest odometry at step 0, and how much of the horizon a known plan covers;
+- the **plan context**: each robot's known plan's last waypoint, its kind and when it is planned, as the
+  ``initial`` columns ``plan_kind`` and ``plan_end_s`` (:mod:`pincode.forecast.plan_columns`) when the lake
+  has plans.
 
 So a forecast at ``at`` is the same whether the lake was read at ``at`` or a month later: the
 inputs a dataset window starting at ``at`` reads with ``inputs="known"``.
@@ -28,6 +31,7 @@ from pincode.core.channels import SERIES
 from pincode.core.errors import PincodeError
 from pincode.data.causal import causal_samples
 from pincode.data.known_plans import KnownPlans
+from pincode.data.plan_context import PLAN_KINDS
 from pincode.data.plan_controls import PlanKinematics
 from pincode.eval.plan_situation import PLAN_SITUATIONS, plan_ahead_s, plan_situations
 from pincode.forecast.start import format_ts
@@ -42,7 +46,7 @@ class LiveInputs:
 
     Attributes:
         initial: one row per robot: ``robot_id, ts, x, y, theta, v, omega`` of its newest record at or
-            before ``at`` (``ts`` UTC), in robot order.
+            before ``at`` (``ts`` UTC), in robot order, and ``plan_kind, plan_end_s`` when the lake has plans.
         controls: ``robot_id, step, v, omega`` for steps ``0 .. horizon_s``: the newest odometry at
             step 0, the known plan's references after.
         history: ``robot_id, step, x, y, theta, v, omega`` of the causal samples at steps
@@ -144,6 +148,10 @@ def read_live_inputs(
         }
     )
     history = _history(records, wanted, at_s, history_s, max_age_s) if history_s else None
+    if known:
+        ends = [known.plan_end(r, at_s) for r in wanted]
+        initial["plan_kind"] = [None if e is None or e[0] < 0 else PLAN_KINDS[e[0]] for e in ends]
+        initial["plan_end_s"] = [np.nan if e is None else e[1] for e in ends]
     return LiveInputs(initial, controls, history, coverage, has_plans(lake))
 
 

@@ -20,6 +20,11 @@ use the pose-log column names (docs/input-format.md):
   ``-history_s .. -1`` or ``ts`` (:mod:`pincode.forecast.history`); ``pincode forecast --lake --at``
   reads it from the lake.
 
+- ``plan_kind``, ``plan_end_s`` (optional columns of ``initial``, for a model that reads each robot's plan
+  context, ``[model] plan_context = true``): the kind of the robot's known plan's last waypoint and when it is
+  planned, in seconds from the start (:mod:`pincode.forecast.plan_columns`); ``pincode forecast --lake --at``
+  fills them from the lake's plans.
+
 The answer: ``robot_id, step, x, y, theta`` (plus ``ts`` when the start time is known) for steps
 ``0 .. horizon_s``, the robots in the order of ``initial``.
 
@@ -48,8 +53,9 @@ from pincode.core.errors import PincodeError
 from pincode.data.grouping import balanced_groups
 from pincode.data.plan_controls import PlanKinematics, controls_from_waypoints
 from pincode.forecast.history import history_array, require_history
+from pincode.forecast.plan_columns import request_plan_context
 from pincode.forecast.start import DEFAULT_TOLERANCE_S, StartAlignment, align_starts, common_start, format_ts, to_utc
-from pincode.model.history import history_needed_s
+from pincode.model.history import history_needed_s, reads_plan_context
 from pincode.registry.config import TrackingConfig
 
 TABLES = ("initial", "controls", "waypoints", "history")
@@ -71,6 +77,8 @@ class FloorRequest:
         controls: ``(R, horizon_s + 1, 2)`` ``v, omega`` [m/s, rad/s] at steps ``0 .. horizon_s``.
         alignment: how each robot's record was brought to the start.
         history: ``(R, history_s, 5)`` each robot's past before the start (NaN: not logged), or None.
+        plan_context: ``(R, PLAN_CONTEXT_FEATURES)`` each robot's plan context (:mod:`pincode.forecast.plan_columns`),
+            or None: the request gave none.
     """
 
     robot_ids: np.ndarray
@@ -78,6 +86,7 @@ class FloorRequest:
     controls: np.ndarray
     alignment: StartAlignment
     history: np.ndarray | None = None
+    plan_context: np.ndarray | None = None
 
     @property
     def horizon_s(self) -> int:
@@ -119,7 +128,14 @@ def prepare_request(
     require_history(history, history_s)
     alignment = align_starts(initial, start_tolerance_s, start=t0, fallback_rates=ctrl[:, 0])
     past = history_array(history, robot_ids, history_s, alignment.start) if history_s else None
-    return FloorRequest(robot_ids=robot_ids, pose0=alignment.pose, controls=ctrl, alignment=alignment, history=past)
+    return FloorRequest(
+        robot_ids=robot_ids,
+        pose0=alignment.pose,
+        controls=ctrl,
+        alignment=alignment,
+        history=past,
+        plan_context=request_plan_context(initial, robot_ids),
+    )
 
 
 def stored_plan_reading(folder: Path) -> PlanKinematics | None:
@@ -235,7 +251,10 @@ class Forecaster:
         # robot_id order inside the model, input order outside: the answer does not depend on row order
         order = np.argsort(request.robot_ids, kind="stable")
         history = request.history[order] if request.history is not None else None
-        return self.forecast_array(request.pose0[order], request.controls[order], dt_s, history)[np.argsort(order)]
+        plans = request.plan_context[order] if request.plan_context is not None else None
+        return self.forecast_array(request.pose0[order], request.controls[order], dt_s, history, plans)[
+            np.argsort(order)
+        ]
 
     def predict_frame(
         self,
@@ -328,16 +347,28 @@ class Forecaster:
         )
 
     def forecast_array(
-        self, pose0: np.ndarray, controls: np.ndarray, dt_s: float = 1.0, history: np.ndarray | None = None
+        self,
+        pose0: np.ndarray,
+        controls: np.ndarray,
+        dt_s: float = 1.0,
+        history: np.ndarray | None = None,
+        plan_context: np.ndarray | None = None,
     ) -> np.ndarray:
-        """``(R, 3)`` initial poses and ``(R, T, 2)`` controls (and ``(R, Hh, 5)`` history) -> ``(R, T, 3)`` poses."""
+        """``(R, 3)`` initial poses and ``(R, T, 2)`` controls (and ``(R, Hh, 5)`` history, ``(R, F)`` plan
+        context) -> ``(R, T, 3)`` poses."""
         pose0_t = torch.as_tensor(pose0, dtype=torch.float32)
         controls_t = torch.as_tensor(controls, dtype=torch.float32)
         history_t = None if history is None else torch.as_tensor(history, dtype=torch.float32)[None]
-        return self.forecast(pose0_t[None], controls_t[None], dt_s, history_t)[0].numpy().astype(np.float64)
+        plans_t = None if plan_context is None else torch.as_tensor(plan_context, dtype=torch.float32)[None]
+        return self.forecast(pose0_t[None], controls_t[None], dt_s, history_t, plans_t)[0].numpy().astype(np.float64)
 
     def forecast(
-        self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float = 1.0, history: torch.Tensor | None = None
+        self,
+        initial_pose: torch.Tensor,
+        controls: torch.Tensor,
+        dt_s: float = 1.0,
+        history: torch.Tensor | None = None,
+        plan_context: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """The models' ``forecast(initial_pose, controls, dt_s)`` contract for floors of any size.
 
@@ -346,6 +377,8 @@ class Forecaster:
             controls: ``(B, R, T, 2)`` reference ``v, omega`` [m/s, rad/s].
             dt_s: sample spacing [s].
             history: ``(B, R, Hh, 5)`` the robots' past, for a model with a history encoder (per_robot).
+            plan_context: ``(B, R, PLAN_CONTEXT_FEATURES)`` the robots' plan contexts, for a model that reads
+                them (per_robot); None: nothing known of any robot's plan.
 
         Returns:
             ``(B, R, T, 3)`` forecast poses. A ``per_robot`` model takes the floors as they are; a
@@ -357,10 +390,14 @@ class Forecaster:
         controls = torch.as_tensor(controls, dtype=torch.float32)
         with torch.no_grad():
             if not self.joint:
+                extra: dict[str, torch.Tensor] = {}
                 if self.history_s:
                     require_history(history, self.history_s, self.source)
-                    return self.model.forecast(initial_pose, controls, dt_s, history=history)
-                return self.model.forecast(initial_pose, controls, dt_s)
+                    if history is not None:
+                        extra["history"] = history
+                if plan_context is not None and reads_plan_context(self.model):
+                    extra["plan_context"] = plan_context
+                return self.model.forecast(initial_pose, controls, dt_s, **extra)
             n, (n_floors, n_robots) = self.group_size, initial_pose.shape[:2]
             assert n is not None  # set for every joint model
             if n_robots < n:

@@ -282,8 +282,8 @@ def ingest_plans(
 
 def read_lake_plans(lake: str | Path, first_day: dt.date, last_day: dt.date) -> pd.DataFrame:
     """The lake's plan waypoints planned on ``first_day .. last_day``: ``robot_id, x, y, theta,
-    planned_s, issued_s`` (epoch seconds, float64), sorted by robot and planned time; empty when the
-    lake has no plans."""
+    planned_s, issued_s`` (epoch seconds, float64) and ``kind`` (string, None where the source gave
+    none), sorted by robot and planned time; empty when the lake has no plans."""
     root = Path(lake) / PLANS
     files = []
     day = first_day
@@ -292,10 +292,10 @@ def read_lake_plans(lake: str | Path, first_day: dt.date, last_day: dt.date) -> 
         if folder.is_dir():
             files += sorted(p for p in folder.glob("part-*.parquet"))
         day += dt.timedelta(days=1)
-    columns = ["robot_id", "x", "y", "theta", "planned_s", "issued_s"]
+    columns = ["robot_id", "x", "y", "theta", "planned_s", "issued_s", "kind"]
     if not files:
-        return pd.DataFrame({c: pd.Series(dtype=object if c == "robot_id" else np.float64) for c in columns})
-    table = pq.read_table(files, columns=["robot_id", "x", "y", "theta", "planned_ts", "issued_ts"])
+        return pd.DataFrame({c: pd.Series(dtype=object if c in ("robot_id", "kind") else np.float64) for c in columns})
+    table = pq.read_table(files, columns=["robot_id", "x", "y", "theta", "planned_ts", "issued_ts", "kind"])
     frame = table.to_pandas()
     epoch = pd.Timestamp(0, tz="UTC")
     frame["planned_s"] = (frame.pop("planned_ts") - epoch).dt.total_seconds()

@@ -36,7 +36,8 @@ def inputs_of(config: ModelConfig) -> dict[str, bool | int]:
     Table II's columns): ``controls``, ``physics`` (losses), ``prior`` (unicycle), ``history_s`` (0: no
     encoder), ``calibration`` (online fit), ``calibrates_controls`` (that fit applied to the controls, not
     only read as context), ``correction`` (learnt), ``heading`` (site-heading features), ``reader`` (the
-    reference reader's width, 0: none), ``idle`` (the idle channel)."""
+    reference reader's width, 0: none), ``idle`` (the idle channel), ``plan_context`` (each robot's plan
+    context), ``site_position`` (its start in the site's frame)."""
     return {
         "controls": config.controls,
         "physics": config.physics,
@@ -48,6 +49,8 @@ def inputs_of(config: ModelConfig) -> dict[str, bool | int]:
         "heading": config.uses_heading_features,
         "reader": config.reference_reader if config.uses_reference_reader else 0,
         "idle": config.uses_idle_channel,
+        "plan_context": config.uses_plan_context,
+        "site_position": config.uses_site_position,
     }
 
 

@@ -146,6 +146,17 @@ class ModelConfig:
     known at the start end), with its own column of the field and, with ``field_inputs = latent_controls``, its
     rate as a field input: what a robot does once its known plans end is then not what it does at a planned
     stop. Ignored by joint and ``controls = false``."""
+    plan_context: bool = False
+    """per_robot with controls: each robot's plan context (:mod:`pincode.data.plan_context`: the kind of its
+    known plan's last waypoint and when it is planned) joins the history context that the field and the
+    reference reader read, so what follows the end of a known plan can depend on what ends there (a fetch
+    is followed by a carry, a park by nothing). A forecast without it reads "nothing known". Ignored by
+    joint and ``controls = false``."""
+    site_position: bool = False
+    """per_robot with controls: each robot's start position in the site's frame, ``/ pos_std`` (what every learned
+    baseline's initial state holds), joins the context the field and the reader read, so where a robot heads
+    once its known plan ends (the stations, its home bay) can depend on where it is. Ignored by joint and
+    ``controls = false``."""
     w_pred: float = 1.0
     """Weight of L_pred (position MSE plus wrapped heading error)."""
     w_uni: float = 10.0
@@ -276,6 +287,16 @@ class ModelConfig:
     def uses_idle_channel(self) -> bool:
         """Whether the control path has the idle channel (per_robot with controls only)."""
         return self.idle_channel and self.layout == "per_robot" and self.controls
+
+    @property
+    def uses_plan_context(self) -> bool:
+        """Whether the model reads each robot's plan context (per_robot with controls only)."""
+        return self.plan_context and self.layout == "per_robot" and self.controls
+
+    @property
+    def uses_site_position(self) -> bool:
+        """Whether the model reads each robot's start position in the site's frame (per_robot with controls only)."""
+        return self.site_position and self.layout == "per_robot" and self.controls
 
     @property
     def uses_history(self) -> bool:

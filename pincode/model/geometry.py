@@ -78,3 +78,15 @@ def features_to_pose(features: torch.Tensor, x0: float, y0: float, scale: float)
 
 
 PI = math.pi
+
+
+SITE_POSITION_FEATURES = 2
+"""Width of :func:`site_position`."""
+
+
+def site_position(initial_pose: torch.Tensor, stats) -> torch.Tensor:
+    """``(B, R, 2)`` float32: each robot's start ``initial_pose (B, R, 3)`` in the site's frame (about the train
+    mean position, turned by ``-phi``) ``/ pos_std``: the position every learned baseline's initial state holds.
+    ``stats``: the train split's :class:`~pincode.core.stats.NormStats`."""
+    site = to_frame(initial_pose.float(), stats.x_mean, stats.y_mean, stats.phi)
+    return site[..., :2] / stats.pos_std

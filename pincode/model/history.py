@@ -291,6 +291,16 @@ def standing_history(model, pose0: torch.Tensor) -> dict[str, torch.Tensor]:
     return {"history": still.unsqueeze(2).expand(b, r, need, 5).contiguous()}
 
 
-def history_kwargs(batch) -> dict[str, torch.Tensor]:
-    """``{"history": batch.history}`` for a batch that carries history, else ``{}`` (keyword for ``forecast``)."""
-    return {} if batch.history is None else {"history": batch.history}
+def reads_plan_context(model) -> bool:
+    """Whether ``model.forecast`` reads a ``plan_context`` (a model built with one,
+    :attr:`~pincode.model.config.ModelConfig.plan_context`)."""
+    return bool(getattr(model, "plan_context_features", 0))
+
+
+def history_kwargs(batch, plan_context: bool = False) -> dict[str, torch.Tensor]:
+    """The keywords for ``forecast`` from a batch: ``history`` when the batch carries it, and with
+    ``plan_context`` (for a model that :func:`reads_plan_context`) the batch's ``plan_context`` when it has one."""
+    out = {} if batch.history is None else {"history": batch.history}
+    if plan_context and batch.plan_context is not None:
+        out["plan_context"] = batch.plan_context
+    return out

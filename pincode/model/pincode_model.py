@@ -27,10 +27,11 @@ from torch import nn
 
 from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
+from pincode.data.plan_context import PLAN_CONTEXT_FEATURES, plan_context_tensor
 from pincode.model.autoencoder import PoseAutoencoder
 from pincode.model.config import ModelConfig
 from pincode.model.control_path import control_path, idle_after_motion, path_channels
-from pincode.model.geometry import to_local, to_site
+from pincode.model.geometry import SITE_POSITION_FEATURES, site_position, to_local, to_site
 from pincode.model.history import HistoryEncoder, history_summary
 from pincode.model.reference_reader import ReferenceReader
 from pincode.model.solver import LatentSolver, TorchcdeRK4
@@ -62,6 +63,12 @@ class PINCoDE(nn.Module):
         self.name = config.name
         self.joint = config.layout == "joint"
         self.autoencoder = PoseAutoencoder(config, self.stats)
+        self.plan_context_features = PLAN_CONTEXT_FEATURES if config.uses_plan_context else 0
+        self.context_features = (
+            (config.history_features if config.uses_history else 0)
+            + self.plan_context_features
+            + (SITE_POSITION_FEATURES if config.uses_site_position else 0)
+        )
         self.vector_field = VectorField(
             config.latent_size,
             path_channels(config.n_robots, self.joint, config.controls, config.uses_idle_channel),
@@ -75,7 +82,7 @@ class PINCoDE(nn.Module):
             extra_features=(
                 path_features_width(config.field_heading, config.uses_idle_channel) if config.uses_path_features else 0
             )
-            + (config.history_features if config.uses_history else 0),
+            + self.context_features,
         )
         self.history_encoder = (
             HistoryEncoder(
@@ -97,7 +104,7 @@ class PINCoDE(nn.Module):
                 self.stats.v_std,
                 self.stats.omega_std,
                 config.time_scale_s,
-                config.history_features if config.uses_history else 0,
+                self.context_features,
             )
             if config.uses_reference_reader
             else None
@@ -115,7 +122,12 @@ class PINCoDE(nn.Module):
         return self.config.history_s if self.config.uses_history else 0
 
     def forecast(
-        self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float, history: torch.Tensor | None = None
+        self,
+        initial_pose: torch.Tensor,
+        controls: torch.Tensor,
+        dt_s: float,
+        history: torch.Tensor | None = None,
+        plan_context: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Poses over the horizon.
 
@@ -126,6 +138,10 @@ class PINCoDE(nn.Module):
             history: ``(B, R, Hh, 5)`` logged ``x, y, theta, v, omega`` at ``t = -Hh .. -1`` (NaN where
                 not logged), ``Hh >= history_s``; None: nothing logged (every robot forecast as a new one);
                 ignored when :attr:`history_s` is 0.
+            plan_context: ``(B, R, PLAN_CONTEXT_FEATURES)`` each robot's plan context
+                (:mod:`pincode.data.plan_context`); None: nothing known of any robot's plan
+                (:func:`~pincode.data.plan_context.no_context`); ignored by a model without
+                :attr:`~pincode.model.config.ModelConfig.plan_context`.
 
         Returns:
             ``(B, R, T, 3)`` predicted poses; ``[:, :, 0]`` is the decoded initial state.
@@ -147,6 +163,12 @@ class PINCoDE(nn.Module):
             summary, fit = self._history_summary(history, initial_pose, controls, dt_s)
             past = self.history_encoder.head(summary)
             controls = self.history_encoder.correct(summary, fit, controls.float())
+        if self.plan_context_features:
+            plans = plan_context_tensor(plan_context, initial_pose)
+            past = plans if past is None else torch.cat((past, plans), dim=-1)
+        if self.config.uses_site_position:
+            where = site_position(initial_pose, self.stats)
+            past = where if past is None else torch.cat((past, where), dim=-1)
         if self.reference_reader is not None:
             controls = self.reference_reader(controls, dt_s, past, given)
         path = control_path(
@@ -183,10 +205,15 @@ class PINCoDE(nn.Module):
         return history_summary(self.history_encoder, history, initial_pose, controls[:, :, 0], dt_s)
 
     def forward(
-        self, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float, history: torch.Tensor | None = None
+        self,
+        initial_pose: torch.Tensor,
+        controls: torch.Tensor,
+        dt_s: float,
+        history: torch.Tensor | None = None,
+        plan_context: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Same as :meth:`forecast`."""
-        return self.forecast(initial_pose, controls, dt_s, history)
+        return self.forecast(initial_pose, controls, dt_s, history, plan_context)
 
     def autoencoder_poses(self, poses: torch.Tensor) -> torch.Tensor:
         """The poses the autoencoder is trained on, from ``(B, R, T, 3)`` window poses.

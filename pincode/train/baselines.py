@@ -72,10 +72,13 @@ def cde_active_parameters(model_config: Any, robots: int, stats: Any) -> int:
 
 def full_inputs(model_config: Any) -> dict[str, Any]:
     """The :class:`NetSpec` fields of a ``*_full`` baseline that follow PINCoDE's inputs: the history fields
-    (none when it reads no history) and the idle flag (with PINCoDE's ``idle_channel``)."""
+    (none when it reads no history), the idle flag (with PINCoDE's ``idle_channel``) and the plan context
+    (with PINCoDE's ``plan_context``)."""
     if model_config is None:
         return {}
-    idle = {"idle": True} if model_config.uses_idle_channel else {}
+    idle: dict[str, Any] = {"idle": True} if model_config.uses_idle_channel else {}
+    if model_config.uses_plan_context:
+        idle["plan_context"] = True
     if not model_config.uses_history:
         return idle
     return {
@@ -143,6 +146,7 @@ def _train_baseline_locked(
 ) -> dict[str, Any]:
     from pincode.core.progress import Progress
     from pincode.data.loader import open_dataset
+    from pincode.model.history import reads_plan_context
     from pincode.model.losses import weights_of
     from pincode.train.config import LoopSettings
     from pincode.train.data import DatasetSource
@@ -189,7 +193,8 @@ def _train_baseline_locked(
         # PINCoDE's subset (not the first windows: the idle night), with the history the model reads
         val = validation_batches(dataset, tc.horizon_s, tc, model.history_s)
         forecast = cast(ForecastObjective, obj).model.forecast
-        return {f"ade_m@{h}": v for h, v in ade_by_horizon(forecast, val, horizons).items()}
+        plans = reads_plan_context(model)
+        return {f"ade_m@{h}": v for h, v in ade_by_horizon(forecast, val, horizons, plans).items()}
 
     log = PrefixLogger(logger or NullLogger(), f"baseline_{name}/")
     log.log_params({"baseline": spec.to_dict(), "train": as_dict(tc), "target_params": target})

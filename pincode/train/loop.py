@@ -30,7 +30,7 @@ from torch import nn
 from torch.nn.parallel import DistributedDataParallel
 
 from pincode.core.progress import Progress
-from pincode.model.history import history_kwargs
+from pincode.model.history import history_kwargs, reads_plan_context
 from pincode.train.checkpoint import NonFiniteError, load_checkpoint, save_checkpoint
 from pincode.train.config import LoopSettings
 from pincode.train.data import BatchSource
@@ -181,6 +181,7 @@ def train_loop(
         checkpoint(done or stop)
         return stop
 
+    plan_context = reads_plan_context(getattr(objective, "model", None))  # an autoencoder objective: never
     objective.train()
     while step < steps_total:
         seen = 0
@@ -204,7 +205,7 @@ def train_loop(
             started = time.perf_counter()
             local = shard(batch, info).to(info.device)
             with torch.autocast(device_type, dtype=torch.bfloat16, enabled=autocast):
-                terms = model(local.poses, local.controls, local.dt_s, **history_kwargs(local))
+                terms = model(local.poses, local.controls, local.dt_s, **history_kwargs(local, plan_context))
             loss = terms["loss"].float()
             optimizer.zero_grad(set_to_none=True)
             loss.backward()

@@ -35,17 +35,21 @@ def limited(batches: Iterable[WindowBatch], max_windows: int) -> Iterator[Window
         yield batch
 
 
-def ade_by_horizon(forecast, batches: Iterable[WindowBatch], horizons_s: Iterable[int]) -> dict[int, float]:
+def ade_by_horizon(
+    forecast, batches: Iterable[WindowBatch], horizons_s: Iterable[int], plan_context: bool = False
+) -> dict[int, float]:
     """``{h: ADE@h [m]}`` of ``forecast(initial_pose, controls, dt_s)`` over ``batches`` (for ``h <= H``).
 
-    A batch that carries history passes it as ``history=`` (only batches read for such a model do).
+    A batch that carries history passes it as ``history=`` (only batches read for such a model do);
+    ``plan_context`` (a model that reads it) passes the batches' ``plan_context=``.
     """
     sums: dict[int, float] = {}
     count = 0
     with torch.no_grad():
         for batch in batches:
             err = displacement(
-                forecast(batch.initial_pose, batch.controls, batch.dt_s, **history_kwargs(batch)), batch.poses
+                forecast(batch.initial_pose, batch.controls, batch.dt_s, **history_kwargs(batch, plan_context)),
+                batch.poses,
             )
             for h in horizons_s:
                 if h <= batch.horizon_s:

@@ -15,6 +15,7 @@ from typing import Callable, cast
 import torch
 from torch import nn
 
+from pincode.model.history import reads_plan_context
 from pincode.model.losses import LossWeights, forecast_losses
 from pincode.model.pincode_model import PINCoDE
 
@@ -33,10 +34,18 @@ class ForecastObjective(nn.Module):
         self.weights = weights
 
     def forward(
-        self, poses: torch.Tensor, controls: torch.Tensor, dt_s: float, history: torch.Tensor | None = None
+        self,
+        poses: torch.Tensor,
+        controls: torch.Tensor,
+        dt_s: float,
+        history: torch.Tensor | None = None,
+        plan_context: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
-        """``history`` (the window's past, for a model with a history encoder) is passed to ``forecast``."""
+        """``history`` (the window's past, for a model with a history encoder) and ``plan_context`` (each
+        robot's, for a model that reads it) are passed to ``forecast``."""
         extra = {} if history is None else {"history": history}
+        if plan_context is not None and reads_plan_context(self.model):
+            extra["plan_context"] = plan_context
         # any model with ``forecast``; nn.Module.__getattr__ types the attribute as Tensor | Module
         forecast = cast(Callable[..., torch.Tensor], self.model.forecast)
         pred = forecast(poses[:, :, 0], controls, dt_s, **extra)
@@ -53,7 +62,10 @@ class AutoencoderObjective(nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, poses: torch.Tensor, controls: torch.Tensor, dt_s: float) -> dict[str, torch.Tensor]:
+    def forward(
+        self, poses: torch.Tensor, controls: torch.Tensor, dt_s: float, plan_context: torch.Tensor | None = None
+    ) -> dict[str, torch.Tensor]:
+        """``plan_context`` (what the loop passes a model that reads it) is not the autoencoder's concern."""
         samples = self.model.autoencoder_poses(poses.float())
         loss = self.model.autoencoder.feature_error(samples)
         with torch.no_grad():

@@ -33,7 +33,7 @@ from pincode.core.folder_lock import one_writer
 from pincode.core.progress import Progress
 from pincode.model.artifact import load_artifact, save_artifact
 from pincode.model.config import ModelConfig
-from pincode.model.history import history_kwargs, history_needed_s
+from pincode.model.history import history_kwargs, history_needed_s, reads_plan_context
 from pincode.model.losses import weights_of
 from pincode.model.pincode_model import PINCoDE
 from pincode.train.config import LoopSettings, Schedule, TrainConfig
@@ -190,17 +190,18 @@ def _forecast_evaluator(dataset, horizon_s: int, config: TrainConfig):
     def evaluate(objective: ForecastObjective) -> dict[str, float]:
         model = objective.model
         history_s = history_needed_s(model)
+        plans = reads_plan_context(model)
         out = {
             f"ade_m@{h}": v
             for h, v in ade_by_horizon(
-                model.forecast, validation_batches(dataset, horizon_s, config, history_s), horizons
+                model.forecast, validation_batches(dataset, horizon_s, config, history_s), horizons, plans
             ).items()
         }
         out.update({f"unicycle_ade_m@{h}": v for h, v in reference.items()})
         sums: dict[str, float] = {}
         n = 0
         for batch in validation_batches(dataset, horizon_s, config, history_s):
-            for k, v in objective(batch.poses, batch.controls, batch.dt_s, **history_kwargs(batch)).items():
+            for k, v in objective(batch.poses, batch.controls, batch.dt_s, **history_kwargs(batch, plans)).items():
                 sums[k] = sums.get(k, 0.0) + float(v.detach()) * batch.poses.shape[0]
             n += batch.poses.shape[0]
         out.update({k: v / max(n, 1) for k, v in sums.items()})

@@ -193,6 +193,12 @@ def test_a_live_forecast_from_the_lake_reads_what_the_dataset_window_reads(base,
 
     classes = plan_situations(plan_ahead_s(batch.plan_coverage[0].numpy(), H), batch.controls[0, :, 0, 0].numpy(), H)
     assert live.situations(H) == [PLAN_SITUATIONS[k] for k in classes]
+    # the plan context the request carries (plan_kind, plan_end_s) is the window's, kinds from the lake's plans
+    from pincode.forecast.plan_columns import request_plan_context
+
+    context = request_plan_context(live.initial, np.array(robots))
+    np.testing.assert_allclose(context, batch.plan_context[0].numpy(), atol=1e-6)
+    assert live.initial["plan_kind"].notna().any()
     for j, robot in enumerate(robots):
         mine = live.controls[live.controls["robot_id"] == robot].sort_values("step")
         assert np.allclose(mine[["v", "omega"]].to_numpy(), batch.controls[0, j].numpy(), atol=1e-5)

@@ -100,6 +100,7 @@ def test_evaluate_trains_and_scores_gru_full_with_the_windows_history(tmp_path, 
         "correction": True,
         "heading": True,
         "idle": False,
+        "plan_context": False,
     }
     metrics = json.loads((tmp_path / "baselines" / "gru_full" / "metrics.json").read_text())
     assert metrics["steps"] == 2 and metrics["history_s"] == H

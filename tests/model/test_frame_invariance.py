@@ -133,6 +133,8 @@ MODELS = {
         "history_correction": True,
         "history_calibration": True,
     },
+    # the start in the site's frame, the reader and the idle channel: each reads the map only through the stats
+    "per_robot_site_position": {**PER_ROBOT, "site_position": True, "reference_reader": 4, "idle_channel": True},
     "joint": JOINT,
     "joint_prior": {**JOINT, "latent_per_robot": 4, "ae_skip": True, "joint_unicycle_prior": True},
 }

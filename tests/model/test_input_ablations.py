@@ -59,6 +59,8 @@ def test_each_ablation_switches_off_exactly_what_it_names():
         "heading": True,
         "reader": 0,
         "idle": False,
+        "plan_context": False,
+        "site_position": False,
     }
     # the known stage's model keeps the fit as context but leaves the plans' references as planned
     known = inputs_of(dataclasses.replace(FULL, calibrate_controls=False))
@@ -172,3 +174,12 @@ def test_each_new_ablation_trains_two_steps_beside_a_run(tmp_path):
             ablate(FULL, name), n_robots=model.config.n_robots
         )
         assert all(torch.isfinite(p).all() for p in model.parameters())
+
+
+def test_the_plan_context_is_an_input_of_its_own_that_needs_the_controls():
+    read = dataclasses.replace(FULL, plan_context=True)
+    assert inputs_of(read)["plan_context"] is True and not inputs_of(FULL)["plan_context"]
+    assert inputs_of(ablate(read, "no_controls"))["plan_context"] is False  # a plan's context is of its controls
+    assert inputs_of(ablate(read, "no_history"))["plan_context"] is True
+    where = dataclasses.replace(FULL, site_position=True)
+    assert inputs_of(where)["site_position"] is True and not inputs_of(ablate(where, "no_controls"))["site_position"]
