@@ -22,7 +22,7 @@ from pincode.core.config import require, require_at_least, require_one_of, requi
 
 LAYOUTS = ("joint", "per_robot")
 FIELD_INPUTS = ("latent", "latent_controls")
-PRED_LOSSES = ("mse", "distance", "relative")
+PRED_LOSSES = ("mse", "distance", "relative", "position")
 PHYSICS_RULES = ("euler", "trapezoid")
 ABLATIONS = {
     "no_physics": "pincode_no_physics",
@@ -99,7 +99,8 @@ class ModelConfig:
     pred_loss: str = "mse"
     """L_pred: ``mse`` (the paper: squared position + heading error, dominated by the late steps) or
     ``distance`` (Euclidean position error + absolute heading error, the quantity ADE averages) or
-    ``relative`` (each step's errors divided by the unicycle's at that step: every horizon counts alike)."""
+    ``relative`` (each step's errors divided by the unicycle's at that step: every horizon counts alike) or
+    ``position`` (the Euclidean position error alone: ADE, with no price on the heading)."""
     physics_rule: str = "euler"
     """Discretisation of L_uni: ``euler`` (the paper: forward differences against ``v_t cos th_t``) or
     ``trapezoid`` (the chord of each step against the trapezoid-averaged controls at the mid heading,

@@ -55,7 +55,8 @@ def prediction_loss(
 
     ``mse``: squared position error [m^2] + squared wrapped heading error [rad^2];
     ``distance``: Euclidean position error [m] + absolute wrapped heading error [rad] (what ADE averages;
-    every second weighs alike instead of the last ones dominating);
+    every second weighs alike instead of the last ones dominating); ``position``: the Euclidean position
+    error alone [m] (ADE itself: a forecast may hedge where a robot goes without paying for its heading);
     ``relative`` (needs ``controls`` ``(B, R, T, 2)``): each step's mean position and heading error
     divided by the unicycle's on the same batch at that step (detached), averaged over the steps, so
     that 5 s counts as much as 60 s and a ratio of 1 means "as good as the unicycle" [dimensionless].
@@ -77,6 +78,8 @@ def prediction_loss(
         return (dist / uni_pos.clamp_min(RELATIVE_FLOOR_M) + head / uni_head.clamp_min(RELATIVE_FLOOR_M)).mean()
     if kind == "distance":
         return (torch.sqrt(position + DISTANCE_EPS) + heading.abs()).mean()
+    if kind == "position":
+        return torch.sqrt(position + DISTANCE_EPS).mean()
     return (position + heading**2).mean()
 
 

@@ -54,6 +54,7 @@ def test_distance_loss_is_the_mean_euclidean_error_plus_heading():
     target[..., 1:, 2] = 0.5
     assert prediction_loss(pred, target, "distance").item() == pytest.approx(5.5, abs=1e-5)
     assert prediction_loss(pred, target, "mse").item() == pytest.approx(25.25, abs=1e-5)
+    assert prediction_loss(pred, target, "position").item() == pytest.approx(5.0, abs=1e-5)  # ADE: no heading
     terms = forecast_losses(pred, target, torch.zeros(1, 2, 3, 2), 1.0, LossWeights(1.0, 0.0, 0.0, "distance"))
     assert terms["loss"].item() == pytest.approx(5.5, abs=1e-5)
 
