@@ -37,7 +37,8 @@ def inputs_of(config: ModelConfig) -> dict[str, bool | int]:
     encoder), ``calibration`` (online fit), ``calibrates_controls`` (that fit applied to the controls, not
     only read as context), ``correction`` (learnt), ``heading`` (site-heading features), ``reader`` (the
     reference reader's width, 0: none), ``idle`` (the idle channel), ``plan_context`` (each robot's plan
-    context), ``site_position`` (its start in the site's frame)."""
+    context), ``site_position`` (its start in the site's frame), ``after_plan_head`` (the after-plan head's
+    width, 0: none)."""
     return {
         "controls": config.controls,
         "physics": config.physics,
@@ -51,6 +52,7 @@ def inputs_of(config: ModelConfig) -> dict[str, bool | int]:
         "idle": config.uses_idle_channel,
         "plan_context": config.uses_plan_context,
         "site_position": config.uses_site_position,
+        "after_plan_head": config.after_plan_head if config.uses_after_plan_head else 0,
     }
 
 

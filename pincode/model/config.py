@@ -158,6 +158,12 @@ class ModelConfig:
     baseline's initial state holds), joins the context the field and the reader read, so where a robot heads
     once its known plan ends (the stations, its home bay) can depend on where it is. Ignored by joint and
     ``controls = false``."""
+    after_plan_head: int = 0
+    """per_robot with controls: width of the after-plan head (:mod:`pincode.model.after_plan`), a learnt drift
+    added to the decoded positions over the samples after the controls' last motion (for known-at-t0 references,
+    after the plans known at the start end), read from the context the field reads and the time since the end;
+    zero at initialisation and never moving a sample before the end. 0: none. Ignored by joint and
+    ``controls = false``."""
     w_pred: float = 1.0
     """Weight of L_pred (position MSE plus wrapped heading error)."""
     w_uni: float = 10.0
@@ -213,6 +219,10 @@ class ModelConfig:
         require(
             isinstance(self.reference_reader, int) and 0 <= self.reference_reader <= 1024,
             f"reference_reader: must be an integer width in [0, 1024] (0: none), got {self.reference_reader!r}",
+        )
+        require(
+            isinstance(self.after_plan_head, int) and 0 <= self.after_plan_head <= 1024,
+            f"after_plan_head: must be an integer width in [0, 1024] (0: none), got {self.after_plan_head!r}",
         )
         require_at_least(self, 0, "w_pred", "w_uni", "w_acc")
         require(self.w_pred + self.w_uni + self.w_acc > 0, "w_pred, w_uni, w_acc: at least one must be > 0")
@@ -298,6 +308,11 @@ class ModelConfig:
     def uses_site_position(self) -> bool:
         """Whether the model reads each robot's start position in the site's frame (per_robot with controls only)."""
         return self.site_position and self.layout == "per_robot" and self.controls
+
+    @property
+    def uses_after_plan_head(self) -> bool:
+        """Whether the forecast passes the after-plan head (per_robot with controls only)."""
+        return self.after_plan_head > 0 and self.layout == "per_robot" and self.controls
 
     @property
     def uses_history(self) -> bool:

@@ -9,7 +9,9 @@ follows, docs/architecture.md). Both layouts run the same steps:
    identity at initialisation, :mod:`pincode.model.reference_reader`), then build the control path
    (joint ``(B, T, 1 + 2N)``, per_robot ``(B, R, T, 3)``, 4 with the idle channel) and integrate
    ``dz = f(z) dX`` with the solver, the latent at every sample;
-3. decode every latent to poses (per_robot: back from each robot's initial frame to the site).
+3. decode every latent to poses (per_robot: back from each robot's initial frame to the site);
+4. per_robot with the after-plan head: add its learnt drift over the samples after the known plans end
+   (:mod:`pincode.model.after_plan`).
 
 Nothing depends on the map's frame but through ``stats`` (the train split's mean position and the
 site's orientation ``phi``, :mod:`pincode.core.frame`): per_robot positions are relative to each
@@ -28,6 +30,7 @@ from torch import nn
 from pincode.core.errors import DataError
 from pincode.core.stats import NormStats
 from pincode.data.plan_context import PLAN_CONTEXT_FEATURES, plan_context_tensor
+from pincode.model.after_plan import AfterPlanHead
 from pincode.model.autoencoder import PoseAutoencoder
 from pincode.model.config import ModelConfig
 from pincode.model.control_path import control_path, idle_after_motion, path_channels
@@ -109,6 +112,11 @@ class PINCoDE(nn.Module):
             if config.uses_reference_reader
             else None
         )
+        self.after_plan_head = (
+            AfterPlanHead(config.after_plan_head, self.context_features, self.stats.phi, config.time_scale_s)
+            if config.uses_after_plan_head
+            else None
+        )
         self.solver: LatentSolver = solver or make_solver(config)
 
     def freeze_autoencoder(self, frozen: bool = True) -> None:
@@ -157,7 +165,8 @@ class PINCoDE(nn.Module):
             )
         initial_pose = initial_pose.float()
         given = controls.float()  # the reference as given, before any correction
-        idle = idle_after_motion(given) if self.config.uses_idle_channel else None
+        rest = idle_after_motion(given) if self.config.uses_idle_channel or self.after_plan_head is not None else None
+        idle = rest if self.config.uses_idle_channel else None
         past = None
         if self.history_encoder is not None:
             summary, fit = self._history_summary(history, initial_pose, controls, dt_s)
@@ -195,7 +204,11 @@ class PINCoDE(nn.Module):
                 self.config.time_scale_s if self.config.uses_idle_channel else 0.0,
             )
         z = self.solver.integrate(BoundField(self.vector_field, context, features, past), z0, path)  # (B, R, T, L)
-        return to_site(self.autoencoder.decode(z), initial_pose)
+        poses = to_site(self.autoencoder.decode(z), initial_pose)
+        if self.after_plan_head is not None:
+            assert rest is not None  # computed above whenever the model has the head
+            poses = self.after_plan_head(poses, rest, dt_s, past)
+        return poses
 
     def _history_summary(
         self, history: torch.Tensor | None, initial_pose: torch.Tensor, controls: torch.Tensor, dt_s: float

@@ -135,6 +135,8 @@ MODELS = {
     },
     # the start in the site's frame, the reader and the idle channel: each reads the map only through the stats
     "per_robot_site_position": {**PER_ROBOT, "site_position": True, "reference_reader": 4, "idle_channel": True},
+    # the after-plan head's drift turns with the predicted heading (the controls rest for the last half)
+    "per_robot_after_plan_head": {**PER_ROBOT, "site_position": True, "idle_channel": True, "after_plan_head": 4},
     "joint": JOINT,
     "joint_prior": {**JOINT, "latent_per_robot": 4, "ae_skip": True, "joint_unicycle_prior": True},
 }
@@ -177,6 +179,9 @@ def test_pincode_forecasts_turn_with_the_lake(case, alpha):
     config = ModelConfig(**MODELS[case])
     stats, stats_moved = both_stats(alpha)
     initial, controls, history, truth = windows()
+    if config.uses_after_plan_head:
+        controls = controls.clone()
+        controls[:, :, HORIZON_S // 2 :] = 0.0  # the plans end half-way: the head drifts the rest
     extra = {"history": history} if config.uses_history else {}
     extra_moved = {"history": rigid(history, alpha)} if config.uses_history else {}
     model, moved = pincode_pair(config, stats, stats_moved)

@@ -61,6 +61,7 @@ def test_each_ablation_switches_off_exactly_what_it_names():
         "idle": False,
         "plan_context": False,
         "site_position": False,
+        "after_plan_head": 0,
     }
     # the known stage's model keeps the fit as context but leaves the plans' references as planned
     known = inputs_of(dataclasses.replace(FULL, calibrate_controls=False))
