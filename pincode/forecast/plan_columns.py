@@ -41,18 +41,18 @@ def request_plan_context(initial: pd.DataFrame, robot_ids: np.ndarray) -> np.nda
             f"initial poses: column {present[0]!r} needs {sorted(set(PLAN_COLUMNS) - set(present))[0]!r}"
         )
     kinds = initial["plan_kind"].to_numpy(object)
+    has_kind = np.array([isinstance(k, str) and k != "" for k in kinds], dtype=bool)
+    has_end = initial["plan_end_s"].notna().to_numpy(bool)  # a cell given, numeric or not
     ends = pd.to_numeric(initial["plan_end_s"], errors="coerce").to_numpy(np.float64)
+    codes = kind_codes(np.where(has_kind, kinds, None), len(kinds))
     out = np.empty((len(robot_ids), PLAN_CONTEXT_FEATURES), dtype=np.float32)
     for i, robot in enumerate(str(r) for r in robot_ids):
-        has_kind = isinstance(kinds[i], str) and kinds[i] != ""
-        has_end = not pd.isna(initial["plan_end_s"].iloc[i])
-        if not has_kind and not has_end:
+        if not has_kind[i] and not has_end[i]:
             out[i] = no_context(())
             continue
-        if not has_end:
+        if not has_end[i]:
             raise PincodeError(f"initial poses: robot {robot!r} has a plan_kind ({kinds[i]!r}) but no plan_end_s")
         if not np.isfinite(ends[i]):
             raise PincodeError(f"initial poses: robot {robot!r} has plan_end_s {ends[i]:g}: a finite number of seconds")
-        kind = int(kind_codes(np.array([kinds[i] if has_kind else None], dtype=object), 1)[0])
-        out[i] = context_of(kind, float(ends[i]))
+        out[i] = context_of(int(codes[i]), float(ends[i]))
     return out

@@ -76,18 +76,18 @@ def full_inputs(model_config: Any) -> dict[str, Any]:
     (with PINCoDE's ``plan_context``)."""
     if model_config is None:
         return {}
-    idle: dict[str, Any] = {"idle": True} if model_config.uses_idle_channel else {}
+    inputs: dict[str, Any] = {"idle": True} if model_config.uses_idle_channel else {}
     if model_config.uses_plan_context:
-        idle["plan_context"] = True
+        inputs["plan_context"] = True
     if not model_config.uses_history:
-        return idle
+        return inputs
     return {
         "history_s": model_config.history_s,
         "history_hidden": model_config.history_hidden,
         "history_features": model_config.history_features,
         "history_calibration": model_config.history_calibration,
         "history_correction": model_config.history_correction,
-        **idle,
+        **inputs,
     }
 
 

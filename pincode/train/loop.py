@@ -181,7 +181,8 @@ def train_loop(
         checkpoint(done or stop)
         return stop
 
-    plan_context = reads_plan_context(getattr(objective, "model", None))  # an autoencoder objective: never
+    # the batches' plan context goes to an objective whose model reads it (the autoencoder objective ignores it)
+    plan_context = reads_plan_context(getattr(objective, "model", None))
     objective.train()
     while step < steps_total:
         seen = 0
